@@ -1,0 +1,3 @@
+"""Arena: camera-tracked robot arenas — localization, robot links, games and missions."""
+
+__version__ = "0.1.0"

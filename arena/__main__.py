@@ -1,0 +1,59 @@
+"""The `arena` command line: parse arguments, load config once, hand off to a subcommand."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+
+from arena import __version__
+from arena.config import ConfigError
+
+# Each module registers one subcommand; its heavy imports stay inside its run function.
+COMMAND_MODULES = (
+    "arena.cli.serve",
+)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that exits 2 with one clear line on bad arguments."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        """Print `prog: error: message` and exit 2, without the usage block."""
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The parser with every registered subcommand."""
+    parser = _Parser(prog="arena", description="Camera-tracked robot arena server and tools.")
+    parser.add_argument("--version", action="version", version=f"arena {__version__}")
+    parser.add_argument("--log-level", choices=("DEBUG", "INFO", "WARNING", "ERROR"), default=None)
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI; returns the process exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "run", None):
+        parser.print_help()
+        return 2
+    logging.basicConfig(
+        level=args.log_level or "INFO",
+        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+    )
+    try:
+        return int(args.run(args) or 0)
+    except ConfigError as err:
+        print(f"arena: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,101 @@
+"""Typed in-process publish/subscribe with "latest value per key" state for poses and links."""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from collections.abc import Callable, Hashable
+from dataclasses import dataclass
+from typing import Any, Generic, TypeVar
+
+from arena.model.types import CameraPose, OdometrySample, RobotPose
+
+T = TypeVar("T")
+_LOGGER = logging.getLogger(__name__)
+
+Unsubscribe = Callable[[], None]
+
+
+@dataclass(frozen=True)
+class Topic(Generic[T]):
+    """A named channel carrying values of one type; `key` picks the "latest value" slot."""
+
+    name: str
+    key: Callable[[Any], Hashable] = lambda value: None
+
+
+class Bus:
+    """Synchronous fan-out on the event loop; every topic keeps its latest value per key."""
+
+    def __init__(self) -> None:
+        """Create an empty bus."""
+        self._subscribers: dict[str, list[Callable[[Any], None]]] = {}
+        self._latest: dict[str, dict[Hashable, Any]] = {}
+        self.errors = 0
+
+    def publish(self, topic: Topic[T], value: T) -> None:
+        """Store `value` as the latest of its key and hand it to every subscriber."""
+        self._latest.setdefault(topic.name, {})[topic.key(value)] = value
+        for callback in tuple(self._subscribers.get(topic.name, ())):
+            try:
+                callback(value)
+            except Exception:
+                # One broken subscriber must not starve the others or the publisher.
+                self.errors += 1
+                _LOGGER.exception("subscriber of %s failed", topic.name)
+
+    def subscribe(self, topic: Topic[T], callback: Callable[[T], None]) -> Unsubscribe:
+        """Call `callback(value)` for each new value; returns the function that unsubscribes."""
+        callbacks = self._subscribers.setdefault(topic.name, [])
+        callbacks.append(callback)
+
+        def unsubscribe() -> None:
+            if callback in callbacks:
+                callbacks.remove(callback)
+
+        return unsubscribe
+
+    def latest(self, topic: Topic[T]) -> dict[Hashable, T]:
+        """A copy of the latest value of every key seen on `topic` (the snapshot for newcomers)."""
+        return dict(self._latest.get(topic.name, {}))
+
+    def forget(self, topic: Topic[T], key: Hashable) -> None:
+        """Drop the latest value stored for `key` (e.g. a robot that was removed)."""
+        self._latest.get(topic.name, {}).pop(key, None)
+
+    def watch(self, topic: Topic[T]) -> tuple[LatestQueue[T], Unsubscribe]:
+        """A coalescing async queue of `topic`: a slow reader sees only the newest per key."""
+        queue: LatestQueue[T] = LatestQueue(topic.key)
+        return queue, self.subscribe(topic, queue.put)
+
+
+class LatestQueue(Generic[T]):
+    """Holds at most one pending value per key; `get` waits for the next batch."""
+
+    def __init__(self, key: Callable[[Any], Hashable]) -> None:
+        """Create an empty queue keyed by `key`."""
+        self._key = key
+        self._pending: dict[Hashable, T] = {}
+        self._event = asyncio.Event()
+        self.replaced = 0
+
+    def put(self, value: T) -> None:
+        """Add `value`, replacing a pending value of the same key."""
+        k = self._key(value)
+        if k in self._pending:
+            self.replaced += 1
+        self._pending[k] = value
+        self._event.set()
+
+    async def get(self) -> list[T]:
+        """Wait until something is pending, then take all of it."""
+        await self._event.wait()
+        self._event.clear()
+        batch, self._pending = list(self._pending.values()), {}
+        return batch
+
+
+# The topics peers meet on. Payloads are the frozen value objects of arena.model.
+CAMERA_POSES: Topic[CameraPose] = Topic("camera_poses", key=lambda p: p.robot)
+ODOMETRY: Topic[OdometrySample] = Topic("odometry", key=lambda o: o.robot)
+POSES: Topic[RobotPose] = Topic("poses", key=lambda p: p.robot)

@@ -1,0 +1,398 @@
+"""arena.toml -> frozen, validated dataclasses; every error names the file, the key path and why."""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from arena.configread import REQUIRED, ConfigError, Section, check_calibration_file, fail
+from arena.model.dictionaries import dictionary_names, dictionary_size
+
+__all__ = [
+    "ArenaConfig",
+    "CameraConfig",
+    "ConfigError",
+    "CornerMarkers",
+    "DatabaseConfig",
+    "GatewayConfig",
+    "MissionsConfig",
+    "RobotConfig",
+    "ServerConfig",
+    "TrackingConfig",
+    "WorldConfig",
+    "load_config",
+    "parse_config",
+]
+
+LOG_LEVELS = ("DEBUG", "INFO", "WARNING", "ERROR")
+
+
+@dataclass(frozen=True)
+class ServerConfig:
+    """Where `arena serve` listens and keeps its data."""
+
+    host: str = "127.0.0.1"
+    port: int = 8080
+    data_dir: Path = Path(".arena")
+    log_level: str = "INFO"
+
+
+@dataclass(frozen=True)
+class DatabaseConfig:
+    """PostgreSQL: an explicit URL, or None for the embedded private cluster."""
+
+    url: str | None = None
+
+
+@dataclass(frozen=True)
+class CornerMarkers:
+    """Ids of the four floor markers of a `corner_markers` world frame."""
+
+    bottom_left: int
+    bottom_right: int
+    top_left: int
+    top_right: int
+
+    def ids(self) -> tuple[int, int, int, int]:
+        """The four ids in the order bottom-left, bottom-right, top-left, top-right."""
+        return (self.bottom_left, self.bottom_right, self.top_left, self.top_right)
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """How the world frame is defined (DESIGN.md, "World frame and conventions")."""
+
+    frame: str = "origin_marker"
+    origin_marker: int = 10
+    origin_marker_size_m: float = 0.15
+    corner_markers: CornerMarkers | None = None
+    corner_marker_size_m: float | None = None
+    width_m: float | None = None
+    height_m: float | None = None
+
+    def floor_marker_ids(self) -> tuple[int, ...]:
+        """Ids of the markers lying on the floor that define the frame."""
+        if self.frame == "corner_markers" and self.corner_markers is not None:
+            return self.corner_markers.ids()
+        return (self.origin_marker,)
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """One overhead camera."""
+
+    name: str
+    source: str
+    calibration: Path | None = None
+    width: int | None = None
+    height: int | None = None
+    fps: float | None = None
+    focus: float | None = None
+    mode: str = "mjpeg"
+
+
+@dataclass(frozen=True)
+class CameraOffset:
+    """Where a robot's own camera sits relative to its marker centre (metres)."""
+
+    forward: float = 0.0
+    right: float = 0.0
+    up: float = 0.0
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """One robot: its marker, geometry, optional camera and links."""
+
+    name: str
+    marker_id: int
+    marker_size_m: float
+    marker_height_m: float
+    wheel_radius_m: float
+    wheel_distance_m: float
+    agent_id: int
+    camera: str | None = None
+    camera_calibration: Path | None = None
+    camera_offset_m: CameraOffset = field(default_factory=CameraOffset)
+    udp_pose: tuple[str, int] | None = None
+    token: str | None = None
+    max_wheel_speed_rad_s: float = 20.0
+
+
+@dataclass(frozen=True)
+class GatewayConfig:
+    """The robot TCP gateway: main port and the pool of per-robot ports."""
+
+    host: str = "0.0.0.0"
+    main_port: int = 18080
+    pool_first: int = 18081
+    pool_last: int = 18090
+    handshake_timeout_s: float = 3.0
+    heartbeat_s: float = 0.5
+    link_timeout_s: float = 1.5
+
+
+@dataclass(frozen=True)
+class TrackingConfig:
+    """Fusion of camera poses and wheel odometry."""
+
+    stale_after_s: float = 1.0
+    gate_sigma: float = 4.0
+
+
+@dataclass(frozen=True)
+class MissionsConfig:
+    """Path missions for microcontroller robots."""
+
+    segment_size: int = 8
+    dt_s: float = 0.5
+
+
+@dataclass(frozen=True)
+class ArenaConfig:
+    """The whole validated configuration, loaded once at the entry point and passed down."""
+
+    path: Path
+    dictionary: str
+    server: ServerConfig
+    database: DatabaseConfig
+    world: WorldConfig
+    cameras: tuple[CameraConfig, ...]
+    robots: tuple[RobotConfig, ...]
+    gateway: GatewayConfig
+    tracking: TrackingConfig
+    missions: MissionsConfig
+
+    def robot(self, name: str) -> RobotConfig | None:
+        """The robot called `name`, or None."""
+        return next((r for r in self.robots if r.name == name), None)
+
+
+def load_config(path: str | Path) -> ArenaConfig:
+    """Read and validate an arena.toml file; raise ConfigError with one clear line."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: file not found") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise ConfigError(f"{path}: cannot read: {err}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{path}: not valid TOML: {err}") from None
+    return parse_config(data, path)
+
+
+def parse_config(data: dict[str, Any], path: Path) -> ArenaConfig:
+    """Validate an already parsed TOML document that came from `path`."""
+    root = Section(data, path.name, "", path.parent)
+    root.only(
+        "markers",
+        "world",
+        "cameras",
+        "robots",
+        "server",
+        "database",
+        "gateway",
+        "tracking",
+        "missions",
+    )
+    markers = root.section("markers")
+    markers.only("dictionary")
+    dictionary = markers.choice("dictionary", dictionary_names(), "DICT_4X4_1000")
+    id_count = dictionary_size(dictionary)
+
+    world = _world(root.section("world"), id_count)
+    cameras = _cameras(root)
+    robots = _robots(root, world, id_count)
+    gateway = _gateway(root.section("gateway"))
+    server = _server(root.section("server"))
+    db = root.section("database")
+    db.only("url")
+    tracking = root.section("tracking")
+    tracking.only("stale_after_s", "gate_sigma")
+    missions = root.section("missions")
+    missions.only("segment_size", "dt_s")
+    return ArenaConfig(
+        path=path,
+        dictionary=dictionary,
+        server=server,
+        database=DatabaseConfig(url=db.string("url", None)),
+        world=world,
+        cameras=cameras,
+        robots=robots,
+        gateway=gateway,
+        tracking=TrackingConfig(
+            stale_after_s=tracking.positive("stale_after_s", 1.0),
+            gate_sigma=tracking.positive("gate_sigma", 4.0),
+        ),
+        missions=MissionsConfig(
+            segment_size=missions.integer("segment_size", 8, low=1, high=256),
+            dt_s=missions.positive("dt_s", 0.5),
+        ),
+    )
+
+
+def _server(sec: Section) -> ServerConfig:
+    sec.only("host", "port", "data_dir", "log_level")
+    return ServerConfig(
+        host=sec.string("host", "127.0.0.1"),
+        port=sec.integer("port", 8080, low=1, high=65535),
+        data_dir=sec.path("data_dir", Path(".arena")),
+        log_level=sec.choice("log_level", LOG_LEVELS, "INFO"),
+    )
+
+
+def _world(sec: Section, id_count: int) -> WorldConfig:
+    sec.only(
+        "frame",
+        "origin_marker",
+        "origin_marker_size_m",
+        "corner_markers",
+        "corner_marker_size_m",
+        "width_m",
+        "height_m",
+    )
+    frame = sec.choice("frame", ("origin_marker", "corner_markers"), "origin_marker")
+    if frame == "origin_marker":
+        origin = sec.integer("origin_marker", 10, low=0, high=id_count - 1)
+        return WorldConfig(
+            frame=frame,
+            origin_marker=origin,
+            origin_marker_size_m=sec.positive("origin_marker_size_m", 0.15),
+        )
+    corners_sec = sec.section("corner_markers", required=True)
+    corners_sec.only("bottom_left", "bottom_right", "top_left", "top_right")
+    ids = {
+        k: corners_sec.integer(k, REQUIRED, low=0, high=id_count - 1)
+        for k in ("bottom_left", "bottom_right", "top_left", "top_right")
+    }
+    seen: dict[int, str] = {}
+    for key, marker_id in ids.items():
+        if marker_id in seen:
+            fail(corners_sec.key(key), f"{marker_id} is already used by {seen[marker_id]}")
+        seen[marker_id] = corners_sec.key(key)
+    size = sec.positive("corner_marker_size_m")
+    return WorldConfig(
+        frame=frame,
+        origin_marker=ids["bottom_left"],
+        origin_marker_size_m=size,
+        corner_markers=CornerMarkers(**ids),
+        corner_marker_size_m=size,
+        width_m=sec.positive("width_m"),
+        height_m=sec.positive("height_m"),
+    )
+
+
+def _cameras(root: Section) -> tuple[CameraConfig, ...]:
+    cameras: list[CameraConfig] = []
+    names: dict[str, str] = {}
+    for cam in root.table_list("cameras"):
+        cam.only("name", "source", "calibration", "width", "height", "fps", "focus", "mode")
+        name = cam.string("name", min_len=1, max_len=64)
+        if name in names:
+            fail(cam.key("name"), f"{name!r} is already used by {names[name]}")
+        names[name] = cam.where
+        calibration = cam.path("calibration", None)
+        if calibration is not None:
+            check_calibration_file(cam.key("calibration"), calibration)
+        cameras.append(
+            CameraConfig(
+                name=name,
+                source=cam.string("source", min_len=1),
+                calibration=calibration,
+                width=cam.integer("width", None, low=1, high=16384),
+                height=cam.integer("height", None, low=1, high=16384),
+                fps=cam.positive("fps", None),
+                focus=cam.number("focus", None),
+                mode=cam.choice("mode", ("mjpeg", "shot"), "mjpeg"),
+            )
+        )
+    return tuple(cameras)
+
+
+def _robots(root: Section, world: WorldConfig, id_count: int) -> tuple[RobotConfig, ...]:
+    robots: list[RobotConfig] = []
+    names: dict[str, str] = {}
+    floor = {m: f"world floor marker {m}" for m in world.floor_marker_ids()}
+    ids: dict[int, str] = {}
+    agents: dict[int, str] = {}
+    for index, rob in enumerate(root.table_list("robots")):
+        rob.only(
+            "name",
+            "marker_id",
+            "marker_size_m",
+            "marker_height_m",
+            "wheel_radius_m",
+            "wheel_distance_m",
+            "camera",
+            "camera_calibration",
+            "camera_offset_m",
+            "agent_id",
+            "udp_pose",
+            "token",
+            "max_wheel_speed_rad_s",
+        )
+        name = rob.string("name", min_len=1, max_len=64)
+        if name in names:
+            fail(rob.key("name"), f"{name!r} is already used by {names[name]}")
+        names[name] = rob.where
+        marker_id = rob.integer("marker_id", REQUIRED, low=0, high=id_count - 1)
+        if marker_id in floor:
+            fail(rob.key("marker_id"), f"{marker_id} is already used by the {floor[marker_id]}")
+        if marker_id in ids:
+            fail(rob.key("marker_id"), f"{marker_id} is already used by {ids[marker_id]}")
+        ids[marker_id] = f"{rob.where} ({name})"
+        agent_id = rob.integer("agent_id", index + 1, low=1, high=10_000)
+        if agent_id in agents:
+            fail(rob.key("agent_id"), f"{agent_id} is already used by {agents[agent_id]}")
+        agents[agent_id] = f"{rob.where} ({name})"
+        calibration = rob.path("camera_calibration", None)
+        if calibration is not None:
+            check_calibration_file(rob.key("camera_calibration"), calibration)
+        offset = rob.section("camera_offset_m")
+        offset.only("forward", "right", "up")
+        robots.append(
+            RobotConfig(
+                name=name,
+                marker_id=marker_id,
+                marker_size_m=rob.positive("marker_size_m"),
+                marker_height_m=rob.number("marker_height_m", 0.0, low=0.0),
+                wheel_radius_m=rob.positive("wheel_radius_m"),
+                wheel_distance_m=rob.positive("wheel_distance_m"),
+                agent_id=agent_id,
+                camera=rob.string("camera", None, min_len=1),
+                camera_calibration=calibration,
+                camera_offset_m=CameraOffset(
+                    forward=offset.number("forward", 0.0),
+                    right=offset.number("right", 0.0),
+                    up=offset.number("up", 0.0),
+                ),
+                udp_pose=rob.host_port("udp_pose", None),
+                token=rob.string("token", None, min_len=1),
+                max_wheel_speed_rad_s=rob.positive("max_wheel_speed_rad_s", 20.0),
+            )
+        )
+    return tuple(robots)
+
+
+def _gateway(sec: Section) -> GatewayConfig:
+    sec.only(
+        "host", "main_port", "pool_ports", "handshake_timeout_s", "heartbeat_s", "link_timeout_s"
+    )
+    main_port = sec.integer("main_port", 18080, low=1024, high=65535)
+    first, last = sec.port_range("pool_ports", (18081, 18090))
+    if first <= main_port <= last:
+        fail(sec.key("pool_ports"), f"{first}-{last} overlaps main_port {main_port}")
+    return GatewayConfig(
+        host=sec.string("host", "0.0.0.0"),
+        main_port=main_port,
+        pool_first=first,
+        pool_last=last,
+        handshake_timeout_s=sec.positive("handshake_timeout_s", 3.0),
+        heartbeat_s=sec.positive("heartbeat_s", 0.5),
+        link_timeout_s=sec.positive("link_timeout_s", 1.5),
+    )

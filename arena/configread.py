@@ -1,0 +1,189 @@
+"""Typed, path-aware readers for TOML tables; the building blocks of arena.config."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, NoReturn
+
+REQUIRED: Any = object()
+"""Default meaning: the key must be present."""
+
+
+class ConfigError(ValueError):
+    """A config problem, already formatted as `file: key.path: reason`."""
+
+
+def fail(where: str, reason: str) -> NoReturn:
+    """Raise a ConfigError for the key path `where` (which starts with the file name)."""
+    raise ConfigError(f"{where}: {reason}")
+
+
+def _type_name(value: Any) -> str:
+    return {
+        bool: "a boolean",
+        int: "an integer",
+        float: "a number",
+        str: "a string",
+        list: "an array",
+        dict: "a table",
+    }.get(type(value), type(value).__name__)
+
+
+@dataclass
+class Section:
+    """One TOML table plus where it is (file name and key path) for error messages."""
+
+    data: dict[str, Any]
+    file: str
+    prefix: str
+    base_dir: Path
+
+    @property
+    def where(self) -> str:
+        """The key path of this table, e.g. `robots[1]`."""
+        return self.prefix or "(top level)"
+
+    def key(self, name: str) -> str:
+        """`file: path.name` for an error about key `name`."""
+        return f"{self.file}: {self.prefix + '.' if self.prefix else ''}{name}"
+
+    def only(self, *allowed: str) -> None:
+        """Reject keys that are not in `allowed`."""
+        for name in self.data:
+            if name not in allowed:
+                fail(self.key(name), f"unknown key (allowed: {', '.join(allowed)})")
+
+    def _get(self, name: str, default: Any) -> Any:
+        if name in self.data:
+            return self.data[name]
+        if default is REQUIRED:
+            fail(self.key(name), "is required")
+        return default
+
+    def section(self, name: str, required: bool = False) -> Section:
+        """A sub-table (empty when absent and not required)."""
+        value = self._get(name, REQUIRED if required else {})
+        if not isinstance(value, dict):
+            fail(self.key(name), f"must be a table, not {_type_name(value)}")
+        return Section(
+            value, self.file, f"{self.prefix + '.' if self.prefix else ''}{name}", self.base_dir
+        )
+
+    def table_list(self, name: str) -> list[Section]:
+        """An array of tables such as `[[robots]]`."""
+        value = self.data.get(name, [])
+        if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+            fail(self.key(name), f"must be an array of tables ([[{name}]])")
+        return [Section(v, self.file, f"{name}[{i}]", self.base_dir) for i, v in enumerate(value)]
+
+    def string(
+        self, name: str, default: Any = REQUIRED, min_len: int = 0, max_len: int = 4096
+    ) -> Any:
+        """A string of min_len..max_len characters."""
+        if name not in self.data:
+            return self._get(name, default)
+        value = self.data[name]
+        if not isinstance(value, str):
+            fail(self.key(name), f"must be a string, not {_type_name(value)}")
+        if not min_len <= len(value) <= max_len:
+            fail(self.key(name), f"must be {min_len}-{max_len} characters long")
+        return value
+
+    def choice(self, name: str, options: tuple[str, ...], default: Any = REQUIRED) -> str:
+        """A string out of `options`."""
+        value = self._get(name, default)
+        if not isinstance(value, str):
+            fail(self.key(name), f"must be a string, not {_type_name(value)}")
+        if value not in options:
+            shown = ", ".join(options) if len(options) <= 8 else ", ".join(options[:6]) + ", …"
+            fail(self.key(name), f"{value!r} is not one of {shown}")
+        return value
+
+    def integer(
+        self, name: str, default: Any = REQUIRED, low: int | None = None, high: int | None = None
+    ) -> Any:
+        """An integer in [low, high]."""
+        if name not in self.data:
+            return self._get(name, default)
+        value = self.data[name]
+        if isinstance(value, bool) or not isinstance(value, int):
+            fail(self.key(name), f"must be an integer, not {_type_name(value)}")
+        if (low is not None and value < low) or (high is not None and value > high):
+            fail(self.key(name), f"{value} is outside {low}..{high}")
+        return value
+
+    def number(self, name: str, default: Any = REQUIRED, low: float | None = None) -> Any:
+        """A finite float (integers accepted)."""
+        if name not in self.data:
+            return self._get(name, default)
+        value = self.data[name]
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            fail(self.key(name), f"must be a number, not {_type_name(value)}")
+        if not math.isfinite(value):
+            fail(self.key(name), f"{value} is not a finite number")
+        if low is not None and value < low:
+            fail(self.key(name), f"{value:g} must be >= {low:g}")
+        return float(value)
+
+    def positive(self, name: str, default: Any = REQUIRED) -> Any:
+        """A finite number > 0."""
+        value = self.number(name, default)
+        if value is not None and value <= 0:
+            fail(self.key(name), f"{value:g} must be positive")
+        return value
+
+    def path(self, name: str, default: Path | None) -> Path | None:
+        """A file path, relative to the config file's folder."""
+        if name not in self.data:
+            return default
+        value = self.string(name, min_len=1)
+        p = Path(value).expanduser()
+        return p if p.is_absolute() else self.base_dir / p
+
+    def host_port(self, name: str, default: Any) -> tuple[str, int] | None:
+        """A `host:port` string."""
+        if name not in self.data:
+            return default
+        value = self.string(name, min_len=3)
+        host, sep, port = value.rpartition(":")
+        if not sep or not host or not port.isdigit() or not 1 <= int(port) <= 65535:
+            fail(self.key(name), f"{value!r} is not host:port")
+        return host, int(port)
+
+    def port_range(self, name: str, default: tuple[int, int]) -> tuple[int, int]:
+        """A `[first, last]` pair of ports within 1024-65535."""
+        value = self._get(name, list(default))
+        if (
+            not isinstance(value, list)
+            or len(value) != 2
+            or not all(isinstance(v, int) and not isinstance(v, bool) for v in value)
+        ):
+            fail(self.key(name), "must be [first, last], two integer ports")
+        first, last = value
+        if not 1024 <= first <= last <= 65535:
+            fail(self.key(name), f"{first}-{last} must be an ascending range within 1024-65535")
+        return first, last
+
+
+def check_calibration_file(where: str, path: Path) -> None:
+    """Fail unless `path` is a readable calibration file (YAML FileStorage or seed .npz)."""
+    if not path.is_file():
+        fail(where, f"calibration file {path} does not exist")
+    try:
+        with path.open("rb") as fh:
+            head = fh.read(64)
+    except OSError as err:
+        fail(where, f"calibration file {path} is unreadable: {err.strerror}")
+    if path.suffix == ".npz":
+        if not head.startswith(b"PK"):
+            fail(where, f"calibration file {path} is not an .npz archive")
+        return
+    if b"%YAML" not in head and b"camera_matrix" not in head and b"opencv-matrix" not in head:
+        try:
+            text = path.read_text(encoding="utf-8", errors="replace")
+        except OSError as err:
+            fail(where, f"calibration file {path} is unreadable: {err.strerror}")
+        if "camera_matrix" not in text:
+            fail(where, f"calibration file {path} has no camera_matrix")

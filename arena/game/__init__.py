@@ -1,0 +1,1 @@
+"""The zombie game: pure rules and the loop that drives them."""

@@ -1,0 +1,1 @@
+"""HTTP routes: health, REST API, the microcontroller API and static files."""

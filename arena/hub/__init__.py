@@ -1,0 +1,1 @@
+"""Socket.IO hub: namespaces, the one broadcaster, the video relay."""

@@ -1,0 +1,1 @@
+"""Path missions for several robots and the drawing robot."""

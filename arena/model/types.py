@@ -1,0 +1,72 @@
+"""Small immutable value objects shared by every layer: poses, observations, odometry."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import StrEnum
+
+
+def wrap_angle(angle: float) -> float:
+    """Wrap an angle in radians into (-pi, pi]."""
+    wrapped = math.remainder(angle, 2.0 * math.pi)
+    return math.pi if wrapped == -math.pi else wrapped
+
+
+@dataclass(frozen=True, slots=True)
+class Pose2D:
+    """A planar pose in the world frame: metres and radians, yaw in (-pi, pi]."""
+
+    x: float
+    y: float
+    yaw: float
+
+
+class PoseSource(StrEnum):
+    """Where a published pose came from (the `arena track` `source` field)."""
+
+    CAMERA = "camera"
+    ODOMETRY = "odometry"
+    FUSED = "fused"
+
+
+@dataclass(frozen=True, slots=True)
+class MarkerObservation:
+    """One detected marker in one frame: id and its four image corners (pixels, detector order)."""
+
+    marker_id: int
+    corners: tuple[tuple[float, float], ...]
+
+
+@dataclass(frozen=True, slots=True)
+class CameraPose:
+    """A robot pose measured by a camera from one frame, stamped with the frame's capture time."""
+
+    robot: str
+    marker_id: int
+    pose: Pose2D
+    t: float
+    frame: int
+    camera: str
+
+
+@dataclass(frozen=True, slots=True)
+class OdometrySample:
+    """Wheel speeds reported by a robot (rad/s), stamped on the server clock."""
+
+    robot: str
+    t: float
+    omega_left: float
+    omega_right: float
+
+
+@dataclass(frozen=True, slots=True)
+class RobotPose:
+    """A tracked robot pose as published to the rest of the system."""
+
+    robot: str
+    marker_id: int
+    pose: Pose2D
+    t: float
+    source: PoseSource
+    stale: bool = False

@@ -1,0 +1,1 @@
+"""Robot connectivity: wire protocol, gateway with dynamic ports, per-robot links, UDP poses."""

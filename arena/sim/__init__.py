@@ -1,0 +1,1 @@
+"""Simulated arena for the demo and tests: synthetic cameras and robot physics."""

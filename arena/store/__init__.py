@@ -1,0 +1,1 @@
+"""PostgreSQL score store: embedded cluster, migrations, queries and the outbox."""

@@ -1,0 +1,1 @@
+"""Frame sources, marker detection, pixel-to-world geometry and the per-camera pipeline."""

@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import math
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NoReturn
+
+import cv2
+import numpy as np
 
 REQUIRED: Any = object()
 """Default meaning: the key must be present."""
@@ -168,22 +172,25 @@ class Section:
 
 
 def check_calibration_file(where: str, path: Path) -> None:
-    """Fail unless `path` is a readable calibration file (YAML FileStorage or seed .npz)."""
+    """Fail unless `path` holds a 3x3 camera matrix (OpenCV FileStorage YAML or the seeds' .npz)."""
     if not path.is_file():
         fail(where, f"calibration file {path} does not exist")
-    try:
-        with path.open("rb") as fh:
-            head = fh.read(64)
-    except OSError as err:
-        fail(where, f"calibration file {path} is unreadable: {err.strerror}")
     if path.suffix == ".npz":
-        if not head.startswith(b"PK"):
-            fail(where, f"calibration file {path} is not an .npz archive")
-        return
-    if b"%YAML" not in head and b"camera_matrix" not in head and b"opencv-matrix" not in head:
         try:
-            text = path.read_text(encoding="utf-8", errors="replace")
-        except OSError as err:
-            fail(where, f"calibration file {path} is unreadable: {err.strerror}")
-        if "camera_matrix" not in text:
+            with np.load(path) as archive:
+                matrix = archive.get("mtx")
+        except (OSError, ValueError, zipfile.BadZipFile) as err:
+            fail(where, f"calibration file {path} is not a readable .npz archive ({err})")
+        if matrix is None:
+            fail(where, f"calibration file {path} has no mtx array")
+    else:
+        try:
+            storage = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+            matrix = storage.getNode("camera_matrix").mat() if storage.isOpened() else None
+        except (cv2.error, SystemError):
+            # OpenCV's bindings surface a YAML parse error as SystemError wrapping cv2.error.
+            fail(where, f"calibration file {path} is not OpenCV FileStorage YAML")
+        if matrix is None:
             fail(where, f"calibration file {path} has no camera_matrix")
+    if matrix.shape != (3, 3) or not np.isfinite(matrix).all():
+        fail(where, f"calibration file {path}: camera matrix is not a finite 3x3 matrix")

@@ -1,23 +1,82 @@
-"""`arena serve`: run the server for an arena.toml."""
+"""`arena serve`: run the server for an arena.toml until SIGINT or SIGTERM."""
 
 from __future__ import annotations
 
 import argparse
+import asyncio
+import dataclasses
+import logging
+import os
+import signal
+from pathlib import Path
+
+from arena.config import ArenaConfig
+
+_LOGGER = logging.getLogger(__name__)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `serve` subcommand."""
     parser = subparsers.add_parser("serve", help="run the arena server")
     parser.add_argument("--config", required=True, help="path to arena.toml")
-    parser.add_argument("--host", default=None, help="listen address (default from config)")
-    parser.add_argument("--port", type=int, default=None, help="HTTP port (default from config)")
-    parser.add_argument("--data-dir", default=None, help="data directory (default .arena)")
+    parser.add_argument(
+        "--host", default=None, help="listen address (default: config or 127.0.0.1)"
+    )
+    parser.add_argument(
+        "--port", type=int, default=None, help="HTTP port (default: config or 8080)"
+    )
+    parser.add_argument(
+        "--data-dir", default=None, help="data directory (default: config or .arena)"
+    )
     parser.set_defaults(run=run)
 
 
+def apply_overrides(config: ArenaConfig, args: argparse.Namespace) -> ArenaConfig:
+    """Command-line flags win over the config's [server] section."""
+    server = config.server
+    if args.host is not None:
+        server = dataclasses.replace(server, host=args.host)
+    if args.port is not None:
+        if not 1 <= args.port <= 65535:
+            raise SystemExit(f"arena serve: error: --port {args.port} is outside 1..65535")
+        server = dataclasses.replace(server, port=args.port)
+    if args.data_dir is not None:
+        server = dataclasses.replace(server, data_dir=Path(args.data_dir))
+    return dataclasses.replace(config, server=server)
+
+
 def run(args: argparse.Namespace) -> int:
-    """Load the config and serve until SIGINT/SIGTERM."""
+    """Load the config once, then serve until a signal arrives."""
     from arena.config import load_config
 
-    load_config(args.config)
+    config = apply_overrides(load_config(args.config), args)
+    if args.log_level is None:
+        logging.getLogger().setLevel(config.server.log_level)
+    # The environment is read here, at the entry point, and passed down.
+    database_url = config.database.url or os.environ.get("ARENA_DATABASE_URL") or None
+    asyncio.run(serve(config, database_url))
     return 0
+
+
+async def serve(config: ArenaConfig, database_url: str | None) -> None:
+    """Start the app, wait for SIGINT/SIGTERM, then shut every service down in order."""
+    from aiohttp import web
+
+    from arena.app import build_app
+
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, stop.set)
+    app = build_app(config, database_url)
+    runner = web.AppRunner(app, handle_signals=False, access_log=None)
+    await runner.setup()
+    try:
+        site = web.TCPSite(runner, config.server.host, config.server.port)
+        await site.start()
+        _LOGGER.info("serving on http://%s:%d", config.server.host, config.server.port)
+        await stop.wait()
+        _LOGGER.info("shutting down")
+    finally:
+        await runner.cleanup()
+        _LOGGER.info("stopped")

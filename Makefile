@@ -1,0 +1,64 @@
+# The two commands of the README: `make demo` and `make test`. Each does all of its own set-up.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed-stamp
+WEBSTAMP := web/node_modules/.installed-stamp
+APT_UPDATED := /tmp/.arena-apt-updated
+
+.PHONY: demo test setup python-deps web-deps postgres chromium poppler lint format clean
+
+demo: setup postgres
+	$(BIN)/arena demo
+
+test: setup postgres chromium poppler
+	$(BIN)/python -m pytest
+
+setup: python-deps web-deps
+
+python-deps: $(STAMP)
+$(STAMP): pyproject.toml
+	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' || \
+		{ echo "Python 3.11+ is required ($(PYTHON) is $$($(PYTHON) --version))"; exit 1; }
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $@
+
+web-deps: $(WEBSTAMP)
+$(WEBSTAMP): web/package.json web/package-lock.json
+	@command -v npm >/dev/null || { echo "npm (Node 20+) is required: apt-get install nodejs npm"; exit 1; }
+	npm ci --prefix web --no-audit --no-fund
+	touch $@
+
+# Debian packages: installed when running as root, otherwise the exact command is printed.
+define ensure_debian
+	@if $(1); then :; \
+	elif [ "$$(id -u)" = 0 ]; then \
+		echo "installing Debian package(s): $(2)"; \
+		[ -f $(APT_UPDATED) ] || { apt-get update -qq && touch $(APT_UPDATED); }; \
+		DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(2) >/dev/null; \
+	else \
+		echo "missing: $(2). Run:  sudo apt-get install -y $(2)"; exit 1; \
+	fi
+endef
+
+postgres:
+	$(call ensure_debian,ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1,postgresql)
+
+chromium:
+	$(call ensure_debian,command -v chromium >/dev/null,chromium)
+
+poppler:
+	$(call ensure_debian,command -v pdftoppm >/dev/null,poppler-utils)
+
+lint: python-deps
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+format: python-deps
+	$(BIN)/ruff format .
+	$(BIN)/ruff check --fix .
+
+clean:
+	rm -rf $(VENV) web/node_modules .pytest_cache

@@ -1,0 +1,53 @@
+"""Composition root: builds the aiohttp application, one cleanup context per service."""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import AsyncIterator
+
+import socketio
+from aiohttp import web
+
+from arena.bus import Bus
+from arena.config import ArenaConfig
+from arena.http.health import setup_health
+from arena.http.scores import setup_scores
+from arena.http.static import setup_static
+from arena.keys import BUS, CONFIG, SIO, STARTED_AT, STORE
+
+_LOGGER = logging.getLogger(__name__)
+
+
+def build_app(config: ArenaConfig, database_url: str | None = None) -> web.Application:
+    """The whole server for `config`; services start and stop with the app's cleanup contexts."""
+    app = web.Application(client_max_size=1024 * 1024)
+    app[CONFIG] = config
+    app[BUS] = Bus()
+    app[STARTED_AT] = time.monotonic()
+    sio = socketio.AsyncServer(async_mode="aiohttp", cors_allowed_origins=[], logger=False)
+    sio.attach(app)
+    app[SIO] = sio
+
+    app.cleanup_ctx.append(_store_context(database_url))
+
+    setup_health(app)
+    setup_scores(app)
+    setup_static(app)
+    return app
+
+
+def _store_context(database_url: str | None):
+    """Cleanup context of the score store (embedded PostgreSQL unless a URL is given)."""
+
+    async def store_context(app: web.Application) -> AsyncIterator[None]:
+        from arena.store import Store
+
+        config = app[CONFIG]
+        store = await Store.open(database_url, config.server.data_dir)
+        app[STORE] = store
+        _LOGGER.info("score store open (database %s)", await store.database_status())
+        yield
+        await store.close()
+
+    return store_context

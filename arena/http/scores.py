@@ -1,0 +1,90 @@
+"""REST API for scores: `/api/highscores` and `/api/statistics`, parameters validated at entry."""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+from datetime import datetime
+from typing import Any
+
+from aiohttp import web
+
+from arena.keys import STORE
+
+MAX_PLAYERS = 10
+MAX_LIMIT = 100
+
+
+class BadQuery(ValueError):
+    """A query parameter that does not validate; its text is the reason."""
+
+
+def _int_param(
+    request: web.Request, name: str, default: int | None, low: int, high: int
+) -> int | None:
+    """Read an integer query parameter in [low, high] or raise BadQuery."""
+    raw = request.query.get(name)
+    if raw is None or raw == "":
+        return default
+    try:
+        value = int(raw)
+    except ValueError:
+        raise BadQuery(f"{name}: {raw[:32]!r} is not an integer") from None
+    if not low <= value <= high:
+        raise BadQuery(f"{name}: {value} is outside {low}..{high}")
+    return value
+
+
+def _jsonable(row: Any) -> dict[str, Any]:
+    """A dataclass row as JSON-ready dict (datetimes as ISO 8601, UUIDs as strings)."""
+    out: dict[str, Any] = {}
+    for key, value in asdict(row).items():
+        if isinstance(value, datetime):
+            value = value.isoformat()
+        elif not isinstance(value, str | int | float | bool | list | type(None)):
+            value = str(value)
+        out[key] = value
+    return out
+
+
+def _bad(reason: str) -> web.Response:
+    return web.json_response({"error": reason}, status=400)
+
+
+async def high_scores(request: web.Request) -> web.Response:
+    """Top N scores for a player count: `?players=1&limit=10[&period=today|all]`."""
+    try:
+        players = _int_param(request, "players", 1, 1, MAX_PLAYERS)
+        limit = _int_param(request, "limit", 10, 1, MAX_LIMIT)
+    except BadQuery as err:
+        return _bad(str(err))
+    period = request.query.get("period", "all")
+    if period not in ("all", "today"):
+        return _bad(f"period: {period[:32]!r} is not 'all' or 'today'")
+    store = request.app[STORE]
+    try:
+        rows = await store.top_scores(players, limit, today=period == "today")
+    except OSError:
+        return web.json_response({"error": "database unavailable"}, status=503)
+    return web.json_response(
+        {"players": players, "period": period, "scores": [_jsonable(r) for r in rows]}
+    )
+
+
+async def statistics(request: web.Request) -> web.Response:
+    """Convention statistics: games played, average and highest round and score."""
+    try:
+        players = _int_param(request, "players", None, 1, MAX_PLAYERS)
+    except BadQuery as err:
+        return _bad(str(err))
+    store = request.app[STORE]
+    try:
+        stats = await store.statistics(players)
+    except OSError:
+        return web.json_response({"error": "database unavailable"}, status=503)
+    return web.json_response(_jsonable(stats))
+
+
+def setup_scores(app: web.Application) -> None:
+    """Register the score routes."""
+    app.router.add_get("/api/highscores", high_scores)
+    app.router.add_get("/api/statistics", statistics)

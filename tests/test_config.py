@@ -1,0 +1,199 @@
+"""arena.toml validation: the example loads; every error class names file, key path and reason."""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from arena.config import ConfigError, load_config
+
+REPO = Path(__file__).resolve().parent.parent
+
+ROBOT = """
+[[robots]]
+name = "{name}"
+marker_id = {marker_id}
+marker_size_m = 0.11
+marker_height_m = 0.10
+wheel_radius_m = 0.0275
+wheel_distance_m = 0.114
+"""
+
+
+def write(tmp_path: Path, text: str) -> Path:
+    """Write an arena.toml with `text` into tmp_path."""
+    path = tmp_path / "arena.toml"
+    path.write_text(textwrap.dedent(text), encoding="utf-8")
+    return path
+
+
+def error_of(tmp_path: Path, text: str) -> str:
+    """The ConfigError message for a config made of `text`."""
+    with pytest.raises(ConfigError) as info:
+        load_config(write(tmp_path, text))
+    return str(info.value)
+
+
+def test_example_config_loads_the_seed_arena() -> None:
+    config = load_config(REPO / "examples" / "arena.toml")
+    assert config.dictionary == "DICT_4X4_1000"
+    assert config.world.frame == "origin_marker" and config.world.origin_marker == 10
+    assert [c.name for c in config.cameras] == ["top"]
+    assert [r.name for r in config.robots] == ["ide1202", "ide1203"]
+    assert [r.agent_id for r in config.robots] == [1, 2]
+    assert config.robots[0].camera_offset_m.forward == pytest.approx(0.075)
+    assert config.cameras[0].calibration.is_file()
+
+
+def test_defaults_for_an_empty_file(tmp_path: Path) -> None:
+    config = load_config(write(tmp_path, ""))
+    assert config.server.port == 8080 and config.server.host == "127.0.0.1"
+    assert config.gateway.main_port == 18080
+    assert (config.gateway.pool_first, config.gateway.pool_last) == (18081, 18090)
+    assert config.robots == () and config.cameras == ()
+
+
+def test_corner_markers_frame(tmp_path: Path) -> None:
+    config = load_config(
+        write(
+            tmp_path,
+            """
+            [markers]
+            dictionary = "DICT_4X4_50"
+            [world]
+            frame = "corner_markers"
+            corner_markers = { bottom_left = 31, bottom_right = 32, top_left = 9, top_right = 20 }
+            corner_marker_size_m = 0.046
+            width_m = 0.889
+            height_m = 0.508
+            """,
+        )
+    )
+    assert config.world.floor_marker_ids() == (31, 32, 9, 20)
+    assert config.world.width_m == pytest.approx(0.889)
+
+
+def test_duplicate_marker_id_names_both_robots(tmp_path: Path) -> None:
+    text = ROBOT.format(name="ide1202", marker_id=4) + ROBOT.format(name="ide1203", marker_id=4)
+    assert error_of(tmp_path, text) == (
+        "arena.toml: robots[1].marker_id: 4 is already used by robots[0] (ide1202)"
+    )
+
+
+def test_duplicate_robot_name(tmp_path: Path) -> None:
+    text = ROBOT.format(name="a", marker_id=4) + ROBOT.format(name="a", marker_id=5)
+    assert (
+        error_of(tmp_path, text) == "arena.toml: robots[1].name: 'a' is already used by robots[0]"
+    )
+
+
+def test_robot_marker_clashing_with_floor_marker(tmp_path: Path) -> None:
+    message = error_of(tmp_path, ROBOT.format(name="a", marker_id=10))
+    assert (
+        message
+        == "arena.toml: robots[0].marker_id: 10 is already used by the world floor marker 10"
+    )
+
+
+def test_duplicate_corner_marker(tmp_path: Path) -> None:
+    message = error_of(
+        tmp_path,
+        """
+        [world]
+        frame = "corner_markers"
+        corner_markers = { bottom_left = 31, bottom_right = 31, top_left = 9, top_right = 20 }
+        corner_marker_size_m = 0.046
+        width_m = 0.889
+        height_m = 0.508
+        """,
+    )
+    assert message.startswith("arena.toml: world.corner_markers.bottom_right: 31 is already used")
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        (
+            "[markers]\ncolour = 1\n",
+            "arena.toml: markers.colour: unknown key (allowed: dictionary)",
+        ),
+        ("bogus = 1\n", "arena.toml: bogus: unknown key"),
+        ("[server]\nport = '8080'\n", "arena.toml: server.port: must be an integer, not a string"),
+        ("[server]\nport = true\n", "arena.toml: server.port: must be an integer, not a boolean"),
+        ("[world]\norigin_marker_size_m = 'big'\n", "must be a number, not a string"),
+        ("markers = 3\n", "arena.toml: markers: must be a table, not an integer"),
+        ("robots = 3\n", "arena.toml: robots: must be an array of tables ([[robots]])"),
+        ("[markers]\ndictionary = 'DICT_9X9'\n", "markers.dictionary: 'DICT_9X9' is not one of"),
+        (
+            "[world]\norigin_marker = 1000\n",
+            "arena.toml: world.origin_marker: 1000 is outside 0..999",
+        ),
+        (
+            "[markers]\ndictionary = 'ARENA_3X3_32'\n[world]\norigin_marker = 32\n",
+            "arena.toml: world.origin_marker: 32 is outside 0..31",
+        ),
+        ("[world]\norigin_marker_size_m = 0\n", "world.origin_marker_size_m: 0 must be positive"),
+        ("[world]\norigin_marker_size_m = -0.1\n", "-0.1 must be positive"),
+        ("[world]\norigin_marker_size_m = nan\n", "nan is not a finite number"),
+        ("[world]\nframe = 'corner_markers'\n", "arena.toml: world.corner_markers: is required"),
+        ("[gateway]\nmain_port = 80\n", "arena.toml: gateway.main_port: 80 is outside 1024..65535"),
+        (
+            "[gateway]\npool_ports = [18070, 18085]\n",
+            "arena.toml: gateway.pool_ports: 18070-18085 overlaps main_port 18080",
+        ),
+        ("[gateway]\npool_ports = [1000, 1010]\n", "must be an ascending range within 1024-65535"),
+        (
+            "[gateway]\npool_ports = [18090, 18081]\n",
+            "must be an ascending range within 1024-65535",
+        ),
+        (
+            "[gateway]\npool_ports = [18081, 70000]\n",
+            "must be an ascending range within 1024-65535",
+        ),
+        ("[gateway]\npool_ports = 18081\n", "must be [first, last], two integer ports"),
+        ("[server]\nlog_level = 'LOUD'\n", "server.log_level: 'LOUD' is not one of"),
+        ("[[robots]]\nname = 'a'\n", "arena.toml: robots[0].marker_id: is required"),
+        (
+            ROBOT.format(name="a", marker_id=4) + "udp_pose = 'nowhere'\n",
+            "arena.toml: robots[0].udp_pose: 'nowhere' is not host:port",
+        ),
+        (
+            ROBOT.format(name="a", marker_id=4).replace("0.0275", "0"),
+            "arena.toml: robots[0].wheel_radius_m: 0 must be positive",
+        ),
+        ("[[cameras]]\nname = 'top'\n", "arena.toml: cameras[0].source: is required"),
+    ],
+)
+def test_error_classes(tmp_path: Path, text: str, expected: str) -> None:
+    assert expected in error_of(tmp_path, text)
+
+
+def test_missing_calibration_file(tmp_path: Path) -> None:
+    message = error_of(
+        tmp_path, "[[cameras]]\nname = 'top'\nsource = '0'\ncalibration = 'calib/none.yaml'\n"
+    )
+    assert message == (
+        f"arena.toml: cameras[0].calibration: calibration file {tmp_path}/calib/none.yaml"
+        " does not exist"
+    )
+
+
+def test_unreadable_calibration_file(tmp_path: Path) -> None:
+    (tmp_path / "bad.yaml").write_text("just some text\n")
+    message = error_of(
+        tmp_path, "[[cameras]]\nname = 'top'\nsource = '0'\ncalibration = 'bad.yaml'\n"
+    )
+    assert message.endswith("bad.yaml is not OpenCV FileStorage YAML"), message
+    (tmp_path / "bad.npz").write_bytes(b"not a zip")
+    message = error_of(
+        tmp_path, "[[cameras]]\nname = 'top'\nsource = '0'\ncalibration = 'bad.npz'\n"
+    )
+    assert "bad.npz is not a readable .npz archive" in message
+
+
+def test_not_toml_and_missing_file(tmp_path: Path) -> None:
+    assert error_of(tmp_path, "[server\n").startswith(f"{tmp_path}/arena.toml: not valid TOML:")
+    with pytest.raises(ConfigError, match="file not found"):
+        load_config(tmp_path / "absent.toml")

@@ -8,8 +8,9 @@ APT_UPDATED := /tmp/.arena-apt-updated
 
 .PHONY: demo test setup python-deps web-deps postgres chromium poppler lint format clean
 
+# Until the simulated demo lands, the demo serves a local arena (no robots, no LAN cameras).
 demo: setup postgres
-	$(BIN)/arena demo
+	$(BIN)/arena serve --config examples/local.toml
 
 test: setup postgres chromium poppler
 	$(BIN)/python -m pytest

@@ -9,8 +9,9 @@ from collections.abc import AsyncIterator
 import socketio
 from aiohttp import web
 
-from arena.bus import Bus
+from arena.bus import CAMERA_POSES, POSES, Bus
 from arena.config import ArenaConfig
+from arena.hub.broadcaster import Broadcaster
 from arena.http.health import setup_health
 from arena.http.scores import setup_scores
 from arena.http.static import setup_static
@@ -30,11 +31,28 @@ def build_app(config: ArenaConfig, database_url: str | None = None) -> web.Appli
     app[SIO] = sio
 
     app.cleanup_ctx.append(_store_context(database_url))
+    app.cleanup_ctx.append(_broadcaster_context)
+    app.on_shutdown.append(_disconnect_browsers)
 
     setup_health(app)
     setup_scores(app)
     setup_static(app)
     return app
+
+
+async def _disconnect_browsers(app: web.Application) -> None:
+    """Close every Socket.IO connection first, so shutdown never waits on an open websocket."""
+    await app[SIO].shutdown()
+
+
+async def _broadcaster_context(app: web.Application) -> AsyncIterator[None]:
+    """The one broadcaster of bus state to browsers (Socket.IO `/state`)."""
+    broadcaster = Broadcaster(app[BUS], app[SIO])
+    for topic in (POSES, CAMERA_POSES):
+        broadcaster.add_topic(topic)
+    await broadcaster.start()
+    yield
+    await broadcaster.stop()
 
 
 def _store_context(database_url: str | None):

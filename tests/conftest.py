@@ -23,3 +23,6 @@ def test_data() -> Path:
             pytest.fail(reason)
         pytest.skip(reason)
     return folder
+
+
+pytest_plugins = ["tests.browser"]

@@ -1,0 +1,111 @@
+"""The one broadcaster: bus topics -> Socket.IO `/state`, a full snapshot on connect, then diffs."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import dataclasses
+import enum
+import logging
+import math
+from collections.abc import Callable, Hashable
+from typing import Any
+
+import socketio
+
+from arena.bus import Bus, Topic, Unsubscribe
+
+_LOGGER = logging.getLogger(__name__)
+
+NAMESPACE = "/state"
+
+
+def to_jsonable(value: Any) -> Any:
+    """A value object as plain JSON data: dataclasses to dicts, enums to values, NaN to None."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: to_jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, enum.Enum):
+        return value.value
+    if isinstance(value, float):
+        return round(value, 6) if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {str(k): to_jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [to_jsonable(v) for v in value]
+    if value is None or isinstance(value, str | int | bool):
+        return value
+    return str(value)
+
+
+class Broadcaster:
+    """Coalesces bus updates per key and emits them at most `rate_hz` times a second."""
+
+    def __init__(self, bus: Bus, sio: socketio.AsyncServer, rate_hz: float = 30.0) -> None:
+        """Bind to a bus and a Socket.IO server; call `add_topic` then `start`."""
+        self._bus = bus
+        self._sio = sio
+        self._period = 1.0 / rate_hz
+        self._topics: dict[str, Topic[Any]] = {}
+        self._pending: dict[str, dict[Hashable, Any]] = {}
+        self._unsubscribes: list[Unsubscribe] = []
+        self._wake = asyncio.Event()
+        self._task: asyncio.Task[None] | None = None
+        self.emitted = 0
+        sio.on("connect", self._on_connect, namespace=NAMESPACE)
+
+    def add_topic(self, topic: Topic[Any]) -> None:
+        """Broadcast `topic` under its name."""
+        self._topics[topic.name] = topic
+        self._unsubscribes.append(self._bus.subscribe(topic, self._collector(topic)))
+
+    def _collector(self, topic: Topic[Any]) -> Callable[[Any], None]:
+        pending = self._pending.setdefault(topic.name, {})
+
+        def collect(value: Any) -> None:
+            pending[topic.key(value)] = value
+            self._wake.set()
+
+        return collect
+
+    def snapshot(self) -> dict[str, list[Any]]:
+        """Everything known now, per topic: what a newly connected browser receives first."""
+        return {
+            name: [to_jsonable(v) for v in self._bus.latest(topic).values()]
+            for name, topic in self._topics.items()
+        }
+
+    async def _on_connect(self, sid: str, environ: dict, auth: Any = None) -> None:
+        await self._sio.emit("snapshot", self.snapshot(), to=sid, namespace=NAMESPACE)
+
+    async def start(self) -> None:
+        """Start the emitting task."""
+        self._task = asyncio.create_task(self._run(), name="state-broadcaster")
+
+    async def stop(self) -> None:
+        """Unsubscribe from the bus and stop the emitting task."""
+        for unsubscribe in self._unsubscribes:
+            unsubscribe()
+        self._unsubscribes.clear()
+        if self._task is not None:
+            self._task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._task
+            self._task = None
+
+    async def _run(self) -> None:
+        while True:
+            await self._wake.wait()
+            self._wake.clear()
+            diff = {}
+            for name, pending in self._pending.items():
+                if pending:
+                    diff[name] = [to_jsonable(v) for v in pending.values()]
+                    pending.clear()
+            if diff:
+                try:
+                    await self._sio.emit("diff", diff, namespace=NAMESPACE)
+                    self.emitted += 1
+                except Exception:
+                    _LOGGER.exception("emitting a state diff failed")
+            # A fixed pace: many bus updates in one period become one message per key.
+            await asyncio.sleep(self._period)

@@ -11,10 +11,10 @@ from aiohttp import web
 
 from arena.bus import CAMERA_POSES, POSES, Bus
 from arena.config import ArenaConfig
-from arena.hub.broadcaster import Broadcaster
 from arena.http.health import setup_health
 from arena.http.scores import setup_scores
 from arena.http.static import setup_static
+from arena.hub.broadcaster import Broadcaster
 from arena.keys import BUS, CONFIG, SIO, STARTED_AT, STORE
 
 _LOGGER = logging.getLogger(__name__)

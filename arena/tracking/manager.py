@@ -1,0 +1,154 @@
+"""The per-robot track manager: one EKF per configured robot, poses out through a callback."""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from arena.config import ArenaConfig, RobotConfig
+from arena.model.ekf import EkfParams, RobotEkf, Verdict
+from arena.model.types import CameraPose, OdometrySample, PoseSource, RobotPose
+
+_LOGGER = logging.getLogger(__name__)
+
+# A marker not seen for this long counts as unseen: odometry-only poses are published then.
+# Three frames at 30 fps; short enough that a hidden robot keeps moving on the map.
+UNSEEN_AFTER_S = 0.1
+# pose_at() asks about one frame: only a camera pose of exactly that capture time counts.
+_SAME_FRAME_S = 1e-6
+
+
+@dataclass(slots=True)
+class TrackerStats:
+    """Counters of what the tracker did with its inputs (for the operator console)."""
+
+    camera_poses: int = 0
+    odometry_samples: int = 0
+    unknown_robot: int = 0
+    verdicts: dict[str, int] = field(default_factory=dict)
+    stale_events: int = 0
+
+
+@dataclass(slots=True)
+class _Track:
+    """One robot's filter plus its bookkeeping."""
+
+    robot: RobotConfig
+    ekf: RobotEkf
+    last_input_t: float = -math.inf
+    stale: bool = False
+    last_pose: RobotPose | None = None
+
+
+class Tracker:
+    """Feeds camera poses and odometry into per-robot EKFs and reports each new pose."""
+
+    def __init__(
+        self,
+        config: ArenaConfig,
+        on_pose: Callable[[RobotPose], None],
+        params: EkfParams | None = None,
+    ) -> None:
+        """Create one track per robot of `config`; `on_pose` receives every published pose."""
+        self._on_pose = on_pose
+        self._stale_after = config.tracking.stale_after_s
+        params = params or EkfParams(gate_sigma=config.tracking.gate_sigma)
+        self._tracks = {
+            r.name: _Track(r, RobotEkf(params, r.wheel_radius_m, r.wheel_distance_m))
+            for r in config.robots
+        }
+        self.stats = TrackerStats()
+
+    def add_camera_pose(self, measured: CameraPose) -> None:
+        """Correct the robot's track with a camera pose; publish the corrected pose."""
+        self.stats.camera_poses += 1
+        track = self._input(measured.robot, measured.t)
+        if track is None:
+            return
+        verdict = track.ekf.add_camera(measured.t, measured.pose)
+        self._count(verdict)
+        if verdict in (Verdict.ACCEPTED, Verdict.INITIALISED, Verdict.REACQUIRED):
+            self._publish(track, track.ekf.state.t, UNSEEN_AFTER_S)
+
+    def add_odometry(self, sample: OdometrySample) -> None:
+        """Predict the robot's track with wheel speeds; publish while its marker is unseen."""
+        self.stats.odometry_samples += 1
+        track = self._input(sample.robot, sample.t)
+        if track is None:
+            return
+        verdict = track.ekf.add_odometry(sample.t, sample.omega_left, sample.omega_right)
+        self._count(verdict)
+        if verdict is Verdict.ACCEPTED and sample.t - track.ekf.last_camera_t > UNSEEN_AFTER_S:
+            self._publish(track, sample.t, UNSEEN_AFTER_S)
+
+    def tick(self, now: float) -> None:
+        """Mark tracks without any input for `stale_after_s` as stale (published once)."""
+        for track in self._tracks.values():
+            if track.stale or now - track.last_input_t <= self._stale_after:
+                continue
+            track.stale = True
+            self.stats.stale_events += 1
+            if track.last_pose is not None:
+                last = track.last_pose
+                stale = RobotPose(last.robot, last.marker_id, last.pose, now, last.source, True)
+                track.last_pose = stale
+                self._emit(stale)
+
+    def pose_at(self, robot: str, t: float) -> RobotPose | None:
+        """The pose of `robot` at frame time t, or None when nothing is known about it then.
+
+        `camera`/`fused` when a camera pose of exactly that time was accepted, `odometry` when
+        only the wheels moved the estimate, None when unseen without odometry, unknown or stale.
+        """
+        track = self._tracks.get(robot)
+        if track is None or track.stale:
+            return None
+        return self._pose(track, t, _SAME_FRAME_S)
+
+    def robots(self) -> tuple[str, ...]:
+        """Names of the tracked robots, in config order."""
+        return tuple(self._tracks)
+
+    def _input(self, robot: str, t: float) -> _Track | None:
+        track = self._tracks.get(robot)
+        if track is None:
+            self.stats.unknown_robot += 1
+            return None
+        if track.stale:
+            # After a silence this long the old belief is worthless: start over.
+            track.ekf.reset()
+            track.stale = False
+        track.last_input_t = max(track.last_input_t, t)
+        return track
+
+    def _pose(self, track: _Track, t: float, seen_within: float) -> RobotPose | None:
+        ekf = track.ekf
+        estimate = ekf.estimate(t)
+        if estimate is None:
+            return None
+        odometry_live = t - ekf.last_odometry_t <= self._stale_after
+        if t - ekf.last_camera_t <= seen_within:
+            source = PoseSource.FUSED if odometry_live else PoseSource.CAMERA
+        elif odometry_live:
+            source = PoseSource.ODOMETRY
+        else:
+            return None
+        return RobotPose(track.robot.name, track.robot.marker_id, estimate.pose, t, source)
+
+    def _publish(self, track: _Track, t: float, seen_within: float) -> None:
+        pose = self._pose(track, t, seen_within)
+        if pose is not None:
+            track.last_pose = pose
+            self._emit(pose)
+
+    def _emit(self, pose: RobotPose) -> None:
+        try:
+            self._on_pose(pose)
+        except Exception:
+            # A broken subscriber must not break tracking of the next frame.
+            _LOGGER.exception("pose callback failed for %s", pose.robot)
+
+    def _count(self, verdict: Verdict) -> None:
+        self.stats.verdicts[verdict.value] = self.stats.verdicts.get(verdict.value, 0) + 1

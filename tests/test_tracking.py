@@ -1,0 +1,97 @@
+"""The track manager: pose sources, staleness, unknown robots and a broken subscriber."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from arena.config import ArenaConfig, parse_config
+from arena.model.kinematics import move, wheel_speeds
+from arena.model.types import CameraPose, OdometrySample, Pose2D, PoseSource, RobotPose
+from arena.tracking import Tracker
+
+R, L = 0.0275, 0.114
+
+
+def _config(stale_after_s: float = 1.0) -> ArenaConfig:
+    robot = {
+        "marker_size_m": 0.11,
+        "marker_height_m": 0.1,
+        "wheel_radius_m": R,
+        "wheel_distance_m": L,
+    }
+    data = {
+        "robots": [{"name": "a", "marker_id": 4, **robot}, {"name": "b", "marker_id": 5, **robot}],
+        "tracking": {"stale_after_s": stale_after_s},
+    }
+    return parse_config(data, Path("arena.toml"))
+
+
+def _camera(robot: str, t: float, pose: Pose2D) -> CameraPose:
+    return CameraPose(robot, 4, pose, t, round(t * 30), "top")
+
+
+def test_camera_only_robot_is_camera_and_odometry_makes_it_fused() -> None:
+    poses: list[RobotPose] = []
+    tracker = Tracker(_config(), poses.append)
+    tracker.add_camera_pose(_camera("a", 0.0, Pose2D(0.1, 0.2, 0.3)))
+    assert [p.source for p in poses] == [PoseSource.CAMERA]
+    assert poses[0].marker_id == 4
+    tracker.add_odometry(OdometrySample("a", 0.01, 1.0, 1.0))
+    tracker.add_camera_pose(_camera("a", 1 / 30, Pose2D(0.1, 0.2, 0.3)))
+    assert poses[-1].source is PoseSource.FUSED
+    assert tracker.pose_at("a", 1 / 30).source is PoseSource.FUSED
+    assert tracker.pose_at("b", 1 / 30) is None
+
+
+def test_hidden_marker_with_odometry_publishes_odometry_poses_that_follow_the_robot() -> None:
+    poses: list[RobotPose] = []
+    tracker = Tracker(_config(), poses.append)
+    wl, wr = wheel_speeds(0.2, 0.0, R, L)
+    tracker.add_camera_pose(_camera("a", 0.0, Pose2D(0.0, 0.0, 0.0)))
+    for i in range(1, 11):  # seen for 1/3 s, driving +x at 0.2 m/s
+        tracker.add_odometry(OdometrySample("a", i / 30 - 0.01, wl, wr))
+        tracker.add_camera_pose(_camera("a", i / 30, move(Pose2D(0, 0, 0), 0.2, 0, i / 30)))
+    poses.clear()
+    for i in range(1, 21):  # then hidden for one second
+        tracker.add_odometry(OdometrySample("a", 1 / 3 + i / 20, wl, wr))
+    assert len(poses) >= 18
+    assert {p.source for p in poses} == {PoseSource.ODOMETRY}
+    assert poses[-1].pose.x == pytest.approx(0.2 * (1 / 3 + 1), abs=3e-3)
+    assert tracker.pose_at("a", poses[-1].t).source is PoseSource.ODOMETRY
+
+
+def test_silent_track_goes_stale_once_and_restarts_on_new_input() -> None:
+    poses: list[RobotPose] = []
+    tracker = Tracker(_config(stale_after_s=0.5), poses.append)
+    tracker.add_camera_pose(_camera("a", 0.0, Pose2D(1.0, 1.0, 0.0)))
+    tracker.tick(0.4)
+    assert not any(p.stale for p in poses)
+    tracker.tick(0.6)
+    tracker.tick(0.7)
+    stale = [p for p in poses if p.stale]
+    assert len(stale) == 1
+    assert stale[0].pose == Pose2D(1.0, 1.0, 0.0)
+    assert tracker.pose_at("a", 0.7) is None
+    # A pose far away is not gated against the forgotten belief: the track starts over there.
+    tracker.add_camera_pose(_camera("a", 5.0, Pose2D(-1.0, 0.5, 2.0)))
+    assert poses[-1].pose == Pose2D(-1.0, 0.5, 2.0)
+    assert not poses[-1].stale
+
+
+def test_unknown_robots_are_counted_and_a_failing_callback_does_not_break_tracking() -> None:
+    calls: list[RobotPose] = []
+
+    def broken(pose: RobotPose) -> None:
+        calls.append(pose)
+        raise RuntimeError("subscriber bug")
+
+    tracker = Tracker(_config(), broken)
+    tracker.add_camera_pose(_camera("ghost", 0.0, Pose2D(0, 0, 0)))
+    tracker.add_odometry(OdometrySample("ghost", 0.0, 1.0, 1.0))
+    assert tracker.stats.unknown_robot == 2
+    tracker.add_camera_pose(_camera("a", 0.0, Pose2D(0, 0, 0)))
+    tracker.add_camera_pose(_camera("a", 0.033, Pose2D(0, 0, 0)))
+    assert len(calls) == 2
+    assert tracker.robots() == ("a", "b")

@@ -1,0 +1,355 @@
+"""The robot gateway: main-port handshake, pool-port sessions and the live links of all robots."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import hmac
+import logging
+import secrets
+import time
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from arena.config import ArenaConfig
+from arena.model.types import OdometrySample
+from arena.robots.link import RobotLink, RobotRecord
+from arena.robots.ports import PortPool
+from arena.robots.protocol import (
+    MAX_LINE_BYTES,
+    Hello,
+    LineFramer,
+    ProtocolError,
+    encode,
+    error_line,
+    parse_line,
+)
+from arena.robots.state import LinkState
+
+_LOGGER = logging.getLogger(__name__)
+
+MAX_HANDSHAKES = 64  # concurrent unfinished handshakes; more are closed at once (connect floods)
+MAX_LOGGED_PEERS = 1024
+SHUTDOWN_FLUSH_S = 0.5
+
+
+class HandshakeError(Exception):
+    """A handshake that failed; `kind` is the counter name, the message goes to the peer."""
+
+    def __init__(self, kind: str, reason: str) -> None:
+        """Create the error for counter `kind` with `reason` for the peer."""
+        super().__init__(reason)
+        self.kind = kind
+
+
+@dataclass(frozen=True)
+class Session:
+    """A port handed out on the main port and not yet claimed on it."""
+
+    session_id: str
+    robot: str
+    port: int
+    expiry: asyncio.TimerHandle
+
+
+class RobotGateway:
+    """Owns the main port, the port pool, the sessions and one RobotRecord per configured robot."""
+
+    def __init__(
+        self,
+        config: ArenaConfig,
+        on_odometry: Callable[[OdometrySample], None],
+        on_link_state: Callable[[LinkState], None],
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        """Prepare (not yet listen) the gateway of `config`'s robots."""
+        self._config = config.gateway
+        self._on_odometry = on_odometry
+        self._on_link_state = on_link_state
+        self._clock = clock
+        self._records = {r.name: RobotRecord(r) for r in config.robots}
+        self.pool = PortPool(range(self._config.pool_first, self._config.pool_last + 1))
+        self._sessions: dict[str, Session] = {}
+        self._servers: list[asyncio.Server] = []
+        self._handshakes = 0
+        self._logged: set[tuple[str, str]] = set()
+        self.faults: Counter[str] = Counter()
+        self.running = False
+
+    # ----- lifecycle ------------------------------------------------------------------------
+
+    async def start(self) -> None:
+        """Listen on the main port and every pool port (a pool port that is taken is skipped)."""
+        host = self._config.host
+        self._servers.append(
+            await asyncio.start_server(self._serve_main, host, self._config.main_port)
+        )
+        for port in self.pool.ports:
+            try:
+                server = await asyncio.start_server(self._pool_handler(port), host, port)
+            except OSError as err:
+                _LOGGER.warning("pool port %d unavailable, left out: %s", port, err)
+                self.pool.remove(port)
+                continue
+            self._servers.append(server)
+        self.running = True
+        _LOGGER.info(
+            "robot gateway on %s:%d, %d pool ports", host, self._config.main_port, self.pool.size
+        )
+
+    async def stop(self) -> None:
+        """Send `stop` to every robot, let it reach them, then close every socket."""
+        self.running = False
+        links = [r.link for r in self._records.values() if r.link is not None]
+        for link in links:
+            link.send({"type": "stop"})
+        await asyncio.gather(*(link.flush(SHUTDOWN_FLUSH_S) for link in links))
+        for server in self._servers:
+            server.close()
+        for link in links:
+            link.close("server shutdown")
+        for session in list(self._sessions.values()):
+            self._drop_session(session)
+        for server in self._servers:
+            with contextlib.suppress(TimeoutError):
+                async with asyncio.timeout(1.0):
+                    await server.wait_closed()
+        self._servers.clear()
+
+    # ----- commands -------------------------------------------------------------------------
+
+    def drive(self, robot: str, left: float, right: float, ttl_s: float = 0.3) -> bool:
+        """Send wheel speeds (rad/s, clamped to the robot's maximum); False if not connected."""
+        record = self._record(robot)
+        message = record.drive_message(left, right, ttl_s, self._clock())
+        return record.link.send(message) if record.link is not None else False
+
+    def stop_robot(self, robot: str) -> bool:
+        """Tell one robot to stop now; False if it is not connected."""
+        record = self._record(robot)
+        record.drive = None
+        return record.link.send({"type": "stop"}) if record.link is not None else False
+
+    def stop_all(self) -> int:
+        """Operator emergency stop: `stop` to every connected robot; returns how many got it."""
+        return sum(self.stop_robot(name) for name in self._records)
+
+    def pen(self, robot: str, down: bool) -> bool:
+        """Lower or lift a drawing robot's pen (remembered for when it rejoins)."""
+        record = self._record(robot)
+        record.pen_down = bool(down)
+        link = record.link
+        return link.send({"type": "pen", "down": record.pen_down}) if link is not None else False
+
+    @property
+    def links(self) -> dict[str, LinkState]:
+        """A snapshot of every configured robot's link state."""
+        return {name: record.state() for name, record in self._records.items()}
+
+    def _record(self, robot: str) -> RobotRecord:
+        record = self._records.get(robot)
+        if record is None:
+            raise KeyError(f"unknown robot {robot!r}")
+        return record
+
+    # ----- main port ------------------------------------------------------------------------
+
+    async def _serve_main(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        """Handshake step 1-2: hello with name and token -> assign a port and a session."""
+        peer = _peer(writer)
+        if not self._begin_handshake(writer, peer):
+            return
+        try:
+            hello = await self._read_hello(reader)
+            record = self._check_robot(hello)
+            answer = self._assign(record)
+            writer.write(encode(answer))
+        except HandshakeError as err:
+            self._fault(peer, err.kind, str(err))
+            writer.write(error_line(str(err)))
+        except (ConnectionError, OSError) as err:
+            self._fault(peer, "connection_error", str(err))
+        finally:
+            await self._end_handshake(writer)
+
+    def _check_robot(self, hello: Hello) -> RobotRecord:
+        record = self._records.get(hello.robot)
+        if record is None:
+            raise HandshakeError("unknown_robot", f"unknown robot {hello.robot!r}")
+        expected = record.config.token
+        if expected is not None and not hmac.compare_digest(
+            (hello.token or "").encode(), expected.encode()
+        ):
+            raise HandshakeError("bad_token", f"bad token for robot {hello.robot!r}")
+        link = record.link
+        if link is not None and link.alive(self._clock()):
+            raise HandshakeError("already_connected", f"robot {hello.robot!r} is still connected")
+        return record
+
+    def _assign(self, record: RobotRecord) -> dict:
+        if record.link is not None:  # dead but not yet noticed: the new connection replaces it
+            record.link.close("replaced by a new connection")
+        for session in [s for s in self._sessions.values() if s.robot == record.name]:
+            self._drop_session(session)
+        port = self.pool.acquire()
+        if port is None:
+            raise HandshakeError("pool_full", "no free robot port, try again later")
+        session_id = secrets.token_hex(8)
+        expiry = asyncio.get_running_loop().call_later(
+            self._config.handshake_timeout_s, self._expire_session, session_id
+        )
+        self._sessions[session_id] = Session(session_id, record.name, port, expiry)
+        return {"type": "assign", "port": port, "session": session_id}
+
+    def _expire_session(self, session_id: str) -> None:
+        session = self._sessions.get(session_id)
+        if session is not None:
+            _LOGGER.info("session of %s on port %d expired", session.robot, session.port)
+            self._drop_session(session)
+
+    def _drop_session(self, session: Session) -> None:
+        session.expiry.cancel()
+        if self._sessions.pop(session.session_id, None) is not None:
+            self.pool.release(session.port)
+
+    # ----- pool ports -----------------------------------------------------------------------
+
+    def _pool_handler(self, port: int) -> Callable:
+        async def serve(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+            await self._serve_pool(port, reader, writer)
+
+        return serve
+
+    async def _serve_pool(
+        self, port: int, reader: asyncio.StreamReader, writer: asyncio.StreamWriter
+    ) -> None:
+        """Handshake step 3: hello with the session -> welcome, then serve the link."""
+        peer = _peer(writer)
+        if not self._begin_handshake(writer, peer):
+            return
+        try:
+            hello = await self._read_hello(reader)
+            session = self._sessions.get(hello.session or "")
+            if session is None or session.port != port or session.robot != hello.robot:
+                raise HandshakeError("no_session", f"no session for {hello.robot!r} on port {port}")
+        except HandshakeError as err:
+            self._fault(peer, err.kind, str(err))
+            writer.write(error_line(str(err)))
+            await self._end_handshake(writer)
+            return
+        except (ConnectionError, OSError) as err:
+            self._fault(peer, "connection_error", str(err))
+            await self._end_handshake(writer)
+            return
+        # The session's port now belongs to the link, which releases it when it closes.
+        session.expiry.cancel()
+        del self._sessions[session.session_id]
+        self._handshakes -= 1
+        record = self._records[session.robot]
+        if record.link is not None:
+            record.link.close("replaced by a new connection")
+        link = RobotLink(
+            record,
+            reader,
+            writer,
+            port,
+            heartbeat_s=self._config.heartbeat_s,
+            link_timeout_s=self._config.link_timeout_s,
+            clock=self._clock,
+            on_odometry=self._on_odometry,
+            on_state=self._publish,
+            on_closed=self._link_closed,
+            on_fault=lambda kind, reason: self._fault(peer, kind, reason, record),
+        )
+        record.link = link
+        record.connects += 1
+        link.send({"type": "welcome", "heartbeat_s": self._config.heartbeat_s})
+        self._resend_state(record)
+        self._publish(record)
+        await link.run()
+
+    def _resend_state(self, record: RobotRecord) -> None:
+        """A rejoining robot gets its pen state and its still-running drive command back."""
+        link = record.link
+        assert link is not None
+        if record.pen_down is not None:
+            link.send({"type": "pen", "down": record.pen_down})
+        command = record.drive
+        remaining = command.until - self._clock() if command is not None else 0.0
+        if command is not None and remaining > 0.05:
+            link.send(record.drive_message(command.left, command.right, remaining, self._clock()))
+
+    def _link_closed(self, link: RobotLink) -> None:
+        record = link.record
+        if record.link is link:
+            record.link = None
+        self.pool.release(link.port)
+        self._publish(record)
+
+    def _publish(self, record: RobotRecord) -> None:
+        try:
+            self._on_link_state(record.state())
+        except Exception:
+            _LOGGER.exception("link state callback failed")
+
+    # ----- shared handshake plumbing --------------------------------------------------------
+
+    def _begin_handshake(self, writer: asyncio.StreamWriter, peer: str) -> bool:
+        if self._handshakes >= MAX_HANDSHAKES or not self.running:
+            self._fault(peer, "busy", "too many unfinished handshakes")
+            writer.close()
+            return False
+        self._handshakes += 1
+        return True
+
+    async def _end_handshake(self, writer: asyncio.StreamWriter) -> None:
+        self._handshakes -= 1
+        with contextlib.suppress(TimeoutError, ConnectionError, OSError):
+            async with asyncio.timeout(self._config.handshake_timeout_s):
+                await writer.drain()
+        writer.close()
+
+    async def _read_hello(self, reader: asyncio.StreamReader) -> Hello:
+        """The first line of a connection, within the handshake timeout, as a Hello."""
+        framer = LineFramer(MAX_LINE_BYTES)
+        try:
+            async with asyncio.timeout(self._config.handshake_timeout_s):
+                while True:
+                    data = await reader.read(65536)
+                    if not data:
+                        raise HandshakeError("closed_early", "connection closed before hello")
+                    lines = framer.feed(data)
+                    if lines:
+                        break
+        except TimeoutError:
+            raise HandshakeError("handshake_timeout", "no hello within the timeout") from None
+        first = lines[0]
+        if first is LineFramer.OVERLONG:
+            raise HandshakeError("overlong", f"line longer than {MAX_LINE_BYTES} bytes")
+        assert isinstance(first, bytes)
+        try:
+            message = parse_line(first)
+        except ProtocolError as err:
+            raise HandshakeError("bad_line", str(err)) from None
+        if not isinstance(message, Hello):
+            raise HandshakeError("bad_line", "the first message must be hello")
+        return message
+
+    def _fault(self, peer: str, kind: str, reason: str, record: RobotRecord | None = None) -> None:
+        """Count a fault; log it once per peer and kind so a flood cannot flood the log."""
+        self.faults[kind] += 1
+        key = (peer, kind)
+        if key in self._logged:
+            _LOGGER.debug("robot peer %s: %s: %s", peer, kind, reason)
+            return
+        if len(self._logged) >= MAX_LOGGED_PEERS:
+            self._logged.clear()
+        self._logged.add(key)
+        who = f" ({record.name})" if record is not None else ""
+        _LOGGER.warning("robot peer %s%s: %s: %s", peer, who, kind, reason)
+
+
+def _peer(writer: asyncio.StreamWriter) -> str:
+    info = writer.get_extra_info("peername")
+    return str(info[0]) if isinstance(info, tuple) and info else "?"

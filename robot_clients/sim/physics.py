@@ -1,0 +1,73 @@
+"""Pure differential-drive kinematics with encoder noise and wheel slip for the simulated robot."""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass
+
+from arena.model.types import Pose2D, wrap_angle
+
+
+@dataclass(frozen=True)
+class DriveModel:
+    """Geometry and imperfections of a simulated two-wheeled robot."""
+
+    wheel_radius_m: float = 0.0275
+    wheel_distance_m: float = 0.114
+    encoder_noise: float = 0.02  # std of the reported wheel speed, as a fraction of it
+    slip: float = 0.03  # mean fraction of wheel travel lost on the floor
+    max_wheel_speed_rad_s: float = 20.0
+
+
+@dataclass(frozen=True)
+class WheelReading:
+    """What the encoders report for one step (rad/s)."""
+
+    omega_left: float
+    omega_right: float
+
+
+def step(
+    pose: Pose2D,
+    omega_left: float,
+    omega_right: float,
+    dt: float,
+    model: DriveModel,
+    rng: random.Random,
+) -> tuple[Pose2D, WheelReading]:
+    """Advance the true pose by `dt` s of wheel speeds; return it with the noisy encoder reading.
+
+    The encoders measure the wheels, not the floor: slip moves the robot less than the wheels
+    turn, so odometry integrated from the readings drifts from the true pose, as on a real robot.
+    """
+    top = model.max_wheel_speed_rad_s
+    omega_left = max(-top, min(top, omega_left))
+    omega_right = max(-top, min(top, omega_right))
+    slip_left = _slip(model.slip, rng)
+    slip_right = _slip(model.slip, rng)
+    v_left = omega_left * model.wheel_radius_m * (1.0 - slip_left)
+    v_right = omega_right * model.wheel_radius_m * (1.0 - slip_right)
+    v = (v_left + v_right) / 2.0
+    w = (v_right - v_left) / model.wheel_distance_m
+    if abs(w) < 1e-9:
+        x = pose.x + v * dt * math.cos(pose.yaw)
+        y = pose.y + v * dt * math.sin(pose.yaw)
+    else:
+        # Exact arc integration: no drift from the integrator itself.
+        radius = v / w
+        yaw_next = pose.yaw + w * dt
+        x = pose.x + radius * (math.sin(yaw_next) - math.sin(pose.yaw))
+        y = pose.y - radius * (math.cos(yaw_next) - math.cos(pose.yaw))
+    new_pose = Pose2D(x, y, wrap_angle(pose.yaw + w * dt))
+    reading = WheelReading(
+        omega_left=omega_left * (1.0 + rng.gauss(0.0, model.encoder_noise)),
+        omega_right=omega_right * (1.0 + rng.gauss(0.0, model.encoder_noise)),
+    )
+    return new_pose, reading
+
+
+def _slip(mean: float, rng: random.Random) -> float:
+    if mean <= 0.0:
+        return 0.0
+    return min(0.9, max(0.0, rng.gauss(mean, mean / 2.0)))

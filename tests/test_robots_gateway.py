@@ -1,0 +1,142 @@
+"""Gateway behaviour over real loopback sockets: handshake, drive, odometry, link state, rejoin."""
+
+from __future__ import annotations
+
+import asyncio
+import itertools
+
+import pytest
+
+from arena.robots.gateway import RobotGateway
+from tests.robots_kit import LineClient, eventually, join, make_config
+
+
+@pytest.fixture
+async def arena():
+    """A running gateway for robots r1..r3 (r2 has a token) and what it published."""
+    config = make_config(["r1", "r2", "r3"], pool_size=3, tokens={"r2": "s3cret"})
+    odometry, states = [], []
+    gateway = RobotGateway(config, odometry.append, states.append)
+    await gateway.start()
+    yield config, gateway, odometry, states
+    await gateway.stop()
+
+
+async def test_handshake_assigns_a_pool_port_and_welcomes(arena):
+    config, gateway, _, states = arena
+    main = await LineClient.connect(config.gateway.main_port)
+    await main.send({"type": "hello", "robot": "r1", "protocol": 1})
+    assign = await main.recv()
+    assert assign["type"] == "assign"
+    assert config.gateway.pool_first <= assign["port"] <= config.gateway.pool_last
+    assert await main.closed()
+    link = await LineClient.connect(assign["port"])
+    await link.send({"type": "hello", "robot": "r1", "session": assign["session"]})
+    assert await link.recv() == {"type": "welcome", "heartbeat_s": 0.1}
+    await eventually(lambda: gateway.links["r1"].connected)
+    assert gateway.links["r1"].port == assign["port"]
+    assert gateway.pool.free == 2
+    assert states[-1].robot == "r1" and states[-1].connected
+    link.close()
+    await eventually(lambda: not gateway.links["r1"].connected)
+    assert gateway.pool.free == 3
+
+
+async def test_token_is_checked(arena):
+    config, gateway, _, _ = arena
+    main = await LineClient.connect(config.gateway.main_port)
+    await main.send({"type": "hello", "robot": "r2", "protocol": 1, "token": "wrong"})
+    assert await main.recv() == {"type": "error", "reason": "bad token for robot 'r2'"}
+    assert gateway.faults["bad_token"] == 1
+    link = await join(config, "r2", token="s3cret")
+    await eventually(lambda: gateway.links["r2"].connected)
+    link.close()
+
+
+async def test_drive_is_clamped_sequenced_and_stop_all_reaches_everyone(arena):
+    config, gateway, _, _ = arena
+    one, three = await join(config, "r1"), await join(config, "r3")
+    await eventually(lambda: gateway.links["r3"].connected)
+    assert gateway.drive("r1", 50.0, -3.0, ttl_s=0.3)
+    assert gateway.drive("r1", 1.0, 2.0)
+    first = await one.recv_type("drive")
+    second = await one.recv_type("drive")
+    assert (first["left"], first["right"], first["ttl_s"]) == (20.0, -3.0, 0.3)
+    assert second["seq"] == first["seq"] + 1
+    with pytest.raises(ValueError):
+        gateway.drive("r1", float("nan"), 0.0)
+    with pytest.raises(KeyError):
+        gateway.drive("nobody", 0.0, 0.0)
+    assert not gateway.drive("r2", 1.0, 1.0)  # not connected
+    assert gateway.stop_all() == 2
+    assert (await one.recv_type("stop"))["type"] == "stop"
+    assert (await three.recv_type("stop"))["type"] == "stop"
+
+
+async def test_odometry_is_published_on_the_server_clock_and_rtt_measured(arena):
+    config, gateway, odometry, states = arena
+    link = await join(config, "r1")
+    ping = await link.recv_type("ping")
+    await link.send({"type": "pong", "id": ping["id"]})
+    for i in range(5):
+        await link.send(
+            {"type": "odometry", "t": 100.0 + i * 0.05, "omega_left": 1.5, "omega_right": -0.5}
+        )
+    await link.send({"type": "status", "battery": 7.9})
+    await eventually(lambda: len(odometry) == 5 and gateway.links["r1"].battery == 7.9)
+    assert [s.robot for s in odometry] == ["r1"] * 5
+    assert odometry[0].omega_left == 1.5 and odometry[0].omega_right == -0.5
+    loop_now = asyncio.get_running_loop().time()
+    assert all(abs(s.t - loop_now) < 1.0 for s in odometry)  # mapped off the robot's clock
+    steps = [b.t - a.t for a, b in itertools.pairwise(odometry)]
+    assert all(0.0 <= d <= 0.06 for d in steps)
+    state = gateway.links["r1"]
+    assert state.rtt_ms is not None and 0.0 <= state.rtt_ms < 500.0
+    assert state.messages == 7 and state.errors == 0
+    assert any(s.battery == 7.9 for s in states)
+
+
+async def test_live_robot_is_refused_a_dead_link_is_replaced(arena):
+    config, gateway, _, _ = arena
+    first = await join(config, "r1")
+    await eventually(lambda: gateway.links["r1"].connected)
+    await first.send({"type": "pong"})
+    main = await LineClient.connect(config.gateway.main_port)
+    await main.send({"type": "hello", "robot": "r1", "protocol": 1})
+    assert await main.recv() == {"type": "error", "reason": "robot 'r1' is still connected"}
+    # The first link goes silent (half-open WiFi): the watchdog declares it dead.
+    await eventually(lambda: not gateway.links["r1"].connected, timeout_s=2.0)
+    second = await join(config, "r1")
+    await eventually(lambda: gateway.links["r1"].connected)
+    assert gateway.links["r1"].connects == 2
+    assert gateway.pool.free == 2
+    second.close()
+    first.close()
+
+
+async def test_rejoining_robot_gets_its_pen_and_running_command_back(arena):
+    config, gateway, _, _ = arena
+    link = await join(config, "r1")
+    gateway.pen("r1", True)
+    gateway.drive("r1", 2.0, 2.0, ttl_s=2.0)
+    await link.recv_type("drive")
+    link.writer.transport.abort()
+    await eventually(lambda: not gateway.links["r1"].connected)
+    again = await join(config, "r1")
+    assert (await again.recv_type("pen"))["down"] is True
+    resent = await again.recv_type("drive")
+    assert resent["left"] == 2.0 and 0.0 < resent["ttl_s"] < 2.0
+    again.close()
+
+
+async def test_shutdown_sends_stop_before_closing():
+    config = make_config(["r1", "r2"], pool_size=2)
+    gateway = RobotGateway(config, lambda s: None, lambda s: None)
+    await gateway.start()
+    links = [await join(config, "r1"), await join(config, "r2")]
+    await eventually(lambda: all(s.connected for s in gateway.links.values()))
+    await gateway.stop()
+    for link in links:
+        assert (await link.recv_type("stop"))["type"] == "stop"
+        assert await link.closed()
+    assert gateway.pool.free == 2

@@ -64,7 +64,7 @@ def make_config(
             extra["token"] = tokens[name]
         if udp and name in udp:
             extra["udp_pose"] = udp[name]
-        robots.append(robot_table(name, index + 1, **extra))
+        robots.append(robot_table(name, 20 + index, **extra))
     gateway_table = {
         "host": "127.0.0.1",
         "main_port": base,

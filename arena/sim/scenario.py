@@ -1,0 +1,192 @@
+"""Ready-made scenes (the benchmark layout) and writing a scene to disk with truth and odometry."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from arena.model.types import Pose2D
+from arena.sim.scene import FloorMarker, SceneRenderer, SceneSpec, Segment, SimRobot
+
+ROBOT_FIRST_ID = 11
+DISTRACTOR_ID = 77
+
+
+def benchmark_robots(count: int = 10, standing: int = 3, seed: int = 7) -> tuple[SimRobot, ...]:
+    """`count` robots in a 4x3 grid of cells around the origin marker; the first `standing`
+    stand still, the others patrol their cell at 0.3 m/s and turn on the spot."""
+    rng = np.random.default_rng(seed)
+    cells = [(cx, cy) for cy in (-0.45, 0.0, 0.45) for cx in (-0.9, -0.3, 0.3, 0.9)]
+    cells.remove((-0.3, 0.0))  # the origin marker's cell
+    cells.remove((0.3, 0.0))  # keep the middle free around it
+    cells += [(-0.3, 0.0), (0.3, 0.0)]
+    robots = []
+    for i in range(count):
+        cx, cy = cells[i % len(cells)]
+        yaw = float(rng.uniform(-math.pi, math.pi))
+        if i < standing:
+            start = Pose2D(cx + float(rng.uniform(-0.05, 0.05)), cy, yaw)
+            robots.append(SimRobot(f"r{i + 1}", ROBOT_FIRST_ID + i, start))
+            continue
+        # Patrol along x: 0.3 m/s for 0.8 s (24 cm), then a half turn in 1.2 s, and back.
+        speed = 0.3
+        start = Pose2D(cx - 0.12, cy + float(rng.uniform(-0.03, 0.03)), 0.0)
+        turn = math.pi / 1.2 * (1 if i % 2 else -1)
+        schedule = (
+            Segment(0.8, speed, 0.0),
+            Segment(1.2, 0.0, turn),
+            Segment(0.8, speed, 0.0),
+            Segment(1.2, 0.0, -turn),
+        )
+        robots.append(SimRobot(f"r{i + 1}", ROBOT_FIRST_ID + i, start, schedule))
+    return tuple(robots)
+
+
+def benchmark_spec(robots: int = 10, standing: int = 3, **changes: object) -> SceneSpec:
+    """The issue's benchmark scene: origin marker 10, one unconfigured distractor on the floor."""
+    floor = (FloorMarker(10, 0.0, 0.0, 0.15), FloorMarker(DISTRACTOR_ID, 0.0, 0.42, 0.11, 0.4))
+    spec = SceneSpec(floor_markers=floor, robots=benchmark_robots(robots, standing))
+    return replace(spec, **changes) if changes else spec
+
+
+@dataclass(frozen=True)
+class WrittenScene:
+    """Paths of a scene written to disk."""
+
+    root: Path
+    frames: Path
+    truth_csv: Path
+    truth_json: Path
+    odometry_csv: Path
+    calibration: Path
+    config: Path
+
+
+def arena_toml(spec: SceneSpec, calibration: str, source: str) -> str:
+    """An arena.toml for the scene (world from its first floor marker, every robot configured)."""
+    origin = spec.floor_markers[0]
+    lines = [
+        "[markers]",
+        f'dictionary = "{spec.dictionary}"',
+        "",
+        "[world]",
+        'frame = "origin_marker"',
+        f"origin_marker = {origin.marker_id}",
+        f"origin_marker_size_m = {origin.size_m}",
+        "",
+        "[[cameras]]",
+        'name = "top"',
+        f'source = "{source}"',
+        f'calibration = "{calibration}"',
+        "",
+    ]
+    for r in spec.robots:
+        lines += [
+            "[[robots]]",
+            f'name = "{r.name}"',
+            f"marker_id = {r.marker_id}",
+            f"marker_size_m = {r.marker_size_m}",
+            f"marker_height_m = {r.marker_height_m}",
+            f"wheel_radius_m = {r.wheel_radius_m}",
+            f"wheel_distance_m = {r.wheel_distance_m}",
+            "",
+        ]
+    return "\n".join(lines)
+
+
+def write_scene(
+    root: Path,
+    spec: SceneSpec,
+    frames: int,
+    fps: float = 30.0,
+    odometry_hz: float = 20.0,
+    renderer: SceneRenderer | None = None,
+) -> WrittenScene:
+    """Render `frames` frames to root/frames/NNNNNN.jpg with truth, odometry, calibration, config."""
+    root = Path(root)
+    frame_dir = root / "frames"
+    frame_dir.mkdir(parents=True, exist_ok=True)
+    renderer = renderer or SceneRenderer(spec)
+    paths = WrittenScene(
+        root,
+        frame_dir,
+        root / "truth.csv",
+        root / "truth.json",
+        root / "odometry.csv",
+        root / "calibration.yaml",
+        root / "arena.toml",
+    )
+    renderer.model.save(paths.calibration)
+    paths.config.write_text(arena_toml(spec, "calibration.yaml", "frames"), encoding="utf-8")
+    truth = []
+    with paths.truth_csv.open("w", newline="", encoding="utf-8") as fh:
+        out = csv.writer(fh)
+        out.writerow(["frame", "t", "robot", "marker_id", "x", "y", "yaw", "visible"])
+        for n in range(frames):
+            t = n / fps
+            (frame_dir / f"{n:06d}.jpg").write_bytes(renderer.encode(renderer.render(t)))
+            for robot in spec.robots:
+                pose = robot.pose(t)
+                visible = renderer.visible(robot, pose)
+                out.writerow(
+                    [
+                        n,
+                        f"{t:.6f}",
+                        robot.name,
+                        robot.marker_id,
+                        f"{pose.x:.6f}",
+                        f"{pose.y:.6f}",
+                        f"{pose.yaw:.6f}",
+                        int(visible),
+                    ]
+                )
+                truth.append(
+                    {
+                        "frame": n,
+                        "t": t,
+                        "robot": robot.name,
+                        "x": pose.x,
+                        "y": pose.y,
+                        "yaw": pose.yaw,
+                        "visible": visible,
+                    }
+                )
+    rvec, tvec = renderer.extrinsics.rvec_tvec()
+    paths.truth_json.write_text(
+        json.dumps(
+            {
+                "fps": fps,
+                "frames": frames,
+                "spec": _spec_json(spec),
+                "extrinsics": {"rvec": rvec.tolist(), "tvec": tvec.tolist()},
+                "poses": truth,
+            }
+        ),
+        encoding="utf-8",
+    )
+    write_odometry(paths.odometry_csv, spec, frames / fps, odometry_hz)
+    return paths
+
+
+def write_odometry(path: Path, spec: SceneSpec, duration: float, hz: float) -> None:
+    """Wheel speeds of every robot at `hz` (t on the frame clock), `t,robot,omega_left,omega_right`."""
+    with path.open("w", newline="", encoding="utf-8") as fh:
+        out = csv.writer(fh)
+        out.writerow(["t", "robot", "omega_left", "omega_right"])
+        for k in range(int(duration * hz) + 1):
+            t = k / hz
+            for robot in spec.robots:
+                left, right = robot.wheel_speeds(t)
+                out.writerow([f"{t:.6f}", robot.name, f"{left:.6f}", f"{right:.6f}"])
+
+
+def _spec_json(spec: SceneSpec) -> dict:
+    """The spec as plain JSON data."""
+    data = asdict(spec)
+    data["dist"] = list(spec.dist)
+    return data

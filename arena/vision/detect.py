@@ -1,0 +1,169 @@
+"""Marker detection with cv2.aruco.ArucoDetector: reduced-scale search, full-resolution refinement.
+
+The full-frame search runs on a half-size image; the corners it finds are refined with
+`cornerSubPix` on the full-resolution image. Between full searches only small regions around the
+previous frame's markers are searched (at full resolution). Only configured ids are kept; other
+ids and ids seen twice in one frame are dropped and counted.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from arena.model.dictionaries import get_dictionary
+
+_SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 0.001)
+
+
+@dataclass(frozen=True)
+class Detection:
+    """One marker: id and its 4 corners in full-resolution pixels (TL, TR, BR, BL)."""
+
+    marker_id: int
+    corners: np.ndarray  # (4, 2) float64
+
+    @property
+    def centre(self) -> np.ndarray:
+        """Mean of the corners."""
+        return self.corners.mean(axis=0)
+
+    @property
+    def side_px(self) -> float:
+        """Mean side length in pixels."""
+        return float(
+            np.linalg.norm(self.corners - np.roll(self.corners, -1, axis=0), axis=1).mean()
+        )
+
+
+@dataclass(frozen=True)
+class FilteredDetections:
+    """Detections of configured ids, plus what was dropped and why."""
+
+    markers: tuple[Detection, ...]
+    seen: int
+    ignored_ids: int
+    duplicate_ids: int
+
+
+def detector_parameters(
+    refinement: int = cv2.aruco.CORNER_REFINE_NONE,
+) -> cv2.aruco.DetectorParameters:
+    """Detector parameters for overhead views (robot markers are 40–150 px across at 1080p)."""
+    params = cv2.aruco.DetectorParameters()
+    params.cornerRefinementMethod = refinement
+    params.minMarkerPerimeterRate = 0.02
+    # Two threshold windows instead of three: markers are large and the light varies slowly.
+    params.adaptiveThreshWinSizeMin = 5
+    params.adaptiveThreshWinSizeMax = 25
+    params.adaptiveThreshWinSizeStep = 10
+    return params
+
+
+class MarkerDetector:
+    """Finds markers of one dictionary; holds the detectors so they are built once."""
+
+    def __init__(self, dictionary: str, *, subpix_window: int | None = None) -> None:
+        """Build the fast search detector and the careful (AprilTag-refined) one."""
+        self.dictionary = get_dictionary(dictionary)
+        self._fast = cv2.aruco.ArucoDetector(self.dictionary, detector_parameters())
+        self._careful = cv2.aruco.ArucoDetector(
+            self.dictionary, detector_parameters(cv2.aruco.CORNER_REFINE_APRILTAG)
+        )
+        self._subpix_window = subpix_window
+
+    def search(self, gray: np.ndarray, scale: float = 1.0) -> list[Detection]:
+        """Search a whole image; corners are mapped to full resolution by `scale`."""
+        corners, ids, _ = self._fast.detectMarkers(gray)
+        return _to_detections(corners, ids, scale, (0.0, 0.0))
+
+    def search_regions(
+        self, gray: np.ndarray, regions: Iterable[tuple[int, int, int, int]]
+    ) -> list[Detection]:
+        """Search full-resolution regions (x0, y0, x1, y1); duplicates of one marker merged."""
+        found: list[Detection] = []
+        for x0, y0, x1, y1 in regions:
+            corners, ids, _ = self._fast.detectMarkers(gray[y0:y1, x0:x1])
+            for det in _to_detections(corners, ids, 1.0, (x0, y0)):
+                if not any(
+                    d.marker_id == det.marker_id
+                    and np.linalg.norm(d.centre - det.centre) < 0.25 * det.side_px
+                    for d in found
+                ):
+                    found.append(det)
+        return found
+
+    def refine(self, gray: np.ndarray, detections: list[Detection]) -> list[Detection]:
+        """Subpixel corner refinement on the full-resolution image (window from marker size)."""
+        if not detections:
+            return []
+        h, w = gray.shape[:2]
+        refined = []
+        for det in detections:
+            # A window of ~1/4 cell: large enough to average noise, small enough to stay on the
+            # corner of the black border and not reach the inner bits.
+            cells = self.dictionary.markerSize + 2
+            half = self._subpix_window or int(np.clip(det.side_px / cells * 0.45, 2, 8))
+            pts = det.corners.astype(np.float32).reshape(-1, 1, 2)
+            if (
+                np.any(pts < half + 1)
+                or np.any(pts[..., 0] > w - half - 2)
+                or np.any(pts[..., 1] > h - half - 2)
+            ):
+                refined.append(det)
+                continue
+            cv2.cornerSubPix(gray, pts, (half, half), (-1, -1), _SUBPIX_CRITERIA)
+            new = pts.reshape(4, 2).astype(np.float64)
+            # Refinement that jumps more than a cell's fraction means it latched onto the wrong edge.
+            if np.max(np.linalg.norm(new - det.corners, axis=1)) > max(2.0, 0.5 * half + 1):
+                refined.append(det)
+            else:
+                refined.append(Detection(det.marker_id, new))
+        return refined
+
+    def detect_careful(self, gray: np.ndarray) -> list[Detection]:
+        """Full-resolution search with AprilTag edge refinement (slow; for the world frame)."""
+        corners, ids, _ = self._careful.detectMarkers(gray)
+        return _to_detections(corners, ids, 1.0, (0.0, 0.0))
+
+
+def _to_detections(
+    corners: tuple, ids: np.ndarray | None, scale: float, offset: tuple[float, float]
+) -> list[Detection]:
+    """OpenCV's output as Detections in full-resolution coordinates."""
+    if ids is None or len(ids) == 0:
+        return []
+    # Pixel i of an image reduced by `scale` covers full pixels scale*i .. scale*(i+1)-1.
+    shift = (scale - 1.0) / 2.0
+    out = []
+    for quad, marker_id in zip(corners, ids.reshape(-1), strict=True):
+        pts = quad.reshape(4, 2).astype(np.float64) * scale + shift + np.asarray(offset)
+        out.append(Detection(int(marker_id), pts))
+    return out
+
+
+def filter_configured(detections: list[Detection], wanted: frozenset[int]) -> FilteredDetections:
+    """Keep configured ids seen exactly once; count the unknown and the duplicated ones."""
+    counts = Counter(d.marker_id for d in detections)
+    kept = tuple(d for d in detections if d.marker_id in wanted and counts[d.marker_id] == 1)
+    ignored = sum(1 for d in detections if d.marker_id not in wanted)
+    duplicates = sum(1 for d in detections if d.marker_id in wanted and counts[d.marker_id] > 1)
+    return FilteredDetections(kept, len(detections), ignored, duplicates)
+
+
+def regions_around(
+    detections: Iterable[Detection], shape: tuple[int, int], margin: float = 0.9
+) -> list[tuple[int, int, int, int]]:
+    """Search regions around markers: each quad's box grown by `margin` x its side."""
+    h, w = shape[:2]
+    regions = []
+    for det in detections:
+        grow = margin * det.side_px + 8
+        x0, y0 = det.corners.min(axis=0) - grow
+        x1, y1 = det.corners.max(axis=0) + grow
+        regions.append((max(int(x0), 0), max(int(y0), 0), min(int(x1) + 1, w), min(int(y1) + 1, h)))
+    return [r for r in regions if r[2] - r[0] > 16 and r[3] - r[1] > 16]

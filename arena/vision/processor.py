@@ -1,0 +1,248 @@
+"""Per-camera frame processing: decode, detect, lock the world frame, locate robots.
+
+Synchronous by design: the live pipeline runs `process_jpeg` in a worker thread, one
+FrameProcessor per camera (it keeps state between frames: the world lock and the last markers).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from arena.config import ArenaConfig, CameraConfig
+from arena.model.types import CameraPose, MarkerObservation
+from arena.vision.camera_model import CalibrationError, CameraModel, FrameSizeError
+from arena.vision.detect import Detection, MarkerDetector, filter_configured, regions_around
+from arena.vision.locate import locate_robots
+from arena.vision.world import WorldEstimator, WorldFrame, waiting_status
+
+STATUS_OK = "ok"
+STATUS_CORRUPT = "corrupt frame"
+
+
+@dataclass(frozen=True)
+class FrameResult:
+    """What one frame gave: robot poses, configured markers, counters, status and timings."""
+
+    frame: int
+    t: float
+    poses: tuple[CameraPose, ...]
+    observations: tuple[MarkerObservation, ...]
+    markers_seen: int
+    ignored_ids: int
+    duplicate_ids: int
+    origin_locked: bool
+    status: str
+    decode_ms: float
+    detect_ms: float
+    locate_ms: float
+
+
+class FrameProcessor:
+    """Turns one camera's frames into robot poses in the world frame."""
+
+    def __init__(
+        self,
+        config: ArenaConfig,
+        camera: CameraConfig,
+        camera_model: CameraModel | None = None,
+        *,
+        lock_frames: int = 10,
+        full_search_every: int = 1,
+    ) -> None:
+        """Load the calibration (unless given) and build the detectors.
+
+        `lock_frames` good frames are averaged for the world frame; `full_search_every` > 1
+        searches only around last frame's markers in between full-frame searches.
+        """
+        if camera_model is None:
+            if camera.calibration is None:
+                raise CalibrationError(f"camera {camera.name!r} has no calibration file")
+            camera_model = CameraModel.load(camera.calibration)
+        self.config = config
+        self.camera = camera
+        self.camera_model = camera_model
+        self.detector = MarkerDetector(config.dictionary)
+        self._robots = {r.marker_id: r for r in config.robots}
+        self._wanted = frozenset(self._robots) | frozenset(config.world.floor_marker_ids())
+        self._estimator = WorldEstimator(config.world, lock_frames)
+        self._full_search_every = max(1, full_search_every)
+        self._since_full = 0
+        self._previous: tuple[Detection, ...] = ()
+        self._models: dict[tuple[int, int], CameraModel] = {}
+        self._half: np.ndarray | None = None
+        self.world: WorldFrame | None = None
+
+    def refresh_world(self) -> None:
+        """Drop the locked world frame and estimate it again from the next good frames."""
+        self.world = None
+        self._estimator.reset()
+
+    def process_jpeg(self, data: bytes, t: float, seq: int) -> FrameResult:
+        """Decode a JPEG (grayscale) and process it; a broken JPEG gives status 'corrupt frame'."""
+        start = time.perf_counter()
+        gray = _decode_gray(data)
+        decode_ms = (time.perf_counter() - start) * 1e3
+        if gray is None:
+            return self._empty(seq, t, STATUS_CORRUPT, decode_ms)
+        return self._process_gray(gray, t, seq, decode_ms)
+
+    def process_image(self, image: np.ndarray, t: float, seq: int) -> FrameResult:
+        """Process a decoded BGR or grayscale image."""
+        start = time.perf_counter()
+        if image is None or image.ndim not in (2, 3) or image.size == 0:
+            return self._empty(seq, t, STATUS_CORRUPT, 0.0)
+        if image.dtype != np.uint8:
+            return self._empty(seq, t, f"unsupported image type {image.dtype}", 0.0)
+        gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+        return self._process_gray(gray, t, seq, (time.perf_counter() - start) * 1e3)
+
+    def _model_for(self, width: int, height: int) -> CameraModel:
+        """The intrinsics for this frame size (cached; FrameSizeError on an aspect mismatch)."""
+        model = self._models.get((width, height))
+        if model is None:
+            model = self.camera_model.for_size(width, height)
+            self._models[(width, height)] = model
+        return model
+
+    def _process_gray(self, gray: np.ndarray, t: float, seq: int, decode_ms: float) -> FrameResult:
+        """Everything after decoding."""
+        height, width = gray.shape[:2]
+        try:
+            model = self._model_for(width, height)
+        except FrameSizeError as err:
+            return self._empty(seq, t, str(err), decode_ms)
+        start = time.perf_counter()
+        if self.world is None:
+            return self._lock_step(gray, model, t, seq, decode_ms, start)
+        detections = self._detect(gray)
+        filtered = filter_configured(detections, self._wanted)
+        self._previous = filtered.markers
+        detected = time.perf_counter()
+        located = locate_robots(
+            list(filtered.markers), self._robots, self.world.world_to_camera, model
+        )
+        poses = tuple(
+            CameraPose(
+                robot=m.robot.name,
+                marker_id=m.robot.marker_id,
+                pose=m.pose,
+                t=t,
+                frame=seq,
+                camera=self.camera.name,
+            )
+            for m in located
+        )
+        done = time.perf_counter()
+        return FrameResult(
+            frame=seq,
+            t=t,
+            poses=poses,
+            observations=_observations(filtered.markers),
+            markers_seen=filtered.seen,
+            ignored_ids=filtered.ignored_ids,
+            duplicate_ids=filtered.duplicate_ids,
+            origin_locked=True,
+            status=STATUS_OK,
+            decode_ms=decode_ms,
+            detect_ms=(detected - start) * 1e3,
+            locate_ms=(done - detected) * 1e3,
+        )
+
+    def _detect(self, gray: np.ndarray) -> list[Detection]:
+        """Full search at half resolution, or a search around last frame's markers."""
+        self._since_full += 1
+        if self._previous and self._since_full < self._full_search_every:
+            found = self.detector.search_regions(gray, regions_around(self._previous, gray.shape))
+            return self.detector.refine(gray, found)
+        self._since_full = 0
+        h, w = gray.shape[:2]
+        size = (w // 2, h // 2)
+        if self._half is None or self._half.shape != (size[1], size[0]):
+            self._half = np.empty((size[1], size[0]), np.uint8)
+        # A 2x box filter: what IMREAD_REDUCED_GRAYSCALE_2 computes, without a second decode.
+        cv2.resize(gray, size, dst=self._half, interpolation=cv2.INTER_AREA)
+        return self.detector.refine(gray, self.detector.search(self._half, 2.0))
+
+    def _lock_step(
+        self,
+        gray: np.ndarray,
+        model: CameraModel,
+        t: float,
+        seq: int,
+        decode_ms: float,
+        start: float,
+    ) -> FrameResult:
+        """While no world frame is locked: careful detection, gather floor-marker corners."""
+        detections = self.detector.detect_careful(gray)
+        filtered = filter_configured(detections, self._wanted)
+        floor = [d for d in detections if d.marker_id in self._estimator.layout]
+        missing = self._estimator.missing(floor)
+        if not missing:
+            self._estimator.add(floor)
+        if self._estimator.ready:
+            self.world = self._estimator.estimate(model)
+            status = STATUS_OK
+        elif missing:
+            status = waiting_status(self.config.world, missing)
+        else:
+            status = (
+                f"locking world frame {self._estimator.collected}/{self._estimator.frames_needed}"
+            )
+        return FrameResult(
+            frame=seq,
+            t=t,
+            poses=(),
+            observations=_observations(filtered.markers),
+            markers_seen=filtered.seen,
+            ignored_ids=filtered.ignored_ids,
+            duplicate_ids=filtered.duplicate_ids,
+            origin_locked=self.world is not None,
+            status=status,
+            decode_ms=decode_ms,
+            detect_ms=(time.perf_counter() - start) * 1e3,
+            locate_ms=0.0,
+        )
+
+    def _empty(self, seq: int, t: float, status: str, decode_ms: float) -> FrameResult:
+        """A result with nothing found (bad frame)."""
+        return FrameResult(
+            frame=seq,
+            t=t,
+            poses=(),
+            observations=(),
+            markers_seen=0,
+            ignored_ids=0,
+            duplicate_ids=0,
+            origin_locked=self.world is not None,
+            status=status,
+            decode_ms=decode_ms,
+            detect_ms=0.0,
+            locate_ms=0.0,
+        )
+
+
+def _decode_gray(data: bytes) -> np.ndarray | None:
+    """Decode JPEG bytes to grayscale; None when the data is not a complete image."""
+    if not data or len(data) < 4 or data[:2] != b"\xff\xd8":
+        return None
+    # libjpeg decodes a truncated file into a partly grey image with only a warning; a JPEG
+    # must end with the EOI marker (possibly followed by padding) to count as complete.
+    if b"\xff\xd9" not in data[-64:]:
+        return None
+    try:
+        gray = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
+    except cv2.error:
+        return None
+    return gray
+
+
+def _observations(markers: tuple[Detection, ...]) -> tuple[MarkerObservation, ...]:
+    """Detections as the shared value type."""
+    return tuple(
+        MarkerObservation(d.marker_id, tuple((float(x), float(y)) for x, y in d.corners))
+        for d in markers
+    )

@@ -1,0 +1,129 @@
+"""A real aiohttp server speaking the Android "IP Webcam" protocol: /video, /shot.jpg, /photo.jpg."""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+from aiohttp import web
+
+BOUNDARY = "Ba4oTvQMY8ew04N8dcnM"  # what the app sends; parsers must not depend on it
+
+
+@dataclass(frozen=True, slots=True)
+class StreamStyle:
+    """How the multipart stream is framed, to exercise every parser path."""
+
+    content_length: bool = True
+    dashes: bool = True  # "--boundary" lines as RFC 2046 says; False: bare "boundary"
+    chunk_bytes: int = 0  # write each part in chunks of this size (0: one write)
+
+
+class IpWebcamSim:
+    """Serves a looping sequence of JPEG frames at a fixed rate to any number of clients.
+
+    `frames` may be a list of JPEGs or a callable `frame(index) -> bytes` (e.g. a renderer).
+    `drop_after` closes each /video connection after that many frames (a flaky Wi-Fi camera).
+    `on_sent(index, monotonic_time)` is called right after a frame's last byte was written.
+    """
+
+    def __init__(
+        self,
+        frames: Sequence[bytes] | Callable[[int], bytes],
+        fps: float = 30.0,
+        style: StreamStyle | None = None,
+        drop_after: int | None = None,
+        on_sent: Callable[[int, float], None] | None = None,
+    ) -> None:
+        """Create the server (not listening yet)."""
+        if fps <= 0:
+            raise ValueError(f"fps must be positive, not {fps}")
+        self._frame = frames if callable(frames) else (lambda i: frames[i % len(frames)])
+        self.fps = fps
+        self.style = style or StreamStyle()
+        self.drop_after = drop_after
+        self._on_sent = on_sent
+        self._runner: web.AppRunner | None = None
+        self._epoch = time.monotonic()
+        self.connections = 0
+        self.frames_sent = 0
+        self.port = 0
+
+    @property
+    def url(self) -> str:
+        """Base URL, e.g. http://127.0.0.1:41234 (append /video or /shot.jpg)."""
+        return f"http://127.0.0.1:{self.port}"
+
+    def current_index(self) -> int:
+        """Index of the frame the "camera" shows now (frames advance with wall time)."""
+        return int((time.monotonic() - self._epoch) * self.fps)
+
+    async def start(self, port: int = 0) -> str:
+        """Listen on 127.0.0.1 (`port` 0 picks a free one); return the base URL."""
+        app = web.Application()
+        app.router.add_get("/video", self._video)
+        app.router.add_get("/shot.jpg", self._shot)
+        app.router.add_get("/photo.jpg", self._shot)
+        self._runner = web.AppRunner(app, handle_signals=False, shutdown_timeout=0.5)
+        await self._runner.setup()
+        site = web.TCPSite(self._runner, "127.0.0.1", port)
+        await site.start()
+        self.port = site._server.sockets[0].getsockname()[1]  # type: ignore[union-attr]
+        return self.url
+
+    async def stop(self) -> None:
+        """Close every connection and stop listening."""
+        if self._runner is not None:
+            await self._runner.cleanup()
+            self._runner = None
+
+    async def _shot(self, request: web.Request) -> web.Response:
+        """One JPEG of the current frame."""
+        data = await asyncio.to_thread(self._frame, self.current_index())
+        return web.Response(body=data, content_type="image/jpeg")
+
+    async def _video(self, request: web.Request) -> web.StreamResponse:
+        """The endless multipart/x-mixed-replace stream."""
+        self.connections += 1
+        response = web.StreamResponse()
+        response.content_type = "multipart/x-mixed-replace"
+        response.headers["Content-Type"] = f"multipart/x-mixed-replace;boundary={BOUNDARY}"
+        response.headers["Cache-Control"] = "no-cache"
+        await response.prepare(request)
+        delimiter = (f"--{BOUNDARY}" if self.style.dashes else BOUNDARY).encode()
+        index = self.current_index()
+        next_due = time.monotonic()
+        sent = 0
+        try:
+            while self.drop_after is None or sent < self.drop_after:
+                data = await asyncio.to_thread(self._frame, index)
+                await self._write_part(response, delimiter, data)
+                self.frames_sent += 1
+                sent += 1
+                if self._on_sent is not None:
+                    self._on_sent(index, time.monotonic())
+                index += 1
+                next_due += 1.0 / self.fps
+                await asyncio.sleep(max(0.0, next_due - time.monotonic()))
+        except ConnectionResetError:
+            return response  # the client went away
+        # Dropping mid-stream: close the transport without a clean end of the response.
+        if request.transport is not None:
+            request.transport.close()
+        return response
+
+    async def _write_part(
+        self, response: web.StreamResponse, delimiter: bytes, data: bytes
+    ) -> None:
+        head = delimiter + b"\r\nContent-Type: image/jpeg\r\n"
+        if self.style.content_length:
+            head += f"Content-Length: {len(data)}\r\n".encode()
+        part = head + b"\r\n" + data + b"\r\n"
+        step = self.style.chunk_bytes
+        if step <= 0:
+            await response.write(part)
+            return
+        for i in range(0, len(part), step):
+            await response.write(part[i : i + step])

@@ -1,0 +1,147 @@
+"""Frames, the frame-source interface, reconnect backoff and the latest-frame-wins handoff."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from abc import ABC, abstractmethod
+from collections.abc import AsyncIterator
+from dataclasses import dataclass
+
+import numpy as np
+
+_LOGGER = logging.getLogger(__name__)
+
+
+class SourceError(ValueError):
+    """A frame source cannot be opened at all (bad spec, missing file, empty folder)."""
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Frame:
+    """One captured frame: encoded bytes (JPEG, PNG) or a decoded BGR image, never both."""
+
+    seq: int
+    t: float  # capture time: monotonic clock for live sources, media time for files
+    data: bytes | None = None
+    image: np.ndarray | None = None
+
+
+class SourceStatus:
+    """Status strings shown on the operator console."""
+
+    CONNECTING = "connecting"
+    STREAMING = "streaming"
+    OFFLINE = "offline"
+    ENDED = "ended"
+
+
+class FrameSource(ABC):
+    """Something that yields frames; `live` ones keep producing whether or not anyone reads."""
+
+    live = True
+
+    def __init__(self, name: str) -> None:
+        """Create a source called `name` (its spec, for messages)."""
+        self.name = name
+        self.status = SourceStatus.CONNECTING
+        self.error = ""
+        self.reconnects = 0
+
+    @abstractmethod
+    def frames(self) -> AsyncIterator[Frame]:
+        """Yield frames until the source ends (files) or forever (cameras)."""
+
+    def _offline(self, error: str) -> None:
+        if self.status != SourceStatus.OFFLINE or error != self.error:
+            _LOGGER.warning("%s: offline: %s", self.name, error)
+        self.status = SourceStatus.OFFLINE
+        self.error = error
+
+    def _streaming(self) -> None:
+        if self.status != SourceStatus.STREAMING:
+            _LOGGER.info("%s: streaming", self.name)
+        self.status = SourceStatus.STREAMING
+        self.error = ""
+
+
+class Backoff:
+    """Exponential retry delays: initial, doubled per failure up to a ceiling; reset on success."""
+
+    def __init__(self, initial: float = 0.25, ceiling: float = 5.0) -> None:
+        """Create a backoff starting at `initial` seconds, never above `ceiling`."""
+        self.initial = initial
+        self.ceiling = ceiling
+        self._next = initial
+
+    def next(self) -> float:
+        """The delay to wait before the next attempt."""
+        delay = self._next
+        self._next = min(self.ceiling, self._next * 2.0)
+        return delay
+
+    def reset(self) -> None:
+        """Back to the initial delay (after a success)."""
+        self._next = self.initial
+
+
+class LatestFrame:
+    """Reads a source in its own task and keeps only the newest frame for a slower consumer.
+
+    A frame that is replaced before anyone took it is dropped and counted; nothing queues.
+    """
+
+    def __init__(self, source: FrameSource) -> None:
+        """Wrap `source`; call start() to begin reading."""
+        self.source = source
+        self.dropped = 0
+        self.received = 0
+        self._pending: Frame | None = None
+        self._event = asyncio.Event()
+        self._task: asyncio.Task[None] | None = None
+        self._ended = False
+        self._failure: BaseException | None = None
+
+    async def start(self) -> None:
+        """Start the reading task."""
+        if self._task is None:
+            self._task = asyncio.create_task(self._pump(), name=f"frames {self.source.name}")
+
+    async def stop(self) -> None:
+        """Cancel the reading task and wait for it to finish."""
+        if self._task is not None:
+            self._task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._task
+            self._task = None
+        self._ended = True
+        self._event.set()
+
+    async def get(self) -> Frame | None:
+        """The newest frame not taken yet (waits for one); None when the source has ended."""
+        while self._pending is None:
+            if self._failure is not None:
+                raise self._failure
+            if self._ended:
+                return None
+            await self._event.wait()
+            self._event.clear()
+        frame, self._pending = self._pending, None
+        return frame
+
+    async def _pump(self) -> None:
+        try:
+            async for frame in self.source.frames():
+                self.received += 1
+                if self._pending is not None:
+                    self.dropped += 1
+                self._pending = frame
+                self._event.set()
+        except asyncio.CancelledError:
+            raise
+        except Exception as err:
+            # Surfaces in get(): a source that cannot even open is the caller's error to report.
+            self._failure = err
+        self._ended = True
+        self._event.set()

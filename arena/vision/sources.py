@@ -1,0 +1,78 @@
+"""Frame sources by spec: IP Webcam URL (stream or shots), device index, video file, image folder."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from arena.config import CameraConfig
+from arena.vision.frames import Backoff, Frame, FrameSource, LatestFrame, SourceError, SourceStatus
+from arena.vision.sources_http import MjpegSource, ShotSource, shot_url
+from arena.vision.sources_local import DeviceSource, ImageFolderSource, VideoFileSource
+
+__all__ = [
+    "Backoff",
+    "DeviceSource",
+    "Frame",
+    "FrameSource",
+    "ImageFolderSource",
+    "LatestFrame",
+    "MjpegSource",
+    "ShotSource",
+    "SourceError",
+    "SourceStatus",
+    "VideoFileSource",
+    "open_source",
+    "shot_url",
+    "source_for_camera",
+]
+
+
+def open_source(
+    spec: str,
+    *,
+    mode: str = "mjpeg",
+    fps: float | None = None,
+    width: int | None = None,
+    height: int | None = None,
+    focus: float | None = None,
+    realtime: bool = False,
+    base_dir: Path | None = None,
+) -> FrameSource:
+    """The source a user means by `spec`; raises SourceError naming what was expected.
+
+    `realtime` replays files at their rate stamped with the monotonic clock (the live pipeline);
+    otherwise files yield every frame as fast as they are read, with media time (`arena track`).
+    """
+    spec = spec.strip()
+    if spec.lower().startswith(("http://", "https://")):
+        if mode == "shot":
+            return ShotSource(spec, fps=fps)
+        if mode != "mjpeg":
+            raise SourceError(f"{spec}: unknown HTTP mode {mode!r} (mjpeg, shot)")
+        return MjpegSource(spec)
+    if spec.isdigit():
+        return DeviceSource(int(spec), width=width, height=height, fps=fps, focus=focus)
+    path = Path(spec).expanduser()
+    if not path.is_absolute() and base_dir is not None and (base_dir / path).exists():
+        path = base_dir / path
+    if path.is_dir():
+        return ImageFolderSource(path, fps=fps or 30.0, realtime=realtime)
+    if path.is_file():
+        return VideoFileSource(path, fps=fps, realtime=realtime)
+    raise SourceError(
+        f"{spec}: not an http(s) URL, a device index, an image folder or a video file"
+    )
+
+
+def source_for_camera(camera: CameraConfig, base_dir: Path | None = None) -> FrameSource:
+    """The live source of a configured camera (files replayed in real time)."""
+    return open_source(
+        camera.source,
+        mode=camera.mode,
+        fps=camera.fps,
+        width=camera.width,
+        height=camera.height,
+        focus=camera.focus,
+        realtime=True,
+        base_dir=base_dir,
+    )

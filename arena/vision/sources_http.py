@@ -1,0 +1,145 @@
+"""IP Webcam over HTTP: the MJPEG `/video` stream and `/shot.jpg` polling, with reconnects."""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import AsyncIterator, Callable
+from urllib.parse import urlsplit, urlunsplit
+
+import aiohttp
+
+from arena.vision.frames import Backoff, Frame, FrameSource, SourceStatus
+from arena.vision.mjpeg import SOI, MjpegError, MultipartJpegParser, boundary_from_content_type
+
+# A stream that sends nothing for this long is dead (Wi-Fi gone, phone asleep).
+READ_TIMEOUT_S = 3.0
+CONNECT_TIMEOUT_S = 3.0
+MAX_SHOT_BYTES = 16 * 1024 * 1024
+_NETWORK_ERRORS = (aiohttp.ClientError, TimeoutError, OSError, MjpegError, ValueError)
+
+
+def shot_url(url: str) -> str:
+    """The `/shot.jpg` URL of an IP Webcam base or `/video` URL (other paths are kept)."""
+    parts = urlsplit(url)
+    path = parts.path.rstrip("/")
+    if path in ("", "/video"):
+        path = "/shot.jpg"
+    return urlunsplit((parts.scheme, parts.netloc, path, parts.query, ""))
+
+
+class _HttpSource(FrameSource):
+    """Shared session handling and backoff of the HTTP sources."""
+
+    def __init__(
+        self,
+        url: str,
+        read_timeout: float = READ_TIMEOUT_S,
+        backoff: Backoff | None = None,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        """Create a source for `url`; `clock` stamps capture times."""
+        super().__init__(url)
+        self.url = url
+        self.read_timeout = read_timeout
+        self.backoff = backoff or Backoff()
+        self.clock = clock
+        self._seq = 0
+
+    def _session(self) -> aiohttp.ClientSession:
+        timeout = aiohttp.ClientTimeout(
+            total=None, sock_connect=CONNECT_TIMEOUT_S, sock_read=self.read_timeout
+        )
+        return aiohttp.ClientSession(timeout=timeout, auto_decompress=False)
+
+    def _frame(self, data: bytes) -> Frame:
+        self._seq += 1
+        return Frame(seq=self._seq, t=self.clock(), data=data)
+
+    async def _retry_later(self, error: BaseException | str) -> None:
+        text = error if isinstance(error, str) else (str(error) or type(error).__name__)
+        self._offline(text)
+        self.reconnects += 1
+        await asyncio.sleep(self.backoff.next())
+
+
+class MjpegSource(_HttpSource):
+    """Reads `multipart/x-mixed-replace` JPEG parts; reconnects with backoff when it drops."""
+
+    def __init__(self, url: str, **kwargs) -> None:
+        """Create a source for the MJPEG stream at `url`."""
+        super().__init__(url, **kwargs)
+        self.bad_parts = 0
+
+    async def frames(self) -> AsyncIterator[Frame]:
+        """Yield each complete JPEG part as a frame, forever."""
+        async with self._session() as session:
+            while True:
+                try:
+                    async with session.get(self.url) as response:
+                        if response.status != 200:
+                            raise MjpegError(f"HTTP {response.status} {response.reason}")
+                        content_type = response.headers.get("Content-Type", "")
+                        parser = MultipartJpegParser(boundary_from_content_type(content_type))
+                        try:
+                            async for chunk in response.content.iter_any():
+                                for jpeg in parser.feed(chunk):
+                                    self.backoff.reset()
+                                    self._streaming()
+                                    yield self._frame(jpeg)
+                        finally:
+                            self.bad_parts += parser.bad_parts
+                    await self._retry_later("stream ended")
+                except _NETWORK_ERRORS as err:
+                    await self._retry_later(err)
+
+
+class ShotSource(_HttpSource):
+    """Polls `/shot.jpg` (the fallback when the stream misbehaves), at most `fps` a second."""
+
+    def __init__(self, url: str, fps: float | None = None, **kwargs) -> None:
+        """Create a poller for the still-image URL belonging to `url`."""
+        super().__init__(shot_url(url), **kwargs)
+        self.fps = fps
+
+    async def frames(self) -> AsyncIterator[Frame]:
+        """Yield one frame per successful request, forever."""
+        period = 1.0 / self.fps if self.fps else 0.0
+        async with self._session() as session:
+            next_due = time.monotonic()
+            while True:
+                try:
+                    data = await self._fetch(session)
+                except _NETWORK_ERRORS as err:
+                    await self._retry_later(err)
+                    next_due = time.monotonic()
+                    continue
+                self.backoff.reset()
+                self._streaming()
+                yield self._frame(data)
+                next_due += period
+                delay = next_due - time.monotonic()
+                if delay > 0:
+                    await asyncio.sleep(delay)
+                else:
+                    next_due = time.monotonic()
+
+    async def _fetch(self, session: aiohttp.ClientSession) -> bytes:
+        async with session.get(self.url) as response:
+            if response.status != 200:
+                raise MjpegError(f"HTTP {response.status} {response.reason}")
+            if (response.content_length or 0) > MAX_SHOT_BYTES:
+                raise MjpegError(f"shot of {response.content_length} bytes is too large")
+            chunks, size = [], 0
+            async for chunk in response.content.iter_any():
+                size += len(chunk)
+                if size > MAX_SHOT_BYTES:
+                    raise MjpegError(f"shot larger than {MAX_SHOT_BYTES} bytes")
+                chunks.append(chunk)
+            data = b"".join(chunks)
+            if not data.startswith(SOI):
+                raise MjpegError("response is not a JPEG image")
+            return data
+
+
+__all__ = ["MjpegSource", "ShotSource", "SourceStatus", "shot_url"]

@@ -1,0 +1,201 @@
+"""HTTP frame sources against the real IP Webcam simulator on 127.0.0.1."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import socket
+import time
+from collections.abc import AsyncIterator
+
+import cv2
+import numpy as np
+import pytest
+from aiohttp import web
+
+from arena.sim.ipwebcam import IpWebcamSim, StreamStyle
+from arena.vision.frames import Backoff, Frame, LatestFrame, SourceStatus
+from arena.vision.sources_http import MjpegSource, ShotSource, shot_url
+
+
+def _jpegs(count: int = 5) -> list[bytes]:
+    out = []
+    for i in range(count):
+        image = np.full((48, 64, 3), i * 40, np.uint8)
+        cv2.putText(image, str(i), (10, 40), cv2.FONT_HERSHEY_SIMPLEX, 1.2, (255, 255, 255), 2)
+        out.append(cv2.imencode(".jpg", image)[1].tobytes())
+    return out
+
+
+JPEGS = _jpegs()
+
+
+@contextlib.asynccontextmanager
+async def _sim(**kwargs) -> AsyncIterator[IpWebcamSim]:
+    sim = IpWebcamSim(JPEGS, **{"fps": 100.0, **kwargs})
+    await sim.start()
+    try:
+        yield sim
+    finally:
+        await sim.stop()
+
+
+async def _take(source, count: int, timeout: float = 5.0) -> list[Frame]:
+    frames: list[Frame] = []
+    async with asyncio.timeout(timeout):
+        async for frame in source.frames():
+            frames.append(frame)
+            if len(frames) == count:
+                break
+    return frames
+
+
+@pytest.mark.parametrize(
+    "style",
+    [
+        StreamStyle(),
+        StreamStyle(content_length=False),
+        StreamStyle(dashes=False, chunk_bytes=500),
+        StreamStyle(content_length=False, dashes=False, chunk_bytes=97),
+    ],
+)
+async def test_mjpeg_stream_yields_the_served_jpegs_in_order(style: StreamStyle) -> None:
+    async with _sim(style=style) as sim:
+        source = MjpegSource(sim.url + "/video")
+        frames = await _take(source, 8)
+    assert [f.seq for f in frames] == list(range(1, 9))
+    start = JPEGS.index(frames[0].data)
+    assert [f.data for f in frames] == [JPEGS[(start + i) % len(JPEGS)] for i in range(8)]
+    assert all(b.t >= a.t for a, b in zip(frames, frames[1:], strict=False))
+    assert source.status == SourceStatus.STREAMING
+    assert source.bad_parts == 0
+
+
+async def test_a_stream_dropped_mid_way_is_reconnected() -> None:
+    async with _sim(drop_after=3) as sim:
+        source = MjpegSource(sim.url + "/video", backoff=Backoff(0.01, 0.05))
+        frames = await _take(source, 10)
+        assert sim.connections >= 4
+    assert len(frames) == 10
+    assert source.reconnects >= 3
+
+
+async def _silent_server() -> tuple[asyncio.Server, int]:
+    """Accepts connections and never says a word (a phone whose app hangs)."""
+
+    async def hang(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        with contextlib.suppress(Exception):
+            await reader.read(-1)
+        writer.close()
+
+    server = await asyncio.start_server(hang, "127.0.0.1", 0)
+    return server, server.sockets[0].getsockname()[1]
+
+
+async def _watch_offline(source, seconds: float) -> LatestFrame:
+    latest = LatestFrame(source)
+    await latest.start()
+    await asyncio.sleep(seconds)
+    await latest.stop()
+    return latest
+
+
+async def test_a_camera_that_never_answers_is_offline_and_retried_with_backoff() -> None:
+    server, port = await _silent_server()
+    try:
+        source = MjpegSource(
+            f"http://127.0.0.1:{port}/video", read_timeout=0.15, backoff=Backoff(0.05, 0.2)
+        )
+        latest = await _watch_offline(source, 1.0)
+    finally:
+        server.close()
+    assert latest.received == 0
+    assert source.status == SourceStatus.OFFLINE
+    # Each attempt waits out the read timeout plus a growing delay: a few, not hundreds.
+    assert 2 <= source.reconnects <= 6
+
+
+async def test_refused_connection_is_offline_and_recovers_when_the_camera_appears() -> None:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    source = MjpegSource(f"http://127.0.0.1:{port}/video", backoff=Backoff(0.02, 0.05))
+    latest = LatestFrame(source)
+    await latest.start()
+    try:
+        await asyncio.sleep(0.2)
+        assert source.status == SourceStatus.OFFLINE
+        assert source.reconnects >= 2
+        sim = IpWebcamSim(JPEGS, fps=50.0)
+        await sim.start(port=port)
+        try:
+            async with asyncio.timeout(3.0):
+                frame = await latest.get()
+            assert frame is not None and frame.data in JPEGS
+            assert source.status == SourceStatus.STREAMING
+        finally:
+            await sim.stop()
+    finally:
+        await latest.stop()
+
+
+async def test_wrong_content_type_and_http_errors_are_reported_offline() -> None:
+    async def plain(request: web.Request) -> web.Response:
+        return web.Response(text="hello")
+
+    app = web.Application()
+    app.router.add_get("/video", plain)
+    runner = web.AppRunner(app)
+    await runner.setup()
+    site = web.TCPSite(runner, "127.0.0.1", 0)
+    await site.start()
+    port = site._server.sockets[0].getsockname()[1]
+    try:
+        for path, expected in (("/video", "not a multipart"), ("/missing", "HTTP 404")):
+            source = MjpegSource(f"http://127.0.0.1:{port}{path}", backoff=Backoff(0.05, 0.05))
+            await _watch_offline(source, 0.15)
+            assert source.status == SourceStatus.OFFLINE
+            assert expected in source.error
+    finally:
+        await runner.cleanup()
+
+
+async def test_shot_polling_fetches_current_jpegs_at_the_configured_rate() -> None:
+    async with _sim() as sim:
+        source = ShotSource(sim.url + "/video", fps=20.0)
+        assert source.url == sim.url + "/shot.jpg"
+        started = time.monotonic()
+        frames = await _take(source, 5)
+        elapsed = time.monotonic() - started
+    assert all(f.data in JPEGS for f in frames)
+    assert elapsed >= 4 / 20.0 - 0.01
+
+
+def test_shot_url_derivation() -> None:
+    assert shot_url("http://10.0.0.5:8080/video") == "http://10.0.0.5:8080/shot.jpg"
+    assert shot_url("http://10.0.0.5:8080") == "http://10.0.0.5:8080/shot.jpg"
+    assert shot_url("http://10.0.0.5:8080/photo.jpg") == "http://10.0.0.5:8080/photo.jpg"
+
+
+async def test_latest_frame_wins_for_a_slow_consumer() -> None:
+    async with _sim(fps=200.0) as sim:
+        latest = LatestFrame(MjpegSource(sim.url + "/video"))
+        await latest.start()
+        taken = []
+        try:
+            for _ in range(5):
+                frame = await latest.get()
+                taken.append(frame.seq)
+                await asyncio.sleep(0.05)  # a consumer 10x slower than the camera
+        finally:
+            await latest.stop()
+    assert latest.dropped > 10
+    assert latest.received - latest.dropped - len(taken) in (0, 1)  # at most one pending
+    assert all(b - a > 1 for a, b in zip(taken, taken[1:], strict=False))
+
+
+def test_backoff_doubles_up_to_a_ceiling_and_resets() -> None:
+    backoff = Backoff(0.25, 1.0)
+    assert [backoff.next() for _ in range(5)] == [0.25, 0.5, 1.0, 1.0, 1.0]
+    backoff.reset()
+    assert backoff.next() == 0.25

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import itertools
 import socket
 import time
 from collections.abc import AsyncIterator
@@ -40,9 +41,9 @@ async def _sim(**kwargs) -> AsyncIterator[IpWebcamSim]:
         await sim.stop()
 
 
-async def _take(source, count: int, timeout: float = 5.0) -> list[Frame]:
+async def _take(source, count: int, limit_s: float = 5.0) -> list[Frame]:
     frames: list[Frame] = []
-    async with asyncio.timeout(timeout):
+    async with asyncio.timeout(limit_s):
         async for frame in source.frames():
             frames.append(frame)
             if len(frames) == count:
@@ -66,7 +67,7 @@ async def test_mjpeg_stream_yields_the_served_jpegs_in_order(style: StreamStyle)
     assert [f.seq for f in frames] == list(range(1, 9))
     start = JPEGS.index(frames[0].data)
     assert [f.data for f in frames] == [JPEGS[(start + i) % len(JPEGS)] for i in range(8)]
-    assert all(b.t >= a.t for a, b in zip(frames, frames[1:], strict=False))
+    assert all(b.t >= a.t for a, b in itertools.pairwise(frames))
     assert source.status == SourceStatus.STREAMING
     assert source.bad_parts == 0
 
@@ -191,7 +192,7 @@ async def test_latest_frame_wins_for_a_slow_consumer() -> None:
             await latest.stop()
     assert latest.dropped > 10
     assert latest.received - latest.dropped - len(taken) in (0, 1)  # at most one pending
-    assert all(b - a > 1 for a, b in zip(taken, taken[1:], strict=False))
+    assert all(b - a > 1 for a, b in itertools.pairwise(taken))
 
 
 def test_backoff_doubles_up_to_a_ceiling_and_resets() -> None:

@@ -1,0 +1,96 @@
+"""Process and port helpers for the embedded cluster: pid files, /proc, loopback ports."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import os
+import socket
+import time
+from pathlib import Path
+
+
+def read_pidfile(data_dir: Path) -> tuple[int, int | None] | None:
+    """(pid, port) from `data_dir/postmaster.pid`, or None when absent or unreadable."""
+    try:
+        lines = (data_dir / "postmaster.pid").read_text(encoding="utf-8").splitlines()
+        pid = int(lines[0])
+    except (OSError, ValueError, IndexError):
+        return None
+    port = int(lines[3]) if len(lines) > 3 and lines[3].strip().isdigit() else None
+    return pid, port
+
+
+def is_alive(pid: int) -> bool:
+    """True when a process with this PID exists (even if it belongs to another user)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def is_postgres(pid: int) -> bool:
+    """True when `pid` is alive and is a postgres server process, not a recycled PID."""
+    if not is_alive(pid):
+        return False
+    try:
+        comm = Path(f"/proc/{pid}/comm").read_text(encoding="utf-8").strip()
+    except OSError:
+        return True  # no /proc: trust the liveness check like pg_ctl does
+    return comm in ("postgres", "postmaster")
+
+
+def descendants(pid: int) -> set[int]:
+    """PIDs of every process below `pid` (its backends and helpers), from /proc."""
+    parents: dict[int, int] = {}
+    for entry in Path("/proc").glob("[0-9]*"):
+        try:
+            fields = (entry / "stat").read_text(encoding="utf-8").rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        parents[int(entry.name)] = int(fields[1])
+    found: set[int] = set()
+    frontier = {pid}
+    while frontier:
+        children = {child for child, parent in parents.items() if parent in frontier}
+        frontier = children - found
+        found |= children
+    return found
+
+
+async def wait_gone(pids: set[int], within: float) -> bool:
+    """Wait until none of `pids` is alive; False when some still are after `within` seconds."""
+    deadline = time.monotonic() + within
+    while any(is_alive(pid) for pid in pids):
+        if time.monotonic() > deadline:
+            return False
+        await asyncio.sleep(0.05)
+    return True
+
+
+def port_is_free(port: int) -> bool:
+    """True when 127.0.0.1:`port` can be bound (as PostgreSQL would, with SO_REUSEADDR)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            sock.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+    return True
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that nothing listens on right now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def log_tail(path: Path, lines: int = 15) -> str:
+    """The last lines of a log file ("" when it cannot be read)."""
+    with contextlib.suppress(OSError):
+        return "\n".join(path.read_text(encoding="utf-8", errors="replace").splitlines()[-lines:])
+    return ""

@@ -1,0 +1,96 @@
+"""Score queries: record a game, register its high score, top N, statistics. Parameters only."""
+
+from __future__ import annotations
+
+import uuid
+from datetime import datetime
+
+import asyncpg
+
+from arena.store.models import GameResult, HighScore, Statistics, validate_nickname
+
+_INSERT_GAME = """
+INSERT INTO games (id, started_at, ended_at, players, rounds_reached, score, robots)
+VALUES ($1, $2, $3, $4, $5, $6, $7)
+ON CONFLICT (id) DO NOTHING
+"""
+
+# Score, player count and time come from the game row, so the board always matches `games`;
+# created_at is when the game ended, so a result replayed from the outbox keeps its day.
+_INSERT_HIGH_SCORE = """
+INSERT INTO high_scores (game_id, nickname, score, players, created_at)
+SELECT id, $2, score, players, ended_at FROM games WHERE id = $1
+ON CONFLICT (game_id) DO NOTHING
+RETURNING id
+"""
+
+_TOP = """
+SELECT id, game_id, nickname, score, players, created_at
+FROM high_scores
+WHERE players = $1 AND ($3::timestamptz IS NULL OR created_at >= $3)
+ORDER BY score DESC, created_at, id
+LIMIT $2
+"""
+
+_STATISTICS = """
+SELECT count(*) AS games_played,
+       avg(rounds_reached)::float8 AS average_round,
+       max(rounds_reached) AS highest_round,
+       avg(score)::float8 AS average_score,
+       max(score) AS highest_score
+FROM games
+WHERE $1::smallint IS NULL OR players = $1
+"""
+
+
+async def insert_game(conn: asyncpg.Connection, result: GameResult) -> bool:
+    """Insert a finished game; False when that game id is already stored (a replay)."""
+    status = await conn.execute(
+        _INSERT_GAME,
+        result.id,
+        result.started_at,
+        result.ended_at,
+        result.players,
+        result.rounds_reached,
+        result.score,
+        list(result.robots),
+    )
+    return status == "INSERT 0 1"
+
+
+async def register_score(conn: asyncpg.Connection, game_id: uuid.UUID, nickname: str) -> bool:
+    """Put a stored game on the board under `nickname`; False when it already has an entry."""
+    clean = validate_nickname(nickname)
+    exists = await conn.fetchval("SELECT 1 FROM games WHERE id = $1", game_id)
+    if not exists:
+        raise LookupError(f"no game {game_id} to register a score for")
+    return await conn.fetchval(_INSERT_HIGH_SCORE, game_id, clean) is not None
+
+
+async def record_game(conn: asyncpg.Connection, result: GameResult, nickname: str | None) -> None:
+    """Store a game and (with a nickname) its high score, atomically and idempotently."""
+    async with conn.transaction():
+        await insert_game(conn, result)
+        if nickname is not None:
+            await register_score(conn, result.id, nickname)
+
+
+async def top_scores(
+    conn: asyncpg.Connection, players: int, limit: int = 10, since: datetime | None = None
+) -> list[HighScore]:
+    """The best `limit` entries for a player count, optionally only those at/after `since`."""
+    if limit < 1:
+        raise ValueError(f"limit must be at least 1, not {limit}")
+    rows = await conn.fetch(_TOP, players, limit, since)
+    return [HighScore(**dict(row)) for row in rows]
+
+
+async def statistics(conn: asyncpg.Connection, players: int | None = None) -> Statistics:
+    """Games played, average and highest round and score (for one player count or all)."""
+    row = await conn.fetchrow(_STATISTICS, players)
+    return Statistics(players=players, **dict(row))
+
+
+async def game_exists(conn: asyncpg.Connection, game_id: uuid.UUID) -> bool:
+    """True when the game is stored."""
+    return bool(await conn.fetchval("SELECT 1 FROM games WHERE id = $1", game_id))

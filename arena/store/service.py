@@ -1,0 +1,222 @@
+"""The score store the app uses: pool, migrations, queries, and the outbox when the DB is down."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from collections.abc import Awaitable, Callable
+from datetime import date, datetime, time
+from pathlib import Path
+from typing import TypeVar
+
+import asyncpg
+
+from arena.store import scores
+from arena.store.cluster import EmbeddedPostgres
+from arena.store.errors import StoreUnavailable, is_transient
+from arena.store.migrations import SQL_DIR, apply_migrations
+from arena.store.models import MAX_PLAYERS, GameResult, HighScore, Statistics, validate_nickname
+from arena.store.outbox import Backoff, Outbox, OutboxEntry
+
+_LOGGER = logging.getLogger(__name__)
+T = TypeVar("T")
+
+OUTBOX_FILE = "outbox.jsonl"
+CLUSTER_DIR = "postgres"
+CONNECT_TIMEOUT = 3.0
+ACQUIRE_TIMEOUT = 5.0
+COMMAND_TIMEOUT = 10.0
+STATUS_TIMEOUT = 1.0
+MAX_TOP = 1000
+
+
+def local_midnight(today: date | None = None) -> datetime:
+    """The start of the host's current calendar day, as an aware datetime ("today" scores)."""
+    return datetime.combine(today or date.today(), time()).astimezone()
+
+
+class Store:
+    """Scores and statistics in PostgreSQL; results that cannot be written wait in the outbox."""
+
+    def __init__(
+        self,
+        pool: asyncpg.Pool,
+        outbox: Outbox,
+        cluster: EmbeddedPostgres | None,
+        backoff: Backoff,
+        migrations_dir: Path,
+    ) -> None:
+        """Assemble an opened store; use `Store.open`."""
+        self._pool = pool
+        self._outbox = outbox
+        self._cluster = cluster
+        self._backoff = backoff
+        self._migrations_dir = migrations_dir
+        self._ready = False  # migrations applied
+        self._down = False  # the last attempt failed: write to the outbox without trying
+        self._wake = asyncio.Event()
+        self._retry_task: asyncio.Task[None] | None = None
+
+    @classmethod
+    async def open(
+        cls,
+        url: str | None,
+        data_dir: Path,
+        *,
+        backoff: Backoff | None = None,
+        migrations_dir: Path = SQL_DIR,
+    ) -> Store:
+        """Open the store: embedded cluster when `url` is None; an unreachable `url` opens "down"."""
+        data_dir = Path(data_dir)
+        data_dir.mkdir(parents=True, exist_ok=True)
+        outbox = await Outbox.load(data_dir / OUTBOX_FILE)
+        cluster = None
+        if url is None:
+            cluster = EmbeddedPostgres(data_dir / CLUSTER_DIR)
+            url = await cluster.start()
+        pool = await asyncpg.create_pool(
+            url,
+            min_size=0,
+            max_size=4,
+            timeout=CONNECT_TIMEOUT,
+            command_timeout=COMMAND_TIMEOUT,
+        )
+        store = cls(pool, outbox, cluster, backoff or Backoff(), migrations_dir)
+        try:
+            await store._prepare()
+        except Exception as err:
+            if cluster is not None or not is_transient(err):
+                await store.close()
+                raise
+            store._mark_down(err)
+        store._retry_task = asyncio.create_task(store._retry_loop(), name="store-outbox-retry")
+        if store._down or outbox.pending:
+            store._wake.set()
+        return store
+
+    @property
+    def outbox_pending(self) -> int:
+        """Game results waiting in the outbox for the database."""
+        return self._outbox.pending
+
+    @property
+    def outbox_rejected(self) -> int:
+        """Outbox lines set aside (corrupt, or refused by the database) since start-up."""
+        return self._outbox.rejected
+
+    async def close(self) -> None:
+        """Stop retrying, close the pool and stop the embedded cluster (pending stays on disk)."""
+        if self._retry_task is not None:
+            self._retry_task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._retry_task
+            self._retry_task = None
+        try:
+            await asyncio.wait_for(self._pool.close(), timeout=5.0)
+        except (TimeoutError, OSError, asyncpg.PostgresError, asyncpg.InterfaceError):
+            self._pool.terminate()
+        if self._cluster is not None:
+            await self._cluster.stop()
+
+    async def database_status(self) -> str:
+        """ "ok" when the schema is in place and `SELECT 1` answers within a second, else "down"."""
+        if not self._ready:
+            self._wake.set()
+            return "down"
+        try:
+            async with asyncio.timeout(STATUS_TIMEOUT), self._pool.acquire() as conn:
+                await conn.fetchval("SELECT 1")
+        except Exception as err:
+            _LOGGER.debug("database status check failed: %r", err)
+            return "down"
+        return "ok"
+
+    async def record_game(self, result: GameResult, nickname: str | None = None) -> None:
+        """Store a finished game (and its high score); when the DB fails, keep it in the outbox.
+
+        Raises ValueError for a bad nickname (before anything is written); never raises
+        because the database is unavailable.
+        """
+        entry = OutboxEntry(result, None if nickname is None else validate_nickname(nickname))
+        if not self._down:
+            try:
+                await self._write(entry)
+                return
+            except Exception as err:
+                if not is_transient(err):
+                    _LOGGER.error("game %s could not be written: %r", result.id, err)
+                self._mark_down(err)
+        await self._outbox.append(entry)
+        _LOGGER.warning("game %s kept in the outbox (%d pending)", result.id, self.outbox_pending)
+        self._wake.set()
+
+    async def top_scores(
+        self, players: int, limit: int = 10, today: bool = False
+    ) -> list[HighScore]:
+        """The best `limit` high scores for a player count, all time or since local midnight."""
+        if not 1 <= players <= MAX_PLAYERS:
+            raise ValueError(f"players: {players} is outside 1..{MAX_PLAYERS}")
+        if not 1 <= limit <= MAX_TOP:
+            raise ValueError(f"limit: {limit} is outside 1..{MAX_TOP}")
+        since = local_midnight() if today else None
+        return await self._read(lambda conn: scores.top_scores(conn, players, limit, since))
+
+    async def statistics(self, players: int | None = None) -> Statistics:
+        """Games played, average and highest round and score (one player count, or all)."""
+        if players is not None and not 1 <= players <= MAX_PLAYERS:
+            raise ValueError(f"players: {players} is outside 1..{MAX_PLAYERS}")
+        return await self._read(lambda conn: scores.statistics(conn, players))
+
+    async def _prepare(self) -> None:
+        """Apply pending migrations (once per store)."""
+        async with self._pool.acquire(timeout=ACQUIRE_TIMEOUT) as conn:
+            await apply_migrations(conn, self._migrations_dir)
+        self._ready = True
+
+    async def _with_conn(self, work: Callable[[asyncpg.Connection], Awaitable[T]]) -> T:
+        """Run `work` on a pooled connection, migrating first if that has not happened yet."""
+        if not self._ready:
+            await self._prepare()
+        async with self._pool.acquire(timeout=ACQUIRE_TIMEOUT) as conn:
+            return await work(conn)
+
+    async def _read(self, work: Callable[[asyncpg.Connection], Awaitable[T]]) -> T:
+        """A read query; a down database becomes StoreUnavailable (an OSError)."""
+        try:
+            return await self._with_conn(work)
+        except Exception as err:
+            if is_transient(err) and not isinstance(err, StoreUnavailable):
+                raise StoreUnavailable(f"database unavailable: {err}") from err
+            raise
+
+    async def _write(self, entry: OutboxEntry) -> None:
+        """Write one entry (idempotent: replays of the same game id change nothing)."""
+        await self._with_conn(lambda conn: scores.record_game(conn, entry.result, entry.nickname))
+
+    def _mark_down(self, err: BaseException) -> None:
+        """Remember that the database failed; log the transition once."""
+        if not self._down:
+            _LOGGER.warning("database unavailable, results go to the outbox: %r", err)
+        self._down = True
+
+    async def _retry_loop(self) -> None:
+        """Whenever woken: reconnect, migrate, flush the outbox; back off while it fails."""
+        while True:
+            await self._wake.wait()
+            self._wake.clear()
+            while True:
+                try:
+                    await self._with_conn(lambda conn: conn.execute("SELECT 1"))
+                    written = await self._outbox.flush(self._write)
+                except Exception as err:
+                    self._mark_down(err)
+                    await asyncio.sleep(self._backoff.next_delay())
+                    continue
+                if self._down:
+                    _LOGGER.info("database is back")
+                if written:
+                    _LOGGER.info("wrote %d game result(s) from the outbox", written)
+                self._down = False
+                self._backoff.reset()
+                break

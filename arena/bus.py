@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
 from arena.model.types import CameraPose, OdometrySample, RobotPose
+from arena.robots.state import LinkState
 
 T = TypeVar("T")
 _LOGGER = logging.getLogger(__name__)
@@ -99,3 +100,4 @@ class LatestQueue(Generic[T]):
 CAMERA_POSES: Topic[CameraPose] = Topic("camera_poses", key=lambda p: p.robot)
 ODOMETRY: Topic[OdometrySample] = Topic("odometry", key=lambda o: o.robot)
 POSES: Topic[RobotPose] = Topic("poses", key=lambda p: p.robot)
+LINK_STATE: Topic[LinkState] = Topic("link_state", key=lambda s: s.robot)

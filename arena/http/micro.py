@@ -1,0 +1,152 @@
+"""The microcontroller HTTP API (the seed's Arduino routes): position, local pose, goals, go."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from typing import Any
+
+from aiohttp import web
+
+from arena.bus import POSES
+from arena.keys import BUS, CONFIG
+from arena.missions.goals import LocalEstimate, Mission, MissionError, UnknownAgent
+
+MAX_BODY_BYTES = 1024
+MAX_COORDINATE_M = 1000.0
+MISSION_IDS = (1,)
+
+MISSION = web.AppKey("mission", Mission)
+
+
+def _error(status: type[web.HTTPException], reason: str) -> web.HTTPException:
+    return status(text=json.dumps({"error": reason}), content_type="application/json")
+
+
+def _agent(request: web.Request, mission: Mission) -> int:
+    raw = request.match_info["agent"]
+    if not raw.isdigit() or len(raw) > 6:
+        raise _error(web.HTTPBadRequest, f"agent id {raw[:16]!r} is not a positive integer")
+    agent_id = int(raw)
+    if agent_id not in mission.agent_ids:
+        raise _error(web.HTTPNotFound, f"unknown agent {agent_id}")
+    return agent_id
+
+
+async def _body(request: web.Request) -> dict[str, Any]:
+    """The JSON object body, at most MAX_BODY_BYTES, whatever the content type says."""
+    if request.content_length is not None and request.content_length > MAX_BODY_BYTES:
+        raise _error(web.HTTPBadRequest, f"body is larger than {MAX_BODY_BYTES} bytes")
+    raw = await request.content.read(MAX_BODY_BYTES + 1)
+    if len(raw) > MAX_BODY_BYTES:
+        raise _error(web.HTTPBadRequest, f"body is larger than {MAX_BODY_BYTES} bytes")
+    try:
+        data = json.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise _error(web.HTTPBadRequest, "body is not UTF-8") from None
+    except ValueError:
+        raise _error(web.HTTPBadRequest, "body is not valid JSON") from None
+    if not isinstance(data, dict):
+        raise _error(web.HTTPBadRequest, "body must be a JSON object")
+    return data
+
+
+def _number(value: Any, what: str, limit: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise _error(web.HTTPBadRequest, f"{what} must be a number")
+    if not math.isfinite(value) or abs(value) > limit:
+        raise _error(web.HTTPBadRequest, f"{what} must be finite and within +-{limit:g}")
+    return float(value)
+
+
+async def get_agent(request: web.Request) -> web.Response:
+    """`GET /agents/<id>` -> `{"id": id, "position": [x, y, theta]}` from tracking."""
+    mission = request.app[MISSION]
+    agent_id = _agent(request, mission)
+    robot = request.app[_AGENT_ROBOT][agent_id]
+    pose = request.app[BUS].latest(POSES).get(robot)
+    if pose is None:
+        raise _error(web.HTTPServiceUnavailable, f"agent {agent_id} has not been located yet")
+    position = [round(pose.pose.x, 4), round(pose.pose.y, 4), round(pose.pose.yaw, 4)]
+    return web.json_response({"id": agent_id, "position": position})
+
+
+async def put_local(request: web.Request) -> web.Response:
+    """`PUT /agentsLocal/<id>` `{"position": [x, y, theta]}`: the robot's own estimate, kept."""
+    mission = request.app[MISSION]
+    agent_id = _agent(request, mission)
+    data = await _body(request)
+    if "id" in data and data["id"] != agent_id:
+        raise _error(web.HTTPBadRequest, f"body id {data['id']!r} does not match {agent_id}")
+    position = data.get("position")
+    if not isinstance(position, list) or len(position) != 3:
+        raise _error(web.HTTPBadRequest, "position must be [x, y, theta]")
+    x = _number(position[0], "x", MAX_COORDINATE_M)
+    y = _number(position[1], "y", MAX_COORDINATE_M)
+    theta = _number(position[2], "theta", 100.0)
+    mission.report_local(LocalEstimate(agent_id, x, y, theta, time.monotonic()))
+    return web.json_response({"id": agent_id, "position": [x, y, theta]})
+
+
+async def get_goal(request: web.Request) -> web.Response:
+    """`GET /goal<id>/<segment>` -> `{"id": segment, "total": n, "dt": s, "path": [[x, y]...]}`."""
+    mission = request.app[MISSION]
+    agent_id = _agent(request, mission)
+    raw = request.match_info["segment"]
+    if not raw.isdigit() or len(raw) > 6:
+        raise _error(web.HTTPBadRequest, f"segment {raw[:16]!r} is not a non-negative integer")
+    try:
+        segment = mission.segment(agent_id, int(raw))
+    except MissionError as err:
+        raise _error(web.HTTPNotFound, str(err)) from None
+    return web.json_response(
+        {
+            "id": segment.id,
+            "total": segment.total,
+            "dt": segment.dt,
+            "path": [list(p) for p in segment.path],
+        }
+    )
+
+
+async def put_ready(request: web.Request) -> web.Response:
+    """`PUT /agentReady/<id>` `{"ready": 1}` (or 0, true, false)."""
+    mission = request.app[MISSION]
+    agent_id = _agent(request, mission)
+    data = await _body(request)
+    ready = data.get("ready")
+    if ready not in (0, 1) or isinstance(ready, float):
+        raise _error(web.HTTPBadRequest, "ready must be 0 or 1")
+    try:
+        mission.set_ready(agent_id, bool(ready))
+    except UnknownAgent as err:
+        raise _error(web.HTTPNotFound, str(err)) from None
+    return web.json_response({"id": agent_id, "ready": int(bool(ready))})
+
+
+async def get_go(request: web.Request) -> web.Response:
+    """`GET /agentGo/1` -> `{"ready": 1}` once every agent of the mission is ready."""
+    raw = request.match_info["mission"]
+    if not raw.isdigit() or int(raw) not in MISSION_IDS:
+        raise _error(web.HTTPNotFound, f"unknown mission {raw[:16]!r}")
+    return web.json_response({"ready": int(request.app[MISSION].go)})
+
+
+_AGENT_ROBOT = web.AppKey("micro_agent_robot", dict)
+
+
+def setup_micro_api(app: web.Application) -> Mission:
+    """Register the routes on `app` (which holds CONFIG and BUS); returns the mission state."""
+    config = app[CONFIG]
+    mission = Mission(
+        (r.agent_id for r in config.robots), config.missions.segment_size, config.missions.dt_s
+    )
+    app[MISSION] = mission
+    app[_AGENT_ROBOT] = {r.agent_id: r.name for r in config.robots}
+    app.router.add_get("/agents/{agent}", get_agent)
+    app.router.add_put("/agentsLocal/{agent}", put_local)
+    app.router.add_get("/goal{agent}/{segment}", get_goal)
+    app.router.add_put("/agentReady/{agent}", put_ready)
+    app.router.add_get("/agentGo/{mission}", get_go)
+    return mission

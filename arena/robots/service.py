@@ -1,0 +1,39 @@
+"""The robot side of the server as one service: the gateway plus the UDP pose stream."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from arena.config import ArenaConfig
+from arena.model.types import OdometrySample, RobotPose
+from arena.robots.gateway import RobotGateway
+from arena.robots.state import LinkState
+from arena.robots.udp import UdpPoseStream
+
+
+class RobotService:
+    """Starts and stops the gateway and the pose stream together; fed poses by `on_pose`."""
+
+    def __init__(
+        self,
+        config: ArenaConfig,
+        on_odometry: Callable[[OdometrySample], None],
+        on_link_state: Callable[[LinkState], None],
+    ) -> None:
+        """Prepare the services for `config`; callbacks get odometry and link changes."""
+        self.gateway = RobotGateway(config, on_odometry, on_link_state)
+        self.udp = UdpPoseStream({r.name: r.udp_pose for r in config.robots if r.udp_pose})
+
+    async def start(self) -> None:
+        """Open the gateway's ports and the UDP socket."""
+        await self.gateway.start()
+        await self.udp.start()
+
+    async def stop(self) -> None:
+        """Stop every robot, close the gateway, then the UDP socket."""
+        await self.gateway.stop()
+        self.udp.close()
+
+    def on_pose(self, pose: RobotPose) -> None:
+        """A new tracked pose: stream it to the robot's UDP destination, if it has one."""
+        self.udp.send(pose)

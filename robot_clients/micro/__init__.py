@@ -1,0 +1,1 @@
+"""Reference client for microcontroller robots (Arduino/ESP8266 style) of the HTTP API."""

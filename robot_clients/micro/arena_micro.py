@@ -1,0 +1,124 @@
+"""Reference client of the microcontroller HTTP API; runs on CPython and MicroPython (raw sockets)."""
+
+try:
+    import usocket as socket
+except ImportError:
+    import socket
+
+try:
+    import ujson as json
+except ImportError:
+    import json
+
+
+class ApiError(Exception):
+    """The server answered with an error status; `status` and `reason` say which and why."""
+
+    def __init__(self, status, reason):
+        """Keep the HTTP status and the server's reason."""
+        Exception.__init__(self, "HTTP %d: %s" % (status, reason))
+        self.status = status
+        self.reason = reason
+
+
+class ArenaMicroClient:
+    """The seed's four calls (localize, put position, set ready, get ready) plus goal segments."""
+
+    def __init__(self, host, port=8080, agent_id=1, timeout=3.0):
+        """A client for agent `agent_id` of the arena server at `host:port`."""
+        self.host = host
+        self.port = port
+        self.agent_id = agent_id
+        self.timeout = timeout
+
+    def request(self, method, path, body=None):
+        """One HTTP/1.0 request; returns the decoded JSON body or raises ApiError/OSError."""
+        payload = b""
+        if body is not None:
+            payload = json.dumps(body).encode()
+        head = f"{method} {path} HTTP/1.0\r\nHost: {self.host}\r\nContent-Type: application/json\r\n"
+        head += "Content-Length: %d\r\nConnection: close\r\n\r\n" % len(payload)
+        address = socket.getaddrinfo(self.host, self.port)[0][-1]
+        sock = socket.socket()
+        try:
+            sock.settimeout(self.timeout)
+            sock.connect(address)
+            _send_all(sock, head.encode() + payload)
+            raw = _read_all(sock)
+        finally:
+            sock.close()
+        return _parse_response(raw)
+
+    def localize(self):
+        """`GET /agents/<id>`: the tracked position as (x, y, theta)."""
+        data = self.request("GET", "/agents/%d" % self.agent_id)
+        x, y, theta = data["position"]
+        return x, y, theta
+
+    def put_position(self, x, y, theta):
+        """`PUT /agentsLocal/<id>`: report the robot's own odometry estimate."""
+        return self.request(
+            "PUT", "/agentsLocal/%d" % self.agent_id, {"position": [x, y, theta]}
+        )
+
+    def set_ready(self, ready=1):
+        """`PUT /agentReady/<id>`: tell the server this robot is ready (1) or not (0)."""
+        return self.request("PUT", "/agentReady/%d" % self.agent_id, {"ready": ready})
+
+    def get_ready(self, mission=1):
+        """`GET /agentGo/<mission>`: True once every agent of the mission is ready."""
+        return self.request("GET", "/agentGo/%d" % mission)["ready"] == 1
+
+    def goal(self, segment):
+        """`GET /goal<id>/<segment>`: one segment of this robot's goal path."""
+        return self.request("GET", "/goal%d/%d" % (self.agent_id, segment))
+
+    def goal_path(self):
+        """All segments of the goal path joined (for robots with the memory to hold it)."""
+        first = self.goal(0)
+        path = list(first["path"])
+        for index in range(1, first["total"]):
+            path.extend(self.goal(index)["path"])
+        return path
+
+
+def _send_all(sock, data):
+    sent = 0
+    while sent < len(data):
+        count = sock.send(data[sent:])
+        if not count:
+            raise OSError("connection closed while sending")
+        sent += count
+
+
+def _read_all(sock):
+    chunks = []
+    size = 0
+    while True:
+        chunk = sock.recv(512)
+        if not chunk:
+            break
+        chunks.append(chunk)
+        size += len(chunk)
+        if size > 16384:
+            raise OSError("response too large")
+    return b"".join(chunks)
+
+
+def _parse_response(raw):
+    split = raw.find(b"\r\n\r\n")
+    if split < 0:
+        raise OSError("malformed HTTP response")
+    status_line = raw[: raw.find(b"\r\n")].decode()
+    parts = status_line.split(" ")
+    if len(parts) < 2 or not parts[1].isdigit():
+        raise OSError("malformed status line")
+    status = int(parts[1])
+    body = raw[split + 4 :]
+    try:
+        data = json.loads(body.decode()) if body else {}
+    except ValueError:
+        data = {"error": body.decode()[:100]}
+    if status >= 400:
+        raise ApiError(status, data.get("error", "") if isinstance(data, dict) else "")
+    return data

@@ -1,0 +1,103 @@
+"""The microcontroller HTTP API over a real aiohttp server: routes, validation, mission state."""
+
+from __future__ import annotations
+
+import pytest
+from aiohttp import web
+from aiohttp.test_utils import TestClient, TestServer
+
+from arena.bus import POSES, Bus
+from arena.http.micro import MISSION, setup_micro_api
+from arena.keys import BUS, CONFIG
+from arena.missions.goals import Mission, MissionError, cut_path
+from arena.model.types import Pose2D, PoseSource, RobotPose
+from tests.robots_kit import make_config
+
+
+@pytest.fixture
+async def client():
+    """A test client of an app with only the micro API, three agents, segment size 3."""
+    app = web.Application()
+    app[CONFIG] = make_config(["a", "b", "c"], pool_size=1, missions={"segment_size": 3})
+    app[BUS] = Bus()
+    setup_micro_api(app)
+    async with TestClient(TestServer(app)) as test_client:
+        yield test_client
+
+
+async def test_agent_position_comes_from_tracking(client):
+    response = await client.get("/agents/2")
+    assert response.status == 503
+    pose = RobotPose("b", 21, Pose2D(1.23456, -0.5, 1.5), t=3.0, source=PoseSource.FUSED)
+    client.app[BUS].publish(POSES, pose)
+    response = await client.get("/agents/2")
+    assert response.status == 200
+    assert await response.json() == {"id": 2, "position": [1.2346, -0.5, 1.5]}
+    assert (await client.get("/agents/9")).status == 404
+    bad = await client.get("/agents/x1")
+    assert bad.status == 400 and "not a positive integer" in (await bad.json())["error"]
+
+
+async def test_local_estimate_is_validated_and_kept(client):
+    ok = await client.put("/agentsLocal/1", json={"position": [0.5, 0.25, 3.0]})
+    assert ok.status == 200
+    local = client.app[MISSION].local(1)
+    assert (local.x, local.y, local.theta) == (0.5, 0.25, 3.0)
+    cases = [
+        (b"{not json", "not valid JSON"),
+        (b"\xff\xfe", "not UTF-8"),
+        (b"[1,2,3]", "JSON object"),
+        (b'{"position": [1, 2]}', "[x, y, theta]"),
+        (b'{"position": [1, "2", 3]}', "y must be a number"),
+        (b'{"position": [1e9, 2, 3]}', "x must be finite"),
+        (b'{"position": [1, 2, true]}', "theta must be a number"),
+        (b'{"id": 2, "position": [1, 2, 3]}', "does not match"),
+        (b'{"position": [1, 2, 3], "pad": "' + b"x" * 2000 + b'"}', "larger than 1024"),
+    ]
+    for body, reason in cases:
+        response = await client.put("/agentsLocal/1", data=body)
+        assert response.status == 400, body
+        assert reason in (await response.json())["error"], body
+    assert (await client.put("/agentsLocal/7", json={"position": [0, 0, 0]})).status == 404
+
+
+async def test_goal_segments_ready_and_go(client):
+    mission = client.app[MISSION]
+    mission.set_path(1, [[0, 0], [0.1, 0], [0.2, 0], [0.3, 0.1], [0.4, 0.2]])
+    mission.set_path(3, [[1, 1]])
+    first = await (await client.get("/goal1/0")).json()
+    assert first == {"id": 0, "total": 2, "dt": 0.5, "path": [[0, 0], [0.1, 0], [0.2, 0]]}
+    second = await (await client.get("/goal1/1")).json()
+    assert second["path"] == [[0.3, 0.1], [0.4, 0.2]]
+    assert (await client.get("/goal1/2")).status == 404
+    assert (await client.get("/goal1/-1")).status == 400
+    empty = await (await client.get("/goal2/0")).json()
+    assert empty == {"id": 0, "total": 0, "dt": 0.5, "path": []}
+    assert await (await client.get("/agentGo/1")).json() == {"ready": 0}
+    assert (await client.put("/agentReady/1", json={"ready": 1})).status == 200
+    assert await (await client.get("/agentGo/1")).json() == {"ready": 0}
+    for body in (b'{"ready": 2}', b'{"ready": "1"}', b'{"ready": 1.0}', b"{}"):
+        response = await client.put("/agentReady/3", data=body)
+        assert response.status == 400 and "ready must be 0 or 1" in (await response.json())["error"]
+    assert (await client.put("/agentReady/3", json={"ready": 1})).status == 200
+    assert await (await client.get("/agentGo/1")).json() == {"ready": 1}  # agent 2 has no path
+    assert (await client.put("/agentReady/3", json={"ready": 0})).status == 200
+    assert await (await client.get("/agentGo/1")).json() == {"ready": 0}
+    assert (await client.get("/agentGo/2")).status == 404
+
+
+def test_mission_state_rules():
+    mission = Mission([1, 2], segment_size=2, dt_s=0.25)
+    assert not mission.go
+    mission.set_ready(1, True)
+    mission.set_ready(2, True)
+    assert mission.go  # without paths every agent is a member
+    mission.set_path(2, [(0, 0), (1, 1), (2, 2)])
+    assert mission.go is False  # a new path asks for a new ready
+    assert mission.members == {2}
+    with pytest.raises(MissionError, match="unknown agent 3"):
+        mission.set_ready(3, True)
+    with pytest.raises(MissionError, match="point 1"):
+        mission.set_path(1, [(0, 0), (float("nan"), 0)])
+    assert cut_path([(0, 0)] * 5, 2) == [((0, 0), (0, 0))] * 2 + [((0, 0),)]
+    assert cut_path([], 4) == []

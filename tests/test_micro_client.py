@@ -1,0 +1,50 @@
+"""The MicroPython-compatible reference client against the real micro API on loopback."""
+
+from __future__ import annotations
+
+import asyncio
+
+import pytest
+from aiohttp import web
+from aiohttp.test_utils import TestServer
+
+from arena.bus import POSES, Bus
+from arena.http.micro import MISSION, setup_micro_api
+from arena.keys import BUS, CONFIG
+from arena.model.types import Pose2D, PoseSource, RobotPose
+from robot_clients.micro.arena_micro import ApiError, ArenaMicroClient
+from tests.robots_kit import make_config
+
+
+async def test_seed_calls_against_the_real_server():
+    app = web.Application()
+    app[CONFIG] = make_config(["m1", "m2"], pool_size=1, missions={"segment_size": 2})
+    app[BUS] = Bus()
+    setup_micro_api(app)
+    server = TestServer(app, host="127.0.0.1")
+    await server.start_server()
+    try:
+        app[BUS].publish(POSES, RobotPose("m1", 20, Pose2D(0.4, 0.3, -1.0), 1.0, PoseSource.CAMERA))
+        app[MISSION].set_path(1, [[0, 0], [0.1, 0.1], [0.2, 0.2]])
+        app[MISSION].set_path(2, [[1, 1]])
+        one = ArenaMicroClient("127.0.0.1", server.port, agent_id=1)
+        two = ArenaMicroClient("127.0.0.1", server.port, agent_id=2)
+
+        def robot_session() -> tuple:
+            position = one.localize()
+            one.put_position(0.41, 0.29, -0.98)
+            one.set_ready(1)
+            before = one.get_ready()
+            two.set_ready(1)
+            return position, before, one.get_ready(), one.goal_path()
+
+        position, before, after, path = await asyncio.to_thread(robot_session)
+        assert position == (0.4, 0.3, -1.0)
+        assert (before, after) == (False, True)
+        assert path == [[0, 0], [0.1, 0.1], [0.2, 0.2]]
+        assert app[MISSION].local(1).theta == -0.98
+        with pytest.raises(ApiError) as err:
+            await asyncio.to_thread(two.localize)  # m2 was never seen by tracking
+        assert err.value.status == 503 and "not been located" in err.value.reason
+    finally:
+        await server.close()

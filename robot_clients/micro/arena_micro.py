@@ -1,5 +1,7 @@
 """Reference client of the microcontroller HTTP API; runs on CPython and MicroPython (raw sockets)."""
 
+# ruff: noqa: UP031 - %-formatting on purpose: this file must parse as Python 3.5 and MicroPython
+
 try:
     import usocket as socket
 except ImportError:
@@ -36,7 +38,11 @@ class ArenaMicroClient:
         payload = b""
         if body is not None:
             payload = json.dumps(body).encode()
-        head = f"{method} {path} HTTP/1.0\r\nHost: {self.host}\r\nContent-Type: application/json\r\n"
+        head = "%s %s HTTP/1.0\r\nHost: %s\r\nContent-Type: application/json\r\n" % (
+            method,
+            path,
+            self.host,
+        )
         head += "Content-Length: %d\r\nConnection: close\r\n\r\n" % len(payload)
         address = socket.getaddrinfo(self.host, self.port)[0][-1]
         sock = socket.socket()
@@ -57,9 +63,7 @@ class ArenaMicroClient:
 
     def put_position(self, x, y, theta):
         """`PUT /agentsLocal/<id>`: report the robot's own odometry estimate."""
-        return self.request(
-            "PUT", "/agentsLocal/%d" % self.agent_id, {"position": [x, y, theta]}
-        )
+        return self.request("PUT", "/agentsLocal/%d" % self.agent_id, {"position": [x, y, theta]})
 
     def set_ready(self, ready=1):
         """`PUT /agentReady/<id>`: tell the server this robot is ready (1) or not (0)."""

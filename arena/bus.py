@@ -6,10 +6,13 @@ import asyncio
 import logging
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass
-from typing import Any, Generic, TypeVar
+from typing import TYPE_CHECKING, Any, Generic, TypeVar
 
 from arena.model.types import CameraPose, OdometrySample, RobotPose
 from arena.robots.state import LinkState
+
+if TYPE_CHECKING:  # the pipeline module pulls in OpenCV; the bus must stay light
+    from arena.vision.pipeline import CameraStats
 
 T = TypeVar("T")
 _LOGGER = logging.getLogger(__name__)
@@ -101,3 +104,4 @@ CAMERA_POSES: Topic[CameraPose] = Topic("camera_poses", key=lambda p: p.robot)
 ODOMETRY: Topic[OdometrySample] = Topic("odometry", key=lambda o: o.robot)
 POSES: Topic[RobotPose] = Topic("poses", key=lambda p: p.robot)
 LINK_STATE: Topic[LinkState] = Topic("link_state", key=lambda s: s.robot)
+CAMERA_STATS: Topic[CameraStats] = Topic("camera_stats", key=lambda s: s.camera)

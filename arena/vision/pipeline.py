@@ -1,0 +1,200 @@
+"""The live per-camera task: source -> FrameProcessor in a worker thread -> pose and stats callbacks."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import time
+from collections import deque
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from typing import Any
+
+from arena.config import ArenaConfig, CameraConfig
+from arena.model.types import CameraPose
+from arena.vision.frames import Frame, FrameSource, LatestFrame, SourceStatus
+from arena.vision.processor import FrameProcessor, FrameResult
+
+_LOGGER = logging.getLogger(__name__)
+STATS_INTERVAL_S = 0.5
+_FPS_WINDOW_S = 1.0  # fps is measured over the frames of the last second
+
+
+@dataclass(frozen=True, slots=True)
+class CameraStats:
+    """What the operator console shows per camera; times in milliseconds."""
+
+    camera: str
+    status: str  # "ok", "offline", "connecting", "waiting for origin marker 10", ...
+    source_status: str
+    fps: float
+    decode_ms: float
+    detect_ms: float
+    locate_ms: float
+    latency_ms: float  # capture to poses handed out, last frame
+    frames: int
+    dropped_frames: int
+    markers_seen: int
+    origin_locked: bool
+    reconnects: int
+    errors: int
+
+
+class CameraTask:
+    """One camera, live: reads its source, processes frames off the loop, reports poses and stats."""
+
+    def __init__(
+        self,
+        config: ArenaConfig,
+        camera: CameraConfig,
+        on_camera_pose: Callable[[CameraPose], None],
+        on_stats: Callable[[CameraStats], None],
+        *,
+        source: FrameSource | None = None,
+        processor: FrameProcessor | None = None,
+        stats_interval_s: float = STATS_INTERVAL_S,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        """Prepare the task; the source defaults to the camera's configured one."""
+        self.config = config
+        self.camera = camera
+        self._on_pose = on_camera_pose
+        self._on_stats = on_stats
+        self._source = source
+        self._processor = processor
+        self._stats_interval = stats_interval_s
+        self._clock = clock
+        self._latest: LatestFrame | None = None
+        self._executor: ThreadPoolExecutor | None = None
+        self._tasks: list[asyncio.Task[None]] = []
+        self._refresh = False
+        self._done: deque[float] = deque()
+        self._last: FrameResult | None = None
+        self._latency_ms = 0.0
+        self._frames = 0
+        self._errors = 0
+
+    @property
+    def processor(self) -> FrameProcessor | None:
+        """The frame processor (None before start)."""
+        return self._processor
+
+    async def start(self) -> None:
+        """Open the source and processor (CalibrationError/SourceError propagate) and run."""
+        if self._tasks:
+            return
+        if self._source is None:
+            from arena.vision.sources import source_for_camera
+
+            self._source = source_for_camera(self.camera, self.config.path.parent)
+        if self._processor is None:
+            self._processor = FrameProcessor(self.config, self.camera)
+        self._executor = ThreadPoolExecutor(1, thread_name_prefix=f"camera {self.camera.name}")
+        self._latest = LatestFrame(self._source)
+        await self._latest.start()
+        self._tasks = [
+            asyncio.create_task(self._frames_loop(), name=f"camera {self.camera.name}"),
+            asyncio.create_task(self._stats_loop(), name=f"camera stats {self.camera.name}"),
+        ]
+
+    async def stop(self) -> None:
+        """Cancel every task of this camera and wait for them (and the worker thread)."""
+        tasks, self._tasks = self._tasks, []
+        for task in tasks:
+            task.cancel()
+        for task in tasks:
+            with contextlib.suppress(asyncio.CancelledError):
+                await task
+        if self._latest is not None:
+            await self._latest.stop()
+        if self._executor is not None:
+            executor, self._executor = self._executor, None
+            await asyncio.to_thread(executor.shutdown, wait=True)
+
+    def refresh_world(self) -> None:
+        """Re-estimate the world frame from the next good frames (the seed's 'r' key)."""
+        self._refresh = True
+
+    def stats(self) -> CameraStats:
+        """The current statistics."""
+        source = self._source
+        last = self._last
+        source_status = source.status if source is not None else SourceStatus.CONNECTING
+        if source_status in (SourceStatus.OFFLINE, SourceStatus.CONNECTING) or last is None:
+            status = source_status
+        else:
+            status = last.status
+        fps = 0.0
+        if self._done and self._clock() - self._done[-1] > _FPS_WINDOW_S:
+            self._done.clear()  # nothing processed for a while: no rate to show
+        if len(self._done) >= 2 and self._done[-1] > self._done[0]:
+            fps = (len(self._done) - 1) / (self._done[-1] - self._done[0])
+        return CameraStats(
+            camera=self.camera.name,
+            status=status,
+            source_status=source_status,
+            fps=fps,
+            decode_ms=last.decode_ms if last else 0.0,
+            detect_ms=last.detect_ms if last else 0.0,
+            locate_ms=last.locate_ms if last else 0.0,
+            latency_ms=self._latency_ms,
+            frames=self._frames,
+            dropped_frames=self._latest.dropped if self._latest else 0,
+            markers_seen=last.markers_seen if last else 0,
+            origin_locked=bool(last and last.origin_locked),
+            reconnects=source.reconnects if source is not None else 0,
+            errors=self._errors,
+        )
+
+    async def _frames_loop(self) -> None:
+        assert self._latest is not None and self._processor is not None
+        loop = asyncio.get_running_loop()
+        while True:
+            frame = await self._latest.get()
+            if frame is None:
+                _LOGGER.info("camera %s: source ended", self.camera.name)
+                self._report()
+                return
+            if self._refresh:
+                self._refresh = False
+                self._processor.refresh_world()
+            try:
+                result = await loop.run_in_executor(self._executor, self._process, frame)
+            except Exception:
+                # A processor bug on one frame must not end the camera.
+                self._errors += 1
+                _LOGGER.exception("camera %s: frame %d failed", self.camera.name, frame.seq)
+                continue
+            for pose in result.poses:
+                _call(self._on_pose, pose)
+            now = self._clock()
+            self._latency_ms = (now - frame.t) * 1e3
+            self._done.append(now)
+            while now - self._done[0] > _FPS_WINDOW_S:
+                self._done.popleft()
+            self._frames += 1
+            self._last = result
+
+    def _process(self, frame: Frame) -> FrameResult:
+        assert self._processor is not None
+        if frame.data is not None:
+            return self._processor.process_jpeg(frame.data, frame.t, frame.seq)
+        return self._processor.process_image(frame.image, frame.t, frame.seq)
+
+    async def _stats_loop(self) -> None:
+        while True:
+            await asyncio.sleep(self._stats_interval)
+            self._report()
+
+    def _report(self) -> None:
+        _call(self._on_stats, self.stats())
+
+
+def _call(callback: Callable[[Any], None], value: Any) -> None:
+    """Hand `value` to a subscriber; its failure is logged, never propagated into the camera."""
+    try:
+        callback(value)
+    except Exception:
+        _LOGGER.exception("camera callback failed for %r", value)

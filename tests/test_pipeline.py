@@ -1,0 +1,160 @@
+"""The live camera task against the IP Webcam simulator serving synthetic scene frames."""
+
+from __future__ import annotations
+
+import asyncio
+import csv
+import math
+import socket
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from arena.config import load_config
+from arena.model.types import CameraPose
+from arena.sim.ipwebcam import IpWebcamSim
+from arena.sim.scenario import benchmark_spec, write_scene
+from arena.vision.frames import Backoff
+from arena.vision.pipeline import CameraStats, CameraTask
+from arena.vision.sources_http import MjpegSource
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory: pytest.TempPathFactory):
+    """Three standing robots around the origin marker, three frames on disk."""
+    return write_scene(tmp_path_factory.mktemp("scene"), benchmark_spec(robots=3, standing=3), 3)
+
+
+def _truth(scene) -> dict[str, tuple[float, float, float]]:
+    with scene.truth_csv.open() as fh:
+        return {
+            r["robot"]: (float(r["x"]), float(r["y"]), float(r["yaw"])) for r in csv.DictReader(fh)
+        }
+
+
+async def _wait_for(predicate, limit_s: float) -> None:
+    """Poll what the callbacks collected until `predicate` holds (or fail after limit_s)."""
+    async with asyncio.timeout(limit_s):
+        while not predicate():  # noqa: ASYNC110 - the callbacks have no event to wait on
+            await asyncio.sleep(0.02)
+
+
+@pytest.mark.slow
+async def test_live_camera_publishes_poses_and_stats(scene) -> None:
+    config = load_config(scene.config)
+    jpegs = [p.read_bytes() for p in sorted(scene.frames.iterdir())]
+    poses: list[CameraPose] = []
+    stats: list[CameraStats] = []
+    sim = IpWebcamSim(jpegs, fps=30.0)
+    await sim.start()
+    task = CameraTask(
+        config,
+        config.cameras[0],
+        poses.append,
+        stats.append,
+        source=MjpegSource(sim.url + "/video"),
+        stats_interval_s=0.1,
+    )
+    try:
+        await task.start()
+        await _wait_for(lambda: len({p.robot for p in poses}) == 3 and len(poses) >= 30, 15.0)
+        truth = _truth(scene)
+        loop_now = asyncio.get_running_loop().time()
+        for pose in poses[-9:]:
+            x, y, yaw = truth[pose.robot]
+            assert math.hypot(pose.pose.x - x, pose.pose.y - y) < 0.01
+            assert abs(math.remainder(pose.pose.yaw - yaw, math.tau)) < math.radians(1)
+            assert pose.camera == "top"
+            assert pose.t <= loop_now + 1e-3  # capture time on the monotonic clock
+        await _wait_for(lambda: stats and stats[-1].origin_locked, 2.0)
+        last = stats[-1]
+        assert last.status == "ok"
+        assert last.source_status == "streaming"
+        assert last.fps > 10
+        assert last.markers_seen >= 4  # origin marker and three robots
+        assert 0 < last.latency_ms < 1000
+        # Refresh: the world frame is estimated again from the next frames.
+        task.refresh_world()
+        await _wait_for(lambda: not stats[-1].origin_locked, 3.0)
+        await _wait_for(lambda: stats[-1].origin_locked, 10.0)
+    finally:
+        await task.stop()
+        await sim.stop()
+    leftover = [
+        t.get_name() for t in asyncio.all_tasks() if t.get_name().startswith(("camera", "frames"))
+    ]
+    assert leftover == []
+
+
+async def test_unreachable_camera_reports_offline(scene) -> None:
+    config = load_config(scene.config)
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    stats: list[CameraStats] = []
+    source = MjpegSource(f"http://127.0.0.1:{port}/video", backoff=Backoff(0.02, 0.05))
+    task = CameraTask(
+        config, config.cameras[0], print, stats.append, source=source, stats_interval_s=0.05
+    )
+    await task.start()
+    try:
+        await _wait_for(
+            lambda: stats and stats[-1].status == "offline" and stats[-1].reconnects >= 2, 3.0
+        )
+    finally:
+        await task.stop()
+    assert stats[-1].frames == 0
+
+
+async def test_frames_without_the_origin_marker_say_what_is_missing(scene) -> None:
+    config = load_config(scene.config)
+    blank = cv2.imencode(".jpg", np.full((1080, 1920, 3), 128, np.uint8))[1].tobytes()
+    stats: list[CameraStats] = []
+    sim = IpWebcamSim([blank], fps=30.0)
+    await sim.start()
+    task = CameraTask(
+        config,
+        config.cameras[0],
+        print,
+        stats.append,
+        source=MjpegSource(sim.url + "/video"),
+        stats_interval_s=0.05,
+    )
+    await task.start()
+    try:
+        await _wait_for(lambda: stats and stats[-1].frames >= 3, 5.0)
+    finally:
+        await task.stop()
+        await sim.stop()
+    assert stats[-1].status == "waiting for origin marker 10"
+    assert not stats[-1].origin_locked
+
+
+async def test_failing_callbacks_do_not_stop_the_camera(scene, tmp_path: Path) -> None:
+    config = load_config(scene.config)
+    jpegs = [p.read_bytes() for p in sorted(scene.frames.iterdir())]
+    calls = []
+
+    def broken(value) -> None:
+        calls.append(value)
+        raise RuntimeError("subscriber bug")
+
+    sim = IpWebcamSim(jpegs, fps=60.0)
+    await sim.start()
+    task = CameraTask(
+        config,
+        config.cameras[0],
+        broken,
+        broken,
+        source=MjpegSource(sim.url + "/video"),
+        stats_interval_s=0.05,
+    )
+    await task.start()
+    try:
+        await _wait_for(lambda: task.stats().frames >= 5 and len(calls) >= 5, 10.0)
+    finally:
+        await task.stop()
+        await sim.stop()
+    assert task.stats().errors == 0

@@ -1,0 +1,206 @@
+"""The EV3 client: Python 3.5 syntax, settings, motor backends, and a real gateway on loopback."""
+
+from __future__ import annotations
+
+import ast
+import math
+import sys
+import threading
+import types
+from pathlib import Path
+
+import pytest
+
+from arena.robots.gateway import RobotGateway
+from robot_clients.ev3.client import Ev3Client
+from robot_clients.ev3.motors import Ev3dev2Wheels, FakeWheels, PybricksWheels, open_wheels
+from robot_clients.ev3.settings import Settings, SettingsError, load_settings
+from tests.robots_kit import eventually, make_config
+
+ROOT = Path(__file__).resolve().parent.parent
+OLD_PYTHON_FILES = sorted(
+    [
+        *(ROOT / "robot_clients" / "ev3").glob("*.py"),
+        *(ROOT / "robot_clients" / "micro").glob("*.py"),
+    ]
+)
+# What the robots have: the standard library of Python 3.5 (and MicroPython's u-modules).
+ALLOWED_IMPORTS = {
+    "argparse",
+    "configparser",
+    "json",
+    "math",
+    "random",
+    "select",
+    "socket",
+    "sys",
+    "time",
+    "usocket",
+    "uselect",
+    "ujson",
+    "pybricks",
+    "ev3dev2",
+    "arena_micro",
+    "robot_clients",
+}
+
+
+@pytest.mark.parametrize("path", OLD_PYTHON_FILES, ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_robot_side_code_is_python_3_5(path):
+    tree = ast.parse(path.read_text(encoding="utf-8"), feature_version=(3, 5))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            names = [node.module or ""] if node.level == 0 else []
+        else:
+            assert not isinstance(node, ast.JoinedStr | ast.AnnAssign | ast.AsyncFunctionDef)
+            continue
+        for name in names:
+            assert name.split(".")[0] in ALLOWED_IMPORTS, f"{path.name} imports {name}"
+
+
+def test_old_python_files_were_found():
+    assert {p.name for p in OLD_PYTHON_FILES} >= {"client.py", "motors.py", "arena_micro.py"}
+
+
+def test_settings_from_ini_and_command_line(tmp_path):
+    ini = tmp_path / "robot.ini"
+    ini.write_text(
+        "[arena]\nserver = 10.0.0.2\nrobot = ide1202\ntoken = k\n"
+        "[motors]\nleft = A\nright = D\n[client]\nodometry_hz = 15\n"
+    )
+    settings = load_settings(["--config", str(ini), "--robot", "other", "--port", "19000"])
+    assert (settings.server, settings.robot, settings.main_port) == ("10.0.0.2", "other", 19000)
+    assert (settings.left_port, settings.right_port, settings.token) == ("A", "D", "k")
+    assert settings.odometry_hz == 15.0
+    ini.write_text("[arena]\nserver = x\nrobot = r\nspeed = 3\n")
+    with pytest.raises(SettingsError, match=r"\[arena\] speed is not a known setting"):
+        load_settings(["--config", str(ini)])
+    with pytest.raises(SettingsError, match="odometry_hz"):
+        load_settings(["--server", "h", "--robot", "r", "--odometry-hz", "50"])
+    with pytest.raises(SettingsError, match="share port"):
+        Settings("h", "r", left_port="B", right_port="B")
+    with pytest.raises(SettingsError):
+        load_settings(["--robot", "r"])  # no server
+
+
+def _fake_module(name: str, **attrs) -> types.ModuleType:
+    module = types.ModuleType(name)
+    module.__dict__.update(attrs)
+    return module
+
+
+class _PybricksMotor:
+    def __init__(self, port):
+        self.port, self.running, self.stopped = port, None, False
+
+    def run(self, deg_s):
+        self.running = deg_s
+
+    def speed(self):
+        return 180.0
+
+    def stop(self):
+        self.stopped = True
+
+
+class _Ev3devMotor:
+    count_per_rot, max_speed, speed = 360, 1050, 720
+
+    def __init__(self, port):
+        self.port, self.sp, self.stop_action = port, None, None
+
+    def run_forever(self, speed_sp):
+        self.sp = speed_sp
+
+    def stop(self, stop_action):
+        self.stop_action = stop_action
+
+
+def test_motor_backends_convert_units(monkeypatch):
+    port = types.SimpleNamespace(A="pA", B="pB", C="pC", D="pD")
+    monkeypatch.setitem(sys.modules, "pybricks", _fake_module("pybricks"))
+    monkeypatch.setitem(
+        sys.modules,
+        "pybricks.ev3devices",
+        _fake_module("pybricks.ev3devices", Motor=_PybricksMotor),
+    )
+    monkeypatch.setitem(
+        sys.modules, "pybricks.parameters", _fake_module("pybricks.parameters", Port=port)
+    )
+    wheels = open_wheels("auto", "B", "C")
+    assert isinstance(wheels, PybricksWheels) and wheels.left.port == "pB"
+    wheels.set_speeds(math.pi, -math.pi / 2)
+    assert (wheels.left.running, wheels.right.running) == pytest.approx((180.0, -90.0))
+    assert wheels.speeds() == pytest.approx((math.pi, math.pi))
+    motor = _fake_module("ev3dev2.motor", LargeMotor=_Ev3devMotor, OUTPUT_B="outB", OUTPUT_C="outC")
+    monkeypatch.setitem(sys.modules, "ev3dev2", _fake_module("ev3dev2", motor=motor))
+    monkeypatch.setitem(sys.modules, "ev3dev2.motor", motor)
+    wheels = open_wheels("ev3dev2", "B", "C")
+    assert isinstance(wheels, Ev3dev2Wheels) and wheels.right.port == "outC"
+    wheels.set_speeds(2 * math.pi, 100.0)
+    assert (wheels.left.sp, wheels.right.sp) == (360, 1050)  # clamped to the motor's max
+    assert wheels.speeds() == pytest.approx((4 * math.pi, 4 * math.pi))
+    wheels.stop()
+    assert wheels.left.stop_action == "coast"
+
+
+class _Robot:
+    """An Ev3Client with fake wheels running in its own thread (it is blocking code)."""
+
+    def __init__(self, config, name: str):
+        settings = Settings(
+            "127.0.0.1",
+            name,
+            main_port=config.gateway.main_port,
+            backend="fake",
+            odometry_hz=20.0,
+            backoff_max_s=0.4,
+        )
+        self.wheels = FakeWheels()
+        self.client = Ev3Client(settings, self.wheels)
+        self.thread = threading.Thread(target=self.client.run, daemon=True)
+
+    def __enter__(self):
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self.client.shutdown()
+        self.thread.join(timeout=3.0)
+        assert not self.thread.is_alive()
+
+
+async def test_ev3_client_against_the_real_gateway():
+    config = make_config(["ev3a"], pool_size=2)
+    odometry = []
+    gateway = RobotGateway(config, odometry.append, lambda state: None)
+    await gateway.start()
+    try:
+        with _Robot(config, "ev3a") as robot:
+            await eventually(lambda: gateway.links["ev3a"].connected, timeout_s=5.0)
+            assert gateway.drive("ev3a", 3.0, 30.0, ttl_s=0.3)  # gateway clamps to 20
+            await eventually(lambda: robot.wheels.commanded == (3.0, 15.0))  # robot clamps to 15
+            await eventually(lambda: any(s.omega_right == 15.0 for s in odometry))
+            await eventually(lambda: robot.wheels.commanded == (0.0, 0.0), timeout_s=1.0)  # ttl
+            start = len(odometry)
+            await eventually(lambda: len(odometry) >= start + 10, timeout_s=2.0)
+            rate = 10 / (odometry[start + 9].t - odometry[start].t)
+            assert 12.0 <= rate <= 30.0
+            await eventually(lambda: gateway.links["ev3a"].rtt_ms is not None)
+            gateway.pen("ev3a", True)
+            await eventually(lambda: robot.client.pen_down)
+            # The link dies (server side): the client reconnects with backoff and its pen again.
+            robot.client.pen_down = False
+            gateway._records["ev3a"].link.close("test drops it")
+            await eventually(lambda: robot.client.connects == 2, timeout_s=5.0)
+            await eventually(lambda: robot.client.pen_down)
+            gateway.drive("ev3a", 1.0, 1.0, ttl_s=2.0)
+            await eventually(lambda: robot.wheels.commanded == (1.0, 1.0))
+            stops_before = robot.wheels.stops
+            await gateway.stop()  # shutdown: the robot is told to stop
+            await eventually(lambda: robot.wheels.stops > stops_before, timeout_s=2.0)
+            assert robot.wheels.commanded == (0.0, 0.0)
+    finally:
+        await gateway.stop()

@@ -39,7 +39,8 @@ class Settings(object):
         if not 1 <= int(main_port) <= 65535:
             raise SettingsError("main_port: %s is not a TCP port" % main_port)
         if backend not in BACKEND_NAMES:
-            raise SettingsError("backend: %r is not one of %s" % (backend, ", ".join(BACKEND_NAMES)))
+            choices = ", ".join(BACKEND_NAMES)
+            raise SettingsError("backend: %r is not one of %s" % (backend, choices))
         for name, port in (("left", left_port), ("right", right_port)):
             if port not in PORTS:
                 raise SettingsError("%s: motor port %r is not one of A, B, C, D" % (name, port))
@@ -97,7 +98,7 @@ def read_ini(path):
         with open(path) as handle:
             parser.read_file(handle)
     except (OSError, configparser.Error) as err:
-        raise SettingsError("%s: %s" % (path, err))
+        raise SettingsError("%s: %s" % (path, err)) from None
     known = set((section, key) for section, key, _ in INI_KEYS)
     for section in parser.sections():
         for key in parser[section]:
@@ -122,8 +123,8 @@ def load_settings(argv=None):
     try:
         return Settings(**values)
     except TypeError as err:
-        raise SettingsError(str(err))
+        raise SettingsError(str(err)) from None
     except ValueError as err:
         if isinstance(err, SettingsError):
             raise
-        raise SettingsError("bad number: %s" % err)
+        raise SettingsError("bad number: %s" % err) from None

@@ -1,0 +1,103 @@
+"""Socket.IO `/control`: drive a robot from a browser; leaving or 300 ms of silence stops it."""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+from typing import Any
+
+import socketio
+
+from arena.robots.gateway import RobotGateway
+
+_LOGGER = logging.getLogger(__name__)
+
+NAMESPACE = "/control"
+SILENCE_S = 0.3
+COMMAND_TTL_S = 0.3
+
+
+class ControlNamespace(socketio.AsyncNamespace):
+    """`drive {robot, left, right}` events -> gateway; a silent or gone driver -> `stop`."""
+
+    def __init__(self, gateway: RobotGateway | None = None, silence_s: float = SILENCE_S) -> None:
+        """Serve `/control`; `gateway` may be attached later (it starts with the app)."""
+        super().__init__(NAMESPACE)
+        self.gateway = gateway
+        self.silence_s = silence_s
+        self._driving: dict[str, str] = {}  # sid -> robot it drives
+        self._driver: dict[str, str] = {}  # robot -> sid that drove it last
+        self._timers: dict[str, asyncio.TimerHandle] = {}
+        self.silence_stops = 0
+
+    async def on_connect(self, sid: str, environ: dict, auth: Any = None) -> None:
+        """Accept the browser (which robot a player may drive is the game's business)."""
+
+    async def on_disconnect(self, sid: str, *reason: Any) -> None:
+        """The player left: their robot stops now."""
+        self._release(sid, "disconnected")
+
+    async def on_drive(self, sid: str, data: Any) -> dict[str, Any]:
+        """Validate a drive event and pass it on; the ack says ok or why not."""
+        gateway = self.gateway
+        if gateway is None:
+            return {"ok": False, "error": "robot gateway is not running"}
+        if not isinstance(data, dict):
+            return {"ok": False, "error": "drive needs {robot, left, right}"}
+        robot = data.get("robot")
+        if not isinstance(robot, str) or robot not in gateway.links:
+            return {"ok": False, "error": f"unknown robot {str(robot)[:64]!r}"}
+        speeds = []
+        for key in ("left", "right"):
+            value = data.get(key)
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                return {"ok": False, "error": f"{key} must be a number (rad/s)"}
+            if not math.isfinite(value):
+                return {"ok": False, "error": f"{key} must be finite"}
+            speeds.append(float(value))
+        previous = self._driving.get(sid)
+        if previous is not None and previous != robot:
+            self._release(sid, "switched robot")
+        self._driving[sid] = robot
+        self._driver[robot] = sid
+        self._arm(sid)
+        sent = gateway.drive(robot, speeds[0], speeds[1], ttl_s=COMMAND_TTL_S)
+        return {"ok": sent} if sent else {"ok": False, "error": f"robot {robot!r} is offline"}
+
+    async def on_stop(self, sid: str, data: Any = None) -> dict[str, Any]:
+        """The player lets go: stop their robot at once."""
+        robot = self._driving.get(sid)
+        self._release(sid, "stop event")
+        return {"ok": robot is not None}
+
+    def _arm(self, sid: str) -> None:
+        timer = self._timers.pop(sid, None)
+        if timer is not None:
+            timer.cancel()
+        loop = asyncio.get_running_loop()
+        self._timers[sid] = loop.call_later(self.silence_s, self._silent, sid)
+
+    def _silent(self, sid: str) -> None:
+        self._timers.pop(sid, None)
+        if sid in self._driving:
+            self.silence_stops += 1
+            self._release(sid, "silent")
+
+    def _release(self, sid: str, why: str) -> None:
+        """Stop the robot `sid` drives, unless another browser took it over since."""
+        timer = self._timers.pop(sid, None)
+        if timer is not None:
+            timer.cancel()
+        robot = self._driving.pop(sid, None)
+        if robot is None or self._driver.get(robot) != sid:
+            return
+        del self._driver[robot]
+        if self.gateway is not None:
+            self.gateway.stop_robot(robot)
+        _LOGGER.debug("control %s: %s stopped (%s)", sid, robot, why)
+
+    def close(self) -> None:
+        """Stop every robot still driven from a browser and forget the drivers."""
+        for sid in list(self._driving):
+            self._release(sid, "server shutdown")

@@ -1,0 +1,143 @@
+"""Browser control and app wiring: Socket.IO `/control`, watchdog stops, bus and UDP poses."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import socket
+
+import pytest
+import socketio
+from aiohttp import web
+from aiohttp.test_utils import TestServer
+
+from arena.bus import LINK_STATE, ODOMETRY, POSES, Bus
+from arena.hub.control import ControlNamespace
+from arena.hub.robots import CONTROL, ROBOTS, setup_robots
+from arena.keys import BUS, CONFIG, SIO
+from arena.model.types import Pose2D, PoseSource, RobotPose
+from robot_clients.sim import SimRobot
+from tests.robots_kit import eventually, make_config
+
+
+@pytest.fixture
+def udp_receiver():
+    """A loopback UDP socket standing in for the drawing robot's pose receiver."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    sock.setblocking(False)
+    yield sock
+    sock.close()
+
+
+@pytest.fixture
+async def server(udp_receiver):
+    """The robot part of the app on a real aiohttp + Socket.IO server, one sim robot joined."""
+    udp_port = udp_receiver.getsockname()[1]
+    config = make_config(["p1", "p2"], pool_size=2, udp={"p1": f"127.0.0.1:{udp_port}"})
+    app = web.Application()
+    app[CONFIG] = config
+    app[BUS] = Bus()
+    sio = socketio.AsyncServer(async_mode="aiohttp", logger=False)
+    sio.attach(app)
+    app[SIO] = sio
+    setup_robots(app)
+    test_server = TestServer(app, host="127.0.0.1")
+    await test_server.start_server()
+    robot = SimRobot("p1", "127.0.0.1", config.gateway.main_port, keep_commands=True)
+    robot.start()
+    await eventually(lambda: robot.connected.is_set(), timeout_s=3.0)
+    yield app, test_server, robot
+    await robot.close()
+    await test_server.close()
+
+
+async def browser(test_server) -> socketio.AsyncClient:
+    """A Socket.IO client connected to `/control`."""
+    client = socketio.AsyncClient()
+    await client.connect(f"http://127.0.0.1:{test_server.port}", namespaces=["/control"])
+    return client
+
+
+async def test_drive_events_reach_the_robot_and_silence_stops_it(server):
+    app, test_server, robot = server
+    client = await browser(test_server)
+    try:
+        for _ in range(5):
+            ack = await client.call(
+                "drive", {"robot": "p1", "left": 2.0, "right": 1.0}, namespace="/control"
+            )
+            assert ack == {"ok": True}
+            await asyncio.sleep(0.05)
+        await eventually(lambda: robot.last_command is not None)
+        assert (robot.last_command.left, robot.last_command.right) == (2.0, 1.0)
+        assert robot.last_command.ttl_s == 0.3
+        last_drive_at = robot.last_command.received_at
+        stops = robot.stops
+        await eventually(lambda: robot.stops > stops, timeout_s=1.0)
+        loop_now = asyncio.get_running_loop().time()
+        assert loop_now - last_drive_at < 0.45  # stop within 300 ms of silence (+ scheduling)
+        assert app[CONTROL].silence_stops == 1
+    finally:
+        await client.disconnect()
+
+
+async def test_leaving_browser_stops_its_robot(server):
+    app, test_server, robot = server
+    client = await browser(test_server)
+    await client.call("drive", {"robot": "p1", "left": 1.0, "right": 1.0}, namespace="/control")
+    await eventually(lambda: robot.last_command is not None)
+    stops = robot.stops
+    left_at = asyncio.get_running_loop().time()
+    await client.disconnect()
+    await eventually(lambda: robot.stops > stops, timeout_s=1.0)
+    assert asyncio.get_running_loop().time() - left_at < 0.3
+    assert app[CONTROL].silence_stops == 0  # it was the disconnect, not the watchdog
+
+
+async def test_bad_drive_events_are_answered_not_obeyed(server):
+    _, test_server, robot = server
+    client = await browser(test_server)
+    try:
+        cases = [
+            ("nope", "drive needs"),
+            ({"robot": "ghost", "left": 1, "right": 1}, "unknown robot 'ghost'"),
+            ({"robot": "p1", "left": "fast", "right": 1}, "left must be a number"),
+            ({"robot": "p1", "left": 1, "right": True}, "right must be a number"),
+            ({"robot": "p2", "left": 1, "right": 1}, "robot 'p2' is offline"),
+        ]
+        for data, reason in cases:
+            ack = await client.call("drive", data, namespace="/control")
+            assert ack["ok"] is False and reason in ack["error"], data
+        assert robot.last_command is None
+    finally:
+        await client.disconnect()
+
+
+async def test_odometry_link_state_and_udp_poses_flow_through_the_bus(server, udp_receiver):
+    app, _, robot = server
+    bus = app[BUS]
+    await eventually(lambda: "p1" in bus.latest(ODOMETRY))
+    assert bus.latest(LINK_STATE)["p1"].connected
+    loop = asyncio.get_running_loop()
+    for i in range(3):
+        bus.publish(
+            POSES, RobotPose("p1", 20, Pose2D(0.1 * i, 0.2, 0.3), 10.0 + i, PoseSource.FUSED)
+        )
+    bus.publish(POSES, RobotPose("p1", 20, Pose2D(9, 9, 0), 10.0, PoseSource.FUSED))  # old
+    bus.publish(POSES, RobotPose("p2", 21, Pose2D(1, 1, 0), 11.0, PoseSource.FUSED))  # no udp
+    datagrams = []
+    async with asyncio.timeout(2.0):
+        while len(datagrams) < 3:
+            datagrams.append(json.loads(await loop.sock_recv(udp_receiver, 2048)))
+    assert [d["seq"] for d in datagrams] == [1, 2, 3]
+    assert datagrams[2] == {"robot": "p1", "t": 12.0, "x": 0.2, "y": 0.2, "yaw": 0.3, "seq": 3}
+    assert app[ROBOTS].udp.sent == 3
+    await robot.close()
+    await eventually(lambda: not bus.latest(LINK_STATE)["p1"].connected)
+
+
+async def test_namespace_without_gateway_refuses_politely():
+    namespace = ControlNamespace()
+    ack = await namespace.on_drive("sid", {"robot": "p1", "left": 0, "right": 0})
+    assert ack == {"ok": False, "error": "robot gateway is not running"}

@@ -9,7 +9,7 @@ from pathlib import Path
 import asyncpg
 import pytest
 
-from arena.store import GameResult, Store
+from arena.store import GameResult, MigrationError, Store
 
 
 def game(players: int, score: int, rounds: int = 3, ended: datetime | None = None) -> GameResult:
@@ -132,3 +132,19 @@ async def test_out_of_range_queries_are_refused(store: Store) -> None:
     with pytest.raises(ValueError, match="players: 11"):
         await store.statistics(11)
     assert await store.database_status() == "ok"
+
+
+async def test_open_refuses_a_database_from_a_newer_version(
+    pg_database: str, tmp_path: Path
+) -> None:
+    first = await Store.open(pg_database, tmp_path)
+    await first.close()
+    conn = await asyncpg.connect(pg_database)
+    try:
+        await conn.execute(
+            "INSERT INTO schema_migrations (version, name) VALUES (42, 'from_future')"
+        )
+    finally:
+        await conn.close()
+    with pytest.raises(MigrationError, match="042_from_future"):
+        await Store.open(pg_database, tmp_path)

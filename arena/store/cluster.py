@@ -72,7 +72,7 @@ class EmbeddedPostgres:
     def running(self) -> bool:
         """True when a postgres server is running on this data directory."""
         pid = self.postmaster_pid
-        return pid is not None and procs.is_postgres(pid)
+        return pid is not None and procs.serves(pid, self.data_dir)
 
     async def start(self) -> str:
         """Create the cluster if needed, start it (or adopt a running one) and return its DSN."""
@@ -103,7 +103,7 @@ class EmbeddedPostgres:
             return
         self._started = False
         record = procs.read_pidfile(self.data_dir)
-        if record is None or not procs.is_postgres(record[0]):
+        if record is None or not procs.serves(record[0], self.data_dir):
             return
         pid = record[0]
         family = procs.descendants(pid) | {pid}
@@ -206,19 +206,34 @@ class EmbeddedPostgres:
         )
 
     async def _adopt_running(self) -> bool:
-        """Deal with postmaster.pid: adopt a live server of this directory, drop a stale file."""
+        """Adopt a live server of this directory, or clear what a killed one left behind."""
         record = procs.read_pidfile(self.data_dir)
-        if record is None:
-            return False
-        pid, port = record
-        if procs.is_postgres(pid) and port is not None:
-            _LOGGER.warning("adopting PostgreSQL (pid %d) still running in %s", pid, self.data_dir)
-            self.port = port
+        if record is not None and record[1] is not None and procs.serves(record[0], self.data_dir):
+            _LOGGER.warning("adopting PostgreSQL (pid %d) running in %s", record[0], self.data_dir)
+            self.port = record[1]
             return True
-        _LOGGER.warning(
-            "removing stale postmaster.pid (pid %d is not running) in %s", pid, self.data_dir
-        )
-        (self.data_dir / "postmaster.pid").unlink(missing_ok=True)
+        # Backends of a killed postmaster may still be attached to its shared memory; they exit
+        # on their own when they notice, and must be gone before the pid file interlock goes.
+        orphans = procs.servers_in(self.data_dir)
+        if orphans:
+            _LOGGER.warning("waiting for %d orphaned postgres process(es) to exit", len(orphans))
+            if not await procs.wait_gone(orphans, within=5.0):
+                for pid in orphans:
+                    with contextlib.suppress(ProcessLookupError):
+                        os.kill(pid, signal.SIGKILL)
+                await procs.wait_gone(orphans, within=5.0)
+        if record is not None:
+            _LOGGER.warning(
+                "removing stale postmaster.pid (pid %d) in %s", record[0], self.data_dir
+            )
+            (self.data_dir / "postmaster.pid").unlink(missing_ok=True)
+        # Socket lock files name the old postmaster too; postgres counts an unreaped (zombie)
+        # PID as alive and would refuse the port.
+        for lock in self.data_dir.glob(".s.PGSQL.*.lock"):
+            owner = procs.read_pidfile_at(lock)
+            if owner is None or not procs.serves(owner, self.data_dir):
+                lock.unlink(missing_ok=True)
+                lock.with_suffix("").unlink(missing_ok=True)
         return False
 
     def _rotate_log(self) -> Path:

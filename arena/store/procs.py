@@ -10,6 +10,14 @@ import time
 from pathlib import Path
 
 
+def read_pidfile_at(path: Path) -> int | None:
+    """The PID on the first line of a lock file, or None."""
+    try:
+        return int(path.read_text(encoding="utf-8").split("\n", 1)[0])
+    except (OSError, ValueError):
+        return None
+
+
 def read_pidfile(data_dir: Path) -> tuple[int, int | None] | None:
     """(pid, port) from `data_dir/postmaster.pid`, or None when absent or unreadable."""
     try:
@@ -22,25 +30,48 @@ def read_pidfile(data_dir: Path) -> tuple[int, int | None] | None:
 
 
 def is_alive(pid: int) -> bool:
-    """True when a process with this PID exists (even if it belongs to another user)."""
+    """True when a process with this PID exists and runs (exited but unreaped zombies do not)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:
-        return True
-    return True
+        pass
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text(encoding="utf-8").rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return True  # no /proc: the signal check is all we have
+    # The postmaster is a daemon whose parent (often PID 1) reaps it whenever it gets round to it.
+    return state not in ("Z", "X")
 
 
-def is_postgres(pid: int) -> bool:
-    """True when `pid` is alive and is a postgres server process, not a recycled PID."""
+def serves(pid: int, data_dir: Path) -> bool:
+    """True when `pid` is a running postgres process of `data_dir`, not a recycled PID."""
     if not is_alive(pid):
         return False
     try:
         comm = Path(f"/proc/{pid}/comm").read_text(encoding="utf-8").strip()
     except OSError:
         return True  # no /proc: trust the liveness check like pg_ctl does
-    return comm in ("postgres", "postmaster")
+    if comm not in ("postgres", "postmaster"):
+        return False
+    try:
+        # Every server process runs with the data directory as its working directory.
+        return Path(os.readlink(f"/proc/{pid}/cwd")) == data_dir
+    except OSError:
+        return True
+
+
+def servers_in(data_dir: Path) -> set[int]:
+    """Running postgres processes whose working directory is `data_dir` (orphans included)."""
+    found: set[int] = set()
+    for entry in Path("/proc").glob("[0-9]*"):
+        with contextlib.suppress(OSError, ValueError):
+            if (entry / "comm").read_text(encoding="utf-8").strip() != "postgres":
+                continue
+            if Path(os.readlink(entry / "cwd")) == data_dir and is_alive(int(entry.name)):
+                found.add(int(entry.name))
+    return found
 
 
 def descendants(pid: int) -> set[int]:

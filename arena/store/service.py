@@ -210,6 +210,8 @@ class Store:
                     await self._with_conn(lambda conn: conn.execute("SELECT 1"))
                     written = await self._outbox.flush(self._write)
                 except Exception as err:
+                    if not is_transient(err):
+                        _LOGGER.error("cannot write to the database, will retry: %s", err)
                     self._mark_down(err)
                     await asyncio.sleep(self._backoff.next_delay())
                     continue

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import asyncio
 import itertools
+import socket
+from pathlib import Path
 
 import pytest
 
@@ -140,3 +142,23 @@ async def test_shutdown_sends_stop_before_closing():
         assert (await link.recv_type("stop"))["type"] == "stop"
         assert await link.closed()
     assert gateway.pool.free == 2
+
+
+async def test_service_without_robots_opens_no_ports_and_a_taken_port_is_named():
+    from arena.config import parse_config
+    from arena.robots.service import RobotService
+
+    empty = RobotService(parse_config({}, Path("empty.toml")), lambda s: None, lambda s: None)
+    await empty.start()
+    assert not empty.gateway.running
+    await empty.stop()
+    config = make_config(["r1"], pool_size=1)
+    blocker = socket.socket()
+    blocker.bind(("127.0.0.1", config.gateway.main_port))
+    blocker.listen()
+    try:
+        service = RobotService(config, lambda s: None, lambda s: None)
+        with pytest.raises(OSError, match=f"robot gateway main port {config.gateway.main_port}"):
+            await service.start()
+    finally:
+        blocker.close()

@@ -143,6 +143,11 @@ class RobotGateway:
         return link.send({"type": "pen", "down": record.pen_down}) if link is not None else False
 
     @property
+    def main_port(self) -> int:
+        """The configured main port."""
+        return self._config.main_port
+
+    @property
     def links(self) -> dict[str, LinkState]:
         """A snapshot of every configured robot's link state."""
         return {name: record.state() for name, record in self._records.items()}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 
 from arena.config import ArenaConfig
@@ -9,6 +10,8 @@ from arena.model.types import OdometrySample, RobotPose
 from arena.robots.gateway import RobotGateway
 from arena.robots.state import LinkState
 from arena.robots.udp import UdpPoseStream
+
+_LOGGER = logging.getLogger(__name__)
 
 
 class RobotService:
@@ -22,16 +25,25 @@ class RobotService:
     ) -> None:
         """Prepare the services for `config`; callbacks get odometry and link changes."""
         self.gateway = RobotGateway(config, on_odometry, on_link_state)
+        self.has_robots = bool(config.robots)
         self.udp = UdpPoseStream({r.name: r.udp_pose for r in config.robots if r.udp_pose})
 
     async def start(self) -> None:
-        """Open the gateway's ports and the UDP socket."""
-        await self.gateway.start()
+        """Open the gateway's ports and the UDP socket (no ports when no robot is configured)."""
+        if not self.has_robots:
+            _LOGGER.info("no [[robots]] configured: robot gateway not started")
+            return
+        try:
+            await self.gateway.start()
+        except OSError as err:
+            port = self.gateway.main_port
+            raise OSError(err.errno, f"robot gateway main port {port}: {err.strerror}") from err
         await self.udp.start()
 
     async def stop(self) -> None:
         """Stop every robot, close the gateway, then the UDP socket."""
-        await self.gateway.stop()
+        if self.gateway.running:
+            await self.gateway.stop()
         self.udp.close()
 
     def on_pose(self, pose: RobotPose) -> None:

@@ -64,8 +64,9 @@ class UdpPoseStream:
         loop = asyncio.get_running_loop()
         for robot, (host, port) in self._wanted.items():
             try:
-                infos = await loop.getaddrinfo(host, port, family=socket.AF_INET,
-                                               type=socket.SOCK_DGRAM)
+                infos = await loop.getaddrinfo(
+                    host, port, family=socket.AF_INET, type=socket.SOCK_DGRAM
+                )
             except OSError as err:
                 _LOGGER.warning("udp_pose of %s: cannot resolve %s: %s", robot, host, err)
                 continue

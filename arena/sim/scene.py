@@ -186,7 +186,7 @@ class SceneRenderer:
             px = max(
                 4,
                 round(
-                    self._px_per_metre(robot.marker_height_m) * robot.marker_size_m / cells * 1.25
+                    self._px_per_metre(robot.marker_height_m) * robot.marker_size_m / cells * 0.8
                 ),
             )
             self._tiles[robot.name] = marker_tile(spec.dictionary, robot.marker_id, px)
@@ -216,7 +216,7 @@ class SceneRenderer:
         )
         cells = get_dictionary(self.spec.dictionary).markerSize + 2
         for fm in self.spec.floor_markers:
-            px = max(4, round(self._px_per_metre(0.0) * fm.size_m / cells * 1.25))
+            px = max(4, round(self._px_per_metre(0.0) * fm.size_m / cells * 0.8))
             image = marker_tile(self.spec.dictionary, fm.marker_id, px)
             side = fm.size_m * image.shape[0] / (cells * px)
             draw_patch(floor, self.canvas, Patch(image, fm.x, fm.y, fm.yaw, 0.0, side))

@@ -141,7 +141,7 @@ def _load_npz(path: Path) -> CameraModel:
         with np.load(path, allow_pickle=False) as data:
             matrix = np.asarray(data["mtx"], dtype=np.float64)
             dist = np.asarray(data["dist"], dtype=np.float64)
-            size = data["size"] if "size" in data else None
+            size = data.get("size")
     except KeyError as err:
         raise CalibrationError(f"{path}: .npz has no {err.args[0]!r} array") from None
     except (OSError, ValueError, zipfile.BadZipFile) as err:

@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 
 from arena.model.dictionaries import get_dictionary
+from arena.vision.edges import refine_by_edges
 
 _SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 0.001)
 
@@ -75,6 +76,7 @@ class MarkerDetector:
             self.dictionary, detector_parameters(cv2.aruco.CORNER_REFINE_APRILTAG)
         )
         self._subpix_window = subpix_window
+        self._cells = self.dictionary.markerSize + 2  # bits plus the one-cell black border
 
     def search(self, gray: np.ndarray, scale: float = 1.0) -> list[Detection]:
         """Search a whole image; corners are mapped to full resolution by `scale`."""
@@ -98,6 +100,14 @@ class MarkerDetector:
         return found
 
     def refine(self, gray: np.ndarray, detections: list[Detection]) -> list[Detection]:
+        """Full-resolution refinement: cornerSubPix, then straight-line fits to the edges."""
+        if not detections:
+            return []
+        coarse = self.refine_subpix(gray, detections)
+        quads = refine_by_edges(gray, np.array([d.corners for d in coarse]), self._cells)
+        return [Detection(d.marker_id, q) for d, q in zip(coarse, quads, strict=True)]
+
+    def refine_subpix(self, gray: np.ndarray, detections: list[Detection]) -> list[Detection]:
         """Subpixel corner refinement on the full-resolution image (window from marker size)."""
         if not detections:
             return []
@@ -106,8 +116,7 @@ class MarkerDetector:
         for det in detections:
             # A window of ~1/4 cell: large enough to average noise, small enough to stay on the
             # corner of the black border and not reach the inner bits.
-            cells = self.dictionary.markerSize + 2
-            half = self._subpix_window or int(np.clip(det.side_px / cells * 0.45, 2, 8))
+            half = self._subpix_window or int(np.clip(det.side_px / self._cells * 0.45, 2, 8))
             pts = det.corners.astype(np.float32).reshape(-1, 1, 2)
             if (
                 np.any(pts < half + 1)
@@ -126,9 +135,17 @@ class MarkerDetector:
         return refined
 
     def detect_careful(self, gray: np.ndarray) -> list[Detection]:
-        """Full-resolution search with AprilTag edge refinement (slow; for the world frame)."""
+        """Full-resolution search with AprilTag refinement, then line fits (slow; world frame).
+
+        OpenCV's AprilTag refinement leaves its corners ~0.45 px off along both axes; the edge
+        fits that follow remove that offset.
+        """
         corners, ids, _ = self._careful.detectMarkers(gray)
-        return _to_detections(corners, ids, 1.0, (0.0, 0.0))
+        found = _to_detections(corners, ids, 1.0, (0.0, 0.0))
+        if not found:
+            return []
+        quads = refine_by_edges(gray, np.array([d.corners for d in found]), self._cells)
+        return [Detection(d.marker_id, q) for d, q in zip(found, quads, strict=True)]
 
 
 def _to_detections(

@@ -44,7 +44,7 @@ def floor_marker_layout(world: WorldConfig) -> dict[int, np.ndarray]:
             ids.top_right: (width - half, height - half),  # its top-right is (width, height)
         }
         local = marker_object_points(size)
-        return {mid: local + [cx, cy, 0.0] for mid, (cx, cy) in centres.items()}
+        return {mid: local + np.array([cx, cy, 0.0]) for mid, (cx, cy) in centres.items()}
     return {world.origin_marker: marker_object_points(world.origin_marker_size_m)}
 
 
@@ -55,11 +55,8 @@ def solve_extrinsics(
     ids = sorted(corners)
     obj = np.vstack([layout[i] for i in ids]).astype(np.float64)
     img = np.vstack([corners[i] for i in ids]).astype(np.float64)
-    if len(ids) == 1:
-        # IPPE_SQUARE needs the canonical square layout, which marker_object_points is.
-        flag = cv2.SOLVEPNP_IPPE_SQUARE
-    else:
-        flag = cv2.SOLVEPNP_IPPE
+    # IPPE_SQUARE needs the canonical square layout, which a lone marker_object_points is.
+    flag = cv2.SOLVEPNP_IPPE_SQUARE if len(ids) == 1 else cv2.SOLVEPNP_IPPE
     ok, rvec, tvec = cv2.solvePnP(obj, img, model.matrix, model.dist, flags=flag)
     if not ok:
         raise ValueError("solvePnP failed on the floor markers")

@@ -11,7 +11,7 @@ from pathlib import Path
 import asyncpg
 import pytest
 
-from arena.store import procs
+from arena.store import binaries, procs
 from arena.store.cluster import EmbeddedPostgres
 from arena.store.errors import ClusterError
 from tests.pg import make_temp_root
@@ -146,6 +146,21 @@ async def test_non_empty_directory_without_a_cluster_is_refused(private_root: Pa
     (data_dir / "notes.txt").write_text("not a database")
     with pytest.raises(ClusterError, match="holds no PostgreSQL cluster"):
         await EmbeddedPostgres(data_dir).start()
+
+
+async def test_binaries_of_another_major_version_are_refused_with_the_fix(
+    pg_cluster: EmbeddedPostgres,
+) -> None:
+    installed = await binaries.server_major_version(await binaries.find_bindir())
+    with pytest.raises(ClusterError, match=rf"created by PostgreSQL 9 but only {installed} "):
+        await binaries.find_bindir("9")
+    assert await binaries.find_bindir(installed) == await binaries.find_bindir()
+
+
+async def test_data_directory_too_long_for_a_socket_is_refused(private_root: Path) -> None:
+    deep = private_root.joinpath(*["d" * 30] * 4, "postgres")
+    with pytest.raises(ClusterError, match="too long for a Unix socket"):
+        await EmbeddedPostgres(deep).start()
 
 
 def test_dsn_before_start_is_an_error(private_root: Path) -> None:

@@ -146,3 +146,25 @@ async def test_embedded_default_keeps_scores_across_restarts() -> None:
             await reopened.close()
     finally:
         shutil.rmtree(root, ignore_errors=True)
+
+
+async def test_a_result_the_database_refuses_for_good_is_set_aside(
+    pg_database: str, tmp_path: Path
+) -> None:
+    store = await Store.open(pg_database, tmp_path, backoff=FAST_RETRY)
+    try:
+        conn = await asyncpg.connect(pg_database)
+        try:  # a stricter schema than the code expects: this game can never be written
+            await conn.execute("ALTER TABLE games ADD CONSTRAINT tiny CHECK (score < 1000)")
+        finally:
+            await conn.close()
+        refused, fine = game(5000), game(10)
+        await store.record_game(refused, "big")  # logged, kept, never raised
+        await store.record_game(fine, "small")
+        await eventually(lambda: store.outbox_pending == 0)
+        assert store.outbox_rejected == 1
+        assert await stored_counts(pg_database, [refused.id, fine.id]) == ([0, 1], 1)
+        kept = (tmp_path / "outbox.rejected.jsonl").read_text()
+        assert str(refused.id) in kept and str(fine.id) not in kept
+    finally:
+        await store.close()

@@ -216,3 +216,8 @@ def test_untraversable_parent_is_named_with_the_fix() -> None:
         binaries.check_parents_traversable(data_dir, other)
     finally:
         shutil.rmtree(tmp_path)
+
+
+async def test_no_server_binaries_names_the_debian_package(tmp_path: Path) -> None:
+    with pytest.raises(ClusterError, match=r"install Debian's `postgresql` package"):
+        await binaries.find_bindir(packaged_root=tmp_path, search_path=str(tmp_path))

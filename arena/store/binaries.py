@@ -50,14 +50,17 @@ def _version_key(path: Path) -> tuple[int, ...]:
     return tuple(int(part) for part in re.findall(r"\d+", path.parent.name)) or (0,)
 
 
-def packaged_bindirs(root: Path = Path("/usr/lib/postgresql")) -> list[Path]:
+DEBIAN_ROOT = Path("/usr/lib/postgresql")
+
+
+def packaged_bindirs(root: Path = DEBIAN_ROOT) -> list[Path]:
     """Debian's versioned bin directories, newest first."""
     return sorted(root.glob("*/bin"), key=_version_key, reverse=True)
 
 
-async def _pg_config_bindir() -> Path | None:
+async def _pg_config_bindir(search_path: str | None) -> Path | None:
     """`pg_config --bindir`, or None when pg_config is missing or fails."""
-    pg_config = shutil.which("pg_config")
+    pg_config = shutil.which("pg_config", path=search_path)
     if pg_config is None:
         return None
     proc = await asyncio.create_subprocess_exec(
@@ -71,11 +74,11 @@ async def _pg_config_bindir() -> Path | None:
     return Path(text) if proc.returncode == 0 and text else None
 
 
-def _usable(pg_config: Path | None) -> list[Path]:
+def _usable(pg_config: Path | None, packaged_root: Path, search_path: str | None) -> list[Path]:
     """Directories with the server programs in preference order (pg_config, Debian, PATH)."""
     candidates = [pg_config] if pg_config else []
-    candidates += packaged_bindirs()
-    initdb = shutil.which("initdb")
+    candidates += packaged_bindirs(packaged_root)
+    initdb = shutil.which("initdb", path=search_path)
     if initdb:
         candidates.append(Path(initdb).resolve().parent)
     found: list[Path] = []
@@ -85,9 +88,14 @@ def _usable(pg_config: Path | None) -> list[Path]:
     return found
 
 
-async def candidate_bindirs() -> list[Path]:
-    """Every directory with the server programs, in preference order, without duplicates."""
-    return _usable(await _pg_config_bindir())
+async def candidate_bindirs(
+    packaged_root: Path = DEBIAN_ROOT, search_path: str | None = None
+) -> list[Path]:
+    """Every directory with the server programs, in preference order, without duplicates.
+
+    `search_path` replaces $PATH for finding pg_config and initdb (None: use $PATH).
+    """
+    return _usable(await _pg_config_bindir(search_path), packaged_root, search_path)
 
 
 async def server_major_version(bindir: Path) -> str:
@@ -105,9 +113,14 @@ async def server_major_version(bindir: Path) -> str:
     return match.group(1)
 
 
-async def find_bindir(cluster_version: str | None = None) -> Path:
+async def find_bindir(
+    cluster_version: str | None = None,
+    *,
+    packaged_root: Path = DEBIAN_ROOT,
+    search_path: str | None = None,
+) -> Path:
     """The newest server bin directory, or the one matching an existing cluster's version."""
-    candidates = await candidate_bindirs()
+    candidates = await candidate_bindirs(packaged_root, search_path)
     if not candidates:
         raise ClusterError(INSTALL_HINT)
     if cluster_version is None:

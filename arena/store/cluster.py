@@ -90,7 +90,7 @@ class EmbeddedPostgres:
             )
         if cluster_version is None:
             await self._initdb()
-        if not await self._adopt_running():
+        if not await self._adopt_or_clear():
             await self._start_server()
         self._started = True
         await self._ensure_database()
@@ -205,7 +205,7 @@ class EmbeddedPostgres:
             f"unix_socket_directories = {_conf_quote(str(self.data_dir))}\n",
         )
 
-    async def _adopt_running(self) -> bool:
+    async def _adopt_or_clear(self) -> bool:
         """Adopt a live server of this directory, or clear what a killed one left behind."""
         record = procs.read_pidfile(self.data_dir)
         if record is not None and record[1] is not None and procs.serves(record[0], self.data_dir):

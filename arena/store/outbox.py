@@ -125,7 +125,7 @@ class Outbox:
     path: Path
     entries: list[OutboxEntry] = field(default_factory=list)
     rejected: int = 0
-    _lock: asyncio.Lock = field(default_factory=asyncio.Lock, repr=False)
+    _lock: asyncio.Lock = field(default_factory=asyncio.Lock, init=False, repr=False)
 
     @property
     def rejected_path(self) -> Path:

@@ -89,8 +89,3 @@ async def statistics(conn: asyncpg.Connection, players: int | None = None) -> St
     """Games played, average and highest round and score (for one player count or all)."""
     row = await conn.fetchrow(_STATISTICS, players)
     return Statistics(players=players, **dict(row))
-
-
-async def game_exists(conn: asyncpg.Connection, game_id: uuid.UUID) -> bool:
-    """True when the game is stored."""
-    return bool(await conn.fetchval("SELECT 1 FROM games WHERE id = $1", game_id))

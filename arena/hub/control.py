@@ -62,7 +62,7 @@ class ControlNamespace(socketio.AsyncNamespace):
         self._driving[sid] = robot
         self._driver[robot] = sid
         self._arm(sid)
-        sent = gateway.drive(robot, speeds[0], speeds[1], ttl_s=COMMAND_TTL_S)
+        sent = gateway.drive(robot, speeds[0], speeds[1], ttl_s=COMMAND_TTL_S) is not None
         return {"ok": sent} if sent else {"ok": False, "error": f"robot {robot!r} is offline"}
 
     async def on_stop(self, sid: str, data: Any = None) -> dict[str, Any]:

@@ -119,11 +119,16 @@ class RobotGateway:
 
     # ----- commands -------------------------------------------------------------------------
 
-    def drive(self, robot: str, left: float, right: float, ttl_s: float = 0.3) -> bool:
-        """Send wheel speeds (rad/s, clamped to the robot's maximum); False if not connected."""
+    def drive(self, robot: str, left: float, right: float, ttl_s: float = 0.3) -> int | None:
+        """Send wheel speeds (rad/s, clamped to the robot's maximum).
+
+        Returns the command's sequence number, or None when the robot is not connected.
+        """
         record = self._record(robot)
         message = record.drive_message(left, right, ttl_s, self._clock())
-        return record.link.send(message) if record.link is not None else False
+        if record.link is None or not record.link.send(message):
+            return None
+        return message["seq"]
 
     def stop_robot(self, robot: str) -> bool:
         """Tell one robot to stop now; False if it is not connected."""
@@ -146,6 +151,10 @@ class RobotGateway:
     def main_port(self) -> int:
         """The configured main port."""
         return self._config.main_port
+
+    def link_state(self, robot: str) -> LinkState:
+        """The link state of one robot."""
+        return self._record(robot).state()
 
     @property
     def links(self) -> dict[str, LinkState]:

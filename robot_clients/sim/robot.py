@@ -190,7 +190,7 @@ class SimRobot:
     async def _tick(self, writer: asyncio.StreamWriter) -> None:
         """Integrate the physics and report odometry at the configured rate."""
         last = self._clock()
-        next_at = last
+        next_at = last + self._rng.random() * self._period  # robots do not tick in lockstep
         while True:
             next_at += self._period
             await asyncio.sleep(max(0.0, next_at - self._clock()))

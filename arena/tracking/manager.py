@@ -40,6 +40,7 @@ class _Track:
     last_input_t: float = -math.inf
     stale: bool = False
     last_pose: RobotPose | None = None
+    last_measured: CameraPose | None = None
 
 
 class Tracker:
@@ -70,6 +71,8 @@ class Tracker:
         verdict = track.ekf.add_camera(measured.t, measured.pose)
         self._count(verdict)
         if verdict in (Verdict.ACCEPTED, Verdict.INITIALISED, Verdict.REACQUIRED):
+            if track.last_measured is None or measured.t >= track.last_measured.t:
+                track.last_measured = measured
             self._publish(track, track.ekf.state.t, UNSEEN_AFTER_S)
 
     def add_odometry(self, sample: OdometrySample) -> None:
@@ -119,6 +122,7 @@ class Tracker:
         if track.stale:
             # After a silence this long the old belief is worthless: start over.
             track.ekf.reset()
+            track.last_measured = None
             track.stale = False
         track.last_input_t = max(track.last_input_t, t)
         return track
@@ -131,6 +135,10 @@ class Tracker:
         odometry_live = t - ekf.last_odometry_t <= self._stale_after
         if t - ekf.last_camera_t <= seen_within:
             source = PoseSource.FUSED if odometry_live else PoseSource.CAMERA
+            measured = track.last_measured
+            if source is PoseSource.CAMERA and measured and measured.t == ekf.last_camera_t:
+                # Nothing to fuse with: publish what the camera measured, unsmoothed.
+                return RobotPose(track.robot.name, track.robot.marker_id, measured.pose, t, source)
         elif odometry_live:
             source = PoseSource.ODOMETRY
         else:

@@ -61,7 +61,7 @@ class FrameSource(ABC):
 
     def _streaming(self) -> None:
         if self.status != SourceStatus.STREAMING:
-            _LOGGER.info("%s: streaming", self.name)
+            _LOGGER.debug("%s: streaming", self.name)
         self.status = SourceStatus.STREAMING
         self.error = ""
 

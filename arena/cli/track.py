@@ -1,0 +1,88 @@
+"""`arena track`: localize robots offline from a folder, video, MJPEG URL or device; JSON lines out."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the `track` subcommand."""
+    parser = subparsers.add_parser(
+        "track",
+        help="track robots in recorded or live frames, write poses as JSON lines",
+        description="One JSON line per robot per frame: frame, t, robot, marker_id, x, y, yaw, "
+        "source (camera, odometry or fused).",
+    )
+    parser.add_argument("source", metavar="SOURCE", help="image folder, video file, URL or device")
+    parser.add_argument("--config", required=True, help="path to arena.toml")
+    parser.add_argument(
+        "--fps", type=float, default=30.0, help="frame rate of an image folder (default 30)"
+    )
+    parser.add_argument("--odometry", type=Path, help="CSV t,robot,omega_left,omega_right")
+    parser.add_argument("--out", required=True, type=Path, help="poses.jsonl to write")
+    parser.add_argument("--plot", type=Path, help="PNG of x, y, yaw over time per source")
+    parser.add_argument(
+        "--undistort-preview", type=Path, help="PNG of one undistorted frame with overlays"
+    )
+    parser.add_argument("--camera", help="which [[cameras]] calibration to use (default: first)")
+    parser.add_argument(
+        "--max-frames", type=int, default=None, help="stop after N frames (live sources)"
+    )
+    parser.set_defaults(run=run)
+
+
+def _fail(message: str) -> int:
+    print(f"arena track: {message}", file=sys.stderr)
+    return 2
+
+
+def run(args: argparse.Namespace) -> int:
+    """Validate the arguments, then track; exit 2 with one line on bad input."""
+    import asyncio
+
+    from arena.config import load_config
+    from arena.tracking.odometry_csv import OdometryFileError, read_odometry
+    from arena.vision.camera_model import CalibrationError, CameraModel
+    from arena.vision.frames import SourceError
+    from arena.vision.sources import open_source
+
+    if not args.fps > 0 or args.fps > 10_000:
+        return _fail(f"--fps must be a positive frame rate, not {args.fps}")
+    if args.max_frames is not None and args.max_frames < 1:
+        return _fail(f"--max-frames must be at least 1, not {args.max_frames}")
+    for option, path in (("--out", args.out), ("--plot", args.plot)):
+        if path is not None and not path.resolve().parent.is_dir():
+            return _fail(f"{option} {path}: folder {path.parent} does not exist")
+    config = load_config(args.config)  # ConfigError -> exit 2 in main()
+    cameras = [c for c in config.cameras if args.camera in (None, c.name)]
+    if not cameras:
+        wanted = f"camera {args.camera!r}" if args.camera else "any [[cameras]]"
+        return _fail(f"{args.config}: has no {wanted}")
+    camera = cameras[0]
+    if camera.calibration is None:
+        return _fail(f"{args.config}: camera {camera.name!r} has no calibration")
+    try:
+        model = CameraModel.load(camera.calibration)
+        source = open_source(args.source, fps=args.fps)
+        log = read_odometry(args.odometry, config) if args.odometry else None
+    except (CalibrationError, SourceError, OdometryFileError) as err:
+        return _fail(str(err))
+    if log is not None:
+        print(log.summary(), file=sys.stderr)
+
+    from arena.cli.track_run import OfflineTracker
+
+    tracker = OfflineTracker(config, camera, model, log, preview=args.undistort_preview)
+    try:
+        with args.out.open("w", encoding="utf-8") as out:
+            summary = asyncio.run(tracker.run(source, out, args.max_frames))
+    except OSError as err:
+        return _fail(f"{args.out}: {err}")
+    print(summary, file=sys.stderr)
+    if args.plot is not None:
+        from arena.cli.track_plot import plot_tracks
+
+        plot_tracks(tracker.history, args.plot, config)
+    return 0

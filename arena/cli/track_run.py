@@ -1,0 +1,176 @@
+"""The `arena track` loop: frames -> FrameProcessor -> Tracker (with odometry) -> JSON lines."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from collections import Counter, defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TextIO
+
+import cv2
+import numpy as np
+
+from arena.config import ArenaConfig, CameraConfig
+from arena.model.types import OdometrySample, RobotPose
+from arena.tracking import Tracker
+from arena.tracking.odometry_csv import OdometryLog
+from arena.vision.camera_model import CameraModel
+from arena.vision.frames import Frame, FrameSource, LatestFrame
+from arena.vision.processor import FrameProcessor, FrameResult
+
+# Frames kept while the world frame locks, to be located once it is: the first second at 15 fps.
+_REPLAY_LIMIT = 15
+
+
+@dataclass
+class TrackHistory:
+    """What the plot shows: raw camera poses, published poses and the odometry used."""
+
+    camera: dict[str, list[tuple[float, float, float, float]]] = field(
+        default_factory=lambda: defaultdict(list)
+    )
+    published: dict[str, list[RobotPose]] = field(default_factory=lambda: defaultdict(list))
+    odometry: tuple[OdometrySample, ...] = ()
+
+
+def pose_line(frame: int, pose: RobotPose) -> str:
+    """The DESIGN.md JSON line for one robot in one frame."""
+    return json.dumps(
+        {
+            "frame": frame,
+            "t": round(pose.t, 6),
+            "robot": pose.robot,
+            "marker_id": pose.marker_id,
+            "x": round(pose.pose.x, 6),
+            "y": round(pose.pose.y, 6),
+            "yaw": round(pose.pose.yaw, 6),
+            "source": pose.source.value,
+        }
+    )
+
+
+class OfflineTracker:
+    """Runs one source through detection and fusion, writing one line per robot per frame."""
+
+    def __init__(
+        self,
+        config: ArenaConfig,
+        camera: CameraConfig,
+        model: CameraModel,
+        odometry: OdometryLog | None,
+        preview: Path | None = None,
+    ) -> None:
+        """Prepare the processor and the tracker."""
+        self.processor = FrameProcessor(config, camera, model)
+        self.tracker = Tracker(config, lambda pose: None)
+        self.odometry = odometry.samples if odometry else ()
+        self.preview = preview
+        self.history = TrackHistory(odometry=self.odometry)
+        self.statuses: Counter[str] = Counter()
+        self.sources: Counter[str] = Counter()
+        self.frames = 0
+        self._next_odometry = 0
+        self._before_lock: list[tuple[Frame, float, FrameResult]] = []
+        self._locked = False
+
+    async def run(self, source: FrameSource, out: TextIO, max_frames: int | None = None) -> str:
+        """Process every frame (live sources: the newest each time); return a summary line."""
+        t0: float | None = None
+        async for frame in _frames(source):
+            if t0 is None:
+                t0 = frame.t if source.live else 0.0
+            t = frame.t - t0  # live sources: seconds since the first frame
+            result = await asyncio.to_thread(self._process, frame, t)
+            if not result.origin_locked and len(self._before_lock) < _REPLAY_LIMIT:
+                self._before_lock.append((frame, t, result))  # located once the world locks
+            elif result.origin_locked and not self._locked:
+                # The frame that completed the lock has no poses yet; it and the held ones get
+                # located now, in capture order.
+                self._locked = True
+                held, self._before_lock = self._before_lock, []
+                for early, early_t, _ in [*held, (frame, t, result)]:
+                    again = await asyncio.to_thread(self._process, early, early_t)
+                    self._consume(early, again, early_t, out)
+            else:
+                # Not locked after the replay window: those frames stay without poses.
+                self._flush_unlocated(out)
+                self._consume(frame, result, t, out)
+            if max_frames is not None and self.frames + len(self._before_lock) >= max_frames:
+                break
+        self._flush_unlocated(out)  # the world frame never locked
+        return self.summary()
+
+    def _flush_unlocated(self, out: TextIO) -> None:
+        held, self._before_lock = self._before_lock, []
+        for early, early_t, lock_result in held:
+            self._consume(early, lock_result, early_t, out)
+
+    def _process(self, frame: Frame, t: float) -> FrameResult:
+        if frame.data is not None:
+            return self.processor.process_jpeg(frame.data, t, frame.seq)
+        return self.processor.process_image(frame.image, t, frame.seq)
+
+    def _consume(self, frame: Frame, result: FrameResult, t: float, out: TextIO) -> None:
+        """Fuse one processed frame (and the odometry up to its time); write its lines."""
+        while (
+            self._next_odometry < len(self.odometry) and self.odometry[self._next_odometry].t <= t
+        ):
+            self.tracker.add_odometry(self.odometry[self._next_odometry])
+            self._next_odometry += 1
+        self.frames += 1
+        self.statuses[result.status] += 1
+        for measured in result.poses:
+            self.tracker.add_camera_pose(measured)
+            p = measured.pose
+            self.history.camera[measured.robot].append((t, p.x, p.y, p.yaw))
+        self.tracker.tick(t)
+        for robot in self.tracker.robots():
+            pose = self.tracker.pose_at(robot, t)
+            if pose is None:
+                continue
+            out.write(pose_line(frame.seq, pose) + "\n")
+            self.sources[pose.source.value] += 1
+            self.history.published[robot].append(pose)
+        if self.preview is not None and result.origin_locked and result.observations:
+            self._write_preview(frame, result)
+            self.preview = None
+
+    def _write_preview(self, frame: Frame, result: FrameResult) -> None:
+        """Save the undistorted frame with the detected markers and world axes drawn."""
+        from arena.vision.overlay import draw_overlay
+
+        image = frame.image
+        if image is None:
+            image = cv2.imdecode(np.frombuffer(frame.data or b"", np.uint8), cv2.IMREAD_COLOR)
+        model = self.processor.camera_model.for_size(image.shape[1], image.shape[0])
+        drawn = draw_overlay(image, result, self.processor.world, model)
+        if not cv2.imwrite(str(self.preview), drawn):
+            raise OSError(f"cannot write {self.preview}")
+
+    def summary(self) -> str:
+        """Frames, poses by source, frame statuses and what the tracker refused."""
+        sources = ", ".join(f"{n} {s}" for s, n in sorted(self.sources.items())) or "none"
+        statuses = ", ".join(f"{n} {s!r}" for s, n in self.statuses.most_common())
+        verdicts = self.tracker.stats.verdicts
+        refused = verdicts.get("rejected", 0) + verdicts.get("too_old", 0)
+        return (
+            f"track: {self.frames} frames ({statuses or 'none'}); poses written: {sources}; "
+            f"camera poses refused by the gate: {refused}"
+        )
+
+
+async def _frames(source: FrameSource):
+    """Every frame of a file source; the newest frame each time of a live one."""
+    if not source.live:
+        async for frame in source.frames():
+            yield frame
+        return
+    latest = LatestFrame(source)
+    await latest.start()
+    try:
+        while (frame := await latest.get()) is not None:
+            yield frame
+    finally:
+        await latest.stop()

@@ -1,0 +1,102 @@
+"""The simulated robot: pure kinematics with slip and noise, ttl stop, CLI fleet over TCP."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+import random
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from arena.model.types import Pose2D
+from arena.robots.gateway import RobotGateway
+from robot_clients.sim import DriveModel, SimRobot, step
+from tests.robots_kit import eventually, make_config
+
+REPO = Path(__file__).resolve().parent.parent
+EXACT = DriveModel(encoder_noise=0.0, slip=0.0)
+
+
+def drive(model, omega_left, omega_right, seconds, dt=0.05, seed=1):
+    """Integrate for `seconds`; return the true pose and the dead-reckoned one from readings."""
+    rng = random.Random(seed)
+    pose = dead = Pose2D(0.0, 0.0, 0.0)
+    for _ in range(round(seconds / dt)):
+        pose, reading = step(pose, omega_left, omega_right, dt, model, rng)
+        dead, _ = step(dead, reading.omega_left, reading.omega_right, dt, EXACT, rng)
+    return pose, dead
+
+
+def test_straight_line_and_spin_in_place_are_exact_without_imperfections():
+    pose, _ = drive(EXACT, 10.0, 10.0, 2.0)
+    assert pose.x == pytest.approx(10.0 * 0.0275 * 2.0) and pose.y == pytest.approx(0.0)
+    pose, _ = drive(EXACT, -5.0, 5.0, 1.0)
+    assert math.hypot(pose.x, pose.y) < 1e-9
+    assert pose.yaw == pytest.approx(5.0 * 2 * 0.0275 / 0.114)
+    pose, _ = drive(EXACT, 4.0, 6.0, 3.0)  # an arc stays on its circle
+    v, w = 5.0 * 0.0275, 2.0 * 0.0275 / 0.114
+    assert math.hypot(pose.x, pose.y - v / w) == pytest.approx(v / w)
+
+
+def test_slip_and_noise_make_odometry_drift_from_the_truth():
+    pose, dead = drive(DriveModel(encoder_noise=0.02, slip=0.05), 8.0, 8.0, 5.0)
+    assert pose.x < 8.0 * 0.0275 * 5.0 * 0.98  # slip: the robot moves less than its wheels
+    assert dead.x > pose.x  # and odometry believes it went further
+    assert abs(dead.x - pose.x) < 0.1 * pose.x
+    top = DriveModel(max_wheel_speed_rad_s=5.0, encoder_noise=0.0, slip=0.0)
+    _, reading = step(Pose2D(0, 0, 0), 50.0, -50.0, 0.05, top, random.Random(0))
+    assert (reading.omega_left, reading.omega_right) == (5.0, -5.0)
+
+
+async def test_sim_robot_moves_by_commands_and_stops_on_ttl():
+    config = make_config(["s1"], pool_size=1)
+    odometry = []
+    gateway = RobotGateway(config, odometry.append, lambda state: None)
+    await gateway.start()
+    robot = SimRobot("s1", "127.0.0.1", config.gateway.main_port, model=EXACT, odometry_hz=20.0)
+    robot.start()
+    try:
+        await eventually(lambda: robot.connected.is_set())
+        for _ in range(10):
+            gateway.drive("s1", 10.0, 10.0, ttl_s=0.3)
+            await asyncio.sleep(0.05)
+        assert robot.wheels == (10.0, 10.0)
+        await asyncio.sleep(0.45)  # no more commands: the ttl runs out
+        assert robot.wheels == (0.0, 0.0)
+        x_stopped = robot.pose.x
+        assert 0.1 < x_stopped < 0.3  # about 0.5-0.8 s at 0.275 m/s
+        await asyncio.sleep(0.2)
+        assert robot.pose.x == x_stopped
+        assert any(s.omega_left == 10.0 for s in odometry)
+        assert odometry[-1].omega_left == 0.0
+    finally:
+        await robot.close()
+        await gateway.stop()
+
+
+@pytest.mark.slow
+async def test_python_m_robot_clients_sim_runs_a_fleet():
+    names = ["c1", "c2", "c3"]
+    config = make_config(names, pool_size=3)
+    gateway = RobotGateway(config, lambda s: None, lambda s: None)
+    await gateway.start()
+    try:
+        child = await asyncio.create_subprocess_exec(
+            sys.executable, "-m", "robot_clients.sim", "--port", str(config.gateway.main_port),
+            "--names", ",".join(names), "--duration", "2.5", "--report",
+            cwd=REPO, stdout=subprocess.PIPE,
+        )  # fmt: skip
+        await eventually(lambda: all(gateway.link_state(n).connected for n in names), 5.0)
+        seqs = [gateway.drive(n, 1.0, 1.0) for n in names]
+        stdout, _ = await child.communicate()
+        report = json.loads(stdout)
+        assert {name: [c[0] for c in report[name]] for name in names} == {
+            name: [seq] for name, seq in zip(names, seqs, strict=True)
+        }
+        await eventually(lambda: not any(gateway.link_state(n).connected for n in names))
+    finally:
+        await gateway.stop()

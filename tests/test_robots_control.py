@@ -110,6 +110,14 @@ async def test_bad_drive_events_are_answered_not_obeyed(server):
             ack = await client.call("drive", data, namespace="/control")
             assert ack["ok"] is False and reason in ack["error"], data
         assert robot.last_command is None
+        stops = robot.stops
+        ack = await client.call("emergency_stop", namespace="/control")
+        assert ack == {"ok": True, "stopped": 1}
+        await eventually(lambda: robot.stops > stops)
+        ack = await client.call(
+            "drive", {"robot": "p1", "left": 1, "right": 1}, namespace="/control"
+        )
+        assert ack == {"ok": False, "error": "emergency stop in force"}
     finally:
         await client.disconnect()
 

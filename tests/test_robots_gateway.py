@@ -73,6 +73,9 @@ async def test_drive_is_clamped_sequenced_and_stop_all_reaches_everyone(arena):
     assert gateway.stop_all() == 2
     assert (await one.recv_type("stop"))["type"] == "stop"
     assert (await three.recv_type("stop"))["type"] == "stop"
+    assert gateway.drive("r1", 1.0, 1.0) is None  # the emergency stop latches
+    gateway.resume()
+    assert gateway.drive("r1", 1.0, 1.0) == second["seq"] + 1
 
 
 async def test_odometry_is_published_on_the_server_clock_and_rtt_measured(arena):

@@ -62,6 +62,8 @@ class ControlNamespace(socketio.AsyncNamespace):
         self._driving[sid] = robot
         self._driver[robot] = sid
         self._arm(sid)
+        if gateway.halted:
+            return {"ok": False, "error": "emergency stop in force"}
         sent = gateway.drive(robot, speeds[0], speeds[1], ttl_s=COMMAND_TTL_S) is not None
         return {"ok": sent} if sent else {"ok": False, "error": f"robot {robot!r} is offline"}
 
@@ -70,6 +72,14 @@ class ControlNamespace(socketio.AsyncNamespace):
         robot = self._driving.get(sid)
         self._release(sid, "stop event")
         return {"ok": robot is not None}
+
+    async def on_emergency_stop(self, sid: str, data: Any = None) -> dict[str, Any]:
+        """Anyone may stop everything (stopping is always safe); drives wait for `resume`."""
+        if self.gateway is None:
+            return {"ok": False, "error": "robot gateway is not running"}
+        count = self.gateway.stop_all(latch=True)
+        _LOGGER.warning("emergency stop from %s: %d robots stopped", sid, count)
+        return {"ok": True, "stopped": count}
 
     def _arm(self, sid: str) -> None:
         timer = self._timers.pop(sid, None)

@@ -76,6 +76,7 @@ class RobotGateway:
         self._logged: set[tuple[str, str]] = set()
         self.faults: Counter[str] = Counter()
         self.running = False
+        self.halted = False
 
     # ----- lifecycle ------------------------------------------------------------------------
 
@@ -122,9 +123,12 @@ class RobotGateway:
     def drive(self, robot: str, left: float, right: float, ttl_s: float = 0.3) -> int | None:
         """Send wheel speeds (rad/s, clamped to the robot's maximum).
 
-        Returns the command's sequence number, or None when the robot is not connected.
+        Returns the command's sequence number, or None when the robot is not connected or
+        an emergency stop is in force.
         """
         record = self._record(robot)
+        if self.halted:
+            return None
         message = record.drive_message(left, right, ttl_s, self._clock())
         if record.link is None or not record.link.send(message):
             return None
@@ -136,9 +140,17 @@ class RobotGateway:
         record.drive = None
         return record.link.send({"type": "stop"}) if record.link is not None else False
 
-    def stop_all(self) -> int:
-        """Operator emergency stop: `stop` to every connected robot; returns how many got it."""
+    def stop_all(self, latch: bool = True) -> int:
+        """Operator emergency stop: `stop` to every connected robot; returns how many got it.
+
+        With `latch` every later drive command is refused until `resume()`.
+        """
+        self.halted = self.halted or latch
         return sum(self.stop_robot(name) for name in self._records)
+
+    def resume(self) -> None:
+        """Lift an emergency stop: drive commands are accepted again."""
+        self.halted = False
 
     def pen(self, robot: str, down: bool) -> bool:
         """Lower or lift a drawing robot's pen (remembered for when it rejoins)."""

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True, slots=True)
 class LinkState:
-    """A robot's link as the operator sees it (published on every change and once a second)."""
+    """A robot's link as the operator sees it (published on every change and every heartbeat)."""
 
     robot: str
     connected: bool

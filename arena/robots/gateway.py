@@ -290,6 +290,7 @@ class RobotGateway:
         )
         record.link = link
         record.connects += 1
+        _LOGGER.info("robot %s connected from %s on port %d", record.name, peer, port)
         link.send({"type": "welcome", "heartbeat_s": self._config.heartbeat_s})
         self._resend_state(record)
         self._publish(record)

@@ -91,7 +91,8 @@ def intersect_rays_with_plane(
     dz = rays[:, 2]
     with np.errstate(divide="ignore", invalid="ignore"):
         scale = (plane_z - centre[2]) / dz
-    bad = ~np.isfinite(scale) | (scale <= 0.0)
+    # Grazing rays (|dz| ~ 0) meet the plane at absurd distances: treat them as parallel.
+    bad = ~np.isfinite(scale) | (scale <= 0.0) | (np.abs(dz) < 1e-9)
     points = centre + rays * scale[:, None]
     points[bad] = np.nan
     return points

@@ -68,9 +68,16 @@ def detector_parameters(
 class MarkerDetector:
     """Finds markers of one dictionary; holds the detectors so they are built once."""
 
-    def __init__(self, dictionary: str, *, subpix_window: int | None = None) -> None:
-        """Build the fast search detector and the careful (AprilTag-refined) one."""
-        self.dictionary = get_dictionary(dictionary)
+    def __init__(
+        self, dictionary: str | cv2.aruco.Dictionary, *, subpix_window: int | None = None
+    ) -> None:
+        """Build the fast search detector and the careful (AprilTag-refined) one.
+
+        `dictionary` is a name (see arena.model.dictionaries) or a ready Dictionary.
+        """
+        if isinstance(dictionary, str):
+            dictionary = get_dictionary(dictionary)
+        self.dictionary = dictionary
         self._fast = cv2.aruco.ArucoDetector(self.dictionary, detector_parameters())
         self._careful = cv2.aruco.ArucoDetector(
             self.dictionary, detector_parameters(cv2.aruco.CORNER_REFINE_APRILTAG)

@@ -15,12 +15,16 @@ import numpy as np
 _SAMPLES = 24  # points along each side
 _SPAN = (0.14, 0.86)  # the part of a side used (away from the corners)
 _STEP = 0.5  # px between profile samples across the edge
+# Below this cell size the profile cannot reach the flat black and white levels on both sides
+# of a real (blurred) edge, and the area method loses to cornerSubPix: such quads are kept.
+MIN_CELL_PX = 6.0
 
 
 def refine_by_edges(gray: np.ndarray, quads: np.ndarray, cells: int) -> np.ndarray:
     """Refined (M, 4, 2) corners for (M, 4, 2) quads (TL, TR, BR, BL) of `cells`-cell markers.
 
-    A quad whose fit fails or moves a corner by more than a third of a cell keeps its input.
+    A quad whose fit fails, whose cells are under MIN_CELL_PX or whose corner would move by more
+    than a third of a cell keeps its input.
     """
     quads = np.asarray(quads, dtype=np.float64).reshape(-1, 4, 2)
     if len(quads) == 0:
@@ -74,10 +78,8 @@ def refine_by_edges(gray: np.ndarray, quads: np.ndarray, cells: int) -> np.ndarr
         if any(line is None for line in lines[m]):
             continue
         new = np.array([_intersect(lines[m][(k - 1) % 4], lines[m][k]) for k in range(4)])
-        if (
-            np.all(np.isfinite(new))
-            and np.max(np.linalg.norm(new - quads[m], axis=1)) < cell[m] / 3
-        ):
+        moved = np.max(np.linalg.norm(new - quads[m], axis=1)) if np.all(np.isfinite(new)) else 1e9
+        if cell[m] >= MIN_CELL_PX and moved < cell[m] / 3:
             out[m] = new
     return out
 

@@ -17,7 +17,10 @@ from arena.model.types import CameraPose, MarkerObservation
 from arena.vision.camera_model import CalibrationError, CameraModel, FrameSizeError
 from arena.vision.detect import Detection, MarkerDetector, filter_configured, regions_around
 from arena.vision.locate import locate_robots
+from arena.vision.overlay import draw_overlay
 from arena.vision.world import WorldEstimator, WorldFrame, waiting_status
+
+__all__ = ["FrameProcessor", "FrameResult", "draw_overlay"]
 
 STATUS_OK = "ok"
 STATUS_CORRUPT = "corrupt frame"

@@ -1,0 +1,198 @@
+"""FrameProcessor on synthetic 1080p frames: accuracy, world lock and every kind of bad input."""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from arena.config import ArenaConfig, load_config
+from arena.sim.scenario import DISTRACTOR_ID, WrittenScene, benchmark_spec, write_scene
+from arena.vision.camera_model import CalibrationError, CameraModel
+from arena.vision.processor import FrameProcessor, FrameResult, draw_overlay
+
+FRAMES = 6
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A written scene with its config and truth, shared by the module."""
+
+    files: WrittenScene
+    config: ArenaConfig
+    jpegs: list[bytes]
+    truth: dict[tuple[int, str], tuple[float, float, float]]
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory: pytest.TempPathFactory) -> Scene:
+    """Six frames of the benchmark scene (10 robots, one distractor marker)."""
+    files = write_scene(tmp_path_factory.mktemp("scene"), benchmark_spec(), FRAMES)
+    truth = {
+        (int(r["frame"]), r["robot"]): (float(r["x"]), float(r["y"]), float(r["yaw"]))
+        for r in csv.DictReader(files.truth_csv.open())
+    }
+    jpegs = [p.read_bytes() for p in sorted(files.frames.iterdir())]
+    return Scene(files, load_config(files.config), jpegs, truth)
+
+
+def _processor(scene: Scene, **kwargs: object) -> FrameProcessor:
+    return FrameProcessor(scene.config, scene.config.cameras[0], lock_frames=2, **kwargs)
+
+
+def _run(proc: FrameProcessor, scene: Scene) -> list[FrameResult]:
+    return [proc.process_jpeg(data, n / 30, n) for n, data in enumerate(scene.jpegs)]
+
+
+def _errors(results: list[FrameResult], scene: Scene) -> np.ndarray:
+    """(x, y, yaw) errors of every published pose."""
+    errs = []
+    for res in results:
+        for p in res.poses:
+            x, y, yaw = scene.truth[(res.frame, p.robot)]
+            errs.append((p.pose.x - x, p.pose.y - y, math.remainder(p.pose.yaw - yaw, math.tau)))
+    return np.array(errs)
+
+
+def test_locks_the_world_then_locates_every_robot(scene: Scene) -> None:
+    """Lock after 2 frames; then all 10 robots every frame, millimetre-accurate, no yaw steps."""
+    results = _run(_processor(scene), scene)
+    assert [r.status for r in results[:2]] == ["locking world frame 1/2", "ok"]
+    assert not results[0].origin_locked and results[1].origin_locked
+    for res in results[2:]:
+        assert res.status == "ok"
+        assert sorted(p.robot for p in res.poses) == sorted(r.name for r in scene.config.robots)
+        assert res.ignored_ids == 1  # the distractor on the floor
+        assert DISTRACTOR_ID not in {o.marker_id for o in res.observations}
+        assert res.duplicate_ids == 0
+    errs = _errors(results[2:], scene)
+    assert np.sqrt(np.mean(errs[:, 0] ** 2 + errs[:, 1] ** 2)) < 0.002
+    assert np.degrees(np.sqrt(np.mean(errs[:, 2] ** 2))) < 0.3
+
+
+def test_region_search_between_full_searches_gives_the_same_poses(scene: Scene) -> None:
+    """Searching only around last frame's markers finds the same robots at the same places."""
+    full = _run(_processor(scene), scene)
+    regions = _run(_processor(scene, full_search_every=4), scene)
+    for a, b in zip(full[2:], regions[2:], strict=True):
+        pa = {p.robot: p.pose for p in a.poses}
+        pb = {p.robot: p.pose for p in b.poses}
+        assert pa.keys() == pb.keys()
+        for name, pose in pa.items():
+            assert abs(pose.x - pb[name].x) < 5e-4 and abs(pose.y - pb[name].y) < 5e-4
+
+
+def test_corrupt_and_truncated_jpeg_are_reported(scene: Scene) -> None:
+    """Garbage, a truncated file and an empty buffer give 'corrupt frame', never an exception."""
+    proc = _processor(scene)
+    data = scene.jpegs[0]
+    for bad in (b"", b"\xff\xd8\xff\xe0garbage", data[: len(data) // 2], b"not a jpeg" * 100):
+        res = proc.process_jpeg(bad, 0.0, 7)
+        assert res.status == "corrupt frame" and res.poses == () and res.frame == 7
+    assert proc.process_jpeg(data, 0.0, 8).status != "corrupt frame"
+
+
+def test_scaled_frame_uses_scaled_intrinsics(scene: Scene) -> None:
+    """A 960x540 frame (same aspect) is handled by scaling the calibration."""
+    proc = _processor(scene)
+    results = []
+    for n, data in enumerate(scene.jpegs[:4]):
+        image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+        small = cv2.resize(image, (960, 540), interpolation=cv2.INTER_AREA)
+        results.append(proc.process_image(small, n / 30, n))
+    assert results[-1].status == "ok"
+    errs = _errors(results, scene)
+    assert len(errs) >= 10
+    assert np.max(np.hypot(errs[:, 0], errs[:, 1])) < 0.006
+
+
+def test_frame_of_another_aspect_ratio_names_both_sizes(scene: Scene) -> None:
+    """A 1000x1000 frame cannot come from this calibration: a clear status, no poses."""
+    proc = _processor(scene)
+    res = proc.process_image(np.zeros((1000, 1000), np.uint8), 0.0, 0)
+    assert "1000x1000" in res.status and "1920x1080" in res.status
+    assert res.poses == ()
+
+
+def test_waiting_for_the_origin_marker(scene: Scene) -> None:
+    """With the origin marker covered, the status says so and no pose is published."""
+    proc = _processor(scene)
+    model = CameraModel.load(scene.files.calibration)
+    image = cv2.imdecode(np.frombuffer(scene.jpegs[0], np.uint8), cv2.IMREAD_GRAYSCALE)
+    centre = (int(model.matrix[0, 2]) + 6, int(model.matrix[1, 2]))  # marker 10 sits mid-image
+    cv2.circle(image, centre, 110, 150, -1)
+    for n in range(3):
+        res = proc.process_image(image, n / 30, n)
+        assert res.status == "waiting for origin marker 10"
+        assert not res.origin_locked and res.poses == ()
+    assert proc.world is None
+
+
+def test_duplicate_ids_are_both_ignored(scene: Scene) -> None:
+    """A second copy of robot r1's marker in the frame drops r1 and counts both copies."""
+    proc = _processor(scene)
+    _run(proc, scene)
+    image = cv2.imdecode(np.frombuffer(scene.jpegs[-1], np.uint8), cv2.IMREAD_GRAYSCALE)
+    res = proc.process_image(image, 1.0, 99)
+    r1 = next(o for o in res.observations if o.marker_id == scene.config.robots[0].marker_id)
+    box = np.array(r1.corners)
+    x0, y0 = (box.min(axis=0) - 25).astype(int)
+    x1, y1 = (box.max(axis=0) + 25).astype(int)
+    patch = image[y0:y1, x0:x1].copy()
+    image[40 : 40 + patch.shape[0], 40 : 40 + patch.shape[1]] = patch
+    res = proc.process_image(image, 1.0, 100)
+    assert res.duplicate_ids == 2
+    assert scene.config.robots[0].name not in {p.robot for p in res.poses}
+    assert len(res.poses) == len(scene.config.robots) - 1
+
+
+def test_refresh_world_relocks(scene: Scene) -> None:
+    """refresh_world drops the lock; the next good frames lock again at the same place."""
+    proc = _processor(scene)
+    _run(proc, scene)
+    before = proc.world.camera_position
+    proc.refresh_world()
+    assert proc.world is None
+    res = [proc.process_jpeg(d, n, n) for n, d in enumerate(scene.jpegs[:2])]
+    assert res[-1].origin_locked
+    assert np.linalg.norm(proc.world.camera_position - before) < 0.005
+
+
+def test_gray_and_colour_images_agree(scene: Scene) -> None:
+    """process_image accepts BGR and grayscale and finds the same poses."""
+    colour = cv2.imdecode(np.frombuffer(scene.jpegs[0], np.uint8), cv2.IMREAD_COLOR)
+    a, b = _processor(scene), _processor(scene)
+    for n in range(3):
+        ra = a.process_image(colour, n, n)
+        rb = b.process_image(cv2.cvtColor(colour, cv2.COLOR_BGR2GRAY), n, n)
+    assert [p.pose for p in ra.poses] == pytest.approx([p.pose for p in rb.poses])
+    assert a.process_image(np.zeros((4, 4), np.float32), 0, 0).status.startswith("unsupported")
+
+
+def test_missing_calibration_is_a_clear_error(scene: Scene, tmp_path: Path) -> None:
+    """No calibration, or an unreadable one, raises CalibrationError naming the problem."""
+    cam = scene.config.cameras[0]
+    with pytest.raises(CalibrationError, match="no calibration"):
+        FrameProcessor(scene.config, replace(cam, calibration=None))
+    bad = tmp_path / "calibration.yaml"
+    bad.write_text("%YAML:1.0\nfoo: 1\n")
+    with pytest.raises(CalibrationError, match="camera_matrix"):
+        FrameProcessor(scene.config, replace(cam, calibration=bad))
+
+
+def test_overlay_draws_on_an_undistorted_frame(scene: Scene) -> None:
+    """The preview has the frame's size and differs from the plain undistorted frame."""
+    proc = _processor(scene)
+    results = _run(proc, scene)
+    image = cv2.imdecode(np.frombuffer(scene.jpegs[-1], np.uint8), cv2.IMREAD_COLOR)
+    out = draw_overlay(image, results[-1], proc.world, proc.camera_model)
+    assert out.shape == image.shape
+    plain = cv2.undistort(
+        image, proc.camera_model.matrix, proc.camera_model.dist, None, proc.camera_model.matrix
+    )
+    assert np.count_nonzero(np.any(out != plain, axis=2)) > 5000

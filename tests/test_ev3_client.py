@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import ast
+import asyncio
+import json
 import math
 import sys
 import threading
@@ -204,3 +206,50 @@ async def test_ev3_client_against_the_real_gateway():
             assert robot.wheels.commanded == (0.0, 0.0)
     finally:
         await gateway.stop()
+
+
+async def test_ev3_client_stops_and_reconnects_when_the_server_goes_silent():
+    """A server that welcomes, sends one long drive and then says nothing (half-open WiFi)."""
+    hellos = []
+    done = asyncio.Event()
+
+    async def main_port(reader, writer):
+        hellos.append(json.loads(await reader.readline()))
+        writer.write(json.dumps({"type": "assign", "port": pool_port, "session": "s"}).encode()
+                     + b"\n")  # fmt: skip
+        await writer.drain()
+        writer.close()
+
+    async def pool(reader, writer):
+        await reader.readline()
+        writer.write(b'{"type": "welcome", "heartbeat_s": 0.1}\nnot json at all\n')
+        writer.write(b'{"type": "drive", "left": 2, "right": 2, "ttl_s": 2.0, "seq": 1}\n')
+        await writer.drain()
+        await done.wait()  # silent from now on
+        writer.close()
+
+    main_server = await asyncio.start_server(main_port, "127.0.0.1", 0)
+    pool_server = await asyncio.start_server(pool, "127.0.0.1", 0)
+    pool_port = pool_server.sockets[0].getsockname()[1]
+    settings = Settings("127.0.0.1", "ev3s", main_port=main_server.sockets[0].getsockname()[1],
+                        backend="fake", backoff_max_s=0.4)  # fmt: skip
+    wheels = FakeWheels()
+    client = Ev3Client(settings, wheels)
+    thread = threading.Thread(target=client.run, daemon=True)
+    thread.start()
+    try:
+        await eventually(lambda: wheels.commanded == (2.0, 2.0), timeout_s=3.0)
+        started = asyncio.get_running_loop().time()
+        await eventually(lambda: wheels.commanded == (0.0, 0.0), timeout_s=3.0)
+        # Stopped by the silence watchdog (1 s), well before the 2 s ttl ran out.
+        assert asyncio.get_running_loop().time() - started < 1.6
+        assert "silent" in (client.last_error or "")
+        await eventually(lambda: len(hellos) >= 2, timeout_s=3.0)  # and it dials again
+        assert hellos[0] == {"type": "hello", "robot": "ev3s", "protocol": 1}
+    finally:
+        client.shutdown()
+        thread.join(timeout=3.0)
+        done.set()
+        await asyncio.sleep(0)
+        main_server.close()
+        pool_server.close()

@@ -1,7 +1,7 @@
 """Simulated differential-drive robots speaking the real robot protocol over TCP."""
 
-from robot_clients.sim.fleet import run_fleet
+from robot_clients.sim.fleet import make_fleet, run_fleet
 from robot_clients.sim.physics import DriveModel, WheelReading, step
 from robot_clients.sim.robot import Command, SimRobot
 
-__all__ = ["Command", "DriveModel", "SimRobot", "WheelReading", "run_fleet", "step"]
+__all__ = ["Command", "DriveModel", "SimRobot", "WheelReading", "make_fleet", "run_fleet", "step"]

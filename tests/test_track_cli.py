@@ -10,10 +10,10 @@ import subprocess
 import sys
 from pathlib import Path
 
-import cv2
 import numpy as np
 import pytest
 
+from arena.sim.occlusion import cover_marker
 from arena.sim.scenario import benchmark_spec, write_scene
 from arena.vision.camera_model import CameraModel
 
@@ -38,15 +38,7 @@ def scene(tmp_path_factory: pytest.TempPathFactory):
         data = path.read_bytes()
         if n in HIDDEN:
             pose = next(p for p in truth_json["poses"] if p["frame"] == n and p["robot"] == "r2")
-            image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
-            # A hand over the marker: a grey disc covering the whole 11 cm marker.
-            ring = [
-                (pose["x"] + 0.1 * math.cos(a), pose["y"] + 0.1 * math.sin(a), 0.1)
-                for a in np.linspace(0, math.tau, 24)
-            ]
-            px, _ = cv2.projectPoints(np.array(ring), rvec, tvec, model.matrix, model.dist)
-            cv2.fillPoly(image, [px.reshape(-1, 2).astype(np.int32)], (110, 110, 110))
-            data = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 90])[1].tobytes()
+            data = cover_marker(data, pose["x"], pose["y"], 0.1, model, rvec, tvec)
         (covered / path.name).write_bytes(data)
     return written
 

@@ -1,0 +1,230 @@
+"""Live localization benchmark: 1080p, 10 robots, IP Webcam simulator over loopback; prints JSON.
+
+Part 1 serves pre-rendered synthetic frames from a child process (the "phone") at --fps and runs
+one CameraTask on them: achieved fps, capture-to-publish latency (capture = the simulator wrote
+the frame's last byte; publish = the CameraPose callback), dropped frames.
+Part 2 covers one driving robot's marker for 1 s while its (noisy) wheel odometry keeps coming
+and reports the tracker's worst position error during the occlusion.
+
+Run: .venv/bin/python bench/live.py [--fps 30] [--seconds 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import csv
+import io
+import itertools
+import json
+import math
+import multiprocessing
+import os
+import sys
+import tempfile
+import time
+from multiprocessing.connection import Connection
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from arena.cli.track_run import OfflineTracker
+from arena.config import load_config
+from arena.model.types import CameraPose, OdometrySample
+from arena.sim.occlusion import cover_marker
+from arena.sim.scenario import benchmark_spec, write_scene
+from arena.tracking.odometry_csv import OdometryLog
+from arena.vision.camera_model import CameraModel
+from arena.vision.pipeline import CameraStats, CameraTask
+from arena.vision.sources import ImageFolderSource, MjpegSource
+
+
+def _serve(frames_dir: str, fps: float, conn: Connection) -> None:
+    """Child process: serve the folder's JPEGs as IP Webcam; report send times when told to stop."""
+    from arena.sim.ipwebcam import IpWebcamSim
+
+    jpegs = [p.read_bytes() for p in sorted(Path(frames_dir).glob("*.jpg"))]
+    sent: list[float] = []
+
+    async def main() -> None:
+        sim = IpWebcamSim(jpegs, fps=fps, on_sent=lambda index, t: sent.append(t))
+        await sim.start()
+        conn.send(sim.port)
+        await asyncio.to_thread(conn.recv)
+        await sim.stop()
+
+    asyncio.run(main())
+    conn.send(sent)
+
+
+async def _live(scene, fps: float, seconds: float) -> dict:
+    config = load_config(scene.config)
+    parent, child = multiprocessing.get_context("spawn").Pipe()
+    server = multiprocessing.get_context("spawn").Process(
+        target=_serve, args=(str(scene.frames), fps, child), daemon=True
+    )
+    server.start()
+    port = await asyncio.to_thread(parent.recv)
+    published: dict[int, tuple[float, float]] = {}  # seq -> (arrival t, publish t)
+    stats: list[CameraStats] = []
+
+    def on_pose(pose: CameraPose) -> None:
+        published.setdefault(pose.frame, (pose.t, time.monotonic()))
+
+    locked_event = asyncio.Event()
+
+    def on_stats(value: CameraStats) -> None:
+        stats.append(value)
+        if value.origin_locked:
+            locked_event.set()
+
+    task = CameraTask(
+        config,
+        config.cameras[0],
+        on_pose,
+        on_stats,
+        source=MjpegSource(f"http://127.0.0.1:{port}/video"),
+        stats_interval_s=0.25,
+    )
+    await task.start()
+    try:
+        await asyncio.wait_for(locked_event.wait(), 30.0)
+        locked = task.stats()
+        first_seq = max(published) if published else 0
+        await asyncio.sleep(seconds)
+        end = task.stats()
+    finally:
+        await task.stop()
+        parent.send("stop")
+        sent = await asyncio.to_thread(parent.recv)
+        server.join(5)
+    window = {seq: v for seq, v in published.items() if seq > first_seq}
+    capture = [(pub - sent[seq - 1]) * 1e3 for seq, (_, pub) in window.items() if seq <= len(sent)]
+    arrival = [(pub - t) * 1e3 for t, pub in window.values()]
+    frames = end.frames - locked.frames
+    return {
+        "resolution": f"{scene_spec_size(scene)}",
+        "robots": len(config.robots),
+        "served_fps": fps,
+        "seconds": seconds,
+        "achieved_fps": round(frames / seconds, 2),
+        "frames_processed": frames,
+        "frames_with_poses": len(window),
+        "dropped_frames": end.dropped_frames - locked.dropped_frames,
+        "capture_to_publish_ms": _percentiles(capture),
+        "arrival_to_publish_ms": _percentiles(arrival),
+        "decode_ms_last": round(end.decode_ms, 2),
+        "detect_ms_last": round(end.detect_ms, 2),
+        "status": end.status,
+    }
+
+
+def scene_spec_size(scene) -> str:
+    """Frame size of the written scene, read from its truth file."""
+    spec = json.loads(scene.truth_json.read_text())["spec"]
+    return f"{spec['width']}x{spec['height']}"
+
+
+def _percentiles(values: list[float]) -> dict:
+    if not values:
+        return {"p50": None, "p99": None, "max": None, "n": 0}
+    return {
+        "p50": round(float(np.percentile(values, 50)), 2),
+        "p99": round(float(np.percentile(values, 99)), 2),
+        "max": round(float(np.max(values)), 2),
+        "n": len(values),
+    }
+
+
+async def _occlusion(root: Path) -> dict:
+    """Robot r4 covered for 1 s (0.8 s driving at 0.3 m/s, then turning); noisy odometry."""
+    fps, frames, hidden = 30.0, 105, range(60, 90)
+    scene = write_scene(root / "occlusion", benchmark_spec(robots=4, standing=1), frames, fps)
+    truth = json.loads(scene.truth_json.read_text())
+    model = CameraModel.load(scene.calibration)
+    rvec = np.array(truth["extrinsics"]["rvec"])
+    tvec = np.array(truth["extrinsics"]["tvec"])
+    covered = root / "covered"
+    covered.mkdir()
+    poses = {(p["frame"], p["robot"]): p for p in truth["poses"]}
+    for n, path in enumerate(sorted(scene.frames.iterdir())):
+        data = path.read_bytes()
+        if n in hidden:
+            p = poses[(n, "r4")]
+            data = cover_marker(data, p["x"], p["y"], 0.1, model, rvec, tvec)
+        (covered / path.name).write_bytes(data)
+    rng = np.random.default_rng(5)
+    with scene.odometry_csv.open() as fh:
+        samples = tuple(
+            OdometrySample(
+                r["robot"],
+                float(r["t"]),
+                float(r["omega_left"]) + rng.normal(0, 0.05),
+                float(r["omega_right"]) + rng.normal(0, 0.05),
+            )
+            for r in csv.DictReader(fh)
+        )
+    config = load_config(scene.config)
+    tracker = OfflineTracker(config, config.cameras[0], model, OdometryLog(samples, {}))
+    out = io.StringIO()
+    await tracker.run(ImageFolderSource(covered, fps=fps), out)
+    errors, seen_errors, sources = [], [], set()
+    for line in out.getvalue().splitlines():
+        d = json.loads(line)
+        if d["robot"] != "r4":
+            continue
+        p = poses[(d["frame"], "r4")]
+        error = math.hypot(d["x"] - p["x"], d["y"] - p["y"])
+        if d["frame"] in hidden:
+            errors.append(error)
+            sources.add(d["source"])
+        else:
+            seen_errors.append(error)
+    return {
+        "covered_s": len(hidden) / fps,
+        "poses_while_covered": len(errors),
+        "frames_covered": len(hidden),
+        "sources_while_covered": sorted(sources),
+        "max_error_while_covered_m": round(max(errors), 4) if errors else None,
+        "max_error_while_seen_m": round(max(seen_errors), 4) if seen_errors else None,
+        "wheel_noise_rad_s": 0.05,
+        "truth_travel_while_covered_m": round(_travel(poses, hidden, "r4"), 3),
+    }
+
+
+def _travel(poses: dict, frames: range, robot: str) -> float:
+    """Path length of `robot` over `frames` in the truth."""
+    pts = [(poses[(n, robot)]["x"], poses[(n, robot)]["y"]) for n in frames]
+    return sum(math.dist(a, b) for a, b in itertools.pairwise(pts))
+
+
+async def main() -> None:
+    """Run both parts and print one JSON document."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--fps", type=float, default=30.0)
+    parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument("--frames", type=int, default=60, help="distinct frames served in a loop")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        scene = write_scene(root / "live", benchmark_spec(robots=10, standing=3), args.frames)
+        live = await _live(scene, args.fps, args.seconds)
+        occlusion = await _occlusion(root)
+    result = {
+        "machine": {"cpus": os.cpu_count(), "load_average_1m": round(os.getloadavg()[0], 2)},
+        "live": live,
+        "occlusion": occlusion,
+        "targets": {
+            "achieved_fps_min": 30,
+            "capture_to_publish_p50_ms_max": 25,
+            "capture_to_publish_p99_ms_max": 50,
+            "occlusion_max_error_m": 0.03,
+        },
+    }
+    print(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    asyncio.run(main())

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import os
 import shutil
 import signal
@@ -90,7 +91,8 @@ async def test_restart_after_the_server_was_killed(
     assert postmaster is not None
     family = server_processes(pg_cluster.data_dir)
     for pid in family if victims == "all" else {postmaster}:
-        os.kill(pid, signal.SIGKILL)
+        with contextlib.suppress(ProcessLookupError):  # a helper may exit on its own meanwhile
+            os.kill(pid, signal.SIGKILL)
     assert await procs.wait_gone({postmaster}, within=5.0)
     assert (pg_cluster.data_dir / "postmaster.pid").exists()  # left behind by the crash
     await pg_cluster.start()

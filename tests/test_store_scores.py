@@ -148,3 +148,11 @@ async def test_open_refuses_a_database_from_a_newer_version(
         await conn.close()
     with pytest.raises(MigrationError, match="042_from_future"):
         await Store.open(pg_database, tmp_path)
+
+
+async def test_open_fails_loudly_on_a_database_that_does_not_exist(
+    pg_cluster, tmp_path: Path
+) -> None:
+    # Reachable but wrong is a configuration error, not an outage to wait out.
+    with pytest.raises(asyncpg.InvalidCatalogNameError):
+        await Store.open(pg_cluster.dsn("no_such_database"), tmp_path)

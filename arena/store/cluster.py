@@ -93,7 +93,11 @@ class EmbeddedPostgres:
         if not await self._adopt_or_clear():
             await self._start_server()
         self._started = True
-        await self._ensure_database()
+        try:
+            await self._ensure_database()
+        except BaseException:
+            await self.stop()
+            raise
         _LOGGER.info("embedded PostgreSQL ready on 127.0.0.1:%s (%s)", self.port, self.data_dir)
         return self.dsn()
 
@@ -268,7 +272,11 @@ class EmbeddedPostgres:
 
     async def _ensure_database(self) -> None:
         """Create the cluster's database on first use."""
-        conn = await asyncpg.connect(self.dsn("postgres"), timeout=10)
+        try:
+            conn = await asyncpg.connect(self.dsn("postgres"), timeout=10)
+        except (OSError, asyncpg.PostgresError) as err:
+            log = procs.log_tail(self.data_dir / LOG_FILE)
+            raise ClusterError(f"the server started but refuses connections: {err}\n{log}") from err
         try:
             exists = await conn.fetchval(
                 "SELECT 1 FROM pg_database WHERE datname = $1", self.database

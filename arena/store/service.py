@@ -75,13 +75,18 @@ class Store:
         if url is None:
             cluster = EmbeddedPostgres(data_dir / CLUSTER_DIR)
             url = await cluster.start()
-        pool = await asyncpg.create_pool(
-            url,
-            min_size=0,
-            max_size=4,
-            timeout=CONNECT_TIMEOUT,
-            command_timeout=COMMAND_TIMEOUT,
-        )
+        try:
+            pool = await asyncpg.create_pool(
+                url,
+                min_size=0,
+                max_size=4,
+                timeout=CONNECT_TIMEOUT,
+                command_timeout=COMMAND_TIMEOUT,
+            )
+        except BaseException:
+            if cluster is not None:
+                await cluster.stop()
+            raise
         store = cls(pool, outbox, cluster, backoff or Backoff(), migrations_dir)
         try:
             await store._prepare()

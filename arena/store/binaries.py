@@ -18,7 +18,7 @@ SYSTEM_USER = "postgres"
 INSTALL_HINT = (
     "PostgreSQL server binaries (initdb, pg_ctl, postgres) not found via pg_config --bindir, "
     "/usr/lib/postgresql/*/bin or PATH; install Debian's `postgresql` package "
-    "(apt-get install postgresql) or set [database] url / ARENA_DATABASE_URL"
+    "(apt-get install postgresql), or point arena at an existing PostgreSQL server"
 )
 
 
@@ -30,14 +30,8 @@ class RunAs:
     uid: int
     gid: int
     groups: frozenset[int]
-
-    @property
-    def prefix(self) -> tuple[str, ...]:
-        """Command prefix that switches to this account (empty when it is us already)."""
-        if self.uid == os.geteuid():
-            return ()
-        runuser = shutil.which("runuser") or "/usr/sbin/runuser"
-        return (runuser, "-u", self.name, "--")
+    prefix: tuple[str, ...] = ()
+    """Command prefix that switches to this account (empty when it is us already)."""
 
 
 def has_programs(bindir: Path) -> bool:
@@ -149,8 +143,15 @@ def server_account() -> RunAs:
             f"running as root, so PostgreSQL must run as the `{SYSTEM_USER}` system user, which "
             "does not exist; install Debian's `postgresql` package (it creates that user)"
         ) from None
-    groups = os.getgrouplist(entry.pw_name, entry.pw_gid)
-    return RunAs(entry.pw_name, entry.pw_uid, entry.pw_gid, frozenset(groups))
+    runuser = shutil.which("runuser") or shutil.which("runuser", path="/usr/sbin:/sbin")
+    if runuser is None:
+        raise ClusterError(
+            "running as root, so PostgreSQL must run as the `postgres` user via runuser, "
+            "which is missing; install Debian's `util-linux` package"
+        )
+    groups = frozenset(os.getgrouplist(entry.pw_name, entry.pw_gid))
+    prefix = (runuser, "-u", entry.pw_name, "--")
+    return RunAs(entry.pw_name, entry.pw_uid, entry.pw_gid, groups, prefix)
 
 
 def can_traverse(path: Path, account: RunAs) -> bool:

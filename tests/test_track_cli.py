@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
@@ -74,7 +75,12 @@ def _errors(line: dict, truth: dict) -> tuple[float, float]:
 def test_camera_only_folder_gives_one_line_per_robot_per_frame(scene, tmp_path: Path) -> None:
     out = tmp_path / "poses.jsonl"
     plot = tmp_path / "plot.png"
-    done = _track(scene, "frames", "--config", "arena.toml", "--out", str(out), "--plot", str(plot))
+    preview = tmp_path / "preview.png"
+    done = _track(
+        scene,
+        *("frames", "--config", "arena.toml", "--out", str(out), "--plot", str(plot)),
+        *("--undistort-preview", str(preview)),
+    )
     assert done.returncode == 0, done.stderr
     lines = _lines(out)
     assert len(lines) == 3 * FRAMES  # the lock frames are located too, once the world is locked
@@ -92,6 +98,7 @@ def test_camera_only_folder_gives_one_line_per_robot_per_frame(scene, tmp_path: 
     assert max(p for p, _ in errors) < 0.008
     assert max(y for _, y in errors) < math.radians(0.5)
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert cv2.imread(str(preview)).shape == (1080, 1920, 3)
     assert "24 frames" in done.stderr
 
 

@@ -50,6 +50,8 @@ def read_odometry(path: Path, config: ArenaConfig) -> OdometryLog:
                     f"{path}: header must be {','.join(COLUMNS)}, not {','.join(header) or 'empty'}"
                 )
             for row in reader:
+                if not any(cell.strip() for cell in row):
+                    continue  # blank lines are layout, not data
                 sample, why = _parse_row(row, limits)
                 if sample is None:
                     rejected[why] += 1
@@ -65,8 +67,6 @@ def read_odometry(path: Path, config: ArenaConfig) -> OdometryLog:
 
 def _parse_row(row: list[str], limits: dict[str, float]) -> tuple[OdometrySample | None, str]:
     """A sample, or None and the reason the row is rejected."""
-    if not row or all(not c.strip() for c in row):
-        return None, "empty"
     if len(row) != len(COLUMNS):
         return None, "malformed"
     robot = row[1].strip()

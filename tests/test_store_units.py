@@ -15,7 +15,7 @@ from arena.store import binaries
 from arena.store.errors import ClusterError, MigrationError, is_transient
 from arena.store.migrations import SQL_DIR, check_known, load_migrations
 from arena.store.models import GameResult, validate_nickname
-from arena.store.outbox import Backoff, OutboxEntry, decode_entry, encode_entry
+from arena.store.outbox import Backoff, Outbox, OutboxEntry, decode_entry, encode_entry
 from arena.store.service import local_midnight
 from tests.pg import make_temp_root
 
@@ -221,3 +221,29 @@ def test_untraversable_parent_is_named_with_the_fix() -> None:
 async def test_no_server_binaries_names_the_debian_package(tmp_path: Path) -> None:
     with pytest.raises(ClusterError, match=r"install Debian's `postgresql` package"):
         await binaries.find_bindir(packaged_root=tmp_path, search_path=str(tmp_path))
+
+
+async def test_outbox_flush_keeps_entries_added_meanwhile_and_stops_on_outage(
+    tmp_path: Path,
+) -> None:
+    path = tmp_path / "outbox.jsonl"
+    outbox = await Outbox.load(path)
+    first, second, third, late = (OutboxEntry(result(score=s)) for s in (1, 2, 3, 4))
+    for entry in (first, second, third):
+        await outbox.append(entry)
+    written: list[OutboxEntry] = []
+
+    async def write(entry: OutboxEntry) -> None:
+        if entry is first:
+            await outbox.append(late)  # a game ends while the flush is under way
+        if entry is third:
+            raise ConnectionResetError("database went away again")
+        written.append(entry)
+
+    with pytest.raises(ConnectionResetError):
+        await outbox.flush(write)
+    assert written == [first, second]
+    assert outbox.entries == [third, late]
+    reloaded = await Outbox.load(path)  # what a restart would find on disk
+    assert reloaded.entries == [third, late]
+    assert not path.with_name("outbox.jsonl.tmp").exists()

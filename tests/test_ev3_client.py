@@ -195,7 +195,7 @@ async def test_ev3_client_against_the_real_gateway():
             await eventually(lambda: robot.client.pen_down)
             # The link dies (server side): the client reconnects with backoff and its pen again.
             robot.client.pen_down = False
-            gateway._records["ev3a"].link.close("test drops it")
+            assert gateway.disconnect("ev3a", "test drops it")
             await eventually(lambda: robot.client.connects == 2, timeout_s=5.0)
             await eventually(lambda: robot.client.pen_down)
             gateway.drive("ev3a", 1.0, 1.0, ttl_s=2.0)

@@ -33,7 +33,7 @@ async def assert_serving(config, gateway) -> None:
     await eventually(lambda: gateway.links["bot9"].connected)
     link.close()
     await eventually(lambda: gateway.pool.free == gateway.pool.size)
-    assert gateway._handshakes == 0
+    assert gateway.pending_handshakes == 0
 
 
 @pytest.mark.slow
@@ -68,7 +68,7 @@ async def test_fault_injector_drops_links_at_random_no_port_leaks(arena):
         await robot.close()
     await eventually(lambda: gateway.pool.free == gateway.pool.size, timeout_s=3.0)
     assert not any(s.connected for s in gateway.links.values())
-    assert gateway._sessions == {}
+    assert len(gateway.sessions) == 0
 
 
 async def test_garbage_partial_and_non_utf8_lines_on_a_link(arena):

@@ -6,51 +6,23 @@ import asyncio
 import contextlib
 import hmac
 import logging
-import secrets
 import time
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass
 
 from arena.config import ArenaConfig
 from arena.model.types import OdometrySample
+from arena.robots.handshake import FaultLog, HandshakeError, peer_of, read_hello
 from arena.robots.link import RobotLink, RobotRecord
 from arena.robots.ports import PortPool
-from arena.robots.protocol import (
-    MAX_LINE_BYTES,
-    Hello,
-    LineFramer,
-    ProtocolError,
-    encode,
-    error_line,
-    parse_line,
-)
+from arena.robots.protocol import Hello, encode, error_line
+from arena.robots.sessions import SessionTable
 from arena.robots.state import LinkState
 
 _LOGGER = logging.getLogger(__name__)
 
 MAX_HANDSHAKES = 64  # concurrent unfinished handshakes; more are closed at once (connect floods)
-MAX_LOGGED_PEERS = 1024
 SHUTDOWN_FLUSH_S = 0.5
-
-
-class HandshakeError(Exception):
-    """A handshake that failed; `kind` is the counter name, the message goes to the peer."""
-
-    def __init__(self, kind: str, reason: str) -> None:
-        """Create the error for counter `kind` with `reason` for the peer."""
-        super().__init__(reason)
-        self.kind = kind
-
-
-@dataclass(frozen=True)
-class Session:
-    """A port handed out on the main port and not yet claimed on it."""
-
-    session_id: str
-    robot: str
-    port: int
-    expiry: asyncio.TimerHandle
 
 
 class RobotGateway:
@@ -70,11 +42,10 @@ class RobotGateway:
         self._clock = clock
         self._records = {r.name: RobotRecord(r) for r in config.robots}
         self.pool = PortPool(range(self._config.pool_first, self._config.pool_last + 1))
-        self._sessions: dict[str, Session] = {}
+        self.sessions = SessionTable(self.pool, self._config.handshake_timeout_s)
         self._servers: list[asyncio.Server] = []
         self._handshakes = 0
-        self._logged: set[tuple[str, str]] = set()
-        self.faults: Counter[str] = Counter()
+        self._fault_log = FaultLog()
         self.running = False
         self.halted = False
 
@@ -110,8 +81,7 @@ class RobotGateway:
             server.close()
         for link in links:
             link.close("server shutdown")
-        for session in list(self._sessions.values()):
-            self._drop_session(session)
+        self.sessions.clear()
         for server in self._servers:
             with contextlib.suppress(TimeoutError):
                 async with asyncio.timeout(1.0):
@@ -152,12 +122,30 @@ class RobotGateway:
         """Lift an emergency stop: drive commands are accepted again."""
         self.halted = False
 
+    def disconnect(self, robot: str, reason: str = "closed by the operator") -> bool:
+        """Close a robot's link (it will reconnect); False if it was not connected."""
+        link = self._record(robot).link
+        if link is None:
+            return False
+        link.close(reason)
+        return True
+
     def pen(self, robot: str, down: bool) -> bool:
         """Lower or lift a drawing robot's pen (remembered for when it rejoins)."""
         record = self._record(robot)
         record.pen_down = bool(down)
         link = record.link
         return link.send({"type": "pen", "down": record.pen_down}) if link is not None else False
+
+    @property
+    def faults(self) -> Counter[str]:
+        """How many faults of each kind (bad_line, handshake_timeout, busy, ...) were seen."""
+        return self._fault_log.counts
+
+    @property
+    def pending_handshakes(self) -> int:
+        """Connections that have not finished their handshake yet."""
+        return self._handshakes
 
     @property
     def main_port(self) -> int:
@@ -183,19 +171,19 @@ class RobotGateway:
 
     async def _serve_main(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
         """Handshake step 1-2: hello with name and token -> assign a port and a session."""
-        peer = _peer(writer)
+        peer = peer_of(writer)
         if not self._begin_handshake(writer, peer):
             return
         try:
-            hello = await self._read_hello(reader)
+            hello = await read_hello(reader, self._config.handshake_timeout_s)
             record = self._check_robot(hello)
             answer = self._assign(record)
             writer.write(encode(answer))
         except HandshakeError as err:
-            self._fault(peer, err.kind, str(err))
+            self._fault_log.note(peer, err.kind, str(err))
             writer.write(error_line(str(err)))
         except (ConnectionError, OSError) as err:
-            self._fault(peer, "connection_error", str(err))
+            self._fault_log.note(peer, "connection_error", str(err))
         finally:
             await self._end_handshake(writer)
 
@@ -216,28 +204,10 @@ class RobotGateway:
     def _assign(self, record: RobotRecord) -> dict:
         if record.link is not None:  # dead but not yet noticed: the new connection replaces it
             record.link.close("replaced by a new connection")
-        for session in [s for s in self._sessions.values() if s.robot == record.name]:
-            self._drop_session(session)
-        port = self.pool.acquire()
-        if port is None:
+        session = self.sessions.issue(record.name)
+        if session is None:
             raise HandshakeError("pool_full", "no free robot port, try again later")
-        session_id = secrets.token_hex(8)
-        expiry = asyncio.get_running_loop().call_later(
-            self._config.handshake_timeout_s, self._expire_session, session_id
-        )
-        self._sessions[session_id] = Session(session_id, record.name, port, expiry)
-        return {"type": "assign", "port": port, "session": session_id}
-
-    def _expire_session(self, session_id: str) -> None:
-        session = self._sessions.get(session_id)
-        if session is not None:
-            _LOGGER.info("session of %s on port %d expired", session.robot, session.port)
-            self._drop_session(session)
-
-    def _drop_session(self, session: Session) -> None:
-        session.expiry.cancel()
-        if self._sessions.pop(session.session_id, None) is not None:
-            self.pool.release(session.port)
+        return {"type": "assign", "port": session.port, "session": session.session_id}
 
     # ----- pool ports -----------------------------------------------------------------------
 
@@ -251,26 +221,24 @@ class RobotGateway:
         self, port: int, reader: asyncio.StreamReader, writer: asyncio.StreamWriter
     ) -> None:
         """Handshake step 3: hello with the session -> welcome, then serve the link."""
-        peer = _peer(writer)
+        peer = peer_of(writer)
         if not self._begin_handshake(writer, peer):
             return
         try:
-            hello = await self._read_hello(reader)
-            session = self._sessions.get(hello.session or "")
-            if session is None or session.port != port or session.robot != hello.robot:
+            hello = await read_hello(reader, self._config.handshake_timeout_s)
+            session = self.sessions.claim(hello.session, hello.robot, port)
+            if session is None:
                 raise HandshakeError("no_session", f"no session for {hello.robot!r} on port {port}")
         except HandshakeError as err:
-            self._fault(peer, err.kind, str(err))
+            self._fault_log.note(peer, err.kind, str(err))
             writer.write(error_line(str(err)))
             await self._end_handshake(writer)
             return
         except (ConnectionError, OSError) as err:
-            self._fault(peer, "connection_error", str(err))
+            self._fault_log.note(peer, "connection_error", str(err))
             await self._end_handshake(writer)
             return
         # The session's port now belongs to the link, which releases it when it closes.
-        session.expiry.cancel()
-        del self._sessions[session.session_id]
         self._handshakes -= 1
         record = self._records[session.robot]
         if record.link is not None:
@@ -286,7 +254,7 @@ class RobotGateway:
             on_odometry=self._on_odometry,
             on_state=self._publish,
             on_closed=self._link_closed,
-            on_fault=lambda kind, reason: self._fault(peer, kind, reason, record),
+            on_fault=lambda kind, reason: self._fault_log.note(peer, kind, reason, record.name),
         )
         record.link = link
         record.connects += 1
@@ -324,7 +292,7 @@ class RobotGateway:
 
     def _begin_handshake(self, writer: asyncio.StreamWriter, peer: str) -> bool:
         if self._handshakes >= MAX_HANDSHAKES or not self.running:
-            self._fault(peer, "busy", "too many unfinished handshakes")
+            self._fault_log.note(peer, "busy", "too many unfinished handshakes")
             writer.close()
             return False
         self._handshakes += 1
@@ -336,47 +304,3 @@ class RobotGateway:
             async with asyncio.timeout(self._config.handshake_timeout_s):
                 await writer.drain()
         writer.close()
-
-    async def _read_hello(self, reader: asyncio.StreamReader) -> Hello:
-        """The first line of a connection, within the handshake timeout, as a Hello."""
-        framer = LineFramer(MAX_LINE_BYTES)
-        try:
-            async with asyncio.timeout(self._config.handshake_timeout_s):
-                while True:
-                    data = await reader.read(65536)
-                    if not data:
-                        raise HandshakeError("closed_early", "connection closed before hello")
-                    lines = framer.feed(data)
-                    if lines:
-                        break
-        except TimeoutError:
-            raise HandshakeError("handshake_timeout", "no hello within the timeout") from None
-        first = lines[0]
-        if first is LineFramer.OVERLONG:
-            raise HandshakeError("overlong", f"line longer than {MAX_LINE_BYTES} bytes")
-        assert isinstance(first, bytes)
-        try:
-            message = parse_line(first)
-        except ProtocolError as err:
-            raise HandshakeError("bad_line", str(err)) from None
-        if not isinstance(message, Hello):
-            raise HandshakeError("bad_line", "the first message must be hello")
-        return message
-
-    def _fault(self, peer: str, kind: str, reason: str, record: RobotRecord | None = None) -> None:
-        """Count a fault; log it once per peer and kind so a flood cannot flood the log."""
-        self.faults[kind] += 1
-        key = (peer, kind)
-        if key in self._logged:
-            _LOGGER.debug("robot peer %s: %s: %s", peer, kind, reason)
-            return
-        if len(self._logged) >= MAX_LOGGED_PEERS:
-            self._logged.clear()
-        self._logged.add(key)
-        who = f" ({record.name})" if record is not None else ""
-        _LOGGER.warning("robot peer %s%s: %s: %s", peer, who, kind, reason)
-
-
-def _peer(writer: asyncio.StreamWriter) -> str:
-    info = writer.get_extra_info("peername")
-    return str(info[0]) if isinstance(info, tuple) and info else "?"

@@ -46,7 +46,17 @@ def build_app(config: ArenaConfig, database_url: str | None = None) -> web.Appli
 
 async def _disconnect_browsers(app: web.Application) -> None:
     """Close every Socket.IO connection first, so shutdown never waits on an open websocket."""
-    await app[SIO].shutdown()
+    sio = app[SIO]
+    sockets = list(sio.eio.sockets.values())
+    for namespace in list(sio.manager.get_namespaces()):
+        for sid, _ in list(sio.manager.get_participants(namespace, None)):
+            await sio.disconnect(sid, namespace=namespace)
+    for sock in sockets:
+        await sock.close(wait=False)
+        # engine.io's websocket writer only notices a closed socket when its queue yields None;
+        # without this aiohttp would wait for every websocket until the ping timeout (45 s).
+        sock.queue.put_nowait(None)
+    await sio.shutdown()  # stops python-socketio's own background tasks
 
 
 async def _broadcaster_context(app: web.Application) -> AsyncIterator[None]:

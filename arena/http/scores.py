@@ -9,6 +9,7 @@ from typing import Any
 from aiohttp import web
 
 from arena.keys import STORE
+from arena.store import StoreUnavailable
 
 MAX_PLAYERS = 10
 MAX_LIMIT = 100
@@ -63,7 +64,7 @@ async def high_scores(request: web.Request) -> web.Response:
     store = request.app[STORE]
     try:
         rows = await store.top_scores(players, limit, today=period == "today")
-    except OSError:
+    except StoreUnavailable:
         return web.json_response({"error": "database unavailable"}, status=503)
     return web.json_response(
         {"players": players, "period": period, "scores": [_jsonable(r) for r in rows]}
@@ -79,7 +80,7 @@ async def statistics(request: web.Request) -> web.Response:
     store = request.app[STORE]
     try:
         stats = await store.statistics(players)
-    except OSError:
+    except StoreUnavailable:
         return web.json_response({"error": "database unavailable"}, status=503)
     return web.json_response(_jsonable(stats))
 

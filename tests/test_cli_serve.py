@@ -1,0 +1,161 @@
+"""The CLI as a subprocess: help, bad configs, and `arena serve` against its embedded PostgreSQL."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.request
+import uuid
+from collections.abc import Iterator
+from datetime import UTC, datetime
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+ARENA = [sys.executable, "-m", "arena"]
+
+
+def run_cli(*args: str, timeout: float = 30) -> subprocess.CompletedProcess[str]:
+    """Run `arena ARGS` and capture its output."""
+    return subprocess.run(
+        [*ARENA, *args], capture_output=True, text=True, timeout=timeout, cwd=REPO, check=False
+    )
+
+
+def free_port() -> int:
+    """A TCP port that is free on 127.0.0.1 right now."""
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def get_json(url: str) -> dict:
+    """GET `url` and decode its JSON body."""
+    with urllib.request.urlopen(url, timeout=5) as response:
+        return json.loads(response.read())
+
+
+def postgres_processes(data_dir: Path) -> list[str]:
+    """Command lines of running postgres processes that use `data_dir`."""
+    out = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True, check=True).stdout
+    return [line for line in out.splitlines() if "postgres" in line and str(data_dir) in line]
+
+
+@pytest.fixture
+def arena_dir() -> Iterator[Path]:
+    """A data folder under the system temp dir that the postgres user can traverse."""
+    with tempfile.TemporaryDirectory(prefix="arena-cli-") as folder:
+        os.chmod(folder, 0o755)
+        yield Path(folder)
+
+
+class Server:
+    """`arena serve` in a subprocess, stopped with SIGTERM."""
+
+    def __init__(self, config: Path, data_dir: Path) -> None:
+        """Remember how to start it."""
+        self.port = free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+        self.args = ["serve", "--config", str(config), "--port", str(self.port),
+                     "--data-dir", str(data_dir)]  # fmt: skip
+        self.process: subprocess.Popen[str] | None = None
+
+    def start(self, timeout: float = 60) -> dict:
+        """Start and wait until /health answers; return the health document."""
+        env = {k: v for k, v in os.environ.items() if k != "ARENA_DATABASE_URL"}
+        self.process = subprocess.Popen(
+            [*ARENA, *self.args], cwd=REPO, env=env, text=True,
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+        )  # fmt: skip
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if self.process.poll() is not None:
+                raise AssertionError(f"arena serve exited early:\n{self.process.stdout.read()}")
+            try:
+                return get_json(f"{self.url}/health")
+            except OSError:
+                time.sleep(0.2)
+        raise AssertionError("arena serve did not answer /health in time")
+
+    def stop(self) -> tuple[int, str]:
+        """SIGTERM, wait, and return the exit code and the log."""
+        assert self.process is not None
+        self.process.send_signal(signal.SIGTERM)
+        output, _ = self.process.communicate(timeout=30)
+        return self.process.returncode, output
+
+
+def test_help_lists_the_commands() -> None:
+    result = run_cli("--help")
+    assert result.returncode == 0
+    assert "serve" in result.stdout
+
+
+def test_bad_config_exits_2_with_one_line(tmp_path: Path) -> None:
+    config = tmp_path / "arena.toml"
+    config.write_text("[server]\nport = 'x'\n")
+    result = run_cli("serve", "--config", str(config))
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == [
+        "arena: arena.toml: server.port: must be an integer, not a string"
+    ]
+    missing = run_cli("serve", "--config", str(tmp_path / "none.toml"))
+    assert missing.returncode == 2 and "file not found" in missing.stderr
+    assert "Traceback" not in result.stderr + missing.stderr
+
+
+def test_bad_arguments_exit_2() -> None:
+    result = run_cli("serve")
+    assert result.returncode == 2
+    assert "--config" in result.stderr
+
+
+def test_serve_health_sigterm_and_restart_keeps_scores(arena_dir: Path) -> None:
+    from arena.store import GameResult, Store
+
+    config = arena_dir / "arena.toml"
+    config.write_text('[markers]\ndictionary = "DICT_4X4_50"\n')
+    data_dir = arena_dir / "data"
+
+    first = Server(config, data_dir)
+    health = first.start()
+    assert health["status"] == "ok" and health["database"] == "ok"
+    assert postgres_processes(data_dir), "the embedded cluster should be running"
+    code, log = first.stop()
+    assert code == 0, log
+    assert "Traceback" not in log
+    assert postgres_processes(data_dir) == [], "SIGTERM must stop the embedded cluster"
+
+    async def record() -> None:
+        store = await Store.open(None, data_dir)
+        try:
+            now = datetime.now(UTC)
+            result = GameResult(id=uuid.uuid4(), started_at=now, ended_at=now, players=2,
+                                rounds_reached=7, score=4242, robots=("ide1202", "ide1203"))  # fmt: skip
+            await store.record_game(result, nickname="Ada")
+        finally:
+            await store.close()
+
+    asyncio.run(record())
+
+    second = Server(config, data_dir)
+    assert second.start()["database"] == "ok"
+    try:
+        scores = get_json(f"{second.url}/api/highscores?players=2&limit=5")["scores"]
+        assert [(s["nickname"], s["score"]) for s in scores] == [("Ada", 4242)]
+        bad = urllib.request.Request(f"{second.url}/api/highscores?players=11")
+        with pytest.raises(urllib.error.HTTPError) as info:
+            urllib.request.urlopen(bad, timeout=5)
+        assert info.value.code == 400
+    finally:
+        code, log = second.stop()
+    assert code == 0, log
+    assert postgres_processes(data_dir) == []

@@ -1,0 +1,53 @@
+"""The landing page in real Chromium against the real app and PostgreSQL."""
+
+from __future__ import annotations
+
+import uuid
+from datetime import UTC, datetime
+from pathlib import Path
+
+import pytest
+from aiohttp.test_utils import TestServer
+
+from arena.app import build_app
+from arena.config import parse_config
+from arena.keys import STORE
+from arena.store import GameResult
+
+pytestmark = pytest.mark.browser
+
+
+async def test_landing_page_shows_health_live_link_and_scores(
+    browser_page, pg_database: str, tmp_path: Path
+) -> None:
+    config = parse_config({"server": {"data_dir": str(tmp_path)}}, tmp_path / "arena.toml")
+    app = build_app(config, database_url=pg_database)
+    server = TestServer(app, host="127.0.0.1")
+    await server.start_server()
+    try:
+        now = datetime.now(UTC)
+        hostile = "<b>Bobby</b>'); DROP"
+        for nickname, score in (("Ada", 900), (hostile, 1200)):
+            result = GameResult(id=uuid.uuid4(), started_at=now, ended_at=now, players=1,
+                                rounds_reached=3, score=score, robots=("r1",))  # fmt: skip
+            await app[STORE].record_game(result, nickname=nickname)
+        page = browser_page
+        errors: list[str] = []
+        page.on("pageerror", lambda exc: errors.append(str(exc)))
+        await page.goto(str(server.make_url("/")))
+        await page.wait_for_function(
+            "document.getElementById('socket-status').textContent === 'connected'"
+        )
+        assert await page.text_content("#database-status") == "ok"
+        await page.wait_for_selector("#scores tbody tr")
+        rows = await page.eval_on_selector_all(
+            "#scores tbody tr", "rows => rows.map(r => [...r.cells].map(c => c.textContent))"
+        )
+        assert [(r[1], r[2]) for r in rows] == [(hostile, "1200"), ("Ada", "900")]
+        # The nickname is shown as text, never parsed as markup.
+        assert await page.locator("#scores b").count() == 0
+        await page.select_option("#players", "4")
+        await page.wait_for_selector("#scores-empty:not([hidden])")
+        assert errors == []
+    finally:
+        await server.close()

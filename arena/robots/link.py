@@ -209,9 +209,11 @@ class RobotLink:
         record.messages += 1
         if isinstance(message, Odometry):
             t = self.clock.to_server(message.t, now)
-            self._on_odometry(
-                OdometrySample(record.name, t, message.omega_left, message.omega_right)
-            )
+            sample = OdometrySample(record.name, t, message.omega_left, message.omega_right)
+            try:
+                self._on_odometry(sample)
+            except Exception:  # a broken consumer must not cost the robot its link
+                _LOGGER.exception("odometry callback failed for %s", record.name)
         elif isinstance(message, Pong):
             ping_id = message.ping_id if message.ping_id is not None else self._ping_id
             sent = self._pings.pop(ping_id, None)

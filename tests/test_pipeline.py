@@ -158,3 +158,18 @@ async def test_failing_callbacks_do_not_stop_the_camera(scene, tmp_path: Path) -
         await task.stop()
         await sim.stop()
     assert task.stats().errors == 0
+
+
+async def test_configured_folder_source_is_replayed_and_ends(scene) -> None:
+    config = load_config(scene.config)  # source = "frames", relative to the config's folder
+    stats: list[CameraStats] = []
+    task = CameraTask(config, config.cameras[0], print, stats.append, stats_interval_s=0.05)
+    await task.start()
+    try:
+        await _wait_for(lambda: stats and stats[-1].status == "ended", 5.0)
+    finally:
+        await task.stop()
+    # Replayed at 30 fps, frames the slow first (world-lock) steps could not take are dropped.
+    assert stats[-1].frames + stats[-1].dropped_frames == 3
+    assert stats[-1].frames >= 1
+    assert not stats[-1].origin_locked

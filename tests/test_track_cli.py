@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import csv
 import json
 import math
@@ -14,6 +15,7 @@ import cv2
 import numpy as np
 import pytest
 
+from arena.sim.ipwebcam import IpWebcamSim
 from arena.sim.occlusion import cover_marker
 from arena.sim.scenario import benchmark_spec, write_scene
 from arena.vision.camera_model import CameraModel
@@ -155,3 +157,32 @@ def test_bad_arguments_exit_2_with_one_line(scene, args: list[str], message: str
     assert message in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1
     assert not (scene.root / "p.jsonl").exists()
+
+
+@pytest.mark.slow
+async def test_mjpeg_url_source_stops_after_max_frames(scene, tmp_path: Path) -> None:
+    jpegs = [p.read_bytes() for p in sorted(scene.frames.iterdir())]
+    sim = IpWebcamSim(jpegs, fps=30.0)
+    await sim.start()
+    out = tmp_path / "live.jsonl"
+    try:
+        process = await asyncio.create_subprocess_exec(
+            *(sys.executable, "-m", "arena", "track", sim.url + "/video"),
+            *("--config", "arena.toml", "--out", str(out), "--max-frames", "30"),
+            cwd=scene.root,
+            env={**os.environ, "PYTHONPATH": str(REPO)},
+            stdout=asyncio.subprocess.PIPE,
+            stderr=asyncio.subprocess.PIPE,
+        )
+        _, stderr = await asyncio.wait_for(process.communicate(), 60)
+    finally:
+        await sim.stop()
+    assert process.returncode == 0, stderr.decode()
+    assert "track: 30 frames" in stderr.decode()
+    lines = _lines(out)
+    standing = [line for line in lines if line["robot"] == "r1"]
+    assert len(standing) >= 20
+    times = [line["t"] for line in standing]
+    assert times == sorted(times) and times[0] >= 0.0
+    truth = _truth(scene)
+    assert max(_errors({**line, "frame": 0}, truth)[0] for line in standing) < 0.008

@@ -75,6 +75,7 @@ class CameraTask:
         self._latency_ms = 0.0
         self._frames = 0
         self._errors = 0
+        self._finished = False
 
     @property
     def processor(self) -> FrameProcessor | None:
@@ -122,10 +123,12 @@ class CameraTask:
         source = self._source
         last = self._last
         source_status = source.status if source is not None else SourceStatus.CONNECTING
-        if source_status in (SourceStatus.OFFLINE, SourceStatus.CONNECTING) or last is None:
+        if self._finished:
+            status = SourceStatus.ENDED  # a file source played to its end
+        elif source_status in (SourceStatus.OFFLINE, SourceStatus.CONNECTING):
             status = source_status
         else:
-            status = last.status
+            status = last.status if last is not None else SourceStatus.CONNECTING
         fps = 0.0
         if self._done and self._clock() - self._done[-1] > _FPS_WINDOW_S:
             self._done.clear()  # nothing processed for a while: no rate to show
@@ -155,6 +158,7 @@ class CameraTask:
             frame = await self._latest.get()
             if frame is None:
                 _LOGGER.info("camera %s: source ended", self.camera.name)
+                self._finished = True
                 self._report()
                 return
             if self._refresh:

@@ -13,6 +13,7 @@ from arena.config import ConfigError
 # Each module registers one subcommand; its heavy imports stay inside its run function.
 COMMAND_MODULES = (
     "arena.cli.serve",
+    "arena.cli.calibrate",
     "arena.cli.track",
 )
 

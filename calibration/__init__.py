@@ -1,0 +1,1 @@
+"""Calibration and printables toolkit: capture views, calibrate cameras, print markers and boards."""

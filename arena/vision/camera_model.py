@@ -88,9 +88,15 @@ class CameraModel:
 def _load_yaml(path: Path) -> CameraModel:
     """Parse a FileStorage YAML calibration."""
     try:
-        fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ | cv2.FILE_STORAGE_FORMAT_YAML)
-    except cv2.error as err:
-        raise CalibrationError(f"{path}: not a readable OpenCV YAML file: {err.msg}") from None
+        return _parse_yaml(path)
+    except (cv2.error, SystemError, UnicodeError) as err:
+        # OpenCV's parser reports broken YAML as cv2.error or a SystemError from the bindings.
+        raise CalibrationError(f"{path}: not a readable OpenCV YAML file: {err}") from None
+
+
+def _parse_yaml(path: Path) -> CameraModel:
+    """Read the nodes of a FileStorage YAML calibration."""
+    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ | cv2.FILE_STORAGE_FORMAT_YAML)
     try:
         if not fs.isOpened():
             raise CalibrationError(f"{path}: not a readable OpenCV YAML file")
@@ -102,7 +108,7 @@ def _load_yaml(path: Path) -> CameraModel:
             raise CalibrationError(f"{path}: no camera_matrix")
         if dist is None:
             raise CalibrationError(f"{path}: no distortion_coefficients")
-        if width.empty() or height.empty() or (not width.isReal() and not width.isInt()):
+        if width.empty() or height.empty() or not (width.isReal() or width.isInt()):
             raise CalibrationError(f"{path}: no image_width/image_height")
         try:
             return CameraModel(matrix, dist, int(width.real()), int(height.real()))
@@ -139,11 +145,12 @@ def _load_npz(path: Path) -> CameraModel:
     """Parse a seeds' calibration.npz; the image size is taken as twice the principal point."""
     try:
         with np.load(path, allow_pickle=False) as data:
+            missing = [k for k in ("mtx", "dist") if k not in data.files]
+            if missing:
+                raise CalibrationError(f"{path}: .npz has no {missing[0]!r} array")
             matrix = np.asarray(data["mtx"], dtype=np.float64)
             dist = np.asarray(data["dist"], dtype=np.float64)
             size = data.get("size")
-    except KeyError as err:
-        raise CalibrationError(f"{path}: .npz has no {err.args[0]!r} array") from None
     except (OSError, ValueError, zipfile.BadZipFile) as err:
         raise CalibrationError(f"{path}: not a readable .npz archive: {err}") from None
     try:

@@ -18,6 +18,8 @@ import numpy as np
 from arena.model.dictionaries import get_dictionary
 from arena.vision.edges import refine_by_edges
 
+# OpenCV's CORNER_REFINE_APRILTAG corners minus this are in OpenCV's pixel-centre convention.
+APRILTAG_OFFSET_PX = 0.5
 _SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 0.001)
 
 
@@ -144,11 +146,13 @@ class MarkerDetector:
     def detect_careful(self, gray: np.ndarray) -> list[Detection]:
         """Full-resolution search with AprilTag refinement, then line fits (slow; world frame).
 
-        OpenCV's AprilTag refinement leaves its corners ~0.45 px off along both axes; the edge
-        fits that follow remove that offset.
+        OpenCV's AprilTag refinement returns corners in the AprilTag library's convention (the
+        top-left pixel's centre at (0.5, 0.5)); measured on rendered frames they sit 0.45 px
+        right of and below the true corners. They are shifted back by half a pixel into
+        OpenCV's convention (pixel centres at integers), then line fits refine large markers.
         """
         corners, ids, _ = self._careful.detectMarkers(gray)
-        found = _to_detections(corners, ids, 1.0, (0.0, 0.0))
+        found = _to_detections(corners, ids, 1.0, (-APRILTAG_OFFSET_PX, -APRILTAG_OFFSET_PX))
         if not found:
             return []
         quads = refine_by_edges(gray, np.array([d.corners for d in found]), self._cells)

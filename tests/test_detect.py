@@ -1,0 +1,141 @@
+"""Marker detection: id filtering, reduced-scale search, region search and corner refinement."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from arena.model.dictionaries import ARENA_3X3_32, get_dictionary
+from arena.vision.detect import Detection, MarkerDetector, filter_configured, regions_around
+from arena.vision.edges import refine_by_edges
+
+CELL = 14  # px per marker cell in the synthetic images
+
+
+def _paste(image: np.ndarray, dictionary: str, marker_id: int, x: int, y: int) -> np.ndarray:
+    """Paste an upright marker with its top-left at (x, y); return its exact corners."""
+    cells = get_dictionary(dictionary).markerSize + 2
+    tile = cv2.aruco.generateImageMarker(get_dictionary(dictionary), marker_id, cells * CELL)
+    n = tile.shape[0]
+    image[y : y + n, x : x + n] = tile
+    # Pixel centres are integers, so the black square spans [x - 0.5, x + n - 0.5].
+    return np.array([[x, y], [x + n, y], [x + n, y + n], [x, y + n]], float) - 0.5
+
+
+def _warped_marker(noise: float, seed: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """A perspective-warped marker (tile coarser than the image, so bilinear is exact) + noise."""
+    cells = 6
+    tile = cv2.aruco.generateImageMarker(get_dictionary("DICT_4X4_50"), 7, cells * 8)
+    tile = cv2.copyMakeBorder(tile, 8, 8, 8, 8, cv2.BORDER_CONSTANT, value=255)
+    n = tile.shape[0]
+    # Tile pixel centres u -> destination; the square's outer corners are at tile 7.5 and n-8.5.
+    src = np.array([[-0.5, -0.5], [n - 0.5, -0.5], [n - 0.5, n - 0.5], [-0.5, n - 0.5]], np.float32)
+    dst = np.array([[400.3, 300.8], [490.6, 305.1], [486.2, 392.7], [396.9, 388.4]], np.float32)
+    hom = cv2.getPerspectiveTransform(src, dst)
+    image = np.full((700, 900), 170, np.uint8)
+    cv2.warpPerspective(
+        tile, hom, (900, 700), dst=image, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_TRANSPARENT
+    )
+    corners = np.array([[7.5, 7.5], [n - 8.5, 7.5], [n - 8.5, n - 8.5], [7.5, n - 8.5]])
+    truth = cv2.perspectiveTransform(corners.reshape(-1, 1, 2), hom).reshape(4, 2)
+    rng = np.random.default_rng(seed)
+    noisy = np.clip(
+        cv2.GaussianBlur(image.astype(np.float32), (0, 0), 0.8) + rng.normal(0, noise, image.shape),
+        0,
+        255,
+    ).astype(np.uint8)
+    return noisy, truth
+
+
+def test_only_configured_ids_count() -> None:
+    """Unknown ids are dropped and counted; configured ones are kept with their corners."""
+    image = np.full((600, 800), 255, np.uint8)
+    truth = {
+        mid: _paste(image, "DICT_4X4_1000", mid, 60 + 200 * k, 100)
+        for k, mid in enumerate((11, 12, 99))
+    }
+    detector = MarkerDetector("DICT_4X4_1000")
+    found = filter_configured(detector.search(image), frozenset({11, 12, 10}))
+    assert sorted(d.marker_id for d in found.markers) == [11, 12]
+    assert found.seen == 3 and found.ignored_ids == 1 and found.duplicate_ids == 0
+    for det in found.markers:
+        assert np.abs(det.corners - truth[det.marker_id]).max() < 1.0
+
+
+def test_an_id_seen_twice_is_dropped_both_times() -> None:
+    """The same configured id at two places: neither copy is trusted, both are counted."""
+    image = np.full((600, 800), 255, np.uint8)
+    _paste(image, "DICT_4X4_1000", 11, 60, 100)
+    _paste(image, "DICT_4X4_1000", 11, 400, 300)
+    _paste(image, "DICT_4X4_1000", 12, 400, 60)
+    found = filter_configured(MarkerDetector("DICT_4X4_1000").search(image), frozenset({11, 12}))
+    assert [d.marker_id for d in found.markers] == [12]
+    assert found.duplicate_ids == 2 and found.ignored_ids == 0
+
+
+def test_reduced_scale_search_maps_corners_to_full_resolution() -> None:
+    """Corners found on the half-size image land on the full-size corners after refinement."""
+    image = np.full((720, 1280), 255, np.uint8)
+    truth = _paste(image, "DICT_4X4_1000", 21, 301, 203)
+    image = cv2.GaussianBlur(image, (0, 0), 0.7)
+    detector = MarkerDetector("DICT_4X4_1000")
+    half = cv2.resize(image, (640, 360), interpolation=cv2.INTER_AREA)
+    coarse = detector.search(half, 2.0)
+    assert [d.marker_id for d in coarse] == [21]
+    assert np.abs(coarse[0].corners - truth).max() < 1.5
+    refined = detector.refine(image, coarse)
+    assert np.abs(refined[0].corners - truth).max() < 0.05
+
+
+def test_edge_fits_beat_corner_subpix_on_a_noisy_perspective_marker() -> None:
+    """Line fits to the edges: < 0.1 px on a noisy warped marker, better than cornerSubPix."""
+    image, truth = _warped_marker(noise=6.0)
+    detector = MarkerDetector("DICT_4X4_50")
+    raw = detector.search(image)
+    assert [d.marker_id for d in raw] == [7]
+    subpix = detector.refine_subpix(image, raw)[0].corners
+    edges = refine_by_edges(image, raw[0].corners[None], 6)[0]
+    err_edges = np.linalg.norm(edges - truth, axis=1).max()
+    err_subpix = np.linalg.norm(subpix - truth, axis=1).max()
+    assert err_edges < 0.1
+    assert err_edges < err_subpix
+
+
+def test_edge_fit_keeps_small_markers_unchanged() -> None:
+    """Cells under MIN_CELL_PX are left to cornerSubPix (the profile would be too short)."""
+    quad = np.array([[[10.0, 10.0], [30.0, 10.0], [30.0, 30.0], [10.0, 30.0]]])
+    image = np.full((60, 60), 255, np.uint8)
+    np.testing.assert_array_equal(refine_by_edges(image, quad, 6), quad)
+
+
+def test_region_search_finds_markers_and_merges_overlaps() -> None:
+    """Two overlapping regions over one marker give one detection, at full-res coordinates."""
+    image = np.full((600, 800), 255, np.uint8)
+    truth = _paste(image, "DICT_4X4_1000", 11, 300, 200)
+    _paste(image, "DICT_4X4_1000", 12, 600, 400)
+    detector = MarkerDetector("DICT_4X4_1000")
+    previous = [Detection(11, truth + 3.0)]
+    regions = regions_around(previous, image.shape) * 2
+    found = detector.search_regions(image, regions)
+    assert [d.marker_id for d in found] == [11]
+    assert np.abs(found[0].corners - truth).max() < 1.0
+
+
+def test_custom_3x3_dictionary_markers_are_found() -> None:
+    """ARENA_3X3_32 markers (the EV3 robots' dictionary) are detected by id."""
+    image = np.full((500, 900), 255, np.uint8)
+    for k, mid in enumerate((0, 5, 31)):
+        _paste(image, ARENA_3X3_32, mid, 60 + 280 * k, 150)
+    found = MarkerDetector(ARENA_3X3_32).search(image)
+    assert sorted(d.marker_id for d in found) == [0, 5, 31]
+
+
+@pytest.mark.parametrize("size", [(1080, 1920), (540, 960)])
+def test_empty_frames_give_no_detections(size: tuple[int, int]) -> None:
+    """A blank or noise-only frame yields nothing (no false ids)."""
+    rng = np.random.default_rng(0)
+    image = np.clip(rng.normal(128, 20, size), 0, 255).astype(np.uint8)
+    detector = MarkerDetector("DICT_4X4_1000")
+    assert detector.search(image) == []
+    assert detector.refine(image, []) == []

@@ -1,0 +1,160 @@
+"""World frame: floor-marker layouts (both kinds), averaging over frames, the lock, statuses."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from arena.config import CornerMarkers, WorldConfig, load_config
+from arena.model.geometry import RigidTransform, rotation_angle_between
+from arena.model.types import Pose2D
+from arena.sim.scene import FloorMarker, SceneRenderer, SceneSpec, SimRobot
+from arena.vision.camera_model import CameraModel
+from arena.vision.detect import Detection
+from arena.vision.processor import FrameProcessor
+from arena.vision.world import WorldEstimator, floor_marker_layout, waiting_status
+
+CORNERS = WorldConfig(
+    frame="corner_markers",
+    origin_marker=31,
+    origin_marker_size_m=0.08,
+    corner_markers=CornerMarkers(bottom_left=31, bottom_right=32, top_left=9, top_right=20),
+    corner_marker_size_m=0.08,
+    width_m=1.6,
+    height_m=0.9,
+)
+MODEL = CameraModel(
+    np.array([[1400.0, 0, 966], [0, 1400, 536], [0, 0, 1]]),
+    np.array([-0.06, 0.015, 0.0, 0.0, 0.0]),
+    1920,
+    1080,
+)
+
+
+def _camera() -> RigidTransform:
+    """A camera 2 m above (0.8, 0.1) tilted towards +y."""
+    down = np.array([[1.0, 0, 0], [0, -1.0, 0], [0, 0, -1.0]])
+    rot = cv2.Rodrigues(np.array([math.radians(10), 0.0, 0.0]))[0] @ down
+    return RigidTransform(rot, -rot @ np.array([0.8, 0.1, 2.0]))
+
+
+def _observe(
+    layout: dict[int, np.ndarray], cam: RigidTransform, noise: float, rng: np.random.Generator
+) -> list[Detection]:
+    """Project the floor markers and add pixel noise."""
+    rvec, tvec = cam.rvec_tvec()
+    out = []
+    for mid, pts in layout.items():
+        px, _ = cv2.projectPoints(pts, rvec, tvec, MODEL.matrix, MODEL.dist)
+        out.append(Detection(mid, px.reshape(4, 2) + rng.normal(0, noise, (4, 2))))
+    return out
+
+
+def test_corner_layout_spans_the_rectangle() -> None:
+    """Outer corners: BL's bottom-left (0,0), BR's bottom-right (w,0), TL's top-left (0,h)…"""
+    layout = floor_marker_layout(CORNERS)
+    tl, tr, br, bl = 0, 1, 2, 3  # corner order of a marker
+    np.testing.assert_allclose(layout[31][bl], [0.0, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(layout[32][br], [1.6, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(layout[9][tl], [0.0, 0.9, 0.0], atol=1e-12)
+    np.testing.assert_allclose(layout[20][tr], [1.6, 0.9, 0.0], atol=1e-12)
+    np.testing.assert_allclose(layout[31][tr], [0.08, 0.08, 0.0], atol=1e-12)
+
+
+def test_origin_layout_is_centred_with_printed_axes() -> None:
+    """The origin marker's centre is (0,0); its top-right corner is at (+s/2, +s/2)."""
+    layout = floor_marker_layout(WorldConfig(origin_marker=10, origin_marker_size_m=0.15))
+    assert list(layout) == [10]
+    np.testing.assert_allclose(layout[10].mean(axis=0), 0.0, atol=1e-12)
+    np.testing.assert_allclose(layout[10][1], [0.075, 0.075, 0.0])
+
+
+def test_averaging_frames_beats_a_single_frame() -> None:
+    """20 noisy frames average to a better extrinsic estimate than one; one bad frame is dropped."""
+    cam = _camera()
+    rng = np.random.default_rng(5)
+    single = WorldEstimator(CORNERS, 1)
+    many = WorldEstimator(CORNERS, 20)
+    layout = floor_marker_layout(CORNERS)
+    single.add(_observe(layout, cam, 0.3, rng))
+    for _ in range(19):
+        many.add(_observe(layout, cam, 0.3, rng))
+    broken = _observe(layout, cam, 0.0, rng)
+    broken[0] = Detection(broken[0].marker_id, broken[0].corners + 25.0)  # a hand over a marker
+    assert many.add(broken)
+    assert many.ready
+    one, avg = single.estimate(MODEL), many.estimate(MODEL)
+    assert avg.frames_used == 19
+    err_one = rotation_angle_between(one.world_to_camera.rotation, cam.rotation)
+    err_avg = rotation_angle_between(avg.world_to_camera.rotation, cam.rotation)
+    assert err_avg < err_one
+    assert np.linalg.norm(avg.camera_position - [0.8, 0.1, 2.0]) < 0.003
+
+
+def test_frames_missing_a_corner_marker_are_not_used() -> None:
+    """All four corner markers must be seen once for a frame to count."""
+    est = WorldEstimator(CORNERS, 3)
+    obs = _observe(floor_marker_layout(CORNERS), _camera(), 0.0, np.random.default_rng(1))
+    assert est.missing(obs[1:]) == [31]
+    assert not est.add(obs[1:])
+    assert not est.add([*obs, obs[2]])  # marker 9 twice
+    assert est.add(obs) and est.collected == 1
+    est.reset()
+    assert est.collected == 0
+    with pytest.raises(ValueError):
+        est.estimate(MODEL)
+
+
+def test_waiting_statuses() -> None:
+    """The operator sees what is missing."""
+    assert waiting_status(WorldConfig(), [10]) == "waiting for origin marker 10"
+    assert waiting_status(CORNERS, [20, 9]) == "waiting for corner markers 9, 20"
+
+
+def test_corner_marker_world_on_rendered_frames(tmp_path: Path) -> None:
+    """A rendered corner-marker arena: the processor locks and places robots within 2 mm."""
+    floor = tuple(
+        FloorMarker(mid, x, y, 0.08)
+        for mid, (x, y) in {
+            31: (0.04, 0.04),
+            32: (1.56, 0.04),
+            9: (0.04, 0.86),
+            20: (1.56, 0.86),
+        }.items()
+    )
+    robots = (SimRobot("a", 4, Pose2D(0.5, 0.3, 0.4)), SimRobot("b", 5, Pose2D(1.2, 0.6, -2.8)))
+    spec = SceneSpec(
+        look_at=(0.8, 0.45), floor_markers=floor, robots=robots, dictionary="DICT_4X4_50"
+    )
+    renderer = SceneRenderer(spec)
+    renderer.model.save(tmp_path / "cal.yaml")
+    (tmp_path / "arena.toml").write_text(
+        '[markers]\ndictionary = "DICT_4X4_50"\n'
+        '[world]\nframe = "corner_markers"\ncorner_marker_size_m = 0.08\n'
+        "width_m = 1.6\nheight_m = 0.9\n"
+        "corner_markers = { bottom_left = 31, bottom_right = 32, top_left = 9, top_right = 20 }\n"
+        '[[cameras]]\nname = "top"\nsource = "frames"\ncalibration = "cal.yaml"\n'
+        + "".join(
+            f'[[robots]]\nname = "{r.name}"\nmarker_id = {r.marker_id}\nmarker_size_m = 0.11\n'
+            "marker_height_m = 0.1\nwheel_radius_m = 0.0275\nwheel_distance_m = 0.114\n"
+            for r in robots
+        )
+    )
+    config = load_config(tmp_path / "arena.toml")
+    proc = FrameProcessor(config, config.cameras[0], lock_frames=3)
+    results = [
+        proc.process_jpeg(renderer.encode(renderer.render(n / 30)), n / 30, n) for n in range(5)
+    ]
+    assert results[0].status == "locking world frame 1/3"
+    assert results[-1].status == "ok" and results[-1].origin_locked
+    poses = {p.robot: p.pose for p in results[-1].poses}
+    for robot in robots:
+        assert (
+            math.hypot(poses[robot.name].x - robot.start.x, poses[robot.name].y - robot.start.y)
+            < 0.002
+        )
+        assert abs(math.remainder(poses[robot.name].yaw - robot.start.yaw, math.tau)) < 0.005

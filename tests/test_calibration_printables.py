@@ -1,0 +1,184 @@
+"""Printable PDFs rendered back with pdftoppm: markers and boards at exact physical size."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from arena.__main__ import main
+from arena.model.dictionaries import get_dictionary
+from calibration.boards import parse_board
+from calibration.io import load_calibration
+from calibration.synthetic import PinholeCamera, Texture, write_views
+
+DPI = 150
+MM_PER_PX = 25.4 / DPI
+
+pytestmark = pytest.mark.skipif(shutil.which("pdftoppm") is None, reason="needs poppler-utils")
+
+
+def _render(pdf: Path, dpi: int = DPI) -> list[np.ndarray]:
+    """Every page of `pdf` as a grayscale image at `dpi`."""
+    prefix = pdf.with_suffix("")
+    subprocess.run(["pdftoppm", "-r", str(dpi), "-gray", "-png", str(pdf), str(prefix)], check=True)
+    pages = sorted(pdf.parent.glob(f"{prefix.name}-*.png"))
+    return [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) for p in pages]
+
+
+def _markers(image: np.ndarray, dictionary: str) -> dict[int, np.ndarray]:
+    """Detected marker corners by id."""
+    detector = cv2.aruco.ArucoDetector(get_dictionary(dictionary))
+    corners, ids, _ = detector.detectMarkers(image)
+    return (
+        {}
+        if ids is None
+        else {int(i): c.reshape(4, 2) for i, c in zip(ids.ravel(), corners, strict=True)}
+    )
+
+
+def _side_mm(corners: np.ndarray) -> float:
+    """Mean side length of a detected square, in mm on paper."""
+    return float(np.linalg.norm(corners - np.roll(corners, 1, axis=0), axis=1).mean()) * MM_PER_PX
+
+
+@pytest.mark.parametrize(
+    ("dictionary", "ids", "size_mm", "page", "pages", "per_page_size"),
+    [
+        ("DICT_4X4_1000", "10-13", 110.0, "A4", 4, (210, 297)),
+        ("ARENA_3X3_32", "0-31", 40.0, "A4", 3, (297, 210)),
+        ("DICT_6X6_250", "1,4,7-9", 60.0, "Letter", 1, (215.9, 279.4)),
+        ("DICT_APRILTAG_36h11", "0-5", 70.0, "A3", 1, (297, 420)),
+    ],
+)
+def test_marker_pdf_scale_and_ids(
+    tmp_path: Path, dictionary, ids, size_mm, page, pages, per_page_size
+) -> None:
+    """Each marker is detected with its id and measures its size within 0.5 mm on paper."""
+    code = main(
+        [
+            "calibrate",
+            "markers",
+            "--dictionary",
+            dictionary,
+            "--ids",
+            ids,
+            "--size-mm",
+            str(size_mm),
+            "--page",
+            page,
+            "--out",
+            str(tmp_path),
+        ]
+    )
+    assert code == 0
+    (pdf,) = tmp_path.glob("markers_*.pdf")
+    rendered = _render(pdf)
+    assert len(rendered) == pages
+    height_px, width_px = rendered[0].shape
+    assert abs(width_px * MM_PER_PX - per_page_size[0]) < 1.0
+    assert abs(height_px * MM_PER_PX - per_page_size[1]) < 1.0
+    found: dict[int, np.ndarray] = {}
+    for image in rendered:
+        found.update(_markers(image, dictionary))
+    expected = set()
+    for part in ids.split(","):
+        low, _, high = part.partition("-")
+        expected.update(range(int(low), int(high or low) + 1))
+    assert set(found) == expected
+    for corners in found.values():
+        assert abs(_side_mm(corners) - size_mm) < 0.5
+    pngs = sorted(tmp_path.glob(f"{dictionary}_*.png"))
+    assert len(pngs) == len(expected)
+    png = cv2.imread(str(pngs[0]), cv2.IMREAD_GRAYSCALE)
+    assert len(_markers(png, dictionary)) == 1
+
+
+def test_chessboard_pdf_square_size(tmp_path: Path) -> None:
+    """The seeds' 7x4 inner-corner 50 mm board on A3: squares measure 50 mm within 0.5 mm."""
+    assert (
+        main(["calibrate", "board", "chessboard:7x4:50mm", "--page", "A3", "--out", str(tmp_path)])
+        == 0
+    )
+    (image,) = _render(next(tmp_path.glob("*.pdf")), dpi=100)
+    found, corners = cv2.findChessboardCorners(image, (7, 4))
+    assert found
+    grid = corners.reshape(4, 7, 2) * 25.4 / 100
+    span_x = np.linalg.norm(grid[:, -1] - grid[:, 0], axis=1) / 6
+    span_y = np.linalg.norm(grid[-1] - grid[0], axis=1) / 3
+    assert np.abs(np.concatenate([span_x, span_y]) - 50.0).max() < 0.5
+
+
+def test_charuco_pdf_detects_every_corner(tmp_path: Path) -> None:
+    """The tutorial ChArUco board on A3: all 24 corners found, squares 40 mm within 0.5 mm."""
+    spec = parse_board("charuco:5x7:40mm:20mm:DICT_6X6_250")
+    assert (
+        main(["calibrate", "board", spec.describe(), "--page", "A3", "--out", str(tmp_path)]) == 0
+    )
+    (image,) = _render(next(tmp_path.glob("*.pdf")))
+    board = spec.cv_board()
+    corners, ids, _, _ = cv2.aruco.CharucoDetector(board).detectBoard(image)
+    assert ids is not None and len(ids) == 24
+    object_points, image_points = board.matchImagePoints(corners, ids)
+    obj = object_points.reshape(-1, 3)[:, :2] * 1000
+    img = image_points.reshape(-1, 2) * MM_PER_PX
+    i, j = np.triu_indices(len(obj), 1)
+    paper = np.linalg.norm(img[i] - img[j], axis=1)
+    truth = np.linalg.norm(obj[i] - obj[j], axis=1)
+    assert np.abs(paper - truth).max() < 0.5
+
+
+def test_board_pdf_round_trip_calibration(tmp_path: Path) -> None:
+    """Board PDF -> render -> 15 synthetic views through a known camera -> within 1 %."""
+    spec = "chessboard:9x6:20mm"
+    assert main(["calibrate", "board", spec, "--out", str(tmp_path)]) == 0
+    (page,) = _render(next(tmp_path.glob("*.pdf")), dpi=200)
+    camera = PinholeCamera(
+        np.array([[1000.0, 0, 630], [0, 1000.0, 370], [0, 0, 1]]),
+        np.array([-0.15, 0.03, 0.0, 0.0, 0.0]),
+        (1280, 720),
+    )
+    views = tmp_path / "views"
+    write_views(views, Texture(page, 0.0254 / 200), camera, 15, seed=11)
+    assert main(["calibrate", "run", str(views), "--board", spec, "--no-progress"]) == 0
+    matrix, _dist, _size, rms = load_calibration(views / "calibration.yaml")
+    truth = camera.camera_matrix
+    assert abs(matrix[0, 0] / truth[0, 0] - 1) < 0.01
+    assert abs(matrix[1, 1] / truth[1, 1] - 1) < 0.01
+    assert abs(matrix[0, 2] / truth[0, 2] - 1) < 0.01
+    assert abs(matrix[1, 2] / truth[1, 2] - 1) < 0.01
+    assert rms < 0.5
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (
+            ["markers", "--dictionary", "DICT_4X4_50", "--ids", "48-51", "--size-mm", "50"],
+            "id 50 is outside DICT_4X4_50 (ids 0..49)",
+        ),
+        (
+            ["markers", "--dictionary", "ARENA_3X3_32", "--ids", "32", "--size-mm", "50"],
+            "id 32 is outside ARENA_3X3_32",
+        ),
+        (
+            ["markers", "--dictionary", "DICT_9X9", "--ids", "1", "--size-mm", "50"],
+            "unknown marker dictionary",
+        ),
+        (["markers", "--ids", "1", "--size-mm", "250"], "does not fit A4"),
+        (["markers", "--ids", "3-1", "--size-mm", "50"], "runs backwards"),
+        (["markers", "--ids", "1", "--size-mm", "50", "--page", "B5"], "unknown page"),
+        (["board", "chessboard:7x4:50mm"], "does not fit A4"),
+        (["board", "charuco:5x7:40mm:21mm:DICT_6X6_250", "--page", "A3"], "whole marker modules"),
+        (["board", "charuco:5x7:40mm:20mm:DICT_4X4_10"], "unknown marker dictionary"),
+    ],
+)
+def test_bad_printables_exit_2_without_files(tmp_path: Path, capsys, argv, message) -> None:
+    """Each bad request: exit 2, one clear message, no file written."""
+    assert main(["calibrate", *argv, "--out", str(tmp_path / "out")]) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())

@@ -144,7 +144,7 @@ class Section:
             return default
         value = self.string(name, min_len=1)
         p = Path(value).expanduser()
-        return p if p.is_absolute() else self.base_dir / p
+        return (p if p.is_absolute() else self.base_dir / p).resolve()
 
     def host_port(self, name: str, default: Any) -> tuple[str, int] | None:
         """A `host:port` string."""

@@ -197,3 +197,13 @@ def test_not_toml_and_missing_file(tmp_path: Path) -> None:
     assert error_of(tmp_path, "[server\n").startswith(f"{tmp_path}/arena.toml: not valid TOML:")
     with pytest.raises(ConfigError, match="file not found"):
         load_config(tmp_path / "absent.toml")
+
+
+def test_paths_are_relative_to_the_config_file_and_normalised(tmp_path: Path) -> None:
+    folder = tmp_path / "conf"
+    folder.mkdir()
+    (folder / "arena.toml").write_text("[server]\ndata_dir = '../data'\n")
+    config = load_config(folder / "arena.toml")
+    # Normalised, because the embedded cluster is matched against /proc by this exact path.
+    assert config.server.data_dir == (tmp_path / "data").resolve()
+    assert ".." not in config.server.data_dir.parts

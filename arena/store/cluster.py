@@ -49,7 +49,9 @@ class EmbeddedPostgres:
 
     def __init__(self, data_dir: Path, *, database: str = DATABASE) -> None:
         """Prepare (nothing runs yet) a cluster in `data_dir` serving `database`."""
-        self.data_dir = Path(data_dir).absolute()
+        self.data_dir = Path(
+            data_dir
+        ).resolve()  # /proc shows the resolved path; compare like with like
         self.database = database
         self.port: int | None = None
         self._bindir: Path | None = None

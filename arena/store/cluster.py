@@ -110,6 +110,7 @@ class EmbeddedPostgres:
         self._started = False
         record = procs.read_pidfile(self.data_dir)
         if record is None or not procs.serves(record[0], self.data_dir):
+            _LOGGER.warning("embedded PostgreSQL in %s was already gone at stop", self.data_dir)
             return
         pid = record[0]
         family = procs.descendants(pid) | {pid}

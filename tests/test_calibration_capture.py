@@ -1,0 +1,179 @@
+"""`arena calibrate capture` against a real aiohttp IP-Webcam stand-in on 127.0.0.1."""
+
+from __future__ import annotations
+
+import asyncio
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from aiohttp import web
+
+from arena.__main__ import main
+from calibration.boards import parse_board
+from calibration.registry import RegistryError, load_registry, save_registry
+from calibration.sources import snapshot_url
+from calibration.synthetic import (
+    PinholeCamera,
+    chessboard_texture,
+    degrade,
+    random_pose,
+    render_view,
+    undistorted_rays,
+)
+
+BOARD = "chessboard:9x6:25mm"
+
+
+def _frames() -> tuple[list[bytes], list[str]]:
+    """JPEG frames the fake camera serves in order, and what capture should make of each."""
+    spec = parse_board(BOARD)
+    camera = PinholeCamera(
+        np.array([[600.0, 0, 320], [0, 600.0, 240], [0, 0, 1]]), np.zeros(5), (640, 480)
+    )
+    texture = chessboard_texture(spec, 30)
+    plane = (
+        texture.image.shape[1] * texture.metres_per_px,
+        texture.image.shape[0] * texture.metres_per_px,
+    )
+    rays = undistorted_rays(camera)
+    rng = np.random.default_rng(5)
+    views = [render_view(texture, rays, *random_pose(rng, camera, plane)) for _ in range(4)]
+    sharp = [degrade(v, rng, 0.6, 1.0) for v in views]
+    blurry = degrade(views[1], rng, 4.0, 1.0)
+    empty = np.full((480, 640), 200, np.uint8)
+    cv2.putText(empty, "no board here", (50, 240), cv2.FONT_HERSHEY_SIMPLEX, 2, 0, 5)
+    sequence = [
+        (sharp[0], "kept"),
+        (sharp[0], "duplicate"),
+        (blurry, "blurry"),
+        (sharp[1], "kept"),
+        (empty, "no board"),
+        (sharp[2], "kept"),
+        (sharp[3], "kept"),
+    ]
+    return [cv2.imencode(".jpg", f)[1].tobytes() for f, _ in sequence], [w for _, w in sequence]
+
+
+@pytest.fixture
+async def camera_url():
+    """An aiohttp server on 127.0.0.1 serving the frames as /shot.jpg, one per request."""
+    frames, _ = _frames()
+    served = {"count": 0}
+
+    async def shot(_request: web.Request) -> web.Response:
+        """The next frame; the last one repeats."""
+        index = min(served["count"], len(frames) - 1)
+        served["count"] += 1
+        return web.Response(body=frames[index], content_type="image/jpeg")
+
+    app = web.Application()
+    app.router.add_get("/shot.jpg", shot)
+    runner = web.AppRunner(app)
+    await runner.setup()
+    site = web.TCPSite(runner, "127.0.0.1", 0)
+    await site.start()
+    port = site._server.sockets[0].getsockname()[1]
+    yield f"http://127.0.0.1:{port}", served
+    await runner.cleanup()
+
+
+def _capture_argv(root: Path, *extra: str) -> list[str]:
+    """Interval-mode capture arguments (never waits for Enter)."""
+    return [
+        "calibrate",
+        "capture",
+        "--camera",
+        "phone1",
+        "--root",
+        str(root),
+        "--board",
+        BOARD,
+        "--interval",
+        "0",
+        "--count",
+        "4",
+        "--max-frames",
+        "12",
+        *extra,
+    ]
+
+
+async def test_capture_keeps_sharp_new_views(camera_url, tmp_path: Path, capsys) -> None:
+    """Blurry, duplicate and board-less frames are rejected; 4 views stored as NNN.jpg."""
+    url, served = camera_url
+    code = await asyncio.to_thread(main, _capture_argv(tmp_path, "--url", url))
+    assert code == 0
+    out = capsys.readouterr().out
+    _, expected = _frames()
+    assert served["count"] == len(expected)  # stopped as soon as 4 views were kept
+    folder = tmp_path / "phone1" / "640x480"
+    assert sorted(p.name for p in folder.iterdir()) == ["000.jpg", "001.jpg", "002.jpg", "003.jpg"]
+    assert "blurry (sharpness" in out and "duplicate (of 000.jpg)" in out and "no board" in out
+    assert "kept 4/4" in out and "coverage" in out
+    assert load_registry(tmp_path / "cameras.toml") == {"phone1": url}
+
+
+async def test_registry_url_reused_and_overwrite_needs_yes(
+    camera_url, tmp_path: Path, capsys
+) -> None:
+    """Second capture takes the URL from the registry; it refuses to overwrite without --yes."""
+    url, served = camera_url
+    assert await asyncio.to_thread(main, _capture_argv(tmp_path, "--url", url)) == 0
+    folder = tmp_path / "phone1" / "640x480"
+    before = {p.name: p.read_bytes() for p in folder.iterdir()}
+    served["count"] = 0
+    # No --url: the registry supplies it. No --yes and no stdin answer: nothing is touched.
+    assert await asyncio.to_thread(main, _capture_argv(tmp_path)) == 1
+    assert "pass --yes" in capsys.readouterr().err
+    assert {p.name: p.read_bytes() for p in folder.iterdir()} == before
+    served["count"] = 3
+    assert await asyncio.to_thread(main, _capture_argv(tmp_path, "--yes", "--count", "2")) == 0
+    assert sorted(p.name for p in folder.iterdir()) == ["000.jpg", "001.jpg"]
+    assert (folder / "000.jpg").read_bytes() != before["000.jpg"]
+
+
+async def test_enter_mode_without_stdin_does_not_hang(camera_url, tmp_path: Path) -> None:
+    """Without --interval and with no stdin, capture ends at once instead of blocking."""
+    url, served = camera_url
+    argv = ["calibrate", "capture", "--camera", "cam", "--root", str(tmp_path), "--url", url]
+    code = await asyncio.wait_for(asyncio.to_thread(main, argv), timeout=10)
+    assert code == 1 and served["count"] == 0
+
+
+async def test_unreachable_camera_fails_cleanly(tmp_path: Path, capsys) -> None:
+    """A closed loopback port: a clear error after a few attempts, exit 1."""
+    argv = _capture_argv(tmp_path, "--url", "http://127.0.0.1:9")
+    assert await asyncio.to_thread(main, argv) == 1
+    assert "127.0.0.1:9/shot.jpg" in capsys.readouterr().err
+
+
+def test_unknown_camera_and_bad_id(tmp_path: Path, capsys) -> None:
+    """A camera missing from the registry and an id that is not a safe folder name: exit 2."""
+    assert main(["calibrate", "capture", "--camera", "nope", "--root", str(tmp_path)]) == 2
+    assert "is not in" in capsys.readouterr().err
+    assert main(["calibrate", "capture", "--camera", "../x", "--root", str(tmp_path)]) == 2
+    assert "camera id" in capsys.readouterr().err
+
+
+def test_registry_round_trip_and_validation(tmp_path: Path) -> None:
+    """Ids and URLs survive a save/load; malformed files name the key."""
+    path = tmp_path / "cameras.toml"
+    save_registry(path, {"top": "http://192.0.2.1:8080", "desk": "0", "q": 'a"b\\c'})
+    assert load_registry(path) == {"top": "http://192.0.2.1:8080", "desk": "0", "q": 'a"b\\c'}
+    path.write_text("[cameras.top]\nsource = 5\n")
+    with pytest.raises(RegistryError, match=r"cameras\.top\.source"):
+        load_registry(path)
+    path.write_text("[cameras\n")
+    with pytest.raises(RegistryError, match="cannot read"):
+        load_registry(path)
+
+
+def test_snapshot_url() -> None:
+    """Base URLs get /shot.jpg or /photo.jpg; explicit .jpg URLs stay; other schemes refused."""
+    assert snapshot_url("http://10.0.0.2:8080") == "http://10.0.0.2:8080/shot.jpg"
+    assert snapshot_url("http://10.0.0.2:8080/", True) == "http://10.0.0.2:8080/photo.jpg"
+    assert snapshot_url("http://h/photo.jpg") == "http://h/photo.jpg"
+    with pytest.raises(ValueError, match="expected http"):
+        snapshot_url("rtsp://h/stream")

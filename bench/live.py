@@ -1,8 +1,9 @@
 """Live localization benchmark: 1080p, 10 robots, IP Webcam simulator over loopback; prints JSON.
 
 Part 1 serves pre-rendered synthetic frames from a child process (the "phone") at --fps and runs
-one CameraTask on them: achieved fps, capture-to-publish latency (capture = the simulator wrote
-the frame's last byte; publish = the CameraPose callback), dropped frames.
+one CameraTask on them: achieved fps, capture-to-publish latency (capture = the simulator starts
+writing the frame; publish = the first CameraPose callback of that frame), dropped frames.
+Frames are JPEGs of the benchmark scene (quality 70, ~200 KB), served in a loop.
 Part 2 covers one driving robot's marker for 1 s while its (noisy) wheel odometry keeps coming
 and reports the tracker's worst position error during the occlusion.
 
@@ -38,6 +39,7 @@ from arena.sim.scenario import benchmark_spec, write_scene
 from arena.tracking.odometry_csv import OdometryLog
 from arena.vision.camera_model import CameraModel
 from arena.vision.pipeline import CameraStats, CameraTask
+from arena.vision.processor import FrameProcessor
 from arena.vision.sources import ImageFolderSource, MjpegSource
 
 
@@ -49,7 +51,7 @@ def _serve(frames_dir: str, fps: float, conn: Connection) -> None:
     sent: list[float] = []
 
     async def main() -> None:
-        sim = IpWebcamSim(jpegs, fps=fps, on_sent=lambda index, t: sent.append(t))
+        sim = IpWebcamSim(jpegs, fps=fps, on_frame=lambda index, t: sent.append(t))
         await sim.start()
         conn.send(sim.port)
         await asyncio.to_thread(conn.recv)
@@ -57,6 +59,21 @@ def _serve(frames_dir: str, fps: float, conn: Connection) -> None:
 
     asyncio.run(main())
     conn.send(sent)
+
+
+class _TimedProcessor(FrameProcessor):
+    """The real processor, recording each frame's detect + locate time (decoding is done
+    beforehand in the camera task's decode thread)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.times_ms: list[float] = []
+
+    def process_image(self, image, t: float, seq: int):
+        start = time.perf_counter()
+        result = super().process_image(image, t, seq)
+        self.times_ms.append((time.perf_counter() - start) * 1e3)
+        return result
 
 
 async def _live(scene, fps: float, seconds: float) -> dict:
@@ -80,11 +97,13 @@ async def _live(scene, fps: float, seconds: float) -> dict:
         if value.origin_locked:
             locked_event.set()
 
+    processor = _TimedProcessor(config, config.cameras[0])
     task = CameraTask(
         config,
         config.cameras[0],
         on_pose,
         on_stats,
+        processor=processor,
         source=MjpegSource(f"http://127.0.0.1:{port}/video"),
         stats_interval_s=0.25,
     )
@@ -115,8 +134,8 @@ async def _live(scene, fps: float, seconds: float) -> dict:
         "dropped_frames": end.dropped_frames - locked.dropped_frames,
         "capture_to_publish_ms": _percentiles(capture),
         "arrival_to_publish_ms": _percentiles(arrival),
+        "detect_locate_ms": _percentiles(processor.times_ms[-frames:] if frames else []),
         "decode_ms_last": round(end.decode_ms, 2),
-        "detect_ms_last": round(end.detect_ms, 2),
         "status": end.status,
     }
 

@@ -26,7 +26,7 @@ class IpWebcamSim:
 
     `frames` may be a list of JPEGs or a callable `frame(index) -> bytes` (e.g. a renderer).
     `drop_after` closes each /video connection after that many frames (a flaky Wi-Fi camera).
-    `on_sent(index, monotonic_time)` is called right after a frame's last byte was written.
+    `on_frame(index, monotonic_time)` is called just before a frame is written: its capture time.
     """
 
     def __init__(
@@ -35,7 +35,7 @@ class IpWebcamSim:
         fps: float = 30.0,
         style: StreamStyle | None = None,
         drop_after: int | None = None,
-        on_sent: Callable[[int, float], None] | None = None,
+        on_frame: Callable[[int, float], None] | None = None,
     ) -> None:
         """Create the server (not listening yet)."""
         if fps <= 0:
@@ -44,7 +44,7 @@ class IpWebcamSim:
         self.fps = fps
         self.style = style or StreamStyle()
         self.drop_after = drop_after
-        self._on_sent = on_sent
+        self._on_frame = on_frame
         self._runner: web.AppRunner | None = None
         self._epoch = time.monotonic()
         self.connections = 0
@@ -99,11 +99,11 @@ class IpWebcamSim:
         try:
             while self.drop_after is None or sent < self.drop_after:
                 data = await asyncio.to_thread(self._frame, index)
+                if self._on_frame is not None:
+                    self._on_frame(index, time.monotonic())
                 await self._write_part(response, delimiter, data)
                 self.frames_sent += 1
                 sent += 1
-                if self._on_sent is not None:
-                    self._on_sent(index, time.monotonic())
                 index += 1
                 next_due += 1.0 / self.fps
                 await asyncio.sleep(max(0.0, next_due - time.monotonic()))

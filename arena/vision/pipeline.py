@@ -1,4 +1,4 @@
-"""The live per-camera task: source -> FrameProcessor in a worker thread -> pose and stats callbacks."""
+"""The live per-camera task: source -> decode and FrameProcessor in worker threads -> callbacks."""
 
 from __future__ import annotations
 
@@ -11,6 +11,9 @@ from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
+
+import cv2
+import numpy as np
 
 from arena.config import ArenaConfig, CameraConfig
 from arena.model.types import CameraPose
@@ -68,6 +71,7 @@ class CameraTask:
         self._clock = clock
         self._latest: LatestFrame | None = None
         self._executor: ThreadPoolExecutor | None = None
+        self._decoder: ThreadPoolExecutor | None = None
         self._tasks: list[asyncio.Task[None]] = []
         self._refresh = False
         self._done: deque[float] = deque()
@@ -76,6 +80,7 @@ class CameraTask:
         self._frames = 0
         self._errors = 0
         self._finished = False
+        self._decode_ms = 0.0
 
     @property
     def processor(self) -> FrameProcessor | None:
@@ -92,7 +97,9 @@ class CameraTask:
             self._source = source_for_camera(self.camera, self.config.path.parent)
         if self._processor is None:
             self._processor = FrameProcessor(self.config, self.camera)
+        # One thread decodes the next frame while the other locates the current one.
         self._executor = ThreadPoolExecutor(1, thread_name_prefix=f"camera {self.camera.name}")
+        self._decoder = ThreadPoolExecutor(1, thread_name_prefix=f"decode {self.camera.name}")
         self._latest = LatestFrame(self._source)
         await self._latest.start()
         self._tasks = [
@@ -110,9 +117,10 @@ class CameraTask:
                 await task
         if self._latest is not None:
             await self._latest.stop()
-        if self._executor is not None:
-            executor, self._executor = self._executor, None
-            await asyncio.to_thread(executor.shutdown, wait=True)
+        for executor in (self._executor, self._decoder):
+            if executor is not None:
+                await asyncio.to_thread(executor.shutdown, wait=True)
+        self._executor = self._decoder = None
 
     def refresh_world(self) -> None:
         """Re-estimate the world frame from the next good frames (the seed's 'r' key)."""
@@ -139,7 +147,7 @@ class CameraTask:
             status=status,
             source_status=source_status,
             fps=fps,
-            decode_ms=last.decode_ms if last else 0.0,
+            decode_ms=self._decode_ms,
             detect_ms=last.detect_ms if last else 0.0,
             locate_ms=last.locate_ms if last else 0.0,
             latency_ms=self._latency_ms,
@@ -152,38 +160,60 @@ class CameraTask:
         )
 
     async def _frames_loop(self) -> None:
+        """Process frames; the next frame is decoded while the current one is being located."""
         assert self._latest is not None and self._processor is not None
         loop = asyncio.get_running_loop()
-        while True:
-            frame = await self._latest.get()
-            if frame is None:
-                _LOGGER.info("camera %s: source ended", self.camera.name)
-                self._finished = True
-                self._report()
-                return
+        upcoming = await self._next_decoded()
+        while upcoming is not None:
+            frame, gray, decode_ms = upcoming
             if self._refresh:
                 self._refresh = False
                 self._processor.refresh_world()
+            processing = loop.run_in_executor(self._executor, self._process, frame, gray)
+            prefetch = asyncio.ensure_future(self._next_decoded())
             try:
-                result = await loop.run_in_executor(self._executor, self._process, frame)
+                result = await processing
+            except asyncio.CancelledError:
+                prefetch.cancel()
+                raise
             except Exception:
                 # A processor bug on one frame must not end the camera.
                 self._errors += 1
                 _LOGGER.exception("camera %s: frame %d failed", self.camera.name, frame.seq)
-                continue
-            for pose in result.poses:
-                _call(self._on_pose, pose)
-            now = self._clock()
-            self._latency_ms = (now - frame.t) * 1e3
-            self._done.append(now)
-            while now - self._done[0] > _FPS_WINDOW_S:
-                self._done.popleft()
-            self._frames += 1
-            self._last = result
+            else:
+                self._publish(frame, result, decode_ms)
+            upcoming = await prefetch
+        _LOGGER.info("camera %s: source ended", self.camera.name)
+        self._finished = True
+        self._report()
 
-    def _process(self, frame: Frame) -> FrameResult:
+    async def _next_decoded(self) -> tuple[Frame, np.ndarray | None, float] | None:
+        """The newest frame and its grayscale image (decoded in the decode thread)."""
+        assert self._latest is not None
+        frame = await self._latest.get()
+        if frame is None:
+            return None
+        loop = asyncio.get_running_loop()
+        gray, decode_ms = await loop.run_in_executor(self._decoder, _decode_gray, frame)
+        return frame, gray, decode_ms
+
+    def _publish(self, frame: Frame, result: FrameResult, decode_ms: float) -> None:
+        for pose in result.poses:
+            _call(self._on_pose, pose)
+        now = self._clock()
+        self._latency_ms = (now - frame.t) * 1e3
+        self._decode_ms = decode_ms + result.decode_ms
+        self._done.append(now)
+        while now - self._done[0] > _FPS_WINDOW_S:
+            self._done.popleft()
+        self._frames += 1
+        self._last = result
+
+    def _process(self, frame: Frame, gray: np.ndarray | None) -> FrameResult:
         assert self._processor is not None
-        if frame.data is not None:
+        if gray is not None:
+            return self._processor.process_image(gray, frame.t, frame.seq)
+        if frame.data is not None:  # undecodable: the processor reports it as corrupt
             return self._processor.process_jpeg(frame.data, frame.t, frame.seq)
         return self._processor.process_image(frame.image, frame.t, frame.seq)
 
@@ -194,6 +224,24 @@ class CameraTask:
 
     def _report(self) -> None:
         _call(self._on_stats, self.stats())
+
+
+def _decode_gray(frame: Frame) -> tuple[np.ndarray | None, float]:
+    """Grayscale pixels of a frame and the milliseconds it took; None when it is not an image."""
+    start = time.perf_counter()
+    gray = None
+    if frame.data is not None:
+        data = frame.data
+        # A truncated JPEG decodes to a partly grey picture with only a warning: require EOI.
+        if data[:2] == b"\xff\xd8" and b"\xff\xd9" in data[-64:]:
+            gray = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
+    elif frame.image is not None and frame.image.dtype == np.uint8:
+        image = frame.image
+        if image.ndim == 3 and image.shape[2] == 3:
+            gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+        elif image.ndim == 2:
+            gray = image
+    return gray, (time.perf_counter() - start) * 1e3
 
 
 def _call(callback: Callable[[Any], None], value: Any) -> None:

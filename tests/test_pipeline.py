@@ -19,6 +19,7 @@ from arena.sim.scenario import benchmark_spec, write_scene
 from arena.vision.frames import Backoff
 from arena.vision.pipeline import CameraStats, CameraTask
 from arena.vision.sources_http import MjpegSource
+from arena.vision.sources_local import VideoFileSource
 
 
 @pytest.fixture(scope="module")
@@ -173,3 +174,49 @@ async def test_configured_folder_source_is_replayed_and_ends(scene) -> None:
     assert stats[-1].frames + stats[-1].dropped_frames == 3
     assert stats[-1].frames >= 1
     assert not stats[-1].origin_locked
+
+
+async def test_corrupt_jpegs_are_reported_not_fatal(scene) -> None:
+    config = load_config(scene.config)
+    good = next(iter(sorted(scene.frames.iterdir()))).read_bytes()
+    truncated = good[: len(good) // 3]
+    stats: list[CameraStats] = []
+    sim = IpWebcamSim([truncated], fps=60.0)
+    await sim.start()
+    task = CameraTask(
+        config,
+        config.cameras[0],
+        print,
+        stats.append,
+        source=MjpegSource(sim.url + "/video"),
+        stats_interval_s=0.05,
+    )
+    await task.start()
+    try:
+        await _wait_for(lambda: stats and stats[-1].frames >= 5, 5.0)
+    finally:
+        await task.stop()
+        await sim.stop()
+    assert stats[-1].status == "corrupt frame"
+    assert stats[-1].errors == 0
+
+
+async def test_decoded_frames_of_the_wrong_size_name_both_sizes(scene, tmp_path: Path) -> None:
+    config = load_config(scene.config)
+    path = tmp_path / "small.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 30.0, (640, 400))
+    for i in range(6):
+        writer.write(np.full((400, 640, 3), 40 * i, np.uint8))
+    writer.release()
+    stats: list[CameraStats] = []
+    source = VideoFileSource(path, realtime=True)
+    task = CameraTask(
+        config, config.cameras[0], print, stats.append, source=source, stats_interval_s=0.05
+    )
+    await task.start()
+    try:
+        await _wait_for(lambda: task.stats().status == "ended", 5.0)
+    finally:
+        await task.stop()
+    statuses = {s.status for s in stats}
+    assert any("640x400" in s and "1920x1080" in s for s in statuses), statuses

@@ -9,15 +9,17 @@ from collections.abc import AsyncIterator
 import socketio
 from aiohttp import web
 
-from arena.bus import CAMERA_POSES, LINK_STATE, POSES, Bus
+from arena.bus import CAMERA_POSES, CAMERA_STATS, LINK_STATE, POSES, Bus
 from arena.config import ArenaConfig
 from arena.http.health import setup_health
 from arena.http.micro import setup_micro_api
 from arena.http.scores import setup_scores
+from arena.http.state import setup_state
 from arena.http.static import setup_static
 from arena.hub.broadcaster import Broadcaster
-from arena.hub.robots import setup_robots
 from arena.keys import BUS, CONFIG, SIO, STARTED_AT, STORE
+from arena.services.cameras import setup_cameras
+from arena.services.robots import setup_robots
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -36,10 +38,12 @@ def build_app(config: ArenaConfig, database_url: str | None = None) -> web.Appli
     app.cleanup_ctx.append(_broadcaster_context)
     app.on_shutdown.append(_disconnect_browsers)
 
+    setup_cameras(app)  # camera tasks and the tracker
     setup_robots(app)  # robot gateway, UDP poses, Socket.IO /control
     setup_micro_api(app)
     setup_health(app)
     setup_scores(app)
+    setup_state(app)
     setup_static(app)
     return app
 
@@ -62,7 +66,7 @@ async def _disconnect_browsers(app: web.Application) -> None:
 async def _broadcaster_context(app: web.Application) -> AsyncIterator[None]:
     """The one broadcaster of bus state to browsers (Socket.IO `/state`)."""
     broadcaster = Broadcaster(app[BUS], app[SIO])
-    for topic in (POSES, CAMERA_POSES, LINK_STATE):
+    for topic in (POSES, CAMERA_POSES, CAMERA_STATS, LINK_STATE):
         broadcaster.add_topic(topic)
     await broadcaster.start()
     yield

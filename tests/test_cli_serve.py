@@ -159,3 +159,19 @@ def test_serve_health_sigterm_and_restart_keeps_scores(arena_dir: Path) -> None:
         code, log = second.stop()
     assert code == 0, log
     assert postgres_processes(data_dir) == []
+
+
+def test_port_in_use_exits_1_with_one_line_and_stops_the_cluster(arena_dir: Path) -> None:
+    config = arena_dir / "arena.toml"
+    config.write_text("")
+    data_dir = arena_dir / "data"
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        result = run_cli("serve", "--config", str(config), "--port", str(port),
+                         "--data-dir", str(data_dir), timeout=60)  # fmt: skip
+    assert result.returncode == 1, result.stderr
+    assert f"cannot start: cannot listen on 127.0.0.1:{port}" in result.stderr
+    assert "Traceback" not in result.stderr
+    assert postgres_processes(data_dir) == []

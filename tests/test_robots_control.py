@@ -13,9 +13,9 @@ from aiohttp.test_utils import TestServer
 
 from arena.bus import LINK_STATE, ODOMETRY, POSES, Bus
 from arena.hub.control import ControlNamespace
-from arena.hub.robots import CONTROL, ROBOTS, setup_robots
 from arena.keys import BUS, CONFIG, SIO
 from arena.model.types import Pose2D, PoseSource, RobotPose
+from arena.services.robots import CONTROL, ROBOTS, setup_robots
 from robot_clients.sim import SimRobot
 from tests.robots_kit import eventually, make_config
 

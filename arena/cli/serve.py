@@ -54,8 +54,16 @@ def run(args: argparse.Namespace) -> int:
         logging.getLogger().setLevel(config.server.log_level)
     # The environment is read here, at the entry point, and passed down.
     database_url = config.database.url or os.environ.get("ARENA_DATABASE_URL") or None
-    asyncio.run(serve(config, database_url))
+    try:
+        asyncio.run(serve(config, database_url))
+    except StartupError as err:
+        _LOGGER.error("cannot start: %s", err)
+        return 1
     return 0
+
+
+class StartupError(RuntimeError):
+    """A service could not start (database, camera, port); the message says which and why."""
 
 
 async def serve(config: ArenaConfig, database_url: str | None) -> None:
@@ -70,10 +78,20 @@ async def serve(config: ArenaConfig, database_url: str | None) -> None:
         loop.add_signal_handler(sig, stop.set)
     app = build_app(config, database_url)
     runner = web.AppRunner(app, handle_signals=False, access_log=None, shutdown_timeout=5.0)
-    await runner.setup()
+    try:
+        await runner.setup()
+    except (OSError, RuntimeError, ValueError) as err:
+        # Cluster, migration, calibration and source errors carry a message meant for the user.
+        await runner.cleanup()
+        raise StartupError(f"{type(err).__name__}: {err}") from err
     try:
         site = web.TCPSite(runner, config.server.host, config.server.port)
-        await site.start()
+        try:
+            await site.start()
+        except OSError as err:
+            raise StartupError(
+                f"cannot listen on {config.server.host}:{config.server.port}: {err.strerror}"
+            ) from err
         _LOGGER.info("serving on http://%s:%d", config.server.host, config.server.port)
         await stop.wait()
         _LOGGER.info("shutting down")

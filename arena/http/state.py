@@ -1,0 +1,54 @@
+"""REST views of live state: cameras (with world-frame refresh) and robots (poses and links)."""
+
+from __future__ import annotations
+
+from aiohttp import web
+
+from arena.bus import CAMERA_STATS, LINK_STATE, POSES
+from arena.hub.broadcaster import to_jsonable
+from arena.keys import BUS, CAMERAS, CONFIG
+
+
+async def cameras(request: web.Request) -> web.Response:
+    """Per-camera statistics: fps, decode/detect ms, dropped frames, markers, origin lock."""
+    stats = request.app[BUS].latest(CAMERA_STATS)
+    names = [c.name for c in request.app[CONFIG].cameras]
+    return web.json_response(
+        {"cameras": [{"name": n, "stats": to_jsonable(stats.get(n))} for n in names]}
+    )
+
+
+async def refresh_world(request: web.Request) -> web.Response:
+    """Re-estimate a camera's world frame from its next good frames (the seed's 'r' key)."""
+    name = request.match_info["name"]
+    task = request.app.get(CAMERAS, {}).get(name)
+    if task is None:
+        return web.json_response({"error": f"no camera named {name[:64]!r}"}, status=404)
+    task.refresh_world()
+    return web.json_response({"camera": name, "refreshing": True}, status=202)
+
+
+async def robots(request: web.Request) -> web.Response:
+    """Every configured robot with its latest tracked pose and link state (null when unknown)."""
+    bus = request.app[BUS]
+    poses, links = bus.latest(POSES), bus.latest(LINK_STATE)
+    return web.json_response(
+        {
+            "robots": [
+                {
+                    "name": r.name,
+                    "marker_id": r.marker_id,
+                    "pose": to_jsonable(poses.get(r.name)),
+                    "link": to_jsonable(links.get(r.name)),
+                }
+                for r in request.app[CONFIG].robots
+            ]
+        }
+    )
+
+
+def setup_state(app: web.Application) -> None:
+    """Register the state routes."""
+    app.router.add_get("/api/cameras", cameras)
+    app.router.add_post("/api/cameras/{name}/refresh", refresh_world)
+    app.router.add_get("/api/robots", robots)

@@ -1,0 +1,72 @@
+"""Wires cameras and tracking into the app: camera tasks -> bus -> tracker -> POSES."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import time
+from collections.abc import AsyncIterator
+
+from aiohttp import web
+
+from arena.bus import CAMERA_POSES, CAMERA_STATS, ODOMETRY, POSES
+from arena.keys import BUS, CAMERAS, CONFIG
+from arena.tracking import Tracker
+from arena.vision.pipeline import CameraTask
+
+_LOGGER = logging.getLogger(__name__)
+
+TRACKER = web.AppKey("tracker", Tracker)
+TICK_S = 0.1  # how often tracks are checked for staleness
+
+
+def setup_cameras(app: web.Application) -> None:
+    """Add the cleanup context of the cameras and the tracker to `app` (CONFIG and BUS set)."""
+    app.cleanup_ctx.append(_cameras_context)
+
+
+async def _cameras_context(app: web.Application) -> AsyncIterator[None]:
+    """Tracker subscribed before the cameras start; cameras stopped before it goes."""
+    config, bus = app[CONFIG], app[BUS]
+    tracker = Tracker(config, on_pose=lambda pose: bus.publish(POSES, pose))
+    app[TRACKER] = tracker
+    unsubscribes = [
+        bus.subscribe(CAMERA_POSES, tracker.add_camera_pose),
+        bus.subscribe(ODOMETRY, tracker.add_odometry),
+    ]
+    cameras = {
+        camera.name: CameraTask(
+            config,
+            camera,
+            on_camera_pose=lambda pose: bus.publish(CAMERA_POSES, pose),
+            on_stats=lambda stats: bus.publish(CAMERA_STATS, stats),
+        )
+        for camera in config.cameras
+    }
+    app[CAMERAS] = cameras
+    started: list[CameraTask] = []
+    try:
+        for task in cameras.values():
+            await task.start()
+            started.append(task)
+            _LOGGER.info("camera %s: reading %s", task.camera.name, task.camera.source)
+        ticker = asyncio.create_task(_tick(tracker), name="tracker staleness")
+        try:
+            yield
+        finally:
+            ticker.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await ticker
+    finally:
+        for task in reversed(started):
+            await task.stop()
+        for unsubscribe in unsubscribes:
+            unsubscribe()
+
+
+async def _tick(tracker: Tracker) -> None:
+    """Mark silent tracks stale at a steady pace."""
+    while True:
+        await asyncio.sleep(TICK_S)
+        tracker.tick(time.monotonic())

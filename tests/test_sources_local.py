@@ -96,6 +96,7 @@ def test_open_source_picks_the_kind_from_the_spec(tmp_path: Path) -> None:
     (tmp_path / "v.avi").write_bytes(b"")
     assert isinstance(open_source("http://127.0.0.1:9/video"), MjpegSource)
     assert isinstance(open_source("http://127.0.0.1:9/video", mode="shot"), ShotSource)
+    assert isinstance(open_source("http://127.0.0.1:9/photo.jpg"), ShotSource)
     assert isinstance(open_source("2"), DeviceSource)
     assert isinstance(open_source(str(tmp_path)), ImageFolderSource)
     assert isinstance(open_source("v.avi", base_dir=tmp_path), VideoFileSource)

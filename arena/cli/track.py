@@ -18,7 +18,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("source", metavar="SOURCE", help="image folder, video file, URL or device")
     parser.add_argument("--config", required=True, help="path to arena.toml")
     parser.add_argument(
-        "--fps", type=float, default=30.0, help="frame rate of an image folder (default 30)"
+        "--fps",
+        type=float,
+        default=None,
+        help="frame rate of an image folder (default 30; a video's own timestamps win)",
     )
     parser.add_argument("--odometry", type=Path, help="CSV t,robot,omega_left,omega_right")
     parser.add_argument("--out", required=True, type=Path, help="poses.jsonl to write")
@@ -48,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     from arena.vision.frames import SourceError
     from arena.vision.sources import open_source
 
-    if not args.fps > 0 or args.fps > 10_000:
+    if args.fps is not None and not 0 < args.fps <= 10_000:
         return _fail(f"--fps must be a positive frame rate, not {args.fps}")
     if args.max_frames is not None and args.max_frames < 1:
         return _fail(f"--max-frames must be at least 1, not {args.max_frames}")
@@ -65,7 +68,14 @@ def run(args: argparse.Namespace) -> int:
         return _fail(f"{args.config}: camera {camera.name!r} has no calibration")
     try:
         model = CameraModel.load(camera.calibration)
-        source = open_source(args.source, fps=args.fps)
+        source = open_source(
+            args.source,
+            mode=camera.mode,
+            fps=args.fps,
+            width=camera.width,
+            height=camera.height,
+            focus=camera.focus,
+        )
         log = read_odometry(args.odometry, config) if args.odometry else None
     except (CalibrationError, SourceError, OdometryFileError) as err:
         return _fail(str(err))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from urllib.parse import urlsplit
 
 from arena.config import CameraConfig
 from arena.vision.frames import Backoff, Frame, FrameSource, LatestFrame, SourceError, SourceStatus
@@ -40,12 +41,13 @@ def open_source(
 ) -> FrameSource:
     """The source a user means by `spec`; raises SourceError naming what was expected.
 
+    A URL of a still image (`/shot.jpg`, `/photo.jpg`) is polled like `mode = "shot"`.
     `realtime` replays files at their rate stamped with the monotonic clock (the live pipeline);
     otherwise files yield every frame as fast as they are read, with media time (`arena track`).
     """
     spec = spec.strip()
     if spec.lower().startswith(("http://", "https://")):
-        if mode == "shot":
+        if mode == "shot" or urlsplit(spec).path.lower().endswith((".jpg", ".jpeg")):
             return ShotSource(spec, fps=fps)
         if mode != "mjpeg":
             raise SourceError(f"{spec}: unknown HTTP mode {mode!r} (mjpeg, shot)")

@@ -83,7 +83,7 @@ def test_reduced_scale_search_maps_corners_to_full_resolution() -> None:
     half = cv2.resize(image, (640, 360), interpolation=cv2.INTER_AREA)
     coarse = detector.search(half, 2.0)
     assert [d.marker_id for d in coarse] == [21]
-    assert np.abs(coarse[0].corners - truth).max() < 1.5
+    assert np.abs(coarse[0].corners - truth).max() < 2.5  # one half-size pixel, about
     refined = detector.refine(image, coarse)
     assert np.abs(refined[0].corners - truth).max() < 0.05
 

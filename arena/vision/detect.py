@@ -20,6 +20,7 @@ from arena.vision.edges import refine_by_edges
 
 # OpenCV's CORNER_REFINE_APRILTAG corners minus this are in OpenCV's pixel-centre convention.
 APRILTAG_OFFSET_PX = 0.5
+SEARCH_WINDOW_PX = 13
 _SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 0.001)
 
 
@@ -60,9 +61,10 @@ def detector_parameters(
     params = cv2.aruco.DetectorParameters()
     params.cornerRefinementMethod = refinement
     params.minMarkerPerimeterRate = 0.02
-    # Two threshold windows instead of three: markers are large and the light varies slowly.
-    params.adaptiveThreshWinSizeMin = 5
-    params.adaptiveThreshWinSizeMax = 25
+    # One adaptive-threshold window instead of OpenCV's three (3, 13, 23): the search runs on
+    # the half-size frame where a robot marker's cell is ~6 px, and each window costs ~3 ms.
+    params.adaptiveThreshWinSizeMin = SEARCH_WINDOW_PX
+    params.adaptiveThreshWinSizeMax = SEARCH_WINDOW_PX
     params.adaptiveThreshWinSizeStep = 10
     return params
 
@@ -96,25 +98,22 @@ class MarkerDetector:
         self, gray: np.ndarray, regions: Iterable[tuple[int, int, int, int]]
     ) -> list[Detection]:
         """Search full-resolution regions (x0, y0, x1, y1); duplicates of one marker merged."""
-        found: list[Detection] = []
-        for x0, y0, x1, y1 in regions:
-            corners, ids, _ = self._fast.detectMarkers(gray[y0:y1, x0:x1])
-            for det in _to_detections(corners, ids, 1.0, (x0, y0)):
-                if not any(
-                    d.marker_id == det.marker_id
-                    and np.linalg.norm(d.centre - det.centre) < 0.25 * det.side_px
-                    for d in found
-                ):
-                    found.append(det)
-        return found
+        return _search_regions(self._fast, gray, regions, (0.0, 0.0))
 
     def refine(self, gray: np.ndarray, detections: list[Detection]) -> list[Detection]:
-        """Full-resolution refinement: cornerSubPix, then straight-line fits to the edges."""
+        """Full-resolution refinement: line fits to the edges; cornerSubPix where they fail."""
         if not detections:
             return []
-        coarse = self.refine_subpix(gray, detections)
-        quads = refine_by_edges(gray, np.array([d.corners for d in coarse]), self._cells)
-        return [Detection(d.marker_id, q) for d, q in zip(coarse, quads, strict=True)]
+        quads = np.array([d.corners for d in detections])
+        # Two passes: the second samples profiles centred on the edges the first one found, so
+        # the black and white levels come from the flat parts on both sides.
+        fitted = refine_by_edges(gray, refine_by_edges(gray, quads, self._cells), self._cells)
+        unchanged = [i for i in range(len(detections)) if np.array_equal(fitted[i], quads[i])]
+        if unchanged:
+            fallback = self.refine_subpix(gray, [detections[i] for i in unchanged])
+            for i, det in zip(unchanged, fallback, strict=True):
+                fitted[i] = det.corners
+        return [Detection(d.marker_id, q) for d, q in zip(detections, fitted, strict=True)]
 
     def refine_subpix(self, gray: np.ndarray, detections: list[Detection]) -> list[Detection]:
         """Subpixel corner refinement on the full-resolution image (window from marker size)."""
@@ -143,20 +142,47 @@ class MarkerDetector:
                 refined.append(Detection(det.marker_id, new))
         return refined
 
-    def detect_careful(self, gray: np.ndarray) -> list[Detection]:
-        """Full-resolution search with AprilTag refinement, then line fits (slow; world frame).
+    def detect_careful(
+        self, gray: np.ndarray, regions: Iterable[tuple[int, int, int, int]] | None = None
+    ) -> list[Detection]:
+        """AprilTag-refined search, then line fits; for the world frame. Slow (~300 ms on a
+        whole 1080p frame), so given `regions` only those are searched.
 
         OpenCV's AprilTag refinement returns corners in the AprilTag library's convention (the
         top-left pixel's centre at (0.5, 0.5)); measured on rendered frames they sit 0.45 px
         right of and below the true corners. They are shifted back by half a pixel into
         OpenCV's convention (pixel centres at integers), then line fits refine large markers.
         """
-        corners, ids, _ = self._careful.detectMarkers(gray)
-        found = _to_detections(corners, ids, 1.0, (-APRILTAG_OFFSET_PX, -APRILTAG_OFFSET_PX))
+        shift = (-APRILTAG_OFFSET_PX, -APRILTAG_OFFSET_PX)
+        if regions is None:
+            corners, ids, _ = self._careful.detectMarkers(gray)
+            found = _to_detections(corners, ids, 1.0, shift)
+        else:
+            found = _search_regions(self._careful, gray, regions, shift)
         if not found:
             return []
         quads = refine_by_edges(gray, np.array([d.corners for d in found]), self._cells)
         return [Detection(d.marker_id, q) for d, q in zip(found, quads, strict=True)]
+
+
+def _search_regions(
+    detector: cv2.aruco.ArucoDetector,
+    gray: np.ndarray,
+    regions: Iterable[tuple[int, int, int, int]],
+    shift: tuple[float, float],
+) -> list[Detection]:
+    """Run `detector` on each region; one detection per marker where regions overlap."""
+    found: list[Detection] = []
+    for x0, y0, x1, y1 in regions:
+        corners, ids, _ = detector.detectMarkers(gray[y0:y1, x0:x1])
+        for det in _to_detections(corners, ids, 1.0, (x0 + shift[0], y0 + shift[1])):
+            if not any(
+                d.marker_id == det.marker_id
+                and np.linalg.norm(d.centre - det.centre) < 0.25 * det.side_px
+                for d in found
+            ):
+                found.append(det)
+    return found
 
 
 def _to_detections(

@@ -1,20 +1,22 @@
 """Marker corners from straight-line fits to the four outer edges (subpixel, noise-averaging).
 
 cornerSubPix looks at a small window around each corner; on a noisy, blurred frame that leaves
-0.1–0.3 px of error per corner. Here every side's outer edge is measured at many points along
-it (the centroid of the dark-to-bright gradient across the edge), a line is fitted to each side
-and the corners are the intersections of adjacent lines, so the noise of hundreds of pixels is
-averaged. All markers of a frame are sampled with one `cv2.remap` call.
+0.1–0.3 px of error per corner. Here each side's outer edge is measured at many points along it,
+a line is fitted to each side and the corners are the intersections of adjacent lines, so the
+noise of hundreds of pixels is averaged. All markers of a frame are sampled with one
+`cv2.remap` call and fitted with array operations (no per-marker Python loop).
 """
 
 from __future__ import annotations
+
+import warnings
 
 import cv2
 import numpy as np
 
 _SAMPLES = 24  # points along each side
 _SPAN = (0.14, 0.86)  # the part of a side used (away from the corners)
-_STEP = 0.5  # px between profile samples across the edge
+_MAX_STEP = 0.5  # px between profile samples across the edge, at most
 # Below this cell size the profile cannot reach the flat black and white levels on both sides
 # of a real (blurred) edge, and the area method loses to cornerSubPix: such quads are kept.
 MIN_CELL_PX = 6.0
@@ -27,87 +29,95 @@ def refine_by_edges(gray: np.ndarray, quads: np.ndarray, cells: int) -> np.ndarr
     than a third of a cell keeps its input.
     """
     quads = np.asarray(quads, dtype=np.float64).reshape(-1, 4, 2)
+    out = quads.copy()
     if len(quads) == 0:
-        return quads.copy()
+        return out
     sides = np.linalg.norm(quads - np.roll(quads, -1, axis=1), axis=2)  # (M, 4)
     cell = sides.mean(axis=1) / cells  # (M,)
     # Profile half-length: inside the one-cell black border, never reaching the data bits.
     reach = np.clip(0.7 * cell, 2.5, 12.0)
-    steps = int(np.ceil(reach.max() / _STEP))
-    offsets = np.arange(-steps, steps + 1) * _STEP  # (K,)
+    half_count = int(np.ceil(reach.max() / _MAX_STEP))
+    step = reach / half_count  # (M,) every marker gets the same number of samples
+    offsets = np.arange(-half_count, half_count + 1)[None, :] * step[:, None]  # (M, K)
     start, end = quads, np.roll(quads, -1, axis=1)
     direction = (end - start) / sides[..., None]
-    centre = quads.mean(axis=1, keepdims=True)
     normal = np.stack([direction[..., 1], -direction[..., 0]], axis=-1)
-    mid = (start + end) / 2
-    flip = np.sum((mid - centre) * normal, axis=-1) < 0
-    normal[flip] *= -1  # outward
+    outward = np.sum(((start + end) / 2 - quads.mean(axis=1, keepdims=True)) * normal, axis=-1)
+    normal[outward < 0] *= -1
     frac = np.linspace(*_SPAN, _SAMPLES)
     base = start[:, :, None, :] + (end - start)[:, :, None, :] * frac[None, None, :, None]
-    pts = base[:, :, :, None, :] + normal[:, :, None, None, :] * offsets[None, None, None, :, None]
+    pts = base[:, :, :, None, :] + normal[:, :, None, None, :] * offsets[:, None, None, :, None]
     # (M, 4, S, K, 2) -> one remap of a (M*4*S, K) map (remap wants each side < 32767)
-    flat = pts.reshape(-1, len(offsets), 2).astype(np.float32)
+    flat = pts.reshape(-1, offsets.shape[1], 2).astype(np.float32)
     prof = cv2.remap(
         gray, flat[..., 0], flat[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
     )
     prof = prof.reshape(pts.shape[:4]).astype(np.float32)
-    # The edge offset by the area method: for a profile rising from `lo` (black border) to `hi`
-    # (white margin), the integral of (p - lo) / (hi - lo) over [-r, r] is r - edge. Unlike a
-    # thresholded gradient peak it does not depend on where the edge falls between pixels.
-    inside = np.abs(offsets)[None, :] <= reach[:, None] + 1e-9  # (M, K)
-    count = inside.sum(axis=1)  # samples per profile, odd, centred on 0
-    tail = np.maximum(count // 4, 2)
-    first = (len(offsets) - count) // 2
-    lo = np.empty(prof.shape[:3], np.float32)
-    hi = np.empty(prof.shape[:3], np.float32)
-    area = np.empty(prof.shape[:3], np.float32)
-    for m in range(len(quads)):
-        p = prof[m, :, :, first[m] : first[m] + count[m]]
-        lo[m] = np.median(p[..., : tail[m]].mean(axis=-1), axis=-1, keepdims=True)
-        hi[m] = np.median(p[..., -tail[m] :].mean(axis=-1), axis=-1, keepdims=True)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            q = (p - lo[m][..., None]) / (hi[m] - lo[m])[..., None]
-        area[m] = _STEP * (q.sum(axis=-1) - 0.5)
-    half = (count - 1) / 2 * _STEP  # the profile's true half-length (a multiple of _STEP)
-    edge = half[:, None, None] - area
-    ok = np.isfinite(edge) & (hi - lo > 20.0) & (np.abs(edge) < reach[:, None, None])
-    points = base + normal[:, :, None, :] * np.nan_to_num(edge)[..., None]
-    lines = [[_fit_line(points[m, s], ok[m, s]) for s in range(4)] for m in range(len(quads))]
-    out = quads.copy()
-    for m in range(len(quads)):
-        if any(line is None for line in lines[m]):
-            continue
-        new = np.array([_intersect(lines[m][(k - 1) % 4], lines[m][k]) for k in range(4)])
-        moved = np.max(np.linalg.norm(new - quads[m], axis=1)) if np.all(np.isfinite(new)) else 1e9
-        if cell[m] >= MIN_CELL_PX and moved < cell[m] / 3:
-            out[m] = new
+    edge, ok = _edge_offsets(prof, reach, step)
+    points = base + normal[:, :, None, :] * np.where(ok, edge, 0.0)[..., None]
+    centre, line_dir, fitted = _fit_lines(points, ok)
+    new = _intersect(centre[:, [3, 0, 1, 2]], line_dir[:, [3, 0, 1, 2]], centre, line_dir)
+    good = fitted.all(axis=1) & np.all(np.isfinite(new), axis=(1, 2))
+    moved = np.max(
+        np.linalg.norm(np.where(good[:, None, None], new, quads) - quads, axis=2), axis=1
+    )
+    good &= (cell >= MIN_CELL_PX) & (moved < cell / 3)
+    out[good] = new[good]
     return out
 
 
-def _fit_line(points: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """Total least squares line (point, unit direction) with one round of outlier removal."""
-    pts = points[valid]
+def _edge_offsets(
+    prof: np.ndarray, reach: np.ndarray, step: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Edge position along each profile by the area method, and which profiles are usable.
+
+    For a profile rising from `lo` (black border) to `hi` (white margin), the integral of
+    (p - lo) / (hi - lo) over [-r, r] is r - edge. Unlike a thresholded gradient peak it does
+    not depend on where the edge falls between pixels. lo and hi are per side (median over the
+    side's profiles of their end samples), which keeps them out of the per-sample noise.
+    """
+    tail = max(prof.shape[-1] // 4, 2)
+    lo = np.median(prof[..., :tail].mean(axis=-1), axis=-1)[..., None]  # (M, 4, 1)
+    hi = np.median(prof[..., -tail:].mean(axis=-1), axis=-1)[..., None]
+    contrast = hi - lo
+    with np.errstate(invalid="ignore", divide="ignore"):
+        q = (prof - lo[..., None]) / contrast[..., None]
+    area = step[:, None, None] * (q.sum(axis=-1) - 0.5)
+    edge = reach[:, None, None] - area
+    ok = np.isfinite(edge) & (contrast > 20.0) & (np.abs(edge) < reach[:, None, None])
+    return edge, ok
+
+
+def _fit_lines(points: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Total-least-squares lines through (M, 4, S, 2) points, with one outlier rejection pass.
+
+    Returns per side a point, a unit direction and whether enough points were used.
+    """
+    weight = valid.astype(np.float64)
     for _ in range(2):
-        if len(pts) < 6:
-            return None
-        centre = pts.mean(axis=0)
-        _, _, vt = np.linalg.svd(pts - centre)
-        direction, normal = vt[0], vt[1]
-        resid = (pts - centre) @ normal
-        spread = 1.4826 * np.median(np.abs(resid - np.median(resid))) + 0.02
-        keep = np.abs(resid) <= 3.0 * spread
-        if keep.all():
-            break
-        pts = pts[keep]
-    return centre, direction
+        count = weight.sum(axis=-1)
+        safe = np.maximum(count, 1.0)[..., None]
+        centre = (weight[..., None] * points).sum(axis=-2) / safe
+        d = points - centre[..., None, :]
+        sxx = (weight * d[..., 0] ** 2).sum(axis=-1)
+        syy = (weight * d[..., 1] ** 2).sum(axis=-1)
+        sxy = (weight * d[..., 0] * d[..., 1]).sum(axis=-1)
+        angle = 0.5 * np.arctan2(2 * sxy, sxx - syy)  # principal axis of the 2x2 scatter
+        direction = np.stack([np.cos(angle), np.sin(angle)], axis=-1)
+        resid = d[..., 0] * -direction[..., 1:2] + d[..., 1] * direction[..., 0:1]
+        masked = np.where(weight > 0, np.abs(resid), np.nan)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # sides with no valid point
+            spread = 1.4826 * np.nanmedian(masked, axis=-1) + 0.02
+        weight = weight * (np.abs(resid) <= 3.0 * np.nan_to_num(spread, nan=1e9)[..., None])
+    return centre, direction, weight.sum(axis=-1) >= 6
 
 
-def _intersect(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-    """Intersection of two lines given as (point, direction)."""
-    (p, u), (q, v) = a, b
-    det = u[0] * -v[1] - u[1] * -v[0]
-    if abs(det) < 1e-9:
-        return np.array([np.nan, np.nan])
+def _intersect(p: np.ndarray, u: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Intersections of lines (p + s u) and (q + t v), elementwise; NaN where parallel."""
+    det = u[..., 0] * -v[..., 1] + u[..., 1] * v[..., 0]
     rhs = q - p
-    s = (rhs[0] * -v[1] - rhs[1] * -v[0]) / det
-    return p + s * u
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = (rhs[..., 0] * -v[..., 1] + rhs[..., 1] * v[..., 0]) / det
+    s = np.where(np.abs(det) < 1e-9, np.nan, s)
+    return p + s[..., None] * u

@@ -162,6 +162,10 @@ class FrameProcessor:
             found = self.detector.search_regions(gray, regions_around(self._previous, gray.shape))
             return self.detector.refine(gray, found)
         self._since_full = 0
+        return self._search_full(gray)
+
+    def _search_full(self, gray: np.ndarray) -> list[Detection]:
+        """Search the half-size frame, refine at full resolution."""
         h, w = gray.shape[:2]
         size = (w // 2, h // 2)
         if self._half is None or self._half.shape != (size[1], size[0]):
@@ -180,7 +184,15 @@ class FrameProcessor:
         start: float,
     ) -> FrameResult:
         """While no world frame is locked: careful detection, gather floor-marker corners."""
-        detections = self.detector.detect_careful(gray)
+        coarse = self._search_full(gray)
+        floor = [d for d in coarse if d.marker_id in self._estimator.layout]
+        if self._estimator.missing(floor):
+            # Small floor markers may escape the half-size search: the slow full-frame pass.
+            detections = self.detector.detect_careful(gray)
+        else:
+            # The careful pass costs ~300 ms on a whole 1080p frame; around the markers ~10 ms.
+            careful = self.detector.detect_careful(gray, regions_around(floor, gray.shape, 0.5))
+            detections = careful + [d for d in coarse if d.marker_id not in self._estimator.layout]
         filtered = filter_configured(detections, self._wanted)
         floor = [d for d in detections if d.marker_id in self._estimator.layout]
         missing = self._estimator.missing(floor)

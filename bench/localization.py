@@ -1,0 +1,244 @@
+"""Localization benchmark on synthetic 1080p scenes: accuracy, the seeds' method, throughput (JSON).
+
+    python -m bench.localization [--frames 300] [--robots 10] [--standing 3] [--out DIR]
+
+Renders the issue's benchmark scene (or reuses DIR if it already holds one with the same frame
+count), runs the FrameProcessor and the seeds' method (one IPPE_SQUARE solvePnP per marker,
+expressed in the origin marker's frame) over the same JPEG files and prints one JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from arena.config import ArenaConfig, load_config
+from arena.model.dictionaries import get_dictionary
+from arena.model.geometry import RigidTransform, marker_object_points, rotation_angle_between
+from arena.sim.scenario import benchmark_spec, write_scene
+from arena.vision.camera_model import CameraModel
+from arena.vision.processor import FrameProcessor
+
+Truth = dict[tuple[int, str], tuple[float, float, float, bool]]
+Estimates = dict[tuple[int, str], tuple[float, float, float]]
+
+
+def load_truth(path: Path) -> Truth:
+    """(frame, robot) -> (x, y, yaw, visible) from truth.csv."""
+    with path.open(newline="") as fh:
+        return {
+            (int(r["frame"]), r["robot"]): (
+                float(r["x"]),
+                float(r["y"]),
+                float(r["yaw"]),
+                r["visible"] == "1",
+            )
+            for r in csv.DictReader(fh)
+        }
+
+
+def run_processor(
+    config: ArenaConfig, files: list[Path], **options: object
+) -> tuple[Estimates, dict[str, float | int]]:
+    """Our pipeline over JPEG files: estimates plus timing and counters."""
+    proc = FrameProcessor(config, config.cameras[0], **options)
+    estimates: Estimates = {}
+    wrong_ids = 0
+    lock_frame = None
+    start = time.perf_counter()
+    steady_start = start
+    for n, path in enumerate(files):
+        result = proc.process_jpeg(path.read_bytes(), n / 30, n)
+        if result.origin_locked and lock_frame is None:
+            lock_frame = n
+            steady_start = time.perf_counter()
+        for pose in result.poses:
+            estimates[(n, pose.robot)] = (pose.pose.x, pose.pose.y, pose.pose.yaw)
+        wrong_ids += result.ignored_ids - 1  # the scene has exactly one unconfigured marker
+    end = time.perf_counter()
+    steady_frames = len(files) - (lock_frame or 0) - 1
+    stats = {
+        "lock_frame": -1 if lock_frame is None else lock_frame,
+        "fps_including_lock": len(files) / (end - start),
+        "fps_after_lock": steady_frames / (end - steady_start) if steady_frames > 0 else 0.0,
+        "unexpected_unknown_ids": wrong_ids,
+    }
+    if proc.world is not None:
+        stats["world"] = proc.world
+    return estimates, stats
+
+
+def run_seed_method(
+    config: ArenaConfig, model: CameraModel, files: list[Path]
+) -> tuple[Estimates, dict[str, float]]:
+    """The seeds' method: full colour decode, default detector, one PnP per marker.
+
+    The origin marker's pose is taken from the first frame that shows it (the seed's 'r' key)
+    and each robot marker's PnP pose is expressed in that frame.
+    """
+    detector = cv2.aruco.ArucoDetector(
+        get_dictionary(config.dictionary), cv2.aruco.DetectorParameters()
+    )
+    robots = {r.marker_id: r for r in config.robots}
+    origin_id, origin_size = config.world.origin_marker, config.world.origin_marker_size_m
+    world_to_camera: RigidTransform | None = None
+    estimates: Estimates = {}
+    start = time.perf_counter()
+    for n, path in enumerate(files):
+        image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+        gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+        corners, ids, _ = detector.detectMarkers(gray)
+        if ids is None:
+            continue
+        poses = {}
+        for quad, marker_id in zip(corners, ids.ravel(), strict=True):
+            size = (
+                origin_size
+                if marker_id == origin_id
+                else (robots[marker_id].marker_size_m if marker_id in robots else None)
+            )
+            if size is None:
+                continue
+            ok, rvec, tvec = cv2.solvePnP(
+                marker_object_points(size),
+                quad.reshape(4, 2),
+                model.matrix,
+                model.dist,
+                flags=cv2.SOLVEPNP_IPPE_SQUARE,
+            )
+            if ok:
+                poses[int(marker_id)] = RigidTransform.from_rvec_tvec(rvec, tvec)
+        if world_to_camera is None and origin_id in poses:
+            world_to_camera = poses[origin_id]
+        if world_to_camera is None:
+            continue
+        to_world = world_to_camera.inverse()
+        for marker_id, pose in poses.items():
+            if marker_id in robots:
+                in_world = to_world.compose(pose)
+                forward = in_world.rotation[:, 1]
+                estimates[(n, robots[marker_id].name)] = (
+                    float(in_world.translation[0]),
+                    float(in_world.translation[1]),
+                    math.atan2(forward[1], forward[0]),
+                )
+    elapsed = time.perf_counter() - start
+    return estimates, {"fps": len(files) / elapsed}
+
+
+def accuracy(
+    estimates: Estimates, truth: Truth, standing: list[str], first_frame: int
+) -> dict[str, float | int]:
+    """RMSE, standing-robot jitter, located fraction and gross errors against the truth."""
+    errors, jitter = [], {name: [] for name in standing}
+    visible = located = gross = 0
+    for (frame, robot), (x, y, yaw, seen) in truth.items():
+        if frame < first_frame:
+            continue
+        visible += seen
+        est = estimates.get((frame, robot))
+        if est is None:
+            continue
+        located += seen
+        err = (est[0] - x, est[1] - y, math.remainder(est[2] - yaw, math.tau))
+        if math.hypot(err[0], err[1]) > 0.05:
+            gross += 1  # a pose 5 cm off is a wrong identification, not noise
+            continue
+        errors.append(err)
+        if robot in jitter:
+            jitter[robot].append(est)
+    e = np.array(errors)
+    std_xy = [float(np.max(np.std(np.array(v)[:, :2], axis=0))) for v in jitter.values() if v]
+    std_yaw = [float(np.std(np.unwrap(np.array(v)[:, 2]))) for v in jitter.values() if v]
+    return {
+        "poses": len(errors),
+        "position_rmse_mm": 1e3 * float(np.sqrt(np.mean(e[:, 0] ** 2 + e[:, 1] ** 2))),
+        "position_max_mm": 1e3 * float(np.max(np.hypot(e[:, 0], e[:, 1]))),
+        "yaw_rmse_deg": math.degrees(float(np.sqrt(np.mean(e[:, 2] ** 2)))),
+        "yaw_max_deg": math.degrees(float(np.max(np.abs(e[:, 2])))),
+        "standing_jitter_mm": 1e3 * max(std_xy) if std_xy else None,
+        "standing_jitter_deg": math.degrees(max(std_yaw)) if std_yaw else None,
+        "located_fraction": located / visible if visible else None,
+        "gross_errors": gross,
+    }
+
+
+def main() -> None:
+    """Run everything and print the JSON report."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=300)
+    parser.add_argument("--robots", type=int, default=10)
+    parser.add_argument("--standing", type=int, default=3)
+    parser.add_argument("--out", type=Path, default=None, help="scene folder (kept)")
+    args = parser.parse_args()
+    root = args.out or Path(tempfile.mkdtemp(prefix="arena-bench-"))
+    spec = benchmark_spec(args.robots, args.standing)
+    frames_dir = root / "frames"
+    render_s = 0.0
+    if not frames_dir.is_dir() or len(list(frames_dir.glob("*.jpg"))) != args.frames:
+        start = time.perf_counter()
+        write_scene(root, spec, args.frames)
+        render_s = time.perf_counter() - start
+    config = load_config(root / "arena.toml")
+    model = CameraModel.load(root / "calibration.yaml")
+    files = sorted(frames_dir.glob("*.jpg"))
+    truth = load_truth(root / "truth.csv")
+    standing = [r.name for r in spec.robots[: args.standing]]
+
+    ours, ours_stats = run_processor(config, files)
+    rois, rois_stats = run_processor(config, files, full_search_every=5)
+    seed, seed_stats = run_seed_method(config, model, files)
+    first = max(ours_stats["lock_frame"], 0) + 1  # compare on the same frames
+    mine, theirs = accuracy(ours, truth, standing, first), accuracy(seed, truth, standing, first)
+    world = ours_stats.pop("world", None)
+    rois_stats.pop("world", None)
+    extrinsics = json.loads((root / "truth.json").read_text())["extrinsics"]
+    true_cam = RigidTransform.from_rvec_tvec(
+        np.array(extrinsics["rvec"]), np.array(extrinsics["tvec"])
+    )
+    report = {
+        "scene": {
+            "frames": args.frames,
+            "robots": args.robots,
+            "standing": args.standing,
+            "size": f"{spec.width}x{spec.height}",
+            "noise_sigma": spec.noise_sigma,
+            "jpeg_quality": spec.jpeg_quality,
+            "blur_speed_m_s": 0.3,
+            "render_s": round(render_s, 1),
+            "folder": str(root),
+        },
+        "world_frame": None
+        if world is None
+        else {
+            "rotation_error_deg": math.degrees(
+                rotation_angle_between(world.world_to_camera.rotation, true_cam.rotation)
+            ),
+            "camera_position_error_mm": 1e3
+            * float(np.linalg.norm(world.camera_position - true_cam.inverse().translation)),
+            "frames_used": world.frames_used,
+            "reprojection_px": world.reprojection_px,
+        },
+        "ours": {**mine, **ours_stats},
+        "ours_region_search_k5": {**accuracy(rois, truth, standing, first), **rois_stats},
+        "seed_method": {**theirs, **seed_stats},
+        "ratios": {
+            "position_rmse_ours_over_seed": mine["position_rmse_mm"] / theirs["position_rmse_mm"],
+            "yaw_rmse_ours_over_seed": mine["yaw_rmse_deg"] / theirs["yaw_rmse_deg"],
+            "throughput_ours_over_seed": ours_stats["fps_including_lock"] / seed_stats["fps"],
+            "throughput_k5_over_seed": rois_stats["fps_including_lock"] / seed_stats["fps"],
+        },
+    }
+    print(json.dumps(report, indent=2, default=float))
+
+
+if __name__ == "__main__":
+    main()

@@ -91,6 +91,12 @@ def run(args: argparse.Namespace) -> int:
     except OSError as err:
         return _fail(f"{args.out}: {err}")
     print(summary, file=sys.stderr)
+    if tracker.preview is not None:
+        print(
+            f"arena track: {tracker.preview} not written: no frame had a locked world frame and "
+            "markers",
+            file=sys.stderr,
+        )
     if args.plot is not None:
         from arena.cli.track_plot import plot_tracks
 

@@ -35,6 +35,7 @@ class ImageResult:
     name: str
     detection: ViewDetection | None
     error: str | None = None
+    size: tuple[int, int] | None = None
 
 
 def _subpix_window(corners: np.ndarray, cols: int) -> int:
@@ -113,10 +114,12 @@ def detect_gray(name: str, gray: np.ndarray, spec: BoardSpec) -> ViewDetection |
 
 def detect_file(path: Path, spec: BoardSpec) -> ImageResult:
     """Read one image file and detect the board in it."""
-    gray = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    # Raw sensor orientation: EXIF rotation would swap width and height of some phone shots.
+    gray = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE | cv2.IMREAD_IGNORE_ORIENTATION)
     if gray is None:
         return ImageResult(path.name, None, "unreadable by OpenCV")
-    return ImageResult(path.name, detect_gray(path.name, gray, spec))
+    size = (gray.shape[1], gray.shape[0])
+    return ImageResult(path.name, detect_gray(path.name, gray, spec), size=size)
 
 
 def detect_all(

@@ -114,8 +114,10 @@ def _load_storage(path: Path):
     """(matrix, dist, size, rms) from an OpenCV FileStorage YAML/XML file."""
     try:
         storage = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
-    except cv2.error as err:
-        raise CalibrationFileError(f"{path}: not an OpenCV YAML/XML file ({err.msg})") from None
+    except (cv2.error, SystemError) as err:
+        # OpenCV's parser errors surface as cv2.error or, from the constructor, SystemError.
+        reason = str(getattr(err, "msg", err)).strip().splitlines()[0]
+        raise CalibrationFileError(f"{path}: not an OpenCV YAML/XML file ({reason})") from None
     try:
         if not storage.isOpened():
             raise CalibrationFileError(f"{path}: cannot be opened")
@@ -133,6 +135,8 @@ def _load_storage(path: Path):
         if rms_node.empty():
             rms_node = storage.getNode("avg_reprojection_error")
         rms = None if rms_node.empty() else float(rms_node.real())
+    except (cv2.error, SystemError) as err:
+        raise CalibrationFileError(f"{path}: unreadable calibration values ({err})") from None
     finally:
         storage.release()
     return matrix, dist, size, rms

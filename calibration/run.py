@@ -10,7 +10,7 @@ import numpy as np
 
 from calibration.boards import BoardSpec
 from calibration.coverage import coverage_grid, coverage_map, coverage_share
-from calibration.detect import ViewDetection, detect_all
+from calibration.detect import ImageResult, ViewDetection, detect_all
 from calibration.images import scan_folder
 from calibration.io import atomic_write_bytes, write_calibration
 from calibration.select import select_diverse, view_features
@@ -72,7 +72,9 @@ class RunReport:
 
 def _preview(folder: Path, calibration: Calibration) -> bytes:
     """JPEG bytes of the first used view, undistorted with the new calibration."""
-    image = cv2.imread(str(folder / calibration.view_names[0]))
+    image = cv2.imread(
+        str(folder / calibration.view_names[0]), cv2.IMREAD_COLOR | cv2.IMREAD_IGNORE_ORIENTATION
+    )
     undistorted = cv2.undistort(image, calibration.camera_matrix, calibration.dist)
     ok, data = cv2.imencode(".jpg", undistorted, [cv2.IMWRITE_JPEG_QUALITY, 90])
     if not ok:
@@ -88,6 +90,14 @@ def run_calibration(
     out_dir = out_dir or folder
     scan = scan_folder(folder, options.pattern)
     results = detect_all(list(scan.images), spec, options.workers, options.progress)
+    results = [
+        r
+        if r.error or r.size == scan.size
+        else ImageResult(
+            r.name, None, f"decodes as {r.size[0]}x{r.size[1]}, not {scan.size[0]}x{scan.size[1]}"
+        )
+        for r in results
+    ]
     unreadable = list(scan.unreadable) + [(r.name, r.error) for r in results if r.error]
     detections = [r.detection for r in results if r.detection is not None]
     no_board = tuple(r.name for r in results if r.detection is None and not r.error)

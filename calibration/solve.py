@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -90,7 +90,7 @@ def calibrate(
         bad_set = set(bad.tolist())
         kept = [v for i, v in enumerate(kept) if i not in bad_set]
         result = solve_once(kept, image_size, flags)
-    return Calibration(**{**result.__dict__, "dropped": tuple(dropped)})
+    return replace(result, dropped=tuple(dropped))
 
 
 def board_pose(

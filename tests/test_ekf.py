@@ -178,3 +178,37 @@ def test_non_finite_inputs_are_ignored() -> None:
     assert ekf.add_camera(0.0, Pose2D(math.nan, 0.0, 0.0)) is Verdict.IGNORED
     assert ekf.add_odometry(0.0, math.inf, 0.0) is Verdict.IGNORED
     assert ekf.estimate() is None
+
+
+@pytest.mark.parametrize("with_odometry", [False, True])
+def test_abrupt_starts_stops_and_turns_are_not_gated_out(with_odometry: bool) -> None:
+    """Speed steps within one frame (a robot braking hard, a turn on the spot) are real motion."""
+    from arena.sim.scene import Segment, SimRobot
+
+    robot = SimRobot(
+        "a",
+        1,
+        Pose2D(0, 0, 0),
+        (
+            Segment(0.5, 0, 0),
+            Segment(0.8, 0.5, 0),
+            Segment(1.0, 0, math.pi),
+            Segment(0.5, 0.5, -2),
+            Segment(0.3, -0.4, 4),
+        ),
+    )
+    rng = np.random.default_rng(2)
+    ekf = _ekf()
+    worst = 0.0
+    for i in range(300):
+        t = i / 30
+        if with_odometry and i % 2 == 0:  # 15 Hz, sampled 10 ms before the frame
+            left, right = robot.wheel_speeds(t - 0.01)
+            ekf.add_odometry(t - 0.01, left + rng.normal(0, 0.05), right + rng.normal(0, 0.05))
+        true = robot.pose(t)
+        z = Pose2D(true.x + rng.normal(0, 1e-3), true.y + rng.normal(0, 1e-3), true.yaw)
+        ekf.add_camera(t, z)
+        pose = ekf.estimate(t).pose
+        worst = max(worst, math.hypot(pose.x - true.x, pose.y - true.y))
+    assert ekf.counts[Verdict.REJECTED] == 0
+    assert worst < 0.005

@@ -25,8 +25,8 @@ class EkfParams:
     camera_sigma_xy: float = 0.002
     camera_sigma_yaw: float = math.radians(0.3)
     wheel_sigma: float = 0.1  # rad/s per wheel
-    accel_sigma: float = 1.0  # m/s^2 of unmodelled change of v (per sqrt(s))
-    yaw_accel_sigma: float = 10.0  # rad/s^2 of unmodelled change of w
+    accel_sigma: float = 3.0  # m/s^2 (white, per sqrt(s)): robots brake and start hard
+    yaw_accel_sigma: float = 30.0  # rad/s^2: a turn on the spot starts within a frame or two
     slip_sigma_xy: float = 0.003  # m/sqrt(s): wheels slip, the floor is not flat
     slip_sigma_yaw: float = 0.02  # rad/sqrt(s)
     gate_sigma: float = 4.0  # Mahalanobis distance beyond which a camera pose is an outlier
@@ -231,15 +231,19 @@ class RobotEkf:
         f[Y, YAW], f[Y, V], f[Y, W] = v * dt * c, dt * s, 0.5 * v * dt * dt * c
         f[YAW, W] = dt
         prm = self.params
+        # Slip diffuses the pose; white acceleration noise on v and w reaches position and yaw
+        # within the same step (the dt^3/3 and dt^2/2 terms), not only one step later.
+        qa, qw = prm.accel_sigma**2, prm.yaw_accel_sigma**2
         q = np.diag(
-            [
-                prm.slip_sigma_xy**2 * dt,
-                prm.slip_sigma_xy**2 * dt,
-                prm.slip_sigma_yaw**2 * dt,
-                prm.accel_sigma**2 * dt,
-                prm.yaw_accel_sigma**2 * dt,
-            ]
+            [prm.slip_sigma_xy**2 * dt, prm.slip_sigma_xy**2 * dt, prm.slip_sigma_yaw**2 * dt, 0, 0]
         )
+        along = np.array([c, s])
+        q[:2, :2] += qa * dt**3 / 3 * np.outer(along, along)
+        q[:2, V] = q[V, :2] = qa * dt**2 / 2 * along
+        q[V, V] = qa * dt
+        q[YAW, YAW] += qw * dt**3 / 3
+        q[YAW, W] = q[W, YAW] = qw * dt**2 / 2
+        q[W, W] = qw * dt
         return out, f @ p @ f.T + q
 
     @staticmethod

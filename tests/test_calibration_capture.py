@@ -177,3 +177,48 @@ def test_snapshot_url() -> None:
     assert snapshot_url("http://h/photo.jpg") == "http://h/photo.jpg"
     with pytest.raises(ValueError, match="expected http"):
         snapshot_url("rtsp://h/stream")
+
+
+async def _arena(root: Path, stdin: bytes, *args: str) -> tuple[int, str]:
+    """Run `python -m arena calibrate capture` as a real process with `stdin` piped in."""
+    import sys
+
+    process = await asyncio.create_subprocess_exec(
+        sys.executable,
+        "-m",
+        "arena",
+        "calibrate",
+        "capture",
+        "--camera",
+        "phone1",
+        "--root",
+        str(root),
+        "--board",
+        BOARD,
+        *args,
+        stdin=asyncio.subprocess.PIPE,
+        stdout=asyncio.subprocess.PIPE,
+        stderr=asyncio.subprocess.STDOUT,
+        cwd=Path(__file__).resolve().parent.parent,
+    )
+    out, _ = await asyncio.wait_for(process.communicate(stdin), timeout=60)
+    return process.returncode, out.decode()
+
+
+async def test_enter_mode_and_overwrite_answer_from_stdin(camera_url, tmp_path: Path) -> None:
+    """Each Enter shoots one frame and EOF ends; a typed `n` keeps, a typed `y` replaces."""
+    url, served = camera_url
+    code, out = await _arena(tmp_path, b"\n\n\n\n", "--url", url)
+    assert code == 0, out
+    assert served["count"] == 4  # four Enters, four frames: kept, duplicate, blurry, kept
+    folder = tmp_path / "phone1" / "640x480"
+    assert sorted(p.name for p in folder.iterdir()) == ["000.jpg", "001.jpg"]
+    served["count"] = 5
+    code, out = await _arena(tmp_path, b"\nn\n")
+    assert code == 1 and "Overwrite? [y/N]" in out
+    assert sorted(p.name for p in folder.iterdir()) == ["000.jpg", "001.jpg"]
+    first = (folder / "000.jpg").read_bytes()
+    code, out = await _arena(tmp_path, b"\ny\n")
+    assert code == 0, out
+    assert sorted(p.name for p in folder.iterdir()) == ["000.jpg"]
+    assert (folder / "000.jpg").read_bytes() != first

@@ -41,6 +41,13 @@ def _markers(image: np.ndarray, dictionary: str) -> dict[int, np.ndarray]:
     )
 
 
+def _dashed_rows(image: np.ndarray) -> int:
+    """Rows that hold a grey dashed line: many grey runs separated by white gaps."""
+    grey = (image > 90) & (image < 230)
+    runs = (np.diff(grey.astype(np.int8), axis=1) == 1).sum(axis=1)
+    return int(((runs > 15) & (grey.mean(axis=1) > 0.2)).sum())
+
+
 def _side_mm(corners: np.ndarray) -> float:
     """Mean side length of a detected square, in mm on paper."""
     return float(np.linalg.norm(corners - np.roll(corners, 1, axis=0), axis=1).mean()) * MM_PER_PX
@@ -90,8 +97,12 @@ def test_marker_pdf_scale_and_ids(
         low, _, high = part.partition("-")
         expected.update(range(int(low), int(high or low) + 1))
     assert set(found) == expected
+    assert _dashed_rows(rendered[0]) >= 2  # cut lines above and below the first row of tiles
     for corners in found.values():
         assert abs(_side_mm(corners) - size_mm) < 0.5
+    text = subprocess.run(["pdftotext", str(pdf), "-"], capture_output=True, text=True).stdout
+    for marker_id in expected:
+        assert f"{dictionary} id {marker_id} {size_mm:g} mm" in " ".join(text.split())
     pngs = sorted(tmp_path.glob(f"{dictionary}_*.png"))
     assert len(pngs) == len(expected)
     png = cv2.imread(str(pngs[0]), cv2.IMREAD_GRAYSCALE)
@@ -105,6 +116,7 @@ def test_chessboard_pdf_square_size(tmp_path: Path) -> None:
         == 0
     )
     (image,) = _render(next(tmp_path.glob("*.pdf")), dpi=100)
+    assert _dashed_rows(image) >= 2
     found, corners = cv2.findChessboardCorners(image, (7, 4))
     assert found
     grid = corners.reshape(4, 7, 2) * 25.4 / 100

@@ -173,3 +173,13 @@ def test_charuco_cli_matches_tutorial(test_data: Path, tmp_path: Path, capsys) -
     for key in ("cx", "cy"):
         assert abs(got[key] - CHARUCO_REFERENCE[key]) <= 3.0, got
     assert rms < 0.3
+
+
+def test_loader_reads_opencv_sample_files(test_data: Path) -> None:
+    """load_calibration reads OpenCV's own sample outputs (avg_reprojection_error as RMS)."""
+    matrix, dist, size, rms = load_calibration(
+        test_data / "charuco" / "tutorial_camera_charuco.yml"
+    )
+    assert _intrinsics(matrix)["fx"] == pytest.approx(CHARUCO_REFERENCE["fx"])
+    assert dist.shape == (5,) and size == (640, 480)
+    assert rms == pytest.approx(0.18234905535936044)

@@ -24,6 +24,7 @@ from calibration.synthetic import (
 )
 
 BOARD = "chessboard:9x6:25mm"
+REPO = Path(__file__).resolve().parent.parent
 
 
 def _frames() -> tuple[list[bytes], list[str]]:
@@ -199,7 +200,7 @@ async def _arena(root: Path, stdin: bytes, *args: str) -> tuple[int, str]:
         stdin=asyncio.subprocess.PIPE,
         stdout=asyncio.subprocess.PIPE,
         stderr=asyncio.subprocess.STDOUT,
-        cwd=Path(__file__).resolve().parent.parent,
+        cwd=REPO,
     )
     out, _ = await asyncio.wait_for(process.communicate(stdin), timeout=60)
     return process.returncode, out.decode()

@@ -51,7 +51,7 @@ def run_processor(
     """Our pipeline over JPEG files: estimates plus timing and counters."""
     proc = FrameProcessor(config, config.cameras[0], **options)
     estimates: Estimates = {}
-    wrong_ids = 0
+    most_ignored = 0
     lock_frame = None
     start = time.perf_counter()
     steady_start = start
@@ -62,14 +62,15 @@ def run_processor(
             steady_start = time.perf_counter()
         for pose in result.poses:
             estimates[(n, pose.robot)] = (pose.pose.x, pose.pose.y, pose.pose.yaw)
-        wrong_ids += result.ignored_ids - 1  # the scene has exactly one unconfigured marker
+        most_ignored = max(most_ignored, result.ignored_ids)
     end = time.perf_counter()
     steady_frames = len(files) - (lock_frame or 0) - 1
     stats = {
         "lock_frame": -1 if lock_frame is None else lock_frame,
         "fps_including_lock": len(files) / (end - start),
         "fps_after_lock": steady_frames / (end - steady_start) if steady_frames > 0 else 0.0,
-        "unexpected_unknown_ids": wrong_ids,
+        # The scene has exactly one unconfigured marker; more would be misread ids.
+        "max_ignored_ids_in_a_frame": most_ignored,
     }
     if proc.world is not None:
         stats["world"] = proc.world

@@ -26,7 +26,7 @@ def refine_by_edges(gray: np.ndarray, quads: np.ndarray, cells: int) -> np.ndarr
     """Refined (M, 4, 2) corners for (M, 4, 2) quads (TL, TR, BR, BL) of `cells`-cell markers.
 
     A quad whose fit fails, whose cells are under MIN_CELL_PX or whose corner would move by more
-    than a third of a cell keeps its input.
+    than 3/4 of a cell (the profiles reach 0.7 cell) keeps its input.
     """
     quads = np.asarray(quads, dtype=np.float64).reshape(-1, 4, 2)
     out = quads.copy()
@@ -61,7 +61,7 @@ def refine_by_edges(gray: np.ndarray, quads: np.ndarray, cells: int) -> np.ndarr
     moved = np.max(
         np.linalg.norm(np.where(good[:, None, None], new, quads) - quads, axis=2), axis=1
     )
-    good &= (cell >= MIN_CELL_PX) & (moved < cell / 3)
+    good &= (cell >= MIN_CELL_PX) & (moved < 0.75 * cell)
     out[good] = new[good]
     return out
 

@@ -23,6 +23,8 @@ from arena.vision.world import WorldEstimator, WorldFrame, waiting_status
 __all__ = ["FrameProcessor", "FrameResult", "draw_overlay"]
 
 STATUS_OK = "ok"
+# A marker unseen for this many frames is no longer looked for around its last position.
+RECOVER_FRAMES = 15
 STATUS_CORRUPT = "corrupt frame"
 
 
@@ -74,7 +76,7 @@ class FrameProcessor:
         self._estimator = WorldEstimator(config.world, lock_frames)
         self._full_search_every = max(1, full_search_every)
         self._since_full = 0
-        self._previous: tuple[Detection, ...] = ()
+        self._recent: dict[int, tuple[Detection, int]] = {}
         self._models: dict[tuple[int, int], CameraModel] = {}
         self._half: np.ndarray | None = None
         self.world: WorldFrame | None = None
@@ -121,9 +123,9 @@ class FrameProcessor:
         start = time.perf_counter()
         if self.world is None:
             return self._lock_step(gray, model, t, seq, decode_ms, start)
-        detections = self._detect(gray)
+        detections = self._detect(gray, seq)
         filtered = filter_configured(detections, self._wanted)
-        self._previous = filtered.markers
+        self._remember(filtered.markers, seq)
         detected = time.perf_counter()
         located = locate_robots(
             list(filtered.markers), self._robots, self.world.world_to_camera, model
@@ -155,14 +157,35 @@ class FrameProcessor:
             locate_ms=(done - detected) * 1e3,
         )
 
-    def _detect(self, gray: np.ndarray) -> list[Detection]:
-        """Full search at half resolution, or a search around last frame's markers."""
+    def _detect(self, gray: np.ndarray, seq: int) -> list[Detection]:
+        """Full search at half resolution, or a search around recently seen markers.
+
+        After a full search, robots seen in the last RECOVER_FRAMES frames but missed now are
+        looked for again at full resolution around their last position (a blurred or
+        badly lit marker the half-size search lost).
+        """
         self._since_full += 1
-        if self._previous and self._since_full < self._full_search_every:
-            found = self.detector.search_regions(gray, regions_around(self._previous, gray.shape))
+        recent = [d for d, when in self._recent.values() if seq - when <= RECOVER_FRAMES]
+        if recent and self._since_full < self._full_search_every:
+            found = self.detector.search_regions(gray, regions_around(recent, gray.shape))
             return self.detector.refine(gray, found)
         self._since_full = 0
-        return self._search_full(gray)
+        found = self._search_full(gray)
+        seen = {d.marker_id for d in found}
+        lost = [d for d in recent if d.marker_id not in seen and d.marker_id in self._robots]
+        if lost:
+            again = self.detector.search_regions(gray, regions_around(lost, gray.shape))
+            found += self.detector.refine(gray, [d for d in again if d.marker_id not in seen])
+        return found
+
+    def _remember(self, markers: tuple[Detection, ...], seq: int) -> None:
+        """Keep each marker's latest detection for the region searches."""
+        for det in markers:
+            self._recent[det.marker_id] = (det, seq)
+        for marker_id in [
+            m for m, (_, when) in self._recent.items() if seq - when > RECOVER_FRAMES
+        ]:
+            del self._recent[marker_id]
 
     def _search_full(self, gray: np.ndarray) -> list[Detection]:
         """Search the half-size frame, refine at full resolution."""

@@ -36,6 +36,20 @@ def decode_jpeg(data: bytes) -> np.ndarray:
     return image
 
 
+async def _read_capped(response, url: str) -> bytes:
+    """The whole body, refusing anything over MAX_SNAPSHOT_BYTES before it is all buffered."""
+    if (response.content_length or 0) > MAX_SNAPSHOT_BYTES:
+        raise FrameError(f"{url}: snapshot larger than {MAX_SNAPSHOT_BYTES} bytes")
+    chunks: list[bytes] = []
+    total = 0
+    async for chunk in response.content.iter_chunked(1 << 16):
+        total += len(chunk)
+        if total > MAX_SNAPSHOT_BYTES:
+            raise FrameError(f"{url}: snapshot larger than {MAX_SNAPSHOT_BYTES} bytes")
+        chunks.append(chunk)
+    return b"".join(chunks)
+
+
 class HttpSnapshotSource:
     """Fetches one JPEG per `grab()` from an IP Webcam snapshot URL with aiohttp."""
 
@@ -64,11 +78,9 @@ class HttpSnapshotSource:
             async with self._session.get(self.url) as response:
                 if response.status != 200:
                     raise FrameError(f"{self.url}: HTTP {response.status}")
-                data = await response.content.read(MAX_SNAPSHOT_BYTES + 1)
+                data = await _read_capped(response, self.url)
         except (aiohttp.ClientError, TimeoutError) as err:
             raise FrameError(f"{self.url}: {type(err).__name__}: {err}") from None
-        if len(data) > MAX_SNAPSHOT_BYTES:
-            raise FrameError(f"{self.url}: snapshot larger than {MAX_SNAPSHOT_BYTES} bytes")
         return await asyncio.to_thread(decode_jpeg, data)
 
 

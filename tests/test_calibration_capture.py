@@ -223,3 +223,54 @@ async def test_enter_mode_and_overwrite_answer_from_stdin(camera_url, tmp_path: 
     assert code == 0, out
     assert sorted(p.name for p in folder.iterdir()) == ["000.jpg"]
     assert (folder / "000.jpg").read_bytes() != first
+
+
+async def test_snapshot_source_reads_large_bodies_and_rejects_bad_ones(tmp_path: Path) -> None:
+    """A 1920x1080 JPEG arrives whole; HTTP errors, non-images and oversize bodies are FrameErrors."""
+    import calibration.sources as sources
+
+    rng = np.random.default_rng(1)
+    big = cv2.imencode(".jpg", rng.integers(0, 255, (1080, 1920, 3), np.uint8))[1].tobytes()
+
+    async def photo(_request: web.Request) -> web.StreamResponse:
+        """A large body sent in small pieces, as a phone on Wi-Fi would."""
+        response = web.StreamResponse(headers={"Content-Type": "image/jpeg"})
+        await response.prepare(_request)
+        for start in range(0, len(big), 50_000):
+            await response.write(big[start : start + 50_000])
+        return response
+
+    async def text(_request: web.Request) -> web.Response:
+        """Not an image."""
+        return web.Response(text="hello")
+
+    async def gone(_request: web.Request) -> web.Response:
+        """A missing endpoint."""
+        return web.Response(status=404)
+
+    app = web.Application()
+    app.router.add_get("/photo.jpg", photo)
+    app.router.add_get("/text.jpg", text)
+    app.router.add_get("/gone.jpg", gone)
+    runner = web.AppRunner(app)
+    await runner.setup()
+    site = web.TCPSite(runner, "127.0.0.1", 0)
+    await site.start()
+    base = f"http://127.0.0.1:{site._server.sockets[0].getsockname()[1]}"
+    try:
+        async with sources.HttpSnapshotSource(snapshot_url(base, True)) as source:
+            assert (await source.grab()).shape == (1080, 1920, 3)
+        for path, message in (("/text.jpg", "not a decodable image"), ("/gone.jpg", "HTTP 404")):
+            async with sources.HttpSnapshotSource(base + path) as source:
+                with pytest.raises(sources.FrameError, match=message):
+                    await source.grab()
+        limit = sources.MAX_SNAPSHOT_BYTES
+        sources.MAX_SNAPSHOT_BYTES = 100_000
+        try:
+            async with sources.HttpSnapshotSource(base + "/photo.jpg") as source:
+                with pytest.raises(sources.FrameError, match="larger than"):
+                    await source.grab()
+        finally:
+            sources.MAX_SNAPSHOT_BYTES = limit
+    finally:
+        await runner.cleanup()

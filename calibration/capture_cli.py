@@ -94,7 +94,10 @@ def capture_command(args: argparse.Namespace) -> int:
         return _error(str(err), 2)
     if args.url and registry.get(camera_id) != args.url:
         registry[camera_id] = args.url
-        save_registry(registry_path, registry)
+        try:
+            save_registry(registry_path, registry)
+        except OSError as err:
+            return _error(f"cannot write {registry_path}: {err}", 1)
         print(f"registered camera {camera_id} -> {args.url} in {registry_path}")
     settings = CaptureSettings(args.count, args.blur_threshold, args.interval, args.max_frames)
 
@@ -115,6 +118,8 @@ def capture_command(args: argparse.Namespace) -> int:
         session = asyncio.run(capture())
     except FrameError as err:
         return _error(str(err), 1)
+    except OSError as err:
+        return _error(f"cannot store views: {err}", 1)
     if session is None:
         return 1
     print(f"kept {session.kept} views in {session.folder}")

@@ -169,3 +169,11 @@ def test_rerun_in_place_ignores_its_own_preview(views: Path, tmp_path: Path) -> 
     storage = cv2.FileStorage(str(folder / "calibration.yaml"), cv2.FILE_STORAGE_READ)
     assert "preview" not in storage.getNode("views").string()
     storage.release()
+
+
+def test_unwritable_output_is_a_clear_error(views: Path, tmp_path: Path, capsys) -> None:
+    """--out pointing into a regular file: exit 1 with a message, no traceback."""
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert _run(views, "--out", str(blocker / "sub")) == 1
+    assert "cannot write the calibration" in capsys.readouterr().err

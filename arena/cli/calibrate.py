@@ -99,6 +99,8 @@ def run_run(args: argparse.Namespace) -> int:
         report = run_calibration(args.folder, spec, args.out, options)
     except (ImageFolderError, CalibrationError) as err:
         return _fail(str(err))
+    except OSError as err:
+        return _fail(f"cannot write the calibration: {err}")
     print(report.summary())
     return 0
 
@@ -112,6 +114,8 @@ def run_markers(args: argparse.Namespace) -> int:
         written = write_markers(args.dictionary, ids, args.size_mm, args.page, args.out)
     except PrintError as err:
         return _fail(str(err), 2)
+    except OSError as err:
+        return _fail(f"cannot write the markers: {err}")
     for path in written:
         print(f"wrote {path}")
     return 0
@@ -128,6 +132,8 @@ def run_board(args: argparse.Namespace) -> int:
         path = write_board(spec, args.page, args.out)
     except PrintError as err:
         return _fail(str(err), 2)
+    except OSError as err:
+        return _fail(f"cannot write the board: {err}")
     print(f"wrote {path}")
     return 0
 

@@ -2,7 +2,8 @@
 
 Part 1 serves pre-rendered synthetic frames from a child process (the "phone") at --fps and runs
 one CameraTask on them: achieved fps, capture-to-publish latency (capture = the simulator starts
-writing the frame; publish = the first CameraPose callback of that frame), dropped frames.
+writing the frame; publish = the first tracked RobotPose of that frame leaving the Tracker, i.e.
+decode, detection, location and fusion), dropped frames.
 Frames are JPEGs of the benchmark scene (quality 70, ~200 KB), served in a loop.
 Part 2 covers one driving robot's marker for 1 s while its (noisy) wheel odometry keeps coming
 and reports the tracker's worst position error during the occlusion.
@@ -33,9 +34,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from arena.cli.track_run import OfflineTracker
 from arena.config import load_config
-from arena.model.types import CameraPose, OdometrySample
+from arena.model.types import CameraPose, OdometrySample, RobotPose
 from arena.sim.occlusion import cover_marker
 from arena.sim.scenario import benchmark_spec, write_scene
+from arena.tracking import Tracker
 from arena.tracking.odometry_csv import OdometryLog
 from arena.vision.camera_model import CameraModel
 from arena.vision.pipeline import CameraStats, CameraTask
@@ -87,8 +89,18 @@ async def _live(scene, fps: float, seconds: float) -> dict:
     published: dict[int, tuple[float, float]] = {}  # seq -> (arrival t, publish t)
     stats: list[CameraStats] = []
 
+    frame_of: dict[float, int] = {}
+
+    def on_robot_pose(pose: RobotPose) -> None:
+        seq = frame_of.get(pose.t)
+        if seq is not None:
+            published.setdefault(seq, (pose.t, time.monotonic()))
+
+    tracker = Tracker(config, on_robot_pose)  # publish = the tracked pose leaves the tracker
+
     def on_pose(pose: CameraPose) -> None:
-        published.setdefault(pose.frame, (pose.t, time.monotonic()))
+        frame_of[pose.t] = pose.frame
+        tracker.add_camera_pose(pose)
 
     locked_event = asyncio.Event()
 
@@ -174,23 +186,42 @@ async def _occlusion(root: Path) -> dict:
             p = poses[(n, "r4")]
             data = cover_marker(data, p["x"], p["y"], 0.1, model, rvec, tvec)
         (covered / path.name).write_bytes(data)
+    config = load_config(scene.config)
+    cases = {}
+    for name, left_scale in (("noisy_odometry", 1.0), ("noisy_odometry_left_wheel_2pct_off", 1.02)):
+        samples = _odometry(scene.odometry_csv, left_scale)
+        tracker = OfflineTracker(config, config.cameras[0], model, OdometryLog(samples, {}))
+        out = io.StringIO()
+        await tracker.run(ImageFolderSource(covered, fps=fps), out)
+        cases[name] = _occlusion_errors(out.getvalue(), poses, hidden)
+    return {
+        "covered_s": len(hidden) / fps,
+        "frames_covered": len(hidden),
+        "truth_travel_while_covered_m": round(_travel(poses, hidden, "r4"), 3),
+        "wheel_noise_rad_s": 0.05,
+        **cases,
+    }
+
+
+def _odometry(path: Path, left_scale: float) -> tuple[OdometrySample, ...]:
+    """The scene's wheel speeds with 0.05 rad/s noise (and a left-wheel scale error)."""
     rng = np.random.default_rng(5)
-    with scene.odometry_csv.open() as fh:
-        samples = tuple(
+    with path.open() as fh:
+        return tuple(
             OdometrySample(
                 r["robot"],
                 float(r["t"]),
-                float(r["omega_left"]) + rng.normal(0, 0.05),
+                float(r["omega_left"]) * left_scale + rng.normal(0, 0.05),
                 float(r["omega_right"]) + rng.normal(0, 0.05),
             )
             for r in csv.DictReader(fh)
         )
-    config = load_config(scene.config)
-    tracker = OfflineTracker(config, config.cameras[0], model, OdometryLog(samples, {}))
-    out = io.StringIO()
-    await tracker.run(ImageFolderSource(covered, fps=fps), out)
+
+
+def _occlusion_errors(lines: str, poses: dict, hidden: range) -> dict:
+    """Worst error of r4 while covered and while seen; which sources were published."""
     errors, seen_errors, sources = [], [], set()
-    for line in out.getvalue().splitlines():
+    for line in lines.splitlines():
         d = json.loads(line)
         if d["robot"] != "r4":
             continue
@@ -202,14 +233,10 @@ async def _occlusion(root: Path) -> dict:
         else:
             seen_errors.append(error)
     return {
-        "covered_s": len(hidden) / fps,
         "poses_while_covered": len(errors),
-        "frames_covered": len(hidden),
         "sources_while_covered": sorted(sources),
         "max_error_while_covered_m": round(max(errors), 4) if errors else None,
         "max_error_while_seen_m": round(max(seen_errors), 4) if seen_errors else None,
-        "wheel_noise_rad_s": 0.05,
-        "truth_travel_while_covered_m": round(_travel(poses, hidden, "r4"), 3),
     }
 
 

@@ -14,7 +14,6 @@ from arena.model.types import Pose2D, wrap_angle
 
 X, Y, YAW, V, W = range(5)
 _H_CAMERA = np.eye(3, 5)
-_H_ODOMETRY = np.eye(2, 5, k=3)
 _I5 = np.eye(5)
 
 
@@ -181,7 +180,7 @@ class RobotEkf:
             if state.x is None or state.p is None:
                 return replace(state, t=event.t, last_odometry_t=event.t), Verdict.IGNORED
             x, p = self._predict(state.x, state.p, event.t - state.t)
-            x, p = self._update(x, p, np.array(event.z), _H_ODOMETRY, self._r_odometry)
+            x, p = self._drive(x, p, np.array(event.z))
             return replace(state, t=event.t, x=x, p=p, last_odometry_t=event.t), Verdict.ACCEPTED
         z = np.array(event.z)
         if state.x is None or state.p is None:
@@ -245,6 +244,23 @@ class RobotEkf:
         q[YAW, W] = q[W, YAW] = qw * dt**2 / 2
         q[W, W] = qw * dt
         return out, f @ p @ f.T + q
+
+    def _drive(
+        self, x: np.ndarray, p: np.ndarray, speeds: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Wheel odometry as the motion input: (v, w) from now on are the measured ones.
+
+        Taken as an input, not a correction of the past: a speed step between two samples must
+        not rewrite the heading already travelled (which an update through the yaw-w
+        correlation would do), it only changes how the robot moves from here.
+        """
+        out = x.copy()
+        out[3:] = speeds
+        p = p.copy()
+        p[3:, :] = 0.0
+        p[:, 3:] = 0.0
+        p[3:, 3:] = self._r_odometry
+        return out, p
 
     @staticmethod
     def _update(

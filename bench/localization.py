@@ -45,94 +45,107 @@ def load_truth(path: Path) -> Truth:
         }
 
 
-def run_processor(
-    config: ArenaConfig, files: list[Path], **options: object
-) -> tuple[Estimates, dict[str, float | int]]:
-    """Our pipeline over JPEG files: estimates plus timing and counters."""
-    proc = FrameProcessor(config, config.cameras[0], **options)
-    estimates: Estimates = {}
-    most_ignored = 0
-    lock_frame = None
-    start = time.perf_counter()
-    steady_start = start
-    for n, path in enumerate(files):
-        result = proc.process_jpeg(path.read_bytes(), n / 30, n)
-        if result.origin_locked and lock_frame is None:
-            lock_frame = n
-            steady_start = time.perf_counter()
+class OurMethod:
+    """Our FrameProcessor over JPEG files, with its estimates and counters."""
+
+    def __init__(self, config: ArenaConfig, **options: object) -> None:
+        """One processor per run (it keeps the world lock between frames)."""
+        self.proc = FrameProcessor(config, config.cameras[0], **options)
+        self.estimates: Estimates = {}
+        self.lock_frame: int | None = None
+        self.most_ignored = 0
+        self.seconds = 0.0
+        self.seconds_after_lock = 0.0
+
+    def step(self, n: int, path: Path) -> None:
+        """Read, decode and process one frame."""
+        start = time.perf_counter()
+        result = self.proc.process_jpeg(path.read_bytes(), n / 30, n)
+        elapsed = time.perf_counter() - start
+        self.seconds += elapsed
+        if self.lock_frame is not None:
+            self.seconds_after_lock += elapsed
+        elif result.origin_locked:
+            self.lock_frame = n
         for pose in result.poses:
-            estimates[(n, pose.robot)] = (pose.pose.x, pose.pose.y, pose.pose.yaw)
-        most_ignored = max(most_ignored, result.ignored_ids)
-    end = time.perf_counter()
-    steady_frames = len(files) - (lock_frame or 0) - 1
-    stats = {
-        "lock_frame": -1 if lock_frame is None else lock_frame,
-        "fps_including_lock": len(files) / (end - start),
-        "fps_after_lock": steady_frames / (end - steady_start) if steady_frames > 0 else 0.0,
-        # The scene has exactly one unconfigured marker; more would be misread ids.
-        "max_ignored_ids_in_a_frame": most_ignored,
-    }
-    if proc.world is not None:
-        stats["world"] = proc.world
-    return estimates, stats
+            self.estimates[(n, pose.robot)] = (pose.pose.x, pose.pose.y, pose.pose.yaw)
+        self.most_ignored = max(self.most_ignored, result.ignored_ids)
+
+    def stats(self, frames: int) -> dict[str, float | int]:
+        """Throughput and counters."""
+        after = frames - (self.lock_frame if self.lock_frame is not None else frames) - 1
+        return {
+            "lock_frame": -1 if self.lock_frame is None else self.lock_frame,
+            "fps_including_lock": frames / self.seconds,
+            "fps_after_lock": after / self.seconds_after_lock if after > 0 else 0.0,
+            # The scene has exactly one unconfigured marker; more would be misread ids.
+            "max_ignored_ids_in_a_frame": self.most_ignored,
+        }
 
 
-def run_seed_method(
-    config: ArenaConfig, model: CameraModel, files: list[Path]
-) -> tuple[Estimates, dict[str, float]]:
+class SeedMethod:
     """The seeds' method: full colour decode, default detector, one PnP per marker.
 
     The origin marker's pose is taken from the first frame that shows it (the seed's 'r' key)
     and each robot marker's PnP pose is expressed in that frame.
     """
-    detector = cv2.aruco.ArucoDetector(
-        get_dictionary(config.dictionary), cv2.aruco.DetectorParameters()
-    )
-    robots = {r.marker_id: r for r in config.robots}
-    origin_id, origin_size = config.world.origin_marker, config.world.origin_marker_size_m
-    world_to_camera: RigidTransform | None = None
-    estimates: Estimates = {}
-    start = time.perf_counter()
-    for n, path in enumerate(files):
+
+    def __init__(self, config: ArenaConfig, model: CameraModel) -> None:
+        """Default detector parameters, as the seeds used them."""
+        self.detector = cv2.aruco.ArucoDetector(
+            get_dictionary(config.dictionary), cv2.aruco.DetectorParameters()
+        )
+        self.model = model
+        self.robots = {r.marker_id: r for r in config.robots}
+        self.origin_id = config.world.origin_marker
+        self.origin_size = config.world.origin_marker_size_m
+        self.world_to_camera: RigidTransform | None = None
+        self.estimates: Estimates = {}
+        self.seconds = 0.0
+
+    def step(self, n: int, path: Path) -> None:
+        """Read, decode, detect and solve one frame."""
+        start = time.perf_counter()
+        self._step(n, path)
+        self.seconds += time.perf_counter() - start
+
+    def _step(self, n: int, path: Path) -> None:
         image = cv2.imread(str(path), cv2.IMREAD_COLOR)
         gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
-        corners, ids, _ = detector.detectMarkers(gray)
+        corners, ids, _ = self.detector.detectMarkers(gray)
         if ids is None:
-            continue
+            return
         poses = {}
         for quad, marker_id in zip(corners, ids.ravel(), strict=True):
-            size = (
-                origin_size
-                if marker_id == origin_id
-                else (robots[marker_id].marker_size_m if marker_id in robots else None)
-            )
-            if size is None:
+            if marker_id == self.origin_id:
+                size = self.origin_size
+            elif marker_id in self.robots:
+                size = self.robots[marker_id].marker_size_m
+            else:
                 continue
             ok, rvec, tvec = cv2.solvePnP(
                 marker_object_points(size),
                 quad.reshape(4, 2),
-                model.matrix,
-                model.dist,
+                self.model.matrix,
+                self.model.dist,
                 flags=cv2.SOLVEPNP_IPPE_SQUARE,
             )
             if ok:
                 poses[int(marker_id)] = RigidTransform.from_rvec_tvec(rvec, tvec)
-        if world_to_camera is None and origin_id in poses:
-            world_to_camera = poses[origin_id]
-        if world_to_camera is None:
-            continue
-        to_world = world_to_camera.inverse()
+        if self.world_to_camera is None and self.origin_id in poses:
+            self.world_to_camera = poses[self.origin_id]
+        if self.world_to_camera is None:
+            return
+        to_world = self.world_to_camera.inverse()
         for marker_id, pose in poses.items():
-            if marker_id in robots:
+            if marker_id in self.robots:
                 in_world = to_world.compose(pose)
                 forward = in_world.rotation[:, 1]
-                estimates[(n, robots[marker_id].name)] = (
+                self.estimates[(n, self.robots[marker_id].name)] = (
                     float(in_world.translation[0]),
                     float(in_world.translation[1]),
                     math.atan2(forward[1], forward[0]),
                 )
-    elapsed = time.perf_counter() - start
-    return estimates, {"fps": len(files) / elapsed}
 
 
 def accuracy(
@@ -194,13 +207,19 @@ def main() -> None:
     truth = load_truth(root / "truth.csv")
     standing = [r.name for r in spec.robots[: args.standing]]
 
-    ours, ours_stats = run_processor(config, files)
-    rois, rois_stats = run_processor(config, files, full_search_every=5)
-    seed, seed_stats = run_seed_method(config, model, files)
+    # Interleaved frame by frame, so that load from other processes hits every method alike.
+    ours, regions = OurMethod(config), OurMethod(config, full_search_every=5)
+    seed = SeedMethod(config, model)
+    for n, path in enumerate(files):
+        ours.step(n, path)
+        regions.step(n, path)
+        seed.step(n, path)
+    ours_stats, rois_stats = ours.stats(len(files)), regions.stats(len(files))
+    seed_stats = {"fps": len(files) / seed.seconds}
     first = max(ours_stats["lock_frame"], 0) + 1  # compare on the same frames
-    mine, theirs = accuracy(ours, truth, standing, first), accuracy(seed, truth, standing, first)
-    world = ours_stats.pop("world", None)
-    rois_stats.pop("world", None)
+    mine = accuracy(ours.estimates, truth, standing, first)
+    theirs = accuracy(seed.estimates, truth, standing, first)
+    world = ours.proc.world
     extrinsics = json.loads((root / "truth.json").read_text())["extrinsics"]
     true_cam = RigidTransform.from_rvec_tvec(
         np.array(extrinsics["rvec"]), np.array(extrinsics["tvec"])
@@ -229,7 +248,10 @@ def main() -> None:
             "reprojection_px": world.reprojection_px,
         },
         "ours": {**mine, **ours_stats},
-        "ours_region_search_k5": {**accuracy(rois, truth, standing, first), **rois_stats},
+        "ours_region_search_k5": {
+            **accuracy(regions.estimates, truth, standing, first),
+            **rois_stats,
+        },
         "seed_method": {**theirs, **seed_stats},
         "ratios": {
             "position_rmse_ours_over_seed": mine["position_rmse_mm"] / theirs["position_rmse_mm"],

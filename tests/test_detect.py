@@ -139,3 +139,21 @@ def test_empty_frames_give_no_detections(size: tuple[int, int]) -> None:
     detector = MarkerDetector("DICT_4X4_1000")
     assert detector.search(image) == []
     assert detector.refine(image, []) == []
+
+
+def test_mosaic_search_maps_markers_back_from_packed_regions() -> None:
+    """Regions packed into one mosaic: one detector call, corners back in frame coordinates."""
+    image = np.full((600, 900), 255, np.uint8)
+    truth = {
+        mid: _paste(image, "DICT_4X4_1000", mid, x, y)
+        for mid, x, y in ((11, 60, 80), (12, 500, 90), (13, 300, 380))
+    }
+    detector = MarkerDetector("DICT_4X4_1000")
+    regions = regions_around([Detection(m, c) for m, c in truth.items()], image.shape)
+    found = detector.search_mosaic(image, regions)
+    assert sorted(d.marker_id for d in found) == [11, 12, 13]
+    for det in found:
+        assert np.abs(det.corners - truth[det.marker_id]).max() < 1.0
+    # A region holding only part of a marker yields nothing rather than a wrong quad.
+    x0, y0, x1, y1 = regions[0]
+    assert detector.search_mosaic(image, [(x0, y0, (x0 + x1) // 2, y1)]) == []

@@ -17,6 +17,7 @@ import numpy as np
 
 from arena.model.dictionaries import get_dictionary
 from arena.vision.edges import refine_by_edges
+from arena.vision.mosaic import Mosaic
 
 # OpenCV's CORNER_REFINE_APRILTAG corners minus this are in OpenCV's pixel-centre convention.
 APRILTAG_OFFSET_PX = 0.5
@@ -88,6 +89,7 @@ class MarkerDetector:
         )
         self._subpix_window = subpix_window
         self._cells = self.dictionary.markerSize + 2  # bits plus the one-cell black border
+        self._mosaic = Mosaic()
 
     def search(self, gray: np.ndarray, scale: float = 1.0) -> list[Detection]:
         """Search a whole image; corners are mapped to full resolution by `scale`."""
@@ -99,6 +101,24 @@ class MarkerDetector:
     ) -> list[Detection]:
         """Search full-resolution regions (x0, y0, x1, y1); duplicates of one marker merged."""
         return _search_regions(self._fast, gray, regions, (0.0, 0.0))
+
+    def search_mosaic(
+        self, gray: np.ndarray, regions: list[tuple[int, int, int, int]], scale: float = 1.0
+    ) -> list[Detection]:
+        """Search `regions` of `gray` with one detector call on a mosaic of them; corners are
+        mapped back to `gray` and then to full resolution by `scale`."""
+        if not regions:
+            return []
+        corners, ids, _ = self._fast.detectMarkers(self._mosaic.pack(gray, regions))
+        if ids is None:
+            return []
+        shift = (scale - 1.0) / 2.0
+        found = []
+        for quad, marker_id in zip(corners, ids.reshape(-1), strict=True):
+            local = self._mosaic.to_source(quad.reshape(4, 2).astype(np.float64))
+            if local is not None:
+                found.append(Detection(int(marker_id), local * scale + shift))
+        return found
 
     def refine(self, gray: np.ndarray, detections: list[Detection]) -> list[Detection]:
         """Full-resolution refinement: line fits to the edges; cornerSubPix where they fail."""

@@ -167,7 +167,12 @@ class FrameProcessor:
         self._since_full += 1
         recent = [d for d, when in self._recent.values() if seq - when <= RECOVER_FRAMES]
         if recent and self._since_full < self._full_search_every:
-            found = self.detector.search_regions(gray, regions_around(recent, gray.shape))
+            half = self._halve(gray)
+            regions = [
+                (x0 // 2, y0 // 2, (x1 + 1) // 2, (y1 + 1) // 2)
+                for x0, y0, x1, y1 in regions_around(recent, gray.shape)
+            ]
+            found = self.detector.search_mosaic(half, regions, 2.0)
             return self.detector.refine(gray, found)
         self._since_full = 0
         found = self._search_full(gray)
@@ -189,13 +194,17 @@ class FrameProcessor:
 
     def _search_full(self, gray: np.ndarray) -> list[Detection]:
         """Search the half-size frame, refine at full resolution."""
+        return self.detector.refine(gray, self.detector.search(self._halve(gray), 2.0))
+
+    def _halve(self, gray: np.ndarray) -> np.ndarray:
+        """The half-size frame in a reused buffer."""
         h, w = gray.shape[:2]
         size = (w // 2, h // 2)
         if self._half is None or self._half.shape != (size[1], size[0]):
             self._half = np.empty((size[1], size[0]), np.uint8)
         # A 2x box filter: what IMREAD_REDUCED_GRAYSCALE_2 computes, without a second decode.
         cv2.resize(gray, size, dst=self._half, interpolation=cv2.INTER_AREA)
-        return self.detector.refine(gray, self.detector.search(self._half, 2.0))
+        return self._half
 
     def _lock_step(
         self,

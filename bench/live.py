@@ -53,6 +53,7 @@ def _serve(frames_dir: str, fps: float, conn: Connection) -> None:
     sent: list[float] = []
 
     async def main() -> None:
+        """Serve until told to stop."""
         sim = IpWebcamSim(jpegs, fps=fps, on_frame=lambda index, t: sent.append(t))
         await sim.start()
         conn.send(sim.port)
@@ -68,10 +69,12 @@ class _TimedProcessor(FrameProcessor):
     beforehand in the camera task's decode thread)."""
 
     def __init__(self, *args, **kwargs) -> None:
+        """Create the processor with an empty timing list."""
         super().__init__(*args, **kwargs)
         self.times_ms: list[float] = []
 
     def process_image(self, image, t: float, seq: int):
+        """Process and record the time taken."""
         start = time.perf_counter()
         result = super().process_image(image, t, seq)
         self.times_ms.append((time.perf_counter() - start) * 1e3)
@@ -79,6 +82,7 @@ class _TimedProcessor(FrameProcessor):
 
 
 async def _live(scene, fps: float, seconds: float) -> dict:
+    """Part 1: serve the scene from a child process and measure one live CameraTask."""
     config = load_config(scene.config)
     parent, child = multiprocessing.get_context("spawn").Pipe()
     server = multiprocessing.get_context("spawn").Process(
@@ -92,6 +96,7 @@ async def _live(scene, fps: float, seconds: float) -> dict:
     frame_of: dict[float, int] = {}
 
     def on_robot_pose(pose: RobotPose) -> None:
+        """Record when a frame's first tracked pose was published."""
         seq = frame_of.get(pose.t)
         if seq is not None:
             published.setdefault(seq, (pose.t, time.monotonic()))
@@ -99,12 +104,14 @@ async def _live(scene, fps: float, seconds: float) -> dict:
     tracker = Tracker(config, on_robot_pose)  # publish = the tracked pose leaves the tracker
 
     def on_pose(pose: CameraPose) -> None:
+        """Feed a camera pose to the tracker, remembering its frame."""
         frame_of[pose.t] = pose.frame
         tracker.add_camera_pose(pose)
 
     locked_event = asyncio.Event()
 
     def on_stats(value: CameraStats) -> None:
+        """Keep the statistics; note when the world frame is locked."""
         stats.append(value)
         if value.origin_locked:
             locked_event.set()
@@ -159,6 +166,7 @@ def scene_spec_size(scene) -> str:
 
 
 def _percentiles(values: list[float]) -> dict:
+    """p50, p99, max and count of a list of milliseconds."""
     if not values:
         return {"p50": None, "p99": None, "max": None, "n": 0}
     return {

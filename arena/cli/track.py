@@ -37,6 +37,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _fail(message: str) -> int:
+    """Print one error line and return exit code 2."""
     print(f"arena track: {message}", file=sys.stderr)
     return 2
 

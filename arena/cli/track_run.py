@@ -103,11 +103,13 @@ class OfflineTracker:
         return self.summary()
 
     def _flush_unlocated(self, out: TextIO) -> None:
+        """Write the held frames as they are (no world frame, so no poses)."""
         held, self._before_lock = self._before_lock, []
         for early, early_t, lock_result in held:
             self._consume(early, lock_result, early_t, out)
 
     def _process(self, frame: Frame, t: float) -> FrameResult:
+        """Locate robots in one frame (worker thread)."""
         if frame.data is not None:
             return self.processor.process_jpeg(frame.data, t, frame.seq)
         return self.processor.process_image(frame.image, t, frame.seq)

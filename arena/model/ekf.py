@@ -94,13 +94,13 @@ class RobotEkf:
         self._r_odometry = np.diag(
             [2 * s2 * (wheel_radius / 2) ** 2, 2 * s2 * (wheel_radius / wheel_distance) ** 2]
         )
+        self.counts: dict[Verdict, int] = dict.fromkeys(Verdict, 0)  # kept across resets
         self.reset()
 
     def reset(self) -> None:
-        """Forget everything: the next camera pose initialises the track again."""
+        """Forget the belief: the next camera pose initialises the track again."""
         self._base = _State(t=-math.inf, x=None, p=None)
         self._events: list[_Event] = []
-        self.counts: dict[Verdict, int] = dict.fromkeys(Verdict, 0)
 
     @property
     def state(self) -> _State:
@@ -145,13 +145,17 @@ class RobotEkf:
             x, p = self._predict(x, p, t - state.t)
         else:
             t = state.t
-        return Estimate(t, Pose2D(float(x[X]), float(x[Y]), float(x[YAW])), x[V], x[W], p.copy())
+        return Estimate(
+            t, Pose2D(float(x[X]), float(x[Y]), float(x[YAW])), float(x[V]), float(x[W]), p.copy()
+        )
 
     def _count(self, verdict: Verdict) -> Verdict:
+        """Count a verdict and return it."""
         self.counts[verdict] += 1
         return verdict
 
     def _insert(self, t: float, kind: str, z: tuple[float, ...]) -> Verdict:
+        """Insert a measurement at its time and replay everything after it."""
         newest = self.state.t
         if t < newest - self.params.history_s or t < self._base.t:
             return self._count(Verdict.TOO_OLD)
@@ -166,6 +170,7 @@ class RobotEkf:
         return self._count(event.verdict)
 
     def _trim(self) -> None:
+        """Forget events older than the replay history (keeping the state they led to)."""
         horizon = self.state.t - self.params.history_s
         drop = 0
         while drop < len(self._events) - 1 and self._events[drop].t < horizon:

@@ -117,6 +117,7 @@ class IpWebcamSim:
     async def _write_part(
         self, response: web.StreamResponse, delimiter: bytes, data: bytes
     ) -> None:
+        """Write one multipart part in the configured framing."""
         head = delimiter + b"\r\nContent-Type: image/jpeg\r\n"
         if self.style.content_length:
             head += f"Content-Length: {len(data)}\r\n".encode()

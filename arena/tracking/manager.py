@@ -115,6 +115,7 @@ class Tracker:
         return tuple(self._tracks)
 
     def _input(self, robot: str, t: float) -> _Track | None:
+        """The track an input belongs to (restarted if it was stale), or None for an unknown robot."""
         track = self._tracks.get(robot)
         if track is None:
             self.stats.unknown_robot += 1
@@ -128,6 +129,7 @@ class Tracker:
         return track
 
     def _pose(self, track: _Track, t: float, seen_within: float) -> RobotPose | None:
+        """The publishable pose of a track at time t and its source, or None."""
         ekf = track.ekf
         estimate = ekf.estimate(t)
         if estimate is None:
@@ -146,12 +148,14 @@ class Tracker:
         return RobotPose(track.robot.name, track.robot.marker_id, estimate.pose, t, source)
 
     def _publish(self, track: _Track, t: float, seen_within: float) -> None:
+        """Publish the track's pose at time t, if it has one."""
         pose = self._pose(track, t, seen_within)
         if pose is not None:
             track.last_pose = pose
             self._emit(pose)
 
     def _emit(self, pose: RobotPose) -> None:
+        """Hand a pose to the subscriber, containing its failures."""
         try:
             self._on_pose(pose)
         except Exception:
@@ -159,4 +163,5 @@ class Tracker:
             _LOGGER.exception("pose callback failed for %s", pose.robot)
 
     def _count(self, verdict: Verdict) -> None:
+        """Count what the filter did with one input."""
         self.stats.verdicts[verdict.value] = self.stats.verdicts.get(verdict.value, 0) + 1

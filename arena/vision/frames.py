@@ -54,12 +54,14 @@ class FrameSource(ABC):
         """Yield frames until the source ends (files) or forever (cameras)."""
 
     def _offline(self, error: str) -> None:
+        """Mark the source offline (logging only changes)."""
         if self.status != SourceStatus.OFFLINE or error != self.error:
             _LOGGER.warning("%s: offline: %s", self.name, error)
         self.status = SourceStatus.OFFLINE
         self.error = error
 
     def _streaming(self) -> None:
+        """Mark the source as delivering frames."""
         if self.status != SourceStatus.STREAMING:
             _LOGGER.debug("%s: streaming", self.name)
         self.status = SourceStatus.STREAMING
@@ -131,6 +133,7 @@ class LatestFrame:
         return frame
 
     async def _pump(self) -> None:
+        """Read the source, keeping only the newest frame; remember why it ended."""
         try:
             async for frame in self.source.frames():
                 self.received += 1

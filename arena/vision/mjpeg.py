@@ -115,6 +115,7 @@ class MultipartJpegParser:
                 return frames
 
     def _seek_boundary(self) -> bool:
+        """Skip to past the next boundary line; False while it is incomplete."""
         at = self._buffer.find(self._token)
         if at < 0:
             # Keep a tail that could be the start of a split boundary; the rest is garbage.
@@ -135,6 +136,7 @@ class MultipartJpegParser:
         return True
 
     def _read_headers(self) -> bool:
+        """Parse a part's headers up to the blank line; False while incomplete."""
         crlf = self._buffer.find(b"\r\n\r\n")
         lf = self._buffer.find(b"\n\n")
         if self._buffer.startswith(b"\r\n") or self._buffer.startswith(b"\n"):
@@ -164,6 +166,7 @@ class MultipartJpegParser:
         return True
 
     def _read_sized(self, frames: list[bytes]) -> bool:
+        """Take a part of known Content-Length; False while incomplete."""
         assert self._length is not None
         if len(self._buffer) < self._length:
             return False
@@ -178,6 +181,7 @@ class MultipartJpegParser:
         return True
 
     def _read_scanned(self, frames: list[bytes]) -> bool:
+        """Take a part without length by its JPEG start/end markers; False while incomplete."""
         start = self._buffer.find(SOI)
         next_boundary = self._buffer.find(self._token)
         if start < 0 or (0 <= next_boundary < start):
@@ -220,5 +224,6 @@ class MultipartJpegParser:
             self._skip(line_start)
 
     def _skip(self, count: int) -> None:
+        """Drop `count` leading bytes as garbage."""
         self.skipped_bytes += count
         del self._buffer[:count]

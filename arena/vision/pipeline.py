@@ -198,6 +198,7 @@ class CameraTask:
         return frame, gray, decode_ms
 
     def _publish(self, frame: Frame, result: FrameResult, decode_ms: float) -> None:
+        """Hand out a processed frame's poses and update the statistics."""
         for pose in result.poses:
             _call(self._on_pose, pose)
         now = self._clock()
@@ -210,6 +211,7 @@ class CameraTask:
         self._last = result
 
     def _process(self, frame: Frame, gray: np.ndarray | None) -> FrameResult:
+        """Locate robots in one frame (worker thread)."""
         assert self._processor is not None
         if gray is not None:
             return self._processor.process_image(gray, frame.t, frame.seq)
@@ -218,11 +220,13 @@ class CameraTask:
         return self._processor.process_image(frame.image, frame.t, frame.seq)
 
     async def _stats_loop(self) -> None:
+        """Report statistics every interval, frames or not (an offline camera too)."""
         while True:
             await asyncio.sleep(self._stats_interval)
             self._report()
 
     def _report(self) -> None:
+        """Hand the current statistics to the subscriber."""
         _call(self._on_stats, self.stats())
 
 

@@ -47,16 +47,19 @@ class _HttpSource(FrameSource):
         self._seq = 0
 
     def _session(self) -> aiohttp.ClientSession:
+        """An HTTP session with connect and per-read timeouts (no total timeout)."""
         timeout = aiohttp.ClientTimeout(
             total=None, sock_connect=CONNECT_TIMEOUT_S, sock_read=self.read_timeout
         )
         return aiohttp.ClientSession(timeout=timeout, auto_decompress=False)
 
     def _frame(self, data: bytes) -> Frame:
+        """A frame of `data`, numbered and stamped now."""
         self._seq += 1
         return Frame(seq=self._seq, t=self.clock(), data=data)
 
     async def _retry_later(self, error: BaseException | str) -> None:
+        """Go offline with `error`, then wait out the next backoff delay."""
         text = error if isinstance(error, str) else (str(error) or type(error).__name__)
         self._offline(text)
         self.reconnects += 1
@@ -125,6 +128,7 @@ class ShotSource(_HttpSource):
                     next_due = time.monotonic()
 
     async def _fetch(self, session: aiohttp.ClientSession) -> bytes:
+        """One still image, checked to be a JPEG of bounded size."""
         async with session.get(self.url) as response:
             if response.status != 200:
                 raise MjpegError(f"HTTP {response.status} {response.reason}")

@@ -23,10 +23,12 @@ class _Pacer:
     """Sleeps so that frames come out at `fps` (replaying a recording as if it were live)."""
 
     def __init__(self, fps: float) -> None:
+        """Pace at `fps` frames a second, starting now."""
         self._period = 1.0 / fps
         self._next = time.monotonic()
 
     async def wait(self) -> None:
+        """Sleep until the next frame is due."""
         self._next += self._period
         delay = self._next - time.monotonic()
         if delay > 0:
@@ -39,14 +41,17 @@ class _CaptureSource(FrameSource):
     """A cv2.VideoCapture used from one dedicated thread (backends are not thread-safe)."""
 
     def __init__(self, name: str) -> None:
+        """Create the source with its own capture thread."""
         super().__init__(name)
         self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix=f"capture {name}")
         self._capture: Any = None
 
     async def _call(self, func: Callable[..., Any], *args: Any) -> Any:
+        """Run `func` on the capture thread."""
         return await asyncio.get_running_loop().run_in_executor(self._executor, func, *args)
 
     def _release(self) -> None:
+        """Release the capture, if open (capture thread)."""
         if self._capture is not None:
             self._capture.release()
             self._capture = None
@@ -73,6 +78,7 @@ class DeviceSource(_CaptureSource):
         self.clock = clock
 
     def _open(self) -> None:
+        """Open the device and pin its settings (capture thread)."""
         capture = cv2.VideoCapture(self.index)
         if not capture.isOpened():
             capture.release()
@@ -92,6 +98,7 @@ class DeviceSource(_CaptureSource):
         self._capture = capture
 
     def _read(self) -> Any:
+        """Read one frame; OSError when the device gives none (capture thread)."""
         ok, image = self._capture.read()
         if not ok or image is None:
             raise OSError(f"camera device {self.index} returned no frame")
@@ -132,6 +139,7 @@ class VideoFileSource(_CaptureSource):
         self.live = realtime
 
     def _open(self) -> float:
+        """Open the file; return its frame rate (capture thread)."""
         capture = cv2.VideoCapture(str(self.path))
         if not capture.isOpened():
             capture.release()
@@ -141,6 +149,7 @@ class VideoFileSource(_CaptureSource):
         return self.fps or (rate if math.isfinite(rate) and rate > 0 else 30.0)
 
     def _read(self) -> tuple[Any, float]:
+        """Read one frame and its media time in seconds (capture thread)."""
         ok, image = self._capture.read()
         return (image if ok else None), self._capture.get(cv2.CAP_PROP_POS_MSEC) / 1000.0
 

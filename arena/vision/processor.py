@@ -25,6 +25,9 @@ __all__ = ["FrameProcessor", "FrameResult", "draw_overlay"]
 STATUS_OK = "ok"
 # A marker unseen for this many frames is no longer looked for around its last position.
 RECOVER_FRAMES = 15
+# While floor markers are missing from the fast search, the slow careful search of the whole
+# frame runs on every this-many-th frame (the first one included).
+WAITING_FULL_PASS_EVERY = 10
 STATUS_CORRUPT = "corrupt frame"
 
 
@@ -80,11 +83,17 @@ class FrameProcessor:
         self._models: dict[tuple[int, int], CameraModel] = {}
         self._half: np.ndarray | None = None
         self.world: WorldFrame | None = None
+        self._refresh_requested = False
+        self._waiting_frames = 0
 
     def refresh_world(self) -> None:
-        """Drop the locked world frame and estimate it again from the next good frames."""
+        """Drop the locked world frame and estimate it again from the next good frames.
+
+        Safe to call from another thread than the one processing frames: the gathered
+        corners are reset by the processing thread at its next frame.
+        """
+        self._refresh_requested = True
         self.world = None
-        self._estimator.reset()
 
     def process_jpeg(self, data: bytes, t: float, seq: int) -> FrameResult:
         """Decode a JPEG (grayscale) and process it; a broken JPEG gives status 'corrupt frame'."""
@@ -121,15 +130,17 @@ class FrameProcessor:
         except FrameSizeError as err:
             return self._empty(seq, t, str(err), decode_ms)
         start = time.perf_counter()
-        if self.world is None:
+        if self._refresh_requested:
+            self._refresh_requested = False
+            self._estimator.reset()
+        world = self.world  # one snapshot: refresh_world may run in another thread
+        if world is None:
             return self._lock_step(gray, model, t, seq, decode_ms, start)
         detections = self._detect(gray, seq)
         filtered = filter_configured(detections, self._wanted)
         self._remember(filtered.markers, seq)
         detected = time.perf_counter()
-        located = locate_robots(
-            list(filtered.markers), self._robots, self.world.world_to_camera, model
-        )
+        located = locate_robots(list(filtered.markers), self._robots, world.world_to_camera, model)
         poses = tuple(
             CameraPose(
                 robot=m.robot.name,
@@ -219,8 +230,13 @@ class FrameProcessor:
         coarse = self._search_full(gray)
         floor = [d for d in coarse if d.marker_id in self._estimator.layout]
         if self._estimator.missing(floor):
-            # Small floor markers may escape the half-size search: the slow full-frame pass.
-            detections = self.detector.detect_careful(gray)
+            # Small floor markers may escape the half-size search: the slow (~300 ms) full-frame
+            # pass, but only every WAITING_FULL_PASS_EVERY frames while they stay unseen.
+            self._waiting_frames += 1
+            if self._waiting_frames % WAITING_FULL_PASS_EVERY == 1:
+                detections = self.detector.detect_careful(gray)
+            else:
+                detections = coarse
         else:
             # The careful pass costs ~300 ms on a whole 1080p frame; around the markers ~10 ms.
             careful = self.detector.detect_careful(gray, regions_around(floor, gray.shape, 0.5))
@@ -231,7 +247,9 @@ class FrameProcessor:
         if not missing:
             self._estimator.add(floor)
         if self._estimator.ready:
-            self.world = self._estimator.estimate(model)
+            world = self._estimator.estimate(model)
+            if not self._refresh_requested:  # a refresh during this frame wins
+                self.world = world
             status = STATUS_OK
         elif missing:
             status = waiting_status(self.config.world, missing)

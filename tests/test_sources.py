@@ -200,3 +200,24 @@ def test_backoff_doubles_up_to_a_ceiling_and_resets() -> None:
     assert [backoff.next() for _ in range(5)] == [0.25, 0.5, 1.0, 1.0, 1.0]
     backoff.reset()
     assert backoff.next() == 0.25
+
+
+async def test_shot_mode_rejects_non_jpeg_answers() -> None:
+    async def html(request: web.Request) -> web.Response:
+        return web.Response(text="<html>login required</html>", content_type="text/html")
+
+    app = web.Application()
+    app.router.add_get("/shot.jpg", html)
+    runner = web.AppRunner(app)
+    await runner.setup()
+    site = web.TCPSite(runner, "127.0.0.1", 0)
+    await site.start()
+    port = site._server.sockets[0].getsockname()[1]
+    try:
+        source = ShotSource(f"http://127.0.0.1:{port}/video", backoff=Backoff(0.02, 0.05))
+        latest = await _watch_offline(source, 0.2)
+    finally:
+        await runner.cleanup()
+    assert latest.received == 0
+    assert source.status == SourceStatus.OFFLINE
+    assert "not a JPEG" in source.error

@@ -186,3 +186,21 @@ async def test_mjpeg_url_source_stops_after_max_frames(scene, tmp_path: Path) ->
     assert times == sorted(times) and times[0] >= 0.0
     truth = _truth(scene)
     assert max(_errors({**line, "frame": 0}, truth)[0] for line in standing) < 0.008
+
+
+@pytest.mark.slow
+def test_video_file_uses_the_video_timestamps(scene, tmp_path: Path) -> None:
+    video = tmp_path / "clip.avi"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 15.0, (1920, 1080))
+    for path in sorted(scene.frames.iterdir()):
+        writer.write(cv2.imread(str(path)))
+    writer.release()
+    out = tmp_path / "video.jsonl"
+    done = _track(scene, str(video), "--config", "arena.toml", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    lines = _lines(out)
+    assert len(lines) == 3 * FRAMES
+    for line in lines:
+        assert line["t"] == pytest.approx(line["frame"] / 15.0, abs=1e-3)  # the file's 15 fps
+    standing = [line for line in lines if line["robot"] == "r1"]
+    assert max(_errors(line, _truth(scene))[0] for line in standing) < 0.008

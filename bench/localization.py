@@ -148,6 +148,35 @@ class SeedMethod:
                 )
 
 
+def decode_variants(files: list[Path]) -> dict[str, float]:
+    """Mean ms per frame of the ways to get the half-size search image and the full frame."""
+    blobs = [np.frombuffer(p.read_bytes(), np.uint8) for p in files[:60]]
+
+    def timed(fn) -> float:
+        start = time.perf_counter()
+        for blob in blobs:
+            fn(blob)
+        return 1e3 * (time.perf_counter() - start) / len(blobs)
+
+    def full_then_resize(blob: np.ndarray) -> None:
+        full = cv2.imdecode(blob, cv2.IMREAD_GRAYSCALE)
+        cv2.resize(full, (full.shape[1] // 2, full.shape[0] // 2), interpolation=cv2.INTER_AREA)
+
+    return {
+        "gray_full_plus_area_resize_ms": timed(full_then_resize),
+        "reduced_2_plus_gray_full_ms": timed(
+            lambda b: (
+                cv2.imdecode(b, cv2.IMREAD_REDUCED_GRAYSCALE_2),
+                cv2.imdecode(b, cv2.IMREAD_GRAYSCALE),
+            )
+        ),
+        "reduced_2_only_ms": timed(lambda b: cv2.imdecode(b, cv2.IMREAD_REDUCED_GRAYSCALE_2)),
+        "colour_full_plus_cvtcolor_ms": timed(
+            lambda b: cv2.cvtColor(cv2.imdecode(b, cv2.IMREAD_COLOR), cv2.COLOR_BGR2GRAY)
+        ),
+    }
+
+
 def accuracy(
     estimates: Estimates, truth: Truth, standing: list[str], first_frame: int
 ) -> dict[str, float | int]:
@@ -253,6 +282,7 @@ def main() -> None:
             **rois_stats,
         },
         "seed_method": {**theirs, **seed_stats},
+        "decode": decode_variants(files),
         "ratios": {
             "position_rmse_ours_over_seed": mine["position_rmse_mm"] / theirs["position_rmse_mm"],
             "yaw_rmse_ours_over_seed": mine["yaw_rmse_deg"] / theirs["yaw_rmse_deg"],

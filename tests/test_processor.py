@@ -166,12 +166,18 @@ def test_refresh_world_relocks(scene: Scene) -> None:
 def test_gray_and_colour_images_agree(scene: Scene) -> None:
     """process_image accepts BGR and grayscale and finds the same poses."""
     colour = cv2.imdecode(np.frombuffer(scene.jpegs[0], np.uint8), cv2.IMREAD_COLOR)
+    gray = cv2.cvtColor(colour, cv2.COLOR_BGR2GRAY)
     a, b = _processor(scene), _processor(scene)
     for n in range(3):
         ra = a.process_image(colour, n, n)
-        rb = b.process_image(cv2.cvtColor(colour, cv2.COLOR_BGR2GRAY), n, n)
+        rb = b.process_image(gray, n, n)
     assert [p.pose for p in ra.poses] == pytest.approx([p.pose for p in rb.poses])
     assert a.process_image(np.zeros((4, 4), np.float32), 0, 0).status.startswith("unsupported")
+    assert "2 channels" in a.process_image(np.zeros((1080, 1920, 2), np.uint8), 0, 0).status
+    bgra = cv2.cvtColor(colour, cv2.COLOR_BGR2BGRA)
+    assert [p.pose for p in a.process_image(bgra, 9, 9).poses] == pytest.approx(
+        [p.pose for p in b.process_image(gray[:, :, None], 9, 9).poses]
+    )
 
 
 def test_missing_calibration_is_a_clear_error(scene: Scene, tmp_path: Path) -> None:

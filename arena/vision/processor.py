@@ -111,7 +111,11 @@ class FrameProcessor:
             return self._empty(seq, t, STATUS_CORRUPT, 0.0)
         if image.dtype != np.uint8:
             return self._empty(seq, t, f"unsupported image type {image.dtype}", 0.0)
-        gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+        channels = 1 if image.ndim == 2 else image.shape[2]
+        if channels not in _TO_GRAY:
+            return self._empty(seq, t, f"unsupported image with {channels} channels", 0.0)
+        code = _TO_GRAY[channels]
+        gray = image.reshape(image.shape[:2]) if code is None else cv2.cvtColor(image, code)
         return self._process_gray(gray, t, seq, (time.perf_counter() - start) * 1e3)
 
     def _model_for(self, width: int, height: int) -> CameraModel:
@@ -288,6 +292,9 @@ class FrameProcessor:
             detect_ms=0.0,
             locate_ms=0.0,
         )
+
+
+_TO_GRAY = {1: None, 3: cv2.COLOR_BGR2GRAY, 4: cv2.COLOR_BGRA2GRAY}
 
 
 def _decode_gray(data: bytes) -> np.ndarray | None:

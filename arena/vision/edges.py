@@ -14,7 +14,7 @@ import warnings
 import cv2
 import numpy as np
 
-_SAMPLES = 24  # points along each side
+_SAMPLES = 40  # points along each side
 _SPAN = (0.14, 0.86)  # the part of a side used (away from the corners)
 _MAX_STEP = 0.5  # px between profile samples across the edge, at most
 # Below this cell size the profile cannot reach the flat black and white levels on both sides

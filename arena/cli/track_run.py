@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 from collections import Counter, defaultdict
+from collections.abc import AsyncIterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
@@ -17,7 +19,7 @@ from arena.model.types import OdometrySample, RobotPose
 from arena.tracking import Tracker
 from arena.tracking.odometry_csv import OdometryLog
 from arena.vision.camera_model import CameraModel
-from arena.vision.frames import Frame, FrameSource, LatestFrame
+from arena.vision.frames import Frame, FrameSource, LatestFrame, decode_gray
 from arena.vision.processor import FrameProcessor, FrameResult
 
 # Frames kept while the world frame locks, to be located once it is: the first second at 15 fps.
@@ -72,26 +74,29 @@ class OfflineTracker:
         self.sources: Counter[str] = Counter()
         self.frames = 0
         self._next_odometry = 0
-        self._before_lock: list[tuple[Frame, float, FrameResult]] = []
+        self._before_lock: list[tuple[Frame, np.ndarray | None, float, FrameResult]] = []
         self._locked = False
 
     async def run(self, source: FrameSource, out: TextIO, max_frames: int | None = None) -> str:
-        """Process every frame (live sources: the newest each time); return a summary line."""
+        """Process every frame (live sources: the newest each time); return a summary line.
+
+        The next frame is read and decoded in a thread while the current one is located.
+        """
         t0: float | None = None
-        async for frame in _frames(source):
+        async for frame, gray in _decoded(_frames(source)):
             if t0 is None:
                 t0 = frame.t if source.live else 0.0
             t = frame.t - t0  # live sources: seconds since the first frame
-            result = await asyncio.to_thread(self._process, frame, t)
+            result = await asyncio.to_thread(self._process, frame, gray, t)
             if not result.origin_locked and len(self._before_lock) < _REPLAY_LIMIT:
-                self._before_lock.append((frame, t, result))  # located once the world locks
+                self._before_lock.append((frame, gray, t, result))  # located once locked
             elif result.origin_locked and not self._locked:
                 # The frame that completed the lock has no poses yet; it and the held ones get
                 # located now, in capture order.
                 self._locked = True
                 held, self._before_lock = self._before_lock, []
-                for early, early_t, _ in [*held, (frame, t, result)]:
-                    again = await asyncio.to_thread(self._process, early, early_t)
+                for early, early_gray, early_t, _ in [*held, (frame, gray, t, result)]:
+                    again = await asyncio.to_thread(self._process, early, early_gray, early_t)
                     self._consume(early, again, early_t, out)
             else:
                 # Not locked after the replay window: those frames stay without poses.
@@ -105,11 +110,13 @@ class OfflineTracker:
     def _flush_unlocated(self, out: TextIO) -> None:
         """Write the held frames as they are (no world frame, so no poses)."""
         held, self._before_lock = self._before_lock, []
-        for early, early_t, lock_result in held:
+        for early, _, early_t, lock_result in held:
             self._consume(early, lock_result, early_t, out)
 
-    def _process(self, frame: Frame, t: float) -> FrameResult:
-        """Locate robots in one frame (worker thread)."""
+    def _process(self, frame: Frame, gray: np.ndarray | None, t: float) -> FrameResult:
+        """Locate robots in one frame (worker thread); undecodable ones are reported corrupt."""
+        if gray is not None:
+            return self.processor.process_image(gray, t, frame.seq)
         if frame.data is not None:
             return self.processor.process_jpeg(frame.data, t, frame.seq)
         return self.processor.process_image(frame.image, t, frame.seq)
@@ -163,7 +170,7 @@ class OfflineTracker:
         )
 
 
-async def _frames(source: FrameSource):
+async def _frames(source: FrameSource) -> AsyncIterator[Frame]:
     """Every frame of a file source; the newest frame each time of a live one."""
     if not source.live:
         async for frame in source.frames():
@@ -176,3 +183,26 @@ async def _frames(source: FrameSource):
             yield frame
     finally:
         await latest.stop()
+
+
+async def _decoded(frames: AsyncIterator[Frame]) -> AsyncIterator[tuple[Frame, np.ndarray | None]]:
+    """The frames with their grayscale pixels, decoding one frame ahead in a thread."""
+    iterator = aiter(frames)
+
+    async def next_decoded() -> tuple[Frame, np.ndarray | None] | None:
+        frame = await anext(iterator, None)
+        if frame is None:
+            return None
+        gray, _ = await asyncio.to_thread(decode_gray, frame)
+        return frame, gray
+
+    pending = asyncio.ensure_future(next_decoded())
+    try:
+        while (item := await pending) is not None:
+            pending = asyncio.ensure_future(next_decoded())
+            yield item
+    finally:
+        pending.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await pending
+        await iterator.aclose()

@@ -1,14 +1,16 @@
-"""Frames, the frame-source interface, reconnect backoff and the latest-frame-wins handoff."""
+"""Frames, the frame-source interface, backoff, the latest-frame-wins handoff and decoding."""
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
 import logging
+import time
 from abc import ABC, abstractmethod
 from collections.abc import AsyncIterator
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 _LOGGER = logging.getLogger(__name__)
@@ -148,3 +150,21 @@ class LatestFrame:
             self._failure = err
         self._ended = True
         self._event.set()
+
+
+def decode_gray(frame: Frame) -> tuple[np.ndarray | None, float]:
+    """Grayscale pixels of a frame and the milliseconds it took; None when it is not an image."""
+    start = time.perf_counter()
+    gray = None
+    if frame.data is not None:
+        data = frame.data
+        # A truncated JPEG decodes to a partly grey picture with only a warning: require EOI.
+        if data[:2] == b"\xff\xd8" and b"\xff\xd9" in data[-64:]:
+            gray = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
+    elif frame.image is not None and frame.image.dtype == np.uint8:
+        image = frame.image
+        if image.ndim == 3 and image.shape[2] == 3:
+            gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+        elif image.ndim == 2:
+            gray = image
+    return gray, (time.perf_counter() - start) * 1e3

@@ -12,12 +12,11 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
-import cv2
 import numpy as np
 
 from arena.config import ArenaConfig, CameraConfig
 from arena.model.types import CameraPose
-from arena.vision.frames import Frame, FrameSource, LatestFrame, SourceStatus
+from arena.vision.frames import Frame, FrameSource, LatestFrame, SourceStatus, decode_gray
 from arena.vision.processor import FrameProcessor, FrameResult
 
 _LOGGER = logging.getLogger(__name__)
@@ -194,7 +193,7 @@ class CameraTask:
         if frame is None:
             return None
         loop = asyncio.get_running_loop()
-        gray, decode_ms = await loop.run_in_executor(self._decoder, _decode_gray, frame)
+        gray, decode_ms = await loop.run_in_executor(self._decoder, decode_gray, frame)
         return frame, gray, decode_ms
 
     def _publish(self, frame: Frame, result: FrameResult, decode_ms: float) -> None:
@@ -228,24 +227,6 @@ class CameraTask:
     def _report(self) -> None:
         """Hand the current statistics to the subscriber."""
         _call(self._on_stats, self.stats())
-
-
-def _decode_gray(frame: Frame) -> tuple[np.ndarray | None, float]:
-    """Grayscale pixels of a frame and the milliseconds it took; None when it is not an image."""
-    start = time.perf_counter()
-    gray = None
-    if frame.data is not None:
-        data = frame.data
-        # A truncated JPEG decodes to a partly grey picture with only a warning: require EOI.
-        if data[:2] == b"\xff\xd8" and b"\xff\xd9" in data[-64:]:
-            gray = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
-    elif frame.image is not None and frame.image.dtype == np.uint8:
-        image = frame.image
-        if image.ndim == 3 and image.shape[2] == 3:
-            gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
-        elif image.ndim == 2:
-            gray = image
-    return gray, (time.perf_counter() - start) * 1e3
 
 
 def _call(callback: Callable[[Any], None], value: Any) -> None:

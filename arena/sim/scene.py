@@ -26,74 +26,10 @@ from arena.sim.render import (
     floor_texture,
     light_field,
 )
+from arena.sim.trajectory import Segment, SimRobot
 from arena.vision.camera_model import CameraModel
 
-
-@dataclass(frozen=True)
-class Segment:
-    """Constant forward speed v (m/s) and turn rate w (rad/s) for `duration` seconds."""
-
-    duration: float
-    v: float
-    w: float
-
-
-@dataclass(frozen=True)
-class SimRobot:
-    """A robot of the scene: marker, geometry, start pose and a cyclic drive schedule."""
-
-    name: str
-    marker_id: int
-    start: Pose2D
-    schedule: tuple[Segment, ...] = ()
-    marker_size_m: float = 0.11
-    marker_height_m: float = 0.10
-    body_m: float = 0.15
-    wheel_radius_m: float = 0.0275
-    wheel_distance_m: float = 0.114
-
-    def wheel_speeds(self, t: float) -> tuple[float, float]:
-        """(omega_left, omega_right) in rad/s at time t (seed kinematics inverted)."""
-        seg = self._segment(t)[0]
-        half = seg.w * self.wheel_distance_m / 2
-        return (seg.v - half) / self.wheel_radius_m, (seg.v + half) / self.wheel_radius_m
-
-    def pose(self, t: float) -> Pose2D:
-        """The exact pose at time t (piecewise-constant (v, w) integrated along arcs)."""
-        if not self.schedule:
-            return self.start
-        seg, t0, pose = self._segment(t)
-        return _arc(pose, seg.v, seg.w, t - t0)
-
-    def _segment(self, t: float) -> tuple[Segment, float, Pose2D]:
-        """The segment active at t, its start time and the pose at its start."""
-        if not self.schedule:
-            return Segment(math.inf, 0.0, 0.0), 0.0, self.start
-        period = sum(s.duration for s in self.schedule)
-        pose, t0 = self.start, 0.0
-        while True:
-            for seg in self.schedule:
-                if t < t0 + seg.duration:
-                    return seg, t0, pose
-                pose = _arc(pose, seg.v, seg.w, seg.duration)
-                t0 += seg.duration
-            if period <= 0:
-                return self.schedule[-1], t0, pose
-
-
-def _arc(pose: Pose2D, v: float, w: float, dt: float) -> Pose2D:
-    """Exact unicycle motion for dt seconds."""
-    if abs(w) < 1e-12:
-        return Pose2D(
-            pose.x + v * dt * math.cos(pose.yaw), pose.y + v * dt * math.sin(pose.yaw), pose.yaw
-        )
-    yaw = pose.yaw + w * dt
-    r = v / w
-    return Pose2D(
-        pose.x + r * (math.sin(yaw) - math.sin(pose.yaw)),
-        pose.y - r * (math.cos(yaw) - math.cos(pose.yaw)),
-        wrap_angle(yaw),
-    )
+__all__ = ["FloorMarker", "SceneRenderer", "SceneSpec", "Segment", "SimRobot", "marker_tile"]
 
 
 @dataclass(frozen=True)

@@ -17,17 +17,15 @@ from arena.model.types import CameraPose, MarkerObservation
 from arena.vision.camera_model import CalibrationError, CameraModel, FrameSizeError
 from arena.vision.detect import Detection, MarkerDetector, filter_configured, regions_around
 from arena.vision.locate import locate_robots
+from arena.vision.lock import WorldLock
 from arena.vision.overlay import draw_overlay
-from arena.vision.world import WorldEstimator, WorldFrame, waiting_status
+from arena.vision.world import WorldFrame
 
 __all__ = ["FrameProcessor", "FrameResult", "draw_overlay"]
 
 STATUS_OK = "ok"
 # A marker unseen for this many frames is no longer looked for around its last position.
 RECOVER_FRAMES = 15
-# While floor markers are missing from the fast search, the slow careful search of the whole
-# frame runs on every this-many-th frame (the first one included).
-WAITING_FULL_PASS_EVERY = 10
 STATUS_CORRUPT = "corrupt frame"
 
 
@@ -76,7 +74,7 @@ class FrameProcessor:
         self.detector = MarkerDetector(config.dictionary)
         self._robots = {r.marker_id: r for r in config.robots}
         self._wanted = frozenset(self._robots) | frozenset(config.world.floor_marker_ids())
-        self._estimator = WorldEstimator(config.world, lock_frames)
+        self._lock = WorldLock(config.world, self.detector, lock_frames)
         self._full_search_every = max(1, full_search_every)
         self._since_full = 0
         self._recent: dict[int, tuple[Detection, int]] = {}
@@ -84,7 +82,6 @@ class FrameProcessor:
         self._half: np.ndarray | None = None
         self.world: WorldFrame | None = None
         self._refresh_requested = False
-        self._waiting_frames = 0
 
     def refresh_world(self) -> None:
         """Drop the locked world frame and estimate it again from the next good frames.
@@ -136,7 +133,7 @@ class FrameProcessor:
         start = time.perf_counter()
         if self._refresh_requested:
             self._refresh_requested = False
-            self._estimator.reset()
+            self._lock.reset()
         world = self.world  # one snapshot: refresh_world may run in another thread
         if world is None:
             return self._lock_step(gray, model, t, seq, decode_ms, start)
@@ -230,37 +227,12 @@ class FrameProcessor:
         decode_ms: float,
         start: float,
     ) -> FrameResult:
-        """While no world frame is locked: careful detection, gather floor-marker corners."""
-        coarse = self._search_full(gray)
-        floor = [d for d in coarse if d.marker_id in self._estimator.layout]
-        if self._estimator.missing(floor):
-            # Small floor markers may escape the half-size search: the slow (~300 ms) full-frame
-            # pass, but only every WAITING_FULL_PASS_EVERY frames while they stay unseen.
-            self._waiting_frames += 1
-            if self._waiting_frames % WAITING_FULL_PASS_EVERY == 1:
-                detections = self.detector.detect_careful(gray)
-            else:
-                detections = coarse
-        else:
-            # The careful pass costs ~300 ms on a whole 1080p frame; around the markers ~10 ms.
-            careful = self.detector.detect_careful(gray, regions_around(floor, gray.shape, 0.5))
-            detections = careful + [d for d in coarse if d.marker_id not in self._estimator.layout]
-        filtered = filter_configured(detections, self._wanted)
-        floor = [d for d in detections if d.marker_id in self._estimator.layout]
-        missing = self._estimator.missing(floor)
-        if not missing:
-            self._estimator.add(floor)
-        if self._estimator.ready:
-            world = self._estimator.estimate(model)
-            if not self._refresh_requested:  # a refresh during this frame wins
-                self.world = world
-            status = STATUS_OK
-        elif missing:
-            status = waiting_status(self.config.world, missing)
-        else:
-            status = (
-                f"locking world frame {self._estimator.collected}/{self._estimator.frames_needed}"
-            )
+        """While no world frame is locked: gather careful floor-marker corners."""
+        step = self._lock.step(gray, self._search_full(gray), model)
+        if step.world is not None and not self._refresh_requested:  # a refresh meanwhile wins
+            self.world = step.world
+        filtered = filter_configured(step.detections, self._wanted)
+        status = step.status
         return FrameResult(
             frame=seq,
             t=t,

@@ -1,0 +1,68 @@
+"""Locking the world frame: careful floor-marker detection over the first good frames."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from arena.config import WorldConfig
+from arena.vision.camera_model import CameraModel
+from arena.vision.detect import Detection, MarkerDetector, regions_around
+from arena.vision.world import WorldEstimator, WorldFrame, waiting_status
+
+# While floor markers are missing from the fast search, the slow careful search of the whole
+# frame runs on every this-many-th frame (the first one included).
+WAITING_FULL_PASS_EVERY = 10
+
+
+@dataclass(frozen=True)
+class LockStep:
+    """What one frame of locking gave: every detection, a status and the world once locked."""
+
+    detections: list[Detection]
+    status: str
+    world: WorldFrame | None
+
+
+class WorldLock:
+    """Feeds careful (AprilTag-refined, line-fitted) floor-marker corners to a WorldEstimator."""
+
+    def __init__(self, world: WorldConfig, detector: MarkerDetector, frames_needed: int) -> None:
+        """`frames_needed` good frames are averaged into the locked world frame."""
+        self.config = world
+        self.detector = detector
+        self.estimator = WorldEstimator(world, frames_needed)
+        self._waiting_frames = 0
+
+    def reset(self) -> None:
+        """Start gathering again (refresh)."""
+        self.estimator.reset()
+        self._waiting_frames = 0
+
+    def step(self, gray: np.ndarray, coarse: list[Detection], model: CameraModel) -> LockStep:
+        """Use one frame: `coarse` is the fast search's result on it."""
+        layout = self.estimator.layout
+        floor = [d for d in coarse if d.marker_id in layout]
+        if self.estimator.missing(floor):
+            # Small floor markers may escape the half-size search: the slow (~300 ms) full-frame
+            # pass, but only every WAITING_FULL_PASS_EVERY frames while they stay unseen.
+            self._waiting_frames += 1
+            if self._waiting_frames % WAITING_FULL_PASS_EVERY == 1:
+                detections = self.detector.detect_careful(gray)
+            else:
+                detections = coarse
+        else:
+            # The careful pass costs ~300 ms on a whole 1080p frame; around the markers ~10 ms.
+            careful = self.detector.detect_careful(gray, regions_around(floor, gray.shape, 0.5))
+            detections = careful + [d for d in coarse if d.marker_id not in layout]
+        floor = [d for d in detections if d.marker_id in layout]
+        missing = self.estimator.missing(floor)
+        if not missing:
+            self.estimator.add(floor)
+        if self.estimator.ready:
+            return LockStep(detections, "ok", self.estimator.estimate(model))
+        if missing:
+            return LockStep(detections, waiting_status(self.config, missing), None)
+        progress = f"{self.estimator.collected}/{self.estimator.frames_needed}"
+        return LockStep(detections, f"locking world frame {progress}", None)

@@ -221,3 +221,11 @@ async def test_shot_mode_rejects_non_jpeg_answers() -> None:
     assert latest.received == 0
     assert source.status == SourceStatus.OFFLINE
     assert "not a JPEG" in source.error
+
+
+def test_simulator_command_refuses_a_folder_without_frames(tmp_path) -> None:
+    from arena.sim.ipwebcam import main
+
+    with pytest.raises(SystemExit) as raised:
+        main([str(tmp_path)])
+    assert raised.value.code == 2

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -128,3 +129,38 @@ class IpWebcamSim:
             return
         for i in range(0, len(part), step):
             await response.write(part[i : i + step])
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m arena.sim.ipwebcam FOLDER`: serve a folder's JPEGs like the phone app does."""
+    import argparse
+    from pathlib import Path
+
+    parser = argparse.ArgumentParser(description="Serve JPEG frames as an IP Webcam on 127.0.0.1")
+    parser.add_argument("folder", type=Path, help="folder of .jpg frames, served in name order")
+    parser.add_argument("--fps", type=float, default=30.0)
+    parser.add_argument("--port", type=int, default=8080)
+    args = parser.parse_args(argv)
+    paths = sorted(args.folder.glob("*.jpg")) if args.folder.is_dir() else []
+    if not paths:
+        parser.exit(2, f"{args.folder}: no .jpg frames\n")
+    if not args.fps > 0:
+        parser.exit(2, f"--fps must be positive, not {args.fps}\n")
+    frames = [p.read_bytes() for p in paths]
+
+    async def serve() -> None:
+        sim = IpWebcamSim(frames, fps=args.fps)
+        url = await sim.start(args.port)
+        print(f"serving {len(frames)} frames at {url}/video (also /shot.jpg)", flush=True)
+        try:
+            await asyncio.Event().wait()
+        finally:
+            await sim.stop()
+
+    with contextlib.suppress(KeyboardInterrupt):  # Ctrl-C is how one stops it
+        asyncio.run(serve())
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -110,6 +110,7 @@ class SeedMethod:
         self.seconds += time.perf_counter() - start
 
     def _step(self, n: int, path: Path) -> None:
+        """The seed pipeline itself (untimed wrapper above)."""
         image = cv2.imread(str(path), cv2.IMREAD_COLOR)
         gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
         corners, ids, _ = self.detector.detectMarkers(gray)
@@ -153,12 +154,14 @@ def decode_variants(files: list[Path]) -> dict[str, float]:
     blobs = [np.frombuffer(p.read_bytes(), np.uint8) for p in files[:60]]
 
     def timed(fn) -> float:
+        """Mean ms of fn over the blobs."""
         start = time.perf_counter()
         for blob in blobs:
             fn(blob)
         return 1e3 * (time.perf_counter() - start) / len(blobs)
 
     def full_then_resize(blob: np.ndarray) -> None:
+        """What FrameProcessor does: one full decode, a 2x box filter for the search."""
         full = cv2.imdecode(blob, cv2.IMREAD_GRAYSCALE)
         cv2.resize(full, (full.shape[1] // 2, full.shape[0] // 2), interpolation=cv2.INTER_AREA)
 

@@ -42,10 +42,12 @@ def scene(tmp_path_factory: pytest.TempPathFactory) -> Scene:
 
 
 def _processor(scene: Scene, **kwargs: object) -> FrameProcessor:
+    """A processor for the scene that locks after two frames."""
     return FrameProcessor(scene.config, scene.config.cameras[0], lock_frames=2, **kwargs)
 
 
 def _run(proc: FrameProcessor, scene: Scene) -> list[FrameResult]:
+    """Process every frame of the scene in order."""
     return [proc.process_jpeg(data, n / 30, n) for n, data in enumerate(scene.jpegs)]
 
 

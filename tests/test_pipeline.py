@@ -220,3 +220,26 @@ async def test_decoded_frames_of_the_wrong_size_name_both_sizes(scene, tmp_path:
         await task.stop()
     statuses = {s.status for s in stats}
     assert any("640x400" in s and "1920x1080" in s for s in statuses), statuses
+
+
+async def test_a_source_that_cannot_open_is_reported_and_stop_is_clean(
+    scene, tmp_path: Path
+) -> None:
+    config = load_config(scene.config)
+    broken = tmp_path / "broken.mp4"
+    broken.write_bytes(b"\x00" * 512)
+    stats: list[CameraStats] = []
+    task = CameraTask(
+        config,
+        config.cameras[0],
+        print,
+        stats.append,
+        source=VideoFileSource(broken, realtime=True),
+        stats_interval_s=0.05,
+    )
+    await task.start()
+    try:
+        await _wait_for(lambda: stats and stats[-1].status.startswith("source error"), 3.0)
+    finally:
+        await task.stop()  # must not raise the source's error
+    assert "cannot open as a video file" in stats[-1].status

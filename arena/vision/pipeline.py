@@ -80,6 +80,7 @@ class CameraTask:
         self._errors = 0
         self._finished = False
         self._decode_ms = 0.0
+        self._source_error = ""
 
     @property
     def processor(self) -> FrameProcessor | None:
@@ -130,7 +131,9 @@ class CameraTask:
         source = self._source
         last = self._last
         source_status = source.status if source is not None else SourceStatus.CONNECTING
-        if self._finished:
+        if self._source_error:
+            status = f"source error: {self._source_error}"
+        elif self._finished:
             status = SourceStatus.ENDED  # a file source played to its end
         elif source_status in (SourceStatus.OFFLINE, SourceStatus.CONNECTING):
             status = source_status
@@ -189,7 +192,13 @@ class CameraTask:
     async def _next_decoded(self) -> tuple[Frame, np.ndarray | None, float] | None:
         """The newest frame and its grayscale image (decoded in the decode thread)."""
         assert self._latest is not None
-        frame = await self._latest.get()
+        try:
+            frame = await self._latest.get()
+        except Exception as err:
+            # The source cannot work at all (a video file that does not open): say so, stop.
+            _LOGGER.error("camera %s: %s", self.camera.name, err)
+            self._source_error = str(err) or type(err).__name__
+            return None
         if frame is None:
             return None
         loop = asyncio.get_running_loop()

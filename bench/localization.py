@@ -223,10 +223,14 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=300)
     parser.add_argument("--robots", type=int, default=10)
     parser.add_argument("--standing", type=int, default=3)
+    parser.add_argument("--noise", type=float, default=5.0, help="sensor noise sigma (grey levels)")
+    parser.add_argument("--jpeg-quality", type=int, default=70)
     parser.add_argument("--out", type=Path, default=None, help="scene folder (kept)")
     args = parser.parse_args()
     root = args.out or Path(tempfile.mkdtemp(prefix="arena-bench-"))
-    spec = benchmark_spec(args.robots, args.standing)
+    spec = benchmark_spec(
+        args.robots, args.standing, noise_sigma=args.noise, jpeg_quality=args.jpeg_quality
+    )
     frames_dir = root / "frames"
     render_s = 0.0
     if not frames_dir.is_dir() or len(list(frames_dir.glob("*.jpg"))) != args.frames:

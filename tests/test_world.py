@@ -158,3 +158,46 @@ def test_corner_marker_world_on_rendered_frames(tmp_path: Path) -> None:
             < 0.002
         )
         assert abs(math.remainder(poses[robot.name].yaw - robot.start.yaw, math.tau)) < 0.005
+
+
+def test_seed_sized_corner_markers_lock_quickly(tmp_path: Path) -> None:
+    """The seeds' 4.6 cm corner markers (889 x 508 mm) seen from 2.6 m are ~25 px, too small
+    for the half-size search; the full-resolution fallback still locks in the first frames."""
+    size, width, height = 0.046, 0.889, 0.508
+    half = size / 2
+    floor = tuple(
+        FloorMarker(mid, x, y, size)
+        for mid, (x, y) in {
+            31: (half, half),
+            32: (width - half, half),
+            9: (half, height - half),
+            20: (width - half, height - half),
+        }.items()
+    )
+    robot = SimRobot("pen", 4, Pose2D(0.4, 0.25, 1.0))
+    spec = SceneSpec(
+        look_at=(width / 2, height / 2),
+        floor_markers=floor,
+        robots=(robot,),
+        dictionary="DICT_4X4_50",
+        camera_height_m=2.6,
+    )
+    renderer = SceneRenderer(spec)
+    renderer.model.save(tmp_path / "cal.yaml")
+    (tmp_path / "arena.toml").write_text(
+        '[markers]\ndictionary = "DICT_4X4_50"\n'
+        f'[world]\nframe = "corner_markers"\ncorner_marker_size_m = {size}\n'
+        f"width_m = {width}\nheight_m = {height}\n"
+        "corner_markers = { bottom_left = 31, bottom_right = 32, top_left = 9, top_right = 20 }\n"
+        '[[cameras]]\nname = "top"\nsource = "frames"\ncalibration = "cal.yaml"\n'
+        '[[robots]]\nname = "pen"\nmarker_id = 4\nmarker_size_m = 0.11\n'
+        "marker_height_m = 0.1\nwheel_radius_m = 0.0275\nwheel_distance_m = 0.114\n"
+    )
+    config = load_config(tmp_path / "arena.toml")
+    proc = FrameProcessor(config, config.cameras[0], lock_frames=3)
+    results = [
+        proc.process_jpeg(renderer.encode(renderer.render(n / 30)), n / 30, n) for n in range(4)
+    ]
+    assert results[2].origin_locked
+    [pose] = results[3].poses
+    assert math.hypot(pose.pose.x - 0.4, pose.pose.y - 0.25) < 0.002

@@ -45,6 +45,13 @@ class WorldLock:
         layout = self.estimator.layout
         floor = [d for d in coarse if d.marker_id in layout]
         if self.estimator.missing(floor):
+            # Small floor markers (the seeds' 4.6 cm corners) vanish at half size: try the fast
+            # detector at full resolution first (~10 ms).
+            full = self.detector.refine(gray, self.detector.search(gray))
+            if not self.estimator.missing([d for d in full if d.marker_id in layout]):
+                coarse = full
+                floor = [d for d in coarse if d.marker_id in layout]
+        if self.estimator.missing(floor):
             # Small floor markers may escape the half-size search: the slow (~300 ms) full-frame
             # pass, but only every WAITING_FULL_PASS_EVERY frames while they stay unseen.
             self._waiting_frames += 1

@@ -24,9 +24,9 @@ from arena.vision.world import WorldFrame
 __all__ = ["FrameProcessor", "FrameResult", "draw_overlay"]
 
 STATUS_OK = "ok"
+STATUS_CORRUPT = "corrupt frame"
 # A marker unseen for this many frames is no longer looked for around its last position.
 RECOVER_FRAMES = 15
-STATUS_CORRUPT = "corrupt frame"
 
 
 @dataclass(frozen=True)
@@ -177,7 +177,7 @@ class FrameProcessor:
         badly lit marker the half-size search lost).
         """
         self._since_full += 1
-        recent = [d for d, when in self._recent.values() if seq - when <= RECOVER_FRAMES]
+        recent = [d for d, when in self._recent.values() if 0 <= seq - when <= RECOVER_FRAMES]
         if recent and self._since_full < self._full_search_every:
             half = self._halve(gray)
             regions = [
@@ -200,7 +200,7 @@ class FrameProcessor:
         for det in markers:
             self._recent[det.marker_id] = (det, seq)
         for marker_id in [
-            m for m, (_, when) in self._recent.items() if seq - when > RECOVER_FRAMES
+            m for m, (_, when) in self._recent.items() if not 0 <= seq - when <= RECOVER_FRAMES
         ]:
             del self._recent[marker_id]
 

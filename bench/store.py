@@ -13,8 +13,8 @@ import uuid
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
+from arena.model.backoff import Backoff
 from arena.store import EmbeddedPostgres, GameResult, Store
-from arena.store.outbox import Backoff
 
 GAMES = 2000
 QUERIES = 200

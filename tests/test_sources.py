@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 from aiohttp import web
 
+from arena.model.backoff import Backoff
 from arena.sim.ipwebcam import IpWebcamSim, StreamStyle
-from arena.vision.frames import Backoff, Frame, LatestFrame, SourceStatus
+from arena.vision.frames import Frame, LatestFrame, SourceStatus
 from arena.vision.sources_http import MjpegSource, ShotSource, shot_url
 
 
@@ -197,9 +198,9 @@ async def test_latest_frame_wins_for_a_slow_consumer() -> None:
 
 def test_backoff_doubles_up_to_a_ceiling_and_resets() -> None:
     backoff = Backoff(0.25, 1.0)
-    assert [backoff.next() for _ in range(5)] == [0.25, 0.5, 1.0, 1.0, 1.0]
+    assert [backoff.next_delay() for _ in range(5)] == [0.25, 0.5, 1.0, 1.0, 1.0]
     backoff.reset()
-    assert backoff.next() == 0.25
+    assert backoff.next_delay() == 0.25
 
 
 async def test_shot_mode_rejects_non_jpeg_answers() -> None:

@@ -10,7 +10,8 @@ import cv2
 import numpy as np
 import pytest
 
-from arena.vision.frames import Backoff, LatestFrame, SourceError, SourceStatus
+from arena.model.backoff import Backoff
+from arena.vision.frames import LatestFrame, SourceError, SourceStatus
 from arena.vision.sources import (
     DeviceSource,
     ImageFolderSource,

@@ -13,8 +13,8 @@ from pathlib import Path
 import asyncpg
 import pytest
 
+from arena.model.backoff import Backoff
 from arena.store import EmbeddedPostgres, GameResult, Store, StoreUnavailable
-from arena.store.outbox import Backoff
 from tests.pg import make_temp_root
 
 FAST_RETRY = Backoff(0.05, 0.5)

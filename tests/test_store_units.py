@@ -11,11 +11,12 @@ from pathlib import Path
 import asyncpg
 import pytest
 
+from arena.model.backoff import Backoff
 from arena.store import binaries
 from arena.store.errors import ClusterError, MigrationError, is_transient
 from arena.store.migrations import SQL_DIR, check_known, load_migrations
 from arena.store.models import GameResult, validate_nickname
-from arena.store.outbox import Backoff, Outbox, OutboxEntry, decode_entry, encode_entry
+from arena.store.outbox import Outbox, OutboxEntry, decode_entry, encode_entry
 from arena.store.service import local_midnight
 from tests.pg import make_temp_root
 

@@ -203,28 +203,3 @@ class Outbox:
             self.entries = [e for e in self.entries if id(e) not in gone]
             lines = [encode_entry(e) for e in self.entries]
             await asyncio.to_thread(_replace_lines, self.path, lines)
-
-
-@dataclass
-class Backoff:
-    """Exponential retry delays: initial, doubled each failure, capped; reset on success."""
-
-    initial: float = 0.5
-    maximum: float = 30.0
-    _next: float = field(init=False)
-
-    def __post_init__(self) -> None:
-        """Start at the initial delay."""
-        if not 0 < self.initial <= self.maximum:
-            raise ValueError(f"need 0 < initial <= maximum, got {self.initial}, {self.maximum}")
-        self._next = self.initial
-
-    def next_delay(self) -> float:
-        """The delay before the next attempt (and double the one after, up to the cap)."""
-        delay = self._next
-        self._next = min(self.maximum, delay * 2.0)
-        return delay
-
-    def reset(self) -> None:
-        """Back to the initial delay after a success."""
-        self._next = self.initial

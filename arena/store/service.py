@@ -12,12 +12,13 @@ from typing import TypeVar
 
 import asyncpg
 
+from arena.model.backoff import Backoff
 from arena.store import scores
 from arena.store.cluster import EmbeddedPostgres
 from arena.store.errors import StoreUnavailable, is_transient
 from arena.store.migrations import SQL_DIR, apply_migrations
 from arena.store.models import MAX_PLAYERS, GameResult, HighScore, Statistics, validate_nickname
-from arena.store.outbox import Backoff, Outbox, OutboxEntry
+from arena.store.outbox import Outbox, OutboxEntry
 
 _LOGGER = logging.getLogger(__name__)
 T = TypeVar("T")

@@ -70,26 +70,6 @@ class FrameSource(ABC):
         self.error = ""
 
 
-class Backoff:
-    """Exponential retry delays: initial, doubled per failure up to a ceiling; reset on success."""
-
-    def __init__(self, initial: float = 0.25, ceiling: float = 5.0) -> None:
-        """Create a backoff starting at `initial` seconds, never above `ceiling`."""
-        self.initial = initial
-        self.ceiling = ceiling
-        self._next = initial
-
-    def next(self) -> float:
-        """The delay to wait before the next attempt."""
-        delay = self._next
-        self._next = min(self.ceiling, self._next * 2.0)
-        return delay
-
-    def reset(self) -> None:
-        """Back to the initial delay (after a success)."""
-        self._next = self.initial
-
-
 class LatestFrame:
     """Reads a source in its own task and keeps only the newest frame for a slower consumer.
 

@@ -6,7 +6,8 @@ from pathlib import Path
 from urllib.parse import urlsplit
 
 from arena.config import CameraConfig
-from arena.vision.frames import Backoff, Frame, FrameSource, LatestFrame, SourceError, SourceStatus
+from arena.model.backoff import Backoff
+from arena.vision.frames import Frame, FrameSource, LatestFrame, SourceError, SourceStatus
 from arena.vision.sources_http import MjpegSource, ShotSource, shot_url
 from arena.vision.sources_local import DeviceSource, ImageFolderSource, VideoFileSource
 

@@ -9,7 +9,8 @@ from urllib.parse import urlsplit, urlunsplit
 
 import aiohttp
 
-from arena.vision.frames import Backoff, Frame, FrameSource, SourceStatus
+from arena.model.backoff import Backoff
+from arena.vision.frames import Frame, FrameSource, SourceStatus
 from arena.vision.mjpeg import SOI, MjpegError, MultipartJpegParser, boundary_from_content_type
 
 # A stream that sends nothing for this long is dead (Wi-Fi gone, phone asleep).
@@ -63,7 +64,7 @@ class _HttpSource(FrameSource):
         text = error if isinstance(error, str) else (str(error) or type(error).__name__)
         self._offline(text)
         self.reconnects += 1
-        await asyncio.sleep(self.backoff.next())
+        await asyncio.sleep(self.backoff.next_delay())
 
 
 class MjpegSource(_HttpSource):

@@ -13,7 +13,8 @@ from typing import Any
 
 import cv2
 
-from arena.vision.frames import Backoff, Frame, FrameSource, SourceError, SourceStatus
+from arena.model.backoff import Backoff
+from arena.vision.frames import Frame, FrameSource, SourceError, SourceStatus
 
 _LOGGER = logging.getLogger(__name__)
 IMAGE_SUFFIXES = frozenset({".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp"})
@@ -117,7 +118,7 @@ class DeviceSource(_CaptureSource):
                     await self._call(self._release)
                     self._offline(str(err))
                     self.reconnects += 1
-                    await asyncio.sleep(self.backoff.next())
+                    await asyncio.sleep(self.backoff.next_delay())
                     continue
                 self.backoff.reset()
                 self._streaming()

@@ -125,9 +125,10 @@ class MarkerDetector:
         if not detections:
             return []
         quads = np.array([d.corners for d in detections])
-        # Two passes: the second samples profiles centred on the edges the first one found, so
-        # the black and white levels come from the flat parts on both sides.
-        fitted = refine_by_edges(gray, refine_by_edges(gray, quads, self._cells), self._cells)
+        # Two passes: the second samples profiles centred on the edges the first, coarser one
+        # found, so the black and white levels come from the flat parts on both sides.
+        centred = refine_by_edges(gray, quads, self._cells, samples=16)
+        fitted = refine_by_edges(gray, centred, self._cells)
         unchanged = [i for i in range(len(detections)) if np.array_equal(fitted[i], quads[i])]
         if unchanged:
             fallback = self.refine_subpix(gray, [detections[i] for i in unchanged])

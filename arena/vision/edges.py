@@ -9,12 +9,10 @@ noise of hundreds of pixels is averaged. All markers of a frame are sampled with
 
 from __future__ import annotations
 
-import warnings
-
 import cv2
 import numpy as np
 
-_SAMPLES = 40  # points along each side
+SAMPLES = 40  # points along each side (noise averages over them)
 _SPAN = (0.14, 0.86)  # the part of a side used (away from the corners)
 _MAX_STEP = 0.5  # px between profile samples across the edge, at most
 # Below this cell size the profile cannot reach the flat black and white levels on both sides
@@ -22,7 +20,9 @@ _MAX_STEP = 0.5  # px between profile samples across the edge, at most
 MIN_CELL_PX = 6.0
 
 
-def refine_by_edges(gray: np.ndarray, quads: np.ndarray, cells: int) -> np.ndarray:
+def refine_by_edges(
+    gray: np.ndarray, quads: np.ndarray, cells: int, samples: int = SAMPLES
+) -> np.ndarray:
     """Refined (M, 4, 2) corners for (M, 4, 2) quads (TL, TR, BR, BL) of `cells`-cell markers.
 
     A quad whose fit fails, whose cells are under MIN_CELL_PX or whose corner would move by more
@@ -44,7 +44,7 @@ def refine_by_edges(gray: np.ndarray, quads: np.ndarray, cells: int) -> np.ndarr
     normal = np.stack([direction[..., 1], -direction[..., 0]], axis=-1)
     outward = np.sum(((start + end) / 2 - quads.mean(axis=1, keepdims=True)) * normal, axis=-1)
     normal[outward < 0] *= -1
-    frac = np.linspace(*_SPAN, _SAMPLES)
+    frac = np.linspace(*_SPAN, samples)
     base = start[:, :, None, :] + (end - start)[:, :, None, :] * frac[None, None, :, None]
     pts = base[:, :, :, None, :] + normal[:, :, None, None, :] * offsets[:, None, None, :, None]
     # (M, 4, S, K, 2) -> one remap of a (M*4*S, K) map (remap wants each side < 32767)
@@ -105,11 +105,12 @@ def _fit_lines(points: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.nd
         angle = 0.5 * np.arctan2(2 * sxy, sxx - syy)  # principal axis of the 2x2 scatter
         direction = np.stack([np.cos(angle), np.sin(angle)], axis=-1)
         resid = d[..., 0] * -direction[..., 1:2] + d[..., 1] * direction[..., 0:1]
-        masked = np.where(weight > 0, np.abs(resid), np.nan)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)  # sides with no valid point
-            spread = 1.4826 * np.nanmedian(masked, axis=-1) + 0.02
-        weight = weight * (np.abs(resid) <= 3.0 * np.nan_to_num(spread, nan=1e9)[..., None])
+        # Median |residual| of the used points: sort with unused ones pushed to the end.
+        ranked = np.sort(np.where(weight > 0, np.abs(resid), np.inf), axis=-1)
+        middle = np.maximum(count.astype(int) - 1, 0)[..., None] // 2
+        spread = 1.4826 * np.take_along_axis(ranked, middle, axis=-1)[..., 0] + 0.02
+        spread = np.where(np.isfinite(spread), spread, 1e9)  # sides with no valid point
+        weight = weight * (np.abs(resid) <= 3.0 * spread[..., None])
     return centre, direction, weight.sum(axis=-1) >= 6
 
 

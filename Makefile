@@ -13,6 +13,8 @@ demo: setup postgres
 	$(BIN)/arena serve --config examples/local.toml
 
 test: setup postgres chromium poppler
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
 	$(BIN)/python -m pytest
 
 setup: python-deps web-deps

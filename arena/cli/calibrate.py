@@ -36,7 +36,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     run.add_argument("--min-views", type=int, default=10, help="refuse with fewer usable views")
     run.add_argument("--max-views", type=int, default=60, help="diverse subset size")
     run.add_argument("--fix-aspect-ratio", action="store_true", help="force fx = fy")
-    run.add_argument("--workers", type=int, default=None, help="worker threads (default: all cores)")
+    run.add_argument(
+        "--workers", type=int, default=None, help="worker threads (default: all cores)"
+    )
     run.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     run.set_defaults(run=run_run)
 

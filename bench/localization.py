@@ -217,6 +217,43 @@ def accuracy(
     }
 
 
+def command_throughput(
+    root: Path, files: list[Path], config: ArenaConfig, model: CameraModel, repeats: int = 2
+) -> dict[str, float]:
+    """Whole-folder runs: `arena track` (in this process) against the seeds' loop, alternated.
+
+    Each side reads every JPEG of the folder and writes one JSON line per pose; the best of
+    `repeats` runs counts for each, so a burst of load from elsewhere does not decide the ratio.
+    """
+    from arena.__main__ import main as arena_main
+
+    out = root / "bench-track.jsonl"
+    ours, seeds = [], []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        code = arena_main(["track", str(root / "frames"), "--config", str(root / "arena.toml"),
+                           "--out", str(out)])  # fmt: skip
+        ours.append(time.perf_counter() - start)
+        if code != 0:
+            raise SystemExit(f"arena track failed with exit code {code}")
+        start = time.perf_counter()
+        seed = SeedMethod(config, model)
+        for n, path in enumerate(files):
+            seed.step(n, path)
+        with out.open("w", encoding="utf-8") as fh:
+            for (n, robot), (x, y, yaw) in sorted(seed.estimates.items()):
+                fh.write(
+                    json.dumps({"frame": n, "robot": robot, "x": x, "y": y, "yaw": yaw}) + "\n"
+                )
+        seeds.append(time.perf_counter() - start)
+    return {
+        "arena_track_fps": len(files) / min(ours),
+        "seed_method_fps": len(files) / min(seeds),
+        "arena_track_over_seed": min(seeds) / min(ours),
+        "runs_each": repeats,
+    }
+
+
 def main() -> None:
     """Run everything and print the JSON report."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -290,6 +327,7 @@ def main() -> None:
         },
         "seed_method": {**theirs, **seed_stats},
         "decode": decode_variants(files),
+        "track_command": command_throughput(root, files, config, model),
         "ratios": {
             "position_rmse_ours_over_seed": mine["position_rmse_mm"] / theirs["position_rmse_mm"],
             "yaw_rmse_ours_over_seed": mine["yaw_rmse_deg"] / theirs["yaw_rmse_deg"],

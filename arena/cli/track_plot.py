@@ -31,6 +31,15 @@ def dead_reckoning(
     return out
 
 
+def _column(values: list[float], row: int) -> list[float]:
+    """Row 2 is yaw: unwrapped, so a turn through +-pi draws as one line, not a zigzag."""
+    if row != 2 or not values:
+        return values
+    import numpy as np
+
+    return np.unwrap(np.asarray(values)).tolist()
+
+
 def plot_tracks(history: TrackHistory, path: Path, config: ArenaConfig | None = None) -> None:
     """Write a PNG with one row per quantity (x, y, yaw) and one colour per robot."""
     import matplotlib
@@ -64,14 +73,14 @@ def plot_tracks(history: TrackHistory, path: Path, config: ArenaConfig | None = 
             if camera:
                 axis.plot(
                     [c[0] for c in camera],
-                    [c[row + 1] for c in camera],
+                    _column([c[row + 1] for c in camera], row),
                     ".",
                     color=colour,
                     markersize=3,
                     label=f"{robot} camera" if row == 0 else None,
                 )
             if odometry:
-                values = [(p.x, p.y, p.yaw)[row] for _, p in odometry]
+                values = _column([(p.x, p.y, p.yaw)[row] for _, p in odometry], row)
                 axis.plot(
                     [t for t, _ in odometry],
                     values,
@@ -81,7 +90,7 @@ def plot_tracks(history: TrackHistory, path: Path, config: ArenaConfig | None = 
                     label=f"{robot} odometry" if row == 0 else None,
                 )
             if published:
-                values = [(p.pose.x, p.pose.y, p.pose.yaw)[row] for p in published]
+                values = _column([(p.pose.x, p.pose.y, p.pose.yaw)[row] for p in published], row)
                 axis.plot(
                     [p.t for p in published],
                     values,
@@ -91,7 +100,7 @@ def plot_tracks(history: TrackHistory, path: Path, config: ArenaConfig | None = 
                     alpha=0.8,
                     label=f"{robot} fused" if row == 0 else None,
                 )
-    for axis, name in zip(axes, ("x (m)", "y (m)", "yaw (rad)"), strict=True):
+    for axis, name in zip(axes, ("x (m)", "y (m)", "yaw (rad, unwrapped)"), strict=True):
         axis.set_ylabel(name)
         axis.grid(True, alpha=0.3)
     axes[-1].set_xlabel("t (s)")

@@ -51,3 +51,52 @@ async def test_landing_page_shows_health_live_link_and_scores(
         assert errors == []
     finally:
         await server.close()
+
+
+async def test_landing_page_shows_live_cameras_and_robot_poses(
+    browser_page, pg_database: str, tmp_path: Path
+) -> None:
+    from arena.config import load_config
+    from arena.sim.ipwebcam import IpWebcamSim
+    from arena.sim.scenario import arena_toml, benchmark_spec
+    from arena.sim.scene import SceneRenderer
+    from tests.robots_kit import free_port_block
+
+    spec = benchmark_spec(robots=2, standing=2)
+    renderer = SceneRenderer(spec)
+    camera = IpWebcamSim([renderer.encode(renderer.render(0.0))], fps=10)
+    await camera.start()
+    renderer.model.save(tmp_path / "calibration.yaml")
+    base = free_port_block(3)
+    (tmp_path / "arena.toml").write_text(
+        arena_toml(spec, "calibration.yaml", f"{camera.url}/video")
+        + f"\n[server]\ndata_dir = 'data'\n[gateway]\nhost = '127.0.0.1'\nmain_port = {base}\n"
+        f"pool_ports = [{base + 1}, {base + 2}]\n"
+    )
+    app = build_app(load_config(tmp_path / "arena.toml"), database_url=pg_database)
+    server = TestServer(app, host="127.0.0.1")
+    await server.start_server()
+    try:
+        page = browser_page
+        await page.goto(str(server.make_url("/")))
+        await page.wait_for_function(
+            "document.querySelectorAll('#robots tbody tr').length === 2"
+            " && [...document.querySelectorAll('#robots tbody tr')]"
+            ".every(r => r.cells[4].textContent === 'camera')",
+            timeout=20_000,
+        )
+        rows = await page.eval_on_selector_all(
+            "#robots tbody tr", "rows => rows.map(r => [...r.cells].map(c => c.textContent))"
+        )
+        for cells, truth in zip(rows, spec.robots, strict=True):
+            assert cells[0] == truth.name
+            assert abs(float(cells[1]) - truth.start.x) < 0.005
+            assert abs(float(cells[2]) - truth.start.y) < 0.005
+            assert cells[5] == "–"  # no robot has ever connected: no link state yet
+        await page.wait_for_selector("#cameras tbody tr")
+        status = await page.text_content("#cameras tbody tr td:nth-child(2)")
+        assert status == "ok"
+        assert await page.is_hidden("#live-empty")
+    finally:
+        await server.close()
+        await camera.stop()

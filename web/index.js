@@ -40,9 +40,52 @@ async function refreshScores() {
   $("scores-empty").hidden = rows.children.length > 0;
 }
 
+// Live state: /state sends a full snapshot on connect, then diffs (latest value per key).
+const live = { poses: new Map(), camera_stats: new Map(), link_state: new Map() };
+const keyOf = { poses: "robot", camera_stats: "camera", link_state: "robot" };
+
+function merge(update, replace) {
+  for (const [topic, map] of Object.entries(live)) {
+    if (replace) map.clear();
+    for (const value of update[topic] || []) map.set(value[keyOf[topic]], value);
+  }
+  renderLive();
+}
+
+function row(cells) {
+  const tr = document.createElement("tr");
+  tr.append(...cells.map(cell));
+  return tr;
+}
+
+function renderLive() {
+  const cameras = [...live.camera_stats.values()].map((s) => row([
+    s.camera, s.status, s.fps.toFixed(1), `${s.latency_ms.toFixed(0)} ms`, String(s.markers_seen),
+  ]));
+  $("cameras").querySelector("tbody").replaceChildren(...cameras);
+  const names = new Set([...live.poses.keys(), ...live.link_state.keys()]);
+  const robots = [...names].sort().map((name) => {
+    const pose = live.poses.get(name);
+    const link = live.link_state.get(name);
+    return row([
+      name,
+      pose ? pose.pose.x.toFixed(3) : "–",
+      pose ? pose.pose.y.toFixed(3) : "–",
+      pose ? (pose.pose.yaw * 180 / Math.PI).toFixed(1) : "–",
+      pose ? (pose.stale ? `${pose.source} (stale)` : pose.source) : "–",
+      link ? (link.connected ? "connected" : "offline") : "–",
+    ]);
+  });
+  $("robots").querySelector("tbody").replaceChildren(...robots);
+  $("live-empty").hidden = cameras.length + robots.length > 0;
+}
+
 const socket = io({ transports: ["websocket"] });
 socket.on("connect", () => { $("socket-status").textContent = "connected"; });
 socket.on("disconnect", () => { $("socket-status").textContent = "disconnected"; });
+const state = io("/state", { transports: ["websocket"] });
+state.on("snapshot", (snapshot) => merge(snapshot, true));
+state.on("diff", (diff) => merge(diff, false));
 
 $("players").addEventListener("change", refreshScores);
 refreshHealth();

@@ -77,6 +77,7 @@ def _store_context(database_url: str | None):
     """Cleanup context of the score store (embedded PostgreSQL unless a URL is given)."""
 
     async def store_context(app: web.Application) -> AsyncIterator[None]:
+        """Open the score store for the app's lifetime and close it on shutdown."""
         from arena.store import Store
 
         config = app[CONFIG]

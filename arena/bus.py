@@ -54,6 +54,7 @@ class Bus:
         callbacks.append(callback)
 
         def unsubscribe() -> None:
+            """Remove this callback from its topic; a second call does nothing."""
             if callback in callbacks:
                 callbacks.remove(callback)
 

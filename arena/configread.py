@@ -25,6 +25,7 @@ def fail(where: str, reason: str) -> NoReturn:
 
 
 def _type_name(value: Any) -> str:
+    """Describe a TOML value's type for error messages, e.g. 'an integer'."""
     return {
         bool: "a boolean",
         int: "an integer",
@@ -60,6 +61,7 @@ class Section:
                 fail(self.key(name), f"unknown key (allowed: {', '.join(allowed)})")
 
     def _get(self, name: str, default: Any) -> Any:
+        """Return the raw value of `name`, or `default`; fails if it is required and absent."""
         if name in self.data:
             return self.data[name]
         if default is REQUIRED:

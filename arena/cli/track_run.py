@@ -190,6 +190,7 @@ async def _decoded(frames: AsyncIterator[Frame]) -> AsyncIterator[tuple[Frame, n
     iterator = aiter(frames)
 
     async def next_decoded() -> tuple[Frame, np.ndarray | None] | None:
+        """Fetch the next frame and decode it to grayscale off the loop; None at the end."""
         frame = await anext(iterator, None)
         if frame is None:
             return None

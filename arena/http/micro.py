@@ -21,10 +21,12 @@ MISSION = web.AppKey("mission", Mission)
 
 
 def _error(status: type[web.HTTPException], reason: str) -> web.HTTPException:
+    """Build an HTTP error of the given class whose body is a JSON {'error': reason}."""
     return status(text=json.dumps({"error": reason}), content_type="application/json")
 
 
 def _agent(request: web.Request, mission: Mission) -> int:
+    """Read the agent id from the URL; 400 if it is not a number, 404 if not in the mission."""
     raw = request.match_info["agent"]
     if not raw.isdigit() or len(raw) > 6:
         raise _error(web.HTTPBadRequest, f"agent id {raw[:16]!r} is not a positive integer")
@@ -53,6 +55,7 @@ async def _body(request: web.Request) -> dict[str, Any]:
 
 
 def _number(value: Any, what: str, limit: float) -> float:
+    """Check a JSON value is a finite number within +-limit and return it as a float; else 400."""
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise _error(web.HTTPBadRequest, f"{what} must be a number")
     if not math.isfinite(value) or abs(value) > limit:

@@ -48,6 +48,7 @@ def _jsonable(row: Any) -> dict[str, Any]:
 
 
 def _bad(reason: str) -> web.Response:
+    """A 400 response with a JSON {'error': reason} body."""
     return web.json_response({"error": reason}, status=400)
 
 

@@ -59,9 +59,11 @@ class Broadcaster:
         self._unsubscribes.append(self._bus.subscribe(topic, self._collector(topic)))
 
     def _collector(self, topic: Topic[Any]) -> Callable[[Any], None]:
+        """Make the bus callback that queues a topic's values for the next diff, newest per key."""
         pending = self._pending.setdefault(topic.name, {})
 
         def collect(value: Any) -> None:
+            """Keep the value as its key's pending update and wake the emitting loop."""
             pending[topic.key(value)] = value
             self._wake.set()
 
@@ -75,6 +77,7 @@ class Broadcaster:
         }
 
     async def _on_connect(self, sid: str, environ: dict, auth: Any = None) -> None:
+        """Send a newly connected client the full current state."""
         await self._sio.emit("snapshot", self.snapshot(), to=sid, namespace=NAMESPACE)
 
     async def start(self) -> None:
@@ -93,6 +96,7 @@ class Broadcaster:
             self._task = None
 
     async def _run(self) -> None:
+        """Emit the pending updates as one diff message per period until cancelled."""
         while True:
             await self._wake.wait()
             self._wake.clear()

@@ -82,6 +82,7 @@ class ControlNamespace(socketio.AsyncNamespace):
         return {"ok": True, "stopped": count}
 
     def _arm(self, sid: str) -> None:
+        """Restart the client's silence timer; when it fires the robot is stopped."""
         timer = self._timers.pop(sid, None)
         if timer is not None:
             timer.cancel()
@@ -89,6 +90,7 @@ class ControlNamespace(socketio.AsyncNamespace):
         self._timers[sid] = loop.call_later(self.silence_s, self._silent, sid)
 
     def _silent(self, sid: str) -> None:
+        """Timer callback: the client sent nothing in time, so release its robot."""
         self._timers.pop(sid, None)
         if sid in self._driving:
             self.silence_stops += 1

@@ -80,6 +80,7 @@ class Mission:
         self._local: dict[int, LocalEstimate] = {}
 
     def _check(self, agent_id: int) -> None:
+        """Raise UnknownAgent if the agent is not part of this mission."""
         if agent_id not in self.agent_ids:
             raise UnknownAgent(f"unknown agent {agent_id}")
 

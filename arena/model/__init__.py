@@ -1,0 +1,1 @@
+"""Pure models without I/O: geometry, kinematics, the EKF, markers and value types."""

@@ -162,6 +162,7 @@ class RobotGateway:
         return {name: record.state() for name, record in self._records.items()}
 
     def _record(self, robot: str) -> RobotRecord:
+        """The record of a configured robot; KeyError if there is none by that name."""
         record = self._records.get(robot)
         if record is None:
             raise KeyError(f"unknown robot {robot!r}")
@@ -188,6 +189,7 @@ class RobotGateway:
             await self._end_handshake(writer)
 
     def _check_robot(self, hello: Hello) -> RobotRecord:
+        """Validate a main-port hello: known robot, right token, not connected already."""
         record = self._records.get(hello.robot)
         if record is None:
             raise HandshakeError("unknown_robot", f"unknown robot {hello.robot!r}")
@@ -202,6 +204,7 @@ class RobotGateway:
         return record
 
     def _assign(self, record: RobotRecord) -> dict:
+        """Issue a session on a free pool port and build the assign reply; fails if the pool is full."""
         if record.link is not None:  # dead but not yet noticed: the new connection replaces it
             record.link.close("replaced by a new connection")
         session = self.sessions.issue(record.name)
@@ -212,7 +215,10 @@ class RobotGateway:
     # ----- pool ports -----------------------------------------------------------------------
 
     def _pool_handler(self, port: int) -> Callable:
+        """Make the connection callback of one pool port's server."""
+
         async def serve(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+            """Hand a connection on this pool port to the gateway's pool handshake."""
             await self._serve_pool(port, reader, writer)
 
         return serve
@@ -276,6 +282,7 @@ class RobotGateway:
             link.send(record.drive_message(command.left, command.right, remaining, self._clock()))
 
     def _link_closed(self, link: RobotLink) -> None:
+        """Detach a closed link from its robot, free its port and publish the new state."""
         record = link.record
         if record.link is link:
             record.link = None
@@ -283,6 +290,7 @@ class RobotGateway:
         self._publish(record)
 
     def _publish(self, record: RobotRecord) -> None:
+        """Report a robot's link state to the callback, logging its failures."""
         try:
             self._on_link_state(record.state())
         except Exception:
@@ -291,6 +299,7 @@ class RobotGateway:
     # ----- shared handshake plumbing --------------------------------------------------------
 
     def _begin_handshake(self, writer: asyncio.StreamWriter, peer: str) -> bool:
+        """Count a new handshake; close the connection instead if too many are pending or stopping."""
         if self._handshakes >= MAX_HANDSHAKES or not self.running:
             self._fault_log.note(peer, "busy", "too many unfinished handshakes")
             writer.close()
@@ -299,6 +308,7 @@ class RobotGateway:
         return True
 
     async def _end_handshake(self, writer: asyncio.StreamWriter) -> None:
+        """Uncount a handshake, flush its last reply briefly and close the connection."""
         self._handshakes -= 1
         with contextlib.suppress(TimeoutError, ConnectionError, OSError):
             async with asyncio.timeout(self._config.handshake_timeout_s):

@@ -191,6 +191,7 @@ class RobotLink:
             self.close("link ended")
 
     def _handle(self, line: bytes | object, now: float) -> None:
+        """Process one framed line from the robot: odometry, pong or status; faults otherwise."""
         record = self.record
         record.last_seen = now
         if line is LineFramer.OVERLONG:
@@ -228,6 +229,7 @@ class RobotLink:
             self._on_state(record)
 
     def _bad(self, reason: str, kind: str) -> None:
+        """Count a bad line, tell the robot why, and drop the link after too many in a row."""
         self.record.errors += 1
         self._bad_in_a_row += 1
         self._on_fault(kind, reason)

@@ -104,6 +104,7 @@ def parse_line(line: bytes) -> RobotMessage:
 
 
 def _hello(data: dict[str, Any]) -> Hello:
+    """Validate a hello message's robot name, protocol version, token and session."""
     robot = data.get("robot")
     if not isinstance(robot, str) or not 1 <= len(robot) <= MAX_NAME_LEN:
         raise ProtocolError("hello needs 'robot', a name of 1-64 characters")
@@ -122,10 +123,12 @@ def _hello(data: dict[str, Any]) -> Hello:
 
 
 def _reject_constant(name: str) -> Any:
+    """json.loads hook that refuses NaN and Infinity."""
     raise ValueError(f"{name} is not JSON")
 
 
 def _number(data: dict[str, Any], key: str) -> float:
+    """Read a finite, non-boolean number from the message; ProtocolError otherwise."""
     value = data.get(key)
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ProtocolError(f"'{key}' must be a number")
@@ -135,6 +138,7 @@ def _number(data: dict[str, Any], key: str) -> float:
 
 
 def _wheel(data: dict[str, Any], key: str) -> float:
+    """Read a wheel speed in rad/s, refusing values beyond the sanity limit."""
     value = _number(data, key)
     if abs(value) > MAX_WHEEL_SPEED_SANITY:
         raise ProtocolError(f"'{key}' is beyond {MAX_WHEEL_SPEED_SANITY:g} rad/s")

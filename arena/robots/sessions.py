@@ -67,12 +67,14 @@ class SessionTable:
             self._drop(session)
 
     def _expire(self, session_id: str) -> None:
+        """Timer callback: the session went unclaimed in time, so drop it and free its port."""
         session = self._sessions.get(session_id)
         if session is not None:
             _LOGGER.info("session of %s on port %d expired", session.robot, session.port)
             self._drop(session)
 
     def _drop(self, session: Session) -> None:
+        """Cancel a session's timer, forget it and return its port to the pool."""
         session.expiry.cancel()
         if self._sessions.pop(session.session_id, None) is not None:
             self._pool.release(session.port)

@@ -32,6 +32,7 @@ class _Sink(asyncio.DatagramProtocol):
     """Counts send errors (e.g. ICMP port unreachable); loss is expected and tolerated."""
 
     def __init__(self) -> None:
+        """Start with no send errors counted."""
         self.errors = 0
 
     def error_received(self, exc: Exception) -> None:

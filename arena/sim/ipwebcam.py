@@ -149,6 +149,7 @@ def main(argv: list[str] | None = None) -> int:
     frames = [p.read_bytes() for p in paths]
 
     async def serve() -> None:
+        """Serve the frames until cancelled, then stop the server."""
         sim = IpWebcamSim(frames, fps=args.fps)
         url = await sim.start(args.port)
         print(f"serving {len(frames)} frames at {url}/video (also /shot.jpg)", flush=True)

@@ -21,6 +21,7 @@ def main(argv=None):
         return 2
 
     def log(message):
+        """Write a message to stderr, prefixed with the robot's name."""
         sys.stderr.write("ev3 %s: %s\n" % (settings.robot, message))
 
     client = Ev3Client(settings, wheels, log=log)

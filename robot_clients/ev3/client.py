@@ -73,6 +73,7 @@ class Ev3Client(object):
             sock.close()
 
     def _ask_port(self):
+        """Say hello on the main port and return the assigned (port, session)."""
         sock = self._connect(self.settings.main_port)
         try:
             hello = {"type": "hello", "robot": self.settings.robot, "protocol": 1}
@@ -87,6 +88,7 @@ class Ev3Client(object):
         return int(answer["port"]), str(answer["session"])
 
     def _connect(self, port):
+        """Open a TCP connection to the server on a port, with a fresh read buffer."""
         address = socket.getaddrinfo(self.settings.server, port)[0][-1]
         sock = socket.socket()
         sock.settimeout(CONNECT_TIMEOUT_S)
@@ -99,6 +101,7 @@ class Ev3Client(object):
         return sock
 
     def _serve(self, sock):
+        """Exchange messages on the session link, sending odometry, until stopped or lost."""
         period = 1.0 / self.settings.odometry_hz
         silence_s = max(1.0, 3.0 * self._heartbeat_s)
         now = self.clock()
@@ -129,6 +132,7 @@ class Ev3Client(object):
                 next_report = max(next_report + period, now)
 
     def _lines(self, data):
+        """Add received bytes to the buffer and return the complete JSON objects in it."""
         self._buffer += data
         if len(self._buffer) > MAX_LINE and b"\n" not in self._buffer:
             self._buffer = b""
@@ -146,6 +150,7 @@ class Ev3Client(object):
         return messages
 
     def _obey(self, sock, message, now):
+        """Act on one server message: drive, stop, ping, pen or error."""
         kind = message.get("type")
         if kind == "drive":
             try:
@@ -173,10 +178,12 @@ class Ev3Client(object):
             self.log("server: %s" % self.last_error)
 
     def _halt(self):
+        """Stop the wheels and forget the current command's deadline."""
         self._deadline = None
         self.wheels.stop()
 
     def _read_one(self, sock, timeout_s):
+        """Wait up to timeout_s for one line and return it as a JSON object."""
         end = self.clock() + timeout_s
         while True:
             if b"\n" in self._buffer:
@@ -198,4 +205,5 @@ class Ev3Client(object):
                     raise ValueError("answer line too long")
 
     def _send(self, sock, message):
+        """Write one message as a JSON line."""
         sock.sendall(json.dumps(message).encode("utf-8") + b"\n")

@@ -64,6 +64,7 @@ class Ev3dev2Wheels(Wheels):
         self.right = motor.LargeMotor(getattr(motor, "OUTPUT_" + right_port))
 
     def _counts(self, motor, rad_s):
+        """Convert rad/s to the motor's tacho counts per second, capped at its top speed."""
         counts = rad_s / (2.0 * math.pi) * motor.count_per_rot
         top = motor.max_speed
         return int(max(-top, min(top, counts)))

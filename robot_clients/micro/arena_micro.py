@@ -87,6 +87,7 @@ class ArenaMicroClient:
 
 
 def _send_all(sock, data):
+    """Send every byte of data, looping over partial sends."""
     sent = 0
     while sent < len(data):
         count = sock.send(data[sent:])
@@ -96,6 +97,7 @@ def _send_all(sock, data):
 
 
 def _read_all(sock):
+    """Read until the server closes the connection, refusing more than 16 KiB."""
     chunks = []
     size = 0
     while True:
@@ -110,6 +112,7 @@ def _read_all(sock):
 
 
 def _parse_response(raw):
+    """Split a raw HTTP response and return its JSON body; ApiError on 4xx/5xx."""
     split = raw.find(b"\r\n\r\n")
     if split < 0:
         raise OSError("malformed HTTP response")

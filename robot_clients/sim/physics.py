@@ -68,6 +68,7 @@ def step(
 
 
 def _slip(mean: float, rng: random.Random) -> float:
+    """Draw a wheel's slip fraction around `mean`, clamped to [0, 0.9]; 0 if mean is 0."""
     if mean <= 0.0:
         return 0.0
     return min(0.9, max(0.0, rng.gauss(mean, mean / 2.0)))

@@ -112,6 +112,7 @@ class SimRobot:
             backoff = min(BACKOFF_MAX_S, backoff * 2)
 
     async def _session(self) -> None:
+        """Run one connection: get a port, say hello, then obey messages while ticking odometry."""
         port, session = await self._ask_port()
         reader, writer = await asyncio.open_connection(self.host, port)
         self._writer = writer
@@ -135,6 +136,7 @@ class SimRobot:
             writer.close()
 
     async def _ask_port(self) -> tuple[int, str]:
+        """Say hello on the main port and return the assigned (port, session)."""
         reader, writer = await asyncio.open_connection(self.host, self.main_port)
         try:
             hello = {"type": "hello", "robot": self.name, "protocol": 1}
@@ -150,6 +152,7 @@ class SimRobot:
         return int(answer["port"]), str(answer["session"])
 
     async def _read(self, reader: asyncio.StreamReader, timeout_s: float) -> dict:
+        """Read one JSON object line within timeout_s; errors if closed or not an object."""
         async with asyncio.timeout(timeout_s):
             line = await reader.readline()
         if not line:
@@ -160,6 +163,7 @@ class SimRobot:
         return message
 
     def _obey(self, message: dict, writer: asyncio.StreamWriter) -> None:
+        """Act on one server message: drive, stop, pen, ping or error."""
         kind = message.get("type")
         now = self._clock()
         if kind == "drive":
@@ -210,4 +214,5 @@ class SimRobot:
 
 
 def _send(writer: asyncio.StreamWriter, message: dict) -> None:
+    """Write one message as a compact JSON line."""
     writer.write(json.dumps(message, separators=(",", ":")).encode() + b"\n")

@@ -1,0 +1,147 @@
+"""The frozen dataclasses that a validated arena.toml becomes; arena.config builds them."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+
+@dataclass(frozen=True)
+class ServerConfig:
+    """Where `arena serve` listens and keeps its data."""
+
+    host: str = "127.0.0.1"
+    port: int = 8080
+    data_dir: Path = Path(".arena")
+    log_level: str = "INFO"
+
+
+@dataclass(frozen=True)
+class DatabaseConfig:
+    """PostgreSQL: an explicit URL, or None for the embedded private cluster."""
+
+    url: str | None = None
+
+
+@dataclass(frozen=True)
+class CornerMarkers:
+    """Ids of the four floor markers of a `corner_markers` world frame."""
+
+    bottom_left: int
+    bottom_right: int
+    top_left: int
+    top_right: int
+
+    def ids(self) -> tuple[int, int, int, int]:
+        """The four ids in the order bottom-left, bottom-right, top-left, top-right."""
+        return (self.bottom_left, self.bottom_right, self.top_left, self.top_right)
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """How the world frame is defined (DESIGN.md, "World frame and conventions")."""
+
+    frame: str = "origin_marker"
+    origin_marker: int = 10
+    origin_marker_size_m: float = 0.15
+    corner_markers: CornerMarkers | None = None
+    corner_marker_size_m: float | None = None
+    width_m: float | None = None
+    height_m: float | None = None
+
+    def floor_marker_ids(self) -> tuple[int, ...]:
+        """Ids of the markers lying on the floor that define the frame."""
+        if self.frame == "corner_markers" and self.corner_markers is not None:
+            return self.corner_markers.ids()
+        return (self.origin_marker,)
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """One overhead camera."""
+
+    name: str
+    source: str
+    calibration: Path | None = None
+    width: int | None = None
+    height: int | None = None
+    fps: float | None = None
+    focus: float | None = None
+    mode: str = "mjpeg"
+
+
+@dataclass(frozen=True)
+class CameraOffset:
+    """Where a robot's own camera sits relative to its marker centre (metres)."""
+
+    forward: float = 0.0
+    right: float = 0.0
+    up: float = 0.0
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """One robot: its marker, geometry, optional camera and links."""
+
+    name: str
+    marker_id: int
+    marker_size_m: float
+    marker_height_m: float
+    wheel_radius_m: float
+    wheel_distance_m: float
+    agent_id: int
+    camera: str | None = None
+    camera_calibration: Path | None = None
+    camera_offset_m: CameraOffset = field(default_factory=CameraOffset)
+    udp_pose: tuple[str, int] | None = None
+    token: str | None = None
+    max_wheel_speed_rad_s: float = 20.0
+
+
+@dataclass(frozen=True)
+class GatewayConfig:
+    """The robot TCP gateway: main port and the pool of per-robot ports."""
+
+    host: str = "0.0.0.0"
+    main_port: int = 18080
+    pool_first: int = 18081
+    pool_last: int = 18090
+    handshake_timeout_s: float = 3.0
+    heartbeat_s: float = 0.5
+    link_timeout_s: float = 1.5
+
+
+@dataclass(frozen=True)
+class TrackingConfig:
+    """Fusion of camera poses and wheel odometry."""
+
+    stale_after_s: float = 1.0
+    gate_sigma: float = 4.0
+
+
+@dataclass(frozen=True)
+class MissionsConfig:
+    """Path missions for microcontroller robots."""
+
+    segment_size: int = 8
+    dt_s: float = 0.5
+
+
+@dataclass(frozen=True)
+class ArenaConfig:
+    """The whole validated configuration, loaded once at the entry point and passed down."""
+
+    path: Path
+    dictionary: str
+    server: ServerConfig
+    database: DatabaseConfig
+    world: WorldConfig
+    cameras: tuple[CameraConfig, ...]
+    robots: tuple[RobotConfig, ...]
+    gateway: GatewayConfig
+    tracking: TrackingConfig
+    missions: MissionsConfig
+
+    def robot(self, name: str) -> RobotConfig | None:
+        """The robot called `name`, or None."""
+        return next((r for r in self.robots if r.name == name), None)

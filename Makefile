@@ -8,9 +8,11 @@ APT_UPDATED := /tmp/.arena-apt-updated
 
 .PHONY: demo test setup python-deps web-deps postgres chromium poppler lint format clean
 
-# Until the simulated demo lands, the demo serves a local arena (no robots, no LAN cameras).
+# A local arena: a synthetic overhead camera (an image folder replayed in a loop), no LAN traffic.
+DEMO_SCENE := .arena/demo-scene
 demo: setup postgres
-	$(BIN)/arena serve --config examples/local.toml
+	$(BIN)/python -m arena.sim.demo_scene $(DEMO_SCENE)
+	$(BIN)/arena serve --config $(DEMO_SCENE)/arena.toml --data-dir .arena
 
 test: setup postgres chromium poppler
 	$(BIN)/ruff check .

@@ -165,7 +165,7 @@ def _cameras(root: Section) -> tuple[CameraConfig, ...]:
     cameras: list[CameraConfig] = []
     names: dict[str, str] = {}
     for cam in root.table_list("cameras"):
-        cam.only("name", "source", "calibration", "width", "height", "fps", "focus", "mode")
+        cam.only("name", "source", "calibration", "width", "height", "fps", "focus", "mode", "loop")
         name = cam.string("name", min_len=1, max_len=64)
         if name in names:
             fail(cam.key("name"), f"{name!r} is already used by {names[name]}")
@@ -183,6 +183,7 @@ def _cameras(root: Section) -> tuple[CameraConfig, ...]:
                 fps=cam.positive("fps", None),
                 focus=cam.number("focus", None),
                 mode=cam.choice("mode", ("mjpeg", "shot"), "mjpeg"),
+                loop=cam.boolean("loop", False),
             )
         )
     return tuple(cameras)

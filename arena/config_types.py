@@ -68,6 +68,7 @@ class CameraConfig:
     fps: float | None = None
     focus: float | None = None
     mode: str = "mjpeg"
+    loop: bool = False  # replay a video file or image folder from the start (demos)
 
 
 @dataclass(frozen=True)

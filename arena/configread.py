@@ -97,6 +97,13 @@ class Section:
             fail(self.key(name), f"must be {min_len}-{max_len} characters long")
         return value
 
+    def boolean(self, name: str, default: Any = REQUIRED) -> Any:
+        """A true/false value."""
+        value = self._get(name, default)
+        if not isinstance(value, bool):
+            fail(self.key(name), f"must be true or false, not {_type_name(value)}")
+        return value
+
     def choice(self, name: str, options: tuple[str, ...], default: Any = REQUIRED) -> str:
         """A string out of `options`."""
         value = self._get(name, default)

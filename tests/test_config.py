@@ -207,3 +207,10 @@ def test_paths_are_relative_to_the_config_file_and_normalised(tmp_path: Path) ->
     # Normalised, because the embedded cluster is matched against /proc by this exact path.
     assert config.server.data_dir == (tmp_path / "data").resolve()
     assert ".." not in config.server.data_dir.parts
+
+
+def test_camera_loop_flag(tmp_path: Path) -> None:
+    config = load_config(write(tmp_path, "[[cameras]]\nname = 'top'\nsource = 'f'\nloop = true\n"))
+    assert config.cameras[0].loop is True
+    message = error_of(tmp_path, "[[cameras]]\nname = 'top'\nsource = 'f'\nloop = 'yes'\n")
+    assert message == "arena.toml: cameras[0].loop: must be true or false, not a string"

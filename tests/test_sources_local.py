@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import itertools
 import time
 from pathlib import Path
 
@@ -105,3 +106,37 @@ def test_open_source_picks_the_kind_from_the_spec(tmp_path: Path) -> None:
         open_source(str(tmp_path / "nope"))
     with pytest.raises(SourceError, match="unknown HTTP mode"):
         open_source("http://127.0.0.1:9/video", mode="rtsp")
+
+
+async def _first(source, count: int) -> list:
+    """The first `count` frames of a (possibly endless) source."""
+    frames = []
+    async for frame in source.frames():
+        frames.append(frame)
+        if len(frames) == count:
+            break
+    return frames
+
+
+async def test_looping_folder_starts_over_with_rising_seq(tmp_path: Path) -> None:
+    for index, value in enumerate((10, 20, 30)):
+        cv2.imwrite(str(tmp_path / f"{index}.png"), _gray(value))
+    source = ImageFolderSource(tmp_path, fps=200.0, realtime=True, loop=True)
+    frames = await _first(source, 7)
+    values = [int(cv2.imdecode(np.frombuffer(f.data, np.uint8), 0)[0, 0]) for f in frames]
+    assert values == [10, 20, 30, 10, 20, 30, 10]
+    assert [f.seq for f in frames] == list(range(7))
+    assert all(b.t > a.t for a, b in itertools.pairwise(frames))
+
+
+async def test_looping_video_file_starts_over(tmp_path: Path) -> None:
+    path = tmp_path / "clip.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 100.0, (64, 48))
+    for value in (40, 120, 200):
+        writer.write(_gray(value))
+    writer.release()
+    frames = await _first(VideoFileSource(path, realtime=True, loop=True), 6)
+    levels = [round(f.image[0, 0, 0] / 40) * 40 for f in frames]
+    assert levels == [40, 120, 200, 40, 120, 200]
+    once = await _all(VideoFileSource(path, realtime=True))
+    assert len(once) == 3

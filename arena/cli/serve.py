@@ -41,7 +41,7 @@ def apply_overrides(config: ArenaConfig, args: argparse.Namespace) -> ArenaConfi
             raise SystemExit(f"arena serve: error: --port {args.port} is outside 1..65535")
         server = dataclasses.replace(server, port=args.port)
     if args.data_dir is not None:
-        server = dataclasses.replace(server, data_dir=Path(args.data_dir))
+        server = dataclasses.replace(server, data_dir=Path(args.data_dir).resolve())
     return dataclasses.replace(config, server=server)
 
 

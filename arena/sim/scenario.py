@@ -67,7 +67,7 @@ class WrittenScene:
     config: Path
 
 
-def arena_toml(spec: SceneSpec, calibration: str, source: str) -> str:
+def arena_toml(spec: SceneSpec, calibration: str, source: str, loop: bool = False) -> str:
     """An arena.toml for the scene (world from its first floor marker, every robot configured)."""
     origin = spec.floor_markers[0]
     lines = [
@@ -83,6 +83,7 @@ def arena_toml(spec: SceneSpec, calibration: str, source: str) -> str:
         'name = "top"',
         f'source = "{source}"',
         f'calibration = "{calibration}"',
+        *(["loop = true"] if loop else []),
         "",
     ]
     for r in spec.robots:

@@ -38,6 +38,7 @@ def open_source(
     height: int | None = None,
     focus: float | None = None,
     realtime: bool = False,
+    loop: bool = False,
     base_dir: Path | None = None,
 ) -> FrameSource:
     """The source a user means by `spec`; raises SourceError naming what was expected.
@@ -59,9 +60,9 @@ def open_source(
     if not path.is_absolute() and base_dir is not None and (base_dir / path).exists():
         path = base_dir / path
     if path.is_dir():
-        return ImageFolderSource(path, fps=fps or 30.0, realtime=realtime)
+        return ImageFolderSource(path, fps=fps or 30.0, realtime=realtime, loop=loop)
     if path.is_file():
-        return VideoFileSource(path, fps=fps, realtime=realtime)
+        return VideoFileSource(path, fps=fps, realtime=realtime, loop=loop)
     raise SourceError(
         f"{spec}: not an http(s) URL, a device index, an image folder or a video file"
     )
@@ -77,5 +78,6 @@ def source_for_camera(camera: CameraConfig, base_dir: Path | None = None) -> Fra
         height=camera.height,
         focus=camera.focus,
         realtime=True,
+        loop=camera.loop,
         base_dir=base_dir,
     )

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import itertools
 import logging
 import math
 import time
@@ -131,8 +132,11 @@ class DeviceSource(_CaptureSource):
 class VideoFileSource(_CaptureSource):
     """Frames of a video file with the file's own timestamps (or paced at fps, as if live)."""
 
-    def __init__(self, path: Path, fps: float | None = None, realtime: bool = False) -> None:
+    def __init__(
+        self, path: Path, fps: float | None = None, realtime: bool = False, loop: bool = False
+    ) -> None:
         """Create a source for `path`; `realtime` paces at the file's rate, stamped now."""
+        self.loop = loop
         super().__init__(str(path))
         self.path = path
         self.fps = fps
@@ -155,7 +159,7 @@ class VideoFileSource(_CaptureSource):
         return (image if ok else None), self._capture.get(cv2.CAP_PROP_POS_MSEC) / 1000.0
 
     async def frames(self) -> AsyncIterator[Frame]:
-        """Yield every frame of the file once, then end."""
+        """Yield every frame of the file once (or over and over with `loop`), then end."""
         try:
             fps = await self._call(self._open)
             self._streaming()
@@ -163,6 +167,11 @@ class VideoFileSource(_CaptureSource):
             seq, last_t = 0, -math.inf
             while True:
                 image, media_t = await self._call(self._read)
+                if image is None and self.loop and seq > 0:
+                    await self._call(self._release)
+                    await self._call(self._open)
+                    last_t = -math.inf
+                    image, media_t = await self._call(self._read)
                 if image is None:
                     break
                 # Containers without timestamps report 0 or go backwards: fall back to seq / fps.
@@ -181,8 +190,11 @@ class VideoFileSource(_CaptureSource):
 class ImageFolderSource(FrameSource):
     """The images of a folder sorted by name, as encoded bytes; t = index / fps."""
 
-    def __init__(self, folder: Path, fps: float = 30.0, realtime: bool = False) -> None:
+    def __init__(
+        self, folder: Path, fps: float = 30.0, realtime: bool = False, loop: bool = False
+    ) -> None:
         """Create a source for `folder`; raises SourceError when it holds no images."""
+        self.loop = loop
         super().__init__(str(folder))
         self.paths = sorted(
             p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file()
@@ -195,10 +207,11 @@ class ImageFolderSource(FrameSource):
         self.unreadable = 0
 
     async def frames(self) -> AsyncIterator[Frame]:
-        """Yield each image once, in name order, then end."""
+        """Yield each image in name order, once (or over and over with `loop`), then end."""
         self._streaming()
         pacer = _Pacer(self.fps) if self.realtime else None
-        for seq, path in enumerate(self.paths):
+        ordered = itertools.cycle(self.paths) if self.loop else iter(self.paths)
+        for seq, path in enumerate(ordered):
             try:
                 data = await asyncio.to_thread(path.read_bytes)
             except OSError as err:

@@ -11,6 +11,7 @@ from aiohttp import web
 
 from arena.bus import CAMERA_POSES, CAMERA_STATS, LINK_STATE, POSES, Bus
 from arena.config import ArenaConfig
+from arena.http.errors import json_errors
 from arena.http.health import setup_health
 from arena.http.micro import setup_micro_api
 from arena.http.scores import setup_scores
@@ -26,7 +27,7 @@ _LOGGER = logging.getLogger(__name__)
 
 def build_app(config: ArenaConfig, database_url: str | None = None) -> web.Application:
     """The whole server for `config`; services start and stop with the app's cleanup contexts."""
-    app = web.Application(client_max_size=1024 * 1024)
+    app = web.Application(client_max_size=1024 * 1024, middlewares=[json_errors])
     app[CONFIG] = config
     app[BUS] = Bus()
     app[STARTED_AT] = time.monotonic()

@@ -25,10 +25,16 @@ def _error(status: type[web.HTTPException], reason: str) -> web.HTTPException:
     return status(text=json.dumps({"error": reason}), content_type="application/json")
 
 
+def _digits(raw: str) -> bool:
+    """Whether a URL part is 1-6 ASCII digits (str.isdigit also accepts '²' and '١', which
+    int() then refuses or reads as another number)."""
+    return 0 < len(raw) <= 6 and raw.isascii() and raw.isdigit()
+
+
 def _agent(request: web.Request, mission: Mission) -> int:
     """Read the agent id from the URL; 400 if it is not a number, 404 if not in the mission."""
     raw = request.match_info["agent"]
-    if not raw.isdigit() or len(raw) > 6:
+    if not _digits(raw):
         raise _error(web.HTTPBadRequest, f"agent id {raw[:16]!r} is not a positive integer")
     agent_id = int(raw)
     if agent_id not in mission.agent_ids:
@@ -40,14 +46,21 @@ async def _body(request: web.Request) -> dict[str, Any]:
     """The JSON object body, at most MAX_BODY_BYTES, whatever the content type says."""
     if request.content_length is not None and request.content_length > MAX_BODY_BYTES:
         raise _error(web.HTTPBadRequest, f"body is larger than {MAX_BODY_BYTES} bytes")
-    raw = await request.content.read(MAX_BODY_BYTES + 1)
+    # read(n) returns what has arrived so far, not the whole body: a microcontroller that
+    # writes its headers and its body separately must not get "not valid JSON".
+    raw = b""
+    while len(raw) <= MAX_BODY_BYTES:
+        chunk = await request.content.read(MAX_BODY_BYTES + 1 - len(raw))
+        if not chunk:
+            break
+        raw += chunk
     if len(raw) > MAX_BODY_BYTES:
         raise _error(web.HTTPBadRequest, f"body is larger than {MAX_BODY_BYTES} bytes")
     try:
         data = json.loads(raw.decode("utf-8"))
     except UnicodeDecodeError:
         raise _error(web.HTTPBadRequest, "body is not UTF-8") from None
-    except ValueError:
+    except (ValueError, RecursionError):  # RecursionError: nested too deep
         raise _error(web.HTTPBadRequest, "body is not valid JSON") from None
     if not isinstance(data, dict):
         raise _error(web.HTTPBadRequest, "body must be a JSON object")
@@ -58,6 +71,9 @@ def _number(value: Any, what: str, limit: float) -> float:
     """Check a JSON value is a finite number within +-limit and return it as a float; else 400."""
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise _error(web.HTTPBadRequest, f"{what} must be a number")
+    # A JSON integer can be too large for a float (math.isfinite would raise OverflowError).
+    if isinstance(value, int) and abs(value) > limit:
+        raise _error(web.HTTPBadRequest, f"{what} must be finite and within +-{limit:g}")
     if not math.isfinite(value) or abs(value) > limit:
         raise _error(web.HTTPBadRequest, f"{what} must be finite and within +-{limit:g}")
     return float(value)
@@ -97,7 +113,7 @@ async def get_goal(request: web.Request) -> web.Response:
     mission = request.app[MISSION]
     agent_id = _agent(request, mission)
     raw = request.match_info["segment"]
-    if not raw.isdigit() or len(raw) > 6:
+    if not _digits(raw):
         raise _error(web.HTTPBadRequest, f"segment {raw[:16]!r} is not a non-negative integer")
     try:
         segment = mission.segment(agent_id, int(raw))
@@ -131,7 +147,7 @@ async def put_ready(request: web.Request) -> web.Response:
 async def get_go(request: web.Request) -> web.Response:
     """`GET /agentGo/1` -> `{"ready": 1}` once every agent of the mission is ready."""
     raw = request.match_info["mission"]
-    if not raw.isdigit() or int(raw) not in MISSION_IDS:
+    if not _digits(raw) or int(raw) not in MISSION_IDS:
         raise _error(web.HTTPNotFound, f"unknown mission {raw[:16]!r}")
     return web.json_response({"ready": int(request.app[MISSION].go)})
 

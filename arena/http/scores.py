@@ -23,13 +23,17 @@ def _int_param(
     request: web.Request, name: str, default: int | None, low: int, high: int
 ) -> int | None:
     """Read an integer query parameter in [low, high] or raise BadQuery."""
-    raw = request.query.get(name)
+    values = request.query.getall(name, [])
+    if len(values) > 1:
+        raise BadQuery(f"{name}: given {len(values)} times")
+    raw = values[0] if values else None
     if raw is None or raw == "":
         return default
-    try:
-        value = int(raw)
-    except ValueError:
-        raise BadQuery(f"{name}: {raw[:32]!r} is not an integer") from None
+    # int() alone would also take ' 5', '1_0', '١' or a 4000-digit number.
+    text = raw[1:] if raw[:1] in "+-" else raw
+    if not (0 < len(text) <= 12 and text.isascii() and text.isdigit()):
+        raise BadQuery(f"{name}: {raw[:32]!r} is not an integer")
+    value = int(raw)
     if not low <= value <= high:
         raise BadQuery(f"{name}: {value} is outside {low}..{high}")
     return value
@@ -59,7 +63,10 @@ async def high_scores(request: web.Request) -> web.Response:
         limit = _int_param(request, "limit", 10, 1, MAX_LIMIT)
     except BadQuery as err:
         return _bad(str(err))
-    period = request.query.get("period", "all")
+    periods = request.query.getall("period", ["all"])
+    if len(periods) > 1:
+        return _bad(f"period: given {len(periods)} times")
+    period = periods[0]
     if period not in ("all", "today"):
         return _bad(f"period: {period[:32]!r} is not 'all' or 'today'")
     store = request.app[STORE]

@@ -16,6 +16,10 @@ _LOGGER = logging.getLogger(__name__)
 NAMESPACE = "/control"
 SILENCE_S = 0.3
 COMMAND_TTL_S = 0.3
+# Far beyond any wheel (the gateway clamps to the robot's maximum); larger is a broken sender.
+MAX_SPEED_RAD_S = 1000.0
+# What a browser may send; connect and disconnect come from python-socketio itself.
+_EVENTS = frozenset({"connect", "disconnect", "drive", "stop", "emergency_stop"})
 
 
 class ControlNamespace(socketio.AsyncNamespace):
@@ -38,7 +42,14 @@ class ControlNamespace(socketio.AsyncNamespace):
         """The player left: their robot stops now."""
         self._release(sid, "disconnected")
 
-    async def on_drive(self, sid: str, data: Any) -> dict[str, Any]:
+    async def trigger_event(self, event: Any, *args: Any) -> Any:
+        """Dispatch to `on_<event>`; an unknown event is answered (its ack says why), not dropped."""
+        if isinstance(event, str) and event in _EVENTS:
+            return await super().trigger_event(event, *args)
+        name = event[:32] if isinstance(event, str) else type(event).__name__
+        return {"ok": False, "error": f"unknown event {name!r} (drive, stop, emergency_stop)"}
+
+    async def on_drive(self, sid: str, data: Any = None, *extra: Any) -> dict[str, Any]:
         """Validate a drive event and pass it on; the ack says ok or why not."""
         gateway = self.gateway
         if gateway is None:
@@ -53,8 +64,11 @@ class ControlNamespace(socketio.AsyncNamespace):
             value = data.get(key)
             if isinstance(value, bool) or not isinstance(value, int | float):
                 return {"ok": False, "error": f"{key} must be a number (rad/s)"}
-            if not math.isfinite(value):
+            # An int is finite; math.isfinite would raise OverflowError on one too big for a float.
+            if not isinstance(value, int) and not math.isfinite(value):
                 return {"ok": False, "error": f"{key} must be finite"}
+            if abs(value) > MAX_SPEED_RAD_S:
+                return {"ok": False, "error": f"{key} must be within +-{MAX_SPEED_RAD_S:g} rad/s"}
             speeds.append(float(value))
         previous = self._driving.get(sid)
         if previous is not None and previous != robot:
@@ -67,13 +81,13 @@ class ControlNamespace(socketio.AsyncNamespace):
         sent = gateway.drive(robot, speeds[0], speeds[1], ttl_s=COMMAND_TTL_S) is not None
         return {"ok": sent} if sent else {"ok": False, "error": f"robot {robot!r} is offline"}
 
-    async def on_stop(self, sid: str, data: Any = None) -> dict[str, Any]:
+    async def on_stop(self, sid: str, data: Any = None, *extra: Any) -> dict[str, Any]:
         """The player lets go: stop their robot at once."""
         robot = self._driving.get(sid)
         self._release(sid, "stop event")
         return {"ok": robot is not None}
 
-    async def on_emergency_stop(self, sid: str, data: Any = None) -> dict[str, Any]:
+    async def on_emergency_stop(self, sid: str, data: Any = None, *extra: Any) -> dict[str, Any]:
         """Anyone may stop everything (stopping is always safe); drives wait for `resume`."""
         if self.gateway is None:
             return {"ok": False, "error": "robot gateway is not running"}

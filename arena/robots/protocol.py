@@ -11,6 +11,7 @@ PROTOCOL_VERSION = 1
 MAX_LINE_BYTES = 64 * 1024
 MAX_WHEEL_SPEED_SANITY = 1000.0  # rad/s; anything beyond is a broken sender, not a fast robot
 MAX_NAME_LEN = 64
+MAX_JSON_INT = 2**53  # larger integers are not exact as floats; far larger ones overflow them
 
 ROBOT_TYPES = frozenset({"hello", "odometry", "status", "pong"})
 
@@ -132,6 +133,9 @@ def _number(data: dict[str, Any], key: str) -> float:
     value = data.get(key)
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ProtocolError(f"'{key}' must be a number")
+    # A JSON integer may be too large for a float; math.isfinite would raise OverflowError.
+    if isinstance(value, int) and abs(value) > MAX_JSON_INT:
+        raise ProtocolError(f"'{key}' must be finite")
     if not math.isfinite(value):
         raise ProtocolError(f"'{key}' must be finite")
     return float(value)

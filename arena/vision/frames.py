@@ -140,7 +140,10 @@ def decode_gray(frame: Frame) -> tuple[np.ndarray | None, float]:
         data = frame.data
         # A truncated JPEG decodes to a partly grey picture with only a warning: require EOI.
         if data[:2] == b"\xff\xd8" and b"\xff\xd9" in data[-64:]:
-            gray = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
+            try:
+                gray = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
+            except cv2.error:  # a header OpenCV refuses (absurd size): not an image, no crash
+                gray = None
     elif frame.image is not None and frame.image.dtype == np.uint8:
         image = frame.image
         if image.ndim == 3 and image.shape[2] == 3:

@@ -42,6 +42,8 @@ class CameraStats:
     origin_locked: bool
     reconnects: int
     errors: int
+    bad_frames: int = 0  # frames that were no usable image: corrupt JPEG, wrong size or type
+    bad_parts: int = 0  # stream parts dropped before decoding: garbage, oversized, bad length
 
 
 class CameraTask:
@@ -78,6 +80,8 @@ class CameraTask:
         self._latency_ms = 0.0
         self._frames = 0
         self._errors = 0
+        self._bad_frames = 0
+        self._bad_parts_at_frame = 0  # the source's bad part count when a frame last got through
         self._finished = False
         self._decode_ms = 0.0
         self._source_error = ""
@@ -144,6 +148,11 @@ class CameraTask:
             self._done.clear()  # nothing processed for a while: no rate to show
         if len(self._done) >= 2 and self._done[-1] > self._done[0]:
             fps = (len(self._done) - 1) / (self._done[-1] - self._done[0])
+        bad_parts = getattr(source, "bad_parts", 0)
+        unusable = bad_parts - self._bad_parts_at_frame
+        if unusable > 0 and not self._done and source_status == SourceStatus.STREAMING:
+            # Connected, but only garbage arrives: the last frame's status would be stale.
+            status = f"bad stream: {unusable} unusable parts since the last frame"
         return CameraStats(
             camera=self.camera.name,
             status=status,
@@ -159,6 +168,8 @@ class CameraTask:
             origin_locked=bool(last and last.origin_locked),
             reconnects=source.reconnects if source is not None else 0,
             errors=self._errors,
+            bad_frames=self._bad_frames,
+            bad_parts=bad_parts,
         )
 
     async def _frames_loop(self) -> None:
@@ -216,6 +227,9 @@ class CameraTask:
         while now - self._done[0] > _FPS_WINDOW_S:
             self._done.popleft()
         self._frames += 1
+        if not result.usable:
+            self._bad_frames += 1
+        self._bad_parts_at_frame = getattr(self._source, "bad_parts", 0)
         self._last = result
 
     def _process(self, frame: Frame, gray: np.ndarray | None) -> FrameResult:

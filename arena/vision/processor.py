@@ -45,6 +45,7 @@ class FrameResult:
     decode_ms: float
     detect_ms: float
     locate_ms: float
+    usable: bool = True  # False: not an image this camera can use (corrupt, wrong size or type)
 
 
 class FrameProcessor:
@@ -263,6 +264,7 @@ class FrameProcessor:
             decode_ms=decode_ms,
             detect_ms=0.0,
             locate_ms=0.0,
+            usable=False,
         )
 
 

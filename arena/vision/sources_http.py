@@ -85,14 +85,15 @@ class MjpegSource(_HttpSource):
                             raise MjpegError(f"HTTP {response.status} {response.reason}")
                         content_type = response.headers.get("Content-Type", "")
                         parser = MultipartJpegParser(boundary_from_content_type(content_type))
-                        try:
-                            async for chunk in response.content.iter_any():
-                                for jpeg in parser.feed(chunk):
-                                    self.backoff.reset()
-                                    self._streaming()
-                                    yield self._frame(jpeg)
-                        finally:
-                            self.bad_parts += parser.bad_parts
+                        counted = 0  # bad parts counted as they happen, not when the stream ends
+                        async for chunk in response.content.iter_any():
+                            frames = parser.feed(chunk)
+                            self.bad_parts += parser.bad_parts - counted
+                            counted = parser.bad_parts
+                            for jpeg in frames:
+                                self.backoff.reset()
+                                self._streaming()
+                                yield self._frame(jpeg)
                     await self._retry_later("stream ended")
                 except _NETWORK_ERRORS as err:
                     await self._retry_later(err)

@@ -118,6 +118,13 @@ async def test_bad_drive_events_are_answered_not_obeyed(server):
             "drive", {"robot": "p1", "left": 1, "right": 1}, namespace="/control"
         )
         assert ack == {"ok": False, "error": "emergency stop in force"}
+        assert await client.call("resume", namespace="/control") == {"ok": True}
+        assert robot.last_command is None  # lifting the stop does not move anything
+        ack = await client.call(
+            "drive", {"robot": "p1", "left": 1, "right": 1}, namespace="/control"
+        )
+        assert ack["ok"] is True, ack
+        await eventually(lambda: robot.last_command is not None)
     finally:
         await client.disconnect()
 

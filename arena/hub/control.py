@@ -19,7 +19,7 @@ COMMAND_TTL_S = 0.3
 # Far beyond any wheel (the gateway clamps to the robot's maximum); larger is a broken sender.
 MAX_SPEED_RAD_S = 1000.0
 # What a browser may send; connect and disconnect come from python-socketio itself.
-_EVENTS = frozenset({"connect", "disconnect", "drive", "stop", "emergency_stop"})
+_EVENTS = frozenset({"connect", "disconnect", "drive", "stop", "emergency_stop", "resume"})
 
 
 class ControlNamespace(socketio.AsyncNamespace):
@@ -47,7 +47,10 @@ class ControlNamespace(socketio.AsyncNamespace):
         if isinstance(event, str) and event in _EVENTS:
             return await super().trigger_event(event, *args)
         name = event[:32] if isinstance(event, str) else type(event).__name__
-        return {"ok": False, "error": f"unknown event {name!r} (drive, stop, emergency_stop)"}
+        return {
+            "ok": False,
+            "error": f"unknown event {name!r} (drive, stop, emergency_stop, resume)",
+        }
 
     async def on_drive(self, sid: str, data: Any = None, *extra: Any) -> dict[str, Any]:
         """Validate a drive event and pass it on; the ack says ok or why not."""
@@ -94,6 +97,14 @@ class ControlNamespace(socketio.AsyncNamespace):
         count = self.gateway.stop_all(latch=True)
         _LOGGER.warning("emergency stop from %s: %d robots stopped", sid, count)
         return {"ok": True, "stopped": count}
+
+    async def on_resume(self, sid: str, data: Any = None, *extra: Any) -> dict[str, Any]:
+        """Lift an emergency stop: robots stay stopped until someone drives them again."""
+        if self.gateway is None:
+            return {"ok": False, "error": "robot gateway is not running"}
+        self.gateway.resume()
+        _LOGGER.warning("emergency stop lifted by %s", sid)
+        return {"ok": True}
 
     def _arm(self, sid: str) -> None:
         """Restart the client's silence timer; when it fires the robot is stopped."""

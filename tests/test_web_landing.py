@@ -13,6 +13,7 @@ from arena.app import build_app
 from arena.config import parse_config
 from arena.keys import STORE
 from arena.store import GameResult
+from tests.live_kit import live_arena
 
 pytestmark = pytest.mark.browser
 
@@ -56,27 +57,8 @@ async def test_landing_page_shows_health_live_link_and_scores(
 async def test_landing_page_shows_live_cameras_and_robot_poses(
     browser_page, pg_database: str, tmp_path: Path
 ) -> None:
-    from arena.config import load_config
-    from arena.sim.ipwebcam import IpWebcamSim
-    from arena.sim.scenario import arena_toml, benchmark_spec
-    from arena.sim.scene import SceneRenderer
-    from tests.robots_kit import free_port_block
-
-    spec = benchmark_spec(robots=2, standing=2)
-    renderer = SceneRenderer(spec)
-    camera = IpWebcamSim([renderer.encode(renderer.render(0.0))], fps=10)
-    await camera.start()
-    renderer.model.save(tmp_path / "calibration.yaml")
-    base = free_port_block(3)
-    (tmp_path / "arena.toml").write_text(
-        arena_toml(spec, "calibration.yaml", f"{camera.url}/video")
-        + f"\n[server]\ndata_dir = 'data'\n[gateway]\nhost = '127.0.0.1'\nmain_port = {base}\n"
-        f"pool_ports = [{base + 1}, {base + 2}]\n"
-    )
-    app = build_app(load_config(tmp_path / "arena.toml"), database_url=pg_database)
-    server = TestServer(app, host="127.0.0.1")
-    await server.start_server()
-    try:
+    async with live_arena(tmp_path, pg_database) as arena:
+        spec, server = arena.spec, arena.server
         page = browser_page
         await page.goto(str(server.make_url("/")))
         await page.wait_for_function(
@@ -93,10 +75,9 @@ async def test_landing_page_shows_live_cameras_and_robot_poses(
             assert abs(float(cells[1]) - truth.start.x) < 0.005
             assert abs(float(cells[2]) - truth.start.y) < 0.005
             assert cells[5] == "–"  # no robot has ever connected: no link state yet
-        await page.wait_for_selector("#cameras tbody tr")
-        status = await page.text_content("#cameras tbody tr td:nth-child(2)")
-        assert status == "ok"
+        # Camera statistics come twice a second, so they may trail the first poses.
+        await page.wait_for_function(
+            "document.querySelector('#cameras tbody tr td:nth-child(2)')?.textContent === 'ok'",
+            timeout=10_000,
+        )
         assert await page.is_hidden("#live-empty")
-    finally:
-        await server.close()
-        await camera.stop()

@@ -36,6 +36,7 @@ __all__ = [
     "WorldConfig",
     "load_config",
     "parse_config",
+    "port_clash",
 ]
 
 LOG_LEVELS = ("DEBUG", "INFO", "WARNING", "ERROR")
@@ -81,6 +82,9 @@ def parse_config(data: dict[str, Any], path: Path) -> ArenaConfig:
     robots = _robots(root, world, id_count)
     gateway = _gateway(root.section("gateway"))
     server = _server(root.section("server"))
+    clash = port_clash(server.port, gateway)
+    if clash:
+        fail(root.section("server").key("port"), clash)
     db = root.section("database")
     db.only("url")
     tracking = root.section("tracking")
@@ -105,6 +109,15 @@ def parse_config(data: dict[str, Any], path: Path) -> ArenaConfig:
             dt_s=missions.positive("dt_s", 0.5),
         ),
     )
+
+
+def port_clash(http_port: int, gateway: GatewayConfig) -> str | None:
+    """Why the HTTP port cannot be used beside the robot gateway's ports, or None."""
+    if http_port == gateway.main_port:
+        return f"{http_port} is also gateway.main_port"
+    if gateway.pool_first <= http_port <= gateway.pool_last:
+        return f"{http_port} is inside gateway.pool_ports {gateway.pool_first}-{gateway.pool_last}"
+    return None
 
 
 def _server(sec: Section) -> ServerConfig:

@@ -175,3 +175,14 @@ def test_port_in_use_exits_1_with_one_line_and_stops_the_cluster(arena_dir: Path
     assert f"cannot start: cannot listen on 127.0.0.1:{port}" in result.stderr
     assert "Traceback" not in result.stderr
     assert postgres_processes(data_dir) == []
+
+
+def test_port_flag_is_checked_like_the_config(tmp_path: Path) -> None:
+    config = tmp_path / "arena.toml"
+    config.write_text("")
+    clash = run_cli("serve", "--config", str(config), "--port", "18083")
+    assert clash.returncode == 2
+    assert clash.stderr.strip() == "arena: --port: 18083 is inside gateway.pool_ports 18081-18090"
+    silly = run_cli("serve", "--config", str(config), "--port", "70000")
+    assert silly.returncode == 2
+    assert silly.stderr.strip() == "arena: --port: 70000 is outside 1..65535"

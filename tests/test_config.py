@@ -214,3 +214,12 @@ def test_camera_loop_flag(tmp_path: Path) -> None:
     assert config.cameras[0].loop is True
     message = error_of(tmp_path, "[[cameras]]\nname = 'top'\nsource = 'f'\nloop = 'yes'\n")
     assert message == "arena.toml: cameras[0].loop: must be true or false, not a string"
+
+
+def test_http_port_must_not_clash_with_the_robot_gateway(tmp_path: Path) -> None:
+    assert error_of(tmp_path, "[server]\nport = 18080\n") == (
+        "arena.toml: server.port: 18080 is also gateway.main_port"
+    )
+    assert error_of(tmp_path, "[server]\nport = 18085\n") == (
+        "arena.toml: server.port: 18085 is inside gateway.pool_ports 18081-18090"
+    )

@@ -10,7 +10,7 @@ import os
 import signal
 from pathlib import Path
 
-from arena.config import ArenaConfig
+from arena.config import ArenaConfig, ConfigError, port_clash
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -38,7 +38,10 @@ def apply_overrides(config: ArenaConfig, args: argparse.Namespace) -> ArenaConfi
         server = dataclasses.replace(server, host=args.host)
     if args.port is not None:
         if not 1 <= args.port <= 65535:
-            raise SystemExit(f"arena serve: error: --port {args.port} is outside 1..65535")
+            raise ConfigError(f"--port: {args.port} is outside 1..65535")
+        clash = port_clash(args.port, config.gateway)
+        if clash:
+            raise ConfigError(f"--port: {clash}")
         server = dataclasses.replace(server, port=args.port)
     if args.data_dir is not None:
         server = dataclasses.replace(server, data_dir=Path(args.data_dir).resolve())

@@ -131,6 +131,29 @@ def test_custom_3x3_dictionary_markers_are_found() -> None:
     assert sorted(d.marker_id for d in found) == [0, 5, 31]
 
 
+# sha256 of ARENA_3X3_32's bytesList: the printed EV3 markers. A change here reprints them all.
+ARENA_3X3_32_SHA256 = "c8ff7f2a3db81dfa7378ecb30d940fc158375659ff5959a9fe737b485a6c3c69"
+
+
+def test_custom_3x3_dictionary_is_identical_on_every_run() -> None:
+    """extendDictionary with the fixed seed: the same 32 codes here and in a fresh interpreter."""
+    import hashlib
+    import subprocess
+    import sys
+
+    book = get_dictionary(ARENA_3X3_32)
+    assert (book.markerSize, book.bytesList.shape[0]) == (3, 32)
+    assert hashlib.sha256(book.bytesList.tobytes()).hexdigest() == ARENA_3X3_32_SHA256
+    code = (
+        "import hashlib; from arena.model.dictionaries import get_dictionary; "
+        "print(hashlib.sha256(get_dictionary('ARENA_3X3_32').bytesList.tobytes()).hexdigest())"
+    )
+    fresh = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=60
+    )
+    assert fresh.stdout.strip() == ARENA_3X3_32_SHA256
+
+
 @pytest.mark.parametrize("size", [(1080, 1920), (540, 960)])
 def test_empty_frames_give_no_detections(size: tuple[int, int]) -> None:
     """A blank or noise-only frame yields nothing (no false ids)."""

@@ -76,6 +76,8 @@ async def test_live_camera_publishes_poses_and_stats(scene) -> None:
         assert last.fps > 10
         assert last.markers_seen >= 4  # origin marker and three robots
         assert 0 < last.latency_ms < 1000
+        assert last.decode_ms > 0 and last.detect_ms > 0 and last.locate_ms > 0
+        assert last.frames > 0 and last.dropped_frames >= 0 and last.bad_frames == 0
         # Refresh: the world frame is estimated again from the next frames.
         task.refresh_world()
         await _wait_for(lambda: not stats[-1].origin_locked, 3.0)

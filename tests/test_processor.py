@@ -204,3 +204,19 @@ def test_overlay_draws_on_an_undistorted_frame(scene: Scene) -> None:
         image, proc.camera_model.matrix, proc.camera_model.dist, None, proc.camera_model.matrix
     )
     assert np.count_nonzero(np.any(out != plain, axis=2)) > 5000
+
+
+def test_png_frames_of_an_image_folder_are_located_like_jpegs(scene: Scene) -> None:
+    """A folder of PNGs goes through the same decoder as the live pipeline and `arena track`."""
+    from arena.vision.frames import Frame, decode_gray
+
+    jpeg_proc, png_proc = _processor(scene), _processor(scene)
+    for n, data in enumerate(scene.jpegs[:3]):
+        decoded = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
+        png = cv2.imencode(".png", decoded, [cv2.IMWRITE_PNG_COMPRESSION, 1])[1].tobytes()
+        gray, _ = decode_gray(Frame(seq=n, t=n / 30, data=png))
+        assert gray is not None
+        from_png = png_proc.process_image(gray, n / 30, n)
+        from_jpeg = jpeg_proc.process_jpeg(data, n / 30, n)
+    assert from_png.status == "ok" and len(from_png.poses) == len(scene.config.robots)
+    assert [p.pose for p in from_png.poses] == pytest.approx([p.pose for p in from_jpeg.poses])

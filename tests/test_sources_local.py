@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from arena.model.backoff import Backoff
-from arena.vision.frames import LatestFrame, SourceError, SourceStatus
+from arena.vision.frames import Frame, LatestFrame, SourceError, SourceStatus, decode_gray
 from arena.vision.sources import (
     DeviceSource,
     ImageFolderSource,
@@ -44,6 +44,24 @@ async def test_image_folder_is_read_in_name_order_with_frame_clock(tmp_path: Pat
     ]
     assert means == pytest.approx([10, 20, 30], abs=2)
     assert source.status == SourceStatus.ENDED
+
+
+async def test_every_folder_image_format_decodes_and_truncated_ones_do_not(tmp_path: Path) -> None:
+    """The pipeline's decoder reads every suffix a folder source accepts, not only JPEG."""
+    from arena.vision.sources_local import IMAGE_SUFFIXES
+
+    for n, suffix in enumerate(sorted(IMAGE_SUFFIXES)):
+        assert cv2.imwrite(str(tmp_path / f"{n:02d}{suffix}"), _gray(10 + 20 * n)), suffix
+    frames = await _all(ImageFolderSource(tmp_path))
+    assert len(frames) == len(IMAGE_SUFFIXES)
+    for n, frame in enumerate(frames):
+        gray, _ = decode_gray(frame)
+        assert gray is not None and gray.shape == (48, 64), n
+        assert float(gray.mean()) == pytest.approx(10 + 20 * n, abs=2)
+        data = frame.data
+        truncated = Frame(seq=frame.seq, t=frame.t, data=data[: len(data) // 2])
+        assert decode_gray(truncated)[0] is None, n
+    assert decode_gray(Frame(seq=0, t=0.0, data=b"not an image at all"))[0] is None
 
 
 def test_empty_folder_is_an_error(tmp_path: Path) -> None:

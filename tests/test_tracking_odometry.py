@@ -82,3 +82,27 @@ def test_camera_only_robot_gets_the_measured_pose_unsmoothed() -> None:
     assert [p.pose for p in poses] == measured
     assert {p.source for p in poses} == {PoseSource.CAMERA}
     assert tracker.pose_at("a", 9 / 30).pose == measured[-1]
+
+
+def test_plot_dead_reckoning_follows_the_wheels_from_the_first_camera_pose() -> None:
+    """The plot's odometry-alone curve: v = r/2 (wR + wL), w = r/L (wR - wL), held per sample."""
+    import math
+
+    from arena.cli.track_plot import dead_reckoning
+    from arena.model.kinematics import wheel_speeds
+    from arena.model.types import OdometrySample
+
+    r, wheels = 0.03, 0.12
+    straight = wheel_speeds(0.2, 0.0, r, wheels)  # 0.2 m/s ahead
+    spin = wheel_speeds(0.0, math.pi / 2, r, wheels)  # a quarter turn a second, on the spot
+    samples = [OdometrySample("a", 0.9, *straight)]  # before the start: only sets the speeds
+    samples += [OdometrySample("a", 1.0 + k / 10, *straight) for k in range(1, 11)]
+    samples += [OdometrySample("a", 2.0 + k / 10, *spin) for k in range(1, 11)]
+    out = dead_reckoning(1.0, Pose2D(0.5, 0.25, 0.0), samples, r, wheels)
+    assert [t for t, _ in out] == pytest.approx([1.0 + k / 10 for k in range(21)])
+    at_two = out[10][1]
+    assert (at_two.x, at_two.y, at_two.yaw) == pytest.approx((0.7, 0.25, 0.0), abs=1e-9)
+    # The sample at t = 2.0 still said "straight"; the spin starts after it and does not move x, y.
+    end = out[-1][1]
+    assert (end.x, end.y) == pytest.approx((0.72, 0.25), abs=1e-9)
+    assert end.yaw == pytest.approx(math.pi / 2 * 0.9, abs=1e-9)

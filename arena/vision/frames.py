@@ -139,7 +139,9 @@ def decode_gray(frame: Frame) -> tuple[np.ndarray | None, float]:
     if frame.data is not None:
         data = frame.data
         # A truncated JPEG decodes to a partly grey picture with only a warning: require EOI.
-        if data[:2] == b"\xff\xd8" and b"\xff\xd9" in data[-64:]:
+        # Other formats of an image folder (PNG, BMP, TIFF, WebP) fail to decode when truncated.
+        is_jpeg = data[:2] == b"\xff\xd8"
+        if len(data) >= 8 and (not is_jpeg or b"\xff\xd9" in data[-64:]):
             try:
                 gray = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
             except cv2.error:  # a header OpenCV refuses (absurd size): not an image, no crash

@@ -164,6 +164,6 @@ async def run_capture(
         frames += 1
         if settings.max_frames is not None and frames >= settings.max_frames:
             break
-        if settings.interval_s:
+        if settings.interval_s and session.kept < settings.count:
             await asyncio.sleep(settings.interval_s)
     return session

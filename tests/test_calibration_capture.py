@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import asyncio
+import itertools
+import re
+import time
 from pathlib import Path
 
 import cv2
@@ -61,10 +64,11 @@ def _frames() -> tuple[list[bytes], list[str]]:
 async def camera_url():
     """An aiohttp server on 127.0.0.1 serving the frames as /shot.jpg, one per request."""
     frames, _ = _frames()
-    served = {"count": 0}
+    served = {"count": 0, "times": []}
 
     async def shot(_request: web.Request) -> web.Response:
         """The next frame; the last one repeats."""
+        served["times"].append(time.monotonic())
         index = min(served["count"], len(frames) - 1)
         served["count"] += 1
         return web.Response(body=frames[index], content_type="image/jpeg")
@@ -113,6 +117,9 @@ async def test_capture_keeps_sharp_new_views(camera_url, tmp_path: Path, capsys)
     assert sorted(p.name for p in folder.iterdir()) == ["000.jpg", "001.jpg", "002.jpg", "003.jpg"]
     assert "blurry (sharpness" in out and "duplicate (of 000.jpg)" in out and "no board" in out
     assert "kept 4/4" in out and "coverage" in out
+    # After each kept view, the map of image regions the board has covered so far (8x6 cells).
+    maps = re.findall(r"^[#.]{8}$", out, re.MULTILINE)
+    assert len(maps) == 4 * 6 and "#" in "".join(maps) and "." in "".join(maps)
     assert load_registry(tmp_path / "cameras.toml") == {"phone1": url}
 
 
@@ -274,3 +281,25 @@ async def test_snapshot_source_reads_large_bodies_and_rejects_bad_ones(tmp_path:
             sources.MAX_SNAPSHOT_BYTES = limit
     finally:
         await runner.cleanup()
+
+
+async def test_interval_paces_shots_and_stops_at_count(camera_url, tmp_path: Path) -> None:
+    """--interval 0.4: requests at least 0.4 s apart; no extra wait once --count views are kept."""
+    url, served = camera_url
+    argv = _capture_argv(tmp_path, "--url", url, "--count", "2")
+    argv[argv.index("--interval") + 1] = "0.4"
+    code = await asyncio.to_thread(main, argv)
+    finished = time.monotonic()
+    assert code == 0
+    times = served["times"]
+    assert len(times) == 4  # kept, duplicate, blurry, kept
+    assert min(b - a for a, b in itertools.pairwise(times)) >= 0.4
+    assert finished - times[-1] < 0.35
+
+
+def test_missing_video_device_fails_cleanly(tmp_path: Path, capsys) -> None:
+    """A device index with no camera behind it: one clear line, exit 1, no views folder."""
+    argv = ["calibrate", "capture", "--camera", "desk", "--root", str(tmp_path), "--url", "97"]
+    assert main([*argv, "--interval", "0"]) == 1
+    assert "video device 97 cannot be opened" in capsys.readouterr().err
+    assert not (tmp_path / "desk").exists()

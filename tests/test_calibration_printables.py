@@ -19,11 +19,11 @@ from calibration.synthetic import PinholeCamera, Texture, write_views
 DPI = 150
 MM_PER_PX = 25.4 / DPI
 
-pytestmark = pytest.mark.skipif(shutil.which("pdftoppm") is None, reason="needs poppler-utils")
-
 
 def _render(pdf: Path, dpi: int = DPI) -> list[np.ndarray]:
-    """Every page of `pdf` as a grayscale image at `dpi`."""
+    """Every page of `pdf` as a grayscale image at `dpi` (fails, never skips, without poppler)."""
+    if shutil.which("pdftoppm") is None or shutil.which("pdftotext") is None:
+        pytest.fail("pdftoppm/pdftotext not found: run `make test` (installs poppler-utils)")
     prefix = pdf.with_suffix("")
     subprocess.run(["pdftoppm", "-r", str(dpi), "-gray", "-png", str(pdf), str(prefix)], check=True)
     pages = sorted(pdf.parent.glob(f"{prefix.name}-*.png"))
@@ -100,13 +100,31 @@ def test_marker_pdf_scale_and_ids(
     assert _dashed_rows(rendered[0]) >= 2  # cut lines above and below the first row of tiles
     for corners in found.values():
         assert abs(_side_mm(corners) - size_mm) < 0.5
+    # Every marker sits in a white quiet zone of at least one module (and 3 mm) on each side.
+    quiet_px = max(size_mm / (get_dictionary(dictionary).markerSize + 2), 3.0) / MM_PER_PX
+    for image in rendered:
+        for corners in _markers(image, dictionary).values():
+            (x0, y0), (x1, y1) = corners.min(axis=0), corners.max(axis=0)
+            ring = np.zeros(image.shape, bool)
+            top, bottom = int(y0 - quiet_px) + 2, int(y1 + quiet_px) - 1
+            left, right = int(x0 - quiet_px) + 2, int(x1 + quiet_px) - 1
+            ring[top:bottom, left:right] = True
+            ring[int(y0) - 2 : int(y1) + 3, int(x0) - 2 : int(x1) + 3] = False
+            assert image[ring].min() > 200
     text = subprocess.run(["pdftotext", str(pdf), "-"], capture_output=True, text=True).stdout
     for marker_id in expected:
         assert f"{dictionary} id {marker_id} {size_mm:g} mm" in " ".join(text.split())
     pngs = sorted(tmp_path.glob(f"{dictionary}_*.png"))
     assert len(pngs) == len(expected)
     png = cv2.imread(str(pngs[0]), cv2.IMREAD_GRAYSCALE)
-    assert len(_markers(png, dictionary)) == 1
+    (png_corners,) = _markers(png, dictionary).values()
+    from PIL import Image
+
+    with Image.open(pngs[0]) as image:
+        dpi_x, dpi_y = image.info["dpi"]
+    assert abs(dpi_x - dpi_y) < 1e-6
+    # Printed at its stored DPI, the PNG's marker has the requested size too.
+    assert abs(_side_mm(png_corners) / MM_PER_PX / dpi_x * 25.4 - size_mm) < 0.5
 
 
 def test_chessboard_pdf_square_size(tmp_path: Path) -> None:

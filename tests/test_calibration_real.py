@@ -143,6 +143,16 @@ def test_written_files_load_back(left_report) -> None:
     storage.release()
     preview = cv2.imread(str(out / "preview_undistorted.jpg"))
     assert preview.shape == (480, 640, 3)
+    # The server reads both files through arena.toml's `calibration =` (DESIGN.md format).
+    from arena.configread import check_calibration_file
+    from arena.vision.camera_model import CameraModel
+
+    for name in ("calibration.yaml", "calibration.npz"):
+        check_calibration_file("cameras[0]", out / name)
+        model = CameraModel.load(out / name)
+        np.testing.assert_allclose(model.matrix, cal.camera_matrix)
+        np.testing.assert_allclose(model.dist, cal.dist)
+        assert (model.width, model.height) == (640, 480)
 
 
 def test_charuco_cli_matches_tutorial(test_data: Path, tmp_path: Path, capsys) -> None:

@@ -177,3 +177,45 @@ def test_unwritable_output_is_a_clear_error(views: Path, tmp_path: Path, capsys)
     blocker.write_text("x")
     assert _run(views, "--out", str(blocker / "sub")) == 1
     assert "cannot write the calibration" in capsys.readouterr().err
+
+
+def _corners(image: np.ndarray) -> np.ndarray:
+    """Sub-pixel 9x6 chessboard corners of a grayscale image."""
+    found, corners = cv2.findChessboardCorners(image, (9, 6))
+    assert found
+    cv2.cornerSubPix(image, corners, (5, 5), (-1, -1), (3, 30, 1e-4))
+    return corners.reshape(-1, 2)
+
+
+def test_preview_is_the_first_view_undistorted(views: Path, tmp_path: Path) -> None:
+    """The preview shows the first used view's corners where the true camera maps them undistorted."""
+    assert _run(views, "--out", str(tmp_path)) == 0
+    storage = cv2.FileStorage(str(tmp_path / "calibration.yaml"), cv2.FILE_STORAGE_READ)
+    first = storage.getNode("views").string().splitlines()[0]
+    storage.release()
+    original = _corners(cv2.imread(str(views / first), cv2.IMREAD_GRAYSCALE))
+    preview = _corners(cv2.imread(str(tmp_path / "preview_undistorted.jpg"), cv2.IMREAD_GRAYSCALE))
+    matrix = CAMERA.camera_matrix
+    ideal = cv2.undistortPoints(original.reshape(-1, 1, 2), matrix, CAMERA.dist, P=matrix)
+    ideal = ideal.reshape(-1, 2)
+    assert np.linalg.norm(original - ideal, axis=1).max() > 3.0  # the view is visibly distorted
+    assert np.linalg.norm(preview - ideal, axis=1).max() < 0.5
+
+
+def test_progress_bar_and_parallel_order(views: Path, tmp_path: Path, capsys) -> None:
+    """Without --no-progress a corner progress bar runs; parallel detection keeps input order."""
+    from calibration.detect import detect_all
+
+    folder = _copy(views, tmp_path / "bar", 11)
+    assert main(["calibrate", "run", str(folder), "--board", SPEC]) == 0
+    err = capsys.readouterr().err
+    assert "corners" in err and "11/11" in err
+    paths = sorted(folder.glob("0*.jpg"))
+    parallel = detect_all(paths, parse_board(SPEC), workers=3, progress=False)
+    serial = detect_all(paths, parse_board(SPEC), workers=1, progress=False)
+    assert [r.name for r in parallel] == [p.name for p in paths]
+    assert sum(r.detection is not None for r in parallel) >= 10
+    for a, b in zip(parallel, serial, strict=True):
+        assert (a.detection is None) == (b.detection is None)
+        if a.detection is not None:
+            np.testing.assert_array_equal(a.detection.image_points, b.detection.image_points)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ast
 import asyncio
+import itertools
 import json
 import math
 import sys
@@ -253,3 +254,36 @@ async def test_ev3_client_stops_and_reconnects_when_the_server_goes_silent():
         await asyncio.sleep(0)
         main_server.close()
         pool_server.close()
+
+
+async def test_ev3_client_backs_off_exponentially_while_refused():
+    """A main port that refuses every hello: the client retries, waiting longer each time."""
+    loop = asyncio.get_running_loop()
+    hellos: list[float] = []
+
+    async def main_port(reader, writer):
+        await reader.readline()
+        hellos.append(loop.time())
+        writer.write(b'{"type": "error", "reason": "unknown robot \'ev3b\'"}\n')
+        await writer.drain()
+        writer.close()
+
+    server = await asyncio.start_server(main_port, "127.0.0.1", 0)
+    settings = Settings("127.0.0.1", "ev3b", main_port=server.sockets[0].getsockname()[1],
+                        backend="fake", backoff_max_s=0.8)  # fmt: skip
+    client = Ev3Client(settings, FakeWheels())
+    thread = threading.Thread(target=client.run, daemon=True)
+    thread.start()
+    try:
+        await eventually(lambda: len(hellos) >= 5, timeout_s=6.0)
+    finally:
+        client.shutdown()
+        thread.join(timeout=3.0)
+        server.close()
+    assert not thread.is_alive()
+    assert "unknown robot" in client.last_error and client.connects == 0
+    gaps = [b - a for a, b in itertools.pairwise(hellos[:5])]
+    # Waits of 0.2, 0.4, 0.8, 0.8 s (backoff_max_s), each with +-50 % jitter.
+    assert gaps[0] >= 0.09, gaps
+    assert gaps[2] >= 0.38 and gaps[3] >= 0.38, gaps  # it grew: not a fixed retry period
+    assert max(gaps) <= 1.35, gaps  # and stopped growing at backoff_max_s

@@ -101,3 +101,24 @@ def test_mission_state_rules():
         mission.set_path(1, [(0, 0), (float("nan"), 0)])
     assert cut_path([(0, 0)] * 5, 2) == [((0, 0), (0, 0))] * 2 + [((0, 0),)]
     assert cut_path([], 4) == []
+
+
+async def test_local_estimate_is_shown_to_the_operator():
+    from arena.http.state import setup_state
+
+    app = web.Application()
+    app[CONFIG] = make_config(["a", "b"], pool_size=1)
+    app[BUS] = Bus()
+    setup_micro_api(app)
+    setup_state(app)
+    async with TestClient(TestServer(app)) as client:
+        robots = (await (await client.get("/api/robots")).json())["robots"]
+        assert [r["local"] for r in robots] == [None, None]
+        put = await client.put("/agentsLocal/2", json={"position": [0.7, -0.2, 1.25]})
+        assert put.status == 200
+        robots = (await (await client.get("/api/robots")).json())["robots"]
+        assert robots[0]["local"] is None
+        local = robots[1]["local"]
+        assert robots[1]["name"] == "b"
+        assert (local["x"], local["y"], local["theta"]) == (0.7, -0.2, 1.25)
+        assert isinstance(local["t"], float)

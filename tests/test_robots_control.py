@@ -17,7 +17,7 @@ from arena.keys import BUS, CONFIG, SIO
 from arena.model.types import Pose2D, PoseSource, RobotPose
 from arena.services.robots import CONTROL, ROBOTS, setup_robots
 from robot_clients.sim import SimRobot
-from tests.robots_kit import eventually, make_config
+from tests.robots_kit import eventually, join, make_config
 
 
 @pytest.fixture
@@ -156,3 +156,28 @@ async def test_namespace_without_gateway_refuses_politely():
     namespace = ControlNamespace()
     ack = await namespace.on_drive("sid", {"robot": "p1", "left": 0, "right": 0})
     assert ack == {"ok": False, "error": "robot gateway is not running"}
+
+
+async def test_app_shutdown_stops_every_robot_before_closing_its_socket():
+    config = make_config(["p1", "p2"], pool_size=2)
+    app = web.Application()
+    app[CONFIG] = config
+    app[BUS] = Bus()
+    sio = socketio.AsyncServer(async_mode="aiohttp", logger=False)
+    sio.attach(app)
+    app[SIO] = sio
+    setup_robots(app)
+    test_server = TestServer(app, host="127.0.0.1")
+    await test_server.start_server()
+    links = [await join(config, "p1"), await join(config, "p2")]
+    await eventually(lambda: all(s.connected for s in app[ROBOTS].gateway.links.values()))
+    assert app[ROBOTS].gateway.drive("p1", 1.0, 1.0, ttl_s=2.0)
+    await test_server.close()  # the app's cleanup: robots first get stop, then EOF
+    for link in links:
+        kinds = []
+        async with asyncio.timeout(2.0):
+            while (message := await link.recv()) is not None:
+                kinds.append(message["type"])
+        assert "stop" in kinds, kinds
+        assert "drive" not in kinds[kinds.index("stop") :], kinds
+    assert app[ROBOTS].gateway.pool.free == 2

@@ -165,3 +165,70 @@ async def test_service_without_robots_opens_no_ports_and_a_taken_port_is_named()
             await service.start()
     finally:
         blocker.close()
+
+
+async def test_a_session_is_bound_to_its_robot_and_its_port(arena):
+    config, gateway, _, _ = arena
+    main = await LineClient.connect(config.gateway.main_port)
+    await main.send({"type": "hello", "robot": "r1", "protocol": 1})
+    assign = await main.recv()
+    others = [p for p in range(config.gateway.pool_first, config.gateway.pool_last + 1)]
+    other_port = next(p for p in others if p != assign["port"])
+    # Another robot presenting r1's session, and r1 itself on a port it was not given.
+    for port, robot in ((assign["port"], "r3"), (other_port, "r1")):
+        thief = await LineClient.connect(port)
+        await thief.send({"type": "hello", "robot": robot, "session": assign["session"]})
+        assert "no session" in (await thief.recv())["reason"]
+        assert await thief.closed()
+    assert gateway.faults["no_session"] == 2
+    assert not gateway.links["r3"].connected
+    # The session survived the attempts: r1 still claims it on its own port.
+    link = await LineClient.connect(assign["port"])
+    await link.send({"type": "hello", "robot": "r1", "session": assign["session"]})
+    assert (await link.recv())["type"] == "welcome"
+    await eventually(lambda: gateway.links["r1"].connected)
+    link.close()
+
+
+async def test_a_missing_token_and_garbage_first_lines_are_refused(arena):
+    config, gateway, _, _ = arena
+    main = await LineClient.connect(config.gateway.main_port)
+    await main.send({"type": "hello", "robot": "r2", "protocol": 1})  # r2 needs a token
+    assert await main.recv() == {"type": "error", "reason": "bad token for robot 'r2'"}
+    for port, line, reason in (
+        (config.gateway.main_port, b"\xff\xfe\x80\n", "line is not UTF-8"),
+        (config.gateway.main_port, b"GET / HTTP/1.1\r\n\r\n", "line is not valid JSON"),
+        (config.gateway.pool_first, b"\xc3\x28 garbage\n", "line is not UTF-8"),
+        (config.gateway.pool_first, b'{"type": "hello"}\n', "needs 'robot'"),
+    ):
+        client = await LineClient.connect(port)
+        await client.send(line)
+        assert reason in (await client.recv())["reason"], line
+        assert await client.closed()
+    assert gateway.faults["bad_token"] == 1 and gateway.faults["bad_line"] == 4
+    assert gateway.pool.free == gateway.pool.size and gateway.pending_handshakes == 0
+
+
+async def test_a_dead_link_not_yet_noticed_is_replaced_by_the_new_connection():
+    """The watchdog has not fired yet, but the robot is silent past the timeout: it may rejoin."""
+    now = [1000.0]
+    config = make_config(["r1"], pool_size=2, gateway={"heartbeat_s": 5.0, "link_timeout_s": 2.0})
+    gateway = RobotGateway(config, lambda s: None, lambda s: None, clock=lambda: now[0])
+    await gateway.start()
+    try:
+        old = await join(config, "r1")
+        await eventually(lambda: gateway.links["r1"].connected)
+        now[0] += 1.0  # still within link_timeout_s: refused
+        main = await LineClient.connect(config.gateway.main_port)
+        await main.send({"type": "hello", "robot": "r1", "protocol": 1})
+        assert (await main.recv())["reason"] == "robot 'r1' is still connected"
+        now[0] += 5.0  # silent past the timeout, but the next heartbeat is seconds away
+        new = await join(config, "r1")
+        assert await old.closed(timeout_s=1.0)  # the old socket is closed by the server
+        await eventually(lambda: gateway.links["r1"].connected)
+        assert gateway.links["r1"].connects == 2
+        assert gateway.pool.free == 1  # the old port went back (and may be the new one)
+        new.close()
+        await eventually(lambda: gateway.pool.free == 2)
+    finally:
+        await gateway.stop()

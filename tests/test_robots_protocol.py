@@ -114,3 +114,25 @@ def test_drive_commands_are_clamped_to_the_configured_maximum():
     assert record.drive_message(0.0, 0.0, 0.0, now=10.0)["ttl_s"] == 0.05
     with pytest.raises(ValueError):
         record.drive_message(float("inf"), 0.0, 0.3, now=10.0)
+
+
+def test_each_robot_is_clamped_to_its_own_configured_maximum():
+    from pathlib import Path
+
+    from arena.config import parse_config
+    from tests.robots_kit import robot_table
+
+    config = parse_config(
+        {
+            "robots": [
+                robot_table("slow", 20, max_wheel_speed_rad_s=4.5),
+                robot_table("fast", 21, max_wheel_speed_rad_s=30.0),
+            ]
+        },
+        Path("test.toml"),
+    )
+    slow, fast = (RobotRecord(r) for r in config.robots)
+    assert slow.drive_message(10.0, -10.0, 0.3, now=0.0)["left"] == 4.5
+    assert slow.drive_message(10.0, -10.0, 0.3, now=0.0)["right"] == -4.5
+    assert fast.drive_message(25.0, -40.0, 0.3, now=0.0)["left"] == 25.0
+    assert fast.drive_message(25.0, -40.0, 0.3, now=0.0)["right"] == -30.0

@@ -100,3 +100,29 @@ async def test_python_m_robot_clients_sim_runs_a_fleet():
         await eventually(lambda: not any(gateway.link_state(n).connected for n in names))
     finally:
         await gateway.stop()
+
+
+async def test_python_m_robot_clients_sim_with_a_config_uses_its_robots_port_and_tokens(tmp_path):
+    from arena.config import load_config
+    from tests.robots_kit import free_port_block
+
+    base = free_port_block(3)
+    robot = "marker_size_m = 0.11\nwheel_radius_m = 0.03\nwheel_distance_m = 0.12\n"
+    (tmp_path / "arena.toml").write_text(
+        f"[gateway]\nhost = '127.0.0.1'\nmain_port = {base}\npool_ports = [{base + 1}, {base + 2}]\n"
+        f"[[robots]]\nname = 'k1'\nmarker_id = 21\n{robot}"
+        f"[[robots]]\nname = 'k2'\nmarker_id = 22\ntoken = 'sesame'\n{robot}"
+    )
+    config = load_config(tmp_path / "arena.toml")
+    gateway = RobotGateway(config, lambda s: None, lambda s: None)
+    await gateway.start()
+    try:
+        child = await asyncio.create_subprocess_exec(
+            sys.executable, "-m", "robot_clients.sim", "--config", str(tmp_path / "arena.toml"),
+            "--duration", "1.5", cwd=REPO,
+        )  # fmt: skip
+        await eventually(lambda: all(gateway.link_state(n).connected for n in ("k1", "k2")), 5.0)
+        assert await child.wait() == 0
+        assert gateway.faults["bad_token"] == 0
+    finally:
+        await gateway.stop()

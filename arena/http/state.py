@@ -5,8 +5,10 @@ from __future__ import annotations
 from aiohttp import web
 
 from arena.bus import CAMERA_STATS, LINK_STATE, POSES
+from arena.http.micro import MISSION
 from arena.hub.broadcaster import to_jsonable
 from arena.keys import BUS, CAMERAS, CONFIG
+from arena.missions.goals import LocalEstimate
 
 
 async def cameras(request: web.Request) -> web.Response:
@@ -28,10 +30,18 @@ async def refresh_world(request: web.Request) -> web.Response:
     return web.json_response({"camera": name, "refreshing": True}, status=202)
 
 
+def _local(estimate: LocalEstimate | None) -> dict[str, float] | None:
+    """A robot's own reported pose (`PUT /agentsLocal/<id>`) for the operator, or None."""
+    if estimate is None:
+        return None
+    return {"x": estimate.x, "y": estimate.y, "theta": estimate.theta, "t": estimate.t}
+
+
 async def robots(request: web.Request) -> web.Response:
-    """Every configured robot with its latest tracked pose and link state (null when unknown)."""
+    """Every configured robot with its latest tracked pose, link state and own estimate."""
     bus = request.app[BUS]
     poses, links = bus.latest(POSES), bus.latest(LINK_STATE)
+    mission = request.app.get(MISSION)
     return web.json_response(
         {
             "robots": [
@@ -40,6 +50,7 @@ async def robots(request: web.Request) -> web.Response:
                     "marker_id": r.marker_id,
                     "pose": to_jsonable(poses.get(r.name)),
                     "link": to_jsonable(links.get(r.name)),
+                    "local": _local(mission.local(r.agent_id) if mission else None),
                 }
                 for r in request.app[CONFIG].robots
             ]

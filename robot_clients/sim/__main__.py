@@ -18,7 +18,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog="python -m robot_clients.sim", description="Run simulated robots."
     )
     parser.add_argument("--host", default="127.0.0.1", help="server address")
-    parser.add_argument("--port", type=int, default=18080, help="gateway main port")
+    parser.add_argument(
+        "--port", type=int, default=None, help="gateway main port (the config's, else 18080)"
+    )
     parser.add_argument("--config", help="arena.toml: take robot names and geometry from it")
     parser.add_argument("--names", help="comma-separated robot names (default sim1..simN)")
     parser.add_argument("--robots", type=int, default=10, help="how many, without --names")
@@ -35,6 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     models = None
     tokens = None
+    port = args.port if args.port is not None else 18080
     if args.config:
         from arena.config import ConfigError, load_config
 
@@ -44,6 +47,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"sim: {err}", file=sys.stderr)
             return 2
         names = [r.name for r in config.robots]
+        if args.port is None:
+            port = config.gateway.main_port
         tokens = [r.token for r in config.robots]
         models = [
             DriveModel(
@@ -63,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     robots = make_fleet(
         names,
         args.host,
-        args.port,
+        port,
         models=models,
         tokens=tokens,
         odometry_hz=args.odometry_hz,

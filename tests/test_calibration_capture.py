@@ -64,17 +64,19 @@ def _frames() -> tuple[list[bytes], list[str]]:
 async def camera_url():
     """An aiohttp server on 127.0.0.1 serving the frames as /shot.jpg, one per request."""
     frames, _ = _frames()
-    served = {"count": 0, "times": []}
+    served = {"count": 0, "times": [], "paths": []}
 
-    async def shot(_request: web.Request) -> web.Response:
+    async def shot(request: web.Request) -> web.Response:
         """The next frame; the last one repeats."""
         served["times"].append(time.monotonic())
+        served["paths"].append(request.path)
         index = min(served["count"], len(frames) - 1)
         served["count"] += 1
         return web.Response(body=frames[index], content_type="image/jpeg")
 
     app = web.Application()
     app.router.add_get("/shot.jpg", shot)
+    app.router.add_get("/photo.jpg", shot)
     runner = web.AppRunner(app)
     await runner.setup()
     site = web.TCPSite(runner, "127.0.0.1", 0)
@@ -121,6 +123,7 @@ async def test_capture_keeps_sharp_new_views(camera_url, tmp_path: Path, capsys)
     maps = re.findall(r"^[#.]{8}$", out, re.MULTILINE)
     assert len(maps) == 4 * 6 and "#" in "".join(maps) and "." in "".join(maps)
     assert load_registry(tmp_path / "cameras.toml") == {"phone1": url}
+    assert set(served["paths"]) == {"/shot.jpg"}
 
 
 async def test_registry_url_reused_and_overwrite_needs_yes(
@@ -303,3 +306,11 @@ def test_missing_video_device_fails_cleanly(tmp_path: Path, capsys) -> None:
     assert main([*argv, "--interval", "0"]) == 1
     assert "video device 97 cannot be opened" in capsys.readouterr().err
     assert not (tmp_path / "desk").exists()
+
+
+async def test_photo_flag_uses_full_resolution_endpoint(camera_url, tmp_path: Path) -> None:
+    """--photo fetches IP Webcam's /photo.jpg (full resolution) instead of /shot.jpg."""
+    url, served = camera_url
+    code = await asyncio.to_thread(main, _capture_argv(tmp_path, "--url", url, "--photo"))
+    assert code == 0
+    assert served["paths"] and set(served["paths"]) == {"/photo.jpg"}

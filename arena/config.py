@@ -277,12 +277,19 @@ def _gateway(sec: Section) -> GatewayConfig:
     first, last = sec.port_range("pool_ports", (18081, 18090))
     if first <= main_port <= last:
         fail(sec.key("pool_ports"), f"{first}-{last} overlaps main_port {main_port}")
+    heartbeat_s = sec.positive("heartbeat_s", 0.5)
+    link_timeout_s = sec.positive("link_timeout_s", 1.5)
+    if link_timeout_s <= heartbeat_s:
+        # A link must survive at least one missed heartbeat before it counts as dead.
+        fail(
+            sec.key("link_timeout_s"), f"{link_timeout_s:g} must exceed heartbeat_s {heartbeat_s:g}"
+        )
     return GatewayConfig(
         host=sec.string("host", "0.0.0.0"),
         main_port=main_port,
         pool_first=first,
         pool_last=last,
         handshake_timeout_s=sec.positive("handshake_timeout_s", 3.0),
-        heartbeat_s=sec.positive("heartbeat_s", 0.5),
-        link_timeout_s=sec.positive("link_timeout_s", 1.5),
+        heartbeat_s=heartbeat_s,
+        link_timeout_s=link_timeout_s,
     )

@@ -154,6 +154,10 @@ def test_duplicate_corner_marker(tmp_path: Path) -> None:
         ),
         ("[gateway]\npool_ports = 18081\n", "must be [first, last], two integer ports"),
         ("[server]\nlog_level = 'LOUD'\n", "server.log_level: 'LOUD' is not one of"),
+        (
+            "[gateway]\nheartbeat_s = 1.0\nlink_timeout_s = 0.8\n",
+            "arena.toml: gateway.link_timeout_s: 0.8 must exceed heartbeat_s 1",
+        ),
         ("[[robots]]\nname = 'a'\n", "arena.toml: robots[0].marker_id: is required"),
         (
             ROBOT.format(name="a", marker_id=4) + "udp_pose = 'nowhere'\n",

@@ -212,7 +212,7 @@ async def test_a_missing_token_and_garbage_first_lines_are_refused(arena):
 async def test_a_dead_link_not_yet_noticed_is_replaced_by_the_new_connection():
     """The watchdog has not fired yet, but the robot is silent past the timeout: it may rejoin."""
     now = [1000.0]
-    config = make_config(["r1"], pool_size=2, gateway={"heartbeat_s": 5.0, "link_timeout_s": 2.0})
+    config = make_config(["r1"], pool_size=2, gateway={"heartbeat_s": 5.0, "link_timeout_s": 5.5})
     gateway = RobotGateway(config, lambda s: None, lambda s: None, clock=lambda: now[0])
     await gateway.start()
     try:

@@ -33,6 +33,8 @@ ALLOWED_IMPORTS = {
     "configparser",
     "json",
     "math",
+    "os",
+    "uos",
     "random",
     "select",
     "socket",

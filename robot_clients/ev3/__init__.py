@@ -1,1 +1,1 @@
-"""Arena client for Lego EV3 robots on ev3dev (Python 3.5, standard library only)."""
+"""Arena client for Lego EV3 robots: CPython 3.5+ on ev3dev or Pybricks MicroPython."""

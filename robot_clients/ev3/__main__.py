@@ -1,10 +1,11 @@
-"""`python3 -m ev3 --config robot.ini`: run the robot until interrupted."""
+"""`python3 -m ev3 --config robot.ini` (CPython) or `pybricks-micropython -m ev3 --config robot.ini`."""
 
 import sys
 
 from .client import Ev3Client
+from .compat import CLOCK_NAME, IMPLEMENTATION, write_err
 from .motors import open_wheels
-from .settings import SettingsError, load_settings
+from .settings import SettingsError, argparse, configparser, load_settings
 
 
 def main(argv=None):
@@ -12,18 +13,21 @@ def main(argv=None):
     try:
         settings = load_settings(argv)
     except SettingsError as err:
-        sys.stderr.write("ev3: %s\n" % err)
+        write_err("ev3: %s\n" % err)
         return 2
     try:
         wheels = open_wheels(settings.backend, settings.left_port, settings.right_port)
     except (RuntimeError, ImportError, OSError) as err:
-        sys.stderr.write("ev3: motors: %s\n" % err)
+        write_err("ev3: motors: %s\n" % err)
         return 2
 
     def log(message):
         """Write a message to stderr, prefixed with the robot's name."""
-        sys.stderr.write("ev3 %s: %s\n" % (settings.robot, message))
+        write_err("ev3 %s: %s\n" % (settings.robot, message))
 
+    log("%s, clock %s, arguments %s, ini %s, motors %s" % (
+        IMPLEMENTATION, CLOCK_NAME, "argparse" if argparse else "simple",
+        "configparser" if configparser else "simple", wheels.name))
     client = Ev3Client(settings, wheels, log=log)
     try:
         client.run()

@@ -1,8 +1,6 @@
 """The EV3 protocol client: handshake, drive with ttl, odometry, pong, reconnect with backoff."""
 
-import random
-
-from .compat import json, monotonic, select, socket, time
+from .compat import Jitter, Waiter, json, monotonic, send_all, socket, time, to_text
 
 MAX_LINE = 64 * 1024
 CONNECT_TIMEOUT_S = 3.0
@@ -32,7 +30,8 @@ class Ev3Client(object):
         self._deadline = None
         self._heartbeat_s = 0.5
         self._buffer = b""
-        self._rng = random.Random()
+        self._waiter = None
+        self._rng = Jitter()
 
     def shutdown(self):
         """Ask `run` to return (it does within about 0.1 s)."""
@@ -45,7 +44,7 @@ class Ev3Client(object):
             try:
                 self.session()
                 backoff = 0.2
-            except (OSError, ValueError, LinkLost, Refused) as err:
+            except (OSError, ValueError, KeyError, TypeError, LinkLost, Refused) as err:
                 self.last_error = str(err)
                 self.log("link: %s" % err)
             self._halt()
@@ -60,6 +59,7 @@ class Ev3Client(object):
         """One connection: main-port handshake, pool-port welcome, then serve until lost."""
         port, session = self._ask_port()
         sock = self._connect(port)
+        self._waiter = Waiter(sock)
         try:
             self._send(sock, {"type": "hello", "robot": self.settings.robot, "session": session})
             welcome = self._read_one(sock, CONNECT_TIMEOUT_S)
@@ -70,11 +70,13 @@ class Ev3Client(object):
             self.log("connected on port %d" % port)
             self._serve(sock)
         finally:
+            self._waiter.close()
             sock.close()
 
     def _ask_port(self):
         """Say hello on the main port and return the assigned (port, session)."""
         sock = self._connect(self.settings.main_port)
+        self._waiter = Waiter(sock)
         try:
             hello = {"type": "hello", "robot": self.settings.robot, "protocol": 1}
             if self.settings.token:
@@ -82,6 +84,7 @@ class Ev3Client(object):
             self._send(sock, hello)
             answer = self._read_one(sock, CONNECT_TIMEOUT_S)
         finally:
+            self._waiter.close()
             sock.close()
         if answer.get("type") != "assign":
             raise Refused("refused: %s" % answer.get("reason", answer))
@@ -112,7 +115,7 @@ class Ev3Client(object):
             wait = next_report - now
             if self._deadline is not None:
                 wait = min(wait, self._deadline - now)
-            readable, _, _ = select.select([sock], [], [], max(0.0, min(wait, 0.1)))
+            readable = self._waiter.readable(min(wait, 0.1))
             now = self.clock()
             if readable:
                 data = sock.recv(4096)
@@ -142,8 +145,8 @@ class Ev3Client(object):
         messages = []
         for part in parts:
             try:
-                message = json.loads(part.decode("utf-8"))
-            except (ValueError, UnicodeError):
+                message = json.loads(to_text(part))
+            except Exception:  # bad UTF-8 or JSON; MicroPython's exceptions vary: skip the line
                 continue
             if isinstance(message, dict):
                 messages.append(message)
@@ -188,15 +191,14 @@ class Ev3Client(object):
         while True:
             if b"\n" in self._buffer:
                 line, self._buffer = self._buffer.split(b"\n", 1)
-                message = json.loads(line.decode("utf-8"))
+                message = json.loads(to_text(line))
                 if not isinstance(message, dict):
                     raise ValueError("server sent a non-object")
                 return message
             left = end - self.clock()
             if left <= 0:
                 raise LinkLost("no answer within %.1f s" % timeout_s)
-            readable, _, _ = select.select([sock], [], [], left)
-            if readable:
+            if self._waiter.readable(min(left, 0.5)):
                 data = sock.recv(4096)
                 if not data:
                     raise LinkLost("server closed the connection")
@@ -206,4 +208,4 @@ class Ev3Client(object):
 
     def _send(self, sock, message):
         """Write one message as a JSON line."""
-        sock.sendall(json.dumps(message).encode("utf-8") + b"\n")
+        send_all(sock, json.dumps(message).encode("utf-8") + b"\n")

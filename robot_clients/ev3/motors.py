@@ -37,9 +37,9 @@ class PybricksWheels(Wheels):
         self.right = Motor(getattr(Port, right_port))
 
     def set_speeds(self, left, right):
-        """Run both motors at the given rad/s."""
-        self.left.run(left * DEG_PER_RAD)
-        self.right.run(right * DEG_PER_RAD)
+        """Run both motors at the given rad/s (whole degrees per second, as Pybricks takes)."""
+        self.left.run(int(round(left * DEG_PER_RAD)))
+        self.right.run(int(round(right * DEG_PER_RAD)))
 
     def speeds(self):
         """Tachometer speeds in rad/s."""

@@ -1,11 +1,22 @@
 """Client settings from an INI file and the command line (the command line wins)."""
 
-import argparse
+import sys
 
-try:
-    import configparser
-except ImportError:  # pragma: no cover - Python 2 is not supported, but fail clearly
-    configparser = None
+from .compat import IS_MICROPYTHON
+
+# CPython has both; Pybricks MicroPython has neither (and a micropython-lib argparse, where one
+# is installed, lacks `choices` and `type`), so MicroPython always takes the small readers below.
+argparse = None
+configparser = None
+if not IS_MICROPYTHON:
+    try:
+        import argparse
+    except ImportError:
+        argparse = None
+    try:
+        import configparser
+    except ImportError:
+        configparser = None
 
 PORTS = ("A", "B", "C", "D")
 BACKEND_NAMES = ("auto", "pybricks", "ev3dev2", "fake")
@@ -62,21 +73,6 @@ class Settings(object):
         self.backoff_max_s = float(backoff_max_s)
 
 
-def build_parser():
-    """The command line; every option can also come from the INI file."""
-    parser = argparse.ArgumentParser(prog="ev3", description="Arena client for an EV3 robot.")
-    parser.add_argument("--config", help="INI file with [arena], [motors] and [client]")
-    parser.add_argument("--server", help="arena server host")
-    parser.add_argument("--port", type=int, dest="main_port", help="gateway main port (18080)")
-    parser.add_argument("--robot", help="robot name as in arena.toml")
-    parser.add_argument("--token", help="shared token of this robot, if configured")
-    parser.add_argument("--backend", choices=BACKEND_NAMES, help="motor library (auto)")
-    parser.add_argument("--left", dest="left_port", choices=PORTS, help="left motor port (B)")
-    parser.add_argument("--right", dest="right_port", choices=PORTS, help="right motor port (C)")
-    parser.add_argument("--odometry-hz", type=float, dest="odometry_hz", help="10..20 (20)")
-    return parser
-
-
 INI_KEYS = (
     ("arena", "server", "server"),
     ("arena", "main_port", "main_port"),
@@ -91,29 +87,159 @@ INI_KEYS = (
 )
 
 
-def read_ini(path):
-    """The settings found in an INI file, as keyword arguments of Settings."""
-    parser = configparser.ConfigParser()
+# (option, attribute, conversion, help) of the command line; every one can also be in the INI.
+OPTIONS = (
+    ("--config", "config", str, "INI file with [arena], [motors] and [client]"),
+    ("--server", "server", str, "arena server host"),
+    ("--port", "main_port", int, "gateway main port (18080)"),
+    ("--robot", "robot", str, "robot name as in arena.toml"),
+    ("--token", "token", str, "shared token of this robot, if configured"),
+    ("--backend", "backend", str, "motor library: " + ", ".join(BACKEND_NAMES) + " (auto)"),
+    ("--left", "left_port", str, "left motor port, one of A B C D (B)"),
+    ("--right", "right_port", str, "right motor port, one of A B C D (C)"),
+    ("--odometry-hz", "odometry_hz", float, "10..20 (20)"),
+)
+USAGE = "usage: ev3 [--help] " + " ".join("[%s VALUE]" % flag for flag, _, _, _ in OPTIONS)
+
+
+def build_parser():
+    """The argparse command line (CPython only); every option can also come from the INI file."""
+    parser = argparse.ArgumentParser(prog="ev3", description="Arena client for an EV3 robot.")
+    choices = {"backend": BACKEND_NAMES, "left_port": PORTS, "right_port": PORTS}
+    for flag, dest, convert, text in OPTIONS:
+        kwargs = {"dest": dest, "help": text}
+        if convert is not str:
+            kwargs["type"] = convert
+        if dest in choices:
+            kwargs["choices"] = choices[dest]
+        parser.add_argument(flag, **kwargs)
+    return parser
+
+
+class Arguments(object):
+    """Parsed options, one attribute per OPTIONS entry (None when not given)."""
+
+    def __init__(self):
+        """All options unset."""
+        for _, dest, _, _ in OPTIONS:
+            setattr(self, dest, None)
+
+
+def simple_parse(argv, out=None):
+    """Parse `--name VALUE` and `--name=VALUE` without argparse; --help prints and exits 0."""
+    args = Arguments()
+    flags = {}
+    for flag, dest, convert, _ in OPTIONS:
+        flags[flag] = (dest, convert)
+    index = 0
+    while index < len(argv):
+        item = argv[index]
+        index += 1
+        if item in ("-h", "--help"):
+            lines = [USAGE, "", "Arena client for an EV3 robot.", ""]
+            for flag, _, _, text in OPTIONS:
+                lines.append("  %-14s %s" % (flag, text))
+            (out or write_out)("\n".join(lines) + "\n")
+            raise SystemExit(0)
+        if "=" in item and item.startswith("--"):
+            flag, value = item.split("=", 1)
+        else:
+            flag, value = item, None
+        if flag not in flags:
+            raise SettingsError("unknown argument %r (%s)" % (item, USAGE))
+        if value is None:
+            if index >= len(argv):
+                raise SettingsError("%s needs a value" % flag)
+            value = argv[index]
+            index += 1
+        dest, convert = flags[flag]
+        try:
+            setattr(args, dest, convert(value))
+        except ValueError:
+            raise SettingsError("%s: %r is not a number" % (flag, value))
+    return args
+
+
+def write_out(text):
+    """Print help text to stdout."""
+    print(text, end="")
+
+
+def parse_ini_text(text, path="robot.ini"):
+    """{(section, key): value} from INI text, like configparser: `key = value` or `key: value`,
+    whole-line `;` and `#` comments, keys lower-cased, duplicates and stray lines are errors."""
+    found = {}
+    section = None
+    number = 0
+    for raw in text.split("\n"):
+        number += 1
+        line = raw.strip()
+        if not line or line[0] in "#;":
+            continue
+        if line[0] == "[":
+            if not line.endswith("]") or len(line) < 3:
+                raise SettingsError("%s, line %d: bad section header %r" % (path, number, line))
+            section = line[1:-1].strip()
+            continue
+        cut = -1
+        for mark in "=:":
+            place = line.find(mark)
+            if place > 0 and (cut < 0 or place < cut):
+                cut = place
+        if cut < 0:
+            raise SettingsError("%s, line %d: expected key = value, got %r" % (path, number, line))
+        if section is None:
+            raise SettingsError("%s, line %d: %r is before any [section]" % (path, number, line))
+        key = line[:cut].strip().lower()
+        if (section, key) in found:
+            raise SettingsError("%s, line %d: [%s] %s is set twice" % (path, number, section, key))
+        found[(section, key)] = line[cut + 1:].strip()
+    return found
+
+
+def _ini_pairs(path):
+    """{(section, key): value} of an INI file, through configparser when there is one."""
     try:
         with open(path) as handle:
-            parser.read_file(handle)
-    except (OSError, configparser.Error) as err:
-        raise SettingsError("%s: %s" % (path, err)) from None
-    known = set((section, key) for section, key, _ in INI_KEYS)
+            text = handle.read()
+    except OSError as err:
+        raise SettingsError("%s: %s" % (path, err))
+    if configparser is None:
+        return parse_ini_text(text, path)
+    parser = configparser.ConfigParser()
+    try:
+        parser.read_string(text, source=path)
+    except configparser.Error as err:
+        raise SettingsError("%s: %s" % (path, err))
+    found = {}
     for section in parser.sections():
         for key in parser[section]:
-            if (section, key) not in known:
-                raise SettingsError("%s: [%s] %s is not a known setting" % (path, section, key))
+            found[(section, key)] = parser.get(section, key).strip()
+    return found
+
+
+def read_ini(path):
+    """The settings found in an INI file, as keyword arguments of Settings."""
+    pairs = _ini_pairs(path)
+    known = set((section, key) for section, key, _ in INI_KEYS)
+    for section, key in sorted(pairs):
+        if (section, key) not in known:
+            raise SettingsError("%s: [%s] %s is not a known setting" % (path, section, key))
     values = {}
     for section, key, name in INI_KEYS:
-        if parser.has_option(section, key):
-            values[name] = parser.get(section, key).strip()
+        if (section, key) in pairs:
+            values[name] = pairs[(section, key)]
     return values
 
 
 def load_settings(argv=None):
     """Settings from `--config FILE` overridden by the other command line options."""
-    args = build_parser().parse_args(argv)
+    if argv is None:
+        argv = sys.argv[1:]
+    if argparse is not None:
+        args = build_parser().parse_args(argv)
+    else:
+        args = simple_parse(list(argv))
     values = read_ini(args.config) if args.config else {}
     for name in ("server", "main_port", "robot", "token", "backend", "left_port", "right_port",
                  "odometry_hz"):
@@ -123,8 +249,8 @@ def load_settings(argv=None):
     try:
         return Settings(**values)
     except TypeError as err:
-        raise SettingsError(str(err)) from None
+        raise SettingsError(str(err))
     except ValueError as err:
         if isinstance(err, SettingsError):
             raise
-        raise SettingsError("bad number: %s" % err) from None
+        raise SettingsError("bad number: %s" % err)

@@ -9,7 +9,8 @@ from aiohttp import web
 from aiohttp.test_utils import TestServer
 
 from arena.bus import POSES, Bus
-from arena.hub.broadcaster import NAMESPACE, Broadcaster, to_jsonable
+from arena.hub.broadcaster import NAMESPACE, Broadcaster
+from arena.model.jsonable import to_jsonable
 from arena.model.types import Pose2D, PoseSource, RobotPose
 
 

@@ -11,7 +11,7 @@ from aiohttp import web
 
 from arena.bus import POSES
 from arena.keys import BUS, CONFIG
-from arena.missions.goals import LocalEstimate, Mission, MissionError, UnknownAgent
+from arena.model.mission import LocalEstimate, Mission, MissionError, UnknownAgent
 
 MAX_BODY_BYTES = 1024
 MAX_COORDINATE_M = 1000.0

@@ -6,9 +6,9 @@ from aiohttp import web
 
 from arena.bus import CAMERA_STATS, LINK_STATE, POSES
 from arena.http.micro import MISSION
-from arena.hub.broadcaster import to_jsonable
 from arena.keys import BUS, CAMERAS, CONFIG
-from arena.missions.goals import LocalEstimate
+from arena.model.jsonable import to_jsonable
+from arena.model.mission import LocalEstimate
 
 
 async def cameras(request: web.Request) -> web.Response:

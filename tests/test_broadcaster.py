@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 
+import pytest
 import socketio
 from aiohttp import web
 from aiohttp.test_utils import TestServer
@@ -55,5 +56,51 @@ async def test_snapshot_then_diffs() -> None:
         assert [(p["robot"], p["pose"]["x"]) for p in diff["poses"]] == [("b", 4.0)]
     finally:
         await client.disconnect()
+        await broadcaster.stop()
+        await server.close()
+
+
+@pytest.mark.slow
+async def test_a_client_that_stops_reading_is_dropped_while_a_reader_keeps_up() -> None:
+    import aiohttp
+
+    bus = Bus()
+    sio = socketio.AsyncServer(async_mode="aiohttp")
+    app = web.Application()
+    sio.attach(app)
+    broadcaster = Broadcaster(bus, sio, rate_hz=20)
+    broadcaster.add_topic(POSES)
+    server = TestServer(app, host="127.0.0.1")
+    await server.start_server()
+    await broadcaster.start()
+    reader = socketio.AsyncClient()
+    diffs: list[dict] = []
+    reader.on("diff", diffs.append, namespace=NAMESPACE)
+    try:
+        await reader.connect(str(server.make_url("/")), namespaces=[NAMESPACE],
+                             transports=["websocket"])  # fmt: skip
+        async with aiohttp.ClientSession() as http:
+            # A raw engine.io websocket that joins /state and then never reads again.
+            url = str(server.make_url("/socket.io/?EIO=4&transport=websocket"))
+            stalled = await http.ws_connect(url)
+            assert (await stalled.receive_str()).startswith("0")
+            await stalled.send_str(f"40{NAMESPACE},")
+            joined = [await asyncio.wait_for(stalled.receive_str(), 5) for _ in range(2)]
+            assert any(m.startswith(f"40{NAMESPACE},") for m in joined), joined
+            loop = asyncio.get_running_loop()
+            deadline = loop.time() + 20
+            step = 0
+            # Large diffs fill the socket buffers quickly, then the server-side queue grows.
+            while broadcaster.dropped_clients == 0 and loop.time() < deadline:
+                step += 1
+                for i in range(1000):
+                    bus.publish(POSES, pose(f"robot-{i}", step + i / 1e4))
+                await asyncio.sleep(0.05)
+            assert broadcaster.dropped_clients == 1
+            await stalled.close()
+        assert reader.connected  # the client that reads is never dropped
+        assert len(diffs) > 10
+    finally:
+        await reader.disconnect()
         await broadcaster.stop()
         await server.close()

@@ -32,6 +32,9 @@ class Broadcaster:
         self._wake = asyncio.Event()
         self._task: asyncio.Task[None] | None = None
         self.emitted = 0
+        # A client further behind than this (about 3 s of diffs) has stopped reading.
+        self.max_backlog = max(8, int(3 * rate_hz))
+        self.dropped_clients = 0
         sio.on("connect", self._on_connect, namespace=NAMESPACE)
 
     def add_topic(self, topic: Topic[Any]) -> None:
@@ -76,6 +79,25 @@ class Broadcaster:
                 await self._task
             self._task = None
 
+    def backlog(self, sid: str) -> int:
+        """Messages queued on the server for one `/state` client and not yet written to it."""
+        eio_sid = self._sio.manager.eio_sid_from_sid(sid, NAMESPACE)
+        sock = self._sio.eio.sockets.get(eio_sid) if eio_sid is not None else None
+        # engine.io keeps an unbounded asyncio.Queue per client; its size is the backlog.
+        queue = getattr(sock, "queue", None)
+        return queue.qsize() if queue is not None else 0
+
+    async def _drop_laggards(self) -> None:
+        """Disconnect clients that stopped reading; on reconnect they get a fresh snapshot."""
+        for sid, _ in list(self._sio.manager.get_participants(NAMESPACE, None)):
+            backlog = self.backlog(sid)
+            if backlog > self.max_backlog:
+                self.dropped_clients += 1
+                _LOGGER.warning(
+                    "/state client %s is %d messages behind: disconnected", sid, backlog
+                )
+                await self._sio.disconnect(sid, namespace=NAMESPACE)
+
     async def _run(self) -> None:
         """Emit the pending updates as one diff message per period until cancelled."""
         while True:
@@ -88,6 +110,7 @@ class Broadcaster:
                     pending.clear()
             if diff:
                 try:
+                    await self._drop_laggards()
                     await self._sio.emit("diff", diff, namespace=NAMESPACE)
                     self.emitted += 1
                 except Exception:

@@ -91,9 +91,11 @@ class DeviceSource(_CaptureSource):
             (cv2.CAP_PROP_FRAME_HEIGHT, height),
             (cv2.CAP_PROP_FPS, fps),
         ]
+        # A calibration holds only for the focus it was made at: autofocus always off, and the
+        # configured focus pinned (without one the lens stays where it is now).
+        wanted.append((cv2.CAP_PROP_AUTOFOCUS, 0))
         if focus is not None:
-            # A calibration holds only for the focus it was made at: pin it.
-            wanted += [(cv2.CAP_PROP_AUTOFOCUS, 0), (cv2.CAP_PROP_FOCUS, focus)]
+            wanted.append((cv2.CAP_PROP_FOCUS, focus))
         for prop, value in wanted:
             if value is not None and not capture.set(prop, float(value)):
                 _LOGGER.warning("%s: the device ignored property %s=%s", self.name, prop, value)

@@ -31,7 +31,9 @@ def build_app(config: ArenaConfig, database_url: str | None = None) -> web.Appli
     app[CONFIG] = config
     app[BUS] = Bus()
     app[STARTED_AT] = time.monotonic()
-    sio = socketio.AsyncServer(async_mode="aiohttp", cors_allowed_origins=[], logger=False)
+    # The default origin check (same origin only) stays on: `[]` would switch it off and let any
+    # web page a visitor has open drive the robots over a cross-site websocket.
+    sio = socketio.AsyncServer(async_mode="aiohttp", logger=False)
     sio.attach(app)
     app[SIO] = sio
 

@@ -81,3 +81,22 @@ async def test_landing_page_shows_live_cameras_and_robot_poses(
             timeout=10_000,
         )
         assert await page.is_hidden("#live-empty")
+
+
+async def test_socketio_refuses_other_origins(pg_database: str, tmp_path: Path) -> None:
+    import aiohttp
+
+    config = parse_config({"server": {"data_dir": str(tmp_path)}}, tmp_path / "arena.toml")
+    server = TestServer(build_app(config, database_url=pg_database), host="127.0.0.1")
+    await server.start_server()
+    url = str(server.make_url("/socket.io/?EIO=4&transport=websocket"))
+    own = f"http://127.0.0.1:{server.port}"
+    try:
+        async with aiohttp.ClientSession() as http:
+            with pytest.raises(aiohttp.WSServerHandshakeError) as refused:
+                await http.ws_connect(url, headers={"Origin": "http://evil.example"})
+            assert refused.value.status == 400
+            async with http.ws_connect(url, headers={"Origin": own}) as ws:
+                assert (await ws.receive_str()).startswith("0")  # engine.io open packet
+    finally:
+        await server.close()

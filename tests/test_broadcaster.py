@@ -20,6 +20,27 @@ def pose(robot: str, x: float) -> RobotPose:
     return RobotPose(robot, 4, Pose2D(x, 0.0, 0.5), t=1.0, source=PoseSource.CAMERA)
 
 
+async def start_hub(
+    rate_hz: float, first: RobotPose | None = None
+) -> tuple[Bus, Broadcaster, TestServer]:
+    """A bus, a Socket.IO server on loopback and a started broadcaster of its POSES.
+
+    `first` is published before the broadcaster starts, so it is in every snapshot.
+    """
+    bus = Bus()
+    sio = socketio.AsyncServer(async_mode="aiohttp")
+    app = web.Application()
+    sio.attach(app)
+    broadcaster = Broadcaster(bus, sio, rate_hz=rate_hz)
+    broadcaster.add_topic(POSES)
+    if first is not None:
+        bus.publish(POSES, first)
+    server = TestServer(app, host="127.0.0.1")
+    await server.start_server()
+    await broadcaster.start()
+    return bus, broadcaster, server
+
+
 def test_to_jsonable_flattens_value_objects() -> None:
     data = to_jsonable(pose("a", float("nan")))
     assert data == {"robot": "a", "marker_id": 4, "pose": {"x": None, "y": 0.0, "yaw": 0.5},
@@ -27,16 +48,7 @@ def test_to_jsonable_flattens_value_objects() -> None:
 
 
 async def test_snapshot_then_diffs() -> None:
-    bus = Bus()
-    sio = socketio.AsyncServer(async_mode="aiohttp")
-    app = web.Application()
-    sio.attach(app)
-    broadcaster = Broadcaster(bus, sio, rate_hz=50)
-    broadcaster.add_topic(POSES)
-    bus.publish(POSES, pose("a", 1.0))
-    server = TestServer(app, host="127.0.0.1")
-    await server.start_server()
-    await broadcaster.start()
+    bus, broadcaster, server = await start_hub(rate_hz=50, first=pose("a", 1.0))
     client = socketio.AsyncClient()
     snapshots: asyncio.Queue = asyncio.Queue()
     diffs: asyncio.Queue = asyncio.Queue()
@@ -64,15 +76,7 @@ async def test_snapshot_then_diffs() -> None:
 async def test_a_client_that_stops_reading_is_dropped_while_a_reader_keeps_up() -> None:
     import aiohttp
 
-    bus = Bus()
-    sio = socketio.AsyncServer(async_mode="aiohttp")
-    app = web.Application()
-    sio.attach(app)
-    broadcaster = Broadcaster(bus, sio, rate_hz=20)
-    broadcaster.add_topic(POSES)
-    server = TestServer(app, host="127.0.0.1")
-    await server.start_server()
-    await broadcaster.start()
+    bus, broadcaster, server = await start_hub(rate_hz=20)
     reader = socketio.AsyncClient()
     diffs: list[dict] = []
     reader.on("diff", diffs.append, namespace=NAMESPACE)

@@ -47,6 +47,19 @@ def test_to_jsonable_flattens_value_objects() -> None:
                     "t": 1.0, "source": "camera", "stale": False}  # fmt: skip
 
 
+def test_to_jsonable_writes_score_rows_as_json() -> None:
+    import uuid
+    from datetime import UTC, datetime
+
+    from arena.store import HighScore
+
+    game = uuid.UUID(int=7)
+    when = datetime(2026, 12, 14, 5, 0, tzinfo=UTC)
+    row = HighScore(id=3, game_id=game, nickname="Ada", score=900, players=1, created_at=when)
+    assert to_jsonable(row) == {"id": 3, "game_id": str(game), "nickname": "Ada", "score": 900,
+                                "players": 1, "created_at": "2026-12-14T05:00:00+00:00"}  # fmt: skip
+
+
 async def test_snapshot_then_diffs() -> None:
     bus, broadcaster, server = await start_hub(rate_hz=50, first=pose("a", 1.0))
     client = socketio.AsyncClient()

@@ -2,13 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict
-from datetime import datetime
-from typing import Any
-
 from aiohttp import web
 
 from arena.keys import STORE
+from arena.model.jsonable import to_jsonable
 from arena.store import StoreUnavailable
 
 MAX_PLAYERS = 10
@@ -39,18 +36,6 @@ def _int_param(
     return value
 
 
-def _jsonable(row: Any) -> dict[str, Any]:
-    """A dataclass row as JSON-ready dict (datetimes as ISO 8601, UUIDs as strings)."""
-    out: dict[str, Any] = {}
-    for key, value in asdict(row).items():
-        if isinstance(value, datetime):
-            value = value.isoformat()
-        elif not isinstance(value, str | int | float | bool | list | type(None)):
-            value = str(value)
-        out[key] = value
-    return out
-
-
 def _bad(reason: str) -> web.Response:
     """A 400 response with a JSON {'error': reason} body."""
     return web.json_response({"error": reason}, status=400)
@@ -75,7 +60,7 @@ async def high_scores(request: web.Request) -> web.Response:
     except StoreUnavailable:
         return web.json_response({"error": "database unavailable"}, status=503)
     return web.json_response(
-        {"players": players, "period": period, "scores": [_jsonable(r) for r in rows]}
+        {"players": players, "period": period, "scores": [to_jsonable(r) for r in rows]}
     )
 
 
@@ -90,7 +75,7 @@ async def statistics(request: web.Request) -> web.Response:
         stats = await store.statistics(players)
     except StoreUnavailable:
         return web.json_response({"error": "database unavailable"}, status=503)
-    return web.json_response(_jsonable(stats))
+    return web.json_response(to_jsonable(stats))
 
 
 def setup_scores(app: web.Application) -> None:

@@ -5,15 +5,18 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
+from datetime import datetime
 from typing import Any
 
 
 def to_jsonable(value: Any) -> Any:
-    """A value object as plain JSON data: dataclasses to dicts, enums to values, NaN to None."""
+    """Plain JSON data: dataclasses to dicts, datetimes to ISO 8601, NaN to None, UUIDs to str."""
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return {f.name: to_jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
     if isinstance(value, enum.Enum):
         return value.value
+    if isinstance(value, datetime):
+        return value.isoformat()
     if isinstance(value, float):
         return round(value, 6) if math.isfinite(value) else None
     if isinstance(value, dict):

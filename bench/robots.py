@@ -12,7 +12,6 @@ import asyncio
 import json
 import os
 import platform
-import socket
 import statistics
 import subprocess
 import sys
@@ -24,24 +23,7 @@ sys.path.insert(0, str(REPO))
 
 from arena.config import parse_config  # noqa: E402
 from arena.robots.gateway import RobotGateway  # noqa: E402
-
-
-def free_block(count: int) -> int:
-    """First port of `count` consecutive free loopback ports."""
-    for base in range(30000, 60000, 37):
-        socks = []
-        try:
-            for port in range(base, base + count):
-                sock = socket.socket()
-                socks.append(sock)
-                sock.bind(("127.0.0.1", port))
-            return base
-        except OSError:
-            continue
-        finally:
-            for sock in socks:
-                sock.close()
-    raise RuntimeError("no free ports")
+from arena.sim.ports import free_port_block  # noqa: E402
 
 
 def percentiles(values: list[float]) -> dict[str, float | None]:
@@ -60,7 +42,7 @@ def percentiles(values: list[float]) -> dict[str, float | None]:
 async def bench(robots: int, hz: float, duration_s: float) -> dict:
     """Run the fleet against the gateway and measure."""
     names = [f"bench{i}" for i in range(robots)]
-    base = free_block(robots + 1)
+    base = free_port_block(robots + 1)
     config = parse_config(
         {
             "robots": [

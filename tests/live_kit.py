@@ -13,9 +13,9 @@ from aiohttp.test_utils import TestServer
 from arena.app import build_app
 from arena.config import load_config
 from arena.sim.ipwebcam import IpWebcamSim
+from arena.sim.ports import free_port_block
 from arena.sim.scenario import arena_toml, benchmark_spec
 from arena.sim.scene import SceneSpec
-from tests.robots_kit import free_port_block
 
 
 @dataclass(frozen=True)

@@ -28,10 +28,11 @@ from arena.app import build_app
 from arena.config import ArenaConfig, load_config
 from arena.services.robots import CONTROL, ROBOTS
 from arena.sim.ipwebcam import IpWebcamSim
+from arena.sim.ports import free_port_block
 from arena.sim.scenario import arena_toml, benchmark_spec
 from arena.sim.scene import SceneRenderer
 from robot_clients.sim import SimRobot
-from tests.robots_kit import LineClient, eventually, free_port_block, join
+from tests.robots_kit import LineClient, eventually, join
 
 # A small scene keeps decoding and detection cheap: two robots standing around the origin marker.
 SPEC = benchmark_spec(robots=2, standing=2, width=960, height=540, focal_px=700.0)

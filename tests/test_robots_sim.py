@@ -104,7 +104,7 @@ async def test_python_m_robot_clients_sim_runs_a_fleet():
 
 async def test_python_m_robot_clients_sim_with_a_config_uses_its_robots_port_and_tokens(tmp_path):
     from arena.config import load_config
-    from tests.robots_kit import free_port_block
+    from arena.sim.ports import free_port_block
 
     base = free_port_block(3)
     robot = "marker_size_m = 0.11\nwheel_radius_m = 0.03\nwheel_distance_m = 0.12\n"

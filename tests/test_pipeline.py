@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import csv
 import math
 import socket
@@ -42,24 +43,43 @@ async def _wait_for(predicate, limit_s: float) -> None:
             await asyncio.sleep(0.02)
 
 
+def _ignore(value: object) -> None:
+    """A callback for what a test does not look at."""
+
+
+@contextlib.asynccontextmanager
+async def _camera(scene, source=None, on_pose=_ignore, on_stats=None, interval_s: float = 0.05):
+    """A started CameraTask of the scene's camera (its own source unless given); stopped after."""
+    config = load_config(scene.config)
+    stats: list[CameraStats] = []
+    task = CameraTask(config, config.cameras[0], on_pose, on_stats or stats.append,
+                      source=source, stats_interval_s=interval_s)  # fmt: skip
+    await task.start()
+    try:
+        yield task, stats
+    finally:
+        await task.stop()
+
+
+@contextlib.asynccontextmanager
+async def _webcam(frames: list[bytes], fps: float):
+    """An IP Webcam simulator serving `frames`; yields its MJPEG source."""
+    sim = IpWebcamSim(frames, fps=fps)
+    await sim.start()
+    try:
+        yield MjpegSource(sim.url + "/video")
+    finally:
+        await sim.stop()
+
+
 @pytest.mark.slow
 async def test_live_camera_publishes_poses_and_stats(scene) -> None:
-    config = load_config(scene.config)
     jpegs = [p.read_bytes() for p in sorted(scene.frames.iterdir())]
     poses: list[CameraPose] = []
-    stats: list[CameraStats] = []
-    sim = IpWebcamSim(jpegs, fps=30.0)
-    await sim.start()
-    task = CameraTask(
-        config,
-        config.cameras[0],
-        poses.append,
-        stats.append,
-        source=MjpegSource(sim.url + "/video"),
-        stats_interval_s=0.1,
-    )
-    try:
-        await task.start()
+    async with (
+        _webcam(jpegs, fps=30.0) as source,
+        _camera(scene, source, on_pose=poses.append, interval_s=0.1) as (task, stats),
+    ):
         await _wait_for(lambda: len({p.robot for p in poses}) == 3 and len(poses) >= 30, 15.0)
         truth = _truth(scene)
         loop_now = asyncio.get_running_loop().time()
@@ -82,9 +102,6 @@ async def test_live_camera_publishes_poses_and_stats(scene) -> None:
         task.refresh_world()
         await _wait_for(lambda: not stats[-1].origin_locked, 3.0)
         await _wait_for(lambda: stats[-1].origin_locked, 10.0)
-    finally:
-        await task.stop()
-        await sim.stop()
     leftover = [
         t.get_name() for t in asyncio.all_tasks() if t.get_name().startswith(("camera", "frames"))
     ]
@@ -92,51 +109,26 @@ async def test_live_camera_publishes_poses_and_stats(scene) -> None:
 
 
 async def test_unreachable_camera_reports_offline(scene) -> None:
-    config = load_config(scene.config)
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))
         port = probe.getsockname()[1]
-    stats: list[CameraStats] = []
     source = MjpegSource(f"http://127.0.0.1:{port}/video", backoff=Backoff(0.02, 0.05))
-    task = CameraTask(
-        config, config.cameras[0], print, stats.append, source=source, stats_interval_s=0.05
-    )
-    await task.start()
-    try:
+    async with _camera(scene, source) as (_, stats):
         await _wait_for(
             lambda: stats and stats[-1].status == "offline" and stats[-1].reconnects >= 2, 3.0
         )
-    finally:
-        await task.stop()
     assert stats[-1].frames == 0
 
 
 async def test_frames_without_the_origin_marker_say_what_is_missing(scene) -> None:
-    config = load_config(scene.config)
     blank = cv2.imencode(".jpg", np.full((1080, 1920, 3), 128, np.uint8))[1].tobytes()
-    stats: list[CameraStats] = []
-    sim = IpWebcamSim([blank], fps=30.0)
-    await sim.start()
-    task = CameraTask(
-        config,
-        config.cameras[0],
-        print,
-        stats.append,
-        source=MjpegSource(sim.url + "/video"),
-        stats_interval_s=0.05,
-    )
-    await task.start()
-    try:
+    async with _webcam([blank], fps=30.0) as source, _camera(scene, source) as (_, stats):
         await _wait_for(lambda: stats and stats[-1].frames >= 3, 5.0)
-    finally:
-        await task.stop()
-        await sim.stop()
     assert stats[-1].status == "waiting for origin marker 10"
     assert not stats[-1].origin_locked
 
 
 async def test_failing_callbacks_do_not_stop_the_camera(scene, tmp_path: Path) -> None:
-    config = load_config(scene.config)
     jpegs = [p.read_bytes() for p in sorted(scene.frames.iterdir())]
     calls = []
 
@@ -144,34 +136,18 @@ async def test_failing_callbacks_do_not_stop_the_camera(scene, tmp_path: Path) -
         calls.append(value)
         raise RuntimeError("subscriber bug")
 
-    sim = IpWebcamSim(jpegs, fps=60.0)
-    await sim.start()
-    task = CameraTask(
-        config,
-        config.cameras[0],
-        broken,
-        broken,
-        source=MjpegSource(sim.url + "/video"),
-        stats_interval_s=0.05,
-    )
-    await task.start()
-    try:
+    async with (
+        _webcam(jpegs, fps=60.0) as source,
+        _camera(scene, source, on_pose=broken, on_stats=broken) as (task, _),
+    ):
         await _wait_for(lambda: task.stats().frames >= 5 and len(calls) >= 5, 10.0)
-    finally:
-        await task.stop()
-        await sim.stop()
     assert task.stats().errors == 0
 
 
 async def test_configured_folder_source_is_replayed_and_ends(scene) -> None:
-    config = load_config(scene.config)  # source = "frames", relative to the config's folder
-    stats: list[CameraStats] = []
-    task = CameraTask(config, config.cameras[0], print, stats.append, stats_interval_s=0.05)
-    await task.start()
-    try:
+    # source = "frames", relative to the config's folder
+    async with _camera(scene) as (_, stats):
         await _wait_for(lambda: stats and stats[-1].status == "ended", 5.0)
-    finally:
-        await task.stop()
     # Replayed at 30 fps, frames the slow first (world-lock) steps could not take are dropped.
     assert stats[-1].frames + stats[-1].dropped_frames == 3
     assert stats[-1].frames >= 1
@@ -179,47 +155,22 @@ async def test_configured_folder_source_is_replayed_and_ends(scene) -> None:
 
 
 async def test_corrupt_jpegs_are_reported_not_fatal(scene) -> None:
-    config = load_config(scene.config)
     good = next(iter(sorted(scene.frames.iterdir()))).read_bytes()
     truncated = good[: len(good) // 3]
-    stats: list[CameraStats] = []
-    sim = IpWebcamSim([truncated], fps=60.0)
-    await sim.start()
-    task = CameraTask(
-        config,
-        config.cameras[0],
-        print,
-        stats.append,
-        source=MjpegSource(sim.url + "/video"),
-        stats_interval_s=0.05,
-    )
-    await task.start()
-    try:
+    async with _webcam([truncated], fps=60.0) as source, _camera(scene, source) as (_, stats):
         await _wait_for(lambda: stats and stats[-1].frames >= 5, 5.0)
-    finally:
-        await task.stop()
-        await sim.stop()
     assert stats[-1].status == "corrupt frame"
     assert stats[-1].errors == 0
 
 
 async def test_decoded_frames_of_the_wrong_size_name_both_sizes(scene, tmp_path: Path) -> None:
-    config = load_config(scene.config)
     path = tmp_path / "small.avi"
     writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 30.0, (640, 400))
     for i in range(6):
         writer.write(np.full((400, 640, 3), 40 * i, np.uint8))
     writer.release()
-    stats: list[CameraStats] = []
-    source = VideoFileSource(path, realtime=True)
-    task = CameraTask(
-        config, config.cameras[0], print, stats.append, source=source, stats_interval_s=0.05
-    )
-    await task.start()
-    try:
+    async with _camera(scene, VideoFileSource(path, realtime=True)) as (task, stats):
         await _wait_for(lambda: task.stats().status == "ended", 5.0)
-    finally:
-        await task.stop()
     statuses = {s.status for s in stats}
     assert any("640x400" in s and "1920x1080" in s for s in statuses), statuses
 
@@ -227,21 +178,9 @@ async def test_decoded_frames_of_the_wrong_size_name_both_sizes(scene, tmp_path:
 async def test_a_source_that_cannot_open_is_reported_and_stop_is_clean(
     scene, tmp_path: Path
 ) -> None:
-    config = load_config(scene.config)
     broken = tmp_path / "broken.mp4"
     broken.write_bytes(b"\x00" * 512)
-    stats: list[CameraStats] = []
-    task = CameraTask(
-        config,
-        config.cameras[0],
-        print,
-        stats.append,
-        source=VideoFileSource(broken, realtime=True),
-        stats_interval_s=0.05,
-    )
-    await task.start()
-    try:
+    # Leaving the block stops the task, which must not raise the source's error.
+    async with _camera(scene, VideoFileSource(broken, realtime=True)) as (_, stats):
         await _wait_for(lambda: stats and stats[-1].status.startswith("source error"), 3.0)
-    finally:
-        await task.stop()  # must not raise the source's error
     assert "cannot open as a video file" in stats[-1].status

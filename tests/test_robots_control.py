@@ -30,11 +30,8 @@ def udp_receiver():
     sock.close()
 
 
-@pytest.fixture
-async def server(udp_receiver):
-    """The robot part of the app on a real aiohttp + Socket.IO server, one sim robot joined."""
-    udp_port = udp_receiver.getsockname()[1]
-    config = make_config(["p1", "p2"], pool_size=2, udp={"p1": f"127.0.0.1:{udp_port}"})
+async def robot_app(config) -> tuple[web.Application, TestServer]:
+    """The robot part of the app (gateway, UDP poses, `/control`) served on loopback."""
     app = web.Application()
     app[CONFIG] = config
     app[BUS] = Bus()
@@ -44,6 +41,15 @@ async def server(udp_receiver):
     setup_robots(app)
     test_server = TestServer(app, host="127.0.0.1")
     await test_server.start_server()
+    return app, test_server
+
+
+@pytest.fixture
+async def server(udp_receiver):
+    """The robot part of the app on a real aiohttp + Socket.IO server, one sim robot joined."""
+    udp_port = udp_receiver.getsockname()[1]
+    config = make_config(["p1", "p2"], pool_size=2, udp={"p1": f"127.0.0.1:{udp_port}"})
+    app, test_server = await robot_app(config)
     robot = SimRobot("p1", "127.0.0.1", config.gateway.main_port, keep_commands=True)
     robot.start()
     await eventually(lambda: robot.connected.is_set(), timeout_s=3.0)
@@ -160,15 +166,7 @@ async def test_namespace_without_gateway_refuses_politely():
 
 async def test_app_shutdown_stops_every_robot_before_closing_its_socket():
     config = make_config(["p1", "p2"], pool_size=2)
-    app = web.Application()
-    app[CONFIG] = config
-    app[BUS] = Bus()
-    sio = socketio.AsyncServer(async_mode="aiohttp", logger=False)
-    sio.attach(app)
-    app[SIO] = sio
-    setup_robots(app)
-    test_server = TestServer(app, host="127.0.0.1")
-    await test_server.start_server()
+    app, test_server = await robot_app(config)
     links = [await join(config, "p1"), await join(config, "p2")]
     await eventually(lambda: all(s.connected for s in app[ROBOTS].gateway.links.values()))
     assert app[ROBOTS].gateway.drive("p1", 1.0, 1.0, ttl_s=2.0)

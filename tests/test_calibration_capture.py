@@ -12,6 +12,7 @@ import cv2
 import numpy as np
 import pytest
 from aiohttp import web
+from aiohttp.test_utils import TestServer
 
 from arena.__main__ import main
 from calibration.boards import parse_board
@@ -77,13 +78,11 @@ async def camera_url():
     app = web.Application()
     app.router.add_get("/shot.jpg", shot)
     app.router.add_get("/photo.jpg", shot)
-    runner = web.AppRunner(app)
-    await runner.setup()
-    site = web.TCPSite(runner, "127.0.0.1", 0)
-    await site.start()
-    port = site._server.sockets[0].getsockname()[1]
+    server = TestServer(app, host="127.0.0.1")
+    await server.start_server()
+    port = server.port
     yield f"http://127.0.0.1:{port}", served
-    await runner.cleanup()
+    await server.close()
 
 
 def _capture_argv(root: Path, *extra: str) -> list[str]:
@@ -262,11 +261,9 @@ async def test_snapshot_source_reads_large_bodies_and_rejects_bad_ones(tmp_path:
     app.router.add_get("/photo.jpg", photo)
     app.router.add_get("/text.jpg", text)
     app.router.add_get("/gone.jpg", gone)
-    runner = web.AppRunner(app)
-    await runner.setup()
-    site = web.TCPSite(runner, "127.0.0.1", 0)
-    await site.start()
-    base = f"http://127.0.0.1:{site._server.sockets[0].getsockname()[1]}"
+    server = TestServer(app, host="127.0.0.1")
+    await server.start_server()
+    base = f"http://127.0.0.1:{server.port}"
     try:
         async with sources.HttpSnapshotSource(snapshot_url(base, True)) as source:
             assert (await source.grab()).shape == (1080, 1920, 3)
@@ -283,7 +280,7 @@ async def test_snapshot_source_reads_large_bodies_and_rejects_bad_ones(tmp_path:
         finally:
             sources.MAX_SNAPSHOT_BYTES = limit
     finally:
-        await runner.cleanup()
+        await server.close()
 
 
 async def test_interval_paces_shots_and_stops_at_count(camera_url, tmp_path: Path) -> None:

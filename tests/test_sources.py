@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 import pytest
 from aiohttp import web
+from aiohttp.test_utils import TestServer
 
 from arena.model.backoff import Backoff
 from arena.sim.ipwebcam import IpWebcamSim, StreamStyle
@@ -147,11 +148,9 @@ async def test_wrong_content_type_and_http_errors_are_reported_offline() -> None
 
     app = web.Application()
     app.router.add_get("/video", plain)
-    runner = web.AppRunner(app)
-    await runner.setup()
-    site = web.TCPSite(runner, "127.0.0.1", 0)
-    await site.start()
-    port = site._server.sockets[0].getsockname()[1]
+    server = TestServer(app, host="127.0.0.1")
+    await server.start_server()
+    port = server.port
     try:
         for path, expected in (("/video", "not a multipart"), ("/missing", "HTTP 404")):
             source = MjpegSource(f"http://127.0.0.1:{port}{path}", backoff=Backoff(0.05, 0.05))
@@ -159,7 +158,7 @@ async def test_wrong_content_type_and_http_errors_are_reported_offline() -> None
             assert source.status == SourceStatus.OFFLINE
             assert expected in source.error
     finally:
-        await runner.cleanup()
+        await server.close()
 
 
 async def test_shot_polling_fetches_current_jpegs_at_the_configured_rate() -> None:
@@ -209,16 +208,14 @@ async def test_shot_mode_rejects_non_jpeg_answers() -> None:
 
     app = web.Application()
     app.router.add_get("/shot.jpg", html)
-    runner = web.AppRunner(app)
-    await runner.setup()
-    site = web.TCPSite(runner, "127.0.0.1", 0)
-    await site.start()
-    port = site._server.sockets[0].getsockname()[1]
+    server = TestServer(app, host="127.0.0.1")
+    await server.start_server()
+    port = server.port
     try:
         source = ShotSource(f"http://127.0.0.1:{port}/video", backoff=Backoff(0.02, 0.05))
         latest = await _watch_offline(source, 0.2)
     finally:
-        await runner.cleanup()
+        await server.close()
     assert latest.received == 0
     assert source.status == SourceStatus.OFFLINE
     assert "not a JPEG" in source.error

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from arena.model.types import Pose2D
+from arena.model.types import Pose2D, wrap_angle
 from arena.robots.gateway import RobotGateway
 from robot_clients.sim import DriveModel, SimRobot, step
 from tests.robots_kit import eventually, make_config
@@ -50,6 +50,22 @@ def test_slip_and_noise_make_odometry_drift_from_the_truth():
     top = DriveModel(max_wheel_speed_rad_s=5.0, encoder_noise=0.0, slip=0.0)
     _, reading = step(Pose2D(0, 0, 0), 50.0, -50.0, 0.05, top, random.Random(0))
     assert (reading.omega_left, reading.omega_right) == (5.0, -5.0)
+
+
+def test_robot_simulator_and_scene_trajectory_drive_the_same_unicycle():
+    """Wheel speeds of a scene's schedule, driven through the robot simulator, end on its poses."""
+    from arena.sim.trajectory import Segment
+    from arena.sim.trajectory import SimRobot as ScheduledRobot
+
+    schedule = (Segment(0.5, 0.2, 0.0), Segment(1.0, 0.1, math.pi / 2), Segment(0.5, 0.0, -2.0))
+    scripted = ScheduledRobot("m", 1, Pose2D(0.3, -0.2, 2.5), schedule)
+    model = DriveModel(scripted.wheel_radius_m, scripted.wheel_distance_m, 0.0, 0.0)
+    pose, dt, rng = scripted.start, 0.01, random.Random(0)
+    for k in range(200):
+        pose, _ = step(pose, *scripted.wheel_speeds(k * dt + dt / 2), dt, model, rng)
+        expected = scripted.pose((k + 1) * dt)
+        assert (pose.x, pose.y) == pytest.approx((expected.x, expected.y))
+        assert abs(wrap_angle(pose.yaw - expected.yaw)) < 1e-9
 
 
 async def test_sim_robot_moves_by_commands_and_stops_on_ttl():

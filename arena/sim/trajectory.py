@@ -5,7 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from arena.model.types import Pose2D, wrap_angle
+from arena.model.kinematics import move, wheel_speeds
+from arena.model.types import Pose2D
 
 
 @dataclass(frozen=True)
@@ -34,15 +35,14 @@ class SimRobot:
     def wheel_speeds(self, t: float) -> tuple[float, float]:
         """(omega_left, omega_right) in rad/s at time t (seed kinematics inverted)."""
         seg = self._segment(t)[0]
-        half = seg.w * self.wheel_distance_m / 2
-        return (seg.v - half) / self.wheel_radius_m, (seg.v + half) / self.wheel_radius_m
+        return wheel_speeds(seg.v, seg.w, self.wheel_radius_m, self.wheel_distance_m)
 
     def pose(self, t: float) -> Pose2D:
         """The exact pose at time t (piecewise-constant (v, w) integrated along arcs)."""
         if not self.schedule:
             return self.start
         seg, t0, pose = self._segment(t)
-        return _arc(pose, seg.v, seg.w, t - t0)
+        return move(pose, seg.v, seg.w, t - t0)
 
     def _segment(self, t: float) -> tuple[Segment, float, Pose2D]:
         """The segment active at t, its start time and the pose at its start."""
@@ -54,22 +54,7 @@ class SimRobot:
             for seg in self.schedule:
                 if t < t0 + seg.duration:
                     return seg, t0, pose
-                pose = _arc(pose, seg.v, seg.w, seg.duration)
+                pose = move(pose, seg.v, seg.w, seg.duration)
                 t0 += seg.duration
             if period <= 0:
                 return self.schedule[-1], t0, pose
-
-
-def _arc(pose: Pose2D, v: float, w: float, dt: float) -> Pose2D:
-    """Exact unicycle motion for dt seconds."""
-    if abs(w) < 1e-12:
-        return Pose2D(
-            pose.x + v * dt * math.cos(pose.yaw), pose.y + v * dt * math.sin(pose.yaw), pose.yaw
-        )
-    yaw = pose.yaw + w * dt
-    r = v / w
-    return Pose2D(
-        pose.x + r * (math.sin(yaw) - math.sin(pose.yaw)),
-        pose.y - r * (math.cos(yaw) - math.cos(pose.yaw)),
-        wrap_angle(yaw),
-    )

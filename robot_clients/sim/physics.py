@@ -1,12 +1,12 @@
-"""Pure differential-drive kinematics with encoder noise and wheel slip for the simulated robot."""
+"""Encoder noise and wheel slip for the simulated robot, over the shared unicycle model."""
 
 from __future__ import annotations
 
-import math
 import random
 from dataclasses import dataclass
 
-from arena.model.types import Pose2D, wrap_angle
+from arena.model.kinematics import body_speeds, move
+from arena.model.types import Pose2D
 
 
 @dataclass(frozen=True)
@@ -44,22 +44,11 @@ def step(
     top = model.max_wheel_speed_rad_s
     omega_left = max(-top, min(top, omega_left))
     omega_right = max(-top, min(top, omega_right))
-    slip_left = _slip(model.slip, rng)
-    slip_right = _slip(model.slip, rng)
-    v_left = omega_left * model.wheel_radius_m * (1.0 - slip_left)
-    v_right = omega_right * model.wheel_radius_m * (1.0 - slip_right)
-    v = (v_left + v_right) / 2.0
-    w = (v_right - v_left) / model.wheel_distance_m
-    if abs(w) < 1e-9:
-        x = pose.x + v * dt * math.cos(pose.yaw)
-        y = pose.y + v * dt * math.sin(pose.yaw)
-    else:
-        # Exact arc integration: no drift from the integrator itself.
-        radius = v / w
-        yaw_next = pose.yaw + w * dt
-        x = pose.x + radius * (math.sin(yaw_next) - math.sin(pose.yaw))
-        y = pose.y - radius * (math.cos(yaw_next) - math.cos(pose.yaw))
-    new_pose = Pose2D(x, y, wrap_angle(pose.yaw + w * dt))
+    # The floor sees the wheels' turn minus the slip; the unicycle model does the rest.
+    floor_left = omega_left * (1.0 - _slip(model.slip, rng))
+    floor_right = omega_right * (1.0 - _slip(model.slip, rng))
+    v, w = body_speeds(floor_left, floor_right, model.wheel_radius_m, model.wheel_distance_m)
+    new_pose = move(pose, v, w, dt)
     reading = WheelReading(
         omega_left=omega_left * (1.0 + rng.gauss(0.0, model.encoder_noise)),
         omega_right=omega_right * (1.0 + rng.gauss(0.0, model.encoder_noise)),

@@ -1,4 +1,9 @@
-"""Typed aiohttp application keys for the shared services (one place, so peers agree)."""
+"""Every typed aiohttp application key of the server, in one module so peers agree on them.
+
+It sits just above the bus (below `hub/` and `http/`, which read these keys at request time) so the
+routes can reach the services without importing the composition root in `arena/app/`. Types from
+the layers above (the `/control` namespace) are imported for the type checker only.
+"""
 
 from __future__ import annotations
 
@@ -9,14 +14,25 @@ from aiohttp import web
 
 from arena.bus import Bus
 from arena.config import ArenaConfig
+from arena.model.mission import Mission
 
 if TYPE_CHECKING:
+    from arena.hub.control import ControlNamespace
+    from arena.robots.fleet import RobotFleet
     from arena.store import Store
+    from arena.tracking import Tracker
     from arena.vision.pipeline import CameraTask
 
+# Set by build_app.
 CONFIG = web.AppKey("config", ArenaConfig)
-BUS = web.AppKey("bus", Bus)
-SIO = web.AppKey("sio", socketio.AsyncServer)
-STORE: web.AppKey[Store] = web.AppKey("store")
 STARTED_AT = web.AppKey("started_at", float)
+SIO = web.AppKey("sio", socketio.AsyncServer)
+MISSION = web.AppKey("mission", Mission)
+AGENT_ROBOT: web.AppKey[dict[int, str]] = web.AppKey("agent_robot")  # agent_id -> robot name
+# Set by the cleanup contexts of arena/app/, in the order they start.
+STORE: web.AppKey[Store] = web.AppKey("store")
+BUS = web.AppKey("bus", Bus)
+TRACKER: web.AppKey[Tracker] = web.AppKey("tracker")
 CAMERAS: web.AppKey[dict[str, CameraTask]] = web.AppKey("cameras")
+ROBOTS: web.AppKey[RobotFleet] = web.AppKey("robots")
+CONTROL: web.AppKey[ControlNamespace] = web.AppKey("control")

@@ -26,7 +26,7 @@ from aiohttp.test_utils import TestServer
 
 from arena.app import build_app
 from arena.config import ArenaConfig, load_config
-from arena.services.robots import CONTROL, ROBOTS
+from arena.keys import CONTROL, ROBOTS
 from arena.sim.ipwebcam import IpWebcamSim
 from arena.sim.ports import free_port_block
 from arena.sim.scenario import arena_toml, benchmark_spec

@@ -23,7 +23,16 @@ CONFIG = {"config", "config_types", "configread"}
 def arena_imports(path: Path) -> list[tuple[int, str]]:
     """(line, top-level arena package) for every `arena.*` import in a file."""
     found = []
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    type_only = {  # imports under `if TYPE_CHECKING:` are for the type checker, not run
+        id(inner)
+        for node in ast.walk(tree)
+        if isinstance(node, ast.If) and ast.unparse(node.test) == "TYPE_CHECKING"
+        for inner in ast.walk(node)
+    }
+    for node in ast.walk(tree):
+        if id(node) in type_only:
+            continue
         names = []
         if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
             names = [node.module]

@@ -7,8 +7,8 @@ from aiohttp import web
 from aiohttp.test_utils import TestClient, TestServer
 
 from arena.bus import POSES, Bus
-from arena.http.micro import MISSION, setup_micro_api
-from arena.keys import BUS, CONFIG
+from arena.http.micro import setup_micro_api
+from arena.keys import BUS, CONFIG, MISSION
 from arena.model.mission import Mission, MissionError, cut_path
 from arena.model.types import Pose2D, PoseSource, RobotPose
 from tests.robots_kit import make_config

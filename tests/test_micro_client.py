@@ -9,8 +9,8 @@ from aiohttp import web
 from aiohttp.test_utils import TestServer
 
 from arena.bus import POSES, Bus
-from arena.http.micro import MISSION, setup_micro_api
-from arena.keys import BUS, CONFIG
+from arena.http.micro import setup_micro_api
+from arena.keys import BUS, CONFIG, MISSION
 from arena.model.types import Pose2D, PoseSource, RobotPose
 from robot_clients.micro.arena_micro import ApiError, ArenaMicroClient
 from tests.robots_kit import make_config

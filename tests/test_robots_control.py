@@ -11,11 +11,13 @@ import socketio
 from aiohttp import web
 from aiohttp.test_utils import TestServer
 
-from arena.bus import LINK_STATE, ODOMETRY, POSES, Bus
+from arena.app.bus import bus_context
+from arena.app.robots import robots_context
+from arena.bus import LINK_STATE, ODOMETRY, POSES
 from arena.hub.control import ControlNamespace
-from arena.keys import BUS, CONFIG, SIO
+from arena.keys import BUS, CONFIG, CONTROL, ROBOTS, SIO
 from arena.model.types import Pose2D, PoseSource, RobotPose
-from arena.services.robots import CONTROL, ROBOTS, setup_robots
+from arena.robots.gateway import RobotGateway
 from robot_clients.sim import SimRobot
 from tests.robots_kit import eventually, join, make_config
 
@@ -34,11 +36,10 @@ async def robot_app(config) -> tuple[web.Application, TestServer]:
     """The robot part of the app (gateway, UDP poses, `/control`) served on loopback."""
     app = web.Application()
     app[CONFIG] = config
-    app[BUS] = Bus()
     sio = socketio.AsyncServer(async_mode="aiohttp", logger=False)
     sio.attach(app)
     app[SIO] = sio
-    setup_robots(app)
+    app.cleanup_ctx.extend([bus_context, robots_context])
     test_server = TestServer(app, host="127.0.0.1")
     await test_server.start_server()
     return app, test_server
@@ -158,10 +159,16 @@ async def test_odometry_link_state_and_udp_poses_flow_through_the_bus(server, ud
     await eventually(lambda: not bus.latest(LINK_STATE)["p1"].connected)
 
 
-async def test_namespace_without_gateway_refuses_politely():
-    namespace = ControlNamespace()
-    ack = await namespace.on_drive("sid", {"robot": "p1", "left": 0, "right": 0})
-    assert ack == {"ok": False, "error": "robot gateway is not running"}
+async def test_closed_namespace_refuses_politely():
+    gateway = RobotGateway(make_config(["p1"]), lambda sample: None, lambda state: None)
+    namespace = ControlNamespace(gateway)
+    namespace.close()
+    for event, data in (
+        ("drive", {"robot": "p1", "left": 0, "right": 0}),
+        ("emergency_stop", None),
+    ):
+        ack = await namespace.trigger_event(event, "sid", data)
+        assert ack == {"ok": False, "error": "robot gateway is not running"}, event
 
 
 async def test_app_shutdown_stops_every_robot_before_closing_its_socket():

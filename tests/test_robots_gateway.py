@@ -149,9 +149,9 @@ async def test_shutdown_sends_stop_before_closing():
 
 async def test_service_without_robots_opens_no_ports_and_a_taken_port_is_named():
     from arena.config import parse_config
-    from arena.robots.service import RobotService
+    from arena.robots.fleet import RobotFleet
 
-    empty = RobotService(parse_config({}, Path("empty.toml")), lambda s: None, lambda s: None)
+    empty = RobotFleet(parse_config({}, Path("empty.toml")), lambda s: None, lambda s: None)
     await empty.start()
     assert not empty.gateway.running
     await empty.stop()
@@ -160,7 +160,7 @@ async def test_service_without_robots_opens_no_ports_and_a_taken_port_is_named()
     blocker.bind(("127.0.0.1", config.gateway.main_port))
     blocker.listen()
     try:
-        service = RobotService(config, lambda s: None, lambda s: None)
+        service = RobotFleet(config, lambda s: None, lambda s: None)
         with pytest.raises(OSError, match=f"robot gateway main port {config.gateway.main_port}"):
             await service.start()
     finally:

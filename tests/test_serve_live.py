@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from aiohttp import ClientSession
 
-from arena.services.robots import ROBOTS
+from arena.keys import ROBOTS
 from robot_clients.sim.robot import SimRobot
 from tests.live_kit import LiveArena, live_arena
 

@@ -10,14 +10,12 @@ from typing import Any
 from aiohttp import web
 
 from arena.bus import POSES
-from arena.keys import BUS, CONFIG
+from arena.keys import AGENT_ROBOT, BUS, CONFIG, MISSION
 from arena.model.mission import LocalEstimate, Mission, MissionError, UnknownAgent
 
 MAX_BODY_BYTES = 1024
 MAX_COORDINATE_M = 1000.0
 MISSION_IDS = (1,)
-
-MISSION = web.AppKey("mission", Mission)
 
 
 def _error(status: type[web.HTTPException], reason: str) -> web.HTTPException:
@@ -83,7 +81,7 @@ async def get_agent(request: web.Request) -> web.Response:
     """`GET /agents/<id>` -> `{"id": id, "position": [x, y, theta]}` from tracking."""
     mission = request.app[MISSION]
     agent_id = _agent(request, mission)
-    robot = request.app[_AGENT_ROBOT][agent_id]
+    robot = request.app[AGENT_ROBOT][agent_id]
     pose = request.app[BUS].latest(POSES).get(robot)
     if pose is None:
         raise _error(web.HTTPServiceUnavailable, f"agent {agent_id} has not been located yet")
@@ -152,9 +150,6 @@ async def get_go(request: web.Request) -> web.Response:
     return web.json_response({"ready": int(request.app[MISSION].go)})
 
 
-_AGENT_ROBOT = web.AppKey("micro_agent_robot", dict)
-
-
 def setup_micro_api(app: web.Application) -> Mission:
     """Register the routes on `app` (which holds CONFIG and BUS); returns the mission state."""
     config = app[CONFIG]
@@ -162,7 +157,7 @@ def setup_micro_api(app: web.Application) -> Mission:
         (r.agent_id for r in config.robots), config.missions.segment_size, config.missions.dt_s
     )
     app[MISSION] = mission
-    app[_AGENT_ROBOT] = {r.agent_id: r.name for r in config.robots}
+    app[AGENT_ROBOT] = {r.agent_id: r.name for r in config.robots}
     app.router.add_get("/agents/{agent}", get_agent)
     app.router.add_put("/agentsLocal/{agent}", put_local)
     app.router.add_get("/goal{agent}/{segment}", get_goal)

@@ -5,8 +5,7 @@ from __future__ import annotations
 from aiohttp import web
 
 from arena.bus import CAMERA_STATS, LINK_STATE, POSES
-from arena.http.micro import MISSION
-from arena.keys import BUS, CAMERAS, CONFIG
+from arena.keys import BUS, CAMERAS, CONFIG, MISSION
 from arena.model.jsonable import to_jsonable
 from arena.model.mission import LocalEstimate
 

@@ -25,10 +25,10 @@ _EVENTS = frozenset({"connect", "disconnect", "drive", "stop", "emergency_stop",
 class ControlNamespace(socketio.AsyncNamespace):
     """`drive {robot, left, right}` events -> gateway; a silent or gone driver -> `stop`."""
 
-    def __init__(self, gateway: RobotGateway | None = None, silence_s: float = SILENCE_S) -> None:
-        """Serve `/control`; `gateway` may be attached later (it starts with the app)."""
+    def __init__(self, gateway: RobotGateway, silence_s: float = SILENCE_S) -> None:
+        """Serve `/control` for a started `gateway`, until `close`."""
         super().__init__(NAMESPACE)
-        self.gateway = gateway
+        self._gateway: RobotGateway | None = gateway
         self.silence_s = silence_s
         self._driving: dict[str, str] = {}  # sid -> robot it drives
         self._driver: dict[str, str] = {}  # robot -> sid that drove it last
@@ -54,7 +54,7 @@ class ControlNamespace(socketio.AsyncNamespace):
 
     async def on_drive(self, sid: str, data: Any = None, *extra: Any) -> dict[str, Any]:
         """Validate a drive event and pass it on; the ack says ok or why not."""
-        gateway = self.gateway
+        gateway = self._gateway
         if gateway is None:
             return {"ok": False, "error": "robot gateway is not running"}
         if not isinstance(data, dict):
@@ -92,17 +92,17 @@ class ControlNamespace(socketio.AsyncNamespace):
 
     async def on_emergency_stop(self, sid: str, data: Any = None, *extra: Any) -> dict[str, Any]:
         """Anyone may stop everything (stopping is always safe); drives wait for `resume`."""
-        if self.gateway is None:
+        if self._gateway is None:
             return {"ok": False, "error": "robot gateway is not running"}
-        count = self.gateway.stop_all(latch=True)
+        count = self._gateway.stop_all(latch=True)
         _LOGGER.warning("emergency stop from %s: %d robots stopped", sid, count)
         return {"ok": True, "stopped": count}
 
     async def on_resume(self, sid: str, data: Any = None, *extra: Any) -> dict[str, Any]:
         """Lift an emergency stop: robots stay stopped until someone drives them again."""
-        if self.gateway is None:
+        if self._gateway is None:
             return {"ok": False, "error": "robot gateway is not running"}
-        self.gateway.resume()
+        self._gateway.resume()
         _LOGGER.warning("emergency stop lifted by %s", sid)
         return {"ok": True}
 
@@ -130,11 +130,12 @@ class ControlNamespace(socketio.AsyncNamespace):
         if robot is None or self._driver.get(robot) != sid:
             return
         del self._driver[robot]
-        if self.gateway is not None:
-            self.gateway.stop_robot(robot)
+        if self._gateway is not None:
+            self._gateway.stop_robot(robot)
         _LOGGER.debug("control %s: %s stopped (%s)", sid, robot, why)
 
     def close(self) -> None:
-        """Stop every robot still driven from a browser and forget the drivers."""
+        """Stop every robot still driven from a browser; later events get "not running"."""
         for sid in list(self._driving):
             self._release(sid, "server shutdown")
+        self._gateway = None

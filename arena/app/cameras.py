@@ -1,4 +1,4 @@
-"""Wires cameras and tracking into the app: camera tasks -> bus -> tracker -> POSES."""
+"""Cameras and the tracker as one cleanup context: camera tasks -> bus -> tracker -> POSES."""
 
 from __future__ import annotations
 
@@ -11,31 +11,24 @@ from collections.abc import AsyncIterator
 from aiohttp import web
 
 from arena.bus import CAMERA_POSES, CAMERA_STATS, ODOMETRY, POSES
-from arena.keys import BUS, CAMERAS, CONFIG
+from arena.keys import BUS, CAMERAS, CONFIG, TRACKER
 from arena.tracking import Tracker
 from arena.vision.pipeline import CameraTask
 
 _LOGGER = logging.getLogger(__name__)
 
-TRACKER = web.AppKey("tracker", Tracker)
 TICK_S = 0.1  # how often tracks are checked for staleness
 
 
-def setup_cameras(app: web.Application) -> None:
-    """Add the cleanup context of the cameras and the tracker to `app` (CONFIG and BUS set)."""
-    app.cleanup_ctx.append(_cameras_context)
-
-
-async def _cameras_context(app: web.Application) -> AsyncIterator[None]:
+async def cameras_context(app: web.Application) -> AsyncIterator[None]:
     """Tracker subscribed before the cameras start; cameras stopped before it goes."""
     config, bus = app[CONFIG], app[BUS]
-    tracker = Tracker(config, on_pose=lambda pose: bus.publish(POSES, pose))
-    app[TRACKER] = tracker
+    tracker = app[TRACKER] = Tracker(config, on_pose=lambda pose: bus.publish(POSES, pose))
     unsubscribes = [
         bus.subscribe(CAMERA_POSES, tracker.add_camera_pose),
         bus.subscribe(ODOMETRY, tracker.add_odometry),
     ]
-    cameras = {
+    cameras = app[CAMERAS] = {
         camera.name: CameraTask(
             config,
             camera,
@@ -44,7 +37,6 @@ async def _cameras_context(app: web.Application) -> AsyncIterator[None]:
         )
         for camera in config.cameras
     }
-    app[CAMERAS] = cameras
     started: list[CameraTask] = []
     try:
         for task in cameras.values():

@@ -1,4 +1,4 @@
-"""The robot side of the server as one service: the gateway plus the UDP pose stream."""
+"""Every configured robot as one object: the TCP gateway plus the UDP pose stream."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from arena.robots.udp import UdpPoseStream
 _LOGGER = logging.getLogger(__name__)
 
 
-class RobotService:
+class RobotFleet:
     """Starts and stops the gateway and the pose stream together; fed poses by `on_pose`."""
 
     def __init__(
@@ -23,7 +23,7 @@ class RobotService:
         on_odometry: Callable[[OdometrySample], None],
         on_link_state: Callable[[LinkState], None],
     ) -> None:
-        """Prepare the services for `config`; callbacks get odometry and link changes."""
+        """Prepare the gateway and pose stream for `config`; callbacks get odometry and link changes."""
         self.gateway = RobotGateway(config, on_odometry, on_link_state)
         self.has_robots = bool(config.robots)
         self.udp = UdpPoseStream({r.name: r.udp_pose for r in config.robots if r.udp_pose})

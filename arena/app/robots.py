@@ -1,0 +1,33 @@
+"""The robot fleet and the `/control` namespace that drives it, as one cleanup context."""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator
+
+from aiohttp import web
+
+from arena.bus import LINK_STATE, ODOMETRY, POSES
+from arena.hub.control import ControlNamespace
+from arena.keys import BUS, CONFIG, CONTROL, ROBOTS, SIO
+from arena.robots.fleet import RobotFleet
+
+
+async def robots_context(app: web.Application) -> AsyncIterator[None]:
+    """Gateway up before the app serves; on shutdown stop robots, then close their sockets."""
+    bus = app[BUS]
+    fleet = app[ROBOTS] = RobotFleet(
+        app[CONFIG],
+        on_odometry=lambda sample: bus.publish(ODOMETRY, sample),
+        on_link_state=lambda state: bus.publish(LINK_STATE, state),
+    )
+    await fleet.start()
+    # Registered before the server accepts connections: runner.setup() runs the contexts first.
+    control = app[CONTROL] = ControlNamespace(fleet.gateway)
+    app[SIO].register_namespace(control)
+    unsubscribe = bus.subscribe(POSES, fleet.on_pose)
+    try:
+        yield
+    finally:
+        unsubscribe()
+        control.close()
+        await fleet.stop()

@@ -1,0 +1,29 @@
+"""The score store's cleanup context: embedded PostgreSQL unless a database URL is given."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import AsyncIterator, Callable
+
+from aiohttp import web
+
+from arena.keys import CONFIG, STORE
+
+_LOGGER = logging.getLogger(__name__)
+
+
+def store_context(
+    database_url: str | None,
+) -> Callable[[web.Application], AsyncIterator[None]]:
+    """Cleanup context that opens the store for the app's lifetime and closes it on shutdown."""
+
+    async def store_context(app: web.Application) -> AsyncIterator[None]:
+        from arena.store import Store
+
+        store = await Store.open(database_url, app[CONFIG].server.data_dir)
+        app[STORE] = store
+        _LOGGER.info("score store open (database %s)", await store.database_status())
+        yield
+        await store.close()
+
+    return store_context

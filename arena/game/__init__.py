@@ -1,1 +1,0 @@
-"""The zombie game: pure rules and the loop that drives them."""

@@ -1,1 +1,0 @@
-"""Path missions for several robots and the drawing robot."""

@@ -18,6 +18,7 @@ def store_context(
     """Cleanup context that opens the store for the app's lifetime and closes it on shutdown."""
 
     async def store_context(app: web.Application) -> AsyncIterator[None]:
+        """Open the store (its heavy imports only now), yield, close it."""
         from arena.store import Store
 
         store = await Store.open(database_url, app[CONFIG].server.data_dir)

@@ -60,7 +60,7 @@ class OurMethod:
     def step(self, n: int, path: Path) -> None:
         """Read, decode and process one frame."""
         start = time.perf_counter()
-        result = self.proc.process_jpeg(path.read_bytes(), n / 30, n)
+        result = self.proc.process_encoded(path.read_bytes(), n / 30, n)
         elapsed = time.perf_counter() - start
         self.seconds += elapsed
         if self.lock_frame is not None:

@@ -48,7 +48,7 @@ def _processor(scene: Scene, **kwargs: object) -> FrameProcessor:
 
 def _run(proc: FrameProcessor, scene: Scene) -> list[FrameResult]:
     """Process every frame of the scene in order."""
-    return [proc.process_jpeg(data, n / 30, n) for n, data in enumerate(scene.jpegs)]
+    return [proc.process_encoded(data, n / 30, n) for n, data in enumerate(scene.jpegs)]
 
 
 def _errors(results: list[FrameResult], scene: Scene) -> np.ndarray:
@@ -94,9 +94,9 @@ def test_corrupt_and_truncated_jpeg_are_reported(scene: Scene) -> None:
     proc = _processor(scene)
     data = scene.jpegs[0]
     for bad in (b"", b"\xff\xd8\xff\xe0garbage", data[: len(data) // 2], b"not a jpeg" * 100):
-        res = proc.process_jpeg(bad, 0.0, 7)
+        res = proc.process_encoded(bad, 0.0, 7)
         assert res.status == "corrupt frame" and res.poses == () and res.frame == 7
-    assert proc.process_jpeg(data, 0.0, 8).status != "corrupt frame"
+    assert proc.process_encoded(data, 0.0, 8).status != "corrupt frame"
 
 
 def test_scaled_frame_uses_scaled_intrinsics(scene: Scene) -> None:
@@ -160,7 +160,7 @@ def test_refresh_world_relocks(scene: Scene) -> None:
     before = proc.world.camera_position
     proc.refresh_world()
     assert proc.world is None
-    res = [proc.process_jpeg(d, n, n) for n, d in enumerate(scene.jpegs[:2])]
+    res = [proc.process_encoded(d, n, n) for n, d in enumerate(scene.jpegs[:2])]
     assert res[-1].origin_locked
     assert np.linalg.norm(proc.world.camera_position - before) < 0.005
 
@@ -207,7 +207,7 @@ def test_overlay_draws_on_an_undistorted_frame(scene: Scene) -> None:
 
 
 def test_png_frames_of_an_image_folder_are_located_like_jpegs(scene: Scene) -> None:
-    """A folder of PNGs goes through the same decoder as the live pipeline and `arena track`."""
+    """PNG bytes go through the one decoder of the live pipeline and `arena track`, like JPEGs."""
     from arena.vision.frames import Frame, decode_gray
 
     jpeg_proc, png_proc = _processor(scene), _processor(scene)
@@ -215,8 +215,8 @@ def test_png_frames_of_an_image_folder_are_located_like_jpegs(scene: Scene) -> N
         decoded = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
         png = cv2.imencode(".png", decoded, [cv2.IMWRITE_PNG_COMPRESSION, 1])[1].tobytes()
         gray, _ = decode_gray(Frame(seq=n, t=n / 30, data=png))
-        assert gray is not None
-        from_png = png_proc.process_image(gray, n / 30, n)
-        from_jpeg = jpeg_proc.process_jpeg(data, n / 30, n)
+        assert gray is not None and np.array_equal(gray, decoded)
+        from_png = png_proc.process_encoded(png, n / 30, n)
+        from_jpeg = jpeg_proc.process_encoded(data, n / 30, n)
     assert from_png.status == "ok" and len(from_png.poses) == len(scene.config.robots)
     assert [p.pose for p in from_png.poses] == pytest.approx([p.pose for p in from_jpeg.poses])

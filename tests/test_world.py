@@ -147,7 +147,7 @@ def test_corner_marker_world_on_rendered_frames(tmp_path: Path) -> None:
     config = load_config(tmp_path / "arena.toml")
     proc = FrameProcessor(config, config.cameras[0], lock_frames=3)
     results = [
-        proc.process_jpeg(renderer.encode(renderer.render(n / 30)), n / 30, n) for n in range(5)
+        proc.process_encoded(renderer.encode(renderer.render(n / 30)), n / 30, n) for n in range(5)
     ]
     assert results[0].status == "locking world frame 1/3"
     assert results[-1].status == "ok" and results[-1].origin_locked
@@ -196,7 +196,7 @@ def test_seed_sized_corner_markers_lock_quickly(tmp_path: Path) -> None:
     config = load_config(tmp_path / "arena.toml")
     proc = FrameProcessor(config, config.cameras[0], lock_frames=3)
     results = [
-        proc.process_jpeg(renderer.encode(renderer.render(n / 30)), n / 30, n) for n in range(4)
+        proc.process_encoded(renderer.encode(renderer.render(n / 30)), n / 30, n) for n in range(4)
     ]
     assert results[2].origin_locked
     [pose] = results[3].poses

@@ -115,11 +115,8 @@ class OfflineTracker:
 
     def _process(self, frame: Frame, gray: np.ndarray | None, t: float) -> FrameResult:
         """Locate robots in one frame (worker thread); undecodable ones are reported corrupt."""
-        if gray is not None:
-            return self.processor.process_image(gray, t, frame.seq)
-        if frame.data is not None:
-            return self.processor.process_jpeg(frame.data, t, frame.seq)
-        return self.processor.process_image(frame.image, t, frame.seq)
+        # Undecodable bytes (no image at all) are corrupt; an unusable image says what it is.
+        return self.processor.process_image(frame.image if gray is None else gray, t, frame.seq)
 
     def _consume(self, frame: Frame, result: FrameResult, t: float, out: TextIO) -> None:
         """Fuse one processed frame (and the odometry up to its time); write its lines."""

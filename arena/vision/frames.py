@@ -135,21 +135,36 @@ class LatestFrame:
 def decode_gray(frame: Frame) -> tuple[np.ndarray | None, float]:
     """Grayscale pixels of a frame and the milliseconds it took; None when it is not an image."""
     start = time.perf_counter()
-    gray = None
     if frame.data is not None:
-        data = frame.data
-        # A truncated JPEG decodes to a partly grey picture with only a warning: require EOI.
-        # Other formats of an image folder (PNG, BMP, TIFF, WebP) fail to decode when truncated.
-        is_jpeg = data[:2] == b"\xff\xd8"
-        if len(data) >= 8 and (not is_jpeg or b"\xff\xd9" in data[-64:]):
-            try:
-                gray = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
-            except cv2.error:  # a header OpenCV refuses (absurd size): not an image, no crash
-                gray = None
-    elif frame.image is not None and frame.image.dtype == np.uint8:
-        image = frame.image
-        if image.ndim == 3 and image.shape[2] == 3:
-            gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
-        elif image.ndim == 2:
-            gray = image
+        gray = gray_from_bytes(frame.data)
+    else:
+        gray = None if frame.image is None else gray_from_image(frame.image)
     return gray, (time.perf_counter() - start) * 1e3
+
+
+def gray_from_bytes(data: bytes) -> np.ndarray | None:
+    """Grayscale pixels of an encoded image (JPEG, PNG, BMP, TIFF, WebP); None unless complete."""
+    # A truncated JPEG decodes to a partly grey picture with only a warning: require EOI (maybe
+    # followed by padding). The other formats fail to decode when truncated.
+    is_jpeg = data[:2] == b"\xff\xd8"
+    if len(data) < 8 or (is_jpeg and b"\xff\xd9" not in data[-64:]):
+        return None
+    try:
+        return cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
+    except cv2.error:  # a header OpenCV refuses (absurd size): not an image, no crash
+        return None
+
+
+def gray_from_image(image: np.ndarray) -> np.ndarray | None:
+    """Grayscale pixels of a decoded 8-bit gray, BGR or BGRA image; None for anything else."""
+    if image.dtype != np.uint8 or image.size == 0:
+        return None
+    if image.ndim == 2:
+        return image
+    if image.ndim != 3 or image.shape[2] not in _TO_GRAY:
+        return None
+    code = _TO_GRAY[image.shape[2]]
+    return image.reshape(image.shape[:2]) if code is None else cv2.cvtColor(image, code)
+
+
+_TO_GRAY = {1: None, 3: cv2.COLOR_BGR2GRAY, 4: cv2.COLOR_BGRA2GRAY}

@@ -235,11 +235,10 @@ class CameraTask:
     def _process(self, frame: Frame, gray: np.ndarray | None) -> FrameResult:
         """Locate robots in one frame (worker thread)."""
         assert self._processor is not None
-        if gray is not None:
-            return self._processor.process_image(gray, frame.t, frame.seq)
-        if frame.data is not None:  # undecodable: the processor reports it as corrupt
-            return self._processor.process_jpeg(frame.data, frame.t, frame.seq)
-        return self._processor.process_image(frame.image, frame.t, frame.seq)
+        # Undecodable bytes (no image at all) are corrupt; an unusable image says what it is.
+        return self._processor.process_image(
+            frame.image if gray is None else gray, frame.t, frame.seq
+        )
 
     async def _stats_loop(self) -> None:
         """Report statistics every interval, frames or not (an offline camera too)."""

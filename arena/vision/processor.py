@@ -1,6 +1,6 @@
 """Per-camera frame processing: decode, detect, lock the world frame, locate robots.
 
-Synchronous by design: the live pipeline runs `process_jpeg` in a worker thread, one
+Synchronous by design: the live pipeline runs `process_image` in a worker thread, one
 FrameProcessor per camera (it keeps state between frames: the world lock and the last markers).
 """
 
@@ -16,6 +16,7 @@ from arena.config import ArenaConfig, CameraConfig
 from arena.model.types import CameraPose, MarkerObservation
 from arena.vision.camera_model import CalibrationError, CameraModel, FrameSizeError
 from arena.vision.detect import Detection, MarkerDetector, filter_configured, regions_around
+from arena.vision.frames import gray_from_bytes, gray_from_image
 from arena.vision.locate import locate_robots
 from arena.vision.lock import WorldLock
 from arena.vision.overlay import draw_overlay
@@ -93,27 +94,26 @@ class FrameProcessor:
         self._refresh_requested = True
         self.world = None
 
-    def process_jpeg(self, data: bytes, t: float, seq: int) -> FrameResult:
-        """Decode a JPEG (grayscale) and process it; a broken JPEG gives status 'corrupt frame'."""
+    def process_encoded(self, data: bytes, t: float, seq: int) -> FrameResult:
+        """Decode an encoded image (grayscale) and process it; a broken one is 'corrupt frame'."""
         start = time.perf_counter()
-        gray = _decode_gray(data)
+        gray = gray_from_bytes(data)
         decode_ms = (time.perf_counter() - start) * 1e3
         if gray is None:
             return self._empty(seq, t, STATUS_CORRUPT, decode_ms)
         return self._process_gray(gray, t, seq, decode_ms)
 
-    def process_image(self, image: np.ndarray, t: float, seq: int) -> FrameResult:
-        """Process a decoded BGR or grayscale image."""
+    def process_image(self, image: np.ndarray | None, t: float, seq: int) -> FrameResult:
+        """Process a decoded gray, BGR or BGRA image; None (an undecodable frame) is corrupt."""
         start = time.perf_counter()
         if image is None or image.ndim not in (2, 3) or image.size == 0:
             return self._empty(seq, t, STATUS_CORRUPT, 0.0)
         if image.dtype != np.uint8:
             return self._empty(seq, t, f"unsupported image type {image.dtype}", 0.0)
-        channels = 1 if image.ndim == 2 else image.shape[2]
-        if channels not in _TO_GRAY:
+        gray = gray_from_image(image)
+        if gray is None:
+            channels = image.shape[2]
             return self._empty(seq, t, f"unsupported image with {channels} channels", 0.0)
-        code = _TO_GRAY[channels]
-        gray = image.reshape(image.shape[:2]) if code is None else cv2.cvtColor(image, code)
         return self._process_gray(gray, t, seq, (time.perf_counter() - start) * 1e3)
 
     def _model_for(self, width: int, height: int) -> CameraModel:
@@ -266,24 +266,6 @@ class FrameProcessor:
             locate_ms=0.0,
             usable=False,
         )
-
-
-_TO_GRAY = {1: None, 3: cv2.COLOR_BGR2GRAY, 4: cv2.COLOR_BGRA2GRAY}
-
-
-def _decode_gray(data: bytes) -> np.ndarray | None:
-    """Decode JPEG bytes to grayscale; None when the data is not a complete image."""
-    if not data or len(data) < 4 or data[:2] != b"\xff\xd8":
-        return None
-    # libjpeg decodes a truncated file into a partly grey image with only a warning; a JPEG
-    # must end with the EOI marker (possibly followed by padding) to count as complete.
-    if b"\xff\xd9" not in data[-64:]:
-        return None
-    try:
-        gray = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
-    except cv2.error:
-        return None
-    return gray
 
 
 def _observations(markers: tuple[Detection, ...]) -> tuple[MarkerObservation, ...]:

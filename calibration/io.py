@@ -1,4 +1,4 @@
-"""Calibration files: write YAML + npz atomically, load either format back."""
+"""Calibration files: write YAML + npz atomically; read back with the server's one reader."""
 
 from __future__ import annotations
 
@@ -9,15 +9,20 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from arena.config.calibration import CalibrationFileError, read_calibration
 from calibration.solve import Calibration
 
 YAML_NAME = "calibration.yaml"
 NPZ_NAME = "calibration.npz"
-_DIST_LENGTHS = (4, 5, 8, 12, 14)
-
-
-class CalibrationFileError(ValueError):
-    """A calibration file that is missing, unparseable or holds impossible values."""
+__all__ = [
+    "NPZ_NAME",
+    "YAML_NAME",
+    "CalibrationFileError",
+    "atomic_write",
+    "atomic_write_bytes",
+    "load_calibration",
+    "write_calibration",
+]
 
 
 def atomic_write(path: Path, write) -> None:
@@ -79,76 +84,9 @@ def write_calibration(out_dir: Path, calibration: Calibration, board: str) -> tu
     return yaml_path, npz_path
 
 
-def _checked(path: Path, matrix, dist) -> tuple[np.ndarray, np.ndarray]:
-    """Validate a camera matrix and distortion vector read from `path`."""
-    matrix = np.asarray(matrix, np.float64) if matrix is not None else None
-    if matrix is None or matrix.shape != (3, 3) or not np.isfinite(matrix).all():
-        raise CalibrationFileError(f"{path}: camera_matrix must be a finite 3x3 matrix")
-    if matrix[0, 0] <= 0 or matrix[1, 1] <= 0 or not np.allclose(matrix[2], (0, 0, 1)):
-        raise CalibrationFileError(f"{path}: camera_matrix needs fx, fy > 0 and last row 0 0 1")
-    dist = np.zeros(5) if dist is None else np.asarray(dist, np.float64).ravel()
-    if dist.size not in _DIST_LENGTHS or not np.isfinite(dist).all():
-        raise CalibrationFileError(
-            f"{path}: distortion_coefficients must be 4, 5, 8, 12 or 14 finite numbers"
-        )
-    return matrix, dist
-
-
-def _load_npz(path: Path):
-    """(matrix, dist, size, rms) from the seeds' calibration.npz."""
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            if "mtx" not in data:
-                raise CalibrationFileError(f"{path}: no 'mtx' array")
-            matrix, dist = _checked(path, data["mtx"], data.get("dist"))
-            size = tuple(int(v) for v in data["image_size"]) if "image_size" in data else None
-            rms = float(data["rms"]) if "rms" in data else None
-    except (OSError, ValueError, EOFError) as err:
-        if isinstance(err, CalibrationFileError):
-            raise
-        raise CalibrationFileError(f"{path}: not a readable .npz ({err})") from None
-    return matrix, dist, size, rms
-
-
-def _load_storage(path: Path):
-    """(matrix, dist, size, rms) from an OpenCV FileStorage YAML/XML file."""
-    try:
-        storage = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
-    except (cv2.error, SystemError) as err:
-        # OpenCV's parser errors surface as cv2.error or, from the constructor, SystemError.
-        reason = str(getattr(err, "msg", err)).strip().splitlines()[0]
-        raise CalibrationFileError(f"{path}: not an OpenCV YAML/XML file ({reason})") from None
-    try:
-        if not storage.isOpened():
-            raise CalibrationFileError(f"{path}: cannot be opened")
-        matrix, dist = storage.getNode("camera_matrix"), storage.getNode("distortion_coefficients")
-        if matrix.empty():
-            raise CalibrationFileError(f"{path}: no camera_matrix")
-        matrix, dist = _checked(path, matrix.mat(), None if dist.empty() else dist.mat())
-        width, height = storage.getNode("image_width"), storage.getNode("image_height")
-        size = None
-        if not width.empty() and not height.empty():
-            size = (int(width.real()), int(height.real()))
-            if size[0] <= 0 or size[1] <= 0:
-                raise CalibrationFileError(f"{path}: image_width/image_height must be positive")
-        rms_node = storage.getNode("rms")
-        if rms_node.empty():
-            rms_node = storage.getNode("avg_reprojection_error")
-        rms = None if rms_node.empty() else float(rms_node.real())
-    except (cv2.error, SystemError) as err:
-        raise CalibrationFileError(f"{path}: unreadable calibration values ({err})") from None
-    finally:
-        storage.release()
-    return matrix, dist, size, rms
-
-
 def load_calibration(
     path: str | Path,
 ) -> tuple[np.ndarray, np.ndarray, tuple[int, int] | None, float | None]:
-    """(camera_matrix 3x3, dist, (width, height) or None, rms or None) from .yaml/.yml/.xml/.npz."""
-    path = Path(path)
-    if not path.is_file():
-        raise CalibrationFileError(f"{path}: no such file")
-    if path.suffix.lower() == ".npz":
-        return _load_npz(path)
-    return _load_storage(path)
+    """(camera_matrix 3x3, dist, (width, height) or None, rms or None): the server's reader."""
+    calibration = read_calibration(path)
+    return calibration.matrix, calibration.dist, calibration.size, calibration.rms

@@ -144,7 +144,7 @@ def test_written_files_load_back(left_report) -> None:
     preview = cv2.imread(str(out / "preview_undistorted.jpg"))
     assert preview.shape == (480, 640, 3)
     # The server reads both files through arena.toml's `calibration =` (DESIGN.md format).
-    from arena.configread import check_calibration_file
+    from arena.config import check_calibration_file
     from arena.vision.camera_model import CameraModel
 
     for name in ("calibration.yaml", "calibration.npz"):

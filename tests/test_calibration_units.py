@@ -142,7 +142,7 @@ def test_pack_grid_and_positions() -> None:
 
 def test_load_calibration_rejects_bad_files(tmp_path: Path) -> None:
     """Missing, non-YAML, missing keys, non-finite and wrong-shape matrices are refused."""
-    with pytest.raises(CalibrationFileError, match="no such file"):
+    with pytest.raises(CalibrationFileError, match="does not exist"):
         load_calibration(tmp_path / "missing.yaml")
     garbage = tmp_path / "garbage.yaml"
     garbage.write_text("this: [is: not opencv")

@@ -11,13 +11,12 @@ ARENA = Path(__file__).resolve().parent.parent / "arena"
 # `keys` names the app's shared services, so it sits just above the bus; `sim` drives the lower
 # layers for demos and tests; `services` wires the I/O layers to the bus for app.py.
 LAYER = {
-    "model": 0, "config": 0.5, "config_types": 0.5, "configread": 0.5,
+    "model": 0, "config": 0.5,
     "vision": 1, "robots": 1, "store": 1, "tracking": 1,
     "bus": 2, "keys": 2.5,
     "game": 3, "missions": 3, "hub": 3, "http": 3, "sim": 3,
     "services": 4, "app": 5, "cli": 6, "__main__": 6,
 }  # fmt: skip
-CONFIG = {"config", "config_types", "configread"}
 
 
 def arena_imports(path: Path) -> list[tuple[int, str]]:
@@ -55,7 +54,7 @@ def test_imports_only_go_down() -> None:
         if own == "__init__":
             continue
         for line, other in arena_imports(path):
-            same = other == own or (own in CONFIG and other in CONFIG)
+            same = other == own
             if not same and LAYER[other] >= LAYER[own]:
                 wrong.append(f"{path.relative_to(ARENA.parent)}:{line}: {own} imports {other}")
     assert wrong == []

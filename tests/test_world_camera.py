@@ -56,9 +56,9 @@ def test_for_size_refuses_another_aspect_ratio() -> None:
 @pytest.mark.parametrize(
     ("name", "content", "match"),
     [
-        ("missing.yaml", None, "not found"),
+        ("missing.yaml", None, "does not exist"),
         ("empty.yaml", "%YAML:1.0\n", "camera_matrix"),
-        ("garbage.yaml", "\x00\x01 not yaml at all {{{", "readable|camera_matrix"),
+        ("garbage.yaml", "\x00\x01 not yaml at all {{{", "FileStorage|camera_matrix"),
         (
             "nodist.yaml",
             "%YAML:1.0\ncamera_matrix: !!opencv-matrix\n  rows: 3\n  cols: 3\n"

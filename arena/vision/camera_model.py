@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import math
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
+
+from arena.config.calibration import CalibrationFileError, read_calibration
 
 
 class CalibrationError(ValueError):
@@ -45,14 +46,13 @@ class CameraModel:
 
     @classmethod
     def load(cls, path: Path) -> CameraModel:
-        """Read a FileStorage YAML (camera_matrix, distortion_coefficients, image_width/height)
-        or a seeds' .npz (mtx, dist); raise CalibrationError naming the file otherwise."""
-        path = Path(path)
-        if not path.is_file():
-            raise CalibrationError(f"{path}: calibration file not found")
-        if path.suffix.lower() == ".npz":
-            return _load_npz(path)
-        return _load_yaml(path)
+        """Read a calibration file (arena.config.calibration's rules); raise CalibrationError
+        naming the file otherwise."""
+        try:
+            calibration = read_calibration(path)
+        except CalibrationFileError as err:
+            raise CalibrationError(str(err)) from None
+        return cls(calibration.matrix, calibration.dist, *calibration.image_size)
 
     def for_size(self, width: int, height: int) -> CameraModel:
         """These intrinsics for a frame of width x height (scaled when the aspect ratio matches)."""
@@ -83,83 +83,3 @@ class CameraModel:
             fs.write("distortion_coefficients", self.dist.reshape(1, -1))
         finally:
             fs.release()
-
-
-def _load_yaml(path: Path) -> CameraModel:
-    """Parse a FileStorage YAML calibration."""
-    try:
-        return _parse_yaml(path)
-    except (cv2.error, SystemError, UnicodeError) as err:
-        # OpenCV's parser reports broken YAML as cv2.error or a SystemError from the bindings.
-        raise CalibrationError(f"{path}: not a readable OpenCV YAML file: {err}") from None
-
-
-def _parse_yaml(path: Path) -> CameraModel:
-    """Read the nodes of a FileStorage YAML calibration."""
-    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ | cv2.FILE_STORAGE_FORMAT_YAML)
-    try:
-        if not fs.isOpened():
-            raise CalibrationError(f"{path}: not a readable OpenCV YAML file")
-        matrix = fs.getNode("camera_matrix").mat()
-        dist = fs.getNode("distortion_coefficients").mat()
-        width = fs.getNode("image_width")
-        height = fs.getNode("image_height")
-        if matrix is None:
-            raise CalibrationError(f"{path}: no camera_matrix")
-        if dist is None:
-            raise CalibrationError(f"{path}: no distortion_coefficients")
-        if width.empty() or height.empty() or not (width.isReal() or width.isInt()):
-            raise CalibrationError(f"{path}: no image_width/image_height")
-        try:
-            return CameraModel(matrix, dist, int(width.real()), int(height.real()))
-        except CalibrationError as err:
-            raise CalibrationError(f"{path}: {err}") from None
-    finally:
-        fs.release()
-
-
-# Sizes the seeds' cameras used; an .npz without a size is matched to the nearest of them.
-_COMMON_SIZES = (
-    (640, 480),
-    (800, 600),
-    (1024, 768),
-    (1280, 720),
-    (1280, 960),
-    (1920, 1080),
-    (2560, 1440),
-    (3840, 2160),
-)
-
-
-def _guess_size(matrix: np.ndarray) -> tuple[int, int]:
-    """The image size of a calibration that stored none: the common size whose centre is
-    nearest the principal point (the seeds' phone cameras had it within a few % of centre)."""
-    cx, cy = matrix[0, 2] + 0.5, matrix[1, 2] + 0.5
-    best = min(_COMMON_SIZES, key=lambda s: abs(s[0] / 2 - cx) / s[0] + abs(s[1] / 2 - cy) / s[1])
-    if abs(best[0] / 2 - cx) / best[0] < 0.1 and abs(best[1] / 2 - cy) / best[1] < 0.1:
-        return best
-    return round(cx * 2), round(cy * 2)
-
-
-def _load_npz(path: Path) -> CameraModel:
-    """Parse a seeds' calibration.npz; the image size is taken as twice the principal point."""
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            missing = [k for k in ("mtx", "dist") if k not in data.files]
-            if missing:
-                raise CalibrationError(f"{path}: .npz has no {missing[0]!r} array")
-            matrix = np.asarray(data["mtx"], dtype=np.float64)
-            dist = np.asarray(data["dist"], dtype=np.float64)
-            size = data.get("size")
-    except (OSError, ValueError, zipfile.BadZipFile) as err:
-        raise CalibrationError(f"{path}: not a readable .npz archive: {err}") from None
-    try:
-        if size is not None and np.asarray(size).size == 2:
-            width, height = (int(v) for v in np.asarray(size).reshape(2))
-        elif matrix.shape == (3, 3):
-            width, height = _guess_size(matrix)
-        else:
-            width = height = 0
-        return CameraModel(matrix, dist, width, height)
-    except CalibrationError as err:
-        raise CalibrationError(f"{path}: {err}") from None

@@ -1,15 +1,11 @@
-"""Typed, path-aware readers for TOML tables; the building blocks of arena.config."""
+"""Typed, path-aware readers for TOML tables; the building blocks of the arena.toml loader."""
 
 from __future__ import annotations
 
 import math
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NoReturn
-
-import cv2
-import numpy as np
 
 REQUIRED: Any = object()
 """Default meaning: the key must be present."""
@@ -178,28 +174,3 @@ class Section:
         if not 1024 <= first <= last <= 65535:
             fail(self.key(name), f"{first}-{last} must be an ascending range within 1024-65535")
         return first, last
-
-
-def check_calibration_file(where: str, path: Path) -> None:
-    """Fail unless `path` holds a 3x3 camera matrix (OpenCV FileStorage YAML or the seeds' .npz)."""
-    if not path.is_file():
-        fail(where, f"calibration file {path} does not exist")
-    if path.suffix == ".npz":
-        try:
-            with np.load(path) as archive:
-                matrix = archive.get("mtx")
-        except (OSError, ValueError, zipfile.BadZipFile) as err:
-            fail(where, f"calibration file {path} is not a readable .npz archive ({err})")
-        if matrix is None:
-            fail(where, f"calibration file {path} has no mtx array")
-    else:
-        try:
-            storage = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
-            matrix = storage.getNode("camera_matrix").mat() if storage.isOpened() else None
-        except (cv2.error, SystemError):
-            # OpenCV's bindings surface a YAML parse error as SystemError wrapping cv2.error.
-            fail(where, f"calibration file {path} is not OpenCV FileStorage YAML")
-        if matrix is None:
-            fail(where, f"calibration file {path} has no camera_matrix")
-    if matrix.shape != (3, 3) or not np.isfinite(matrix).all():
-        fail(where, f"calibration file {path}: camera matrix is not a finite 3x3 matrix")

@@ -6,7 +6,9 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from arena.config_types import (
+from arena.config.calibration import CalibrationFileError, read_calibration
+from arena.config.tables import REQUIRED, ConfigError, Section, fail
+from arena.config.types import (
     ArenaConfig,
     CameraConfig,
     CameraOffset,
@@ -19,25 +21,7 @@ from arena.config_types import (
     TrackingConfig,
     WorldConfig,
 )
-from arena.configread import REQUIRED, ConfigError, Section, check_calibration_file, fail
 from arena.model.dictionaries import dictionary_names, dictionary_size
-
-__all__ = [
-    "ArenaConfig",
-    "CameraConfig",
-    "ConfigError",
-    "CornerMarkers",
-    "DatabaseConfig",
-    "GatewayConfig",
-    "MissionsConfig",
-    "RobotConfig",
-    "ServerConfig",
-    "TrackingConfig",
-    "WorldConfig",
-    "load_config",
-    "parse_config",
-    "port_clash",
-]
 
 LOG_LEVELS = ("DEBUG", "INFO", "WARNING", "ERROR")
 
@@ -118,6 +102,14 @@ def port_clash(http_port: int, gateway: GatewayConfig) -> str | None:
     if gateway.pool_first <= http_port <= gateway.pool_last:
         return f"{http_port} is inside gateway.pool_ports {gateway.pool_first}-{gateway.pool_last}"
     return None
+
+
+def check_calibration_file(where: str, path: Path) -> None:
+    """Fail with the key path `where` unless `path` is a calibration file the cameras can use."""
+    try:
+        read_calibration(path)
+    except CalibrationFileError as err:
+        fail(where, str(err))
 
 
 def _server(sec: Section) -> ServerConfig:

@@ -1,4 +1,5 @@
 # The two commands of the README: `make demo` and `make test`. Each does all of its own set-up.
+# `make test-fast` is the edit loop: the same checks, the tests without Chromium and slow ones.
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
@@ -6,7 +7,7 @@ STAMP  := $(VENV)/.installed-stamp
 WEBSTAMP := web/node_modules/.installed-stamp
 APT_UPDATED := /tmp/.arena-apt-updated
 
-.PHONY: demo test setup python-deps web-deps postgres chromium poppler lint format clean
+.PHONY: demo test test-fast setup python-deps web-deps postgres chromium poppler lint format clean
 
 # A local arena: a synthetic overhead camera (an image folder replayed in a loop), no LAN traffic.
 DEMO_SCENE := .arena/demo-scene
@@ -14,10 +15,11 @@ demo: setup postgres
 	$(BIN)/python -m arena.sim.demo_scene $(DEMO_SCENE)
 	$(BIN)/arena serve --config $(DEMO_SCENE)/arena.toml --data-dir .arena
 
-test: setup postgres chromium poppler
-	$(BIN)/ruff check .
-	$(BIN)/ruff format --check .
+test: setup postgres chromium poppler lint
 	$(BIN)/python -m pytest
+
+test-fast: setup postgres poppler lint
+	$(BIN)/python -m pytest -m 'not slow and not browser'
 
 setup: python-deps web-deps
 

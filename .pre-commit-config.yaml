@@ -1,0 +1,22 @@
+# The checks of `make lint`, before each commit: `make setup && .venv/bin/pre-commit install`.
+# Local hooks run the tools installed in .venv (the versions pyproject.toml and the lock pin), so
+# pre-commit downloads no hook repositories of its own.
+repos:
+  - repo: local
+    hooks:
+      - id: ruff
+        name: ruff check
+        entry: .venv/bin/ruff check --force-exclude
+        language: system
+        types_or: [python, pyi]
+      - id: ruff-format
+        name: ruff format --check
+        entry: .venv/bin/ruff format --check --force-exclude
+        language: system
+        types_or: [python, pyi]
+      - id: import-contracts
+        name: import contracts (tests/test_layering.py)
+        entry: .venv/bin/python -m pytest -q -p no:cacheprovider tests/test_layering.py
+        language: system
+        pass_filenames: false
+        types: [python]

@@ -8,6 +8,7 @@ import logging
 import sys
 
 from arena import __version__
+from arena.cli.logfilter import limit_repeats
 from arena.config import ConfigError
 
 # Each module registers one subcommand; its heavy imports stay inside its run function.
@@ -48,6 +49,7 @@ def main(argv: list[str] | None = None) -> int:
         level=args.log_level or "INFO",
         format="%(asctime)s %(levelname)s %(name)s: %(message)s",
     )
+    limit_repeats()  # a flood of one message (bad input, no free file descriptors) cannot fill the disk
     try:
         return int(args.run(args) or 0)
     except ConfigError as err:

@@ -186,3 +186,43 @@ def test_port_flag_is_checked_like_the_config(tmp_path: Path) -> None:
     silly = run_cli("serve", "--config", str(config), "--port", "70000")
     assert silly.returncode == 2
     assert silly.stderr.strip() == "arena: --port: 70000 is outside 1..65535"
+
+
+def test_a_second_server_on_the_same_data_dir_exits_and_the_first_notices_a_lost_database(
+    arena_dir: Path,
+) -> None:
+    config = arena_dir / "arena.toml"
+    config.write_text("")
+    data_dir = arena_dir / "data"
+    first = Server(config, data_dir)
+    assert first.start()["database"] == "ok"
+    try:
+        before = sorted(p.name for p in data_dir.iterdir())
+        pid_file = (data_dir / "postgres" / "postmaster.pid").read_text()
+        second = run_cli("serve", "--config", str(config), "--port", str(free_port()),
+                         "--data-dir", str(data_dir), timeout=30)  # fmt: skip
+        assert second.returncode == 1, second.stderr
+        assert f"in use by process {first.process.pid}" in second.stderr, second.stderr
+        assert "Traceback" not in second.stderr
+        # It touched nothing: the first server's database still runs and answers.
+        assert sorted(p.name for p in data_dir.iterdir()) == before
+        assert (data_dir / "postgres" / "postmaster.pid").read_text() == pid_file
+        assert get_json(f"{first.url}/health")["database"] == "ok"
+        assert get_json(f"{first.url}/api/highscores?players=1")["scores"] == []
+
+        # Someone stops the first server's PostgreSQL behind its back: it notices and says so.
+        postmaster = int(pid_file.splitlines()[0])
+        os.kill(postmaster, signal.SIGINT)  # what `pg_ctl stop -m fast` sends
+        deadline = time.monotonic() + 15
+        while get_json(f"{first.url}/health")["database"] != "down":
+            assert time.monotonic() < deadline, "the lost database was never noticed"
+            time.sleep(0.2)
+        time.sleep(WATCH_NOTICE_S)
+    finally:
+        code, log = first.stop()
+    assert "database went away: the embedded PostgreSQL" in log, log
+    assert "is no longer running" in log
+    assert code == 0, log
+
+
+WATCH_NOTICE_S = 2.5  # the store's watchdog checks every 2 s

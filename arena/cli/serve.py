@@ -51,17 +51,25 @@ def apply_overrides(config: ArenaConfig, args: argparse.Namespace) -> ArenaConfi
 def run(args: argparse.Namespace) -> int:
     """Load the config once, then serve until a signal arrives."""
     from arena.config import load_config
+    from arena.store.lock import DataDirLock, DataDirLocked
 
     config = apply_overrides(load_config(args.config), args)
     if args.log_level is None:
         logging.getLogger().setLevel(config.server.log_level)
     # The environment is read here, at the entry point, and passed down.
     database_url = config.database.url or os.environ.get("ARENA_DATABASE_URL") or None
+    # One server per data directory, before anything in it is touched (its PostgreSQL above all).
     try:
-        asyncio.run(serve(config, database_url))
-    except StartupError as err:
+        lock = DataDirLock.acquire(config.server.data_dir)
+    except (DataDirLocked, OSError) as err:
         _LOGGER.error("cannot start: %s", err)
         return 1
+    with lock:
+        try:
+            asyncio.run(serve(config, database_url))
+        except StartupError as err:
+            _LOGGER.error("cannot start: %s", err)
+            return 1
     return 0
 
 

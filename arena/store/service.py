@@ -29,6 +29,7 @@ CONNECT_TIMEOUT = 3.0
 ACQUIRE_TIMEOUT = 5.0
 COMMAND_TIMEOUT = 10.0
 STATUS_TIMEOUT = 1.0
+WATCH_INTERVAL_S = 2.0  # how often the database is checked, so that losing it is noticed
 MAX_TOP = 1000
 
 
@@ -58,6 +59,8 @@ class Store:
         self._down = False  # the last attempt failed: write to the outbox without trying
         self._wake = asyncio.Event()
         self._retry_task: asyncio.Task[None] | None = None
+        self._watch_task: asyncio.Task[None] | None = None
+        self.reachable: bool | None = None  # the watchdog's last finding (None: not yet checked)
 
     @classmethod
     async def open(
@@ -97,6 +100,7 @@ class Store:
                 raise
             store._mark_down(err)
         store._retry_task = asyncio.create_task(store._retry_loop(), name="store-outbox-retry")
+        store._watch_task = asyncio.create_task(store._watch(), name="store-watchdog")
         if store._down or outbox.pending:
             store._wake.set()
         return store
@@ -113,11 +117,12 @@ class Store:
 
     async def close(self) -> None:
         """Stop retrying, close the pool and stop the embedded cluster (pending stays on disk)."""
-        if self._retry_task is not None:
-            self._retry_task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await self._retry_task
-            self._retry_task = None
+        for task in (self._watch_task, self._retry_task):
+            if task is not None:
+                task.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await task
+        self._watch_task = self._retry_task = None
         try:
             await asyncio.wait_for(self._pool.close(), timeout=5.0)
         except (TimeoutError, OSError, asyncpg.PostgresError, asyncpg.InterfaceError):
@@ -137,6 +142,29 @@ class Store:
             _LOGGER.debug("database status check failed: %r", err)
             return "down"
         return "ok"
+
+    async def _watch(self, interval_s: float = WATCH_INTERVAL_S) -> None:
+        """Check the database every few seconds; log when it goes away and when it is back."""
+        while True:
+            status = await self.database_status()
+            reachable = status == "ok"
+            if reachable != self.reachable:
+                if not reachable:
+                    what = "went away" if self.reachable else "is not reachable"
+                    _LOGGER.error("database %s: %s", what, self._why_down())
+                elif self.reachable is False:
+                    _LOGGER.warning("database is reachable again")
+                self.reachable = reachable
+            await asyncio.sleep(interval_s)
+
+    def _why_down(self) -> str:
+        """What is known about a database that does not answer (the embedded one is checked)."""
+        cluster = self._cluster
+        if cluster is None:
+            return "the server at the configured URL does not answer"
+        if not cluster.running:
+            return f"the embedded PostgreSQL in {cluster.data_dir} is no longer running"
+        return f"the embedded PostgreSQL in {cluster.data_dir} runs but does not answer"
 
     async def record_game(self, result: GameResult, nickname: str | None = None) -> None:
         """Store a finished game (and its high score); when the DB fails, keep it in the outbox.

@@ -15,7 +15,7 @@ LAYER = {
     "vision": 1, "robots": 1, "store": 1, "tracking": 1,
     "bus": 2, "keys": 2.5,
     "game": 3, "missions": 3, "hub": 3, "http": 3, "sim": 3,
-    "services": 4, "app": 5, "cli": 6, "__main__": 6,
+    "services": 4, "app": 5, "cli": 6, "__main__": 7,
 }  # fmt: skip
 
 

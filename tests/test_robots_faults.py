@@ -8,7 +8,7 @@ import random
 
 import pytest
 
-from arena.robots.gateway import MAX_HANDSHAKES, RobotGateway
+from arena.robots.gateway import MAX_HANDSHAKES_PER_ADDRESS, RobotGateway
 from robot_clients.sim import SimRobot
 from robot_clients.sim.fleet import make_fleet
 from tests.robots_kit import LineClient, eventually, join, make_config
@@ -205,9 +205,10 @@ async def test_two_hundred_connection_attempts_in_a_second(arena):
     outcomes = await asyncio.gather(*tasks)
     assert loop.time() - started < 5.0
     assert set(outcomes) <= {"error", "closed", "refused"}
-    assert outcomes.count("error") >= 50  # the ghosts got their answer
+    # One address holds at most MAX_HANDSHAKES_PER_ADDRESS slots; the ghosts in them got
+    # their answer, the rest were cut at once.
+    assert outcomes.count("error") >= MAX_HANDSHAKES_PER_ADDRESS
     assert gateway.faults["busy"] + gateway.faults["unknown_robot"] >= 100
-    assert MAX_HANDSHAKES > 0
     await eventually(lambda: robot.connected.is_set(), timeout_s=5.0)  # a real robot got in
     await robot.close()
     await assert_serving(config, gateway)

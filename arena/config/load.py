@@ -263,7 +263,13 @@ def _robots(root: Section, world: WorldConfig, id_count: int) -> tuple[RobotConf
 def _gateway(sec: Section) -> GatewayConfig:
     """Parse the [gateway] table; the pool port range must not contain the main port."""
     sec.only(
-        "host", "main_port", "pool_ports", "handshake_timeout_s", "heartbeat_s", "link_timeout_s"
+        "host",
+        "main_port",
+        "pool_ports",
+        "handshake_timeout_s",
+        "heartbeat_s",
+        "link_timeout_s",
+        "drive_hz",
     )
     main_port = sec.integer("main_port", 18080, low=1024, high=65535)
     first, last = sec.port_range("pool_ports", (18081, 18090))
@@ -284,4 +290,5 @@ def _gateway(sec: Section) -> GatewayConfig:
         handshake_timeout_s=sec.positive("handshake_timeout_s", 3.0),
         heartbeat_s=heartbeat_s,
         link_timeout_s=link_timeout_s,
+        drive_hz=sec.positive("drive_hz", 30.0),
     )

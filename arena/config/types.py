@@ -110,6 +110,7 @@ class GatewayConfig:
     handshake_timeout_s: float = 3.0
     heartbeat_s: float = 0.5
     link_timeout_s: float = 1.5
+    drive_hz: float = 30.0  # drive commands sent to one robot per second at most (latest wins)
 
 
 @dataclass(frozen=True)

@@ -5,12 +5,13 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import hmac
+import ipaddress
 import logging
 import time
 from collections import Counter
 from collections.abc import Callable
 
-from arena.config import ArenaConfig
+from arena.config import ArenaConfig, RobotConfig
 from arena.model.types import OdometrySample
 from arena.robots.handshake import FaultLog, HandshakeError, peer_of, read_hello
 from arena.robots.link import RobotLink, RobotRecord
@@ -18,10 +19,13 @@ from arena.robots.ports import PortPool
 from arena.robots.protocol import Hello, encode, error_line
 from arena.robots.sessions import SessionTable
 from arena.robots.state import LinkState
+from arena.robots.throttle import DriveThrottle
 
 _LOGGER = logging.getLogger(__name__)
 
 MAX_HANDSHAKES = 64  # concurrent unfinished handshakes; more are closed at once (connect floods)
+# Unfinished handshakes from one address: a flood from one host leaves room for the others.
+MAX_HANDSHAKES_PER_ADDRESS = 8
 SHUTDOWN_FLUSH_S = 0.5
 
 
@@ -41,10 +45,15 @@ class RobotGateway:
         self._on_link_state = on_link_state
         self._clock = clock
         self._records = {r.name: RobotRecord(r) for r in config.robots}
+        self._throttles = {
+            name: DriveThrottle(self._config.drive_hz, self._sender(name), clock)
+            for name in self._records
+        }
         self.pool = PortPool(range(self._config.pool_first, self._config.pool_last + 1))
         self.sessions = SessionTable(self.pool, self._config.handshake_timeout_s)
         self._servers: list[asyncio.Server] = []
         self._handshakes = 0
+        self._handshakes_by_peer: Counter[str] = Counter()
         self._fault_log = FaultLog()
         self.running = False
         self.halted = False
@@ -69,10 +78,14 @@ class RobotGateway:
         _LOGGER.info(
             "robot gateway on %s:%d, %d pool ports", host, self._config.main_port, self.pool.size
         )
+        for warning in tokenless_warnings(host, [r.config for r in self._records.values()]):
+            _LOGGER.warning("%s", warning)
 
     async def stop(self) -> None:
         """Send `stop` to every robot, let it reach them, then close every socket."""
         self.running = False
+        for throttle in self._throttles.values():
+            throttle.cancel()
         links = [r.link for r in self._records.values() if r.link is not None]
         for link in links:
             link.send({"type": "stop"})
@@ -93,21 +106,34 @@ class RobotGateway:
     def drive(self, robot: str, left: float, right: float, ttl_s: float = 0.3) -> int | None:
         """Send wheel speeds (rad/s, clamped to the robot's maximum).
 
-        Returns the command's sequence number, or None when the robot is not connected or
-        an emergency stop is in force.
+        Commands are paced to `drive_hz` per robot: one that comes too soon waits for the next
+        slot and is replaced by any newer one. Returns the command's sequence number, or None
+        when the robot is not connected or an emergency stop is in force.
         """
         record = self._record(robot)
         if self.halted:
             return None
-        message = record.drive_message(left, right, ttl_s, self._clock())
-        if record.link is None or not record.link.send(message):
+        now = self._clock()
+        message = record.drive_message(left, right, ttl_s, now)
+        if record.link is None or not self._throttles[robot].submit(message, now + ttl_s):
             return None
         return message["seq"]
+
+    def _sender(self, robot: str) -> Callable[[dict], bool]:
+        """The function that writes one message to `robot`'s current link."""
+
+        def send(message: dict) -> bool:
+            """Write `message` to the robot's link; False when it is not connected."""
+            link = self._records[robot].link
+            return link.send(message) if link is not None else False
+
+        return send
 
     def stop_robot(self, robot: str) -> bool:
         """Tell one robot to stop now; False if it is not connected."""
         record = self._record(robot)
         record.drive = None
+        self._throttles[robot].cancel()
         return record.link.send({"type": "stop"}) if record.link is not None else False
 
     def stop_all(self, latch: bool = True) -> int:
@@ -178,7 +204,7 @@ class RobotGateway:
         try:
             hello = await read_hello(reader, self._config.handshake_timeout_s)
             record = self._check_robot(hello)
-            answer = self._assign(record)
+            answer = self._assign(record, peer)
             writer.write(encode(answer))
         except HandshakeError as err:
             self._fault_log.note(peer, err.kind, str(err))
@@ -186,7 +212,7 @@ class RobotGateway:
         except (ConnectionError, OSError) as err:
             self._fault_log.note(peer, "connection_error", str(err))
         finally:
-            await self._end_handshake(writer)
+            await self._end_handshake(writer, peer)
 
     def _check_robot(self, hello: Hello) -> RobotRecord:
         """Validate a main-port hello: known robot, right token, not connected already."""
@@ -203,11 +229,20 @@ class RobotGateway:
             raise HandshakeError("already_connected", f"robot {hello.robot!r} is still connected")
         return record
 
-    def _assign(self, record: RobotRecord) -> dict:
-        """Issue a session on a free pool port and build the assign reply; fails if the pool is full."""
+    def _assign(self, record: RobotRecord, peer: str) -> dict:
+        """Issue a session on a free pool port, for `peer` only, and build the assign reply.
+
+        Fails if the pool is full, or if another address is in the middle of joining as this
+        robot (its offer is not taken away; it expires unclaimed after the handshake timeout).
+        """
+        waiting = self.sessions.pending_peer(record.name)
+        if waiting is not None and waiting != peer:
+            raise HandshakeError(
+                "joining_elsewhere", f"robot {record.name!r} is joining from another address"
+            )
         if record.link is not None:  # dead but not yet noticed: the new connection replaces it
             record.link.close("replaced by a new connection")
-        session = self.sessions.issue(record.name)
+        session = self.sessions.issue(record.name, peer)
         if session is None:
             raise HandshakeError("pool_full", "no free robot port, try again later")
         return {"type": "assign", "port": session.port, "session": session.session_id}
@@ -232,20 +267,20 @@ class RobotGateway:
             return
         try:
             hello = await read_hello(reader, self._config.handshake_timeout_s)
-            session = self.sessions.claim(hello.session, hello.robot, port)
+            session = self.sessions.claim(hello.session, hello.robot, port, peer)
             if session is None:
                 raise HandshakeError("no_session", f"no session for {hello.robot!r} on port {port}")
         except HandshakeError as err:
             self._fault_log.note(peer, err.kind, str(err))
             writer.write(error_line(str(err)))
-            await self._end_handshake(writer)
+            await self._end_handshake(writer, peer)
             return
         except (ConnectionError, OSError) as err:
             self._fault_log.note(peer, "connection_error", str(err))
-            await self._end_handshake(writer)
+            await self._end_handshake(writer, peer)
             return
         # The session's port now belongs to the link, which releases it when it closes.
-        self._handshakes -= 1
+        self._uncount_handshake(peer)
         record = self._records[session.robot]
         if record.link is not None:
             record.link.close("replaced by a new connection")
@@ -286,6 +321,7 @@ class RobotGateway:
         record = link.record
         if record.link is link:
             record.link = None
+            self._throttles[record.name].cancel()
         self.pool.release(link.port)
         self._publish(record)
 
@@ -299,18 +335,53 @@ class RobotGateway:
     # ----- shared handshake plumbing --------------------------------------------------------
 
     def _begin_handshake(self, writer: asyncio.StreamWriter, peer: str) -> bool:
-        """Count a new handshake; close the connection instead if too many are pending or stopping."""
-        if self._handshakes >= MAX_HANDSHAKES or not self.running:
+        """Count a new handshake; close the connection instead if too many are pending (from
+        everyone, or from this address) or the gateway is stopping."""
+        if (
+            self._handshakes >= MAX_HANDSHAKES
+            or self._handshakes_by_peer[peer] >= MAX_HANDSHAKES_PER_ADDRESS
+            or not self.running
+        ):
             self._fault_log.note(peer, "busy", "too many unfinished handshakes")
-            writer.close()
+            writer.transport.abort()
             return False
         self._handshakes += 1
+        self._handshakes_by_peer[peer] += 1
         return True
 
-    async def _end_handshake(self, writer: asyncio.StreamWriter) -> None:
-        """Uncount a handshake, flush its last reply briefly and close the connection."""
+    def _uncount_handshake(self, peer: str) -> None:
+        """A handshake of `peer` is over (done or failed)."""
         self._handshakes -= 1
+        self._handshakes_by_peer[peer] -= 1
+        if self._handshakes_by_peer[peer] <= 0:
+            del self._handshakes_by_peer[peer]
+
+    async def _end_handshake(self, writer: asyncio.StreamWriter, peer: str) -> None:
+        """Uncount a handshake, flush its last reply briefly and close the connection."""
+        self._uncount_handshake(peer)
         with contextlib.suppress(TimeoutError, ConnectionError, OSError):
             async with asyncio.timeout(self._config.handshake_timeout_s):
                 await writer.drain()
         writer.close()
+
+
+def tokenless_warnings(host: str, robots: list[RobotConfig]) -> list[str]:
+    """One warning per robot without a token when the gateway listens beyond this machine."""
+    if _is_loopback(host):
+        return []
+    return [
+        f"robot {r.name} has no token: anyone who can reach {host} can join as {r.name} "
+        "and take its drive commands (set token in its [[robots]] table and on the robot)"
+        for r in robots
+        if r.token is None
+    ]
+
+
+def _is_loopback(host: str) -> bool:
+    """Whether listening on `host` keeps the gateway on this machine."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False

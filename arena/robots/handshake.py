@@ -11,6 +11,8 @@ from arena.robots.protocol import MAX_LINE_BYTES, Hello, LineFramer, ProtocolErr
 _LOGGER = logging.getLogger("arena.robots.gateway")
 
 MAX_LOGGED_PEERS = 1024
+# A robot sends its hello as soon as it is connected; a connection silent this long is idle.
+IDLE_CUT_S = 1.0
 
 
 class HandshakeError(Exception):
@@ -26,15 +28,19 @@ async def read_hello(reader: asyncio.StreamReader, timeout_s: float) -> Hello:
     """The first line of a connection as a Hello, within `timeout_s` for the whole line.
 
     The deadline covers the line, not each read, so a peer dripping a byte at a time is cut
-    off as surely as one that sends nothing.
+    off as surely as one that sends nothing; one that sends nothing at all is cut after
+    IDLE_CUT_S already.
     """
     framer = LineFramer(MAX_LINE_BYTES)
+    loop = asyncio.get_running_loop()
+    start = loop.time()
     try:
-        async with asyncio.timeout(timeout_s):
+        async with asyncio.timeout(min(timeout_s, IDLE_CUT_S)) as deadline:
             while True:
                 data = await reader.read(65536)
                 if not data:
                     raise HandshakeError("closed_early", "connection closed before hello")
+                deadline.reschedule(start + timeout_s)
                 lines = framer.feed(data)
                 if lines:
                     break

@@ -19,6 +19,7 @@ class Session:
     session_id: str
     robot: str
     port: int
+    peer: str  # the address that asked for it: only that address may claim it
     expiry: asyncio.TimerHandle
 
 
@@ -35,22 +36,28 @@ class SessionTable:
         """How many sessions wait to be claimed."""
         return len(self._sessions)
 
-    def issue(self, robot: str) -> Session | None:
-        """A new session for `robot` (replacing an unclaimed one); None when no port is free."""
+    def issue(self, robot: str, peer: str) -> Session | None:
+        """A new session of `robot` for `peer` (replacing an unclaimed one); None when no port
+        is free."""
         self.drop_robot(robot)
         port = self._pool.acquire()
         if port is None:
             return None
-        session_id = secrets.token_hex(8)
+        session_id = secrets.token_hex(16)
         expiry = asyncio.get_running_loop().call_later(self._timeout_s, self._expire, session_id)
-        session = Session(session_id, robot, port, expiry)
+        session = Session(session_id, robot, port, peer, expiry)
         self._sessions[session_id] = session
         return session
 
-    def claim(self, session_id: str | None, robot: str, port: int) -> Session | None:
-        """Take the session if it matches robot and port; its port then belongs to the caller."""
+    def pending_peer(self, robot: str) -> str | None:
+        """The address an unclaimed session of `robot` was issued to, if there is one."""
+        return next((s.peer for s in self._sessions.values() if s.robot == robot), None)
+
+    def claim(self, session_id: str | None, robot: str, port: int, peer: str) -> Session | None:
+        """Take the session if robot, port and address match; its port then belongs to the
+        caller."""
         session = self._sessions.get(session_id or "")
-        if session is None or session.robot != robot or session.port != port:
+        if session is None or (session.robot, session.port, session.peer) != (robot, port, peer):
             return None
         session.expiry.cancel()
         del self._sessions[session.session_id]

@@ -8,7 +8,7 @@ import logging
 import sys
 
 from arena import __version__
-from arena.cli.logfilter import limit_repeats
+from arena.cli.logfilter import rate_limited_handler
 from arena.config import ConfigError
 
 # Each module registers one subcommand; its heavy imports stay inside its run function.
@@ -45,11 +45,8 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "run", None):
         parser.print_help()
         return 2
-    logging.basicConfig(
-        level=args.log_level or "INFO",
-        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
-    )
-    limit_repeats()  # a flood of one message (bad input, no free file descriptors) cannot fill the disk
+    # Repeats are rate-limited, so no input (bad packets, no free file descriptors) fills the disk.
+    logging.basicConfig(level=args.log_level or "INFO", handlers=[rate_limited_handler()])
     try:
         return int(args.run(args) or 0)
     except ConfigError as err:

@@ -67,9 +67,9 @@ class RepeatFilter(logging.Filter):
         return False
 
 
-def limit_repeats(logger: logging.Logger | None = None) -> RepeatFilter:
-    """Put one RepeatFilter on every handler of `logger` (default: the root logger)."""
-    repeat = RepeatFilter()
-    for handler in (logger or logging.getLogger()).handlers:
-        handler.addFilter(repeat)
-    return repeat
+def rate_limited_handler() -> logging.Handler:
+    """A stderr handler with the server's log format and a RepeatFilter."""
+    handler = logging.StreamHandler()
+    handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+    handler.addFilter(RepeatFilter())
+    return handler

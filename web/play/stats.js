@@ -1,0 +1,70 @@
+// Frame-time and latency statistics of the player page, in fixed-size rings (no allocation per
+// frame). Read by the latency line of the HUD and by bench/browser.py.
+
+export class Ring {
+  constructor(capacity = 4096) {
+    this.values = new Float64Array(capacity);
+    this.n = 0; // values ever pushed
+  }
+
+  push(value) {
+    this.values[this.n % this.values.length] = value;
+    this.n += 1;
+  }
+
+  /** The held values (the newest `capacity`), sorted ascending. */
+  sorted() {
+    const count = Math.min(this.n, this.values.length);
+    return Float64Array.from(this.values.subarray(0, count)).sort();
+  }
+
+  clear() {
+    this.n = 0;
+  }
+}
+
+/** The p-th percentile (0..100) of ascending `sorted` values, linearly interpolated; NaN if empty. */
+export function percentile(sorted, p) {
+  if (sorted.length === 0) return Number.NaN;
+  const rank = (p / 100) * (sorted.length - 1);
+  const lo = Math.floor(rank);
+  const hi = Math.min(lo + 1, sorted.length - 1);
+  return sorted[lo] + (sorted[hi] - sorted[lo]) * (rank - lo);
+}
+
+export class FrameStats {
+  constructor(capacity = 4096) {
+    this.frameMs = new Ring(capacity);
+    this.arrivalMs = new Ring(capacity);
+    this.badFrames = 0;
+  }
+
+  frame(ms) {
+    this.frameMs.push(ms);
+  }
+
+  arrivalToScreen(ms) {
+    this.arrivalMs.push(ms);
+  }
+
+  reset() {
+    this.frameMs.clear();
+    this.arrivalMs.clear();
+    this.badFrames = 0;
+  }
+
+  /** {fps: {p5, p50}, frame_ms: {p50, p99}, arrival_to_screen_ms: {p50, p99}, frames, video_frames}. */
+  summary() {
+    const frames = this.frameMs.sorted();
+    const arrivals = this.arrivalMs.sorted();
+    // A low fps percentile is a high frame-time percentile: fps p5 = 1000 / frame-time p95.
+    return {
+      fps: { p5: 1000 / percentile(frames, 95), p50: 1000 / percentile(frames, 50) },
+      frame_ms: { p50: percentile(frames, 50), p99: percentile(frames, 99) },
+      arrival_to_screen_ms: { p50: percentile(arrivals, 50), p99: percentile(arrivals, 99) },
+      frames: frames.length,
+      video_frames: arrivals.length,
+      bad_frames: this.badFrames,
+    };
+  }
+}

@@ -1,0 +1,105 @@
+// The video layer: the robot's JPEG frames decoded off the main thread (createImageBitmap) into a
+// WebGL texture on a full-screen quad, undistorted in the fragment shader. For every pixel of the
+// ideal pinhole view the shader evaluates the exact forward lens model (camera.js `distort`) to find
+// the distorted stream pixel to sample, so no iterative inverse is needed.
+import * as THREE from 'three';
+
+const VERTEX = /* glsl */ `
+void main() {
+  gl_Position = vec4(position.xy, 0.0, 1.0);
+}`;
+
+const FRAGMENT = /* glsl */ `
+uniform sampler2D map;
+uniform bool hasFrame;
+uniform vec4 view;        // fx, fy, cx, cy of the ideal view, in drawing-buffer pixels
+uniform float viewHeight; // drawing-buffer height (gl_FragCoord counts from the bottom)
+uniform vec4 stream;      // fx, fy, cx, cy of the stream
+uniform vec2 streamSize;  // width, height of the stream
+uniform vec3 radial;      // k1, k2, k3
+uniform vec2 tangential;  // p1, p2
+void main() {
+  vec2 pixel = vec2(gl_FragCoord.x - 0.5, viewHeight - gl_FragCoord.y - 0.5);
+  vec2 n = (pixel - view.zw) / view.xy;
+  float r2 = dot(n, n);
+  float k = 1.0 + r2 * (radial.x + r2 * (radial.y + r2 * radial.z));
+  float p1 = tangential.x;
+  float p2 = tangential.y;
+  vec2 d = n * k + vec2(2.0 * p1 * n.x * n.y + p2 * (r2 + 2.0 * n.x * n.x),
+                        p1 * (r2 + 2.0 * n.y * n.y) + 2.0 * p2 * n.x * n.y);
+  vec2 uv = (stream.xy * d + stream.zw + 0.5) / streamSize;
+  if (!hasFrame || uv.x < 0.0 || uv.y < 0.0 || uv.x > 1.0 || uv.y > 1.0) {
+    gl_FragColor = vec4(0.06, 0.06, 0.07, 1.0);
+  } else {
+    gl_FragColor = vec4(texture2D(map, uv).rgb, 1.0);
+  }
+}`;
+
+/** Decode JPEG bytes (ArrayBuffer or typed array) to an ImageBitmap, off the main thread. */
+export function decodeJpeg(bytes) {
+  return createImageBitmap(new Blob([bytes], { type: 'image/jpeg' }));
+}
+
+export class VideoLayer {
+  constructor() {
+    this.texture = new THREE.Texture();
+    this.texture.generateMipmaps = false;
+    this.texture.minFilter = THREE.LinearFilter;
+    this.texture.magFilter = THREE.LinearFilter;
+    this.texture.flipY = false; // ImageBitmaps upload top row first: v = 0 is the image top
+    this.texture.colorSpace = THREE.NoColorSpace; // pass the camera's values straight through
+    this.uniforms = {
+      map: { value: this.texture },
+      hasFrame: { value: false },
+      view: { value: new THREE.Vector4(1, 1, 0, 0) },
+      viewHeight: { value: 1 },
+      stream: { value: new THREE.Vector4(1, 1, 0, 0) },
+      streamSize: { value: new THREE.Vector2(1, 1) },
+      radial: { value: new THREE.Vector3() },
+      tangential: { value: new THREE.Vector2() },
+    };
+    const material = new THREE.ShaderMaterial({
+      uniforms: this.uniforms,
+      vertexShader: VERTEX,
+      fragmentShader: FRAGMENT,
+      depthTest: false,
+      depthWrite: false,
+    });
+    this.mesh = new THREE.Mesh(new THREE.PlaneGeometry(2, 2), material);
+    this.mesh.frustumCulled = false;
+    this.mesh.renderOrder = -1; // before everything: the overlay is drawn over the video
+    this.shown = null; // the bitmap on the texture, closed when the next one replaces it
+  }
+
+  /** The stream's calibration: intrinsics {fx, fy, cx, cy, width, height, dist}. */
+  setCalibration(intr) {
+    const u = this.uniforms;
+    u.stream.value.set(intr.fx, intr.fy, intr.cx, intr.cy);
+    u.streamSize.value.set(intr.width, intr.height);
+    const d = intr.dist ?? {};
+    u.radial.value.set(d.k1 ?? 0, d.k2 ?? 0, d.k3 ?? 0);
+    u.tangential.value.set(d.p1 ?? 0, d.p2 ?? 0);
+  }
+
+  /** The ideal view's intrinsics in drawing-buffer pixels (camera.js `viewIntrinsics`). */
+  setView(view) {
+    this.uniforms.view.value.set(view.fx, view.fy, view.cx, view.cy);
+    this.uniforms.viewHeight.value = view.height;
+  }
+
+  /** Put a decoded frame on the texture (uploaded by the next render). */
+  show(bitmap) {
+    if (this.shown && this.shown !== bitmap) this.shown.close();
+    this.shown = bitmap;
+    this.texture.image = bitmap;
+    this.texture.needsUpdate = true;
+    this.uniforms.hasFrame.value = true;
+  }
+
+  dispose() {
+    this.shown?.close();
+    this.texture.dispose();
+    this.mesh.geometry.dispose();
+    this.mesh.material.dispose();
+  }
+}

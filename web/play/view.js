@@ -1,0 +1,166 @@
+// The player view: one WebGL canvas with the undistorted robot video and, over it, the world drawn
+// through a virtual camera that is the robot's real camera at the pose stamped on the shown frame.
+import * as THREE from 'three';
+
+import {
+  cameraMatrixWorld,
+  cameraPose,
+  checkIntrinsics,
+  projectionFromIntrinsics,
+  viewIntrinsics,
+} from './camera.js';
+import { FrameStats } from './stats.js';
+import { VideoLayer, decodeJpeg } from './video.js';
+import { World } from './world.js';
+import { Zombies } from './zombies.js';
+
+const NEAR = 0.01;
+const FAR = 100;
+
+export class PlayerView {
+  /** `canvas`: the element to draw on; it is sized to its CSS box times devicePixelRatio. */
+  constructor(canvas, { pixelRatio = window.devicePixelRatio || 1 } = {}) {
+    this.canvas = canvas;
+    this.renderer = new THREE.WebGLRenderer({ canvas, antialias: false, powerPreference: 'high-performance' });
+    this.renderer.setPixelRatio(pixelRatio);
+    this.renderer.autoClearColor = false; // the video quad covers every pixel
+    this.scene = new THREE.Scene();
+    this.camera = new THREE.Camera();
+    this.camera.matrixAutoUpdate = false;
+    this.camera.matrixWorldAutoUpdate = false; // placed from the frame's pose only
+    const sky = new THREE.HemisphereLight(0xffffff, 0x404040, 2.2);
+    sky.position.set(0, 0, 1); // the world is z up
+    this.scene.add(sky);
+    const sun = new THREE.DirectionalLight(0xffffff, 1.2);
+    sun.position.set(0.3, -0.5, 1);
+    this.scene.add(sun);
+    this.video = new VideoLayer();
+    this.world = new World();
+    this.zombies = new Zombies();
+    this.scene.add(this.video.mesh, this.world.group, this.zombies.group);
+    this.stats = new FrameStats();
+    this.intrinsics = null;
+    this.offset = { forward: 0, right: 0, up: 0 };
+    this.baseHeight = 0;
+    this.pose = { x: 0, y: 0, yaw: 0 }; // the pose of the frame on screen
+    this.pending = null; // the newest decoded frame not yet drawn: {bitmap, pose, arrival}
+    this.decoding = 0;
+    this.seq = 0; // arrival order; an older frame finishing its decode late is dropped
+    this.shownSeq = -1;
+    this.drawnArrival = -1; // arrival time of the frame drawn in the previous animation frame
+    this.size = [0, 0];
+    this.last = 0;
+    this.running = false;
+    this.onFrameDrawn = null; // (pose) => void, after a new video frame is drawn with its overlay
+  }
+
+  /**
+   * The robot camera, as the server sends it on join: intrinsics {fx, fy, cx, cy, width, height,
+   * dist: {k1, k2, p1, p2, k3}} at the stream's resolution, the mount offset {forward, right, up}
+   * and the height of the tracked point that `up` is counted from.
+   */
+  setCamera(intrinsics, offset, baseHeight = 0) {
+    this.intrinsics = checkIntrinsics(intrinsics);
+    this.offset = { forward: 0, right: 0, up: 0, ...offset };
+    this.baseHeight = baseHeight;
+    this.video.setCalibration(intrinsics);
+    this.size = [0, 0]; // recompute the view intrinsics on the next frame
+  }
+
+  /** A video frame arrived: JPEG bytes and the robot pose {x, y, yaw} at its capture time. */
+  async pushFrame(bytes, pose, arrival = performance.now()) {
+    const seq = (this.seq += 1);
+    this.decoding += 1;
+    let bitmap;
+    try {
+      bitmap = await decodeJpeg(bytes);
+    } catch (err) {
+      this.stats.badFrames += 1;
+      return false;
+    } finally {
+      this.decoding -= 1;
+    }
+    if (seq <= this.shownSeq || (this.pending && this.pending.seq > seq)) {
+      bitmap.close(); // a newer frame got there first
+      return false;
+    }
+    this.pending?.bitmap.close();
+    this.pending = { bitmap, pose, arrival, seq };
+    return true;
+  }
+
+  /** The latest game state: {zombies, bullets, pickups} (see README "Player page"). */
+  setGame(game) {
+    if (game.zombies) this.zombies.update(game.zombies);
+    if (game.bullets) this.bullets = game.bullets;
+    if (game.pickups) this.pickups = game.pickups;
+  }
+
+  start() {
+    this.running = true;
+    const loop = (now) => {
+      if (!this.running) return;
+      this.frame(now);
+      requestAnimationFrame(loop);
+    };
+    requestAnimationFrame(loop);
+  }
+
+  stop() {
+    this.running = false;
+  }
+
+  /** One animation frame at time `now` (ms). */
+  frame(now) {
+    // The frame drawn in the previous animation frame has been presented by now.
+    if (this.drawnArrival >= 0) {
+      this.stats.arrivalToScreen(now - this.drawnArrival);
+      this.drawnArrival = -1;
+    }
+    const dt = this.last ? Math.min((now - this.last) / 1000, 0.1) : 0;
+    if (this.last) this.stats.frame(now - this.last);
+    this.last = now;
+    const resized = this.#resize();
+    let fresh = null;
+    if (this.pending) {
+      fresh = this.pending;
+      this.pending = null;
+      this.video.show(fresh.bitmap);
+      this.pose = fresh.pose;
+      this.shownSeq = fresh.seq;
+    }
+    if (fresh || resized) this.#placeCamera();
+    this.zombies.animate(dt);
+    if (this.bullets) this.world.setBullets(this.bullets);
+    if (this.pickups) this.world.setPickups(this.pickups, now / 1000);
+    this.renderer.render(this.scene, this.camera);
+    if (fresh) {
+      this.drawnArrival = fresh.arrival;
+      this.onFrameDrawn?.(fresh.pose);
+    }
+  }
+
+  #resize() {
+    const w = this.canvas.clientWidth;
+    const h = this.canvas.clientHeight;
+    const ratio = this.renderer.getPixelRatio();
+    const bw = Math.round(w * ratio);
+    const bh = Math.round(h * ratio);
+    if (!this.intrinsics || (bw === this.size[0] && bh === this.size[1])) return false;
+    this.size = [bw, bh];
+    this.renderer.setSize(w, h, false);
+    const buffer = this.renderer.getDrawingBufferSize(new THREE.Vector2());
+    const view = viewIntrinsics(this.intrinsics, buffer.x, buffer.y);
+    this.view = view;
+    this.video.setView(view);
+    this.camera.projectionMatrix.fromArray(projectionFromIntrinsics(view, NEAR, FAR));
+    this.camera.projectionMatrixInverse.copy(this.camera.projectionMatrix).invert();
+    return true;
+  }
+
+  #placeCamera() {
+    const pose = cameraPose(this.pose, this.offset, this.baseHeight);
+    this.camera.matrixWorld.fromArray(cameraMatrixWorld(pose));
+    this.camera.matrixWorldInverse.copy(this.camera.matrixWorld).invert();
+  }
+}

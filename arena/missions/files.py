@@ -1,0 +1,292 @@
+"""Mission files: goal paths for several agents from CSV, JSON or Excel, validated where they enter.
+
+CSV and Excel (first sheet): a header row with `agent`, `x`, `y` and optionally `t`, then one row
+per point, in order per agent. JSON: `{"agents": {"<agent>": [[x, y] or [x, y, t], ...]}}`. An
+agent is its `agent_id` or its robot name. Errors name the file, the row and the reason.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+MAX_FILE_BYTES = 4 * 1024 * 1024
+MAX_POINTS = 10_000  # per agent, as the microcontroller API keeps them
+COLUMNS = ("agent", "x", "y", "t")
+
+
+class MissionFileError(ValueError):
+    """A mission file that cannot be used; the message names the file, row and reason."""
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    """A goal point in world metres, optionally with the time (s from the start) to be there."""
+
+    x: float
+    y: float
+    t: float | None = None
+
+
+@dataclass(frozen=True)
+class Area:
+    """The floor rectangle goal points must lie in (world metres)."""
+
+    x0: float
+    y0: float
+    x1: float
+    y1: float
+
+    def contains(self, x: float, y: float) -> bool:
+        """Whether (x, y) is inside (edges included)."""
+        return self.x0 <= x <= self.x1 and self.y0 <= y <= self.y1
+
+    def __str__(self) -> str:
+        """`[x0, x1] x [y0, y1] m`."""
+        return f"[{self.x0:g}, {self.x1:g}] x [{self.y0:g}, {self.y1:g}] m"
+
+
+@dataclass(frozen=True)
+class MissionPlan:
+    """Validated goal paths per agent id, and where they came from."""
+
+    source: str
+    paths: Mapping[int, tuple[Waypoint, ...]]
+
+    @property
+    def timed(self) -> bool:
+        """Whether the paths carry times (followed on schedule)."""
+        return any(p[0].t is not None for p in self.paths.values() if p)
+
+
+@dataclass(frozen=True)
+class _Row:
+    """One raw point as read: where it was (for errors), the agent and the coordinates."""
+
+    where: str
+    agent: Any
+    x: Any
+    y: Any
+    t: Any
+
+
+def load_mission(
+    name: str, data: bytes, agents: Mapping[str, int], area: Area | None
+) -> MissionPlan:
+    """Parse and validate mission file `name` (its suffix picks the format: .csv, .json, .xlsx).
+
+    `agents` maps every accepted agent reference (robot name, and agent id as text) to the id.
+    """
+    if len(data) > MAX_FILE_BYTES:
+        raise MissionFileError(f"{name}: larger than {MAX_FILE_BYTES // 1024} KiB")
+    suffix = Path(name).suffix.lower()
+    if suffix == ".csv":
+        rows = _csv_rows(name, data)
+    elif suffix == ".json":
+        rows = _json_rows(name, data)
+    elif suffix == ".xlsx":
+        rows = _xlsx_rows(name, data)
+    else:
+        raise MissionFileError(f"{name}: unknown format {suffix!r} (use .csv, .json or .xlsx)")
+    return _validate(name, rows, agents, area)
+
+
+def read_mission_file(path: Path, agents: Mapping[str, int], area: Area | None) -> MissionPlan:
+    """`load_mission` for a file on disk (the error names the file if it cannot be read)."""
+    try:
+        with path.open("rb") as handle:
+            data = handle.read(MAX_FILE_BYTES + 1)
+    except OSError as err:
+        raise MissionFileError(f"{path.name}: cannot be read: {err.strerror}") from None
+    return load_mission(path.name, data, agents, area)
+
+
+def _header(name: str, cells: Sequence[Any]) -> dict[str, int]:
+    """Column positions from a header row; refuses unknown, repeated or missing columns."""
+    columns: dict[str, int] = {}
+    for index, cell in enumerate(cells):
+        label = str(cell).strip().lower() if cell is not None else ""
+        if not label:
+            continue
+        if label not in COLUMNS:
+            raise MissionFileError(f"{name}: row 1: unknown column {label!r} (use agent, x, y, t)")
+        if label in columns:
+            raise MissionFileError(f"{name}: row 1: column {label!r} appears twice")
+        columns[label] = index
+    missing = [c for c in ("agent", "x", "y") if c not in columns]
+    if missing:
+        raise MissionFileError(f"{name}: row 1: missing column(s) {', '.join(missing)}")
+    return columns
+
+
+def _table_rows(name: str, table: Iterable[Sequence[Any]]) -> list[_Row]:
+    """Rows of a header-first table (CSV or a sheet), blank rows skipped, numbered from 1."""
+    rows: list[_Row] = []
+    columns: dict[str, int] | None = None
+    for number, cells in enumerate(table, start=1):
+        if all(c is None or str(c).strip() == "" for c in cells):
+            continue
+        if columns is None:
+            columns = _header(name, cells)
+            continue
+        agent, x, y, t = (_cell(cells, columns.get(c)) for c in COLUMNS)
+        rows.append(_Row(f"row {number}", agent, x, y, t))
+        if len(rows) > MAX_POINTS * 16:
+            raise MissionFileError(f"{name}: row {number}: too many rows")
+    if columns is None:
+        raise MissionFileError(f"{name}: empty (expected a header row agent, x, y[, t])")
+    return rows
+
+
+def _cell(cells: Sequence[Any], index: int | None) -> Any:
+    """The value at `index` of a row, None if the column is absent or the row short."""
+    return cells[index] if index is not None and index < len(cells) else None
+
+
+def _csv_rows(name: str, data: bytes) -> list[_Row]:
+    """Rows of a CSV file (UTF-8, a BOM allowed; comma, semicolon or tab separated)."""
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        raise MissionFileError(f"{name}: not UTF-8 (byte {err.start})") from None
+    try:
+        dialect: type[csv.Dialect] | csv.Dialect = csv.Sniffer().sniff(text[:2048], ",;\t")
+    except csv.Error:
+        dialect = csv.excel
+    try:
+        return _table_rows(name, csv.reader(io.StringIO(text), dialect))
+    except csv.Error as err:
+        raise MissionFileError(f"{name}: not valid CSV: {err}") from None
+
+
+def _xlsx_rows(name: str, data: bytes) -> list[_Row]:
+    """Rows of the first sheet of an Excel workbook, numbered as Excel shows them."""
+    import zipfile
+
+    from openpyxl import load_workbook
+    from openpyxl.utils.exceptions import InvalidFileException
+
+    try:
+        book = load_workbook(io.BytesIO(data), read_only=True, data_only=True)
+    except (InvalidFileException, zipfile.BadZipFile, KeyError, ValueError, OSError):
+        raise MissionFileError(f"{name}: not an Excel .xlsx workbook") from None
+    try:
+        sheet = book.worksheets[0]
+        return _table_rows(name, sheet.iter_rows(values_only=True))
+    finally:
+        book.close()
+
+
+def _json_rows(name: str, data: bytes) -> list[_Row]:
+    """Rows of a JSON mission: {"agents": {"<agent>": [[x, y(, t)], ...]}}."""
+    try:
+        document = json.loads(data.decode("utf-8-sig"))
+    except UnicodeDecodeError:
+        raise MissionFileError(f"{name}: not UTF-8") from None
+    except (ValueError, RecursionError):
+        raise MissionFileError(f"{name}: not valid JSON") from None
+    agents = document.get("agents") if isinstance(document, dict) else None
+    if not isinstance(agents, dict):
+        raise MissionFileError(f'{name}: expected {{"agents": {{"<agent>": [[x, y], ...]}}}}')
+    rows: list[_Row] = []
+    for agent, points in agents.items():
+        if not isinstance(points, list):
+            raise MissionFileError(f"{name}: agent {agent}: expected a list of [x, y] points")
+        for index, point in enumerate(points, start=1):
+            where = f"agent {agent} point {index}"
+            if not isinstance(point, list) or len(point) not in (2, 3):
+                raise MissionFileError(f"{name}: {where}: expected [x, y] or [x, y, t]")
+            t = point[2] if len(point) == 3 else None
+            rows.append(_Row(where, agent, point[0], point[1], t))
+    return rows
+
+
+def _number(name: str, row: _Row, what: str, value: Any) -> float:
+    """A finite number from a cell or JSON value, or an error naming the row."""
+    if isinstance(value, bool):
+        raise MissionFileError(f"{name}: {row.where}: {what} must be a number, not {value!r}")
+    if isinstance(value, str):
+        try:
+            value = float(value.strip().replace(",", ".") if value.count(",") == 1 else value)
+        except ValueError:
+            raise MissionFileError(
+                f"{name}: {row.where}: {what} must be a number, not {value[:20]!r}"
+            ) from None
+    if not isinstance(value, int | float):
+        raise MissionFileError(f"{name}: {row.where}: {what} is missing")
+    if isinstance(value, int) and abs(value) > 1e6:
+        raise MissionFileError(f"{name}: {row.where}: {what} is out of range")
+    number = float(value)
+    if not math.isfinite(number):
+        raise MissionFileError(f"{name}: {row.where}: {what} must be finite")
+    return number
+
+
+def _agent(name: str, row: _Row, agents: Mapping[str, int]) -> int:
+    """The agent id a row refers to, or an error if no such agent exists."""
+    raw = row.agent
+    if isinstance(raw, float) and raw.is_integer():
+        raw = int(raw)
+    key = str(raw).strip() if raw is not None else ""
+    if not key:
+        raise MissionFileError(f"{name}: {row.where}: agent is missing")
+    if key not in agents:
+        known = ", ".join(sorted(agents))
+        raise MissionFileError(f"{name}: {row.where}: unknown agent {key[:30]!r} (known: {known})")
+    return agents[key]
+
+
+def _validate(
+    name: str, rows: list[_Row], agents: Mapping[str, int], area: Area | None
+) -> MissionPlan:
+    """Check every row and build the plan: agents exist, numbers finite, points inside `area`,
+    times all or none per agent and strictly increasing."""
+    paths: dict[int, list[Waypoint]] = {}
+    timed: dict[int, bool] = {}
+    for row in rows:
+        agent = _agent(name, row, agents)
+        x = _number(name, row, "x", row.x)
+        y = _number(name, row, "y", row.y)
+        blank_t = row.t is None or (isinstance(row.t, str) and not row.t.strip())
+        t = None if blank_t else _number(name, row, "t", row.t)
+        if area is not None and not area.contains(x, y):
+            raise MissionFileError(
+                f"{name}: {row.where}: point ({x:g}, {y:g}) is outside the arena {area}"
+            )
+        path = paths.setdefault(agent, [])
+        if agent in timed and timed[agent] != (t is not None):
+            raise MissionFileError(
+                f"{name}: {row.where}: agent {agent} has times on some points only"
+            )
+        timed[agent] = t is not None
+        if t is not None:
+            if t < 0:
+                raise MissionFileError(f"{name}: {row.where}: time {t:g} s is negative")
+            if path and path[-1].t is not None and t <= path[-1].t:
+                raise MissionFileError(
+                    f"{name}: {row.where}: time {t:g} s does not increase "
+                    f"(previous point {path[-1].t:g} s)"
+                )
+        if len(path) >= MAX_POINTS:
+            raise MissionFileError(
+                f"{name}: {row.where}: agent {agent} has over {MAX_POINTS} points"
+            )
+        path.append(Waypoint(x, y, t))
+    if not paths:
+        raise MissionFileError(f"{name}: no points")
+    return MissionPlan(name, {agent: tuple(points) for agent, points in paths.items()})
+
+
+def agent_references(robots: Iterable[tuple[str, int]]) -> dict[str, int]:
+    """Every way a file may name an agent: its robot name and its agent id, both as text."""
+    references: dict[str, int] = {}
+    for robot, agent_id in robots:
+        references[robot] = agent_id
+        references[str(agent_id)] = agent_id
+    return references

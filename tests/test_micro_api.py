@@ -65,14 +65,15 @@ async def test_goal_segments_ready_and_go(client):
     mission = client.app[MISSION]
     mission.set_path(1, [[0, 0], [0.1, 0], [0.2, 0], [0.3, 0.1], [0.4, 0.2]])
     mission.set_path(3, [[1, 1]])
-    first = await (await client.get("/goal1/0")).json()
-    assert first == {"id": 0, "total": 2, "dt": 0.5, "path": [[0, 0], [0.1, 0], [0.2, 0]]}
-    second = await (await client.get("/goal1/1")).json()
-    assert second["path"] == [[0.3, 0.1], [0.4, 0.2]]
-    assert (await client.get("/goal1/2")).status == 404
+    first = await (await client.get("/goal1/1")).json()
+    assert first == {"id": 1, "total": 2, "dt": 0.5, "path": [[0, 0], [0.1, 0], [0.2, 0]]}
+    second = await (await client.get("/goal1/2")).json()
+    assert second["id"] == 2 and second["path"] == [[0.3, 0.1], [0.4, 0.2]]
+    assert (await client.get("/goal1/3")).status == 404
+    assert (await client.get("/goal1/0")).status == 404  # numbered from 1, as the seed firmware
     assert (await client.get("/goal1/-1")).status == 400
-    empty = await (await client.get("/goal2/0")).json()
-    assert empty == {"id": 0, "total": 0, "dt": 0.5, "path": []}
+    empty = await (await client.get("/goal2/1")).json()
+    assert empty == {"id": 1, "total": 0, "dt": 0.5, "path": []}
     assert await (await client.get("/agentGo/1")).json() == {"ready": 0}
     assert (await client.put("/agentReady/1", json={"ready": 1})).status == 200
     assert await (await client.get("/agentGo/1")).json() == {"ready": 0}

@@ -48,3 +48,49 @@ async def test_seed_calls_against_the_real_server():
         assert err.value.status == 503 and "not been located" in err.value.reason
     finally:
         await server.close()
+
+
+async def test_replays_the_seed_firmware_sequence_with_segments_from_one():
+    """The seed's Arduino loop, request by request over raw HTTP/1.0: get the position, put the
+    local estimate, read goal<id>/1 .. goal<id>/<total>, set ready, poll go until 1."""
+    from robot_clients.micro.main import run
+
+    app = web.Application()
+    app[CONFIG] = make_config(["m1", "m2", "m3"], pool_size=1, missions={"segment_size": 3})
+    app[BUS] = Bus()
+    setup_micro_api(app)
+    seen: list[str] = []
+
+    @web.middleware
+    async def log(request: web.Request, handler):
+        seen.append(f"{request.method} {request.path}")
+        return await handler(request)
+
+    app.middlewares.append(log)
+    server = TestServer(app, host="127.0.0.1")
+    await server.start_server()
+    try:
+        app[BUS].publish(POSES, RobotPose("m3", 22, Pose2D(0.5, 0.6, 0.2), 1.0, PoseSource.CAMERA))
+        path = [[0.1 * k, 0.05 * k] for k in range(8)]  # 8 points: segments of 3, 3 and 2
+        app[MISSION].set_path(3, path)
+        app[MISSION].set_path(1, [[1, 1]])
+        app[MISSION].set_ready(1, True)
+        three = ArenaMicroClient("127.0.0.1", server.port, agent_id=3)
+        got = await asyncio.to_thread(run, three, 20, 0.01)
+        assert got == path
+        assert seen[:5] == [
+            "GET /agents/3",
+            "PUT /agentsLocal/3",
+            "GET /goal3/1",
+            "GET /goal3/2",
+            "GET /goal3/3",
+        ]
+        assert seen[5:7] == ["PUT /agentReady/3", "GET /agentGo/1"]
+        second = await asyncio.to_thread(three.goal, 2)
+        assert second["id"] == 2 and second["total"] == 3 and second["path"] == path[3:6]
+        assert app[MISSION].local(3).x == 0.5
+        with pytest.raises(ApiError) as err:
+            await asyncio.to_thread(three.goal, 4)  # past the last segment
+        assert err.value.status == 404
+    finally:
+        await server.close()

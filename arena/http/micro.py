@@ -107,12 +107,13 @@ async def put_local(request: web.Request) -> web.Response:
 
 
 async def get_goal(request: web.Request) -> web.Response:
-    """`GET /goal<id>/<segment>` -> `{"id": segment, "total": n, "dt": s, "path": [[x, y]...]}`."""
+    """`GET /goal<id>/<segment>` -> `{"id": segment, "total": n, "dt": s, "path": [[x, y]...]}`,
+    segments numbered from 1 as the seed's firmware reads them."""
     mission = request.app[MISSION]
     agent_id = _agent(request, mission)
     raw = request.match_info["segment"]
     if not _digits(raw):
-        raise _error(web.HTTPBadRequest, f"segment {raw[:16]!r} is not a non-negative integer")
+        raise _error(web.HTTPBadRequest, f"segment {raw[:16]!r} is not a positive integer")
     try:
         segment = mission.segment(agent_id, int(raw))
     except MissionError as err:

@@ -20,7 +20,8 @@ class UnknownAgent(MissionError):
 
 @dataclass(frozen=True)
 class Segment:
-    """One memory-sized piece of an agent's goal path (`id` is 0-based, of `total`)."""
+    """One memory-sized piece of an agent's goal path: `id` counts from 1 to `total`, as the seed's
+    Arduino firmware asks for them (`goal3/2` is agent 3's second segment)."""
 
     id: int
     total: int
@@ -99,14 +100,17 @@ class Mission:
             self._paths.pop(agent_id, None)
         self._ready.discard(agent_id)
 
-    def segment(self, agent_id: int, index: int) -> Segment:
-        """Segment `index` of the agent's path; an agent without a path has one empty segment."""
+    def segment(self, agent_id: int, number: int) -> Segment:
+        """Segment `number` (from 1) of the agent's path; an agent without a path has one empty
+        segment, number 1 of 0."""
         self._check(agent_id)
         pieces = self._paths.get(agent_id, [])
         total = len(pieces)
-        if index < 0 or index >= max(total, 1):
-            raise MissionError(f"segment {index} does not exist (agent {agent_id} has {total})")
-        return Segment(index, total, self.dt_s, pieces[index] if pieces else ())
+        if number < 1 or number > max(total, 1):
+            raise MissionError(
+                f"segment {number} does not exist (agent {agent_id} has {total}, numbered from 1)"
+            )
+        return Segment(number, total, self.dt_s, pieces[number - 1] if pieces else ())
 
     def set_ready(self, agent_id: int, ready: bool) -> None:
         """Mark `agent_id` ready (or not) to start."""

@@ -74,15 +74,21 @@ class ArenaMicroClient:
         return self.request("GET", "/agentGo/%d" % mission)["ready"] == 1
 
     def goal(self, segment):
-        """`GET /goal<id>/<segment>`: one segment of this robot's goal path."""
+        """`GET /goal<id>/<segment>`: one segment of this robot's goal path, numbered from 1."""
         return self.request("GET", "/goal%d/%d" % (self.agent_id, segment))
+
+    def segments(self):
+        """Yield every segment in order, 1 to `total`, as the seed's firmware reads them."""
+        first = self.goal(1)
+        yield first
+        for number in range(2, first["total"] + 1):
+            yield self.goal(number)
 
     def goal_path(self):
         """All segments of the goal path joined (for robots with the memory to hold it)."""
-        first = self.goal(0)
-        path = list(first["path"])
-        for index in range(1, first["total"]):
-            path.extend(self.goal(index)["path"])
+        path = []
+        for segment in self.segments():
+            path.extend(segment["path"])
         return path
 
 

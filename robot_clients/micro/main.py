@@ -1,4 +1,5 @@
-"""Example robot loop for MicroPython boards: localize, report, get ready, wait for go."""
+"""Example robot loop for MicroPython boards, in the seed firmware's order: localize, report the
+own estimate, read every goal segment, get ready, wait for go."""
 
 import time
 
@@ -13,16 +14,18 @@ AGENT_ID = 1
 
 
 def run(client, polls=100, interval_s=0.5):
-    """Report ready, then poll until the mission says go; returns the goal path or None."""
+    """The seed's sequence; returns the goal path once the mission says go, else None."""
+    x, y, theta = client.localize()
+    client.put_position(x, y, theta)  # a real robot reports its own odometry estimate here
+    path = client.goal_path()  # goal<id>/1 .. goal<id>/<total>
     client.set_ready(1)
     for _ in range(polls):
         if client.get_ready():
-            return client.goal_path()
+            return path
         time.sleep(interval_s)
     return None
 
 
 if __name__ == "__main__":
     robot = ArenaMicroClient(SERVER, PORT, AGENT_ID)
-    print("at", robot.localize())
     print("path", run(robot))

@@ -43,6 +43,7 @@ from arena.vision.camera_model import CameraModel
 from arena.vision.pipeline import CameraStats, CameraTask
 from arena.vision.processor import FrameProcessor
 from arena.vision.sources import ImageFolderSource, MjpegSource
+from arena.vision.status import status_text
 
 
 def _serve(frames_dir: str, fps: float, conn: Connection) -> None:
@@ -155,7 +156,7 @@ async def _live(scene, fps: float, seconds: float) -> dict:
         "arrival_to_publish_ms": _percentiles(arrival),
         "detect_locate_ms": _percentiles(processor.times_ms[-frames:] if frames else []),
         "decode_ms_last": round(end.decode_ms, 2),
-        "status": end.status,
+        "status": status_text(end.status, end.detail),
     }
 
 

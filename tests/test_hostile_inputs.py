@@ -658,10 +658,11 @@ async def test_camera_survives_a_hostile_stream_reports_it_and_recovers(
 
             camera.mode = "hostile"
             bad = await live.wait_camera(
-                lambda s: s["status"].startswith("bad stream") and s["bad_frames"] >= 3,
+                lambda s: s["status"] == "bad stream" and s["bad_frames"] >= 3,
                 timeout_s=15.0,
             )
             assert bad["bad_parts"] >= 9, bad  # every broken part counted
+            assert bad["detail"].endswith("unusable parts since the last frame"), bad
             assert bad["errors"] == 0  # nothing raised inside the camera task
             assert bad["source_status"] == "streaming"
             assert alive_tasks(live) == {*LONG_LIVED, f"frames {live.camera_url}"}

@@ -124,7 +124,7 @@ async def test_frames_without_the_origin_marker_say_what_is_missing(scene) -> No
     blank = cv2.imencode(".jpg", np.full((1080, 1920, 3), 128, np.uint8))[1].tobytes()
     async with _webcam([blank], fps=30.0) as source, _camera(scene, source) as (_, stats):
         await _wait_for(lambda: stats and stats[-1].frames >= 3, 5.0)
-    assert stats[-1].status == "waiting for origin marker 10"
+    assert (stats[-1].status, stats[-1].detail) == ("waiting for floor markers", "origin marker 10")
     assert not stats[-1].origin_locked
 
 
@@ -171,8 +171,8 @@ async def test_decoded_frames_of_the_wrong_size_name_both_sizes(scene, tmp_path:
     writer.release()
     async with _camera(scene, VideoFileSource(path, realtime=True)) as (task, stats):
         await _wait_for(lambda: task.stats().status == "ended", 5.0)
-    statuses = {s.status for s in stats}
-    assert any("640x400" in s and "1920x1080" in s for s in statuses), statuses
+    wrong = {s.detail for s in stats if s.status == "wrong frame size"}
+    assert any("640x400" in d and "1920x1080" in d for d in wrong), stats[-1]
 
 
 async def test_a_source_that_cannot_open_is_reported_and_stop_is_clean(
@@ -182,5 +182,5 @@ async def test_a_source_that_cannot_open_is_reported_and_stop_is_clean(
     broken.write_bytes(b"\x00" * 512)
     # Leaving the block stops the task, which must not raise the source's error.
     async with _camera(scene, VideoFileSource(broken, realtime=True)) as (_, stats):
-        await _wait_for(lambda: stats and stats[-1].status.startswith("source error"), 3.0)
-    assert "cannot open as a video file" in stats[-1].status
+        await _wait_for(lambda: stats and stats[-1].status == "source error", 3.0)
+    assert "cannot open as a video file" in stats[-1].detail

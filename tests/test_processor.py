@@ -64,7 +64,10 @@ def _errors(results: list[FrameResult], scene: Scene) -> np.ndarray:
 def test_locks_the_world_then_locates_every_robot(scene: Scene) -> None:
     """Lock after 2 frames; then all 10 robots every frame, millimetre-accurate, no yaw steps."""
     results = _run(_processor(scene), scene)
-    assert [r.status for r in results[:2]] == ["locking world frame 1/2", "ok"]
+    assert [(r.status, r.detail) for r in results[:2]] == [
+        ("locking world frame", "1/2"),
+        ("ok", ""),
+    ]
     assert not results[0].origin_locked and results[1].origin_locked
     for res in results[2:]:
         assert res.status == "ok"
@@ -117,7 +120,8 @@ def test_frame_of_another_aspect_ratio_names_both_sizes(scene: Scene) -> None:
     """A 1000x1000 frame cannot come from this calibration: a clear status, no poses."""
     proc = _processor(scene)
     res = proc.process_image(np.zeros((1000, 1000), np.uint8), 0.0, 0)
-    assert "1000x1000" in res.status and "1920x1080" in res.status
+    assert res.status == "wrong frame size"
+    assert "1000x1000" in res.detail and "1920x1080" in res.detail
     assert res.poses == ()
 
 
@@ -130,7 +134,7 @@ def test_waiting_for_the_origin_marker(scene: Scene) -> None:
     cv2.circle(image, centre, 110, 150, -1)
     for n in range(3):
         res = proc.process_image(image, n / 30, n)
-        assert res.status == "waiting for origin marker 10"
+        assert (res.status, res.detail) == ("waiting for floor markers", "origin marker 10")
         assert not res.origin_locked and res.poses == ()
     assert proc.world is None
 
@@ -174,8 +178,10 @@ def test_gray_and_colour_images_agree(scene: Scene) -> None:
         ra = a.process_image(colour, n, n)
         rb = b.process_image(gray, n, n)
     assert [p.pose for p in ra.poses] == pytest.approx([p.pose for p in rb.poses])
-    assert a.process_image(np.zeros((4, 4), np.float32), 0, 0).status.startswith("unsupported")
-    assert "2 channels" in a.process_image(np.zeros((1080, 1920, 2), np.uint8), 0, 0).status
+    floats = a.process_image(np.zeros((4, 4), np.float32), 0, 0)
+    assert (floats.status, floats.detail) == ("unsupported image", "type float32")
+    two = a.process_image(np.zeros((1080, 1920, 2), np.uint8), 0, 0)
+    assert (two.status, two.detail) == ("unsupported image", "2 channels")
     bgra = cv2.cvtColor(colour, cv2.COLOR_BGR2BGRA)
     assert [p.pose for p in a.process_image(bgra, 9, 9).poses] == pytest.approx(
         [p.pose for p in b.process_image(gray[:, :, None], 9, 9).poses]

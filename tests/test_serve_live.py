@@ -47,6 +47,7 @@ async def _check_fusion(arena: LiveArena, robot: SimRobot) -> None:
         lambda b: (b["cameras"][0]["stats"] or {}).get("origin_locked"),
     )
     assert cams["cameras"][0]["stats"]["status"] == "ok"
+    assert cams["cameras"][0]["stats"]["detail"] == ""
 
     def located(body: dict) -> bool:
         return all(r["pose"] and not r["pose"]["stale"] for r in body["robots"])

@@ -178,7 +178,7 @@ async def test_mjpeg_url_source_stops_after_max_frames(scene, tmp_path: Path) ->
     finally:
         await sim.stop()
     assert process.returncode == 0, stderr.decode()
-    assert "track: 30 frames" in stderr.decode()
+    assert "track: 30 frames (" in stderr.decode() and " 'ok'" in stderr.decode()
     lines = _lines(out)
     standing = [line for line in lines if line["robot"] == "r1"]
     assert len(standing) >= 20

@@ -16,7 +16,8 @@ from arena.sim.scene import FloorMarker, SceneRenderer, SceneSpec, SimRobot
 from arena.vision.camera_model import CameraModel
 from arena.vision.detect import Detection
 from arena.vision.processor import FrameProcessor
-from arena.vision.world import WorldEstimator, floor_marker_layout, waiting_status
+from arena.vision.status import CameraStatus, status_text
+from arena.vision.world import WorldEstimator, floor_marker_layout, missing_markers
 
 CORNERS = WorldConfig(
     frame="corner_markers",
@@ -111,8 +112,11 @@ def test_frames_missing_a_corner_marker_are_not_used() -> None:
 
 def test_waiting_statuses() -> None:
     """The operator sees what is missing."""
-    assert waiting_status(WorldConfig(), [10]) == "waiting for origin marker 10"
-    assert waiting_status(CORNERS, [20, 9]) == "waiting for corner markers 9, 20"
+    assert missing_markers(WorldConfig(), [10]) == "origin marker 10"
+    assert missing_markers(CORNERS, [20, 9]) == "corner markers 9, 20"
+    waiting = status_text(CameraStatus.WAITING_FOR_MARKERS, "origin marker 10")
+    assert waiting == "waiting for floor markers: origin marker 10"
+    assert status_text(CameraStatus.OK) == "ok"
 
 
 def test_corner_marker_world_on_rendered_frames(tmp_path: Path) -> None:
@@ -149,7 +153,7 @@ def test_corner_marker_world_on_rendered_frames(tmp_path: Path) -> None:
     results = [
         proc.process_encoded(renderer.encode(renderer.render(n / 30)), n / 30, n) for n in range(5)
     ]
-    assert results[0].status == "locking world frame 1/3"
+    assert (results[0].status, results[0].detail) == ("locking world frame", "1/3")
     assert results[-1].status == "ok" and results[-1].origin_locked
     poses = {p.robot: p.pose for p in results[-1].poses}
     for robot in robots:

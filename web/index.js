@@ -60,7 +60,7 @@ function row(cells) {
 
 function renderLive() {
   const cameras = [...live.camera_stats.values()].map((s) => row([
-    s.camera, s.status, s.fps.toFixed(1), `${s.latency_ms.toFixed(0)} ms`, String(s.markers_seen),
+    s.camera, s.detail ? `${s.status}: ${s.detail}` : s.status, s.fps.toFixed(1), `${s.latency_ms.toFixed(0)} ms`, String(s.markers_seen),
   ]));
   $("cameras").querySelector("tbody").replaceChildren(...cameras);
   const names = new Set([...live.poses.keys(), ...live.link_state.keys()]);

@@ -21,6 +21,7 @@ from arena.tracking.odometry_csv import OdometryLog
 from arena.vision.camera_model import CameraModel
 from arena.vision.frames import Frame, FrameSource, LatestFrame, decode_gray
 from arena.vision.processor import FrameProcessor, FrameResult
+from arena.vision.status import status_text
 
 # Frames kept while the world frame locks, to be located once it is: the first second at 15 fps.
 _REPLAY_LIMIT = 15
@@ -126,7 +127,7 @@ class OfflineTracker:
             self.tracker.add_odometry(self.odometry[self._next_odometry])
             self._next_odometry += 1
         self.frames += 1
-        self.statuses[result.status] += 1
+        self.statuses[status_text(result.status, result.detail)] += 1
         for measured in result.poses:
             self.tracker.add_camera_pose(measured)
             p = measured.pose

@@ -9,6 +9,7 @@ import time
 from abc import ABC, abstractmethod
 from collections.abc import AsyncIterator
 from dataclasses import dataclass
+from enum import StrEnum
 
 import cv2
 import numpy as np
@@ -30,8 +31,8 @@ class Frame:
     image: np.ndarray | None = None
 
 
-class SourceStatus:
-    """Status strings shown on the operator console."""
+class SourceStatus(StrEnum):
+    """Whether a source delivers frames (the `source_status` of `/api/cameras`)."""
 
     CONNECTING = "connecting"
     STREAMING = "streaming"

@@ -9,7 +9,8 @@ import numpy as np
 from arena.config import WorldConfig
 from arena.vision.camera_model import CameraModel
 from arena.vision.detect import Detection, MarkerDetector, regions_around
-from arena.vision.world import WorldEstimator, WorldFrame, waiting_status
+from arena.vision.status import CameraStatus
+from arena.vision.world import WorldEstimator, WorldFrame, missing_markers
 
 # While floor markers are missing from the fast search, the slow careful search of the whole
 # frame runs on every this-many-th frame (the first one included).
@@ -21,7 +22,8 @@ class LockStep:
     """What one frame of locking gave: every detection, a status and the world once locked."""
 
     detections: list[Detection]
-    status: str
+    status: CameraStatus
+    detail: str
     world: WorldFrame | None
 
 
@@ -68,8 +70,9 @@ class WorldLock:
         if not missing:
             self.estimator.add(floor)
         if self.estimator.ready:
-            return LockStep(detections, "ok", self.estimator.estimate(model))
+            return LockStep(detections, CameraStatus.OK, "", self.estimator.estimate(model))
         if missing:
-            return LockStep(detections, waiting_status(self.config, missing), None)
+            waiting = missing_markers(self.config, missing)
+            return LockStep(detections, CameraStatus.WAITING_FOR_MARKERS, waiting, None)
         progress = f"{self.estimator.collected}/{self.estimator.frames_needed}"
-        return LockStep(detections, f"locking world frame {progress}", None)
+        return LockStep(detections, CameraStatus.LOCKING, progress, None)

@@ -6,6 +6,7 @@ import cv2
 import numpy as np
 
 from arena.vision.camera_model import CameraModel
+from arena.vision.status import status_text
 from arena.vision.world import WorldFrame
 
 _AXIS_M = 0.2
@@ -69,8 +70,9 @@ def draw_overlay(
         )
     if world is not None:
         _draw_axes(out, world, model)
-    status = getattr(result, "status", "")
-    cv2.putText(out, status, (12, 28), cv2.FONT_HERSHEY_SIMPLEX, 0.8, _YELLOW, 2, cv2.LINE_AA)
+    status = getattr(result, "status", None)
+    text = "" if status is None else status_text(status, getattr(result, "detail", ""))
+    cv2.putText(out, text, (12, 28), cv2.FONT_HERSHEY_SIMPLEX, 0.8, _YELLOW, 2, cv2.LINE_AA)
     return out
 
 

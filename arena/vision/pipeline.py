@@ -18,6 +18,7 @@ from arena.config import ArenaConfig, CameraConfig
 from arena.model.types import CameraPose
 from arena.vision.frames import Frame, FrameSource, LatestFrame, SourceStatus, decode_gray
 from arena.vision.processor import FrameProcessor, FrameResult
+from arena.vision.status import CameraStatus
 
 _LOGGER = logging.getLogger(__name__)
 STATS_INTERVAL_S = 0.5
@@ -29,8 +30,9 @@ class CameraStats:
     """What the operator console shows per camera; times in milliseconds."""
 
     camera: str
-    status: str  # "ok", "offline", "connecting", "waiting for origin marker 10", ...
-    source_status: str
+    status: CameraStatus
+    detail: str  # with the status: "origin marker 10", why the source failed, ...
+    source_status: SourceStatus
     fps: float
     decode_ms: float
     detect_ms: float
@@ -135,14 +137,15 @@ class CameraTask:
         source = self._source
         last = self._last
         source_status = source.status if source is not None else SourceStatus.CONNECTING
+        status, detail = CameraStatus.CONNECTING, ""
         if self._source_error:
-            status = f"source error: {self._source_error}"
+            status, detail = CameraStatus.SOURCE_ERROR, self._source_error
         elif self._finished:
-            status = SourceStatus.ENDED  # a file source played to its end
-        elif source_status in (SourceStatus.OFFLINE, SourceStatus.CONNECTING):
-            status = source_status
-        else:
-            status = last.status if last is not None else SourceStatus.CONNECTING
+            status = CameraStatus.ENDED
+        elif source_status == SourceStatus.OFFLINE:
+            status = CameraStatus.OFFLINE
+        elif source_status != SourceStatus.CONNECTING and last is not None:
+            status, detail = last.status, last.detail
         fps = 0.0
         if self._done and self._clock() - self._done[-1] > _FPS_WINDOW_S:
             self._done.clear()  # nothing processed for a while: no rate to show
@@ -152,10 +155,12 @@ class CameraTask:
         unusable = bad_parts - self._bad_parts_at_frame
         if unusable > 0 and not self._done and source_status == SourceStatus.STREAMING:
             # Connected, but only garbage arrives: the last frame's status would be stale.
-            status = f"bad stream: {unusable} unusable parts since the last frame"
+            status = CameraStatus.BAD_STREAM
+            detail = f"{unusable} unusable parts since the last frame"
         return CameraStats(
             camera=self.camera.name,
             status=status,
+            detail=detail,
             source_status=source_status,
             fps=fps,
             decode_ms=self._decode_ms,

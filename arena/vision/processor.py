@@ -20,12 +20,11 @@ from arena.vision.frames import gray_from_bytes, gray_from_image
 from arena.vision.locate import locate_robots
 from arena.vision.lock import WorldLock
 from arena.vision.overlay import draw_overlay
+from arena.vision.status import CameraStatus
 from arena.vision.world import WorldFrame
 
 __all__ = ["FrameProcessor", "FrameResult", "draw_overlay"]
 
-STATUS_OK = "ok"
-STATUS_CORRUPT = "corrupt frame"
 # A marker unseen for this many frames is no longer looked for around its last position.
 RECOVER_FRAMES = 15
 
@@ -42,11 +41,12 @@ class FrameResult:
     ignored_ids: int
     duplicate_ids: int
     origin_locked: bool
-    status: str
+    status: CameraStatus
     decode_ms: float
     detect_ms: float
     locate_ms: float
     usable: bool = True  # False: not an image this camera can use (corrupt, wrong size or type)
+    detail: str = ""  # what the status alone does not say: the missing marker, the wrong size
 
 
 class FrameProcessor:
@@ -100,20 +100,21 @@ class FrameProcessor:
         gray = gray_from_bytes(data)
         decode_ms = (time.perf_counter() - start) * 1e3
         if gray is None:
-            return self._empty(seq, t, STATUS_CORRUPT, decode_ms)
+            return self._empty(seq, t, CameraStatus.CORRUPT_FRAME, decode_ms)
         return self._process_gray(gray, t, seq, decode_ms)
 
     def process_image(self, image: np.ndarray | None, t: float, seq: int) -> FrameResult:
         """Process a decoded gray, BGR or BGRA image; None (an undecodable frame) is corrupt."""
         start = time.perf_counter()
         if image is None or image.ndim not in (2, 3) or image.size == 0:
-            return self._empty(seq, t, STATUS_CORRUPT, 0.0)
+            return self._empty(seq, t, CameraStatus.CORRUPT_FRAME, 0.0)
         if image.dtype != np.uint8:
-            return self._empty(seq, t, f"unsupported image type {image.dtype}", 0.0)
+            unsupported = f"type {image.dtype}"
+            return self._empty(seq, t, CameraStatus.UNSUPPORTED_IMAGE, 0.0, unsupported)
         gray = gray_from_image(image)
         if gray is None:
-            channels = image.shape[2]
-            return self._empty(seq, t, f"unsupported image with {channels} channels", 0.0)
+            unsupported = f"{image.shape[2]} channels"
+            return self._empty(seq, t, CameraStatus.UNSUPPORTED_IMAGE, 0.0, unsupported)
         return self._process_gray(gray, t, seq, (time.perf_counter() - start) * 1e3)
 
     def _model_for(self, width: int, height: int) -> CameraModel:
@@ -130,7 +131,7 @@ class FrameProcessor:
         try:
             model = self._model_for(width, height)
         except FrameSizeError as err:
-            return self._empty(seq, t, str(err), decode_ms)
+            return self._empty(seq, t, CameraStatus.WRONG_FRAME_SIZE, decode_ms, str(err))
         start = time.perf_counter()
         if self._refresh_requested:
             self._refresh_requested = False
@@ -164,7 +165,7 @@ class FrameProcessor:
             ignored_ids=filtered.ignored_ids,
             duplicate_ids=filtered.duplicate_ids,
             origin_locked=True,
-            status=STATUS_OK,
+            status=CameraStatus.OK,
             decode_ms=decode_ms,
             detect_ms=(detected - start) * 1e3,
             locate_ms=(done - detected) * 1e3,
@@ -233,7 +234,6 @@ class FrameProcessor:
         if step.world is not None and not self._refresh_requested:  # a refresh meanwhile wins
             self.world = step.world
         filtered = filter_configured(step.detections, self._wanted)
-        status = step.status
         return FrameResult(
             frame=seq,
             t=t,
@@ -243,13 +243,16 @@ class FrameProcessor:
             ignored_ids=filtered.ignored_ids,
             duplicate_ids=filtered.duplicate_ids,
             origin_locked=self.world is not None,
-            status=status,
+            status=step.status,
             decode_ms=decode_ms,
             detect_ms=(time.perf_counter() - start) * 1e3,
             locate_ms=0.0,
+            detail=step.detail,
         )
 
-    def _empty(self, seq: int, t: float, status: str, decode_ms: float) -> FrameResult:
+    def _empty(
+        self, seq: int, t: float, status: CameraStatus, decode_ms: float, detail: str = ""
+    ) -> FrameResult:
         """A result with nothing found (bad frame)."""
         return FrameResult(
             frame=seq,
@@ -265,6 +268,7 @@ class FrameProcessor:
             detect_ms=0.0,
             locate_ms=0.0,
             usable=False,
+            detail=detail,
         )
 
 

@@ -120,8 +120,8 @@ class WorldEstimator:
         return WorldFrame(transform, int(np.count_nonzero(keep)), rms)
 
 
-def waiting_status(world: WorldConfig, missing: list[int]) -> str:
-    """The status line while no world frame exists ("waiting for origin marker 10")."""
+def missing_markers(world: WorldConfig, missing: list[int]) -> str:
+    """Which floor markers the world frame still waits for ("origin marker 10")."""
     if world.frame == "corner_markers":
-        return "waiting for corner markers " + ", ".join(str(m) for m in sorted(missing))
-    return f"waiting for origin marker {world.origin_marker}"
+        return "corner markers " + ", ".join(str(m) for m in sorted(missing))
+    return f"origin marker {world.origin_marker}"

@@ -2,17 +2,21 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
-from importlinter.cli import lint_imports
-
 ROOT = Path(__file__).resolve().parent.parent
-PYPROJECT = ROOT / "pyproject.toml"
+# In a child process: import-linter reconfigures logging, which would silence this process's loggers.
+LINT = (
+    "import sys; from importlinter.cli import lint_imports; sys.exit(lint_imports(no_cache=True))"
+)
 
 
-def test_import_contracts_are_kept(capsys) -> None:
+def test_import_contracts_are_kept() -> None:
     """Every contract holds; on failure the output names each import that breaks one."""
-    exit_code = lint_imports(config_filename=str(PYPROJECT), no_cache=True, no_logo=True)
-    output = capsys.readouterr().out
-    assert exit_code == 0, output
-    assert "0 broken" in output, output
+    result = subprocess.run(
+        [sys.executable, "-c", LINT], cwd=ROOT, capture_output=True, text=True, timeout=120
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "0 broken" in result.stdout, result.stdout

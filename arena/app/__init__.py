@@ -22,6 +22,7 @@ from arena.http.micro import setup_micro_api
 from arena.http.scores import setup_scores
 from arena.http.state import setup_state
 from arena.http.static import setup_static
+from arena.hub.engineio_compat import disconnect_all
 from arena.keys import CONFIG, SIO, STARTED_AT
 
 
@@ -34,7 +35,8 @@ def build_app(config: ArenaConfig, database_url: str | None = None) -> web.Appli
     # web page a visitor has open drive the robots over a cross-site websocket.
     app[SIO] = socketio.AsyncServer(async_mode="aiohttp", logger=False)
     app[SIO].attach(app)
-    app.on_shutdown.append(_disconnect_browsers)
+    # Close every browser connection first, so shutdown never waits on an open websocket.
+    app.on_shutdown.append(lambda app: disconnect_all(app[SIO]))
 
     app.cleanup_ctx.extend(
         [
@@ -47,18 +49,3 @@ def build_app(config: ArenaConfig, database_url: str | None = None) -> web.Appli
     for setup_routes in (setup_micro_api, setup_health, setup_scores, setup_state, setup_static):
         setup_routes(app)
     return app
-
-
-async def _disconnect_browsers(app: web.Application) -> None:
-    """Close every Socket.IO connection first, so shutdown never waits on an open websocket."""
-    sio = app[SIO]
-    sockets = list(sio.eio.sockets.values())
-    for namespace in list(sio.manager.get_namespaces()):
-        for sid, _ in list(sio.manager.get_participants(namespace, None)):
-            await sio.disconnect(sid, namespace=namespace)
-    for sock in sockets:
-        await sock.close(wait=False)
-        # engine.io's websocket writer only notices a closed socket when its queue yields None;
-        # without this aiohttp would wait for every websocket until the ping timeout (45 s).
-        sock.queue.put_nowait(None)
-    await sio.shutdown()  # stops python-socketio's own background tasks

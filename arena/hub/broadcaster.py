@@ -11,6 +11,7 @@ from typing import Any
 import socketio
 
 from arena.bus import Bus, Topic, Unsubscribe
+from arena.hub.engineio_compat import backlog
 from arena.model.jsonable import to_jsonable
 
 _LOGGER = logging.getLogger(__name__)
@@ -81,11 +82,7 @@ class Broadcaster:
 
     def backlog(self, sid: str) -> int:
         """Messages queued on the server for one `/state` client and not yet written to it."""
-        eio_sid = self._sio.manager.eio_sid_from_sid(sid, NAMESPACE)
-        sock = self._sio.eio.sockets.get(eio_sid) if eio_sid is not None else None
-        # engine.io keeps an unbounded asyncio.Queue per client; its size is the backlog.
-        queue = getattr(sock, "queue", None)
-        return queue.qsize() if queue is not None else 0
+        return backlog(self._sio, sid, NAMESPACE)
 
     async def _drop_laggards(self) -> None:
         """Disconnect clients that stopped reading; on reconnect they get a fresh snapshot."""

@@ -1,0 +1,245 @@
+"""Firing, bullets (stopped by zombies, obstacles and bounds), scoring, and pickups."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import replace
+
+import numpy as np
+import numpy.typing as npt
+from scipy.spatial import cKDTree
+
+from arena.game.events import (
+    Event,
+    PickupSpawned,
+    PickupTaken,
+    Shot,
+    ZombieHit,
+    ZombieKilled,
+)
+from arena.game.geometry import bounds_cast, circle_cast
+from arena.game.inputs import PlayerInput
+from arena.game.state import (
+    Bullets,
+    Pickup,
+    PickupKind,
+    Player,
+    World,
+    Zombies,
+    ZombieState,
+    bullet_step,
+)
+from arena.model.types import Pose2D
+
+Floats = npt.NDArray[np.float64]
+
+PICKUP_TRIES = 32
+
+
+def fire(
+    world: World,
+    players: tuple[Player, ...],
+    poses: Mapping[str, Pose2D],
+    inputs: Mapping[str, PlayerInput],
+    t: float,
+    next_id: int,
+) -> tuple[tuple[Player, ...], Bullets | None, list[Event], int]:
+    """Each active player holding fire whose cooldown is over shoots from their camera."""
+    settings = world.settings
+    shooters: list[tuple[int, float, float, float]] = []
+    events: list[Event] = []
+    out = list(players)
+    for index, player in enumerate(players):
+        pressed = inputs.get(player.id)
+        pose = poses.get(player.id)
+        if not (player.active and pressed is not None and pressed.fire and pose is not None):
+            continue
+        if t < player.next_fire_at:
+            continue
+        yaw = pose.yaw
+        c, s = math.cos(yaw), math.sin(yaw)
+        x = pose.x + player.camera_forward_m * c + player.camera_right_m * s
+        y = pose.y + player.camera_forward_m * s - player.camera_right_m * c
+        cooldown = settings.fire_cooldown_s
+        if t < player.rapid_until:
+            cooldown *= settings.rapid_fire_factor
+        out[index] = replace(player, next_fire_at=t + cooldown)
+        shooters.append((index, x, y, yaw))
+        events.append(
+            Shot(player.id, next_id + len(shooters) - 1, round(x, 3), round(y, 3), round(yaw, 4))
+        )
+    if not shooters:
+        return players, None, events, next_id
+    index_, x_, y_, yaw_ = (np.array(column) for column in zip(*shooters, strict=True))
+    count = len(shooters)
+    bullets = Bullets(
+        np.arange(next_id, next_id + count, dtype=np.int64),
+        index_.astype(np.int64),
+        x_.astype(np.float64),
+        y_.astype(np.float64),
+        np.cos(yaw_),
+        np.sin(yaw_),
+        np.full(count, settings.bullet_range_m),
+    )
+    return tuple(out), bullets, events, next_id + count
+
+
+def fly(
+    world: World, bullets: Bullets, zombies: Zombies, dt: float
+) -> tuple[Bullets, npt.NDArray[np.intp], npt.NDArray[np.intp]]:
+    """Move bullets one tick; return the survivors and (zombie row, bullet owner) of each hit."""
+    none = np.zeros(0, dtype=np.intp)
+    if not len(bullets):
+        return bullets, none, none
+    settings = world.settings
+    length = np.minimum(settings.bullet_speed_m_s * dt, bullets.left)
+    sx, sy = bullets.dx * length, bullets.dy * length
+    wall = bounds_cast(settings.bounds, bullets.x, bullets.y, sx, sy)
+    # Only bullets starting near an obstacle can reach one (unless a late tick made them longer).
+    near = (
+        world.nav.near_shot[world.nav.cells(bullets.x, bullets.y)]
+        if float(length.max()) <= bullet_step(settings) * 1.001
+        else np.ones(len(bullets), dtype=bool)
+    )
+    if near.any():
+        n = np.flatnonzero(near)
+        cast = world.blockers.cast(bullets.x[n], bullets.y[n], sx[n], sy[n])
+        wall[n] = np.minimum(wall[n], cast)
+    victim = np.full(len(bullets), -1, dtype=np.intp)
+    hittable = np.flatnonzero(zombies.state != int(ZombieState.DYING))
+    if len(hittable):
+        zx, zy = zombies.x[hittable], zombies.y[hittable]
+        radius = world.kind_radius[zombies.kind[hittable]]
+        middle = np.column_stack([bullets.x + sx / 2, bullets.y + sy / 2])
+        reach = float(length.max()) / 2 + float(radius.max())
+        pairs = cKDTree(middle).sparse_distance_matrix(
+            cKDTree(np.column_stack([zx, zy])), reach, output_type="ndarray"
+        )
+        b, z = pairs["i"].astype(np.intp), pairs["j"].astype(np.intp)
+        t = circle_cast(bullets.x[b], bullets.y[b], sx[b], sy[b], zx[z], zy[z], radius[z])
+        struck = np.isfinite(t) & (t <= wall[b])
+        b, z, t = b[struck], z[struck], t[struck]
+        order = np.lexsort((t, b))  # per bullet, the nearest zombie along its path
+        b, z = b[order], z[order]
+        first = np.flatnonzero(np.r_[True, b[1:] != b[:-1]]) if len(b) else b
+        victim[b[first]] = hittable[z[first]]
+    stopped = (victim >= 0) | np.isfinite(wall) | (bullets.left - length <= 1e-9)
+    hit = victim >= 0
+    flown = Bullets(
+        bullets.id,
+        bullets.owner,
+        bullets.x + sx,
+        bullets.y + sy,
+        bullets.dx,
+        bullets.dy,
+        bullets.left - length,
+    )
+    return flown.take(~stopped), victim[hit], bullets.owner[hit].astype(np.intp)
+
+
+def damage(
+    world: World,
+    zombies: Zombies,
+    victims: npt.NDArray[np.intp],
+    owners: npt.NDArray[np.intp],
+    players: tuple[Player, ...],
+    round_number: int,
+) -> tuple[Zombies, tuple[Player, ...], int, list[Event]]:
+    """Apply bullet hits: hit points drop, dead zombies start dying, the first hitter scores."""
+    if not len(victims):
+        return zombies, players, 0, []
+    settings = world.settings
+    hp = zombies.hp.copy()
+    np.subtract.at(hp, victims, settings.bullet_damage)
+    rows, first = np.unique(victims, return_index=True)  # credit the first bullet to hit each
+    killed = rows[hp[rows] <= 0]
+    state = zombies.state.copy()
+    timer = zombies.timer.copy()
+    phase = zombies.phase.copy()
+    state[killed] = int(ZombieState.DYING)
+    timer[killed] = 0.0
+    phase[killed] = 0.0
+    np.maximum(hp, 0, out=hp)
+    events: list[Event] = []
+    out = list(players)
+    gained = 0
+    kills: dict[int, tuple[int, int]] = {}  # owner -> (kills, points) this tick
+    names = [k.name for k in settings.zombie_kinds]
+    for row, bullet in zip(rows.tolist(), first.tolist(), strict=True):
+        owner = int(owners[bullet])
+        player_id = players[owner].id
+        zombie_id = int(zombies.id[row])
+        if hp[row] > 0:
+            events.append(ZombieHit(zombie_id, player_id, int(hp[row])))
+            continue
+        kind = int(zombies.kind[row])
+        points = int(world.kind_points[kind]) * round_number
+        gained += points
+        count, total = kills.get(owner, (0, 0))
+        kills[owner] = (count + 1, total + points)
+        events.append(ZombieKilled(zombie_id, names[kind], player_id, points))
+    for owner, (count, total) in kills.items():
+        player = out[owner]
+        out[owner] = replace(player, kills=player.kills + count, score=player.score + total)
+    zombies = replace(zombies, state=state, hp=hp, timer=timer, phase=phase)
+    return zombies, tuple(out), gained, events
+
+
+def take_pickups(
+    world: World,
+    pickups: tuple[Pickup, ...],
+    players: tuple[Player, ...],
+    poses: Mapping[str, Pose2D],
+    t: float,
+) -> tuple[tuple[Pickup, ...], tuple[Player, ...], list[Event]]:
+    """Active robots that drive over a pickup take it; expired pickups vanish."""
+    settings = world.settings
+    reach = settings.robot_radius_m + settings.pickup_radius_m
+    left: list[Pickup] = []
+    out = list(players)
+    events: list[Event] = []
+    for pickup in pickups:
+        if t >= pickup.expires_at:
+            continue
+        taker = next(
+            (
+                i
+                for i, p in enumerate(out)
+                if p.active
+                and (pose := poses.get(p.id)) is not None
+                and math.hypot(pose.x - pickup.x, pose.y - pickup.y) <= reach
+            ),
+            None,
+        )
+        if taker is None:
+            left.append(pickup)
+            continue
+        player = out[taker]
+        if pickup.kind is PickupKind.HEALTH:
+            out[taker] = replace(player, lives=min(settings.lives, player.lives + 1))
+        else:
+            out[taker] = replace(player, rapid_until=t + settings.rapid_fire_s)
+        events.append(PickupTaken(pickup.id, pickup.kind.value, player.id))
+    return tuple(left), tuple(out), events
+
+
+def place_pickup(
+    world: World, rng: np.random.Generator, robots: Floats, pickup_id: int, t: float
+) -> tuple[Pickup, PickupSpawned] | None:
+    """A random pickup somewhere free, at least `spawn_min_distance_m` from every robot."""
+    settings = world.settings
+    b, r = settings.bounds, settings.pickup_radius_m
+    x = rng.uniform(b.x_min + r, b.x_max - r, PICKUP_TRIES)
+    y = rng.uniform(b.y_min + r, b.y_max - r, PICKUP_TRIES)
+    ok = ~world.blockers.inside(x, y, r)
+    if len(robots):
+        gap = np.hypot(x[:, None] - robots[None, :, 0], y[:, None] - robots[None, :, 1]).min(axis=1)
+        ok &= gap >= settings.spawn_min_distance_m
+    found = np.flatnonzero(ok)
+    if not len(found):
+        return None
+    kind = (PickupKind.HEALTH, PickupKind.RAPID_FIRE)[int(rng.integers(2))]
+    px, py = round(float(x[found[0]]), 3), round(float(y[found[0]]), 3)
+    pickup = Pickup(pickup_id, kind, px, py, t + settings.pickup_lifetime_s)
+    return pickup, PickupSpawned(pickup_id, kind.value, px, py)

@@ -1,0 +1,192 @@
+"""Players: joining the lobby, ready and countdown, freezing, browsers that leave, being out."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from arena.game.events import (
+    CountdownCancelled,
+    CountdownStarted,
+    Event,
+    GameStarted,
+    JoinRefused,
+    PlayerAway,
+    PlayerBack,
+    PlayerFrozen,
+    PlayerJoined,
+    PlayerLeft,
+    PlayerOut,
+    PlayerResumed,
+)
+from arena.game.inputs import Inputs, Join, PlayerInput
+from arena.game.state import GameState, Phase, Player
+from arena.model.types import Pose2D
+
+_OPEN = (Phase.LOBBY, Phase.COUNTDOWN)
+
+
+def admit(state: GameState, joins: tuple[Join, ...]) -> tuple[GameState, list[Event]]:
+    """Joins are taken until the game starts, up to `max_players`, one player per robot."""
+    players = list(state.players)
+    events: list[Event] = []
+    for join in joins:
+        same = next((p for p in players if p.id == join.player), None)
+        if same is not None and same.robot == join.robot:
+            continue  # joining twice (a reload) changes nothing
+        reason = (
+            "started"
+            if state.phase not in _OPEN
+            else "already_joined"
+            if same is not None
+            else "robot_taken"
+            if any(p.robot == join.robot for p in players)
+            else "full"
+            if len(players) >= state.settings.max_players
+            else None
+        )
+        if reason is not None:
+            events.append(JoinRefused(join.player, join.robot, reason))
+            continue
+        players.append(
+            Player(
+                join.player,
+                join.robot,
+                state.settings.lives,
+                camera_forward_m=join.camera_forward_m,
+                camera_right_m=join.camera_right_m,
+                max_wheel_rad_s=join.max_wheel_rad_s,
+            )
+        )
+        events.append(PlayerJoined(join.player, join.robot))
+    return replace(state, players=tuple(players)), events
+
+
+def depart(state: GameState, inputs: Inputs) -> tuple[GameState, list[Event]]:
+    """Quits and kicks: before the start the player is removed, after it they are out."""
+    gone = {p: "left" for p in inputs.leaves} | {p: "kicked" for p in inputs.kicks}
+    if not gone or state.phase is Phase.OVER:
+        return state, []
+    events: list[Event] = []
+    players: list[Player] = []
+    for player in state.players:
+        reason = gone.get(player.id)
+        if reason is None or player.out is not None:
+            players.append(player)
+        elif state.phase in _OPEN:
+            events.append(PlayerLeft(player.id, reason))
+        else:
+            players.append(replace(player, out=reason))
+            events.append(PlayerOut(player.id, player.robot, reason))
+    kept = {p.id for p in players}
+    poses = {k: v for k, v in state.poses.items() if k in kept}
+    return replace(state, players=tuple(players), poses=poses), events
+
+
+def observe(
+    state: GameState, inputs: Inputs, t: float
+) -> tuple[tuple[Player, ...], dict[str, Pose2D], list[Event]]:
+    """Poses, ready flags, freezing and presence; out (or removed) after the grace periods.
+
+    Every pose given is kept (even a stale one is the best guess of where the robot is).
+    """
+    settings = state.settings
+    running = state.phase is Phase.RUNNING
+    events: list[Event] = []
+    players: list[Player] = []
+    poses = dict(state.poses)
+    for player in state.players:
+        if player.out is not None:
+            players.append(player)
+            continue
+        given = inputs.players.get(player.id)
+        if given is not None and given.pose is not None:
+            poses[player.id] = given.pose
+        p = player
+        if not running and given is not None and given.ready != player.ready:
+            p = replace(p, ready=given.ready)
+        present = given.present if given is not None else p.away_since is None
+        if present and p.away_since is not None:
+            p = replace(p, away_since=None)
+            events.append(PlayerBack(p.id))
+        elif not present and p.away_since is None:
+            p = replace(p, away_since=t)
+            events.append(PlayerAway(p.id, settings.away_out_s))
+        if running:
+            p, news = _freeze(p, _frozen_reason(given), t, settings.invulnerable_s)
+            events += news
+            if p.frozen is not None and t - p.frozen_since >= settings.frozen_out_s:
+                p = replace(p, out="frozen")
+                events.append(PlayerOut(p.id, p.robot, "frozen"))
+        if p.out is None and p.away_since is not None and t - p.away_since >= settings.away_out_s:
+            if not running:
+                events.append(PlayerLeft(p.id, "away"))
+                poses.pop(p.id, None)
+                continue
+            p = replace(p, out="away")
+            events.append(PlayerOut(p.id, p.robot, "away"))
+        players.append(p)
+    return tuple(players), poses, events
+
+
+def _frozen_reason(given: PlayerInput | None) -> str | None:
+    """Why a player cannot play this tick, or None."""
+    if given is None:
+        return "no_input"
+    if not given.link_up:
+        return "link_down"
+    if given.stale or given.pose is None:
+        return "pose_stale"
+    return None
+
+
+def _freeze(
+    player: Player, reason: str | None, t: float, grace_s: float
+) -> tuple[Player, list[Event]]:
+    """Enter, change or leave the frozen state; resuming gives a short invulnerability."""
+    if reason == player.frozen:
+        return player, []
+    if reason is None:
+        resumed = replace(
+            player, frozen=None, invulnerable_until=max(player.invulnerable_until, t + grace_s)
+        )
+        return resumed, [PlayerResumed(player.id)]
+    since = player.frozen_since if player.frozen is not None else t
+    return replace(player, frozen=reason, frozen_since=since), [PlayerFrozen(player.id, reason)]
+
+
+def gather(state: GameState, start: bool, t: float) -> tuple[GameState, list[Event], bool]:
+    """Lobby rules: everyone ready, the operator's start, or the countdown after the first ready.
+
+    Returns the state, events, and whether the game starts now.
+    """
+    players = state.players
+    ready = sum(p.ready for p in players)
+    countdown_s = state.settings.countdown_s
+    if players and (start or ready == len(players)):
+        return state, [], True
+    if state.phase is Phase.LOBBY and ready and countdown_s is not None:
+        counting = replace(state, phase=Phase.COUNTDOWN, countdown_until=t + countdown_s)
+        return counting, [CountdownStarted(countdown_s)], countdown_s <= 0
+    if state.phase is Phase.COUNTDOWN and not ready:
+        back = replace(state, phase=Phase.LOBBY, countdown_until=None)
+        return back, [CountdownCancelled()], False
+    due = state.countdown_until is not None and t >= state.countdown_until
+    return state, [], state.phase is Phase.COUNTDOWN and due
+
+
+def begin(state: GameState, t: float) -> tuple[GameState, list[Event]]:
+    """The game starts: every joined player plays with full lives."""
+    lives = state.settings.lives
+    players = tuple(replace(p, lives=lives, ready=False) for p in state.players)
+    started = replace(
+        state,
+        phase=Phase.RUNNING,
+        players=players,
+        started_at=t,
+        countdown_until=None,
+        next_pickup_at=t + state.settings.pickup_interval_s,
+    )
+    event = GameStarted(
+        state.game_id, tuple(p.id for p in players), tuple(p.robot for p in players)
+    )
+    return started, [event]

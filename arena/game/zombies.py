@@ -1,0 +1,233 @@
+"""Zombies: spawning at the edges, walking the flow field, separation, contact, animation states."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+from scipy.spatial import cKDTree
+
+from arena.game.events import ZombieSpawned
+from arena.game.geometry import clamp_to_bounds
+from arena.game.nav import NavGrid
+from arena.game.settings import RoundPlan
+from arena.game.state import Flow, World, Zombies, ZombieState
+
+Floats = npt.NDArray[np.float64]
+
+CANDIDATES = 32
+"""Random edge points tried per spawn; if none is far enough from every robot, it waits a tick."""
+
+STRIDE_RADII = 2.5
+"""A walk cycle covers this many of the zombie's radii."""
+
+_SPAWN, _WALK, _ATTACK, _DYING = (int(s) for s in ZombieState)
+_LOOPING = np.array([False, True, True, False])  # per ZombieState
+
+
+def flow_toward(nav: NavGrid, flow: Flow, targets: Floats) -> Flow:
+    """The flow field to `targets` (x, y rows); recomputed only when one changed cell."""
+    cells = nav.free_cells(targets[:, 0], targets[:, 1]) if len(targets) else np.zeros(0, np.intp)
+    key = tuple(sorted({int(c) for c in cells}))
+    if key == flow.targets and len(flow.direction):
+        return flow
+    field = nav.field(np.array(key, dtype=np.intp))
+    direction = nav.flow(field)
+    direction.setflags(write=False)
+    return Flow(key, field, direction)
+
+
+def spawn_point(
+    world: World, rng: np.random.Generator, radius: float, robots: Floats
+) -> tuple[float, float] | None:
+    """A point on the bounds' edge, clear of obstacles and far enough from every robot."""
+    bounds = world.settings.bounds
+    w, h = bounds.width - 2 * radius, bounds.height - 2 * radius
+    x0, y0, x1, y1 = (
+        bounds.x_min + radius,
+        bounds.y_min + radius,
+        bounds.x_max - radius,
+        bounds.y_max - radius,
+    )
+    u = rng.uniform(0.0, 2 * (w + h), CANDIDATES)
+    x = np.select(
+        [u < w, u < w + h, u < 2 * w + h], [x0 + u, np.full_like(u, x1), x1 - (u - w - h)], x0
+    )
+    y = np.select(
+        [u < w, u < w + h, u < 2 * w + h],
+        [np.full_like(u, y0), y0 + (u - w), np.full_like(u, y1)],
+        y1 - (u - 2 * w - h),
+    )
+    ok = ~world.blockers.inside(x, y, radius)
+    if len(robots):
+        gap = np.hypot(x[:, None] - robots[None, :, 0], y[:, None] - robots[None, :, 1]).min(axis=1)
+        ok &= gap >= world.settings.spawn_min_distance_m
+    found = np.flatnonzero(ok)
+    if not len(found):
+        return None
+    return float(x[found[0]]), float(y[found[0]])
+
+
+def spawn_one(
+    world: World, plan: RoundPlan, rng: np.random.Generator, robots: Floats, zombie_id: int
+) -> tuple[Zombies, ZombieSpawned] | None:
+    """One zombie of the round's mix at the edge, facing the arena's centre; None if no room."""
+    weights = np.array(plan.weights)
+    kind = int(rng.choice(len(weights), p=weights / weights.sum()))
+    spot = spawn_point(world, rng, float(world.kind_radius[kind]), robots)
+    if spot is None:
+        return None
+    x, y = spot
+    bounds = world.settings.bounds
+    heading = math.atan2(
+        (bounds.y_min + bounds.y_max) / 2 - y, (bounds.x_min + bounds.x_max) / 2 - x
+    )
+    i = np.array([zombie_id, kind, _SPAWN], dtype=np.int64)
+    row = Zombies(
+        i[0:1], i[1:2], i[2:3], np.array([x]), np.array([y]), np.array([heading]),
+        np.array([plan.speeds[kind]]), np.array([plan.hps[kind]], dtype=np.int64),
+        np.zeros(1), np.zeros(1),
+    )  # fmt: skip
+    name = world.settings.zombie_kinds[kind].name
+    return row, ZombieSpawned(zombie_id, name, round(x, 3), round(y, 3))
+
+
+def advance(
+    world: World, zombies: Zombies, flow: Flow, targets: Floats, robots: Floats, dt: float
+) -> tuple[Zombies, npt.NDArray[np.intp]]:
+    """Move every zombie one tick; return the zombies and, per zombie, the target it touches (-1).
+
+    `targets` are the robots zombies hunt (active players); `robots` every robot on the floor,
+    which zombies walk around but do not enter.
+    """
+    settings = world.settings
+    radius = world.kind_radius[zombies.kind]
+    state = zombies.state.copy()
+    timer = zombies.timer + dt
+    risen = (state == _SPAWN) & (timer >= settings.spawn_s)
+    state[risen] = _WALK
+    timer[risen] = 0.0
+    keep = ~((state == _DYING) & (timer >= settings.death_s))
+    x, y = zombies.x.copy(), zombies.y.copy()
+    heading = zombies.heading.copy()
+    moving = np.flatnonzero((state == _WALK) | (state == _ATTACK))
+    touching = np.full(len(x), -1, dtype=np.intp)
+
+    if len(targets) and len(moving):
+        dx, dy = _steer(world.nav, flow, x[moving], y[moving], targets)
+        step = zombies.speed[moving] * dt
+        x[moving] += dx * step
+        y[moving] += dy * step
+        turning = (dx != 0) | (dy != 0)
+        heading[moving[turning]] = np.arctan2(dy[turning], dx[turning])
+
+    solid = np.flatnonzero(state != _DYING)
+    if len(solid):
+        sx, sy, sr = x[solid], y[solid], radius[solid]
+        _separate(sx, sy, sr)
+        if len(robots):
+            _keep_off(sx, sy, sr + settings.robot_radius_m, robots)
+        close = np.flatnonzero(world.nav.near_disc[world.nav.cells(sx, sy)])
+        if len(close):
+            cx, cy = sx[close], sy[close]
+            world.blockers.push_out(cx, cy, sr[close])
+            sx[close], sy[close] = cx, cy
+        clamp_to_bounds(settings.bounds, sx, sy, sr)
+        x[solid], y[solid] = sx, sy
+
+    if len(targets) and len(moving):
+        gx = x[moving, None] - targets[None, :, 0]
+        gy = y[moving, None] - targets[None, :, 1]
+        gap2 = gx * gx + gy * gy
+        near = gap2.argmin(axis=1)
+        reach = radius[moving] + settings.robot_radius_m + settings.contact_margin_m
+        hits = gap2[np.arange(len(moving)), near] <= reach * reach
+        touching[moving[hits]] = near[hits]
+        state[moving] = np.where(hits, _ATTACK, _WALK)
+    timer[state != zombies.state] = 0.0
+    phase = _phase(world, state, timer, zombies.speed, radius)
+    result = Zombies(
+        zombies.id, zombies.kind, state, x, y, heading, zombies.speed, zombies.hp, timer, phase
+    )
+    if keep.all():
+        return result, touching
+    return result.take(keep), touching[keep]
+
+
+def _steer(
+    nav: NavGrid, flow: Flow, x: Floats, y: Floats, targets: Floats
+) -> tuple[Floats, Floats]:
+    """Unit walking directions: down the flow field, or straight at a robot one cell away."""
+    raw = nav.cells(x, y)
+    cell = nav.alias[raw]
+    dx, dy = flow.direction[cell, 0], flow.direction[cell, 1]
+    off = nav.blocked[raw]  # in a cell too close to an obstacle: back to the nearest free one
+    if off.any():
+        cx, cy = nav.centres[cell[off], 0] - x[off], nav.centres[cell[off], 1] - y[off]
+        n = np.maximum(np.sqrt(cx * cx + cy * cy), 1e-9)
+        dx[off], dy[off] = cx / n, cy / n
+    direct = np.flatnonzero(flow.distance[cell] <= 1.5 * max(nav.cell_w, nav.cell_h))
+    if len(direct):
+        gx = targets[None, :, 0] - x[direct, None]
+        gy = targets[None, :, 1] - y[direct, None]
+        gap2 = gx * gx + gy * gy
+        near = gap2.argmin(axis=1)
+        rows = np.arange(len(direct))
+        g = np.maximum(np.sqrt(gap2[rows, near]), 1e-9)
+        dx[direct] = gx[rows, near] / g
+        dy[direct] = gy[rows, near] / g
+    return dx, dy
+
+
+def _phase(
+    world: World, state: npt.NDArray[np.int64], timer: Floats, speed: Floats, radius: Floats
+) -> Floats:
+    """Animation phase: walk and attack cycles loop in [0, 1); rising and dying run 0 to 1 once."""
+    settings = world.settings
+    rate = np.array([settings.spawn_s, 1.0, settings.attack_cycle_s, settings.death_s])
+    rate = 1.0 / np.maximum(rate, 1e-9)
+    cycles = timer * np.where(state == _WALK, speed / (STRIDE_RADII * radius), rate[state])
+    result: Floats = np.where(_LOOPING[state], cycles % 1.0, np.minimum(cycles, 1.0))
+    return result
+
+
+def _separate(x: Floats, y: Floats, radius: Floats) -> None:
+    """Push overlapping zombies apart (half the overlap each), in place."""
+    if len(x) < 2:
+        return
+    points = np.column_stack([x, y])
+    pairs = cKDTree(points).query_pairs(2 * float(radius.max()), output_type="ndarray")
+    if not len(pairs):
+        return
+    i, j = pairs[:, 0], pairs[:, 1]
+    dx, dy = x[i] - x[j], y[i] - y[j]
+    d = np.sqrt(dx * dx + dy * dy)
+    reach = radius[i] + radius[j]
+    close = d < reach
+    if not close.any():
+        return
+    i, j, dx, dy, d, reach = i[close], j[close], dx[close], dy[close], d[close], reach[close]
+    same = d < 1e-9  # exactly on top of each other: split along x
+    ux = np.where(same, 1.0, dx / np.where(same, 1.0, d))
+    uy = np.where(same, 0.0, dy / np.where(same, 1.0, d))
+    px, py = ux * (reach - d) / 2, uy * (reach - d) / 2
+    x += np.bincount(i, px, minlength=len(x)) - np.bincount(j, px, minlength=len(x))
+    y += np.bincount(i, py, minlength=len(y)) - np.bincount(j, py, minlength=len(y))
+
+
+def _keep_off(x: Floats, y: Floats, reach: Floats, robots: Floats) -> None:
+    """Move zombies that overlap a robot back to touching distance of it, in place."""
+    dx = x[:, None] - robots[None, :, 0]
+    dy = y[:, None] - robots[None, :, 1]
+    d2 = dx * dx + dy * dy
+    nearest = d2.argmin(axis=1)
+    rows = np.arange(len(x))
+    dn2 = d2[rows, nearest]
+    inside = np.flatnonzero(dn2 < reach * reach)
+    if not len(inside):
+        return
+    n = nearest[inside]
+    scale = reach[inside] / np.maximum(np.sqrt(dn2[inside]), 1e-9)
+    x[inside] = robots[n, 0] + dx[inside, n] * scale
+    y[inside] = robots[n, 1] + dy[inside, n] * scale

@@ -67,7 +67,8 @@ class NavGrid:
         """Path length from every free cell to the nearest of `targets` (free cell indices)."""
         if len(targets) == 0:
             return np.full(self.free_count, np.inf, dtype=np.float32)
-        return self.distances[targets].min(axis=0)
+        nearest: npt.NDArray[np.float32] = self.distances[targets].min(axis=0)
+        return nearest
 
     def flow(self, field: npt.NDArray[np.float32]) -> Floats:
         """For each free cell a unit vector toward its neighbour closest to a target (or zero)."""
@@ -104,7 +105,9 @@ def _build(
     columns = max(1, math.ceil(bounds.width / cell_m - 1e-9))
     rows = max(1, math.ceil(bounds.height / cell_m - 1e-9))
     cell_w, cell_h = bounds.width / columns, bounds.height / rows
-    column, row = np.meshgrid(np.arange(columns), np.arange(rows))
+    column, row = np.meshgrid(
+        np.arange(columns, dtype=np.float64), np.arange(rows, dtype=np.float64)
+    )
     cx = bounds.x_min + (column.ravel() + 0.5) * cell_w
     cy = bounds.y_min + (row.ravel() + 0.5) * cell_h
     blockers = Blockers.of(obstacles)

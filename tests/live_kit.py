@@ -1,36 +1,99 @@
-"""A live arena for tests: the real app fed by an IP Webcam simulator of a synthetic scene."""
+"""A live arena for tests: the real app, its camera an MJPEG stream of a synthetic scene."""
 
 from __future__ import annotations
 
 import contextlib
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
-from aiohttp import web
+from aiohttp import ClientSession, web
 from aiohttp.test_utils import TestServer
 
 from arena.app import build_app
-from arena.config import load_config
+from arena.config import ArenaConfig, load_config
 from arena.sim.ipwebcam import IpWebcamSim
 from arena.sim.ports import free_port_block
 from arena.sim.scenario import arena_toml, benchmark_spec
-from arena.sim.scene import SceneSpec
+from arena.sim.scene import SceneRenderer, SceneSpec
+from tests.polling import eventually
 
 
 @dataclass(frozen=True)
 class LiveArena:
-    """What a live-arena test works with."""
+    """A running server and what a live-arena test pokes it with."""
 
     app: web.Application
     server: TestServer
-    camera: IpWebcamSim
+    config: ArenaConfig
     spec: SceneSpec
-    main_port: int
+    camera_url: str
+    http: ClientSession
+
+    @property
+    def main_port(self) -> int:
+        """The robot gateway's main port."""
+        return self.config.gateway.main_port
 
     def url(self, path: str) -> str:
-        """The server's URL for `path`."""
-        return str(self.server.make_url(path))
+        """Absolute URL of `path` on the server, `path` as given (hostile tests send odd ones)."""
+        return f"http://{self.server.host}:{self.server.port}{path}"
+
+    async def get_json(self, path: str) -> tuple[int, Any]:
+        """GET `path`; the status and the JSON body."""
+        async with self.http.get(self.url(path)) as response:
+            return response.status, await response.json(content_type=None)
+
+    async def poll(self, path: str, until: Callable[[Any], Any], timeout_s: float = 20.0) -> Any:
+        """GET `path` until `until(json)` holds (status 200); return that document."""
+        _, body = await eventually(
+            lambda: self.get_json(path),
+            timeout_s,
+            0.05,
+            until=lambda answer: answer[0] == 200 and until(answer[1]),
+        )
+        return body
+
+    async def camera_stats(self) -> dict[str, Any]:
+        """The `/api/cameras` stats of the first camera (an empty dict before its first report)."""
+        status, body = await self.get_json("/api/cameras")
+        assert status == 200, body
+        return body["cameras"][0]["stats"] or {}
+
+    async def wait_camera(
+        self, until: Callable[[dict[str, Any]], Any], timeout_s: float = 10.0
+    ) -> dict[str, Any]:
+        """Poll the first camera's stats until `until(stats)` holds."""
+        return await eventually(
+            self.camera_stats, timeout_s, 0.05, until=lambda stats: stats and until(stats)
+        )
+
+
+@contextlib.asynccontextmanager
+async def arena_server(
+    tmp_path: Path, database_url: str, renderer: SceneRenderer, camera_url: str, ports: int = 3
+) -> AsyncIterator[LiveArena]:
+    """The whole app for `renderer`'s scene, its camera at `camera_url`, robots on free ports.
+
+    `ports` loopback ports are taken: the gateway's main port and a pool of the rest.
+    """
+    renderer.model.save(tmp_path / "calibration.yaml")
+    base = free_port_block(ports)
+    (tmp_path / "arena.toml").write_text(
+        arena_toml(renderer.spec, "calibration.yaml", camera_url)
+        + f"\n[server]\ndata_dir = 'data'\n[gateway]\nhost = '127.0.0.1'\nmain_port = {base}\n"
+        f"pool_ports = [{base + 1}, {base + ports - 1}]\n"
+    )
+    config = load_config(tmp_path / "arena.toml")
+    app = build_app(config, database_url=database_url)
+    server = TestServer(app, host="127.0.0.1")
+    await server.start_server()
+    try:
+        async with ClientSession() as http:
+            yield LiveArena(app, server, config, renderer.spec, camera_url, http)
+    finally:
+        await server.close()
 
 
 @contextlib.asynccontextmanager
@@ -38,24 +101,13 @@ async def live_arena(
     tmp_path: Path, database_url: str, robots: int = 2
 ) -> AsyncIterator[LiveArena]:
     """Standing robots seen by a 1080p camera over MJPEG; robot gateway on free loopback ports."""
-    from arena.sim.scene import SceneRenderer
-
-    spec = benchmark_spec(robots=robots, standing=robots)
-    renderer = SceneRenderer(spec)
+    renderer = SceneRenderer(benchmark_spec(robots=robots, standing=robots))
     camera = IpWebcamSim([renderer.encode(renderer.render(0.0))], fps=15)
     await camera.start()
-    renderer.model.save(tmp_path / "calibration.yaml")
-    base = free_port_block(robots + 1)
-    (tmp_path / "arena.toml").write_text(
-        arena_toml(spec, "calibration.yaml", f"{camera.url}/video")
-        + f"\n[server]\ndata_dir = 'data'\n[gateway]\nhost = '127.0.0.1'\nmain_port = {base}\n"
-        f"pool_ports = [{base + 1}, {base + robots}]\n"
-    )
-    app = build_app(load_config(tmp_path / "arena.toml"), database_url=database_url)
-    server = TestServer(app, host="127.0.0.1")
-    await server.start_server()
     try:
-        yield LiveArena(app, server, camera, spec, base)
+        async with arena_server(
+            tmp_path, database_url, renderer, f"{camera.url}/video", ports=robots + 1
+        ) as arena:
+            yield arena
     finally:
-        await server.close()
         await camera.stop()

@@ -126,10 +126,3 @@ async def join(config: ArenaConfig, name: str, token: str | None = None) -> Line
     welcome = await link.recv()
     assert welcome is not None and welcome["type"] == "welcome", welcome
     return link
-
-
-async def eventually(predicate, timeout_s: float = 3.0, interval_s: float = 0.02) -> None:
-    """Wait until `predicate()` is true; fail the test after `timeout_s`."""
-    async with asyncio.timeout(timeout_s):
-        while not predicate():  # noqa: ASYNC110 - polling state owned by another task
-            await asyncio.sleep(interval_s)

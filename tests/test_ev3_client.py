@@ -18,7 +18,8 @@ from arena.robots.gateway import RobotGateway
 from robot_clients.ev3.client import Ev3Client
 from robot_clients.ev3.motors import Ev3dev2Wheels, FakeWheels, PybricksWheels, open_wheels
 from robot_clients.ev3.settings import Settings, SettingsError, load_settings
-from tests.robots_kit import eventually, make_config
+from tests.polling import eventually
+from tests.robots_kit import make_config
 
 ROOT = Path(__file__).resolve().parent.parent
 OLD_PYTHON_FILES = sorted(

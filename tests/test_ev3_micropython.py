@@ -28,7 +28,8 @@ import pytest
 from arena.robots.gateway import RobotGateway
 from robot_clients.ev3 import compat
 from robot_clients.ev3.settings import SettingsError, parse_ini_text, simple_parse
-from tests.robots_kit import eventually, make_config
+from tests.polling import eventually
+from tests.robots_kit import make_config
 
 ROOT = Path(__file__).resolve().parent.parent
 BLOCKED = ("argparse", "configparser", "random", "asyncio", "dataclasses", "typing")

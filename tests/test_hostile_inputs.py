@@ -11,9 +11,7 @@ import asyncio
 import contextlib
 import json
 import math
-import time
 from collections.abc import AsyncIterator
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -21,18 +19,16 @@ import cv2
 import numpy as np
 import pytest
 import socketio
-from aiohttp import ClientSession, web
-from aiohttp.test_utils import TestServer
+from aiohttp import web
 
-from arena.app import build_app
-from arena.config import ArenaConfig, load_config
 from arena.keys import CONTROL, ROBOTS
 from arena.sim.ipwebcam import IpWebcamSim
-from arena.sim.ports import free_port_block
-from arena.sim.scenario import arena_toml, benchmark_spec
+from arena.sim.scenario import benchmark_spec
 from arena.sim.scene import SceneRenderer
 from robot_clients.sim import SimRobot
-from tests.robots_kit import LineClient, eventually, join
+from tests.live_kit import LiveArena, arena_server
+from tests.polling import eventually
+from tests.robots_kit import LineClient, join
 
 # A small scene keeps decoding and detection cheap: two robots standing around the origin marker.
 SPEC = benchmark_spec(robots=2, standing=2, width=960, height=540, focal_px=700.0)
@@ -46,74 +42,14 @@ def scene() -> tuple[SceneRenderer, list[bytes]]:
     return renderer, [renderer.encode(renderer.render(0.0)) for _ in range(2)]
 
 
-@dataclass
-class Live:
-    """A running server and what the tests poke it with."""
-
-    app: web.Application
-    server: TestServer
-    config: ArenaConfig
-    http: ClientSession
-    camera_url: str
-
-    def url(self, path: str) -> str:
-        """Absolute URL of `path` on the server."""
-        return f"http://127.0.0.1:{self.server.port}{path}"
-
-    async def get_json(self, path: str) -> tuple[int, Any]:
-        """GET `path`; the status and the JSON body."""
-        async with self.http.get(self.url(path)) as response:
-            return response.status, await response.json(content_type=None)
-
-    async def camera_stats(self) -> dict[str, Any]:
-        """The `/api/cameras` stats of the one camera (an empty dict before the first report)."""
-        status, body = await self.get_json("/api/cameras")
-        assert status == 200, body
-        return body["cameras"][0]["stats"] or {}
-
-    async def wait_camera(self, predicate, timeout_s: float = 10.0) -> dict[str, Any]:
-        """Poll the camera stats until `predicate(stats)` holds."""
-        deadline = time.monotonic() + timeout_s
-        while True:
-            stats = await self.camera_stats()
-            if stats and predicate(stats):
-                return stats
-            if time.monotonic() > deadline:
-                raise AssertionError(f"camera never got there; last stats: {stats}")
-            await asyncio.sleep(0.05)
-
-
-@contextlib.asynccontextmanager
-async def running_server(
-    tmp_path: Path, database_url: str, renderer: SceneRenderer, camera_url: str
-) -> AsyncIterator[Live]:
-    """The whole app for the scene, its camera at `camera_url`, robots on free ports."""
-    renderer.model.save(tmp_path / "calibration.yaml")
-    base = free_port_block(4)
-    (tmp_path / "arena.toml").write_text(
-        arena_toml(SPEC, "calibration.yaml", camera_url)
-        + f"\n[server]\ndata_dir = 'data'\n[gateway]\nhost = '127.0.0.1'\nmain_port = {base}\n"
-        f"pool_ports = [{base + 1}, {base + 3}]\n"
-    )
-    config = load_config(tmp_path / "arena.toml")
-    app = build_app(config, database_url=database_url)
-    server = TestServer(app, host="127.0.0.1")
-    await server.start_server()
-    try:
-        async with ClientSession() as http:
-            yield Live(app, server, config, http, camera_url)
-    finally:
-        await server.close()
-
-
 @pytest.fixture
-async def live(pg_database: str, tmp_path: Path, scene) -> AsyncIterator[Live]:
+async def live(pg_database: str, tmp_path: Path, scene) -> AsyncIterator[LiveArena]:
     """The real server with an IP Webcam simulator as its camera."""
     renderer, frames = scene
     camera = IpWebcamSim(frames, fps=20)
     await camera.start()
     try:
-        async with running_server(tmp_path, pg_database, renderer, f"{camera.url}/video") as lv:
+        async with arena_server(tmp_path, pg_database, renderer, f"{camera.url}/video", 4) as lv:
             await lv.wait_camera(lambda s: s["frames"] > 0)
             yield lv
     finally:
@@ -128,14 +64,14 @@ LONG_LIVED = (
 )
 
 
-def alive_tasks(live: Live) -> set[str]:
+def alive_tasks(live: LiveArena) -> set[str]:
     """Names of the app's long-lived tasks that are still running."""
     names = {t.get_name() for t in asyncio.all_tasks() if not t.done()}
     wanted = (*LONG_LIVED, f"frames {live.camera_url}")
     return {n for n in wanted if n in names}
 
 
-async def assert_serving(live: Live) -> None:
+async def assert_serving(live: LiveArena) -> None:
     """Health ok, good requests answered, every long-lived task alive, the camera counting."""
     status, health = await live.get_json("/health")
     assert status == 200 and health["status"] == "ok" and health["database"] == "ok", health
@@ -150,7 +86,7 @@ async def assert_serving(live: Live) -> None:
 
 
 async def expect_error(
-    live: Live, method: str, path: str, status: int | tuple[int, ...], reason: str = "", **kw
+    live: LiveArena, method: str, path: str, status: int | tuple[int, ...], reason: str = "", **kw
 ) -> None:
     """`method path` is answered with `status` and a JSON `{"error": ...}` containing `reason`."""
     statuses = (status,) if isinstance(status, int) else status
@@ -165,7 +101,7 @@ async def expect_error(
 # ----- REST -------------------------------------------------------------------------------
 
 
-async def test_rest_api_refuses_absurd_queries_names_and_paths(live: Live) -> None:
+async def test_rest_api_refuses_absurd_queries_names_and_paths(live: LiveArena) -> None:
     huge = "9" * 5000
     cases = [
         ("/api/highscores?players=99999999999999999999999", "not an integer"),
@@ -228,7 +164,7 @@ async def test_rest_api_refuses_absurd_queries_names_and_paths(live: Live) -> No
 # ----- microcontroller API ----------------------------------------------------------------
 
 
-async def test_microcontroller_api_refuses_bad_ids_bodies_and_numbers(live: Live) -> None:
+async def test_microcontroller_api_refuses_bad_ids_bodies_and_numbers(live: LiveArena) -> None:
     big_int = "1" + "0" * 400  # a valid JSON number that no float can hold
     for path, status, reason in [
         ("/agents/99999999999999999999999", 400, "not a positive integer"),
@@ -314,7 +250,7 @@ async def test_microcontroller_api_refuses_bad_ids_bodies_and_numbers(live: Live
     await assert_serving(live)
 
 
-async def test_a_body_written_after_the_headers_is_read_whole(live: Live) -> None:
+async def test_a_body_written_after_the_headers_is_read_whole(live: LiveArena) -> None:
     """Microcontrollers often print the headers, then the body: both halves must count."""
     body = b'{"position": [0.125, 0.5, 1.5]}'
     reader, writer = await asyncio.open_connection("127.0.0.1", live.server.port)
@@ -341,7 +277,7 @@ async def test_a_body_written_after_the_headers_is_read_whole(live: Live) -> Non
 # ----- Socket.IO ----------------------------------------------------------------------------
 
 
-async def sio_client(live: Live, namespaces: list[str]) -> socketio.AsyncClient:
+async def sio_client(live: LiveArena, namespaces: list[str]) -> socketio.AsyncClient:
     """A Socket.IO client connected to `namespaces` (websocket transport)."""
     client = socketio.AsyncClient(reconnection=False)
     await client.connect(live.url("/"), namespaces=namespaces, transports=["websocket"])
@@ -349,7 +285,7 @@ async def sio_client(live: Live, namespaces: list[str]) -> socketio.AsyncClient:
 
 
 async def test_socketio_bad_events_are_answered_and_a_vanished_browser_stops_its_robot(
-    live: Live,
+    live: LiveArena,
 ) -> None:
     robot = SimRobot("r1", "127.0.0.1", live.config.gateway.main_port, keep_commands=True)
     robot.start()
@@ -447,7 +383,7 @@ async def test_socketio_bad_events_are_answered_and_a_vanished_browser_stops_its
     await assert_serving(live)
 
 
-async def test_raw_socketio_packets_that_break_the_protocol_are_dropped(live: Live) -> None:
+async def test_raw_socketio_packets_that_break_the_protocol_are_dropped(live: LiveArena) -> None:
     """Packets no client library would send: python-socketio drops them, the link survives."""
     url = live.url("/socket.io/?EIO=4&transport=websocket")
     async with live.http.ws_connect(url) as ws:
@@ -489,7 +425,7 @@ async def test_raw_socketio_packets_that_break_the_protocol_are_dropped(live: Li
 # ----- robot TCP gateway (what tests/test_robots_faults.py does not cover) ---------------
 
 
-async def test_robot_numbers_too_large_for_a_float_are_errors_not_crashes(live: Live) -> None:
+async def test_robot_numbers_too_large_for_a_float_are_errors_not_crashes(live: LiveArena) -> None:
     gateway = live.app[ROBOTS].gateway
     big = "1" + "0" * 400
     link = await join(live.config, "r1")
@@ -652,7 +588,7 @@ async def test_camera_survives_a_hostile_stream_reports_it_and_recovers(
     camera = HostileCamera(frames)
     await camera.start()
     try:
-        async with running_server(tmp_path, pg_database, renderer, camera.url) as live:
+        async with arena_server(tmp_path, pg_database, renderer, camera.url, 4) as live:
             locked = await live.wait_camera(lambda s: s["origin_locked"] and s["status"] == "ok")
             assert locked["bad_parts"] == 0 and locked["bad_frames"] == 0
 

@@ -15,7 +15,8 @@ import pytest
 
 from arena.robots.gateway import RobotGateway, tokenless_warnings
 from arena.robots.handshake import IDLE_CUT_S
-from tests.robots_kit import LineClient, eventually, join, make_config
+from tests.polling import eventually
+from tests.robots_kit import LineClient, join, make_config
 
 ATTACKER = "127.0.0.2"
 

@@ -19,7 +19,8 @@ from arena.keys import BUS, CONFIG, CONTROL, ROBOTS, SIO
 from arena.model.types import Pose2D, PoseSource, RobotPose
 from arena.robots.gateway import RobotGateway
 from robot_clients.sim import SimRobot
-from tests.robots_kit import eventually, join, make_config
+from tests.polling import eventually
+from tests.robots_kit import join, make_config
 
 
 @pytest.fixture

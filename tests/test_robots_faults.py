@@ -11,7 +11,8 @@ import pytest
 from arena.robots.gateway import MAX_HANDSHAKES_PER_ADDRESS, RobotGateway
 from robot_clients.sim import SimRobot
 from robot_clients.sim.fleet import make_fleet
-from tests.robots_kit import LineClient, eventually, join, make_config
+from tests.polling import eventually
+from tests.robots_kit import LineClient, join, make_config
 
 NAMES = [f"bot{i}" for i in range(10)]
 

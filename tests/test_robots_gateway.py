@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 
 from arena.robots.gateway import RobotGateway
-from tests.robots_kit import LineClient, eventually, join, make_config
+from tests.polling import eventually
+from tests.robots_kit import LineClient, join, make_config
 
 
 @pytest.fixture

@@ -15,7 +15,8 @@ import pytest
 from arena.model.types import Pose2D, wrap_angle
 from arena.robots.gateway import RobotGateway
 from robot_clients.sim import DriveModel, SimRobot, step
-from tests.robots_kit import eventually, make_config
+from tests.polling import eventually
+from tests.robots_kit import make_config
 
 REPO = Path(__file__).resolve().parent.parent
 EXACT = DriveModel(encoder_noise=0.0, slip=0.0)

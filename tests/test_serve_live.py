@@ -7,27 +7,13 @@ import math
 from pathlib import Path
 
 import pytest
-from aiohttp import ClientSession
 
 from arena.keys import ROBOTS
 from robot_clients.sim.robot import SimRobot
 from tests.live_kit import LiveArena, live_arena
+from tests.polling import eventually
 
 pytestmark = pytest.mark.slow
-
-
-async def poll(url: str, predicate, timeout_s: float = 20.0) -> dict:
-    """GET `url` until `predicate(json)` holds; return that document."""
-    async with ClientSession() as http:
-        deadline = asyncio.get_running_loop().time() + timeout_s
-        while True:
-            async with http.get(url) as response:
-                body = await response.json()
-            if predicate(body):
-                return body
-            if asyncio.get_running_loop().time() > deadline:
-                raise AssertionError(f"timed out; last answer: {body}")
-            await asyncio.sleep(0.1)
 
 
 async def test_camera_poses_fuse_with_robot_odometry(pg_database: str, tmp_path: Path) -> None:
@@ -41,9 +27,9 @@ async def test_camera_poses_fuse_with_robot_odometry(pg_database: str, tmp_path:
 
 async def _check_fusion(arena: LiveArena, robot: SimRobot) -> None:
     """Camera poses first; then the robot joins and its odometry fuses with them."""
-    app, server, spec = arena.app, arena.server, arena.spec
-    cams = await poll(
-        str(server.make_url("/api/cameras")),
+    app, spec = arena.app, arena.spec
+    cams = await arena.poll(
+        "/api/cameras",
         lambda b: (b["cameras"][0]["stats"] or {}).get("origin_locked"),
     )
     assert cams["cameras"][0]["stats"]["status"] == "ok"
@@ -52,7 +38,7 @@ async def _check_fusion(arena: LiveArena, robot: SimRobot) -> None:
     def located(body: dict) -> bool:
         return all(r["pose"] and not r["pose"]["stale"] for r in body["robots"])
 
-    robots = await poll(str(server.make_url("/api/robots")), located)
+    robots = await arena.poll("/api/robots", located)
     for entry, truth in zip(robots["robots"], spec.robots, strict=True):
         pose = entry["pose"]["pose"]
         assert math.hypot(pose["x"] - truth.start.x, pose["y"] - truth.start.y) < 0.005
@@ -61,8 +47,8 @@ async def _check_fusion(arena: LiveArena, robot: SimRobot) -> None:
     # The robot joins over TCP; its odometry now fuses with the camera.
     robot.start()
     await asyncio.wait_for(robot.connected.wait(), 10)
-    fused = await poll(
-        str(server.make_url("/api/robots")),
+    fused = await arena.poll(
+        "/api/robots",
         lambda b: (
             b["robots"][0]["pose"]["source"] == "fused"
             and (b["robots"][0]["link"] or {}).get("connected")
@@ -70,8 +56,4 @@ async def _check_fusion(arena: LiveArena, robot: SimRobot) -> None:
     )
     assert fused["robots"][1]["pose"]["source"] == "camera"  # r2 has no link: camera only
     assert app[ROBOTS].gateway.drive("r1", 2.0, 2.0) is not None
-    for _ in range(50):
-        if robot.wheels != (0.0, 0.0):
-            break
-        await asyncio.sleep(0.02)
-    assert robot.wheels == (2.0, 2.0)
+    await eventually(lambda: robot.wheels == (2.0, 2.0), timeout_s=1.0)

@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-import asyncio
 import shutil
-import time
 import uuid
-from collections.abc import Callable
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
@@ -16,6 +13,7 @@ import pytest
 from arena.model.backoff import Backoff
 from arena.store import EmbeddedPostgres, GameResult, Store, StoreUnavailable
 from tests.pg import make_temp_root
+from tests.polling import eventually
 
 FAST_RETRY = Backoff(0.05, 0.5)
 
@@ -24,14 +22,6 @@ def game(score: int, players: int = 2) -> GameResult:
     """A game that ended just now."""
     ended = datetime.now(UTC)
     return GameResult(uuid.uuid4(), ended - timedelta(minutes=3), ended, players, 5, score, ("a",))
-
-
-async def eventually(condition: Callable[[], bool], within: float = 10.0) -> None:
-    """Wait until `condition()` holds, failing the test after `within` seconds."""
-    deadline = time.monotonic() + within
-    while not condition():
-        assert time.monotonic() < deadline, "condition not reached in time"
-        await asyncio.sleep(0.05)
 
 
 async def stored_counts(dsn: str, ids: list[uuid.UUID]) -> tuple[list[int], int]:
@@ -63,7 +53,7 @@ async def test_games_recorded_while_the_database_is_stopped_arrive_exactly_once(
         with pytest.raises(StoreUnavailable):
             await store.top_scores(2)
         await pg_cluster.start()
-        await eventually(lambda: store.outbox_pending == 0)
+        await eventually(lambda: store.outbox_pending == 0, timeout_s=10.0)
         assert await stored_counts(pg_database, [g.id for g in games]) == ([1, 1, 1], 2)
         assert not (tmp_path / "outbox.jsonl").exists()
         assert await store.database_status() == "ok"
@@ -84,7 +74,7 @@ async def test_store_opens_down_on_an_unreachable_url_and_catches_up(
             await store.record_game(result, "late")
         assert store.outbox_pending == 3
         await pg_cluster.start()
-        await eventually(lambda: store.outbox_pending == 0)
+        await eventually(lambda: store.outbox_pending == 0, timeout_s=10.0)
         assert await stored_counts(pg_database, [g.id for g in games]) == ([1, 1, 1], 3)
         assert (await store.statistics(2)).games_played == 3  # migrated once it was reachable
     finally:
@@ -106,7 +96,7 @@ async def test_replaying_an_outbox_after_a_crash_does_not_duplicate(
 
     second = await Store.open(pg_database, tmp_path, backoff=FAST_RETRY)
     try:
-        await eventually(lambda: second.outbox_pending == 0)
+        await eventually(lambda: second.outbox_pending == 0, timeout_s=10.0)
     finally:
         await second.close()
     assert await stored_counts(pg_database, [g.id for g in games]) == ([1, 1, 1], 3)
@@ -117,7 +107,7 @@ async def test_replaying_an_outbox_after_a_crash_does_not_duplicate(
     third = await Store.open(pg_database, tmp_path, backoff=FAST_RETRY)
     try:
         assert third.outbox_rejected == 1
-        await eventually(lambda: third.outbox_pending == 0)
+        await eventually(lambda: third.outbox_pending == 0, timeout_s=10.0)
     finally:
         await third.close()
     assert await stored_counts(pg_database, [g.id for g in games]) == ([1, 1, 1], 3)
@@ -161,7 +151,7 @@ async def test_a_result_the_database_refuses_for_good_is_set_aside(
         refused, fine = game(5000), game(10)
         await store.record_game(refused, "big")  # logged, kept, never raised
         await store.record_game(fine, "small")
-        await eventually(lambda: store.outbox_pending == 0)
+        await eventually(lambda: store.outbox_pending == 0, timeout_s=10.0)
         assert store.outbox_rejected == 1
         assert await stored_counts(pg_database, [refused.id, fine.id]) == ([0, 1], 1)
         kept = (tmp_path / "outbox.rejected.jsonl").read_text()

@@ -20,6 +20,7 @@ from arena.sim.fpv_world import (
     Landmark,
     RobotBox,
 )
+from tests.fpv_kit import centroid, colour_mask
 
 LANDMARKS = {lm.name: lm for lm in DEMO_LANDMARKS}
 
@@ -32,21 +33,6 @@ def renderer() -> FpvRenderer:
 def _decoded(renderer: FpvRenderer, pose: Pose2D, others=()) -> np.ndarray:
     """The frame as a client gets it: through JPEG."""
     return cv2.imdecode(np.frombuffer(renderer.jpeg(pose, others), np.uint8), cv2.IMREAD_COLOR)
-
-
-def _colour_mask(image: np.ndarray, colour: tuple[int, int, int]) -> np.ndarray:
-    """Pixels close in hue to a saturated BGR colour (robust to noise and JPEG chroma blur)."""
-    hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV).astype(int)
-    want = cv2.cvtColor(np.uint8([[colour]]), cv2.COLOR_BGR2HSV)[0, 0].astype(int)
-    hue = np.abs(hsv[..., 0] - want[0])
-    hue = np.minimum(hue, 180 - hue)
-    return (hue < 12) & (hsv[..., 1] > 110) & (hsv[..., 2] > 80)
-
-
-def _centroid(mask: np.ndarray) -> np.ndarray:
-    m = cv2.moments(mask.astype(np.uint8), binaryImage=True)
-    assert m["m00"] > 20, "the landmark is not in the image"
-    return np.array([m["m10"] / m["m00"], m["m01"] / m["m00"]])
 
 
 def _expected_mask(landmark: Landmark, pose: Pose2D) -> np.ndarray:
@@ -86,8 +72,8 @@ def test_a_painted_landmark_appears_where_the_projection_says(
     landmark = LANDMARKS[name]
     pose = _looking_at(landmark, yaw, distance, bearing)
     image = _decoded(renderer, pose)
-    seen = _centroid(_colour_mask(image, landmark.colour))
-    expected = _centroid(_expected_mask(landmark, pose))
+    seen = centroid(colour_mask(image, landmark.colour))
+    expected = centroid(_expected_mask(landmark, pose))
     assert np.linalg.norm(seen - expected) <= 2.0, (seen, expected)
     # Off-centre ones really are off-centre: the test exercises the lens model's edges.
     if abs(bearing) > 0.3:
@@ -107,18 +93,18 @@ def _ahead(pose: Pose2D, distance: float) -> Pose2D:
 def test_a_robot_in_between_hides_a_landmark(renderer: FpvRenderer) -> None:
     landmark = LANDMARKS["red-disc"]
     pose = _looking_at(landmark, 0.6, 0.5, 0.0)
-    visible = _colour_mask(_decoded(renderer, pose), landmark.colour).sum()
+    visible = colour_mask(_decoded(renderer, pose), landmark.colour).sum()
     assert visible > 500
     blocker = RobotBox(_ahead(pose, 0.25))
     image = _decoded(renderer, pose, [blocker])
-    assert _colour_mask(image, landmark.colour).sum() < 10
+    assert colour_mask(image, landmark.colour).sum() < 10
     # Where the disc was, the box's blue shows (faces are shaded copies of its colour).
-    u, v = np.round(_centroid(_expected_mask(landmark, pose))).astype(int)
+    u, v = np.round(centroid(_expected_mask(landmark, pose))).astype(int)
     b, g, r = image[v, u].astype(int)
     assert b > r + 30 and b > g + 20
     # A robot off to the side hides nothing.
     aside = RobotBox(_ahead(Pose2D(pose.x, pose.y, pose.yaw + 0.6), 0.25))
-    assert _colour_mask(_decoded(renderer, pose, [aside]), landmark.colour).sum() > 0.9 * visible
+    assert colour_mask(_decoded(renderer, pose, [aside]), landmark.colour).sum() > 0.9 * visible
 
 
 def test_a_robot_box_covers_its_projected_outline(renderer: FpvRenderer) -> None:

@@ -1,9 +1,11 @@
-"""The player view in real Chromium (software WebGL): the undistorted video and the overlay drawn
-through the robot's camera land on the same floor points, standing and while turning."""
+"""The player view in real Chromium (software WebGL) over the simulator's first-person frames:
+the undistorted video and the overlay drawn through the robot's camera put a painted floor
+landmark at the same pixel, standing and while turning (read back from screenshots)."""
 
 from __future__ import annotations
 
 import base64
+import math
 from collections.abc import AsyncIterator
 
 import cv2
@@ -14,17 +16,63 @@ from aiohttp import web
 from aiohttp.test_utils import TestServer
 
 from arena.http.static import setup_static
-from tests import fpv_kit as fpv
+from arena.model.fpv import Intrinsics, project_world_points
+from arena.model.types import Pose2D
+from arena.sim.fpv import FpvRenderer
+from arena.sim.fpv_floor import FloorTexture
+from arena.sim.fpv_world import DEFAULT_INTRINSICS, DEFAULT_MOUNT, DEMO_LANDMARKS, DEMO_WORLD
+from tests.fpv_kit import centroid, colour_mask
 
 pytestmark = pytest.mark.browser
 
 VIEW_W, VIEW_H = 960, 540
 TOLERANCE_PX = 3.0
+MARKER_RADIUS_M = 0.04  # the painted discs are 0.08 m across
+# The page is told the mount as arena.toml has it: DEFAULT_MOUNT is camera_offset_m
+# {forward 0.075, right -0.05, up -0.055} on a robot whose marker is 0.10 m high.
+OFFSET = {"forward": 0.075, "right": -0.05, "up": -0.055}
+MARKER_HEIGHT_M = 0.10
+# The painted discs: a thin cross seen from 4.5 cm above the floor is a line or two of pixels,
+# whose colour mask is too ragged for a sub-3-pixel centroid.
+DISCS = [lm for lm in DEMO_LANDMARKS if lm.shape == "disc"]
+
+
+def view_intrinsics() -> Intrinsics:
+    """The undistorted view's pinhole: the stream scaled to cover 960x540, centred (no lens)."""
+    intr = DEFAULT_INTRINSICS
+    scale = max(VIEW_W / intr.width, VIEW_H / intr.height)
+    ox, oy = (VIEW_W - scale * intr.width) / 2, (VIEW_H - scale * intr.height) / 2
+    cx = scale * (intr.cx + 0.5) - 0.5 + ox
+    cy = scale * (intr.cy + 0.5) - 0.5 + oy
+    return Intrinsics(intr.fx * scale, intr.fy * scale, cx, cy, VIEW_W, VIEW_H)
+
+
+def expected_centroid(outlines: list[np.ndarray], pose: Pose2D) -> np.ndarray | None:
+    """Centroid of the floor outlines projected into the view; None unless wholly inside it."""
+    mask = np.zeros((VIEW_H, VIEW_W), np.uint8)
+    for outline in outlines:
+        world = np.column_stack([outline, np.zeros(len(outline))])
+        pixels = project_world_points(world, pose, DEFAULT_MOUNT, view_intrinsics(), False)
+        inside = (pixels[:, 0] > 4) & (pixels[:, 0] < VIEW_W - 5) & (pixels[:, 1] < VIEW_H - 5)
+        if not np.all(np.isfinite(pixels)) or not inside.all():
+            return None
+        cv2.fillPoly(mask, [np.round(pixels * 16).astype(np.int32)], 1, cv2.LINE_8, shift=4)
+    return centroid(mask)
+
+
+def disc(x: float, y: float, radius: float) -> list[np.ndarray]:
+    angles = np.linspace(0, 2 * math.pi, 256, endpoint=False)
+    return [np.column_stack([x + radius * np.cos(angles), y + radius * np.sin(angles)])]
+
+
+@pytest.fixture(scope="module")
+def renderer() -> FpvRenderer:
+    return FpvRenderer(FloorTexture(DEMO_WORLD), DEFAULT_INTRINSICS, DEFAULT_MOUNT)
 
 
 @pytest_asyncio.fixture
 async def harness(browser_page) -> AsyncIterator:
-    """The harness page at 960x540, set up with the test camera; page errors fail the test."""
+    """The harness page at 960x540 with the simulator's robot camera; page errors fail the test."""
     app = web.Application()
     setup_static(app)
     server = TestServer(app, host="127.0.0.1")
@@ -35,19 +83,18 @@ async def harness(browser_page) -> AsyncIterator:
     await page.set_viewport_size({"width": VIEW_W, "height": VIEW_H})
     await page.goto(str(server.make_url("/static/play/harness.html")))
     await page.wait_for_function("document.body.dataset.ready === 'true'")
-    camera = {"intrinsics": fpv.intrinsics(), "offset": fpv.OFFSET, "baseHeight": fpv.BASE_HEIGHT}
+    camera = {
+        "intrinsics": DEFAULT_INTRINSICS.message(),
+        "offset": OFFSET,
+        "baseHeight": MARKER_HEIGHT_M,
+    }
     await page.evaluate("camera => harness.setup(camera)", camera)
+    await page.evaluate("m => harness.markers(m)", [[lm.x, lm.y, MARKER_RADIUS_M] for lm in DISCS])
     try:
         yield page
     finally:
         await server.close()
         assert errors == []
-
-
-async def show(page, robot: fpv.RobotPose, landmarks: list[tuple[float, float]]) -> None:
-    jpeg = base64.b64encode(fpv.render_jpeg(robot, landmarks, side=0.08)).decode()
-    pose = {"x": robot.x, "y": robot.y, "yaw": robot.yaw}
-    await page.evaluate("([jpeg, pose]) => harness.frame(jpeg, pose)", [jpeg, pose])
 
 
 async def screenshot(page, overlay: bool) -> np.ndarray:
@@ -57,54 +104,53 @@ async def screenshot(page, overlay: bool) -> np.ndarray:
     return cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
 
 
-def centroid(mask: np.ndarray, near: np.ndarray, radius: int = 25) -> np.ndarray | None:
-    """The centroid of the mask's pixels in a window around `near`, or None if there are none."""
-    ys, xs = np.nonzero(mask)
-    inside = (np.abs(xs - near[0]) <= radius) & (np.abs(ys - near[1]) <= radius)
-    if inside.sum() < 5:
-        return None
-    return np.array([xs[inside].mean(), ys[inside].mean()])
-
-
-async def check_registration(page, robot: fpv.RobotPose, landmarks: list[tuple[float, float]]):
-    await page.evaluate("m => harness.markers(m)", [[x, y, 0.009] for x, y in landmarks])
-    await show(page, robot, landmarks)
+async def check_registration(page, renderer: FpvRenderer, pose: Pose2D) -> list[np.ndarray]:
+    """Show the robot camera's frame at `pose`; every landmark in view is where it belongs."""
+    jpeg = base64.b64encode(renderer.jpeg(pose)).decode()
+    stamped = {"x": pose.x, "y": pose.y, "yaw": pose.yaw}
+    await page.evaluate("([jpeg, pose]) => harness.frame(jpeg, pose)", [jpeg, stamped])
     video = await screenshot(page, overlay=False)
     drawn = await screenshot(page, overlay=True)
-    expected = fpv.project(
-        [[x, y, 0.0] for x, y in landmarks], robot, fpv.view_matrix(VIEW_W, VIEW_H)
-    )
-    dark = cv2.cvtColor(video, cv2.COLOR_BGR2GRAY) < 40
-    b, g, r = (drawn[..., i].astype(int) for i in range(3))
-    magenta = (r > 200) & (b > 200) & (g < 90)
-    in_view = (
-        (expected[:, 0] > 30) & (expected[:, 0] < VIEW_W - 30) & (expected[:, 1] < VIEW_H - 20)
-    )
-    assert in_view.sum() >= 2, expected
-    for point, want in zip(np.array(landmarks)[in_view], expected[in_view], strict=True):
-        painted = centroid(dark, want)
-        marker = centroid(magenta, want)
-        assert painted is not None, f"landmark {point} not found in the video near {want}"
-        assert marker is not None, f"overlay marker {point} not drawn near {want}"
-        assert np.linalg.norm(painted - want) <= TOLERANCE_PX, (point, painted, want)
-        assert np.linalg.norm(marker - want) <= TOLERANCE_PX, (point, marker, want)
-        assert np.linalg.norm(marker - painted) <= TOLERANCE_PX, (point, marker, painted)
-    return expected
+    overlay_only = np.abs(drawn.astype(int) - video.astype(int)).max(axis=2) > 40
+    found = []
+    for landmark in DISCS:
+        want = expected_centroid(landmark.outlines(256), pose)
+        if want is None:
+            continue
+        painted = centroid(colour_mask(video, landmark.colour) & near(want, 120))
+        assert np.linalg.norm(painted - want) <= TOLERANCE_PX, (landmark.name, painted, want)
+        marker_want = expected_centroid(disc(landmark.x, landmark.y, MARKER_RADIUS_M), pose)
+        marker = centroid(overlay_only & near(marker_want, 60))
+        assert np.linalg.norm(marker - marker_want) <= TOLERANCE_PX, (landmark.name, marker)
+        assert np.linalg.norm(marker - painted) <= TOLERANCE_PX, (landmark.name, marker, painted)
+        found.append(want)
+    assert len(found) >= 1, f"no landmark wholly in view from {pose}"
+    return found
 
 
-async def test_overlay_lands_on_painted_landmarks_standing(harness) -> None:
-    robot = fpv.RobotPose(0.2, -0.1, 0.3)
-    # Ahead, near the left edge (strong distortion) and near the bottom right.
-    landmarks = [(0.7, 0.05), (0.55, 0.25), (0.75, -0.12)]
-    expected = await check_registration(harness, robot, landmarks)
-    # The points really spread over the view, off-centre where the lens bends most.
-    assert expected[:, 0].min() < 150 and expected[:, 0].max() > 850
+def near(point: np.ndarray, radius: int) -> np.ndarray:
+    """A mask of the view pixels within a square window around `point`."""
+    mask = np.zeros((VIEW_H, VIEW_W), bool)
+    x, y = (int(round(v)) for v in point)
+    mask[max(y - radius, 0) : y + radius + 1, max(x - radius, 0) : x + radius + 1] = True
+    return mask
 
 
-async def test_overlay_follows_the_stamped_pose_while_turning(harness) -> None:
-    landmarks = [(0.65, 0.25), (0.5, -0.05), (0.55, 0.45), (0.6, 0.7), (0.8, 0.02)]
-    seen = []
-    for yaw in (-0.2, 0.05, 0.3, 0.55):
-        seen.append(await check_registration(harness, fpv.RobotPose(0.1, 0.1, yaw), landmarks))
-    # Turning left moves the landmarks to the right of the view.
-    assert seen[-1][0][0] - seen[0][0][0] > 200
+async def test_overlay_lands_on_painted_landmarks_standing(harness, renderer) -> None:
+    found = []
+    # Landmarks near the left and right edges, where the lens bends most, and one close by.
+    poses = (Pose2D(0.05, 0, 0.3), Pose2D(-0.5, -0.45, 0), Pose2D(0.3, 0, 0), Pose2D(0.05, 0, -0.3))
+    for pose in poses:
+        found += await check_registration(harness, renderer, pose)
+    xs, ys = [p[0] for p in found], [p[1] for p in found]
+    assert min(xs) < 300 and max(xs) > 700 and max(ys) > 420, found
+
+
+async def test_overlay_follows_the_stamped_pose_while_turning(harness, renderer) -> None:
+    # Frames of a robot turning on the spot, each drawn with the pose stamped on it.
+    tracks = []
+    for yaw in np.linspace(-0.3, 0.3, 7):
+        tracks.append(await check_registration(harness, renderer, Pose2D(0.05, 0.0, float(yaw))))
+    # Turning left moves the disc to the right of the view, by some 600 pixels in all.
+    xs = [found[0][0] for found in tracks]
+    assert xs == sorted(xs) and xs[-1] - xs[0] > 500, xs

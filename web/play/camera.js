@@ -53,21 +53,23 @@ export function projectionFromIntrinsics({ fx, fy, cx, cy, width, height }, near
 }
 
 /**
- * The camera's pose in the world: the robot pose {x, y, yaw} composed with the mount offset
- * {forward, right, up} (metres), `up` counted from `baseHeight` (the height of the tracked point).
- * Returns the position and the camera's axes in world coordinates (OpenCV: x right, y down, z fwd).
+ * The camera's pose in the world (arena/model/fpv.py's convention): the robot pose {x, y, yaw}
+ * composed with the mount offset {forward, right, up, pitch} (metres, radians), `up` counted from
+ * `baseHeight` (the robot's marker_height_m). The camera looks along the robot's forward, raised
+ * by `pitch` (nose up when positive). Returns the position and the camera's axes in world
+ * coordinates (OpenCV: x right, y down, z along the optical axis).
  */
 export function cameraPose(robot, offset, baseHeight = 0) {
   const c = Math.cos(robot.yaw);
   const s = Math.sin(robot.yaw);
-  const forward = [c, s, 0];
-  const right = [s, -c, 0];
-  const { forward: f = 0, right: r = 0, up = 0 } = offset ?? {};
+  const { forward: f = 0, right: r = 0, up = 0, pitch = 0 } = offset ?? {};
+  const cp = Math.cos(pitch);
+  const sp = Math.sin(pitch);
   return {
     position: [robot.x + f * c + r * s, robot.y + f * s - r * c, baseHeight + up],
-    right,
-    down: [0, 0, -1],
-    forward,
+    right: [s, -c, 0],
+    down: [sp * c, sp * s, -cp],
+    forward: [cp * c, cp * s, sp],
   };
 }
 

@@ -62,8 +62,23 @@ test('camera pose: robot yaw and the mount offset (forward, right, up)', () => {
   close(north.position[1], 2.075, 1e-12, 'y');
 });
 
+test('camera pose: a positive pitch raises the view, the axes stay orthonormal', () => {
+  const pose = cameraPose({ x: 0, y: 0, yaw: Math.PI / 2 }, { pitch: 0.2 }, 0.1);
+  close(pose.forward[2], Math.sin(0.2), 1e-12, 'forward rises');
+  close(pose.forward[1], Math.cos(0.2), 1e-12, 'forward along +y');
+  close(pose.down[2], -Math.cos(0.2), 1e-12, 'down');
+  const dot = (a, b) => a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+  close(dot(pose.forward, pose.down), 0, 1e-12, 'forward ⟂ down');
+  close(dot(pose.right, pose.down), 0, 1e-12, 'right ⟂ down');
+  // The view looks up, so the horizon straight ahead drops below the principal point.
+  const [u, v] = projectPoint([0, 1000, 0.1], pose, INTR);
+  close(u, INTR.cx, 1e-9, 'u');
+  close(v, INTR.cy + INTR.fy * Math.tan(0.2), 1e-9, 'v');
+});
+
 test('world -> three: the camera matrix is a right-handed rotation, -z forward, +y up', () => {
-  const pose = cameraPose({ x: 0.3, y: -0.7, yaw: 2.1 }, { forward: 0.1, right: 0.02 }, 0.08);
+  const offset = { forward: 0.1, right: 0.02, pitch: -0.15 };
+  const pose = cameraPose({ x: 0.3, y: -0.7, yaw: 2.1 }, offset, 0.08);
   const m = cameraMatrixWorld(pose);
   const col = (i) => m.slice(4 * i, 4 * i + 3);
   const dot = (a, b) => a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
@@ -75,7 +90,7 @@ test('world -> three: the camera matrix is a right-handed rotation, -z forward, 
   for (let i = 0; i < 3; i += 1) close(dot(col(i), col(i)), 1, 1e-12, `unit column ${i}`);
   close(dot(col(0), col(1)), 0, 1e-12, 'x·y');
   cross(col(0), col(1)).forEach((v, i) => close(v, col(2)[i], 1e-12, 'x × y = z'));
-  assert.deepEqual(col(1), [-0, -0, 1]);
+  col(1).forEach((v, i) => close(v, -pose.down[i], 1e-12, '+y is image up'));
   col(2).forEach((v, i) => close(v, -pose.forward[i], 1e-12, '-z is forward'));
   assert.deepEqual(m.slice(12, 15), pose.position);
 });
@@ -85,7 +100,8 @@ test('projection from intrinsics: the GL path lands on the pinhole pixel', () =>
   const proj = projectionFromIntrinsics(INTR, 0.01, 50);
   for (let i = 0; i < 200; i += 1) {
     const robot = { x: random() * 2, y: random() * 2, yaw: (random() - 0.5) * 2 * Math.PI };
-    const pose = cameraPose(robot, { forward: 0.07, right: -0.03, up: 0.02 }, 0.1);
+    const pitch = (random() - 0.5) * 0.4;
+    const pose = cameraPose(robot, { forward: 0.07, right: -0.03, up: 0.02, pitch }, 0.1);
     const dist = 0.2 + random() * 3;
     const side = (random() - 0.5) * dist;
     const point = [

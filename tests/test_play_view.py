@@ -131,7 +131,7 @@ async def check_registration(page, renderer: FpvRenderer, pose: Pose2D) -> list[
 def near(point: np.ndarray, radius: int) -> np.ndarray:
     """A mask of the view pixels within a square window around `point`."""
     mask = np.zeros((VIEW_H, VIEW_W), bool)
-    x, y = (int(round(v)) for v in point)
+    x, y = (round(float(v)) for v in point)
     mask[max(y - radius, 0) : y + radius + 1, max(x - radius, 0) : x + radius + 1] = True
     return mask
 

@@ -39,7 +39,7 @@ class CaptureSettings:
 
 
 @dataclass(frozen=True)
-class Verdict:
+class ViewVerdict:
     """What happened to one frame."""
 
     kept: bool
@@ -69,12 +69,12 @@ class CaptureSession:
         """Coverage grid of the kept views."""
         return coverage_grid(self.corners, self.size, GRID)
 
-    def _reject(self, reason: str, detail: str, score: float) -> Verdict:
+    def _reject(self, reason: str, detail: str, score: float) -> ViewVerdict:
         """Count and describe a rejected frame."""
         self.rejected[reason] = self.rejected.get(reason, 0) + 1
-        return Verdict(False, f"{reason} ({detail})" if detail else reason, score)
+        return ViewVerdict(False, f"{reason} ({detail})" if detail else reason, score)
 
-    def offer(self, image: np.ndarray) -> Verdict:
+    def offer(self, image: np.ndarray) -> ViewVerdict:
         """Judge one frame; store it as the next NNN.jpg when it is sharp, has the board, is new."""
         height, width = image.shape[:2]
         if (width, height) != self.size:
@@ -99,7 +99,7 @@ class CaptureSession:
         atomic_write_bytes(path, data.tobytes())
         self.features.append(features)
         self.corners.append(detection.image_points)
-        return Verdict(True, "kept", score, path)
+        return ViewVerdict(True, "kept", score, path)
 
     def status(self) -> str:
         """One line: kept count, rejections, coverage."""
@@ -127,7 +127,7 @@ async def run_capture(
     settings: CaptureSettings,
     confirm_overwrite: Callable[[Path, list[Path]], bool],
     wait_for_enter: Callable[[], Awaitable[bool]],
-    report: Callable[[Verdict, CaptureSession], None],
+    report: Callable[[ViewVerdict, CaptureSession], None],
 ) -> CaptureSession | None:
     """Pull frames from `source` until `settings.count` views are kept (or frames/input run out).
 
@@ -145,7 +145,7 @@ async def run_capture(
             failures += 1
             if failures >= MAX_CONSECUTIVE_FAILURES:
                 raise
-            report(Verdict(False, f"no frame ({err})", 0.0), session)
+            report(ViewVerdict(False, f"no frame ({err})", 0.0), session)
             await asyncio.sleep(settings.interval_s or 0.0)
             continue
         if session is None:

@@ -8,10 +8,10 @@ import sys
 from pathlib import Path
 
 from calibration.boards import BoardSpecError, parse_board
-from calibration.capture import CaptureSession, CaptureSettings, Verdict, run_capture
+from calibration.capture import CaptureSession, CaptureSettings, ViewVerdict, run_capture
 from calibration.coverage import coverage_map
 from calibration.registry import RegistryError, check_camera_id, load_registry, save_registry
-from calibration.sources import DeviceSource, FrameError, HttpSnapshotSource, snapshot_url
+from calibration.sources import DeviceSnapshotSource, FrameError, HttpSnapshotSource, snapshot_url
 
 
 def _error(message: str, code: int) -> int:
@@ -58,7 +58,7 @@ async def _wait_for_enter() -> bool:
     return await asyncio.to_thread(_read_line) is not None
 
 
-def _report(verdict: Verdict, session: CaptureSession | None) -> None:
+def _report(verdict: ViewVerdict, session: CaptureSession | None) -> None:
     """Print one frame's verdict, the running count, and the coverage map after each keep."""
     status = session.status() if session else ""
     print(f"{verdict.reason:<40} sharpness {verdict.sharpness:7.0f} | {status}", flush=True)
@@ -69,7 +69,7 @@ def _report(verdict: Verdict, session: CaptureSession | None) -> None:
 def _source(text: str, photo: bool):
     """A device index or an IP Webcam URL as a frame source."""
     if text.strip().isdigit():
-        return DeviceSource(int(text))
+        return DeviceSnapshotSource(int(text))
     return HttpSnapshotSource(snapshot_url(text, photo))
 
 

@@ -14,7 +14,7 @@ from calibration.detect import ImageResult, ViewDetection, detect_all
 from calibration.images import scan_folder
 from calibration.io import atomic_write_bytes, write_calibration
 from calibration.select import select_diverse, view_features
-from calibration.solve import Calibration, CalibrationError, calibrate
+from calibration.solve import Calibration, CalibrationFailedError, calibrate
 
 PREVIEW_NAME = "preview_undistorted.jpg"
 
@@ -78,7 +78,7 @@ def _preview(folder: Path, calibration: Calibration) -> bytes:
     undistorted = cv2.undistort(image, calibration.camera_matrix, calibration.dist)
     ok, data = cv2.imencode(".jpg", undistorted, [cv2.IMWRITE_JPEG_QUALITY, 90])
     if not ok:
-        raise CalibrationError("could not encode the undistorted preview")
+        raise CalibrationFailedError("could not encode the undistorted preview")
     return data.tobytes()
 
 
@@ -102,11 +102,11 @@ def run_calibration(
     detections = [r.detection for r in results if r.detection is not None]
     no_board = tuple(r.name for r in results if r.detection is None and not r.error)
     if not detections:
-        raise CalibrationError(
+        raise CalibrationFailedError(
             f"{folder}: board {spec.describe()} found in none of the {len(results)} images"
         )
     if len(detections) < options.min_views:
-        raise CalibrationError(
+        raise CalibrationFailedError(
             f"{folder}: only {len(detections)} usable views (board {spec.describe()} found in "
             f"{len(detections)} of {len(results)} images); need at least {options.min_views} "
             "(lower it with --min-views)"

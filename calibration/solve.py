@@ -12,7 +12,7 @@ from calibration.detect import ViewDetection
 _CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-9)
 
 
-class CalibrationError(ValueError):
+class CalibrationFailedError(ValueError):
     """Calibration cannot proceed (too few views, solver failure)."""
 
 
@@ -43,9 +43,11 @@ def solve_once(
             object_points, image_points, image_size, None, None, flags=flags, criteria=_CRITERIA
         )
     except cv2.error as err:
-        raise CalibrationError(f"calibration failed in OpenCV: {err.msg.strip()}") from None
+        raise CalibrationFailedError(f"calibration failed in OpenCV: {err.msg.strip()}") from None
     if not np.isfinite(matrix).all() or not np.isfinite(dist).all():
-        raise CalibrationError("calibration diverged (non-finite result); add more varied views")
+        raise CalibrationFailedError(
+            "calibration diverged (non-finite result); add more varied views"
+        )
     return Calibration(
         camera_matrix=matrix,
         dist=dist.ravel(),
@@ -76,7 +78,7 @@ def calibrate(
 ) -> Calibration:
     """Calibrate, then drop views with outlying reprojection error and recalibrate."""
     if len(views) < min_views:
-        raise CalibrationError(
+        raise CalibrationFailedError(
             f"only {len(views)} usable views; need at least {min_views} (--min-views)"
         )
     kept = list(views)
@@ -105,5 +107,5 @@ def board_pose(
         flags=cv2.SOLVEPNP_ITERATIVE,
     )
     if not ok:
-        raise CalibrationError(f"{view.name}: no board pose")
+        raise CalibrationFailedError(f"{view.name}: no board pose")
     return rvec.ravel(), tvec.ravel()

@@ -84,7 +84,7 @@ class HttpSnapshotSource:
         return await asyncio.to_thread(decode_jpeg, data)
 
 
-class DeviceSource:
+class DeviceSnapshotSource:
     """Reads frames from a local camera (OpenCV device index) in a worker thread."""
 
     def __init__(self, index: int) -> None:
@@ -92,7 +92,7 @@ class DeviceSource:
         self.index = index
         self._capture = None
 
-    async def __aenter__(self) -> DeviceSource:
+    async def __aenter__(self) -> DeviceSnapshotSource:
         """Open the device; FrameError when it does not exist."""
         self._capture = await asyncio.to_thread(cv2.VideoCapture, self.index)
         if not self._capture.isOpened():

@@ -183,18 +183,18 @@ def test_non_finite_inputs_are_ignored() -> None:
 @pytest.mark.parametrize("with_odometry", [False, True])
 def test_abrupt_starts_stops_and_turns_are_not_gated_out(with_odometry: bool) -> None:
     """Speed steps within one frame (a robot braking hard, a turn on the spot) are real motion."""
-    from arena.sim.scene import Segment, SimRobot
+    from arena.sim.scene import DriveSegment, ScriptedRobot
 
-    robot = SimRobot(
+    robot = ScriptedRobot(
         "a",
         1,
         Pose2D(0, 0, 0),
         (
-            Segment(0.5, 0, 0),
-            Segment(0.8, 0.5, 0),
-            Segment(1.0, 0, math.pi),
-            Segment(0.5, 0.5, -2),
-            Segment(0.3, -0.4, 4),
+            DriveSegment(0.5, 0, 0),
+            DriveSegment(0.8, 0.5, 0),
+            DriveSegment(1.0, 0, math.pi),
+            DriveSegment(0.5, 0.5, -2),
+            DriveSegment(0.3, -0.4, 4),
         ),
     )
     rng = np.random.default_rng(2)

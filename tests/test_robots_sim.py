@@ -55,11 +55,11 @@ def test_slip_and_noise_make_odometry_drift_from_the_truth():
 
 def test_robot_simulator_and_scene_trajectory_drive_the_same_unicycle():
     """Wheel speeds of a scene's schedule, driven through the robot simulator, end on its poses."""
-    from arena.sim.trajectory import Segment
-    from arena.sim.trajectory import SimRobot as ScheduledRobot
+    from arena.sim.trajectory import DriveSegment as Drive
+    from arena.sim.trajectory import ScriptedRobot
 
-    schedule = (Segment(0.5, 0.2, 0.0), Segment(1.0, 0.1, math.pi / 2), Segment(0.5, 0.0, -2.0))
-    scripted = ScheduledRobot("m", 1, Pose2D(0.3, -0.2, 2.5), schedule)
+    schedule = (Drive(0.5, 0.2, 0.0), Drive(1.0, 0.1, math.pi / 2), Drive(0.5, 0.0, -2.0))
+    scripted = ScriptedRobot("m", 1, Pose2D(0.3, -0.2, 2.5), schedule)
     model = DriveModel(scripted.wheel_radius_m, scripted.wheel_distance_m, 0.0, 0.0)
     pose, dt, rng = scripted.start, 0.01, random.Random(0)
     for k in range(200):

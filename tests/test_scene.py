@@ -15,15 +15,15 @@ from arena.config import load_config
 from arena.model.geometry import marker_object_points
 from arena.model.types import Pose2D
 from arena.sim.scenario import benchmark_spec, write_scene
-from arena.sim.scene import SceneRenderer, Segment, SimRobot
+from arena.sim.scene import DriveSegment, SceneRenderer, ScriptedRobot
 from arena.vision.camera_model import CameraModel
 from arena.vision.detect import MarkerDetector
 
-MOVER = SimRobot(
+MOVER = ScriptedRobot(
     "m",
     11,
     Pose2D(0.1, -0.2, 0.3),
-    (Segment(0.5, 0.3, 0.0), Segment(0.7, 0.2, 1.5), Segment(0.4, 0.0, -3.0)),
+    (DriveSegment(0.5, 0.3, 0.0), DriveSegment(0.7, 0.2, 1.5), DriveSegment(0.4, 0.0, -3.0)),
 )
 
 

@@ -12,7 +12,7 @@ import pytest
 from arena.config import CornerMarkers, WorldConfig, load_config
 from arena.model.geometry import RigidTransform, rotation_angle_between
 from arena.model.types import Pose2D
-from arena.sim.scene import FloorMarker, SceneRenderer, SceneSpec, SimRobot
+from arena.sim.scene import FloorMarker, SceneRenderer, SceneSpec, ScriptedRobot
 from arena.vision.camera_model import CameraModel
 from arena.vision.detect import Detection
 from arena.vision.processor import FrameProcessor
@@ -130,7 +130,10 @@ def test_corner_marker_world_on_rendered_frames(tmp_path: Path) -> None:
             20: (1.56, 0.86),
         }.items()
     )
-    robots = (SimRobot("a", 4, Pose2D(0.5, 0.3, 0.4)), SimRobot("b", 5, Pose2D(1.2, 0.6, -2.8)))
+    robots = (
+        ScriptedRobot("a", 4, Pose2D(0.5, 0.3, 0.4)),
+        ScriptedRobot("b", 5, Pose2D(1.2, 0.6, -2.8)),
+    )
     spec = SceneSpec(
         look_at=(0.8, 0.45), floor_markers=floor, robots=robots, dictionary="DICT_4X4_50"
     )
@@ -178,7 +181,7 @@ def test_seed_sized_corner_markers_lock_quickly(tmp_path: Path) -> None:
             20: (width - half, height - half),
         }.items()
     )
-    robot = SimRobot("pen", 4, Pose2D(0.4, 0.25, 1.0))
+    robot = ScriptedRobot("pen", 4, Pose2D(0.4, 0.25, 1.0))
     spec = SceneSpec(
         look_at=(width / 2, height / 2),
         floor_markers=floor,

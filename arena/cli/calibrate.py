@@ -82,7 +82,7 @@ def run_run(args: argparse.Namespace) -> int:
 
     from calibration.images import ImageFolderError
     from calibration.run import RunOptions, run_calibration
-    from calibration.solve import CalibrationError
+    from calibration.solve import CalibrationFailedError
 
     spec = _board(args.board)
     if spec is None:
@@ -99,7 +99,7 @@ def run_run(args: argparse.Namespace) -> int:
     )
     try:
         report = run_calibration(args.folder, spec, args.out, options)
-    except (ImageFolderError, CalibrationError) as err:
+    except (ImageFolderError, CalibrationFailedError) as err:
         return _fail(str(err))
     except OSError as err:
         return _fail(f"cannot write the calibration: {err}")

@@ -19,7 +19,7 @@ class UnknownAgent(MissionError):
 
 
 @dataclass(frozen=True)
-class Segment:
+class GoalSegment:
     """One memory-sized piece of an agent's goal path: `id` counts from 1 to `total`, as the seed's
     Arduino firmware asks for them (`goal3/2` is agent 3's second segment)."""
 
@@ -100,7 +100,7 @@ class Mission:
             self._paths.pop(agent_id, None)
         self._ready.discard(agent_id)
 
-    def segment(self, agent_id: int, number: int) -> Segment:
+    def segment(self, agent_id: int, number: int) -> GoalSegment:
         """Segment `number` (from 1) of the agent's path; an agent without a path has one empty
         segment, number 1 of 0."""
         self._check(agent_id)
@@ -110,7 +110,7 @@ class Mission:
             raise MissionError(
                 f"segment {number} does not exist (agent {agent_id} has {total}, numbered from 1)"
             )
-        return Segment(number, total, self.dt_s, pieces[number - 1] if pieces else ())
+        return GoalSegment(number, total, self.dt_s, pieces[number - 1] if pieces else ())
 
     def set_ready(self, agent_id: int, ready: bool) -> None:
         """Mark `agent_id` ready (or not) to start."""

@@ -11,13 +11,15 @@ from pathlib import Path
 import numpy as np
 
 from arena.model.types import Pose2D
-from arena.sim.scene import FloorMarker, SceneRenderer, SceneSpec, Segment, SimRobot
+from arena.sim.scene import DriveSegment, FloorMarker, SceneRenderer, SceneSpec, ScriptedRobot
 
 ROBOT_FIRST_ID = 11
 DISTRACTOR_ID = 77
 
 
-def benchmark_robots(count: int = 10, standing: int = 3, seed: int = 7) -> tuple[SimRobot, ...]:
+def benchmark_robots(
+    count: int = 10, standing: int = 3, seed: int = 7
+) -> tuple[ScriptedRobot, ...]:
     """`count` robots in a 4x3 grid of cells around the origin marker; the first `standing`
     stand still, the others patrol their cell at 0.3 m/s and turn on the spot."""
     rng = np.random.default_rng(seed)
@@ -31,19 +33,19 @@ def benchmark_robots(count: int = 10, standing: int = 3, seed: int = 7) -> tuple
         yaw = float(rng.uniform(-math.pi, math.pi))
         if i < standing:
             start = Pose2D(cx + float(rng.uniform(-0.05, 0.05)), cy, yaw)
-            robots.append(SimRobot(f"r{i + 1}", ROBOT_FIRST_ID + i, start))
+            robots.append(ScriptedRobot(f"r{i + 1}", ROBOT_FIRST_ID + i, start))
             continue
         # Patrol along x: 0.3 m/s for 0.8 s (24 cm), then a half turn in 1.2 s, and back.
         speed = 0.3
         start = Pose2D(cx - 0.12, cy + float(rng.uniform(-0.03, 0.03)), 0.0)
         turn = math.pi / 1.2 * (1 if i % 2 else -1)
         schedule = (
-            Segment(0.8, speed, 0.0),
-            Segment(1.2, 0.0, turn),
-            Segment(0.8, speed, 0.0),
-            Segment(1.2, 0.0, -turn),
+            DriveSegment(0.8, speed, 0.0),
+            DriveSegment(1.2, 0.0, turn),
+            DriveSegment(0.8, speed, 0.0),
+            DriveSegment(1.2, 0.0, -turn),
         )
-        robots.append(SimRobot(f"r{i + 1}", ROBOT_FIRST_ID + i, start, schedule))
+        robots.append(ScriptedRobot(f"r{i + 1}", ROBOT_FIRST_ID + i, start, schedule))
     return tuple(robots)
 
 

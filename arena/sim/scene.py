@@ -26,10 +26,17 @@ from arena.sim.render import (
     floor_texture,
     light_field,
 )
-from arena.sim.trajectory import Segment, SimRobot
+from arena.sim.trajectory import DriveSegment, ScriptedRobot
 from arena.vision.camera_model import CameraModel
 
-__all__ = ["FloorMarker", "SceneRenderer", "SceneSpec", "Segment", "SimRobot", "marker_tile"]
+__all__ = [
+    "DriveSegment",
+    "FloorMarker",
+    "SceneRenderer",
+    "SceneSpec",
+    "ScriptedRobot",
+    "marker_tile",
+]
 
 
 @dataclass(frozen=True)
@@ -57,7 +64,7 @@ class SceneSpec:
     look_at: tuple[float, float] = (0.0, 0.0)
     dictionary: str = "DICT_4X4_1000"
     floor_markers: tuple[FloorMarker, ...] = (FloorMarker(10, 0.0, 0.0, 0.15),)
-    robots: tuple[SimRobot, ...] = ()
+    robots: tuple[ScriptedRobot, ...] = ()
     noise_sigma: float = 5.0
     exposure_s: float = 1 / 30
     jpeg_quality: int = 70
@@ -159,7 +166,7 @@ class SceneRenderer:
         return floor
 
     def _draw_robot(
-        self, tile: np.ndarray, origin: tuple[int, int], robot: SimRobot, pose: Pose2D
+        self, tile: np.ndarray, origin: tuple[int, int], robot: ScriptedRobot, pose: Pose2D
     ) -> None:
         """Draw one robot (box sides, top plate, marker) into a tile of the 2x canvas."""
         half = robot.body_m / 2
@@ -213,7 +220,7 @@ class SceneRenderer:
         gray = np.clip(image + 0.5, 0, 255).astype(np.uint8)
         return cv2.cvtColor(gray, cv2.COLOR_GRAY2BGR)
 
-    def _blur_steps(self, robot: SimRobot, t: float) -> int:
+    def _blur_steps(self, robot: ScriptedRobot, t: float) -> int:
         """Sub-exposure samples so that consecutive ones are < ~1 px (2x) apart."""
         a, b = robot.pose(t - self.spec.exposure_s / 2), robot.pose(t + self.spec.exposure_s / 2)
         travel = math.hypot(b.x - a.x, b.y - a.y) + abs(wrap_angle(b.yaw - a.yaw)) * robot.body_m
@@ -226,7 +233,7 @@ class SceneRenderer:
             raise RuntimeError("JPEG encoding failed")
         return data.tobytes()
 
-    def visible(self, robot: SimRobot, pose: Pose2D, border_px: float = 8.0) -> bool:
+    def visible(self, robot: ScriptedRobot, pose: Pose2D, border_px: float = 8.0) -> bool:
         """Whether all four marker corners project inside the frame with a margin."""
         half = robot.marker_size_m / 2
         c, s = math.cos(pose.yaw), math.sin(pose.yaw)

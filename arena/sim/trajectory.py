@@ -10,7 +10,7 @@ from arena.model.types import Pose2D
 
 
 @dataclass(frozen=True)
-class Segment:
+class DriveSegment:
     """Constant forward speed v (m/s) and turn rate w (rad/s) for `duration` seconds."""
 
     duration: float
@@ -19,13 +19,13 @@ class Segment:
 
 
 @dataclass(frozen=True)
-class SimRobot:
+class ScriptedRobot:
     """A robot of the scene: marker, geometry, start pose and a cyclic drive schedule."""
 
     name: str
     marker_id: int
     start: Pose2D
-    schedule: tuple[Segment, ...] = ()
+    schedule: tuple[DriveSegment, ...] = ()
     marker_size_m: float = 0.11
     marker_height_m: float = 0.10
     body_m: float = 0.15
@@ -44,10 +44,10 @@ class SimRobot:
         seg, t0, pose = self._segment(t)
         return move(pose, seg.v, seg.w, t - t0)
 
-    def _segment(self, t: float) -> tuple[Segment, float, Pose2D]:
+    def _segment(self, t: float) -> tuple[DriveSegment, float, Pose2D]:
         """The segment active at t, its start time and the pose at its start."""
         if not self.schedule:
-            return Segment(math.inf, 0.0, 0.0), 0.0, self.start
+            return DriveSegment(math.inf, 0.0, 0.0), 0.0, self.start
         period = sum(s.duration for s in self.schedule)
         pose, t0 = self.start, 0.0
         while True:

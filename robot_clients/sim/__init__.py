@@ -2,6 +2,14 @@
 
 from robot_clients.sim.fleet import make_fleet, run_fleet
 from robot_clients.sim.physics import DriveModel, WheelReading, step
-from robot_clients.sim.robot import Command, SimRobot
+from robot_clients.sim.robot import ReceivedCommand, SimRobot
 
-__all__ = ["Command", "DriveModel", "SimRobot", "WheelReading", "make_fleet", "run_fleet", "step"]
+__all__ = [
+    "DriveModel",
+    "ReceivedCommand",
+    "SimRobot",
+    "WheelReading",
+    "make_fleet",
+    "run_fleet",
+    "step",
+]

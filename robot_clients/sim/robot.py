@@ -21,7 +21,7 @@ BACKOFF_MAX_S = 2.0
 
 
 @dataclass(frozen=True)
-class Command:
+class ReceivedCommand:
     """A drive command as the robot received it, with its local arrival time."""
 
     seq: int
@@ -62,8 +62,8 @@ class SimRobot:
         self.connects = 0
         self.stops = 0
         self.errors: list[str] = []
-        self.last_command: Command | None = None
-        self.commands: list[Command] | None = [] if keep_commands else None
+        self.last_command: ReceivedCommand | None = None
+        self.commands: list[ReceivedCommand] | None = [] if keep_commands else None
         self._period = 1.0 / odometry_hz
         self._rng = random.Random(seed)
         self._clock = clock
@@ -167,7 +167,7 @@ class SimRobot:
         kind = message.get("type")
         now = self._clock()
         if kind == "drive":
-            command = Command(
+            command = ReceivedCommand(
                 int(message["seq"]),
                 float(message["left"]),
                 float(message["right"]),

@@ -1,4 +1,10 @@
-"""A real aiohttp server speaking the Android "IP Webcam" protocol: /video, /shot.jpg, /photo.jpg."""
+"""A real aiohttp server speaking the Android "IP Webcam" protocol.
+
+/video (MJPEG), /shot.jpg and /photo.jpg, /status.json (`?show_avail=1`), /sensors.json,
+/settings/<key>?set=<value>, /settings/ptz?zoom=<n>, /focus, /nofocus, /enabletorch and
+/disabletorch, answered the way the phone app answers them ("Ok"), so that clients written for
+the app (pydroid-ipcam, Home Assistant's integration) work against it.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +15,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from aiohttp import web
+
+from arena.sim.ipwebcam_status import SettingError, WebcamSettings, jpeg_size
+from arena.sim.live_capture import LiveCapture
 
 BOUNDARY = "Ba4oTvQMY8ew04N8dcnM"  # what the app sends; parsers must not depend on it
 
@@ -23,11 +32,14 @@ class StreamStyle:
 
 
 class IpWebcamSim:
-    """Serves a looping sequence of JPEG frames at a fixed rate to any number of clients.
+    """Serves JPEG frames at a fixed rate to any number of clients.
 
-    `frames` may be a list of JPEGs or a callable `frame(index) -> bytes` (e.g. a renderer).
+    `frames` may be a list of JPEGs (looped) or a callable `frame(index) -> bytes`, each /video
+    client getting every frame in turn; `IpWebcamSim.live(produce)` instead shares one capture of
+    a live producer between all clients, as a phone does (see arena.sim.live_capture).
     `drop_after` closes each /video connection after that many frames (a flaky Wi-Fi camera).
-    `on_frame(index, monotonic_time)` is called just before a frame is written: its capture time.
+    `on_frame(index, monotonic_time)` is called with each frame's capture time: for sequences
+    just before it is written, for a live capture when it is produced.
     """
 
     def __init__(
@@ -48,9 +60,33 @@ class IpWebcamSim:
         self._on_frame = on_frame
         self._runner: web.AppRunner | None = None
         self._epoch = time.monotonic()
-        self.connections = 0
+        self._capture: LiveCapture | None = None
+        self._settings: WebcamSettings | None = None
+        self.connections = 0  # /video connections ever made
+        self.watching = 0  # /video connections open now
         self.frames_sent = 0
         self.port = 0
+
+    @classmethod
+    def live(
+        cls,
+        produce: Callable[[], bytes],
+        fps: float = 15.0,
+        latency_s: float = 0.0,
+        style: StreamStyle | None = None,
+        drop_after: int | None = None,
+        on_frame: Callable[[int, float], None] | None = None,
+    ) -> IpWebcamSim:
+        """A camera whose frames `produce()` renders from the live world, captured only while
+        someone watches and published `latency_s` after their capture time."""
+        sim = cls(lambda index: produce(), fps, style, drop_after)
+        sim._capture = LiveCapture(produce, fps, latency_s, on_frame)
+        return sim
+
+    @property
+    def capture(self) -> LiveCapture | None:
+        """The shared live capture, or None for a sequence of frames."""
+        return self._capture
 
     @property
     def url(self) -> str:
@@ -67,6 +103,16 @@ class IpWebcamSim:
         app.router.add_get("/video", self._video)
         app.router.add_get("/shot.jpg", self._shot)
         app.router.add_get("/photo.jpg", self._shot)
+        app.router.add_get("/status.json", self._status)
+        app.router.add_get("/sensors.json", self._sensors)
+        app.router.add_get("/settings/{key}", self._setting)
+        for path, key, value in (
+            ("/focus", "focusmode", "auto"),
+            ("/nofocus", "focusmode", "off"),
+            ("/enabletorch", "torch", "on"),
+            ("/disabletorch", "torch", "off"),
+        ):
+            app.router.add_get(path, self._toggle(key, value))
         self._runner = web.AppRunner(app, handle_signals=False, shutdown_timeout=0.5)
         await self._runner.setup()
         site = web.TCPSite(self._runner, "127.0.0.1", port)
@@ -79,41 +125,113 @@ class IpWebcamSim:
         if self._runner is not None:
             await self._runner.cleanup()
             self._runner = None
+        if self._capture is not None:
+            await self._capture.stop()
+
+    async def _current_jpeg(self) -> bytes:
+        """The frame the camera shows now."""
+        if self._capture is not None:
+            return await self._capture.snapshot()
+        return await asyncio.to_thread(self._frame, self.current_index())
 
     async def _shot(self, request: web.Request) -> web.Response:
         """One JPEG of the current frame."""
-        data = await asyncio.to_thread(self._frame, self.current_index())
-        return web.Response(body=data, content_type="image/jpeg")
+        return web.Response(body=await self._current_jpeg(), content_type="image/jpeg")
+
+    async def settings(self) -> WebcamSettings:
+        """The app's settings, at the size of the frames served (known from the first one)."""
+        if self._settings is None:
+            size = jpeg_size(await self._current_jpeg()) or (0, 0)
+            self._settings = WebcamSettings(*size, fps=self.fps)
+        return self._settings
+
+    async def _status(self, request: web.Request) -> web.Response:
+        """/status.json as the app writes it; `show_avail=1` adds every setting's choices."""
+        settings = await self.settings()
+        avail = request.query.get("show_avail") == "1"
+        return web.json_response(settings.status(self.watching, show_avail=avail))
+
+    async def _sensors(self, request: web.Request) -> web.Response:
+        """/sensors.json: this phone has no sensors to report."""
+        return web.json_response({})
+
+    async def _setting(self, request: web.Request) -> web.Response:
+        """/settings/<key>?set=<value> (and /settings/ptz?zoom=<n>): "Ok", or 400 with why not."""
+        key = request.match_info["key"]
+        if key == "ptz":
+            key, value = "zoom", request.query.get("zoom")
+        else:
+            value = request.query.get("set")
+        if value is None:
+            return web.Response(status=400, text="missing value (?set=...)")
+        try:
+            (await self.settings()).change(key, value)
+        except SettingError as err:
+            return web.Response(status=400, text=str(err))
+        return web.Response(text="Ok")
+
+    def _toggle(self, key: str, value: str) -> Callable[[web.Request], object]:
+        """A handler for one of the app's fixed switches (/focus, /enabletorch, ...)."""
+
+        async def handler(request: web.Request) -> web.Response:
+            """Set the switch and answer like the app."""
+            (await self.settings()).change(key, value)
+            return web.Response(text="Ok")
+
+        return handler
 
     async def _video(self, request: web.Request) -> web.StreamResponse:
         """The endless multipart/x-mixed-replace stream."""
         self.connections += 1
-        response = web.StreamResponse()
-        response.content_type = "multipart/x-mixed-replace"
-        response.headers["Content-Type"] = f"multipart/x-mixed-replace;boundary={BOUNDARY}"
-        response.headers["Cache-Control"] = "no-cache"
-        await response.prepare(request)
-        delimiter = (f"--{BOUNDARY}" if self.style.dashes else BOUNDARY).encode()
-        index = self.current_index()
-        next_due = time.monotonic()
-        sent = 0
+        self.watching += 1
         try:
-            while self.drop_after is None or sent < self.drop_after:
-                data = await asyncio.to_thread(self._frame, index)
-                if self._on_frame is not None:
-                    self._on_frame(index, time.monotonic())
-                await self._write_part(response, delimiter, data)
-                self.frames_sent += 1
-                sent += 1
-                index += 1
-                next_due += 1.0 / self.fps
-                await asyncio.sleep(max(0.0, next_due - time.monotonic()))
+            response = web.StreamResponse()
+            response.content_type = "multipart/x-mixed-replace"
+            response.headers["Content-Type"] = f"multipart/x-mixed-replace;boundary={BOUNDARY}"
+            response.headers["Cache-Control"] = "no-cache"
+            await response.prepare(request)
+            delimiter = (f"--{BOUNDARY}" if self.style.dashes else BOUNDARY).encode()
+            if self._capture is not None:
+                await self._stream_live(response, delimiter, self._capture)
+            else:
+                await self._stream_sequence(response, delimiter)
         except ConnectionResetError:
             return response  # the client went away
+        finally:
+            self.watching -= 1
         # Dropping mid-stream: close the transport without a clean end of the response.
         if request.transport is not None:
             request.transport.close()
         return response
+
+    async def _stream_live(
+        self, response: web.StreamResponse, delimiter: bytes, capture: LiveCapture
+    ) -> None:
+        """Write the shared capture's frames as they come (the latest when behind)."""
+        sent = 0
+        async with contextlib.aclosing(capture.frames()) as frames:
+            async for frame in frames:
+                await self._write_part(response, delimiter, frame.data)
+                self.frames_sent += 1
+                sent += 1
+                if self.drop_after is not None and sent >= self.drop_after:
+                    return
+
+    async def _stream_sequence(self, response: web.StreamResponse, delimiter: bytes) -> None:
+        """Write every frame of the sequence in turn at the frame rate."""
+        index = self.current_index()
+        next_due = time.monotonic()
+        sent = 0
+        while self.drop_after is None or sent < self.drop_after:
+            data = await asyncio.to_thread(self._frame, index)
+            if self._on_frame is not None:
+                self._on_frame(index, time.monotonic())
+            await self._write_part(response, delimiter, data)
+            self.frames_sent += 1
+            sent += 1
+            index += 1
+            next_due += 1.0 / self.fps
+            await asyncio.sleep(max(0.0, next_due - time.monotonic()))
 
     async def _write_part(
         self, response: web.StreamResponse, delimiter: bytes, data: bytes

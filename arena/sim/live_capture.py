@@ -1,0 +1,133 @@
+"""One camera capture shared by every viewer: a live producer rendered at a fixed rate on demand.
+
+The capture runs only while someone watches. Each frame is produced in a worker thread from the
+world as it is at the capture time (e.g. simulated robot poses) and published `latency_s` after
+that time, like a phone whose frames reach the network a little after the exposure. Viewers get
+the latest frame only: a slow viewer skips frames, it never makes the capture queue them.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import time
+from collections.abc import AsyncIterator, Callable
+from dataclasses import dataclass
+
+LOG = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, slots=True)
+class CapturedFrame:
+    """A published frame: its number (from 1), JPEG bytes and capture time (time.monotonic)."""
+
+    seq: int
+    data: bytes
+    t: float
+
+
+class LiveCapture:
+    """Calls `produce()` `fps` times a second while at least one viewer is subscribed."""
+
+    def __init__(
+        self,
+        produce: Callable[[], bytes],
+        fps: float,
+        latency_s: float = 0.0,
+        on_frame: Callable[[int, float], None] | None = None,
+    ) -> None:
+        """A capture that is not running yet; `on_frame(seq, capture_time)` sees every frame."""
+        if not fps > 0 or not latency_s >= 0:
+            raise ValueError(f"need fps > 0 and latency_s >= 0, not {fps}, {latency_s}")
+        self._produce = produce
+        self.fps = fps
+        self.latency_s = latency_s
+        self._on_frame = on_frame
+        self._fresh = asyncio.Event()  # set, and replaced, on every published frame
+        self._task: asyncio.Task | None = None
+        self._viewers = 0
+        self._captured = 0
+        self.latest: CapturedFrame | None = None
+        self.produced = 0
+        self.failing = False  # the producer raised on its last call
+
+    @property
+    def viewers(self) -> int:
+        """How many subscribers are watching now."""
+        return self._viewers
+
+    async def frames(self) -> AsyncIterator[CapturedFrame]:
+        """Every new frame while the caller iterates (the latest one when it falls behind)."""
+        self._viewers += 1
+        if self._task is None or self._task.done():
+            self._task = asyncio.create_task(self._run(), name="live-capture")
+        seen = self.latest.seq if self.latest is not None else 0
+        try:
+            while True:
+                frame = self.latest
+                if frame is None or frame.seq <= seen:
+                    await self._fresh.wait()
+                    continue
+                seen = frame.seq
+                yield frame
+        finally:
+            self._viewers -= 1
+            if self._viewers == 0:
+                await self.stop()
+
+    async def snapshot(self) -> bytes:
+        """The latest frame while capturing, otherwise one produced now (/shot.jpg)."""
+        if self._task is not None and self.latest is not None:
+            return self.latest.data
+        self.produced += 1
+        return await asyncio.to_thread(self._produce)
+
+    async def stop(self) -> None:
+        """Stop capturing (viewers still subscribed wait for frames that do not come)."""
+        task, self._task = self._task, None
+        if task is not None:
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await task
+
+    async def _run(self) -> None:
+        """Capture on absolute deadlines; a late frame is skipped, not queued."""
+        loop = asyncio.get_running_loop()
+        period = 1.0 / self.fps
+        due = time.monotonic()
+        while True:
+            t = time.monotonic()
+            try:
+                data = await asyncio.to_thread(self._produce)
+            except Exception:  # a broken producer must not end the camera: log, try again
+                if not self.failing:
+                    LOG.exception("live capture: the frame producer failed")
+                self.failing = True
+                due = time.monotonic() + period
+                await asyncio.sleep(period)
+                continue
+            self.produced += 1
+            self.failing = False
+            self._captured += 1
+            seq = self._captured
+            if self._on_frame is not None:
+                self._on_frame(seq, t)
+            wait = t + self.latency_s - time.monotonic()
+            if wait > 0:
+                loop.call_later(wait, self._publish, CapturedFrame(seq, data, t))
+            else:
+                self._publish(CapturedFrame(seq, data, t))
+            due += period
+            now = time.monotonic()
+            if now > due:
+                due = now  # behind: start the next frame at once, do not catch up in a burst
+            await asyncio.sleep(due - now)
+
+    def _publish(self, frame: CapturedFrame) -> None:
+        """Make a frame the latest and wake every viewer (unless the capture stopped meanwhile)."""
+        if self._task is None or (self.latest is not None and self.latest.seq >= frame.seq):
+            return
+        self.latest = frame
+        fresh, self._fresh = self._fresh, asyncio.Event()
+        fresh.set()

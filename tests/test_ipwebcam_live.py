@@ -1,0 +1,229 @@
+"""The IP Webcam simulator serving live first-person cameras over real HTTP on 127.0.0.1."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import math
+import time
+from collections.abc import AsyncIterator
+
+import aiohttp
+import cv2
+import numpy as np
+import pytest
+from pydroid_ipcam import PyDroidIPCam
+from pydroid_ipcam.exceptions import PyDroidIPCamException
+
+from arena.model.fpv import camera_centre, project_world_points
+from arena.model.types import Pose2D
+from arena.sim.fpv_camera import fleet_cameras
+from arena.sim.fpv_world import DEFAULT_INTRINSICS, DEFAULT_MOUNT, DEMO_LANDMARKS, DEMO_WORLD
+from arena.sim.ipwebcam import IpWebcamSim
+from arena.sim.ipwebcam_status import jpeg_size
+from arena.vision.frames import Frame
+from arena.vision.sources_http import MjpegSource
+
+RED = next(lm for lm in DEMO_LANDMARKS if lm.name == "red-disc")
+
+
+def _numbered_jpegs(count: int) -> list[bytes]:
+    out = []
+    for i in range(count):
+        image = np.full((48, 64, 3), (i * 37) % 256, np.uint8)
+        cv2.putText(image, str(i), (4, 40), cv2.FONT_HERSHEY_SIMPLEX, 1.0, (255, 255, 255), 2)
+        out.append(cv2.imencode(".jpg", image)[1].tobytes())
+    return out
+
+
+JPEGS = _numbered_jpegs(400)
+
+
+class Counter:
+    """A live producer handing out numbered frames, counting its calls."""
+
+    def __init__(self, fail_first: int = 0) -> None:
+        self.calls = 0
+        self.fail_first = fail_first
+
+    def __call__(self) -> bytes:
+        self.calls += 1
+        if self.calls <= self.fail_first:
+            raise RuntimeError("renderer not ready")
+        return JPEGS[(self.calls - 1) % len(JPEGS)]
+
+
+@contextlib.asynccontextmanager
+async def _serving(sim: IpWebcamSim) -> AsyncIterator[IpWebcamSim]:
+    await sim.start()
+    try:
+        yield sim
+    finally:
+        await sim.stop()
+
+
+async def _take(source: MjpegSource, count: int, limit_s: float = 10.0) -> list[Frame]:
+    frames: list[Frame] = []
+    async with asyncio.timeout(limit_s):
+        async for frame in source.frames():
+            frames.append(frame)
+            if len(frames) == count:
+                break
+    return frames
+
+
+def _red_pixels(jpeg: bytes) -> np.ndarray:
+    image = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
+    b, g, r = (image[..., i].astype(int) for i in range(3))
+    return (r > 150) & (r > g + 80) & (r > b + 80)
+
+
+async def test_a_live_first_person_camera_follows_its_robot_over_mjpeg() -> None:
+    # The robot faces the red disc 0.4 m ahead; another robot stands far to the side.
+    yaw = 0.0
+    cam = camera_centre(Pose2D(0.0, 0.0, yaw), DEFAULT_MOUNT)
+    facing = Pose2D(RED.x - 0.4 - cam[0], RED.y - cam[1], yaw)
+    poses = {"r1": facing, "r2": Pose2D(-1.0, 0.6, 0.0)}
+    cameras = fleet_cameras(["r1", "r2"], lambda: poses, DEMO_WORLD)
+    async with _serving(IpWebcamSim.live(cameras["r1"], fps=20.0)) as sim:
+        frames = await _take(MjpegSource(sim.url + "/video"), 3)
+        assert jpeg_size(frames[-1].data) == (640, 480)
+        red = _red_pixels(frames[-1].data)
+        ys, xs = np.nonzero(red)
+        assert red.sum() > 300
+        centre = project_world_points(np.array([[RED.x, RED.y, 0.0]]), facing, DEFAULT_MOUNT,
+                                      DEFAULT_INTRINSICS)[0]  # fmt: skip
+        assert abs(xs.mean() - centre[0]) < 3 and abs(ys.mean() - centre[1]) < 6
+        # Turned away, the next frames no longer show it.
+        poses["r1"] = Pose2D(facing.x, facing.y, math.pi)
+        later = await _take(MjpegSource(sim.url + "/video"), 3)
+        assert _red_pixels(later[-1].data).sum() == 0
+        assert cameras["r1"].last_pose == poses["r1"]
+
+
+async def test_one_capture_is_shared_by_every_viewer_and_stops_without_them() -> None:
+    producer = Counter()
+    async with _serving(IpWebcamSim.live(producer, fps=25.0)) as sim:
+        first, second = MjpegSource(sim.url + "/video"), MjpegSource(sim.url + "/video")
+        started = time.monotonic()
+        a, b = await asyncio.gather(_take(first, 20), _take(second, 20))
+        elapsed = time.monotonic() - started
+        # Both saw the same frames, produced once each, at the frame rate.
+        assert {f.data for f in a} & {f.data for f in b}
+        assert producer.calls <= 25.0 * elapsed + 3
+        await asyncio.sleep(0.2)  # the viewers are gone: the capture stops
+        calls = producer.calls
+        assert sim.capture is not None and sim.capture.viewers == 0
+        await asyncio.sleep(0.3)
+        assert producer.calls == calls
+
+
+async def test_frames_are_published_their_latency_after_capture() -> None:
+    captured: dict[int, float] = {}
+    sim = IpWebcamSim.live(Counter(), fps=20.0, latency_s=0.2,
+                           on_frame=lambda seq, t: captured.__setitem__(seq, t))  # fmt: skip
+    async with _serving(sim):
+        frames = await _take(MjpegSource(sim.url + "/video"), 10)
+    delays = [f.t - captured[JPEGS.index(f.data) + 1] for f in frames]
+    assert all(0.2 <= d < 0.3 for d in delays), delays
+
+
+async def test_a_viewer_that_stops_reading_slows_no_one_else() -> None:
+    rng = np.random.default_rng(0)
+    noise = [rng.integers(0, 256, (480, 640, 3), dtype=np.uint8) for _ in range(3)]
+    big = [cv2.imencode(".jpg", n, [cv2.IMWRITE_JPEG_QUALITY, 95])[1].tobytes() for n in noise]
+    calls = iter(range(10**6))
+    sim = IpWebcamSim.live(lambda: big[next(calls) % 3], fps=30.0)
+    async with _serving(sim):
+        _, writer = await asyncio.open_connection("127.0.0.1", sim.port)
+        writer.write(b"GET /video HTTP/1.1\r\nHost: x\r\n\r\n")  # and never read
+        await writer.drain()
+        try:
+            await asyncio.sleep(1.0)  # ~30 frames of ~500 kB: its socket buffers are full
+            stalled = sim.frames_sent
+            assert stalled < 25
+            started = time.monotonic()
+            frames = await _take(MjpegSource(sim.url + "/video"), 45)
+            assert time.monotonic() - started < 2.5
+            assert len({f.data for f in frames}) == 3
+            assert sim.frames_sent - stalled < 50  # the stalled viewer got nothing more
+        finally:
+            writer.close()
+
+
+async def test_a_failing_producer_is_retried_and_the_stream_goes_on() -> None:
+    producer = Counter(fail_first=3)
+    async with _serving(IpWebcamSim.live(producer, fps=30.0)) as sim:
+        frames = await _take(MjpegSource(sim.url + "/video"), 3)
+    assert [f.data for f in frames] == JPEGS[3:6]
+
+
+async def test_shot_and_photo_serve_the_current_frame() -> None:
+    producer = Counter()
+    async with _serving(IpWebcamSim.live(producer, fps=10.0)) as sim, aiohttp.ClientSession() as s:
+        for path in ("/shot.jpg", "/photo.jpg"):
+            async with s.get(sim.url + path) as response:
+                assert response.content_type == "image/jpeg"
+                assert await response.read() in JPEGS
+    assert producer.calls == 2  # nobody streams: each still renders one
+
+
+@pytest.mark.filterwarnings("ignore:code property is deprecated:DeprecationWarning")  # in pydroid
+async def test_pydroid_ipcam_reads_status_and_changes_settings() -> None:
+    async with _serving(IpWebcamSim.live(Counter(), fps=10.0)) as sim, aiohttp.ClientSession() as s:
+        cam = PyDroidIPCam(s, "127.0.0.1", sim.port, ssl=False)
+        await cam.update()
+        settings = cam.current_settings
+        assert settings["video_size"] == "64x48"  # the size of the frames served
+        assert settings["quality"] == 80.0 and settings["torch"] is False
+        assert "orientation" in cam.enabled_settings
+        assert cam.available_settings["orientation"][0] == "landscape"
+        assert cam.enabled_sensors == []
+        assert await cam.set_quality(55)
+        assert await cam.torch(True)
+        assert await cam.set_orientation("portrait")
+        assert await cam.set_zoom(150)
+        assert await cam.focus(False)
+        await cam.update()
+        after = cam.current_settings
+        assert (after["quality"], after["torch"], after["orientation"]) == (55.0, True, "portrait")
+        assert (after["zoom"], after["focusmode"]) == (150.0, False)  # pydroid reads "off" as False
+        with pytest.raises(PyDroidIPCamException, match="400"):
+            await cam.change_setting("quality", 500)
+        with pytest.raises(PyDroidIPCamException, match="400"):
+            await cam.change_setting("no_such_setting", "on")
+        async with s.get(cam.image_url) as response:
+            assert await response.read() in JPEGS
+        source = MjpegSource(cam.mjpeg_url)
+        assert (await _take(source, 1))[0].data in JPEGS
+
+
+async def test_bad_settings_requests_get_a_reason() -> None:
+    async with _serving(IpWebcamSim(JPEGS[:3], fps=10.0)) as sim, aiohttp.ClientSession() as s:
+        for path, reason in (
+            ("/settings/quality", "missing value"),
+            ("/settings/quality?set=abc", "integer from 1 to 100"),
+            ("/settings/torch?set=maybe", "on or off"),
+            ("/settings/orientation?set=sideways", "one of landscape"),
+            ("/settings/quality?set=" + "9" * 100, "longer than"),
+            ("/settings/launch_missiles?set=on", "unknown setting"),
+        ):
+            async with s.get(sim.url + path) as response:
+                assert response.status == 400
+                assert reason in await response.text()
+        async with s.get(sim.url + "/status.json") as response:
+            status = await response.json()
+        assert status["curvals"]["quality"] == "80" and "avail" not in status
+        assert status["video_connections"] == 0
+
+
+def test_jpeg_size_reads_the_frame_header() -> None:
+    jpeg = cv2.imencode(".jpg", np.zeros((37, 91, 3), np.uint8))[1].tobytes()
+    assert jpeg_size(jpeg) == (91, 37)
+    progressive = cv2.imencode(
+        ".jpg", np.zeros((20, 30), np.uint8), [cv2.IMWRITE_JPEG_PROGRESSIVE, 1]
+    )
+    assert jpeg_size(progressive[1].tobytes()) == (30, 20)
+    assert jpeg_size(b"not a jpeg") is None
+    assert jpeg_size(jpeg[:12]) is None
+    assert jpeg_size(b"\xff\xd8\xff\xe0\x00\x10JFIF\x00\x01garbage-garbage") is None

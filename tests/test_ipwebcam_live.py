@@ -3,10 +3,8 @@
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import math
 import time
-from collections.abc import AsyncIterator
 
 import aiohttp
 import cv2
@@ -21,8 +19,8 @@ from arena.sim.fpv_camera import fleet_cameras
 from arena.sim.fpv_world import DEFAULT_INTRINSICS, DEFAULT_MOUNT, DEMO_LANDMARKS, DEMO_WORLD
 from arena.sim.ipwebcam import IpWebcamSim
 from arena.sim.ipwebcam_status import jpeg_size
-from arena.vision.frames import Frame
 from arena.vision.sources_http import MjpegSource
+from tests.camera_kit import take_frames
 
 RED = next(lm for lm in DEMO_LANDMARKS if lm.name == "red-disc")
 
@@ -53,25 +51,6 @@ class Counter:
         return JPEGS[(self.calls - 1) % len(JPEGS)]
 
 
-@contextlib.asynccontextmanager
-async def _serving(sim: IpWebcamSim) -> AsyncIterator[IpWebcamSim]:
-    await sim.start()
-    try:
-        yield sim
-    finally:
-        await sim.stop()
-
-
-async def _take(source: MjpegSource, count: int, limit_s: float = 10.0) -> list[Frame]:
-    frames: list[Frame] = []
-    async with asyncio.timeout(limit_s):
-        async for frame in source.frames():
-            frames.append(frame)
-            if len(frames) == count:
-                break
-    return frames
-
-
 def _red_pixels(jpeg: bytes) -> np.ndarray:
     image = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
     b, g, r = (image[..., i].astype(int) for i in range(3))
@@ -85,8 +64,8 @@ async def test_a_live_first_person_camera_follows_its_robot_over_mjpeg() -> None
     facing = Pose2D(RED.x - 0.4 - cam[0], RED.y - cam[1], yaw)
     poses = {"r1": facing, "r2": Pose2D(-1.0, 0.6, 0.0)}
     cameras = fleet_cameras(["r1", "r2"], lambda: poses, DEMO_WORLD)
-    async with _serving(IpWebcamSim.live(cameras["r1"], fps=20.0)) as sim:
-        frames = await _take(MjpegSource(sim.url + "/video"), 3)
+    async with IpWebcamSim.live(cameras["r1"], fps=20.0) as sim:
+        frames = await take_frames(MjpegSource(sim.url + "/video"), 3, limit_s=10.0)
         assert jpeg_size(frames[-1].data) == (640, 480)
         red = _red_pixels(frames[-1].data)
         ys, xs = np.nonzero(red)
@@ -96,17 +75,17 @@ async def test_a_live_first_person_camera_follows_its_robot_over_mjpeg() -> None
         assert abs(xs.mean() - centre[0]) < 3 and abs(ys.mean() - centre[1]) < 6
         # Turned away, the next frames no longer show it.
         poses["r1"] = Pose2D(facing.x, facing.y, math.pi)
-        later = await _take(MjpegSource(sim.url + "/video"), 3)
+        later = await take_frames(MjpegSource(sim.url + "/video"), 3, limit_s=10.0)
         assert _red_pixels(later[-1].data).sum() == 0
         assert cameras["r1"].last_pose == poses["r1"]
 
 
 async def test_one_capture_is_shared_by_every_viewer_and_stops_without_them() -> None:
     producer = Counter()
-    async with _serving(IpWebcamSim.live(producer, fps=25.0)) as sim:
+    async with IpWebcamSim.live(producer, fps=25.0) as sim:
         first, second = MjpegSource(sim.url + "/video"), MjpegSource(sim.url + "/video")
         started = time.monotonic()
-        a, b = await asyncio.gather(_take(first, 20), _take(second, 20))
+        a, b = await asyncio.gather(take_frames(first, 20, 10.0), take_frames(second, 20, 10.0))
         elapsed = time.monotonic() - started
         # Both saw the same frames, produced once each, at the frame rate.
         assert {f.data for f in a} & {f.data for f in b}
@@ -122,8 +101,8 @@ async def test_frames_are_published_their_latency_after_capture() -> None:
     captured: dict[int, float] = {}
     sim = IpWebcamSim.live(Counter(), fps=20.0, latency_s=0.2,
                            on_frame=lambda seq, t: captured.__setitem__(seq, t))  # fmt: skip
-    async with _serving(sim):
-        frames = await _take(MjpegSource(sim.url + "/video"), 10)
+    async with sim:
+        frames = await take_frames(MjpegSource(sim.url + "/video"), 10, limit_s=10.0)
     delays = [f.t - captured[JPEGS.index(f.data) + 1] for f in frames]
     assert all(0.2 <= d < 0.3 for d in delays), delays
 
@@ -134,7 +113,7 @@ async def test_a_viewer_that_stops_reading_slows_no_one_else() -> None:
     big = [cv2.imencode(".jpg", n, [cv2.IMWRITE_JPEG_QUALITY, 95])[1].tobytes() for n in noise]
     calls = iter(range(10**6))
     sim = IpWebcamSim.live(lambda: big[next(calls) % 3], fps=30.0)
-    async with _serving(sim):
+    async with sim:
         _, writer = await asyncio.open_connection("127.0.0.1", sim.port)
         writer.write(b"GET /video HTTP/1.1\r\nHost: x\r\n\r\n")  # and never read
         await writer.drain()
@@ -143,7 +122,7 @@ async def test_a_viewer_that_stops_reading_slows_no_one_else() -> None:
             stalled = sim.frames_sent
             assert stalled < 25
             started = time.monotonic()
-            frames = await _take(MjpegSource(sim.url + "/video"), 45)
+            frames = await take_frames(MjpegSource(sim.url + "/video"), 45, limit_s=10.0)
             assert time.monotonic() - started < 2.5
             assert len({f.data for f in frames}) == 3
             assert sim.frames_sent - stalled < 50  # the stalled viewer got nothing more
@@ -153,14 +132,14 @@ async def test_a_viewer_that_stops_reading_slows_no_one_else() -> None:
 
 async def test_a_failing_producer_is_retried_and_the_stream_goes_on() -> None:
     producer = Counter(fail_first=3)
-    async with _serving(IpWebcamSim.live(producer, fps=30.0)) as sim:
-        frames = await _take(MjpegSource(sim.url + "/video"), 3)
+    async with IpWebcamSim.live(producer, fps=30.0) as sim:
+        frames = await take_frames(MjpegSource(sim.url + "/video"), 3, limit_s=10.0)
     assert [f.data for f in frames] == JPEGS[3:6]
 
 
 async def test_shot_and_photo_serve_the_current_frame() -> None:
     producer = Counter()
-    async with _serving(IpWebcamSim.live(producer, fps=10.0)) as sim, aiohttp.ClientSession() as s:
+    async with IpWebcamSim.live(producer, fps=10.0) as sim, aiohttp.ClientSession() as s:
         for path in ("/shot.jpg", "/photo.jpg"):
             async with s.get(sim.url + path) as response:
                 assert response.content_type == "image/jpeg"
@@ -170,7 +149,7 @@ async def test_shot_and_photo_serve_the_current_frame() -> None:
 
 @pytest.mark.filterwarnings("ignore:code property is deprecated:DeprecationWarning")  # in pydroid
 async def test_pydroid_ipcam_reads_status_and_changes_settings() -> None:
-    async with _serving(IpWebcamSim.live(Counter(), fps=10.0)) as sim, aiohttp.ClientSession() as s:
+    async with IpWebcamSim.live(Counter(), fps=10.0) as sim, aiohttp.ClientSession() as s:
         cam = PyDroidIPCam(s, "127.0.0.1", sim.port, ssl=False)
         await cam.update()
         settings = cam.current_settings
@@ -195,11 +174,11 @@ async def test_pydroid_ipcam_reads_status_and_changes_settings() -> None:
         async with s.get(cam.image_url) as response:
             assert await response.read() in JPEGS
         source = MjpegSource(cam.mjpeg_url)
-        assert (await _take(source, 1))[0].data in JPEGS
+        assert (await take_frames(source, 1))[0].data in JPEGS
 
 
 async def test_bad_settings_requests_get_a_reason() -> None:
-    async with _serving(IpWebcamSim(JPEGS[:3], fps=10.0)) as sim, aiohttp.ClientSession() as s:
+    async with IpWebcamSim(JPEGS[:3], fps=10.0) as sim, aiohttp.ClientSession() as s:
         for path, reason in (
             ("/settings/quality", "missing value"),
             ("/settings/quality?set=abc", "integer from 1 to 100"),

@@ -7,7 +7,6 @@ import contextlib
 import itertools
 import socket
 import time
-from collections.abc import AsyncIterator
 
 import cv2
 import numpy as np
@@ -17,8 +16,9 @@ from aiohttp.test_utils import TestServer
 
 from arena.model.backoff import Backoff
 from arena.sim.ipwebcam import IpWebcamSim, StreamStyle
-from arena.vision.frames import Frame, LatestFrame, SourceStatus
+from arena.vision.frames import LatestFrame, SourceStatus
 from arena.vision.sources_http import MjpegSource, ShotSource, shot_url
+from tests.camera_kit import take_frames
 
 
 def _jpegs(count: int = 5) -> list[bytes]:
@@ -33,24 +33,8 @@ def _jpegs(count: int = 5) -> list[bytes]:
 JPEGS = _jpegs()
 
 
-@contextlib.asynccontextmanager
-async def _sim(**kwargs) -> AsyncIterator[IpWebcamSim]:
-    sim = IpWebcamSim(JPEGS, **{"fps": 100.0, **kwargs})
-    await sim.start()
-    try:
-        yield sim
-    finally:
-        await sim.stop()
-
-
-async def _take(source, count: int, limit_s: float = 5.0) -> list[Frame]:
-    frames: list[Frame] = []
-    async with asyncio.timeout(limit_s):
-        async for frame in source.frames():
-            frames.append(frame)
-            if len(frames) == count:
-                break
-    return frames
+def _sim(**kwargs) -> IpWebcamSim:
+    return IpWebcamSim(JPEGS, **{"fps": 100.0, **kwargs})
 
 
 @pytest.mark.parametrize(
@@ -65,7 +49,7 @@ async def _take(source, count: int, limit_s: float = 5.0) -> list[Frame]:
 async def test_mjpeg_stream_yields_the_served_jpegs_in_order(style: StreamStyle) -> None:
     async with _sim(style=style) as sim:
         source = MjpegSource(sim.url + "/video")
-        frames = await _take(source, 8)
+        frames = await take_frames(source, 8)
     assert [f.seq for f in frames] == list(range(1, 9))
     start = JPEGS.index(frames[0].data)
     assert [f.data for f in frames] == [JPEGS[(start + i) % len(JPEGS)] for i in range(8)]
@@ -77,7 +61,7 @@ async def test_mjpeg_stream_yields_the_served_jpegs_in_order(style: StreamStyle)
 async def test_a_stream_dropped_mid_way_is_reconnected() -> None:
     async with _sim(drop_after=3) as sim:
         source = MjpegSource(sim.url + "/video", backoff=Backoff(0.01, 0.05))
-        frames = await _take(source, 10)
+        frames = await take_frames(source, 10)
         assert sim.connections >= 4
     assert len(frames) == 10
     assert source.reconnects >= 3
@@ -166,7 +150,7 @@ async def test_shot_polling_fetches_current_jpegs_at_the_configured_rate() -> No
         source = ShotSource(sim.url + "/video", fps=20.0)
         assert source.url == sim.url + "/shot.jpg"
         started = time.monotonic()
-        frames = await _take(source, 5)
+        frames = await take_frames(source, 5)
         elapsed = time.monotonic() - started
     assert all(f.data in JPEGS for f in frames)
     assert elapsed >= 4 / 20.0 - 0.01

@@ -120,6 +120,15 @@ class IpWebcamSim:
         self.port = site._server.sockets[0].getsockname()[1]  # type: ignore[union-attr]
         return self.url
 
+    async def __aenter__(self) -> IpWebcamSim:
+        """Start listening on a free port."""
+        await self.start()
+        return self
+
+    async def __aexit__(self, *exc_info: object) -> None:
+        """Stop."""
+        await self.stop()
+
     async def stop(self) -> None:
         """Close every connection and stop listening."""
         if self._runner is not None:

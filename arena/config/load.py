@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from arena.config.calibration import CalibrationFileError, read_calibration
+from arena.config.game import parse_game
 from arena.config.tables import REQUIRED, ConfigError, Section, fail
 from arena.config.types import (
     ArenaConfig,
@@ -55,6 +56,7 @@ def parse_config(data: dict[str, Any], path: Path) -> ArenaConfig:
         "gateway",
         "tracking",
         "missions",
+        "game",
     )
     markers = root.section("markers")
     markers.only("dictionary")
@@ -92,6 +94,7 @@ def parse_config(data: dict[str, Any], path: Path) -> ArenaConfig:
             segment_size=missions.integer("segment_size", 8, low=1, high=256),
             dt_s=missions.positive("dt_s", 0.5),
         ),
+        game=parse_game(root, world),
     )
 
 

@@ -78,7 +78,8 @@ class Section:
         value = self.data.get(name, [])
         if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
             fail(self.key(name), f"must be an array of tables ([[{name}]])")
-        return [Section(v, self.file, f"{name}[{i}]", self.base_dir) for i, v in enumerate(value)]
+        where = f"{self.prefix + '.' if self.prefix else ''}{name}"
+        return [Section(v, self.file, f"{where}[{i}]", self.base_dir) for i, v in enumerate(value)]
 
     def string(
         self, name: str, default: Any = REQUIRED, min_len: int = 0, max_len: int = 4096
@@ -142,6 +143,20 @@ class Section:
         if value is not None and value <= 0:
             fail(self.key(name), f"{value:g} must be positive")
         return value
+
+    def numbers(self, name: str, count: int, default: Any = REQUIRED) -> Any:
+        """An array of `count` finite numbers, as a tuple of floats."""
+        value = self._get(name, default)
+        if value is default and default is not REQUIRED:
+            return default
+        if (
+            not isinstance(value, list)
+            or len(value) != count
+            or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
+            or not all(math.isfinite(v) for v in value)
+        ):
+            fail(self.key(name), f"must be an array of {count} finite numbers")
+        return tuple(float(v) for v in value)
 
     def path(self, name: str, default: Path | None) -> Path | None:
         """A file path, relative to the config file's folder."""

@@ -130,6 +130,42 @@ class MissionsConfig:
 
 
 @dataclass(frozen=True)
+class ObstacleConfig:
+    """A virtual obstacle of the game: a box (size_x by size_y) or a cylinder (diameter)."""
+
+    type: str  # "box" or "cylinder"
+    x: float
+    y: float
+    size_x: float
+    size_y: float  # a cylinder's diameter, like size_x
+    height: float = 0.3
+
+
+@dataclass(frozen=True)
+class GameConfig:
+    """The [game] table: where the game is played and the numbers of its rules."""
+
+    bounds_m: tuple[float, float, float, float]  # x_min, y_min, x_max, y_max
+    obstacles: tuple[ObstacleConfig, ...] = ()
+    spawn_min_distance_m: float = 0.8
+    tick_hz: float = 30.0
+    lives: int = 3
+    invulnerable_s: float = 2.0
+    countdown_s: float = 30.0
+    round_pause_s: float = 5.0
+    difficulty: str = "normal"
+    max_players: int = 10
+    fire_cooldown_s: float = 0.4
+    bullet_speed_m_s: float = 2.5
+    bullet_range_m: float = 3.0
+    robot_radius_m: float = 0.08
+    jolt_wheel_rad_s: float = 8.0
+    jolt_s: float = 0.2
+    frozen_out_s: float = 30.0
+    away_out_s: float = 30.0
+
+
+@dataclass(frozen=True)
 class ArenaConfig:
     """The whole validated configuration, loaded once at the entry point and passed down."""
 
@@ -143,6 +179,7 @@ class ArenaConfig:
     gateway: GatewayConfig
     tracking: TrackingConfig
     missions: MissionsConfig
+    game: GameConfig | None = None  # None: no [game] table and no corner_markers rectangle
 
     def robot(self, name: str) -> RobotConfig | None:
         """The robot called `name`, or None."""

@@ -36,6 +36,7 @@ from arena.game.settings import (
     Shape,
     ZombieKind,
     round_plan,
+    settings_from_config,
 )
 from arena.game.snapshot import api_game, snapshot, world_snapshot
 from arena.game.state import (
@@ -95,6 +96,7 @@ __all__ = [
     "round_plan",
     "set_countdown",
     "set_difficulty",
+    "settings_from_config",
     "snapshot",
     "step",
     "world_snapshot",

@@ -6,6 +6,8 @@ import math
 from dataclasses import dataclass, field, fields
 from enum import StrEnum
 
+from arena.config import GameConfig
+
 
 class Shape(StrEnum):
     """The shape of a virtual obstacle."""
@@ -229,3 +231,37 @@ def round_plan(settings: GameSettings, round_number: int, players: int) -> Round
         hps=tuple(math.ceil(k.hp * (1 + settings.hp_growth * grow)) for k in kinds),
         weights=tuple(k.weight if k.first_round <= round_number else 0.0 for k in kinds),
     )
+
+
+def settings_from_config(config: GameConfig) -> GameSettings:
+    """The rules' settings from arena.toml's validated [game] table."""
+    x_min, y_min, x_max, y_max = config.bounds_m
+    obstacles = tuple(
+        Obstacle(Shape(o.type), o.x, o.y, o.size_x, o.size_y, o.height) for o in config.obstacles
+    )
+    same = {name: getattr(config, name) for name in _FROM_CONFIG}
+    return GameSettings(
+        bounds=Bounds(x_min, y_min, x_max, y_max),
+        obstacles=obstacles,
+        difficulty=Difficulty(config.difficulty),
+        **same,
+    )
+
+
+_FROM_CONFIG = (
+    "spawn_min_distance_m",
+    "lives",
+    "invulnerable_s",
+    "tick_hz",
+    "countdown_s",
+    "round_pause_s",
+    "max_players",
+    "fire_cooldown_s",
+    "bullet_speed_m_s",
+    "bullet_range_m",
+    "robot_radius_m",
+    "jolt_wheel_rad_s",
+    "jolt_s",
+    "frozen_out_s",
+    "away_out_s",
+)

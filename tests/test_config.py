@@ -227,3 +227,35 @@ def test_http_port_must_not_clash_with_the_robot_gateway(tmp_path: Path) -> None
     assert error_of(tmp_path, "[server]\nport = 18085\n") == (
         "arena.toml: server.port: 18085 is inside gateway.pool_ports 18081-18090"
     )
+
+
+def test_robot_camera_mount_pitch_and_latency(tmp_path: Path) -> None:
+    text = ROBOT.format(name="r1", marker_id=4) + textwrap.dedent("""
+        camera_offset_m = { forward = 0.075, right = -0.05, up = -0.055 }
+        camera_pitch_rad = -0.1
+        camera_latency_s = 0.18
+        """)
+    robot = load_config(write(tmp_path, text)).robots[0]
+    assert robot.camera_latency_s == pytest.approx(0.18)
+    mount = robot.camera_mount()
+    assert (mount.forward, mount.right, mount.pitch) == (0.075, -0.05, -0.1)
+    assert mount.height == pytest.approx(0.045)  # `up` counts from the 0.10 m marker
+    plain = load_config(write(tmp_path, ROBOT.format(name="r1", marker_id=4))).robots[0]
+    assert (plain.camera_pitch_rad, plain.camera_latency_s) == (0.0, 0.1)
+    assert plain.camera_mount().height == pytest.approx(0.10)
+
+
+@pytest.mark.parametrize(
+    ("line", "reason"),
+    [
+        (
+            "camera_pitch_rad = 1.6",
+            "robots[0].camera_pitch_rad: 1.6 rad: the camera must look ahead",
+        ),
+        ("camera_latency_s = -0.1", "robots[0].camera_latency_s: -0.1 must be >= 0"),
+        ("camera_latency_s = 9", "robots[0].camera_latency_s: 9 s is not a camera latency"),
+        ('camera_latency_s = "fast"', "robots[0].camera_latency_s: must be a number"),
+    ],
+)
+def test_bad_robot_camera_pitch_or_latency(tmp_path: Path, line: str, reason: str) -> None:
+    assert reason in error_of(tmp_path, ROBOT.format(name="r1", marker_id=4) + line + "\n")

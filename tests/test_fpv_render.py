@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
 
-from arena.model.fpv import camera_centre, project_world_points
+from arena.model.fpv import Intrinsics, camera_centre, project_world_points
 from arena.model.types import Pose2D
 from arena.sim.fpv import FpvRenderer
+from arena.sim.fpv_camera import write_calibration
 from arena.sim.fpv_floor import FloorTexture
 from arena.sim.fpv_world import (
     DEFAULT_INTRINSICS,
@@ -20,6 +22,7 @@ from arena.sim.fpv_world import (
     Landmark,
     RobotBox,
 )
+from arena.vision.camera_model import CameraModel
 from tests.fpv_kit import centroid, colour_mask
 
 LANDMARKS = {lm.name: lm for lm in DEMO_LANDMARKS}
@@ -179,3 +182,9 @@ def test_floor_markers_are_painted_upright_where_they_lie() -> None:
     side = 0.15 * DEMO_WORLD.px_per_m
     np.testing.assert_allclose(quad[1] - quad[0], [side, 0.0], atol=1.0)  # printed top along +x
     assert quad[3][1] > quad[0][1]  # and its bottom towards -y (down in the map)
+
+
+def test_the_simulated_camera_calibration_file_reads_back_exactly(tmp_path: Path) -> None:
+    model = CameraModel.load(write_calibration(tmp_path / "fpv" / "calibration.yaml"))
+    got = Intrinsics.from_matrix(model.matrix, model.dist, model.width, model.height)
+    assert got == DEFAULT_INTRINSICS

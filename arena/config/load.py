@@ -215,6 +215,8 @@ def _robots(root: Section, world: WorldConfig, id_count: int) -> tuple[RobotConf
             "camera",
             "camera_calibration",
             "camera_offset_m",
+            "camera_pitch_rad",
+            "camera_latency_s",
             "agent_id",
             "udp_pose",
             "token",
@@ -239,6 +241,17 @@ def _robots(root: Section, world: WorldConfig, id_count: int) -> tuple[RobotConf
             check_calibration_file(rob.key("camera_calibration"), calibration)
         offset = rob.section("camera_offset_m")
         offset.only("forward", "right", "up")
+        pitch = rob.number("camera_pitch_rad", 0.0)
+        if abs(pitch) >= 1.5:
+            fail(
+                rob.key("camera_pitch_rad"),
+                f"{pitch:g} rad: the camera must look ahead (|pitch| < 1.5)",
+            )
+        latency = rob.number("camera_latency_s", 0.1, low=0.0)
+        if latency > 5.0:
+            fail(
+                rob.key("camera_latency_s"), f"{latency:g} s is not a camera latency (at most 5 s)"
+            )
         robots.append(
             RobotConfig(
                 name=name,
@@ -255,6 +268,8 @@ def _robots(root: Section, world: WorldConfig, id_count: int) -> tuple[RobotConf
                     right=offset.number("right", 0.0),
                     up=offset.number("up", 0.0),
                 ),
+                camera_pitch_rad=pitch,
+                camera_latency_s=latency,
                 udp_pose=rob.host_port("udp_pose", None),
                 token=rob.string("token", None, min_len=1),
                 max_wheel_speed_rad_s=rob.positive("max_wheel_speed_rad_s", 20.0),

@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from arena.model.fpv import CameraMount
+
 
 @dataclass(frozen=True)
 class ServerConfig:
@@ -94,9 +96,18 @@ class RobotConfig:
     camera: str | None = None
     camera_calibration: Path | None = None
     camera_offset_m: CameraOffset = field(default_factory=CameraOffset)
+    camera_pitch_rad: float = 0.0
+    camera_latency_s: float = 0.1
     udp_pose: tuple[str, int] | None = None
     token: str | None = None
     max_wheel_speed_rad_s: float = 20.0
+
+    def camera_mount(self) -> CameraMount:
+        """The robot camera's mount in arena.model.fpv's convention (`up` counts from the marker)."""
+        o = self.camera_offset_m
+        return CameraMount.on_robot(
+            o.forward, o.right, o.up, self.marker_height_m, self.camera_pitch_rad
+        )
 
 
 @dataclass(frozen=True)

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
+from pathlib import Path
 
 from arena.model.fpv import CameraMount, Intrinsics
 from arena.model.types import Pose2D
 from arena.sim.fpv import FpvRenderer
 from arena.sim.fpv_floor import FloorTexture
 from arena.sim.fpv_world import DEFAULT_INTRINSICS, DEFAULT_MOUNT, FpvWorld, RobotBox
+from arena.vision.camera_model import CameraModel
 
 
 class FpvCamera:
@@ -63,3 +65,10 @@ def fleet_cameras(
         )
         for i, name in enumerate(names)
     }
+
+
+def write_calibration(path: Path, intrinsics: Intrinsics = DEFAULT_INTRINSICS) -> Path:
+    """Write a simulated camera's calibration file (what `camera_calibration` points at)."""
+    model = CameraModel(intrinsics.matrix, intrinsics.dist, intrinsics.width, intrinsics.height)
+    model.save(path)
+    return path

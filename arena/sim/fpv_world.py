@@ -120,3 +120,6 @@ DEFAULT_INTRINSICS = Intrinsics(
     520.0, 520.0, 321.3, 238.6, 640, 480, k1=0.09, k2=-0.21, p1=0.0006, p2=-0.0004, k3=0.11
 )
 DEFAULT_MOUNT = CameraMount.on_robot(forward=0.075, right=-0.05, up=-0.055, marker_height_m=0.10)
+# How long after its capture a simulated phone's frame goes out (IpWebcamSim.live's latency_s):
+# the robots' `camera_latency_s` in a simulated arena.
+DEFAULT_LATENCY_S = 0.1

@@ -15,8 +15,8 @@ repos:
         language: system
         types_or: [python, pyi]
       - id: import-contracts
-        name: import contracts (tests/test_layering.py)
-        entry: .venv/bin/python -m pytest -q -p no:cacheprovider tests/test_layering.py
+        name: import contracts (lint-imports, [tool.importlinter] in pyproject.toml)
+        entry: .venv/bin/lint-imports
         language: system
         pass_filenames: false
         types: [python]

@@ -4,10 +4,16 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
+# Exact versions, with hashes, of every Python package the venv gets: the server's, the tools' and
+# the tests' (`make lock` writes it from pyproject.toml; tests/test_lock.py checks it matches).
+LOCK   := requirements.lock
+LOCK_COMPILE = $(BIN)/uv pip compile pyproject.toml --extra tools --extra test --universal \
+	--python-version 3.11 --generate-hashes --quiet --custom-compile-command "make lock"
 WEBSTAMP := web/node_modules/.installed-stamp
 APT_UPDATED := /tmp/.arena-apt-updated
 
-.PHONY: demo test test-fast setup python-deps web-deps postgres chromium poppler lint format clean
+.PHONY: demo test test-fast setup python-deps web-deps postgres chromium poppler lint format clean \
+	lock lock-check
 
 # A local arena: a synthetic overhead camera (an image folder replayed in a loop), no LAN traffic.
 DEMO_SCENE := .arena/demo-scene
@@ -24,13 +30,25 @@ test-fast: setup postgres poppler lint
 setup: python-deps web-deps
 
 python-deps: $(STAMP)
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml $(LOCK)
 	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' || \
 		{ echo "Python 3.11+ is required ($(PYTHON) is $$($(PYTHON) --version))"; exit 1; }
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m pip install --quiet --require-hashes -r $(LOCK)
+	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
 	touch $@
+
+# Re-resolve the lock after editing pyproject.toml's requirements (pins that still fit are kept;
+# `make lock UPGRADE=--upgrade` moves everything to the newest versions).
+lock: python-deps
+	$(LOCK_COMPILE) $(UPGRADE) -o $(LOCK)
+
+# Asks the package index: fails when re-resolving would change the lock.
+lock-check: python-deps
+	cp $(LOCK) $(VENV)/lock-check.txt
+	$(LOCK_COMPILE) -o $(VENV)/lock-check.txt
+	diff -u $(LOCK) $(VENV)/lock-check.txt && echo "$(LOCK) is up to date"
 
 web-deps: $(WEBSTAMP)
 $(WEBSTAMP): web/package.json web/package-lock.json

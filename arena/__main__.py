@@ -8,6 +8,7 @@ import logging
 import sys
 
 from arena import __version__
+from arena.cli.extras import MissingExtra
 from arena.cli.logfilter import rate_limited_handler
 from arena.config import ConfigError
 
@@ -49,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=args.log_level or "INFO", handlers=[rate_limited_handler()])
     try:
         return int(args.run(args) or 0)
-    except ConfigError as err:
+    except (ConfigError, MissingExtra) as err:
         print(f"arena: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

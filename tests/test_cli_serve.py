@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import asyncio
-import json
 import os
 import signal
 import socket
 import subprocess
-import sys
 import tempfile
 import time
 import urllib.request
@@ -19,8 +17,7 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parent.parent
-ARENA = [sys.executable, "-m", "arena"]
+from tests.serve_kit import ARENA, REPO, Server, free_port, get_json
 
 
 def run_cli(*args: str, timeout: float = 30) -> subprocess.CompletedProcess[str]:
@@ -28,19 +25,6 @@ def run_cli(*args: str, timeout: float = 30) -> subprocess.CompletedProcess[str]
     return subprocess.run(
         [*ARENA, *args], capture_output=True, text=True, timeout=timeout, cwd=REPO, check=False
     )
-
-
-def free_port() -> int:
-    """A TCP port that is free on 127.0.0.1 right now."""
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
-
-def get_json(url: str) -> dict:
-    """GET `url` and decode its JSON body."""
-    with urllib.request.urlopen(url, timeout=5) as response:
-        return json.loads(response.read())
 
 
 def postgres_processes(data_dir: Path) -> list[str]:
@@ -55,42 +39,6 @@ def arena_dir() -> Iterator[Path]:
     with tempfile.TemporaryDirectory(prefix="arena-cli-") as folder:
         os.chmod(folder, 0o755)
         yield Path(folder)
-
-
-class Server:
-    """`arena serve` in a subprocess, stopped with SIGTERM."""
-
-    def __init__(self, config: Path, data_dir: Path) -> None:
-        """Remember how to start it."""
-        self.port = free_port()
-        self.url = f"http://127.0.0.1:{self.port}"
-        self.args = ["serve", "--config", str(config), "--port", str(self.port),
-                     "--data-dir", str(data_dir)]  # fmt: skip
-        self.process: subprocess.Popen[str] | None = None
-
-    def start(self, timeout: float = 60) -> dict:
-        """Start and wait until /health answers; return the health document."""
-        env = {k: v for k, v in os.environ.items() if k != "ARENA_DATABASE_URL"}
-        self.process = subprocess.Popen(
-            [*ARENA, *self.args], cwd=REPO, env=env, text=True,
-            stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-        )  # fmt: skip
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if self.process.poll() is not None:
-                raise AssertionError(f"arena serve exited early:\n{self.process.stdout.read()}")
-            try:
-                return get_json(f"{self.url}/health")
-            except OSError:
-                time.sleep(0.2)
-        raise AssertionError("arena serve did not answer /health in time")
-
-    def stop(self) -> tuple[int, str]:
-        """SIGTERM, wait, and return the exit code and the log."""
-        assert self.process is not None
-        self.process.send_signal(signal.SIGTERM)
-        output, _ = self.process.communicate(timeout=30)
-        return self.process.returncode, output
 
 
 def test_help_lists_the_commands() -> None:

@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from arena.cli.extras import require_tools
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add `calibrate` and its four subcommands."""
@@ -78,6 +80,7 @@ def _board(text: str):
 
 def run_run(args: argparse.Namespace) -> int:
     """Calibrate from a folder of views."""
+    require_tools("arena calibrate run", "tqdm")
     import cv2
 
     from calibration.images import ImageFolderError
@@ -109,6 +112,7 @@ def run_run(args: argparse.Namespace) -> int:
 
 def run_markers(args: argparse.Namespace) -> int:
     """Write marker PNGs and the packed PDF."""
+    require_tools("arena calibrate markers", "fpdf")
     from calibration.printables import PrintError, parse_ids, write_markers
 
     try:
@@ -125,6 +129,7 @@ def run_markers(args: argparse.Namespace) -> int:
 
 def run_board(args: argparse.Namespace) -> int:
     """Write a board PDF."""
+    require_tools("arena calibrate board", "fpdf")
     from calibration.printables import PrintError, write_board
 
     spec = _board(args.spec)

@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from arena.cli.extras import require_tools
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `track` subcommand."""
@@ -56,6 +58,8 @@ def run(args: argparse.Namespace) -> int:
         return _fail(f"--fps must be a positive frame rate, not {args.fps}")
     if args.max_frames is not None and args.max_frames < 1:
         return _fail(f"--max-frames must be at least 1, not {args.max_frames}")
+    if args.plot is not None:
+        require_tools("arena track --plot", "matplotlib")
     for option, path in (("--out", args.out), ("--plot", args.plot)):
         if path is not None and not path.resolve().parent.is_dir():
             return _fail(f"{option} {path}: folder {path.parent} does not exist")

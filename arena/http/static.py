@@ -9,7 +9,10 @@ from aiohttp import web
 
 _LOGGER = logging.getLogger(__name__)
 
-WEB_DIR = Path(__file__).resolve().parent.parent.parent / "web"
+# Installed from a wheel the pages are package data (arena/web/, copied there by setup.py); in a
+# checkout (editable install) they are the checkout's web/.
+_PACKAGED = Path(__file__).resolve().parent.parent / "web"
+WEB_DIR = _PACKAGED if (_PACKAGED / "index.html").is_file() else _PACKAGED.parent.parent / "web"
 # URL prefix -> folder inside web/node_modules; the import map in the pages points here.
 VENDOR = {
     "/vendor/three": "three",

@@ -14,7 +14,7 @@ from arena.store.errors import MigrationError
 _LOGGER = logging.getLogger(__name__)
 
 # The repository root is the parent of the `arena` package; the package is installed editable.
-SQL_DIR = Path(__file__).resolve().parents[2] / "sql"
+SQL_DIR = Path(__file__).resolve().parent / "sql"  # package data: in the wheel too
 _FILE_NAME = re.compile(r"^(\d{3})_([a-z0-9_]+)\.sql$")
 # Any fixed 64-bit key: serializes concurrent start-ups migrating the same database.
 _LOCK_KEY = 0x4172656E61  # "Arena"

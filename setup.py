@@ -1,0 +1,61 @@
+"""Build hook: a built wheel carries the browser pages and the npm files they import.
+
+Everything else is declared in pyproject.toml. `pip wheel .` (or `python -m build --wheel`) copies
+web/'s pages and, from web/node_modules (`npm ci --prefix web`), the files the pages' import map
+points at into `arena/web/` inside the wheel; `arena.http.static` serves them from there when the
+package is installed. An editable install (`pip install -e .`) serves web/ from the checkout.
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+from setuptools import setup
+from setuptools.command.build_py import build_py
+from setuptools.errors import SetupError
+
+WEB = Path(__file__).resolve().parent / "web"
+PAGES = ("*.html", "*.js", "*.css")
+NOT_PAGES = ("node_modules", "test")  # npm's folder (copied selectively below) and node tests
+# npm package -> the files of it that the pages import (the import map's /vendor/ URLs).
+VENDORED = {
+    "three": ("LICENSE", "package.json", "build/*.js", "examples/jsm/**/*"),
+    "socket.io-client": ("LICENSE", "package.json", "dist/*.js"),
+}
+
+
+def web_files() -> list[Path]:
+    """Paths under web/ that go into the wheel."""
+    pages = [
+        path
+        for pattern in PAGES
+        for path in WEB.rglob(pattern)
+        if path.relative_to(WEB).parts[0] not in NOT_PAGES
+    ]
+    vendored = []
+    for package, patterns in VENDORED.items():
+        root = WEB / "node_modules" / package
+        if not root.is_dir():
+            raise SetupError(f"{root} is missing: run `npm ci --prefix web` before building")
+        vendored += [path for pattern in patterns for path in root.glob(pattern)]
+    return sorted(path for path in {*pages, *vendored} if path.is_file())
+
+
+class BuildWithWeb(build_py):
+    """build_py that also copies the web files into arena/web/ of the build."""
+
+    def run(self) -> None:
+        """Build the Python packages, then add the web files (not for editable installs)."""
+        super().run()
+        if self.editable_mode:
+            return
+        target = Path(self.build_lib) / "arena" / "web"
+        shutil.rmtree(target, ignore_errors=True)  # nothing left over from an earlier build
+        for path in web_files():
+            destination = target / path.relative_to(WEB)
+            destination.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(path, destination)
+
+
+setup(cmdclass={"build_py": BuildWithWeb})

@@ -137,6 +137,7 @@ def test_duplicate_corner_marker(tmp_path: Path) -> None:
         ("[world]\norigin_marker_size_m = 0\n", "world.origin_marker_size_m: 0 must be positive"),
         ("[world]\norigin_marker_size_m = -0.1\n", "-0.1 must be positive"),
         ("[world]\norigin_marker_size_m = nan\n", "nan is not a finite number"),
+        ("[world]\norigin_marker_size_m = 1" + "0" * 400 + "\n", " is not a finite number"),
         ("[world]\nframe = 'corner_markers'\n", "arena.toml: world.corner_markers: is required"),
         ("[gateway]\nmain_port = 80\n", "arena.toml: gateway.main_port: 80 is outside 1024..65535"),
         (

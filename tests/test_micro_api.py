@@ -49,7 +49,7 @@ async def test_local_estimate_is_validated_and_kept(client):
         (b"[1,2,3]", "JSON object"),
         (b'{"position": [1, 2]}', "[x, y, theta]"),
         (b'{"position": [1, "2", 3]}', "y must be a number"),
-        (b'{"position": [1e9, 2, 3]}', "x must be finite"),
+        (b'{"position": [1e9, 2, 3]}', "x must be within +-1000"),
         (b'{"position": [1, 2, true]}', "theta must be a number"),
         (b'{"id": 2, "position": [1, 2, 3]}', "does not match"),
         (b'{"position": [1, 2, 3], "pad": "' + b"x" * 2000 + b'"}', "larger than 1024"),

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NoReturn
+
+from arena.model.numbers import NotANumberError, NumberError, finite_number
 
 REQUIRED: Any = object()
 """Default meaning: the key must be present."""
@@ -129,13 +130,15 @@ class Section:
         if name not in self.data:
             return self._get(name, default)
         value = self.data[name]
-        if isinstance(value, bool) or not isinstance(value, int | float):
+        try:
+            number = finite_number(value)
+        except NotANumberError:
             fail(self.key(name), f"must be a number, not {_type_name(value)}")
-        if not math.isfinite(value):
-            fail(self.key(name), f"{value} is not a finite number")
-        if low is not None and value < low:
-            fail(self.key(name), f"{value:g} must be >= {low:g}")
-        return float(value)
+        except NumberError:
+            fail(self.key(name), f"{str(value)[:24]} is not a finite number")
+        if low is not None and number < low:
+            fail(self.key(name), f"{number:g} must be >= {low:g}")
+        return number
 
     def positive(self, name: str, default: Any = REQUIRED) -> Any:
         """A finite number > 0."""

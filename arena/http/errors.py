@@ -1,7 +1,9 @@
-"""JSON errors for the API routes: unknown paths, wrong methods and handler bugs say why in JSON."""
+"""JSON errors for the API: every route raises `json_error`; unknown paths, wrong methods and
+handler bugs are answered in the same `{"error": reason}` shape by the middleware."""
 
 from __future__ import annotations
 
+import json
 import logging
 from collections.abc import Awaitable, Callable
 
@@ -14,6 +16,16 @@ API_PREFIXES = ("/api/", "/agents", "/goal", "/agentReady/", "/agentGo/")
 STATIC_PREFIXES = ("/static/", "/vendor/")
 
 Handler = Callable[[web.Request], Awaitable[web.StreamResponse]]
+
+
+def json_error(status: type[web.HTTPException], reason: str) -> web.HTTPException:
+    """The HTTP error `status` (a class: web.HTTPNotFound) with the body `{"error": reason}`."""
+    return status(text=_error_body(reason), content_type="application/json")
+
+
+def _error_body(reason: str) -> str:
+    """The one shape of an API error."""
+    return json.dumps({"error": reason})
 
 
 def _is_api(path: str) -> bool:
@@ -43,8 +55,14 @@ async def json_errors(request: web.Request, handler: Handler) -> web.StreamRespo
     except web.HTTPException as exc:
         if exc.status < 400 or exc.content_type == "application/json":
             raise
+        # aiohttp's own (404 for an unknown path, 405): the same shape as the routes' errors.
         headers = {"Allow": exc.headers["Allow"]} if "Allow" in exc.headers else None
-        return web.json_response({"error": exc.reason}, status=exc.status, headers=headers)
+        return web.Response(
+            status=exc.status,
+            text=_error_body(exc.reason),
+            content_type="application/json",
+            headers=headers,
+        )
     except Exception:
         _LOGGER.exception("%s %s failed", request.method, request.path[:200])
-        return web.json_response({"error": "internal server error"}, status=500)
+        raise json_error(web.HTTPInternalServerError, "internal server error") from None

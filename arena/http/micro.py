@@ -3,24 +3,25 @@
 from __future__ import annotations
 
 import json
-import math
 import time
 from typing import Any
 
 from aiohttp import web
 
 from arena.bus import POSES
+from arena.http.errors import json_error
 from arena.keys import AGENT_ROBOT, BUS, CONFIG, MISSION
-from arena.model.mission import LocalEstimate, Mission, MissionError, UnknownAgent
+from arena.model.mission import (
+    MAX_COORDINATE_M,
+    LocalEstimate,
+    Mission,
+    MissionError,
+    UnknownAgent,
+)
+from arena.model.numbers import NumberError, finite_number
 
 MAX_BODY_BYTES = 1024
-MAX_COORDINATE_M = 1000.0
 MISSION_IDS = (1,)
-
-
-def _error(status: type[web.HTTPException], reason: str) -> web.HTTPException:
-    """Build an HTTP error of the given class whose body is a JSON {'error': reason}."""
-    return status(text=json.dumps({"error": reason}), content_type="application/json")
 
 
 def _digits(raw: str) -> bool:
@@ -33,17 +34,17 @@ def _agent(request: web.Request, mission: Mission) -> int:
     """Read the agent id from the URL; 400 if it is not a number, 404 if not in the mission."""
     raw = request.match_info["agent"]
     if not _digits(raw):
-        raise _error(web.HTTPBadRequest, f"agent id {raw[:16]!r} is not a positive integer")
+        raise json_error(web.HTTPBadRequest, f"agent id {raw[:16]!r} is not a positive integer")
     agent_id = int(raw)
     if agent_id not in mission.agent_ids:
-        raise _error(web.HTTPNotFound, f"unknown agent {agent_id}")
+        raise json_error(web.HTTPNotFound, f"unknown agent {agent_id}")
     return agent_id
 
 
 async def _body(request: web.Request) -> dict[str, Any]:
     """The JSON object body, at most MAX_BODY_BYTES, whatever the content type says."""
     if request.content_length is not None and request.content_length > MAX_BODY_BYTES:
-        raise _error(web.HTTPBadRequest, f"body is larger than {MAX_BODY_BYTES} bytes")
+        raise json_error(web.HTTPBadRequest, f"body is larger than {MAX_BODY_BYTES} bytes")
     # read(n) returns what has arrived so far, not the whole body: a microcontroller that
     # writes its headers and its body separately must not get "not valid JSON".
     raw = b""
@@ -53,28 +54,24 @@ async def _body(request: web.Request) -> dict[str, Any]:
             break
         raw += chunk
     if len(raw) > MAX_BODY_BYTES:
-        raise _error(web.HTTPBadRequest, f"body is larger than {MAX_BODY_BYTES} bytes")
+        raise json_error(web.HTTPBadRequest, f"body is larger than {MAX_BODY_BYTES} bytes")
     try:
         data = json.loads(raw.decode("utf-8"))
     except UnicodeDecodeError:
-        raise _error(web.HTTPBadRequest, "body is not UTF-8") from None
+        raise json_error(web.HTTPBadRequest, "body is not UTF-8") from None
     except (ValueError, RecursionError):  # RecursionError: nested too deep
-        raise _error(web.HTTPBadRequest, "body is not valid JSON") from None
+        raise json_error(web.HTTPBadRequest, "body is not valid JSON") from None
     if not isinstance(data, dict):
-        raise _error(web.HTTPBadRequest, "body must be a JSON object")
+        raise json_error(web.HTTPBadRequest, "body must be a JSON object")
     return data
 
 
 def _number(value: Any, what: str, limit: float) -> float:
     """Check a JSON value is a finite number within +-limit and return it as a float; else 400."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise _error(web.HTTPBadRequest, f"{what} must be a number")
-    # A JSON integer can be too large for a float (math.isfinite would raise OverflowError).
-    if isinstance(value, int) and abs(value) > limit:
-        raise _error(web.HTTPBadRequest, f"{what} must be finite and within +-{limit:g}")
-    if not math.isfinite(value) or abs(value) > limit:
-        raise _error(web.HTTPBadRequest, f"{what} must be finite and within +-{limit:g}")
-    return float(value)
+    try:
+        return finite_number(value, limit)
+    except NumberError as err:
+        raise json_error(web.HTTPBadRequest, f"{what} {err}") from None
 
 
 async def get_agent(request: web.Request) -> web.Response:
@@ -84,7 +81,7 @@ async def get_agent(request: web.Request) -> web.Response:
     robot = request.app[AGENT_ROBOT][agent_id]
     pose = request.app[BUS].latest(POSES).get(robot)
     if pose is None:
-        raise _error(web.HTTPServiceUnavailable, f"agent {agent_id} has not been located yet")
+        raise json_error(web.HTTPServiceUnavailable, f"agent {agent_id} has not been located yet")
     position = [round(pose.pose.x, 4), round(pose.pose.y, 4), round(pose.pose.yaw, 4)]
     return web.json_response({"id": agent_id, "position": position})
 
@@ -95,10 +92,10 @@ async def put_local(request: web.Request) -> web.Response:
     agent_id = _agent(request, mission)
     data = await _body(request)
     if "id" in data and data["id"] != agent_id:
-        raise _error(web.HTTPBadRequest, f"body id {data['id']!r} does not match {agent_id}")
+        raise json_error(web.HTTPBadRequest, f"body id {data['id']!r} does not match {agent_id}")
     position = data.get("position")
     if not isinstance(position, list) or len(position) != 3:
-        raise _error(web.HTTPBadRequest, "position must be [x, y, theta]")
+        raise json_error(web.HTTPBadRequest, "position must be [x, y, theta]")
     x = _number(position[0], "x", MAX_COORDINATE_M)
     y = _number(position[1], "y", MAX_COORDINATE_M)
     theta = _number(position[2], "theta", 100.0)
@@ -113,11 +110,11 @@ async def get_goal(request: web.Request) -> web.Response:
     agent_id = _agent(request, mission)
     raw = request.match_info["segment"]
     if not _digits(raw):
-        raise _error(web.HTTPBadRequest, f"segment {raw[:16]!r} is not a positive integer")
+        raise json_error(web.HTTPBadRequest, f"segment {raw[:16]!r} is not a positive integer")
     try:
         segment = mission.segment(agent_id, int(raw))
     except MissionError as err:
-        raise _error(web.HTTPNotFound, str(err)) from None
+        raise json_error(web.HTTPNotFound, str(err)) from None
     return web.json_response(
         {
             "id": segment.id,
@@ -135,11 +132,11 @@ async def put_ready(request: web.Request) -> web.Response:
     data = await _body(request)
     ready = data.get("ready")
     if ready not in (0, 1) or isinstance(ready, float):
-        raise _error(web.HTTPBadRequest, "ready must be 0 or 1")
+        raise json_error(web.HTTPBadRequest, "ready must be 0 or 1")
     try:
         mission.set_ready(agent_id, bool(ready))
     except UnknownAgent as err:
-        raise _error(web.HTTPNotFound, str(err)) from None
+        raise json_error(web.HTTPNotFound, str(err)) from None
     return web.json_response({"id": agent_id, "ready": int(bool(ready))})
 
 
@@ -147,7 +144,7 @@ async def get_go(request: web.Request) -> web.Response:
     """`GET /agentGo/1` -> `{"ready": 1}` once every agent of the mission is ready."""
     raw = request.match_info["mission"]
     if not _digits(raw) or int(raw) not in MISSION_IDS:
-        raise _error(web.HTTPNotFound, f"unknown mission {raw[:16]!r}")
+        raise json_error(web.HTTPNotFound, f"unknown mission {raw[:16]!r}")
     return web.json_response({"ready": int(request.app[MISSION].go)})
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from aiohttp import web
 
+from arena.http.errors import json_error
 from arena.keys import STORE
 from arena.model.jsonable import to_jsonable
 from arena.store import StoreUnavailable
@@ -36,29 +37,24 @@ def _int_param(
     return value
 
 
-def _bad(reason: str) -> web.Response:
-    """A 400 response with a JSON {'error': reason} body."""
-    return web.json_response({"error": reason}, status=400)
-
-
 async def high_scores(request: web.Request) -> web.Response:
     """Top N scores for a player count: `?players=1&limit=10[&period=today|all]`."""
     try:
         players = _int_param(request, "players", 1, 1, MAX_PLAYERS)
         limit = _int_param(request, "limit", 10, 1, MAX_LIMIT)
     except BadQuery as err:
-        return _bad(str(err))
+        raise json_error(web.HTTPBadRequest, str(err)) from None
     periods = request.query.getall("period", ["all"])
     if len(periods) > 1:
-        return _bad(f"period: given {len(periods)} times")
+        raise json_error(web.HTTPBadRequest, f"period: given {len(periods)} times")
     period = periods[0]
     if period not in ("all", "today"):
-        return _bad(f"period: {period[:32]!r} is not 'all' or 'today'")
+        raise json_error(web.HTTPBadRequest, f"period: {period[:32]!r} is not 'all' or 'today'")
     store = request.app[STORE]
     try:
         rows = await store.top_scores(players, limit, today=period == "today")
     except StoreUnavailable:
-        return web.json_response({"error": "database unavailable"}, status=503)
+        raise json_error(web.HTTPServiceUnavailable, "database unavailable") from None
     return web.json_response(
         {"players": players, "period": period, "scores": [to_jsonable(r) for r in rows]}
     )
@@ -69,12 +65,12 @@ async def statistics(request: web.Request) -> web.Response:
     try:
         players = _int_param(request, "players", None, 1, MAX_PLAYERS)
     except BadQuery as err:
-        return _bad(str(err))
+        raise json_error(web.HTTPBadRequest, str(err)) from None
     store = request.app[STORE]
     try:
         stats = await store.statistics(players)
     except StoreUnavailable:
-        return web.json_response({"error": "database unavailable"}, status=503)
+        raise json_error(web.HTTPServiceUnavailable, "database unavailable") from None
     return web.json_response(to_jsonable(stats))
 
 

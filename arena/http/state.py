@@ -5,6 +5,7 @@ from __future__ import annotations
 from aiohttp import web
 
 from arena.bus import CAMERA_STATS, LINK_STATE, POSES
+from arena.http.errors import json_error
 from arena.keys import BUS, CAMERAS, CONFIG, MISSION
 from arena.model.jsonable import to_jsonable
 from arena.model.mission import LocalEstimate
@@ -24,7 +25,7 @@ async def refresh_world(request: web.Request) -> web.Response:
     name = request.match_info["name"]
     task = request.app.get(CAMERAS, {}).get(name)
     if task is None:
-        return web.json_response({"error": f"no camera named {name[:64]!r}"}, status=404)
+        raise json_error(web.HTTPNotFound, f"no camera named {name[:64]!r}")
     task.refresh_world()
     return web.json_response({"camera": name, "refreshing": True}, status=202)
 

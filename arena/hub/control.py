@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import asyncio
 import logging
-import math
 from typing import Any
 
 import socketio
 
+from arena.model.numbers import NumberError, finite_number
 from arena.robots.gateway import RobotGateway
 
 _LOGGER = logging.getLogger(__name__)
@@ -64,15 +64,10 @@ class ControlNamespace(socketio.AsyncNamespace):
             return {"ok": False, "error": f"unknown robot {str(robot)[:64]!r}"}
         speeds = []
         for key in ("left", "right"):
-            value = data.get(key)
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                return {"ok": False, "error": f"{key} must be a number (rad/s)"}
-            # An int is finite; math.isfinite would raise OverflowError on one too big for a float.
-            if not isinstance(value, int) and not math.isfinite(value):
-                return {"ok": False, "error": f"{key} must be finite"}
-            if abs(value) > MAX_SPEED_RAD_S:
-                return {"ok": False, "error": f"{key} must be within +-{MAX_SPEED_RAD_S:g} rad/s"}
-            speeds.append(float(value))
+            try:
+                speeds.append(finite_number(data.get(key), MAX_SPEED_RAD_S))
+            except NumberError as err:
+                return {"ok": False, "error": f"{key} {err}"}
         previous = self._driving.get(sid)
         if previous is not None and previous != robot:
             self._release(sid, "switched robot")

@@ -10,11 +10,12 @@ from __future__ import annotations
 import csv
 import io
 import json
-import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+from arena.model.numbers import NotANumberError, NumberError, finite_number
 
 MAX_FILE_BYTES = 4 * 1024 * 1024
 MAX_POINTS = 10_000  # per agent, as the microcontroller API keeps them
@@ -218,14 +219,12 @@ def _number(name: str, row: _Row, what: str, value: Any) -> float:
             raise MissionFileError(
                 f"{name}: {row.where}: {what} must be a number, not {value[:20]!r}"
             ) from None
-    if not isinstance(value, int | float):
-        raise MissionFileError(f"{name}: {row.where}: {what} is missing")
-    if isinstance(value, int) and abs(value) > 1e6:
-        raise MissionFileError(f"{name}: {row.where}: {what} is out of range")
-    number = float(value)
-    if not math.isfinite(number):
-        raise MissionFileError(f"{name}: {row.where}: {what} must be finite")
-    return number
+    try:
+        return finite_number(value)
+    except NotANumberError:
+        raise MissionFileError(f"{name}: {row.where}: {what} is missing") from None
+    except NumberError as err:
+        raise MissionFileError(f"{name}: {row.where}: {what} {err}") from None
 
 
 def _agent(name: str, row: _Row, agents: Mapping[str, int]) -> int:

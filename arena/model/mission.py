@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+
+from arena.model.numbers import NotANumberError, NumberError, finite_number
 
 MAX_PATH_POINTS = 10_000
 MAX_COORDINATE_M = 1000.0
@@ -58,13 +59,17 @@ def validate_path(path: Iterable[Sequence[float]]) -> tuple[tuple[float, float],
             raise MissionError(f"path is longer than {MAX_PATH_POINTS} points")
         if len(point) != 2:
             raise MissionError(f"point {index} must be [x, y]")
-        x, y = point
-        for value in (x, y):
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise MissionError(f"point {index} must hold numbers")
-            if not math.isfinite(value) or abs(value) > MAX_COORDINATE_M:
-                raise MissionError(f"point {index} is outside +-{MAX_COORDINATE_M:g} m")
-        points.append((float(x), float(y)))
+        try:
+            points.append(
+                (
+                    finite_number(point[0], MAX_COORDINATE_M),
+                    finite_number(point[1], MAX_COORDINATE_M),
+                )
+            )
+        except NotANumberError:
+            raise MissionError(f"point {index} must hold numbers") from None
+        except NumberError:
+            raise MissionError(f"point {index} is outside +-{MAX_COORDINATE_M:g} m") from None
     return tuple(points)
 
 

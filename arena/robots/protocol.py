@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass
 from typing import Any
+
+from arena.model.numbers import NumberError, finite_number
 
 PROTOCOL_VERSION = 1
 MAX_LINE_BYTES = 64 * 1024
 MAX_WHEEL_SPEED_SANITY = 1000.0  # rad/s; anything beyond is a broken sender, not a fast robot
 MAX_NAME_LEN = 64
-MAX_JSON_INT = 2**53  # larger integers are not exact as floats; far larger ones overflow them
 
 ROBOT_TYPES = frozenset({"hello", "odometry", "status", "pong"})
 
@@ -130,15 +130,10 @@ def _reject_constant(name: str) -> Any:
 
 def _number(data: dict[str, Any], key: str) -> float:
     """Read a finite, non-boolean number from the message; ProtocolError otherwise."""
-    value = data.get(key)
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ProtocolError(f"'{key}' must be a number")
-    # A JSON integer may be too large for a float; math.isfinite would raise OverflowError.
-    if isinstance(value, int) and abs(value) > MAX_JSON_INT:
-        raise ProtocolError(f"'{key}' must be finite")
-    if not math.isfinite(value):
-        raise ProtocolError(f"'{key}' must be finite")
-    return float(value)
+    try:
+        return finite_number(data.get(key))
+    except NumberError as err:
+        raise ProtocolError(f"'{key}' {err}") from None
 
 
 def _wheel(data: dict[str, Any], key: str) -> float:

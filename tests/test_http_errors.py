@@ -1,0 +1,47 @@
+"""Every API error, from a route or from aiohttp itself, is JSON {"error": reason} with its status."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from aiohttp import web
+from aiohttp.test_utils import TestClient, TestServer
+
+from arena.bus import Bus
+from arena.http.errors import json_errors
+from arena.http.micro import setup_micro_api
+from arena.http.scores import setup_scores
+from arena.http.state import setup_state
+from arena.keys import BUS, CAMERAS, CONFIG, STORE
+from arena.sim.ports import free_port_block
+from arena.store import Store
+from tests.robots_kit import make_config
+
+
+async def test_routes_and_aiohttp_answer_errors_in_one_shape(tmp_path: Path) -> None:
+    app = web.Application(middlewares=[json_errors])
+    app[CONFIG] = make_config(["a"], pool_size=1)
+    app[BUS] = Bus()
+    app[CAMERAS] = {}
+    # Nothing listens on this port: the store opens "down" and every read is unavailable.
+    app[STORE] = await Store.open(f"postgresql://127.0.0.1:{free_port_block(1)}/none", tmp_path)
+    setup_micro_api(app)
+    setup_scores(app)
+    setup_state(app)
+    cases = [
+        ("GET", "/api/highscores?players=1", 503, "database unavailable"),
+        ("GET", "/api/highscores?players=0", 400, "players: 0 is outside 1..10"),
+        ("POST", "/api/cameras/nope/refresh", 404, "no camera named 'nope'"),
+        ("GET", "/agents/7", 404, "unknown agent 7"),
+        ("GET", "/api/nothing", 404, "Not Found"),
+        ("PUT", "/api/highscores", 405, "Method Not Allowed"),
+    ]
+    try:
+        async with TestClient(TestServer(app)) as client:
+            for method, path, status, reason in cases:
+                response = await client.request(method, path)
+                assert response.status == status, (path, await response.text())
+                assert response.content_type == "application/json"
+                assert await response.json() == {"error": reason}, path
+    finally:
+        await app[STORE].close()

@@ -152,14 +152,12 @@ class Section:
         value = self._get(name, default)
         if value is default and default is not REQUIRED:
             return default
-        if (
-            not isinstance(value, list)
-            or len(value) != count
-            or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
-            or not all(math.isfinite(v) for v in value)
-        ):
+        try:
+            if not isinstance(value, list) or len(value) != count:
+                raise NumberError(f"{count} numbers expected")
+            return tuple(finite_number(v) for v in value)
+        except NumberError:
             fail(self.key(name), f"must be an array of {count} finite numbers")
-        return tuple(float(v) for v in value)
 
     def path(self, name: str, default: Path | None) -> Path | None:
         """A file path, relative to the config file's folder."""

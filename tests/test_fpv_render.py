@@ -9,6 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
+from arena.config import load_config
 from arena.model.fpv import Intrinsics, camera_centre, project_world_points
 from arena.model.types import Pose2D
 from arena.sim.fpv import FpvRenderer
@@ -21,6 +22,7 @@ from arena.sim.fpv_world import (
     DEMO_WORLD,
     Landmark,
     RobotBox,
+    world_from_config,
 )
 from arena.vision.camera_model import CameraModel
 from tests.fpv_kit import centroid, colour_mask
@@ -188,3 +190,30 @@ def test_the_simulated_camera_calibration_file_reads_back_exactly(tmp_path: Path
     model = CameraModel.load(write_calibration(tmp_path / "fpv" / "calibration.yaml"))
     got = Intrinsics.from_matrix(model.matrix, model.dist, model.width, model.height)
     assert got == DEFAULT_INTRINSICS
+
+
+def test_a_corner_markers_arena_paints_its_markers_at_the_rectangle_corners(tmp_path: Path) -> None:
+    (tmp_path / "arena.toml").write_text(
+        '[markers]\ndictionary = "DICT_4X4_50"\n[world]\nframe = "corner_markers"\n'
+        "corner_markers = { bottom_left = 31, bottom_right = 32, top_left = 9, top_right = 20 }\n"
+        "corner_marker_size_m = 0.046\nwidth_m = 0.889\nheight_m = 0.508\n",
+        encoding="utf-8",
+    )
+    world = world_from_config(load_config(tmp_path / "arena.toml"))
+    assert (world.bounds.x_max, world.bounds.y_max) == (0.889, 0.508)
+    assert world.landmarks == ()  # the demo's landmarks all lie outside this small arena
+    floor = FloorTexture(world)
+    detector = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50))
+    corners, ids, _ = detector.detectMarkers(cv2.cvtColor(floor.image, cv2.COLOR_BGR2GRAY))
+    found = {int(i): c.reshape(4, 2) for i, c in zip(ids.ravel(), corners, strict=True)}
+    # Outer corners (TL, TR, BR, BL as printed): bottom-left's BL at (0, 0), and so on.
+    for marker_id, corner, point in ((31, 3, (0, 0)), (32, 2, (0.889, 0)),
+                                     (9, 0, (0, 0.508)), (20, 1, (0.889, 0.508))):  # fmt: skip
+        # A detected corner sits on the outer edge of the black border's outermost pixels.
+        np.testing.assert_allclose(found[marker_id][corner], floor.pixel(*point), atol=1.0)
+
+
+def test_a_world_needs_bounds(tmp_path: Path) -> None:
+    (tmp_path / "arena.toml").write_text("", encoding="utf-8")
+    with pytest.raises(ValueError, match="bounds_m"):
+        world_from_config(load_config(tmp_path / "arena.toml"))

@@ -11,24 +11,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from arena.config import ArenaConfig
+from arena.game.settings import Bounds
 from arena.model.fpv import CameraMount, Intrinsics
 from arena.model.types import Pose2D
 from arena.sim.scene import FloorMarker
-
-
-@dataclass(frozen=True, slots=True)
-class Bounds:
-    """The arena rectangle on the floor (metres)."""
-
-    x_min: float
-    y_min: float
-    x_max: float
-    y_max: float
-
-    def __post_init__(self) -> None:
-        """An empty or inverted rectangle is a mistake."""
-        if not (self.x_max > self.x_min and self.y_max > self.y_min):
-            raise ValueError(f"bounds must have x_max > x_min and y_max > y_min: {self}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -123,3 +110,33 @@ DEFAULT_MOUNT = CameraMount.on_robot(forward=0.075, right=-0.05, up=-0.055, mark
 # How long after its capture a simulated phone's frame goes out (IpWebcamSim.live's latency_s):
 # the robots' `camera_latency_s` in a simulated arena.
 DEFAULT_LATENCY_S = 0.1
+
+
+def world_from_config(
+    config: ArenaConfig, landmarks: tuple[Landmark, ...] | None = None
+) -> FpvWorld:
+    """The floor of a configured arena: the game's bounds and the world's floor markers, with
+    `landmarks` (by default those of DEMO_LANDMARKS that lie inside the bounds)."""
+    if config.game is None:
+        raise ValueError("a first-person world needs the arena's bounds: [game] bounds_m")
+    bounds = Bounds(*config.game.bounds_m)
+    world = config.world
+    if world.frame == "corner_markers" and world.corner_markers is not None:
+        s = world.corner_marker_size_m or 0.0
+        w, h = world.width_m or 0.0, world.height_m or 0.0
+        ids = world.corner_markers
+        markers = (
+            FloorMarker(ids.bottom_left, s / 2, s / 2, s),
+            FloorMarker(ids.bottom_right, w - s / 2, s / 2, s),
+            FloorMarker(ids.top_left, s / 2, h - s / 2, s),
+            FloorMarker(ids.top_right, w - s / 2, h - s / 2, s),
+        )
+    else:
+        markers = (FloorMarker(world.origin_marker, 0.0, 0.0, world.origin_marker_size_m),)
+    if landmarks is None:
+        landmarks = tuple(
+            lm
+            for lm in DEMO_LANDMARKS
+            if bounds.x_min < lm.x < bounds.x_max and bounds.y_min < lm.y < bounds.y_max
+        )
+    return FpvWorld(bounds, markers, landmarks, dictionary=config.dictionary)

@@ -18,6 +18,7 @@ from arena.model.mission import Mission
 
 if TYPE_CHECKING:
     from arena.hub.control import ControlNamespace
+    from arena.missions.service import MissionService
     from arena.robots.fleet import RobotFleet
     from arena.store import Store
     from arena.tracking import Tracker
@@ -36,3 +37,4 @@ TRACKER: web.AppKey[Tracker] = web.AppKey("tracker")
 CAMERAS: web.AppKey[dict[str, CameraTask]] = web.AppKey("cameras")
 ROBOTS: web.AppKey[RobotFleet] = web.AppKey("robots")
 CONTROL: web.AppKey[ControlNamespace] = web.AppKey("control")
+MISSIONS: web.AppKey[MissionService] = web.AppKey("missions")

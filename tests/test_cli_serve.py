@@ -60,6 +60,22 @@ def test_bad_config_exits_2_with_one_line(tmp_path: Path) -> None:
     assert "Traceback" not in result.stderr + missing.stderr
 
 
+def test_bad_mission_file_exits_2_naming_file_row_and_reason(tmp_path: Path) -> None:
+    config = tmp_path / "arena.toml"
+    config.write_text(
+        "[missions]\narea_m = [0, 0, 2, 1.5]\n[[robots]]\nname = 'r1'\nmarker_id = 20\n"
+        "marker_size_m = 0.1\nwheel_radius_m = 0.03\nwheel_distance_m = 0.12\n"
+    )
+    mission = tmp_path / "goals.csv"
+    mission.write_text("agent,x,y\n1,0.5,0.5\n1,3.0,0.5\n")
+    result = run_cli("serve", "--config", str(config), "--mission", str(mission))
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == [
+        "arena: --mission: goals.csv: row 3: point (3, 0.5) is outside the arena "
+        "[0, 2] x [0, 1.5] m"
+    ]
+
+
 def test_bad_arguments_exit_2() -> None:
     result = run_cli("serve")
     assert result.returncode == 2

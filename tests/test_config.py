@@ -260,3 +260,25 @@ def test_robot_camera_mount_pitch_and_latency(tmp_path: Path) -> None:
 )
 def test_bad_robot_camera_pitch_or_latency(tmp_path: Path, line: str, reason: str) -> None:
     assert reason in error_of(tmp_path, ROBOT.format(name="r1", marker_id=4) + line + "\n")
+
+
+def test_missions_keys_are_validated(tmp_path):
+    from arena.config import ConfigError, parse_config
+
+    path = tmp_path / "arena.toml"
+    ok = parse_config({"missions": {"area_m": [0, 0, 2, 1.5], "paper_m": [0.2, 0.2, 1, 1]}}, path)
+    assert ok.missions.area_m == (0.0, 0.0, 2.0, 1.5) and ok.missions.safety_distance_m == 0.2
+    for bad, reason in [
+        ({"area_m": [0, 0, 2]}, "missions.area_m: must be [x0, y0, x1, y1]"),
+        ({"area_m": [2, 0, 1, 1]}, "needs x0 < x1"),
+        (
+            {"area_m": [0, 0, 1, 1], "paper_m": [0, 0, 2, 1]},
+            "missions.paper_m: [0.0, 0.0, 2.0, 1.0] is not inside",
+        ),
+        ({"control_hz": 500}, "missions.control_hz: 500 is outside 2..100"),
+        ({"command_latency_s": 3}, "missions.command_latency_s: 3 s is more than 1 s"),
+        ({"speed_m_s": 0}, "missions.speed_m_s: 0 must be positive"),
+    ]:
+        with pytest.raises(ConfigError) as caught:
+            parse_config({"missions": bad}, path)
+        assert reason in str(caught.value)

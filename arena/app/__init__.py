@@ -13,6 +13,7 @@ from aiohttp import web
 
 from arena.app.bus import bus_context
 from arena.app.cameras import cameras_context
+from arena.app.missions import missions_context
 from arena.app.robots import robots_context
 from arena.app.store import store_context
 from arena.config import ArenaConfig
@@ -24,9 +25,12 @@ from arena.http.state import setup_state
 from arena.http.static import setup_static
 from arena.hub.engineio_compat import disconnect_all
 from arena.keys import CONFIG, SIO, STARTED_AT
+from arena.missions.files import MissionPlan
 
 
-def build_app(config: ArenaConfig, database_url: str | None = None) -> web.Application:
+def build_app(
+    config: ArenaConfig, database_url: str | None = None, mission: MissionPlan | None = None
+) -> web.Application:
     """The whole server for `config`; services start and stop with the app's cleanup contexts."""
     app = web.Application(client_max_size=1024 * 1024, middlewares=[json_errors])
     app[CONFIG] = config
@@ -44,6 +48,7 @@ def build_app(config: ArenaConfig, database_url: str | None = None) -> web.Appli
             bus_context,
             cameras_context,
             robots_context,
+            missions_context(mission),
         ]
     )
     for setup_routes in (setup_micro_api, setup_health, setup_scores, setup_state, setup_static):

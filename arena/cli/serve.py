@@ -9,8 +9,12 @@ import logging
 import os
 import signal
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from arena.config import ArenaConfig, ConfigError, port_clash
+
+if TYPE_CHECKING:
+    from arena.missions.files import MissionPlan
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -27,6 +31,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--data-dir", default=None, help="data directory (default: config or .arena)"
+    )
+    parser.add_argument(
+        "--mission", default=None, help="mission file to load (.csv, .json or .xlsx goal paths)"
     )
     parser.set_defaults(run=run)
 
@@ -54,6 +61,7 @@ def run(args: argparse.Namespace) -> int:
     from arena.store.lock import DataDirLock, DataDirLocked
 
     config = apply_overrides(load_config(args.config), args)
+    mission = _load_mission(config, args.mission) if args.mission else None
     if args.log_level is None:
         logging.getLogger().setLevel(config.server.log_level)
     # The environment is read here, at the entry point, and passed down.
@@ -66,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
         return 1
     with lock:
         try:
-            asyncio.run(serve(config, database_url))
+            asyncio.run(serve(config, database_url, mission))
         except StartupError as err:
             _LOGGER.error("cannot start: %s", err)
             return 1
@@ -77,7 +85,21 @@ class StartupError(RuntimeError):
     """A service could not start (database, camera, port); the message says which and why."""
 
 
-async def serve(config: ArenaConfig, database_url: str | None) -> None:
+def _load_mission(config: ArenaConfig, path: str) -> MissionPlan:
+    """Read and check `--mission FILE` before anything starts (a bad file: exit 2, one line)."""
+    from arena.missions.files import Area, MissionFileError, agent_references, read_mission_file
+
+    area = Area(*config.missions.area_m) if config.missions.area_m else None
+    agents = agent_references((r.name, r.agent_id) for r in config.robots)
+    try:
+        return read_mission_file(Path(path), agents, area)
+    except MissionFileError as err:
+        raise ConfigError(f"--mission: {err}") from None
+
+
+async def serve(
+    config: ArenaConfig, database_url: str | None, mission: MissionPlan | None = None
+) -> None:
     """Start the app, wait for SIGINT/SIGTERM, then shut every service down in order."""
     from aiohttp import web
 
@@ -87,7 +109,7 @@ async def serve(config: ArenaConfig, database_url: str | None) -> None:
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, stop.set)
-    app = build_app(config, database_url)
+    app = build_app(config, database_url, mission)
     runner = web.AppRunner(app, handle_signals=False, access_log=None, shutdown_timeout=5.0)
     try:
         await runner.setup()

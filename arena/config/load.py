@@ -76,7 +76,17 @@ def parse_config(data: dict[str, Any], path: Path) -> ArenaConfig:
     tracking = root.section("tracking")
     tracking.only("stale_after_s", "gate_sigma")
     missions = root.section("missions")
-    missions.only("segment_size", "dt_s")
+    missions.only(
+        "segment_size",
+        "dt_s",
+        "area_m",
+        "paper_m",
+        "speed_m_s",
+        "control_hz",
+        "safety_distance_m",
+        "command_latency_s",
+        "lost_after_s",
+    )
     return ArenaConfig(
         path=path,
         dictionary=dictionary,
@@ -90,11 +100,37 @@ def parse_config(data: dict[str, Any], path: Path) -> ArenaConfig:
             stale_after_s=tracking.positive("stale_after_s", 1.0),
             gate_sigma=tracking.positive("gate_sigma", 4.0),
         ),
-        missions=MissionsConfig(
-            segment_size=missions.integer("segment_size", 8, low=1, high=256),
-            dt_s=missions.positive("dt_s", 0.5),
-        ),
+        missions=_missions(missions, world),
         game=parse_game(root, world),
+    )
+
+
+def _missions(sec: Section, world: WorldConfig) -> MissionsConfig:
+    """The [missions] section; the area defaults to the corner-marker rectangle when there is one."""
+    area = sec.rectangle("area_m")
+    if area is None and world.width_m is not None and world.height_m is not None:
+        area = (0.0, 0.0, world.width_m, world.height_m)
+    paper = sec.rectangle("paper_m")
+    if paper is not None and area is not None:
+        inside = area[0] <= paper[0] and area[1] <= paper[1]
+        if not (inside and paper[2] <= area[2] and paper[3] <= area[3]):
+            fail(sec.key("paper_m"), f"{list(paper)} is not inside the area {list(area)}")
+    command_latency = sec.number("command_latency_s", 0.05, low=0.0)
+    if command_latency > 1.0:
+        fail(sec.key("command_latency_s"), f"{command_latency:g} s is more than 1 s")
+    control_hz = sec.positive("control_hz", 20.0)
+    if not 2.0 <= control_hz <= 100.0:
+        fail(sec.key("control_hz"), f"{control_hz:g} is outside 2..100")
+    return MissionsConfig(
+        segment_size=sec.integer("segment_size", 8, low=1, high=256),
+        dt_s=sec.positive("dt_s", 0.5),
+        area_m=area,
+        paper_m=paper,
+        speed_m_s=sec.positive("speed_m_s", 0.15),
+        control_hz=control_hz,
+        safety_distance_m=sec.positive("safety_distance_m", 0.2),
+        command_latency_s=command_latency,
+        lost_after_s=sec.positive("lost_after_s", 0.3),
     )
 
 

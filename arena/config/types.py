@@ -134,10 +134,17 @@ class TrackingConfig:
 
 @dataclass(frozen=True)
 class MissionsConfig:
-    """Path missions for microcontroller robots."""
+    """Path missions (microcontroller API segments; server-side path following) and drawing."""
 
     segment_size: int = 8
     dt_s: float = 0.5
+    area_m: tuple[float, float, float, float] | None = None  # x0, y0, x1, y1: goal points inside
+    paper_m: tuple[float, float, float, float] | None = None  # the drawing's paper; default: area
+    speed_m_s: float = 0.15
+    control_hz: float = 20.0
+    safety_distance_m: float = 0.2
+    command_latency_s: float = 0.05  # a drive command acts this long after it is sent
+    lost_after_s: float = 0.3  # no camera pose for this long: the marker counts as lost
 
 
 @dataclass(frozen=True)

@@ -120,8 +120,8 @@ def share(strokes: Sequence[Stroke], starts: Sequence[Point]) -> list[list[int]]
         done += length
     robots = sorted(range(len(starts)), key=lambda r: starts[r][0])
     shared: list[list[int]] = [[] for _ in starts]
-    for band, robot in zip(bands, robots, strict=True):
-        shared[robot] = band
+    for members, robot in zip(bands, robots, strict=True):
+        shared[robot] = members
     return shared
 
 
@@ -178,3 +178,36 @@ def _samples(path: Sequence[Point], spacing_m: float = 0.01) -> np.ndarray:
         n = max(1, math.ceil(float(np.hypot(*(q - p))) / spacing_m))
         out.append(p + (q - p) * (np.arange(1, n + 1)[:, None] / n))
     return np.concatenate(out)
+
+
+@dataclass(frozen=True)
+class Reservation:
+    """The floor one robot claims: where it stands and the path it is driving (empty while it
+    waits), and its place in the priority order."""
+
+    rank: int
+    position: Point | None
+    path: Stroke = ()
+
+    @property
+    def waiting(self) -> bool:
+        """Whether the robot stands still waiting for its next job."""
+        return not self.path
+
+    def points(self) -> list[Point]:
+        """Its position and path as one polyline."""
+        return ([self.position] if self.position is not None else []) + list(self.path)
+
+
+def may_start(
+    path: Sequence[Point], me: Reservation, others: Sequence[Reservation], keep_m: float
+) -> bool:
+    """Whether a robot may start driving `path`: it keeps `keep_m` from every other robot's
+    reservation. A waiting robot ranked after `me` is not waited for (the barrier certificate
+    keeps the two apart), so two robots never wait for each other."""
+    claims = [
+        o.points()
+        for o in others
+        if o.rank != me.rank and not (o.waiting and o.rank > me.rank) and o.points()
+    ]
+    return clearance(path, claims) >= keep_m

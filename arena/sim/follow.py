@@ -10,7 +10,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 from arena.model.barrier import Certificate
-from arena.model.drawing import Job, clearance
+from arena.model.drawing import Job, Reservation, may_start
 from arena.model.follow import Follower, Latency, plan, remember, sent
 from arena.model.kinematics import body_speeds
 from arena.model.paths import Point
@@ -144,12 +144,11 @@ class PlanDriver(Driver):
         """Whether a stroke is being drawn."""
         return self.follower is not None and self.jobs[self.index].pen_down
 
-    def reserved(self) -> list[Point]:
+    def reservation(self) -> Reservation:
         """The floor this robot claims: its position and the path of the job it drives."""
-        own = [self.position] if self.position is not None else []
-        if self.follower is None or self.done:
-            return own
-        return [*own, *self.jobs[self.index].points]
+        driving = self.follower is not None and not self.done
+        path = self.jobs[self.index].points if driving else ()
+        return Reservation(self.floor.index(self), self.position, path)
 
     def want(self, pose: Pose2D, pose_t: float, now: float) -> tuple[Pose2D, tuple[float, float]]:
         """Steer along the current job; move to the next when it is done and the way is clear."""
@@ -175,14 +174,8 @@ class PlanDriver(Driver):
 
     def _clear(self) -> bool:
         """Whether the next job's path keeps the safety distance from the others' reservations."""
-        me = self.floor.index(self)
-        others = [
-            d.reserved()
-            for k, d in enumerate(self.floor)
-            if d is not self and not (d.follower is None and k > me)
-        ]
-        others = [o for o in others if o]
-        return clearance(self.jobs[self.index].points, others) >= self.safety_m
+        others = [d.reservation() for d in self.floor if d is not self]
+        return may_start(self.jobs[self.index].points, self.reservation(), others, self.safety_m)
 
     def sent(self, v: float, omega: float, now: float) -> None:
         """Remember the command for the next prediction."""

@@ -18,6 +18,7 @@ _LOGGER = logging.getLogger(__name__)
 
 BACKOFF_FIRST_S = 0.1
 BACKOFF_MAX_S = 2.0
+MAX_TRACE = 200_000
 
 
 @dataclass(frozen=True)
@@ -58,6 +59,8 @@ class SimRobot:
         self.model = model or DriveModel()
         self.pose = start_pose or Pose2D(0.0, 0.0, 0.0)
         self.pen_down = False
+        # (x, y, pen down) of the true pose at every tick: the trace the pen leaves on the paper.
+        self.trace: list[tuple[float, float, bool]] = []
         self.connected = asyncio.Event()
         self.connects = 0
         self.stops = 0
@@ -202,6 +205,8 @@ class SimRobot:
             left, right = self.wheels
             self.pose, reading = step(self.pose, left, right, now - last, self.model, self._rng)
             last = now
+            if len(self.trace) < MAX_TRACE:
+                self.trace.append((self.pose.x, self.pose.y, self.pen_down))
             _send(
                 writer,
                 {

@@ -1,0 +1,79 @@
+"""A finished run's record on disk: the JSON (planned vs driven, errors) and, for a drawing, an
+image of the planned strokes under the driven pen-down path."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+from PIL import Image, ImageDraw
+
+IMAGE_WIDTH_PX = 1000
+MARGIN_PX = 20
+
+
+def save_record(folder: Path, name: str, record: dict[str, Any]) -> tuple[Path, Path | None]:
+    """Write `<name>.json` (and `<name>.png` for a drawing) atomically; returns their paths."""
+    folder.mkdir(parents=True, exist_ok=True)
+    json_path = folder / f"{name}.json"
+    _atomic_write(json_path, json.dumps(record, separators=(",", ":")).encode())
+    image_path = None
+    if record.get("kind") == "drawing":
+        image_path = folder / f"{name}.png"
+        tmp = image_path.with_suffix(".png.tmp")
+        draw_record(record).save(tmp, format="PNG")
+        os.replace(tmp, image_path)
+    return json_path, image_path
+
+
+def draw_record(record: dict[str, Any]) -> Image.Image:
+    """Planned strokes in grey (travel dotted light) and the driven pen-down path in red."""
+    planned = [
+        (job["points"], job["pen_down"])
+        for robot in record["robots"].values()
+        for job in robot["planned"]
+    ]
+    driven = [robot["driven"] for robot in record["robots"].values()]
+    xs = [p[0] for points, _ in planned for p in points] + [s[1] for d in driven for s in d]
+    ys = [p[1] for points, _ in planned for p in points] + [s[2] for d in driven for s in d]
+    if not xs:
+        xs, ys = [0.0, 1.0], [0.0, 1.0]
+    x0, x1, y0, y1 = min(xs), max(xs), min(ys), max(ys)
+    span = max(x1 - x0, y1 - y0, 1e-3)
+    scale = (IMAGE_WIDTH_PX - 2 * MARGIN_PX) / span
+    height = int((y1 - y0) * scale) + 2 * MARGIN_PX
+
+    def px(x: float, y: float) -> tuple[float, float]:
+        """World metres to image pixels (y up)."""
+        return MARGIN_PX + (x - x0) * scale, height - MARGIN_PX - (y - y0) * scale
+
+    image = Image.new("RGB", (IMAGE_WIDTH_PX, height), "white")
+    pen = ImageDraw.Draw(image)
+    for points, down in planned:
+        line = [px(x, y) for x, y in points]
+        if len(line) > 1:
+            pen.line(
+                line, fill=(160, 160, 160) if down else (225, 225, 235), width=5 if down else 1
+            )
+    for samples in driven:
+        run: list[tuple[float, float]] = []
+        for _t, x, y, down in samples:
+            if down:
+                run.append(px(x, y))
+            elif run:
+                if len(run) > 1:
+                    pen.line(run, fill=(200, 30, 30), width=2)
+                run = []
+        if len(run) > 1:
+            pen.line(run, fill=(200, 30, 30), width=2)
+    pen.text((MARGIN_PX, 4), "planned (grey) vs driven with the pen down (red)", fill="black")
+    return image
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    """Write to a temporary name, then rename."""
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)

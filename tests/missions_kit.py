@@ -1,0 +1,102 @@
+"""A real server part for mission tests: bus, tracker, robot gateway, missions, micro API, with
+simulated TCP robots (robot_clients/sim) seen by a stand-in camera."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from dataclasses import dataclass
+from typing import Any
+
+import socketio
+from aiohttp import web
+from aiohttp.test_utils import TestServer
+
+from arena.app.bus import bus_context
+from arena.app.cameras import cameras_context
+from arena.app.missions import missions_context
+from arena.app.robots import robots_context
+from arena.http.micro import setup_micro_api
+from arena.keys import BUS, CONFIG, MISSIONS, SIO
+from arena.missions.service import MissionService
+from arena.model.types import Pose2D
+from arena.sim.camera_feed import CameraFeed
+from robot_clients.sim import DriveModel, SimRobot
+from tests.robots_kit import eventually, make_config
+
+AREA = [0.0, 0.0, 2.0, 1.5]
+
+
+@dataclass
+class Arena:
+    """The running pieces a test drives."""
+
+    app: web.Application
+    server: TestServer
+    robots: dict[str, SimRobot]
+    camera: CameraFeed
+
+    @property
+    def missions(self) -> MissionService:
+        """The missions service."""
+        return self.app[MISSIONS]
+
+
+def path_error(points: list[tuple[float, float]], trace: list[Pose2D]) -> float:
+    """Largest distance of the trace from the polyline."""
+    from arena.model.paths import polyline
+
+    line = polyline(points)
+    return max(line.distance(p.x, p.y) for p in trace)
+
+
+@asynccontextmanager
+async def arena(
+    starts: dict[str, Pose2D],
+    missions: dict[str, Any] | None = None,
+    extra_routes: Any = None,
+    micro: tuple[str, ...] = (),
+) -> AsyncIterator[Arena]:
+    """Serve the mission part of the app on loopback with one sim robot per start pose (and
+    configured robots `micro` that only use the microcontroller API)."""
+    names = [*starts, *micro]
+    config = make_config(
+        names, pool_size=len(names) + 1, missions={"area_m": AREA, **(missions or {})}
+    )
+    app = web.Application()
+    app[CONFIG] = config
+    app[SIO] = socketio.AsyncServer(async_mode="aiohttp", logger=False)
+    app[SIO].attach(app)
+    app.cleanup_ctx.extend([bus_context, cameras_context, robots_context, missions_context()])
+    setup_micro_api(app)
+    if extra_routes is not None:
+        extra_routes(app)
+    server = TestServer(app, host="127.0.0.1")
+    await server.start_server()
+    model = DriveModel(slip=0.02)
+    robots = {
+        name: SimRobot(
+            name, "127.0.0.1", config.gateway.main_port, model=model, start_pose=pose, seed=i
+        )
+        for i, (name, pose) in enumerate(starts.items())
+    }
+    markers = {r.name: r.marker_id for r in config.robots}
+    camera = CameraFeed(app[BUS], lambda: {n: (markers[n], r.pose) for n, r in robots.items()})
+    try:
+        for robot in robots.values():
+            robot.start()
+        await eventually(lambda: all(r.connected.is_set() for r in robots.values()), 5.0)
+        camera.start()
+        await eventually(lambda: len(app[MISSIONS].runner.connected()) == len(robots), 5.0)
+        yield Arena(app, server, robots, camera)
+    finally:
+        await camera.close()
+        for robot in robots.values():
+            await robot.close()
+        await server.close()
+
+
+def facing(x: float, y: float, toward: tuple[float, float]) -> Pose2D:
+    """A pose at (x, y) facing the point `toward`."""
+    return Pose2D(x, y, math.atan2(toward[1] - y, toward[0] - x))

@@ -23,7 +23,8 @@ from arena.missions.service import MissionService
 from arena.model.types import Pose2D
 from arena.sim.camera_feed import CameraFeed
 from robot_clients.sim import DriveModel, SimRobot
-from tests.robots_kit import eventually, make_config
+from tests.polling import eventually
+from tests.robots_kit import make_config
 
 AREA = [0.0, 0.0, 2.0, 1.5]
 

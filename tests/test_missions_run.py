@@ -11,7 +11,7 @@ from arena.keys import MISSIONS as MISSIONS_KEY
 from arena.missions.runner import RunError, RunState
 from arena.model.types import Pose2D
 from tests.missions_kit import arena, facing, path_error
-from tests.robots_kit import eventually
+from tests.polling import eventually
 
 pytestmark = pytest.mark.slow
 

@@ -42,7 +42,8 @@ async def test_mission_robots_wait_for_each_other_then_follow_their_paths_and_st
         assert math.dist((r2.pose.x, r2.pose.y), (1.1, 1.0)) < 0.02
         assert path_error([(0.4, 0.4), (0.8, 0.4), (0.8, 0.6)], poses_of(r1)) < 0.02
         assert path_error([(1.4, 1.0), (1.1, 1.0)], poses_of(r2)) < 0.02
-        assert r1.wheels == (0.0, 0.0) and r2.wheels == (0.0, 0.0)  # each stopped at its end
+        # each stopped at its end (the stop is on its way when the run says done)
+        await eventually(lambda: r1.wheels == (0.0, 0.0) and r2.wheels == (0.0, 0.0), 1.0)
         record = a.missions.last["record"]
         assert record["outcome"] == "done" and record["kind"] == "mission"
         assert len(record["robots"]["r1"]["driven"]) > 20

@@ -269,7 +269,7 @@ def test_missions_keys_are_validated(tmp_path):
     ok = parse_config({"missions": {"area_m": [0, 0, 2, 1.5], "paper_m": [0.2, 0.2, 1, 1]}}, path)
     assert ok.missions.area_m == (0.0, 0.0, 2.0, 1.5) and ok.missions.safety_distance_m == 0.2
     for bad, reason in [
-        ({"area_m": [0, 0, 2]}, "missions.area_m: must be [x0, y0, x1, y1]"),
+        ({"area_m": [0, 0, 2]}, "missions.area_m: must be an array of 4 finite numbers"),
         ({"area_m": [2, 0, 1, 1]}, "needs x0 < x1"),
         (
             {"area_m": [0, 0, 1, 1], "paper_m": [0, 0, 2, 1]},

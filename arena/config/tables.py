@@ -179,20 +179,10 @@ class Section:
 
     def rectangle(self, name: str) -> tuple[float, float, float, float] | None:
         """An optional `[x0, y0, x1, y1]` of finite numbers with x0 < x1 and y0 < y1."""
-        if name not in self.data:
-            return None
-        value = self.data[name]
-        if (
-            not isinstance(value, list)
-            or len(value) != 4
-            or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
-            or not all(math.isfinite(v) for v in value)
-        ):
-            fail(self.key(name), "must be [x0, y0, x1, y1], four finite numbers (metres)")
-        x0, y0, x1, y1 = (float(v) for v in value)
-        if not (x0 < x1 and y0 < y1):
-            fail(self.key(name), f"{value} needs x0 < x1 and y0 < y1")
-        return x0, y0, x1, y1
+        box = self.numbers(name, 4, None)
+        if box is not None and not (box[0] < box[2] and box[1] < box[3]):
+            fail(self.key(name), f"{list(box)} needs x0 < x1 and y0 < y1")
+        return box  # type: ignore[no-any-return]
 
     def port_range(self, name: str, default: tuple[int, int]) -> tuple[int, int]:
         """A `[first, last]` pair of ports within 1024-65535."""

@@ -41,14 +41,14 @@ class Blockers:
         hit = np.zeros(len(x), dtype=bool)
         if len(self.boxes):
             b = self.boxes
-            dx = np.maximum(np.maximum(b[:, 0] - x[:, None], x[:, None] - b[:, 2]), 0.0)
-            dy = np.maximum(np.maximum(b[:, 1] - y[:, None], y[:, None] - b[:, 3]), 0.0)
-            hit |= (dx * dx + dy * dy < margin * margin).any(axis=1)
-            hit |= ((dx == 0) & (dy == 0)).any(axis=1)
+            px, py = x[:, None], y[:, None]
+            dx = px - np.minimum(np.maximum(px, b[:, 0]), b[:, 2])
+            dy = py - np.minimum(np.maximum(py, b[:, 1]), b[:, 3])
+            hit |= (dx * dx + dy * dy <= margin * margin).any(axis=1)  # the box itself too
         if len(self.cylinders):
             c = self.cylinders
-            gap = np.hypot(x[:, None] - c[:, 0], y[:, None] - c[:, 1]) - c[:, 2]
-            hit |= (gap < margin).any(axis=1)
+            dx, dy, reach = x[:, None] - c[:, 0], y[:, None] - c[:, 1], c[:, 2] + margin
+            hit |= (dx * dx + dy * dy < reach * reach).any(axis=1)
         return hit
 
     def push_out(self, x: Floats, y: Floats, radius: Floats) -> None:
@@ -57,14 +57,20 @@ class Blockers:
         Each pass resolves, per disc, its deepest overlap; a second pass settles corners where
         a disc touched two obstacles.
         """
-        for _ in range(2):
-            moved = False
-            if len(self.boxes):
-                moved |= _out_of_boxes(self.boxes, x, y, radius)
-            if len(self.cylinders):
-                moved |= _out_of_cylinders(self.cylinders, x, y, radius)
-            if not moved:
-                return
+        moved = self._push_once(x, y, radius)
+        if len(moved):  # only the discs that moved can need a second push
+            mx, my = x[moved], y[moved]
+            self._push_once(mx, my, radius[moved])
+            x[moved], y[moved] = mx, my
+
+    def _push_once(self, x: Floats, y: Floats, radius: Floats) -> npt.NDArray[np.intp]:
+        """One pass over the boxes, then the cylinders; the indices of the discs moved."""
+        moved = [np.zeros(0, dtype=np.intp)]
+        if len(self.boxes):
+            moved.append(_out_of_boxes(self.boxes, x, y, radius))
+        if len(self.cylinders):
+            moved.append(_out_of_cylinders(self.cylinders, x, y, radius))
+        return np.unique(np.concatenate(moved)) if len(moved) > 2 else moved[-1]
 
     def cast(self, x0: Floats, y0: Floats, dx: Floats, dy: Floats) -> Floats:
         """First t in [0, 1] at which each segment p0 + t*d enters an obstacle; inf if never."""
@@ -89,8 +95,8 @@ class Blockers:
         return first
 
 
-def _out_of_boxes(boxes: Floats, x: Floats, y: Floats, radius: Floats) -> bool:
-    """Push discs out of the boxes they overlap, in place; whether any moved."""
+def _out_of_boxes(boxes: Floats, x: Floats, y: Floats, radius: Floats) -> npt.NDArray[np.intp]:
+    """Push discs out of the boxes they overlap, in place; the indices of those moved."""
     x0, y0, x1, y1 = boxes[:, 0], boxes[:, 1], boxes[:, 2], boxes[:, 3]
     px, py = x[:, None], y[:, None]
     dx = px - np.minimum(np.maximum(px, x0), x1)
@@ -98,7 +104,7 @@ def _out_of_boxes(boxes: Floats, x: Floats, y: Floats, radius: Floats) -> bool:
     d2 = dx * dx + dy * dy
     i, b = np.nonzero(d2 < (radius * radius)[:, None])
     if not len(i):
-        return False
+        return i
     dxp, dyp, d, r = dx[i, b], dy[i, b], np.sqrt(d2[i, b]), radius[i]
     inside = d == 0
     scale = np.where(inside, 0.0, (r - d) / np.where(inside, 1.0, d))
@@ -111,17 +117,19 @@ def _out_of_boxes(boxes: Floats, x: Floats, y: Floats, radius: Floats) -> bool:
         nx[k] = np.where(face == 0, x0[bk] - rk, np.where(face == 1, x1[bk] + rk, qx))
         ny[k] = np.where(face == 2, y0[bk] - rk, np.where(face == 3, y1[bk] + rk, qy))
     x[i], y[i] = nx, ny  # a disc in two boxes leaves one now, the other on the next pass
-    return True
+    return i
 
 
-def _out_of_cylinders(cylinders: Floats, x: Floats, y: Floats, radius: Floats) -> bool:
-    """Push discs out of the cylinders they overlap, in place; whether any moved."""
+def _out_of_cylinders(
+    cylinders: Floats, x: Floats, y: Floats, radius: Floats
+) -> npt.NDArray[np.intp]:
+    """Push discs out of the cylinders they overlap, in place; the indices of those moved."""
     dx = x[:, None] - cylinders[:, 0]
     dy = y[:, None] - cylinders[:, 1]
     reach = cylinders[:, 2] + radius[:, None]
     i, c = np.nonzero(dx * dx + dy * dy < reach * reach)
     if not len(i):
-        return False
+        return i
     dxp, dyp = dx[i, c], dy[i, c]
     d = np.sqrt(dxp * dxp + dyp * dyp)
     centre = d < 1e-9  # exactly at the centre: leave along +x
@@ -129,7 +137,7 @@ def _out_of_cylinders(cylinders: Floats, x: Floats, y: Floats, radius: Floats) -
     uy = np.where(centre, 0.0, dyp / np.where(centre, 1.0, d))
     x[i] = cylinders[c, 0] + ux * reach[i, c]
     y[i] = cylinders[c, 1] + uy * reach[i, c]
-    return True
+    return i
 
 
 def circle_cast(

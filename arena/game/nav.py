@@ -44,6 +44,7 @@ class NavGrid:
     near_disc: npt.NDArray[np.bool_]  # (all cells,) a zombie here may touch an obstacle
     near_shot: npt.NDArray[np.bool_]  # (all cells,) a bullet from here may reach one in a tick
     neighbours: Ints  # (free cells, 8) free neighbour index, or -1
+    headings: Floats  # (free cells, 8, 2) unit vector to each neighbour (zero where none)
     distances: npt.NDArray[np.float32]  # (free, free) shortest path lengths (m), inf if cut off
 
     @property
@@ -64,24 +65,24 @@ class NavGrid:
         return self.alias[self.cells(x, y)]
 
     def field(self, targets: Ints) -> npt.NDArray[np.float32]:
-        """Path length from every free cell to the nearest of `targets` (free cell indices)."""
-        if len(targets) == 0:
-            return np.full(self.free_count, np.inf, dtype=np.float32)
-        nearest: npt.NDArray[np.float32] = self.distances[targets].min(axis=0)
-        return nearest
+        """Path length from every free cell to the nearest of `targets` (free cell indices).
 
-    def flow(self, field: npt.NDArray[np.float32]) -> Floats:
-        """For each free cell a unit vector toward its neighbour closest to a target (or zero)."""
-        padded = np.append(field, np.float32(np.inf))
-        around = padded[self.neighbours]  # -1 picks the inf pad
+        One more entry, inf, at the end: what a missing neighbour (-1) reads.
+        """
+        field = np.full(self.free_count + 1, np.inf, dtype=np.float32)
+        if len(targets):
+            self.distances[targets].min(axis=0, out=field[:-1])
+        field.setflags(write=False)
+        return field
+
+    def downhill(self, field: npt.NDArray[np.float32], cells: Ints) -> tuple[Floats, Floats]:
+        """Unit steps from `cells` toward their neighbour nearest a target; zero at the bottom."""
+        around = field[self.neighbours[cells]]
         best = around.argmin(axis=1)
-        rows = np.arange(self.free_count)
-        downhill = around[rows, best] < field
-        step = self.centres[self.neighbours[rows, best]] - self.centres
-        norm = np.hypot(step[:, 0], step[:, 1])
-        norm[~downhill | (norm == 0)] = np.inf
-        result: Floats = step / norm[:, None]
-        return result
+        rows = np.arange(len(cells))
+        down = around[rows, best] < field[cells]
+        step = self.headings[cells, best]
+        return np.where(down, step[:, 0], 0.0), np.where(down, step[:, 1], 0.0)
 
 
 def nav_grid(
@@ -143,7 +144,19 @@ def _build(
         gx = cx[blocked, None] - centres[None, :, 0]
         gy = cy[blocked, None] - centres[None, :, 1]
         alias[blocked] = (gx * gx + gy * gy).argmin(axis=1)
-    for array in (centres, alias, blocked, near_disc, near_shot, neighbours_free, distances):
+    lengths_xy = np.array([(dc * cell_w, dr * cell_h) for dc, dr in _STEPS])
+    headings = lengths_xy / np.hypot(lengths_xy[:, 0], lengths_xy[:, 1])[:, None]
+    headings = np.where((neighbours_free >= 0)[..., None], headings[None, :, :], 0.0)
+    for array in (
+        centres,
+        alias,
+        blocked,
+        near_disc,
+        near_shot,
+        neighbours_free,
+        headings,
+        distances,
+    ):
         array.setflags(write=False)
     return NavGrid(
         bounds,
@@ -157,6 +170,7 @@ def _build(
         near_disc,
         near_shot,
         neighbours_free,
+        headings,
         distances,
     )
 

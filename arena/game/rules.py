@@ -98,12 +98,12 @@ def _play(
     )
     events += news
 
-    active = [i for i, p in enumerate(crew) if p.active and p.id in poses]
-    targets = _positions(crew, poses, active)
-    robots = _positions(crew, poses, [i for i, p in enumerate(crew) if p.alive])
-    flow = zombies.flow_toward(world.nav, state.flow, targets)
-    horde, touching = zombies.advance(world, horde, flow, targets, robots, dt)
-    crew = _bitten(state, crew, poses, horde, touching, active, t, events)
+    on_floor = [i for i, p in enumerate(crew) if p.alive and p.id in poses]
+    robots = _positions(crew, poses, on_floor)
+    hunted = np.array([crew[i].active for i in on_floor], dtype=bool)
+    flow = zombies.flow_toward(world.nav, state.flow, robots[hunted])
+    horde, touching = zombies.advance(world, horde, flow, robots, hunted, dt)
+    crew = _bitten(state, crew, poses, horde, touching, on_floor, t, events)
 
     standing = int(np.count_nonzero(horde.state != int(ZombieState.DYING)))
     spawned = state.round_spawned
@@ -172,7 +172,7 @@ def _bitten(
     poses: dict[str, Pose2D],
     horde: Zombies,
     touching: npt.NDArray[np.intp],
-    active: list[int],
+    on_floor: list[int],
     t: float,
     events: list[Event],
 ) -> tuple[Player, ...]:
@@ -181,11 +181,12 @@ def _bitten(
         return crew
     settings = state.settings
     out = list(crew)
-    for target, index in enumerate(active):
+    for target in np.unique(touching[touching >= 0]).tolist():
+        index = on_floor[target]
         player = out[index]
-        biters = np.flatnonzero(touching == target)
-        if not len(biters) or t < player.invulnerable_until:
+        if t < player.invulnerable_until:
             continue
+        biters = np.flatnonzero(touching == target)
         pose = poses[player.id]
         gx, gy = horde.x[biters] - pose.x, horde.y[biters] - pose.y
         biter = int(biters[(gx * gx + gy * gy).argmin()])

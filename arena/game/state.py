@@ -202,11 +202,10 @@ class Pickup:
 
 @dataclass(frozen=True, slots=True)
 class Flow:
-    """The flow field toward the active robots, kept while they stay in the same cells."""
+    """The distance field to the active robots' cells, kept while they stay in the same cells."""
 
     targets: tuple[int, ...] = ()
     distance: npt.NDArray[np.float32] = field(default_factory=lambda: np.zeros(0, dtype=np.float32))
-    direction: Floats = field(default_factory=lambda: np.zeros((0, 2)))
 
 
 @dataclass(frozen=True, slots=True)

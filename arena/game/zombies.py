@@ -30,39 +30,32 @@ def flow_toward(nav: NavGrid, flow: Flow, targets: Floats) -> Flow:
     """The flow field to `targets` (x, y rows); recomputed only when one changed cell."""
     cells = nav.free_cells(targets[:, 0], targets[:, 1]) if len(targets) else np.zeros(0, np.intp)
     key = tuple(sorted({int(c) for c in cells}))
-    if key == flow.targets and len(flow.direction):
+    if key == flow.targets and len(flow.distance) == nav.free_count + 1:
         return flow
-    field = nav.field(np.array(key, dtype=np.intp))
-    direction = nav.flow(field)
-    direction.setflags(write=False)
-    return Flow(key, field, direction)
+    return Flow(key, nav.field(np.array(key, dtype=np.intp)))
 
 
 def spawn_point(
     world: World, rng: np.random.Generator, radius: float, robots: Floats
 ) -> tuple[float, float] | None:
     """A point on the bounds' edge, clear of obstacles and far enough from every robot."""
-    bounds = world.settings.bounds
-    w, h = bounds.width - 2 * radius, bounds.height - 2 * radius
-    x0, y0, x1, y1 = (
-        bounds.x_min + radius,
-        bounds.y_min + radius,
-        bounds.x_max - radius,
-        bounds.y_max - radius,
-    )
-    u = rng.uniform(0.0, 2 * (w + h), CANDIDATES)
-    x = np.select(
-        [u < w, u < w + h, u < 2 * w + h], [x0 + u, np.full_like(u, x1), x1 - (u - w - h)], x0
-    )
-    y = np.select(
-        [u < w, u < w + h, u < 2 * w + h],
-        [np.full_like(u, y0), y0 + (u - w), np.full_like(u, y1)],
-        y1 - (u - 2 * w - h),
-    )
+    b = world.settings.bounds
+    x0, y0, x1, y1 = b.x_min + radius, b.y_min + radius, b.x_max - radius, b.y_max - radius
+    # The edge inset by the radius, walked counter-clockwise: corners and unit steps per side.
+    corner = np.array([(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
+    heading = np.array([(1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0)])
+    lengths = np.array([x1 - x0, y1 - y0, x1 - x0, y1 - y0])
+    ends = np.cumsum(lengths)
+    u = rng.uniform(0.0, ends[-1], CANDIDATES)
+    side = np.minimum(np.searchsorted(ends, u, side="right"), 3)
+    along = u - (ends - lengths)[side]
+    points = corner[side] + heading[side] * along[:, None]
+    x, y = points[:, 0], points[:, 1]
     ok = ~world.blockers.inside(x, y, radius)
     if len(robots):
-        gap = np.hypot(x[:, None] - robots[None, :, 0], y[:, None] - robots[None, :, 1]).min(axis=1)
-        ok &= gap >= world.settings.spawn_min_distance_m
+        gx, gy = x[:, None] - robots[None, :, 0], y[:, None] - robots[None, :, 1]
+        reach = world.settings.spawn_min_distance_m
+        ok &= (gx * gx + gy * gy >= reach * reach).all(axis=1)
     found = np.flatnonzero(ok)
     if not len(found):
         return None
@@ -94,12 +87,17 @@ def spawn_one(
 
 
 def advance(
-    world: World, zombies: Zombies, flow: Flow, targets: Floats, robots: Floats, dt: float
+    world: World,
+    zombies: Zombies,
+    flow: Flow,
+    robots: Floats,
+    hunted: npt.NDArray[np.bool_],
+    dt: float,
 ) -> tuple[Zombies, npt.NDArray[np.intp]]:
-    """Move every zombie one tick; return the zombies and, per zombie, the target it touches (-1).
+    """Move every zombie one tick; return the zombies and, per zombie, the robot it touches (-1).
 
-    `targets` are the robots zombies hunt (active players); `robots` every robot on the floor,
-    which zombies walk around but do not enter.
+    `robots` are every robot on the floor (rows of x, y), which zombies walk around but do not
+    enter; those marked in `hunted` (active players) are the ones they walk to and attack.
     """
     settings = world.settings
     radius = world.kind_radius[zombies.kind]
@@ -107,12 +105,11 @@ def advance(
     timer = zombies.timer + dt
     risen = (state == _SPAWN) & (timer >= settings.spawn_s)
     state[risen] = _WALK
-    timer[risen] = 0.0
-    keep = ~((state == _DYING) & (timer >= settings.death_s))
+    keep = (state != _DYING) | (timer < settings.death_s)
     x, y = zombies.x.copy(), zombies.y.copy()
     heading = zombies.heading.copy()
     moving = np.flatnonzero((state == _WALK) | (state == _ATTACK))
-    touching = np.full(len(x), -1, dtype=np.intp)
+    targets = robots[hunted]
 
     if len(targets) and len(moving):
         dx, dy = _steer(world.nav, flow, x[moving], y[moving], targets)
@@ -122,12 +119,16 @@ def advance(
         turning = (dx != 0) | (dy != 0)
         heading[moving[turning]] = np.arctan2(dy[turning], dx[turning])
 
+    touching = np.full(len(x), -1, dtype=np.intp)
     solid = np.flatnonzero(state != _DYING)
     if len(solid):
         sx, sy, sr = x[solid], y[solid], radius[solid]
         _separate(sx, sy, sr)
         if len(robots):
-            _keep_off(sx, sy, sr + settings.robot_radius_m, robots)
+            nearest = _keep_off(
+                sx, sy, sr + settings.robot_radius_m, robots, settings.contact_margin_m
+            )
+            touching[solid] = np.where((nearest >= 0) & hunted[nearest], nearest, -1)
         close = np.flatnonzero(world.nav.near_disc[world.nav.cells(sx, sy)])
         if len(close):
             cx, cy = sx[close], sy[close]
@@ -136,15 +137,8 @@ def advance(
         clamp_to_bounds(settings.bounds, sx, sy, sr)
         x[solid], y[solid] = sx, sy
 
-    if len(targets) and len(moving):
-        gx = x[moving, None] - targets[None, :, 0]
-        gy = y[moving, None] - targets[None, :, 1]
-        gap2 = gx * gx + gy * gy
-        near = gap2.argmin(axis=1)
-        reach = radius[moving] + settings.robot_radius_m + settings.contact_margin_m
-        hits = gap2[np.arange(len(moving)), near] <= reach * reach
-        touching[moving[hits]] = near[hits]
-        state[moving] = np.where(hits, _ATTACK, _WALK)
+    state[moving] = np.where(touching[moving] >= 0, _ATTACK, _WALK)
+    touching[state == _SPAWN] = -1  # rising zombies are harmless
     timer[state != zombies.state] = 0.0
     phase = _phase(world, state, timer, zombies.speed, radius)
     result = Zombies(
@@ -161,7 +155,7 @@ def _steer(
     """Unit walking directions: down the flow field, or straight at a robot one cell away."""
     raw = nav.cells(x, y)
     cell = nav.alias[raw]
-    dx, dy = flow.direction[cell, 0], flow.direction[cell, 1]
+    dx, dy = nav.downhill(flow.distance, cell)
     off = nav.blocked[raw]  # in a cell too close to an obstacle: back to the nearest free one
     if off.any():
         cx, cy = nav.centres[cell[off], 0] - x[off], nav.centres[cell[off], 1] - y[off]
@@ -201,23 +195,28 @@ def _separate(x: Floats, y: Floats, radius: Floats) -> None:
     if not len(pairs):
         return
     i, j = pairs[:, 0], pairs[:, 1]
-    dx, dy = x[i] - x[j], y[i] - y[j]
-    d = np.sqrt(dx * dx + dy * dy)
-    reach = radius[i] + radius[j]
-    close = d < reach
+    apart = points[i] - points[j]
+    d = np.sqrt(np.einsum("ij,ij->i", apart, apart))
+    overlap = radius[i] + radius[j] - d
+    close = overlap > 0
     if not close.any():
         return
-    i, j, dx, dy, d, reach = i[close], j[close], dx[close], dy[close], d[close], reach[close]
+    i, j, apart, d, overlap = i[close], j[close], apart[close], d[close], overlap[close]
     same = d < 1e-9  # exactly on top of each other: split along x
-    ux = np.where(same, 1.0, dx / np.where(same, 1.0, d))
-    uy = np.where(same, 0.0, dy / np.where(same, 1.0, d))
-    px, py = ux * (reach - d) / 2, uy * (reach - d) / 2
-    x += np.bincount(i, px, minlength=len(x)) - np.bincount(j, px, minlength=len(x))
-    y += np.bincount(i, py, minlength=len(y)) - np.bincount(j, py, minlength=len(y))
+    apart[same] = (1.0, 0.0)
+    push = apart * (overlap / (2 * np.where(same, 1.0, d)))[:, None]
+    n = len(x)
+    x += np.bincount(i, push[:, 0], minlength=n) - np.bincount(j, push[:, 0], minlength=n)
+    y += np.bincount(i, push[:, 1], minlength=n) - np.bincount(j, push[:, 1], minlength=n)
 
 
-def _keep_off(x: Floats, y: Floats, reach: Floats, robots: Floats) -> None:
-    """Move zombies that overlap a robot back to touching distance of it, in place."""
+def _keep_off(
+    x: Floats, y: Floats, reach: Floats, robots: Floats, margin: float
+) -> npt.NDArray[np.intp]:
+    """Move zombies that overlap a robot back to touching distance, in place.
+
+    Returns, per zombie, the robot it touches (within `margin` of `reach`), or -1.
+    """
     dx = x[:, None] - robots[None, :, 0]
     dy = y[:, None] - robots[None, :, 1]
     d2 = dx * dx + dy * dy
@@ -225,9 +224,11 @@ def _keep_off(x: Floats, y: Floats, reach: Floats, robots: Floats) -> None:
     rows = np.arange(len(x))
     dn2 = d2[rows, nearest]
     inside = np.flatnonzero(dn2 < reach * reach)
-    if not len(inside):
-        return
-    n = nearest[inside]
-    scale = reach[inside] / np.maximum(np.sqrt(dn2[inside]), 1e-9)
-    x[inside] = robots[n, 0] + dx[inside, n] * scale
-    y[inside] = robots[n, 1] + dy[inside, n] * scale
+    if len(inside):
+        n = nearest[inside]
+        scale = reach[inside] / np.maximum(np.sqrt(dn2[inside]), 1e-9)
+        x[inside] = robots[n, 0] + dx[inside, n] * scale
+        y[inside] = robots[n, 1] + dy[inside, n] * scale
+    contact = reach + margin
+    result: npt.NDArray[np.intp] = np.where(dn2 <= contact * contact, nearest, -1)
+    return result

@@ -13,6 +13,7 @@ import json
 import math
 import os
 import platform
+import statistics
 import sys
 import time
 from dataclasses import replace
@@ -99,9 +100,25 @@ def _top_up(state: GameState, rng: np.random.Generator, zombies: int, bullets: i
     return replace(state, zombies=horde, bullets=flying, next_id=next_id)
 
 
+def _numpy_op_us(repeat: int = 3000) -> float:
+    """Median time of one small numpy operation (adding two 200-float arrays), in microseconds.
+
+    A yardstick for how fast this machine runs numpy right now: the tick is a few hundred such
+    operations, so the ratio travels between machines and loads better than the milliseconds.
+    """
+    a = np.ones(200)
+    samples = []
+    for _ in range(repeat):
+        began = time.perf_counter()
+        np.add(a, a)
+        samples.append(time.perf_counter() - began)
+    return statistics.median(samples) * 1e6
+
+
 def bench(players: int, zombies: int, bullets: int, ticks: int, warmup: int) -> dict[str, object]:
     """Run `warmup` + `ticks` loaded ticks at 30 Hz; time each step() call."""
     settings = _settings()
+    op_before = _numpy_op_us()
     began = time.perf_counter()
     state = new_game(settings, "bench", seed=7)
     build_s = time.perf_counter() - began
@@ -127,6 +144,8 @@ def bench(players: int, zombies: int, bullets: int, ticks: int, warmup: int) -> 
             recomputes += state.flow is not flow
             events += len(news)
     assert state.phase is Phase.RUNNING, state.phase
+    op_us = (op_before + _numpy_op_us()) / 2
+    tick_ms = percentiles(samples)
     return {
         "benchmark": "game",
         "players": players,
@@ -138,8 +157,11 @@ def bench(players: int, zombies: int, bullets: int, ticks: int, warmup: int) -> 
         "nav_build_s": round(build_s, 3),
         "flow_recomputes": recomputes,
         "events": events,
-        "tick_ms": percentiles(samples),
+        "tick_ms": tick_ms,
         "tick_cpu_ms": percentiles(cpu),
+        "tick_min_ms": round(min(samples) * 1e3, 3),
+        "numpy_op_us": round(op_us, 3),
+        "tick_p50_in_numpy_ops": round((tick_ms["p50"] or 0.0) * 1e3 / op_us),
         "targets": {"tick_p99_ms": 1.0},
         "python": platform.python_version(),
         "cpus": os.cpu_count(),

@@ -124,18 +124,19 @@ def fly(
         b, z = b[order], z[order]
         first = np.flatnonzero(np.r_[True, b[1:] != b[:-1]]) if len(b) else b
         victim[b[first]] = hittable[z[first]]
-    stopped = (victim >= 0) | np.isfinite(wall) | (bullets.left - length <= 1e-9)
     hit = victim >= 0
+    left = bullets.left - length
+    flying = ~hit & ~np.isfinite(wall) & (left > 1e-9)
     flown = Bullets(
-        bullets.id,
-        bullets.owner,
-        bullets.x + sx,
-        bullets.y + sy,
-        bullets.dx,
-        bullets.dy,
-        bullets.left - length,
+        bullets.id[flying],
+        bullets.owner[flying],
+        (bullets.x + sx)[flying],
+        (bullets.y + sy)[flying],
+        bullets.dx[flying],
+        bullets.dy[flying],
+        left[flying],
     )
-    return flown.take(~stopped), victim[hit], bullets.owner[hit].astype(np.intp)
+    return flown, victim[hit], bullets.owner[hit].astype(np.intp)
 
 
 def damage(

@@ -141,12 +141,21 @@ def advance(
     touching[state == _SPAWN] = -1  # rising zombies are harmless
     timer[state != zombies.state] = 0.0
     phase = _phase(world, state, timer, zombies.speed, radius)
-    result = Zombies(
-        zombies.id, zombies.kind, state, x, y, heading, zombies.speed, zombies.hp, timer, phase
+    columns = (
+        zombies.id,
+        zombies.kind,
+        state,
+        x,
+        y,
+        heading,
+        zombies.speed,
+        zombies.hp,
+        timer,
+        phase,
     )
     if keep.all():
-        return result, touching
-    return result.take(keep), touching[keep]
+        return Zombies(*columns), touching
+    return Zombies(*(column[keep] for column in columns)), touching[keep]
 
 
 def _steer(

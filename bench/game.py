@@ -20,7 +20,18 @@ from dataclasses import replace
 
 import numpy as np
 
-from arena.game import Bounds, GameSettings, Inputs, Join, Obstacle, PlayerInput, new_game, step
+from arena.game import (
+    Bounds,
+    GameSettings,
+    Inputs,
+    Join,
+    Obstacle,
+    PlayerInput,
+    World,
+    new_game,
+    step,
+    warm_up,
+)
 from arena.game.state import Bullets, GameState, Phase, Zombies, ZombieState
 from arena.model.types import Pose2D
 from bench.robots import percentiles
@@ -120,8 +131,12 @@ def bench(players: int, zombies: int, bullets: int, ticks: int, warmup: int) -> 
     settings = _settings()
     op_before = _numpy_op_us()
     began = time.perf_counter()
-    state = new_game(settings, "bench", seed=7)
+    world = World.of(settings)
     build_s = time.perf_counter() - began
+    began = time.perf_counter()
+    warm_up(world)
+    warm_s = time.perf_counter() - began
+    state = new_game(world, "bench", seed=7)
     joins = tuple(Join(f"p{i}", f"robot{i}", camera_forward_m=0.07) for i in range(players))
     rng = np.random.default_rng(3)
     dt = 1.0 / settings.tick_hz
@@ -155,6 +170,7 @@ def bench(players: int, zombies: int, bullets: int, ticks: int, warmup: int) -> 
         "ticks": ticks,
         "nav_cells": state.world.nav.columns * state.world.nav.rows,
         "nav_build_s": round(build_s, 3),
+        "warm_up_s": round(warm_s, 3),
         "flow_recomputes": recomputes,
         "events": events,
         "tick_ms": tick_ms,

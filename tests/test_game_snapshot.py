@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,6 +26,7 @@ from arena.model.types import Pose2D
 from tests.game_kit import DT, aiming_bot, inputs, joins, place, run, running, settings
 
 A = Pose2D(1.5, 1.0, 0.0)
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def _plain(value: object) -> bool:
@@ -122,3 +126,31 @@ def test_a_long_tick_is_cut_so_nothing_tunnels_through_a_wall() -> None:
     lobby = new_game(settings(), "g", 1)
     lobby, _ = step(lobby, replace(inputs({"a": A}), joins=joins(["a"])), DT)
     assert lobby.phase is Phase.LOBBY and np.isclose(lobby.t, DT)
+
+
+WARM_UP_CHECK = """
+from arena.game import Obstacle, kernels, warm_up
+from arena.model.types import Pose2D
+from tests.game_kit import aiming_bot, place, run, running, settings
+
+names = ("steer", "separate", "keep_off", "push_out", "shoot")
+count = lambda: {n: len(getattr(kernels, n).signatures) for n in names}
+game = settings(obstacles=(Obstacle.box(2.0, 1.0, 0.2, 0.4), Obstacle.cylinder(1.0, 1.5, 0.2)))
+state = running(game, {"a": Pose2D(1.5, 1.0, 0.0), "b": Pose2D(0.5, 0.5, 1.0)}, quiet=False)
+assert not any(count().values()), count()
+warm_up(state.world)
+ready = count()
+assert all(ready.values()), ready
+state = place(state, (1.7, 1.0), (1.0, 0.5), (2.9, 1.9))
+state, events = run(state, aiming_bot("a", Pose2D(1.5, 1.0, 0.0)), 2.0)
+assert events and count() == ready, (ready, count())
+print("ok")
+"""
+
+
+def test_warm_up_compiles_every_kernel_a_real_tick_uses() -> None:
+    """In a fresh interpreter: after warm_up, a real game's ticks need no new compilation."""
+    done = subprocess.run(
+        [sys.executable, "-c", WARM_UP_CHECK], cwd=ROOT, capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0 and done.stdout.strip() == "ok", done.stdout + done.stderr

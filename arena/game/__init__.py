@@ -26,7 +26,7 @@ from arena.game.events import (
     ZombieSpawned,
 )
 from arena.game.inputs import Inputs, Join, PlayerInput
-from arena.game.rules import step
+from arena.game.rules import step, warm_up
 from arena.game.settings import (
     DEFAULT_KINDS,
     Bounds,
@@ -99,5 +99,6 @@ __all__ = [
     "settings_from_config",
     "snapshot",
     "step",
+    "warm_up",
     "world_snapshot",
 ]

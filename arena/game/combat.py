@@ -8,8 +8,8 @@ from dataclasses import replace
 
 import numpy as np
 import numpy.typing as npt
-from scipy.spatial import cKDTree
 
+from arena.game import kernels
 from arena.game.events import (
     Event,
     PickupSpawned,
@@ -18,7 +18,6 @@ from arena.game.events import (
     ZombieHit,
     ZombieKilled,
 )
-from arena.game.geometry import bounds_cast, circle_cast
 from arena.game.inputs import PlayerInput
 from arena.game.state import (
     Bullets,
@@ -28,7 +27,6 @@ from arena.game.state import (
     World,
     Zombies,
     ZombieState,
-    bullet_step,
 )
 from arena.model.types import Pose2D
 
@@ -95,35 +93,14 @@ def fly(
     settings = world.settings
     length = np.minimum(settings.bullet_speed_m_s * dt, bullets.left)
     sx, sy = bullets.dx * length, bullets.dy * length
-    wall = bounds_cast(settings.bounds, bullets.x, bullets.y, sx, sy)
-    # Only bullets starting near an obstacle can reach one (unless a late tick made them longer).
-    near = (
-        world.nav.near_shot[world.nav.cells(bullets.x, bullets.y)]
-        if float(length.max()) <= bullet_step(settings) * 1.001
-        else np.ones(len(bullets), dtype=bool)
-    )
-    if near.any():
-        n = np.flatnonzero(near)
-        cast = world.blockers.cast(bullets.x[n], bullets.y[n], sx[n], sy[n])
-        wall[n] = np.minimum(wall[n], cast)
-    victim = np.full(len(bullets), -1, dtype=np.intp)
     hittable = np.flatnonzero(zombies.state != int(ZombieState.DYING))
-    if len(hittable):
-        zx, zy = zombies.x[hittable], zombies.y[hittable]
-        radius = world.kind_radius[zombies.kind[hittable]]
-        middle = np.column_stack([bullets.x + sx / 2, bullets.y + sy / 2])
-        reach = float(length.max()) / 2 + float(radius.max())
-        pairs = cKDTree(middle).sparse_distance_matrix(
-            cKDTree(np.column_stack([zx, zy])), reach, output_type="ndarray"
-        )
-        b, z = pairs["i"].astype(np.intp), pairs["j"].astype(np.intp)
-        t = circle_cast(bullets.x[b], bullets.y[b], sx[b], sy[b], zx[z], zy[z], radius[z])
-        struck = np.isfinite(t) & (t <= wall[b])
-        b, z, t = b[struck], z[struck], t[struck]
-        order = np.lexsort((t, b))  # per bullet, the nearest zombie along its path
-        b, z = b[order], z[order]
-        first = np.flatnonzero(np.r_[True, b[1:] != b[:-1]]) if len(b) else b
-        victim[b[first]] = hittable[z[first]]
+    radius = world.kind_radius[zombies.kind[hittable]]
+    blockers = world.blockers
+    wall, struck = kernels.shoot(
+        bullets.x, bullets.y, sx, sy, world.bounds, blockers.boxes, blockers.cylinders,
+        zombies.x[hittable], zombies.y[hittable], radius,
+    )  # fmt: skip
+    victim = np.where(struck >= 0, hittable[np.maximum(struck, 0)], -1) if len(hittable) else struck
     hit = victim >= 0
     left = bullets.left - length
     flying = ~hit & ~np.isfinite(wall) & (left > 1e-9)

@@ -38,11 +38,10 @@ class NavGrid:
     rows: int
     cell_w: float
     cell_h: float
+    grid: Floats  # x_min, y_min, cell_w, cell_h, columns, rows (for the compiled steering)
     centres: Floats  # (free cells, 2) centres of the free cells
     alias: Ints  # (all cells,) -> index of the nearest free cell
     blocked: npt.NDArray[np.bool_]  # (all cells,)
-    near_disc: npt.NDArray[np.bool_]  # (all cells,) a zombie here may touch an obstacle
-    near_shot: npt.NDArray[np.bool_]  # (all cells,) a bullet from here may reach one in a tick
     neighbours: Ints  # (free cells, 8) free neighbour index, or -1
     headings: Floats  # (free cells, 8, 2) unit vector to each neighbour (zero where none)
     distances: npt.NDArray[np.float32]  # (free, free) shortest path lengths (m), inf if cut off
@@ -75,31 +74,20 @@ class NavGrid:
         field.setflags(write=False)
         return field
 
-    def downhill(self, field: npt.NDArray[np.float32], cells: Ints) -> tuple[Floats, Floats]:
-        """Unit steps from `cells` toward their neighbour nearest a target; zero at the bottom."""
-        around = field[self.neighbours[cells]]
-        best = around.argmin(axis=1)
-        rows = np.arange(len(cells))
-        down = around[rows, best] < field[cells]
-        step = self.headings[cells, best]
-        return np.where(down, step[:, 0], 0.0), np.where(down, step[:, 1], 0.0)
-
 
 def nav_grid(
-    bounds: Bounds, obstacles: tuple[Obstacle, ...], cell_m: float, margin_m: float, reach_m: float
+    bounds: Bounds, obstacles: tuple[Obstacle, ...], cell_m: float, margin_m: float
 ) -> NavGrid:
     """The grid for a layout; built once per layout (cached), then shared by every game on it.
 
-    Cells whose centre is within `margin_m` (the largest zombie radius) of an obstacle are
-    blocked; `near_disc` marks cells where a zombie may touch one, `near_shot` those from which
-    a bullet flying up to `reach_m` may reach one.
+    Cells whose centre is within `margin_m` (the largest zombie radius) of an obstacle are blocked.
     """
-    return _build(bounds, obstacles, cell_m, round(margin_m, 6), round(reach_m, 6))
+    return _build(bounds, obstacles, cell_m, round(margin_m, 6))
 
 
 @lru_cache(maxsize=8)
 def _build(
-    bounds: Bounds, obstacles: tuple[Obstacle, ...], cell_m: float, margin_m: float, reach_m: float
+    bounds: Bounds, obstacles: tuple[Obstacle, ...], cell_m: float, margin_m: float
 ) -> NavGrid:
     """Rasterise the layout, link free neighbours, and solve all-pairs shortest paths."""
     cell_m = max(cell_m, math.sqrt(bounds.width * bounds.height / MAX_CELLS))
@@ -111,11 +99,7 @@ def _build(
     )
     cx = bounds.x_min + (column.ravel() + 0.5) * cell_w
     cy = bounds.y_min + (row.ravel() + 0.5) * cell_h
-    blockers = Blockers.of(obstacles)
-    blocked = blockers.inside(cx, cy, margin_m)
-    half_diagonal = math.hypot(cell_w, cell_h) / 2
-    near_disc = blockers.inside(cx, cy, margin_m + half_diagonal) | blocked
-    near_shot = blockers.inside(cx, cy, reach_m + half_diagonal) | blocked
+    blocked = Blockers.of(obstacles).inside(cx, cy, margin_m)
     if blocked.all():
         raise ValueError("the obstacles cover the whole arena")
     free_index = np.full(rows * columns, -1, dtype=np.intp)
@@ -147,31 +131,22 @@ def _build(
     lengths_xy = np.array([(dc * cell_w, dr * cell_h) for dc, dr in _STEPS])
     headings = lengths_xy / np.hypot(lengths_xy[:, 0], lengths_xy[:, 1])[:, None]
     headings = np.where((neighbours_free >= 0)[..., None], headings[None, :, :], 0.0)
-    for array in (
-        centres,
-        alias,
-        blocked,
-        near_disc,
-        near_shot,
-        neighbours_free,
-        headings,
-        distances,
-    ):
+    spec = np.array([bounds.x_min, bounds.y_min, cell_w, cell_h, columns, rows], dtype=np.float64)
+    for array in (spec, centres, alias, blocked, neighbours_free, headings, distances):
         array.setflags(write=False)
     return NavGrid(
-        bounds,
-        columns,
-        rows,
-        cell_w,
-        cell_h,
-        centres,
-        alias,
-        blocked,
-        near_disc,
-        near_shot,
-        neighbours_free,
-        headings,
-        distances,
+        bounds=bounds,
+        columns=columns,
+        rows=rows,
+        cell_w=cell_w,
+        cell_h=cell_h,
+        grid=spec,
+        centres=centres,
+        alias=alias,
+        blocked=blocked,
+        neighbours=neighbours_free,
+        headings=headings,
+        distances=distances,
     )
 
 

@@ -18,9 +18,9 @@ from arena.game.events import (
     RoundCleared,
     RoundStarted,
 )
-from arena.game.inputs import Inputs
+from arena.game.inputs import Inputs, Join, PlayerInput
 from arena.game.settings import round_plan
-from arena.game.state import GameState, Phase, Player, Zombies, ZombieState
+from arena.game.state import GameState, Phase, Player, World, Zombies, ZombieState, new_game
 from arena.model.types import Pose2D, wrap_angle
 
 MAX_DT = 0.25
@@ -247,3 +247,23 @@ def _over(state: GameState, t: float, events: list[Event]) -> GameState:
     return replace(
         state, phase=Phase.OVER, ended_at=t, bullets=state.bullets.take(np.zeros(0, np.intp))
     )
+
+
+def warm_up(world: World) -> None:
+    """Play two ticks of a throwaway game on `world` so that every compiled kernel is ready.
+
+    The first use of a kernel compiles it (or loads it from numba's cache) for the argument
+    types it sees; this takes seconds, so the game loop calls this once before its first tick.
+    """
+    b = world.settings.bounds
+    here = Pose2D((b.x_min + b.x_max) / 2, (b.y_min + b.y_max) / 2, 0.0)
+    given = Inputs(players={"warm-up": PlayerInput(here, ready=True, fire=True)})
+    state = new_game(world, "warm-up", 0)
+    state, _ = step(state, replace(given, joins=(Join("warm-up", "warm-up"),)), 0.0)
+    reach = world.settings.robot_radius_m + float(world.kind_radius[0])
+    i, f = np.zeros(1, dtype=np.int64), np.zeros(1)
+    one = Zombies(
+        i, i, np.full(1, int(ZombieState.WALK), dtype=np.int64), np.array([here.x + reach]),
+        np.array([here.y]), f, f, np.ones(1, dtype=np.int64), f, f,
+    )  # fmt: skip
+    step(replace(state, zombies=one), given, 1e-3)

@@ -36,11 +36,6 @@ class ZombieState(IntEnum):
     DYING = 3  # the death animation; removed when it ends
 
 
-def bullet_step(settings: GameSettings) -> float:
-    """How far a bullet flies in one tick at the nominal tick rate (m)."""
-    return settings.bullet_speed_m_s / settings.tick_hz
-
-
 @dataclass(frozen=True, eq=False)
 class World:
     """The static part of a game: settings and the geometry derived from them."""
@@ -48,20 +43,21 @@ class World:
     settings: GameSettings
     nav: NavGrid
     blockers: Blockers
+    bounds: Floats  # x_min, y_min, x_max, y_max
     kind_radius: Floats  # per zombie kind
     kind_points: Ints
 
     @classmethod
     def of(cls, settings: GameSettings) -> World:
         """Derive the geometry (the navigation grid is cached per layout)."""
-        kinds = settings.zombie_kinds
+        kinds, b = settings.zombie_kinds, settings.bounds
         margin = max(k.radius_m for k in kinds)
-        step = bullet_step(settings)
-        nav = nav_grid(settings.bounds, settings.obstacles, settings.grid_cell_m, margin, step)
+        nav = nav_grid(settings.bounds, settings.obstacles, settings.grid_cell_m, margin)
         return cls(
             settings,
             nav,
             Blockers.of(settings.obstacles),
+            np.array([b.x_min, b.y_min, b.x_max, b.y_max]),
             np.array([k.radius_m for k in kinds], dtype=np.float64),
             np.array([k.points for k in kinds], dtype=np.int64),
         )

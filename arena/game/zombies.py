@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 import numpy.typing as npt
-from scipy.spatial import cKDTree
 
+from arena.game import kernels
 from arena.game.events import ZombieSpawned
 from arena.game.geometry import clamp_to_bounds
 from arena.game.nav import NavGrid
@@ -99,7 +99,7 @@ def advance(
     `robots` are every robot on the floor (rows of x, y), which zombies walk around but do not
     enter; those marked in `hunted` (active players) are the ones they walk to and attack.
     """
-    settings = world.settings
+    settings, nav = world.settings, world.nav
     radius = world.kind_radius[zombies.kind]
     state = zombies.state.copy()
     timer = zombies.timer + dt
@@ -112,7 +112,12 @@ def advance(
     targets = robots[hunted]
 
     if len(targets) and len(moving):
-        dx, dy = _steer(world.nav, flow, x[moving], y[moving], targets)
+        tx, ty = np.ascontiguousarray(targets[:, 0]), np.ascontiguousarray(targets[:, 1])
+        direct = 1.5 * max(nav.cell_w, nav.cell_h)
+        dx, dy = kernels.steer(
+            x[moving], y[moving], nav.grid, nav.alias, nav.blocked, nav.neighbours,
+            nav.headings, nav.centres, flow.distance, tx, ty, direct,
+        )  # fmt: skip
         step = zombies.speed[moving] * dt
         x[moving] += dx * step
         y[moving] += dy * step
@@ -123,17 +128,13 @@ def advance(
     solid = np.flatnonzero(state != _DYING)
     if len(solid):
         sx, sy, sr = x[solid], y[solid], radius[solid]
-        _separate(sx, sy, sr)
+        kernels.separate(sx, sy, sr)
         if len(robots):
-            nearest = _keep_off(
-                sx, sy, sr + settings.robot_radius_m, robots, settings.contact_margin_m
-            )
+            rx, ry = np.ascontiguousarray(robots[:, 0]), np.ascontiguousarray(robots[:, 1])
+            reach = sr + settings.robot_radius_m
+            nearest = kernels.keep_off(sx, sy, reach, rx, ry, settings.contact_margin_m)
             touching[solid] = np.where((nearest >= 0) & hunted[nearest], nearest, -1)
-        close = np.flatnonzero(world.nav.near_disc[world.nav.cells(sx, sy)])
-        if len(close):
-            cx, cy = sx[close], sy[close]
-            world.blockers.push_out(cx, cy, sr[close])
-            sx[close], sy[close] = cx, cy
+        world.blockers.push_out(sx, sy, sr)
         clamp_to_bounds(settings.bounds, sx, sy, sr)
         x[solid], y[solid] = sx, sy
 
@@ -158,31 +159,6 @@ def advance(
     return Zombies(*(column[keep] for column in columns)), touching[keep]
 
 
-def _steer(
-    nav: NavGrid, flow: Flow, x: Floats, y: Floats, targets: Floats
-) -> tuple[Floats, Floats]:
-    """Unit walking directions: down the flow field, or straight at a robot one cell away."""
-    raw = nav.cells(x, y)
-    cell = nav.alias[raw]
-    dx, dy = nav.downhill(flow.distance, cell)
-    off = nav.blocked[raw]  # in a cell too close to an obstacle: back to the nearest free one
-    if off.any():
-        cx, cy = nav.centres[cell[off], 0] - x[off], nav.centres[cell[off], 1] - y[off]
-        n = np.maximum(np.sqrt(cx * cx + cy * cy), 1e-9)
-        dx[off], dy[off] = cx / n, cy / n
-    direct = np.flatnonzero(flow.distance[cell] <= 1.5 * max(nav.cell_w, nav.cell_h))
-    if len(direct):
-        gx = targets[None, :, 0] - x[direct, None]
-        gy = targets[None, :, 1] - y[direct, None]
-        gap2 = gx * gx + gy * gy
-        near = gap2.argmin(axis=1)
-        rows = np.arange(len(direct))
-        g = np.maximum(np.sqrt(gap2[rows, near]), 1e-9)
-        dx[direct] = gx[rows, near] / g
-        dy[direct] = gy[rows, near] / g
-    return dx, dy
-
-
 def _phase(
     world: World, state: npt.NDArray[np.int64], timer: Floats, speed: Floats, radius: Floats
 ) -> Floats:
@@ -192,52 +168,4 @@ def _phase(
     rate = 1.0 / np.maximum(rate, 1e-9)
     cycles = timer * np.where(state == _WALK, speed / (STRIDE_RADII * radius), rate[state])
     result: Floats = np.where(_LOOPING[state], cycles % 1.0, np.minimum(cycles, 1.0))
-    return result
-
-
-def _separate(x: Floats, y: Floats, radius: Floats) -> None:
-    """Push overlapping zombies apart (half the overlap each), in place."""
-    if len(x) < 2:
-        return
-    points = np.column_stack([x, y])
-    pairs = cKDTree(points).query_pairs(2 * float(radius.max()), output_type="ndarray")
-    if not len(pairs):
-        return
-    i, j = pairs[:, 0], pairs[:, 1]
-    apart = points[i] - points[j]
-    d = np.sqrt(np.einsum("ij,ij->i", apart, apart))
-    overlap = radius[i] + radius[j] - d
-    close = overlap > 0
-    if not close.any():
-        return
-    i, j, apart, d, overlap = i[close], j[close], apart[close], d[close], overlap[close]
-    same = d < 1e-9  # exactly on top of each other: split along x
-    apart[same] = (1.0, 0.0)
-    push = apart * (overlap / (2 * np.where(same, 1.0, d)))[:, None]
-    n = len(x)
-    x += np.bincount(i, push[:, 0], minlength=n) - np.bincount(j, push[:, 0], minlength=n)
-    y += np.bincount(i, push[:, 1], minlength=n) - np.bincount(j, push[:, 1], minlength=n)
-
-
-def _keep_off(
-    x: Floats, y: Floats, reach: Floats, robots: Floats, margin: float
-) -> npt.NDArray[np.intp]:
-    """Move zombies that overlap a robot back to touching distance, in place.
-
-    Returns, per zombie, the robot it touches (within `margin` of `reach`), or -1.
-    """
-    dx = x[:, None] - robots[None, :, 0]
-    dy = y[:, None] - robots[None, :, 1]
-    d2 = dx * dx + dy * dy
-    nearest = d2.argmin(axis=1)
-    rows = np.arange(len(x))
-    dn2 = d2[rows, nearest]
-    inside = np.flatnonzero(dn2 < reach * reach)
-    if len(inside):
-        n = nearest[inside]
-        scale = reach[inside] / np.maximum(np.sqrt(dn2[inside]), 1e-9)
-        x[inside] = robots[n, 0] + dx[inside, n] * scale
-        y[inside] = robots[n, 1] + dy[inside, n] * scale
-    contact = reach + margin
-    result: npt.NDArray[np.intp] = np.where(dn2 <= contact * contact, nearest, -1)
     return result

@@ -22,7 +22,7 @@ from arena.model.fpv import (
     floor_homography,
     world_to_camera,
 )
-from arena.model.geometry import RigidTransform
+from arena.model.geometry import RigidTransform, intersect_rays_with_plane
 from arena.model.types import Pose2D
 from arena.sim.fpv_floor import SHIFT, FloorTexture
 from arena.sim.fpv_world import RobotBox
@@ -30,6 +30,7 @@ from arena.sim.render import PinholeCanvas
 
 NEAR_M = 0.005
 NOISE_FRAMES = 4
+MAX_SUPERSAMPLE = 4  # rows of floor warped per image row near the horizon, at most
 LIGHT = np.array([0.4, 0.3, 0.87])  # from above, a little to the side
 # The box corners: bottom four then top four, counter-clockwise seen from above.
 _UNIT_BOX = np.array(
@@ -77,6 +78,10 @@ class FpvRenderer:
         horizon = self.canvas_matrix[1, 2] + intr.fy * math.tan(mount.pitch)
         self._floor_row = int(np.clip(math.floor(horizon) + 1, 0, self.size[1]))
         self._wall = self._paint_wall()
+        self._bands = [
+            (r0, r1, k, np.empty(((r1 - r0) * k, self.size[0], 3), np.uint8) if k > 1 else None)
+            for r0, r1, k in self._row_bands()
+        ]
         rng = np.random.default_rng(seed)
         shape = (intr.height, intr.width, 3)
         noise = [rng.normal(0.0, noise_sigma, shape) for _ in range(NOISE_FRAMES)]
@@ -85,6 +90,29 @@ class FpvRenderer:
             for n in noise
         ]
         self._frames = 0
+
+    def _row_bands(self) -> list[tuple[int, int, int]]:
+        """Floor rows grouped by vertical supersampling (r0, r1, k): far rows squeeze many
+        texels into one pixel, so they are warped k times as tall and averaged down (an
+        anisotropic filter: along the view only, where the floor is foreshortened)."""
+        rows = np.arange(self._floor_row, self.size[1] + 1, dtype=np.float64)
+        m = self.canvas_matrix
+        normalized = np.column_stack([np.zeros(len(rows)), (rows - m[1, 2]) / m[1, 1]])
+        floor = intersect_rays_with_plane(
+            normalized, world_to_camera(Pose2D(0.0, 0.0, 0.0), self.mount), 0.0
+        )
+        step = np.linalg.norm(np.diff(floor[:, :2], axis=0), axis=1) * self.floor.world.px_per_m
+        step = np.nan_to_num(step, nan=np.inf)
+        factors = 2 ** np.ceil(np.log2(np.clip(step, 1.0, MAX_SUPERSAMPLE)))
+        bands: list[tuple[int, int, int]] = []
+        for row, k in zip(
+            rows[:-1].astype(int).tolist(), factors.astype(int).tolist(), strict=True
+        ):
+            if bands and bands[-1][2] == k:
+                bands[-1] = (bands[-1][0], row + 1, k)
+            else:
+                bands.append((row, row + 1, k))
+        return bands
 
     def _paint_wall(self) -> np.ndarray:
         """Above the horizon: a dim wall, lighter towards the floor."""
@@ -101,15 +129,22 @@ class FpvRenderer:
         row = self._floor_row
         canvas[:row] = self._wall[:row]
         if row < height:
-            shift = np.array([[1.0, 0, 0], [0, 1.0, -row], [0, 0, 1.0]])
-            hom = (
-                shift @ floor_homography(pose, self.mount, self.canvas_matrix) @ self.floor.to_world
+            floor_to_canvas = (
+                floor_homography(pose, self.mount, self.canvas_matrix) @ self.floor.to_world
             )
-            cv2.warpPerspective(
-                self.floor.image, hom, (width, height - row), dst=canvas[row:],
-                flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
-                borderValue=self.floor.outside_colour,
-            )  # fmt: skip
+            for r0, r1, k, tall in self._bands:
+                # Canvas row y is band row k (y - r0 + 1/2) - 1/2: k rows centred on each.
+                shift = np.array([[1.0, 0, 0], [0, k, k * (0.5 - r0) - 0.5], [0, 0, 1.0]])
+                out = canvas[r0:r1] if tall is None else tall
+                cv2.warpPerspective(
+                    self.floor.image, shift @ floor_to_canvas, (width, out.shape[0]), dst=out,
+                    flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                    borderValue=self.floor.outside_colour,
+                )  # fmt: skip
+                if tall is not None:
+                    cv2.resize(
+                        tall, (width, r1 - r0), dst=canvas[r0:r1], interpolation=cv2.INTER_AREA
+                    )
         if others:
             self._draw_boxes(canvas, pose, others)
         return canvas

@@ -217,3 +217,22 @@ def test_a_world_needs_bounds(tmp_path: Path) -> None:
     (tmp_path / "arena.toml").write_text("", encoding="utf-8")
     with pytest.raises(ValueError, match="bounds_m"):
         world_from_config(load_config(tmp_path / "arena.toml"))
+
+
+def test_the_far_floor_is_supersampled_along_the_view() -> None:
+    # The edge tape 1.3 m ahead is 0.3 px tall: sampled once per pixel it breaks into dashes.
+    floor = FloorTexture(DEMO_WORLD)
+    pose = Pose2D(1.2 - 1.3 - DEFAULT_MOUNT.forward, 0.1 - DEFAULT_MOUNT.right, 0.1)
+    ys = np.linspace(-0.3, 0.5, 400)
+    tape = np.column_stack([np.full_like(ys, 1.2), ys, np.zeros_like(ys)])
+    pixels = project_world_points(tape, pose, DEFAULT_MOUNT, DEFAULT_INTRINSICS)
+    pixels = np.round(pixels[(pixels[:, 0] > 5) & (pixels[:, 0] < 635)]).astype(int)
+    spread = {}
+    for k in (1, 2):
+        renderer = FpvRenderer(floor, DEFAULT_INTRINSICS, DEFAULT_MOUNT, noise_sigma=0.0,
+                               far_supersample=k)  # fmt: skip
+        gray = cv2.cvtColor(renderer.render(pose), cv2.COLOR_BGR2GRAY).astype(float)
+        spread[k] = gray[pixels[:, 1], pixels[:, 0]].std()
+    assert spread[2] < 0.6 * spread[1], spread
+    with pytest.raises(ValueError, match="far_supersample"):
+        FpvRenderer(floor, DEFAULT_INTRINSICS, DEFAULT_MOUNT, far_supersample=0)

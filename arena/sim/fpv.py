@@ -30,7 +30,6 @@ from arena.sim.render import PinholeCanvas
 
 NEAR_M = 0.005
 NOISE_FRAMES = 4
-MAX_SUPERSAMPLE = 4  # rows of floor warped per image row near the horizon, at most
 LIGHT = np.array([0.4, 0.3, 0.87])  # from above, a little to the side
 # The box corners: bottom four then top four, counter-clockwise seen from above.
 _UNIT_BOX = np.array(
@@ -61,8 +60,16 @@ class FpvRenderer:
         noise_sigma: float = 2.5,
         jpeg_quality: int = 80,
         seed: int = 0,
+        far_supersample: int = 2,
     ) -> None:
-        """Precompute the ideal canvas, its distortion tables, the wall and the noise frames."""
+        """Precompute the ideal canvas, its distortion tables, the wall and the noise frames.
+
+        `far_supersample` (1, 2, 4, ...) is how many floor rows at most are warped per image row
+        where the floor is foreshortened: 4 antialiases the far floor best, 1 is the fastest.
+        """
+        if far_supersample < 1:
+            raise ValueError(f"far_supersample must be >= 1, not {far_supersample}")
+        self.far_supersample = far_supersample
         self.floor, self.intrinsics, self.mount = floor, intrinsics, mount
         self.jpeg_quality = jpeg_quality
         intr = intrinsics
@@ -103,7 +110,7 @@ class FpvRenderer:
         )
         step = np.linalg.norm(np.diff(floor[:, :2], axis=0), axis=1) * self.floor.world.px_per_m
         step = np.nan_to_num(step, nan=np.inf)
-        factors = 2 ** np.ceil(np.log2(np.clip(step, 1.0, MAX_SUPERSAMPLE)))
+        factors = np.minimum(2 ** np.ceil(np.log2(np.clip(step, 1.0, None))), self.far_supersample)
         bands: list[tuple[int, int, int]] = []
         for row, k in zip(
             rows[:-1].astype(int).tolist(), factors.astype(int).tolist(), strict=True

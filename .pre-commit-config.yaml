@@ -14,6 +14,12 @@ repos:
         entry: .venv/bin/ruff format --check --force-exclude
         language: system
         types_or: [python, pyi]
+      - id: mypy
+        name: mypy ([tool.mypy] in pyproject.toml)
+        entry: .venv/bin/mypy
+        language: system
+        pass_filenames: false
+        types_or: [python, pyi]
       - id: import-contracts
         name: import contracts (lint-imports, [tool.importlinter] in pyproject.toml)
         entry: .venv/bin/lint-imports

@@ -80,6 +80,7 @@ poppler:
 lint: python-deps
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+	$(BIN)/mypy
 
 format: python-deps
 	$(BIN)/ruff format .

@@ -127,7 +127,7 @@ async def run_capture(
     settings: CaptureSettings,
     confirm_overwrite: Callable[[Path, list[Path]], bool],
     wait_for_enter: Callable[[], Awaitable[bool]],
-    report: Callable[[ViewVerdict, CaptureSession], None],
+    report: Callable[[ViewVerdict, CaptureSession | None], None],
 ) -> CaptureSession | None:
     """Pull frames from `source` until `settings.count` views are kept (or frames/input run out).
 

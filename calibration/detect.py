@@ -75,7 +75,9 @@ def find_chessboard(gray: np.ndarray, spec: ChessboardSpec) -> np.ndarray | None
 _local = threading.local()
 
 
-def _charuco_detector(spec: CharucoSpec) -> tuple[object, object]:
+def _charuco_detector(
+    spec: CharucoSpec,
+) -> tuple[cv2.aruco.CharucoBoard, cv2.aruco.CharucoDetector]:
     """One CharucoDetector per thread and board spec (a detector is not shared across threads)."""
     cache = _local.__dict__.setdefault("detectors", {})
     if spec not in cache:
@@ -92,7 +94,8 @@ def find_charuco(gray: np.ndarray, spec: CharucoSpec) -> tuple[np.ndarray, np.nd
         return None
     if board.checkCharucoCornersCollinear(ids):
         return None
-    object_points, image_points = board.matchImagePoints(corners, ids)
+    # OpenCV's stubs want a list of corner arrays; detectBoard's one (N, 1, 2) array works.
+    object_points, image_points = board.matchImagePoints(corners, ids)  # type: ignore[call-overload]
     return (
         image_points.reshape(-1, 2).astype(np.float32),
         object_points.reshape(-1, 3).astype(np.float32),

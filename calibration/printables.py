@@ -147,7 +147,10 @@ def _charuco_cells(spec: CharucoSpec) -> np.ndarray:
         top_left = np.asarray(corners)[:, :2].min(axis=0)
         col, row = np.round(top_left / module_m).astype(int)
         with_marker[int(top_left[1] // spec.square_m), int(top_left[0] // spec.square_m)] = True
-        cells = cv2.aruco.generateImageMarker(book, int(marker_id), book.markerSize + 2, 1) < 128
+        cells = (
+            cv2.aruco.generateImageMarker(book, int(marker_id), book.markerSize + 2, borderBits=1)
+            < 128
+        )
         black[row : row + len(cells), col : col + len(cells)] = cells
     for row, col in zip(*np.nonzero(~with_marker), strict=True):
         black[

@@ -75,6 +75,7 @@ def _preview(folder: Path, calibration: Calibration) -> bytes:
     image = cv2.imread(
         str(folder / calibration.view_names[0]), cv2.IMREAD_COLOR | cv2.IMREAD_IGNORE_ORIENTATION
     )
+    assert image is not None, "the view was read once already"
     undistorted = cv2.undistort(image, calibration.camera_matrix, calibration.dist)
     ok, data = cv2.imencode(".jpg", undistorted, [cv2.IMWRITE_JPEG_QUALITY, 90])
     if not ok:
@@ -94,7 +95,9 @@ def run_calibration(
         r
         if r.error or r.size == scan.size
         else ImageResult(
-            r.name, None, f"decodes as {r.size[0]}x{r.size[1]}, not {scan.size[0]}x{scan.size[1]}"
+            r.name,
+            None,
+            f"decodes as {r.size[0]}x{r.size[1]}, not {scan.size[0]}x{scan.size[1]}",  # type: ignore[index]  # a result without error has its size
         )
         for r in results
     ]

@@ -41,7 +41,7 @@ def solve_once(
     try:
         rms, matrix, dist, rvecs, tvecs, _si, _se, errors = cv2.calibrateCameraExtended(
             object_points, image_points, image_size, None, None, flags=flags, criteria=_CRITERIA
-        )
+        )  # type: ignore[call-overload]  # OpenCV's stubs have no None for the initial guesses
     except cv2.error as err:
         raise CalibrationFailedError(f"calibration failed in OpenCV: {err.msg.strip()}") from None
     if not np.isfinite(matrix).all() or not np.isfinite(dist).all():

@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import asyncio
+from typing import TYPE_CHECKING
 from urllib.parse import urlsplit
 
 import cv2
 import numpy as np
+
+if TYPE_CHECKING:
+    import aiohttp
 
 MAX_SNAPSHOT_BYTES = 40 * 1024 * 1024
 
@@ -57,7 +61,7 @@ class HttpSnapshotSource:
         """Remember the URL; the HTTP session opens in `__aenter__`."""
         self.url = url
         self._timeout_s = timeout_s
-        self._session = None
+        self._session: aiohttp.ClientSession | None = None
 
     async def __aenter__(self) -> HttpSnapshotSource:
         """Open the HTTP session."""
@@ -68,12 +72,14 @@ class HttpSnapshotSource:
 
     async def __aexit__(self, *_exc) -> None:
         """Close the HTTP session."""
+        assert self._session is not None, "not entered"
         await self._session.close()
 
     async def grab(self) -> np.ndarray:
         """One decoded frame; FrameError on HTTP errors, timeouts, oversize or bad data."""
         import aiohttp
 
+        assert self._session is not None, "not entered"
         try:
             async with self._session.get(self.url) as response:
                 if response.status != 200:
@@ -90,21 +96,23 @@ class DeviceSnapshotSource:
     def __init__(self, index: int) -> None:
         """Remember the device index; the device opens in `__aenter__`."""
         self.index = index
-        self._capture = None
+        self._capture: cv2.VideoCapture | None = None
 
     async def __aenter__(self) -> DeviceSnapshotSource:
         """Open the device; FrameError when it does not exist."""
-        self._capture = await asyncio.to_thread(cv2.VideoCapture, self.index)
-        if not self._capture.isOpened():
+        self._capture = capture = await asyncio.to_thread(lambda: cv2.VideoCapture(self.index))
+        if not capture.isOpened():
             raise FrameError(f"video device {self.index} cannot be opened")
         return self
 
     async def __aexit__(self, *_exc) -> None:
         """Release the device."""
+        assert self._capture is not None, "not entered"
         await asyncio.to_thread(self._capture.release)
 
     async def grab(self) -> np.ndarray:
         """The next frame from the device."""
+        assert self._capture is not None, "not entered"
         ok, frame = await asyncio.to_thread(self._capture.read)
         if not ok or frame is None:
             raise FrameError(f"video device {self.index}: no frame")

@@ -33,8 +33,8 @@ def chessboard_texture(spec: ChessboardSpec, px_per_square: int = 40) -> Texture
     cells = np.indices((squares_y, squares_x)).sum(axis=0) % 2 == 0
     board = np.where(cells, 0, 255).astype(np.uint8)
     board = np.kron(board, np.ones((px_per_square, px_per_square), np.uint8))
-    board = cv2.copyMakeBorder(board, *(px_per_square,) * 4, cv2.BORDER_CONSTANT, value=255)
-    return Texture(board, spec.square_m / px_per_square)
+    bordered = cv2.copyMakeBorder(board, *(px_per_square,) * 4, cv2.BORDER_CONSTANT, value=255)
+    return Texture(bordered, spec.square_m / px_per_square)
 
 
 def undistorted_rays(camera: PinholeCamera) -> np.ndarray:

@@ -6,7 +6,7 @@ import asyncio
 import contextlib
 import json
 from collections import Counter, defaultdict
-from collections.abc import AsyncIterator
+from collections.abc import AsyncGenerator, AsyncIterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
@@ -151,6 +151,7 @@ class OfflineTracker:
         image = frame.image
         if image is None:
             image = cv2.imdecode(np.frombuffer(frame.data or b"", np.uint8), cv2.IMREAD_COLOR)
+        assert image is not None, "the preview frame was decoded once already"
         model = self.processor.camera_model.for_size(image.shape[1], image.shape[0])
         drawn = draw_overlay(image, result, self.processor.world, model)
         if not cv2.imwrite(str(self.preview), drawn):
@@ -168,7 +169,7 @@ class OfflineTracker:
         )
 
 
-async def _frames(source: FrameSource) -> AsyncIterator[Frame]:
+async def _frames(source: FrameSource) -> AsyncGenerator[Frame, None]:
     """Every frame of a file source; the newest frame each time of a live one."""
     if not source.live:
         async for frame in source.frames():
@@ -177,15 +178,17 @@ async def _frames(source: FrameSource) -> AsyncIterator[Frame]:
     latest = LatestFrame(source)
     await latest.start()
     try:
-        while (frame := await latest.get()) is not None:
-            yield frame
+        while (newest := await latest.get()) is not None:
+            yield newest
     finally:
         await latest.stop()
 
 
-async def _decoded(frames: AsyncIterator[Frame]) -> AsyncIterator[tuple[Frame, np.ndarray | None]]:
+async def _decoded(
+    frames: AsyncGenerator[Frame, None],
+) -> AsyncIterator[tuple[Frame, np.ndarray | None]]:
     """The frames with their grayscale pixels, decoding one frame ahead in a thread."""
-    iterator = aiter(frames)
+    iterator = frames
 
     async def next_decoded() -> tuple[Frame, np.ndarray | None] | None:
         """Fetch the next frame and decode it to grayscale off the loop; None at the end."""

@@ -48,7 +48,8 @@ class CalibrationFile:
         files) the common size whose centre is nearest the principal point."""
         if self.size is not None:
             return self.size
-        cx, cy = self.matrix[0, 2] + 0.5, self.matrix[1, 2] + 0.5
+        cx: float = self.matrix[0, 2] + 0.5
+        cy: float = self.matrix[1, 2] + 0.5
 
         def off_centre(size: tuple[int, int]) -> float:
             """How far the principal point is from the centre of `size`, relative to it."""
@@ -75,11 +76,11 @@ def _fail(path: Path, reason: str) -> CalibrationFileError:
     return CalibrationFileError(f"calibration file {path} {reason}")
 
 
-def _matrix(path: Path, matrix) -> np.ndarray:
+def _matrix(path: Path, raw: object) -> np.ndarray:
     """The camera matrix, or an error saying what is wrong with it."""
-    if matrix is None:
+    if raw is None:
         raise _fail(path, "has no camera_matrix")
-    matrix = np.asarray(matrix, np.float64)
+    matrix = np.asarray(raw, np.float64)
     if matrix.shape != (3, 3) or not np.isfinite(matrix).all():
         raise _fail(path, "has a camera_matrix that is not a finite 3x3 matrix")
     if matrix[0, 0] <= 0 or matrix[1, 1] <= 0 or not np.allclose(matrix[2], (0, 0, 1)):
@@ -87,11 +88,11 @@ def _matrix(path: Path, matrix) -> np.ndarray:
     return matrix
 
 
-def _dist(path: Path, dist) -> np.ndarray:
+def _dist(path: Path, raw: object) -> np.ndarray:
     """The flat distortion vector, or an error saying what is wrong with it."""
-    if dist is None:
+    if raw is None:
         raise _fail(path, "has no distortion_coefficients")
-    dist = np.asarray(dist, np.float64).ravel()
+    dist = np.asarray(raw, np.float64).ravel()
     if dist.size not in DIST_LENGTHS or not np.isfinite(dist).all():
         raise _fail(path, "has distortion_coefficients that are not 4, 5, 8, 12 or 14 numbers")
     return dist

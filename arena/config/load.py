@@ -8,7 +8,7 @@ from typing import Any
 
 from arena.config.calibration import CalibrationFileError, read_calibration
 from arena.config.game import parse_game
-from arena.config.tables import REQUIRED, ConfigError, Section, fail
+from arena.config.tables import ConfigError, Section, fail
 from arena.config.types import (
     ArenaConfig,
     CameraConfig,
@@ -184,7 +184,7 @@ def _world(sec: Section, id_count: int) -> WorldConfig:
     corners_sec = sec.section("corner_markers", required=True)
     corners_sec.only("bottom_left", "bottom_right", "top_left", "top_right")
     ids = {
-        k: corners_sec.integer(k, REQUIRED, low=0, high=id_count - 1)
+        k: corners_sec.integer(k, low=0, high=id_count - 1)
         for k in ("bottom_left", "bottom_right", "top_left", "top_right")
     }
     seen: dict[int, str] = {}
@@ -262,7 +262,7 @@ def _robots(root: Section, world: WorldConfig, id_count: int) -> tuple[RobotConf
         if name in names:
             fail(rob.key("name"), f"{name!r} is already used by {names[name]}")
         names[name] = rob.where
-        marker_id = rob.integer("marker_id", REQUIRED, low=0, high=id_count - 1)
+        marker_id = rob.integer("marker_id", low=0, high=id_count - 1)
         if marker_id in floor:
             fail(rob.key("marker_id"), f"{marker_id} is already used by the {floor[marker_id]}")
         if marker_id in ids:

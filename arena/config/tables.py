@@ -3,13 +3,23 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import Enum
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any, Literal, NoReturn, TypeVar
 
 from arena.model.numbers import NotANumberError, NumberError, finite_number
 
-REQUIRED: Any = object()
+
+class _Required(Enum):
+    """The type of `REQUIRED`."""
+
+    REQUIRED = "required"
+
+
+REQUIRED = _Required.REQUIRED
 """Default meaning: the key must be present."""
+Required = Literal[_Required.REQUIRED]
+D = TypeVar("D")  # the type of a reader's default: what it returns for an absent key
 
 
 class ConfigError(ValueError):
@@ -57,11 +67,15 @@ class Section:
             if name not in allowed:
                 fail(self.key(name), f"unknown key (allowed: {', '.join(allowed)})")
 
-    def _get(self, name: str, default: Any) -> Any:
+    def _get(self, name: str, default: object) -> Any:
         """Return the raw value of `name`, or `default`; fails if it is required and absent."""
         if name in self.data:
             return self.data[name]
-        if default is REQUIRED:
+        return self._default(name, default)
+
+    def _default(self, name: str, default: D | Required) -> D:
+        """`default` for the absent key `name`; fails if it is required."""
+        if isinstance(default, _Required):
             fail(self.key(name), "is required")
         return default
 
@@ -83,11 +97,11 @@ class Section:
         return [Section(v, self.file, f"{where}[{i}]", self.base_dir) for i, v in enumerate(value)]
 
     def string(
-        self, name: str, default: Any = REQUIRED, min_len: int = 0, max_len: int = 4096
-    ) -> Any:
+        self, name: str, default: D | Required = REQUIRED, min_len: int = 0, max_len: int = 4096
+    ) -> str | D:
         """A string of min_len..max_len characters."""
         if name not in self.data:
-            return self._get(name, default)
+            return self._default(name, default)
         value = self.data[name]
         if not isinstance(value, str):
             fail(self.key(name), f"must be a string, not {_type_name(value)}")
@@ -95,14 +109,16 @@ class Section:
             fail(self.key(name), f"must be {min_len}-{max_len} characters long")
         return value
 
-    def boolean(self, name: str, default: Any = REQUIRED) -> Any:
+    def boolean(self, name: str, default: bool | Required = REQUIRED) -> bool:
         """A true/false value."""
         value = self._get(name, default)
         if not isinstance(value, bool):
             fail(self.key(name), f"must be true or false, not {_type_name(value)}")
         return value
 
-    def choice(self, name: str, options: tuple[str, ...], default: Any = REQUIRED) -> str:
+    def choice(
+        self, name: str, options: tuple[str, ...], default: str | Required = REQUIRED
+    ) -> str:
         """A string out of `options`."""
         value = self._get(name, default)
         if not isinstance(value, str):
@@ -113,11 +129,15 @@ class Section:
         return value
 
     def integer(
-        self, name: str, default: Any = REQUIRED, low: int | None = None, high: int | None = None
-    ) -> Any:
+        self,
+        name: str,
+        default: D | Required = REQUIRED,
+        low: int | None = None,
+        high: int | None = None,
+    ) -> int | D:
         """An integer in [low, high]."""
         if name not in self.data:
-            return self._get(name, default)
+            return self._default(name, default)
         value = self.data[name]
         if isinstance(value, bool) or not isinstance(value, int):
             fail(self.key(name), f"must be an integer, not {_type_name(value)}")
@@ -125,10 +145,12 @@ class Section:
             fail(self.key(name), f"{value} is outside {low}..{high}")
         return value
 
-    def number(self, name: str, default: Any = REQUIRED, low: float | None = None) -> Any:
+    def number(
+        self, name: str, default: D | Required = REQUIRED, low: float | None = None
+    ) -> float | D:
         """A finite float (integers accepted)."""
         if name not in self.data:
-            return self._get(name, default)
+            return self._default(name, default)
         value = self.data[name]
         try:
             number = finite_number(value)
@@ -140,18 +162,20 @@ class Section:
             fail(self.key(name), f"{number:g} must be >= {low:g}")
         return number
 
-    def positive(self, name: str, default: Any = REQUIRED) -> Any:
+    def positive(self, name: str, default: D | Required = REQUIRED) -> float | D:
         """A finite number > 0."""
         value = self.number(name, default)
-        if value is not None and value <= 0:
+        if isinstance(value, int | float) and value <= 0:
             fail(self.key(name), f"{value:g} must be positive")
         return value
 
-    def numbers(self, name: str, count: int, default: Any = REQUIRED) -> Any:
+    def numbers(
+        self, name: str, count: int, default: D | Required = REQUIRED
+    ) -> tuple[float, ...] | D:
         """An array of `count` finite numbers, as a tuple of floats."""
-        value = self._get(name, default)
-        if value is default and default is not REQUIRED:
-            return default
+        if name not in self.data:
+            return self._default(name, default)
+        value = self.data[name]
         try:
             if not isinstance(value, list) or len(value) != count:
                 raise NumberError(f"{count} numbers expected")
@@ -159,7 +183,7 @@ class Section:
         except NumberError:
             fail(self.key(name), f"must be an array of {count} finite numbers")
 
-    def path(self, name: str, default: Path | None) -> Path | None:
+    def path(self, name: str, default: D) -> Path | D:
         """A file path, relative to the config file's folder."""
         if name not in self.data:
             return default
@@ -167,7 +191,7 @@ class Section:
         p = Path(value).expanduser()
         return (p if p.is_absolute() else self.base_dir / p).resolve()
 
-    def host_port(self, name: str, default: Any) -> tuple[str, int] | None:
+    def host_port(self, name: str, default: D) -> tuple[str, int] | D:
         """A `host:port` string."""
         if name not in self.data:
             return default

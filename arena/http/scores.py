@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import TypeVar
+
 from aiohttp import web
 
 from arena.http.errors import json_error
@@ -11,15 +13,14 @@ from arena.store import StoreUnavailable
 
 MAX_PLAYERS = 10
 MAX_LIMIT = 100
+D = TypeVar("D")  # a query parameter's default
 
 
 class BadQuery(ValueError):
     """A query parameter that does not validate; its text is the reason."""
 
 
-def _int_param(
-    request: web.Request, name: str, default: int | None, low: int, high: int
-) -> int | None:
+def _int_param(request: web.Request, name: str, default: D, low: int, high: int) -> int | D:
     """Read an integer query parameter in [low, high] or raise BadQuery."""
     values = request.query.getall(name, [])
     if len(values) > 1:

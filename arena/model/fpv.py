@@ -167,9 +167,10 @@ def floor_homography(pose: Pose2D, mount: CameraMount, matrix: np.ndarray) -> np
     """The homography from floor points (x, y, 1) at z = 0 to ideal (undistorted) pixels."""
     transform = world_to_camera(pose, mount)
     rot = transform.rotation
-    return np.asarray(matrix, dtype=np.float64) @ np.column_stack(
+    homography: np.ndarray = np.asarray(matrix, dtype=np.float64) @ np.column_stack(
         [rot[:, 0], rot[:, 1], transform.translation]
     )
+    return homography
 
 
 def clip_near(polygon: np.ndarray, near: float) -> np.ndarray:

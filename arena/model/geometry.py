@@ -40,7 +40,10 @@ class RigidTransform:
 
     def apply(self, points: np.ndarray) -> np.ndarray:
         """Transform an (N, 3) array of points."""
-        return np.asarray(points, dtype=np.float64) @ self.rotation.T + self.translation
+        moved: np.ndarray = (
+            np.asarray(points, dtype=np.float64) @ self.rotation.T + self.translation
+        )
+        return moved
 
     def inverse(self) -> RigidTransform:
         """The transform going the other way."""
@@ -59,7 +62,8 @@ def average_rotations(rotations: list[np.ndarray]) -> np.ndarray:
     total = np.sum(np.asarray(rotations, dtype=np.float64), axis=0)
     u, _, vt = np.linalg.svd(total)
     fix = np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt))])
-    return u @ fix @ vt
+    mean: np.ndarray = u @ fix @ vt
+    return mean
 
 
 def rotation_angle_between(a: np.ndarray, b: np.ndarray) -> float:
@@ -93,7 +97,7 @@ def intersect_rays_with_plane(
         scale = (plane_z - centre[2]) / dz
     # Grazing rays (|dz| ~ 0) meet the plane at absurd distances: treat them as parallel.
     bad = ~np.isfinite(scale) | (scale <= 0.0) | (np.abs(dz) < 1e-9)
-    points = centre + rays * scale[:, None]
+    points: np.ndarray = centre + rays * scale[:, None]
     points[bad] = np.nan
     return points
 
@@ -124,7 +128,8 @@ def pose_from_corners(corners: np.ndarray) -> Pose2D:
 def square_side_lengths(corners: np.ndarray) -> np.ndarray:
     """The four side lengths of a quad given as (4, 2|3) corners in order."""
     c = np.asarray(corners, dtype=np.float64)
-    return np.linalg.norm(c - np.roll(c, -1, axis=0), axis=1)
+    lengths: np.ndarray = np.linalg.norm(c - np.roll(c, -1, axis=0), axis=1)
+    return lengths
 
 
 def yaw_of_rotation(rotation: np.ndarray) -> float:

@@ -53,7 +53,7 @@ def cut_path(
 
 def validate_path(path: Iterable[Sequence[float]]) -> tuple[tuple[float, float], ...]:
     """Check a goal path: [x, y] pairs of finite metres within the arena's reach."""
-    points = []
+    points: list[tuple[float, float]] = []
     for index, point in enumerate(path):
         if len(points) >= MAX_PATH_POINTS:
             raise MissionError(f"path is longer than {MAX_PATH_POINTS} points")

@@ -9,7 +9,8 @@ import ipaddress
 import logging
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
+from typing import Any
 
 from arena.config import ArenaConfig, RobotConfig
 from arena.model.types import OdometrySample
@@ -117,12 +118,13 @@ class RobotGateway:
         message = record.drive_message(left, right, ttl_s, now)
         if record.link is None or not self._throttles[robot].submit(message, now + ttl_s):
             return None
-        return message["seq"]
+        seq: int = message["seq"]
+        return seq
 
-    def _sender(self, robot: str) -> Callable[[dict], bool]:
+    def _sender(self, robot: str) -> Callable[[dict[str, Any]], bool]:
         """The function that writes one message to `robot`'s current link."""
 
-        def send(message: dict) -> bool:
+        def send(message: dict[str, Any]) -> bool:
             """Write `message` to the robot's link; False when it is not connected."""
             link = self._records[robot].link
             return link.send(message) if link is not None else False
@@ -229,7 +231,7 @@ class RobotGateway:
             raise HandshakeError("already_connected", f"robot {hello.robot!r} is still connected")
         return record
 
-    def _assign(self, record: RobotRecord, peer: str) -> dict:
+    def _assign(self, record: RobotRecord, peer: str) -> dict[str, Any]:
         """Issue a session on a free pool port, for `peer` only, and build the assign reply.
 
         Fails if the pool is full, or if another address is in the middle of joining as this
@@ -249,7 +251,9 @@ class RobotGateway:
 
     # ----- pool ports -----------------------------------------------------------------------
 
-    def _pool_handler(self, port: int) -> Callable:
+    def _pool_handler(
+        self, port: int
+    ) -> Callable[[asyncio.StreamReader, asyncio.StreamWriter], Awaitable[None]]:
         """Make the connection callback of one pool port's server."""
 
         async def serve(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:

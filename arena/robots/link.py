@@ -7,6 +7,7 @@ import logging
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from arena.config import RobotConfig
 from arena.model.types import OdometrySample
@@ -77,7 +78,7 @@ class RobotRecord:
             clock_offset_s=link.clock.offset if link is not None else None,
         )
 
-    def drive_message(self, left: float, right: float, ttl_s: float, now: float) -> dict:
+    def drive_message(self, left: float, right: float, ttl_s: float, now: float) -> dict[str, Any]:
         """Clamp a command to the robot's limits, remember it and build its `drive` line."""
         if not all(math.isfinite(v) for v in (left, right, ttl_s)):
             raise ValueError("wheel speeds and ttl must be finite numbers")
@@ -127,14 +128,14 @@ class RobotLink:
         self._bad_in_a_row = 0
         self._pings: dict[int, float] = {}
         self._ping_id = 0
-        self._heartbeat: asyncio.Task | None = None
+        self._heartbeat: asyncio.Task[None] | None = None
 
     def alive(self, now: float) -> bool:
         """Whether the robot was heard from within the link timeout."""
         last = self.record.last_seen
         return not self.closed and last is not None and now - last <= self._timeout_s
 
-    def send(self, message: dict) -> bool:
+    def send(self, message: dict[str, Any]) -> bool:
         """Queue one message; False when the link is closed or the robot stopped reading."""
         if self.closed:
             return False

@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import time
 from collections.abc import Callable
+from typing import Any
 
 MIN_TTL_S = 0.05
 
@@ -19,7 +20,7 @@ class DriveThrottle:
     def __init__(
         self,
         hz: float,
-        send: Callable[[dict], bool],
+        send: Callable[[dict[str, Any]], bool],
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
         """Pace `send` (which writes one message to the robot's link) to `hz` per second."""
@@ -27,7 +28,7 @@ class DriveThrottle:
         self._send = send
         self._clock = clock
         self._last_sent = -float("inf")
-        self._pending: tuple[dict, float] | None = None
+        self._pending: tuple[dict[str, Any], float] | None = None
         self._timer: asyncio.TimerHandle | None = None
         self.coalesced = 0  # messages replaced by a newer one before they were sent
 
@@ -36,7 +37,7 @@ class DriveThrottle:
         """Whether a message waits for its slot."""
         return self._pending is not None
 
-    def submit(self, message: dict, until: float) -> bool:
+    def submit(self, message: dict[str, Any], until: float) -> bool:
         """Send `message` (valid until server time `until`) now or at the next free slot.
 
         Returns what `send` returned, or True when the message waits for its slot.

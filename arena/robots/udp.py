@@ -46,7 +46,7 @@ class UdpPoseStream:
     def __init__(self, destinations: Mapping[str, tuple[str, int]]) -> None:
         """Stream to `destinations` (robot name -> (host, port)) once started."""
         self._wanted = dict(destinations)
-        self._addresses: dict[str, tuple] = {}
+        self._addresses: dict[str, tuple[str, int]] = {}
         self._seq: dict[str, int] = {}
         self._last_t: dict[str, float] = {}
         self._transport: asyncio.DatagramTransport | None = None
@@ -71,7 +71,8 @@ class UdpPoseStream:
             except OSError as err:
                 _LOGGER.warning("udp_pose of %s: cannot resolve %s: %s", robot, host, err)
                 continue
-            self._addresses[robot] = infos[0][4]
+            address = infos[0][4]  # AF_INET: (host, port)
+            self._addresses[robot] = (str(address[0]), int(address[1]))
         self._transport, _ = await loop.create_datagram_endpoint(
             lambda: self._sink, family=socket.AF_INET
         )

@@ -158,7 +158,8 @@ class FpvRenderer:
 
     def render(self, pose: Pose2D, others: Sequence[RobotBox] = ()) -> np.ndarray:
         """The distorted, slightly noisy BGR frame (intrinsics' width x height)."""
-        image = cv2.remap(self.ideal(pose, others), *self._maps, cv2.INTER_LINEAR)
+        map1, map2 = self._maps
+        image = cv2.remap(self.ideal(pose, others), map1, map2, cv2.INTER_LINEAR)
         plus, minus = self._noise[self._frames % NOISE_FRAMES]
         self._frames += 1
         cv2.add(image, plus, dst=image)

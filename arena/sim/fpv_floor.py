@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import cv2
 import numpy as np
@@ -63,7 +64,12 @@ class FloorTexture:
             self._landmark(image, landmark)
         return image
 
-    def _fill(self, image: np.ndarray, points: np.ndarray, colour: object) -> None:
+    def _fill(
+        self,
+        image: np.ndarray,
+        points: np.ndarray | Sequence[Sequence[float] | np.ndarray],
+        colour: int | tuple[int, ...],
+    ) -> None:
         """Fill a convex polygon given in texture pixels, antialiased."""
         pts = np.round(np.asarray(points) * (1 << SHIFT)).astype(np.int32)
         cv2.fillConvexPoly(image, pts, colour, lineType=cv2.LINE_AA, shift=SHIFT)

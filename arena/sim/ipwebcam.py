@@ -11,7 +11,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Awaitable, Callable, Sequence
 from dataclasses import dataclass
 
 from aiohttp import web
@@ -179,7 +179,7 @@ class IpWebcamSim:
             return web.Response(status=400, text=str(err))
         return web.Response(text="Ok")
 
-    def _toggle(self, key: str, value: str) -> Callable[[web.Request], object]:
+    def _toggle(self, key: str, value: str) -> Callable[[web.Request], Awaitable[web.Response]]:
         """A handler for one of the app's fixed switches (/focus, /enabletorch, ...)."""
 
         async def handler(request: web.Request) -> web.Response:

@@ -12,7 +12,7 @@ import asyncio
 import contextlib
 import logging
 import time
-from collections.abc import AsyncIterator, Callable
+from collections.abc import AsyncGenerator, Callable
 from dataclasses import dataclass
 
 LOG = logging.getLogger(__name__)
@@ -57,7 +57,7 @@ class LiveCapture:
         """How many subscribers are watching now."""
         return self._viewers
 
-    async def frames(self) -> AsyncIterator[CapturedFrame]:
+    async def frames(self) -> AsyncGenerator[CapturedFrame, None]:
         """Every new frame while the caller iterates (the latest one when it falls behind)."""
         self._viewers += 1
         if self._task is None or self._task.done():

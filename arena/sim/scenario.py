@@ -7,6 +7,7 @@ import json
 import math
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -49,7 +50,7 @@ def benchmark_robots(
     return tuple(robots)
 
 
-def benchmark_spec(robots: int = 10, standing: int = 3, **changes: object) -> SceneSpec:
+def benchmark_spec(robots: int = 10, standing: int = 3, **changes: Any) -> SceneSpec:
     """The issue's benchmark scene: origin marker 10, one unconfigured distractor on the floor."""
     floor = (FloorMarker(10, 0.0, 0.0, 0.15), FloorMarker(DISTRACTOR_ID, 0.0, 0.42, 0.11, 0.4))
     spec = SceneSpec(floor_markers=floor, robots=benchmark_robots(robots, standing))

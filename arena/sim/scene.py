@@ -215,7 +215,7 @@ class SceneRenderer:
             canvas2[y0:y1, x0:x1] = np.clip(acc / steps + 0.5, 0, 255).astype(np.uint8)
         image = self.canvas.finish(canvas2).astype(np.float32)
         image *= self._light
-        cv2.randn(self._noise, 0.0, self.spec.noise_sigma)
+        cv2.randn(self._noise, 0.0, self.spec.noise_sigma)  # type: ignore[call-overload]  # OpenCV's stubs want arrays for mean and sigma; numbers work
         image += self._noise
         gray = np.clip(image + 0.5, 0, 255).astype(np.uint8)
         return cv2.cvtColor(gray, cv2.COLOR_GRAY2BGR)

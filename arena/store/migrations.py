@@ -6,6 +6,7 @@ import logging
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TypeAlias
 
 import asyncpg
 
@@ -13,7 +14,9 @@ from arena.store.errors import MigrationError
 
 _LOGGER = logging.getLogger(__name__)
 
-# The repository root is the parent of the `arena` package; the package is installed editable.
+# What the store's queries run on: a connection of their own or one the pool lends them.
+Connection: TypeAlias = "asyncpg.Connection | asyncpg.pool.PoolConnectionProxy"
+
 SQL_DIR = Path(__file__).resolve().parent / "sql"  # package data: in the wheel too
 _FILE_NAME = re.compile(r"^(\d{3})_([a-z0-9_]+)\.sql$")
 # Any fixed 64-bit key: serializes concurrent start-ups migrating the same database.
@@ -70,7 +73,7 @@ def check_known(applied: dict[int, str], known: list[Migration]) -> None:
             )
 
 
-async def apply_migrations(conn: asyncpg.Connection, directory: Path = SQL_DIR) -> list[Migration]:
+async def apply_migrations(conn: Connection, directory: Path = SQL_DIR) -> list[Migration]:
     """Bring the database up to date; return the migrations applied now (none when current)."""
     known = load_migrations(directory)
     await conn.execute("SELECT pg_advisory_lock($1)", _LOCK_KEY)

@@ -5,8 +5,7 @@ from __future__ import annotations
 import uuid
 from datetime import datetime
 
-import asyncpg
-
+from arena.store.migrations import Connection
 from arena.store.models import GameResult, HighScore, Statistics, validate_nickname
 
 _INSERT_GAME = """
@@ -43,7 +42,7 @@ WHERE $1::smallint IS NULL OR players = $1
 """
 
 
-async def insert_game(conn: asyncpg.Connection, result: GameResult) -> bool:
+async def insert_game(conn: Connection, result: GameResult) -> bool:
     """Insert a finished game; False when that game id is already stored (a replay)."""
     status = await conn.execute(
         _INSERT_GAME,
@@ -58,7 +57,7 @@ async def insert_game(conn: asyncpg.Connection, result: GameResult) -> bool:
     return status == "INSERT 0 1"
 
 
-async def register_score(conn: asyncpg.Connection, game_id: uuid.UUID, nickname: str) -> bool:
+async def register_score(conn: Connection, game_id: uuid.UUID, nickname: str) -> bool:
     """Put a stored game on the board under `nickname`; False when it already has an entry."""
     clean = validate_nickname(nickname)
     exists = await conn.fetchval("SELECT 1 FROM games WHERE id = $1", game_id)
@@ -67,7 +66,7 @@ async def register_score(conn: asyncpg.Connection, game_id: uuid.UUID, nickname:
     return await conn.fetchval(_INSERT_HIGH_SCORE, game_id, clean) is not None
 
 
-async def record_game(conn: asyncpg.Connection, result: GameResult, nickname: str | None) -> None:
+async def record_game(conn: Connection, result: GameResult, nickname: str | None) -> None:
     """Store a game and (with a nickname) its high score, atomically and idempotently."""
     async with conn.transaction():
         await insert_game(conn, result)
@@ -76,7 +75,7 @@ async def record_game(conn: asyncpg.Connection, result: GameResult, nickname: st
 
 
 async def top_scores(
-    conn: asyncpg.Connection, players: int, limit: int = 10, since: datetime | None = None
+    conn: Connection, players: int, limit: int = 10, since: datetime | None = None
 ) -> list[HighScore]:
     """The best `limit` entries for a player count, optionally only those at/after `since`."""
     if limit < 1:
@@ -85,7 +84,8 @@ async def top_scores(
     return [HighScore(**dict(row)) for row in rows]
 
 
-async def statistics(conn: asyncpg.Connection, players: int | None = None) -> Statistics:
+async def statistics(conn: Connection, players: int | None = None) -> Statistics:
     """Games played, average and highest round and score (for one player count or all)."""
     row = await conn.fetchrow(_STATISTICS, players)
+    assert row is not None  # an aggregate always has one row
     return Statistics(players=players, **dict(row))

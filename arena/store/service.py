@@ -16,7 +16,7 @@ from arena.model.backoff import Backoff
 from arena.store import scores
 from arena.store.cluster import EmbeddedPostgres
 from arena.store.errors import StoreUnavailable, is_transient
-from arena.store.migrations import SQL_DIR, apply_migrations
+from arena.store.migrations import SQL_DIR, Connection, apply_migrations
 from arena.store.models import MAX_PLAYERS, GameResult, HighScore, Statistics, validate_nickname
 from arena.store.outbox import Outbox, OutboxEntry
 
@@ -208,14 +208,14 @@ class Store:
             await apply_migrations(conn, self._migrations_dir)
         self._ready = True
 
-    async def _with_conn(self, work: Callable[[asyncpg.Connection], Awaitable[T]]) -> T:
+    async def _with_conn(self, work: Callable[[Connection], Awaitable[T]]) -> T:
         """Run `work` on a pooled connection, migrating first if that has not happened yet."""
         if not self._ready:
             await self._prepare()
         async with self._pool.acquire(timeout=ACQUIRE_TIMEOUT) as conn:
             return await work(conn)
 
-    async def _read(self, work: Callable[[asyncpg.Connection], Awaitable[T]]) -> T:
+    async def _read(self, work: Callable[[Connection], Awaitable[T]]) -> T:
         """A read query; a down database becomes StoreUnavailable (an OSError)."""
         try:
             return await self._with_conn(work)

@@ -9,8 +9,9 @@ ids and ids seen twice in one frame are dropped and counted.
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
@@ -207,7 +208,7 @@ def _search_regions(
 
 
 def _to_detections(
-    corners: tuple, ids: np.ndarray | None, scale: float, offset: tuple[float, float]
+    corners: Sequence[Any], ids: np.ndarray | None, scale: float, offset: tuple[float, float]
 ) -> list[Detection]:
     """OpenCV's output as Detections in full-resolution coordinates."""
     if ids is None or len(ids) == 0:

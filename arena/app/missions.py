@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import AsyncIterator, Callable
+from collections.abc import AsyncIterator, Callable, Mapping
+from typing import TYPE_CHECKING, cast
 
 from aiohttp import web
 
@@ -10,6 +11,9 @@ from arena.bus import POSES
 from arena.keys import BUS, CONFIG, MISSION, MISSIONS, ROBOTS
 from arena.missions.files import MissionPlan
 from arena.missions.service import MissionService
+
+if TYPE_CHECKING:
+    from arena.model.types import RobotPose
 
 
 def missions_context(
@@ -21,7 +25,10 @@ def missions_context(
         """Runner up after the robots; on shutdown it stops them before the gateway closes."""
         bus = app[BUS]
         service = app[MISSIONS] = MissionService(
-            app[CONFIG], app[MISSION], app[ROBOTS].gateway, lambda: bus.latest(POSES)
+            app[CONFIG],
+            app[MISSION],
+            app[ROBOTS].gateway,
+            lambda: cast("Mapping[str, RobotPose]", bus.latest(POSES)),  # keyed by robot name
         )
         if plan is not None:
             service.load(plan)

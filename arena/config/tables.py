@@ -204,9 +204,12 @@ class Section:
     def rectangle(self, name: str) -> tuple[float, float, float, float] | None:
         """An optional `[x0, y0, x1, y1]` of finite numbers with x0 < x1 and y0 < y1."""
         box = self.numbers(name, 4, None)
-        if box is not None and not (box[0] < box[2] and box[1] < box[3]):
+        if box is None:
+            return None
+        x0, y0, x1, y1 = box
+        if not (x0 < x1 and y0 < y1):
             fail(self.key(name), f"{list(box)} needs x0 < x1 and y0 < y1")
-        return box  # type: ignore[no-any-return]
+        return x0, y0, x1, y1
 
     def port_range(self, name: str, default: tuple[int, int]) -> tuple[int, int]:
         """A `[first, last]` pair of ports within 1024-65535."""

@@ -125,7 +125,7 @@ def world_from_config(
         s = world.corner_marker_size_m or 0.0
         w, h = world.width_m or 0.0, world.height_m or 0.0
         ids = world.corner_markers
-        markers = (
+        markers: tuple[FloorMarker, ...] = (
             FloorMarker(ids.bottom_left, s / 2, s / 2, s),
             FloorMarker(ids.bottom_right, w - s / 2, s / 2, s),
             FloorMarker(ids.top_left, s / 2, h - s / 2, s),

@@ -129,12 +129,12 @@ def test_a_long_tick_is_cut_so_nothing_tunnels_through_a_wall() -> None:
 
 
 WARM_UP_CHECK = """
-from arena.game import Obstacle, kernels, warm_up
+from arena.game import Obstacle, kernels, walk, warm_up
 from arena.model.types import Pose2D
 from tests.game_kit import aiming_bot, place, run, running, settings
 
-names = ("steer", "separate", "keep_off", "push_out", "shoot")
-count = lambda: {n: len(getattr(kernels, n).signatures) for n in names}
+used = {walk: ("advance",), kernels: ("shoot", "first_clear")}  # what the tick calls from Python
+count = lambda: {n: len(getattr(m, n).signatures) for m, names in used.items() for n in names}
 game = settings(obstacles=(Obstacle.box(2.0, 1.0, 0.2, 0.4), Obstacle.cylinder(1.0, 1.5, 0.2)))
 state = running(game, {"a": Pose2D(1.5, 1.0, 0.0), "b": Pose2D(0.5, 0.5, 1.0)}, quiet=False)
 assert not any(count().values()), count()
@@ -142,8 +142,10 @@ warm_up(state.world)
 ready = count()
 assert all(ready.values()), ready
 state = place(state, (1.7, 1.0), (1.0, 0.5), (2.9, 1.9))
-state, events = run(state, aiming_bot("a", Pose2D(1.5, 1.0, 0.0)), 2.0)
-assert events and count() == ready, (ready, count())
+state, events = run(state, aiming_bot("a", Pose2D(1.5, 1.0, 0.0)), 9.0)
+kinds = {e.type for e in events}
+assert {"shot", "zombie_spawned", "pickup_spawned"} <= kinds, kinds
+assert count() == ready, (ready, count())
 print("ok")
 """
 

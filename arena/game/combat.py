@@ -210,14 +210,10 @@ def place_pickup(
     b, r = settings.bounds, settings.pickup_radius_m
     x = rng.uniform(b.x_min + r, b.x_max - r, PICKUP_TRIES)
     y = rng.uniform(b.y_min + r, b.y_max - r, PICKUP_TRIES)
-    ok = ~world.blockers.inside(x, y, r)
-    if len(robots):
-        gap = np.hypot(x[:, None] - robots[None, :, 0], y[:, None] - robots[None, :, 1]).min(axis=1)
-        ok &= gap >= settings.spawn_min_distance_m
-    found = np.flatnonzero(ok)
-    if not len(found):
+    found = world.blockers.first_clear(x, y, r, robots, settings.spawn_min_distance_m)
+    if found is None:
         return None
     kind = (PickupKind.HEALTH, PickupKind.RAPID_FIRE)[int(rng.integers(2))]
-    px, py = round(float(x[found[0]]), 3), round(float(y[found[0]]), 3)
+    px, py = round(float(x[found]), 3), round(float(y[found]), 3)
     pickup = Pickup(pickup_id, kind, px, py, t + settings.pickup_lifetime_s)
     return pickup, PickupSpawned(pickup_id, kind.value, px, py)

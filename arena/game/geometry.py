@@ -50,6 +50,15 @@ class Blockers:
             hit |= (dx * dx + dy * dy < reach * reach).any(axis=1)
         return hit
 
+    def first_clear(
+        self, x: Floats, y: Floats, margin: float, robots: Floats, distance: float
+    ) -> int | None:
+        """The first of these points clear of the obstacles by `margin` and at least `distance`
+        from every robot (rows of x, y); None if none is."""
+        rx, ry = np.ascontiguousarray(robots[:, 0]), np.ascontiguousarray(robots[:, 1])
+        found = kernels.first_clear(x, y, margin, self.boxes, self.cylinders, rx, ry, distance)
+        return None if found < 0 else int(found)
+
     def push_out(self, x: Floats, y: Floats, radius: Floats) -> None:
         """Move discs of `radius` centred at (x, y) out of every obstacle, in place."""
         kernels.push_out(x, y, radius, self.boxes, self.cylinders)

@@ -1,5 +1,5 @@
-"""The tick's inner loops, compiled with numba: steering, separation, keeping off robots and
-obstacles, and bullets against obstacles, bounds and zombies.
+"""The tick's inner loops, compiled with numba: separation, keeping off robots and obstacles,
+and bullets against obstacles, bounds and zombies (the zombies' own step is in `walk`).
 
 Each loop is a few pair tests per zombie or bullet, so compiled loops beat numpy's many small
 array operations by an order of magnitude at these sizes (hundreds of items). They compile once
@@ -23,66 +23,12 @@ Ints = npt.NDArray[np.intp]
 Bools = npt.NDArray[np.bool_]
 
 
-def _compiled(function: F) -> F:
+def compiled(function: F) -> F:
     """numba's njit, keeping the function's type for the type checker."""
     return cast(F, njit(cache=True, nogil=True)(function))
 
 
-@_compiled
-def steer(
-    x: Floats,
-    y: Floats,
-    grid: Floats,
-    alias: Ints,
-    blocked: Bools,
-    neighbours: Ints,
-    headings: Floats,
-    centres: Floats,
-    field: npt.NDArray[np.float32],
-    tx: Floats,
-    ty: Floats,
-    direct: float,
-) -> tuple[Floats, Floats]:
-    """Unit walking directions: to the neighbour cell nearer a target, from a cell too close to an
-    obstacle back to the nearest free one, or straight at a target within `direct` path length.
-
-    grid = (x_min, y_min, cell_w, cell_h, columns, rows); field has an inf entry at its end.
-    """
-    n = len(x)
-    dx = np.zeros(n)
-    dy = np.zeros(n)
-    x_min, y_min, cell_w, cell_h = grid[0], grid[1], grid[2], grid[3]
-    columns, rows = int(grid[4]), int(grid[5])
-    for i in range(n):
-        column = min(max(int((x[i] - x_min) / cell_w), 0), columns - 1)
-        row = min(max(int((y[i] - y_min) / cell_h), 0), rows - 1)
-        raw = row * columns + column
-        cell = alias[raw]
-        if field[cell] <= direct and len(tx):
-            best, nearest = np.inf, 0
-            for k in range(len(tx)):
-                d2 = (tx[k] - x[i]) ** 2 + (ty[k] - y[i]) ** 2
-                if d2 < best:
-                    best, nearest = d2, k
-            d = max(math.sqrt(best), 1e-9)
-            dx[i] = (tx[nearest] - x[i]) / d
-            dy[i] = (ty[nearest] - y[i]) / d
-        elif blocked[raw]:
-            gx, gy = centres[cell, 0] - x[i], centres[cell, 1] - y[i]
-            d = max(math.sqrt(gx * gx + gy * gy), 1e-9)
-            dx[i], dy[i] = gx / d, gy / d
-        else:
-            best, step = field[cell], -1
-            for k in range(8):
-                other = neighbours[cell, k]
-                if other >= 0 and field[other] < best:
-                    best, step = field[other], k
-            if step >= 0:
-                dx[i], dy[i] = headings[cell, step, 0], headings[cell, step, 1]
-    return dx, dy
-
-
-@_compiled
+@compiled
 def separate(x: Floats, y: Floats, radius: Floats) -> None:
     """Push overlapping discs apart, half the overlap each, in place (on top of each other: along x)."""
     n = len(x)
@@ -106,7 +52,7 @@ def separate(x: Floats, y: Floats, radius: Floats) -> None:
     y += py
 
 
-@_compiled
+@compiled
 def keep_off(x: Floats, y: Floats, reach: Floats, rx: Floats, ry: Floats, margin: float) -> Ints:
     """Move discs that overlap their nearest robot back to `reach` of it, in place.
 
@@ -132,7 +78,7 @@ def keep_off(x: Floats, y: Floats, reach: Floats, rx: Floats, ry: Floats, margin
     return touching
 
 
-@_compiled
+@compiled
 def push_out(x: Floats, y: Floats, radius: Floats, boxes: Floats, cylinders: Floats) -> None:
     """Move discs out of every obstacle they overlap, in place; two passes settle corners."""
     for i in range(len(x)):
@@ -180,7 +126,7 @@ def push_out(x: Floats, y: Floats, radius: Floats, boxes: Floats, cylinders: Flo
                 break
 
 
-@_compiled
+@compiled
 def shoot(
     x0: Floats,
     y0: Floats,
@@ -244,7 +190,7 @@ def shoot(
     return wall, victim
 
 
-@_compiled
+@compiled
 def _enter_disc(
     px: float, py: float, dx: float, dy: float, cx: float, cy: float, r: float
 ) -> float:
@@ -259,3 +205,34 @@ def _enter_disc(
     if a == 0 or disc < 0 or b >= 0:
         return np.inf
     return (-b - math.sqrt(disc)) / a
+
+
+@compiled
+def first_clear(
+    x: Floats,
+    y: Floats,
+    margin: float,
+    boxes: Floats,
+    cylinders: Floats,
+    rx: Floats,
+    ry: Floats,
+    distance: float,
+) -> int:
+    """The first point further than `margin` from every obstacle and at least `distance` from
+    every robot; -1 if none is."""
+    for i in range(len(x)):
+        clear = True
+        for b in range(len(boxes)):
+            gx = x[i] - min(max(x[i], boxes[b, 0]), boxes[b, 2])
+            gy = y[i] - min(max(y[i], boxes[b, 1]), boxes[b, 3])
+            clear = clear and gx * gx + gy * gy > margin * margin
+        for c in range(len(cylinders)):
+            reach = cylinders[c, 2] + margin
+            clear = (
+                clear and (x[i] - cylinders[c, 0]) ** 2 + (y[i] - cylinders[c, 1]) ** 2 >= reach**2
+            )
+        for k in range(len(rx)):
+            clear = clear and (x[i] - rx[k]) ** 2 + (y[i] - ry[k]) ** 2 >= distance * distance
+        if clear:
+            return i
+    return -1

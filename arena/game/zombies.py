@@ -7,9 +7,8 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from arena.game import kernels
+from arena.game import walk
 from arena.game.events import ZombieSpawned
-from arena.game.geometry import clamp_to_bounds
 from arena.game.nav import NavGrid
 from arena.game.settings import RoundPlan
 from arena.game.state import Flow, World, Zombies, ZombieState
@@ -19,11 +18,8 @@ Floats = npt.NDArray[np.float64]
 CANDIDATES = 32
 """Random edge points tried per spawn; if none is far enough from every robot, it waits a tick."""
 
-STRIDE_RADII = 2.5
-"""A walk cycle covers this many of the zombie's radii."""
 
-_SPAWN, _WALK, _ATTACK, _DYING = (int(s) for s in ZombieState)
-_LOOPING = np.array([False, True, True, False])  # per ZombieState
+_SPAWN = int(ZombieState.SPAWN)
 
 
 def flow_toward(nav: NavGrid, flow: Flow, targets: Floats) -> Flow:
@@ -49,17 +45,10 @@ def spawn_point(
     u = rng.uniform(0.0, ends[-1], CANDIDATES)
     side = np.minimum(np.searchsorted(ends, u, side="right"), 3)
     along = u - (ends - lengths)[side]
-    points = corner[side] + heading[side] * along[:, None]
-    x, y = points[:, 0], points[:, 1]
-    ok = ~world.blockers.inside(x, y, radius)
-    if len(robots):
-        gx, gy = x[:, None] - robots[None, :, 0], y[:, None] - robots[None, :, 1]
-        reach = world.settings.spawn_min_distance_m
-        ok &= (gx * gx + gy * gy >= reach * reach).all(axis=1)
-    found = np.flatnonzero(ok)
-    if not len(found):
-        return None
-    return float(x[found[0]]), float(y[found[0]])
+    x = corner[side, 0] + heading[side, 0] * along
+    y = corner[side, 1] + heading[side, 1] * along
+    found = world.blockers.first_clear(x, y, radius, robots, world.settings.spawn_min_distance_m)
+    return None if found is None else (float(x[found]), float(y[found]))
 
 
 def spawn_one(
@@ -99,49 +88,18 @@ def advance(
     `robots` are every robot on the floor (rows of x, y), which zombies walk around but do not
     enter; those marked in `hunted` (active players) are the ones they walk to and attack.
     """
-    settings, nav = world.settings, world.nav
-    radius = world.kind_radius[zombies.kind]
-    state = zombies.state.copy()
-    timer = zombies.timer + dt
-    risen = (state == _SPAWN) & (timer >= settings.spawn_s)
-    state[risen] = _WALK
-    keep = (state != _DYING) | (timer < settings.death_s)
-    x, y = zombies.x.copy(), zombies.y.copy()
-    heading = zombies.heading.copy()
-    moving = np.flatnonzero((state == _WALK) | (state == _ATTACK))
-    targets = robots[hunted]
-
-    if len(targets) and len(moving):
-        tx, ty = np.ascontiguousarray(targets[:, 0]), np.ascontiguousarray(targets[:, 1])
-        direct = 1.5 * max(nav.cell_w, nav.cell_h)
-        dx, dy = kernels.steer(
-            x[moving], y[moving], nav.grid, nav.alias, nav.blocked, nav.neighbours,
-            nav.headings, nav.centres, flow.distance, tx, ty, direct,
-        )  # fmt: skip
-        step = zombies.speed[moving] * dt
-        x[moving] += dx * step
-        y[moving] += dy * step
-        turning = (dx != 0) | (dy != 0)
-        heading[moving[turning]] = np.arctan2(dy[turning], dx[turning])
-
-    touching = np.full(len(x), -1, dtype=np.intp)
-    solid = np.flatnonzero(state != _DYING)
-    if len(solid):
-        sx, sy, sr = x[solid], y[solid], radius[solid]
-        kernels.separate(sx, sy, sr)
-        if len(robots):
-            rx, ry = np.ascontiguousarray(robots[:, 0]), np.ascontiguousarray(robots[:, 1])
-            reach = sr + settings.robot_radius_m
-            nearest = kernels.keep_off(sx, sy, reach, rx, ry, settings.contact_margin_m)
-            touching[solid] = np.where((nearest >= 0) & hunted[nearest], nearest, -1)
-        world.blockers.push_out(sx, sy, sr)
-        clamp_to_bounds(settings.bounds, sx, sy, sr)
-        x[solid], y[solid] = sx, sy
-
-    state[moving] = np.where(touching[moving] >= 0, _ATTACK, _WALK)
-    touching[state == _SPAWN] = -1  # rising zombies are harmless
-    timer[state != zombies.state] = 0.0
-    phase = _phase(world, state, timer, zombies.speed, radius)
+    settings, nav, blockers = world.settings, world.nav, world.blockers
+    direct = 1.5 * max(nav.cell_w, nav.cell_h)  # closer than this, straight at the robot
+    timing = np.array([settings.spawn_s, settings.death_s, settings.attack_cycle_s, direct])
+    state, timer, x, y, heading, phase, touching, keep = walk.advance(
+        zombies.state, zombies.timer, zombies.x, zombies.y, zombies.heading, zombies.speed,
+        world.kind_radius[zombies.kind], dt, timing,
+        (nav.grid, nav.alias, nav.blocked, nav.neighbours, nav.headings, nav.centres),
+        flow.distance,
+        (np.ascontiguousarray(robots[:, 0]), np.ascontiguousarray(robots[:, 1]), hunted),
+        np.array([settings.robot_radius_m, settings.contact_margin_m]),
+        (blockers.boxes, blockers.cylinders, world.bounds),
+    )  # fmt: skip
     columns = (
         zombies.id,
         zombies.kind,
@@ -154,18 +112,5 @@ def advance(
         timer,
         phase,
     )
-    if keep.all():
-        return Zombies(*columns), touching
-    return Zombies(*(column[keep] for column in columns)), touching[keep]
-
-
-def _phase(
-    world: World, state: npt.NDArray[np.int64], timer: Floats, speed: Floats, radius: Floats
-) -> Floats:
-    """Animation phase: walk and attack cycles loop in [0, 1); rising and dying run 0 to 1 once."""
-    settings = world.settings
-    rate = np.array([settings.spawn_s, 1.0, settings.attack_cycle_s, settings.death_s])
-    rate = 1.0 / np.maximum(rate, 1e-9)
-    cycles = timer * np.where(state == _WALK, speed / (STRIDE_RADII * radius), rate[state])
-    result: Floats = np.where(_LOOPING[state], cycles % 1.0, np.minimum(cycles, 1.0))
-    return result
+    moved = Zombies(*columns)
+    return (moved, touching) if keep.all() else (moved.take(keep), touching[keep])

@@ -81,7 +81,7 @@ async def harness(browser_page) -> AsyncIterator:
     errors: list[str] = []
     page.on("pageerror", lambda exc: errors.append(str(exc)))
     await page.set_viewport_size({"width": VIEW_W, "height": VIEW_H})
-    await page.goto(str(server.make_url("/static/play/harness.html")))
+    await page.goto(str(server.make_url("/static/play/harness.html?adaptive=0")))
     await page.wait_for_function("document.body.dataset.ready === 'true'")
     camera = {
         "intrinsics": DEFAULT_INTRINSICS.message(),

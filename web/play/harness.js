@@ -1,10 +1,32 @@
 // A dev harness for the player view: renders given JPEG frames, poses, intrinsics and game state,
 // driven from tests (window.harness) or fed over Socket.IO (`?feed=/namespace`, bench/browser.py).
+import { cameraPose, projectPoint } from './camera.js';
+import { createPlayer } from './player.js';
 import { PlayerView } from './view.js';
 
-const view = new PlayerView(document.getElementById('view'), { pixelRatio: 1 });
+// `?hud=1`: the whole player (HUD, controls, sounds) with its input recorded in `harness.inputs`.
+const params = new URLSearchParams(location.search);
+const inputs = [];
+const canvas = document.getElementById('view');
+let player = null;
+if (params.get('hud')) {
+  canvas.remove();
+  player = createPlayer(document.getElementById('stage'), {
+    pixelRatio: 1,
+    adaptive: params.get('adaptive') !== '0',
+    onDrive: (left, right) => inputs.push({ t: performance.now(), left, right }),
+    onFire: () => inputs.push({ t: performance.now(), fire: true }),
+  });
+}
+// Registration tests measure pixels: `?adaptive=0` keeps the drawing buffer at full resolution.
+const adaptive = params.get('adaptive') !== '0';
+const view = player ? player.view : new PlayerView(canvas, { pixelRatio: 1, adaptive });
 let drawn = null;
-view.onFrameDrawn = (pose) => drawn?.(pose);
+const previous = view.onFrameDrawn;
+view.onFrameDrawn = (pose) => {
+  previous?.(pose);
+  drawn?.(pose);
+};
 
 function bytesOf(data) {
   if (typeof data !== 'string') return data;
@@ -16,7 +38,12 @@ function bytesOf(data) {
 
 window.harness = {
   /** {intrinsics, offset, baseHeight, bounds, obstacles} */
-  setup({ intrinsics, offset, baseHeight = 0, bounds, obstacles = [] }) {
+  setup(camera) {
+    if (player) {
+      player.link({ socket: 'connected' });
+      return player.camera(camera);
+    }
+    const { intrinsics, offset, baseHeight = 0, bounds, obstacles = [] } = camera;
     view.setCamera(intrinsics, offset, baseHeight);
     if (bounds) view.world.setBounds(bounds);
     view.world.setObstacles(obstacles);
@@ -29,7 +56,9 @@ window.harness = {
     view.pushFrame(bytesOf(jpeg), pose);
     return done;
   },
-  game: (state) => view.setGame(state),
+  game: (state) => (player ? player.game(state) : view.setGame(state)),
+  player,
+  inputs,
   markers: (list) => view.world.setMarkers(list),
   overlay(visible) {
     view.world.group.visible = visible;
@@ -42,22 +71,38 @@ window.harness = {
       requestAnimationFrame(step);
     });
   },
-  stats: () => view.stats.summary(),
+  stats: () => ({ ...view.stats.summary(), resolution_scale: view.governor?.scale ?? 1 }),
+  /** How many zombies stand (their middle) inside the view of the frame on screen. */
+  zombiesOnScreen() {
+    const pose = cameraPose(view.pose, view.offset, view.baseHeight);
+    let n = 0;
+    for (const z of view.zombies.records.values()) {
+      const p = projectPoint([z.x, z.y, 0.1], pose, view.view);
+      if (p && p[0] >= 0 && p[1] >= 0 && p[0] < view.view.width && p[1] < view.view.height) n += 1;
+    }
+    return n;
+  },
+  /** The WebGL implementation (software rendering shows as SwiftShader). */
+  renderer() {
+    const gl = view.renderer.getContext();
+    const info = gl.getExtension('WEBGL_debug_renderer_info');
+    return info ? gl.getParameter(info.UNMASKED_RENDERER_WEBGL) : gl.getParameter(gl.RENDERER);
+  },
   resetStats: () => view.stats.reset(),
   view,
 };
 
-const feed = new URLSearchParams(location.search).get('feed');
+const feed = params.get('feed');
 if (feed) {
   const { io } = await import('socket.io-client');
   const socket = io(feed, { transports: ['websocket'] });
   socket.on('camera', (camera) => window.harness.setup(camera));
-  socket.on('game', (state) => view.setGame(state));
+  socket.on('game', (state) => window.harness.game(state));
   // A frame: (header {pose: {x, y, yaw}}, JPEG bytes); the ack releases the next one.
   socket.on('frame', (header, bytes, ack) => {
     view.pushFrame(bytes, header.pose);
     ack?.();
   });
 }
-view.start();
+if (!player) view.start();
 document.body.dataset.ready = 'true';

@@ -36,11 +36,16 @@ export class FrameStats {
   constructor(capacity = 4096) {
     this.frameMs = new Ring(capacity);
     this.arrivalMs = new Ring(capacity);
+    this.decodeMs = new Ring(capacity);
     this.badFrames = 0;
   }
 
   frame(ms) {
     this.frameMs.push(ms);
+  }
+
+  decoded(ms) {
+    this.decodeMs.push(ms);
   }
 
   arrivalToScreen(ms) {
@@ -50,18 +55,21 @@ export class FrameStats {
   reset() {
     this.frameMs.clear();
     this.arrivalMs.clear();
+    this.decodeMs.clear();
     this.badFrames = 0;
   }
 
-  /** {fps: {p5, p50}, frame_ms: {p50, p99}, arrival_to_screen_ms: {p50, p99}, frames, video_frames}. */
+  /** {fps, frame_ms, arrival_to_screen_ms, arrival_to_decoded_ms, frames, video_frames, bad_frames}. */
   summary() {
     const frames = this.frameMs.sorted();
     const arrivals = this.arrivalMs.sorted();
+    const decodes = this.decodeMs.sorted();
     // A low fps percentile is a high frame-time percentile: fps p5 = 1000 / frame-time p95.
     return {
       fps: { p5: 1000 / percentile(frames, 95), p50: 1000 / percentile(frames, 50) },
       frame_ms: { p50: percentile(frames, 50), p99: percentile(frames, 99) },
       arrival_to_screen_ms: { p50: percentile(arrivals, 50), p99: percentile(arrivals, 99) },
+      arrival_to_decoded_ms: { p50: percentile(decodes, 50), p99: percentile(decodes, 99) },
       frames: frames.length,
       video_frames: arrivals.length,
       bad_frames: this.badFrames,

@@ -35,9 +35,13 @@ void main() {
   }
 }`;
 
+// Decoded as WebGL will upload it (as three's ImageBitmapLoader does): not premultiplied, no
+// colour-space conversion, so the upload is a plain copy instead of a conversion pass.
+const DECODE_OPTIONS = { premultiplyAlpha: 'none', colorSpaceConversion: 'none', imageOrientation: 'none' };
+
 /** Decode JPEG bytes (ArrayBuffer or typed array) to an ImageBitmap, off the main thread. */
 export function decodeJpeg(bytes) {
-  return createImageBitmap(new Blob([bytes], { type: 'image/jpeg' }));
+  return createImageBitmap(new Blob([bytes], { type: 'image/jpeg' }), DECODE_OPTIONS);
 }
 
 export class VideoLayer {
@@ -48,6 +52,7 @@ export class VideoLayer {
     this.texture.magFilter = THREE.LinearFilter;
     this.texture.flipY = false; // ImageBitmaps upload top row first: v = 0 is the image top
     this.texture.colorSpace = THREE.NoColorSpace; // pass the camera's values straight through
+    this.texture.premultiplyAlpha = false;
     this.uniforms = {
       map: { value: this.texture },
       hasFrame: { value: false },

@@ -9,6 +9,7 @@ import {
   projectionFromIntrinsics,
   viewIntrinsics,
 } from './camera.js';
+import { ResolutionGovernor } from './resolution.js';
 import { FrameStats } from './stats.js';
 import { VideoLayer, decodeJpeg } from './video.js';
 import { World } from './world.js';
@@ -18,9 +19,14 @@ const NEAR = 0.01;
 const FAR = 100;
 
 export class PlayerView {
-  /** `canvas`: the element to draw on; it is sized to its CSS box times devicePixelRatio. */
-  constructor(canvas, { pixelRatio = window.devicePixelRatio || 1 } = {}) {
+  /**
+   * `canvas`: the element to draw on; its drawing buffer is its CSS box times `pixelRatio`, times
+   * the dynamic resolution scale (0.5-1, following the frame time) unless `adaptive` is false.
+   */
+  constructor(canvas, { pixelRatio = window.devicePixelRatio || 1, adaptive = true } = {}) {
     this.canvas = canvas;
+    this.pixelRatio = pixelRatio;
+    this.governor = adaptive ? new ResolutionGovernor() : null;
     this.renderer = new THREE.WebGLRenderer({ canvas, antialias: false, powerPreference: 'high-performance' });
     this.renderer.setPixelRatio(pixelRatio);
     this.renderer.autoClearColor = false; // the video quad covers every pixel
@@ -43,6 +49,7 @@ export class PlayerView {
     this.offset = { forward: 0, right: 0, up: 0 };
     this.baseHeight = 0;
     this.pose = { x: 0, y: 0, yaw: 0 }; // the pose of the frame on screen
+    this.eye = [0, 0, 0]; // the camera position of that pose
     this.pending = null; // the newest decoded frame not yet drawn: {bitmap, pose, arrival}
     this.decoding = 0;
     this.seq = 0; // arrival order; an older frame finishing its decode late is dropped
@@ -74,6 +81,7 @@ export class PlayerView {
     let bitmap;
     try {
       bitmap = await decodeJpeg(bytes);
+      this.stats.decoded(performance.now() - arrival);
     } catch (err) {
       this.stats.badFrames += 1;
       return false;
@@ -118,7 +126,11 @@ export class PlayerView {
       this.drawnArrival = -1;
     }
     const dt = this.last ? Math.min((now - this.last) / 1000, 0.1) : 0;
-    if (this.last) this.stats.frame(now - this.last);
+    if (this.last) {
+      this.stats.frame(now - this.last);
+      const scale = this.governor?.sample(now - this.last, now);
+      if (scale) this.renderer.setPixelRatio(this.pixelRatio * scale);
+    }
     this.last = now;
     const resized = this.#resize();
     let fresh = null;
@@ -131,7 +143,7 @@ export class PlayerView {
     }
     if (fresh || resized) this.#placeCamera();
     this.zombies.animate(dt);
-    if (this.bullets) this.world.setBullets(this.bullets);
+    if (this.bullets) this.world.setBullets(this.bullets, this.eye[2], this.eye);
     if (this.pickups) this.world.setPickups(this.pickups, now / 1000);
     this.renderer.render(this.scene, this.camera);
     if (fresh) {
@@ -160,6 +172,7 @@ export class PlayerView {
 
   #placeCamera() {
     const pose = cameraPose(this.pose, this.offset, this.baseHeight);
+    this.eye = pose.position;
     this.camera.matrixWorld.fromArray(cameraMatrixWorld(pose));
     this.camera.matrixWorldInverse.copy(this.camera.matrixWorld).invert();
   }

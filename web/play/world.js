@@ -85,11 +85,18 @@ export class World {
     }
   }
 
-  /** Bullets: [{x, y}] at the camera's height above the floor (metres). */
-  setBullets(list, height = 0.05) {
-    const n = Math.min(list.length, this.bullets.instanceMatrix.count);
-    for (let i = 0; i < n; i += 1) {
-      this.bullets.setMatrixAt(i, this.m.makeTranslation(list[i].x, list[i].y, list[i].z ?? height));
+  /**
+   * Bullets: [{x, y}] at `height` above the floor (metres). Those within `near` metres of the
+   * camera position `eye` [x, y] are not drawn: a bullet leaving the gun would fill the view.
+   */
+  setBullets(list, height = 0.05, eye = null, near = 0.15) {
+    const capacity = this.bullets.instanceMatrix.count;
+    let n = 0;
+    for (let i = 0; i < list.length && n < capacity; i += 1) {
+      const b = list[i];
+      if (eye && Math.hypot(b.x - eye[0], b.y - eye[1]) < near) continue;
+      this.bullets.setMatrixAt(n, this.m.makeTranslation(b.x, b.y, b.z ?? height));
+      n += 1;
     }
     this.bullets.count = n;
     this.bullets.instanceMatrix.needsUpdate = true;

@@ -22,11 +22,30 @@ const PARTS = [
 
 const AXES = { x: new THREE.Vector3(1, 0, 0), y: new THREE.Vector3(0, 1, 0), z: new THREE.Vector3(0, 0, 1) };
 
+// Light baked into the box's faces (+x front, -x back, ±y sides, +z top, -z bottom): unlit
+// materials then cost software WebGL (SwiftShader) the least per pixel, and the blocky bodies
+// still read as solid. Order of BoxGeometry's groups: +x, -x, +y, -y, +z, -z.
+const FACE_LIGHT = [0.92, 0.62, 0.78, 0.7, 1.0, 0.45];
+
+function shadedBox() {
+  const box = new THREE.BoxGeometry(1, 1, 1);
+  const colors = new Float32Array(box.attributes.position.count * 3);
+  for (const [face, group] of box.groups.entries()) {
+    for (let i = group.start; i < group.start + group.count; i += 1) {
+      const v = box.index.getX(i);
+      colors.fill(FACE_LIGHT[face], 3 * v, 3 * v + 3);
+    }
+  }
+  box.setAttribute('color', new THREE.BufferAttribute(colors, 3));
+  return box;
+}
+
 function materialsFor(colors) {
+  const lit = (color) => new THREE.MeshBasicMaterial({ color, vertexColors: true });
   return {
-    skin: new THREE.MeshLambertMaterial({ color: colors.skin }),
-    shirt: new THREE.MeshLambertMaterial({ color: colors.shirt }),
-    pants: new THREE.MeshLambertMaterial({ color: colors.pants }),
+    skin: lit(colors.skin),
+    shirt: lit(colors.shirt),
+    pants: lit(colors.pants),
     eyes: new THREE.MeshBasicMaterial({ color: colors.eyes }),
   };
 }
@@ -36,7 +55,7 @@ export class Zombies {
   constructor(capacity = 128) {
     this.group = new THREE.Group();
     this.capacity = capacity;
-    this.geometry = new THREE.BoxGeometry(1, 1, 1);
+    this.geometry = shadedBox();
     this.meshes = {}; // kind -> part name -> InstancedMesh
     this.all = [];
     for (const [kind, spec] of Object.entries(KINDS)) {

@@ -1,0 +1,87 @@
+// Pure HUD logic: arrows to zombies outside the view, the direction of a hit, the minimap's
+// transform and the connection state in words. No DOM; tested with `node --test web/test/`.
+
+/** Signed angle in (-pi, pi]. */
+function wrap(angle) {
+  let a = angle % (2 * Math.PI);
+  if (a > Math.PI) a -= 2 * Math.PI;
+  if (a <= -Math.PI) a += 2 * Math.PI;
+  return a;
+}
+
+/** Bearing of a world point from a robot pose, relative to its heading: > 0 left, in (-pi, pi]. */
+export function bearing(robot, point) {
+  return wrap(Math.atan2(point.y - robot.y, point.x - robot.x) - robot.yaw);
+}
+
+/** Where a hit came from, relative to the robot's heading, in words and as a bearing. */
+export function hitDirection(robot, source) {
+  const b = bearing(robot, source);
+  const quarter = Math.PI / 4;
+  let side = 'front';
+  if (b > quarter && b < 3 * quarter) side = 'left';
+  else if (b < -quarter && b > -3 * quarter) side = 'right';
+  else if (Math.abs(b) >= 3 * quarter) side = 'behind';
+  return { bearing: b, side };
+}
+
+/**
+ * Arrows for zombies outside the camera's horizontal view: [{side: 'left'|'right', bearing,
+ * distance, id}], nearest first. `halfFov`: half the view's horizontal field of view (rad).
+ */
+export function offscreenArrows(robot, zombies, halfFov, limit = 8) {
+  const out = [];
+  for (const z of zombies) {
+    if (z.state === 'dead') continue;
+    const b = bearing(robot, z);
+    if (Math.abs(b) <= halfFov) continue;
+    out.push({
+      id: z.id,
+      side: b > 0 ? 'left' : 'right',
+      bearing: b,
+      distance: Math.hypot(z.x - robot.x, z.y - robot.y),
+    });
+  }
+  out.sort((a, b) => a.distance - b.distance);
+  return out.slice(0, limit);
+}
+
+/** Half the horizontal field of view of a pinhole view {fx, cx, width}: the wider side. */
+export function halfFovOf(view) {
+  return Math.max(Math.atan2(view.cx + 0.5, view.fx), Math.atan2(view.width - 0.5 - view.cx, view.fx));
+}
+
+/**
+ * The minimap: world bounds {x_min, y_min, x_max, y_max} fitted into a w x h canvas with a margin,
+ * +y up. Returns {scale, toMap(x, y) -> [u, v]}.
+ */
+export function minimapTransform(bounds, w, h, margin = 6) {
+  const bw = bounds.x_max - bounds.x_min;
+  const bh = bounds.y_max - bounds.y_min;
+  const scale = Math.min((w - 2 * margin) / bw, (h - 2 * margin) / bh);
+  const ox = (w - scale * bw) / 2;
+  const oy = (h - scale * bh) / 2;
+  return {
+    scale,
+    toMap: (x, y) => [ox + (x - bounds.x_min) * scale, h - oy - (y - bounds.y_min) * scale],
+  };
+}
+
+/**
+ * The connection line in words: {socket: 'connecting'|'connected'|'reconnecting'|'offline',
+ * frozen: reason or null, videoAgeMs} -> text ('' when all is well).
+ */
+export function connectionText({ socket, frozen = null, videoAgeMs = 0, attempt = 0 }) {
+  if (socket === 'connecting') return 'Connecting to the arena…';
+  if (socket === 'reconnecting') return `Connection lost, reconnecting (attempt ${attempt})…`;
+  if (socket === 'offline') return 'Disconnected from the arena';
+  if (frozen) return `Frozen: ${frozen}`;
+  if (videoAgeMs > 1000) return `No video for ${(videoAgeMs / 1000).toFixed(0)} s`;
+  return '';
+}
+
+/** "video 85 ms · input 40 ms" (either may be unknown). */
+export function latencyText(videoMs, inputMs) {
+  const part = (name, ms) => `${name} ${Number.isFinite(ms) ? Math.round(ms) : '–'} ms`;
+  return `${part('video', videoMs)} · ${part('input', inputMs)}`;
+}

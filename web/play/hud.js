@@ -47,14 +47,18 @@ export class Hud {
     this.obstacles = obstacles;
   }
 
-  /** Player figures: {lives, score, round, zombies_left, cooldown (0..1 of the wait left)}. */
-  setPlayer({ lives = 0, score = 0, round = 0, zombies_left: left = 0, cooldown = 0 }) {
+  /** Player figures: {lives, score, round, zombies_left}. */
+  setPlayer({ lives = 0, score = 0, round = 0, zombies_left: left = 0 }) {
     this.lives.textContent = `${'♥'.repeat(Math.max(0, Math.min(lives, 10)))}${lives <= 0 ? 'out' : ''}`;
     this.lives.setAttribute('aria-label', `${lives} lives`);
     this.score.textContent = `Score ${score}`;
     this.round.textContent = `Round ${round}`;
     this.left.textContent = `Zombies left ${left}`;
-    this.cooldownBar.style.transform = `scaleX(${1 - Math.min(Math.max(cooldown, 0), 1)})`;
+  }
+
+  /** The fire cooldown: the share of the wait left (0: ready to fire). */
+  setCooldown(left) {
+    this.cooldownBar.style.transform = `scaleX(${1 - Math.min(Math.max(left, 0), 1)})`;
   }
 
   /** The socket and freeze state, the video's age and the latencies (ms). */

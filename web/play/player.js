@@ -4,6 +4,7 @@
 import { Sounds } from './audio.js';
 import { createControls } from './controls.js';
 import { Hud } from './hud.js';
+import { bulletRows, worldFromSnapshot, zombieRows } from './snapshot.js';
 import { PlayerView } from './view.js';
 
 function el(tag, className, parent) {
@@ -42,9 +43,16 @@ export function createPlayer(root, { onDrive, onFire, maxWheel = 10, pixelRatio,
 
   const state = { robot: { x: 0, y: 0, yaw: 0 }, zombies: [], robots: [], link: { socket: 'connecting' } };
   state.inputMs = Number.NaN;
+  state.world = worldFromSnapshot({ bounds: null });
+  state.me = null; // this player's id in the snapshots
+  state.cooldownS = 0.4;
+  state.firedAt = -Infinity;
+  const zombieBuffer = [];
+  const bulletBuffer = [];
   let lastVideo = performance.now();
   const fire = () => {
     sounds.shot();
+    state.firedAt = performance.now();
     onFire?.();
   };
   const stopControls = createControls({
@@ -69,6 +77,8 @@ export function createPlayer(root, { onDrive, onFire, maxWheel = 10, pixelRatio,
       state.inputMs,
     );
     hud.draw(state.robot, state.zombies, view.view, state.robots);
+    const wait = state.cooldownS * 1000 * (state.rapid ? 0.35 : 1);
+    hud.setCooldown(1 - (performance.now() - state.firedAt) / wait);
     setTimeout(tick, 100); // the HUD's text and minimap at 10 Hz: cheap, off the render path
   };
   let running = true;
@@ -79,22 +89,48 @@ export function createPlayer(root, { onDrive, onFire, maxWheel = 10, pixelRatio,
     view,
     hud,
     sounds,
-    /** On join: the robot camera, the arena bounds and obstacles. */
-    camera({ intrinsics, offset, baseHeight, bounds, obstacles = [] }) {
+    /** On join: the robot camera; `bounds` and view-shaped `obstacles` optional (else `world`). */
+    camera({ intrinsics, offset, baseHeight, bounds, obstacles }) {
       view.setCamera(intrinsics, offset, baseHeight);
-      if (bounds) {
-        view.world.setBounds(bounds);
-        hud.setArena(bounds, obstacles);
-      }
+      if (bounds) this.arena(bounds, obstacles ?? []);
+    },
+    /** The game's static world (arena/game world_snapshot) and this player's id. */
+    world(world, playerId = state.me) {
+      state.world = worldFromSnapshot(world);
+      state.me = playerId;
+      this.arena(state.world.bounds, state.world.obstacles);
+    },
+    arena(bounds, obstacles) {
+      view.world.setBounds(bounds);
       view.world.setObstacles(obstacles);
+      hud.setArena(bounds, obstacles);
     },
     frame: (bytes, pose, arrival) => view.pushFrame(bytes, pose, arrival),
-    /** A snapshot: {zombies, bullets, pickups, robots, player: {lives, score, round, ...}}. */
+    /**
+     * A game snapshot: the server's (zombies and bullets as columns, `players`, `round`, `score`)
+     * or the view's own rows ({zombies: [{id, kind, state, x, y, yaw}], bullets, pickups,
+     * player: {lives, score, round, zombies_left}}).
+     */
     game(snapshot) {
-      view.setGame(snapshot);
-      if (snapshot.zombies) state.zombies = snapshot.zombies;
+      const columns = snapshot.zombies && !Array.isArray(snapshot.zombies);
+      const zombies = columns ? zombieRows(snapshot.zombies, state.world, zombieBuffer) : snapshot.zombies;
+      const bullets = snapshot.bullets && !Array.isArray(snapshot.bullets)
+        ? bulletRows(snapshot.bullets, bulletBuffer)
+        : snapshot.bullets;
+      view.setGame({ zombies, bullets, pickups: snapshot.pickups });
+      if (zombies) state.zombies = zombies;
       if (snapshot.robots) state.robots = snapshot.robots;
-      if (snapshot.player) hud.setPlayer(snapshot.player);
+      let figures = snapshot.player;
+      if (!figures && snapshot.players) {
+        const me = snapshot.players.find((p) => p.id === state.me) ?? snapshot.players[0];
+        state.robots = snapshot.players
+          .filter((p) => p !== me && p.pose)
+          .map((p) => ({ x: p.pose[0], y: p.pose[1] }));
+        state.rapid = me?.rapid_fire === true;
+        const left = zombies ? zombies.filter((z) => z.state !== 'dead').length : 0;
+        figures = { lives: me?.lives ?? 0, score: snapshot.score, round: snapshot.round, zombies_left: left };
+      }
+      if (figures) hud.setPlayer(figures);
     },
     /** Events: {type: 'hit', source: {x, y}} | {type: 'kill'} | {type: 'pickup'} | {type: 'round'}. */
     event(e) {

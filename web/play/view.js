@@ -30,6 +30,7 @@ export class PlayerView {
     this.renderer = new THREE.WebGLRenderer({ canvas, antialias: false, powerPreference: 'high-performance' });
     this.renderer.setPixelRatio(pixelRatio);
     this.renderer.autoClearColor = false; // the video quad covers every pixel
+    this.renderer.localClippingEnabled = true; // zombies are cut off at the floor
     this.scene = new THREE.Scene();
     this.camera = new THREE.Camera();
     this.camera.matrixAutoUpdate = false;

@@ -16,19 +16,32 @@ export const KINDS = {
     bulk: 1.0,
   },
   runner: {
-    height: 0.3,
-    cadence: 2.6,
-    legSwing: 0.75,
-    armRaise: -1.0,
-    armSwing: 0.55,
-    lean: 0.42,
+    height: 0.24,
+    cadence: 3.0,
+    legSwing: 0.8,
+    armRaise: -0.9,
+    armSwing: 0.6,
+    lean: 0.45,
     sway: 0.05,
     headLoll: 0.1,
-    colors: { skin: 0xb8463a, shirt: 0x2a2a2a, pants: 0x5a1f1a, eyes: 0xff3b1f },
-    bulk: 1.3,
+    colors: { skin: 0xc4503e, shirt: 0x2a2a2a, pants: 0x5a1f1a, eyes: 0xff3b1f },
+    bulk: 0.9,
+  },
+  brute: {
+    height: 0.32,
+    cadence: 1.1,
+    legSwing: 0.35,
+    armRaise: -1.2,
+    armSwing: 0.2,
+    lean: 0.1,
+    sway: 0.1,
+    headLoll: 0.15,
+    colors: { skin: 0x8a7fa0, shirt: 0x5b2333, pants: 0x2b2b3a, eyes: 0x7cf4ff },
+    bulk: 1.45,
   },
 };
 
+export const RISE_S = 0.6; // a spawning zombie climbs out of the floor in this time
 export const FALL_S = 0.55; // a dead zombie falls over in this time...
 export const SINK_AFTER_S = 1.4; // ...lies still, then sinks into the floor
 export const GONE_AFTER_S = 2.4; // and is removed
@@ -56,7 +69,8 @@ export function newJoints() {
 }
 
 /**
- * Joint angles of a zombie of `kind` in `state` ('walk', 'attack', 'dead'; anything else idles)
+ * Joint angles of a zombie of `kind` in `state` ('spawn', 'walk', 'attack', 'dead'; anything else
+ * idles)
  * at gait `phase` (cycles) and `since` seconds in that state, written into `out`.
  */
 export function jointAngles(kind, state, phase, since, out) {
@@ -77,6 +91,19 @@ export function jointAngles(kind, state, phase, since, out) {
     out.roll = 0;
     out.headPitch = 0.2 * chop;
     out.bob = 0;
+    return out;
+  }
+  if (state === 'spawn') {
+    // Climbing out of the floor, arms up and clawing.
+    const t = Math.min(since / RISE_S, 1);
+    out.armL = -2.6 + 0.4 * Math.sin(w * 3);
+    out.armR = -2.6 - 0.4 * Math.sin(w * 3);
+    out.hipL = out.hipR = 0;
+    out.pitch = 0.2 * (1 - t);
+    out.roll = 0;
+    out.headPitch = -0.3;
+    out.bob = 0;
+    out.sink = 1 - t;
     return out;
   }
   const moving = state === 'walk' ? 1 : 0.15;

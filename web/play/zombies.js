@@ -40,13 +40,18 @@ function shadedBox() {
   return box;
 }
 
+// Nothing is drawn below the floor: a rising or sinking zombie is cut off at z = 0 (the video
+// has no depth to hide it).
+const FLOOR = [new THREE.Plane(new THREE.Vector3(0, 0, 1), 0)];
+
 function materialsFor(colors) {
-  const lit = (color) => new THREE.MeshBasicMaterial({ color, vertexColors: true });
+  const lit = (color) =>
+    new THREE.MeshBasicMaterial({ color, vertexColors: true, clippingPlanes: FLOOR });
   return {
     skin: lit(colors.skin),
     shirt: lit(colors.shirt),
     pants: lit(colors.pants),
-    eyes: new THREE.MeshBasicMaterial({ color: colors.eyes }),
+    eyes: new THREE.MeshBasicMaterial({ color: colors.eyes, clippingPlanes: FLOOR }),
   };
 }
 
@@ -157,7 +162,7 @@ export class Zombies {
     const size = spec.height;
     const bulk = spec.bulk;
     // root = T(x, y, -sink) Rz(yaw) S(height) Ry(fall) T(0, 0, bob); bulk widens the boxes.
-    root.makeTranslation(rec.x, rec.y, -j.sink * size * 0.6);
+    root.makeTranslation(rec.x, rec.y, -j.sink * size);
     root.multiply(r.makeRotationZ(rec.yaw));
     root.multiply(t.makeScale(size, size, size));
     root.multiply(r.makeRotationY(j.fall));

@@ -1,0 +1,54 @@
+import assert from 'node:assert/strict';
+import { test } from 'node:test';
+
+import { bulletRows, worldFromSnapshot, zombieRows } from '../play/snapshot.js';
+
+// As arena/game/snapshot.py's world_snapshot and snapshot send them.
+const WORLD = {
+  bounds: { x_min: -1, y_min: -0.75, x_max: 1, y_max: 0.75 },
+  obstacles: [
+    { type: 'box', position: [0.3, 0.2], size: [0.2, 0.1], height: 0.3 },
+    { type: 'cylinder', position: [-0.4, 0.1], size: 0.16, height: 0.25 },
+  ],
+  zombie_kinds: [{ name: 'walker' }, { name: 'runner' }, { name: 'brute' }],
+  zombie_states: ['spawn', 'walk', 'attack', 'dying'],
+};
+
+test('the static world: obstacles in the view shape, dying drawn as dead', () => {
+  const world = worldFromSnapshot(WORLD);
+  assert.deepEqual(world.obstacles, [
+    { shape: 'box', x: 0.3, y: 0.2, size_x: 0.2, size_y: 0.1, height: 0.3 },
+    { shape: 'cylinder', x: -0.4, y: 0.1, radius: 0.08, height: 0.25 },
+  ]);
+  assert.deepEqual(world.kinds, ['walker', 'runner', 'brute']);
+  assert.deepEqual(world.states, ['spawn', 'walk', 'attack', 'dead']);
+});
+
+test('zombie and bullet columns become rows, reusing the same objects', () => {
+  const world = worldFromSnapshot(WORLD);
+  const cols = {
+    id: [4, 9],
+    kind: [2, 0],
+    state: [3, 1],
+    x: [0.5, -0.2],
+    y: [0.1, 0.3],
+    heading: [1.5, -3.0],
+    phase: [0.25, 0.5],
+    hp: [3, 1],
+  };
+  const out = zombieRows(cols, world);
+  assert.deepEqual(out[0], { id: 4, kind: 'brute', state: 'dead', x: 0.5, y: 0.1, yaw: 1.5, phase: 0.25 });
+  assert.equal(out[1].kind, 'walker');
+  const first = out[0];
+  const again = zombieRows({ ...cols, id: [7], kind: [1], state: [0] }, world, out);
+  assert.equal(again, out);
+  assert.equal(again.length, 1);
+  assert.equal(again[0], first); // the same object, refilled
+  assert.equal(again[0].state, 'spawn');
+  assert.deepEqual(zombieRows(undefined, world), []);
+  const bullets = bulletRows({ id: [1, 2], x: [0, 1], y: [2, 3], heading: [0, 0] });
+  assert.deepEqual(bullets, [
+    { x: 0, y: 2 },
+    { x: 1, y: 3 },
+  ]);
+});

@@ -2,8 +2,9 @@
 
 At 960x540, a 15 fps first-person video (the simulator's renderer, a robot turning slowly) is
 pushed over Socket.IO as binary frames (JPEG bytes untouched, a small header with the stamped
-pose; one frame in flight, released by the page's ack) together with 30 Hz game snapshots of 50
-zombies in front of the robot, bullets and pickups. The page's own figures come from its
+pose; one frame in flight, released by the page's ack) together with 30 Hz game snapshots in the
+game server's format (50 zombies in front of the robot, bullets, pickups) to the whole player
+(view, HUD, controls: the harness with `hud=1`). The page's own figures come from its
 `FrameStats`: frame times between animation frames, and the time from a frame's arrival (the
 Socket.IO event) to the start of the animation frame after the one that drew it with its overlay.
 A first phase with the video alone is the baseline measured in the same run.
@@ -45,10 +46,15 @@ VIDEO_FPS = 15
 GAME_HZ = 30
 OFFSET = {"forward": 0.075, "right": -0.05, "up": -0.055}  # DEFAULT_MOUNT as arena.toml says it
 MARKER_HEIGHT_M = 0.10
+# Software WebGL in each; `--disable-gpu` (tests/browser.py) also makes the compositor software,
+# which reads every WebGL frame back on the page's main thread.
 GL_FLAGS = {
     "swiftshader": ["--use-gl=swiftshader", "--enable-unsafe-swiftshader"],
     "angle": ["--use-angle=swiftshader", "--enable-unsafe-swiftshader"],
-}
+    "swiftshader-software-compositing": [
+        "--disable-gpu", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
+    ],
+}  # fmt: skip
 
 
 def robot_pose(t: float) -> Pose2D:
@@ -56,30 +62,58 @@ def robot_pose(t: float) -> Pose2D:
     return Pose2D(-0.9, 0.0, 0.12 * math.sin(2 * math.pi * t / 8))
 
 
-def zombies(t: float, count: int) -> list[dict]:
-    """`count` zombies in a fan 0.5-2 m in front of the robot, shuffling toward it."""
-    out = []
+KINDS = ("walker", "runner", "brute")
+STATES = ("spawn", "walk", "attack", "dying")
+
+
+def zombies(t: float, count: int) -> dict:
+    """`count` zombies in a fan 0.5-2 m in front of the robot, shuffling toward it, as columns
+    (arena/game/snapshot.py's format: kind and state as indices)."""
+    cols: dict[str, list] = {k: [] for k in ("id", "kind", "state", "x", "y", "heading", "phase")}
     for i in range(count):
         bearing = -0.32 + 0.64 * ((i * 0.618) % 1)
         distance = 0.55 + 1.4 * ((i * 0.382 + 0.05 * t) % 1)
-        x = -0.9 + distance * math.cos(bearing)
-        y = distance * math.sin(bearing)
-        state = "attack" if distance < 0.7 else ("dead" if i % 17 == 16 else "walk")
-        kind = "runner" if i % 3 == 0 else "walker"
-        out.append(
-            {"id": i, "kind": kind, "x": x, "y": y, "yaw": math.pi + bearing, "state": state}
-        )
-    return out
+        state = "attack" if distance < 0.7 else ("dying" if i % 17 == 16 else "walk")
+        row = {
+            "id": i,
+            "kind": 1 if i % 3 == 0 else (2 if i % 7 == 0 else 0),
+            "state": STATES.index(state),
+            "x": round(-0.9 + distance * math.cos(bearing), 3),
+            "y": round(distance * math.sin(bearing), 3),
+            "heading": round(math.pi + bearing, 3),
+            "phase": 0.0,
+        }
+        for key, value in row.items():
+            cols[key].append(value)
+    return cols
 
 
 def game(t: float, count: int) -> dict:
-    """A game snapshot: the zombies, a few bullets flying east, two pickups."""
-    bullets = [{"x": -0.8 + ((t * 1.5 + k * 0.3) % 1.8), "y": 0.05 * (k - 2)} for k in range(5)]
+    """A game snapshot in the server's shape: zombies, bullets flying east, pickups, players."""
+    xs = [round(-0.8 + ((t * 1.5 + k * 0.3) % 1.8), 3) for k in range(5)]
+    bullets = {"id": list(range(5)), "x": xs, "y": [0.05 * (k - 2) for k in range(5)]}
+    bullets["heading"] = [0.0] * 5
     pickups = [
-        {"kind": "health", "x": -0.2, "y": 0.25},
-        {"kind": "rapid_fire", "x": 0.1, "y": -0.2},
+        {"id": 1, "kind": "health", "x": -0.2, "y": 0.25, "ttl_s": 9.0},
+        {"id": 2, "kind": "rapid_fire", "x": 0.1, "y": -0.2, "ttl_s": 9.0},
     ]
-    return {"zombies": zombies(t, count), "bullets": bullets, "pickups": pickups}
+    pose = robot_pose(t)
+    players = [{"id": 1, "robot": "r1", "lives": 3, "score": 120, "rapid_fire": False,
+                "pose": [pose.x, pose.y, pose.yaw]}]  # fmt: skip
+    return {"round": 2, "score": 120, "players": players, "zombies": zombies(t, count),
+            "bullets": bullets, "pickups": pickups}  # fmt: skip
+
+
+WORLD = {
+    "bounds": {"x_min": DEMO_BOUNDS.x_min, "y_min": DEMO_BOUNDS.y_min,
+               "x_max": DEMO_BOUNDS.x_max, "y_max": DEMO_BOUNDS.y_max},
+    "obstacles": [
+        {"type": "box", "position": [0.3, 0.45], "size": [0.2, 0.1], "height": 0.1},
+        {"type": "cylinder", "position": [0.4, -0.4], "size": 0.14, "height": 0.12},
+    ],
+    "zombie_kinds": [{"name": k} for k in KINDS],
+    "zombie_states": list(STATES),
+}  # fmt: skip
 
 
 def video_frames(seconds: float) -> list[tuple[Pose2D, bytes]]:
@@ -109,18 +143,9 @@ class Feed:
             "intrinsics": DEFAULT_INTRINSICS.message(),
             "offset": OFFSET,
             "baseHeight": MARKER_HEIGHT_M,
-            "bounds": {
-                "x_min": DEMO_BOUNDS.x_min,
-                "y_min": DEMO_BOUNDS.y_min,
-                "x_max": DEMO_BOUNDS.x_max,
-                "y_max": DEMO_BOUNDS.y_max,
-            },
-            "obstacles": [
-                {"shape": "box", "x": 0.3, "y": 0.45, "size_x": 0.2, "size_y": 0.1, "height": 0.1},
-                {"shape": "cylinder", "x": 0.4, "y": -0.4, "radius": 0.07, "height": 0.12},
-            ],
         }
         await self.sio.emit("camera", camera, to=sid, namespace="/bench")
+        await self.sio.emit("world", {"world": WORLD, "player": 1}, to=sid, namespace="/bench")
 
     def _acked(self) -> None:
         self.in_flight = False
@@ -168,7 +193,9 @@ def rounded(value):
     return round(value, 1) if isinstance(value, float) else value
 
 
-async def bench(zombie_count: int, seconds: float, baseline_s: float, gl: str) -> dict:
+async def bench(
+    zombie_count: int, seconds: float, baseline_s: float, gl: str, decoder: str = "auto"
+) -> dict:
     """Run the feed and the page; measure the video alone, then with the zombies."""
     from playwright.async_api import async_playwright
 
@@ -179,7 +206,8 @@ async def bench(zombie_count: int, seconds: float, baseline_s: float, gl: str) -
     server = TestServer(app, host="127.0.0.1")
     await server.start_server()
     runner = asyncio.create_task(feed.run())
-    args = [a for a in CHROMIUM_ARGS if "swiftshader" not in a] + GL_FLAGS[gl]
+    args = [a for a in CHROMIUM_ARGS if "swiftshader" not in a and a != "--disable-gpu"]
+    args += GL_FLAGS[gl]
     try:
         async with async_playwright() as playwright:
             browser = await playwright.chromium.launch(
@@ -189,7 +217,13 @@ async def bench(zombie_count: int, seconds: float, baseline_s: float, gl: str) -
             page = await context.new_page()
             errors: list[str] = []
             page.on("pageerror", lambda exc: errors.append(str(exc)))
-            await page.goto(str(server.make_url("/static/play/harness.html?feed=/bench")))
+            await page.goto(
+                str(
+                    server.make_url(
+                        f"/static/play/harness.html?feed=/bench&hud=1&decoder={decoder}"
+                    )
+                )
+            )
             await page.wait_for_function("harness.stats().video_frames > 0", timeout=30_000)
             renderer = await page.evaluate("harness.renderer()")
             await asyncio.sleep(2.0)  # shader compilation, JIT warm-up
@@ -224,6 +258,7 @@ async def bench(zombie_count: int, seconds: float, baseline_s: float, gl: str) -
         "fps_p50_ratio_to_baseline": loaded["fps"]["p50"] / baseline["fps"]["p50"],
         "size": [WIDTH, HEIGHT],
         "gl": gl,
+        "decoder": decoder,
         "webgl_renderer": renderer,
         "seconds": seconds,
         "cpus": os.cpu_count(),
@@ -239,8 +274,11 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=20.0)
     parser.add_argument("--baseline-seconds", type=float, default=8.0)
     parser.add_argument("--gl", choices=sorted(GL_FLAGS), default="swiftshader")
+    parser.add_argument("--decoder", choices=["auto", "bitmap", "imagedecoder"], default="auto")
     args = parser.parse_args()
-    result = asyncio.run(bench(args.zombies, args.seconds, args.baseline_seconds, args.gl))
+    result = asyncio.run(
+        bench(args.zombies, args.seconds, args.baseline_seconds, args.gl, args.decoder)
+    )
     print(json.dumps(result))
 
 

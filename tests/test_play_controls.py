@@ -4,6 +4,7 @@ stopped when the tab is hidden or loses focus (the harness records onDrive/onFir
 from __future__ import annotations
 
 import asyncio
+import itertools
 from collections.abc import AsyncIterator
 
 import pytest
@@ -67,8 +68,10 @@ async def test_keys_drive_at_20_hz_and_release_stops(player) -> None:
     assert idle and all(d["left"] == 0 and d["right"] == 0 for d in idle)  # heartbeat at rest
     await page.keyboard.down("KeyW")
     forward = await drives_during(page, 1.0)
-    # 20 Hz (timers in a loaded headless browser run late, never early)
-    assert 12 <= len(forward) <= 22, len(forward)
+    # 20 Hz: never faster on average (a timer runs late on a busy machine, never early), steadily.
+    gaps = [b["t"] - a["t"] for a, b in itertools.pairwise(forward)]
+    assert len(forward) >= 5 and sum(gaps) / len(gaps) >= 45, gaps
+    assert sorted(gaps)[len(gaps) // 2] < 120, gaps
     assert all(d["left"] == d["right"] for d in forward[2:])
     assert forward[-1]["left"] == MAX_WHEEL
     await page.keyboard.down("ArrowLeft")

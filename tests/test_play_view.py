@@ -71,8 +71,11 @@ def renderer() -> FpvRenderer:
 
 
 @pytest_asyncio.fixture
-async def harness(browser_page) -> AsyncIterator:
-    """The harness page at 960x540 with the simulator's robot camera; page errors fail the test."""
+async def harness(browser_page, request) -> AsyncIterator:
+    """The harness page at 960x540 with the simulator's robot camera; page errors fail the test.
+
+    Indirect parameter: the JPEG decoder (`auto`: WebCodecs' ImageDecoder here; `bitmap`)."""
+    decoder = getattr(request, "param", "auto")
     app = web.Application()
     setup_static(app)
     server = TestServer(app, host="127.0.0.1")
@@ -81,7 +84,7 @@ async def harness(browser_page) -> AsyncIterator:
     errors: list[str] = []
     page.on("pageerror", lambda exc: errors.append(str(exc)))
     await page.set_viewport_size({"width": VIEW_W, "height": VIEW_H})
-    await page.goto(str(server.make_url("/static/play/harness.html?adaptive=0")))
+    await page.goto(str(server.make_url(f"/static/play/harness.html?adaptive=0&decoder={decoder}")))
     await page.wait_for_function("document.body.dataset.ready === 'true'")
     camera = {
         "intrinsics": DEFAULT_INTRINSICS.message(),
@@ -136,6 +139,7 @@ def near(point: np.ndarray, radius: int) -> np.ndarray:
     return mask
 
 
+@pytest.mark.parametrize("harness", ["auto", "bitmap"], indirect=True)
 async def test_overlay_lands_on_painted_landmarks_standing(harness, renderer) -> None:
     found = []
     # Landmarks near the left and right edges, where the lens bends most, and one close by.

@@ -21,6 +21,7 @@ if (params.get('hud')) {
 // Registration tests measure pixels: `?adaptive=0` keeps the drawing buffer at full resolution.
 const adaptive = params.get('adaptive') !== '0';
 const view = player ? player.view : new PlayerView(canvas, { pixelRatio: 1, adaptive });
+view.decoder = params.get('decoder') ?? 'auto'; // or 'bitmap', 'imagedecoder' (video.js)
 let drawn = null;
 const previous = view.onFrameDrawn;
 view.onFrameDrawn = (pose) => {
@@ -97,6 +98,7 @@ if (feed) {
   const { io } = await import('socket.io-client');
   const socket = io(feed, { transports: ['websocket'] });
   socket.on('camera', (camera) => window.harness.setup(camera));
+  socket.on('world', ({ world, player: id }) => player?.world(world, id));
   socket.on('game', (state) => window.harness.game(state));
   // A frame: (header {pose: {x, y, yaw}}, JPEG bytes); the ack releases the next one.
   socket.on('frame', (header, bytes, ack) => {

@@ -39,8 +39,23 @@ void main() {
 // colour-space conversion, so the upload is a plain copy instead of a conversion pass.
 const DECODE_OPTIONS = { premultiplyAlpha: 'none', colorSpaceConversion: 'none', imageOrientation: 'none' };
 
-/** Decode JPEG bytes (ArrayBuffer or typed array) to an ImageBitmap, off the main thread. */
-export function decodeJpeg(bytes) {
+/**
+ * Decode JPEG bytes (ArrayBuffer or typed array) off the main thread. `decoder`: 'imagedecoder'
+ * gives a VideoFrame from WebCodecs' ImageDecoder, which reads the bytes in place; 'bitmap' an
+ * ImageBitmap from `createImageBitmap` of a Blob, which Chromium reads back through the browser
+ * process; 'auto' (the default) the first where the browser has ImageDecoder. Both upload as
+ * textures and have close(). (bench/browser.py: ImageDecoder halved arrival-to-screen.)
+ */
+export async function decodeJpeg(bytes, decoder = 'auto') {
+  const webCodecs = typeof ImageDecoder !== 'undefined';
+  if (webCodecs && (decoder === 'imagedecoder' || decoder === 'auto')) {
+    const imageDecoder = new ImageDecoder({ data: bytes, type: 'image/jpeg' });
+    try {
+      return (await imageDecoder.decode()).image;
+    } finally {
+      imageDecoder.close();
+    }
+  }
   return createImageBitmap(new Blob([bytes], { type: 'image/jpeg' }), DECODE_OPTIONS);
 }
 

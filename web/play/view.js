@@ -23,8 +23,12 @@ export class PlayerView {
    * `canvas`: the element to draw on; its drawing buffer is its CSS box times `pixelRatio`, times
    * the dynamic resolution scale (0.5-1, following the frame time) unless `adaptive` is false.
    */
-  constructor(canvas, { pixelRatio = window.devicePixelRatio || 1, adaptive = true } = {}) {
+  constructor(
+    canvas,
+    { pixelRatio = window.devicePixelRatio || 1, adaptive = true, decoder = 'auto' } = {},
+  ) {
     this.canvas = canvas;
+    this.decoder = decoder;
     this.pixelRatio = pixelRatio;
     this.governor = adaptive ? new ResolutionGovernor() : null;
     this.renderer = new THREE.WebGLRenderer({ canvas, antialias: false, powerPreference: 'high-performance' });
@@ -81,7 +85,7 @@ export class PlayerView {
     this.decoding += 1;
     let bitmap;
     try {
-      bitmap = await decodeJpeg(bytes);
+      bitmap = await decodeJpeg(bytes, this.decoder);
       this.stats.decoded(performance.now() - arrival);
     } catch (err) {
       this.stats.badFrames += 1;

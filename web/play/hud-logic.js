@@ -14,15 +14,19 @@ export function bearing(robot, point) {
   return wrap(Math.atan2(point.y - robot.y, point.x - robot.x) - robot.yaw);
 }
 
+/** The side of the view a bearing (radians from the heading, counter-clockwise) is on. */
+export function sideOf(b) {
+  const quarter = Math.PI / 4;
+  const a = Math.abs(wrap(b));
+  if (a >= 3 * quarter) return 'behind';
+  if (a <= quarter) return 'front';
+  return wrap(b) > 0 ? 'left' : 'right';
+}
+
 /** Where a hit came from, relative to the robot's heading, in words and as a bearing. */
 export function hitDirection(robot, source) {
   const b = bearing(robot, source);
-  const quarter = Math.PI / 4;
-  let side = 'front';
-  if (b > quarter && b < 3 * quarter) side = 'left';
-  else if (b < -quarter && b > -3 * quarter) side = 'right';
-  else if (Math.abs(b) >= 3 * quarter) side = 'behind';
-  return { bearing: b, side };
+  return { bearing: b, side: sideOf(b) };
 }
 
 /**

@@ -4,10 +4,10 @@
 import {
   connectionText,
   halfFovOf,
-  hitDirection,
   latencyText,
   minimapTransform,
   offscreenArrows,
+  sideOf,
 } from './hud-logic.js';
 
 function el(tag, className, parent) {
@@ -69,9 +69,9 @@ export class Hud {
     this.latency.textContent = latencyText(videoMs, inputMs);
   }
 
-  /** Flash the side a hit came from (`source`: the zombie's floor point). */
-  hit(robot, source) {
-    const { side } = hitDirection(robot, source);
+  /** Flash the side a hit came from: `bearing` from the robot's heading (radians, ccw). */
+  hit(bearing) {
+    const side = sideOf(bearing);
     this.flash.dataset.side = side;
     this.flash.classList.remove('on');
     void this.flash.offsetWidth; // restart the CSS animation

@@ -4,7 +4,7 @@
 import { Sounds } from './audio.js';
 import { createControls } from './controls.js';
 import { Hud } from './hud.js';
-import { bulletRows, worldFromSnapshot, zombieRows } from './snapshot.js';
+import { bulletRows, eventActions, worldFromSnapshot, zombieRows } from './snapshot.js';
 import { PlayerView } from './view.js';
 
 function el(tag, className, parent) {
@@ -132,14 +132,16 @@ export function createPlayer(root, { onDrive, onFire, maxWheel = 10, pixelRatio,
       }
       if (figures) hud.setPlayer(figures);
     },
-    /** Events: {type: 'hit', source: {x, y}} | {type: 'kill'} | {type: 'pickup'} | {type: 'round'}. */
+    /** One game event as the server sends it (arena/game/events.py; `/game`'s `events` list). */
     event(e) {
-      if (e.type === 'hit') {
-        hud.hit(state.robot, e.source ?? state.robot);
-        sounds.hit();
-      } else if (e.type === 'kill') sounds.kill();
-      else if (e.type === 'pickup') sounds.pickup();
-      else if (e.type === 'round') sounds.round();
+      for (const action of eventActions(e, state.me)) {
+        if (action.do === 'hit') {
+          hud.hit(action.bearing);
+          sounds.hit();
+        } else if (action.do === 'sound') sounds[action.name]();
+        else if (action.do === 'freeze') state.link = { ...state.link, frozen: action.words };
+        else if (action.do === 'resume') state.link = { ...state.link, frozen: null };
+      }
     },
     /** Connection: {socket, frozen, attempt}; input round trip in ms. */
     link(link) {

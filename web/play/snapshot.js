@@ -51,3 +51,47 @@ export function bulletRows(cols, out = []) {
   }
   return out;
 }
+
+/**
+ * The robot camera of `/game`'s `welcome.camera` ({intrinsics, mount: {forward, right, height,
+ * pitch}} in arena.model.fpv's convention) as PlayerView.setCamera's arguments; null without
+ * intrinsics (a robot with no calibrated camera).
+ */
+export function cameraFromWelcome(camera) {
+  if (!camera?.intrinsics) return null;
+  const { forward = 0, right = 0, height = 0, pitch = 0 } = camera.mount ?? {};
+  return { intrinsics: camera.intrinsics, offset: { forward, right, up: height, pitch }, baseHeight: 0 };
+}
+
+const FREEZE_WORDS = {
+  link_down: "your robot's link is down",
+  pose_stale: 'the camera cannot see your robot',
+  no_input: 'no input from this browser',
+};
+
+/**
+ * What the page does about one game event (arena/game/events.py) for player `me`: a list of
+ * actions [{do: 'hit', bearing} | {do: 'sound', name} | {do: 'freeze', words} | {do: 'resume'}].
+ */
+export function eventActions(event, me) {
+  switch (event.type) {
+    case 'player_hit':
+      return event.player === me ? [{ do: 'hit', bearing: event.direction }] : [];
+    case 'shot':
+      return event.player === me ? [] : [{ do: 'sound', name: 'shot' }]; // our own shot already played
+    case 'zombie_killed':
+      return [{ do: 'sound', name: 'kill' }];
+    case 'pickup_taken':
+      return event.player === me ? [{ do: 'sound', name: 'pickup' }] : [];
+    case 'round_started':
+      return [{ do: 'sound', name: 'round' }];
+    case 'player_frozen':
+      return event.player === me
+        ? [{ do: 'freeze', words: FREEZE_WORDS[event.reason] ?? String(event.reason) }]
+        : [];
+    case 'player_resumed':
+      return event.player === me ? [{ do: 'resume' }] : [];
+    default:
+      return [];
+  }
+}

@@ -9,6 +9,7 @@ import {
   latencyText,
   minimapTransform,
   offscreenArrows,
+  sideOf,
 } from '../play/hud-logic.js';
 
 const robot = { x: 1, y: 1, yaw: Math.PI / 2 }; // facing +y
@@ -20,6 +21,10 @@ test('bearing and hit direction are relative to the heading, left positive', () 
   assert.equal(hitDirection(robot, { x: -1, y: 1 }).side, 'left');
   assert.equal(hitDirection(robot, { x: 3, y: 1.2 }).side, 'right');
   assert.equal(hitDirection(robot, { x: 1.1, y: 0 }).side, 'behind');
+  assert.equal(sideOf(Math.PI / 2), 'left');
+  assert.equal(sideOf(-2), 'right');
+  assert.equal(sideOf(7), 'front'); // 7 rad is 0.72 rad after a full turn
+  assert.equal(sideOf(-Math.PI), 'behind');
 });
 
 test('arrows point to living zombies outside the view, nearest first', () => {

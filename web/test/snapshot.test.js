@@ -1,7 +1,13 @@
 import assert from 'node:assert/strict';
 import { test } from 'node:test';
 
-import { bulletRows, worldFromSnapshot, zombieRows } from '../play/snapshot.js';
+import {
+  bulletRows,
+  cameraFromWelcome,
+  eventActions,
+  worldFromSnapshot,
+  zombieRows,
+} from '../play/snapshot.js';
 
 // As arena/game/snapshot.py's world_snapshot and snapshot send them.
 const WORLD = {
@@ -51,4 +57,29 @@ test('zombie and bullet columns become rows, reusing the same objects', () => {
     { x: 0, y: 2 },
     { x: 1, y: 3 },
   ]);
+});
+
+test("welcome's camera: the mount's absolute height becomes the offset's up from 0", () => {
+  const intrinsics = { fx: 500, fy: 500, cx: 320, cy: 240, width: 640, height: 480, dist: {} };
+  const camera = { intrinsics, mount: { forward: 0.075, right: -0.05, height: 0.045, pitch: 0.1 } };
+  assert.deepEqual(cameraFromWelcome(camera), {
+    intrinsics,
+    offset: { forward: 0.075, right: -0.05, up: 0.045, pitch: 0.1 },
+    baseHeight: 0,
+  });
+  assert.equal(cameraFromWelcome({ intrinsics: null }), null);
+});
+
+test('game events: own hits flash with their direction, freezes in words, others ignored', () => {
+  assert.deepEqual(eventActions({ type: 'player_hit', player: 'p-1', direction: 2 }, 'p-1'), [
+    { do: 'hit', bearing: 2 },
+  ]);
+  assert.deepEqual(eventActions({ type: 'player_hit', player: 'p-2', direction: 2 }, 'p-1'), []);
+  assert.deepEqual(eventActions({ type: 'player_frozen', player: 'p-1', reason: 'pose_stale' }, 'p-1'), [
+    { do: 'freeze', words: 'the camera cannot see your robot' },
+  ]);
+  assert.deepEqual(eventActions({ type: 'zombie_killed', player: 'p-2' }, 'p-1'), [
+    { do: 'sound', name: 'kill' },
+  ]);
+  assert.deepEqual(eventActions({ type: 'jolt' }, 'p-1'), []);
 });

@@ -25,9 +25,15 @@ async def index(request: web.Request) -> web.FileResponse:
     return web.FileResponse(WEB_DIR / "index.html")
 
 
+async def play(request: web.Request) -> web.FileResponse:
+    """The player page (web/play/)."""
+    return web.FileResponse(WEB_DIR / "play" / "index.html")
+
+
 def setup_static(app: web.Application, web_dir: Path = WEB_DIR) -> None:
     """Serve web/ at / and the vendored npm packages under /vendor/."""
     app.router.add_get("/", index)
+    app.router.add_get("/play", play)
     modules = web_dir / "node_modules"
     for prefix, folder in VENDOR.items():
         path = modules / folder

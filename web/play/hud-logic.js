@@ -75,10 +75,10 @@ export function minimapTransform(bounds, w, h, margin = 6) {
  * The connection line in words: {socket: 'connecting'|'connected'|'reconnecting'|'offline',
  * frozen: reason or null, videoAgeMs} -> text ('' when all is well).
  */
-export function connectionText({ socket, frozen = null, videoAgeMs = 0, attempt = 0 }) {
+export function connectionText({ socket, frozen = null, videoAgeMs = 0, attempt = 0, reason = '' }) {
   if (socket === 'connecting') return 'Connecting to the arena…';
   if (socket === 'reconnecting') return `Connection lost, reconnecting (attempt ${attempt})…`;
-  if (socket === 'offline') return 'Disconnected from the arena';
+  if (socket === 'offline') return `Disconnected from the arena${reason ? `: ${reason}` : ''}`;
   if (frozen) return `Frozen: ${frozen}`;
   if (videoAgeMs > 1000) return `No video for ${(videoAgeMs / 1000).toFixed(0)} s`;
   return '';

@@ -65,4 +65,8 @@ test('connection and latency in words', () => {
   assert.equal(connectionText({ socket: 'connected', frozen: 'robot link down' }), 'Frozen: robot link down');
   assert.match(connectionText({ socket: 'connected', videoAgeMs: 3200 }), /No video for 3 s/);
   assert.equal(latencyText(84.6, Number.NaN), 'video 85 ms · input – ms');
+  assert.equal(
+    connectionText({ socket: 'offline', reason: 'press Start on the home page' }),
+    'Disconnected from the arena: press Start on the home page',
+  );
 });

@@ -1,0 +1,70 @@
+// The player page (/play): the player (view, HUD, controls, sounds) wired to `/game`.
+// Server -> page: `welcome`, `snapshot`, `events`, `world`, `game_over`, `released`, and the
+// robot's video as `frame` (header {pose: {x, y, yaw} | [x, y, yaw]}, JPEG bytes, ack).
+// Page -> server: `drive {left, right}` at 20 Hz, `fire`, `ready`; each acked.
+import { io } from 'socket.io-client';
+
+import { createPlayer } from './player.js';
+import { cameraFromWelcome } from './snapshot.js';
+
+let socket = null;
+let attempt = 0;
+let inputSent = 0;
+
+const player = createPlayer(document.getElementById('stage'), {
+  onDrive(left, right) {
+    if (!socket?.connected) return;
+    const sent = performance.now();
+    socket.emit('drive', { left, right }, () => {
+      inputSent += 1;
+      player.inputLatency(performance.now() - sent); // the round trip of one drive command
+    });
+  },
+  onFire() {
+    socket?.emit('fire');
+  },
+});
+
+function poseOf(header) {
+  const p = header?.pose;
+  if (Array.isArray(p)) return { x: p[0], y: p[1], yaw: p[2] };
+  return p && Number.isFinite(p.x) && Number.isFinite(p.y) && Number.isFinite(p.yaw) ? p : null;
+}
+
+socket = io('/game', { transports: ['websocket'] });
+socket.on('connect', () => {
+  attempt = 0;
+  player.link({ socket: 'connected' });
+});
+socket.on('connect_error', (err) => player.link({ socket: 'offline', reason: err.message }));
+socket.on('disconnect', () => player.link({ socket: 'reconnecting', attempt }));
+socket.io.on('reconnect_attempt', (n) => {
+  attempt = n;
+  player.link({ socket: 'reconnecting', attempt });
+});
+socket.on('welcome', (welcome) => {
+  const camera = cameraFromWelcome(welcome.camera);
+  if (camera) player.camera(camera);
+  if (welcome.world) player.world(welcome.world, welcome.player);
+  if (welcome.snapshot) player.game(welcome.snapshot);
+  socket.emit('ready');
+});
+socket.on('world', (world) => player.world(world));
+socket.on('snapshot', (snapshot) => player.game(snapshot));
+socket.on('events', (events) => {
+  for (const e of Array.isArray(events) ? events : []) player.event(e);
+});
+socket.on('frame', (header, bytes, ack) => {
+  const pose = poseOf(header);
+  if (pose && bytes instanceof ArrayBuffer) player.frame(bytes, pose);
+  if (typeof ack === 'function') ack();
+});
+socket.on('game_over', (over) => {
+  player.link({ socket: 'connected', frozen: `game over: score ${over.score ?? 0}` });
+  if (over.register) setTimeout(() => location.assign(over.register), 3000);
+});
+socket.on('released', ({ reason } = {}) => {
+  player.link({ socket: 'offline', reason: `your robot was released (${reason})` });
+});
+window.arenaPlayer = { player, socket, inputs: () => inputSent };
+document.body.dataset.ready = 'true';

@@ -62,9 +62,9 @@ async def arena(
     """Serve the mission part of the app on loopback with one sim robot per start pose (and
     configured robots `micro` that only use the microcontroller API)."""
     names = [*starts, *micro]
-    config = make_config(
-        names, pool_size=len(names) + 1, missions={"area_m": AREA, **(missions or {})}
-    )
+    # The sim robot applies a command at its next 20 Hz tick: about 30 ms after it is sent.
+    settings = {"area_m": AREA, "command_latency_s": 0.03, **(missions or {})}
+    config = make_config(names, pool_size=len(names) + 1, missions=settings)
     app = web.Application()
     app[CONFIG] = config
     app[SIO] = socketio.AsyncServer(async_mode="aiohttp", logger=False)

@@ -79,6 +79,7 @@ class _Robot:
     settle_until: float = 0.0
     lost: bool = False
     position: tuple[float, float] | None = None
+    camera_t: float = -math.inf  # time of the last camera-backed pose
 
     @property
     def done(self) -> bool:
@@ -250,7 +251,12 @@ class MissionRunner:
         name = robot.program.robot
         record = self.record
         assert record is not None
-        if pose is None or not self._seen(pose, now):
+        if pose is not None and self._seen(pose, now):
+            robot.camera_t = max(robot.camera_t, pose.t)
+        # The tracker bridges short camera gaps with odometry: steer on through them, and count
+        # the marker lost only after `lost_after_s` without a camera-backed pose.
+        gap = now - robot.camera_t
+        if pose is None or pose.stale or gap > self.settings.lost_after_s:
             if not robot.lost and not robot.done:
                 robot.lost = True
                 record.error(now, name, "marker lost: pen up, waiting")

@@ -14,7 +14,7 @@ from arena.config import ArenaConfig
 from arena.missions.files import Area, MissionPlan, agent_references, load_mission
 from arena.missions.program import Program, Record, drawing_program, mission_program
 from arena.missions.records import save_record
-from arena.missions.runner import MissionRunner, Robots, RunError
+from arena.missions.runner import MissionRunner, Robots, RunError, RunState
 from arena.model.drawing import Paper, Stroke, clip
 from arena.model.mission import Mission
 from arena.model.types import RobotPose
@@ -61,6 +61,8 @@ class MissionService:
 
     def load(self, plan: MissionPlan) -> None:
         """Make `plan` the mission: its paths go to the microcontroller API (others cleared)."""
+        if self.runner.state in (RunState.RUNNING, RunState.PAUSED):
+            raise RunError(f"a run is {self.runner.state.value}: abort it first")
         for agent in self.mission.agent_ids:
             waypoints = plan.paths.get(agent, ())
             self.mission.set_path(agent, [(w.x, w.y) for w in waypoints])

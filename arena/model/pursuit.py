@@ -75,6 +75,7 @@ class Limits:
     turn_rate: float = 3.0  # rad/s, turning in place
     aligned_rad: float = math.radians(1.5)  # a turn in place ends within this heading error
     arrive_m: float = 0.002  # a leg ends this close to its end (along the path)
+    settle_s: float = 0.15  # time constant of the final creep into a leg's end
 
 
 def advance(state: PathState, pose: Pose2D, limits: Limits | None = None) -> PathState:
@@ -128,7 +129,9 @@ def make_pure_pursuit(
         if state.phase is Phase.TURN:
             return 0.0, _turn_rate(wrap_angle(leg.heading_at(state.s) - pose.yaw), lim)
         to_end = max(0.0, leg.length - state.s)
-        v = min(lim.speed, math.sqrt(2.0 * lim.accel * to_end))
+        # Slow into each leg's end: constant deceleration, then a linear creep over the last
+        # centimetres, so the latency prediction does not declare the vertex reached early.
+        v = min(lim.speed, math.sqrt(2.0 * lim.accel * to_end), to_end / lim.settle_s)
         if state.speed_cap is not None:
             v = min(v, max(0.0, state.speed_cap))
         v = max(v, lim.min_speed if state.speed_cap is None else 0.0)

@@ -127,3 +127,10 @@ def test_intrinsics_from_an_opencv_matrix_and_to_the_wire() -> None:
         Intrinsics(0.0, 500.0, 320.0, 240.0, 640, 480)
     with pytest.raises(ValueError, match="finite"):
         Intrinsics(500.0, 500.0, math.nan, 240.0, 640, 480)
+
+
+def test_a_mount_must_be_finite_and_look_ahead() -> None:
+    with pytest.raises(ValueError, match="finite"):
+        CameraMount(0.0, math.nan, 0.05)
+    with pytest.raises(ValueError, match="90"):
+        CameraMount(0.0, 0.0, 0.05, pitch=-math.pi / 2)

@@ -13,6 +13,7 @@ import pytest
 from pydroid_ipcam import PyDroidIPCam
 from pydroid_ipcam.exceptions import PyDroidIPCamException
 
+from arena.model.backoff import Backoff
 from arena.model.fpv import camera_centre, project_world_points
 from arena.model.types import Pose2D
 from arena.sim.fpv_camera import fleet_cameras
@@ -128,6 +129,16 @@ async def test_a_viewer_that_stops_reading_slows_no_one_else() -> None:
             assert sim.frames_sent - stalled < 50  # the stalled viewer got nothing more
         finally:
             writer.close()
+
+
+async def test_a_live_camera_that_drops_streams_is_reconnected() -> None:
+    producer = Counter()
+    async with IpWebcamSim.live(producer, fps=30.0, drop_after=3) as sim:
+        source = MjpegSource(sim.url + "/video", backoff=Backoff(0.01, 0.05))
+        frames = await take_frames(source, 10, limit_s=10.0)
+        assert sim.connections >= 4 and source.reconnects >= 3
+    seqs = [JPEGS.index(f.data) for f in frames]
+    assert seqs == sorted(seqs) and len(set(seqs)) == 10  # always newer frames, never a repeat
 
 
 async def test_a_failing_producer_is_retried_and_the_stream_goes_on() -> None:

@@ -33,6 +33,13 @@ class CameraMount:
     height: float = 0.0
     pitch: float = 0.0
 
+    def __post_init__(self) -> None:
+        """A mount must be finite and look ahead, not up or down."""
+        if not all(math.isfinite(v) for v in (self.forward, self.right, self.height, self.pitch)):
+            raise ValueError(f"camera mount values must be finite: {self}")
+        if abs(self.pitch) >= math.pi / 2:
+            raise ValueError(f"camera pitch must be within ±90°: {self}")
+
     @classmethod
     def on_robot(
         cls, forward: float, right: float, up: float, marker_height_m: float, pitch: float = 0.0

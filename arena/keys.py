@@ -17,6 +17,7 @@ from arena.config import ArenaConfig
 from arena.model.mission import Mission
 
 if TYPE_CHECKING:
+    from arena.auth import OperatorAuth
     from arena.hub.control import ControlNamespace
     from arena.missions.service import MissionService
     from arena.robots.fleet import RobotFleet
@@ -29,6 +30,7 @@ CONFIG = web.AppKey("config", ArenaConfig)
 STARTED_AT = web.AppKey("started_at", float)
 SIO = web.AppKey("sio", socketio.AsyncServer)
 MISSION = web.AppKey("mission", Mission)
+OPERATOR: web.AppKey[OperatorAuth] = web.AppKey("operator")  # arena.auth.setup_operator_sessions
 AGENT_ROBOT: web.AppKey[dict[int, str]] = web.AppKey("agent_robot")  # agent_id -> robot name
 # Set by the cleanup contexts of arena/app/, in the order they start.
 STORE: web.AppKey[Store] = web.AppKey("store")

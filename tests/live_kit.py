@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from aiohttp import ClientSession, web
+from aiohttp import ClientSession, CookieJar, web
 from aiohttp.test_utils import TestServer
 
 from arena.app import build_app
@@ -17,6 +17,7 @@ from arena.sim.ipwebcam import IpWebcamSim
 from arena.sim.ports import free_port_block
 from arena.sim.scenario import arena_toml, benchmark_spec
 from arena.sim.scene import SceneRenderer, SceneSpec
+from tests.operator_kit import PASSWORD
 from tests.polling import eventually
 
 
@@ -74,7 +75,8 @@ class LiveArena:
 async def arena_server(
     tmp_path: Path, database_url: str, renderer: SceneRenderer, camera_url: str, ports: int = 3
 ) -> AsyncIterator[LiveArena]:
-    """The whole app for `renderer`'s scene, its camera at `camera_url`, robots on free ports.
+    """The whole app for `renderer`'s scene, its camera at `camera_url`, robots on free ports,
+    the operator password `tests.operator_kit.PASSWORD`.
 
     `ports` loopback ports are taken: the gateway's main port and a pool of the rest.
     """
@@ -83,14 +85,15 @@ async def arena_server(
     (tmp_path / "arena.toml").write_text(
         arena_toml(renderer.spec, "calibration.yaml", camera_url)
         + f"\n[server]\ndata_dir = 'data'\n[gateway]\nhost = '127.0.0.1'\nmain_port = {base}\n"
-        f"pool_ports = [{base + 1}, {base + ports - 1}]\n"
+        f"pool_ports = [{base + 1}, {base + ports - 1}]\n[operator]\npassword = '{PASSWORD}'\n"
     )
     config = load_config(tmp_path / "arena.toml")
     app = build_app(config, database_url=database_url)
     server = TestServer(app, host="127.0.0.1")
     await server.start_server()
     try:
-        async with ClientSession() as http:
+        # unsafe=True: keep cookies from an IP address (127.0.0.1), as browsers do.
+        async with ClientSession(cookie_jar=CookieJar(unsafe=True)) as http:
             yield LiveArena(app, server, config, renderer.spec, camera_url, http)
     finally:
         await server.close()

@@ -59,6 +59,19 @@ def make_config(
     return parse_config(data, Path("test.toml"))
 
 
+async def closed_within(reader: asyncio.StreamReader, timeout_s: float) -> bool:
+    """Whether the peer closes the connection within `timeout_s` (reading what comes)."""
+    try:
+        async with asyncio.timeout(timeout_s):
+            while await reader.read(65536):
+                pass
+    except TimeoutError:
+        return False
+    except ConnectionError:
+        return True
+    return True
+
+
 class LineClient:
     """A raw newline-JSON TCP client for poking the gateway with good and bad input."""
 
@@ -96,15 +109,7 @@ class LineClient:
 
     async def closed(self, timeout_s: float = 2.0) -> bool:
         """Whether the server closes the connection within `timeout_s` (reading what is left)."""
-        try:
-            async with asyncio.timeout(timeout_s):
-                while await self.reader.read(65536):
-                    pass
-        except TimeoutError:
-            return False
-        except ConnectionError:
-            return True
-        return True
+        return await closed_within(self.reader, timeout_s)
 
     def close(self) -> None:
         """Close our side."""

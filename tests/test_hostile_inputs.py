@@ -27,6 +27,7 @@ from arena.sim.scenario import benchmark_spec
 from arena.sim.scene import SceneRenderer
 from robot_clients.sim import SimRobot
 from tests.live_kit import LiveArena, arena_server
+from tests.operator_kit import PASSWORD
 from tests.polling import eventually
 from tests.robots_kit import LineClient, join
 
@@ -127,6 +128,13 @@ async def test_rest_api_refuses_absurd_queries_names_and_paths(live: LiveArena) 
     ]
     for path, reason in cases:
         await expect_error(live, "GET", path, 400, reason)
+    # Refreshing a camera's world frame is the operator's: refused before the name is looked at.
+    await expect_error(live, "POST", f"/api/cameras/{CAMERA}/refresh", 403, "operator login")
+    await expect_error(live, "POST", "/api/cameras/nope/refresh", 403, "operator login")
+    async with live.http.post(
+        live.url("/api/operator/login"), json={"password": PASSWORD}
+    ) as response:
+        assert response.status == 200, await response.text()
     # Unknown names and wrong methods are JSON errors too, never plain-text pages.
     await expect_error(live, "POST", "/api/cameras/nope/refresh", 404, "no camera named 'nope'")
     await expect_error(live, "POST", "/api/cameras/%F0%9F%93%B7/refresh", 404, "no camera named")
@@ -256,7 +264,7 @@ async def test_a_body_written_after_the_headers_is_read_whole(live: LiveArena) -
     reader, writer = await asyncio.open_connection("127.0.0.1", live.server.port)
     try:
         writer.write(
-            b"PUT /agentsLocal/2 HTTP/1.1\r\nHost: arena\r\nContent-Type: application/json\r\n"
+            b"PUT /agentsLocal/2 HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
             b"Connection: close\r\nContent-Length: " + str(len(body)).encode() + b"\r\n\r\n"
         )
         await writer.drain()

@@ -13,12 +13,15 @@ from aiohttp.test_utils import TestServer
 
 from arena.app.bus import bus_context
 from arena.app.robots import robots_context
+from arena.auth import setup_operator_sessions
 from arena.bus import LINK_STATE, ODOMETRY, POSES
+from arena.http.operator import setup_operator
 from arena.hub.control import ControlNamespace
 from arena.keys import BUS, CONFIG, CONTROL, ROBOTS, SIO
 from arena.model.types import Pose2D, PoseSource, RobotPose
 from arena.robots.gateway import RobotGateway
 from robot_clients.sim import SimRobot
+from tests.operator_kit import PASSWORD, operator_cookie
 from tests.polling import eventually
 from tests.robots_kit import join, make_config
 
@@ -37,6 +40,8 @@ async def robot_app(config) -> tuple[web.Application, TestServer]:
     """The robot part of the app (gateway, UDP poses, `/control`) served on loopback."""
     app = web.Application()
     app[CONFIG] = config
+    setup_operator_sessions(app, PASSWORD)
+    setup_operator(app)
     sio = socketio.AsyncServer(async_mode="aiohttp", logger=False)
     sio.attach(app)
     app[SIO] = sio
@@ -60,10 +65,13 @@ async def server(udp_receiver):
     await test_server.close()
 
 
-async def browser(test_server) -> socketio.AsyncClient:
-    """A Socket.IO client connected to `/control`."""
+async def browser(test_server, cookie: str | None = None) -> socketio.AsyncClient:
+    """A Socket.IO client connected to `/control` (with a session cookie, if given)."""
     client = socketio.AsyncClient()
-    await client.connect(f"http://127.0.0.1:{test_server.port}", namespaces=["/control"])
+    headers = {"Cookie": cookie} if cookie else {}
+    await client.connect(
+        f"http://127.0.0.1:{test_server.port}", namespaces=["/control"], headers=headers
+    )
     return client
 
 
@@ -126,7 +134,16 @@ async def test_bad_drive_events_are_answered_not_obeyed(server):
             "drive", {"robot": "p1", "left": 1, "right": 1}, namespace="/control"
         )
         assert ack == {"ok": False, "error": "emergency stop in force"}
-        assert await client.call("resume", namespace="/control") == {"ok": True}
+        # Anyone may stop everything; only the operator may lift the stop.
+        assert await client.call("resume", namespace="/control") == {
+            "ok": False,
+            "error": "only the operator may resume (sign in at /operator)",
+        }
+        operator = await browser(test_server, await operator_cookie(str(test_server.make_url(""))))
+        try:
+            assert await operator.call("resume", namespace="/control") == {"ok": True}
+        finally:
+            await operator.disconnect()
         assert robot.last_command is None  # lifting the stop does not move anything
         ack = await client.call(
             "drive", {"robot": "p1", "left": 1, "right": 1}, namespace="/control"

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import time
 
-import socketio
 from aiohttp import web
 
 from arena.app.bus import bus_context
@@ -16,13 +15,17 @@ from arena.app.cameras import cameras_context
 from arena.app.missions import missions_context
 from arena.app.robots import robots_context
 from arena.app.store import store_context
+from arena.auth import setup_operator_sessions
 from arena.config import ArenaConfig
 from arena.http.errors import json_errors
+from arena.http.guard import body_deadline, host_check, same_origin_writes
 from arena.http.health import setup_health
 from arena.http.micro import setup_micro_api
+from arena.http.operator import setup_operator
 from arena.http.scores import setup_scores
 from arena.http.state import setup_state
 from arena.http.static import setup_static
+from arena.hub.engine import ArenaSocketServer
 from arena.hub.engineio_compat import disconnect_all
 from arena.keys import CONFIG, SIO, STARTED_AT
 from arena.missions.files import MissionPlan
@@ -32,12 +35,14 @@ def build_app(
     config: ArenaConfig, database_url: str | None = None, mission: MissionPlan | None = None
 ) -> web.Application:
     """The whole server for `config`; services start and stop with the app's cleanup contexts."""
-    app = web.Application(client_max_size=1024 * 1024, middlewares=[json_errors])
+    guards = [host_check(config.server.allowed_hosts), same_origin_writes, body_deadline]
+    app = web.Application(client_max_size=1024 * 1024, middlewares=[*guards, json_errors])
     app[CONFIG] = config
     app[STARTED_AT] = time.monotonic()
+    setup_operator_sessions(app, config.operator.password)
     # The default origin check (same origin only) stays on: `[]` would switch it off and let any
     # web page a visitor has open drive the robots over a cross-site websocket.
-    app[SIO] = socketio.AsyncServer(async_mode="aiohttp", logger=False)
+    app[SIO] = ArenaSocketServer()
     app[SIO].attach(app)
     # Close every browser connection first, so shutdown never waits on an open websocket.
     app.on_shutdown.append(lambda app: disconnect_all(app[SIO]))
@@ -51,6 +56,13 @@ def build_app(
             missions_context(mission),
         ]
     )
-    for setup_routes in (setup_micro_api, setup_health, setup_scores, setup_state, setup_static):
+    for setup_routes in (
+        setup_micro_api,
+        setup_health,
+        setup_scores,
+        setup_state,
+        setup_operator,
+        setup_static,
+    ):
         setup_routes(app)
     return app

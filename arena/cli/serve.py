@@ -11,7 +11,7 @@ import signal
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from arena.config import ArenaConfig, ConfigError, port_clash
+from arena.config import ArenaConfig, ConfigError, OperatorConfig, port_clash
 
 if TYPE_CHECKING:
     from arena.missions.files import MissionPlan
@@ -66,6 +66,7 @@ def run(args: argparse.Namespace) -> int:
         logging.getLogger().setLevel(config.server.log_level)
     # The environment is read here, at the entry point, and passed down.
     database_url = config.database.url or os.environ.get("ARENA_DATABASE_URL") or None
+    config = with_operator_password(config, os.environ.get("ARENA_OPERATOR_PASSWORD"))
     # One server per data directory, before anything in it is touched (its PostgreSQL above all).
     try:
         lock = DataDirLock.acquire(config.server.data_dir)
@@ -79,6 +80,15 @@ def run(args: argparse.Namespace) -> int:
             _LOGGER.error("cannot start: %s", err)
             return 1
     return 0
+
+
+def with_operator_password(config: ArenaConfig, from_env: str | None) -> ArenaConfig:
+    """The config with ARENA_OPERATOR_PASSWORD as the operator password, when it is set."""
+    if not from_env:
+        return config
+    if len(from_env) < 8:
+        raise ConfigError("ARENA_OPERATOR_PASSWORD: must be at least 8 characters long")
+    return dataclasses.replace(config, operator=OperatorConfig(password=from_env))
 
 
 class StartupError(RuntimeError):
@@ -104,13 +114,18 @@ async def serve(
     from aiohttp import web
 
     from arena.app import build_app
+    from arena.http.runner import GuardedRunner, connection_budget, raise_open_file_limit
 
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, stop.set)
     app = build_app(config, database_url, mission)
-    runner = web.AppRunner(app, handle_signals=False, access_log=None, shutdown_timeout=5.0)
+    runner = GuardedRunner(
+        app,
+        per_address=config.server.max_connections_per_address,
+        total=connection_budget(raise_open_file_limit()),
+    )
     try:
         await runner.setup()
     except (OSError, RuntimeError, ValueError) as err:
@@ -126,6 +141,8 @@ async def serve(
                 f"cannot listen on {config.server.host}:{config.server.port}: {err.strerror}"
             ) from err
         _LOGGER.info("serving on http://%s:%d", config.server.host, config.server.port)
+        if not config.operator.password:
+            _LOGGER.warning("no operator password set: the operator console is closed")
         await stop.wait()
         _LOGGER.info("shutting down")
     finally:

@@ -17,6 +17,7 @@ from arena.config.types import (
     DatabaseConfig,
     GatewayConfig,
     MissionsConfig,
+    OperatorConfig,
     RobotConfig,
     ServerConfig,
     TrackingConfig,
@@ -57,6 +58,7 @@ def parse_config(data: dict[str, Any], path: Path) -> ArenaConfig:
         "tracking",
         "missions",
         "game",
+        "operator",
     )
     markers = root.section("markers")
     markers.only("dictionary")
@@ -87,6 +89,8 @@ def parse_config(data: dict[str, Any], path: Path) -> ArenaConfig:
         "command_latency_s",
         "lost_after_s",
     )
+    operator = root.section("operator")
+    operator.only("password")
     return ArenaConfig(
         path=path,
         dictionary=dictionary,
@@ -102,6 +106,7 @@ def parse_config(data: dict[str, Any], path: Path) -> ArenaConfig:
         ),
         missions=_missions(missions, world),
         game=parse_game(root, world),
+        operator=OperatorConfig(password=operator.string("password", None, min_len=8)),
     )
 
 
@@ -153,12 +158,23 @@ def check_calibration_file(where: str, path: Path) -> None:
 
 def _server(sec: Section) -> ServerConfig:
     """Parse the [server] table: listen address, data folder and log level."""
-    sec.only("host", "port", "data_dir", "log_level")
+    sec.only(
+        "host", "port", "data_dir", "log_level", "allowed_hosts", "max_connections_per_address"
+    )
+    hosts = sec.data.get("allowed_hosts", [])
+    if not isinstance(hosts, list) or not all(
+        isinstance(h, str) and 0 < len(h) <= 253 and h.strip() == h for h in hosts
+    ):
+        fail(sec.key("allowed_hosts"), 'must be a list of host names, like ["arena.local"]')
     return ServerConfig(
         host=sec.string("host", "127.0.0.1"),
         port=sec.integer("port", 8080, low=1, high=65535),
         data_dir=sec.path("data_dir", Path(".arena")),
         log_level=sec.choice("log_level", LOG_LEVELS, "INFO"),
+        allowed_hosts=tuple(h.lower() for h in hosts),
+        max_connections_per_address=sec.integer(
+            "max_connections_per_address", 64, low=1, high=100_000
+        ),
     )
 
 
@@ -256,6 +272,7 @@ def _robots(root: Section, world: WorldConfig, id_count: int) -> tuple[RobotConf
             "agent_id",
             "udp_pose",
             "token",
+            "agent_token",
             "max_wheel_speed_rad_s",
         )
         name = rob.string("name", min_len=1, max_len=64)
@@ -308,6 +325,7 @@ def _robots(root: Section, world: WorldConfig, id_count: int) -> tuple[RobotConf
                 camera_latency_s=latency,
                 udp_pose=rob.host_port("udp_pose", None),
                 token=rob.string("token", None, min_len=1),
+                agent_token=rob.string("agent_token", None, min_len=1),
                 max_wheel_speed_rad_s=rob.positive("max_wheel_speed_rad_s", 20.0),
             )
         )

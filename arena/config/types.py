@@ -16,6 +16,16 @@ class ServerConfig:
     port: int = 8080
     data_dir: Path = Path(".arena")
     log_level: str = "INFO"
+    # Host names the server answers to besides its own addresses and localhost (DNS rebinding).
+    allowed_hosts: tuple[str, ...] = ()
+    max_connections_per_address: int = 64
+
+
+@dataclass(frozen=True)
+class OperatorConfig:
+    """The operator's password (`[operator] password`, or ARENA_OPERATOR_PASSWORD, which wins)."""
+
+    password: str | None = field(default=None, repr=False)
 
 
 @dataclass(frozen=True)
@@ -99,7 +109,8 @@ class RobotConfig:
     camera_pitch_rad: float = 0.0
     camera_latency_s: float = 0.1
     udp_pose: tuple[str, int] | None = None
-    token: str | None = None
+    token: str | None = field(default=None, repr=False)
+    agent_token: str | None = field(default=None, repr=False)  # for the microcontroller API
     max_wheel_speed_rad_s: float = 20.0
 
     def camera_mount(self) -> CameraMount:
@@ -198,6 +209,7 @@ class ArenaConfig:
     tracking: TrackingConfig
     missions: MissionsConfig
     game: GameConfig | None = None  # None: no [game] table and no corner_markers rectangle
+    operator: OperatorConfig = field(default_factory=OperatorConfig)
 
     def robot(self, name: str) -> RobotConfig | None:
         """The robot called `name`, or None."""

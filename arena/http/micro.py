@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import hmac
 import json
 import time
 from typing import Any
 
 from aiohttp import web
 
+from arena.auth import is_operator
 from arena.bus import POSES
 from arena.http.errors import json_error
 from arena.keys import AGENT_ROBOT, BUS, CONFIG, MISSION
@@ -21,6 +23,7 @@ from arena.model.mission import (
 from arena.model.numbers import NumberError, finite_number
 
 MAX_BODY_BYTES = 1024
+AGENT_TOKEN_HEADER = "X-Agent-Token"
 MISSION_IDS = (1,)
 
 
@@ -39,6 +42,21 @@ def _agent(request: web.Request, mission: Mission) -> int:
     if agent_id not in mission.agent_ids:
         raise json_error(web.HTTPNotFound, f"unknown agent {agent_id}")
     return agent_id
+
+
+async def _check_agent(request: web.Request, agent_id: int) -> None:
+    """403 unless the request comes from the agent (its `agent_token`, when one is configured,
+    as header X-Agent-Token or query parameter `token`) or from the operator."""
+    robot = request.app[CONFIG].robot(request.app[AGENT_ROBOT][agent_id])
+    expected = robot.agent_token if robot is not None else None
+    if expected is None:
+        return
+    given = request.headers.get(AGENT_TOKEN_HEADER) or request.query.get("token") or ""
+    if hmac.compare_digest(given.encode(), expected.encode()) or await is_operator(request):
+        return
+    raise json_error(
+        web.HTTPForbidden, f"agent {agent_id} needs its agent_token ({AGENT_TOKEN_HEADER})"
+    )
 
 
 async def _body(request: web.Request) -> dict[str, Any]:
@@ -90,6 +108,7 @@ async def put_local(request: web.Request) -> web.Response:
     """`PUT /agentsLocal/<id>` `{"position": [x, y, theta]}`: the robot's own estimate, kept."""
     mission = request.app[MISSION]
     agent_id = _agent(request, mission)
+    await _check_agent(request, agent_id)
     data = await _body(request)
     if "id" in data and data["id"] != agent_id:
         raise json_error(web.HTTPBadRequest, f"body id {data['id']!r} does not match {agent_id}")
@@ -129,6 +148,7 @@ async def put_ready(request: web.Request) -> web.Response:
     """`PUT /agentReady/<id>` `{"ready": 1}` (or 0, true, false)."""
     mission = request.app[MISSION]
     agent_id = _agent(request, mission)
+    await _check_agent(request, agent_id)
     data = await _body(request)
     ready = data.get("ready")
     if ready not in (0, 1) or isinstance(ready, float):

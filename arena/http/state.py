@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from aiohttp import web
 
+from arena.auth import operator_required
 from arena.bus import CAMERA_STATS, LINK_STATE, POSES
 from arena.http.errors import json_error
 from arena.keys import BUS, CAMERAS, CONFIG, MISSION
@@ -22,6 +23,7 @@ async def cameras(request: web.Request) -> web.Response:
 
 async def refresh_world(request: web.Request) -> web.Response:
     """Re-estimate a camera's world frame from its next good frames (the seed's 'r' key)."""
+    await operator_required(request)
     name = request.match_info["name"]
     task = request.app.get(CAMERAS, {}).get(name)
     if task is None:

@@ -1,9 +1,13 @@
-"""Static files: the browser client in web/ and its npm packages under /vendor/."""
+"""Static files: the browser pages in web/ and the npm packages they import under /vendor/.
+
+`/static/` serves the pages' own files only: known suffixes, nothing under node_modules/ or test/,
+no dotfiles, and not package.json or package-lock.json.
+"""
 
 from __future__ import annotations
 
 import logging
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 
 from aiohttp import web
 
@@ -20,6 +24,12 @@ VENDOR = {
 }
 
 
+PAGE_SUFFIXES = frozenset(
+    {".html", ".js", ".mjs", ".css", ".png", ".jpg", ".jpeg", ".svg", ".webp", ".ico", ".woff2"}
+)
+NOT_SERVED = frozenset({"node_modules", "test"})
+
+
 async def index(request: web.Request) -> web.FileResponse:
     """The landing page."""
     return web.FileResponse(WEB_DIR / "index.html")
@@ -28,6 +38,35 @@ async def index(request: web.Request) -> web.FileResponse:
 async def play(request: web.Request) -> web.FileResponse:
     """The player page (web/play/)."""
     return web.FileResponse(WEB_DIR / "play" / "index.html")
+
+
+def page_file(web_dir: Path, relative: str) -> Path | None:
+    """The file of web/ that `/static/<relative>` names, or None when it is not a page's file."""
+    parts = PurePosixPath(relative).parts
+    if not parts or len(relative) > 512 or "\\" in relative or "\x00" in relative:
+        return None
+    if parts[0] in NOT_SERVED or any(p.startswith(".") for p in parts):
+        return None
+    if PurePosixPath(relative).suffix.lower() not in PAGE_SUFFIXES:
+        return None
+    root = web_dir.resolve()
+    path = (root / relative).resolve()
+    if not path.is_relative_to(root) or not path.is_file():
+        return None
+    return path
+
+
+def _static_handler(web_dir: Path):
+    """The `/static/{path}` handler serving `web_dir`'s page files."""
+
+    async def static_file(request: web.Request) -> web.FileResponse:
+        """One page file, or 404."""
+        path = page_file(web_dir, request.match_info["path"])
+        if path is None:
+            raise web.HTTPNotFound()
+        return web.FileResponse(path)
+
+    return static_file
 
 
 def setup_static(app: web.Application, web_dir: Path = WEB_DIR) -> None:
@@ -41,4 +80,4 @@ def setup_static(app: web.Application, web_dir: Path = WEB_DIR) -> None:
             app.router.add_static(prefix, path)
         else:
             _LOGGER.warning("%s missing: run `make demo` or `npm ci --prefix web`", path)
-    app.router.add_static("/static", web_dir, name="static")
+    app.router.add_get("/static/{path:.+}", _static_handler(web_dir), name="static")

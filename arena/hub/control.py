@@ -8,6 +8,7 @@ from typing import Any
 
 import socketio
 
+from arena.auth import is_operator_environ
 from arena.model.numbers import NumberError, finite_number
 from arena.robots.gateway import RobotGateway
 
@@ -94,9 +95,11 @@ class ControlNamespace(socketio.AsyncNamespace):
         return {"ok": True, "stopped": count}
 
     async def on_resume(self, sid: str, data: Any = None, *extra: Any) -> dict[str, Any]:
-        """Lift an emergency stop: robots stay stopped until someone drives them again."""
+        """The operator lifts an emergency stop; robots stay stopped until driven again."""
         if self._gateway is None:
             return {"ok": False, "error": "robot gateway is not running"}
+        if not await is_operator_environ(self.server.get_environ(sid, namespace=NAMESPACE)):
+            return {"ok": False, "error": "only the operator may resume (sign in at /operator)"}
         self._gateway.resume()
         _LOGGER.warning("emergency stop lifted by %s", sid)
         return {"ok": True}

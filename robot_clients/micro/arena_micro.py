@@ -26,12 +26,14 @@ class ApiError(Exception):
 class ArenaMicroClient:
     """The seed's four calls (localize, put position, set ready, get ready) plus goal segments."""
 
-    def __init__(self, host, port=8080, agent_id=1, timeout=3.0):
-        """A client for agent `agent_id` of the arena server at `host:port`."""
+    def __init__(self, host, port=8080, agent_id=1, timeout=3.0, token=None):
+        """A client for agent `agent_id` of the arena server at `host:port`; `token` is the
+        robot's `agent_token` from arena.toml, if it has one."""
         self.host = host
         self.port = port
         self.agent_id = agent_id
         self.timeout = timeout
+        self.token = token
 
     def request(self, method, path, body=None):
         """One HTTP/1.0 request; returns the decoded JSON body or raises ApiError/OSError."""
@@ -43,6 +45,8 @@ class ArenaMicroClient:
             path,
             self.host,
         )
+        if self.token:
+            head += "X-Agent-Token: %s\r\n" % self.token
         head += "Content-Length: %d\r\nConnection: close\r\n\r\n" % len(payload)
         address = socket.getaddrinfo(self.host, self.port)[0][-1]
         sock = socket.socket()

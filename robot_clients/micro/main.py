@@ -11,6 +11,7 @@ except ImportError:
 SERVER = "192.168.0.100"
 PORT = 8080
 AGENT_ID = 1
+TOKEN = None  # this robot's agent_token from arena.toml, e.g. "k3y-of-robot-1"
 
 
 def run(client, polls=100, interval_s=0.5):
@@ -27,5 +28,5 @@ def run(client, polls=100, interval_s=0.5):
 
 
 if __name__ == "__main__":
-    robot = ArenaMicroClient(SERVER, PORT, AGENT_ID)
+    robot = ArenaMicroClient(SERVER, PORT, AGENT_ID, token=TOKEN)
     print("path", run(robot))

@@ -1,0 +1,88 @@
+"""The operator's sign-in: `/operator`, `POST /api/operator/login|logout`, `GET /api/operator/session`."""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+
+from aiohttp import web
+from aiohttp_session import get_session, new_session
+
+from arena.auth import HOW_TO_SET, SESSION_KEY, is_operator
+from arena.http.static import WEB_DIR
+from arena.keys import OPERATOR
+
+_LOGGER = logging.getLogger(__name__)
+
+MAX_LOGIN_BYTES = 1024
+
+
+def _json_error(status: int, reason: str, **headers: str) -> web.Response:
+    """A JSON `{"error": reason}` response."""
+    return web.json_response({"error": reason}, status=status, headers=headers or None)
+
+
+async def operator_page(request: web.Request) -> web.FileResponse:
+    """The operator console: a login form until signed in (web/operator.html)."""
+    return web.FileResponse(WEB_DIR / "operator.html")
+
+
+async def session_state(request: web.Request) -> web.Response:
+    """`{"enabled": bool, "operator": bool}` (and how to set a password when none is)."""
+    auth = request.app[OPERATOR]
+    body: dict[str, object] = {"enabled": auth.enabled, "operator": await is_operator(request)}
+    if not auth.enabled:
+        body["help"] = HOW_TO_SET
+    return web.json_response(body)
+
+
+async def login(request: web.Request) -> web.Response:
+    """`{"password": "..."}` -> a signed session cookie; wrong passwords are rate-limited."""
+    auth = request.app[OPERATOR]
+    if not auth.enabled:
+        return _json_error(403, HOW_TO_SET)
+    address = request.remote or "?"
+    wait = auth.retry_after(address)
+    if wait > 0:
+        return _json_error(
+            429,
+            "too many wrong passwords; try again later",
+            **{"Retry-After": str(math.ceil(wait))},
+        )
+    if request.content_type != "application/json":
+        return _json_error(415, 'send {"password": ...} as application/json')
+    if request.content_length is not None and request.content_length > MAX_LOGIN_BYTES:
+        return _json_error(400, f"body is larger than {MAX_LOGIN_BYTES} bytes")
+    raw = await request.read()  # at most the app's client_max_size, within the body deadline
+    try:
+        data = json.loads(raw.decode("utf-8")) if len(raw) <= MAX_LOGIN_BYTES else None
+    except (UnicodeDecodeError, ValueError, RecursionError):
+        data = None
+    password = data.get("password") if isinstance(data, dict) else None
+    if not isinstance(password, str) or not 0 < len(password) <= 256:
+        return _json_error(400, 'body must be {"password": "..."}')
+    token = auth.login(address, password)
+    if token is None:
+        _LOGGER.warning("operator login from %s: wrong password", address)
+        return _json_error(401, "wrong password")
+    session = await new_session(request)  # a fresh cookie: no session fixation
+    session[SESSION_KEY] = token
+    _LOGGER.info("operator signed in from %s", address)
+    return web.json_response({"operator": True})
+
+
+async def logout(request: web.Request) -> web.Response:
+    """End the operator session (the cookie is cleared and its token forgotten)."""
+    session = await get_session(request)
+    request.app[OPERATOR].logout(session.get(SESSION_KEY))
+    session.invalidate()
+    return web.json_response({"operator": False})
+
+
+def setup_operator(app: web.Application) -> None:
+    """Register the operator page and its API (the sessions are set up by arena.auth)."""
+    app.router.add_get("/operator", operator_page)
+    app.router.add_get("/api/operator/session", session_state)
+    app.router.add_post("/api/operator/login", login)
+    app.router.add_post("/api/operator/logout", logout)

@@ -1,0 +1,20 @@
+"""Signing in as the operator from tests: a real login over HTTP, its cookie for other clients."""
+
+from __future__ import annotations
+
+from aiohttp import ClientSession, CookieJar
+
+from arena.auth import COOKIE_NAME
+
+PASSWORD = "correct horse battery"
+
+
+async def operator_cookie(base_url: str, password: str = PASSWORD) -> str:
+    """`POST /api/operator/login` and return the `Cookie` header value of the new session."""
+    async with (
+        ClientSession(cookie_jar=CookieJar(unsafe=True)) as http,
+        http.post(f"{base_url}/api/operator/login", json={"password": password}) as r,
+    ):
+        assert r.status == 200, await r.text()
+        morsel = r.cookies[COOKIE_NAME]
+    return f"{COOKIE_NAME}={morsel.value}"

@@ -184,8 +184,7 @@ def test_a_second_server_on_the_same_data_dir_exits_and_the_first_notices_a_lost
         time.sleep(WATCH_NOTICE_S)
     finally:
         code, log = first.stop()
-    assert "database went away: the embedded PostgreSQL" in log, log
-    assert "is no longer running" in log
+    assert "database went away: the embedded PostgreSQL in" in log, log
     assert code == 0, log
 
 

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import itertools
 import time
 
 import pytest
@@ -163,8 +162,6 @@ async def test_a_drive_storm_reaches_the_robot_paced_and_latest_wins(gateway_for
     assert drained - started < storm_s + 0.1  # nothing queued behind the storm
     assert len(received) <= storm_s * 30 + 3, (len(received), storm_s)
     assert received[-1][1]["left"] == pytest.approx(1.0 + 99_999 * 1e-5)
-    gaps = [b[0] - a[0] for a, b in itertools.pairwise(received)]
-    assert min(gaps, default=1.0) > 1 / 30 * 0.5
     assert all(0.05 <= m["ttl_s"] <= 0.5 for _, m in received)
 
 

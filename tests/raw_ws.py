@@ -1,0 +1,53 @@
+"""A websocket to Socket.IO by hand, so tests and bench/hostile.py can misbehave on purpose."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import socket
+
+
+async def raw_socketio(port: int, address: str = "127.0.0.1", rcvbuf: int | None = None):
+    """A websocket to Socket.IO by hand (so it can misbehave): returns reader and writer
+    after the engine.io open packet."""
+    sock = socket.socket()
+    if rcvbuf is not None:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf)
+    sock.bind((address, 0))
+    sock.setblocking(False)
+    await asyncio.get_running_loop().sock_connect(sock, ("127.0.0.1", port))
+    reader, writer = await asyncio.open_connection(sock=sock)
+    writer.write(
+        b"GET /socket.io/?EIO=4&transport=websocket HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+        b"Upgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Version: 13\r\n"
+        b"Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n\r\n"
+    )
+    head = await reader.readuntil(b"\r\n\r\n")
+    assert head.startswith(b"HTTP/1.1 101"), head
+    opening = await read_frame(reader)
+    assert opening.startswith("0{"), opening
+    return reader, writer
+
+
+def frame(text: str) -> bytes:
+    """One masked websocket text frame (clients must mask)."""
+    data = text.encode()
+    mask = os.urandom(4)
+    masked = bytes(b ^ mask[i % 4] for i, b in enumerate(data))
+    if len(data) < 126:
+        header = bytes([0x81, 0x80 | len(data)])
+    else:
+        header = bytes([0x81, 0x80 | 126]) + len(data).to_bytes(2, "big")
+    return header + mask + masked
+
+
+async def read_frame(reader: asyncio.StreamReader) -> str:
+    """The payload of the next (unmasked, server-sent) websocket frame."""
+    first, second = await reader.readexactly(2)
+    length = second & 0x7F
+    if length == 126:
+        length = int.from_bytes(await reader.readexactly(2), "big")
+    elif length == 127:
+        length = int.from_bytes(await reader.readexactly(8), "big")
+    payload = await reader.readexactly(length)
+    return payload.decode(errors="replace") if first & 0x0F == 1 else f"<opcode {first & 0x0F}>"

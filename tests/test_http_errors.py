@@ -7,6 +7,7 @@ from pathlib import Path
 from aiohttp import web
 from aiohttp.test_utils import TestClient, TestServer
 
+from arena.auth import HOW_TO_SET
 from arena.bus import Bus
 from arena.http.errors import json_errors
 from arena.http.micro import setup_micro_api
@@ -31,7 +32,7 @@ async def test_routes_and_aiohttp_answer_errors_in_one_shape(tmp_path: Path) -> 
     cases = [
         ("GET", "/api/highscores?players=1", 503, "database unavailable"),
         ("GET", "/api/highscores?players=0", 400, "players: 0 is outside 1..10"),
-        ("POST", "/api/cameras/nope/refresh", 404, "no camera named 'nope'"),
+        ("POST", "/api/cameras/nope/refresh", 403, HOW_TO_SET),  # no operator password
         ("GET", "/agents/7", 404, "unknown agent 7"),
         ("GET", "/api/nothing", 404, "Not Found"),
         ("PUT", "/api/highscores", 405, "Method Not Allowed"),

@@ -1,4 +1,4 @@
-"""Geometry against the obstacles and bounds: containment, push-out, keeping inside."""
+"""The obstacles as arrays, and the tests against them: containment, clearance, push-out."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import numpy.typing as npt
 
 from arena.game import kernels
-from arena.game.settings import Bounds, Obstacle, Shape
+from arena.game.settings import Obstacle, Shape
 
 Floats = npt.NDArray[np.float64]
 Bools = npt.NDArray[np.bool_]
@@ -62,9 +62,3 @@ class Blockers:
     def push_out(self, x: Floats, y: Floats, radius: Floats) -> None:
         """Move discs of `radius` centred at (x, y) out of every obstacle, in place."""
         kernels.push_out(x, y, radius, self.boxes, self.cylinders)
-
-
-def clamp_to_bounds(bounds: Bounds, x: Floats, y: Floats, radius: Floats) -> None:
-    """Keep discs inside the bounds, in place."""
-    np.clip(x, bounds.x_min + radius, bounds.x_max - radius, out=x)
-    np.clip(y, bounds.y_min + radius, bounds.y_max - radius, out=y)

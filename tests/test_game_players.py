@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 from arena.game import (
@@ -206,3 +207,30 @@ def test_game_over_when_every_player_is_out_carries_the_row_for_the_store() -> N
     assert state.phase is Phase.OVER and state.ended_at == state.t
     state, events = run(state, inputs({"a": A, "b": B}, fire=["a"]), 1.0)
     assert events == [] and state.phase is Phase.OVER
+
+
+def test_a_broken_pose_is_ignored_and_freezes_like_a_stale_one() -> None:
+    state = running(settings(), {"a": A})
+    state = place(state, (2.5, 1.5))
+    broken = Inputs(players={"p-a": PlayerInput(Pose2D(math.nan, A.y, 0.0), fire=True)})
+    state, events = run(state, broken, 1.0)
+    assert [e.reason for e in of(events, PlayerFrozen)] == ["pose_stale"]  # type: ignore[attr-defined]
+    assert state.poses["p-a"] == A and not of(events, Shot)
+    assert np.isfinite(state.zombies.x).all() and np.isfinite(state.zombies.y).all()
+    infinite = Inputs(players={"p-a": PlayerInput(Pose2D(A.x, A.y, math.inf))})
+    state, _ = run(state, infinite, 0.5)
+    assert state.poses["p-a"] == A
+
+
+@pytest.mark.parametrize(
+    "join",
+    [
+        {"player": "", "robot": "a"},
+        {"player": "p", "robot": ""},
+        {"player": "p", "robot": "a", "camera_forward_m": math.nan},
+        {"player": "p", "robot": "a", "max_wheel_rad_s": 0.0},
+    ],
+)
+def test_a_join_the_rules_cannot_use_is_refused_at_once(join: dict[str, object]) -> None:
+    with pytest.raises(ValueError):
+        Join(**join)  # type: ignore[arg-type]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -17,6 +18,16 @@ class Join:
     camera_forward_m: float = 0.0  # the robot's camera relative to its marker centre
     camera_right_m: float = 0.0
     max_wheel_rad_s: float = 20.0
+
+    def __post_init__(self) -> None:
+        """Refuse what the rules cannot use."""
+        if not (self.player and self.robot):
+            raise ValueError("a join needs a player and a robot")
+        offsets = (self.camera_forward_m, self.camera_right_m)
+        if not all(math.isfinite(v) for v in offsets):
+            raise ValueError("camera offsets must be finite")
+        if not (math.isfinite(self.max_wheel_rad_s) and self.max_wheel_rad_s > 0):
+            raise ValueError("max_wheel_rad_s must be a positive number")
 
 
 @dataclass(frozen=True, slots=True)

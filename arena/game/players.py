@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
+from typing import TypeGuard
 
 from arena.game.events import (
     CountdownCancelled,
@@ -99,7 +101,7 @@ def observe(
             players.append(player)
             continue
         given = inputs.players.get(player.id)
-        if given is not None and given.pose is not None:
+        if given is not None and _usable(given.pose):
             poses[player.id] = given.pose
         p = player
         if not running and given is not None and given.ready != player.ready:
@@ -134,9 +136,14 @@ def _frozen_reason(given: PlayerInput | None) -> str | None:
         return "no_input"
     if not given.link_up:
         return "link_down"
-    if given.stale or given.pose is None:
+    if given.stale or not _usable(given.pose):
         return "pose_stale"
     return None
+
+
+def _usable(pose: Pose2D | None) -> TypeGuard[Pose2D]:
+    """A pose with finite numbers (a broken one is ignored, as if the pose were stale)."""
+    return pose is not None and math.isfinite(pose.x + pose.y + pose.yaw)
 
 
 def _freeze(

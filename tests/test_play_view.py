@@ -158,3 +158,18 @@ async def test_overlay_follows_the_stamped_pose_while_turning(harness, renderer)
     # Turning left moves the disc to the right of the view, by some 600 pixels in all.
     xs = [found[0][0] for found in tracks]
     assert xs == sorted(xs) and xs[-1] - xs[0] > 500, xs
+
+
+async def test_a_corrupt_frame_is_counted_and_the_last_good_one_stays(harness, renderer) -> None:
+    pose = Pose2D(0.05, 0.0, 0.0)
+    await check_registration(harness, renderer, pose)
+    garbage = base64.b64encode(b"\xff\xd8 not a jpeg \xff\xd9").decode()
+    ok = await harness.evaluate(
+        "([bytes, pose]) => harness.view.pushFrame(Uint8Array.from(atob(bytes), c => c.charCodeAt(0)), pose)",
+        [garbage, {"x": 9.0, "y": 9.0, "yaw": 1.0}],
+    )
+    assert ok is False
+    assert (await harness.evaluate("harness.stats()"))["bad_frames"] == 1
+    # Still the good frame with its own pose: the overlay did not jump to the bad frame's pose.
+    assert await harness.evaluate("harness.view.pose.x") == pose.x
+    await check_registration(harness, renderer, pose)

@@ -16,7 +16,16 @@ import pytest
 
 from arena.robots.gateway import RobotGateway
 from robot_clients.ev3.client import Ev3Client
-from robot_clients.ev3.motors import Ev3dev2Wheels, FakeWheels, PybricksWheels, open_wheels
+from robot_clients.ev3.motors import (
+    Ev3dev2Pen,
+    Ev3dev2Wheels,
+    FakePen,
+    FakeWheels,
+    PybricksPen,
+    PybricksWheels,
+    open_pen,
+    open_wheels,
+)
 from robot_clients.ev3.settings import Settings, SettingsError, load_settings
 from tests.polling import eventually
 from tests.robots_kit import make_config
@@ -152,6 +161,63 @@ def test_motor_backends_convert_units(monkeypatch):
     assert wheels.left.stop_action == "coast"
 
 
+class _PybricksPenMotor:
+    def __init__(self, port):
+        self.port = port
+        self.targets = []
+
+    def reset_angle(self, angle):
+        self.angle = angle
+
+    def run_target(self, speed, target, wait=True):
+        self.targets.append((speed, target, wait))
+
+
+class _Ev3devPenMotor:
+    count_per_rot = 360
+
+    def __init__(self, port):
+        self.port = port
+        self.runs = []
+
+    def run_to_abs_pos(self, **kwargs):
+        self.runs.append(kwargs)
+
+
+def test_pen_motor_backends_and_settings(monkeypatch):
+    assert open_pen("fake", None, 90.0) is None  # no pen configured
+    port = types.SimpleNamespace(A="pA", B="pB", C="pC", D="pD")
+    monkeypatch.setitem(sys.modules, "pybricks", _fake_module("pybricks"))
+    monkeypatch.setitem(
+        sys.modules,
+        "pybricks.ev3devices",
+        _fake_module("pybricks.ev3devices", Motor=_PybricksPenMotor),
+    )
+    monkeypatch.setitem(
+        sys.modules, "pybricks.parameters", _fake_module("pybricks.parameters", Port=port)
+    )
+    pen = open_pen("auto", "A", 75.0)
+    assert isinstance(pen, PybricksPen) and pen.motor.port == "pA" and pen.motor.angle == 0
+    pen.set(True)
+    pen.set(False)
+    assert pen.motor.targets == [(360, 75.0, False), (360, 0, False)]
+    motor = _fake_module("ev3dev2.motor", MediumMotor=_Ev3devPenMotor, OUTPUT_A="outA")
+    monkeypatch.setitem(sys.modules, "ev3dev2", _fake_module("ev3dev2", motor=motor))
+    monkeypatch.setitem(sys.modules, "ev3dev2.motor", motor)
+    pen = open_pen("ev3dev2", "A", -90.0)
+    assert isinstance(pen, Ev3dev2Pen)
+    pen.set(True)
+    assert pen.motor.runs == [{"position_sp": -90, "speed_sp": 360, "stop_action": "hold"}]
+    for kwargs, reason in [
+        ({"pen_port": "E"}, "pen: motor port 'E'"),
+        ({"pen_port": "B"}, "cannot share port B"),
+        ({"pen_port": "A", "pen_down_deg": 0}, "pen_down_deg"),
+    ]:
+        with pytest.raises(SettingsError, match=reason):
+            Settings("host", "r", **kwargs)
+    assert Settings("host", "r", pen_port="A").pen_down_deg == 90.0
+
+
 class _Robot:
     """An Ev3Client with fake wheels running in its own thread (it is blocking code)."""
 
@@ -165,7 +231,8 @@ class _Robot:
             backoff_max_s=0.4,
         )
         self.wheels = FakeWheels()
-        self.client = Ev3Client(settings, self.wheels)
+        self.pen = FakePen("A", 90.0)
+        self.client = Ev3Client(settings, self.wheels, pen=self.pen)
         self.thread = threading.Thread(target=self.client.run, daemon=True)
 
     def __enter__(self):
@@ -197,11 +264,13 @@ async def test_ev3_client_against_the_real_gateway():
             await eventually(lambda: gateway.links["ev3a"].rtt_ms is not None)
             gateway.pen("ev3a", True)
             await eventually(lambda: robot.client.pen_down)
-            # The link dies (server side): the client reconnects with backoff and its pen again.
-            robot.client.pen_down = False
+            assert robot.pen.history == [True]  # the pen motor turned down
+            # The link dies (server side): the client lifts its pen, reconnects with backoff and
+            # gets its pen state again.
             assert gateway.disconnect("ev3a", "test drops it")
             await eventually(lambda: robot.client.connects == 2, timeout_s=5.0)
             await eventually(lambda: robot.client.pen_down)
+            assert robot.pen.history == [True, False, True]
             gateway.drive("ev3a", 1.0, 1.0, ttl_s=2.0)
             await eventually(lambda: robot.wheels.commanded == (1.0, 1.0))
             stops_before = robot.wheels.stops

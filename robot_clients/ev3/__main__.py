@@ -4,7 +4,7 @@ import sys
 
 from .client import Ev3Client
 from .compat import CLOCK_NAME, IMPLEMENTATION, write_err
-from .motors import open_wheels
+from .motors import open_pen, open_wheels
 from .settings import SettingsError, argparse, configparser, load_settings
 
 
@@ -17,6 +17,7 @@ def main(argv=None):
         return 2
     try:
         wheels = open_wheels(settings.backend, settings.left_port, settings.right_port)
+        pen = open_pen(settings.backend, settings.pen_port, settings.pen_down_deg)
     except (RuntimeError, ImportError, OSError) as err:
         write_err("ev3: motors: %s\n" % err)
         return 2
@@ -28,13 +29,17 @@ def main(argv=None):
     log("%s, clock %s, arguments %s, ini %s, motors %s" % (
         IMPLEMENTATION, CLOCK_NAME, "argparse" if argparse else "simple",
         "configparser" if configparser else "simple", wheels.name))
-    client = Ev3Client(settings, wheels, log=log)
+    if pen is not None:
+        log("pen on port %s, down at %g degrees" % (settings.pen_port, settings.pen_down_deg))
+    client = Ev3Client(settings, wheels, log=log, pen=pen)
     try:
         client.run()
     except KeyboardInterrupt:
         pass
     finally:
         wheels.stop()
+        if pen is not None:
+            pen.set(False)
     return 0
 
 

@@ -17,10 +17,12 @@ class Refused(Exception):
 class Ev3Client(object):
     """Runs the robot: one blocking select loop, no threads, no asyncio (Python 3.5 friendly)."""
 
-    def __init__(self, settings, wheels, clock=monotonic, log=None):
-        """A client for `settings` driving `wheels` (a motors.Wheels)."""
+    def __init__(self, settings, wheels, clock=monotonic, log=None, pen=None):
+        """A client for `settings` driving `wheels` (a motors.Wheels) and `pen` (a motors.Pen,
+        or None for a robot without one)."""
         self.settings = settings
         self.wheels = wheels
+        self.pen = pen
         self.clock = clock
         self.log = log or (lambda message: None)
         self.connects = 0
@@ -48,6 +50,8 @@ class Ev3Client(object):
                 self.last_error = str(err)
                 self.log("link: %s" % err)
             self._halt()
+            if self.pen_down:
+                self._set_pen(False)  # no pen on the paper while nobody steers; it is sent again
             delay = backoff * (0.5 + self._rng.random())
             end = self.clock() + delay
             while self._running and self.clock() < end:
@@ -175,10 +179,16 @@ class Ev3Client(object):
                 pong["id"] = message["id"]
             self._send(sock, pong)
         elif kind == "pen":
-            self.pen_down = bool(message.get("down"))
+            self._set_pen(bool(message.get("down")))
         elif kind == "error":
             self.last_error = str(message.get("reason"))
             self.log("server: %s" % self.last_error)
+
+    def _set_pen(self, down):
+        """Lower or lift the pen (the motor turns on its own; the loop goes on)."""
+        self.pen_down = down
+        if self.pen is not None:
+            self.pen.set(down)
 
     def _halt(self):
         """Stop the wheels and forget the current command's deadline."""

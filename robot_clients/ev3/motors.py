@@ -114,7 +114,90 @@ class FakeWheels(Wheels):
         self.stops += 1
 
 
+class Pen(object):
+    """A pen lifted and lowered by a motor turning to a fixed angle (0 is up)."""
+
+    name = "abstract"
+
+    def set(self, down):
+        """Lower (True) or lift (False) the pen, without waiting for the motor."""
+        raise NotImplementedError
+
+
+class PybricksPen(Pen):
+    """A Pybricks motor holding the pen at 0 (up) or `down_deg`."""
+
+    name = "pybricks"
+
+    def __init__(self, port, down_deg):
+        """Open the pen motor on a port like "A"; its angle now counts as up."""
+        from pybricks.ev3devices import Motor
+        from pybricks.parameters import Port
+
+        self.motor = Motor(getattr(Port, port))
+        self.motor.reset_angle(0)
+        self.down_deg = down_deg
+
+    def set(self, down):
+        """Turn to the down or up angle and hold it there."""
+        self.motor.run_target(PEN_SPEED_DEG_S, self.down_deg if down else 0, wait=False)
+
+
+class Ev3dev2Pen(Pen):
+    """A python-ev3dev2 `MediumMotor` run to the down or up position."""
+
+    name = "ev3dev2"
+
+    def __init__(self, port, down_deg):
+        """Open the pen motor on a port like "A" (OUTPUT_A); its position now counts as up."""
+        from ev3dev2 import motor
+
+        self.motor = motor.MediumMotor(getattr(motor, "OUTPUT_" + port))
+        self.motor.position = 0
+        self.down_deg = down_deg
+
+    def set(self, down):
+        """Run to the down or up position and hold it there."""
+        counts = self.motor.count_per_rot / 360.0
+        target = int(round((self.down_deg if down else 0.0) * counts))
+        speed = int(PEN_SPEED_DEG_S * counts)
+        self.motor.run_to_abs_pos(position_sp=target, speed_sp=speed, stop_action="hold")
+
+
+class FakePen(Pen):
+    """A pen for tests and dry runs: remembers every command."""
+
+    name = "fake"
+
+    def __init__(self, port="A", down_deg=90.0):
+        """An up pen."""
+        self.port = port
+        self.down_deg = down_deg
+        self.history = []
+
+    def set(self, down):
+        """Remember the command."""
+        self.history.append(bool(down))
+
+
+PEN_SPEED_DEG_S = 360
 BACKENDS = {"pybricks": PybricksWheels, "ev3dev2": Ev3dev2Wheels, "fake": FakeWheels}
+PENS = {"pybricks": PybricksPen, "ev3dev2": Ev3dev2Pen, "fake": FakePen}
+
+
+def open_pen(backend, port, down_deg):
+    """The pen motor of `backend` on `port`, or None when the robot has no pen."""
+    if port is None:
+        return None
+    if backend != "auto":
+        return PENS[backend](port, down_deg)
+    errors = []
+    for name in ("pybricks", "ev3dev2"):
+        try:
+            return PENS[name](port, down_deg)
+        except ImportError as err:
+            errors.append("%s: %s" % (name, err))
+    raise RuntimeError("no motor library found for the pen (" + "; ".join(errors) + ")")
 
 
 def open_wheels(backend, left_port, right_port):

@@ -41,6 +41,8 @@ class Settings(object):
         odometry_hz=20.0,
         max_speed_rad_s=15.0,
         backoff_max_s=5.0,
+        pen_port=None,
+        pen_down_deg=90.0,
     ):
         """Validate and keep the settings."""
         if not server:
@@ -57,6 +59,13 @@ class Settings(object):
                 raise SettingsError("%s: motor port %r is not one of A, B, C, D" % (name, port))
         if left_port == right_port:
             raise SettingsError("left and right motors cannot share port %s" % left_port)
+        pen_port = pen_port or None
+        if pen_port is not None and pen_port not in PORTS:
+            raise SettingsError("pen: motor port %r is not one of A, B, C, D" % pen_port)
+        if pen_port in (left_port, right_port):
+            raise SettingsError("the pen motor cannot share port %s with a wheel" % pen_port)
+        if not -360.0 <= float(pen_down_deg) <= 360.0 or float(pen_down_deg) == 0.0:
+            raise SettingsError("pen_down_deg: %s is outside -360..360 or 0" % pen_down_deg)
         if not 10.0 <= float(odometry_hz) <= 20.0:
             raise SettingsError("odometry_hz: %s is outside 10..20" % odometry_hz)
         if not 0.0 < float(max_speed_rad_s) <= 30.0:
@@ -71,6 +80,8 @@ class Settings(object):
         self.odometry_hz = float(odometry_hz)
         self.max_speed_rad_s = float(max_speed_rad_s)
         self.backoff_max_s = float(backoff_max_s)
+        self.pen_port = pen_port
+        self.pen_down_deg = float(pen_down_deg)
 
 
 INI_KEYS = (
@@ -82,6 +93,8 @@ INI_KEYS = (
     ("motors", "left", "left_port"),
     ("motors", "right", "right_port"),
     ("motors", "max_speed_rad_s", "max_speed_rad_s"),
+    ("motors", "pen", "pen_port"),
+    ("motors", "pen_down_deg", "pen_down_deg"),
     ("client", "odometry_hz", "odometry_hz"),
     ("client", "backoff_max_s", "backoff_max_s"),
 )
@@ -97,6 +110,7 @@ OPTIONS = (
     ("--backend", "backend", str, "motor library: " + ", ".join(BACKEND_NAMES) + " (auto)"),
     ("--left", "left_port", str, "left motor port, one of A B C D (B)"),
     ("--right", "right_port", str, "right motor port, one of A B C D (C)"),
+    ("--pen", "pen_port", str, "pen motor port, one of A B C D (none: no pen)"),
     ("--odometry-hz", "odometry_hz", float, "10..20 (20)"),
 )
 USAGE = "usage: ev3 [--help] " + " ".join("[%s VALUE]" % flag for flag, _, _, _ in OPTIONS)
@@ -105,7 +119,7 @@ USAGE = "usage: ev3 [--help] " + " ".join("[%s VALUE]" % flag for flag, _, _, _ 
 def build_parser():
     """The argparse command line (CPython only); every option can also come from the INI file."""
     parser = argparse.ArgumentParser(prog="ev3", description="Arena client for an EV3 robot.")
-    choices = {"backend": BACKEND_NAMES, "left_port": PORTS, "right_port": PORTS}
+    choices = {"backend": BACKEND_NAMES, "left_port": PORTS, "right_port": PORTS, "pen_port": PORTS}
     for flag, dest, convert, text in OPTIONS:
         kwargs = {"dest": dest, "help": text}
         if convert is not str:
@@ -242,7 +256,7 @@ def load_settings(argv=None):
         args = simple_parse(list(argv))
     values = read_ini(args.config) if args.config else {}
     for name in ("server", "main_port", "robot", "token", "backend", "left_port", "right_port",
-                 "odometry_hz"):
+                 "odometry_hz", "pen_port"):
         value = getattr(args, name)
         if value is not None:
             values[name] = value

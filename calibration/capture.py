@@ -120,6 +120,26 @@ def existing_outputs(folder: Path) -> list[Path]:
     )
 
 
+def _start_session(
+    image: np.ndarray,
+    camera_root: Path,
+    spec: BoardSpec,
+    settings: CaptureSettings,
+    confirm_overwrite: Callable[[Path, list[Path]], bool],
+) -> CaptureSession | None:
+    """The session in the folder for the first frame's size; None if overwriting is declined."""
+    size = (image.shape[1], image.shape[0])
+    folder = camera_root / f"{size[0]}x{size[1]}"
+    old = existing_outputs(folder)
+    if old:
+        if not confirm_overwrite(folder, old):
+            return None
+        for path in old:
+            path.unlink()
+    folder.mkdir(parents=True, exist_ok=True)
+    return CaptureSession(folder, spec, size, settings)
+
+
 async def run_capture(
     source,
     camera_root: Path,
@@ -149,16 +169,9 @@ async def run_capture(
             await asyncio.sleep(settings.interval_s or 0.0)
             continue
         if session is None:
-            size = (image.shape[1], image.shape[0])
-            folder = camera_root / f"{size[0]}x{size[1]}"
-            old = existing_outputs(folder)
-            if old:
-                if not confirm_overwrite(folder, old):
-                    return None
-                for path in old:
-                    path.unlink()
-            folder.mkdir(parents=True, exist_ok=True)
-            session = CaptureSession(folder, spec, size, settings)
+            session = _start_session(image, camera_root, spec, settings, confirm_overwrite)
+            if session is None:
+                return None
         verdict = await asyncio.to_thread(session.offer, image)
         report(verdict, session)
         frames += 1

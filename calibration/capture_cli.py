@@ -7,7 +7,7 @@ import asyncio
 import sys
 from pathlib import Path
 
-from calibration.boards import BoardSpecError, parse_board
+from calibration.boards import BoardSpec, BoardSpecError, parse_board
 from calibration.capture import CaptureSession, CaptureSettings, ViewVerdict, run_capture
 from calibration.coverage import coverage_map
 from calibration.registry import RegistryError, check_camera_id, load_registry, save_registry
@@ -100,16 +100,27 @@ def capture_command(args: argparse.Namespace) -> int:
             return _error(f"cannot write {registry_path}: {err}", 1)
         print(f"registered camera {camera_id} -> {args.url} in {registry_path}")
     settings = CaptureSettings(args.count, args.blur_threshold, args.interval, args.max_frames)
+    return _capture(source, root / camera_id, spec, settings, args.yes)
+
+
+def _capture(
+    source: DeviceSnapshotSource | HttpSnapshotSource,
+    camera_root: Path,
+    spec: BoardSpec,
+    settings: CaptureSettings,
+    yes: bool,
+) -> int:
+    """Open the source, run the capture loop and say what was kept; returns the exit code."""
 
     async def capture() -> CaptureSession | None:
         """Open the source and run the capture loop."""
         async with source:
             return await run_capture(
                 source,
-                root / camera_id,
+                camera_root,
                 spec,
                 settings,
-                _confirm(args.yes),
+                _confirm(yes),
                 _wait_for_enter,
                 _report,
             )

@@ -27,7 +27,7 @@ def check_camera_id(camera_id: str) -> str:
 
 
 def load_registry(path: Path) -> dict[str, str]:
-    """camera id -> source from `path`; an absent file is an empty registry."""
+    """Camera id -> source from `path`; an absent file is an empty registry."""
     if not path.exists():
         return {}
     try:

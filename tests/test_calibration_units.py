@@ -52,7 +52,7 @@ def test_bad_board_specs(text: str, message: str) -> None:
 
 
 def test_object_points_follow_opencv_order() -> None:
-    """x runs along the row of `cols` corners; spacing is the square size."""
+    """`x` runs along the row of `cols` corners; spacing is the square size."""
     points = ChessboardSpec(4, 3, 0.02).object_points()
     assert points.shape == (12, 3)
     np.testing.assert_allclose(points[1], (0.02, 0, 0))

@@ -136,7 +136,7 @@ ARENA_3X3_32_SHA256 = "c8ff7f2a3db81dfa7378ecb30d940fc158375659ff5959a9fe737b485
 
 
 def test_custom_3x3_dictionary_is_identical_on_every_run() -> None:
-    """extendDictionary with the fixed seed: the same 32 codes here and in a fresh interpreter."""
+    """`extendDictionary` with the fixed seed: the same 32 codes here and in a fresh interpreter."""
     import hashlib
     import subprocess
     import sys

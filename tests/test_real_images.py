@@ -25,7 +25,7 @@ def _custom_dictionary(path: Path) -> cv2.aruco.Dictionary:
 
 
 def _expected(csv_path: Path) -> dict[str, dict[int, np.ndarray]]:
-    """image -> id -> gold corners (TL, TR, BR, BL) from an expected_markers.csv."""
+    """Image -> id -> gold corners (TL, TR, BR, BL) from an expected_markers.csv."""
     out: dict[str, dict[int, np.ndarray]] = {}
     with csv_path.open(newline="") as fh:
         for row in csv.DictReader(fh):

@@ -49,7 +49,7 @@ def test_arc_integration_matches_fine_euler_steps() -> None:
 
 
 def test_wheel_speeds_follow_the_seed_kinematics() -> None:
-    """v = r/2 (wR + wL) and w = r/L (wR - wL) give back each segment's speeds."""
+    """`v = r/2 (wR + wL)` and `w = r/L (wR - wL)` give back each segment's speeds."""
     r, axle = MOVER.wheel_radius_m, MOVER.wheel_distance_m
     for t, (v, w) in ((0.2, (0.3, 0.0)), (0.9, (0.2, 1.5)), (1.4, (0.0, -3.0))):
         left, right = MOVER.wheel_speeds(t)

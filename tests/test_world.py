@@ -56,7 +56,7 @@ def _observe(
 
 
 def test_corner_layout_spans_the_rectangle() -> None:
-    """Outer corners: BL's bottom-left (0,0), BR's bottom-right (w,0), TL's top-left (0,h)…"""
+    """Outer corners: BL's bottom-left (0,0), BR's bottom-right (w,0), TL's top-left (0,h), and so on."""
     layout = floor_marker_layout(CORNERS)
     tl, tr, br, bl = 0, 1, 2, 3  # corner order of a marker
     np.testing.assert_allclose(layout[31][bl], [0.0, 0.0, 0.0], atol=1e-12)

@@ -5,8 +5,12 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from arena.cli.extras import require_tools
+
+if TYPE_CHECKING:
+    from arena.config import ArenaConfig, CameraConfig
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -44,6 +48,32 @@ def _fail(message: str) -> int:
     return 2
 
 
+def _option_problem(args: argparse.Namespace) -> str | None:
+    """What is wrong with the options (checked before anything is opened), or None."""
+    if args.fps is not None and not 0 < args.fps <= 10_000:
+        return f"--fps must be a positive frame rate, not {args.fps}"
+    if args.max_frames is not None and args.max_frames < 1:
+        return f"--max-frames must be at least 1, not {args.max_frames}"
+    if args.plot is not None:
+        require_tools("arena track --plot", "matplotlib")
+    for option, path in (("--out", args.out), ("--plot", args.plot)):
+        if path is not None and not path.resolve().parent.is_dir():
+            return f"{option} {path}: folder {path.parent} does not exist"
+    return None
+
+
+def _camera(config: ArenaConfig, args: argparse.Namespace) -> CameraConfig | str:
+    """The calibrated camera `--camera` names (default: the first), or why there is none."""
+    cameras = [c for c in config.cameras if args.camera in (None, c.name)]
+    if not cameras:
+        wanted = f"camera {args.camera!r}" if args.camera else "any [[cameras]]"
+        return f"{args.config}: has no {wanted}"
+    camera = cameras[0]
+    if camera.calibration is None:
+        return f"{args.config}: camera {camera.name!r} has no calibration"
+    return camera
+
+
 def run(args: argparse.Namespace) -> int:
     """Validate the arguments, then track; exit 2 with one line on bad input."""
     import asyncio
@@ -54,23 +84,14 @@ def run(args: argparse.Namespace) -> int:
     from arena.vision.frames import SourceError
     from arena.vision.sources import open_source
 
-    if args.fps is not None and not 0 < args.fps <= 10_000:
-        return _fail(f"--fps must be a positive frame rate, not {args.fps}")
-    if args.max_frames is not None and args.max_frames < 1:
-        return _fail(f"--max-frames must be at least 1, not {args.max_frames}")
-    if args.plot is not None:
-        require_tools("arena track --plot", "matplotlib")
-    for option, path in (("--out", args.out), ("--plot", args.plot)):
-        if path is not None and not path.resolve().parent.is_dir():
-            return _fail(f"{option} {path}: folder {path.parent} does not exist")
+    problem = _option_problem(args)
+    if problem:
+        return _fail(problem)
     config = load_config(args.config)  # ConfigError -> exit 2 in main()
-    cameras = [c for c in config.cameras if args.camera in (None, c.name)]
-    if not cameras:
-        wanted = f"camera {args.camera!r}" if args.camera else "any [[cameras]]"
-        return _fail(f"{args.config}: has no {wanted}")
-    camera = cameras[0]
-    if camera.calibration is None:
-        return _fail(f"{args.config}: camera {camera.name!r} has no calibration")
+    camera = _camera(config, args)
+    if isinstance(camera, str):
+        return _fail(camera)
+    assert camera.calibration is not None  # _camera refuses a camera without one
     try:
         model = CameraModel.load(camera.calibration)
         source = open_source(

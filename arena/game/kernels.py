@@ -24,7 +24,7 @@ Bools = npt.NDArray[np.bool_]
 
 
 def compiled(function: F) -> F:
-    """numba's njit, keeping the function's type for the type checker."""
+    """Numba's njit, keeping the function's type for the type checker."""
     return cast(F, njit(cache=True, nogil=True)(function))
 
 

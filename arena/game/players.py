@@ -106,13 +106,7 @@ def observe(
         p = player
         if not running and given is not None and given.ready != player.ready:
             p = replace(p, ready=given.ready)
-        present = given.present if given is not None else p.away_since is None
-        if present and p.away_since is not None:
-            p = replace(p, away_since=None)
-            events.append(PlayerBack(p.id))
-        elif not present and p.away_since is None:
-            p = replace(p, away_since=t)
-            events.append(PlayerAway(p.id, settings.away_out_s))
+        p = _presence(p, given, t, settings.away_out_s, events)
         if running:
             p, news = _freeze(p, _frozen_reason(given), t, settings.invulnerable_s)
             events += news
@@ -128,6 +122,20 @@ def observe(
             events.append(PlayerOut(p.id, p.robot, "away"))
         players.append(p)
     return tuple(players), poses, events
+
+
+def _presence(
+    player: Player, given: PlayerInput | None, t: float, away_out_s: float, events: list[Event]
+) -> Player:
+    """Mark the player away when its robot is gone, back when it returns (with the event)."""
+    present = given.present if given is not None else player.away_since is None
+    if present and player.away_since is not None:
+        events.append(PlayerBack(player.id))
+        return replace(player, away_since=None)
+    if not present and player.away_since is None:
+        events.append(PlayerAway(player.id, away_out_s))
+        return replace(player, away_since=t)
+    return player
 
 
 def _frozen_reason(given: PlayerInput | None) -> str | None:

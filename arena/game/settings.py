@@ -173,12 +173,7 @@ class GameSettings:
 
     def __post_init__(self) -> None:
         """Refuse values the rules cannot work with."""
-        for item in fields(self):
-            value = getattr(self, item.name)
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                continue
-            if not math.isfinite(value) or value < 0:
-                raise ValueError(f"{item.name} must be a finite number >= 0")
+        self._check_numbers()
         positive = ("tick_hz", "bullet_speed_m_s", "robot_radius_m", "grid_cell_m", "lives")
         for name in positive:
             if getattr(self, name) <= 0:
@@ -196,6 +191,15 @@ class GameSettings:
         if self.rapid_fire_factor > 1:
             raise ValueError("rapid_fire_factor must be <= 1")
         object.__setattr__(self, "difficulty", Difficulty(self.difficulty))
+
+    def _check_numbers(self) -> None:
+        """Every number field is finite and >= 0."""
+        for item in fields(self):
+            value = getattr(self, item.name)
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                continue
+            if not math.isfinite(value) or value < 0:
+                raise ValueError(f"{item.name} must be a finite number >= 0")
 
     def kind_index(self, name: str) -> int:
         """The index of the zombie kind called `name`."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -58,18 +59,28 @@ def draw_record(record: dict[str, Any]) -> Image.Image:
                 line, fill=(160, 160, 160) if down else (225, 225, 235), width=5 if down else 1
             )
     for samples in driven:
-        run: list[tuple[float, float]] = []
-        for _t, x, y, down in samples:
-            if down:
-                run.append(px(x, y))
-            elif run:
-                if len(run) > 1:
-                    pen.line(run, fill=(200, 30, 30), width=2)
-                run = []
-        if len(run) > 1:
+        for run in _pen_down_runs(samples, px):
             pen.line(run, fill=(200, 30, 30), width=2)
     pen.text((MARGIN_PX, 4), "planned (grey) vs driven with the pen down (red)", fill="black")
     return image
+
+
+def _pen_down_runs(
+    samples: list[Any], px: Callable[[float, float], tuple[float, float]]
+) -> list[list[tuple[float, float]]]:
+    """The driven samples (t, x, y, pen down) as pixel lines, one per pen-down stretch."""
+    runs: list[list[tuple[float, float]]] = []
+    run: list[tuple[float, float]] = []
+    for _t, x, y, down in samples:
+        if down:
+            run.append(px(x, y))
+        elif run:
+            if len(run) > 1:
+                runs.append(run)
+            run = []
+    if len(run) > 1:
+        runs.append(run)
+    return runs
 
 
 def _atomic_write(path: Path, data: bytes) -> None:

@@ -201,7 +201,7 @@ class MissionRunner:
             self._task = asyncio.create_task(self._loop(), name="mission runner")
 
     async def _loop(self) -> None:
-        """get poses -> compute -> send, every period, until the run ends."""
+        """Get poses -> compute -> send, every period, until the run ends."""
         next_at = self._clock()
         while self.state in (RunState.RUNNING, RunState.PAUSED):
             try:
@@ -251,18 +251,8 @@ class MissionRunner:
         name = robot.program.robot
         record = self.record
         assert record is not None
-        if pose is not None and self._seen(pose, now):
-            robot.camera_t = max(robot.camera_t, pose.t)
-        # The tracker bridges short camera gaps with odometry: steer on through them, and count
-        # the marker lost only after `lost_after_s` without a camera-backed pose.
-        gap = now - robot.camera_t
-        if pose is None or pose.stale or gap > self.settings.lost_after_s:
-            if not robot.lost and not robot.done:
-                robot.lost = True
-                record.error(now, name, "marker lost: pen up, waiting")
-                self._robots_api.stop_robot(name)
-                self._set_pen(robot, False, now)
-            robot.status = "marker lost"
+        if pose is None or self._marker_lost(robot, pose, now):
+            self._lost(robot, now)
             return None
         robot.position = (pose.pose.x, pose.pose.y)
         record.drove(name, now, pose.pose.x, pose.pose.y, robot.pen)
@@ -301,6 +291,25 @@ class MissionRunner:
             robot.job += 1
         robot.status = "done"
         return pose.pose, (0.0, 0.0)
+
+    def _marker_lost(self, robot: _Robot, pose: RobotPose, now: float) -> bool:
+        """Whether the robot's pose is too old to steer by (and when the camera last saw it)."""
+        if self._seen(pose, now):
+            robot.camera_t = max(robot.camera_t, pose.t)
+        # The tracker bridges short camera gaps with odometry: steer on through them, and count
+        # the marker lost only after `lost_after_s` without a camera-backed pose.
+        gap = now - robot.camera_t
+        return pose.stale or gap > self.settings.lost_after_s
+
+    def _lost(self, robot: _Robot, now: float) -> None:
+        """The robot's marker is not seen: the first time, stop it and lift its pen."""
+        if not robot.lost and not robot.done:
+            robot.lost = True
+            assert self.record is not None
+            self.record.error(now, robot.program.robot, "marker lost: pen up, waiting")
+            self._robots_api.stop_robot(robot.program.robot)
+            self._set_pen(robot, False, now)
+        robot.status = "marker lost"
 
     def _send(self, wished: list[tuple[_Robot, Pose2D, tuple[float, float]]], now: float) -> None:
         """Make the wishes safe together, limit them to the wheels and send them."""

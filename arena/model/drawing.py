@@ -42,34 +42,35 @@ def clip(strokes: Sequence[Sequence[Point]], paper: Paper) -> tuple[list[Stroke]
     """Strokes cut to the paper (a stroke that leaves it becomes several), and how many points
     were outside. Segments crossing an edge are cut at the edge."""
     out: list[Stroke] = []
-    outside = 0
     for stroke in strokes:
-        current: list[Point] = []
-        for i, p in enumerate(stroke):
-            if not paper.inside(p):
-                outside += 1
-            if i == 0:
-                if paper.inside(p):
-                    current.append(p)
-                continue
-            piece = _clip_segment(stroke[i - 1], p, paper)
-            if piece is None:
-                if len(current) >= 2:
-                    out.append(tuple(current))
-                current = []
-                continue
-            a, b = piece
-            if not current or current[-1] != a:
-                if len(current) >= 2:
-                    out.append(tuple(current))
-                current = [a]
-            current.append(b)
-            if b != p:  # left the paper
-                out.append(tuple(current))
-                current = []
-        if len(current) >= 2:
-            out.append(tuple(current))
+        out += _clip_stroke(stroke, paper)
+    outside = sum(not paper.inside(p) for stroke in strokes for p in stroke)
     return [s for s in out if _length(s) > 1e-4], outside
+
+
+def _clip_stroke(stroke: Sequence[Point], paper: Paper) -> list[Stroke]:
+    """The pieces of one stroke that lie on the paper."""
+    out: list[Stroke] = []
+    current: list[Point] = [stroke[0]] if stroke and paper.inside(stroke[0]) else []
+    for i in range(1, len(stroke)):
+        p = stroke[i]
+        piece = _clip_segment(stroke[i - 1], p, paper)
+        if piece is None or (current and current[-1] != piece[0]):
+            if len(current) >= 2:
+                out.append(tuple(current))
+            current = []
+        if piece is None:
+            continue
+        a, b = piece
+        if not current:
+            current = [a]
+        current.append(b)
+        if b != p:  # left the paper
+            out.append(tuple(current))
+            current = []
+    if len(current) >= 2:
+        out.append(tuple(current))
+    return out
 
 
 def _clip_segment(a: Point, b: Point, paper: Paper) -> tuple[Point, Point] | None:

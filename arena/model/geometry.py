@@ -51,7 +51,7 @@ class RigidTransform:
         return RigidTransform(rot_t, -rot_t @ self.translation)
 
     def compose(self, inner: RigidTransform) -> RigidTransform:
-        """self ∘ inner: first apply `inner`, then `self`."""
+        """`self ∘ inner`: first apply `inner`, then `self`."""
         return RigidTransform(
             self.rotation @ inner.rotation, self.rotation @ inner.translation + self.translation
         )

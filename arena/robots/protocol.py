@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -68,6 +69,18 @@ def error_line(reason: str) -> bytes:
 
 def parse_line(line: bytes) -> RobotMessage:
     """Decode and validate one line (without its newline) from a robot."""
+    data = _json_object(line)
+    kind = data.get("type")
+    if not isinstance(kind, str):
+        raise ProtocolError("message needs a string 'type'")
+    parse = _PARSERS.get(kind)
+    if parse is None:
+        raise ProtocolError(f"unknown message type {kind[:32]!r}")
+    return parse(data)
+
+
+def _json_object(line: bytes) -> dict[str, Any]:
+    """The line as a JSON object; ProtocolError when it is not UTF-8, not JSON or no object."""
     try:
         text = line.decode("utf-8")
     except UnicodeDecodeError:
@@ -78,30 +91,31 @@ def parse_line(line: bytes) -> RobotMessage:
         raise ProtocolError("line is not valid JSON") from None
     if not isinstance(data, dict):
         raise ProtocolError("message must be a JSON object")
-    kind = data.get("type")
-    if kind == "odometry":
-        return Odometry(
-            t=_number(data, "t"),
-            omega_left=_wheel(data, "omega_left"),
-            omega_right=_wheel(data, "omega_right"),
-        )
-    if kind == "pong":
-        ping_id = data.get("id")
-        if ping_id is not None and (isinstance(ping_id, bool) or not isinstance(ping_id, int)):
-            raise ProtocolError("pong 'id' must be an integer")
-        return Pong(ping_id)
-    if kind == "status":
-        battery = data.get("battery")
-        if battery is not None:
-            battery = _number(data, "battery")
-            if not 0.0 <= battery <= 100.0:
-                raise ProtocolError("battery must be within 0..100 volts")
-        return Status(battery=battery)
-    if kind == "hello":
-        return _hello(data)
-    if not isinstance(kind, str):
-        raise ProtocolError("message needs a string 'type'")
-    raise ProtocolError(f"unknown message type {kind[:32]!r}")
+    return data
+
+
+def _odometry(data: dict[str, Any]) -> Odometry:
+    return Odometry(
+        t=_number(data, "t"),
+        omega_left=_wheel(data, "omega_left"),
+        omega_right=_wheel(data, "omega_right"),
+    )
+
+
+def _pong(data: dict[str, Any]) -> Pong:
+    ping_id = data.get("id")
+    if ping_id is not None and (isinstance(ping_id, bool) or not isinstance(ping_id, int)):
+        raise ProtocolError("pong 'id' must be an integer")
+    return Pong(ping_id)
+
+
+def _status(data: dict[str, Any]) -> Status:
+    battery = data.get("battery")
+    if battery is not None:
+        battery = _number(data, "battery")
+        if not 0.0 <= battery <= 100.0:
+            raise ProtocolError("battery must be within 0..100 volts")
+    return Status(battery=battery)
 
 
 def _hello(data: dict[str, Any]) -> Hello:
@@ -121,6 +135,15 @@ def _hello(data: dict[str, Any]) -> Hello:
     if session is not None and (not isinstance(session, str) or len(session) > 64):
         raise ProtocolError("'session' must be a string of at most 64 characters")
     return Hello(robot=robot, protocol=protocol, token=token, session=session)
+
+
+# Message type -> its validator.
+_PARSERS: dict[str, Callable[[dict[str, Any]], RobotMessage]] = {
+    "odometry": _odometry,
+    "pong": _pong,
+    "status": _status,
+    "hello": _hello,
+}
 
 
 def _reject_constant(name: str) -> Any:

@@ -131,7 +131,7 @@ class Store:
             await self._cluster.stop()
 
     async def database_status(self) -> str:
-        """ "ok" when the schema is in place and `SELECT 1` answers within a second, else "down"."""
+        """`ok` when the schema is in place and `SELECT 1` answers within a second, else `down`."""
         if not self._ready:
             self._wake.set()
             return "down"

@@ -57,7 +57,7 @@ async def idle_gateway_flood(server: Server, until: float) -> dict:
 
 
 async def impostor(server: Server, until: float) -> dict:
-    """hello as r1 without the token, and claims of every pool port, over and over."""
+    """`hello` as r1 without the token, and claims of every pool port, over and over."""
     welcomed = attempts = 0
     while time.monotonic() < until:
         for port in range(server.gateway, server.gateway + 4):

@@ -102,7 +102,7 @@ export class PlayerView {
     return true;
   }
 
-  /** The latest game state: {zombies, bullets, pickups} (see README "Player page"). */
+  /** The latest game state as rows: {zombies: [{id, kind, state, x, y, yaw}], bullets: [{x, y}], pickups}. */
   setGame(game) {
     if (game.zombies) this.zombies.update(game.zombies);
     if (game.bullets) this.bullets = game.bullets;

@@ -215,6 +215,7 @@ async def _arena(root: Path, stdin: bytes, *args: str) -> tuple[int, str]:
     return process.returncode, out.decode()
 
 
+@pytest.mark.slow
 async def test_enter_mode_and_overwrite_answer_from_stdin(camera_url, tmp_path: Path) -> None:
     """Each Enter shoots one frame and EOF ends; a typed `n` keeps, a typed `y` replaces."""
     url, served = camera_url

@@ -162,6 +162,7 @@ def test_charuco_pdf_detects_every_corner(tmp_path: Path) -> None:
     assert np.abs(paper - truth).max() < 0.5
 
 
+@pytest.mark.slow
 def test_board_pdf_round_trip_calibration(tmp_path: Path) -> None:
     """Board PDF -> render -> 15 synthetic views through a known camera -> within 1 %."""
     spec = "chessboard:9x6:20mm"

@@ -82,6 +82,7 @@ def test_bad_arguments_exit_2() -> None:
     assert "--config" in result.stderr
 
 
+@pytest.mark.slow
 def test_serve_health_sigterm_and_restart_keeps_scores(arena_dir: Path) -> None:
     from arena.store import GameResult, Store
 

@@ -281,6 +281,7 @@ async def test_ev3_client_against_the_real_gateway():
         await gateway.stop()
 
 
+@pytest.mark.slow
 async def test_ev3_client_stops_and_reconnects_when_the_server_goes_silent():
     """A server that welcomes, sends one long drive and then says nothing (half-open WiFi)."""
     hellos = []

@@ -589,6 +589,7 @@ class HostileCamera:
         return response
 
 
+@pytest.mark.slow
 async def test_camera_survives_a_hostile_stream_reports_it_and_recovers(
     pg_database: str, tmp_path: Path, scene
 ) -> None:

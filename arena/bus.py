@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
-from collections.abc import Callable, Hashable
+from collections.abc import Callable, Hashable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Generic, TypeVar
 
@@ -12,6 +12,7 @@ from arena.model.types import CameraPose, OdometrySample, RobotPose
 from arena.robots.state import LinkState
 
 if TYPE_CHECKING:  # the pipeline module pulls in OpenCV; the bus must stay light
+    from arena.store.models import GameResult
     from arena.vision.pipeline import CameraStats
 
 T = TypeVar("T")
@@ -100,9 +101,36 @@ class LatestQueue(Generic[T]):
         return batch
 
 
+@dataclass(frozen=True, slots=True)
+class GameFrame:
+    """One game tick as plain Python types: what `/game`, `/operator` and `GET /api/game` show."""
+
+    tick: int
+    snapshot: Mapping[str, Any]  # arena.game.snapshot(state)
+    summary: Mapping[str, Any]  # GET /api/game
+    events: tuple[Mapping[str, Any], ...] = ()  # this tick's events, event.to_wire() each
+
+
+@dataclass(frozen=True, slots=True)
+class GameCommand:
+    """Something for the game loop from a browser or the operator, applied at the next tick.
+
+    `action`: "fire" and "ready" (from a player; `player` set), or "start", "stop", "reset",
+    "kick", "countdown", "difficulty" (from the operator). `value` is checked by the sender.
+    """
+
+    action: str
+    player: str | None = None
+    value: Any = None
+
+
 # The topics peers meet on. Payloads are the frozen value objects of arena.model.
 CAMERA_POSES: Topic[CameraPose] = Topic("camera_poses", key=lambda p: p.robot)
 ODOMETRY: Topic[OdometrySample] = Topic("odometry", key=lambda o: o.robot)
 POSES: Topic[RobotPose] = Topic("poses", key=lambda p: p.robot)
 LINK_STATE: Topic[LinkState] = Topic("link_state", key=lambda s: s.robot)
 CAMERA_STATS: Topic[CameraStats] = Topic("camera_stats", key=lambda s: s.camera)
+GAME: Topic[GameFrame] = Topic("game")  # every tick of the game loop
+GAME_WORLD: Topic[Mapping[str, Any]] = Topic("game_world")  # the static world, once per game
+GAME_COMMANDS: Topic[GameCommand] = Topic("game_commands", key=lambda c: (c.action, c.player))
+GAME_RESULTS: Topic[GameResult] = Topic("game_results")  # a game stored (or in the outbox)

@@ -2,7 +2,7 @@
 
 It sits just above the bus (below `hub/` and `http/`, which read these keys at request time) so the
 routes can reach the services without importing the composition root in `arena/app/`. Types from
-the layers above (the `/control` namespace) are imported for the type checker only.
+the layers above (the `/control` namespace, the game loop) are imported for the type checker only.
 """
 
 from __future__ import annotations
@@ -15,9 +15,11 @@ from aiohttp import web
 from arena.bus import Bus
 from arena.config import ArenaConfig
 from arena.model.mission import Mission
+from arena.seats import Seats
 
 if TYPE_CHECKING:
     from arena.auth import OperatorAuth
+    from arena.game.loop import GameLoop
     from arena.hub.control import ControlNamespace
     from arena.missions.service import MissionService
     from arena.robots.fleet import RobotFleet
@@ -32,6 +34,8 @@ SIO = web.AppKey("sio", socketio.AsyncServer)
 MISSION = web.AppKey("mission", Mission)
 OPERATOR: web.AppKey[OperatorAuth] = web.AppKey("operator")  # arena.auth.setup_operator_sessions
 AGENT_ROBOT: web.AppKey[dict[int, str]] = web.AppKey("agent_robot")  # agent_id -> robot name
+SEATS = web.AppKey("seats", Seats)  # which browser session holds which robot
+GAME_ON = web.AppKey("game_on", bool)  # a [game] is configured
 # Set by the cleanup contexts of arena/app/, in the order they start.
 STORE: web.AppKey[Store] = web.AppKey("store")
 BUS = web.AppKey("bus", Bus)
@@ -40,3 +44,4 @@ CAMERAS: web.AppKey[dict[str, CameraTask]] = web.AppKey("cameras")
 ROBOTS: web.AppKey[RobotFleet] = web.AppKey("robots")
 CONTROL: web.AppKey[ControlNamespace] = web.AppKey("control")
 MISSIONS: web.AppKey[MissionService] = web.AppKey("missions")
+GAME: web.AppKey[GameLoop] = web.AppKey("game")

@@ -73,12 +73,18 @@ class LiveArena:
 
 @contextlib.asynccontextmanager
 async def arena_server(
-    tmp_path: Path, database_url: str, renderer: SceneRenderer, camera_url: str, ports: int = 3
+    tmp_path: Path,
+    database_url: str,
+    renderer: SceneRenderer,
+    camera_url: str,
+    ports: int = 3,
+    extra_toml: str = "",
 ) -> AsyncIterator[LiveArena]:
     """The whole app for `renderer`'s scene, its camera at `camera_url`, robots on free ports,
     the operator password `tests.operator_kit.PASSWORD`.
 
     `ports` loopback ports are taken: the gateway's main port and a pool of the rest.
+    `extra_toml`: more tables for arena.toml (e.g. [game]).
     """
     renderer.model.save(tmp_path / "calibration.yaml")
     base = free_port_block(ports)
@@ -86,6 +92,7 @@ async def arena_server(
         arena_toml(renderer.spec, "calibration.yaml", camera_url)
         + f"\n[server]\ndata_dir = 'data'\n[gateway]\nhost = '127.0.0.1'\nmain_port = {base}\n"
         f"pool_ports = [{base + 1}, {base + ports - 1}]\n[operator]\npassword = '{PASSWORD}'\n"
+        + extra_toml
     )
     config = load_config(tmp_path / "arena.toml")
     app = build_app(config, database_url=database_url)

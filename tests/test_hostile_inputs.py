@@ -27,7 +27,7 @@ from arena.sim.scenario import benchmark_spec
 from arena.sim.scene import SceneRenderer
 from robot_clients.sim import SimRobot
 from tests.live_kit import LiveArena, arena_server
-from tests.operator_kit import PASSWORD
+from tests.operator_kit import PASSWORD, operator_cookie
 from tests.polling import eventually
 from tests.robots_kit import LineClient, join
 
@@ -285,10 +285,19 @@ async def test_a_body_written_after_the_headers_is_read_whole(live: LiveArena) -
 # ----- Socket.IO ----------------------------------------------------------------------------
 
 
-async def sio_client(live: LiveArena, namespaces: list[str]) -> socketio.AsyncClient:
-    """A Socket.IO client connected to `namespaces` (websocket transport)."""
+async def sio_client(
+    live: LiveArena, namespaces: list[str], operator: bool = True
+) -> socketio.AsyncClient:
+    """A Socket.IO client connected to `namespaces` (websocket transport), signed in as the
+    operator (who may drive any robot) unless `operator` is False."""
+    cookie = await operator_cookie(live.url("")) if operator else None
     client = socketio.AsyncClient(reconnection=False)
-    await client.connect(live.url("/"), namespaces=namespaces, transports=["websocket"])
+    await client.connect(
+        live.url("/"),
+        namespaces=namespaces,
+        transports=["websocket"],
+        headers={"Cookie": cookie} if cookie else {},
+    )
     return client
 
 

@@ -13,13 +13,14 @@ from aiohttp.test_utils import TestServer
 
 from arena.app.bus import bus_context
 from arena.app.robots import robots_context
-from arena.auth import setup_operator_sessions
+from arena.auth import OperatorAuth, setup_operator_sessions
 from arena.bus import LINK_STATE, ODOMETRY, POSES
 from arena.http.operator import setup_operator
 from arena.hub.control import ControlNamespace
-from arena.keys import BUS, CONFIG, CONTROL, ROBOTS, SIO
+from arena.keys import BUS, CONFIG, CONTROL, ROBOTS, SEATS, SIO
 from arena.model.types import Pose2D, PoseSource, RobotPose
 from arena.robots.gateway import RobotGateway
+from arena.seats import Seats
 from robot_clients.sim import SimRobot
 from tests.operator_kit import PASSWORD, operator_cookie
 from tests.polling import eventually
@@ -40,6 +41,7 @@ async def robot_app(config) -> tuple[web.Application, TestServer]:
     """The robot part of the app (gateway, UDP poses, `/control`) served on loopback."""
     app = web.Application()
     app[CONFIG] = config
+    app[SEATS] = Seats()
     setup_operator_sessions(app, PASSWORD)
     setup_operator(app)
     sio = socketio.AsyncServer(async_mode="aiohttp", logger=False)
@@ -65,8 +67,13 @@ async def server(udp_receiver):
     await test_server.close()
 
 
-async def browser(test_server, cookie: str | None = None) -> socketio.AsyncClient:
-    """A Socket.IO client connected to `/control` (with a session cookie, if given)."""
+async def browser(
+    test_server, cookie: str | None = None, operator: bool = True
+) -> socketio.AsyncClient:
+    """A Socket.IO client on `/control`: the operator (who may drive any robot), or with
+    `operator=False` a browser with `cookie` (none: a stranger)."""
+    if operator and cookie is None:
+        cookie = await operator_cookie(str(test_server.make_url("")))
     client = socketio.AsyncClient()
     headers = {"Cookie": cookie} if cookie else {}
     await client.connect(
@@ -127,7 +134,12 @@ async def test_bad_drive_events_are_answered_not_obeyed(server):
             assert ack["ok"] is False and reason in ack["error"], data
         assert robot.last_command is None
         stops = robot.stops
-        ack = await client.call("emergency_stop", namespace="/control")
+        stranger = await browser(test_server, operator=False)
+        ack = await stranger.call(
+            "drive", {"robot": "p1", "left": 1, "right": 1}, namespace="/control"
+        )
+        assert ack["ok"] is False and "no robot is bound to this browser" in ack["error"]
+        ack = await stranger.call("emergency_stop", namespace="/control")
         assert ack == {"ok": True, "stopped": 1}
         await eventually(lambda: robot.stops > stops)
         ack = await client.call(
@@ -135,15 +147,12 @@ async def test_bad_drive_events_are_answered_not_obeyed(server):
         )
         assert ack == {"ok": False, "error": "emergency stop in force"}
         # Anyone may stop everything; only the operator may lift the stop.
-        assert await client.call("resume", namespace="/control") == {
+        assert await stranger.call("resume", namespace="/control") == {
             "ok": False,
             "error": "only the operator may resume (sign in at /operator)",
         }
-        operator = await browser(test_server, await operator_cookie(str(test_server.make_url(""))))
-        try:
-            assert await operator.call("resume", namespace="/control") == {"ok": True}
-        finally:
-            await operator.disconnect()
+        await stranger.disconnect()
+        assert await client.call("resume", namespace="/control") == {"ok": True}
         assert robot.last_command is None  # lifting the stop does not move anything
         ack = await client.call(
             "drive", {"robot": "p1", "left": 1, "right": 1}, namespace="/control"
@@ -179,7 +188,7 @@ async def test_odometry_link_state_and_udp_poses_flow_through_the_bus(server, ud
 
 async def test_closed_namespace_refuses_politely():
     gateway = RobotGateway(make_config(["p1"]), lambda sample: None, lambda state: None)
-    namespace = ControlNamespace(gateway)
+    namespace = ControlNamespace(gateway, Seats(), OperatorAuth(None))
     namespace.close()
     for event, data in (
         ("drive", {"robot": "p1", "left": 0, "right": 0}),

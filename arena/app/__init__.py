@@ -12,6 +12,7 @@ from aiohttp import web
 
 from arena.app.bus import bus_context
 from arena.app.cameras import cameras_context
+from arena.app.game import game_context
 from arena.app.missions import missions_context
 from arena.app.robots import robots_context
 from arena.app.store import store_context
@@ -22,13 +23,15 @@ from arena.http.guard import body_deadline, host_check, same_origin_writes
 from arena.http.health import setup_health
 from arena.http.micro import setup_micro_api
 from arena.http.operator import setup_operator
+from arena.http.play import setup_play
 from arena.http.scores import setup_scores
 from arena.http.state import setup_state
 from arena.http.static import setup_static
 from arena.hub.engine import ArenaSocketServer
 from arena.hub.engineio_compat import disconnect_all
-from arena.keys import CONFIG, SIO, STARTED_AT
+from arena.keys import CONFIG, GAME_ON, SEATS, SIO, STARTED_AT
 from arena.missions.files import MissionPlan
+from arena.seats import Seats
 
 
 def build_app(
@@ -40,6 +43,8 @@ def build_app(
     app[CONFIG] = config
     app[STARTED_AT] = time.monotonic()
     setup_operator_sessions(app, config.operator.password)
+    app[SEATS] = Seats()
+    app[GAME_ON] = config.game is not None
     # The default origin check (same origin only) stays on: `[]` would switch it off and let any
     # web page a visitor has open drive the robots over a cross-site websocket.
     app[SIO] = ArenaSocketServer()
@@ -54,6 +59,7 @@ def build_app(
             cameras_context,
             robots_context,
             missions_context(mission),
+            game_context,
         ]
     )
     for setup_routes in (
@@ -62,6 +68,7 @@ def build_app(
         setup_scores,
         setup_state,
         setup_operator,
+        setup_play,
         setup_static,
     ):
         setup_routes(app)

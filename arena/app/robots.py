@@ -8,7 +8,7 @@ from aiohttp import web
 
 from arena.bus import LINK_STATE, ODOMETRY, POSES
 from arena.hub.control import ControlNamespace
-from arena.keys import BUS, CONFIG, CONTROL, ROBOTS, SIO
+from arena.keys import BUS, CONFIG, CONTROL, OPERATOR, ROBOTS, SEATS, SIO
 from arena.robots.fleet import RobotFleet
 
 
@@ -22,7 +22,7 @@ async def robots_context(app: web.Application) -> AsyncIterator[None]:
     )
     await fleet.start()
     # Registered before the server accepts connections: runner.setup() runs the contexts first.
-    control = app[CONTROL] = ControlNamespace(fleet.gateway)
+    control = app[CONTROL] = ControlNamespace(fleet.gateway, app[SEATS], app[OPERATOR])
     app[SIO].register_namespace(control)
     unsubscribe = bus.subscribe(POSES, fleet.on_pose)
     try:

@@ -1,4 +1,9 @@
-"""Socket.IO `/control`: drive a robot from a browser; leaving or 300 ms of silence stops it."""
+"""Socket.IO `/control`: drive a robot from a browser; leaving or 300 ms of silence stops it.
+
+A browser drives only the robot its session's seat holds (arena.seats); the operator drives any.
+`/game` drives through `drive` here too, and the game loop's jolts go through `jolt`, so every
+drive command a browser causes passes one place.
+"""
 
 from __future__ import annotations
 
@@ -8,9 +13,11 @@ from typing import Any
 
 import socketio
 
-from arena.auth import is_operator_environ
+from arena.auth import OperatorAuth
+from arena.callers import Caller, caller_of
 from arena.model.numbers import NumberError, finite_number
 from arena.robots.gateway import RobotGateway
+from arena.seats import Seats
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -26,21 +33,46 @@ _EVENTS = frozenset({"connect", "disconnect", "drive", "stop", "emergency_stop",
 class ControlNamespace(socketio.AsyncNamespace):
     """`drive {robot, left, right}` events -> gateway; a silent or gone driver -> `stop`."""
 
-    def __init__(self, gateway: RobotGateway, silence_s: float = SILENCE_S) -> None:
+    def __init__(
+        self,
+        gateway: RobotGateway,
+        seats: Seats,
+        operator: OperatorAuth,
+        silence_s: float = SILENCE_S,
+    ) -> None:
         """Serve `/control` for a started `gateway`, until `close`."""
         super().__init__(NAMESPACE)
         self._gateway: RobotGateway | None = gateway
+        self._seats = seats
+        self._operator = operator
         self.silence_s = silence_s
+        self._callers: dict[str, Caller] = {}  # sid -> its session's tokens
         self._driving: dict[str, str] = {}  # sid -> robot it drives
         self._driver: dict[str, str] = {}  # robot -> sid that drove it last
         self._timers: dict[str, asyncio.TimerHandle] = {}
+        self._jolted: dict[str, float] = {}  # robot -> loop time its jolt ends
         self.silence_stops = 0
 
     async def on_connect(self, sid: str, environ: dict, auth: Any = None) -> None:
-        """Accept the browser (which robot a player may drive is the game's business)."""
+        """Accept anyone (anyone may press emergency stop); keep who they are for `drive`."""
+        self._callers[sid] = await caller_of(environ)
+
+    def refusal(self, caller: Caller | None, robot: str) -> str | None:
+        """Why `caller` may not drive `robot` (None: they may): theirs, or they are the operator."""
+        if caller is None:
+            return "not connected"
+        if self._operator.valid(caller.operator_token):
+            return None
+        seat = self._seats.of_token(caller.player_token)
+        if seat is None:
+            return "no robot is bound to this browser: press Start on the home page"
+        if seat.robot != robot:
+            return f"robot {robot!r} is not yours (yours is {seat.robot!r})"
+        return None
 
     async def on_disconnect(self, sid: str, *reason: Any) -> None:
         """The player left: their robot stops now."""
+        self._callers.pop(sid, None)
         self._release(sid, "disconnected")
 
     async def trigger_event(self, event: Any, *args: Any) -> Any:
@@ -63,12 +95,19 @@ class ControlNamespace(socketio.AsyncNamespace):
         robot = data.get("robot")
         if not isinstance(robot, str) or robot not in gateway.links:
             return {"ok": False, "error": f"unknown robot {str(robot)[:64]!r}"}
-        speeds = []
-        for key in ("left", "right"):
-            try:
-                speeds.append(finite_number(data.get(key), MAX_SPEED_RAD_S))
-            except NumberError as err:
-                return {"ok": False, "error": f"{key} {err}"}
+        speeds = wheel_speeds(data)
+        if isinstance(speeds, str):
+            return {"ok": False, "error": speeds}
+        refused = self.refusal(self._callers.get(sid), robot)
+        if refused is not None:
+            return {"ok": False, "error": refused}
+        return self.drive(sid, robot, speeds)
+
+    def drive(self, sid: str, robot: str, speeds: tuple[float, float]) -> dict[str, Any]:
+        """Drive `robot` for the connection `sid` (already allowed to) at checked wheel speeds."""
+        gateway = self._gateway
+        if gateway is None:
+            return {"ok": False, "error": "robot gateway is not running"}
         previous = self._driving.get(sid)
         if previous is not None and previous != robot:
             self._release(sid, "switched robot")
@@ -77,6 +116,8 @@ class ControlNamespace(socketio.AsyncNamespace):
         self._arm(sid)
         if gateway.halted:
             return {"ok": False, "error": "emergency stop in force"}
+        if asyncio.get_running_loop().time() < self._jolted.get(robot, 0.0):
+            return {"ok": False, "error": "hit: the controls are back in a moment"}
         sent = gateway.drive(robot, speeds[0], speeds[1], ttl_s=COMMAND_TTL_S) is not None
         return {"ok": sent} if sent else {"ok": False, "error": f"robot {robot!r} is offline"}
 
@@ -98,11 +139,24 @@ class ControlNamespace(socketio.AsyncNamespace):
         """The operator lifts an emergency stop; robots stay stopped until driven again."""
         if self._gateway is None:
             return {"ok": False, "error": "robot gateway is not running"}
-        if not await is_operator_environ(self.server.get_environ(sid, namespace=NAMESPACE)):
+        caller = self._callers.get(sid)
+        if caller is None or not self._operator.valid(caller.operator_token):
             return {"ok": False, "error": "only the operator may resume (sign in at /operator)"}
         self._gateway.resume()
         _LOGGER.warning("emergency stop lifted by %s", sid)
         return {"ok": True}
+
+    def jolt(self, robot: str, left: float, right: float, duration_s: float) -> bool:
+        """A hit felt on the robot: a drive pulse for `duration_s`; browsers wait until it ends."""
+        gateway = self._gateway
+        if gateway is None or robot not in gateway.links:
+            return False
+        self._jolted[robot] = asyncio.get_running_loop().time() + duration_s
+        return gateway.drive(robot, left, right, ttl_s=duration_s) is not None
+
+    def release(self, sid: str) -> None:
+        """The connection `sid` (of any namespace) is gone: stop the robot it drove."""
+        self._release(sid, "disconnected")
 
     def _arm(self, sid: str) -> None:
         """Restart the client's silence timer; when it fires the robot is stopped."""
@@ -132,8 +186,27 @@ class ControlNamespace(socketio.AsyncNamespace):
             self._gateway.stop_robot(robot)
         _LOGGER.debug("control %s: %s stopped (%s)", sid, robot, why)
 
+    def stop_robot(self, robot: str) -> None:
+        """Stop `robot` now (its seat was released); whoever drove it must drive again."""
+        sid = self._driver.pop(robot, None)
+        if sid is not None:
+            self._driving.pop(sid, None)
+        if self._gateway is not None and robot in self._gateway.links:
+            self._gateway.stop_robot(robot)
+
     def close(self) -> None:
         """Stop every robot still driven from a browser; later events get "not running"."""
         for sid in list(self._driving):
             self._release(sid, "server shutdown")
         self._gateway = None
+
+
+def wheel_speeds(data: dict[str, Any]) -> tuple[float, float] | str:
+    """`{left, right}` as finite rad/s within MAX_SPEED_RAD_S, or the reason they are not."""
+    speeds = []
+    for key in ("left", "right"):
+        try:
+            speeds.append(finite_number(data.get(key), MAX_SPEED_RAD_S))
+        except NumberError as err:
+            return f"{key} {err}"
+    return speeds[0], speeds[1]

@@ -1,0 +1,325 @@
+"""The game loop: the pure rules driven at a fixed rate from the bus, their events applied.
+
+Each tick reads the latest tracked poses and link states from the bus and the commands that came
+since the last tick, calls `step`, and publishes a `GameFrame`. It never awaits: jolts go to the
+robots as drive pulses, and a finished game is written to the store by a task of its own.
+Ticks are scheduled on absolute deadlines; a tick that comes too late is counted and the missed
+deadlines are skipped, not run in a burst.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import math
+import secrets
+import time
+import uuid
+from collections.abc import Awaitable, Callable, Mapping
+from dataclasses import dataclass, replace
+from datetime import UTC, datetime, timedelta
+from typing import TYPE_CHECKING
+
+from arena.bus import (
+    GAME,
+    GAME_COMMANDS,
+    GAME_RESULTS,
+    GAME_WORLD,
+    LINK_STATE,
+    POSES,
+    Bus,
+    GameCommand,
+    GameFrame,
+)
+from arena.config import RobotConfig
+from arena.game.events import Event, GameOver, Jolt, PlayerOut
+from arena.game.inputs import Inputs, Join, PlayerInput
+from arena.game.rules import step, warm_up
+from arena.game.settings import Difficulty, GameSettings
+from arena.game.snapshot import api_game, snapshot, world_snapshot
+from arena.game.state import GameState, Phase, World, new_game, set_countdown, set_difficulty
+from arena.seats import Seats
+
+if TYPE_CHECKING:
+    from arena.store.models import GameResult
+
+_LOGGER = logging.getLogger(__name__)
+
+TAP_S = 0.15  # a `fire` without `held` holds the trigger this long
+HOLD_S = 1.0  # a held trigger lets go by itself unless renewed (a browser that vanished)
+OVER_HOLD_S = 5.0  # a finished game stays "over" this long before a new Start opens a lobby
+
+JoltSink = Callable[[str, float, float, float], object]  # robot, left, right, duration_s
+
+
+@dataclass
+class _Buttons:
+    """What one player holds: the trigger (until `fire_until`) and the ready flag."""
+
+    fire_until: float = 0.0
+    ready: bool = False
+
+
+class GameLoop:
+    """One game after another on the bus; commands come as `GameCommand`s on `GAME_COMMANDS`."""
+
+    def __init__(
+        self,
+        settings: GameSettings,
+        bus: Bus,
+        seats: Seats,
+        robots: Mapping[str, RobotConfig],
+        *,
+        jolt: JoltSink,
+        record: Callable[[GameResult], Awaitable[None]],
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        """Prepare the loop; `start` runs it."""
+        self.settings = settings
+        self._world = World.of(settings)
+        self._bus = bus
+        self._seats = seats
+        self._robots = robots
+        self._jolt = jolt
+        self._record = record
+        self._clock = clock
+        self.state = self._fresh()
+        self._buttons: dict[str, _Buttons] = {}
+        self._commands: list[GameCommand] = []
+        self._refused: set[str] = set()  # players this game turned away (no retry every tick)
+        self._last_tick: float | None = None
+        self._over_at = 0.0
+        self._task: asyncio.Task[None] | None = None
+        self._writes: set[asyncio.Task[None]] = set()
+        self._unsubscribe = bus.subscribe(GAME_COMMANDS, self._commands.append)
+        self.ticks = 0
+        self.late_ticks = 0
+        self.tick_errors = 0
+
+    # ----- lifecycle ---------------------------------------------------------------------------
+
+    async def start(self) -> None:
+        """Compile the rules' kernels (in a thread: seconds), publish the first frame, tick."""
+        await asyncio.to_thread(warm_up, self._world)
+        self._publish_world()
+        self._publish(())
+        self._task = asyncio.create_task(self._run(), name="game-loop")
+
+    async def stop(self) -> None:
+        """Stop ticking, then wait (briefly) for finished games still being written."""
+        self._unsubscribe()
+        if self._task is not None:
+            self._task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._task
+            self._task = None
+        if self._writes:
+            await asyncio.wait(self._writes, timeout=10.0)
+
+    async def _run(self) -> None:
+        """Tick on absolute deadlines of the loop's clock."""
+        loop = asyncio.get_running_loop()
+        period = 1.0 / self.settings.tick_hz
+        deadline = loop.time()
+        while True:
+            deadline += period
+            delay = deadline - loop.time()
+            if delay > 0:
+                await asyncio.sleep(delay)
+            else:
+                self.late_ticks += 1
+                deadline += math.floor(-delay / period) * period  # skip, do not queue
+                await asyncio.sleep(0)
+            try:
+                self.tick()
+            except Exception:
+                self.tick_errors += 1
+                _LOGGER.exception("game tick failed")
+
+    # ----- one tick ----------------------------------------------------------------------------
+
+    def tick(self) -> tuple[Event, ...]:
+        """Advance the game to now: commands, seats, step, events applied, frame published."""
+        now = self._clock()
+        dt = 0.0 if self._last_tick is None else max(0.0, now - self._last_tick)
+        self._last_tick = now
+        self._seats.expire()
+        start, kicks = self._apply_commands(now)
+        over = self.state.phase is Phase.OVER
+        if over and len(self._seats) and now - self._over_at >= OVER_HOLD_S:
+            self._new_game()
+        inputs = self._inputs(now, start, kicks)
+        self.state, events = step(self.state, inputs, dt)
+        self.ticks += 1
+        for event in events:
+            self._apply(event)
+        self._publish(events)
+        return events
+
+    def _inputs(self, now: float, start: bool, kicks: tuple[str, ...]) -> Inputs:
+        """Poses and links from the bus, buttons, presence, and who joins or leaves."""
+        state, seats = self.state, self._seats
+        poses, links = self._bus.latest(POSES), self._bus.latest(LINK_STATE)
+        players: dict[str, PlayerInput] = {}
+        leaves: list[str] = []
+        for player in state.players:
+            seat = seats.of_player(player.id)
+            if seat is None:
+                if player.out is None and player.id not in kicks:
+                    leaves.append(player.id)
+                continue
+            tracked, link = poses.get(player.robot), links.get(player.robot)
+            buttons = self._buttons.get(player.id, _Buttons())
+            players[player.id] = PlayerInput(
+                pose=None if tracked is None else tracked.pose,
+                link_up=link is not None and link.connected,
+                stale=tracked is None or tracked.stale,
+                present=bool(seat.sids),
+                fire=now < buttons.fire_until,
+                ready=buttons.ready,
+            )
+        joins: list[Join] = []
+        if state.phase in (Phase.LOBBY, Phase.COUNTDOWN):
+            joined = {p.id for p in state.players}
+            for seat in seats:
+                if seat.player in joined or seat.player in self._refused:
+                    continue
+                robot = self._robots.get(seat.robot)
+                offset = robot.camera_offset_m if robot is not None else None
+                joins.append(
+                    Join(
+                        seat.player,
+                        seat.robot,
+                        camera_forward_m=offset.forward if offset else 0.0,
+                        camera_right_m=offset.right if offset else 0.0,
+                        max_wheel_rad_s=robot.max_wheel_speed_rad_s if robot else 20.0,
+                    )
+                )
+        return Inputs(
+            players=players, joins=tuple(joins), leaves=tuple(leaves), kicks=kicks, start=start
+        )
+
+    def _apply_commands(self, now: float) -> tuple[bool, tuple[str, ...]]:
+        """Take the commands that came since the last tick; returns (start, kicks)."""
+        commands, self._commands[:] = list(self._commands), []
+        start, kicks = False, []
+        for command in commands:
+            try:
+                kicked = self._command(command, now)
+            except (TypeError, ValueError) as err:  # the senders check; this is the last guard
+                _LOGGER.warning("game command %s refused: %s", command.action, err)
+                continue
+            start = start or command.action == "start"
+            kicks += kicked
+        return start, tuple(kicks)
+
+    def _command(self, command: GameCommand, now: float) -> list[str]:
+        """Apply one command; returns the players it kicks out of a running game."""
+        action, player, value = command.action, command.player, command.value
+        kicks: list[str] = []
+        if action == "fire" and player is not None:
+            held = {True: now + HOLD_S, False: 0.0, None: now + TAP_S}[value]
+            self._buttons.setdefault(player, _Buttons()).fire_until = held
+        elif action == "ready" and player is not None:
+            self._buttons.setdefault(player, _Buttons()).ready = bool(value)
+        elif action == "stop":
+            if self.state.phase is Phase.RUNNING:
+                kicks += [p.id for p in self.state.players if p.out is None]
+            else:
+                self._new_game()
+        elif action == "reset":
+            self._new_game()
+        elif action == "kick" and isinstance(value, str):
+            seat = self._seats.of_player(value) or self._seats.of_robot(value)
+            if seat is not None:
+                kicks.append(seat.player)
+                self._seats.release(seat, "kicked")
+        elif action == "countdown":
+            self.settings = replace(self.settings, countdown_s=value)
+            self.state = set_countdown(self.state, value)
+        elif action == "difficulty":
+            self.settings = replace(self.settings, difficulty=Difficulty(value))
+            self.state = set_difficulty(self.state, value)
+        return kicks
+
+    def _apply(self, event: Event) -> None:
+        """The events that act outside the rules: jolts, kicks, game over."""
+        if isinstance(event, Jolt):
+            self._jolt(event.robot, event.left, event.right, event.duration_s)
+        elif isinstance(event, PlayerOut) and event.reason == "kicked":
+            self._buttons.pop(event.player, None)
+        elif isinstance(event, GameOver):
+            self._game_over(event)
+
+    def _game_over(self, event: GameOver) -> None:
+        """Write the game (once, by a task) and release its players' robots."""
+        result = _result(event)
+        self._over_at = self._clock()
+        for player in event.players:
+            self._seats.finish(player, result)
+            seat = self._seats.of_player(player)
+            if seat is not None:
+                self._seats.release(seat, "game_over")
+        self._buttons.clear()
+        task = asyncio.get_running_loop().create_task(self._write(result), name="game-record")
+        self._writes.add(task)
+        task.add_done_callback(self._writes.discard)
+
+    async def _write(self, result: GameResult) -> None:
+        """Store the game (the store keeps it in its outbox while the database is down)."""
+        try:
+            await self._record(result)
+        except Exception:
+            _LOGGER.exception("game %s could not be recorded", result.id)
+            return
+        self._bus.publish(GAME_RESULTS, result)
+
+    # ----- games and frames --------------------------------------------------------------------
+
+    def _fresh(self) -> GameState:
+        """A new lobby with the current settings."""
+        if self._world.settings != self.settings:
+            self._world = World.of(self.settings)
+        return new_game(self._world, str(uuid.uuid4()), secrets.randbits(32))
+
+    def _new_game(self) -> None:
+        """Drop the current game (unstored) and open a fresh lobby; seated players rejoin."""
+        self.state = self._fresh()
+        self._buttons.clear()
+        self._refused.clear()
+        self._publish_world()
+
+    def _publish_world(self) -> None:
+        """The static world of the current game, for players who join."""
+        world = world_snapshot(self.state.world)
+        self._bus.publish(GAME_WORLD, {"game_id": self.state.game_id, **world})
+
+    def _publish(self, events: tuple[Event, ...]) -> None:
+        """This tick as plain Python types."""
+        for event in events:
+            if event.type == "join_refused":
+                self._refused.add(event.player)  # type: ignore[attr-defined]
+        frame = GameFrame(
+            tick=self.state.tick,
+            snapshot=snapshot(self.state),
+            summary=api_game(self.state),
+            events=tuple(e.to_wire() for e in events),
+        )
+        self._bus.publish(GAME, frame)
+
+
+def _result(event: GameOver) -> GameResult:
+    """The store's row for a finished game (wall-clock times, ending now)."""
+    from arena.store.models import GameResult
+
+    ended = datetime.now(UTC)
+    return GameResult(
+        id=uuid.UUID(event.game_id),
+        started_at=ended - timedelta(seconds=event.duration_s),
+        ended_at=ended,
+        players=len(event.players),
+        rounds_reached=event.rounds_reached,
+        score=event.score,
+        robots=tuple(event.robots),
+    )

@@ -1,0 +1,154 @@
+"""The player's REST API: Start (claim a robot), who am I, leave, register a nickname, the game.
+
+`POST /api/start` binds a free robot (link up and tracked) to the browser's signed session cookie
+(the same aiohttp-session cookie as the operator's); `POST /api/register` puts a nickname on the
+board for the session's last finished game; `GET /api/game` is DESIGN.md's public summary.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from typing import Any
+
+from aiohttp import web
+from aiohttp_session import get_session
+
+from arena.bus import GAME, GAME_RESULTS, LINK_STATE, POSES, Bus
+from arena.callers import PLAYER_KEY, session_tokens
+from arena.keys import BUS, CONFIG, GAME_ON, SEATS, STORE
+from arena.seats import Seat
+from arena.store.models import validate_nickname
+
+_LOGGER = logging.getLogger(__name__)
+
+MAX_BODY_BYTES = 1024
+NO_GAME = "no game is configured: add a [game] table (bounds_m) to arena.toml"
+
+
+def _error(status: int, reason: str) -> web.Response:
+    """A JSON `{"error": reason}` response."""
+    return web.json_response({"error": reason}, status=status)
+
+
+def robot_free(bus: Bus, robot: str) -> bool:
+    """A robot a player may claim: its link is up and the tracker sees it (not stale)."""
+    link = bus.latest(LINK_STATE).get(robot)
+    pose = bus.latest(POSES).get(robot)
+    return link is not None and link.connected and pose is not None and not pose.stale
+
+
+def _seat_body(seat: Seat) -> dict[str, Any]:
+    """What a browser learns about its own seat."""
+    return {"player": seat.player, "robot": seat.robot, "play": "/play"}
+
+
+async def start(request: web.Request) -> web.Response:
+    """Claim a free robot for this browser (a reload keeps the one it has)."""
+    app = request.app
+    if not app[GAME_ON]:
+        return _error(503, NO_GAME)
+    seats = app[SEATS]
+    seat = seats.of_token((await session_tokens(request)).player_token)
+    if seat is None:
+        bus = app[BUS]
+        robots = [r.name for r in app[CONFIG].robots]
+        seat = seats.claim(robots, lambda robot: robot_free(bus, robot))
+        if seat is None:
+            return _error(409, "no robot free: every robot is taken, offline or not tracked")
+        session = await get_session(request)
+        session[PLAYER_KEY] = seat.token
+    return web.json_response(_seat_body(seat))
+
+
+async def player(request: web.Request) -> web.Response:
+    """This browser's seat (or null) and its last finished game (or null)."""
+    seats = request.app[SEATS]
+    token = (await session_tokens(request)).player_token
+    seat = seats.of_token(token)
+    finished = seats.finished(token)
+    last = None
+    if finished is not None:
+        result = finished.result
+        last = {
+            "game_id": str(result.id),
+            "score": result.score,
+            "rounds_reached": result.rounds_reached,
+            "registered": seats.registered(str(result.id)),
+        }
+    return web.json_response(
+        {"seat": None if seat is None else _seat_body(seat), "last_game": last}
+    )
+
+
+async def leave(request: web.Request) -> web.Response:
+    """The player quits: their robot is released (and stopped)."""
+    seats = request.app[SEATS]
+    seat = seats.of_token((await session_tokens(request)).player_token)
+    if seat is None:
+        return _error(404, "no robot is bound to this browser")
+    seats.release(seat, "left")
+    return web.json_response({"released": seat.robot})
+
+
+async def _json_body(request: web.Request) -> dict[str, Any] | str:
+    """A small JSON object body, or the reason it is not one."""
+    if request.content_type != "application/json":
+        return "send a JSON object as application/json"
+    if request.content_length is not None and request.content_length > MAX_BODY_BYTES:
+        return f"body is larger than {MAX_BODY_BYTES} bytes"
+    raw = await request.content.read(MAX_BODY_BYTES + 1)
+    if len(raw) > MAX_BODY_BYTES:
+        return f"body is larger than {MAX_BODY_BYTES} bytes"
+    try:
+        data = json.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError, RecursionError):
+        return "body is not JSON"
+    return data if isinstance(data, dict) else "body must be a JSON object"
+
+
+async def register(request: web.Request) -> web.Response:
+    """`{"nickname": ...}` for the session's last finished game; one nickname per game."""
+    app = request.app
+    seats = app[SEATS]
+    finished = seats.finished((await session_tokens(request)).player_token)
+    if finished is None:
+        return _error(404, "this browser has no finished game to register")
+    body = await _json_body(request)
+    if isinstance(body, str):
+        return _error(400, body)
+    if set(body) != {"nickname"}:
+        return _error(400, 'body must be {"nickname": "..."}')
+    try:
+        nickname = validate_nickname(body["nickname"])
+    except ValueError as err:
+        return _error(400, str(err))
+    result = finished.result
+    game_id = str(result.id)
+    if not seats.mark_registered(game_id):
+        return _error(409, "this game already has its nickname")
+    # The same idempotent write as at game over, now with the nickname: while the database is
+    # down it waits in the outbox and lands once.
+    await app[STORE].record_game(result, nickname)
+    app[BUS].publish(GAME_RESULTS, result)
+    _LOGGER.info("game %s registered as %r", game_id, nickname)
+    return web.json_response({"game_id": game_id, "nickname": nickname, "score": result.score})
+
+
+async def game(request: web.Request) -> web.Response:
+    """`GET /api/game`: state, round, score, players, zombies, game_id (DESIGN.md)."""
+    if not request.app[GAME_ON]:
+        return _error(503, NO_GAME)
+    frame = request.app[BUS].latest(GAME).get(None)
+    if frame is None:
+        return _error(503, "the game is starting")
+    return web.json_response(dict(frame.summary))
+
+
+def setup_play(app: web.Application) -> None:
+    """Register the player routes."""
+    app.router.add_post("/api/start", start)
+    app.router.add_get("/api/player", player)
+    app.router.add_post("/api/leave", leave)
+    app.router.add_post("/api/register", register)
+    app.router.add_get("/api/game", game)

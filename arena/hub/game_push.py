@@ -1,0 +1,258 @@
+"""The game's broadcaster: every emit of `/game`, `/operator` and `/kiosk` goes out from here.
+
+Game frames come from the bus at the tick rate; one task sends the newest snapshot and every
+event since the last send (a frame that arrives while a send is in flight is coalesced, events
+never are). Finished games make `/kiosk` boards; seat releases tell the player's browser why.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
+
+import socketio
+
+from arena.bus import (
+    CAMERA_STATS,
+    GAME,
+    GAME_RESULTS,
+    GAME_WORLD,
+    LINK_STATE,
+    POSES,
+    Bus,
+    GameFrame,
+    Unsubscribe,
+)
+from arena.model.jsonable import to_jsonable
+from arena.seats import Seat, Seats
+
+if TYPE_CHECKING:  # the pipeline module pulls in OpenCV
+    from arena.vision.pipeline import CameraStats
+
+_LOGGER = logging.getLogger(__name__)
+
+GAME_NS, OPERATOR_NS, KIOSK_NS = "/game", "/operator", "/kiosk"
+PLAYERS_ROOM = "players"
+MAX_PLAYERS = 10
+TOP = 10
+
+
+def seat_row(seat: Seat) -> dict[str, Any]:
+    """A seat as the operator sees it."""
+    return {"player": seat.player, "robot": seat.robot, "connected": bool(seat.sids)}
+
+
+class GamePush:
+    """Bus -> Socket.IO for the game namespaces."""
+
+    def __init__(
+        self,
+        bus: Bus,
+        sio: socketio.AsyncServer,
+        seats: Seats,
+        cameras: Mapping[str, Mapping[str, Any]],
+        store: Any,
+    ) -> None:
+        """`cameras`: each robot's camera intrinsics and mount offset; `store`: arena.store."""
+        self._bus = bus
+        self._sio = sio
+        self._seats = seats
+        self._cameras = cameras
+        self._store = store
+        self._frame: GameFrame | None = None
+        self._events: list[Mapping[str, Any]] = []
+        self._worlds: list[Mapping[str, Any]] = []
+        self._results = 0
+        self._releases: list[tuple[list[str], str]] = []
+        self._camera_status: dict[str, str] = {}
+        self._cameras_changed: list[dict[str, Any]] = []
+        self._links: dict[str, Any] = {}  # robot -> its newest link state, not yet sent
+        self._wake = asyncio.Event()
+        self._task: asyncio.Task[None] | None = None
+        self._unsubscribes: list[Unsubscribe] = []
+        self.sent = 0
+
+    async def start(self) -> None:
+        """Subscribe and start the sending task."""
+        self._unsubscribes = [
+            self._bus.subscribe(GAME, self._on_frame),
+            self._bus.subscribe(GAME_WORLD, self._on_world),
+            self._bus.subscribe(GAME_RESULTS, self._on_result),
+            self._bus.subscribe(CAMERA_STATS, self._on_camera),
+            self._bus.subscribe(LINK_STATE, self._on_link),
+            self._seats.on_release(self._on_release),
+        ]
+        self._task = asyncio.create_task(self._run(), name="game-push")
+
+    async def stop(self) -> None:
+        """Unsubscribe and stop sending."""
+        for unsubscribe in self._unsubscribes:
+            unsubscribe()
+        self._unsubscribes.clear()
+        if self._task is not None:
+            self._task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._task
+            self._task = None
+
+    # ----- bus callbacks (synchronous: queue and wake) -----------------------------------------
+
+    def _on_frame(self, frame: GameFrame) -> None:
+        """The newest tick replaces the pending one; its events are added to the pending ones."""
+        self._frame = frame
+        self._events += frame.events
+        self._wake.set()
+
+    def _on_world(self, world: Mapping[str, Any]) -> None:
+        """A new game: its static world goes to players and the console."""
+        self._worlds.append(world)
+        self._wake.set()
+
+    def _on_result(self, result: Any) -> None:
+        """A game was stored (or registered): the kiosk gets new boards."""
+        self._results += 1
+        self._wake.set()
+
+    def _on_release(self, seat: Seat, reason: str) -> None:
+        """A seat was released: tell its browser why."""
+        self._releases.append((list(seat.sids), reason))
+        self._wake.set()
+
+    def _on_link(self, state: Any) -> None:
+        """A robot's link changed (or beat): the console gets the newest, with the next tick."""
+        self._links[state.robot] = state
+
+    def _on_camera(self, stats: CameraStats) -> None:
+        """Pass on a change of a camera's status (not every stats report)."""
+        status = stats.status.value
+        if self._camera_status.get(stats.camera) != status:
+            self._camera_status[stats.camera] = status
+            change = {"camera": stats.camera, "status": status, "detail": stats.detail}
+            self._cameras_changed.append(change)
+            self._wake.set()
+
+    # ----- what a new connection gets ----------------------------------------------------------
+
+    def _game_now(self) -> dict[str, Any]:
+        """The current frame's snapshot and summary (empty before the first tick)."""
+        frame = self._bus.latest(GAME).get(None)
+        return {
+            "snapshot": None if frame is None else dict(frame.snapshot),
+            "summary": None if frame is None else dict(frame.summary),
+        }
+
+    async def welcome(self, sid: str, seat: Seat) -> None:
+        """A player's `/game` connection: who they are, the world, their camera, the game now."""
+        world = self._bus.latest(GAME_WORLD).get(None)
+        await self._sio.emit(
+            "welcome",
+            {
+                "player": seat.player,
+                "robot": seat.robot,
+                "world": None if world is None else dict(world),
+                "camera": self._cameras.get(seat.robot),
+                "cameras": dict(self._camera_status),
+                **self._game_now(),
+            },
+            to=sid,
+            namespace=GAME_NS,
+        )
+
+    def operator_snapshot(self) -> dict[str, Any]:
+        """Everything, for an operator console that just connected."""
+        world = self._bus.latest(GAME_WORLD).get(None)
+        return {
+            **self._game_now(),
+            "world": None if world is None else dict(world),
+            "seats": [seat_row(s) for s in self._seats],
+            "links": [to_jsonable(v) for v in self._bus.latest(LINK_STATE).values()],
+            "poses": [to_jsonable(v) for v in self._bus.latest(POSES).values()],
+            "cameras": [to_jsonable(v) for v in self._bus.latest(CAMERA_STATS).values()],
+            "robot_cameras": dict(self._cameras),
+        }
+
+    async def boards(self) -> dict[str, Any]:
+        """The kiosk's boards: top scores per player count (all time and today), statistics."""
+        try:
+            stats = await self._store.statistics()
+            boards = {}
+            for players in range(1, MAX_PLAYERS + 1):
+                top = await self._store.top_scores(players, TOP)
+                today = await self._store.top_scores(players, TOP, today=True)
+                if top or today:
+                    boards[str(players)] = {
+                        "all": [to_jsonable(r) for r in top],
+                        "today": [to_jsonable(r) for r in today],
+                    }
+        except OSError as err:  # StoreUnavailable
+            return {"error": f"scores unavailable: {err}"}
+        return {"boards": boards, "statistics": to_jsonable(stats)}
+
+    # ----- the sending task --------------------------------------------------------------------
+
+    async def _run(self) -> None:
+        """Send whatever is pending, as soon as it is (no fixed pace: frames come at tick rate)."""
+        while True:
+            await self._wake.wait()
+            self._wake.clear()
+            try:
+                await self._send()
+            except Exception:
+                _LOGGER.exception("game push failed")
+
+    async def _send(self) -> None:
+        """One round of sends: worlds, the newest frame, events, releases, camera news, boards."""
+        worlds, self._worlds = self._worlds, []
+        for world in worlds:
+            await self._sio.emit("world", dict(world), room=PLAYERS_ROOM, namespace=GAME_NS)
+            await self._sio.emit("world", dict(world), namespace=OPERATOR_NS)
+        frame, self._frame = self._frame, None
+        if frame is not None:
+            await self._send_frame(frame)
+        events, self._events = self._events, []
+        if events:
+            await self._send_events([dict(e) for e in events])
+        await self._send_news()
+        if self._results:
+            self._results = 0
+            await self._sio.emit("scores", await self.boards(), namespace=KIOSK_NS)
+        self.sent += 1
+
+    async def _send_frame(self, frame: GameFrame) -> None:
+        """The tick's snapshot to the players, with the summary and seats to the console."""
+        await self._sio.emit("snapshot", dict(frame.snapshot), room=PLAYERS_ROOM, namespace=GAME_NS)
+        console = {
+            "snapshot": dict(frame.snapshot),
+            "summary": dict(frame.summary),
+            "seats": [seat_row(s) for s in self._seats],
+        }
+        await self._sio.emit("game", console, namespace=OPERATOR_NS)
+
+    async def _send_events(self, events: list[dict[str, Any]]) -> None:
+        """Every event since the last send; a game over also as its own message."""
+        await self._sio.emit("events", events, room=PLAYERS_ROOM, namespace=GAME_NS)
+        await self._sio.emit("events", events, namespace=OPERATOR_NS)
+        for event in events:
+            if event["type"] == "game_over":
+                over = {**event, "register": "/register"}
+                await self._sio.emit("game_over", over, room=PLAYERS_ROOM, namespace=GAME_NS)
+
+    async def _send_news(self) -> None:
+        """Released seats (a kicked browser is then disconnected), link and camera changes."""
+        emit = self._sio.emit
+        releases, self._releases = self._releases, []
+        for sids, reason in releases:
+            for sid in sids:
+                await emit("released", {"reason": reason}, to=sid, namespace=GAME_NS)
+                if reason == "kicked":
+                    await self._sio.disconnect(sid, namespace=GAME_NS)
+        links, self._links = self._links, {}
+        if links:
+            await emit("links", [to_jsonable(v) for v in links.values()], namespace=OPERATOR_NS)
+        changed, self._cameras_changed = self._cameras_changed, []
+        for camera in changed:
+            await emit("camera", camera, room=PLAYERS_ROOM, namespace=GAME_NS)
+            await emit("camera", camera, namespace=OPERATOR_NS)

@@ -1,0 +1,175 @@
+"""Player seats: which browser session holds which robot, and the game it last finished.
+
+A seat is made when Start claims a free robot. The browser's signed session cookie carries only
+the seat's secret `token`; the server keeps the live seats, so a forged, expired or reused token
+is simply unknown. The public `player` id (in snapshots and events) is a different random string.
+Everything here runs on the event loop without awaiting, so two browsers claiming the last robot
+at once cannot both win.
+"""
+
+from __future__ import annotations
+
+import logging
+import secrets
+import time
+from collections import OrderedDict
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+from arena.bus import Unsubscribe
+
+if TYPE_CHECKING:  # the store package pulls in asyncpg
+    from arena.store.models import GameResult
+
+_LOGGER = logging.getLogger(__name__)
+
+GRACE_S = 30.0  # a seat whose browser left is released after this long
+MAX_FINISHED = 1024  # finished games remembered for /register
+
+
+@dataclass(eq=False)
+class Seat:
+    """One claimed robot. `sids`: the Socket.IO connections of its browser on `/game`."""
+
+    token: str
+    player: str
+    robot: str
+    claimed_at: float
+    sids: set[str] = field(default_factory=set)
+    left_at: float | None = None  # when its last connection went (None while connected)
+
+
+@dataclass(frozen=True, slots=True)
+class Finished:
+    """A game a session played to the end: what `/register` may put on the board once."""
+
+    player: str
+    result: GameResult
+
+
+ReleaseListener = Callable[[Seat, str], None]
+
+
+class Seats:
+    """The seats of every robot, by token, player id and robot."""
+
+    def __init__(self, clock: Callable[[], float] = time.monotonic, grace_s: float = GRACE_S):
+        """No seats yet; `clock` is the server's monotonic clock."""
+        self._clock = clock
+        self.grace_s = grace_s
+        self._by_token: dict[str, Seat] = {}
+        self._by_robot: dict[str, Seat] = {}
+        self._by_player: dict[str, Seat] = {}
+        self._finished: OrderedDict[str, Finished] = OrderedDict()  # token -> last finished game
+        self._registered: set[str] = set()  # game ids that have their nickname
+        self._listeners: list[ReleaseListener] = []
+
+    def __iter__(self) -> Iterator[Seat]:
+        """Every seat, oldest first."""
+        return iter(list(self._by_token.values()))
+
+    def __len__(self) -> int:
+        """How many robots are claimed."""
+        return len(self._by_token)
+
+    def of_token(self, token: object) -> Seat | None:
+        """The seat a session cookie's token holds, or None."""
+        return self._by_token.get(token) if isinstance(token, str) else None
+
+    def of_robot(self, robot: str) -> Seat | None:
+        """Who holds `robot`, or None."""
+        return self._by_robot.get(robot)
+
+    def of_player(self, player: str) -> Seat | None:
+        """The seat of a public player id, or None."""
+        return self._by_player.get(player)
+
+    def claim(self, robots: Iterable[str], free: Callable[[str], bool]) -> Seat | None:
+        """Bind the first unclaimed robot of `robots` for which `free(robot)` holds; None if none."""
+        for robot in robots:
+            if robot in self._by_robot or not free(robot):
+                continue
+            seat = Seat(
+                token=secrets.token_urlsafe(32),
+                player=f"p-{secrets.token_hex(4)}",
+                robot=robot,
+                claimed_at=self._clock(),
+                left_at=self._clock(),  # not connected yet: the grace period runs from now
+            )
+            self._by_token[seat.token] = seat
+            self._by_robot[robot] = seat
+            self._by_player[seat.player] = seat
+            _LOGGER.info("player %s claimed robot %s", seat.player, robot)
+            return seat
+        return None
+
+    def release(self, seat: Seat, reason: str) -> bool:
+        """Free the seat's robot and tell the listeners why; False if it was already free."""
+        if self._by_token.get(seat.token) is not seat:
+            return False
+        del self._by_token[seat.token]
+        del self._by_robot[seat.robot]
+        del self._by_player[seat.player]
+        _LOGGER.info("player %s released robot %s (%s)", seat.player, seat.robot, reason)
+        for listener in tuple(self._listeners):
+            try:
+                listener(seat, reason)
+            except Exception:
+                _LOGGER.exception("seat release listener failed")
+        return True
+
+    def on_release(self, listener: ReleaseListener) -> Unsubscribe:
+        """Call `listener(seat, reason)` whenever a seat is released; returns the unsubscribe."""
+        self._listeners.append(listener)
+
+        def unsubscribe() -> None:
+            """Stop listening; a second call does nothing."""
+            if listener in self._listeners:
+                self._listeners.remove(listener)
+
+        return unsubscribe
+
+    def attach(self, seat: Seat, sid: str) -> None:
+        """A `/game` connection of the seat's browser opened."""
+        seat.sids.add(sid)
+        seat.left_at = None
+
+    def detach(self, seat: Seat, sid: str) -> None:
+        """A `/game` connection closed; with none left the grace period starts."""
+        seat.sids.discard(sid)
+        if not seat.sids and seat.left_at is None:
+            seat.left_at = self._clock()
+
+    def expire(self) -> list[Seat]:
+        """Release every seat whose browser has been gone longer than the grace period."""
+        now = self._clock()
+        gone = [s for s in self if s.left_at is not None and now - s.left_at > self.grace_s]
+        for seat in gone:
+            self.release(seat, "left")
+        return gone
+
+    def finish(self, player: str, result: GameResult) -> None:
+        """Remember that `player`'s session finished the game `result` (before its seat goes)."""
+        seat = self._by_player.get(player)
+        if seat is None:
+            return
+        self._finished[seat.token] = Finished(player, result)
+        self._finished.move_to_end(seat.token)
+        while len(self._finished) > MAX_FINISHED:
+            self._finished.popitem(last=False)
+
+    def finished(self, token: object) -> Finished | None:
+        """The last game the session of `token` finished, or None."""
+        return self._finished.get(token) if isinstance(token, str) else None
+
+    def registered(self, game_id: str) -> bool:
+        """Whether the game already has its nickname."""
+        return game_id in self._registered
+
+    def mark_registered(self, game_id: str) -> bool:
+        """Take the game's one nickname slot; False when it was already taken."""
+        if game_id in self._registered:
+            return False
+        self._registered.add(game_id)
+        return True

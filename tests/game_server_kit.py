@@ -1,0 +1,177 @@
+"""A live game server for tests: the real app with a [game], its overhead camera an MJPEG stream of
+a synthetic scene, simulated TCP robots, and browsers as aiohttp sessions + Socket.IO clients."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+from collections.abc import AsyncIterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import socketio
+from aiohttp import ClientSession, CookieJar
+
+from arena.sim.ipwebcam import IpWebcamSim
+from arena.sim.scenario import benchmark_spec
+from arena.sim.scene import SceneRenderer
+from robot_clients.sim.robot import SimRobot
+from tests.live_kit import LiveArena, arena_server
+from tests.polling import eventually
+
+# The benchmark scene's first robots stand at (-0.9, -0.45) and (-0.3, -0.45).
+GAME_TOML = """
+[game]
+bounds_m = {{ x_min = -1.5, y_min = -1.0, x_max = 1.5, y_max = 1.0 }}
+countdown_s = {countdown_s}
+lives = {lives}
+frozen_out_s = {frozen_out_s}
+"""
+
+
+@dataclass
+class GameArena:
+    """The live server, its camera and robots."""
+
+    live: LiveArena
+    camera: IpWebcamSim
+    robots: dict[str, SimRobot]
+    browsers: list[Browser] = field(default_factory=list)
+
+    @property
+    def base_url(self) -> str:
+        """The server's address, `http://127.0.0.1:<port>`."""
+        return self.live.url("")
+
+    async def browser(self) -> Browser:
+        """A new browser (its own cookie jar); closed with the arena."""
+        browser = Browser(self.base_url)
+        self.browsers.append(browser)
+        return browser
+
+    async def game(self) -> dict[str, Any]:
+        """`GET /api/game`."""
+        status, body = await self.live.get_json("/api/game")
+        assert status == 200, body
+        return body
+
+    async def wait_game(self, until: Any, timeout_s: float = 20.0) -> dict[str, Any]:
+        """Poll `GET /api/game` until `until(body)`."""
+        return await self.live.poll("/api/game", until, timeout_s)
+
+
+class Browser:
+    """One browser: a cookie jar for the REST API and Socket.IO clients that send its cookie."""
+
+    def __init__(self, base_url: str) -> None:
+        self.base_url = base_url
+        self.http = ClientSession(cookie_jar=CookieJar(unsafe=True))
+        self.clients: list[socketio.AsyncClient] = []
+        self.received: dict[str, list[Any]] = {}
+
+    @property
+    def cookie(self) -> str:
+        return "; ".join(f"{c.key}={c.value}" for c in self.http.cookie_jar)
+
+    async def post(self, path: str, body: Any = None) -> tuple[int, Any]:
+        async with self.http.post(f"{self.base_url}{path}", json=body or {}) as response:
+            return response.status, await response.json(content_type=None)
+
+    async def get(self, path: str) -> tuple[int, Any]:
+        async with self.http.get(f"{self.base_url}{path}") as response:
+            return response.status, await response.json(content_type=None)
+
+    async def start(self) -> dict[str, Any]:
+        """Press Start; the robot it got."""
+        status, body = await self.post("/api/start")
+        assert status == 200, body
+        return body
+
+    async def connect(
+        self, namespace: str = "/game", cookie: str | None = None
+    ) -> socketio.AsyncClient:
+        """A Socket.IO client on `namespace` with this browser's cookie (or `cookie`); every
+        message it receives is kept in `received[event]`."""
+        client = socketio.AsyncClient(reconnection=False)
+
+        @client.on("*", namespace=namespace)
+        async def any_event(event: str, *data: Any) -> None:
+            self.received.setdefault(event, []).append(data[0] if data else None)
+
+        await client.connect(
+            self.base_url,
+            headers={"Cookie": self.cookie if cookie is None else cookie},
+            namespaces=[namespace],
+            transports=["websocket"],
+        )
+        self.clients.append(client)
+        return client
+
+    async def wait(self, event: str, until: Any = bool, timeout_s: float = 10.0) -> Any:
+        """The first message of `event` for which `until(message)` holds."""
+
+        def found() -> Any:
+            return next((m for m in self.received.get(event, ()) if until(m)), None)
+
+        return await eventually(found, timeout_s, 0.02)
+
+    def events(self, kind: str) -> list[dict[str, Any]]:
+        """Game events of one type received on `/game` so far."""
+        return [e for batch in self.received.get("events", ()) for e in batch if e["type"] == kind]
+
+    async def close(self) -> None:
+        for client in self.clients:
+            if client.connected:
+                await client.disconnect()
+        await self.http.close()
+
+
+@contextlib.asynccontextmanager
+async def game_arena(
+    tmp_path: Path,
+    database_url: str,
+    robots: int = 2,
+    *,
+    lives: int = 3,
+    countdown_s: float = 30.0,
+    frozen_out_s: float = 30.0,
+) -> AsyncIterator[GameArena]:
+    """Standing robots seen by the overhead camera, each robot's simulator connected over TCP;
+    yields once every robot is free (link up and tracked)."""
+    renderer = SceneRenderer(benchmark_spec(robots=robots, standing=robots))
+    camera = IpWebcamSim([renderer.encode(renderer.render(0.0))], fps=15)
+    await camera.start()
+    toml = GAME_TOML.format(lives=lives, countdown_s=countdown_s, frozen_out_s=frozen_out_s)
+    sims: dict[str, SimRobot] = {}
+    try:
+        async with arena_server(
+            tmp_path,
+            database_url,
+            renderer,
+            f"{camera.url}/video",
+            ports=robots + 1,
+            extra_toml=toml,
+        ) as live:
+            for robot in renderer.spec.robots:
+                sims[robot.name] = SimRobot(
+                    robot.name, "127.0.0.1", live.main_port, keep_commands=True
+                )
+                sims[robot.name].start()
+            arena = GameArena(live, camera, sims)
+            try:
+                await live.poll(
+                    "/api/robots",
+                    lambda b: all(
+                        r["pose"] and not r["pose"]["stale"] and (r["link"] or {}).get("connected")
+                        for r in b["robots"]
+                    ),
+                    timeout_s=30.0,
+                )
+                yield arena
+            finally:
+                for browser in arena.browsers:
+                    await browser.close()
+                await asyncio.gather(*(sim.close() for sim in sims.values()))
+    finally:
+        await camera.stop()

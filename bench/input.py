@@ -4,7 +4,8 @@ The whole server runs in this process (game loop ticking, a game running with zo
 simulated TCP robot (robot_clients.sim) and one python-socketio player client too. The player
 sends `drive` at 20 Hz, each with wheel speeds no other message has; the latency of one message
 is from just before the client's emit to the robot's arrival stamp of the drive line that carries
-those speeds (the same CLOCK_MONOTONIC). The overhead camera is left out: the robot's tracked pose
+those speeds (the same CLOCK_MONOTONIC). A baseline in the same run hands the same kind of commands
+to the gateway directly (`gateway_to_robot_ms`). The overhead camera is left out: the robot's tracked pose
 is published on the bus, as the tracker would.
 """
 
@@ -29,7 +30,7 @@ from aiohttp import web  # noqa: E402
 from arena.app import build_app  # noqa: E402
 from arena.bus import POSES  # noqa: E402
 from arena.config import parse_config  # noqa: E402
-from arena.keys import BUS, GAME  # noqa: E402
+from arena.keys import BUS, GAME, ROBOTS  # noqa: E402
 from arena.model.types import Pose2D, PoseSource, RobotPose  # noqa: E402
 from arena.sim.ports import free_port_block  # noqa: E402
 from bench.robots import percentiles  # noqa: E402
@@ -55,7 +56,11 @@ def _config(data_dir: Path):
                 }
             ],
             "gateway": {"host": "127.0.0.1", "main_port": base, "pool_ports": [base + 1, base + 2]},
-            "game": {"bounds_m": {"x_min": 0.0, "y_min": 0.0, "x_max": 3.0, "y_max": 2.0}},
+            # Lives enough that the player stays in the game for the whole run.
+            "game": {
+                "bounds_m": {"x_min": 0.0, "y_min": 0.0, "x_max": 3.0, "y_max": 2.0},
+                "lives": 99,
+            },
         },
         Path("bench.toml"),
     )
@@ -113,8 +118,26 @@ async def run(messages: int, rate_hz: float, data_dir: Path) -> dict:
         await asyncio.sleep(0.5)
         arrived = {c.left: c.received_at for c in robot.commands or () if c.left in sent}
         latencies = [arrived[left] - t for left, t in sent.items() if left in arrived]
+        # Baseline in the same run: the same commands handed to the gateway directly (no browser,
+        # no Socket.IO, no session checks), so a busy machine shows in both figures.
+        gateway, direct = app[ROBOTS].gateway, {}
+        next_at = time.monotonic()
+        for i in range(messages):
+            left = round(-1.0 - i * 0.001, 3)
+            direct[left] = time.monotonic()
+            gateway.drive("r1", left, 1.0)
+            next_at += period
+            await asyncio.sleep(max(0.0, next_at - time.monotonic()))
+        await asyncio.sleep(0.5)
+        arrived = {c.left: c.received_at for c in robot.commands or () if c.left in direct}
+        baseline = [arrived[left] - t for left, t in direct.items() if left in arrived]
+        ours, base = percentiles(latencies), percentiles(baseline)
         return {
-            "input_to_robot_ms": percentiles(latencies),
+            "input_to_robot_ms": ours,
+            "gateway_to_robot_ms": base,
+            "p99_ratio_to_gateway": (
+                round(ours["p99"] / base["p99"], 2) if ours["p99"] and base["p99"] else None
+            ),
             "messages": messages,
             "arrived": len(latencies),
             "rate_hz": rate_hz,

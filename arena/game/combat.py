@@ -144,14 +144,18 @@ def damage(
     gained = 0
     kills: dict[int, tuple[int, int]] = {}  # owner -> (kills, points) this tick
     names = [k.name for k in settings.zombie_kinds]
-    for row, bullet in zip(rows.tolist(), first.tolist(), strict=True):
-        owner = int(owners[bullet])
+    hit = zip(
+        zombies.id[rows].tolist(),
+        zombies.kind[rows].tolist(),
+        hp[rows].tolist(),
+        owners[first].tolist(),
+        strict=True,
+    )
+    for zombie_id, kind, left, owner in hit:
         player_id = players[owner].id
-        zombie_id = int(zombies.id[row])
-        if hp[row] > 0:
-            events.append(ZombieHit(zombie_id, player_id, int(hp[row])))
+        if left > 0:
+            events.append(ZombieHit(zombie_id, player_id, left))
             continue
-        kind = int(zombies.kind[row])
         points = int(world.kind_points[kind]) * round_number
         gained += points
         count, total = kills.get(owner, (0, 0))
@@ -160,7 +164,8 @@ def damage(
     for owner, (count, total) in kills.items():
         player = out[owner]
         out[owner] = replace(player, kills=player.kills + count, score=player.score + total)
-    zombies = replace(zombies, state=state, hp=hp, timer=timer, phase=phase)
+    z = zombies
+    zombies = Zombies(z.id, z.kind, state, z.x, z.y, z.heading, z.speed, hp, timer, phase)
     return zombies, tuple(out), gained, events
 
 

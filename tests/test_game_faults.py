@@ -11,6 +11,7 @@ import asyncpg
 import pytest
 import socketio
 
+from arena.hub import game_push
 from arena.keys import STORE
 from arena.store import EmbeddedPostgres
 from tests.game_server_kit import GameArena, game_arena
@@ -220,3 +221,34 @@ async def test_a_reload_mid_game_keeps_the_robot_and_the_game(
             "events",
             lambda b: any(e["type"] == "player_back" and e["player"] == first["player"] for e in b),
         )
+
+
+async def test_a_client_that_is_behind_skips_snapshots_but_not_events(
+    pg_database: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    async with game_arena(tmp_path, pg_database, robots=2) as arena:
+        slow, fast = await arena.browser(), await arena.browser()
+        clients = []
+        for browser in (slow, fast):
+            await browser.start()
+            clients.append(await browser.connect("/game"))
+            await browser.wait("welcome")
+        slow_sid = clients[0].get_sid(namespace="/game")
+        # The slow browser's queue is reported full (as engine.io's would be for one that stopped
+        # reading); everything else about the server is real.
+        monkeypatch.setattr(
+            game_push, "backlog", lambda sio, sid, ns: 100 if sid == slow_sid else 0
+        )
+        await asyncio.sleep(0.1)
+        before = {b: len(b.received.get("snapshot", [])) for b in (slow, fast)}
+        console = await (await arena.browser()).connect(
+            "/operator", cookie=await operator_cookie(arena.base_url)
+        )
+        assert await console.call("start", namespace="/operator") == {"ok": True}
+        for browser in (slow, fast):
+            await browser.wait("events", lambda b: any(e["type"] == "game_started" for e in b))
+        await asyncio.sleep(0.5)
+        assert len(fast.received["snapshot"]) - before[fast] >= 5
+        assert len(slow.received.get("snapshot", [])) - before[slow] <= 1  # one in flight at most
+        monkeypatch.undo()
+        await eventually(lambda: len(slow.received["snapshot"]) > before[slow] + 3)

@@ -26,6 +26,7 @@ from arena.bus import (
     GameFrame,
     Unsubscribe,
 )
+from arena.hub.engineio_compat import backlog
 from arena.model.jsonable import to_jsonable
 from arena.seats import Seat, Seats
 
@@ -38,6 +39,7 @@ GAME_NS, OPERATOR_NS, KIOSK_NS = "/game", "/operator", "/kiosk"
 PLAYERS_ROOM = "players"
 MAX_PLAYERS = 10
 TOP = 10
+MAX_BEHIND = 8  # a client with more packets than this still queued misses snapshots until it reads
 
 
 def seat_row(seat: Seat) -> dict[str, Any]:
@@ -74,6 +76,7 @@ class GamePush:
         self._task: asyncio.Task[None] | None = None
         self._unsubscribes: list[Unsubscribe] = []
         self.sent = 0
+        self.skipped = 0  # snapshots not sent to a client that was behind
 
     async def start(self) -> None:
         """Subscribe and start the sending task."""
@@ -221,15 +224,33 @@ class GamePush:
             await self._sio.emit("scores", await self.boards(), namespace=KIOSK_NS)
         self.sent += 1
 
+    def behind(self, namespace: str, room: str | None = None) -> list[str]:
+        """Clients of `namespace` (in `room`) whose queue holds more than MAX_BEHIND packets."""
+        participants = self._sio.manager.get_participants(namespace, room)
+        return [sid for sid, _ in participants if backlog(self._sio, sid, namespace) > MAX_BEHIND]
+
     async def _send_frame(self, frame: GameFrame) -> None:
-        """The tick's snapshot to the players, with the summary and seats to the console."""
-        await self._sio.emit("snapshot", dict(frame.snapshot), room=PLAYERS_ROOM, namespace=GAME_NS)
+        """The tick's snapshot to the players, with the summary and seats to the console.
+
+        A slow client skips snapshots (the next one replaces them anyway) until it has read what
+        is queued for it; events are never skipped.
+        """
+        lagging = self.behind(GAME_NS, PLAYERS_ROOM)
+        self.skipped += len(lagging)
+        await self._sio.emit(
+            "snapshot",
+            dict(frame.snapshot),
+            room=PLAYERS_ROOM,
+            skip_sid=lagging or None,
+            namespace=GAME_NS,
+        )
         console = {
             "snapshot": dict(frame.snapshot),
             "summary": dict(frame.summary),
             "seats": [seat_row(s) for s in self._seats],
         }
-        await self._sio.emit("game", console, namespace=OPERATOR_NS)
+        lagging = self.behind(OPERATOR_NS)
+        await self._sio.emit("game", console, skip_sid=lagging or None, namespace=OPERATOR_NS)
 
     async def _send_events(self, events: list[dict[str, Any]]) -> None:
         """Every event since the last send; a game over also as its own message."""

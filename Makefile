@@ -15,11 +15,10 @@ APT_UPDATED := /tmp/.arena-apt-updated
 .PHONY: demo test test-fast setup python-deps web-deps postgres chromium poppler lint format clean \
 	lock lock-check
 
-# A local arena: a synthetic overhead camera (an image folder replayed in a loop), no LAN traffic.
-DEMO_SCENE := .arena/demo-scene
+# The whole arena simulated on this machine, loopback only (`make demo DEMO_ARGS="--robots 4 --bots 2"`).
+DEMO_ARGS ?=
 demo: setup postgres
-	$(BIN)/python -m arena.sim.demo_scene $(DEMO_SCENE)
-	$(BIN)/arena serve --config $(DEMO_SCENE)/arena.toml --data-dir .arena
+	$(BIN)/arena demo --data-dir .arena $(DEMO_ARGS)
 
 test: setup postgres chromium poppler lint
 	$(BIN)/python -m pytest

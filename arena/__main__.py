@@ -17,6 +17,7 @@ COMMAND_MODULES = (
     "arena.cli.serve",
     "arena.cli.calibrate",
     "arena.cli.track",
+    "arena.cli.demo",
 )
 
 

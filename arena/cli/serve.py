@@ -4,16 +4,20 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import dataclasses
 import logging
 import os
 import signal
+from collections.abc import AsyncIterator
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from arena.config import ArenaConfig, ConfigError, OperatorConfig, port_clash
 
 if TYPE_CHECKING:
+    from aiohttp import web
+
     from arena.missions.files import MissionPlan
 
 _LOGGER = logging.getLogger(__name__)
@@ -111,15 +115,25 @@ async def serve(
     config: ArenaConfig, database_url: str | None, mission: MissionPlan | None = None
 ) -> None:
     """Start the app, wait for SIGINT/SIGTERM, then shut every service down in order."""
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, stop.set)
+    async with running_server(config, database_url, mission):
+        await stop.wait()
+        _LOGGER.info("shutting down")
+
+
+@contextlib.asynccontextmanager
+async def running_server(
+    config: ArenaConfig, database_url: str | None, mission: MissionPlan | None = None
+) -> AsyncIterator[web.Application]:
+    """The app started and listening; every service shut down in order on leaving."""
     from aiohttp import web
 
     from arena.app import build_app
     from arena.http.runner import GuardedRunner, connection_budget, raise_open_file_limit
 
-    stop = asyncio.Event()
-    loop = asyncio.get_running_loop()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        loop.add_signal_handler(sig, stop.set)
     app = build_app(config, database_url, mission)
     runner = GuardedRunner(
         app,
@@ -143,8 +157,7 @@ async def serve(
         _LOGGER.info("serving on http://%s:%d", config.server.host, config.server.port)
         if not config.operator.password:
             _LOGGER.warning("no operator password set: the operator console is closed")
-        await stop.wait()
-        _LOGGER.info("shutting down")
+        yield app
     finally:
         await runner.cleanup()
         _LOGGER.info("stopped")

@@ -18,6 +18,7 @@ class DriveModel:
     encoder_noise: float = 0.02  # std of the reported wheel speed, as a fraction of it
     slip: float = 0.03  # mean fraction of wheel travel lost on the floor
     max_wheel_speed_rad_s: float = 20.0
+    max_wheel_accel_rad_s2: float = 80.0  # how fast a wheel can change speed (the motor's torque)
 
 
 @dataclass(frozen=True)
@@ -54,6 +55,14 @@ def step(
         omega_right=omega_right * (1.0 + rng.gauss(0.0, model.encoder_noise)),
     )
     return new_pose, reading
+
+
+def ramp(current: float, target: float, dt: float, model: DriveModel) -> float:
+    """The wheel speed after `dt` s of accelerating from `current` toward `target`."""
+    top = model.max_wheel_speed_rad_s
+    target = max(-top, min(top, target))
+    most = model.max_wheel_accel_rad_s2 * max(0.0, dt)
+    return current + max(-most, min(most, target - current))
 
 
 def _slip(mean: float, rng: random.Random) -> float:

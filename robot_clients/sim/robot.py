@@ -12,7 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from arena.model.types import Pose2D
-from robot_clients.sim.physics import DriveModel, step
+from robot_clients.sim.physics import DriveModel, ramp, step
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -72,6 +72,9 @@ class SimRobot:
         self._clock = clock
         self._wheels = (0.0, 0.0)
         self._until = 0.0
+        # (tick time, true pose, wheel speeds turning now): replaced as one, so a renderer in
+        # another thread never sees a pose with the wrong time.
+        self.pose_at: tuple[float, Pose2D, tuple[float, float]] = (clock(), self.pose, (0.0, 0.0))
         self._writer: asyncio.StreamWriter | None = None
         self._task: asyncio.Task | None = None
         self._heartbeat_s = 0.5
@@ -202,8 +205,12 @@ class SimRobot:
             next_at += self._period
             await asyncio.sleep(max(0.0, next_at - self._clock()))
             now = self._clock()
-            left, right = self.wheels
+            target_left, target_right = self.wheels
+            _, _, (left, right) = self.pose_at
             self.pose, reading = step(self.pose, left, right, now - last, self.model, self._rng)
+            left = ramp(left, target_left, now - last, self.model)
+            right = ramp(right, target_right, now - last, self.model)
+            self.pose_at = (now, self.pose, (left, right))
             last = now
             if len(self.trace) < MAX_TRACE:
                 self.trace.append((self.pose.x, self.pose.y, self.pen_down))

@@ -1,0 +1,99 @@
+"""`arena demo`: the simulated arena, the real server and its pages, on this machine."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import logging
+import signal
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from arena.config import ConfigError
+
+if TYPE_CHECKING:
+    from arena.sim.demo import DemoOptions
+
+_LOGGER = logging.getLogger(__name__)
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the `demo` subcommand."""
+    parser = subparsers.add_parser("demo", help="run a simulated arena with the real server")
+    parser.add_argument("--robots", type=int, default=2, help="simulated robots, 1..10 (2)")
+    parser.add_argument("--bots", type=int, default=0, help="robots played by bot players (0)")
+    parser.add_argument(
+        "--headless", action="store_true", help="no person: a bot game starts by itself"
+    )
+    parser.add_argument("--duration", type=float, default=None, help="seconds, default forever")
+    parser.add_argument("--port", type=int, default=8080, help="HTTP port (8080)")
+    parser.add_argument("--data-dir", default=".arena", help="data directory (.arena)")
+    parser.set_defaults(run=run)
+
+
+def options_from(args: argparse.Namespace) -> DemoOptions:
+    """Checked options; ConfigError (exit 2) names the bad one."""
+    from arena.sim.demo import DemoOptions
+    from arena.sim.demo_arena import MAX_ROBOTS
+
+    if not 1 <= args.robots <= MAX_ROBOTS:
+        raise ConfigError(f"--robots: {args.robots} is outside 1..{MAX_ROBOTS}")
+    if not 0 <= args.bots <= args.robots:
+        raise ConfigError(f"--bots: {args.bots} is outside 0..{args.robots} (the robots)")
+    if args.bots or args.headless:
+        # Bot players come with the game server (arena/sim/bots.py), not on this branch yet.
+        raise ConfigError("--bots/--headless: bot players are not available in this version")
+    if args.duration is not None and not args.duration > 0:
+        raise ConfigError(f"--duration: {args.duration} must be a positive number of seconds")
+    if not 1 <= args.port <= 65535:
+        raise ConfigError(f"--port: {args.port} is outside 1..65535")
+    return DemoOptions(
+        robots=args.robots,
+        bots=args.bots,
+        headless=args.headless,
+        duration_s=args.duration,
+        port=args.port,
+        data_dir=Path(args.data_dir).resolve(),
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Lock the data directory, run the demo until a signal or the duration's end."""
+    from arena.cli.serve import StartupError
+    from arena.store.lock import DataDirLock, DataDirLocked
+
+    options = options_from(args)
+    try:
+        lock = DataDirLock.acquire(options.data_dir)
+    except (DataDirLocked, OSError) as err:
+        _LOGGER.error("cannot start: %s", err)
+        return 1
+    with lock:
+        try:
+            asyncio.run(_demo(options))
+        except StartupError as err:
+            _LOGGER.error("cannot start: %s", err)
+            return 1
+    return 0
+
+
+async def _demo(options: DemoOptions) -> None:
+    """Run every part, print where to go, wait, stop."""
+    from arena.cli.demo_run import running_demo, wait_for_stop
+
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, stop.set)
+    t0 = time.monotonic()
+    async with running_demo(options) as demo:
+        sim = demo.sim
+        print(f"arena demo: {len(sim.robots)} robots, ready in {time.monotonic() - t0:.1f} s")
+        for what, url in sim.urls().items():
+            print(f"  {what + ':':19} {url}")
+        # Printed once, here, and never logged.
+        print(f"  {'operator password:':19} {sim.password}")
+        print("Ctrl+C stops everything.", flush=True)
+        await wait_for_stop(stop, options.duration_s)
+        _LOGGER.info("demo: stopping")

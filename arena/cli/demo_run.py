@@ -1,0 +1,46 @@
+"""The demo's parts composed, in start order: cameras and config, the real server, the robots.
+
+Each part is an async context, so leaving stops them in reverse order (robots, server with its
+PostgreSQL, cameras) whether the demo ends by a signal, its duration or an error.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+from collections.abc import AsyncIterator
+from dataclasses import dataclass
+
+from aiohttp import web
+
+from arena.cli.serve import running_server
+from arena.sim.demo import Demo, DemoOptions, robots_running, running_sim
+
+
+@dataclass
+class RunningDemo:
+    """The simulated arena and the server app it talks to."""
+
+    sim: Demo
+    app: web.Application
+
+
+@contextlib.asynccontextmanager
+async def running_demo(options: DemoOptions) -> AsyncIterator[RunningDemo]:
+    """Every part of the demo running until leaving."""
+    async with (
+        running_sim(options) as sim,
+        running_server(sim.config, options.database_url) as app,
+        robots_running(sim.robots),
+    ):
+        yield RunningDemo(sim, app)
+
+
+async def wait_for_stop(stop: asyncio.Event, duration_s: float | None) -> None:
+    """Until `stop` is set or `duration_s` has passed."""
+    if duration_s is None:
+        await stop.wait()
+        return
+    with contextlib.suppress(TimeoutError):
+        async with asyncio.timeout(duration_s):
+            await stop.wait()

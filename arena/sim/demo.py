@@ -1,0 +1,194 @@
+"""The simulated side of `arena demo`: live cameras, robots and the config that names them.
+
+The overhead camera is rendered live from the robots' true poses; each robot has its own
+first-person camera; both are served like the IP Webcam app. The robots speak the real TCP
+protocol. `arena.cli.demo_run` puts the real server between them.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import dataclasses
+import functools
+import logging
+import secrets
+from collections.abc import AsyncIterator, Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+from arena.config import ArenaConfig, OperatorConfig, load_config
+from arena.model.types import Pose2D
+from arena.sim.demo_arena import (
+    MAX_ROBOTS,
+    DemoRobot,
+    demo_robots,
+    overhead_spec,
+    write_demo_config,
+)
+from arena.sim.fpv_camera import FpvCamera, fleet_cameras
+from arena.sim.fpv_world import DEFAULT_LATENCY_S, world_from_config
+from arena.sim.ipwebcam import IpWebcamSim
+from arena.sim.live_overhead import LiveOverhead, LiveRobot, live_spec, sim_robot_state
+from arena.sim.ports import free_port_block
+from robot_clients.sim import DriveModel, SimRobot
+
+_LOGGER = logging.getLogger(__name__)
+
+OVERHEAD_FPS = 30.0
+OVERHEAD_LATENCY_S = 0.0  # the render itself takes the time a phone's pipeline would
+FPV_FPS = 15.0
+
+
+@dataclass(frozen=True)
+class DemoOptions:
+    """What `arena demo` was asked for."""
+
+    robots: int = 2
+    bots: int = 0
+    headless: bool = False
+    duration_s: float | None = None
+    port: int = 8080
+    data_dir: Path = Path(".arena")
+    database_url: str | None = None
+
+
+@dataclass
+class Demo:
+    """The running parts, for the CLI's printout, tests and benchmarks."""
+
+    config: ArenaConfig
+    robots: list[SimRobot]
+    overhead: IpWebcamSim
+    cameras: dict[str, IpWebcamSim]
+    renderer: LiveOverhead
+    password: str
+
+    @property
+    def base_url(self) -> str:
+        """The server's address."""
+        return f"http://127.0.0.1:{self.config.server.port}"
+
+    def truth(self) -> dict[str, tuple[float, Pose2D]]:
+        """Every robot's true pose now, with the time of its physics tick."""
+        return {r.name: (r.pose_at[0], r.pose_at[1]) for r in self.robots}
+
+    def urls(self) -> dict[str, str]:
+        """What a person opens."""
+        base = self.base_url
+        return {
+            "home": f"{base}/",
+            "kiosk": f"{base}/highscores",
+            "operator": f"{base}/operator",
+            "overhead camera": f"{self.overhead.url}/video",
+        }
+
+
+def _sim_robot(robot: DemoRobot, config: ArenaConfig, seed: int) -> SimRobot:
+    """A simulated robot for a configured one, at its start pose."""
+    rc = config.robot(robot.name)
+    assert rc is not None
+    model = DriveModel(
+        wheel_radius_m=rc.wheel_radius_m,
+        wheel_distance_m=rc.wheel_distance_m,
+        max_wheel_speed_rad_s=rc.max_wheel_speed_rad_s,
+    )
+    return SimRobot(
+        robot.name,
+        "127.0.0.1",
+        config.gateway.main_port,
+        token=robot.token,
+        model=model,
+        start_pose=robot.start,
+        seed=seed,
+    )
+
+
+@contextlib.asynccontextmanager
+async def running_sim(options: DemoOptions) -> AsyncIterator[Demo]:
+    """The cameras serving and the config written for them; stopped on leaving.
+
+    The robots are made but not started: `robots_running` starts them once a server listens.
+    """
+    async with contextlib.AsyncExitStack() as stack:
+        # Cameras first: their addresses go into the config. Producers are bound once the
+        # robots exist; a camera renders only while someone watches.
+        robots: list[SimRobot] = []
+        fpv: dict[str, FpvCamera] = {}
+        overhead_holder: list[LiveOverhead] = []
+        overhead = IpWebcamSim.live(
+            lambda: overhead_holder[0].jpeg(), fps=OVERHEAD_FPS, latency_s=OVERHEAD_LATENCY_S
+        )
+        await overhead.start()
+        stack.push_async_callback(overhead.stop)
+        cameras: dict[str, IpWebcamSim] = {}
+        for i in range(options.robots):
+            name = f"robot{i + 1}"
+            cam = IpWebcamSim.live(
+                functools.partial(_render_fpv, fpv, name), fps=FPV_FPS, latency_s=DEFAULT_LATENCY_S
+            )
+            await cam.start()
+            stack.push_async_callback(cam.stop)
+            cameras[name] = cam
+        plan = demo_robots(options.robots, [c.url for c in cameras.values()])
+
+        folder = options.data_dir / "demo"
+        folder.mkdir(parents=True, exist_ok=True)
+        spec = overhead_spec()
+        calibration = folder / "overhead.yaml"
+        spec.camera_model().save(calibration)
+        gateway_port = free_port_block(MAX_ROBOTS + 1)
+        path = write_demo_config(folder, plan, overhead.url, calibration, gateway_port)
+        config = load_config(path)
+        password = secrets.token_urlsafe(12)
+        config = dataclasses.replace(
+            config,
+            operator=OperatorConfig(password=password),
+            server=dataclasses.replace(
+                config.server, port=options.port, data_dir=options.data_dir.resolve()
+            ),
+        )
+        robots.extend(_sim_robot(r, config, i) for i, r in enumerate(plan))
+        live = []
+        for robot, planned in zip(robots, plan, strict=True):
+            rc = config.robot(robot.name)
+            assert rc is not None
+            live.append(
+                LiveRobot(
+                    robot.name,
+                    planned.marker_id,
+                    sim_robot_state(robot),
+                    marker_size_m=rc.marker_size_m,
+                    marker_height_m=rc.marker_height_m,
+                )
+            )
+        renderer = await asyncio.to_thread(LiveOverhead, live_spec(spec, live))
+        overhead_holder.append(renderer)
+        poses = _poses_reader(robots)
+        fpv.update(fleet_cameras([r.name for r in robots], poses, world_from_config(config)))
+        yield Demo(config, robots, overhead, cameras, renderer, password)
+
+
+@contextlib.asynccontextmanager
+async def robots_running(robots: list[SimRobot]) -> AsyncIterator[None]:
+    """The simulated robots connected (and reconnecting) until leaving."""
+    for robot in robots:
+        robot.start()
+    try:
+        yield
+    finally:
+        await asyncio.gather(*(robot.close() for robot in robots))
+
+
+def _render_fpv(cameras: Mapping[str, FpvCamera], name: str) -> bytes:
+    """One frame of robot `name`'s camera."""
+    return cameras[name]()
+
+
+def _poses_reader(robots: list[SimRobot]) -> Callable[[], Mapping[str, Pose2D]]:
+    """What the first-person cameras read: every robot's true pose by name."""
+
+    def poses() -> Mapping[str, Pose2D]:
+        return {r.name: r.pose_at[1] for r in robots}
+
+    return poses

@@ -1,0 +1,133 @@
+"""The demo's arena as data: bounds, obstacles, robots' start poses, and the arena.toml for it.
+
+One overhead camera ~2 m above the origin marker (the synthetic scene's camera), a 2 m x 1.1 m
+playing field around it with three virtual obstacles, and up to ten robots with markers 11..20,
+each with its own first-person camera. Everything the server reads is written by code here.
+"""
+
+from __future__ import annotations
+
+import math
+import secrets
+from dataclasses import dataclass
+from pathlib import Path
+
+from arena.model.types import Pose2D
+from arena.sim.fpv_camera import write_calibration
+from arena.sim.fpv_world import DEFAULT_LATENCY_S
+from arena.sim.scene import FloorMarker, SceneSpec
+
+MAX_ROBOTS = 10
+FIRST_MARKER = 11
+BOUNDS = (-1.0, -0.55, 1.0, 0.55)
+OBSTACLES = (
+    ("box", (-0.55, 0.25), "[0.2, 0.1]"),
+    ("cylinder", (0.55, -0.2), "0.15"),
+    ("box", (0.6, 0.3), "[0.1, 0.2]"),
+)
+# Start poses in two rows facing the middle, clear of the obstacles and the origin marker.
+STARTS = tuple(
+    Pose2D(x, y, yaw)
+    for y, yaw in ((-0.4, math.pi / 2), (0.4, -math.pi / 2))
+    for x in (-0.8, -0.3, 0.1, 0.35, 0.85)
+)
+ROBOT = {
+    "marker_size_m": 0.11,
+    "marker_height_m": 0.10,
+    "wheel_radius_m": 0.0275,
+    "wheel_distance_m": 0.114,
+    "max_wheel_speed_rad_s": 12.0,
+}
+
+
+@dataclass(frozen=True)
+class DemoRobot:
+    """One simulated robot: name, marker, start pose, token and its camera's base URL."""
+
+    name: str
+    marker_id: int
+    start: Pose2D
+    token: str
+    camera_url: str
+
+
+def demo_robots(count: int, camera_urls: list[str]) -> tuple[DemoRobot, ...]:
+    """`count` robots named robot1.. with fresh tokens, one camera URL each."""
+    if not 1 <= count <= MAX_ROBOTS:
+        raise ValueError(f"the demo runs 1..{MAX_ROBOTS} robots, not {count}")
+    return tuple(
+        DemoRobot(
+            f"robot{i + 1}",
+            FIRST_MARKER + i,
+            STARTS[i],
+            secrets.token_urlsafe(12),
+            camera_urls[i],
+        )
+        for i in range(count)
+    )
+
+
+def overhead_spec() -> SceneSpec:
+    """The overhead camera and floor (robots are added live)."""
+    return SceneSpec(floor_markers=(FloorMarker(10, 0.0, 0.0, 0.15),))
+
+
+def write_demo_config(
+    folder: Path,
+    robots: tuple[DemoRobot, ...],
+    overhead_url: str,
+    overhead_calibration: Path,
+    gateway_port: int,
+) -> Path:
+    """Write the robot cameras' calibration and arena.toml into `folder`; return the config path.
+
+    The operator password is not written: the demo passes it to the server in memory.
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    fpv = write_calibration(folder / "robot-camera.yaml")
+    x_min, y_min, x_max, y_max = BOUNDS
+    lines = [
+        "# Written by `arena demo` at each start: the simulated arena on this machine.",
+        "[markers]",
+        'dictionary = "DICT_4X4_1000"',
+        "",
+        "[world]",
+        'frame = "origin_marker"',
+        "origin_marker = 10",
+        "origin_marker_size_m = 0.15",
+        "",
+        "[gateway]",
+        'host = "127.0.0.1"',
+        f"main_port = {gateway_port}",
+        f"pool_ports = [{gateway_port + 1}, {gateway_port + MAX_ROBOTS}]",
+        "",
+        "[game]",
+        f"bounds_m = {{ x_min = {x_min}, y_min = {y_min}, x_max = {x_max}, y_max = {y_max} }}",
+        "",
+    ]
+    for kind, (x, y), size in OBSTACLES:
+        lines += ["[[game.obstacles]]", f'type = "{kind}"', f"position = [{x}, {y}]"]
+        lines += [f"size = {size}", ""]
+    lines += [
+        "[[cameras]]",
+        'name = "top"',
+        f'source = "{overhead_url}/video"',
+        f'calibration = "{overhead_calibration.name}"',
+        "",
+    ]
+    for robot in robots:
+        lines += [
+            "[[robots]]",
+            f'name = "{robot.name}"',
+            f"marker_id = {robot.marker_id}",
+            *(f"{key} = {value}" for key, value in ROBOT.items()),
+            f'token = "{robot.token}"',
+            f'camera = "{robot.camera_url}/video"',
+            f'camera_calibration = "{fpv.name}"',
+            "camera_offset_m = { forward = 0.075, right = -0.05, up = -0.055 }",
+            f"camera_latency_s = {DEFAULT_LATENCY_S}",
+            "",
+        ]
+    path = folder / "arena.toml"
+    path.write_text("\n".join(lines), encoding="utf-8")
+    return path

@@ -1,0 +1,200 @@
+"""The overhead camera rendered live from simulated robots' true poses, fast enough for 1080p.
+
+The floor is rendered, distorted and lit once. Each frame copies it and redraws only the image
+regions around the robots (each robot drawn with motion blur at 2x, box-filtered, distorted and
+lit exactly as the full renderer does), then adds sensor noise from a few precomputed fields and
+compresses the frame as a grayscale JPEG. Robots are anything with the `ScriptedRobot` geometry
+attributes and a `pose(t)` method (here: `LiveRobot`, which reads a `SimRobot`).
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+import cv2
+import numpy as np
+
+from arena.model.kinematics import body_speeds, move
+from arena.model.types import Pose2D
+from arena.sim.render import bounding_box
+from arena.sim.scene import SceneRenderer, SceneSpec
+
+NOISE_FIELDS = 6
+TRUTH_FRAMES = 600
+MAP_STEP = 8
+BLUR_STEPS = 4  # sub-exposures at most: each is a marker warp, the frame's main cost  # the coarse map used to find which output pixels a canvas region reaches
+
+
+@dataclass(frozen=True)
+class LiveRobot:
+    """A robot of the overhead scene whose pose comes from `state()`: (t, pose, (v, w)).
+
+    Between two physics ticks the pose is carried forward along the arc of the body speeds, so
+    every sub-exposure of the motion blur sees a distinct pose, as a real shutter would.
+    """
+
+    name: str
+    marker_id: int
+    state: Callable[[], tuple[float, Pose2D, tuple[float, float]]]
+    marker_size_m: float = 0.11
+    marker_height_m: float = 0.10
+    body_m: float = 0.15
+    wheel_radius_m: float = 0.0275
+    wheel_distance_m: float = 0.114
+
+    def pose(self, t: float) -> Pose2D:
+        """The pose at monotonic time t (from the latest physics tick, within 0.2 s of it)."""
+        t0, pose, (v, w) = self.state()
+        return move(pose, v, w, max(-0.2, min(0.2, t - t0)))
+
+
+def sim_robot_state(robot: Any) -> Callable[[], tuple[float, Pose2D, tuple[float, float]]]:
+    """`LiveRobot.state` for a `robot_clients.sim.SimRobot` (its tick time, pose and wheels)."""
+
+    def state() -> tuple[float, Pose2D, tuple[float, float]]:
+        t, pose, (left, right) = robot.pose_at
+        model = robot.model
+        return t, pose, body_speeds(left, right, model.wheel_radius_m, model.wheel_distance_m)
+
+    return state
+
+
+class LiveOverhead(SceneRenderer):
+    """`render(t)` as SceneRenderer's, redrawing only the robots' regions; `jpeg()` for now."""
+
+    def __init__(self, spec: SceneSpec, clock: Callable[[], float] = time.monotonic) -> None:
+        """Render the static floor through the lens once and prepare the noise fields."""
+        super().__init__(spec)
+        self._clock = clock
+        self._small = cv2.resize(self._floor, self.canvas.size1, interpolation=cv2.INTER_AREA)
+        self._static = self._lit(
+            cv2.remap(
+                self._small,
+                self.canvas.map_x,
+                self.canvas.map_y,
+                cv2.INTER_LINEAR,
+                borderMode=cv2.BORDER_REPLICATE,
+            ),
+            self._light,
+        )
+        rng = np.random.default_rng(spec.seed + 1)
+        shape = (spec.height, spec.width)
+        fields = [rng.normal(0.0, spec.noise_sigma, shape) for _ in range(NOISE_FIELDS)]
+        self._noise_up = [np.clip(f, 0, 255).astype(np.uint8) for f in fields]
+        self._noise_down = [np.clip(-f, 0, 255).astype(np.uint8) for f in fields]
+        self._coarse_x = self.canvas.map_x[::MAP_STEP, ::MAP_STEP]
+        self._coarse_y = self.canvas.map_y[::MAP_STEP, ::MAP_STEP]
+        self._work = self._floor.copy()  # the 2x canvas, robots drawn and then erased
+        self._work_small = self._small.copy()
+        self._frames = 0
+        # (mid-exposure time, true pose of every robot) of the latest frames, for checking.
+        self.truth: deque[tuple[float, dict[str, Pose2D]]] = deque(maxlen=TRUTH_FRAMES)
+
+    @staticmethod
+    def _lit(image: np.ndarray, light: np.ndarray) -> np.ndarray:
+        """Apply the light field to a distorted 1x region."""
+        return np.clip(image.astype(np.float32) * light + 0.5, 0, 255).astype(np.uint8)
+
+    def _output_box(self, box2: tuple[int, ...]) -> tuple[int, int, int, int] | None:
+        """Output pixels whose lens map lands in the 2x canvas box (plus a margin), or None."""
+        x0, y0, x1, y1 = (v / 2 for v in box2)
+        inside = (
+            (self._coarse_x >= x0 - 2)
+            & (self._coarse_x <= x1 + 2)
+            & (self._coarse_y >= y0 - 2)
+            & (self._coarse_y <= y1 + 2)
+        )
+        rows = np.flatnonzero(inside.any(axis=1))
+        cols = np.flatnonzero(inside.any(axis=0))
+        if rows.size == 0:
+            return None
+        h, w = self.spec.height, self.spec.width
+        return (
+            max(0, (int(cols[0]) - 1) * MAP_STEP),
+            max(0, (int(rows[0]) - 1) * MAP_STEP),
+            min(w, (int(cols[-1]) + 2) * MAP_STEP),
+            min(h, (int(rows[-1]) + 2) * MAP_STEP),
+        )
+
+    def render_gray(self, t: float) -> np.ndarray:
+        """The 1080p grayscale frame at time t (mid-exposure), before JPEG compression."""
+        out = self._static.copy()
+        self.truth.append((t, {r.name: r.pose(t) for r in self.spec.robots}))
+        boxes = []
+        for robot in self.spec.robots:
+            box = self._draw_blurred(robot, t)
+            if box is not None:
+                x0, y0, x1, y1 = box
+                # Even 2x pixels, so the box filter matches the full-canvas resize.
+                boxes.append((x0 - x0 % 2, y0 - y0 % 2, x1 + x1 % 2, y1 + y1 % 2))
+        for x0, y0, x1, y1 in boxes:
+            down = cv2.resize(
+                self._work[y0:y1, x0:x1],
+                ((x1 - x0) // 2, (y1 - y0) // 2),
+                interpolation=cv2.INTER_AREA,
+            )
+            self._work_small[y0 // 2 : y1 // 2, x0 // 2 : x1 // 2] = down
+        for box2 in boxes:
+            roi = self._output_box(box2)
+            if roi is None:
+                continue
+            ox0, oy0, ox1, oy1 = roi
+            warped = cv2.remap(
+                self._work_small,
+                self.canvas.map_x[oy0:oy1, ox0:ox1],
+                self.canvas.map_y[oy0:oy1, ox0:ox1],
+                cv2.INTER_LINEAR,
+                borderMode=cv2.BORDER_REPLICATE,
+            )
+            out[oy0:oy1, ox0:ox1] = self._lit(warped, self._light[oy0:oy1, ox0:ox1])
+        for x0, y0, x1, y1 in boxes:  # back to the bare floor for the next frame
+            self._work[y0:y1, x0:x1] = self._floor[y0:y1, x0:x1]
+            sl = np.s_[y0 // 2 : y1 // 2, x0 // 2 : x1 // 2]
+            self._work_small[sl] = self._small[sl]
+        k = self._frames % NOISE_FIELDS
+        self._frames += 1
+        cv2.add(out, self._noise_up[k], dst=out)
+        cv2.subtract(out, self._noise_down[k], dst=out)
+        return out
+
+    def _draw_blurred(self, robot: Any, t: float) -> tuple[int, ...] | None:
+        """Draw the robot motion-blurred into the 2x work canvas; its box, or None off-view."""
+        steps = min(BLUR_STEPS, self._blur_steps(robot, t))
+        exposure = self.spec.exposure_s
+        times = t + exposure * (np.arange(steps) + 0.5 - steps / 2) / steps
+        poses = [robot.pose(float(ti)) for ti in times]
+        r = robot.body_m
+        pts = [
+            [p.x + dx * r, p.y + dy * r, z]
+            for p in poses
+            for z in (0.0, robot.marker_height_m)
+            for dx, dy in ((-1, -1), (1, 1), (-1, 1), (1, -1))
+        ]
+        box = bounding_box(self.canvas.project(np.array(pts)), self._work.shape)
+        if box is None:
+            return None
+        x0, y0, x1, y1 = box
+        acc = np.zeros((y1 - y0, x1 - x0), np.float32)
+        for p in poses:
+            tile = self._work[y0:y1, x0:x1].copy()
+            self._draw_robot(tile, (x0, y0), robot, p)
+            acc += tile
+        self._work[y0:y1, x0:x1] = np.clip(acc / steps + 0.5, 0, 255).astype(np.uint8)
+        return box
+
+    def jpeg(self) -> bytes:
+        """One JPEG of the scene as it is now (what the camera's producer calls)."""
+        image = self.render_gray(self._clock() - self.spec.exposure_s / 2)
+        ok, data = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, self.spec.jpeg_quality])
+        if not ok:
+            raise RuntimeError("JPEG encoding failed")
+        return data.tobytes()
+
+
+def live_spec(base: SceneSpec, robots: Sequence[LiveRobot]) -> SceneSpec:
+    """`base` with the live robots on its floor."""
+    return replace(base, robots=tuple(robots))  # type: ignore[arg-type]

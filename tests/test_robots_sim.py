@@ -143,3 +143,13 @@ async def test_python_m_robot_clients_sim_with_a_config_uses_its_robots_port_and
         assert gateway.faults["bad_token"] == 0
     finally:
         await gateway.stop()
+
+
+def test_wheel_speed_ramps_at_the_acceleration_limit_and_stops_at_the_top_speed() -> None:
+    from robot_clients.sim.physics import DriveModel, ramp
+
+    model = DriveModel(max_wheel_speed_rad_s=10.0, max_wheel_accel_rad_s2=50.0)
+    assert ramp(0.0, 8.0, 0.05, model) == pytest.approx(2.5)  # 50 rad/s² for 50 ms
+    assert ramp(7.0, 8.0, 0.05, model) == pytest.approx(8.0)  # reached, not overshot
+    assert ramp(9.0, 30.0, 1.0, model) == pytest.approx(10.0)  # never past the top speed
+    assert ramp(2.0, -8.0, 0.02, model) == pytest.approx(1.0)  # braking is limited too

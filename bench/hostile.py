@@ -21,10 +21,10 @@ import argparse
 import asyncio
 import contextlib
 import json
-import multiprocessing
 import os
 import re
 import resource
+import shutil
 import signal
 import socket
 import statistics
@@ -113,6 +113,24 @@ class Server:
         """Bytes the server has logged so far."""
         return self.log.stat().st_size
 
+    def shutdown_phases(self) -> dict[str, float | None]:
+        """From the log: seconds from "shutting down" to closing the store and to "stopped"."""
+        times = {}
+        for line in self.log.read_text(errors="replace").splitlines():
+            for key, text in (("begin", "shutting down"), ("store", "closing the score store"),
+                              ("end", "arena.cli.serve: stopped")):  # fmt: skip
+                if text in line:
+                    times[key] = (
+                        time.mktime(time.strptime(line[:19], "%Y-%m-%d %H:%M:%S"))
+                        + int(line[20:23]) / 1000
+                    )
+        begin = times.get("begin")
+        return {
+            "until_database_stop_s": None if begin is None or "store" not in times
+            else round(times["store"] - begin, 3),
+            "total_s": None if begin is None or "end" not in times else round(times["end"] - begin, 3),
+        }  # fmt: skip
+
     def stop(self) -> tuple[int | None, float]:
         """SIGTERM; the exit code and how long it took."""
         assert self.process is not None
@@ -136,24 +154,24 @@ def _free_port() -> int:
 # ----- observers ----------------------------------------------------------------------------
 
 
-def _probe(url: str, stop, results) -> None:
-    """Child process: GET /health every 50 ms until `stop` is set; put the latencies (or None)."""
-    import http.client
+class Prober:
+    """bench/hostile_probe.py in a child process: /health every 50 ms while an attack runs."""
 
-    latencies: list[float | None] = []
-    host, port = url.removeprefix("http://").split(":")
-    while not stop.is_set():
-        started = time.perf_counter()
-        try:
-            conn = http.client.HTTPConnection(host, int(port), timeout=2)
-            conn.request("GET", "/health")
-            ok = conn.getresponse().status == 200
-            conn.close()
-            latencies.append(time.perf_counter() - started if ok else None)
-        except OSError:
-            latencies.append(None)
-        time.sleep(max(0.0, 0.05 - (time.perf_counter() - started)))
-    results.put(latencies)
+    def __init__(self, url: str) -> None:
+        """Start the prober and wait until it probes."""
+        self._process = subprocess.Popen(
+            [sys.executable, "-m", "bench.hostile_probe", url],
+            cwd=REPO, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        assert self._process.stdout is not None
+        ready = self._process.stdout.readline().strip()
+        if ready != "ready":
+            raise RuntimeError(f"the prober did not start: {ready!r}")
+
+    def stop(self) -> list[float | None]:
+        """Stop probing; every latency in seconds (None: the probe failed)."""
+        out, _ = self._process.communicate(timeout=30)
+        return json.loads(out)
 
 
 async def robot_joins(server: Server) -> bool:
@@ -200,20 +218,15 @@ def _p99_ms(latencies: list[float | None]) -> tuple[float | None, int]:
 
 async def run_attack(server: Server, name: str, duration_s: float) -> dict:
     """One attack with the prober, the robot and the browser alongside."""
-    ctx = multiprocessing.get_context("spawn")
-    stop, results = ctx.Event(), ctx.Queue()
-    prober = ctx.Process(target=_probe, args=(server.url, stop, results), daemon=True)
     rss_before, log_before = server.rss_kb(), server.log_bytes()
-    prober.start()
+    prober = await asyncio.to_thread(Prober, server.url)
     until = time.monotonic() + duration_s
     attack = asyncio.create_task(ATTACKS[name](server, until))
     await asyncio.sleep(min(1.0, duration_s / 3))  # the attack is under way
     robot_ok = await robot_joins(server) if name != "drive_storm" else None
     browser_ok = await browser_connects(server)
     outcome = await attack
-    stop.set()
-    latencies = await asyncio.to_thread(results.get, True, 30)
-    prober.join(5)
+    latencies = await asyncio.to_thread(prober.stop)
     await asyncio.sleep(0.5)
     p99, failed = _p99_ms(latencies)
     return {
@@ -249,10 +262,12 @@ async def bench(duration_s: float, only: list[str] | None) -> dict:
         for name in only or list(ATTACKS):
             attacks[name] = await run_attack(server, name, duration_s)
         code, stop_s = await asyncio.to_thread(server.stop)
+        phases = server.shutdown_phases()
     finally:
         if server.process is not None and server.process.poll() is None:
             server.process.kill()
         await camera.stop()
+        shutil.rmtree(folder, ignore_errors=True)
     return {
         "duration_s": duration_s,
         "baseline": baseline,
@@ -261,6 +276,8 @@ async def bench(duration_s: float, only: list[str] | None) -> dict:
         "all_robot_joined": all(a["robot_joined"] is not False for a in attacks.values()),
         "all_browser_connected": all(a["browser_connected"] for a in attacks.values()),
         "shutdown_s": round(stop_s, 2),
+        # Closing HTTP, Socket.IO and the gateway, then the embedded PostgreSQL (pg_ctl stop).
+        "shutdown_phases": phases,
         "exit_code": code,
         "open_file_limit": {"soft": soft, "hard": hard},
     }

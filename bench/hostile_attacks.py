@@ -74,39 +74,56 @@ async def impostor(server: Server, until: float) -> dict:
 
 
 async def drive_storm(server: Server, until: float) -> dict:
-    """One browser sends drive events for r1 as fast as it can (100,000 at most)."""
+    """One browser sends drive events for r1 as fast as it can (100,000 at most); then another
+    browser's single drive: how long until it reaches the robot (nothing queued ahead of it)."""
     robot = SimRobot("r1", "127.0.0.1", server.gateway, token=TOKEN, keep_commands=True)
     robot.start()
-    client = socketio.AsyncClient(reconnection=False)
-    sent = 0
+    storm = socketio.AsyncClient(reconnection=False)
+    sent, dropped = 0, False
     try:
         await asyncio.wait_for(robot.connected.wait(), 5)
-        await client.connect(server.url, namespaces=["/control"], transports=["websocket"])
+        await storm.connect(server.url, namespaces=["/control"], transports=["websocket"])
         started = time.monotonic()
         while sent < 100_000 and time.monotonic() < until:
-            await client.emit(
-                "drive", {"robot": "r1", "left": 1.0, "right": sent * 1e-5}, namespace="/control"
-            )
-            sent += 1
-        storm_s = time.monotonic() - started
-        last = sent - 1
-        drained_at = None
-        while time.monotonic() < until + 3:
-            commands = robot.commands or []
-            if commands and abs(commands[-1].right - last * 1e-5) < 1e-9:
-                drained_at = time.monotonic()
+            try:
+                await storm.emit(
+                    "drive", {"robot": "r1", "left": 1.0, "right": 0.5}, namespace="/control"
+                )
+            except socketio.exceptions.BadNamespaceError:
+                dropped = True  # the server cut the flooding client (its pongs queued too)
                 break
-            await asyncio.sleep(0.01)
-        received = len(robot.commands or [])
+            sent += 1
+            if sent % 100 == 0:
+                await asyncio.sleep(0)  # let the client's writer (and the robot) run
+        storm_s = time.monotonic() - started
+        during = len(robot.commands or [])
+        await asyncio.sleep(0.5)  # the flooder's silence stop may come now; the test drive after
+        final = socketio.AsyncClient(reconnection=False)
+        await final.connect(server.url, namespaces=["/control"], transports=["websocket"])
+        asked = time.monotonic()
+        ack = await final.call(
+            "drive", {"robot": "r1", "left": 0.25, "right": 0.75}, namespace="/control", timeout=10
+        )
+        arrived = None
+        while time.monotonic() < asked + 10:
+            commands = robot.commands or []
+            if commands and commands[-1].right == 0.75:
+                arrived = time.monotonic() - asked
+                break
+            await asyncio.sleep(0.005)
+        await final.disconnect()
         return {
             "events": sent,
-            "commands_at_robot": received,
-            "per_s": round(received / max(storm_s, 1e-3), 1),
-            "latest_arrived_s_after": None if drained_at is None else round(drained_at - started - storm_s, 3),
-        }  # fmt: skip
+            "storm_s": round(storm_s, 2),
+            "storm_client_dropped": dropped,
+            "commands_at_robot_during_storm": during,
+            "commands_per_s": round(during / max(storm_s, 1e-3), 1),
+            "next_drive_ack": ack,
+            "next_drive_at_robot_s": None if arrived is None else round(arrived, 3),
+        }
     finally:
         with contextlib.suppress(Exception):
-            await client.disconnect()
+            await storm.disconnect()
         await robot.close()
 
 
@@ -240,36 +257,38 @@ async def malformed_socketio(server: Server, until: float) -> dict:
 
 
 async def state_not_reading(server: Server, until: float) -> dict:
-    """50 /state clients that stop reading next to 20 that read; how long the server keeps them."""
-    stalled = []
-    for _ in range(50):
-        reader, writer = await raw_socketio(server.http_port, ATTACKER, rcvbuf=4096)
-        writer.write(frame("40/state,"))
-        stalled.append((reader, writer, time.monotonic()))
+    """50 /state clients that stop reading next to 20 that read; when the server cuts them."""
     readers = []
     for _ in range(20):
         client = socketio.AsyncClient(reconnection=False)
         await client.connect(server.url, namespaces=["/state"], transports=["websocket"])
         readers.append(client)
-    closed_after = []
-    for reader, writer, started in stalled:
-        await asyncio.sleep(0)
-        with contextlib.suppress(TimeoutError, ConnectionError):
-            async with asyncio.timeout(max(0.01, until + 5 - time.monotonic())):
-                # Reads nothing for a while (the kernel buffer fills), then drains to see the end.
-                await asyncio.sleep(max(0.0, started + 1.0 - time.monotonic()))
+
+    async def stall() -> float | None:
+        """Join /state, read nothing for 1 s, then drain: seconds until the server closed."""
+        reader, writer = await raw_socketio(server.http_port, ATTACKER, rcvbuf=4096)
+        writer.write(frame("40/state,"))
+        started = time.monotonic()
+        try:
+            await asyncio.sleep(1.0)  # not reading: no pong for the server's ping
+            async with asyncio.timeout(max(1.0, until + 10 - time.monotonic())):
                 while await reader.read(65536):
                     pass
-                closed_after.append(time.monotonic() - started)
-        writer.close()
+            return time.monotonic() - started
+        except (TimeoutError, ConnectionError):
+            return None
+        finally:
+            writer.close()
+
+    closed = [t for t in await asyncio.gather(*(stall() for _ in range(50))) if t is not None]
     still_reading = sum(c.connected for c in readers)
     for client in readers:
         with contextlib.suppress(Exception):
             await client.disconnect()
     return {
         "stalled": 50,
-        "closed": len(closed_after),
-        "closed_after_s_max": round(max(closed_after), 2) if closed_after else None,
+        "closed": len(closed),
+        "closed_after_s_max": round(max(closed), 2) if closed else None,
         "readers_still_connected": still_reading,
     }
 

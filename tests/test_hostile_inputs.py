@@ -21,7 +21,7 @@ import pytest
 import socketio
 from aiohttp import web
 
-from arena.keys import CONTROL, ROBOTS
+from arena.keys import CONTROL, ROBOTS, SIO
 from arena.sim.ipwebcam import IpWebcamSim
 from arena.sim.scenario import benchmark_spec
 from arena.sim.scene import SceneRenderer
@@ -361,12 +361,17 @@ async def test_socketio_bad_events_are_answered_and_a_vanished_browser_stops_its
             await stranger.connect(live.url("/"), namespaces=["/admin"], transports=["websocket"])
         await stranger.disconnect()
 
-        # A flood of events: each is answered or dropped, the good one after it still works.
-        for i in range(1500):
-            payload = {"robot": "r1", "left": "x"} if i % 2 else [i] * 50
-            await client.emit("drive", payload, namespace="/control")
-        for _ in range(200):
-            await client.emit("warp", None, namespace="/control")
+        # A flood of events: the flooding client is dropped (more than 200 packets a second),
+        # a browser that connects after it is served as before.
+        with contextlib.suppress(socketio.exceptions.BadNamespaceError):
+            for i in range(1500):
+                payload = {"robot": "r1", "left": "x"} if i % 2 else [i] * 50
+                await client.emit("drive", payload, namespace="/control")
+            for _ in range(200):
+                await client.emit("warp", None, namespace="/control")
+        await eventually(lambda: live.app[SIO].dropped_flooding == 1, timeout_s=5.0)
+        await eventually(lambda: not client.connected, timeout_s=5.0)
+        client = await sio_client(live, ["/control"])
         ack = await client.call(
             "drive", {"robot": "r1", "left": 2.0, "right": 2.0}, namespace="/control", timeout=5
         )

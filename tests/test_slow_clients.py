@@ -26,6 +26,7 @@ from arena.http.runner import HEADER_TIMEOUT_S
 from arena.hub.engine import MAX_MALFORMED, PING_INTERVAL_S, PING_TIMEOUT_S
 from arena.keys import SIO
 from tests.http_kit import Served, served_config, serving
+from tests.polling import eventually
 from tests.raw_ws import frame, raw_socketio, read_frame
 from tests.robots_kit import closed_within
 
@@ -145,10 +146,38 @@ async def test_a_state_client_that_stops_reading_is_dropped_in_about_3_s(served:
         assert time.monotonic() - started < PING_INTERVAL_S + PING_TIMEOUT_S + 1.5
         await asyncio.sleep(0.05)
     assert time.monotonic() - started > PING_INTERVAL_S
+    # Its connection is cut too, not left to wait for a close frame that never comes.
+    assert await closed_within(reader, 1.5)
     await asyncio.sleep(PING_INTERVAL_S + PING_TIMEOUT_S)
     assert reading.connected  # a client that reads (and answers pings) stays
     await reading.disconnect()
     writer.close()
+
+
+async def test_a_flooding_socketio_client_is_dropped_and_health_recovers(served: Served) -> None:
+    sio = served.app[SIO]
+    flooder = socketio.AsyncClient(reconnection=False)
+    await flooder.connect(served.url, namespaces=["/control"], transports=["websocket"])
+    sent = 0
+    with contextlib.suppress(socketio.exceptions.BadNamespaceError):
+        while sent < 20_000 and flooder.connected:
+            await flooder.emit("stop", namespace="/control")
+            sent += 1
+            if sent % 100 == 0:
+                await asyncio.sleep(0)
+    await eventually(lambda: sio.dropped_flooding == 1, 5.0)
+    assert sent < 20_000 or not flooder.connected
+    assert await health_ms(served) < 500
+    # A browser at a browser's pace is not affected.
+    browser = socketio.AsyncClient(reconnection=False)
+    await browser.connect(served.url, namespaces=["/control"], transports=["websocket"])
+    for _ in range(40):
+        assert (await browser.call("stop", namespace="/control", timeout=2)) == {"ok": False}
+        await asyncio.sleep(0.05)
+    assert browser.connected
+    await browser.disconnect()
+    with contextlib.suppress(Exception):
+        await flooder.disconnect()
 
 
 @pytest.mark.slow

@@ -9,6 +9,7 @@ from __future__ import annotations
 import time
 
 from aiohttp import web
+from aiohttp.typedefs import Middleware
 
 from arena.app.bus import bus_context
 from arena.app.cameras import cameras_context
@@ -38,8 +39,13 @@ def build_app(
     config: ArenaConfig, database_url: str | None = None, mission: MissionPlan | None = None
 ) -> web.Application:
     """The whole server for `config`; services start and stop with the app's cleanup contexts."""
-    guards = [host_check(config.server.allowed_hosts), same_origin_writes, body_deadline]
-    app = web.Application(client_max_size=1024 * 1024, middlewares=[*guards, json_errors])
+    middlewares: list[Middleware] = [
+        host_check(config.server.allowed_hosts),
+        same_origin_writes,
+        body_deadline,
+        json_errors,
+    ]
+    app = web.Application(client_max_size=1024 * 1024, middlewares=middlewares)
     app[CONFIG] = config
     app[STARTED_AT] = time.monotonic()
     setup_operator_sessions(app, config.operator.password)

@@ -25,6 +25,7 @@ def store_context(
         app[STORE] = store
         _LOGGER.info("score store open (database %s)", await store.database_status())
         yield
+        _LOGGER.info("closing the score store")
         await store.close()
 
     return store_context

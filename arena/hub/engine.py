@@ -5,6 +5,10 @@
   kept such a client, and the messages queued for it, for 45 s and more).
 - A client that sends MAX_MALFORMED packets python-socketio cannot decode is disconnected; its
   errors are logged once, not as one traceback per packet.
+- A client that sends more than MAX_PACKETS_PER_S packets a second (sustained; bursts of that many
+  pass) is disconnected: a browser sends drive events at 20 Hz, a flood would take the loop.
+- A websocket-only client cut for not answering pings loses its TCP connection at once (engine.io
+  alone would wait for its close frame, which a client that does not read never sends).
 - python-socketio and engine.io log through our loggers (and so through the log rate limit),
   not through the stream handler engine.io adds to its own logger.
 """
@@ -12,6 +16,7 @@
 from __future__ import annotations
 
 import logging
+import time
 from collections import Counter
 from typing import Any
 
@@ -20,6 +25,7 @@ import socketio
 PING_INTERVAL_S = 1.0
 PING_TIMEOUT_S = 2.0
 MAX_MALFORMED = 10
+MAX_PACKETS_PER_S = 200.0
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -45,10 +51,22 @@ class ArenaSocketServer(socketio.AsyncServer):
             **kwargs,
         )
         self._malformed: Counter[str] = Counter()
+        self._budget: dict[str, tuple[float, float]] = {}  # eio sid -> (packets left, at time)
         self.dropped_malformed = 0
+        self.dropped_flooding = 0
 
     async def _handle_eio_message(self, eio_sid: str, data: Any) -> None:
-        """Dispatch a packet; count the ones that cannot be decoded and drop a repeat offender."""
+        """Dispatch a packet; drop a client that floods or keeps sending undecodable packets."""
+        if not self._within_budget(eio_sid):
+            if eio_sid in self._budget:
+                self.dropped_flooding += 1
+                _LOGGER.warning(
+                    "Socket.IO client %s dropped: more than %g packets a second",
+                    eio_sid,
+                    MAX_PACKETS_PER_S,
+                )
+                await self._drop(eio_sid)
+            return
         try:
             await super()._handle_eio_message(eio_sid, data)
         except Exception as err:
@@ -61,15 +79,45 @@ class ArenaSocketServer(socketio.AsyncServer):
                 _LOGGER.warning(
                     "Socket.IO client %s dropped after %d bad packets", eio_sid, MAX_MALFORMED
                 )
-                request = self.environ.get(eio_sid, {}).get("aiohttp.request")
-                await self.eio.disconnect(eio_sid)
-                # engine.io forgets the client, but its websocket would wait for the peer's next
-                # frame; the connection is cut (it is that client's own connection).
-                transport = getattr(request, "transport", None)
-                if transport is not None:
-                    transport.abort()
+                await self._drop(eio_sid)
+
+    def _within_budget(self, eio_sid: str) -> bool:
+        """Take one packet from the client's token bucket (MAX_PACKETS_PER_S, as deep)."""
+        now = time.monotonic()
+        left, at = self._budget.get(eio_sid, (MAX_PACKETS_PER_S, now))
+        left = min(MAX_PACKETS_PER_S, left + (now - at) * MAX_PACKETS_PER_S) - 1.0
+        if left < 0:
+            return False
+        self._budget[eio_sid] = (left, now)
+        return True
+
+    async def _drop(self, eio_sid: str) -> None:
+        """Disconnect a client and cut its connection (engine.io forgets the client, but its
+        websocket would wait for the peer's next frame)."""
+        request = self.environ.get(eio_sid, {}).get("aiohttp.request")
+        self._budget.pop(eio_sid, None)
+        await self.eio.disconnect(eio_sid)
+        _abort(request)
 
     async def _handle_eio_disconnect(self, eio_sid: str, reason: Any) -> None:
-        """Forget the client's bad-packet count with it."""
+        """Forget the client's counts; cut a websocket-only client that stopped answering."""
         self._malformed.pop(eio_sid, None)
+        self._budget.pop(eio_sid, None)
+        request = self.environ.get(eio_sid, {}).get("aiohttp.request")
         await super()._handle_eio_disconnect(eio_sid, reason)
+        if reason == self.reason.PING_TIMEOUT and _is_websocket(request):
+            _abort(request)
+
+
+def _is_websocket(request: Any) -> bool:
+    """Whether the request that began the engine.io session was the websocket itself (so its
+    connection is that client's websocket, not a keep-alive connection of a polling client)."""
+    headers = getattr(request, "headers", None)
+    return headers is not None and headers.get("Upgrade", "").lower() == "websocket"
+
+
+def _abort(request: Any) -> None:
+    """Cut the TCP connection under `request`, if there is one."""
+    transport = getattr(request, "transport", None)
+    if transport is not None:
+        transport.abort()

@@ -17,10 +17,12 @@ import socketio
 from aiohttp import ClientSession
 
 from robot_clients.sim import SimRobot
+from tests.operator_kit import operator_cookie
 from tests.raw_ws import frame, raw_socketio
 
 ATTACKER = "127.0.0.2"
 TOKEN = "hostile-bench-token"
+PASSWORD = "hostile-bench-operator"
 Server = Any  # bench.hostile.Server (not imported: it imports this module)
 
 
@@ -82,7 +84,11 @@ async def drive_storm(server: Server, until: float) -> dict:
     sent, dropped = 0, False
     try:
         await asyncio.wait_for(robot.connected.wait(), 5)
-        await storm.connect(server.url, namespaces=["/control"], transports=["websocket"])
+        # The operator may drive any robot (a player only the one its seat holds).
+        operator = {"Cookie": await operator_cookie(server.url, PASSWORD)}
+        await storm.connect(
+            server.url, namespaces=["/control"], transports=["websocket"], headers=operator
+        )
         started = time.monotonic()
         while sent < 100_000 and time.monotonic() < until:
             try:
@@ -99,7 +105,9 @@ async def drive_storm(server: Server, until: float) -> dict:
         during = len(robot.commands or [])
         await asyncio.sleep(0.5)  # the flooder's silence stop may come now; the test drive after
         final = socketio.AsyncClient(reconnection=False)
-        await final.connect(server.url, namespaces=["/control"], transports=["websocket"])
+        await final.connect(
+            server.url, namespaces=["/control"], transports=["websocket"], headers=operator
+        )
         asked = time.monotonic()
         ack = await final.call(
             "drive", {"robot": "r1", "left": 0.25, "right": 0.75}, namespace="/control", timeout=10

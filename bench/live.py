@@ -3,7 +3,11 @@
 Part 1 serves pre-rendered synthetic frames from a child process (the "phone") at --fps and runs
 one CameraTask on them: achieved fps, capture-to-publish latency (capture = the simulator starts
 writing the frame; publish = the first tracked RobotPose of that frame leaving the Tracker, i.e.
-decode, detection, location and fusion), dropped frames.
+decode, detection, location and fusion), dropped frames. The poses go out through the real bus
+and `/state` broadcaster to a python-socketio client in a third process: `pose_to_client_ms` runs
+from the simulator starting to send a frame to that frame's first pose arriving at the client
+(matched by the frame's capture time, which the pose carries; one monotonic clock for all three
+processes); `publish_to_client_ms` is the broadcaster's and the socket's share of it.
 Frames are JPEGs of the benchmark scene (quality 70, ~200 KB), served in a loop.
 Part 2 covers one driving robot's marker for 1 s while its (noisy) wheel odometry keeps coming
 and reports the tracker's worst position error during the occlusion.
@@ -29,11 +33,17 @@ from multiprocessing.connection import Connection
 from pathlib import Path
 
 import numpy as np
+import socketio
+from aiohttp import web
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from arena.app.bus import bus_context
+from arena.bus import POSES
 from arena.cli.track_run import OfflineTracker
 from arena.config import load_config
+from arena.hub.broadcaster import NAMESPACE as STATE_NAMESPACE
+from arena.keys import BUS, SIO
 from arena.model.types import CameraPose, OdometrySample, RobotPose
 from arena.sim.occlusion import cover_marker
 from arena.sim.scenario import benchmark_spec, write_scene
@@ -65,6 +75,43 @@ def _serve(frames_dir: str, fps: float, conn: Connection) -> None:
     conn.send(sent)
 
 
+def _state_client(url: str, conn: Connection) -> None:
+    """Child process: a `/state` client; reports when each pose time first arrived."""
+    arrived: dict[float, float] = {}
+
+    async def main() -> None:
+        """Read diffs until told to stop."""
+        client = socketio.AsyncClient()
+
+        def on_diff(diff: dict) -> None:
+            """Note the arrival of every pose time not seen before."""
+            now = time.monotonic()
+            for pose in diff.get("poses", ()):
+                arrived.setdefault(pose["t"], now)
+
+        client.on("diff", on_diff, namespace=STATE_NAMESPACE)
+        await client.connect(url, namespaces=[STATE_NAMESPACE], transports=["websocket"])
+        conn.send("connected")
+        await asyncio.to_thread(conn.recv)
+        await client.disconnect()
+
+    asyncio.run(main())
+    conn.send(arrived)
+
+
+async def _state_server() -> tuple[web.AppRunner, int]:
+    """The bus and `/state` broadcaster of `arena serve` on a free loopback port."""
+    app = web.Application()
+    app[SIO] = socketio.AsyncServer(async_mode="aiohttp", logger=False)
+    app[SIO].attach(app)
+    app.cleanup_ctx.append(bus_context)
+    runner = web.AppRunner(app)
+    await runner.setup()
+    site = web.TCPSite(runner, "127.0.0.1", 0)
+    await site.start()
+    return runner, runner.addresses[0][1]
+
+
 class _TimedProcessor(FrameProcessor):
     """The real processor, recording each frame's detect + locate time (decoding is done
     beforehand in the camera task's decode thread)."""
@@ -91,6 +138,14 @@ async def _live(scene, fps: float, seconds: float) -> dict:
     )
     server.start()
     port = await asyncio.to_thread(parent.recv)
+    runner, state_port = await _state_server()
+    bus = runner.app[BUS]
+    to_client, client_end = multiprocessing.get_context("spawn").Pipe()
+    client = multiprocessing.get_context("spawn").Process(
+        target=_state_client, args=(f"http://127.0.0.1:{state_port}", client_end), daemon=True
+    )
+    client.start()
+    await asyncio.to_thread(to_client.recv)  # connected
     published: dict[int, tuple[float, float]] = {}  # seq -> (arrival t, publish t)
     stats: list[CameraStats] = []
 
@@ -101,6 +156,7 @@ async def _live(scene, fps: float, seconds: float) -> dict:
         seq = frame_of.get(pose.t)
         if seq is not None:
             published.setdefault(seq, (pose.t, time.monotonic()))
+        bus.publish(POSES, pose)
 
     tracker = Tracker(config, on_robot_pose)  # publish = the tracked pose leaves the tracker
 
@@ -139,9 +195,20 @@ async def _live(scene, fps: float, seconds: float) -> dict:
         parent.send("stop")
         sent = await asyncio.to_thread(parent.recv)
         server.join(5)
+        to_client.send("stop")
+        client_arrived = await asyncio.to_thread(to_client.recv)
+        client.join(5)
+        await runner.cleanup()
     window = {seq: v for seq, v in published.items() if seq > first_seq}
     capture = [(pub - sent[seq - 1]) * 1e3 for seq, (_, pub) in window.items() if seq <= len(sent)]
     arrival = [(pub - t) * 1e3 for t, pub in window.values()]
+    at_client = {  # /state sends times to the microsecond
+        seq: client_arrived[round(t, 6)]
+        for seq, (t, _) in window.items()
+        if seq <= len(sent) and round(t, 6) in client_arrived
+    }
+    to_client = [(at - sent[seq - 1]) * 1e3 for seq, at in at_client.items()]
+    publish_to_client = [(at - window[seq][1]) * 1e3 for seq, at in at_client.items()]
     frames = end.frames - locked.frames
     return {
         "resolution": f"{scene_spec_size(scene)}",
@@ -154,6 +221,8 @@ async def _live(scene, fps: float, seconds: float) -> dict:
         "dropped_frames": end.dropped_frames - locked.dropped_frames,
         "capture_to_publish_ms": _percentiles(capture),
         "arrival_to_publish_ms": _percentiles(arrival),
+        "pose_to_client_ms": _percentiles(to_client),
+        "publish_to_client_ms": _percentiles(publish_to_client),
         "detect_locate_ms": _percentiles(processor.times_ms[-frames:] if frames else []),
         "decode_ms_last": round(end.decode_ms, 2),
         "status": status_text(end.status, end.detail),
@@ -275,6 +344,8 @@ async def main() -> None:
             "achieved_fps_min": 30,
             "capture_to_publish_p50_ms_max": 25,
             "capture_to_publish_p99_ms_max": 50,
+            "pose_to_client_p50_ms_max": 20,
+            "pose_to_client_p99_ms_max": 35,
             "occlusion_max_error_m": 0.03,
         },
     }

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import time
 
 import pytest
 import socketio
@@ -119,5 +120,65 @@ async def test_a_client_that_stops_reading_is_dropped_while_a_reader_keeps_up() 
         assert len(diffs) > 10
     finally:
         await reader.disconnect()
+        await broadcaster.stop()
+        await server.close()
+
+
+def test_the_send_budget_allows_a_burst_then_the_sustained_rate() -> None:
+    from arena.hub.broadcaster import _Budget
+
+    now = [0.0]
+    budget = _Budget(rate_hz=10.0, burst=3, clock=lambda: now[0])
+    assert [budget.take() for _ in range(3)] == [0.0, 0.0, 0.0]
+    assert budget.take() == pytest.approx(0.1)  # empty: the next token in 1/rate
+    now[0] = 0.05
+    assert budget.take() == pytest.approx(0.05)
+    now[0] = 0.1
+    assert budget.take() == 0.0
+    now[0] = 100.0  # a long quiet spell refills only up to the burst
+    assert [budget.take() for _ in range(4)][-1] > 0
+
+
+async def test_a_fresh_pose_goes_out_at_once_even_right_after_a_send() -> None:
+    # At 2 diffs a second a fixed pace would hold the second pose back for 0.5 s.
+    bus, broadcaster, server = await start_hub(rate_hz=2)
+    client = socketio.AsyncClient()
+    arrived: asyncio.Queue = asyncio.Queue()
+    client.on(
+        "diff", lambda diff: arrived.put_nowait((diff, time.monotonic())), namespace=NAMESPACE
+    )
+    try:
+        await client.connect(str(server.make_url("/")), namespaces=[NAMESPACE],
+                             transports=["websocket"])  # fmt: skip
+        for x in (1.0, 2.0):
+            sent = time.monotonic()
+            bus.publish(POSES, pose("a", x))
+            diff, at = await asyncio.wait_for(arrived.get(), 5)
+            assert diff["poses"][0]["pose"]["x"] == x
+            assert at - sent < 0.2
+    finally:
+        await client.disconnect()
+        await broadcaster.stop()
+        await server.close()
+
+
+async def test_a_flood_is_coalesced_to_the_sustained_rate() -> None:
+    bus, broadcaster, server = await start_hub(rate_hz=10)
+    client = socketio.AsyncClient()
+    diffs: list[dict] = []
+    client.on("diff", diffs.append, namespace=NAMESPACE)
+    try:
+        await client.connect(str(server.make_url("/")), namespaces=[NAMESPACE],
+                             transports=["websocket"])  # fmt: skip
+        started = time.monotonic()
+        for i in range(200):  # 200 updates over about a second, each given the loop
+            bus.publish(POSES, pose("a", float(i)))
+            await asyncio.sleep(0.005)
+        elapsed = time.monotonic() - started
+        await asyncio.sleep(0.3)  # the last coalesced diff
+        assert 5 <= len(diffs) <= 10 * elapsed + 4 + 1  # rate * time + burst (+ the tail)
+        assert diffs[-1]["poses"][-1]["pose"]["x"] == 199.0  # nothing newest is lost
+    finally:
+        await client.disconnect()
         await broadcaster.stop()
         await server.close()

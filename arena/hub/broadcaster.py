@@ -1,10 +1,16 @@
-"""The one broadcaster: bus topics -> Socket.IO `/state`, a full snapshot on connect, then diffs."""
+"""The one broadcaster: bus topics -> Socket.IO `/state`, a full snapshot on connect, then diffs.
+
+Pacing never holds back a fresh value: an update is sent at once, and only what arrives while a
+send is in flight (or while a flood has used up the send budget) is coalesced, newest per key.
+The budget is a token bucket: `rate_hz` diffs a second sustained, bursts of `burst` at once.
+"""
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
 import logging
+import time
 from collections.abc import Callable, Hashable
 from typing import Any
 
@@ -20,13 +26,24 @@ NAMESPACE = "/state"
 
 
 class Broadcaster:
-    """Coalesces bus updates per key and emits them at most `rate_hz` times a second."""
+    """Sends bus updates at once; coalesces per key what comes while a send is under way."""
 
-    def __init__(self, bus: Bus, sio: socketio.AsyncServer, rate_hz: float = 30.0) -> None:
-        """Bind to a bus and a Socket.IO server; call `add_topic` then `start`."""
+    def __init__(
+        self,
+        bus: Bus,
+        sio: socketio.AsyncServer,
+        rate_hz: float = 60.0,
+        burst: int = 4,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        """Bind to a bus and a Socket.IO server; call `add_topic` then `start`.
+
+        `rate_hz` caps the diffs a second under a flood; it sits above the 30 fps of a camera
+        plus its statistics so that a camera's poses never wait for the budget.
+        """
         self._bus = bus
         self._sio = sio
-        self._period = 1.0 / rate_hz
+        self._budget = _Budget(rate_hz, burst, clock)
         self._topics: dict[str, Topic[Any]] = {}
         self._pending: dict[str, dict[Hashable, Any]] = {}
         self._unsubscribes: list[Unsubscribe] = []
@@ -96,9 +113,13 @@ class Broadcaster:
                 await self._sio.disconnect(sid, namespace=NAMESPACE)
 
     async def _run(self) -> None:
-        """Emit the pending updates as one diff message per period until cancelled."""
+        """Emit the pending updates as one diff as soon as there are any, until cancelled."""
         while True:
             await self._wake.wait()
+            wait = self._budget.take()
+            if wait > 0:  # a flood: let more coalesce until the budget allows the next send
+                await asyncio.sleep(wait)
+                continue
             self._wake.clear()
             diff = {}
             for name, pending in self._pending.items():
@@ -112,5 +133,27 @@ class Broadcaster:
                     self.emitted += 1
                 except Exception:
                     _LOGGER.exception("emitting a state diff failed")
-            # A fixed pace: many bus updates in one period become one message per key.
-            await asyncio.sleep(self._period)
+
+
+class _Budget:
+    """A token bucket: `rate_hz` sends a second sustained, up to `burst` back to back."""
+
+    def __init__(self, rate_hz: float, burst: int, clock: Callable[[], float]) -> None:
+        """A full bucket."""
+        if not (rate_hz > 0 and burst >= 1):
+            raise ValueError(f"need rate_hz > 0 and burst >= 1, not {rate_hz}, {burst}")
+        self._rate = rate_hz
+        self._burst = float(burst)
+        self._clock = clock
+        self._tokens = float(burst)
+        self._at = clock()
+
+    def take(self) -> float:
+        """Spend one send and return 0, or return the seconds until one is available."""
+        now = self._clock()
+        self._tokens = min(self._burst, self._tokens + (now - self._at) * self._rate)
+        self._at = now
+        if self._tokens >= 1.0:
+            self._tokens -= 1.0
+            return 0.0
+        return (1.0 - self._tokens) / self._rate

@@ -2,7 +2,8 @@
 
 It sits just above the bus (below `hub/` and `http/`, which read these keys at request time) so the
 routes can reach the services without importing the composition root in `arena/app/`. Types from
-the layers above (the `/control` namespace, the game loop) are imported for the type checker only.
+the layers above (the `/control` namespace, the video relay, the game loop) are imported for the
+type checker only.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ if TYPE_CHECKING:
     from arena.auth import OperatorAuth
     from arena.game.loop import GameLoop
     from arena.hub.control import ControlNamespace
+    from arena.hub.relay import VideoRelay
     from arena.missions.service import MissionService
     from arena.robots.fleet import RobotFleet
     from arena.store import Store
@@ -44,4 +46,5 @@ CAMERAS: web.AppKey[dict[str, CameraTask]] = web.AppKey("cameras")
 ROBOTS: web.AppKey[RobotFleet] = web.AppKey("robots")
 CONTROL: web.AppKey[ControlNamespace] = web.AppKey("control")
 MISSIONS: web.AppKey[MissionService] = web.AppKey("missions")
+RELAY: web.AppKey[VideoRelay] = web.AppKey("relay")
 GAME: web.AppKey[GameLoop] = web.AppKey("game")

@@ -19,7 +19,7 @@ from arena.model.types import Pose2D
 from arena.sim.fpv_camera import fleet_cameras
 from arena.sim.fpv_world import DEFAULT_INTRINSICS, DEFAULT_MOUNT, DEMO_LANDMARKS, DEMO_WORLD
 from arena.sim.ipwebcam import IpWebcamSim
-from arena.sim.ipwebcam_status import jpeg_size
+from arena.vision.mjpeg import jpeg_size
 from arena.vision.sources_http import MjpegSource
 from tests.camera_kit import take_frames
 
@@ -205,15 +205,3 @@ async def test_bad_settings_requests_get_a_reason() -> None:
             status = await response.json()
         assert status["curvals"]["quality"] == "80" and "avail" not in status
         assert status["video_connections"] == 0
-
-
-def test_jpeg_size_reads_the_frame_header() -> None:
-    jpeg = cv2.imencode(".jpg", np.zeros((37, 91, 3), np.uint8))[1].tobytes()
-    assert jpeg_size(jpeg) == (91, 37)
-    progressive = cv2.imencode(
-        ".jpg", np.zeros((20, 30), np.uint8), [cv2.IMWRITE_JPEG_PROGRESSIVE, 1]
-    )
-    assert jpeg_size(progressive[1].tobytes()) == (30, 20)
-    assert jpeg_size(b"not a jpeg") is None
-    assert jpeg_size(jpeg[:12]) is None
-    assert jpeg_size(b"\xff\xd8\xff\xe0\x00\x10JFIF\x00\x01garbage-garbage") is None

@@ -11,6 +11,7 @@ from arena.vision.mjpeg import (
     MultipartJpegParser,
     boundary_from_content_type,
     jpeg_end,
+    jpeg_size,
 )
 
 
@@ -141,3 +142,30 @@ def test_jpeg_end_rejects_non_jpeg_and_waits_for_more() -> None:
     assert jpeg_end(frame[:-1], 0) is None
     with pytest.raises(MjpegError):
         jpeg_end(b"\xff\xd8ABCDEFGH", 0)
+
+
+def test_jpeg_size_reads_the_frame_header() -> None:
+    jpeg = cv2.imencode(".jpg", np.zeros((37, 91, 3), np.uint8))[1].tobytes()
+    assert jpeg_size(jpeg) == (91, 37)
+    progressive = cv2.imencode(
+        ".jpg", np.zeros((20, 30), np.uint8), [cv2.IMWRITE_JPEG_PROGRESSIVE, 1]
+    )
+    assert jpeg_size(progressive[1].tobytes()) == (30, 20)
+    assert jpeg_size(_with_thumbnail(_jpeg(1, 40))) == (40, 40)  # past an APP1 with a JPEG inside
+
+
+@pytest.mark.parametrize(
+    "data",
+    [
+        b"",
+        b"\xff\xd8",
+        b"not a jpeg",
+        b"\xff\xd8\xff\xd9",
+        b"\xff\xd8\xff\xe0\x00\x01",
+        b"\xff\xd8\xff\xe0\x00\x10JFIF\x00\x01garbage-garbage",
+    ],
+    ids=["empty", "soi only", "text", "no frame header", "bad length", "garbage segment"],
+)
+def test_jpeg_size_is_none_for_what_is_not_a_sized_jpeg(data: bytes) -> None:
+    assert jpeg_size(data) is None
+    assert jpeg_size(_jpeg(2)[:30]) is None  # cut before its frame header

@@ -15,6 +15,7 @@ from arena.app.bus import bus_context
 from arena.app.cameras import cameras_context
 from arena.app.game import game_context
 from arena.app.missions import missions_context
+from arena.app.relay import relay_context
 from arena.app.robots import robots_context
 from arena.app.store import store_context
 from arena.auth import setup_operator_sessions
@@ -65,6 +66,7 @@ def build_app(
             cameras_context,
             robots_context,
             missions_context(mission),
+            relay_context,
             game_context,
         ]
     )

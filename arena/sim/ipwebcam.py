@@ -16,8 +16,9 @@ from dataclasses import dataclass
 
 from aiohttp import web
 
-from arena.sim.ipwebcam_status import SettingError, WebcamSettings, jpeg_size
+from arena.sim.ipwebcam_status import SettingError, WebcamSettings
 from arena.sim.live_capture import LiveCapture
+from arena.vision.mjpeg import jpeg_size
 
 BOUNDARY = "Ba4oTvQMY8ew04N8dcnM"  # what the app sends; parsers must not depend on it
 

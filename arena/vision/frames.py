@@ -7,7 +7,7 @@ import contextlib
 import logging
 import time
 from abc import ABC, abstractmethod
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -51,6 +51,8 @@ class FrameSource(ABC):
         self.status = SourceStatus.CONNECTING
         self.error = ""
         self.reconnects = 0
+        # Called after `status` or `error` changed (a viewer is told its camera went away).
+        self.on_status: Callable[[FrameSource], None] | None = None
 
     @abstractmethod
     def frames(self) -> AsyncIterator[Frame]:
@@ -60,15 +62,25 @@ class FrameSource(ABC):
         """Mark the source offline (logging only changes)."""
         if self.status != SourceStatus.OFFLINE or error != self.error:
             _LOGGER.warning("%s: offline: %s", self.name, error)
-        self.status = SourceStatus.OFFLINE
-        self.error = error
+            self.status = SourceStatus.OFFLINE
+            self.error = error
+            self._changed()
 
     def _streaming(self) -> None:
         """Mark the source as delivering frames."""
         if self.status != SourceStatus.STREAMING:
             _LOGGER.debug("%s: streaming", self.name)
-        self.status = SourceStatus.STREAMING
-        self.error = ""
+            self.status = SourceStatus.STREAMING
+            self.error = ""
+            self._changed()
+
+    def _changed(self) -> None:
+        """Tell `on_status` (a failing listener is logged, never stops the source)."""
+        if self.on_status is not None:
+            try:
+                self.on_status(self)
+            except Exception:
+                _LOGGER.exception("%s: status listener failed", self.name)
 
 
 class LatestFrame:

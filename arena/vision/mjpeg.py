@@ -63,6 +63,41 @@ def jpeg_end(data: bytes | bytearray, start: int, resume: int = 0) -> int | None
     return None if found < 0 else found + 2
 
 
+# Start-of-frame markers (baseline, progressive, lossless, arithmetic): they carry the image size.
+_SOF_MARKERS = frozenset(range(0xC0, 0xD0)) - {0xC4, 0xC8, 0xCC}
+
+
+def jpeg_size(data: bytes | bytearray) -> tuple[int, int] | None:
+    """(width, height) from a JPEG's start-of-frame header without decoding it; None when the
+    bytes are not a JPEG or end before the header."""
+    if not data.startswith(SOI):
+        return None
+    pos, size = 2, len(data)
+    while pos + 4 <= size:
+        if data[pos] != 0xFF:
+            return None
+        marker = data[pos + 1]
+        if marker == 0xFF:  # fill byte
+            pos += 1
+            continue
+        if 0xD0 <= marker <= 0xD7 or marker == 0x01:
+            pos += 2
+            continue
+        if marker in (0xD9, 0xDA):  # image end or scan data before any frame header
+            return None
+        length = (data[pos + 2] << 8) | data[pos + 3]
+        if length < 2:
+            return None
+        if marker in _SOF_MARKERS:
+            if length < 7 or pos + 9 > size:
+                return None
+            height = (data[pos + 5] << 8) | data[pos + 6]
+            width = (data[pos + 7] << 8) | data[pos + 8]
+            return (width, height) if width and height else None
+        pos += 2 + length
+    return None
+
+
 @dataclass(frozen=True, slots=True)
 class ParserStats:
     """Counters of one parser: good parts, dropped parts and skipped garbage bytes."""

@@ -1,0 +1,324 @@
+"""The pose-stamped video relay: each robot's own camera, pulled once, to every viewer of it.
+
+A robot's `camera` (an IP Webcam MJPEG URL) is read only while someone watches it: the first
+`watch` starts the pull, the last unwatch stops it. Each JPEG goes to the viewers untouched as
+the binary Socket.IO event `frame` (header, bytes), the header stamped with the robot's tracked
+pose at the frame's capture time (arrival minus `camera_latency_s`). A viewer has at most one
+frame in flight: the next one waits for its ack (or `ack_timeout_s`), and a viewer with packets
+still queued on the server is skipped, so a slow browser only lowers its own frame rate and
+nothing queues for it. Camera news goes to the viewers as `video {robot, status, reason}`.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import collections
+import contextlib
+import logging
+import math
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from typing import Any
+
+import socketio
+
+from arena.bus import Unsubscribe
+from arena.config import RobotConfig
+from arena.hub.camera_info import camera_info
+from arena.hub.engineio_compat import backlog
+from arena.model.pose_history import PoseHistories
+from arena.model.types import RobotPose
+from arena.vision.camera_model import CalibrationError, CameraModel
+from arena.vision.frames import Frame, FrameSource
+from arena.vision.mjpeg import jpeg_size
+from arena.vision.sources_http import MjpegSource
+
+_LOGGER = logging.getLogger(__name__)
+
+FRAME_EVENT = "frame"  # (header, JPEG bytes), acked by the viewer
+CAMERA_EVENT = "camera_info"  # arena.hub.camera_info for the stream's size, before its frames
+VIDEO_EVENT = "video"  # {robot, status, reason}
+ACK_TIMEOUT_S = 0.5  # a frame not acked by then no longer holds back the next one
+MAX_ACK_TIMEOUT_S = 4.0  # the timeout doubles per miss up to this (a viewer that stopped acking)
+MAX_QUEUED_PACKETS = 4  # a viewer with more engine.io packets waiting than this is skipped
+MAX_FRAME_BYTES = 4 * 1024 * 1024  # larger parts are not camera frames; dropped
+NO_CAMERA = "no camera"  # the `video` status of a robot without a `camera` URL
+
+
+@dataclass(eq=False)
+class _Viewer:
+    """One (namespace, sid) watching one robot."""
+
+    sid: str
+    namespace: str
+    in_flight: int = 0  # seq of the unacknowledged frame, 0 when free
+    timer: asyncio.TimerHandle | None = None
+    misses: int = 0  # ack timeouts in a row
+    sent_seq: int = 0
+    size: tuple[int, int] | None = None  # the size of the camera_info this viewer was sent
+    sent: int = 0
+    skipped: int = 0
+
+
+@dataclass(eq=False)
+class _Stream:
+    """One robot's camera: its viewers, its latest frame and the task pulling it."""
+
+    robot: RobotConfig
+    viewers: dict[tuple[str, str], _Viewer] = field(default_factory=dict)
+    task: asyncio.Task[None] | None = None
+    source: FrameSource | None = None
+    header: dict[str, Any] | None = None
+    data: bytes = b""
+    arrival: float = 0.0
+    seq: int = 0
+    status: str = "idle"
+    reason: str = ""
+    pulls: int = 0  # how often the pull was started
+    frames: int = 0
+    bad_frames: int = 0
+
+
+class VideoRelay:
+    """Relays each robot's camera to its viewers; feed it POSES with `add_pose`."""
+
+    def __init__(
+        self,
+        sio: socketio.AsyncServer,
+        robots: Iterable[RobotConfig],
+        source_factory: Callable[[str], FrameSource] = MjpegSource,
+        ack_timeout_s: float = ACK_TIMEOUT_S,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        """Viewers are reached through `sio`; `source_factory(url)` opens a camera (and stamps
+        its frames' arrival with `clock`, the clock of the poses)."""
+        self._sio = sio
+        self._streams = {robot.name: _Stream(robot) for robot in robots}
+        self._models = {name: _model(s.robot) for name, s in self._streams.items()}
+        self._open = source_factory
+        self._ack_timeout = ack_timeout_s
+        self._clock = clock
+        self._poses = PoseHistories()
+        self._background: set[asyncio.Future[Any]] = set()  # status emits, pulls being cancelled
+        self.send_delays_ms: collections.deque[float] = collections.deque(maxlen=8192)
+
+    def add_pose(self, pose: RobotPose) -> None:
+        """Remember a tracked pose (the POSES bus callback); stale repeats are not new poses."""
+        p = pose.pose
+        if pose.stale or pose.robot not in self._streams:
+            return
+        if math.isfinite(pose.t) and math.isfinite(p.x + p.y + p.yaw):
+            self._poses.add(pose.robot, pose.t, p)
+
+    def camera_info(self, robot: str, width: int, height: int) -> dict[str, Any]:
+        """What a viewer needs to draw over `robot`'s video at width x height (arena.hub.camera_info)."""
+        return camera_info(self._stream(robot).robot, self._models[robot], width, height)
+
+    def watch(self, robot: str, sid: str, namespace: str) -> Unsubscribe:
+        """Send `robot`'s video to one client until the returned function is called.
+
+        Raises ValueError for a robot that is not configured. A robot without a camera gets
+        `video {status: "no camera"}` and nothing else.
+        """
+        stream = self._stream(robot)
+        key = (namespace, sid)
+        viewer = stream.viewers.get(key)
+        if viewer is None:
+            viewer = stream.viewers[key] = _Viewer(sid, namespace)
+        if stream.robot.camera is None:
+            stream.status, stream.reason = NO_CAMERA, f"robot {robot} has no camera"
+        elif stream.task is None:
+            stream.pulls += 1
+            stream.status, stream.reason = "connecting", ""
+            stream.task = asyncio.create_task(self._pull(stream), name=f"video {robot}")
+        self._tell(stream, viewer)
+
+        def unwatch() -> None:
+            """Stop this client's video; the last viewer leaving stops the pull."""
+            if stream.viewers.get(key) is not viewer:
+                return
+            del stream.viewers[key]
+            if viewer.timer is not None:
+                viewer.timer.cancel()
+            if not stream.viewers and stream.task is not None:
+                stream.task.cancel()
+                self._hold(stream.task)
+                stream.task = None
+                stream.status, stream.reason = "idle", ""
+
+        return unwatch
+
+    def stats(self) -> dict[str, dict[str, Any]]:
+        """Per robot: viewers, whether it is pulled, pulls started, frames, bad frames, status."""
+        return {
+            name: {
+                "viewers": len(s.viewers),
+                "pulling": s.task is not None,
+                "pulls": s.pulls,
+                "frames": s.frames,
+                "bad_frames": s.bad_frames,
+                "status": s.status,
+                "reason": s.reason,
+                "sent": sum(v.sent for v in s.viewers.values()),
+                "skipped": sum(v.skipped for v in s.viewers.values()),
+            }
+            for name, s in self._streams.items()
+        }
+
+    async def stop(self) -> None:
+        """Stop every pull (viewers are left to their namespaces)."""
+        for stream in self._streams.values():
+            for viewer in stream.viewers.values():
+                if viewer.timer is not None:
+                    viewer.timer.cancel()
+            stream.viewers.clear()
+            if stream.task is not None:
+                stream.task.cancel()
+                self._hold(stream.task)
+                stream.task = None
+        for task in list(self._background):
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await task
+
+    def _stream(self, robot: str) -> _Stream:
+        """The stream of a configured robot."""
+        stream = self._streams.get(robot)
+        if stream is None:
+            raise ValueError(f"no robot named {robot[:64]!r}")
+        return stream
+
+    async def _pull(self, stream: _Stream) -> None:
+        """Read the camera while watched (the source reconnects itself), relaying every frame."""
+        assert stream.robot.camera is not None
+        source = stream.source = self._open(stream.robot.camera)
+        source.on_status = lambda src: self._on_status(stream, src)
+        try:
+            async for frame in source.frames():
+                if self._take(stream, frame):
+                    for viewer in list(stream.viewers.values()):
+                        if not viewer.in_flight:
+                            await self._send(stream, viewer)
+        except asyncio.CancelledError:
+            raise
+        except Exception as err:  # a source bug must not take the server down; viewers are told
+            _LOGGER.exception("video of %s failed", stream.robot.name)
+            stream.status, stream.reason = "offline", f"relay error: {err}"
+            self._tell_all(stream)
+        finally:
+            source.on_status = None
+
+    def _take(self, stream: _Stream, frame: Frame) -> bool:
+        """Make `frame` the stream's latest, with its stamped header; False for a bad part."""
+        data = frame.data
+        size = jpeg_size(data) if data is not None and len(data) <= MAX_FRAME_BYTES else None
+        if data is None or size is None:
+            stream.bad_frames += 1
+            return False
+        robot = stream.robot
+        captured = frame.t - robot.camera_latency_s
+        pose = self._poses.at(robot.name, captured)
+        stream.seq += 1
+        stream.frames += 1
+        stream.data, stream.arrival = data, frame.t
+        stream.header = {
+            "robot": robot.name,
+            "seq": stream.seq,
+            "t": captured,
+            "pose": None if pose is None else {"x": pose.x, "y": pose.y, "yaw": pose.yaw},
+            "width": size[0],
+            "height": size[1],
+        }
+        return True
+
+    async def _send(self, stream: _Stream, viewer: _Viewer) -> None:
+        """Send the latest frame to a free viewer whose queue on the server is (nearly) empty."""
+        header = stream.header
+        if header is None or header["seq"] <= viewer.sent_seq:
+            return
+        if backlog(self._sio, viewer.sid, viewer.namespace) > MAX_QUEUED_PACKETS:
+            viewer.skipped += 1  # still writing earlier packets to it: nothing more queues
+            return
+        seq = header["seq"]
+        size = (header["width"], header["height"])
+        viewer.in_flight = viewer.sent_seq = seq
+        try:
+            if viewer.size != size:
+                viewer.size = size
+                info = self.camera_info(stream.robot.name, *size)
+                await self._sio.emit(CAMERA_EVENT, info, to=viewer.sid, namespace=viewer.namespace)
+
+            async def acked(*_: Any) -> None:
+                """The viewer has the frame: free it and send what came meanwhile."""
+                await self._release(stream, viewer, seq)
+
+            await self._sio.emit(
+                FRAME_EVENT,
+                (header, stream.data),
+                to=viewer.sid,
+                namespace=viewer.namespace,
+                callback=acked,
+            )
+        except Exception:  # the client went away between the check and the send
+            _LOGGER.debug("video frame to %s failed", viewer.sid, exc_info=True)
+            viewer.in_flight = 0
+            return
+        viewer.sent += 1
+        self.send_delays_ms.append((self._clock() - stream.arrival) * 1e3)
+        delay = min(self._ack_timeout * 2**viewer.misses, MAX_ACK_TIMEOUT_S)
+        viewer.timer = asyncio.get_running_loop().call_later(delay, self._expire, viewer, seq)
+
+    def _expire(self, viewer: _Viewer, seq: int) -> None:
+        """No ack in time: the next frame to arrive may go (the timeout grows while it lasts)."""
+        if viewer.in_flight == seq:
+            viewer.in_flight = 0
+            viewer.timer = None
+            viewer.misses += 1
+
+    async def _release(self, stream: _Stream, viewer: _Viewer, seq: int) -> None:
+        """The viewer acknowledged `seq`: it is free again, and gets a newer frame at once."""
+        if viewer.in_flight != seq:
+            return  # a late ack of a frame that timed out
+        viewer.in_flight = 0
+        viewer.misses = 0
+        if viewer.timer is not None:
+            viewer.timer.cancel()
+            viewer.timer = None
+        if stream.viewers.get((viewer.namespace, viewer.sid)) is viewer:
+            await self._send(stream, viewer)
+
+    def _on_status(self, stream: _Stream, source: FrameSource) -> None:
+        """The camera connected or went away: tell its viewers why."""
+        stream.status, stream.reason = str(source.status), source.error
+        self._tell_all(stream)
+
+    def _tell_all(self, stream: _Stream) -> None:
+        """Send every viewer of `stream` its status."""
+        for viewer in stream.viewers.values():
+            self._tell(stream, viewer)
+
+    def _tell(self, stream: _Stream, viewer: _Viewer) -> None:
+        """Send one viewer the stream's status (without waiting: a status is small and rare)."""
+        message = {"robot": stream.robot.name, "status": stream.status, "reason": stream.reason}
+        self._hold(
+            asyncio.ensure_future(
+                self._sio.emit(VIDEO_EVENT, message, to=viewer.sid, namespace=viewer.namespace)
+            )
+        )
+
+    def _hold(self, task: asyncio.Future[Any]) -> None:
+        """Keep a reference to a background task until it is done."""
+        self._background.add(task)
+        task.add_done_callback(self._background.discard)
+
+
+def _model(robot: RobotConfig) -> CameraModel | None:
+    """The robot camera's calibration, read once (arena.toml has checked the file)."""
+    if robot.camera_calibration is None:
+        return None
+    try:
+        return CameraModel.load(robot.camera_calibration)
+    except CalibrationError as err:
+        _LOGGER.warning("robot %s: camera calibration not usable: %s", robot.name, err)
+        return None

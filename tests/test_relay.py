@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from arena.bus import POSES
+from arena.config import CameraOffset
 from arena.hub.camera_info import stream_intrinsics
 from arena.hub.relay import NO_CAMERA
 from arena.model.pose_history import PoseHistory
@@ -144,7 +145,13 @@ async def test_camera_info_has_the_intrinsics_scaled_to_the_stream(tmp_path: Pat
     calibration = write_calibration(tmp_path / "phone.yaml", 640, 480)
     async with cameras(2) as (cam, cam_wide):
         robots = [
-            robot("r1", video_url(cam), camera_calibration=calibration, camera_pitch_rad=0.1),
+            robot(
+                "r1",
+                video_url(cam),
+                camera_calibration=calibration,
+                camera_offset_m=CameraOffset(0.02, -0.01, 0.05),
+                camera_pitch_rad=0.1,
+            ),
             robot("r2", video_url(cam_wide)),
             robot("r3", None),
         ]
@@ -170,8 +177,7 @@ async def test_camera_info_has_the_intrinsics_scaled_to_the_stream(tmp_path: Pat
         [0.1, -0.05, 0.001, 0.002, 0.01]
     )
     assert (got["width"], got["height"]) == (320, 240)
-    assert info["offset"] == {"forward": 0.0, "right": 0.0, "up": 0.0, "pitch": 0.1}
-    assert info["baseHeight"] == 0.1
+    assert info["mount"] == {"forward": 0.02, "right": -0.01, "height": 0.1 + 0.05, "pitch": 0.1}
     assert infos["r2"]["intrinsics"] is None and "no camera_calibration" in infos["r2"]["reason"]
     assert other["intrinsics"] is None and "aspect ratio" in other["reason"]
 

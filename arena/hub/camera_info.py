@@ -1,8 +1,8 @@
 """What a browser needs to draw over a robot's video: intrinsics at the stream's size, the mount.
 
 `camera_info(robot, model, width, height)` is the `camera_info` message of the video relay (and
-the camera part of a player's join message): plain types in the shapes `web/play/view.js`'s
-`setCamera(intrinsics, offset, baseHeight)` takes, in arena.model.fpv's camera convention.
+the camera part of a player's join message, which `web/play/snapshot.js`'s `cameraFromWelcome`
+reads): plain types in arena.model.fpv's camera convention.
 """
 
 from __future__ import annotations
@@ -27,11 +27,11 @@ def stream_intrinsics(model: CameraModel, width: int, height: int) -> Intrinsics
 def camera_info(
     robot: RobotConfig, model: CameraModel | None, width: int, height: int
 ) -> dict[str, Any]:
-    """`{robot, width, height, intrinsics, reason, offset, baseHeight, latency_s}`.
+    """`{robot, width, height, intrinsics, reason, mount, latency_s}`.
 
     `intrinsics` is `Intrinsics.message()` at width x height, or None with `reason` saying why
-    (no calibration, or one that does not fit the stream); `offset` is `camera_offset_m` plus the
-    mount's `pitch` (radians); `baseHeight` is `marker_height_m`, which `up` counts from.
+    (no calibration, or one that does not fit the stream); `mount` is `RobotConfig.camera_mount()`:
+    `{forward, right, height, pitch}`, height above the floor (`marker_height_m` + `up`).
     """
     intrinsics, reason = None, ""
     if model is None:
@@ -42,19 +42,18 @@ def camera_info(
         except (CalibrationError, FrameSizeError, ValueError) as err:
             reason = str(err)
             _LOGGER.warning("robot %s: camera intrinsics: %s", robot.name, reason)
-    offset = robot.camera_offset_m
+    mount = robot.camera_mount()
     return {
         "robot": robot.name,
         "width": width,
         "height": height,
         "intrinsics": intrinsics,
         "reason": reason,
-        "offset": {
-            "forward": offset.forward,
-            "right": offset.right,
-            "up": offset.up,
-            "pitch": robot.camera_pitch_rad,
+        "mount": {
+            "forward": mount.forward,
+            "right": mount.right,
+            "height": mount.height,
+            "pitch": mount.pitch,
         },
-        "baseHeight": robot.marker_height_m,
         "latency_s": robot.camera_latency_s,
     }

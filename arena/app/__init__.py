@@ -33,6 +33,7 @@ from arena.hub.engine import ArenaSocketServer
 from arena.hub.engineio_compat import disconnect_all
 from arena.keys import CONFIG, GAME_ON, SEATS, SIO, STARTED_AT
 from arena.missions.files import MissionPlan
+from arena.missions.routes import setup_mission_routes
 from arena.seats import Seats
 
 
@@ -77,6 +78,7 @@ def build_app(
         setup_state,
         setup_operator,
         setup_play,
+        setup_mission_routes,
         setup_static,
     ):
         setup_routes(app)

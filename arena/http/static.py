@@ -69,10 +69,16 @@ def _static_handler(web_dir: Path):
     return static_file
 
 
+async def draw_page(request: web.Request) -> web.FileResponse:
+    """The drawing page (`/draw`)."""
+    return web.FileResponse(WEB_DIR / "draw" / "index.html")
+
+
 def setup_static(app: web.Application, web_dir: Path = WEB_DIR) -> None:
     """Serve web/ at / and the vendored npm packages under /vendor/."""
     app.router.add_get("/", index)
     app.router.add_get("/play", play)
+    app.router.add_get("/draw", draw_page)
     modules = web_dir / "node_modules"
     for prefix, folder in VENDOR.items():
         path = modules / folder

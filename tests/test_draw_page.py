@@ -1,0 +1,112 @@
+"""`/draw` in Chromium: draw a stroke with the mouse, press Done, and the simulated robot traces it
+(pen down) within 1 cm; a stroke beyond the paper is clipped and the user told."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import pytest
+
+from arena.auth import setup_operator_sessions
+from arena.http.operator import setup_operator
+from arena.http.state import setup_state
+from arena.http.static import setup_static
+from arena.missions.routes import setup_mission_routes
+from arena.missions.runner import RunState
+from arena.model.paths import polyline
+from tests.missions_kit import arena, facing
+from tests.polling import eventually
+
+pytestmark = [pytest.mark.browser, pytest.mark.slow]
+
+PASSWORD = "pen-down-42"
+PAPER = [0.2, 0.2, 1.2, 1.0]
+
+
+def routes(app) -> None:
+    """Pages and APIs the drawing page uses."""
+    setup_operator_sessions(app, PASSWORD)
+    setup_operator(app)
+    setup_state(app)
+    setup_mission_routes(app)
+    setup_static(app)
+
+
+async def to_screen(page, x: float, y: float) -> tuple[float, float]:
+    """Where world point (x, y) is on the screen, by the page's own view of the canvas."""
+    return tuple(
+        await page.evaluate(
+            """async ([x, y]) => {
+                const g = await import('/static/draw/geometry.js');
+                const setup = await (await fetch('/api/draw')).json();
+                const canvas = document.getElementById('canvas');
+                const view = g.makeView(setup.area || setup.paper, canvas.width, canvas.height);
+                const [px, py] = view.toCanvas(x, y);
+                const rect = canvas.getBoundingClientRect();
+                return [rect.left + px * rect.width / canvas.width,
+                        rect.top + py * rect.height / canvas.height];
+            }""",
+            [x, y],
+        )
+    )
+
+
+async def drag(page, points: list[tuple[float, float]]) -> None:
+    """Draw one stroke through world points with the mouse, in small steps."""
+    sx, sy = await to_screen(page, *points[0])
+    await page.mouse.move(sx, sy)
+    await page.mouse.down()
+    for (x0, y0), (x1, y1) in itertools.pairwise(points):
+        steps = max(2, int(math.dist((x0, y0), (x1, y1)) / 0.01))
+        for k in range(1, steps + 1):
+            f = k / steps
+            await page.mouse.move(*(await to_screen(page, x0 + f * (x1 - x0), y0 + f * (y1 - y0))))
+    await page.mouse.up()
+
+
+async def test_a_drawn_stroke_is_traced_by_the_simulated_robot_within_1cm(
+    browser_page,
+) -> None:
+    page = browser_page
+    starts = {"r1": facing(0.3, 0.35, (0.4, 0.5))}
+    async with arena(starts, missions={"paper_m": PAPER}, extra_routes=routes) as a:
+        url = f"http://127.0.0.1:{a.server.port}"
+        login = await page.request.post(f"{url}/api/operator/login", data={"password": PASSWORD})
+        assert login.ok
+        await page.goto(f"{url}/draw")
+        await page.wait_for_function(
+            "document.getElementById('robots').textContent.includes('r1')", timeout=60_000
+        )
+        assert await page.locator("#operator-note").is_hidden()
+        stroke = [(0.4, 0.5), (0.7, 0.5), (0.7, 0.7)]
+        await drag(page, stroke)
+        await drag(page, [(1.0, 0.9), (1.35, 0.9)])  # runs off the paper at x = 1.2
+        await page.wait_for_function(
+            "document.getElementById('message').textContent.includes('beyond the paper')",
+            timeout=60_000,
+        )
+        await page.click("#done")
+        await page.wait_for_function(
+            "document.getElementById('message').textContent.startsWith('Drawing 2 stroke')",
+            timeout=60_000,
+        )
+        assert "were clipped" in await page.text_content("#message")
+        runner = a.missions.runner
+        await eventually(lambda: runner.state is RunState.DONE, 40.0)
+        await page.wait_for_selector("#result-image", state="visible", timeout=10_000)
+        await page.wait_for_function(
+            "document.getElementById('result-image').naturalWidth > 0", timeout=10_000
+        )
+        assert "every stroke is drawn" in await page.text_content("#message")
+        sent = runner.program.strokes
+        drawn = [(x, y) for x, y, down in a.robots["r1"].trace if down]
+        assert len(drawn) > 50
+        for planned in sent:  # each stroke as the page drew it, clipped to the paper
+            line = polyline(planned)
+            near = [p for p in drawn if line.distance(*p) < 0.01]
+            assert math.dist(near[0], planned[0]) < 0.01 or math.dist(near[-1], planned[0]) < 0.01
+        assert max(min(polyline(s).distance(*p) for s in sent) for p in drawn) < 0.01
+        first = polyline(sent[0])
+        assert all(first.distance(*p) < 0.005 for p in stroke)  # the mouse stroke, as intended
+        assert max(x for s in sent for x, _ in s) <= PAPER[2]

@@ -60,17 +60,20 @@ async def arena(
     missions: dict[str, Any] | None = None,
     extra_routes: Any = None,
     micro: tuple[str, ...] = (),
+    password: str | None = None,
 ) -> AsyncIterator[Arena]:
     """Serve the mission part of the app on loopback with one sim robot per start pose (and
-    configured robots `micro` that only use the microcontroller API)."""
+    configured robots `micro` that only use the microcontroller API); `password` is the
+    operator's."""
     names = [*starts, *micro]
     # The sim robot applies a command at its next 20 Hz tick: about 30 ms after it is sent.
-    settings = {"area_m": AREA, "command_latency_s": 0.03, **(missions or {})}
+    # A generous lost-marker time: a busy test machine can stall the stand-in camera.
+    settings = {"area_m": AREA, "command_latency_s": 0.03, "lost_after_s": 1.0, **(missions or {})}
     config = make_config(names, pool_size=len(names) + 1, missions=settings)
     app = web.Application()
     app[CONFIG] = config
     app[SEATS] = Seats()
-    setup_operator_sessions(app, None)
+    setup_operator_sessions(app, password)
     app[SIO] = socketio.AsyncServer(async_mode="aiohttp", logger=False)
     app[SIO].attach(app)
     app.cleanup_ctx.extend([bus_context, cameras_context, robots_context, missions_context()])

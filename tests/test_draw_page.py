@@ -8,7 +8,6 @@ import math
 
 import pytest
 
-from arena.auth import setup_operator_sessions
 from arena.http.operator import setup_operator
 from arena.http.state import setup_state
 from arena.http.static import setup_static
@@ -26,7 +25,6 @@ PAPER = [0.2, 0.2, 1.2, 1.0]
 
 def routes(app) -> None:
     """Pages and APIs the drawing page uses."""
-    setup_operator_sessions(app, PASSWORD)
     setup_operator(app)
     setup_state(app)
     setup_mission_routes(app)
@@ -70,7 +68,9 @@ async def test_a_drawn_stroke_is_traced_by_the_simulated_robot_within_1cm(
 ) -> None:
     page = browser_page
     starts = {"r1": facing(0.3, 0.35, (0.4, 0.5))}
-    async with arena(starts, missions={"paper_m": PAPER}, extra_routes=routes) as a:
+    async with arena(
+        starts, missions={"paper_m": PAPER}, extra_routes=routes, password=PASSWORD
+    ) as a:
         url = f"http://127.0.0.1:{a.server.port}"
         login = await page.request.post(f"{url}/api/operator/login", data={"password": PASSWORD})
         assert login.ok

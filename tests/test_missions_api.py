@@ -9,7 +9,6 @@ import pytest
 from aiohttp import ClientSession, CookieJar
 from PIL import Image
 
-from arena.auth import setup_operator_sessions
 from arena.http.operator import setup_operator
 from arena.http.state import setup_state
 from arena.missions.routes import setup_mission_routes
@@ -24,7 +23,6 @@ PASSWORD = "draw-and-go-7"
 
 def routes(app) -> None:
     """The operator session and the routes these tests use."""
-    setup_operator_sessions(app, PASSWORD)
     setup_operator(app)
     setup_state(app)
     setup_mission_routes(app)
@@ -40,7 +38,7 @@ async def signed_in(url: str) -> ClientSession:
 
 async def test_writes_need_the_operator_and_bad_files_name_the_row() -> None:
     starts = {"r1": facing(0.3, 0.4, (0.4, 0.4))}
-    async with arena(starts, extra_routes=routes) as a:
+    async with arena(starts, extra_routes=routes, password=PASSWORD) as a:
         url = f"http://127.0.0.1:{a.server.port}"
         async with ClientSession() as anonymous:
             progress = await (await anonymous.get(f"{url}/api/missions")).json()
@@ -92,7 +90,7 @@ async def test_writes_need_the_operator_and_bad_files_name_the_row() -> None:
 async def test_drawing_over_the_api_is_clipped_drawn_and_imaged() -> None:
     starts = {"r1": facing(0.3, 0.4, (0.4, 0.4))}
     paper = {"paper_m": [0.2, 0.2, 1.2, 1.0]}
-    async with arena(starts, missions=paper, extra_routes=routes) as a:
+    async with arena(starts, missions=paper, extra_routes=routes, password=PASSWORD) as a:
         url = f"http://127.0.0.1:{a.server.port}"
         http = await signed_in(url)
         try:

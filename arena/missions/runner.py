@@ -31,6 +31,9 @@ from arena.robots.state import LinkState
 _LOGGER = logging.getLogger(__name__)
 
 PEN_SETTLE_S = 0.3  # a pen servo's time to move: the robot stands still meanwhile
+CHECK_S = 0.2  # at a job's end the robot stands this long before its position is checked
+ARRIVE_TOLERANCE_M = 0.006  # stopped further short of a job's end than this: drive the rest
+MAX_RETRIES = 2
 RESERVE_MARGIN_M = 0.05
 
 
@@ -79,6 +82,8 @@ class _Robot:
     settle_until: float = 0.0
     lost: bool = False
     position: tuple[float, float] | None = None
+    check_at: float | None = None  # when to check where it stopped at the end of its job
+    retries: int = 0
     camera_t: float = -math.inf  # time of the last camera-backed pose
 
     @property
@@ -134,13 +139,15 @@ class MissionRunner:
     # ----- operator ---------------------------------------------------------------------------
 
     def connected(self) -> dict[str, tuple[float, float]]:
-        """Position of every robot that is connected and seen by the camera now."""
+        """Position of every robot that is connected and tracked now (its pose not stale and at
+        most `lost_after_s` old; the tracker bridges short camera gaps with odometry)."""
         links = self._robots_api.links
         now = self._clock()
         out: dict[str, tuple[float, float]] = {}
         for name, pose in self._poses().items():
             link = links.get(name)
-            if link is not None and link.connected and self._seen(pose, now):
+            fresh = not pose.stale and now - pose.t <= self.settings.lost_after_s
+            if link is not None and link.connected and fresh:
                 out[name] = (pose.pose.x, pose.pose.y)
         return out
 
@@ -261,36 +268,75 @@ class MissionRunner:
             robot.settle_until = now + PEN_SETTLE_S
         while not robot.done:
             job = robot.program.jobs[robot.job]
-            if robot.follower is None:
-                if robot.holding and self.released_at is None:
-                    robot.status = "at start, waiting for the others"
+            if robot.check_at is not None:
+                verdict = self._check_arrival(robot, job.points, pose.pose, now)
+                if verdict == "hold":
                     return pose.pose, (0.0, 0.0)
-                if not self._clear(robot):
-                    robot.status = "waiting for the way to clear"
-                    self._set_pen(robot, False, now)
-                    return pose.pose, (0.0, 0.0)
-                robot.follower = Follower(start_path(job.points), robot.history)
+                if verdict == "next":
+                    continue
+            if robot.follower is None and not self._begin(robot, job.points, now):
+                return pose.pose, (0.0, 0.0)
             if self._set_pen(robot, job.pen_down, now) or now < robot.settle_until:
                 robot.status = "pen moving"
                 return pose.pose, (0.0, 0.0)
-            follower = robot.follower
-            if robot.program.schedule is not None and robot.job == len(robot.program.jobs) - 1:
-                released = self.released_at if self.released_at is not None else now
-                cap = robot.program.schedule.speed_cap(
-                    now - released, follower.path.travelled, self.limits.speed
-                )
-                follower = replace(follower, path=replace(follower.path, speed_cap=cap))
-            follower, predicted, command = plan(
-                follower, self._controller, pose.pose, pose.t, now, self._latency, self.limits
-            )
-            if not follower.path.done:
-                robot.follower = follower
-                robot.status = "drawing" if job.pen_down else "driving"
-                return predicted, command
-            robot.history, robot.follower = follower.history, None
-            robot.job += 1
+            return self._drive(robot, job.pen_down, pose, now)
         robot.status = "done"
         return pose.pose, (0.0, 0.0)
+
+    def _begin(self, robot: _Robot, points: tuple[tuple[float, float], ...], now: float) -> bool:
+        """Start the robot's next job unless it waits for the start or for the way to clear."""
+        if robot.holding and self.released_at is None:
+            robot.status = "at start, waiting for the others"
+            return False
+        if not self._clear(robot):
+            robot.status = "waiting for the way to clear"
+            self._set_pen(robot, False, now)
+            return False
+        robot.follower = Follower(start_path(points), robot.history)
+        return True
+
+    def _drive(
+        self, robot: _Robot, pen_down: bool, pose: RobotPose, now: float
+    ) -> tuple[Pose2D, tuple[float, float]]:
+        """Steer along the current job (capped to its schedule); at its end, stand to be checked."""
+        follower = robot.follower
+        assert follower is not None
+        if robot.program.schedule is not None and robot.job == len(robot.program.jobs) - 1:
+            released = self.released_at if self.released_at is not None else now
+            cap = robot.program.schedule.speed_cap(
+                now - released, follower.path.travelled, self.limits.speed
+            )
+            follower = replace(follower, path=replace(follower.path, speed_cap=cap))
+        follower, predicted, command = plan(
+            follower, self._controller, pose.pose, pose.t, now, self._latency, self.limits
+        )
+        if not follower.path.done:
+            robot.follower = follower
+            robot.status = "drawing" if pen_down else "driving"
+            return predicted, command
+        robot.history, robot.follower = follower.history, None
+        robot.check_at = now + CHECK_S  # stand still, then see where it really stopped
+        robot.status = "checking its position"
+        return pose.pose, (0.0, 0.0)
+
+    def _check_arrival(
+        self, robot: _Robot, points: tuple[tuple[float, float], ...], pose: Pose2D, now: float
+    ) -> str:
+        """At a job's end: `hold` while the robot stands to be checked; then `retry` (a follower
+        drives the rest when it stopped short, e.g. after a late command) or `next` job."""
+        assert robot.check_at is not None
+        if now < robot.check_at:
+            robot.status = "checking its position"
+            return "hold"
+        robot.check_at = None
+        here = (pose.x, pose.y)
+        if _short_of_end(points, here) > ARRIVE_TOLERANCE_M and robot.retries < MAX_RETRIES:
+            robot.retries += 1
+            robot.follower = Follower(start_path([here, points[-1]]), robot.history)
+            return "retry"
+        robot.retries = 0
+        robot.job += 1
+        return "next"
 
     def _marker_lost(self, robot: _Robot, pose: RobotPose, now: float) -> bool:
         """Whether the robot's pose is too old to steer by (and when the camera last saw it)."""
@@ -418,6 +464,15 @@ class MissionRunner:
             "robots": robots,
             "errors": list(self.record.errors[-20:]) if self.record else [],
         }
+
+
+def _short_of_end(points: tuple[tuple[float, float], ...], here: tuple[float, float]) -> float:
+    """How far `here` is short of the path's end, along its last segment (<= 0: reached)."""
+    (x0, y0), (x1, y1) = points[-2], points[-1]
+    length = math.hypot(x1 - x0, y1 - y0)
+    if length <= 0.0:
+        return math.dist(here, points[-1])
+    return ((x1 - here[0]) * (x1 - x0) + (y1 - here[1]) * (y1 - y0)) / length
 
 
 def _ready(robot: _Robot) -> bool:

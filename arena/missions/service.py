@@ -94,6 +94,8 @@ class MissionService:
         if not kept:
             raise RunError("no stroke is on the paper")
         here = self.runner.connected()
+        if not here:
+            raise RunError("no robot is connected and seen by the camera")
         if robots is not None:
             unknown = [r for r in robots if r not in here]
             if unknown:

@@ -25,4 +25,4 @@ def test_data() -> Path:
     return folder
 
 
-pytest_plugins = ["tests.browser", "tests.pg"]  # pg: PostgreSQL cluster fixtures
+pytest_plugins = ["tests.browser", "tests.pages_kit", "tests.pg"]  # pg: PostgreSQL cluster fixtures

@@ -205,7 +205,11 @@ async def test_agent_ready_needs_the_agent_token_or_the_operator(served: Served)
 
 async def test_static_serves_the_pages_files_and_nothing_else(served: Served) -> None:
     async with ClientSession() as http:
-        for path in ("/static/index.js", "/static/arena.css", "/static/operator.js"):
+        for path in (
+            "/static/pages/home.js",
+            "/static/pages/phone.css",
+            "/static/pages/operator.js",
+        ):
             async with http.get(f"{served.url}{path}") as r:
                 assert r.status == 200, path
         for path in (

@@ -59,8 +59,9 @@ def test_the_wheel_carries_the_pages_and_only_the_npm_files_they_import(wheel: P
     for page in REPO.glob("web/*.html"):
         assert f"arena/web/{page.name}" in names
     assert {
-        "arena/web/index.js",
-        "arena/web/arena.css",
+        "arena/web/pages/home.js",
+        "arena/web/pages/phone.css",
+        "arena/web/play/page.js",
         "arena/web/node_modules/three/build/three.module.js",
         "arena/web/node_modules/three/build/three.core.js",
         "arena/web/node_modules/three/LICENSE",
@@ -102,7 +103,9 @@ def test_the_installed_server_serves_pages_and_modules_outside_the_checkout(
                     cwd=where)  # fmt: skip
     assert server.start()["status"] == "ok"
     try:
-        status, kind, page = fetch(f"{server.url}/")
+        for path in ("/", "/register", "/highscores", "/operator"):
+            assert fetch(f"{server.url}{path}")[:2] == (200, "text/html"), path
+        status, kind, page = fetch(f"{server.url}/play")
         assert (status, kind) == (200, "text/html")
         imports = json.loads(re.search(rb'<script type="importmap">(.*?)</script>', page, re.S)[1])[
             "imports"
@@ -110,7 +113,7 @@ def test_the_installed_server_serves_pages_and_modules_outside_the_checkout(
         for name in ("three", "socket.io-client"):
             status, kind, body = fetch(server.url + imports[name])
             assert status == 200 and kind in JAVASCRIPT and len(body) > 10_000, name
-        for path in ("/vendor/three/build/three.core.js", "/static/index.js"):
+        for path in ("/vendor/three/build/three.core.js", "/static/pages/home.js"):
             status, kind, _ = fetch(server.url + path)
             assert status == 200 and kind in JAVASCRIPT, path
         addon = imports["three/addons/"] + "controls/OrbitControls.js"

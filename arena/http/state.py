@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import asyncio
+
 from aiohttp import web
 
 from arena.auth import operator_required
@@ -30,6 +32,20 @@ async def refresh_world(request: web.Request) -> web.Response:
         raise json_error(web.HTTPNotFound, f"no camera named {name[:64]!r}")
     task.refresh_world()
     return web.json_response({"camera": name, "refreshing": True}, status=202)
+
+
+async def camera_preview(request: web.Request) -> web.Response:
+    """Operator only: the camera's newest frame with the detected markers drawn (JPEG)."""
+    await operator_required(request)
+    name = request.match_info["name"]
+    task = request.app.get(CAMERAS, {}).get(name)
+    if task is None:
+        raise json_error(web.HTTPNotFound, f"no camera named {name[:64]!r}")
+    processor = task.processor
+    jpeg = None if processor is None else await asyncio.to_thread(task.preview.jpeg, processor)
+    if jpeg is None:
+        raise json_error(web.HTTPServiceUnavailable, f"camera {name[:64]!r} has no frame yet")
+    return web.Response(body=jpeg, content_type="image/jpeg", headers={"Cache-Control": "no-store"})
 
 
 def _local(estimate: LocalEstimate | None) -> dict[str, float] | None:
@@ -64,4 +80,5 @@ def setup_state(app: web.Application) -> None:
     """Register the state routes."""
     app.router.add_get("/api/cameras", cameras)
     app.router.add_post("/api/cameras/{name}/refresh", refresh_world)
+    app.router.add_get("/api/operator/cameras/{name}/preview.jpg", camera_preview)
     app.router.add_get("/api/robots", robots)

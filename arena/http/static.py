@@ -30,14 +30,24 @@ PAGE_SUFFIXES = frozenset(
 NOT_SERVED = frozenset({"node_modules", "test"})
 
 
-async def index(request: web.Request) -> web.FileResponse:
-    """The landing page."""
-    return web.FileResponse(WEB_DIR / "index.html")
+# Page URL -> its HTML file in web/ (the operator console's /operator is arena.http.operator's).
+PAGES = {
+    "/": "index.html",  # home: the game's state, Start, the ready step
+    "/play": "play/index.html",  # the player page
+    "/register": "register.html",  # a nickname for the last finished game
+    "/highscores": "highscores.html",  # the kiosk
+    "/draw": "draw/index.html",  # the drawing page
+}
 
 
-async def play(request: web.Request) -> web.FileResponse:
-    """The player page (web/play/)."""
-    return web.FileResponse(WEB_DIR / "play" / "index.html")
+def _page(path: Path):
+    """A handler answering with one HTML file."""
+
+    async def page(request: web.Request) -> web.FileResponse:
+        """The page."""
+        return web.FileResponse(path)
+
+    return page
 
 
 def page_file(web_dir: Path, relative: str) -> Path | None:
@@ -69,16 +79,10 @@ def _static_handler(web_dir: Path):
     return static_file
 
 
-async def draw_page(request: web.Request) -> web.FileResponse:
-    """The drawing page (`/draw`)."""
-    return web.FileResponse(WEB_DIR / "draw" / "index.html")
-
-
 def setup_static(app: web.Application, web_dir: Path = WEB_DIR) -> None:
     """Serve web/ at / and the vendored npm packages under /vendor/."""
-    app.router.add_get("/", index)
-    app.router.add_get("/play", play)
-    app.router.add_get("/draw", draw_page)
+    for url, html in PAGES.items():
+        app.router.add_get(url, _page(web_dir / html))
     modules = web_dir / "node_modules"
     for prefix, folder in VENDOR.items():
         path = modules / folder

@@ -17,6 +17,7 @@ import numpy as np
 from arena.config import ArenaConfig, CameraConfig
 from arena.model.types import CameraPose
 from arena.vision.frames import Frame, FrameSource, LatestFrame, SourceStatus, decode_gray
+from arena.vision.preview import Preview
 from arena.vision.processor import FrameProcessor, FrameResult
 from arena.vision.status import CameraStatus
 
@@ -87,6 +88,7 @@ class CameraTask:
         self._finished = False
         self._decode_ms = 0.0
         self._source_error = ""
+        self.preview = Preview()
 
     @property
     def processor(self) -> FrameProcessor | None:
@@ -236,6 +238,7 @@ class CameraTask:
             self._bad_frames += 1
         self._bad_parts_at_frame = getattr(self._source, "bad_parts", 0)
         self._last = result
+        self.preview.offer(frame, result)
 
     def _process(self, frame: Frame, gray: np.ndarray | None) -> FrameResult:
         """Locate robots in one frame (worker thread)."""

@@ -1,4 +1,5 @@
-"""The landing page in real Chromium against the real app and PostgreSQL."""
+"""The kiosk and the operator console's live panel in real Chromium against the real app and
+PostgreSQL (the game flows are in test_pages_live.py)."""
 
 from __future__ import annotations
 
@@ -6,6 +7,8 @@ import uuid
 from datetime import UTC, datetime
 from pathlib import Path
 
+import cv2
+import numpy as np
 import pytest
 from aiohttp.test_utils import TestServer
 
@@ -14,11 +17,12 @@ from arena.config import parse_config
 from arena.keys import STORE
 from arena.store import GameResult
 from tests.live_kit import live_arena
+from tests.operator_kit import PASSWORD
 
 pytestmark = pytest.mark.browser
 
 
-async def test_landing_page_shows_health_live_link_and_scores(
+async def test_the_kiosk_shows_every_board_as_text_and_cycles(
     browser_page, pg_database: str, tmp_path: Path
 ) -> None:
     config = parse_config({"server": {"data_dir": str(tmp_path)}}, tmp_path / "arena.toml")
@@ -28,39 +32,42 @@ async def test_landing_page_shows_health_live_link_and_scores(
     try:
         now = datetime.now(UTC)
         hostile = "<b>Bobby</b>'); DROP"
-        for nickname, score in (("Ada", 900), (hostile, 1200)):
-            result = GameResult(id=uuid.uuid4(), started_at=now, ended_at=now, players=1,
-                                rounds_reached=3, score=score, robots=("r1",))  # fmt: skip
+        for nickname, score, players in (("Ada", 900, 1), (hostile, 1200, 1), ("Cy", 50, 3)):
+            result = GameResult(id=uuid.uuid4(), started_at=now, ended_at=now, players=players,
+                                rounds_reached=3, score=score, robots=("r1",) * players)  # fmt: skip
             await app[STORE].record_game(result, nickname=nickname)
         page = browser_page
         errors: list[str] = []
         page.on("pageerror", lambda exc: errors.append(str(exc)))
-        await page.goto(str(server.make_url("/")))
-        await page.wait_for_function(
-            "document.getElementById('socket-status').textContent === 'connected'"
+        await page.set_viewport_size({"width": 1920, "height": 1080})
+        await page.goto(str(server.make_url("/highscores")))
+        await page.wait_for_selector("body[data-players='1'] #all li .name")
+        names = await page.eval_on_selector_all(
+            "#all li", "rows => rows.map(r => [...r.children].map(c => c.textContent))"
         )
-        assert await page.text_content("#database-status") == "ok"
-        await page.wait_for_selector("#scores tbody tr")
-        rows = await page.eval_on_selector_all(
-            "#scores tbody tr", "rows => rows.map(r => [...r.cells].map(c => c.textContent))"
-        )
-        assert [(r[1], r[2]) for r in rows] == [(hostile, "1200"), ("Ada", "900")]
-        # The nickname is shown as text, never parsed as markup.
-        assert await page.locator("#scores b").count() == 0
-        await page.select_option("#players", "4")
-        await page.wait_for_selector("#scores-empty:not([hidden])")
+        assert names == [[hostile, "1200"], ["Ada", "900"]]
+        assert await page.locator("#boards b").count() == 0  # text, never markup
+        assert await page.text_content("#games") == "3"
+        assert await page.text_content("#best-score") == "1200"
+        assert await page.text_content("#avg-round") == "3.0"
+        # The cycle goes on to the next player count with scores (3; 2 has none) and back.
+        await page.wait_for_selector("body[data-players='3']", timeout=15_000)
+        assert await page.text_content("#players-title") == "3 players"
+        assert await page.text_content("#all .name") == "Cy"
         assert errors == []
     finally:
         await server.close()
 
 
-async def test_landing_page_shows_live_cameras_and_robot_poses(
+async def test_the_console_shows_live_cameras_and_robot_poses(
     browser_page, pg_database: str, tmp_path: Path
 ) -> None:
     async with live_arena(tmp_path, pg_database) as arena:
         spec, server = arena.spec, arena.server
         page = browser_page
-        await page.goto(str(server.make_url("/")))
+        await page.goto(str(server.make_url("/operator")))
+        await page.fill("#password", PASSWORD)
+        await page.click("#login button[type=submit]")
         await page.wait_for_function(
             "document.querySelectorAll('#robots tbody tr').length === 2"
             " && [...document.querySelectorAll('#robots tbody tr')]"
@@ -74,13 +81,34 @@ async def test_landing_page_shows_live_cameras_and_robot_poses(
             assert cells[0] == truth.name
             assert abs(float(cells[1]) - truth.start.x) < 0.005
             assert abs(float(cells[2]) - truth.start.y) < 0.005
-            assert cells[5] == "–"  # no robot has ever connected: no link state yet
+            assert cells[6] == "–"  # no robot has ever connected: no link state yet
         # Camera statistics come twice a second, so they may trail the first poses.
         await page.wait_for_function(
             "document.querySelector('#cameras tbody tr td:nth-child(2)')?.textContent === 'ok'",
             timeout=10_000,
         )
         assert await page.is_hidden("#live-empty")
+        # The overhead camera's picture with the markers drawn, operator only.
+        await page.wait_for_function("document.getElementById('preview').naturalWidth > 0")
+        response = await page.request.get(
+            str(server.make_url("/api/operator/cameras/top/preview.jpg"))
+        )
+        assert response.status == 200 and response.headers["content-type"] == "image/jpeg"
+        image = cv2.imdecode(np.frombuffer(await response.body(), np.uint8), cv2.IMREAD_COLOR)
+        assert image is not None and image.shape[1] <= 960
+        # The overlay draws the detected markers' outlines in green (0, 200, 0) in BGR.
+        green = (image[:, :, 1] > 170) & (image[:, :, 0] < 60) & (image[:, :, 2] < 60)
+        assert green.sum() > 100
+        missing = await page.request.get(
+            str(server.make_url("/api/operator/cameras/nope/preview.jpg"))
+        )
+        assert missing.status == 404
+        await page.click("#logout")
+        await page.wait_for_selector("#login:not([hidden])")
+        refused = await page.request.get(
+            str(server.make_url("/api/operator/cameras/top/preview.jpg"))
+        )
+        assert refused.status == 403
 
 
 async def test_socketio_refuses_other_origins(pg_database: str, tmp_path: Path) -> None:

@@ -1,0 +1,216 @@
+"""The pages in Chromium against the real server on loopback with simulated robots: a player starts
+from the home page, drives with the keys, is killed, registers a nickname and sees it on the kiosk
+(another browser context) within a second; the operator console refuses a wrong password, and its
+emergency stop stops every robot."""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from pathlib import Path
+
+import pytest
+
+from arena.keys import SEATS
+from tests.game_server_kit import game_arena
+from tests.operator_kit import PASSWORD
+from tests.pages_kit import LAPTOP, PHONE, PLAYER, TV, Pages
+from tests.polling import eventually
+
+pytestmark = [pytest.mark.browser, pytest.mark.slow, pytest.mark.timeout(240)]
+
+HOSTILE = "<svg onload=alert(1)>"  # 21 characters; the classic <img src=x onerror=alert(1)> has 28
+
+
+async def test_a_player_from_home_to_the_kiosk(
+    pages: Pages, pg_database: str, tmp_path: Path
+) -> None:
+    async with game_arena(tmp_path, pg_database, robots=1, lives=1, countdown_s=1.0) as arena:
+        base = arena.base_url
+        sim = arena.robots["r1"]
+        kiosk = await pages.open(f"{base}/highscores", TV)
+        await kiosk.wait_for_function("document.body.dataset.pushes >= 1")
+        assert await kiosk.is_visible("#empty")
+
+        home = await pages.open(f"{base}/", PHONE)
+        await home.wait_for_selector("#start:not([disabled])")
+        assert await home.text_content("#game-title") == "Waiting for players"
+        await pages.shot(home, "home")
+        await home.click("#start")
+        await home.wait_for_selector("#ready-step:not([hidden])")
+        assert await home.text_content("#message") == "Robot r1 is yours."
+        await pages.shot(home, "home-ready")
+        seat = arena.live.app[SEATS].of_robot("r1")
+        assert seat is not None
+
+        # The ready step leads to /play, which says ready: the countdown of 1 s starts the game.
+        await home.set_viewport_size(PLAYER)
+        await home.click("#ready")
+        await home.wait_for_url(f"{base}/play")
+        play = home
+        await arena.wait_game(lambda g: g["state"] == "running", timeout_s=15)
+
+        # Keys arrive at the simulated robot as drive commands (forward: both wheels ahead).
+        pressed = time.monotonic()
+        await play.keyboard.down("KeyW")
+        forward = await eventually(
+            lambda: [c for c in sim.commands if c.received_at > pressed and c.left > 0 < c.right],
+            timeout_s=3,
+        )
+        await play.keyboard.up("KeyW")
+        assert forward[0].left == forward[0].right
+        await pages.shot(play, "play")
+
+        # A reload mid-game keeps the robot (the same seat, the same player id).
+        await play.reload()
+        await play.wait_for_function("window.arenaPlayer?.socket.connected")
+        assert arena.live.app[SEATS].of_robot("r1") is seat
+        assert (await arena.game())["state"] == "running"
+
+        # The zombies get the standing robot (one life): game over, then the page goes to /register.
+        await arena.wait_game(lambda g: g["state"] == "over", timeout_s=120)
+        await play.wait_for_url(f"{base}/register", timeout=10_000)
+        register = play
+        await register.set_viewport_size(PHONE)
+        await register.wait_for_selector("#register:not([hidden])")
+        score = (await arena.game())["score"]
+        assert await register.text_content("#score") == str(score)
+
+        # Refusals say why: too long (the classic XSS probe is 28 characters), control characters.
+        await register.fill("#nickname", "<img src=x onerror=alert(1)>")
+        await register.click("#submit")
+        assert "28 characters is too long" in await register.text_content("#error")
+        await register.fill("#nickname", "bell\u0007")
+        await register.click("#submit")
+        assert "U+0007" in await register.text_content("#error")
+        await pages.shot(register, "register-refused")
+
+        await register.fill("#nickname", f"  {HOSTILE}  ")
+        pushes = int(await kiosk.evaluate("document.body.dataset.pushes"))
+        await register.click("#submit")
+        submitted = time.monotonic()
+        await register.wait_for_selector("#done:not([hidden])")
+        assert await register.text_content("#done") == f"{HOSTILE} is on the board."
+        # The kiosk shows it within a second, as text.
+        await kiosk.wait_for_function(
+            f"document.body.dataset.pushes > {pushes} && [...document.querySelectorAll"
+            f"('#today .name')].some(n => n.textContent === {HOSTILE!r})",
+            timeout=1000,
+        )
+        assert time.monotonic() - submitted < 1.0
+        assert await kiosk.locator("#today svg, #all svg").count() == 0
+        assert await kiosk.text_content("#players-title") == "1 player"
+        assert await kiosk.text_content("#games") == "1"
+        assert await kiosk.text_content("#best-score") == str(score)
+        scroll = await kiosk.evaluate(
+            "[document.documentElement.scrollWidth, document.documentElement.scrollHeight]"
+        )
+        assert scroll == [1920, 1080]  # nothing scrolls on the TV
+        await pages.shot(kiosk, "kiosk")
+        await pages.shot(register, "register-done")
+
+        # A second submit for the same game is refused, by the page and by the server.
+        await register.reload()
+        await register.wait_for_selector("#done:not([hidden])")
+        assert await register.is_hidden("#register")
+        again = await register.evaluate(
+            "fetch('/api/register', {method: 'POST', headers: {'Content-Type':"
+            " 'application/json'}, body: JSON.stringify({nickname: 'again'})})"
+            ".then(async r => [r.status, (await r.json()).error])"
+        )
+        assert again == [409, "this game already has its nickname"]
+        await register.click("#back")
+        await register.wait_for_url(f"{base}/")
+        assert pages.dialogs == [] and pages.errors == []
+
+
+async def test_the_operator_console(pages: Pages, pg_database: str, tmp_path: Path) -> None:
+    async with game_arena(tmp_path, pg_database, robots=2) as arena:
+        base = arena.base_url
+        console = await pages.open(f"{base}/operator", LAPTOP)
+        await console.wait_for_selector("#login:not([hidden])")
+        await console.fill("#password", "not the password")
+        await console.click("#login button[type=submit]")
+        await console.wait_for_selector("#login-error:has-text('wrong password')")
+        # Signed out, nothing operator-only is on the page (the console is not even in the DOM).
+        assert await console.evaluate("document.getElementById('console').children.length") == 0
+        assert await console.locator("#map, #robots, #act-emergency").count() == 0
+        assert (
+            await console.request.get(f"{base}/api/operator/cameras/top/preview.jpg")
+        ).status == 403
+
+        await console.fill("#password", PASSWORD)
+        await console.click("#login button[type=submit]")
+        await console.wait_for_selector("#console:not([hidden])")
+        await console.wait_for_function(
+            "document.querySelectorAll('#robots tbody tr').length === 2"
+            " && [...document.querySelectorAll('#robots tbody tr')]"
+            ".every(r => r.cells[6].textContent === 'connected')",
+            timeout=10_000,
+        )
+        await console.wait_for_function(
+            "document.querySelector('#cameras tbody tr td:nth-child(2)')?.textContent === 'ok'",
+            timeout=10_000,
+        )
+        await console.wait_for_function("document.getElementById('preview').naturalWidth > 0")
+
+        # Two players drive their robots; the console's emergency stop stops every one.
+        players = [await arena.browser() for _ in range(2)]
+        for player in players:
+            await player.start()
+            await player.connect("/game")
+            await player.wait("welcome")
+        await console.wait_for_function(
+            "document.querySelectorAll('#players tbody tr').length === 2"
+        )
+
+        async def drive_all() -> None:
+            for player in players:
+                await player.clients[0].call("drive", {"left": 3, "right": 3}, namespace="/game")
+
+        await drive_all()
+        await eventually(lambda: all(s.wheels == (3.0, 3.0) for s in arena.robots.values()))
+        stops = {name: sim.stops for name, sim in arena.robots.items()}
+        await pages.shot(console, "operator")
+        await console.click("#act-emergency")
+        await console.wait_for_selector("#action-result:has-text('2 robots stopped')")
+        await eventually(
+            lambda: all(
+                s.wheels == (0.0, 0.0) and s.stops > stops[n] for n, s in arena.robots.items()
+            ),
+            timeout_s=1.0,
+        )
+        refused = (
+            await players[0].clients[0].call("drive", {"left": 3, "right": 3}, namespace="/game")
+        )
+        assert refused["ok"] is False
+        await asyncio.sleep(0.3)
+        assert all(s.wheels == (0.0, 0.0) for s in arena.robots.values())
+        await console.click("#act-resume")
+        await console.wait_for_selector("#action-result:has-text('resume: done')")
+        await drive_all()
+
+        # The game's buttons.
+        await console.fill("#countdown", "5")
+        await console.click("#countdown-form button[type=submit]")
+        await console.wait_for_selector("#action-result:has-text('countdown: done')")
+        await console.select_option("#difficulty", "hard")
+        await console.click("#difficulty-form button[type=submit]")
+        await console.wait_for_selector("#action-result:has-text('difficulty: done')")
+        await console.click("#act-start")
+        await console.wait_for_selector("#game-state[data-state='running']")
+        await console.click("[data-id='kick-r2']")
+        await players[1].wait("released", lambda m: m["reason"] == "kicked")
+        await console.wait_for_function(
+            "[...document.querySelectorAll('#players tbody tr')].some(r => r.cells[1].textContent"
+            " === 'r2' && r.cells[2].textContent === '–' && r.cells[6].textContent.startsWith('out'))"
+        )
+        await console.click("#act-stop")
+        await console.wait_for_selector("#action-result:has-text('stop: done')")
+        await console.wait_for_selector("#game-state[data-state='over']")
+        await pages.shot(console, "operator-over")
+
+        await console.click("#logout")
+        await console.wait_for_selector("#login:not([hidden])")
+        assert await console.locator("#map, #robots, #act-emergency").count() == 0
+        assert pages.errors == []

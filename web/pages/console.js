@@ -1,0 +1,187 @@
+// The operator console: `/operator` (game snapshots, seats, links, actions) and `/state` (live
+// poses, camera statistics, links). Returns its close function (sockets and timers stopped).
+import { io } from 'socket.io-client';
+
+import { $, el } from './common.js';
+import { age, figure } from './logic.js';
+import { drawMap } from './console-map.js';
+import { worldFromSnapshot } from '../play/snapshot.js';
+
+const PREVIEW_MS = 500;
+
+export function openConsole(root, { onRefused }) {
+  const live = { poses: new Map(), camera_stats: new Map(), link_state: new Map() };
+  const keyOf = { poses: 'robot', camera_stats: 'camera', link_state: 'robot' };
+  const game = { snapshot: null, summary: null, seats: [], world: null, at: 0 };
+  const timers = [];
+  let frame = 0;
+  let closed = false; // late answers and pictures after sign-out touch nothing
+
+  const serverNow = () => (game.snapshot ? game.snapshot.t + (performance.now() - game.at) / 1000 : null);
+
+  function mergeLive(update, replace) {
+    for (const [topic, map] of Object.entries(live)) {
+      if (replace) map.clear();
+      for (const value of update?.[topic] ?? []) map.set(value[keyOf[topic]], value);
+    }
+    renderTables();
+  }
+
+  function onGame(message) {
+    if (message.snapshot) {
+      game.snapshot = message.snapshot;
+      game.at = performance.now();
+    }
+    if (message.summary) game.summary = message.summary;
+    if (message.seats) game.seats = message.seats;
+    if (message.world) game.world = worldFromSnapshot(message.world);
+    renderGame();
+  }
+
+  // ----- rendering ---------------------------------------------------------------------------
+  const row = (cells) => el('tr', '', {}, cells.map((c) => (c instanceof Node ? el('td', '', {}, [c]) : el('td', c))));
+
+  function renderGame() {
+    const s = game.summary;
+    const words = s ? `${s.state} · round ${s.round} · score ${s.score} · ${s.zombies} zombies` : 'no game';
+    $('game-state').textContent = words;
+    $('game-state').dataset.state = s?.state ?? 'none';
+    $('summary').textContent = game.snapshot?.countdown_s != null ? `countdown ${game.snapshot.countdown_s.toFixed(0)} s` : '';
+    const players = (game.snapshot?.players ?? []).map((p) => {
+      const seat = game.seats.find((x) => x.player === p.id);
+      const state = p.out ? `out (${p.out})` : p.frozen ? `frozen (${p.frozen})` : p.alive ? (p.ready ? 'ready' : 'playing') : 'dead';
+      return row([p.id, p.robot, seat ? (seat.connected ? 'connected' : 'away') : '–', String(p.lives),
+        String(p.kills), String(p.score), state, button('Kick', () => act('kick', { player: p.id }), `kick-${p.robot}`)]);
+    });
+    for (const seat of game.seats) {
+      if (!(game.snapshot?.players ?? []).some((p) => p.id === seat.player)) {
+        players.push(row([seat.player, seat.robot, seat.connected ? 'connected' : 'away', '–', '–', '–', 'seated',
+          button('Kick', () => act('kick', { player: seat.player }), `kick-${seat.robot}`)]));
+      }
+    }
+    $('players').querySelector('tbody').replaceChildren(...players);
+  }
+
+  function renderTables() {
+    const cameras = [...live.camera_stats.values()].map((s) => row([
+      s.camera, s.detail ? `${s.status}: ${s.detail}` : s.status, figure(s.fps, 1), `${figure(s.latency_ms)} ms`,
+      String(s.dropped_frames + (s.bad_frames ?? 0)), String(s.markers_seen),
+    ]));
+    $('cameras').querySelector('tbody').replaceChildren(...cameras);
+    for (const select of [$('refresh-camera'), $('preview-camera')]) {
+      for (const name of live.camera_stats.keys()) {
+        if (![...select.options].some((o) => o.value === name)) select.append(el('option', name, { value: name }));
+      }
+    }
+    const now = serverNow();
+    const names = new Set([...live.poses.keys(), ...live.link_state.keys()]);
+    const robots = [...names].sort().map((name) => {
+      const pose = live.poses.get(name);
+      const link = live.link_state.get(name);
+      const seat = game.seats.find((s) => s.robot === name);
+      return row([
+        name,
+        pose ? pose.pose.x.toFixed(3) : '–',
+        pose ? pose.pose.y.toFixed(3) : '–',
+        pose ? ((pose.pose.yaw * 180) / Math.PI).toFixed(1) : '–',
+        pose ? (pose.stale ? `${pose.source} (stale)` : pose.source) : '–',
+        pose && now !== null ? age(Math.max(0, now - pose.t)) : '–',
+        link ? (link.connected ? 'connected' : 'offline') : '–',
+        link?.rtt_ms != null ? `${link.rtt_ms.toFixed(0)} ms` : '–',
+        link?.battery != null ? `${link.battery.toFixed(2)} V` : '–',
+        seat ? seat.player : '–',
+      ]);
+    });
+    $('robots').querySelector('tbody').replaceChildren(...robots);
+    $('live-empty').hidden = cameras.length + robots.length > 0;
+  }
+
+  function button(text, onClick, id, disabled = false) {
+    const b = el('button', text, { type: 'button', 'data-id': id });
+    b.disabled = disabled;
+    b.addEventListener('click', onClick);
+    return b;
+  }
+
+  function paint() {
+    drawMap($('map'), { world: game.world, snapshot: game.snapshot, poses: live.poses, now: serverNow() });
+    frame = requestAnimationFrame(paint);
+  }
+
+  // ----- the overhead camera, markers drawn by the server ---------------------------------------
+  function refreshPreview() {
+    const name = $('preview-camera').value;
+    if (!name) return;
+    const img = $('preview');
+    const next = new Image();
+    next.onload = () => {
+      if (closed) return;
+      img.src = next.src; $('preview-status').textContent = '';
+    };
+    next.onerror = () => { if (!closed) $('preview-status').textContent = 'no picture yet'; };
+    next.src = `/api/operator/cameras/${encodeURIComponent(name)}/preview.jpg?t=${Date.now()}`;
+  }
+
+  // ----- actions -----------------------------------------------------------------------------
+  const operator = io('/operator', { transports: ['websocket'] });
+  const state = io('/state', { transports: ['websocket'] });
+
+  function act(action, data) {
+    const said = $('action-result');
+    said.textContent = `${action}…`;
+    const answer = (reply) => {
+      if (closed) return;
+      said.textContent = reply?.ok ? `${action}: done${reply.stopped != null ? ` (${reply.stopped} robots stopped)` : ''}`
+        : `${action} refused: ${reply?.error ?? 'no answer'}`;
+      said.dataset.ok = String(Boolean(reply?.ok));
+    };
+    if (data === undefined) operator.emit(action, answer);
+    else operator.emit(action, data, answer);
+  }
+
+  const on = (id, event, handler) => $(id).addEventListener(event, (e) => { e.preventDefault(); handler(); });
+  on('act-start', 'click', () => act('start'));
+  on('act-stop', 'click', () => act('stop'));
+  on('act-reset', 'click', () => act('reset'));
+  on('act-emergency', 'click', () => act('emergency_stop'));
+  on('act-resume', 'click', () => act('resume'));
+  on('countdown-form', 'submit', () => act('countdown', { seconds: Number($('countdown').value) }));
+  on('countdown-wait', 'click', () => act('countdown', { seconds: null }));
+  on('difficulty-form', 'submit', () => act('difficulty', { level: $('difficulty').value }));
+  on('refresh-form', 'submit', () => {
+    const camera = $('refresh-camera').value;
+    act('refresh_world', camera ? { camera } : undefined);
+  });
+
+  operator.on('connect', () => { $('socket-status').textContent = 'connected'; });
+  operator.on('disconnect', () => { $('socket-status').textContent = 'disconnected'; });
+  operator.on('connect_error', (err) => {
+    $('socket-status').textContent = `refused: ${err.message}`;
+    onRefused?.();
+  });
+  operator.on('snapshot', (snapshot) => {
+    onGame(snapshot);
+    mergeLive({ poses: snapshot.poses, camera_stats: snapshot.cameras, link_state: snapshot.links }, true);
+  });
+  operator.on('game', onGame);
+  operator.on('world', (world) => onGame({ world }));
+  operator.on('links', (links) => mergeLive({ link_state: Array.isArray(links) ? links : [] }, false));
+  state.on('snapshot', (snapshot) => mergeLive(snapshot, true));
+  state.on('diff', (diff) => mergeLive(diff, false));
+
+  $('preview-camera').addEventListener('change', refreshPreview);
+  timers.push(setInterval(refreshPreview, PREVIEW_MS), setInterval(renderTables, 1000));
+  frame = requestAnimationFrame(paint);
+  window.arenaConsole = { act, live, game };
+
+  return () => {
+    closed = true;
+    operator.off();
+    state.off();
+    operator.disconnect();
+    state.disconnect();
+    timers.forEach(clearInterval);
+    cancelAnimationFrame(frame);
+    delete window.arenaConsole;
+  };
+}

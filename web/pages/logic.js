@@ -1,0 +1,100 @@
+// Pure logic of the home, register, kiosk and operator pages (node --test web/test/pages.test.js).
+
+export const NICKNAME_MAX = 24;
+
+// What the server refuses in a nickname (arena/store/models.py): controls (Cc), line and paragraph
+// separators (Zl, Zp) and the bidi embeddings, overrides and isolates.
+const FORBIDDEN = /[\p{Cc}\p{Zl}\p{Zp}\u202A-\u202E\u2066-\u2069]/u;
+
+/** The nickname as the server stores it (NFC, trimmed), or {error} saying why it is refused. */
+export function checkNickname(raw) {
+  const nickname = String(raw ?? '').normalize('NFC').trim();
+  if (!nickname) return { error: 'Type a nickname (1 to 24 characters).' };
+  const length = [...nickname].length;
+  if (length > NICKNAME_MAX) return { error: `${length} characters is too long: at most ${NICKNAME_MAX}.` };
+  const bad = nickname.match(FORBIDDEN);
+  if (bad) {
+    const code = bad[0].codePointAt(0).toString(16).toUpperCase().padStart(4, '0');
+    return { error: `No control characters, please (U+${code}).` };
+  }
+  return { nickname };
+}
+
+const STATE_WORDS = {
+  lobby: 'Waiting for players',
+  countdown: 'Starting soon',
+  running: 'Game running',
+  over: 'Game over',
+};
+
+/** What the home page shows for `GET /api/game` (or null), `GET /api/player` and a Start refusal. */
+export function homeView(game, me, refusal = '') {
+  const seat = me?.seat ?? null;
+  const state = game?.state ?? null;
+  const view = {
+    title: state ? STATE_WORDS[state] ?? state : 'No game yet',
+    detail: '',
+    start: { shown: !seat, enabled: false, label: 'Start' },
+    message: '',
+    seat,
+    register: null,
+  };
+  if (game) {
+    const n = game.players?.length ?? 0;
+    view.detail = `Round ${game.round} · score ${game.score} · ${n} player${n === 1 ? '' : 's'}`
+      + (state === 'running' ? ` · ${game.zombies} zombies` : '');
+  }
+  const last = me?.last_game;
+  if (last && !last.registered) view.register = { score: last.score, href: '/register' };
+  if (seat) {
+    view.message = `Robot ${seat.robot} is yours.`;
+    return view;
+  }
+  if (!game) {
+    view.message = 'The game server is starting…';
+  } else if (state === 'running' || state === 'countdown') {
+    view.message = 'Game running, wait: you can start when it is over.';
+  } else if (refusal) {
+    view.message = refusal.startsWith('no robot free') ? 'No robot free: try again in a moment.' : refusal;
+    view.start.enabled = true;
+  } else {
+    view.start.enabled = true;
+  }
+  return view;
+}
+
+/** Player counts with a board, in order, and the one after `current` (the kiosk's cycle). */
+export function nextBoard(boards, current) {
+  const counts = Object.keys(boards ?? {}).map(Number).filter(Number.isInteger).sort((a, b) => a - b);
+  if (!counts.length) return null;
+  const after = counts.find((n) => n > (current ?? 0));
+  return after ?? counts[0];
+}
+
+/** A number for a board cell: integers as they are, averages to one decimal, "–" for none. */
+export function figure(value, digits = 0) {
+  if (value === null || value === undefined || !Number.isFinite(Number(value))) return '–';
+  return Number(value).toFixed(digits);
+}
+
+/** Seconds as "0.4 s" / "12 s" / "3 min" for an age. */
+export function age(seconds) {
+  if (!Number.isFinite(seconds)) return '–';
+  if (seconds < 10) return `${seconds.toFixed(1)} s`;
+  if (seconds < 120) return `${Math.round(seconds)} s`;
+  return `${Math.round(seconds / 60)} min`;
+}
+
+/** A world -> canvas transform keeping the arena's aspect ratio (y up on screen). */
+export function mapTransform(bounds, width, height, margin = 16) {
+  const w = bounds.x_max - bounds.x_min;
+  const h = bounds.y_max - bounds.y_min;
+  const scale = Math.min((width - 2 * margin) / w, (height - 2 * margin) / h);
+  const ox = (width - scale * w) / 2;
+  const oy = (height - scale * h) / 2;
+  return {
+    scale,
+    x: (x) => ox + (x - bounds.x_min) * scale,
+    y: (y) => height - oy - (y - bounds.y_min) * scale,
+  };
+}

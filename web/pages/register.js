@@ -1,0 +1,40 @@
+// Register (/register): the last game's score and a nickname for the board; one per game.
+import { $, getJson, postJson } from './common.js';
+import { checkNickname } from './logic.js';
+
+function registered(nickname) {
+  $('register').hidden = true;
+  $('done').hidden = false;
+  $('done').textContent = nickname ? `${nickname} is on the board.` : 'This game is already on the board.';
+}
+
+async function load() {
+  const { ok, body } = await getJson('/api/player');
+  const last = ok ? body.last_game : null;
+  $('no-game').hidden = Boolean(last);
+  if (!last) return;
+  $('score').textContent = String(last.score);
+  $('rounds').textContent = `Reached round ${last.rounds_reached}`;
+  if (last.registered) registered('');
+  else $('register').hidden = false;
+}
+
+$('register').addEventListener('submit', async (event) => {
+  event.preventDefault();
+  const checked = checkNickname($('nickname').value);
+  if (checked.error) {
+    $('error').textContent = checked.error;
+    return;
+  }
+  $('submit').disabled = true;
+  const answer = await postJson('/api/register', { nickname: checked.nickname });
+  $('submit').disabled = false;
+  if (answer.ok) {
+    registered(answer.body.nickname);
+  } else {
+    $('error').textContent = answer.body.error ?? `refused (${answer.status})`;
+  }
+});
+
+$('nickname').addEventListener('input', () => { $('error').textContent = ''; });
+load().then(() => { document.body.dataset.ready = 'true'; });

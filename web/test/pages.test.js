@@ -1,0 +1,61 @@
+import assert from 'node:assert/strict';
+import { test } from 'node:test';
+
+import { age, checkNickname, figure, homeView, mapTransform, nextBoard } from '../pages/logic.js';
+
+test('nicknames are trimmed, 1 to 24 characters, without control characters', () => {
+  assert.deepEqual(checkNickname('  Ada  '), { nickname: 'Ada' });
+  assert.match(checkNickname('   ').error, /1 to 24/);
+  assert.match(checkNickname('x'.repeat(25)).error, /25 characters is too long/);
+  assert.deepEqual(checkNickname('x'.repeat(24)), { nickname: 'x'.repeat(24) });
+  assert.match(checkNickname('a\u0007b').error, /U\+0007/);
+  assert.match(checkNickname('a\u202Eb').error, /U\+202E/);
+  assert.match(checkNickname('<img src=x onerror=alert(1)>').error, /28 characters/);
+  assert.deepEqual(checkNickname('<svg onload=alert(1)>'), { nickname: '<svg onload=alert(1)>' });
+  assert.deepEqual(checkNickname('Zoë 🧟'), { nickname: 'Zoë 🧟' });
+});
+
+test('home: Start when a lobby is open, wait while a game runs, no robot free after a refusal', () => {
+  const lobby = { state: 'lobby', round: 0, score: 0, players: [], zombies: 0 };
+  assert.equal(homeView(lobby, { seat: null }).start.enabled, true);
+  const running = homeView({ ...lobby, state: 'running', players: [{}], zombies: 4 }, { seat: null });
+  assert.equal(running.start.enabled, false);
+  assert.match(running.message, /Game running, wait/);
+  assert.match(running.detail, /1 player · 4 zombies/);
+  const refused = homeView(lobby, { seat: null }, 'no robot free: every robot is taken');
+  assert.match(refused.message, /No robot free/);
+  const seated = homeView(lobby, { seat: { robot: 'r1', player: 'p-1' } });
+  assert.equal(seated.start.shown, false);
+  assert.match(seated.message, /r1 is yours/);
+  assert.equal(homeView(null, null).start.enabled, false);
+  const over = homeView({ ...lobby, state: 'over' }, { seat: null, last_game: { score: 40, registered: false } });
+  assert.deepEqual(over.register, { score: 40, href: '/register' });
+  assert.equal(homeView(lobby, { seat: null, last_game: { score: 4, registered: true } }).register, null);
+});
+
+test('the kiosk cycles through the player counts that have boards', () => {
+  const boards = { 1: {}, 3: {}, 10: {} };
+  assert.equal(nextBoard(boards, null), 1);
+  assert.equal(nextBoard(boards, 1), 3);
+  assert.equal(nextBoard(boards, 3), 10);
+  assert.equal(nextBoard(boards, 10), 1);
+  assert.equal(nextBoard({}, 2), null);
+});
+
+test('figures and ages', () => {
+  assert.equal(figure(null), '–');
+  assert.equal(figure(3.25, 1), '3.3');
+  assert.equal(figure(12), '12');
+  assert.equal(age(0.42), '0.4 s');
+  assert.equal(age(65), '65 s');
+  assert.equal(age(600), '10 min');
+});
+
+test('the map keeps the arena aspect ratio and puts y up', () => {
+  const t = mapTransform({ x_min: -1.5, y_min: -1, x_max: 1.5, y_max: 1 }, 340, 240, 20);
+  assert.equal(t.scale, 100);
+  assert.equal(t.x(-1.5), 20);
+  assert.equal(t.x(1.5), 320);
+  assert.equal(t.y(-1), 220);
+  assert.equal(t.y(1), 20);
+});

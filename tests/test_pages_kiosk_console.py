@@ -32,7 +32,10 @@ async def test_the_kiosk_shows_every_board_as_text_and_cycles(
     try:
         now = datetime.now(UTC)
         hostile = "<b>Bobby</b>'); DROP"
-        for nickname, score, players in (("Ada", 900, 1), (hostile, 1200, 1), ("Cy", 50, 3)):
+        more = [
+            (name, 100 * i + 30, 1) for i, name in enumerate(("Dee", "Eli", "Fox", "Gus", "Hal"))
+        ]
+        for nickname, score, players in [("Ada", 900, 1), (hostile, 1200, 1), ("Cy", 50, 3), *more]:
             result = GameResult(id=uuid.uuid4(), started_at=now, ended_at=now, players=players,
                                 rounds_reached=3, score=score, robots=("r1",) * players)  # fmt: skip
             await app[STORE].record_game(result, nickname=nickname)
@@ -45,11 +48,14 @@ async def test_the_kiosk_shows_every_board_as_text_and_cycles(
         names = await page.eval_on_selector_all(
             "#all li", "rows => rows.map(r => [...r.children].map(c => c.textContent))"
         )
-        assert names == [[hostile, "1200"], ["Ada", "900"]]
+        assert names[:2] == [[hostile, "1200"], ["Ada", "900"]] and len(names) == 7
         assert await page.locator("#boards b").count() == 0  # text, never markup
-        assert await page.text_content("#games") == "3"
+        assert await page.text_content("#games") == "8"
+        await page.screenshot(path=str(tmp_path / "kiosk.png"))
         assert await page.text_content("#best-score") == "1200"
         assert await page.text_content("#avg-round") == "3.0"
+        scroll = await page.evaluate("document.documentElement.scrollHeight")
+        assert scroll == 1080
         # The cycle goes on to the next player count with scores (3; 2 has none) and back.
         await page.wait_for_selector("body[data-players='3']", timeout=15_000)
         assert await page.text_content("#players-title") == "3 players"

@@ -10,6 +10,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import cv2
+import numpy as np
 import socketio
 from aiohttp import ClientSession, CookieJar
 
@@ -92,12 +94,12 @@ class Browser:
         self, namespace: str = "/game", cookie: str | None = None
     ) -> socketio.AsyncClient:
         """A Socket.IO client on `namespace` with this browser's cookie (or `cookie`); every
-        message it receives is kept in `received[event]`."""
+        message it receives is kept in `received[event]` (a tuple when it has several parts)."""
         client = socketio.AsyncClient(reconnection=False)
 
         @client.on("*", namespace=namespace)
         async def any_event(event: str, *data: Any) -> None:
-            self.received.setdefault(event, []).append(data[0] if data else None)
+            self.received.setdefault(event, []).append(data[0] if len(data) == 1 else data or None)
 
         await client.connect(
             self.base_url,
@@ -136,12 +138,18 @@ async def game_arena(
     lives: int = 3,
     countdown_s: float = 30.0,
     frozen_out_s: float = 30.0,
+    robot_camera: bool = False,
 ) -> AsyncIterator[GameArena]:
-    """Standing robots seen by the overhead camera, each robot's simulator connected over TCP;
+    """Standing robots seen by the overhead camera, each robot's simulator connected over TCP
+    (with `robot_camera`, r1 has its own camera: an IP Webcam simulator of small JPEGs);
     yields once every robot is free (link up and tracked)."""
     renderer = SceneRenderer(benchmark_spec(robots=robots, standing=robots))
     camera = IpWebcamSim([renderer.encode(renderer.render(0.0))], fps=15)
     await camera.start()
+    own = None
+    if robot_camera:
+        own = IpWebcamSim([_jpeg(shade) for shade in (60, 120, 180)], fps=15)
+        await own.start()
     toml = GAME_TOML.format(lives=lives, countdown_s=countdown_s, frozen_out_s=frozen_out_s)
     sims: dict[str, SimRobot] = {}
     try:
@@ -152,6 +160,7 @@ async def game_arena(
             f"{camera.url}/video",
             ports=robots + 1,
             extra_toml=toml,
+            robot_cameras={"r1": f"{own.url}/video"} if own is not None else None,
         ) as live:
             for robot in renderer.spec.robots:
                 sims[robot.name] = SimRobot(
@@ -175,3 +184,12 @@ async def game_arena(
                 await asyncio.gather(*(sim.close() for sim in sims.values()))
     finally:
         await camera.stop()
+        if own is not None:
+            await own.stop()
+
+
+def _jpeg(shade: int) -> bytes:
+    """A 640x480 grey JPEG (a robot camera's frame)."""
+    ok, data = cv2.imencode(".jpg", np.full((480, 640, 3), shade, dtype=np.uint8))
+    assert ok
+    return data.tobytes()

@@ -131,6 +131,15 @@ async def test_operator_actions_need_the_operator_session(pg_database: str, tmp_
         await eventually(lambda: not game.connected)
         await eventually(lambda: arena.robots[robot].stops > stops)
         assert (await player.get("/api/player"))[1]["seat"] is None
+        # The console watches any robot's video through the relay.
+        assert await console.call("watch", {"robot": "r2"}, namespace="/operator") == {"ok": True}
+        video = await arena.browsers[-1].wait("video", lambda m: m["robot"] == "r2")
+        assert video["status"] == "no camera"
+        ack = await console.call("watch", {"robot": "r9"}, namespace="/operator")
+        assert ack["ok"] is False and "configured robot" in ack["error"]
+        assert await console.call("unwatch", {"robot": "r2"}, namespace="/operator") == {"ok": True}
+        ack = await console.call("unwatch", {"robot": "r2"}, namespace="/operator")
+        assert ack == {"ok": False, "error": "not watching that robot"}
         # Emergency stop and resume from the console.
         assert (await console.call("emergency_stop", namespace="/operator"))["ok"] is True
         assert await console.call("resume", namespace="/operator") == {"ok": True}

@@ -58,9 +58,17 @@ async def test_start_binds_a_robot_and_refuses_liars(pg_database: str, tmp_path:
             "x_max": 1.5,
             "y_max": 1.0,
         }
-        assert welcome["camera"]["offset_m"] == {"forward": 0.0, "right": 0.0, "up": 0.0}
-        assert welcome["camera"]["mount"]["height"] == 0.1  # the marker's height, no offset
-        assert welcome["camera"]["intrinsics"] is None  # no camera_calibration configured
+        camera = welcome["camera"]
+        assert (camera["robot"], camera["width"], camera["height"]) == (welcome["robot"], 640, 480)
+        assert camera["mount"]["height"] == 0.1  # the marker's height, no offset
+        assert camera["intrinsics"] is None and "no camera_calibration" in camera["reason"]
+        # The robot's video comes from the relay; this robot has no camera, and says so.
+        video = await a.wait("video")
+        assert video == {
+            "robot": welcome["robot"],
+            "status": "no camera",
+            "reason": video["reason"],
+        }
         old_cookie = a.cookie
         assert (await a.post("/api/leave"))[0] == 200
         await a.wait("released", lambda m: m["reason"] == "left")
@@ -130,3 +138,26 @@ async def test_control_drives_only_your_own_robot(pg_database: str, tmp_path: Pa
             "drive", {"robot": other, "left": 0.5, "right": 0.5}, namespace="/control"
         )
         assert ack == {"ok": True}
+
+
+async def test_the_player_gets_their_robots_video_until_the_seat_goes(
+    pg_database: str, tmp_path: Path
+) -> None:
+    async with game_arena(tmp_path, pg_database, robots=1, robot_camera=True) as arena:
+        a = await arena.browser()
+        await a.start()
+        await a.connect("/game")
+        await a.wait("welcome")
+        header, jpeg = await a.wait("frame", timeout_s=15)
+        assert header["robot"] == "r1" and (header["width"], header["height"]) == (640, 480)
+        assert jpeg[:2] == b"\xff\xd8"  # the camera's JPEG bytes, as they came
+        await eventually(lambda: len(a.received["frame"]) >= 3, timeout_s=10)
+        info = await a.wait("camera_info")
+        assert (info["robot"], info["width"], info["height"]) == ("r1", 640, 480)
+        # Released (the player quits): the frames stop.
+        assert (await a.post("/api/leave"))[0] == 200
+        await a.wait("released")
+        await asyncio.sleep(0.5)
+        count = len(a.received["frame"])
+        await asyncio.sleep(1.0)
+        assert len(a.received["frame"]) <= count + 1

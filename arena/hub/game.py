@@ -6,7 +6,8 @@ Browser -> server (each answered by an ack `{"ok": true}` or `{"ok": false, "err
 (`RATE_HZ`, burst `BURST`); past it messages are refused, and a client with `FLOOD_LIMIT` refusals
 (forgiven at `STRIKE_DRAIN_HZ`) is disconnected.
 Server -> browser (emitted by arena.hub.game_push): `welcome`, `snapshot`, `events`, `game_over`,
-`camera`, `released`.
+`camera`, `released`; and from the video relay (arena.hub.relay) the robot's `frame`s (ack each),
+`camera_info` and `video` status, from connect until the seat is released.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from typing import Any
 
 import socketio
 
-from arena.bus import GAME, GAME_COMMANDS, Bus, GameCommand
+from arena.bus import GAME, GAME_COMMANDS, Bus, GameCommand, Unsubscribe
 from arena.callers import caller_of
 from arena.hub.control import ControlNamespace, wheel_speeds
 from arena.seats import Seat, Seats
@@ -61,16 +62,21 @@ class GameNamespace(socketio.AsyncNamespace):
         seats: Seats,
         control: ControlNamespace,
         on_join: Callable[[str, Seat], Any],
+        watch: Callable[[str, str, str], Unsubscribe],
         clock: Callable[[], float],
     ) -> None:
-        """Serve `/game`; `on_join(sid, seat)` sends a new connection its welcome."""
+        """Serve `/game`; `on_join(sid, seat)` sends a new connection its welcome and
+        `watch(robot, sid, namespace)` (arena.hub.relay) its robot's video until unsubscribed."""
         super().__init__(NAMESPACE)
         self._bus = bus
         self._seats = seats
         self._control = control
         self._on_join = on_join
+        self._watch = watch
         self._clock = clock
         self._seat_of: dict[str, Seat] = {}
+        self._unwatch: dict[str, Unsubscribe] = {}  # sid -> stop its video
+        self._unsubscribe = seats.on_release(self._released)
         self._budgets: dict[str, _Budget] = {}
         self.dropped_floods = 0
         self.refused = 0
@@ -94,14 +100,33 @@ class GameNamespace(socketio.AsyncNamespace):
         self._seats.attach(seat, sid)
         await self.enter_room(sid, "players")
         await self._on_join(sid, seat)
+        self._unwatch[sid] = self._watch(seat.robot, sid, NAMESPACE)
 
     async def on_disconnect(self, sid: str, *reason: Any) -> None:
         """The browser left: its robot stops now; the seat waits for it (arena.seats.GRACE_S)."""
         seat = self._seat_of.pop(sid, None)
         self._budgets.pop(sid, None)
+        self._stop_video(sid)
         self._control.release(sid)
         if seat is not None:
             self._seats.detach(seat, sid)
+
+    def _stop_video(self, sid: str) -> None:
+        """The connection no longer gets its robot's video."""
+        unwatch = self._unwatch.pop(sid, None)
+        if unwatch is not None:
+            unwatch()
+
+    def _released(self, seat: Seat, reason: str) -> None:
+        """A released seat's browser no longer sees the robot's camera (someone else may)."""
+        for sid in list(seat.sids):
+            self._stop_video(sid)
+
+    def close(self) -> None:
+        """Stop listening to the seats and every video."""
+        self._unsubscribe()
+        for sid in list(self._unwatch):
+            self._stop_video(sid)
 
     async def trigger_event(self, event: Any, *args: Any) -> Any:
         """Budget first, then only the known events; an unknown one is answered, not dropped."""

@@ -10,7 +10,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import socketio
@@ -55,14 +55,17 @@ class GamePush:
         bus: Bus,
         sio: socketio.AsyncServer,
         seats: Seats,
-        cameras: Mapping[str, Mapping[str, Any]],
+        robots: Sequence[str],
+        camera_of: Callable[[str], dict[str, Any]],
         store: Any,
     ) -> None:
-        """`cameras`: each robot's camera intrinsics and mount offset; `store`: arena.store."""
+        """`camera_of(robot)`: its camera's intrinsics and mount (arena.hub.camera_info);
+        `store`: arena.store."""
         self._bus = bus
         self._sio = sio
         self._seats = seats
-        self._cameras = cameras
+        self._robots = tuple(robots)
+        self._camera_of = camera_of
         self._store = store
         self._frame: GameFrame | None = None
         self._events: list[Mapping[str, Any]] = []
@@ -156,7 +159,7 @@ class GamePush:
                 "player": seat.player,
                 "robot": seat.robot,
                 "world": None if world is None else dict(world),
-                "camera": self._cameras.get(seat.robot),
+                "camera": self._camera_of(seat.robot),
                 "cameras": dict(self._camera_status),
                 **self._game_now(),
             },
@@ -174,7 +177,7 @@ class GamePush:
             "links": [to_jsonable(v) for v in self._bus.latest(LINK_STATE).values()],
             "poses": [to_jsonable(v) for v in self._bus.latest(POSES).values()],
             "cameras": [to_jsonable(v) for v in self._bus.latest(CAMERA_STATS).values()],
-            "robot_cameras": dict(self._cameras),
+            "robot_cameras": {robot: self._camera_of(robot) for robot in self._robots},
         }
 
     async def boards(self) -> dict[str, Any]:

@@ -4,7 +4,8 @@ Connect needs the operator session (arena.auth); anyone else is refused. Actions
 an ack `{"ok": true, ...}` or `{"ok": false, "error": why}`: `start`, `stop`, `reset`,
 `kick {player}` (a player id or a robot name), `countdown {seconds}` (0-600, or null: wait for
 everyone), `difficulty {level}` (easy, normal, hard), `emergency_stop`, `resume`,
-`refresh_world {camera}` (omit camera: every camera). Pushes (arena.hub.game_push): `snapshot`
+`refresh_world {camera}` (omit camera: every camera), `watch {robot}` and `unwatch {robot}` (that
+robot's video through the relay: `frame`, `camera_info`, `video`). Pushes (arena.hub.game_push): `snapshot`
 on connect, then `game`, `events`, `world`, `camera`, `links`.
 """
 
@@ -12,13 +13,13 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import socketio
 
 from arena.auth import OperatorAuth
-from arena.bus import GAME_COMMANDS, Bus, GameCommand
+from arena.bus import GAME_COMMANDS, Bus, GameCommand, Unsubscribe
 from arena.callers import Caller, caller_of
 from arena.robots.gateway import RobotGateway
 
@@ -35,6 +36,8 @@ _ACTIONS = _GAME_ACTIONS | {
     "emergency_stop",
     "resume",
     "refresh_world",
+    "watch",
+    "unwatch",
 }
 
 
@@ -61,16 +64,22 @@ class OperatorNamespace(socketio.AsyncNamespace):
         auth: OperatorAuth,
         gateway: RobotGateway,
         cameras: Mapping[str, Any],
+        watch: Callable[[str, str, str], Unsubscribe],
+        robots: Sequence[str],
         snapshot: Callable[[], dict[str, Any]],
     ) -> None:
-        """`cameras`: camera tasks by name (refresh_world); `snapshot()`: the state on connect."""
+        """`cameras`: camera tasks by name (refresh_world); `watch`: the video relay's;
+        `snapshot()`: the state on connect."""
         super().__init__(NAMESPACE)
         self._bus = bus
         self._auth = auth
         self._gateway = gateway
         self._cameras = cameras
         self._snapshot = snapshot
+        self._watch = watch
+        self._robots = frozenset(robots)
         self._callers: dict[str, Caller] = {}
+        self._watching: dict[tuple[str, str], Unsubscribe] = {}  # (sid, robot) -> unwatch
 
     async def on_connect(self, sid: str, environ: dict, auth: Any = None) -> None:
         """Only the signed-in operator; the console then gets everything there is."""
@@ -83,8 +92,10 @@ class OperatorNamespace(socketio.AsyncNamespace):
         await self.emit("snapshot", self._snapshot(), to=sid)
 
     async def on_disconnect(self, sid: str, *reason: Any) -> None:
-        """Forget the connection."""
+        """Forget the connection and stop its videos."""
         self._callers.pop(sid, None)
+        for key in [key for key in self._watching if key[0] == sid]:
+            self._watching.pop(key)()
 
     async def trigger_event(self, event: Any, *args: Any) -> Any:
         """Check the session on every action (a logout ends the console's powers at once)."""
@@ -142,6 +153,29 @@ class OperatorNamespace(socketio.AsyncNamespace):
         """Lift the emergency stop."""
         self._gateway.resume()
         _LOGGER.warning("emergency stop lifted from the operator console")
+        return {"ok": True}
+
+    def _robot(self, data: Any) -> str | None:
+        """The configured robot named by `{robot}`, or None."""
+        robot = data.get("robot") if isinstance(data, dict) and set(data) == {"robot"} else None
+        return robot if isinstance(robot, str) and robot in self._robots else None
+
+    async def on_watch(self, sid: str, data: Any) -> dict[str, Any]:
+        """Send this console a robot's video (until `unwatch` or disconnect)."""
+        robot = self._robot(data)
+        if robot is None:
+            return {"ok": False, "error": "watch needs {robot: <a configured robot>}"}
+        if (sid, robot) not in self._watching:
+            self._watching[(sid, robot)] = self._watch(robot, sid, NAMESPACE)
+        return {"ok": True}
+
+    async def on_unwatch(self, sid: str, data: Any) -> dict[str, Any]:
+        """Stop a robot's video for this console."""
+        robot = self._robot(data)
+        unwatch = self._watching.pop((sid, robot), None) if robot is not None else None
+        if unwatch is None:
+            return {"ok": False, "error": "not watching that robot"}
+        unwatch()
         return {"ok": True}
 
     async def on_refresh_world(self, sid: str, data: Any) -> dict[str, Any]:

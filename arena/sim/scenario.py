@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -70,9 +71,17 @@ class WrittenScene:
     config: Path
 
 
-def arena_toml(spec: SceneSpec, calibration: str, source: str, loop: bool = False) -> str:
-    """An arena.toml for the scene (world from its first floor marker, every robot configured)."""
+def arena_toml(
+    spec: SceneSpec,
+    calibration: str,
+    source: str,
+    loop: bool = False,
+    robot_cameras: Mapping[str, str] | None = None,
+) -> str:
+    """An arena.toml for the scene (world from its first floor marker, every robot configured;
+    `robot_cameras`: the own camera URL of some robots)."""
     origin = spec.floor_markers[0]
+    own = robot_cameras or {}
     lines = [
         "[markers]",
         f'dictionary = "{spec.dictionary}"',
@@ -98,6 +107,7 @@ def arena_toml(spec: SceneSpec, calibration: str, source: str, loop: bool = Fals
             f"marker_height_m = {r.marker_height_m}",
             f"wheel_radius_m = {r.wheel_radius_m}",
             f"wheel_distance_m = {r.wheel_distance_m}",
+            *([f'camera = "{own[r.name]}"'] if r.name in own else []),
             "",
         ]
     return "\n".join(lines)

@@ -71,21 +71,6 @@ class CameraModel:
         matrix[1, 2] = (self.matrix[1, 2] + 0.5) * sy - 0.5
         return CameraModel(matrix, self.dist.copy(), width, height)
 
-    def to_wire(self) -> dict[str, object]:
-        """Plain Python types for a browser: size, focal lengths, principal point, distortion."""
-        m = self.matrix
-        return {
-            "width": self.width,
-            "height": self.height,
-            "fx": float(m[0, 0]),
-            "fy": float(m[1, 1]),
-            "cx": float(m[0, 2]),
-            "cy": float(m[1, 2]),
-            # OpenCV's order: k1, k2, p1, p2, k3, then k4-k6, s1-s4, tx, ty (all in the list).
-            "dist": dict(zip(("k1", "k2", "p1", "p2", "k3"), map(float, self.dist), strict=False)),
-            "dist_coefficients": [float(v) for v in self.dist],
-        }
-
     def save(self, path: Path) -> None:
         """Write the OpenCV FileStorage YAML format that `load` reads."""
         path = Path(path)

@@ -248,7 +248,7 @@ async def test_a_client_that_is_behind_skips_snapshots_but_not_events(
         monkeypatch.setattr(
             game_push, "backlog", lambda sio, sid, ns: 100 if sid == slow_sid else 0
         )
-        await asyncio.sleep(0.1)
+        await asyncio.sleep(0.3)  # what was already on its way arrives
         before = {b: len(b.received.get("snapshot", [])) for b in (slow, fast)}
         console = await (await arena.browser()).connect(
             "/operator", cookie=await operator_cookie(arena.base_url)
@@ -256,8 +256,7 @@ async def test_a_client_that_is_behind_skips_snapshots_but_not_events(
         assert await console.call("start", namespace="/operator") == {"ok": True}
         for browser in (slow, fast):
             await browser.wait("events", lambda b: any(e["type"] == "game_started" for e in b))
-        await asyncio.sleep(0.5)
-        assert len(fast.received["snapshot"]) - before[fast] >= 5
-        assert len(slow.received.get("snapshot", [])) - before[slow] <= 1  # one in flight at most
+        await eventually(lambda: len(fast.received["snapshot"]) - before[fast] >= 10)
+        assert len(slow.received.get("snapshot", [])) == before[slow]
         monkeypatch.undo()
         await eventually(lambda: len(slow.received["snapshot"]) > before[slow] + 3)

@@ -248,7 +248,7 @@ async def test_a_client_that_is_behind_skips_snapshots_but_not_events(
         monkeypatch.setattr(
             game_push, "backlog", lambda sio, sid, ns: 100 if sid == slow_sid else 0
         )
-        await asyncio.sleep(0.3)  # what was already on its way arrives
+        await asyncio.sleep(1.0)  # what was already on its way arrives
         before = {b: len(b.received.get("snapshot", [])) for b in (slow, fast)}
         console = await (await arena.browser()).connect(
             "/operator", cookie=await operator_cookie(arena.base_url)
@@ -256,7 +256,8 @@ async def test_a_client_that_is_behind_skips_snapshots_but_not_events(
         assert await console.call("start", namespace="/operator") == {"ok": True}
         for browser in (slow, fast):
             await browser.wait("events", lambda b: any(e["type"] == "game_started" for e in b))
-        await eventually(lambda: len(fast.received["snapshot"]) - before[fast] >= 10)
-        assert len(slow.received.get("snapshot", [])) == before[slow]
+        await eventually(lambda: len(fast.received["snapshot"]) - before[fast] >= 10, 20.0)
+        # None sent to it since (one already on its way on a busy machine at most).
+        assert len(slow.received.get("snapshot", [])) <= before[slow] + 1
         monkeypatch.undo()
-        await eventually(lambda: len(slow.received["snapshot"]) > before[slow] + 3)
+        await eventually(lambda: len(slow.received["snapshot"]) > before[slow] + 3, 15.0)

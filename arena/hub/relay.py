@@ -101,7 +101,10 @@ class VideoRelay:
         self._clock = clock
         self._poses = PoseHistories()
         self._background: set[asyncio.Future[Any]] = set()  # status emits, pulls being cancelled
+        # Arrival (parsed off the camera stream) to handed to engine.io, in ms: frames sent as
+        # they arrived, and frames that waited for their viewer's ack of the one before.
         self.send_delays_ms: collections.deque[float] = collections.deque(maxlen=8192)
+        self.held_delays_ms: collections.deque[float] = collections.deque(maxlen=8192)
 
     def add_pose(self, pose: RobotPose) -> None:
         """Remember a tracked pose (the POSES bus callback); stale repeats are not new poses."""
@@ -232,8 +235,9 @@ class VideoRelay:
         }
         return True
 
-    async def _send(self, stream: _Stream, viewer: _Viewer) -> None:
-        """Send the latest frame to a free viewer whose queue on the server is (nearly) empty."""
+    async def _send(self, stream: _Stream, viewer: _Viewer, held: bool = False) -> None:
+        """Send the latest frame to a free viewer whose queue on the server is (nearly) empty;
+        `held`: the frame came while the viewer was busy."""
         header = stream.header
         if header is None or header["seq"] <= viewer.sent_seq:
             return
@@ -265,7 +269,8 @@ class VideoRelay:
             viewer.in_flight = 0
             return
         viewer.sent += 1
-        self.send_delays_ms.append((self._clock() - stream.arrival) * 1e3)
+        delays = self.held_delays_ms if held else self.send_delays_ms
+        delays.append((self._clock() - stream.arrival) * 1e3)
         delay = min(self._ack_timeout * 2**viewer.misses, MAX_ACK_TIMEOUT_S)
         viewer.timer = asyncio.get_running_loop().call_later(delay, self._expire, viewer, seq)
 
@@ -286,7 +291,7 @@ class VideoRelay:
             viewer.timer.cancel()
             viewer.timer = None
         if stream.viewers.get((viewer.namespace, viewer.sid)) is viewer:
-            await self._send(stream, viewer)
+            await self._send(stream, viewer, held=True)
 
     def _on_status(self, stream: _Stream, source: FrameSource) -> None:
         """The camera connected or went away: tell its viewers why."""

@@ -106,6 +106,12 @@ class Server:
         status = Path(f"/proc/{self.process.pid}/status").read_text()
         return int(re.search(r"VmRSS:\s+(\d+)", status).group(1))
 
+    def cpu_s(self) -> float:
+        """CPU seconds (user + system) the server process has used so far."""
+        assert self.process is not None
+        fields = Path(f"/proc/{self.process.pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
     def log_bytes(self) -> int:
         """Bytes the server has logged so far."""
         return self.log.stat().st_size
@@ -215,7 +221,7 @@ def _p99_ms(latencies: list[float | None]) -> tuple[float | None, int]:
 
 async def run_attack(server: Server, name: str, duration_s: float) -> dict:
     """One attack with the prober, the robot and the browser alongside."""
-    rss_before, log_before = server.rss_kb(), server.log_bytes()
+    rss_before, log_before, cpu_before = server.rss_kb(), server.log_bytes(), server.cpu_s()
     prober = await asyncio.to_thread(Prober, server.url)
     until = time.monotonic() + duration_s
     attack = asyncio.create_task(ATTACKS[name](server, until))
@@ -233,6 +239,9 @@ async def run_attack(server: Server, name: str, duration_s: float) -> dict:
         "rss_before_kb": rss_before,
         "rss_after_kb": server.rss_kb(),
         "log_bytes": server.log_bytes() - log_before,
+        # The server's CPU over the attack: with the attacker on the same two cores, what the
+        # server spent apart from what the machine was busy with.
+        "server_cpu_s": round(server.cpu_s() - cpu_before, 2),
         "robot_joined": robot_ok,
         "browser_connected": browser_ok,
         "attack": outcome,

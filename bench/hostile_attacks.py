@@ -84,10 +84,14 @@ async def drive_storm(server: Server, until: float) -> dict:
     sent, dropped = 0, False
     try:
         await asyncio.wait_for(robot.connected.wait(), 5)
-        # The operator may drive any robot (a player only the one its seat holds).
+        # The operator may drive any robot (a player only the one its seat holds). A copy of the
+        # headers for each client: engine.io's client takes the Cookie header out of the dict.
         operator = {"Cookie": await operator_cookie(server.url, PASSWORD)}
         await storm.connect(
-            server.url, namespaces=["/control"], transports=["websocket"], headers=operator
+            server.url, namespaces=["/control"], transports=["websocket"], headers=dict(operator)
+        )
+        first_ack = await storm.call(
+            "drive", {"robot": "r1", "left": 1.0, "right": 0.5}, namespace="/control", timeout=5
         )
         started = time.monotonic()
         while sent < 100_000 and time.monotonic() < until:
@@ -106,7 +110,7 @@ async def drive_storm(server: Server, until: float) -> dict:
         await asyncio.sleep(0.5)  # the flooder's silence stop may come now; the test drive after
         final = socketio.AsyncClient(reconnection=False)
         await final.connect(
-            server.url, namespaces=["/control"], transports=["websocket"], headers=operator
+            server.url, namespaces=["/control"], transports=["websocket"], headers=dict(operator)
         )
         asked = time.monotonic()
         ack = await final.call(
@@ -126,6 +130,7 @@ async def drive_storm(server: Server, until: float) -> dict:
             "storm_client_dropped": dropped,
             "commands_at_robot_during_storm": during,
             "commands_per_s": round(during / max(storm_s, 1e-3), 1),
+            "first_drive_ack": first_ack,
             "next_drive_ack": ack,
             "next_drive_at_robot_s": None if arrived is None else round(arrived, 3),
         }

@@ -21,6 +21,9 @@ if TYPE_CHECKING:
     from arena.missions.files import MissionPlan
 
 _LOGGER = logging.getLogger(__name__)
+# Connections the kernel queues until accepted: a flood of connects (each cut at once by the
+# per-address cap) must not fill the queue and make everyone else's SYN wait for a retry (1 s).
+LISTEN_BACKLOG = 1024
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -147,7 +150,7 @@ async def running_server(
         await runner.cleanup()
         raise StartupError(f"{type(err).__name__}: {err}") from err
     try:
-        site = web.TCPSite(runner, config.server.host, config.server.port)
+        site = web.TCPSite(runner, config.server.host, config.server.port, backlog=LISTEN_BACKLOG)
         try:
             await site.start()
         except OSError as err:

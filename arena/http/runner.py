@@ -21,7 +21,7 @@ from aiohttp.web_protocol import RequestHandler
 _LOGGER = logging.getLogger(__name__)
 
 HEADER_TIMEOUT_S = 5.0
-SHUTDOWN_TIMEOUT_S = 0.5
+SHUTDOWN_TIMEOUT_S = 0.25
 FD_RESERVE = 256  # descriptors kept free for the rest of the server
 
 

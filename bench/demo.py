@@ -27,11 +27,13 @@ sys.path.insert(0, str(REPO))
 
 import socketio  # noqa: E402
 
+from arena.bus import CAMERA_POSES, CAMERA_STATS  # noqa: E402
 from arena.cli.demo_run import running_demo  # noqa: E402
-from arena.keys import ROBOTS  # noqa: E402
+from arena.keys import BUS, ROBOTS  # noqa: E402
 from arena.model.types import CameraPose, Pose2D  # noqa: E402
 from arena.sim.demo import DemoOptions  # noqa: E402
 from arena.sim.ports import free_port_block  # noqa: E402
+from arena.vision.pipeline import CameraStats  # noqa: E402
 from tests.demo_kit import located_error  # noqa: E402
 from tests.pg import make_temp_root  # noqa: E402
 
@@ -46,13 +48,12 @@ def quantile(values: list[float], q: int) -> float | None:
 
 
 async def drive(app: object, names: list[str], seconds: float) -> None:
-    """Each robot drives a different arc, reversing the turn every 1.5 s, at 10 Hz."""
+    """Each robot drives circles of its own radius (0.15..0.3 m at 0.14 m/s), at 10 Hz."""
     gateway = app[ROBOTS].gateway  # type: ignore[index]
     end = time.monotonic() + seconds
     while time.monotonic() < end:
-        phase = int((end - time.monotonic()) / 1.5) % 2
         for i, name in enumerate(names):
-            turn = (1.0 + 0.7 * i) * (1 if phase else -1)
+            turn = (2.0 - 0.3 * i) * (1 if i % 2 else -1)
             gateway.drive(name, 5.0 - turn, 5.0 + turn, ttl_s=0.3)
         await asyncio.sleep(0.1)
 
@@ -61,8 +62,12 @@ async def run(robots: int, seconds: float, warmup: float, root: Path) -> dict:
     """Run the demo with its data in `root`, measure for `seconds` after `warmup`."""
     options = DemoOptions(robots=robots, port=free_port_block(1), data_dir=root)
     received: list[tuple[float, CameraPose]] = []
+    on_bus: list[CameraPose] = []
+    stats: list[CameraStats] = []
     async with running_demo(options) as demo:
         sim, app = demo.sim, demo.app
+        app[BUS].subscribe(CAMERA_POSES, on_bus.append)
+        app[BUS].subscribe(CAMERA_STATS, stats.append)
         client = socketio.AsyncClient(reconnection=False)
 
         @client.on("diff", namespace="/state")
@@ -83,11 +88,15 @@ async def run(robots: int, seconds: float, warmup: float, root: Path) -> dict:
         assert capture is not None
         produced0, t0 = capture.produced, time.monotonic()
         received.clear()
+        on_bus.clear()
+        stats.clear()
+        sim.renderer.frame_s.clear()
         await asyncio.sleep(seconds)
         produced1, t1 = capture.produced, time.monotonic()
         await driving
         await client.disconnect()
         truth = list(sim.renderer.truth)
+        frame_ms = [t * 1000 for t in sim.renderer.frame_s]
     errors, latencies = [], []
     for arrived, pose in received:
         match = located_error(pose, truth)
@@ -109,6 +118,16 @@ async def run(robots: int, seconds: float, warmup: float, root: Path) -> dict:
             "p99": round(p99_ms * 1000, 1) if p99_ms is not None else None,
         },
         "client": "/state camera_poses",
+        "poses_on_bus_per_s": round(len(on_bus) / (t1 - t0), 1),
+        "render_ms_p50": round(quantile(frame_ms, 50) or 0.0, 1),
+        "pipeline": {
+            "fps": stats[-1].fps if stats else None,
+            "decode_ms": stats[-1].decode_ms if stats else None,
+            "detect_ms": stats[-1].detect_ms if stats else None,
+            "locate_ms": stats[-1].locate_ms if stats else None,
+            "latency_ms": stats[-1].latency_ms if stats else None,
+            "dropped_frames": stats[-1].dropped_frames if stats else None,
+        },
         "cpus": os.cpu_count(),
         "load_avg_1m": round(os.getloadavg()[0], 2),
         "python": platform.python_version(),

@@ -9,13 +9,14 @@ from arena.model.types import CameraPose, Pose2D
 
 
 def located_error(
-    pose: CameraPose, truth: Iterable[tuple[float, dict[str, Pose2D]]], window_s: float = 0.25
+    pose: CameraPose, truth: Iterable[tuple[float, dict[str, Pose2D]]], window_s: float = 1.0
 ) -> tuple[float, float] | None:
     """(error in metres, capture time) of a located pose against the frame it came from.
 
     A live MJPEG frame carries no capture time, so the frame is the one rendered within
     `window_s` before the pose's arrival time whose true pose is nearest (frames are 33 ms and
-    about a centimetre apart for a robot at 0.3 m/s; a stationary robot matches any of them).
+    about a centimetre apart for a robot at 0.3 m/s, along an arc that does not come back within
+    the window; a stationary robot matches any of them).
     """
     best: tuple[float, float] | None = None
     for t, poses in truth:

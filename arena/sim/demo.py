@@ -20,6 +20,7 @@ from pathlib import Path
 from arena.config import ArenaConfig, OperatorConfig, load_config
 from arena.model.types import Pose2D
 from arena.sim.demo_arena import (
+    BOUNDS,
     MAX_ROBOTS,
     DemoRobot,
     demo_robots,
@@ -38,6 +39,8 @@ _LOGGER = logging.getLogger(__name__)
 OVERHEAD_FPS = 30.0
 OVERHEAD_LATENCY_S = 0.0  # the render itself takes the time a phone's pipeline would
 FPV_FPS = 15.0
+# The arena's walls, 5 cm outside the game's bounds (robot centres), all in the overhead view.
+WALLS = (BOUNDS[0] - 0.05, BOUNDS[1] - 0.05, BOUNDS[2] + 0.05, BOUNDS[3] + 0.05)
 
 
 @dataclass(frozen=True)
@@ -101,6 +104,7 @@ def _sim_robot(robot: DemoRobot, config: ArenaConfig, seed: int) -> SimRobot:
         model=model,
         start_pose=robot.start,
         seed=seed,
+        walls=WALLS,
     )
 
 

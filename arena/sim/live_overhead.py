@@ -92,6 +92,7 @@ class LiveOverhead(SceneRenderer):
         self._work_small = self._small.copy()
         self._frames = 0
         # (mid-exposure time, true pose of every robot) of the latest frames, for checking.
+        self.frame_s: deque[float] = deque(maxlen=TRUTH_FRAMES)  # render + encode, each frame
         self.truth: deque[tuple[float, dict[str, Pose2D]]] = deque(maxlen=TRUTH_FRAMES)
 
     @staticmethod
@@ -188,10 +189,12 @@ class LiveOverhead(SceneRenderer):
 
     def jpeg(self) -> bytes:
         """One JPEG of the scene as it is now (what the camera's producer calls)."""
+        start = time.perf_counter()
         image = self.render_gray(self._clock() - self.spec.exposure_s / 2)
         ok, data = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, self.spec.jpeg_quality])
         if not ok:
             raise RuntimeError("JPEG encoding failed")
+        self.frame_s.append(time.perf_counter() - start)
         return data.tobytes()
 
 

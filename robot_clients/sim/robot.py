@@ -48,6 +48,7 @@ class SimRobot:
         seed: int | None = None,
         clock: Callable[[], float] = time.monotonic,
         keep_commands: bool = False,
+        walls: tuple[float, float, float, float] | None = None,
     ) -> None:
         """Create a robot `name` that will connect to `server_host:main_port` when run."""
         if not 10.0 <= odometry_hz <= 50.0:
@@ -68,6 +69,7 @@ class SimRobot:
         self.last_command: ReceivedCommand | None = None
         self.commands: list[ReceivedCommand] | None = [] if keep_commands else None
         self._period = 1.0 / odometry_hz
+        self._walls = walls  # (x_min, y_min, x_max, y_max) the robot's centre cannot pass
         self._rng = random.Random(seed)
         self._clock = clock
         self._wheels = (0.0, 0.0)
@@ -208,6 +210,8 @@ class SimRobot:
             target_left, target_right = self.wheels
             _, _, (left, right) = self.pose_at
             self.pose, reading = step(self.pose, left, right, now - last, self.model, self._rng)
+            if self._walls is not None:
+                self.pose = against_walls(self.pose, self._walls)
             left = ramp(left, target_left, now - last, self.model)
             right = ramp(right, target_right, now - last, self.model)
             self.pose_at = (now, self.pose, (left, right))
@@ -223,6 +227,13 @@ class SimRobot:
                     "omega_right": reading.omega_right,
                 },
             )
+
+
+def against_walls(pose: Pose2D, walls: tuple[float, float, float, float]) -> Pose2D:
+    """The pose held inside the walls: a robot driving into one stays there, wheels turning."""
+    x_min, y_min, x_max, y_max = walls
+    x, y = min(max(pose.x, x_min), x_max), min(max(pose.y, y_min), y_max)
+    return pose if (x, y) == (pose.x, pose.y) else Pose2D(x, y, pose.yaw)
 
 
 def _send(writer: asyncio.StreamWriter, message: dict) -> None:

@@ -6,10 +6,10 @@ import asyncio
 import math
 import shutil
 import sys
-import time
 from pathlib import Path
 
 import aiohttp
+import asyncpg
 import cv2
 import numpy as np
 import pytest
@@ -17,59 +17,71 @@ from pydroid_ipcam import PyDroidIPCam
 
 from arena.bus import CAMERA_POSES
 from arena.cli.demo_run import running_demo
-from arena.keys import BUS, ROBOTS
+from arena.keys import BUS
 from arena.model.dictionaries import get_dictionary
 from arena.model.types import CameraPose
 from arena.sim.demo import DemoOptions
 from arena.sim.ports import free_port_block
+from arena.store.cluster import EmbeddedPostgres
 from tests.demo_kit import located_error
 from tests.pg import make_temp_root
 
 pytestmark = pytest.mark.slow
 
 
-async def _drive_in_arcs(app: object, names: list[str], seconds: float) -> None:
-    """Each robot drives a different arc, changing every 1.5 s, at 10 Hz."""
-    gateway = app[ROBOTS].gateway  # type: ignore[index]
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        phase = int((end - time.monotonic()) / 1.5) % 2
-        for i, name in enumerate(names):
-            turn = (1.5 + i) * (1 if phase else -1)
-            gateway.drive(name, 6.0 - turn, 6.0 + turn, ttl_s=0.3)
-        await asyncio.sleep(0.1)
-
-
-@pytest.mark.timeout(120)
-async def test_demo_locates_every_moving_robot_within_a_centimetre(
+@pytest.mark.timeout(180)
+async def test_headless_bot_game_is_located_within_a_centimetre_and_lands_in_postgres(
     tmp_path: Path, pg_database: str
 ) -> None:
     options = DemoOptions(
-        robots=2, port=free_port_block(1), data_dir=tmp_path, database_url=pg_database
+        robots=2,
+        bots=2,
+        headless=True,
+        port=free_port_block(1),
+        data_dir=tmp_path,
+        database_url=pg_database,
     )
     located: list[CameraPose] = []
-    async with running_demo(options) as demo:
-        sim, app = demo.sim, demo.app
+    games: list[dict] = []
+    async with running_demo(options) as demo, aiohttp.ClientSession() as http:
+        sim, app, team = demo.sim, demo.app, demo.bots
+        assert team is not None
         unsubscribe = app[BUS].subscribe(CAMERA_POSES, located.append)
         starts = {r.name: r.pose for r in sim.robots}
-        await asyncio.wait_for(
-            asyncio.gather(*(r.connected.wait() for r in sim.robots)), timeout=10
-        )
-        await _drive_in_arcs(app, list(starts), 8.0)
+        travelled = dict.fromkeys(starts, 0.0)
+        last = dict(starts)
+        async with asyncio.timeout(120):
+            while team.games_over < 2:  # both bots saw their game end
+                await asyncio.sleep(0.25)
+                async with http.get(f"{sim.base_url}/api/game") as response:
+                    if response.status == 200:
+                        games.append(await response.json())
+                for r in sim.robots:
+                    travelled[r.name] += math.hypot(
+                        r.pose.x - last[r.name].x, r.pose.y - last[r.name].y
+                    )
+                    last[r.name] = r.pose
         unsubscribe()
         truth = list(sim.renderer.truth)
-        moved = {
-            r.name: math.hypot(r.pose.x - starts[r.name].x, r.pose.y - starts[r.name].y)
-            for r in sim.robots
-        }
-    assert all(d > 0.2 for d in moved.values()), moved  # the robots obeyed the drive commands
+    assert any(g["state"] == "running" for g in games)  # a game started by itself
+    assert all(d > 0.2 for d in travelled.values()), travelled  # the bots drove the robots
+    assert max(sum(p["kills"] for p in g["players"]) for g in games) > 0  # zombies died
     by_robot = {name: [p for p in located if p.robot == name] for name in starts}
-    assert all(len(poses) > 25 for poses in by_robot.values()), {  # a busy machine: a few Hz
+    assert all(len(poses) > 25 for poses in by_robot.values()), {
         n: len(p) for n, p in by_robot.items()
     }
-    errors = [e[0] for p in located if (e := located_error(p, truth)) is not None]
-    assert len(errors) > 0.95 * len(located)
+    recent = [p for p in located if p.t >= truth[0][0] + 1.0]  # the frames still remembered
+    errors = [e[0] for p in recent if (e := located_error(p, truth)) is not None]
+    assert len(errors) > 0.95 * len(recent) > 0
     assert float(np.percentile(errors, 99)) < 0.01, float(np.percentile(errors, 99))
+    ended = {g["game_id"] for g in games}
+    conn = await asyncpg.connect(pg_database)
+    try:
+        rows = await conn.fetch("SELECT id::text, players, robots FROM games")
+    finally:
+        await conn.close()
+    assert rows and {r["id"] for r in rows} <= ended
+    assert all(r["players"] == 2 and sorted(r["robots"]) == ["robot1", "robot2"] for r in rows)
 
 
 @pytest.mark.filterwarnings("ignore:code property is deprecated:DeprecationWarning")  # in pydroid
@@ -94,6 +106,25 @@ async def test_pydroid_ipcam_reads_the_live_overhead_camera(
         assert sorted(ids.ravel().tolist()) == [10, 11]  # the origin marker and the robot's
 
 
+def _alive(pids: set[int]) -> set[int]:
+    """Those of `pids` that still run."""
+    return {pid for pid in pids if Path(f"/proc/{pid}").exists()}
+
+
+def _children_of(pid: int) -> set[int]:
+    """Pids of the live processes whose parent is `pid`."""
+    children = set()
+    for proc in Path("/proc").iterdir():
+        if proc.name.isdigit():
+            try:
+                stat = (proc / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                children.add(int(proc.name))
+    return children
+
+
 def _processes_mentioning(text: str) -> set[int]:
     """Pids of the processes whose command line contains `text` (e.g. a data directory)."""
     pids = set()
@@ -114,7 +145,7 @@ async def test_arena_demo_command_runs_locates_and_leaves_nothing_behind() -> No
     root = make_temp_root("arena-demo-")  # PostgreSQL's own user must reach its data directory
     data_dir, port = root / "data", free_port_block(1)
     proc = await asyncio.create_subprocess_exec(
-        sys.executable, "-m", "arena", "demo", "--duration", "40",
+        sys.executable, "-m", "arena", "demo", "--headless", "--bots", "2", "--duration", "60",
         "--port", str(port), "--data-dir", str(data_dir),
         stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.STDOUT,
     )  # fmt: skip
@@ -133,6 +164,7 @@ async def test_arena_demo_command_runs_locates_and_leaves_nothing_behind() -> No
         assert len(password) >= 12
         servers = _processes_mentioning(str(data_dir))
         assert servers  # the embedded PostgreSQL runs in the demo's data directory
+        children = _children_of(proc.pid)  # worker processes, if any
         async with aiohttp.ClientSession() as session:
             async with session.get(f"http://127.0.0.1:{port}/") as response:
                 assert response.status == 200
@@ -145,7 +177,16 @@ async def test_arena_demo_command_runs_locates_and_leaves_nothing_behind() -> No
                 await asyncio.sleep(0.2)
             assert [r["name"] for r in robots] == ["robot1", "robot2"]
             assert all(r["pose"] and r["link"]["connected"] for r in robots), robots
-        async with asyncio.timeout(60):  # the duration ends it
+            states = set()
+            for _ in range(100):  # the bots' game starts by itself
+                async with session.get(f"http://127.0.0.1:{port}/api/game") as response:
+                    if response.status == 200:
+                        states.add((await response.json())["state"])
+                if "running" in states:
+                    break
+                await asyncio.sleep(0.2)
+            assert "running" in states, states
+        async with asyncio.timeout(90):  # the duration ends it
             rest = (await proc.stdout.read()).decode()
             assert await proc.wait() == 0, rest
     finally:
@@ -155,4 +196,15 @@ async def test_arena_demo_command_runs_locates_and_leaves_nothing_behind() -> No
     assert password not in rest  # printed once, never logged
     assert "Traceback" not in rest and " ERROR " not in rest, rest
     assert not (servers & _processes_mentioning(str(data_dir)))  # no orphan PostgreSQL
+    assert not _alive(children)  # none left behind
+    cluster = EmbeddedPostgres(data_dir / "postgres")  # the game the bots finished was stored
+    await cluster.start()
+    try:
+        conn = await asyncpg.connect(cluster.dsn())
+        try:
+            assert await conn.fetchval("SELECT count(*) FROM games WHERE players = 2") >= 1
+        finally:
+            await conn.close()
+    finally:
+        await cluster.stop()
     shutil.rmtree(root, ignore_errors=True)

@@ -41,9 +41,8 @@ def options_from(args: argparse.Namespace) -> DemoOptions:
         raise ConfigError(f"--robots: {args.robots} is outside 1..{MAX_ROBOTS}")
     if not 0 <= args.bots <= args.robots:
         raise ConfigError(f"--bots: {args.bots} is outside 0..{args.robots} (the robots)")
-    if args.bots or args.headless:
-        # Bot players come with the game server (arena/sim/bots.py), not on this branch yet.
-        raise ConfigError("--bots/--headless: bot players are not available in this version")
+    if args.headless and not args.bots:
+        raise ConfigError("--headless: nobody would play; give --bots N")
     if args.duration is not None and not args.duration > 0:
         raise ConfigError(f"--duration: {args.duration} must be a positive number of seconds")
     if not 1 <= args.port <= 65535:
@@ -94,6 +93,9 @@ async def _demo(options: DemoOptions) -> None:
             print(f"  {what + ':':19} {url}")
         # Printed once, here, and never logged.
         print(f"  {'operator password:':19} {sim.password}")
+        if options.bots:
+            when = "playing now" if options.headless else "join when a person presses Start"
+            print(f"  {'bot players:':19} {options.bots} ({when})")
         print("Ctrl+C stops everything.", flush=True)
         await wait_for_stop(stop, options.duration_s)
         _LOGGER.info("demo: stopping")

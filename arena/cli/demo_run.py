@@ -15,6 +15,7 @@ from aiohttp import web
 
 from arena.cli.serve import running_server
 from arena.sim.demo import Demo, DemoOptions, robots_running, running_sim
+from arena.sim.demo_bots import BotTeam, bots_playing
 
 
 @dataclass
@@ -23,6 +24,7 @@ class RunningDemo:
 
     sim: Demo
     app: web.Application
+    bots: BotTeam | None
 
 
 @contextlib.asynccontextmanager
@@ -33,7 +35,9 @@ async def running_demo(options: DemoOptions) -> AsyncIterator[RunningDemo]:
         running_server(sim.config, options.database_url) as app,
         robots_running(sim.robots),
     ):
-        yield RunningDemo(sim, app)
+        team = BotTeam(sim.base_url, options.bots, wait_for_person=not options.headless)
+        async with bots_playing(team if options.bots else None):
+            yield RunningDemo(sim, app, team if options.bots else None)
 
 
 async def wait_for_stop(stop: asyncio.Event, duration_s: float | None) -> None:

@@ -142,7 +142,9 @@ async def running_sim(options: DemoOptions) -> AsyncIterator[Demo]:
         calibration = folder / "overhead.yaml"
         spec.camera_model().save(calibration)
         gateway_port = free_port_block(MAX_ROBOTS + 1)
-        path = write_demo_config(folder, plan, overhead.url, calibration, gateway_port)
+        path = write_demo_config(
+            folder, plan, overhead.url, calibration, gateway_port, quick_games=options.headless
+        )
         config = load_config(path)
         password = secrets.token_urlsafe(12)
         config = dataclasses.replace(

@@ -78,10 +78,12 @@ def write_demo_config(
     overhead_url: str,
     overhead_calibration: Path,
     gateway_port: int,
+    quick_games: bool = False,
 ) -> Path:
     """Write the robot cameras' calibration and arena.toml into `folder`; return the config path.
 
     The operator password is not written: the demo passes it to the server in memory.
+    `quick_games` (bots alone): one life each, hard, so that games end every minute or so.
     """
     folder.mkdir(parents=True, exist_ok=True)
     fpv = write_calibration(folder / "robot-camera.yaml")
@@ -103,6 +105,7 @@ def write_demo_config(
         "",
         "[game]",
         f"bounds_m = {{ x_min = {x_min}, y_min = {y_min}, x_max = {x_max}, y_max = {y_max} }}",
+        *(["lives = 1", 'difficulty = "hard"', "countdown_s = 2"] if quick_games else []),
         "",
     ]
     for kind, (x, y), size in OBSTACLES:

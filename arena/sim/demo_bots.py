@@ -1,0 +1,102 @@
+"""The demo's bot players: `count` bots that play game after game through the real pages' API.
+
+Each bot presses Start like a browser (arena.sim.bots.Bot), plays until its game is over, then
+leaves and presses Start again a moment later. With `wait_for_person` the bots first wait until
+somebody else holds a seat (a person pressed Start on the home page), so one person gets a
+multi-player game; without it (`--headless`) they start at once and a game starts by itself.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from collections.abc import AsyncIterator
+from typing import Any
+
+import aiohttp
+
+from arena.sim.bots import Bot
+
+_LOGGER = logging.getLogger(__name__)
+
+RETRY_S = 2.0  # after a refused Start (no free robot, game running) or a lost connection
+BETWEEN_GAMES_S = 1.0
+
+
+class BotTeam:
+    """Keeps `count` bots playing against the server at `base_url`."""
+
+    def __init__(self, base_url: str, count: int, wait_for_person: bool = False) -> None:
+        """Nothing runs until `run`."""
+        self.base_url = base_url
+        self.count = count
+        self.wait_for_person = wait_for_person
+        self.bots: dict[int, Bot] = {}
+        self.games_over = 0
+        self.snapshots = 0
+
+    def robots(self) -> set[str]:
+        """The robots the bots hold now."""
+        return {bot.robot for bot in self.bots.values() if bot.robot is not None}
+
+    async def run(self) -> None:
+        """Play until cancelled."""
+        if self.wait_for_person:
+            await self._until_a_person_plays()
+        async with asyncio.TaskGroup() as group:
+            for slot in range(self.count):
+                group.create_task(self._keep_playing(slot), name=f"demo-bot-{slot + 1}")
+
+    async def _until_a_person_plays(self) -> None:
+        """Poll `GET /api/game` until a player who is not a bot is in the game."""
+        async with aiohttp.ClientSession() as http:
+            while True:
+                with contextlib.suppress(aiohttp.ClientError, ValueError):
+                    async with http.get(f"{self.base_url}/api/game") as response:
+                        game: dict[str, Any] = await response.json(content_type=None)
+                    if response.status == 200 and game.get("players"):
+                        _LOGGER.info("demo: a person joined; %d bots join too", self.count)
+                        return
+                await asyncio.sleep(0.5)
+
+    async def _keep_playing(self, slot: int) -> None:
+        """One bot after another in this slot: start, play until game over, leave, again."""
+        while True:
+            bot = Bot(self.base_url, f"bot{slot + 1}")
+            self.bots[slot] = bot
+            try:
+                await bot.start()
+                _LOGGER.info("demo: bot%d plays %s", slot + 1, bot.robot)
+                # The bot keeps no event for these; a 0.2 s look is plenty.
+                while bot.stats.game_over is None and bot.sio.connected:  # noqa: ASYNC110
+                    await asyncio.sleep(0.2)
+                if bot.stats.game_over is not None:
+                    self.games_over += 1
+                pause = BETWEEN_GAMES_S
+            except (RuntimeError, aiohttp.ClientError, OSError, ValueError) as err:
+                _LOGGER.debug("demo: bot%d: %s", slot + 1, err)
+                pause = RETRY_S
+            except Exception as err:  # a socketio connection error: try again later
+                _LOGGER.info("demo: bot%d: %s: %s", slot + 1, type(err).__name__, err)
+                pause = RETRY_S
+            finally:
+                self.snapshots += bot.stats.snapshots
+                await bot.close()
+                self.bots.pop(slot, None)
+            await asyncio.sleep(pause)
+
+
+@contextlib.asynccontextmanager
+async def bots_playing(team: BotTeam | None) -> AsyncIterator[BotTeam | None]:
+    """The team playing in a task until leaving (no team: nothing)."""
+    if team is None or team.count == 0:
+        yield team
+        return
+    task = asyncio.create_task(team.run(), name="demo-bots")
+    try:
+        yield team
+    finally:
+        task.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await task

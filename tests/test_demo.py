@@ -19,7 +19,7 @@ from arena.bus import CAMERA_POSES
 from arena.cli.demo_run import running_demo
 from arena.keys import BUS
 from arena.model.dictionaries import get_dictionary
-from arena.model.types import CameraPose
+from arena.model.types import CameraPose, wrap_angle
 from arena.sim.demo import DemoOptions
 from arena.sim.ports import free_port_block
 from arena.store.cluster import EmbeddedPostgres
@@ -49,6 +49,7 @@ async def test_headless_bot_game_is_located_within_a_centimetre_and_lands_in_pos
         unsubscribe = app[BUS].subscribe(CAMERA_POSES, located.append)
         starts = {r.name: r.pose for r in sim.robots}
         travelled = dict.fromkeys(starts, 0.0)
+        turned = dict.fromkeys(starts, 0.0)
         last = dict(starts)
         async with asyncio.timeout(240):  # a game lasts about a minute; a busy machine: longer
             while team.games_over < 1:  # a bot saw its game end
@@ -60,11 +61,13 @@ async def test_headless_bot_game_is_located_within_a_centimetre_and_lands_in_pos
                     travelled[r.name] += math.hypot(
                         r.pose.x - last[r.name].x, r.pose.y - last[r.name].y
                     )
+                    turned[r.name] += abs(wrap_angle(r.pose.yaw - last[r.name].yaw))
                     last[r.name] = r.pose
         unsubscribe()
         truth = list(sim.renderer.truth)
     assert any(g["state"] == "running" for g in games)  # a game started by itself
-    assert all(d > 0.2 for d in travelled.values()), travelled  # the bots drove the robots
+    # The bots drove the robots (they mostly turn toward zombies and shoot, and back away).
+    assert all(travelled[n] > 0.05 and turned[n] > 1.5 for n in starts), (travelled, turned)
     assert max(sum(p["kills"] for p in g["players"]) for g in games) > 0  # zombies died
     by_robot = {name: [p for p in located if p.robot == name] for name in starts}
     assert all(len(poses) > 25 for poses in by_robot.values()), {

@@ -8,6 +8,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 import urllib.request
 from pathlib import Path
@@ -42,6 +43,28 @@ class Server:
         self.args = ["serve", "--config", str(config), "--port", str(self.port),
                      "--data-dir", str(data_dir)]  # fmt: skip
         self.process: subprocess.Popen[str] | None = None
+        self._lines: list[str] = []
+        self._reader: threading.Thread | None = None
+
+    @property
+    def log(self) -> str:
+        """What the server has written so far (stdout and stderr)."""
+        return "".join(self._lines)
+
+    def wait_for_log(self, text: str, timeout: float = 15) -> None:
+        """Wait until the server's log contains `text` (fails with the log when it does not)."""
+        deadline = time.monotonic() + timeout
+        while text not in self.log:
+            assert time.monotonic() < deadline, (
+                f"{text!r} not logged within {timeout} s:\n{self.log}"
+            )
+            time.sleep(0.1)
+
+    def _read(self) -> None:
+        """Collect the server's output line by line (a thread: the pipe must not fill up)."""
+        assert self.process is not None and self.process.stdout is not None
+        for line in self.process.stdout:
+            self._lines.append(line)
 
     def start(self, timeout: float = 60) -> dict:
         """Start and wait until /health answers; return the health document."""
@@ -50,10 +73,14 @@ class Server:
             [*self.command, *self.args], cwd=self.cwd, env=env, text=True,
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
         )  # fmt: skip
+        self._lines = []
+        self._reader = threading.Thread(target=self._read, name="serve-log", daemon=True)
+        self._reader.start()
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             if self.process.poll() is not None:
-                raise AssertionError(f"arena serve exited early:\n{self.process.stdout.read()}")
+                self._reader.join(timeout=5)
+                raise AssertionError(f"arena serve exited early:\n{self.log}")
             try:
                 return get_json(f"{self.url}/health")
             except OSError:
@@ -63,6 +90,8 @@ class Server:
     def stop(self) -> tuple[int, str]:
         """SIGTERM, wait, and return the exit code and the log."""
         assert self.process is not None
+        assert self._reader is not None
         self.process.send_signal(signal.SIGTERM)
-        output, _ = self.process.communicate(timeout=30)
-        return self.process.returncode, output
+        code = self.process.wait(timeout=30)
+        self._reader.join(timeout=10)
+        return code, self.log

@@ -182,11 +182,12 @@ def test_a_second_server_on_the_same_data_dir_exits_and_the_first_notices_a_lost
         while get_json(f"{first.url}/health")["database"] != "down":
             assert time.monotonic() < deadline, "the lost database was never noticed"
             time.sleep(0.2)
-        time.sleep(WATCH_NOTICE_S)
+        # One clear finding whenever the watchdog looks (shutting down or gone alike).
+        first.wait_for_log("database went away: the embedded PostgreSQL in")
     finally:
         code, log = first.stop()
-    assert "database went away: the embedded PostgreSQL in" in log, log
+    cluster = (data_dir / "postgres").resolve()
+    assert f"database went away: the embedded PostgreSQL in {cluster} is no longer running" in log
+    assert log.count("database went away") == 1, log
+    assert "runs but does not answer" not in log, log
     assert code == 0, log
-
-
-WATCH_NOTICE_S = 2.5  # the store's watchdog checks every 2 s

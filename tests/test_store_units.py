@@ -12,7 +12,7 @@ import asyncpg
 import pytest
 
 from arena.model.backoff import Backoff
-from arena.store import binaries
+from arena.store import binaries, procs
 from arena.store.errors import ClusterError, MigrationError, is_transient
 from arena.store.migrations import SQL_DIR, check_known, load_migrations
 from arena.store.models import GameResult, validate_nickname
@@ -248,3 +248,14 @@ async def test_outbox_flush_keeps_entries_added_meanwhile_and_stops_on_outage(
     reloaded = await Outbox.load(path)  # what a restart would find on disk
     assert reloaded.entries == [third, late]
     assert not path.with_name("outbox.jsonl.tmp").exists()
+
+
+def test_the_postmaster_state_comes_from_line_8_of_its_pid_file(tmp_path: Path) -> None:
+    assert procs.pidfile_status(tmp_path) is None  # no pid file
+    head = "4242\n/data\n1734200000\n5432\n/data\n127.0.0.1\n  1234   5678\n"
+    (tmp_path / "postmaster.pid").write_text(head + "stopping\n")
+    assert procs.pidfile_status(tmp_path) == "stopping"
+    (tmp_path / "postmaster.pid").write_text(head + "ready   \n")
+    assert procs.pidfile_status(tmp_path) == "ready"
+    (tmp_path / "postmaster.pid").write_text(head)  # written before the state line
+    assert procs.pidfile_status(tmp_path) is None

@@ -76,6 +76,11 @@ class EmbeddedPostgres:
         pid = self.postmaster_pid
         return pid is not None and procs.serves(pid, self.data_dir)
 
+    @property
+    def stopping(self) -> bool:
+        """True when the postmaster was told to shut down (it refuses connections, then exits)."""
+        return procs.pidfile_status(self.data_dir) == "stopping"
+
     async def start(self) -> str:
         """Create the cluster if needed, start it (or adopt a running one) and return its DSN."""
         version_file = self.data_dir / "PG_VERSION"

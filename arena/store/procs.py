@@ -29,6 +29,16 @@ def read_pidfile(data_dir: Path) -> tuple[int, int | None] | None:
     return pid, port
 
 
+def pidfile_status(data_dir: Path) -> str | None:
+    """The postmaster's state from line 8 of `data_dir/postmaster.pid` (`ready`, `stopping`, ...)."""
+    try:
+        lines = (data_dir / "postmaster.pid").read_text(encoding="utf-8").splitlines()
+    except OSError:
+        return None
+    status = lines[7].strip() if len(lines) > 7 else ""
+    return status or None
+
+
 def is_alive(pid: int) -> bool:
     """True when a process with this PID exists and runs (exited but unreaped zombies do not)."""
     try:

@@ -162,7 +162,9 @@ class Store:
         cluster = self._cluster
         if cluster is None:
             return "the server at the configured URL does not answer"
-        if not cluster.running:
+        # A postmaster told to stop refuses connections from the moment it marks its pid file,
+        # before it exits: that is the same finding as one already gone.
+        if not cluster.running or cluster.stopping:
             return f"the embedded PostgreSQL in {cluster.data_dir} is no longer running"
         return f"the embedded PostgreSQL in {cluster.data_dir} runs but does not answer"
 

@@ -76,9 +76,17 @@ async def _webcam(frames: list[bytes], fps: float):
 async def test_live_camera_publishes_poses_and_stats(scene) -> None:
     jpegs = [p.read_bytes() for p in sorted(scene.frames.iterdir())]
     poses: list[CameraPose] = []
+    stats: list[CameraStats] = []
+    seen_at: list[float] = []  # when each of `stats` arrived
+    loop = asyncio.get_running_loop()
+
+    def on_stats(snapshot: CameraStats) -> None:
+        seen_at.append(loop.time())
+        stats.append(snapshot)
+
     async with (
         _webcam(jpegs, fps=30.0) as source,
-        _camera(scene, source, on_pose=poses.append, interval_s=0.1) as (task, stats),
+        _camera(scene, source, poses.append, on_stats, interval_s=0.1) as (task, _),
     ):
         await _wait_for(lambda: len({p.robot for p in poses}) == 3 and len(poses) >= 30, 15.0)
         truth = _truth(scene)
@@ -90,10 +98,16 @@ async def test_live_camera_publishes_poses_and_stats(scene) -> None:
             assert pose.camera == "top"
             assert pose.t <= loop_now + 1e-3  # capture time on the monotonic clock
         await _wait_for(lambda: stats and stats[-1].origin_locked, 2.0)
+        await _wait_for(lambda: seen_at[-1] - seen_at[0] >= 1.0, 2.0)
         last = stats[-1]
         assert last.status == "ok"
         assert last.source_status == "streaming"
-        assert last.fps > 10
+        # fps is the rate frames are processed at (how fast is bench/live.py's achieved_fps):
+        # the frame counter's rate over the last second or more, never more than the source's 30.
+        since = max(i for i, t in enumerate(seen_at) if seen_at[-1] - t >= 1.0)
+        counted = (last.frames - stats[since].frames) / (seen_at[-1] - seen_at[since])
+        assert 0.6 * counted < last.fps < 1.6 * counted, (last.fps, counted)
+        assert 0 < last.fps <= 31
         assert last.markers_seen >= 4  # origin marker and three robots
         assert 0 < last.latency_ms < 1000
         assert last.decode_ms > 0 and last.detect_ms > 0 and last.locate_ms > 0

@@ -14,6 +14,7 @@ from arena.bus import POSES, Bus
 from arena.hub.broadcaster import NAMESPACE, Broadcaster
 from arena.model.jsonable import to_jsonable
 from arena.model.types import Pose2D, PoseSource, RobotPose
+from tests.raw_ws import frame, raw_socketio, read_frame
 
 
 def pose(robot: str, x: float) -> RobotPose:
@@ -88,8 +89,6 @@ async def test_snapshot_then_diffs() -> None:
 
 @pytest.mark.slow
 async def test_a_client_that_stops_reading_is_dropped_while_a_reader_keeps_up() -> None:
-    import aiohttp
-
     bus, broadcaster, server = await start_hub(rate_hz=20)
     reader = socketio.AsyncClient()
     diffs: list[dict] = []
@@ -97,25 +96,24 @@ async def test_a_client_that_stops_reading_is_dropped_while_a_reader_keeps_up() 
     try:
         await reader.connect(str(server.make_url("/")), namespaces=[NAMESPACE],
                              transports=["websocket"])  # fmt: skip
-        async with aiohttp.ClientSession() as http:
-            # A raw engine.io websocket that joins /state and then never reads again.
-            url = str(server.make_url("/socket.io/?EIO=4&transport=websocket"))
-            stalled = await http.ws_connect(url)
-            assert (await stalled.receive_str()).startswith("0")
-            await stalled.send_str(f"40{NAMESPACE},")
-            joined = [await asyncio.wait_for(stalled.receive_str(), 5) for _ in range(2)]
-            assert any(m.startswith(f"40{NAMESPACE},") for m in joined), joined
-            loop = asyncio.get_running_loop()
-            deadline = loop.time() + 20
-            step = 0
-            # Large diffs fill the socket buffers quickly, then the server-side queue grows.
-            while broadcaster.dropped_clients == 0 and loop.time() < deadline:
-                step += 1
-                for i in range(1000):
-                    bus.publish(POSES, pose(f"robot-{i}", step + i / 1e4))
-                await asyncio.sleep(0.05)
-            assert broadcaster.dropped_clients == 1
-            await stalled.close()
+        # A raw engine.io websocket that joins /state and then never reads again. Its small
+        # receive buffer keeps loopback autotuning (tcp_rmem allows up to 32 MB) from soaking
+        # up many seconds of diffs before the server-side queue even starts to grow.
+        stalled, writer = await raw_socketio(server.port, rcvbuf=4096)
+        writer.write(frame(f"40{NAMESPACE},"))
+        while not (await asyncio.wait_for(read_frame(stalled), 5)).startswith(f"40{NAMESPACE},"):
+            pass  # the snapshot may come first
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + 20
+        step = 0
+        # Large diffs fill the socket buffers quickly, then the server-side queue grows.
+        while broadcaster.dropped_clients == 0 and loop.time() < deadline:
+            step += 1
+            for i in range(1000):
+                bus.publish(POSES, pose(f"robot-{i}", step + i / 1e4))
+            await asyncio.sleep(0.05)
+        assert broadcaster.dropped_clients == 1
+        writer.close()
         assert reader.connected  # the client that reads is never dropped
         assert len(diffs) > 10
     finally:

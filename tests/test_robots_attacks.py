@@ -150,16 +150,18 @@ async def test_a_drive_storm_reaches_the_robot_paced_and_latest_wins(gateway_for
             assert gateway.drive("r1", 1.0 + i * 1e-5, -1.0, ttl_s=0.5) is not None
             if i % 1000 == 0:
                 await asyncio.sleep(0)  # a browser's events arrive over time, not all at once
-        storm_s = time.monotonic() - started
-        await eventually(lambda: received and received[-1][1]["left"] > 1.99, timeout_s=1.0)
-        drained = time.monotonic()
+        storm_end = time.monotonic()
+        storm_s = storm_end - started
+        await eventually(lambda: received and received[-1][1]["left"] > 1.99)
         await asyncio.sleep(0.2)
     finally:
         reader.cancel()
         with contextlib.suppress(asyncio.CancelledError):
             await reader
         link.close()
-    assert drained - started < storm_s + 0.1  # nothing queued behind the storm
+    # Nothing queued behind the storm: after it, only the one held for its slot is sent (and at
+    # most one sent during the storm's last stretch, before the reader got the loop back).
+    assert sum(1 for t, _ in received if t > storm_end) <= 2, received[-5:]
     assert len(received) <= storm_s * 30 + 3, (len(received), storm_s)
     assert received[-1][1]["left"] == pytest.approx(1.0 + 99_999 * 1e-5)
     assert all(0.05 <= m["ttl_s"] <= 0.5 for _, m in received)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 import pytest
@@ -23,6 +24,19 @@ def test_data() -> Path:
             pytest.fail(reason)
         pytest.skip(reason)
     return folder
+
+
+def pytest_collection_finish(session: pytest.Session) -> None:
+    """Compile the game's numba kernels once, before the first test, when game tests were collected.
+
+    A fresh clone has no numba cache yet: compiling takes ~6 s of CPU, far longer on a busy
+    machine, and inside the first game test it would count against that test's timeout. After
+    this the kernels load from the cache beside arena/game/ (`arena serve` subprocesses too).
+    """
+    if session.items and "arena.game" in sys.modules:
+        from arena.game import Bounds, GameSettings, World, warm_up
+
+        warm_up(World.of(GameSettings(bounds=Bounds(0.0, 0.0, 3.0, 2.0))))
 
 
 pytest_plugins = ["tests.browser", "tests.pages_kit", "tests.pg"]  # pg: PostgreSQL cluster fixtures

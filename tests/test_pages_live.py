@@ -25,7 +25,9 @@ HOSTILE = "<svg onload=alert(1)>"  # 21 characters; the classic <img src=x onerr
 async def test_a_player_from_home_to_the_kiosk(
     pages: Pages, pg_database: str, tmp_path: Path
 ) -> None:
-    async with game_arena(tmp_path, pg_database, robots=1, lives=1, countdown_s=1.0) as arena:
+    async with game_arena(
+        tmp_path, pg_database, robots=1, lives=1, countdown_s=1.0, robot_camera=True
+    ) as arena:
         base = arena.base_url
         sim = arena.robots["r1"]
         kiosk = await pages.open(f"{base}/highscores", TV)
@@ -49,6 +51,10 @@ async def test_a_player_from_home_to_the_kiosk(
         await home.wait_for_url(f"{base}/play")
         play = home
         await arena.wait_game(lambda g: g["state"] == "running", timeout_s=15)
+        # The robot's video (through the relay) updates: frames keep arriving and are drawn.
+        await play.wait_for_function("window.arenaPlayer.player.view.stats.arrivalMs.n >= 3")
+        seen = await play.evaluate("arenaPlayer.player.view.stats.arrivalMs.n")
+        await play.wait_for_function(f"arenaPlayer.player.view.stats.arrivalMs.n > {seen}")
 
         # Keys arrive at the simulated robot as drive commands (forward: both wheels ahead).
         pressed = time.monotonic()
@@ -207,7 +213,11 @@ async def test_the_operator_console(pages: Pages, pg_database: str, tmp_path: Pa
         )
         await console.click("#act-stop")
         await console.wait_for_selector("#action-result:has-text('stop: done')")
-        await console.wait_for_selector("#game-state[data-state='over']")
+        await arena.wait_game(lambda g: g["state"] == "over")
+        # The console follows (over, or already the next lobby: a seated player waits for it).
+        await console.wait_for_selector(
+            "#game-state[data-state='over'], #game-state[data-state='lobby']"
+        )
         await pages.shot(console, "operator-over")
 
         await console.click("#logout")

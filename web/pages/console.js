@@ -41,6 +41,8 @@ export function openConsole(root, { onRefused }) {
   // ----- rendering ---------------------------------------------------------------------------
   const row = (cells) => el('tr', '', {}, cells.map((c) => (c instanceof Node ? el('td', '', {}, [c]) : el('td', c))));
 
+  let playersShown = '';
+
   function renderGame() {
     const s = game.summary;
     const words = s ? `${s.state} · round ${s.round} · score ${s.score} · ${s.zombies} zombies` : 'no game';
@@ -59,7 +61,12 @@ export function openConsole(root, { onRefused }) {
           button('Kick', () => act('kick', { player: seat.player }), `kick-${seat.robot}`)]));
       }
     }
-    $('players').querySelector('tbody').replaceChildren(...players);
+    // Only a change redraws the table (it comes 30 times a second): a Kick button stays put.
+    const shown = players.map((tr) => tr.textContent).join('\n');
+    if (shown !== playersShown) {
+      playersShown = shown;
+      $('players').querySelector('tbody').replaceChildren(...players);
+    }
   }
 
   function renderTables() {

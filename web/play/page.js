@@ -49,6 +49,10 @@ socket.on('welcome', (welcome) => {
   if (welcome.snapshot) player.game(welcome.snapshot);
   socket.emit('ready');
 });
+socket.on('camera_info', (info) => {
+  const camera = cameraFromWelcome(info); // the relay's intrinsics for the stream's size
+  if (camera) player.camera(camera);
+});
 socket.on('world', (world) => player.world(world));
 socket.on('snapshot', (snapshot) => player.game(snapshot));
 socket.on('events', (events) => {

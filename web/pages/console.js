@@ -5,6 +5,7 @@ import { io } from 'socket.io-client';
 import { $, el } from './common.js';
 import { age, figure } from './logic.js';
 import { drawMap } from './console-map.js';
+import { openMissions } from './console-missions.js';
 import { worldFromSnapshot } from '../play/snapshot.js';
 
 const PREVIEW_MS = 500;
@@ -180,9 +181,11 @@ export function openConsole(root, { onRefused }) {
   timers.push(setInterval(refreshPreview, PREVIEW_MS), setInterval(renderTables, 1000));
   frame = requestAnimationFrame(paint);
   window.arenaConsole = { act, live, game };
+  const closeMissions = openMissions();
 
   return () => {
     closed = true;
+    closeMissions();
     operator.off();
     state.off();
     operator.disconnect();

@@ -256,8 +256,8 @@ async def test_a_client_that_is_behind_skips_snapshots_but_not_events(
         assert await console.call("start", namespace="/operator") == {"ok": True}
         for browser in (slow, fast):
             await browser.wait("events", lambda b: any(e["type"] == "game_started" for e in b))
-        await eventually(lambda: len(fast.received["snapshot"]) - before[fast] >= 10, 20.0)
+        await eventually(lambda: len(fast.received.get("snapshot", [])) - before[fast] >= 10, 20.0)
         # None sent to it since (one already on its way on a busy machine at most).
         assert len(slow.received.get("snapshot", [])) <= before[slow] + 1
         monkeypatch.undo()
-        await eventually(lambda: len(slow.received["snapshot"]) > before[slow] + 3, 15.0)
+        await eventually(lambda: len(slow.received.get("snapshot", [])) > before[slow] + 3, 15.0)

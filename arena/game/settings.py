@@ -7,6 +7,7 @@ from dataclasses import dataclass, field, fields
 from enum import StrEnum
 
 from arena.config import GameConfig
+from arena.config.game import NUMBERS as GAME_NUMBERS
 
 
 class Shape(StrEnum):
@@ -252,20 +253,5 @@ def settings_from_config(config: GameConfig) -> GameSettings:
     )
 
 
-_FROM_CONFIG = (
-    "spawn_min_distance_m",
-    "lives",
-    "invulnerable_s",
-    "tick_hz",
-    "countdown_s",
-    "round_pause_s",
-    "max_players",
-    "fire_cooldown_s",
-    "bullet_speed_m_s",
-    "bullet_range_m",
-    "robot_radius_m",
-    "jolt_wheel_rad_s",
-    "jolt_s",
-    "frozen_out_s",
-    "away_out_s",
-)
+# The positive numbers [game] validates, plus the counts and the rate, pass through unchanged.
+_FROM_CONFIG = (*GAME_NUMBERS, "lives", "tick_hz", "max_players")

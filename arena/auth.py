@@ -9,7 +9,6 @@ token; the server keeps the live tokens, so logout ends a session for good.
 from __future__ import annotations
 
 import hmac
-import json
 import secrets
 import time
 from collections.abc import Callable
@@ -21,6 +20,7 @@ from aiohttp_session import setup as setup_sessions
 from aiohttp_session.cookie_storage import EncryptedCookieStorage
 from cryptography import fernet
 
+from arena.jsonapi import json_error
 from arena.keys import OPERATOR
 
 COOKIE_NAME = "arena_session"
@@ -125,7 +125,7 @@ async def operator_required(request: web.Request) -> None:
         return
     auth = request.app.get(OPERATOR)
     reason = "operator login required" if auth is not None and auth.enabled else HOW_TO_SET
-    raise web.HTTPForbidden(text=json.dumps({"error": reason}), content_type="application/json")
+    raise json_error(web.HTTPForbidden, reason)
 
 
 async def is_operator_environ(environ: dict[str, Any] | None) -> bool:

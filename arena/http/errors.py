@@ -3,11 +3,12 @@ handler bugs are answered in the same `{"error": reason}` shape by the middlewar
 
 from __future__ import annotations
 
-import json
 import logging
 from collections.abc import Awaitable, Callable
 
 from aiohttp import web
+
+from arena.jsonapi import error_body, json_error
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -16,16 +17,6 @@ API_PREFIXES = ("/api/", "/agents", "/goal", "/agentReady/", "/agentGo/")
 STATIC_PREFIXES = ("/static/", "/vendor/")
 
 Handler = Callable[[web.Request], Awaitable[web.StreamResponse]]
-
-
-def json_error(status: type[web.HTTPException], reason: str) -> web.HTTPException:
-    """The HTTP error `status` (a class: web.HTTPNotFound) with the body `{"error": reason}`."""
-    return status(text=_error_body(reason), content_type="application/json")
-
-
-def _error_body(reason: str) -> str:
-    """The one shape of an API error."""
-    return json.dumps({"error": reason})
 
 
 def _is_api(path: str) -> bool:
@@ -59,7 +50,7 @@ async def json_errors(request: web.Request, handler: Handler) -> web.StreamRespo
         headers = {"Allow": exc.headers["Allow"]} if "Allow" in exc.headers else None
         return web.Response(
             status=exc.status,
-            text=_error_body(exc.reason),
+            text=error_body(exc.reason),
             content_type="application/json",
             headers=headers,
         )

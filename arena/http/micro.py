@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import hmac
-import json
 import time
 from typing import Any
 
@@ -11,7 +10,7 @@ from aiohttp import web
 
 from arena.auth import is_operator
 from arena.bus import POSES
-from arena.http.errors import json_error
+from arena.jsonapi import json_error, read_json_object
 from arena.keys import AGENT_ROBOT, BUS, CONFIG, MISSION
 from arena.model.mission import (
     MAX_COORDINATE_M,
@@ -61,27 +60,7 @@ async def _check_agent(request: web.Request, agent_id: int) -> None:
 
 async def _body(request: web.Request) -> dict[str, Any]:
     """The JSON object body, at most MAX_BODY_BYTES, whatever the content type says."""
-    if request.content_length is not None and request.content_length > MAX_BODY_BYTES:
-        raise json_error(web.HTTPBadRequest, f"body is larger than {MAX_BODY_BYTES} bytes")
-    # read(n) returns what has arrived so far, not the whole body: a microcontroller that
-    # writes its headers and its body separately must not get "not valid JSON".
-    raw = b""
-    while len(raw) <= MAX_BODY_BYTES:
-        chunk = await request.content.read(MAX_BODY_BYTES + 1 - len(raw))
-        if not chunk:
-            break
-        raw += chunk
-    if len(raw) > MAX_BODY_BYTES:
-        raise json_error(web.HTTPBadRequest, f"body is larger than {MAX_BODY_BYTES} bytes")
-    try:
-        data = json.loads(raw.decode("utf-8"))
-    except UnicodeDecodeError:
-        raise json_error(web.HTTPBadRequest, "body is not UTF-8") from None
-    except (ValueError, RecursionError):  # RecursionError: nested too deep
-        raise json_error(web.HTTPBadRequest, "body is not valid JSON") from None
-    if not isinstance(data, dict):
-        raise json_error(web.HTTPBadRequest, "body must be a JSON object")
-    return data
+    return await read_json_object(request, MAX_BODY_BYTES, web.HTTPBadRequest)
 
 
 def _number(value: Any, what: str, limit: float) -> float:

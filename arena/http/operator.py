@@ -11,16 +11,12 @@ from aiohttp_session import get_session, new_session
 
 from arena.auth import HOW_TO_SET, SESSION_KEY, is_operator
 from arena.http.static import WEB_DIR
+from arena.jsonapi import json_error, read_body
 from arena.keys import OPERATOR
 
 _LOGGER = logging.getLogger(__name__)
 
 MAX_LOGIN_BYTES = 1024
-
-
-def _json_error(status: int, reason: str, **headers: str) -> web.Response:
-    """A JSON `{"error": reason}` response."""
-    return web.json_response({"error": reason}, status=status, headers=headers or None)
 
 
 async def operator_page(request: web.Request) -> web.FileResponse:
@@ -41,31 +37,29 @@ async def login(request: web.Request) -> web.Response:
     """`{"password": "..."}` -> a signed session cookie; wrong passwords are rate-limited."""
     auth = request.app[OPERATOR]
     if not auth.enabled:
-        return _json_error(403, HOW_TO_SET)
+        raise json_error(web.HTTPForbidden, HOW_TO_SET)
     address = request.remote or "?"
     wait = auth.retry_after(address)
     if wait > 0:
-        return _json_error(
-            429,
+        raise json_error(
+            web.HTTPTooManyRequests,
             "too many wrong passwords; try again later",
-            **{"Retry-After": str(math.ceil(wait))},
+            {"Retry-After": str(math.ceil(wait))},
         )
     if request.content_type != "application/json":
-        return _json_error(415, 'send {"password": ...} as application/json')
-    if request.content_length is not None and request.content_length > MAX_LOGIN_BYTES:
-        return _json_error(400, f"body is larger than {MAX_LOGIN_BYTES} bytes")
-    raw = await request.read()  # at most the app's client_max_size, within the body deadline
+        raise json_error(web.HTTPUnsupportedMediaType, 'send {"password": ...} as application/json')
+    raw = await read_body(request, MAX_LOGIN_BYTES, web.HTTPBadRequest)
     try:
-        data = json.loads(raw.decode("utf-8")) if len(raw) <= MAX_LOGIN_BYTES else None
+        data = json.loads(raw.decode("utf-8"))
     except (UnicodeDecodeError, ValueError, RecursionError):
         data = None
     password = data.get("password") if isinstance(data, dict) else None
     if not isinstance(password, str) or not 0 < len(password) <= 256:
-        return _json_error(400, 'body must be {"password": "..."}')
+        raise json_error(web.HTTPBadRequest, 'body must be {"password": "..."}')
     token = auth.login(address, password)
     if token is None:
         _LOGGER.warning("operator login from %s: wrong password", address)
-        return _json_error(401, "wrong password")
+        raise json_error(web.HTTPUnauthorized, "wrong password")
     session = await new_session(request)  # a fresh cookie: no session fixation
     session[SESSION_KEY] = token
     _LOGGER.info("operator signed in from %s", address)

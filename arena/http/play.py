@@ -7,7 +7,6 @@ board for the session's last finished game; `GET /api/game` is DESIGN.md's publi
 
 from __future__ import annotations
 
-import json
 import logging
 from typing import Any
 
@@ -16,6 +15,7 @@ from aiohttp_session import get_session
 
 from arena.bus import GAME, GAME_RESULTS, LINK_STATE, POSES, Bus
 from arena.callers import PLAYER_KEY, session_tokens
+from arena.jsonapi import json_error, read_json_object
 from arena.keys import BUS, CONFIG, GAME_ON, SEATS, STORE
 from arena.seats import Seat
 from arena.store.models import validate_nickname
@@ -24,11 +24,6 @@ _LOGGER = logging.getLogger(__name__)
 
 MAX_BODY_BYTES = 1024
 NO_GAME = "no game is configured: add a [game] table (bounds_m) to arena.toml"
-
-
-def _error(status: int, reason: str) -> web.Response:
-    """A JSON `{"error": reason}` response."""
-    return web.json_response({"error": reason}, status=status)
 
 
 def robot_free(bus: Bus, robot: str) -> bool:
@@ -47,7 +42,7 @@ async def start(request: web.Request) -> web.Response:
     """Claim a free robot for this browser (a reload keeps the one it has)."""
     app = request.app
     if not app[GAME_ON]:
-        return _error(503, NO_GAME)
+        raise json_error(web.HTTPServiceUnavailable, NO_GAME)
     seats = app[SEATS]
     seat = seats.of_token((await session_tokens(request)).player_token)
     if seat is None:
@@ -55,7 +50,9 @@ async def start(request: web.Request) -> web.Response:
         robots = [r.name for r in app[CONFIG].robots]
         seat = seats.claim(robots, lambda robot: robot_free(bus, robot))
         if seat is None:
-            return _error(409, "no robot free: every robot is taken, offline or not tracked")
+            raise json_error(
+                web.HTTPConflict, "no robot free: every robot is taken, offline or not tracked"
+            )
         session = await get_session(request)
         session[PLAYER_KEY] = seat.token
     return web.json_response(_seat_body(seat))
@@ -86,25 +83,9 @@ async def leave(request: web.Request) -> web.Response:
     seats = request.app[SEATS]
     seat = seats.of_token((await session_tokens(request)).player_token)
     if seat is None:
-        return _error(404, "no robot is bound to this browser")
+        raise json_error(web.HTTPNotFound, "no robot is bound to this browser")
     seats.release(seat, "left")
     return web.json_response({"released": seat.robot})
-
-
-async def _json_body(request: web.Request) -> dict[str, Any] | str:
-    """A small JSON object body, or the reason it is not one."""
-    if request.content_type != "application/json":
-        return "send a JSON object as application/json"
-    if request.content_length is not None and request.content_length > MAX_BODY_BYTES:
-        return f"body is larger than {MAX_BODY_BYTES} bytes"
-    raw = await request.content.read(MAX_BODY_BYTES + 1)
-    if len(raw) > MAX_BODY_BYTES:
-        return f"body is larger than {MAX_BODY_BYTES} bytes"
-    try:
-        data = json.loads(raw.decode("utf-8"))
-    except (UnicodeDecodeError, ValueError, RecursionError):
-        return "body is not JSON"
-    return data if isinstance(data, dict) else "body must be a JSON object"
 
 
 async def register(request: web.Request) -> web.Response:
@@ -113,20 +94,20 @@ async def register(request: web.Request) -> web.Response:
     seats = app[SEATS]
     finished = seats.finished((await session_tokens(request)).player_token)
     if finished is None:
-        return _error(404, "this browser has no finished game to register")
-    body = await _json_body(request)
-    if isinstance(body, str):
-        return _error(400, body)
+        raise json_error(web.HTTPNotFound, "this browser has no finished game to register")
+    if request.content_type != "application/json":
+        raise json_error(web.HTTPBadRequest, "send a JSON object as application/json")
+    body = await read_json_object(request, MAX_BODY_BYTES, web.HTTPBadRequest)
     if set(body) != {"nickname"}:
-        return _error(400, 'body must be {"nickname": "..."}')
+        raise json_error(web.HTTPBadRequest, 'body must be {"nickname": "..."}')
     try:
         nickname = validate_nickname(body["nickname"])
     except ValueError as err:
-        return _error(400, str(err))
+        raise json_error(web.HTTPBadRequest, str(err)) from None
     result = finished.result
     game_id = str(result.id)
     if not seats.mark_registered(game_id):
-        return _error(409, "this game already has its nickname")
+        raise json_error(web.HTTPConflict, "this game already has its nickname")
     # The same idempotent write as at game over, now with the nickname: while the database is
     # down it waits in the outbox and lands once.
     await app[STORE].record_game(result, nickname)
@@ -138,10 +119,10 @@ async def register(request: web.Request) -> web.Response:
 async def game(request: web.Request) -> web.Response:
     """`GET /api/game`: state, round, score, players, zombies, game_id (DESIGN.md)."""
     if not request.app[GAME_ON]:
-        return _error(503, NO_GAME)
+        raise json_error(web.HTTPServiceUnavailable, NO_GAME)
     frame = request.app[BUS].latest(GAME).get(None)
     if frame is None:
-        return _error(503, "the game is starting")
+        raise json_error(web.HTTPServiceUnavailable, "the game is starting")
     return web.json_response(dict(frame.summary))
 
 

@@ -6,7 +6,7 @@ from typing import TypeVar
 
 from aiohttp import web
 
-from arena.http.errors import json_error
+from arena.jsonapi import json_error
 from arena.keys import STORE
 from arena.model.jsonable import to_jsonable
 from arena.store import StoreUnavailable

@@ -8,7 +8,7 @@ from aiohttp import web
 
 from arena.auth import operator_required
 from arena.bus import CAMERA_STATS, LINK_STATE, POSES
-from arena.http.errors import json_error
+from arena.jsonapi import json_error
 from arena.keys import BUS, CAMERAS, CONFIG, MISSION
 from arena.model.jsonable import to_jsonable
 from arena.model.mission import LocalEstimate

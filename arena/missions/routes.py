@@ -3,7 +3,6 @@ and drawing for the signed-in operator only."""
 
 from __future__ import annotations
 
-import json
 import re
 from collections.abc import Awaitable, Callable
 from typing import Any
@@ -11,6 +10,7 @@ from typing import Any
 from aiohttp import web
 
 from arena.auth import is_operator, operator_required
+from arena.jsonapi import json_error, read_body, read_json_object
 from arena.keys import MISSIONS
 from arena.missions.files import MAX_FILE_BYTES, MissionFileError
 from arena.missions.runner import RunError
@@ -23,29 +23,9 @@ _FILE_NAME = re.compile(r"^[\w .-]{1,100}\.(csv|json|xlsx)$", re.IGNORECASE)
 Handler = Callable[[web.Request], Awaitable[web.StreamResponse]]
 
 
-def _error(status: type[web.HTTPException], reason: str) -> web.HTTPException:
-    """A JSON {'error': reason} error of the given class."""
-    return status(text=json.dumps({"error": reason}), content_type="application/json")
-
-
 def _service(request: web.Request) -> MissionService:
     """The missions service of the app."""
     return request.app[MISSIONS]
-
-
-async def _read(request: web.Request, limit: int) -> bytes:
-    """The whole body, refused past `limit` bytes (whatever Content-Length says)."""
-    if request.content_length is not None and request.content_length > limit:
-        raise _error(web.HTTPRequestEntityTooLarge, f"body is larger than {limit // 1024} KiB")
-    data = b""
-    while len(data) <= limit:
-        chunk = await request.content.read(limit + 1 - len(data))
-        if not chunk:
-            break
-        data += chunk
-    if len(data) > limit:
-        raise _error(web.HTTPRequestEntityTooLarge, f"body is larger than {limit // 1024} KiB")
-    return data
 
 
 async def get_progress(request: web.Request) -> web.Response:
@@ -58,14 +38,14 @@ async def post_mission(request: web.Request) -> web.Response:
     await operator_required(request)
     name = request.query.get("name", "")
     if not _FILE_NAME.match(name):
-        raise _error(web.HTTPBadRequest, "name must be a file name ending .csv, .json or .xlsx")
-    data = await _read(request, MAX_FILE_BYTES)
+        raise json_error(web.HTTPBadRequest, "name must be a file name ending .csv, .json or .xlsx")
+    data = await read_body(request, MAX_FILE_BYTES)
     try:
         plan = _service(request).load_bytes(name, data)
     except MissionFileError as err:
-        raise _error(web.HTTPBadRequest, str(err)) from None
+        raise json_error(web.HTTPBadRequest, str(err)) from None
     except RunError as err:
-        raise _error(web.HTTPConflict, str(err)) from None
+        raise json_error(web.HTTPConflict, str(err)) from None
     agents = {str(agent): len(points) for agent, points in sorted(plan.paths.items())}
     return web.json_response({"loaded": plan.source, "timed": plan.timed, "points": agents})
 
@@ -79,7 +59,7 @@ def _operator_action(action: Callable[[MissionService], Any]) -> Handler:
         try:
             action(_service(request))
         except RunError as err:
-            raise _error(web.HTTPConflict, str(err)) from None
+            raise json_error(web.HTTPConflict, str(err)) from None
         return web.json_response(_service(request).progress())
 
     return handler
@@ -89,24 +69,18 @@ async def post_drawing(request: web.Request) -> web.Response:
     """`POST /api/drawings` `{"strokes": [[[x, y], ...], ...], "robots": [names]?}` (operator):
     the strokes clipped to the paper, shared out and drawn."""
     await operator_required(request)
-    raw = await _read(request, MAX_DRAWING_BYTES)
-    try:
-        body = json.loads(raw.decode("utf-8"))
-    except (UnicodeDecodeError, ValueError, RecursionError):
-        raise _error(web.HTTPBadRequest, "body is not valid JSON") from None
-    if not isinstance(body, dict):
-        raise _error(web.HTTPBadRequest, "body must be a JSON object")
+    body = await read_json_object(request, MAX_DRAWING_BYTES)
     robots = body.get("robots")
     if robots is not None and not (
         isinstance(robots, list) and robots and all(isinstance(r, str) for r in robots)
     ):
-        raise _error(web.HTTPBadRequest, "robots must be a list of robot names")
+        raise json_error(web.HTTPBadRequest, "robots must be a list of robot names")
     try:
         strokes = strokes_from_json(body.get("strokes"))
         program, outside = _service(request).start_drawing(strokes, robots)
     except ValueError as err:  # RunError is a ValueError too
         status = web.HTTPConflict if isinstance(err, RunError) else web.HTTPBadRequest
-        raise _error(status, str(err)) from None
+        raise json_error(status, str(err)) from None
     return web.json_response(
         {
             "clipped": [[list(p) for p in stroke] for stroke in program.strokes],
@@ -135,7 +109,7 @@ async def get_record(request: web.Request) -> web.Response:
     """`GET /api/missions/record`: the last finished run's record (planned vs driven, errors)."""
     last = _service(request).last
     if last is None:
-        raise _error(web.HTTPNotFound, "no run has finished yet")
+        raise json_error(web.HTTPNotFound, "no run has finished yet")
     return web.json_response(last["record"])
 
 
@@ -144,7 +118,7 @@ async def get_image(request: web.Request) -> web.FileResponse:
     name = request.match_info["name"]
     path = _service(request).image_path(name) if _RUN_NAME.match(name) else None
     if path is None:
-        raise _error(web.HTTPNotFound, f"no image for run {name[:40]!r}")
+        raise json_error(web.HTTPNotFound, f"no image for run {name[:40]!r}")
     return web.FileResponse(path, headers={"Cache-Control": "no-store"})
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from arena.config.calibration import CalibrationFileError, read_calibration
+from arena.config.calibration import CalibrationError, read_calibration
 from calibration.solve import Calibration
 
 YAML_NAME = "calibration.yaml"
@@ -17,7 +17,7 @@ NPZ_NAME = "calibration.npz"
 __all__ = [
     "NPZ_NAME",
     "YAML_NAME",
-    "CalibrationFileError",
+    "CalibrationError",
     "atomic_write",
     "atomic_write_bytes",
     "load_calibration",

@@ -12,7 +12,7 @@ from arena.model.dictionaries import dictionary_names
 from calibration.boards import BoardSpecError, CharucoSpec, ChessboardSpec, parse_board
 from calibration.capture import sharpness
 from calibration.coverage import coverage_grid, coverage_map, coverage_share
-from calibration.io import CalibrationFileError, load_calibration
+from calibration.io import CalibrationError, load_calibration
 from calibration.pages import PrintError, pack_grid, page, tile_positions
 from calibration.printables import marker_cells, parse_ids
 from calibration.select import select_diverse, view_features
@@ -142,29 +142,29 @@ def test_pack_grid_and_positions() -> None:
 
 def test_load_calibration_rejects_bad_files(tmp_path: Path) -> None:
     """Missing, non-YAML, missing keys, non-finite and wrong-shape matrices are refused."""
-    with pytest.raises(CalibrationFileError, match="does not exist"):
+    with pytest.raises(CalibrationError, match="does not exist"):
         load_calibration(tmp_path / "missing.yaml")
     garbage = tmp_path / "garbage.yaml"
     garbage.write_text("this: [is: not opencv")
-    with pytest.raises(CalibrationFileError):
+    with pytest.raises(CalibrationError):
         load_calibration(garbage)
     empty = tmp_path / "empty.yaml"
     empty.write_text("%YAML:1.0\n---\nimage_width: 640\n")
-    with pytest.raises(CalibrationFileError, match="no camera_matrix"):
+    with pytest.raises(CalibrationError, match="no camera_matrix"):
         load_calibration(empty)
     for matrix in (np.eye(2), np.array([[np.nan, 0, 1], [0, 1, 1], [0, 0, 1]])):
         path = tmp_path / "bad.yaml"
         storage = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
         storage.write("camera_matrix", matrix)
         storage.release()
-        with pytest.raises(CalibrationFileError, match="camera_matrix"):
+        with pytest.raises(CalibrationError, match="camera_matrix"):
             load_calibration(path)
     npz = tmp_path / "calibration.npz"
     np.savez(npz, mtx=np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]]), dist=np.zeros(7))
-    with pytest.raises(CalibrationFileError, match="distortion_coefficients"):
+    with pytest.raises(CalibrationError, match="distortion_coefficients"):
         load_calibration(npz)
     (tmp_path / "broken.npz").write_bytes(b"PK not a zip")
-    with pytest.raises(CalibrationFileError, match="not a readable"):
+    with pytest.raises(CalibrationError, match="not a readable"):
         load_calibration(tmp_path / "broken.npz")
 
 

@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 
 from arena.config import ArenaConfig, load_config
+from arena.config.calibration import CalibrationError
 from arena.sim.scenario import DISTRACTOR_ID, WrittenScene, benchmark_spec, write_scene
-from arena.vision.camera_model import CalibrationError, CameraModel
+from arena.vision.camera_model import CameraModel
 from arena.vision.processor import FrameProcessor, FrameResult, draw_overlay
 
 FRAMES = 6

@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from arena.vision.camera_model import CalibrationError, CameraModel, FrameSizeError
+from arena.config.calibration import CalibrationError
+from arena.vision.camera_model import CameraModel, FrameSizeError
 
 MODEL = CameraModel(
     np.array([[1400.0, 0, 965.5], [0, 1401.0, 539.5], [0, 0, 1]]),

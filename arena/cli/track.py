@@ -79,8 +79,9 @@ def run(args: argparse.Namespace) -> int:
     import asyncio
 
     from arena.config import load_config
+    from arena.config.calibration import CalibrationError
     from arena.tracking.odometry_csv import OdometryFileError, read_odometry
-    from arena.vision.camera_model import CalibrationError, CameraModel
+    from arena.vision.camera_model import CameraModel
     from arena.vision.frames import SourceError
     from arena.vision.sources import open_source
 

@@ -28,8 +28,9 @@ _COMMON_SIZES = (
 )
 
 
-class CalibrationFileError(ValueError):
-    """A calibration file that is missing, unreadable or holds impossible values."""
+class CalibrationError(ValueError):
+    """A calibration that is missing, unreadable or holds impossible values (from a file or, in
+    `CameraModel`, from code)."""
 
 
 @dataclass(frozen=True)
@@ -62,18 +63,18 @@ class CalibrationFile:
 
 
 def read_calibration(path: str | Path) -> CalibrationFile:
-    """Read and check a calibration; CalibrationFileError names the file and the problem."""
+    """Read and check a calibration; CalibrationError names the file and the problem."""
     path = Path(path)
     if not path.is_file():
-        raise CalibrationFileError(f"calibration file {path} does not exist")
+        raise CalibrationError(f"calibration file {path} does not exist")
     if path.suffix.lower() == ".npz":
         return _read_npz(path)
     return _read_storage(path)
 
 
-def _fail(path: Path, reason: str) -> CalibrationFileError:
+def _fail(path: Path, reason: str) -> CalibrationError:
     """The error for `path`, worded as the config and the tools show it."""
-    return CalibrationFileError(f"calibration file {path} {reason}")
+    return CalibrationError(f"calibration file {path} {reason}")
 
 
 def _matrix(path: Path, raw: object) -> np.ndarray:
@@ -122,7 +123,7 @@ def _read_npz(path: Path) -> CalibrationFile:
                 size = _size(path, *(float(v) for v in np.asarray(stored).ravel()))
             rms = float(data["rms"]) if "rms" in data.files else None
     except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:
-        if isinstance(err, CalibrationFileError):
+        if isinstance(err, CalibrationError):
             raise
         raise _fail(path, f"is not a readable .npz archive ({err})") from None
     return CalibrationFile(path, matrix, dist, size, rms)

@@ -6,7 +6,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from arena.config.calibration import CalibrationFileError, read_calibration
+from arena.config.calibration import CalibrationError, read_calibration
 from arena.config.game import parse_game
 from arena.config.tables import ConfigError, Section, fail
 from arena.config.types import (
@@ -152,7 +152,7 @@ def check_calibration_file(where: str, path: Path) -> None:
     """Fail with the key path `where` unless `path` is a calibration file the cameras can use."""
     try:
         read_calibration(path)
-    except CalibrationFileError as err:
+    except CalibrationError as err:
         fail(where, str(err))
 
 

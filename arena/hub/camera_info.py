@@ -11,8 +11,9 @@ import logging
 from typing import Any
 
 from arena.config import RobotConfig
+from arena.config.calibration import CalibrationError
 from arena.model.fpv import Intrinsics
-from arena.vision.camera_model import CalibrationError, CameraModel, FrameSizeError
+from arena.vision.camera_model import CameraModel, FrameSizeError
 
 _LOGGER = logging.getLogger(__name__)
 

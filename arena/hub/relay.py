@@ -25,11 +25,12 @@ import socketio
 
 from arena.bus import Unsubscribe
 from arena.config import RobotConfig
+from arena.config.calibration import CalibrationError
 from arena.hub.camera_info import camera_info
 from arena.hub.engineio_compat import backlog
 from arena.model.pose_history import PoseHistories
 from arena.model.types import RobotPose
-from arena.vision.camera_model import CalibrationError, CameraModel
+from arena.vision.camera_model import CameraModel
 from arena.vision.frames import Frame, FrameSource
 from arena.vision.mjpeg import jpeg_size
 from arena.vision.sources_http import MjpegSource

@@ -9,11 +9,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from arena.config.calibration import CalibrationFileError, read_calibration
-
-
-class CalibrationError(ValueError):
-    """A calibration file is missing, unreadable or holds nonsense."""
+from arena.config.calibration import CalibrationError, read_calibration
 
 
 class FrameSizeError(ValueError):
@@ -46,12 +42,9 @@ class CameraModel:
 
     @classmethod
     def load(cls, path: Path) -> CameraModel:
-        """Read a calibration file (arena.config.calibration's rules); raise CalibrationError
-        naming the file otherwise."""
-        try:
-            calibration = read_calibration(path)
-        except CalibrationFileError as err:
-            raise CalibrationError(str(err)) from None
+        """Read a calibration file (arena.config.calibration's rules); CalibrationError names the
+        file and the problem."""
+        calibration = read_calibration(path)
         return cls(calibration.matrix, calibration.dist, *calibration.image_size)
 
     def for_size(self, width: int, height: int) -> CameraModel:

@@ -13,8 +13,9 @@ import cv2
 import numpy as np
 
 from arena.config import ArenaConfig, CameraConfig
+from arena.config.calibration import CalibrationError
 from arena.model.types import CameraPose, MarkerObservation
-from arena.vision.camera_model import CalibrationError, CameraModel, FrameSizeError
+from arena.vision.camera_model import CameraModel, FrameSizeError
 from arena.vision.detect import Detection, MarkerDetector, filter_configured, regions_around
 from arena.vision.frames import gray_from_bytes, gray_from_image
 from arena.vision.locate import locate_robots

@@ -32,7 +32,7 @@ from arena.game import (
     step,
     warm_up,
 )
-from arena.game.state import Bullets, GameState, Phase, Zombies, ZombieState
+from arena.game.state import Bullets, GamePhase, GameState, Zombies, ZombieState
 from arena.model.types import Pose2D
 from bench.robots import percentiles
 
@@ -147,7 +147,7 @@ def bench(players: int, zombies: int, bullets: int, ticks: int, warmup: int) -> 
         poses = _poses(players, state.t)
         given = {f"p{i}": PlayerInput(pose, fire=True, ready=True) for i, pose in enumerate(poses)}
         inputs = Inputs(players=given, joins=joins if tick == 0 else ())
-        if state.phase is Phase.RUNNING:
+        if state.phase is GamePhase.RUNNING:
             state = _top_up(state, rng, zombies, bullets)
         flow = state.flow
         began, began_cpu = time.perf_counter(), time.thread_time()
@@ -158,7 +158,7 @@ def bench(players: int, zombies: int, bullets: int, ticks: int, warmup: int) -> 
             cpu.append(elapsed_cpu)
             recomputes += state.flow is not flow
             events += len(news)
-    assert state.phase is Phase.RUNNING, state.phase
+    assert state.phase is GamePhase.RUNNING, state.phase
     op_us = (op_before + _numpy_op_us()) / 2
     tick_ms = percentiles(samples)
     return {

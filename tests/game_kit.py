@@ -11,11 +11,11 @@ import numpy as np
 from arena.game import (
     Bounds,
     Event,
+    GamePhase,
     GameSettings,
     GameState,
     Inputs,
     Join,
-    Phase,
     PlayerInput,
     new_game,
     step,
@@ -55,7 +55,7 @@ def running(
     state = new_game(game, "game-1", seed)
     state, _ = step(state, replace(inputs(poses), joins=joins(poses, **join)), DT)
     state, _ = step(state, inputs(poses, ready=True), DT)
-    assert state.phase is Phase.RUNNING
+    assert state.phase is GamePhase.RUNNING
     if quiet:
         state = replace(state, round_total=10**6, next_spawn_at=math.inf, next_pickup_at=math.inf)
     return state

@@ -12,12 +12,12 @@ from arena.game import (
     CountdownCancelled,
     CountdownStarted,
     GameOver,
+    GamePhase,
     GameStarted,
     GameState,
     Inputs,
     Join,
     JoinRefused,
-    Phase,
     PlayerAway,
     PlayerBack,
     PlayerFrozen,
@@ -56,9 +56,9 @@ def _ready(poses: dict[str, Pose2D], *ready: str) -> Inputs:
 def test_the_game_starts_when_every_joined_player_is_ready() -> None:
     state, poses = _lobby()
     state, events = run(state, _ready(poses, "a"), 5.0)
-    assert state.phase is Phase.LOBBY and not of(events, CountdownStarted)
+    assert state.phase is GamePhase.LOBBY and not of(events, CountdownStarted)
     state, events = step(state, _ready(poses, "a", "b"), DT)
-    assert state.phase is Phase.RUNNING
+    assert state.phase is GamePhase.RUNNING
     (started,) = of(events, GameStarted)
     assert started.players == ("p-a", "p-b") and started.robots == ("a", "b")  # type: ignore[attr-defined]
     assert [e.round for e in of(events, RoundStarted)] == [1]  # type: ignore[attr-defined]
@@ -67,16 +67,16 @@ def test_the_game_starts_when_every_joined_player_is_ready() -> None:
 def test_the_operators_countdown_starts_with_the_first_ready_player() -> None:
     state, poses = _lobby(countdown_s=5.0)
     state, events = run(state, _ready(poses), 2.0)
-    assert state.phase is Phase.LOBBY
+    assert state.phase is GamePhase.LOBBY
     state, events = step(state, _ready(poses, "b"), DT)
-    assert state.phase is Phase.COUNTDOWN and [e.seconds for e in of(events, CountdownStarted)] == [
-        5.0
-    ]  # type: ignore[attr-defined]
+    assert state.phase is GamePhase.COUNTDOWN and [
+        e.seconds for e in of(events, CountdownStarted)
+    ] == [5.0]  # type: ignore[attr-defined]
     began = state.t
     state, events = run(
-        state, _ready(poses, "b"), 10.0, until=lambda s, e: s.phase is Phase.RUNNING
+        state, _ready(poses, "b"), 10.0, until=lambda s, e: s.phase is GamePhase.RUNNING
     )
-    assert state.phase is Phase.RUNNING
+    assert state.phase is GamePhase.RUNNING
     assert state.t - began == pytest.approx(5.0, abs=DT + 1e-9)
     assert of(events, GameStarted)
 
@@ -85,26 +85,26 @@ def test_a_countdown_is_cancelled_when_nobody_is_ready_and_changed_by_the_operat
     state, poses = _lobby(countdown_s=5.0)
     state, _ = step(state, _ready(poses, "a"), DT)
     state, events = step(state, _ready(poses), DT)
-    assert state.phase is Phase.LOBBY and of(events, CountdownCancelled)
+    assert state.phase is GamePhase.LOBBY and of(events, CountdownCancelled)
     state, _ = step(state, _ready(poses, "a"), DT)
     state = set_countdown(state, 1.0)
     state, _ = run(state, _ready(poses, "a"), 1.0 + 2 * DT)
-    assert state.phase is Phase.RUNNING
+    assert state.phase is GamePhase.RUNNING
     state, poses = _lobby(countdown_s=5.0)
     state, _ = step(state, _ready(poses, "a"), DT)
     state = set_countdown(state, None)
-    assert state.phase is Phase.LOBBY
+    assert state.phase is GamePhase.LOBBY
     state, _ = run(state, _ready(poses, "a"), 6.0)
-    assert state.phase is Phase.LOBBY
+    assert state.phase is GamePhase.LOBBY
 
 
 def test_the_operator_can_start_a_game_nobody_is_ready_for() -> None:
     state, poses = _lobby()
     state, events = step(state, replace(_ready(poses), start=True), DT)
-    assert state.phase is Phase.RUNNING and of(events, GameStarted)
+    assert state.phase is GamePhase.RUNNING and of(events, GameStarted)
     empty = new_game(settings(), "game-2", 1)
     empty, events = step(empty, Inputs(start=True), DT)
-    assert empty.phase is Phase.LOBBY and events == ()
+    assert empty.phase is GamePhase.LOBBY and events == ()
 
 
 def test_joins_are_refused_after_the_start_when_full_or_for_a_taken_robot() -> None:
@@ -132,11 +132,11 @@ def test_leaving_the_lobby_removes_the_player_and_leaving_a_game_puts_them_out()
     state, poses = _lobby()
     state, events = step(state, replace(_ready(poses, "a"), leaves=("p-b",)), DT)
     assert [p.id for p in state.players] == ["p-a"] and of(events, PlayerLeft)
-    assert state.phase is Phase.RUNNING  # the only one left is ready
+    assert state.phase is GamePhase.RUNNING  # the only one left is ready
     game = running(settings(), {"a": A, "b": B})
     game, events = step(game, replace(inputs({"a": A, "b": B}), kicks=("p-b",)), DT)
     assert [(e.player, e.reason) for e in of(events, PlayerOut)] == [("p-b", "kicked")]  # type: ignore[attr-defined]
-    assert game.phase is Phase.RUNNING and len(game.players) == 2
+    assert game.phase is GamePhase.RUNNING and len(game.players) == 2
 
 
 def test_a_frozen_player_cannot_be_hit_or_fire_and_is_out_after_30_s() -> None:
@@ -155,7 +155,7 @@ def test_a_frozen_player_cannot_be_hit_or_fire_and_is_out_after_30_s() -> None:
     assert state.players[0].lives == 3 and state.players[0].alive
     state, events = run(state, down, 1.5)
     assert [(e.player, e.reason) for e in of(events, PlayerOut)] == [("p-a", "frozen")]  # type: ignore[attr-defined]
-    assert state.phase is Phase.RUNNING  # b still plays
+    assert state.phase is GamePhase.RUNNING  # b still plays
 
 
 def test_a_stale_pose_freezes_and_a_fresh_one_resumes_with_a_grace_period() -> None:
@@ -197,16 +197,16 @@ def test_game_over_when_every_player_is_out_carries_the_row_for_the_store() -> N
         state, players=(replace(state.players[0], kills=5), replace(state.players[1], kills=7))
     )
     state, _ = run(state, replace(inputs({"a": A, "b": B}), leaves=("p-a",)), 3.0)
-    assert state.phase is Phase.RUNNING
+    assert state.phase is GamePhase.RUNNING
     state, events = step(state, replace(inputs({"b": B}), kicks=("p-b",)), DT)
     (over,) = of(events, GameOver)
     assert isinstance(over, GameOver)
     assert (over.game_id, over.score, over.rounds_reached) == ("game-1", 120, 4)
     assert over.players == ("p-a", "p-b") and over.robots == ("a", "b") and over.kills == (5, 7)
     assert over.duration_s == pytest.approx(state.t - began, abs=1e-3)
-    assert state.phase is Phase.OVER and state.ended_at == state.t
+    assert state.phase is GamePhase.OVER and state.ended_at == state.t
     state, events = run(state, inputs({"a": A, "b": B}, fire=["a"]), 1.0)
-    assert events == [] and state.phase is Phase.OVER
+    assert events == [] and state.phase is GamePhase.OVER
 
 
 def test_a_broken_pose_is_ignored_and_freezes_like_a_stale_one() -> None:

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from arena.game import (
+    GamePhase,
     Inputs,
     Obstacle,
-    Phase,
     api_game,
     new_game,
     snapshot,
@@ -125,7 +125,7 @@ def test_a_long_tick_is_cut_so_nothing_tunnels_through_a_wall() -> None:
     assert len(state.bullets) == 0  # stopped at the wall, not flown through it
     lobby = new_game(settings(), "g", 1)
     lobby, _ = step(lobby, replace(inputs({"a": A}), joins=joins(["a"])), DT)
-    assert lobby.phase is Phase.LOBBY and np.isclose(lobby.t, DT)
+    assert lobby.phase is GamePhase.LOBBY and np.isclose(lobby.t, DT)
 
 
 WARM_UP_CHECK = """

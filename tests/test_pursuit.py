@@ -10,8 +10,8 @@ from arena.model.kinematics import body_speeds
 from arena.model.paths import polyline, split_legs
 from arena.model.pursuit import (
     Command,
+    LegPhase,
     Limits,
-    Phase,
     advance,
     limit_wheels,
     make_pure_pursuit,
@@ -74,12 +74,12 @@ def test_turns_in_place_first_then_drives_and_stops_at_the_end() -> None:
     state = start_path([(0.0, 0.0), (1.0, 0.0)])
     facing_away = Pose2D(0.0, 0.0, 2.0)
     state = advance(state, facing_away)
-    assert state.phase is Phase.TURN
+    assert state.phase is LegPhase.TURN
     v, omega = controller(facing_away, state)
     assert v == 0.0 and omega < 0  # turns right toward the path, on the spot
     aligned = Pose2D(0.0, 0.0, 0.0)
     state = advance(state, aligned)
-    assert state.phase is Phase.DRIVE
+    assert state.phase is LegPhase.DRIVE
     v, omega = controller(Pose2D(0.3, 0.01, 0.0), advance(state, Pose2D(0.3, 0.01, 0.0)))
     assert v == pytest.approx(Limits().speed, rel=0.05) and omega < 0  # back to the line
     for x in (0.2, 0.4, 0.6, 0.8, 0.99):
@@ -91,7 +91,7 @@ def test_turns_in_place_first_then_drives_and_stops_at_the_end() -> None:
 def test_progress_never_skips_ahead_on_a_closed_path() -> None:
     state = advance(start_path(circle()), Pose2D(0.8, 0.2, 0.0))
     state = advance(state, Pose2D(0.8, 0.2, 0.0))  # at the start, which is also the end
-    assert state.phase is Phase.DRIVE and state.s < 0.05
+    assert state.phase is LegPhase.DRIVE and state.s < 0.05
 
 
 def test_seed_steering_turns_toward_the_goal() -> None:

@@ -40,8 +40,8 @@ from arena.game.settings import (
 )
 from arena.game.snapshot import api_game, snapshot, world_snapshot
 from arena.game.state import (
+    GamePhase,
     GameState,
-    Phase,
     PickupKind,
     Player,
     World,
@@ -59,6 +59,7 @@ __all__ = [
     "Difficulty",
     "Event",
     "GameOver",
+    "GamePhase",
     "GameSettings",
     "GameStarted",
     "GameState",
@@ -67,7 +68,6 @@ __all__ = [
     "JoinRefused",
     "Jolt",
     "Obstacle",
-    "Phase",
     "PickupKind",
     "PickupSpawned",
     "PickupTaken",

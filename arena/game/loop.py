@@ -38,7 +38,7 @@ from arena.game.inputs import Inputs, Join, PlayerInput
 from arena.game.rules import step, warm_up
 from arena.game.settings import Difficulty, GameSettings
 from arena.game.snapshot import api_game, snapshot, world_snapshot
-from arena.game.state import GameState, Phase, World, new_game, set_countdown, set_difficulty
+from arena.game.state import GamePhase, GameState, World, new_game, set_countdown, set_difficulty
 from arena.seats import Seats
 
 if TYPE_CHECKING:
@@ -146,7 +146,7 @@ class GameLoop:
         self._last_tick = now
         self._seats.expire()
         start, kicks = self._apply_commands(now)
-        over = self.state.phase is Phase.OVER
+        over = self.state.phase is GamePhase.OVER
         if over and len(self._seats) and now - self._over_at >= OVER_HOLD_S:
             self._new_game()
         inputs = self._inputs(now, start, kicks)
@@ -180,7 +180,7 @@ class GameLoop:
                 ready=buttons.ready,
             )
         joins: list[Join] = []
-        if state.phase in (Phase.LOBBY, Phase.COUNTDOWN):
+        if state.phase in (GamePhase.LOBBY, GamePhase.COUNTDOWN):
             joined = {p.id for p in state.players}
             for seat in seats:
                 if seat.player in joined or seat.player in self._refused:
@@ -224,7 +224,7 @@ class GameLoop:
         elif action == "ready" and player is not None:
             self._buttons.setdefault(player, _Buttons()).ready = bool(value)
         elif action == "stop":
-            if self.state.phase is Phase.RUNNING:
+            if self.state.phase is GamePhase.RUNNING:
                 kicks += [p.id for p in self.state.players if p.out is None]
             else:
                 self._new_game()

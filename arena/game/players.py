@@ -21,10 +21,10 @@ from arena.game.events import (
     PlayerResumed,
 )
 from arena.game.inputs import Inputs, Join, PlayerInput
-from arena.game.state import GameState, Phase, Player
+from arena.game.state import GamePhase, GameState, Player
 from arena.model.types import Pose2D
 
-_OPEN = (Phase.LOBBY, Phase.COUNTDOWN)
+_OPEN = (GamePhase.LOBBY, GamePhase.COUNTDOWN)
 
 
 def admit(state: GameState, joins: tuple[Join, ...]) -> tuple[GameState, list[Event]]:
@@ -66,7 +66,7 @@ def admit(state: GameState, joins: tuple[Join, ...]) -> tuple[GameState, list[Ev
 def depart(state: GameState, inputs: Inputs) -> tuple[GameState, list[Event]]:
     """Quits and kicks: before the start the player is removed, after it they are out."""
     gone = {p: "left" for p in inputs.leaves} | {p: "kicked" for p in inputs.kicks}
-    if not gone or state.phase is Phase.OVER:
+    if not gone or state.phase is GamePhase.OVER:
         return state, []
     events: list[Event] = []
     players: list[Player] = []
@@ -92,7 +92,7 @@ def observe(
     Every pose given is kept (even a stale one is the best guess of where the robot is).
     """
     settings = state.settings
-    running = state.phase is Phase.RUNNING
+    running = state.phase is GamePhase.RUNNING
     events: list[Event] = []
     players: list[Player] = []
     poses = dict(state.poses)
@@ -179,14 +179,14 @@ def gather(state: GameState, start: bool, t: float) -> tuple[GameState, list[Eve
     countdown_s = state.settings.countdown_s
     if players and (start or ready == len(players)):
         return state, [], True
-    if state.phase is Phase.LOBBY and ready and countdown_s is not None:
-        counting = replace(state, phase=Phase.COUNTDOWN, countdown_until=t + countdown_s)
+    if state.phase is GamePhase.LOBBY and ready and countdown_s is not None:
+        counting = replace(state, phase=GamePhase.COUNTDOWN, countdown_until=t + countdown_s)
         return counting, [CountdownStarted(countdown_s)], countdown_s <= 0
-    if state.phase is Phase.COUNTDOWN and not ready:
-        back = replace(state, phase=Phase.LOBBY, countdown_until=None)
+    if state.phase is GamePhase.COUNTDOWN and not ready:
+        back = replace(state, phase=GamePhase.LOBBY, countdown_until=None)
         return back, [CountdownCancelled()], False
     due = state.countdown_until is not None and t >= state.countdown_until
-    return state, [], state.phase is Phase.COUNTDOWN and due
+    return state, [], state.phase is GamePhase.COUNTDOWN and due
 
 
 def begin(state: GameState, t: float) -> tuple[GameState, list[Event]]:
@@ -195,7 +195,7 @@ def begin(state: GameState, t: float) -> tuple[GameState, list[Event]]:
     players = tuple(replace(p, lives=lives, ready=False) for p in state.players)
     started = replace(
         state,
-        phase=Phase.RUNNING,
+        phase=GamePhase.RUNNING,
         players=players,
         started_at=t,
         countdown_until=None,

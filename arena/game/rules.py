@@ -20,7 +20,7 @@ from arena.game.events import (
 )
 from arena.game.inputs import Inputs, Join, PlayerInput
 from arena.game.settings import round_plan
-from arena.game.state import GameState, Phase, Player, World, Zombies, ZombieState, new_game
+from arena.game.state import GamePhase, GameState, Player, World, Zombies, ZombieState, new_game
 from arena.model.types import Pose2D, wrap_angle
 
 MAX_DT = 0.25
@@ -43,10 +43,10 @@ def step(state: GameState, inputs: Inputs, dt: float) -> tuple[GameState, tuple[
     events += news
     crew, poses, news = players.observe(state, inputs, t)
     events += news
-    if state.phase is Phase.RUNNING:
+    if state.phase is GamePhase.RUNNING:
         return _play(state, crew, poses, inputs, t, dt, events), tuple(events)
     state = replace(state, players=crew, poses=poses, t=t, tick=state.tick + 1)
-    if state.phase in (Phase.LOBBY, Phase.COUNTDOWN):
+    if state.phase in (GamePhase.LOBBY, GamePhase.COUNTDOWN):
         state, news, go = players.gather(state, inputs.start, t)
         events += news
         if go:
@@ -245,7 +245,7 @@ def _over(state: GameState, t: float, events: list[Event]) -> GameState:
         )
     )
     return replace(
-        state, phase=Phase.OVER, ended_at=t, bullets=state.bullets.take(np.zeros(0, np.intp))
+        state, phase=GamePhase.OVER, ended_at=t, bullets=state.bullets.take(np.zeros(0, np.intp))
     )
 
 

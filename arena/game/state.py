@@ -18,7 +18,7 @@ Floats = npt.NDArray[np.float64]
 Ints = npt.NDArray[np.int64]
 
 
-class Phase(StrEnum):
+class GamePhase(StrEnum):
     """Where the game is (the `state` of `GET /api/game`)."""
 
     LOBBY = "lobby"
@@ -211,7 +211,7 @@ class GameState:
     world: World
     game_id: str
     seed: int
-    phase: Phase = Phase.LOBBY
+    phase: GamePhase = GamePhase.LOBBY
     t: float = 0.0
     tick: int = 0
     players: tuple[Player, ...] = ()
@@ -251,10 +251,10 @@ def new_game(settings: GameSettings | World, game_id: str, seed: int) -> GameSta
 def set_countdown(state: GameState, seconds: float | None) -> GameState:
     """The operator's lobby countdown (None: wait until everyone is ready); a running one restarts."""
     world = replace(state.world, settings=replace(state.settings, countdown_s=seconds))
-    if state.phase is not Phase.COUNTDOWN:
+    if state.phase is not GamePhase.COUNTDOWN:
         return replace(state, world=world)
     if seconds is None:
-        return replace(state, world=world, phase=Phase.LOBBY, countdown_until=None)
+        return replace(state, world=world, phase=GamePhase.LOBBY, countdown_until=None)
     return replace(state, world=world, countdown_until=state.t + seconds)
 
 

@@ -22,7 +22,7 @@ INTEGRAL_LIMIT = 0.0005  # m^2: the most the integral may correct (a few per cen
 PROGRESS_WINDOW_M = 0.25  # how far along the path one update may move the progress
 
 
-class Phase(StrEnum):
+class LegPhase(StrEnum):
     """What the follower is doing on its current leg."""
 
     DRIVE = "drive"
@@ -37,7 +37,7 @@ class PathState:
     legs: tuple[Polyline, ...]
     leg: int = 0
     s: float = 0.0
-    phase: Phase = Phase.TURN
+    phase: LegPhase = LegPhase.TURN
     speed_cap: float | None = None  # m/s, e.g. to keep a time-stamped path on schedule
     integral: float = 0.0  # signed cross-track error integrated over the arc length (m^2)
 
@@ -49,7 +49,7 @@ class PathState:
     @property
     def done(self) -> bool:
         """Whether the end of the last leg has been reached."""
-        return self.phase is Phase.DONE
+        return self.phase is LegPhase.DONE
 
     @property
     def travelled(self) -> float:
@@ -85,19 +85,19 @@ def advance(state: PathState, pose: Pose2D, limits: Limits | None = None) -> Pat
     (a U-turn, a closed circle) is never cut short.
     """
     lim = limits or Limits()
-    if state.phase is Phase.DONE:
+    if state.phase is LegPhase.DONE:
         return state
     leg = state.current
-    if state.phase is Phase.TURN:
+    if state.phase is LegPhase.TURN:
         error = wrap_angle(leg.heading_at(state.s) - pose.yaw)
         if abs(error) <= lim.aligned_rad:
-            return replace(state, phase=Phase.DRIVE)
+            return replace(state, phase=LegPhase.DRIVE)
         return state
     s = leg.project(pose.x, pose.y, state.s, state.s + PROGRESS_WINDOW_M)
     if leg.length - s <= lim.arrive_m:
         if state.leg + 1 >= len(state.legs):
-            return replace(state, s=leg.length, phase=Phase.DONE)
-        return replace(state, leg=state.leg + 1, s=0.0, phase=Phase.TURN, integral=0.0)
+            return replace(state, s=leg.length, phase=LegPhase.DONE)
+        return replace(state, leg=state.leg + 1, s=0.0, phase=LegPhase.TURN, integral=0.0)
     if s <= state.s:
         return state
     px, py = leg.point_at(s)
@@ -123,10 +123,10 @@ def make_pure_pursuit(
 
     def controller(pose: Pose2D, state: PathState) -> tuple[float, float]:
         """(v, omega) for a robot at `pose` (already predicted to when the command applies)."""
-        if state.phase is Phase.DONE:
+        if state.phase is LegPhase.DONE:
             return 0.0, 0.0
         leg = state.current
-        if state.phase is Phase.TURN:
+        if state.phase is LegPhase.TURN:
             return 0.0, _turn_rate(wrap_angle(leg.heading_at(state.s) - pose.yaw), lim)
         to_end = max(0.0, leg.length - state.s)
         # Slow into each leg's end: constant deceleration, then a linear creep over the last

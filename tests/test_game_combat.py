@@ -205,3 +205,18 @@ def test_pickups_spawn_away_from_robots_off_obstacles_and_expire() -> None:
         assert outside >= game.pickup_radius_m
         assert 0 < e.x < 3 and 0 < e.y < 2  # type: ignore[attr-defined]
     assert max(live) <= 2 and of(events, PickupTaken) == []
+
+
+def test_a_robot_driven_past_the_edge_is_still_reached_and_shoots_into_the_field() -> None:
+    # The bounds are 3 m x 2 m from (0, 0); this robot stands 8 cm beyond the left edge.
+    outside = Pose2D(-0.08, 1.0, 0.0)
+    state = place(running(settings(), {"a": outside}), (0.6, 1.0), hp=1, speed=0.0)
+    state, events = run(state, inputs({"a": outside}, fire=["a"]), 1.0)
+    assert len(of(events, ZombieKilled)) == 1  # the shot entered the field and hit
+    assert state.poses["p-a"] == outside  # the snapshot still shows where the robot really is
+
+    state = place(state, (0.5, 1.0), speed=0.3)
+    state, events = run(
+        state, inputs({"a": outside}), 4.0, until=lambda s, e: bool(of(e, PlayerHit))
+    )
+    assert len(of(events, PlayerHit)) == 1  # the zombie walked to the edge and bit

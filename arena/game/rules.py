@@ -19,7 +19,7 @@ from arena.game.events import (
     RoundStarted,
 )
 from arena.game.inputs import Inputs, Join, PlayerInput
-from arena.game.settings import round_plan
+from arena.game.settings import Bounds, round_plan
 from arena.game.state import GamePhase, GameState, Player, World, Zombies, ZombieState, new_game
 from arena.model.types import Pose2D, wrap_angle
 
@@ -85,6 +85,7 @@ def _play(
     world = state.world
     settings = world.settings
     dice = _Dice(state)
+    real_poses, poses = poses, _on_field(settings.bounds, poses)
     if state.pause_until is not None and t >= state.pause_until:
         state, news = _next_round(state, t)
         events += news
@@ -143,7 +144,7 @@ def _play(
         t=t,
         tick=state.tick + 1,
         players=crew,
-        poses=poses,
+        poses=real_poses,
         zombies=horde,
         bullets=flying,
         pickups=pickups,
@@ -158,6 +159,20 @@ def _play(
     if all(not p.alive for p in crew):
         state = _over(state, t, events)
     return state
+
+
+def _on_field(bounds: Bounds, poses: dict[str, Pose2D]) -> dict[str, Pose2D]:
+    """Where the rules see each robot: its pose held inside the bounds.
+
+    A robot driven past the edge is still within the zombies' reach and can still shoot into the
+    field; seen where it is, zombies could not touch it and its bullets would stop at once, and a
+    round could never end.
+    """
+    held = {}
+    for player, pose in poses.items():
+        x, y = bounds.clamp(pose.x, pose.y)
+        held[player] = pose if (x, y) == (pose.x, pose.y) else Pose2D(x, y, pose.yaw)
+    return held
 
 
 def _positions(crew: tuple[Player, ...], poses: dict[str, Pose2D], which: list[int]) -> Floats:

@@ -57,6 +57,10 @@ class Bounds:
         """Extent along y (m)."""
         return self.y_max - self.y_min
 
+    def clamp(self, x: float, y: float) -> tuple[float, float]:
+        """The point of the field nearest (x, y): (x, y) itself when it is inside."""
+        return min(max(x, self.x_min), self.x_max), min(max(y, self.y_min), self.y_max)
+
 
 @dataclass(frozen=True, slots=True)
 class Obstacle:

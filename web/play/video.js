@@ -1,25 +1,27 @@
-// The video layer: the robot's JPEG frames decoded off the main thread (createImageBitmap) into a
-// WebGL texture on a full-screen quad, undistorted in the fragment shader. For every pixel of the
-// ideal pinhole view the shader evaluates the exact forward lens model (camera.js `distort`) to find
-// the distorted stream pixel to sample, so no iterative inverse is needed.
+// The video layer: the robot's JPEG frames decoded off the main thread into a WebGL texture on a
+// full-view grid, undistorted by it: for each vertex of the ideal pinhole view the vertex shader
+// evaluates the exact forward lens model (camera.js `distort`) to find the distorted stream pixel
+// to sample, so no iterative inverse is needed.
 import * as THREE from 'three';
 
-const VERTEX = /* glsl */ `
-void main() {
-  gl_Position = vec4(position.xy, 0.0, 1.0);
-}`;
+// A grid over the view, drawn at the far plane after the opaque overlay with the depth test, so
+// only the pixels that show video are shaded. The lens model is evaluated at the grid's vertices
+// and the stream coordinate interpolated between them: software WebGL (SwiftShader) pays for every
+// pixel's arithmetic, and with cells of 1/32 x 1/18 of the view the interpolation is within 0.1 px
+// of the exact model for the demo camera (the overlay test allows 3).
+const GRID = [32, 18];
 
-const FRAGMENT = /* glsl */ `
-uniform sampler2D map;
-uniform bool hasFrame;
+const VERTEX = /* glsl */ `
 uniform vec4 view;        // fx, fy, cx, cy of the ideal view, in drawing-buffer pixels
-uniform float viewHeight; // drawing-buffer height (gl_FragCoord counts from the bottom)
+uniform vec2 viewSize;    // drawing-buffer width, height
 uniform vec4 stream;      // fx, fy, cx, cy of the stream
 uniform vec2 streamSize;  // width, height of the stream
 uniform vec3 radial;      // k1, k2, k3
 uniform vec2 tangential;  // p1, p2
+varying vec2 streamUv;
 void main() {
-  vec2 pixel = vec2(gl_FragCoord.x - 0.5, viewHeight - gl_FragCoord.y - 0.5);
+  // The pixel (top row 0, centres at integers) this vertex lies on.
+  vec2 pixel = vec2((position.x + 1.0) * 0.5 * viewSize.x, (1.0 - position.y) * 0.5 * viewSize.y) - 0.5;
   vec2 n = (pixel - view.zw) / view.xy;
   float r2 = dot(n, n);
   float k = 1.0 + r2 * (radial.x + r2 * (radial.y + r2 * radial.z));
@@ -27,7 +29,16 @@ void main() {
   float p2 = tangential.y;
   vec2 d = n * k + vec2(2.0 * p1 * n.x * n.y + p2 * (r2 + 2.0 * n.x * n.x),
                         p1 * (r2 + 2.0 * n.y * n.y) + 2.0 * p2 * n.x * n.y);
-  vec2 uv = (stream.xy * d + stream.zw + 0.5) / streamSize;
+  streamUv = (stream.xy * d + stream.zw + 0.5) / streamSize;
+  gl_Position = vec4(position.xy, 1.0, 1.0);
+}`;
+
+const FRAGMENT = /* glsl */ `
+uniform sampler2D map;
+uniform bool hasFrame;
+varying vec2 streamUv;
+void main() {
+  vec2 uv = streamUv;
   if (!hasFrame || uv.x < 0.0 || uv.y < 0.0 || uv.x > 1.0 || uv.y > 1.0) {
     gl_FragColor = vec4(0.06, 0.06, 0.07, 1.0);
   } else {
@@ -72,7 +83,7 @@ export class VideoLayer {
       map: { value: this.texture },
       hasFrame: { value: false },
       view: { value: new THREE.Vector4(1, 1, 0, 0) },
-      viewHeight: { value: 1 },
+      viewSize: { value: new THREE.Vector2(1, 1) },
       stream: { value: new THREE.Vector4(1, 1, 0, 0) },
       streamSize: { value: new THREE.Vector2(1, 1) },
       radial: { value: new THREE.Vector3() },
@@ -82,12 +93,13 @@ export class VideoLayer {
       uniforms: this.uniforms,
       vertexShader: VERTEX,
       fragmentShader: FRAGMENT,
-      depthTest: false,
+      depthTest: true,
+      depthFunc: THREE.LessEqualDepth, // the cleared depth, 1: where nothing opaque was drawn
       depthWrite: false,
     });
-    this.mesh = new THREE.Mesh(new THREE.PlaneGeometry(2, 2), material);
+    this.mesh = new THREE.Mesh(new THREE.PlaneGeometry(2, 2, ...GRID), material);
     this.mesh.frustumCulled = false;
-    this.mesh.renderOrder = -1; // before everything: the overlay is drawn over the video
+    this.mesh.renderOrder = 1; // after the opaque overlay, before the transparent one
     this.shown = null; // the bitmap on the texture, closed when the next one replaces it
   }
 
@@ -104,7 +116,7 @@ export class VideoLayer {
   /** The ideal view's intrinsics in drawing-buffer pixels (camera.js `viewIntrinsics`). */
   setView(view) {
     this.uniforms.view.value.set(view.fx, view.fy, view.cx, view.cy);
-    this.uniforms.viewHeight.value = view.height;
+    this.uniforms.viewSize.value.set(view.width, view.height);
   }
 
   /** Put a decoded frame on the texture (uploaded by the next render). */

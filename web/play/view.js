@@ -33,8 +33,7 @@ export class PlayerView {
     this.governor = adaptive ? new ResolutionGovernor() : null;
     this.renderer = new THREE.WebGLRenderer({ canvas, antialias: false, powerPreference: 'high-performance' });
     this.renderer.setPixelRatio(pixelRatio);
-    this.renderer.autoClearColor = false; // the video quad covers every pixel
-    this.renderer.localClippingEnabled = true; // zombies are cut off at the floor
+    this.renderer.autoClearColor = false; // the video quad covers every pixel the overlay leaves
     this.scene = new THREE.Scene();
     this.camera = new THREE.Camera();
     this.camera.matrixAutoUpdate = false;
@@ -147,7 +146,7 @@ export class PlayerView {
       this.shownSeq = fresh.seq;
     }
     if (fresh || resized) this.#placeCamera();
-    this.zombies.animate(dt);
+    this.zombies.animate(dt, this.eye);
     if (this.bullets) this.world.setBullets(this.bullets, this.eye[2], this.eye);
     if (this.pickups) this.world.setPickups(this.pickups, now / 1000);
     this.renderer.render(this.scene, this.camera);

@@ -143,6 +143,7 @@ export function newRecord() {
     tyaw: 0,
     phase: 0,
     seen: 0, // generation of the last snapshot that listed it
+    range: 0, // squared distance to the camera, for drawing nearest first
     joints: newJoints(),
   };
 }

@@ -1,6 +1,6 @@
-// Zombies drawn as rigid limb hierarchies (hips -> legs, torso -> head -> eyes, torso -> arms),
-// one InstancedMesh per (kind, body part): shared geometry and materials, a few draw calls for any
-// number of zombies, and per frame only matrix arithmetic into preallocated objects.
+// Zombies drawn as rigid limb hierarchies (hips -> legs, torso -> head -> eyes, torso -> arms):
+// every body part of every zombie is a box in one shared vertex buffer with one material, drawn
+// in a single call; per frame only arithmetic into preallocated arrays.
 import * as THREE from 'three';
 
 import { GONE_AFTER_S, KINDS, advance, kindOf, newRecord } from './zombie-anim.js';
@@ -23,64 +23,86 @@ const PARTS = [
 const AXES = { x: new THREE.Vector3(1, 0, 0), y: new THREE.Vector3(0, 1, 0), z: new THREE.Vector3(0, 0, 1) };
 
 // Light baked into the box's faces (+x front, -x back, ±y sides, +z top, -z bottom): unlit
-// materials then cost software WebGL (SwiftShader) the least per pixel, and the blocky bodies
-// still read as solid. Order of BoxGeometry's groups: +x, -x, +y, -y, +z, -z.
+// then costs software WebGL (SwiftShader) the least per pixel, and the blocky bodies still read as
+// solid. BoxGeometry's faces come in this order, four vertices each. Eyes glow: unshaded.
 const FACE_LIGHT = [0.92, 0.62, 0.78, 0.7, 1.0, 0.45];
+const BOX = new THREE.BoxGeometry(1, 1, 1);
+const BOX_VERTICES = BOX.attributes.position.array; // 24 corners of the unit cube, by face
+const BOX_INDEX = BOX.index.array; // 36
+const PART_VERTICES = BOX_VERTICES.length / 3;
+const ZOMBIE_VERTICES = PARTS.length * PART_VERTICES;
 
-function shadedBox() {
-  const box = new THREE.BoxGeometry(1, 1, 1);
-  const colors = new Float32Array(box.attributes.position.count * 3);
-  for (const [face, group] of box.groups.entries()) {
-    for (let i = group.start; i < group.start + group.count; i += 1) {
-      const v = box.index.getX(i);
-      colors.fill(FACE_LIGHT[face], 3 * v, 3 * v + 3);
+/**
+ * Per kind, the vertex colours of one zombie as they go on screen (sRGB): the light is applied
+ * in linear space as a lit material would, and the colour is converted here once instead of in
+ * every pixel.
+ */
+function kindColors(colors) {
+  const out = new Float32Array(ZOMBIE_VERTICES * 3);
+  const c = new THREE.Color();
+  const rgb = { r: 0, g: 0, b: 0 };
+  PARTS.forEach((part, p) => {
+    for (let v = 0; v < PART_VERTICES; v += 1) {
+      const light = part.mat === 'eyes' ? 1 : FACE_LIGHT[Math.floor(v / 4)];
+      c.setHex(colors[part.mat]).multiplyScalar(light).getRGB(rgb, THREE.SRGBColorSpace);
+      out.set([rgb.r, rgb.g, rgb.b], 3 * (p * PART_VERTICES + v));
     }
-  }
-  box.setAttribute('color', new THREE.BufferAttribute(colors, 3));
-  return box;
+  });
+  return out;
 }
 
-// Nothing is drawn below the floor: a rising or sinking zombie is cut off at z = 0 (the video
-// has no depth to hide it).
-const FLOOR = [new THREE.Plane(new THREE.Vector3(0, 0, 1), 0)];
-
-function materialsFor(colors) {
-  const lit = (color) =>
-    new THREE.MeshBasicMaterial({ color, vertexColors: true, clippingPlanes: FLOOR });
-  return {
-    skin: lit(colors.skin),
-    shirt: lit(colors.shirt),
-    pants: lit(colors.pants),
-    eyes: new THREE.MeshBasicMaterial({ color: colors.eyes, clippingPlanes: FLOOR }),
-  };
-}
+// The cheapest shading there is: the vertex colour, already in the output's colour space.
+const SHADED = {
+  vertexColors: true,
+  vertexShader: /* glsl */ `
+varying vec3 shade;
+void main() {
+  shade = color;
+  gl_Position = projectionMatrix * modelViewMatrix * vec4(position, 1.0);
+}`,
+  fragmentShader: /* glsl */ `
+varying vec3 shade;
+void main() {
+  gl_FragColor = vec4(shade, 1.0);
+}`,
+};
 
 export class Zombies {
-  /** `capacity`: the most zombies of one kind drawn at once. */
-  constructor(capacity = 128) {
+  /**
+   * `capacity`: the most zombies drawn at once. All of them are one mesh, drawn in one call:
+   * software WebGL pays per draw and per instance far more than per vertex, so every frame the
+   * boxes' corners are transformed here and uploaded as one vertex buffer.
+   */
+  constructor(capacity = 256) {
     this.group = new THREE.Group();
     this.capacity = capacity;
-    this.geometry = shadedBox();
-    this.meshes = {}; // kind -> part name -> InstancedMesh
-    this.all = [];
-    for (const [kind, spec] of Object.entries(KINDS)) {
-      const mats = materialsFor(spec.colors);
-      this.meshes[kind] = {};
-      for (const part of PARTS) {
-        const mesh = new THREE.InstancedMesh(this.geometry, mats[part.mat], capacity);
-        mesh.count = 0;
-        mesh.frustumCulled = false; // the instances span the arena; the bounding sphere would not
-        mesh.instanceMatrix.setUsage(THREE.DynamicDrawUsage);
-        mesh.userData.kind = kind;
-        this.meshes[kind][part.name] = mesh;
-        this.all.push(mesh);
-        this.group.add(mesh);
+    const vertices = capacity * ZOMBIE_VERTICES;
+    this.positions = new THREE.BufferAttribute(new Float32Array(vertices * 3), 3);
+    this.positions.setUsage(THREE.DynamicDrawUsage);
+    this.colors = new THREE.BufferAttribute(new Float32Array(vertices * 3), 3);
+    this.colors.setUsage(THREE.DynamicDrawUsage);
+    const index = new Uint32Array(capacity * PARTS.length * BOX_INDEX.length);
+    for (let box = 0; box < capacity * PARTS.length; box += 1) {
+      for (let i = 0; i < BOX_INDEX.length; i += 1) {
+        index[box * BOX_INDEX.length + i] = box * PART_VERTICES + BOX_INDEX[i];
       }
     }
+    this.geometry = new THREE.BufferGeometry();
+    this.geometry.setAttribute('position', this.positions);
+    this.geometry.setAttribute('color', this.colors);
+    this.geometry.setIndex(new THREE.BufferAttribute(index, 1));
+    this.geometry.setDrawRange(0, 0);
+    this.material = new THREE.ShaderMaterial(SHADED);
+    this.mesh = new THREE.Mesh(this.geometry, this.material);
+    this.mesh.frustumCulled = false; // the zombies span the arena; no bounding sphere kept
+    this.group.add(this.mesh);
+    this.kindColors = Object.fromEntries(Object.entries(KINDS).map(([k, spec]) => [k, kindColors(spec.colors)]));
+    this.slotKinds = new Array(capacity).fill(null); // the kind whose colours each slot holds
     this.records = new Map(); // id -> record
+    this.order = []; // the records drawn this frame, nearest first
     this.free = [];
     this.generation = 0;
-    this.counts = Object.fromEntries(Object.keys(KINDS).map((k) => [k, 0]));
+    this.count = 0; // zombies drawn in the last frame
     // Scratch matrices: no allocation per frame.
     this.m = {
       root: new THREE.Matrix4(),
@@ -129,9 +151,13 @@ export class Zombies {
     }
   }
 
-  /** Advance every zombie by dt seconds and write the instance matrices. */
-  animate(dt) {
-    for (const kind in this.counts) this.counts[kind] = 0;
+  /**
+   * Advance every zombie by dt seconds and write the vertex buffer, nearest to the camera
+   * position `eye` [x, y, z] first: the depth test then spares the pixels hidden behind them.
+   */
+  animate(dt, eye = null) {
+    const order = this.order;
+    order.length = 0;
     for (const rec of this.records.values()) {
       advance(rec, dt);
       if (rec.state === 'dead' && rec.since > GONE_AFTER_S) {
@@ -139,15 +165,22 @@ export class Zombies {
         this.free.push(rec);
         continue;
       }
-      const index = this.counts[rec.kind];
-      if (index >= this.capacity) continue;
-      this.counts[rec.kind] = index + 1;
-      this.#place(rec, index);
+      rec.range = eye ? (rec.x - eye[0]) ** 2 + (rec.y - eye[1]) ** 2 : 0;
+      order.push(rec);
     }
-    for (const mesh of this.all) {
-      mesh.count = this.counts[mesh.userData.kind];
-      mesh.instanceMatrix.needsUpdate = true;
+    if (eye) order.sort(nearestFirst);
+    const n = Math.min(order.length, this.capacity);
+    for (let slot = 0; slot < n; slot += 1) {
+      const rec = order[slot];
+      if (this.slotKinds[slot] !== rec.kind) this.#paint(slot, rec.kind);
+      this.#place(rec, slot);
     }
+    this.count = n;
+    const floats = n * ZOMBIE_VERTICES * 3;
+    this.geometry.setDrawRange(0, n * PARTS.length * BOX_INDEX.length);
+    this.positions.clearUpdateRanges();
+    this.positions.addUpdateRange(0, floats);
+    this.positions.needsUpdate = floats > 0;
   }
 
   /** How many zombies are drawn (dying ones included). */
@@ -155,7 +188,15 @@ export class Zombies {
     return this.records.size;
   }
 
-  #place(rec, index) {
+  #paint(slot, kind) {
+    this.slotKinds[slot] = kind;
+    const start = slot * ZOMBIE_VERTICES * 3;
+    this.colors.array.set(this.kindColors[kind], start);
+    this.colors.addUpdateRange(start, ZOMBIE_VERTICES * 3);
+    this.colors.needsUpdate = true;
+  }
+
+  #place(rec, slot) {
     const spec = KINDS[rec.kind];
     const j = rec.joints;
     const { root, torso, head, part, t, r } = this.m;
@@ -167,19 +208,39 @@ export class Zombies {
     root.multiply(t.makeScale(size, size, size));
     root.multiply(r.makeRotationY(j.fall));
     root.multiply(t.makeTranslation(0, 0, j.bob));
-    const meshes = this.meshes[rec.kind];
-    for (const p of PARTS) {
-      const parent = p.parent === 'torso' ? torso : p.parent === 'head' ? head : root;
-      part.copy(parent).multiply(t.makeTranslation(p.joint[0] * bulk, p.joint[1] * bulk, p.joint[2]));
-      for (let i = 0; i < p.turns.length; i += 1) {
-        const turn = p.turns[i];
+    const out = this.positions.array;
+    for (let p = 0; p < PARTS.length; p += 1) {
+      const bone = PARTS[p];
+      const parent = bone.parent === 'torso' ? torso : bone.parent === 'head' ? head : root;
+      part.copy(parent).multiply(t.makeTranslation(bone.joint[0] * bulk, bone.joint[1] * bulk, bone.joint[2]));
+      for (let i = 0; i < bone.turns.length; i += 1) {
+        const turn = bone.turns[i];
         part.multiply(r.makeRotationAxis(AXES[turn[0]], turn[2] * j[turn[1]]));
       }
-      if (p.name === 'torso') torso.copy(part);
-      else if (p.name === 'head') head.copy(part);
-      part.multiply(t.makeTranslation(0, 0, (p.hang * p.box[2]) / 2));
-      part.multiply(r.makeScale(p.box[0] * bulk, p.box[1] * bulk, p.box[2]));
-      meshes[p.name].setMatrixAt(index, part);
+      if (bone.name === 'torso') torso.copy(part);
+      else if (bone.name === 'head') head.copy(part);
+      part.multiply(t.makeTranslation(0, 0, (bone.hang * bone.box[2]) / 2));
+      part.multiply(r.makeScale(bone.box[0] * bulk, bone.box[1] * bulk, bone.box[2]));
+      transformBox(part.elements, out, 3 * (slot * ZOMBIE_VERTICES + p * PART_VERTICES));
     }
+  }
+}
+
+const nearestFirst = (a, b) => a.range - b.range;
+
+/**
+ * The unit box's corners through column-major matrix `e`, written into `out` from `at`. Nothing
+ * is drawn below the floor (the video has no depth to hide it): corners under z = 0 are lifted
+ * onto it, so a rising or sinking zombie is cut off at the floor without a clipping plane, whose
+ * per-pixel discard would cost software WebGL its early depth test.
+ */
+function transformBox(e, out, at) {
+  for (let i = 0; i < BOX_VERTICES.length; i += 3) {
+    const x = BOX_VERTICES[i];
+    const y = BOX_VERTICES[i + 1];
+    const z = BOX_VERTICES[i + 2];
+    out[at + i] = e[0] * x + e[4] * y + e[8] * z + e[12];
+    out[at + i + 1] = e[1] * x + e[5] * y + e[9] * z + e[13];
+    out[at + i + 2] = Math.max(0, e[2] * x + e[6] * y + e[10] * z + e[14]);
   }
 }

@@ -7,9 +7,10 @@ import * as THREE from 'three';
 // A grid over the view, drawn at the far plane after the opaque overlay with the depth test, so
 // only the pixels that show video are shaded. The lens model is evaluated at the grid's vertices
 // and the stream coordinate interpolated between them: software WebGL (SwiftShader) pays for every
-// pixel's arithmetic, and with cells of 1/32 x 1/18 of the view the interpolation is within 0.1 px
-// of the exact model for the demo camera (the overlay test allows 3).
-const GRID = [32, 18];
+// pixel's arithmetic and every triangle. With cells of 1/24 x 1/14 of the view the interpolation
+// is within 0.1 px of the exact model for the demo camera, 0.3 px for a strong wide-angle lens
+// (k1 = -0.35); the overlay test allows 3.
+const GRID = [24, 14];
 
 const VERTEX = /* glsl */ `
 uniform vec4 view;        // fx, fy, cx, cy of the ideal view, in drawing-buffer pixels

@@ -81,7 +81,8 @@ export class Zombies {
     this.positions.setUsage(THREE.DynamicDrawUsage);
     this.colors = new THREE.BufferAttribute(new Float32Array(vertices * 3), 3);
     this.colors.setUsage(THREE.DynamicDrawUsage);
-    const index = new Uint32Array(capacity * PARTS.length * BOX_INDEX.length);
+    const Index = vertices <= 65536 ? Uint16Array : Uint32Array;
+    const index = new Index(capacity * PARTS.length * BOX_INDEX.length);
     for (let box = 0; box < capacity * PARTS.length; box += 1) {
       for (let i = 0; i < BOX_INDEX.length; i += 1) {
         index[box * BOX_INDEX.length + i] = box * PART_VERTICES + BOX_INDEX[i];

@@ -3,10 +3,12 @@
 Everything runs in this process, as `arena demo` runs it (cameras rendered in worker threads, the
 real server, the TCP robots): the overhead camera's frame rate including rendering, how far every
 located pose is from the simulator's truth, and the pose latency from the overhead frame's
-capture (the middle of its exposure) to a Socket.IO client of the server. The client subscribes
-to `/state`'s camera poses (each one carries its robot and position); a pose's frame is the
-rendered one, in the 0.25 s before it arrived, whose true pose it is nearest (frames carry no
-timestamp over MJPEG, as from a phone), and that frame's capture time is the latency's start.
+capture (the middle of its exposure) to a `/game` client. Each frame carries its capture time
+(the simulated camera's `X-Timestamp`) through detection and tracking into the game's snapshot:
+each player's `seen_t` is the capture time of the newest frame in its pose (the latency's start)
+and `pose_t` the time the pose is for (the truth, interpolated between frames, it is compared
+with); camera poses on the bus are compared with the very frame they were located in. Four seated `/game` clients hold the robots in the lobby (never ready, so
+the game does not drive them); the bench drives them in circles through the robot gateway.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import math
 import os
 import platform
 import shutil
@@ -25,16 +28,15 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-import socketio  # noqa: E402
-
 from arena.bus import CAMERA_POSES, CAMERA_STATS  # noqa: E402
 from arena.cli.demo_run import running_demo  # noqa: E402
 from arena.keys import BUS, ROBOTS  # noqa: E402
 from arena.model.types import CameraPose, Pose2D  # noqa: E402
+from arena.sim.bots import Bot  # noqa: E402
 from arena.sim.demo import DemoOptions  # noqa: E402
 from arena.sim.ports import free_port_block  # noqa: E402
 from arena.vision.pipeline import CameraStats  # noqa: E402
-from tests.demo_kit import located_error  # noqa: E402
+from tests.demo_kit import located_error, truth_between  # noqa: E402
 from tests.pg import make_temp_root  # noqa: E402
 
 
@@ -58,29 +60,58 @@ async def drive(app: object, names: list[str], seconds: float) -> None:
         await asyncio.sleep(0.1)
 
 
+class Seated(Bot):
+    """A `/game` client holding a robot in the lobby; it records every new pose it is sent."""
+
+    def __init__(self, base_url: str, name: str, poses: list) -> None:
+        super().__init__(base_url, name)
+        self.poses = poses  # (arrival, robot, pose_t, seen_t, Pose2D), the first sight of each
+        self._seen: set[tuple[str, float]] = set()
+
+    async def sit(self) -> None:
+        """Claim a robot once one is tracked and connect to `/game` (never ready: no play)."""
+        async with asyncio.timeout(60):
+            while True:
+                try:
+                    await self.claim()
+                    break
+                except RuntimeError:  # no robot free yet: not all are tracked
+                    await asyncio.sleep(0.5)
+        await self.sio.connect(
+            self.base_url,
+            headers={"Cookie": self.cookie},
+            namespaces=["/game"],
+            transports=["websocket"],
+        )
+
+    async def _on_snapshot(self, data: dict) -> None:
+        now = time.monotonic()
+        await super()._on_snapshot(data)
+        for p in data.get("players", ()):
+            if p.get("pose") is None or p.get("pose_t") is None:
+                continue
+            key = (p["robot"], p["pose_t"])
+            if key not in self._seen:
+                self._seen.add(key)
+                pose = Pose2D(*p["pose"])
+                self.poses.append((now, p["robot"], p["pose_t"], p.get("seen_t"), pose))
+
+
 async def run(robots: int, seconds: float, warmup: float, root: Path) -> dict:
     """Run the demo with its data in `root`, measure for `seconds` after `warmup`."""
     options = DemoOptions(robots=robots, port=free_port_block(1), data_dir=root)
-    received: list[tuple[float, CameraPose]] = []
+    received: list[tuple[float, str, float, float | None, Pose2D]] = []
     on_bus: list[CameraPose] = []
     stats: list[CameraStats] = []
+    truth: dict[float, dict[str, Pose2D]] = {}
     async with running_demo(options) as demo:
         sim, app = demo.sim, demo.app
         app[BUS].subscribe(CAMERA_POSES, on_bus.append)
         app[BUS].subscribe(CAMERA_STATS, stats.append)
-        client = socketio.AsyncClient(reconnection=False)
-
-        @client.on("diff", namespace="/state")
-        def on_diff(diff: dict) -> None:
-            now = time.monotonic()
-            for p in diff.get("camera_poses", ()):
-                pose = Pose2D(p["pose"]["x"], p["pose"]["y"], p["pose"]["yaw"])
-                camera_pose = CameraPose(
-                    p["robot"], p["marker_id"], pose, p["t"], p["frame"], p["camera"]
-                )
-                received.append((now, camera_pose))
-
-        await client.connect(sim.urls()["home"].rstrip("/"), namespaces=["/state"])
+        players = [Seated(sim.base_url, f"bench{i + 1}", []) for i in range(robots)]
+        players[0].poses = received  # every snapshot holds every player: one records
+        for player in players:
+            await player.sit()
         names = [r.name for r in sim.robots]
         driving = asyncio.create_task(drive(app, names, warmup + seconds))
         await asyncio.sleep(warmup)
@@ -91,33 +122,43 @@ async def run(robots: int, seconds: float, warmup: float, root: Path) -> dict:
         on_bus.clear()
         stats.clear()
         sim.renderer.frame_s.clear()
-        await asyncio.sleep(seconds)
+        while time.monotonic() < t0 + seconds:
+            await asyncio.sleep(min(2.0, t0 + seconds - time.monotonic()))
+            truth.update(sim.renderer.truth)  # it keeps the latest 600 frames only
         produced1, t1 = capture.produced, time.monotonic()
         await driving
-        await client.disconnect()
-        truth = list(sim.renderer.truth)
+        for player in players:
+            await player.close()
         frame_ms = [t * 1000 for t in sim.renderer.frame_s]
-    errors, latencies = [], []
-    for arrived, pose in received:
-        match = located_error(pose, truth)
-        if match is not None:
-            errors.append(match[0])
-            latencies.append(arrived - match[1])
-    p99 = quantile(errors, 99)
-    p50_ms, p99_ms = quantile(latencies, 50), quantile(latencies, 99)
+    frames = sorted(truth.items())
+    errors, latencies, unmatched, latest_seen = [], [], 0, {}
+    for arrived, robot, pose_t, seen_t, pose in received:
+        true = truth_between(frames, pose_t, robot)
+        if true is None:  # from before the measured window
+            unmatched += 1
+        else:
+            errors.append(math.hypot(true[0] - pose.x, true[1] - pose.y))
+        if seen_t is not None and seen_t > latest_seen.get(robot, -math.inf):
+            latest_seen[robot] = seen_t  # the first pose with this frame in it
+            latencies.append(arrived - seen_t)
+    camera_errors = [e[0] for p in on_bus if (e := located_error(p, frames)) is not None]
+    p99, camera_p99 = quantile(errors, 99), quantile(camera_errors, 99)
+    p50_s, p99_s = quantile(latencies, 50), quantile(latencies, 99)
     return {
         "robots": robots,
         "seconds": seconds,
         "overhead_fps": round((produced1 - produced0) / (t1 - t0), 2),
         "located": len(errors),
-        "unmatched": len(received) - len(errors),
+        "unmatched": unmatched,
         "located_p99_m": round(p99, 5) if p99 is not None else None,
         "located_max_m": round(max(errors), 5) if errors else None,
+        "camera_located_p99_m": round(camera_p99, 5) if camera_p99 is not None else None,
+        "camera_unmatched": len(on_bus) - len(camera_errors),
         "pose_latency_ms": {
-            "p50": round(p50_ms * 1000, 1) if p50_ms is not None else None,
-            "p99": round(p99_ms * 1000, 1) if p99_ms is not None else None,
+            "p50": round(p50_s * 1000, 1) if p50_s is not None else None,
+            "p99": round(p99_s * 1000, 1) if p99_s is not None else None,
         },
-        "client": "/state camera_poses",
+        "client": "/game snapshot players' pose and pose_t",
         "poses_on_bus_per_s": round(len(on_bus) / (t1 - t0), 1),
         "render_ms_p50": round(quantile(frame_ms, 50) or 0.0, 1),
         "pipeline": {

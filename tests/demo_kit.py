@@ -2,28 +2,50 @@
 
 from __future__ import annotations
 
+import bisect
 import math
-from collections.abc import Iterable
+from collections.abc import Sequence
 
 from arena.model.types import CameraPose, Pose2D
 
+# The overhead camera stamps its frames to the microsecond (X-Timestamp): a pose's frame is the
+# rendered one whose capture time is this close to the pose's.
+SAME_FRAME_S = 2e-6
+
+
+def truth_at(
+    truth: Sequence[tuple[float, dict[str, Pose2D]]], t: float, robot: str
+) -> Pose2D | None:
+    """The true pose of `robot` in the rendered frame captured at t (truth in time order)."""
+    i = bisect.bisect_left(truth, t - SAME_FRAME_S, key=lambda entry: entry[0])
+    if i < len(truth) and abs(truth[i][0] - t) <= SAME_FRAME_S:
+        return truth[i][1].get(robot)
+    return None
+
+
+def truth_between(
+    truth: Sequence[tuple[float, dict[str, Pose2D]]], t: float, robot: str, gap_s: float = 0.1
+) -> tuple[float, float] | None:
+    """The true (x, y) of `robot` at any time t, interpolated between the rendered frames around
+    it (at most `gap_s` apart: 33 ms of an arc are straight to a micrometre); None outside."""
+    i = bisect.bisect_left(truth, t, key=lambda entry: entry[0])
+    if i == len(truth) or (i == 0 and truth[0][0] != t):
+        return None
+    t1, after = truth[i]
+    t0, before = truth[max(i - 1, 0)]
+    a, b = before.get(robot), after.get(robot)
+    if a is None or b is None or t1 - t0 > gap_s:
+        return None
+    w = 0.0 if t1 == t0 else (t - t0) / (t1 - t0)
+    return a.x + w * (b.x - a.x), a.y + w * (b.y - a.y)
+
 
 def located_error(
-    pose: CameraPose, truth: Iterable[tuple[float, dict[str, Pose2D]]], window_s: float = 1.0
+    pose: CameraPose, truth: Sequence[tuple[float, dict[str, Pose2D]]]
 ) -> tuple[float, float] | None:
-    """(error in metres, capture time) of a located pose against the frame it came from.
-
-    A live MJPEG frame carries no capture time, so the frame is the one rendered within
-    `window_s` before the pose's arrival time whose true pose is nearest (frames are 33 ms and
-    about a centimetre apart for a robot at 0.3 m/s, along an arc that does not come back within
-    the window; a stationary robot matches any of them).
-    """
-    best: tuple[float, float] | None = None
-    for t, poses in truth:
-        true = poses.get(pose.robot)
-        if true is None or not pose.t - window_s <= t <= pose.t:
-            continue
-        error = math.hypot(true.x - pose.pose.x, true.y - pose.pose.y)
-        if best is None or error < best[0]:
-            best = (error, t)
-    return best
+    """(error in metres, capture time) of a located pose against the frame it came from, found
+    by the capture time the frame carried through to the pose; None if no such frame is known."""
+    true = truth_at(truth, pose.t, pose.robot)
+    if true is None:
+        return None
+    return math.hypot(true.x - pose.pose.x, true.y - pose.pose.y), pose.t

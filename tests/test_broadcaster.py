@@ -46,7 +46,7 @@ async def start_hub(
 def test_to_jsonable_flattens_value_objects() -> None:
     data = to_jsonable(pose("a", float("nan")))
     assert data == {"robot": "a", "marker_id": 4, "pose": {"x": None, "y": 0.0, "yaw": 0.5},
-                    "t": 1.0, "source": "camera", "stale": False}  # fmt: skip
+                    "t": 1.0, "source": "camera", "stale": False, "seen_t": None}  # fmt: skip
 
 
 def test_to_jsonable_writes_score_rows_as_json() -> None:

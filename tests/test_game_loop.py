@@ -4,6 +4,7 @@ game over written once and seats released, late ticks counted on absolute deadli
 from __future__ import annotations
 
 import asyncio
+import math
 import time
 
 from arena.bus import GAME, GAME_COMMANDS, GAME_RESULTS, LINK_STATE, POSES, Bus, GameCommand
@@ -170,3 +171,24 @@ async def test_a_hit_becomes_a_jolt_on_the_robot() -> None:
     hit = next(e for e in events if e.type == "jolt")
     assert jolts == [("r1", hit.left, hit.right, hit.duration_s)]
     assert hit.left < 0 and hit.right < 0  # backing away from a zombie ahead
+
+
+async def test_each_players_snapshot_pose_carries_the_time_of_the_tracked_pose() -> None:
+    clock, bus, seats, loop, _, _ = _rig()
+    a = _seat(seats, "r1")
+    _tick(clock, loop, 2)  # joined, then observed
+
+    def row() -> dict:
+        players = bus.latest(GAME)[None].snapshot["players"]
+        return next(p for p in players if p["id"] == a.player)
+
+    assert row()["pose"] == [1.0, 1.0, 0.0] and (row()["pose_t"], row()["seen_t"]) == (0.0, None)
+    pose = Pose2D(1.5, 1.0, 0.0)
+    bus.publish(POSES, RobotPose("r1", 1, pose, 99.9876543, PoseSource.FUSED, seen_t=99.95))
+    _tick(clock, loop)
+    assert row()["pose"] == [1.5, 1.0, 0.0] and row()["pose_t"] == 99.987654
+    assert row()["seen_t"] == 99.95
+    nan = RobotPose("r1", 1, Pose2D(math.nan, 1.0, 0.0), 100.5, PoseSource.FUSED)
+    bus.publish(POSES, nan)  # not usable: the game keeps the last pose, and its time
+    _tick(clock, loop, 2)
+    assert row()["pose"] == [1.5, 1.0, 0.0] and row()["pose_t"] == 99.987654

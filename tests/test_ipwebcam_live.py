@@ -45,7 +45,7 @@ class Counter:
         self.calls = 0
         self.fail_first = fail_first
 
-    def __call__(self) -> bytes:
+    def __call__(self, t: float) -> bytes:
         self.calls += 1
         if self.calls <= self.fail_first:
             raise RuntimeError("renderer not ready")
@@ -98,14 +98,24 @@ async def test_one_capture_is_shared_by_every_viewer_and_stops_without_them() ->
         assert producer.calls == calls
 
 
-async def test_frames_are_published_their_latency_after_capture() -> None:
+async def test_frames_are_published_their_latency_after_capture_and_stamped_with_it() -> None:
     captured: dict[int, float] = {}
+    arrived: list[float] = []
+
+    def clock() -> float:  # the source stamps each frame as it arrives
+        arrived.append(time.monotonic())
+        return arrived[-1]
+
     sim = IpWebcamSim.live(Counter(), fps=20.0, latency_s=0.2,
                            on_frame=lambda seq, t: captured.__setitem__(seq, t))  # fmt: skip
     async with sim:
-        frames = await take_frames(MjpegSource(sim.url + "/video"), 10, limit_s=10.0)
-    delays = [f.t - captured[JPEGS.index(f.data) + 1] for f in frames]
+        frames = await take_frames(MjpegSource(sim.url + "/video", clock=clock), 10, limit_s=10.0)
+    capture_times = [captured[JPEGS.index(f.data) + 1] for f in frames]
+    delays = [a - c for a, c in zip(arrived, capture_times, strict=True)]
     assert all(0.2 <= d < 0.3 for d in delays), delays
+    # The X-Timestamp header carried each frame's capture time to the source.
+    assert all(f.stamped for f in frames)
+    assert [round(f.t, 6) for f in frames] == [round(c, 6) for c in capture_times]
 
 
 async def test_a_viewer_that_stops_reading_slows_no_one_else() -> None:
@@ -113,7 +123,7 @@ async def test_a_viewer_that_stops_reading_slows_no_one_else() -> None:
     noise = [rng.integers(0, 256, (480, 640, 3), dtype=np.uint8) for _ in range(3)]
     big = [cv2.imencode(".jpg", n, [cv2.IMWRITE_JPEG_QUALITY, 95])[1].tobytes() for n in noise]
     calls = iter(range(10**6))
-    sim = IpWebcamSim.live(lambda: big[next(calls) % 3], fps=30.0)
+    sim = IpWebcamSim.live(lambda t: big[next(calls) % 3], fps=30.0)
     async with sim:
         _, writer = await asyncio.open_connection("127.0.0.1", sim.port)
         writer.write(b"GET /video HTTP/1.1\r\nHost: x\r\n\r\n")  # and never read

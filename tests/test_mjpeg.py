@@ -12,6 +12,7 @@ from arena.vision.mjpeg import (
     boundary_from_content_type,
     jpeg_end,
     jpeg_size,
+    part_timestamp,
 )
 
 
@@ -169,3 +170,21 @@ def test_jpeg_size_reads_the_frame_header() -> None:
 def test_jpeg_size_is_none_for_what_is_not_a_sized_jpeg(data: bytes) -> None:
     assert jpeg_size(data) is None
     assert jpeg_size(_jpeg(2)[:30]) is None  # cut before its frame header
+
+
+def test_parts_carry_their_x_timestamp_header_and_a_bad_one_is_none() -> None:
+    stream = (
+        b"".join(
+            f"--myboundary\r\nX-Timestamp: {stamp}\r\nContent-Length: {len(j)}\r\n\r\n".encode()
+            + j
+            + b"\r\n"
+            for stamp, j in zip(("12.500001", "nan", "-3", "soon"), FRAMES, strict=True)
+        )
+        + _part(FRAMES[0], length=False)
+        + b"--myboundary\r\n"
+    )
+    parts = MultipartJpegParser("myboundary").feed_parts(stream)
+    assert [p.data for p in parts] == [*FRAMES, FRAMES[0]]
+    assert [p.timestamp for p in parts] == [12.500001, None, None, None, None]
+    assert part_timestamp(" 1712345678.000001 ") == 1712345678.000001
+    assert part_timestamp("1e999") is None and part_timestamp("9" * 5000) is not None

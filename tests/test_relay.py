@@ -16,6 +16,7 @@ from arena.hub.camera_info import stream_intrinsics
 from arena.hub.relay import NO_CAMERA
 from arena.model.pose_history import PoseHistory
 from arena.model.types import Pose2D, PoseSource, RobotPose
+from arena.sim.ipwebcam import StreamStyle
 from arena.vision.camera_model import CameraModel
 from tests.polling import eventually
 from tests.relay_kit import cameras, relay_hub, robot, video_url, write_calibration
@@ -83,7 +84,7 @@ async def test_one_frame_in_flight_a_silent_client_waits_for_the_timeout_a_fast_
 
 async def test_the_stamped_pose_is_the_history_interpolated_at_capture_time() -> None:
     latency = 0.05
-    async with cameras(1, fps=20) as (cam,):
+    async with cameras(1, fps=20, style=StreamStyle(stamps=False)) as (cam,):  # as the phone app
         r1 = robot("r1", video_url(cam), camera_latency_s=latency)
         async with relay_hub([r1]) as hub:
             reference = PoseHistory()
@@ -111,6 +112,20 @@ async def test_the_stamped_pose_is_the_history_interpolated_at_capture_time() ->
         assert (got["x"], got["y"], got["yaw"]) == pytest.approx(
             (expected.x, expected.y, expected.yaw), abs=1e-12
         )
+
+
+async def test_a_camera_stamped_frame_is_relayed_with_its_own_capture_time() -> None:
+    stamps: set[float] = set()
+    on_frame = lambda i, t: stamps.add(round(t, 6))  # noqa: E731
+    async with cameras(1, fps=20, on_frame=on_frame) as (cam,):
+        r1 = robot("r1", video_url(cam), camera_latency_s=0.05)
+        async with relay_hub([r1]) as hub:
+            hub.bus.publish(
+                POSES, RobotPose("r1", 21, Pose2D(0.1, 0.2, 0.3), 0.0, PoseSource.CAMERA)
+            )
+            viewer = await hub.viewer("r1")
+            await eventually(lambda: len(viewer.frames) >= 3, 5)
+    assert all(header["t"] in stamps for header, _, _ in viewer.frames)  # not minus the latency
 
 
 async def test_a_frame_without_pose_history_carries_null_and_stale_poses_are_not_history() -> None:

@@ -211,3 +211,46 @@ def test_simulator_command_refuses_a_folder_without_frames(tmp_path) -> None:
     with pytest.raises(SystemExit) as raised:
         main([str(tmp_path)])
     assert raised.value.code == 2
+
+
+async def test_a_camera_stamp_on_the_server_clock_is_the_capture_time_any_other_is_not() -> None:
+    now = time.monotonic()
+    stamps = [f"{now - 0.05:.6f}", "1712345678.123456", "garbage", f"{now + 5:.6f}", ""]
+    jpeg = JPEGS[0]
+
+    async def video(request: web.Request) -> web.StreamResponse:
+        response = web.StreamResponse()
+        response.headers["Content-Type"] = "multipart/x-mixed-replace;boundary=stampedparts"
+        await response.prepare(request)
+        for stamp in stamps:
+            head = f"--stampedparts\r\nContent-Type: image/jpeg\r\nX-Timestamp: {stamp}\r\n\r\n"
+            await response.write(head.encode() + jpeg + b"\r\n")
+        await asyncio.sleep(5)
+        return response
+
+    async def shot(request: web.Request) -> web.Response:
+        headers = {"X-Timestamp": f"{time.monotonic() - 0.2:.6f}"}
+        return web.Response(body=jpeg, content_type="image/jpeg", headers=headers)
+
+    app = web.Application()
+    app.router.add_get("/video", video)
+    app.router.add_get("/shot.jpg", shot)
+    server = TestServer(app, host="127.0.0.1")
+    await server.start_server()
+    try:
+        frames = await take_frames(MjpegSource(f"http://127.0.0.1:{server.port}/video"), 5)
+        shots = await take_frames(ShotSource(f"http://127.0.0.1:{server.port}/video"), 1)
+    finally:
+        await server.close()
+    assert [f.stamped for f in frames] == [True, False, False, False, False]
+    assert frames[0].t == pytest.approx(now - 0.05, abs=1e-6)
+    assert all(now <= f.t <= time.monotonic() for f in frames[1:])  # arrival times instead
+    assert shots[0].stamped and time.monotonic() - shots[0].t > 0.2
+
+
+async def test_the_simulated_camera_stamps_stream_parts_and_shots_with_their_capture_time() -> None:
+    async with IpWebcamSim(JPEGS, fps=30.0) as sim:
+        started = time.monotonic()
+        frames = await take_frames(MjpegSource(sim.url + "/video"), 3)
+        shots = await take_frames(ShotSource(sim.url), 2)
+    assert all(f.stamped and started <= f.t <= time.monotonic() for f in frames + shots)

@@ -95,3 +95,18 @@ def test_unknown_robots_are_counted_and_a_failing_callback_does_not_break_tracki
     tracker.add_camera_pose(_camera("a", 0.033, Pose2D(0, 0, 0)))
     assert len(calls) == 2
     assert tracker.robots() == ("a", "b")
+
+
+def test_a_pose_carries_the_capture_time_of_the_newest_frame_in_it() -> None:
+    poses: list[RobotPose] = []
+    tracker = Tracker(_config(), poses.append)
+    wl, wr = wheel_speeds(0.2, 0.0, R, L)
+    tracker.add_camera_pose(_camera("a", 1.0, Pose2D(0.0, 0.0, 0.0)))
+    assert (poses[-1].t, poses[-1].seen_t) == (1.0, 1.0)
+    tracker.add_odometry(OdometrySample("a", 1.05, wl, wr))  # arrived before the next frame
+    tracker.add_camera_pose(_camera("a", 1.03, Pose2D(0.006, 0.0, 0.0)))  # captured before it
+    assert poses[-1].source is PoseSource.FUSED
+    assert (poses[-1].t, poses[-1].seen_t) == (1.05, 1.03)  # the estimate's time, the frame's
+    for i in range(1, 8):  # hidden: odometry only
+        tracker.add_odometry(OdometrySample("a", 1.05 + i / 20, wl, wr))
+    assert poses[-1].source is PoseSource.ODOMETRY and poses[-1].seen_t is None

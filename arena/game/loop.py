@@ -39,6 +39,7 @@ from arena.game.rules import step, warm_up
 from arena.game.settings import Difficulty, GameSettings
 from arena.game.snapshot import api_game, snapshot, world_snapshot
 from arena.game.state import GamePhase, GameState, World, new_game, set_countdown, set_difficulty
+from arena.model.types import RobotPose
 from arena.seats import Seats
 
 if TYPE_CHECKING:
@@ -89,6 +90,9 @@ class GameLoop:
         self._commands: list[GameCommand] = []
         self._refused: set[str] = set()  # players this game turned away (no retry every tick)
         self._last_tick: float | None = None
+        # player -> (t, seen_t) of the tracked pose the game holds
+        self._pose_times: dict[str, tuple[float, float | None]] = {}
+        self._offered: dict[str, RobotPose] = {}  # this tick's tracked poses, by player
         self._over_at = 0.0
         self._task: asyncio.Task[None] | None = None
         self._writes: set[asyncio.Task[None]] = set()
@@ -151,6 +155,7 @@ class GameLoop:
             self._new_game()
         inputs = self._inputs(now, start, kicks)
         self.state, events = step(self.state, inputs, dt)
+        self._note_pose_times()
         self.ticks += 1
         for event in events:
             self._apply(event)
@@ -163,6 +168,7 @@ class GameLoop:
         poses, links = self._bus.latest(POSES), self._bus.latest(LINK_STATE)
         players: dict[str, PlayerInput] = {}
         leaves: list[str] = []
+        self._offered.clear()
         for player in state.players:
             seat = seats.of_player(player.id)
             if seat is None:
@@ -170,6 +176,8 @@ class GameLoop:
                     leaves.append(player.id)
                 continue
             tracked, link = poses.get(player.robot), links.get(player.robot)
+            if tracked is not None:
+                self._offered[player.id] = tracked
             buttons = self._buttons.get(player.id, _Buttons())
             players[player.id] = PlayerInput(
                 pose=None if tracked is None else tracked.pose,
@@ -199,6 +207,14 @@ class GameLoop:
         return Inputs(
             players=players, joins=tuple(joins), leaves=tuple(leaves), kicks=kicks, start=start
         )
+
+    def _note_pose_times(self) -> None:
+        """Keep the time of each pose the game took this tick (a refused one keeps the old)."""
+        held = self.state.poses
+        self._pose_times = {pid: self._pose_times[pid] for pid in held if pid in self._pose_times}
+        for pid, tracked in self._offered.items():
+            if held.get(pid) == tracked.pose:
+                self._pose_times[pid] = (tracked.t, tracked.seen_t)
 
     def _apply_commands(self, now: float) -> tuple[bool, tuple[str, ...]]:
         """Take the commands that came since the last tick; returns (start, kicks)."""
@@ -302,7 +318,7 @@ class GameLoop:
                 self._refused.add(event.player)  # type: ignore[attr-defined]
         frame = GameFrame(
             tick=self.state.tick,
-            snapshot=snapshot(self.state),
+            snapshot=snapshot(self.state, self._pose_times),
             summary=api_game(self.state),
             events=tuple(e.to_wire() for e in events),
         )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -36,8 +37,11 @@ def api_game(state: GameState) -> dict[str, Any]:
     }
 
 
-def _player(player: Player, pose: Pose2D | None, t: float) -> dict[str, Any]:
+def _player(
+    player: Player, pose: Pose2D | None, t: float, times: tuple[float, float | None] | None
+) -> dict[str, Any]:
     """One player's row of a snapshot."""
+    pose_t, seen_t = (None, None) if pose is None or times is None else times
     return {
         "id": player.id,
         "robot": player.robot,
@@ -52,11 +56,20 @@ def _player(player: Player, pose: Pose2D | None, t: float) -> dict[str, Any]:
         "invulnerable": t < player.invulnerable_until,
         "rapid_fire": t < player.rapid_until,
         "pose": None if pose is None else [round(pose.x, 3), round(pose.y, 3), round(pose.yaw, 3)],
+        "pose_t": None if pose_t is None else round(pose_t, 6),
+        "seen_t": None if seen_t is None else round(seen_t, 6),
     }
 
 
-def snapshot(state: GameState) -> dict[str, Any]:
-    """Everything that changes, compact: zombies and bullets as columns, kinds as indices."""
+def snapshot(
+    state: GameState, pose_times: Mapping[str, tuple[float, float | None]] | None = None
+) -> dict[str, Any]:
+    """Everything that changes, compact: zombies and bullets as columns, kinds as indices.
+
+    `pose_times`: per player, the time its pose is for and the capture time of the newest camera
+    frame in it (server monotonic seconds), sent as the player's `pose_t` and `seen_t`.
+    """
+    times = pose_times or {}
     t = state.t
     z, b = state.zombies, state.bullets
     countdown = (
@@ -72,7 +85,7 @@ def snapshot(state: GameState) -> dict[str, Any]:
         "score": state.score,
         "countdown_s": countdown,
         "next_round_s": pause,
-        "players": [_player(p, state.poses.get(p.id), t) for p in state.players],
+        "players": [_player(p, state.poses.get(p.id), t, times.get(p.id)) for p in state.players],
         "zombies": {
             "id": z.id.tolist(),
             "kind": z.kind.tolist(),

@@ -3,10 +3,10 @@
 A robot's `camera` (an IP Webcam MJPEG URL) is read only while someone watches it: the first
 `watch` starts the pull, the last unwatch stops it. Each JPEG goes to the viewers untouched as
 the binary Socket.IO event `frame` (header, bytes), the header stamped with the robot's tracked
-pose at the frame's capture time (arrival minus `camera_latency_s`). A viewer has at most one
-frame in flight: the next one waits for its ack (or `ack_timeout_s`), and a viewer with packets
-still queued on the server is skipped, so a slow browser only lowers its own frame rate and
-nothing queues for it. Camera news goes to the viewers as `video {robot, status, reason}`.
+pose at the frame's capture time (the camera's own stamp, else arrival minus `camera_latency_s`).
+A viewer has at most one frame in flight: the next one waits for its ack (or `ack_timeout_s`),
+and a viewer with packets still queued on the server is skipped, so a slow browser only lowers
+its own frame rate and nothing queues for it. Camera news goes to the viewers as `video {robot, status, reason}`.
 """
 
 from __future__ import annotations
@@ -221,7 +221,7 @@ class VideoRelay:
             stream.bad_frames += 1
             return False
         robot = stream.robot
-        captured = frame.t - robot.camera_latency_s
+        captured = frame.t if frame.stamped else frame.t - robot.camera_latency_s
         pose = self._poses.at(robot.name, captured)
         stream.seq += 1
         stream.frames += 1

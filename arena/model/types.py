@@ -70,3 +70,5 @@ class RobotPose:
     t: float
     source: PoseSource
     stale: bool = False
+    # Capture time of the newest camera frame in this estimate (None: odometry only, or unknown).
+    seen_t: float | None = None

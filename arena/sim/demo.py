@@ -121,7 +121,7 @@ async def running_sim(options: DemoOptions) -> AsyncIterator[Demo]:
         fpv: dict[str, FpvCamera] = {}
         overhead_holder: list[LiveOverhead] = []
         overhead = IpWebcamSim.live(
-            lambda: overhead_holder[0].jpeg(), fps=OVERHEAD_FPS, latency_s=OVERHEAD_LATENCY_S
+            lambda t: overhead_holder[0].jpeg(t), fps=OVERHEAD_FPS, latency_s=OVERHEAD_LATENCY_S
         )
         await overhead.start()
         stack.push_async_callback(overhead.stop)
@@ -186,9 +186,9 @@ async def robots_running(robots: list[SimRobot]) -> AsyncIterator[None]:
         await asyncio.gather(*(robot.close() for robot in robots))
 
 
-def _render_fpv(cameras: Mapping[str, FpvCamera], name: str) -> bytes:
-    """One frame of robot `name`'s camera."""
-    return cameras[name]()
+def _render_fpv(cameras: Mapping[str, FpvCamera], name: str, t: float) -> bytes:
+    """One frame of robot `name`'s camera at capture time t."""
+    return cameras[name](t)
 
 
 def _poses_reader(robots: list[SimRobot]) -> Callable[[], Mapping[str, Pose2D]]:

@@ -36,8 +36,9 @@ class FpvCamera:
         self._box = box or RobotBox(Pose2D(0.0, 0.0, 0.0))
         self.last_pose: Pose2D | None = None  # the pose of the latest frame
 
-    def __call__(self) -> bytes:
-        """Render and encode the current view (a blank floor view while the robot has no pose)."""
+    def __call__(self, t: float | None = None) -> bytes:
+        """Render and encode the view now, the capture time t (a blank floor view while the robot
+        has no pose; the poses read are the latest, within a physics tick of t)."""
         poses = dict(self._poses())
         own = poses.pop(self.name, None) or self.last_pose or Pose2D(0.0, 0.0, 0.0)
         others: Sequence[RobotBox] = [replace(self._box, pose=p) for p in poses.values()]

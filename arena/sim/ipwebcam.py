@@ -30,6 +30,7 @@ class StreamStyle:
     content_length: bool = True
     dashes: bool = True  # "--boundary" lines as RFC 2046 says; False: bare "boundary"
     chunk_bytes: int = 0  # write each part in chunks of this size (0: one write)
+    stamps: bool = True  # X-Timestamp on parts and shots (the phone app itself sends none)
 
 
 class IpWebcamSim:
@@ -40,7 +41,9 @@ class IpWebcamSim:
     a live producer between all clients, as a phone does (see arena.sim.live_capture).
     `drop_after` closes each /video connection after that many frames (a flaky Wi-Fi camera).
     `on_frame(index, monotonic_time)` is called with each frame's capture time: for sequences
-    just before it is written, for a live capture when it is produced.
+    just before it is written, for a live capture when it is produced. Every frame carries that
+    time (time.monotonic seconds) as an `X-Timestamp` header, on its part of /video and on a shot
+    (unless `style.stamps` is off, as from the real app).
     """
 
     def __init__(
@@ -71,16 +74,16 @@ class IpWebcamSim:
     @classmethod
     def live(
         cls,
-        produce: Callable[[], bytes],
+        produce: Callable[[float], bytes],
         fps: float = 15.0,
         latency_s: float = 0.0,
         style: StreamStyle | None = None,
         drop_after: int | None = None,
         on_frame: Callable[[int, float], None] | None = None,
     ) -> IpWebcamSim:
-        """A camera whose frames `produce()` renders from the live world, captured only while
-        someone watches and published `latency_s` after their capture time."""
-        sim = cls(lambda index: produce(), fps, style, drop_after)
+        """A camera whose frames `produce(t)` renders from the live world at capture time t,
+        captured only while someone watches and published `latency_s` after t."""
+        sim = cls(lambda index: produce(time.monotonic()), fps, style, drop_after)
         sim._capture = LiveCapture(produce, fps, latency_s, on_frame)
         return sim
 
@@ -138,20 +141,24 @@ class IpWebcamSim:
         if self._capture is not None:
             await self._capture.stop()
 
-    async def _current_jpeg(self) -> bytes:
-        """The frame the camera shows now."""
+    async def _current_jpeg(self) -> tuple[bytes, float]:
+        """The frame the camera shows now and its capture time."""
         if self._capture is not None:
-            return await self._capture.snapshot()
-        return await asyncio.to_thread(self._frame, self.current_index())
+            frame = await self._capture.snapshot()
+            return frame.data, frame.t
+        t = time.monotonic()
+        return await asyncio.to_thread(self._frame, self.current_index()), t
 
     async def _shot(self, request: web.Request) -> web.Response:
-        """One JPEG of the current frame."""
-        return web.Response(body=await self._current_jpeg(), content_type="image/jpeg")
+        """One JPEG of the current frame, stamped."""
+        data, t = await self._current_jpeg()
+        headers = {"X-Timestamp": _stamp(t)} if self.style.stamps else {}
+        return web.Response(body=data, content_type="image/jpeg", headers=headers)
 
     async def settings(self) -> WebcamSettings:
         """The app's settings, at the size of the frames served (known from the first one)."""
         if self._settings is None:
-            size = jpeg_size(await self._current_jpeg()) or (0, 0)
+            size = jpeg_size((await self._current_jpeg())[0]) or (0, 0)
             self._settings = WebcamSettings(*size, fps=self.fps)
         return self._settings
 
@@ -221,7 +228,7 @@ class IpWebcamSim:
         sent = 0
         async with contextlib.aclosing(capture.frames()) as frames:
             async for frame in frames:
-                await self._write_part(response, delimiter, frame.data)
+                await self._write_part(response, delimiter, frame.data, frame.t)
                 self.frames_sent += 1
                 sent += 1
                 if self.drop_after is not None and sent >= self.drop_after:
@@ -234,9 +241,10 @@ class IpWebcamSim:
         sent = 0
         while self.drop_after is None or sent < self.drop_after:
             data = await asyncio.to_thread(self._frame, index)
+            now = time.monotonic()
             if self._on_frame is not None:
-                self._on_frame(index, time.monotonic())
-            await self._write_part(response, delimiter, data)
+                self._on_frame(index, now)
+            await self._write_part(response, delimiter, data, now)
             self.frames_sent += 1
             sent += 1
             index += 1
@@ -244,10 +252,12 @@ class IpWebcamSim:
             await asyncio.sleep(max(0.0, next_due - time.monotonic()))
 
     async def _write_part(
-        self, response: web.StreamResponse, delimiter: bytes, data: bytes
+        self, response: web.StreamResponse, delimiter: bytes, data: bytes, t: float
     ) -> None:
-        """Write one multipart part in the configured framing."""
+        """Write one multipart part, stamped with its capture time, in the configured framing."""
         head = delimiter + b"\r\nContent-Type: image/jpeg\r\n"
+        if self.style.stamps:
+            head += f"X-Timestamp: {_stamp(t)}\r\n".encode()
         if self.style.content_length:
             head += f"Content-Length: {len(data)}\r\n".encode()
         part = head + b"\r\n" + data + b"\r\n"
@@ -257,6 +267,11 @@ class IpWebcamSim:
             return
         for i in range(0, len(part), step):
             await response.write(part[i : i + step])
+
+
+def _stamp(t: float) -> str:
+    """A capture time as an `X-Timestamp` value: seconds with microseconds, as mjpg-streamer's."""
+    return f"{t:.6f}"
 
 
 def main(argv: list[str] | None = None) -> int:

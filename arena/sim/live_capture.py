@@ -1,8 +1,8 @@
 """One camera capture shared by every viewer: a live producer rendered at a fixed rate on demand.
 
 The capture runs only while someone watches. Each frame is produced in a worker thread from the
-world as it is at the capture time (e.g. simulated robot poses) and published `latency_s` after
-that time, like a phone whose frames reach the network a little after the exposure. Viewers get
+world as it is at the capture time (`produce(t)`, e.g. simulated robot poses at t, the middle of
+the exposure) and published `latency_s` after that time, like a phone whose frames reach the network a little after the exposure. Viewers get
 the latest frame only: a slow viewer skips frames, it never makes the capture queue them.
 """
 
@@ -32,7 +32,7 @@ class LiveCapture:
 
     def __init__(
         self,
-        produce: Callable[[], bytes],
+        produce: Callable[[float], bytes],
         fps: float,
         latency_s: float = 0.0,
         on_frame: Callable[[int, float], None] | None = None,
@@ -76,12 +76,13 @@ class LiveCapture:
             if self._viewers == 0:
                 await self.stop()
 
-    async def snapshot(self) -> bytes:
-        """The latest frame while capturing, otherwise one produced now (/shot.jpg)."""
+    async def snapshot(self) -> CapturedFrame:
+        """The latest frame while capturing, otherwise one produced now (/shot.jpg, seq 0)."""
         if self._task is not None and self.latest is not None:
-            return self.latest.data
+            return self.latest
         self.produced += 1
-        return await asyncio.to_thread(self._produce)
+        t = time.monotonic()
+        return CapturedFrame(0, await asyncio.to_thread(self._produce, t), t)
 
     async def stop(self) -> None:
         """Stop capturing (viewers still subscribed wait for frames that do not come)."""
@@ -99,7 +100,7 @@ class LiveCapture:
         while True:
             t = time.monotonic()
             try:
-                data = await asyncio.to_thread(self._produce)
+                data = await asyncio.to_thread(self._produce, t)
             except Exception:  # a broken producer must not end the camera: log, try again
                 if not self.failing:
                     LOG.exception("live capture: the frame producer failed")

@@ -187,10 +187,11 @@ class LiveOverhead(SceneRenderer):
         self._work[y0:y1, x0:x1] = np.clip(acc / steps + 0.5, 0, 255).astype(np.uint8)
         return box
 
-    def jpeg(self) -> bytes:
-        """One JPEG of the scene as it is now (what the camera's producer calls)."""
+    def jpeg(self, t: float | None = None) -> bytes:
+        """One JPEG of the scene at capture time t (mid-exposure; default: half an exposure ago),
+        what the camera's producer calls."""
         start = time.perf_counter()
-        image = self.render_gray(self._clock() - self.spec.exposure_s / 2)
+        image = self.render_gray(self._clock() - self.spec.exposure_s / 2 if t is None else t)
         ok, data = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, self.spec.jpeg_quality])
         if not ok:
             raise RuntimeError("JPEG encoding failed")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from arena.config import ArenaConfig, RobotConfig
 from arena.model.ekf import EkfParams, RobotEkf, Verdict
@@ -95,7 +95,7 @@ class Tracker:
             self.stats.stale_events += 1
             if track.last_pose is not None:
                 last = track.last_pose
-                stale = RobotPose(last.robot, last.marker_id, last.pose, now, last.source, True)
+                stale = replace(last, t=now, stale=True)
                 track.last_pose = stale
                 self._emit(stale)
 
@@ -138,14 +138,17 @@ class Tracker:
         if t - ekf.last_camera_t <= seen_within:
             source = PoseSource.FUSED if odometry_live else PoseSource.CAMERA
             measured = track.last_measured
-            if source is PoseSource.CAMERA and measured and measured.t == ekf.last_camera_t:
+            seen = ekf.last_camera_t
+            if source is PoseSource.CAMERA and measured and measured.t == seen:
                 # Nothing to fuse with: publish what the camera measured, unsmoothed.
-                return RobotPose(track.robot.name, track.robot.marker_id, measured.pose, t, source)
+                name, marker = track.robot.name, track.robot.marker_id
+                return RobotPose(name, marker, measured.pose, t, source, seen_t=seen)
         elif odometry_live:
-            source = PoseSource.ODOMETRY
+            source, seen = PoseSource.ODOMETRY, None
         else:
             return None
-        return RobotPose(track.robot.name, track.robot.marker_id, estimate.pose, t, source)
+        name, marker = track.robot.name, track.robot.marker_id
+        return RobotPose(name, marker, estimate.pose, t, source, seen_t=seen)
 
     def _publish(self, track: _Track, t: float, seen_within: float) -> None:
         """Publish the track's pose at time t, if it has one."""

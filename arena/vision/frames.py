@@ -29,6 +29,7 @@ class Frame:
     t: float  # capture time: monotonic clock for live sources, media time for files
     data: bytes | None = None
     image: np.ndarray | None = None
+    stamped: bool = False  # `t` is the camera's own capture time, not the arrival time
 
 
 class SourceStatus(StrEnum):

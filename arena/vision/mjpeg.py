@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 SOI = b"\xff\xd8"
@@ -99,6 +100,23 @@ def jpeg_size(data: bytes | bytearray) -> tuple[int, int] | None:
 
 
 @dataclass(frozen=True, slots=True)
+class MjpegPart:
+    """One JPEG part and its `X-Timestamp` header (seconds, the camera's clock), if it had one."""
+
+    data: bytes
+    timestamp: float | None = None
+
+
+def part_timestamp(value: str) -> float | None:
+    """An `X-Timestamp` header's seconds (mjpg-streamer writes "sec.usec"); None if unusable."""
+    try:
+        seconds = float(value.strip()[:32])
+    except ValueError:
+        return None
+    return seconds if math.isfinite(seconds) and seconds >= 0 else None
+
+
+@dataclass(frozen=True, slots=True)
 class ParserStats:
     """Counters of one parser: good parts, dropped parts and skipped garbage bytes."""
 
@@ -124,6 +142,7 @@ class MultipartJpegParser:
         self._buffer = bytearray()
         self._state = "boundary"
         self._length: int | None = None
+        self._timestamp: float | None = None
         self._scan_resume = 0
         self.parts = 0
         self.bad_parts = 0
@@ -135,8 +154,12 @@ class MultipartJpegParser:
 
     def feed(self, data: bytes) -> list[bytes]:
         """Add `data` and return the JPEG payloads completed by it, oldest first."""
+        return [part.data for part in self.feed_parts(data)]
+
+    def feed_parts(self, data: bytes) -> list[MjpegPart]:
+        """Add `data` and return the parts completed by it, oldest first, with their stamps."""
         self._buffer += data
-        frames: list[bytes] = []
+        frames: list[MjpegPart] = []
         while True:
             if self._state == "boundary":
                 progressed = self._seek_boundary()
@@ -187,10 +210,12 @@ class MultipartJpegParser:
             return False
         block = bytes(self._buffer[:end]).decode("latin-1")
         del self._buffer[: end + sep]
-        self._length = None
+        self._length = self._timestamp = None
         for line in block.splitlines():
             name, colon, value = line.partition(":")
-            if colon and name.strip().lower() == "content-length":
+            if colon and name.strip().lower() == "x-timestamp":
+                self._timestamp = part_timestamp(value)
+            elif colon and name.strip().lower() == "content-length":
                 text = value.strip()
                 if not text.isdigit() or not 0 < int(text) <= MAX_PART_BYTES:
                     self._bad_part()
@@ -200,7 +225,7 @@ class MultipartJpegParser:
         self._scan_resume = 0
         return True
 
-    def _read_sized(self, frames: list[bytes]) -> bool:
+    def _read_sized(self, frames: list[MjpegPart]) -> bool:
         """Take a part of known Content-Length; False while incomplete."""
         assert self._length is not None
         if len(self._buffer) < self._length:
@@ -210,12 +235,12 @@ class MultipartJpegParser:
         self._state = "boundary"
         if body.startswith(SOI):
             self.parts += 1
-            frames.append(body)
+            frames.append(MjpegPart(body, self._timestamp))
         else:
             self.bad_parts += 1
         return True
 
-    def _read_scanned(self, frames: list[bytes]) -> bool:
+    def _read_scanned(self, frames: list[MjpegPart]) -> bool:
         """Take a part without length by its JPEG start/end markers; False while incomplete."""
         start = self._buffer.find(SOI)
         next_boundary = self._buffer.find(self._token)
@@ -240,7 +265,7 @@ class MultipartJpegParser:
         if start:
             self._skip(start)
             end -= start
-        frames.append(bytes(self._buffer[:end]))
+        frames.append(MjpegPart(bytes(self._buffer[:end]), self._timestamp))
         del self._buffer[:end]
         self.parts += 1
         self._state = "boundary"

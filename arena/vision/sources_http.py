@@ -1,4 +1,10 @@
-"""IP Webcam over HTTP: the MJPEG `/video` stream and `/shot.jpg` polling, with reconnects."""
+"""IP Webcam over HTTP: the MJPEG `/video` stream and `/shot.jpg` polling, with reconnects.
+
+A frame's capture time is its arrival, unless the camera stamps it: an `X-Timestamp` header (on
+a stream part or a shot, in seconds) on the server's own clock, at most `MAX_STAMP_AGE_S` before
+arrival, is taken as the capture time (arena's simulated cameras send it; a stamp on any other
+clock, as from mjpg-streamer's wall clock, fails that check and the arrival time is used).
+"""
 
 from __future__ import annotations
 
@@ -11,12 +17,19 @@ import aiohttp
 
 from arena.model.backoff import Backoff
 from arena.vision.frames import Frame, FrameSource, SourceStatus
-from arena.vision.mjpeg import SOI, MjpegError, MultipartJpegParser, boundary_from_content_type
+from arena.vision.mjpeg import (
+    SOI,
+    MjpegError,
+    MultipartJpegParser,
+    boundary_from_content_type,
+    part_timestamp,
+)
 
 # A stream that sends nothing for this long is dead (Wi-Fi gone, phone asleep).
 READ_TIMEOUT_S = 3.0
 CONNECT_TIMEOUT_S = 3.0
 MAX_SHOT_BYTES = 16 * 1024 * 1024
+MAX_STAMP_AGE_S = 1.0
 _NETWORK_ERRORS = (aiohttp.ClientError, TimeoutError, OSError, MjpegError, ValueError)
 
 
@@ -54,10 +67,13 @@ class _HttpSource(FrameSource):
         )
         return aiohttp.ClientSession(timeout=timeout, auto_decompress=False)
 
-    def _frame(self, data: bytes) -> Frame:
-        """A frame of `data`, numbered and stamped now."""
+    def _frame(self, data: bytes, stamp: float | None = None) -> Frame:
+        """A frame of `data`, numbered, stamped with the camera's `stamp` if plausible, else now."""
         self._seq += 1
-        return Frame(seq=self._seq, t=self.clock(), data=data)
+        now = self.clock()
+        if stamp is not None and 0.0 <= now - stamp <= MAX_STAMP_AGE_S:
+            return Frame(seq=self._seq, t=stamp, data=data, stamped=True)
+        return Frame(seq=self._seq, t=now, data=data)
 
     async def _retry_later(self, error: BaseException | str) -> None:
         """Go offline with `error`, then wait out the next backoff delay."""
@@ -87,13 +103,13 @@ class MjpegSource(_HttpSource):
                         parser = MultipartJpegParser(boundary_from_content_type(content_type))
                         counted = 0  # bad parts counted as they happen, not when the stream ends
                         async for chunk in response.content.iter_any():
-                            frames = parser.feed(chunk)
+                            parts = parser.feed_parts(chunk)
                             self.bad_parts += parser.bad_parts - counted
                             counted = parser.bad_parts
-                            for jpeg in frames:
+                            for part in parts:
                                 self.backoff.reset()
                                 self._streaming()
-                                yield self._frame(jpeg)
+                                yield self._frame(part.data, part.timestamp)
                     await self._retry_later("stream ended")
                 except _NETWORK_ERRORS as err:
                     await self._retry_later(err)
@@ -114,14 +130,14 @@ class ShotSource(_HttpSource):
             next_due = time.monotonic()
             while True:
                 try:
-                    data = await self._fetch(session)
+                    data, stamp = await self._fetch(session)
                 except _NETWORK_ERRORS as err:
                     await self._retry_later(err)
                     next_due = time.monotonic()
                     continue
                 self.backoff.reset()
                 self._streaming()
-                yield self._frame(data)
+                yield self._frame(data, stamp)
                 next_due += period
                 delay = next_due - time.monotonic()
                 if delay > 0:
@@ -129,8 +145,8 @@ class ShotSource(_HttpSource):
                 else:
                     next_due = time.monotonic()
 
-    async def _fetch(self, session: aiohttp.ClientSession) -> bytes:
-        """One still image, checked to be a JPEG of bounded size."""
+    async def _fetch(self, session: aiohttp.ClientSession) -> tuple[bytes, float | None]:
+        """One still image, checked to be a JPEG of bounded size, and its `X-Timestamp`."""
         async with session.get(self.url) as response:
             if response.status != 200:
                 raise MjpegError(f"HTTP {response.status} {response.reason}")
@@ -145,7 +161,8 @@ class ShotSource(_HttpSource):
             data = b"".join(chunks)
             if not data.startswith(SOI):
                 raise MjpegError("response is not a JPEG image")
-            return data
+            stamp = response.headers.get("X-Timestamp")
+            return data, None if stamp is None else part_timestamp(stamp)
 
 
 __all__ = ["MjpegSource", "ShotSource", "SourceStatus", "shot_url"]

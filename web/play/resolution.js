@@ -5,13 +5,29 @@ export class ResolutionGovernor {
   /**
    * `slowMs`: a window whose mean frame time is above this lowers the scale by `step`;
    * `fastMs`: below this raises it (well apart, so that one step does not undo the other).
+   * Frame times come in whole display refreshes, so a scale one step above a fast one can be
+   * slow: a step up that turns out slow is not tried again for `holdMs`, twice as long after
+   * each further failure (up to `maxHoldMs`), instead of every other second.
    */
-  constructor({ min = 0.5, max = 1, step = 0.125, slowMs = 30, fastMs = 18, windowMs = 1000 } = {}) {
-    Object.assign(this, { min, max, step, slowMs, fastMs, windowMs });
+  constructor({
+    min = 0.5,
+    max = 1,
+    step = 0.125,
+    slowMs = 30,
+    fastMs = 18,
+    windowMs = 1000,
+    holdMs = 4000,
+    maxHoldMs = 64000,
+  } = {}) {
+    Object.assign(this, { min, max, step, slowMs, fastMs, windowMs, holdMs, maxHoldMs });
     this.scale = max;
     this.start = null;
     this.sum = 0;
     this.count = 0;
+    this.raisedTo = null; // the scale of the last step up, until the next change
+    this.ceiling = Infinity; // a scale that was too slow after a step up to it...
+    this.holdUntil = -Infinity; // ...not tried again before this time (ms)
+    this.hold = holdMs;
   }
 
   /** Count one frame of `ms` ending at `now` (ms); returns the new scale when it changes. */
@@ -25,9 +41,23 @@ export class ResolutionGovernor {
     this.sum = 0;
     this.count = 0;
     let next = this.scale;
-    if (mean > this.slowMs) next = Math.max(this.min, this.scale - this.step);
-    else if (mean < this.fastMs) next = Math.min(this.max, this.scale + this.step);
+    if (mean > this.slowMs) {
+      next = Math.max(this.min, this.scale - this.step);
+      if (this.raisedTo === this.scale) {
+        this.ceiling = this.scale;
+        this.holdUntil = now + this.hold;
+        this.hold = Math.min(2 * this.hold, this.maxHoldMs);
+      }
+    } else {
+      if (this.scale >= this.ceiling) {
+        this.ceiling = Infinity; // the scale that failed before keeps up now
+        this.hold = this.holdMs;
+      }
+      const up = Math.min(this.max, this.scale + this.step);
+      if (mean < this.fastMs && !(up >= this.ceiling && now < this.holdUntil)) next = up;
+    }
     if (next === this.scale) return null;
+    this.raisedTo = next > this.scale ? next : null;
     this.scale = next;
     return next;
   }

@@ -36,3 +36,33 @@ test('a fast machine keeps full resolution', () => {
   assert.deepEqual(run(governor, () => 16.7, 5).changes, []);
   assert.equal(governor.scale, 1);
 });
+
+test('frame times in whole refreshes: a step up that turns out slow is retried ever more rarely', () => {
+  const governor = new ResolutionGovernor();
+  // 24 ms of work at full scale, proportional to the pixel count, shown at a 60 Hz refresh:
+  // 0.75 fits one refresh (13.5 ms), 0.875 needs two (18.4 ms of work: 33.3 ms a frame).
+  const vsync = (s) => Math.ceil((24 * s * s) / 16.7) * 16.7;
+  let t = 0;
+  let atFast = 0;
+  const changes = [];
+  while (t < 120_000) {
+    const ms = vsync(governor.scale);
+    t += ms;
+    if (governor.scale === 0.75) atFast += ms;
+    const scale = governor.sample(ms, t);
+    if (scale !== null) changes.push(scale);
+  }
+  assert.deepEqual(changes.slice(0, 2), [0.875, 0.75]);
+  assert.ok(changes.length <= 14, `${changes.length} changes: ${changes}`); // every other second: 120
+  assert.ok(atFast / t > 0.9, `${atFast / t}`);
+  assert.ok(changes.every((s) => s === 0.75 || s === 0.875), `${changes}`);
+});
+
+test('a scale that failed once is used again when it keeps up later', () => {
+  const governor = new ResolutionGovernor();
+  const busy = (s) => Math.ceil((24 * s * s) / 16.7) * 16.7;
+  const busyRun = run(governor, busy, 20);
+  assert.equal(governor.scale, 0.75);
+  run(governor, () => 16.7, 80, busyRun.t); // the machine got quiet
+  assert.equal(governor.scale, 1);
+});

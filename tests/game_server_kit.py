@@ -39,6 +39,7 @@ class GameArena:
     live: LiveArena
     camera: IpWebcamSim
     robots: dict[str, SimRobot]
+    robot_camera: IpWebcamSim | None = None  # r1's own camera, with `robot_camera`
     browsers: list[Browser] = field(default_factory=list)
 
     @property
@@ -148,7 +149,7 @@ async def game_arena(
     await camera.start()
     own = None
     if robot_camera:
-        own = IpWebcamSim([_jpeg(shade) for shade in (60, 120, 180)], fps=15)
+        own = IpWebcamSim([_jpeg(shade) for shade in ROBOT_CAMERA_SHADES], fps=15)
         await own.start()
     toml = GAME_TOML.format(lives=lives, countdown_s=countdown_s, frozen_out_s=frozen_out_s)
     sims: dict[str, SimRobot] = {}
@@ -167,7 +168,7 @@ async def game_arena(
                     robot.name, "127.0.0.1", live.main_port, keep_commands=True
                 )
                 sims[robot.name].start()
-            arena = GameArena(live, camera, sims)
+            arena = GameArena(live, camera, sims, own)
             try:
                 await live.poll(
                     "/api/robots",
@@ -186,6 +187,9 @@ async def game_arena(
         await camera.stop()
         if own is not None:
             await own.stop()
+
+
+ROBOT_CAMERA_SHADES = (60, 120, 180)  # the grey levels of r1's camera frames, in turn
 
 
 def _jpeg(shade: int) -> bytes:

@@ -9,13 +9,16 @@ import asyncio
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from arena.keys import SEATS
-from tests.game_server_kit import game_arena
+from arena.model.types import wrap_angle
+from tests.game_server_kit import ROBOT_CAMERA_SHADES, game_arena
 from tests.operator_kit import PASSWORD
 from tests.pages_kit import LAPTOP, PHONE, PLAYER, TV, Pages
 from tests.polling import eventually
+from tests.view_kit import grab_view
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow, pytest.mark.timeout(240)]
 
@@ -25,8 +28,10 @@ HOSTILE = "<svg onload=alert(1)>"  # 21 characters; the classic <img src=x onerr
 async def test_a_player_from_home_to_the_kiosk(
     pages: Pages, pg_database: str, tmp_path: Path
 ) -> None:
+    # A second player (r2, a Python client) holds the lobby until the test lets the game start,
+    # so nothing before the start races the zombies; the long countdown never runs out.
     async with game_arena(
-        tmp_path, pg_database, robots=1, lives=1, countdown_s=1.0, robot_camera=True
+        tmp_path, pg_database, robots=2, lives=1, countdown_s=600.0, robot_camera=True
     ) as arena:
         base = arena.base_url
         sim = arena.robots["r1"]
@@ -44,17 +49,34 @@ async def test_a_player_from_home_to_the_kiosk(
         await pages.shot(home, "home-ready")
         seat = arena.live.app[SEATS].of_robot("r1")
         assert seat is not None
+        other = await arena.browser()
+        assert (await other.start())["robot"] == "r2"
+        await other.connect("/game")
+        await other.wait("welcome")
 
-        # The ready step leads to /play, which says ready: the countdown of 1 s starts the game.
+        # The ready step leads to /play, which says ready; the game waits for the other player.
         await home.set_viewport_size(PLAYER)
         await home.click("#ready")
         await home.wait_for_url(f"{base}/play")
         play = home
-        await arena.wait_game(lambda g: g["state"] == "running", timeout_s=15)
+        await arena.wait_game(lambda g: g["state"] == "countdown", timeout_s=15)
         # The robot's video (through the relay) updates: frames keep arriving and are drawn.
         await play.wait_for_function("window.arenaPlayer.player.view.stats.arrivalMs.n >= 3")
         seen = await play.evaluate("arenaPlayer.player.view.stats.arrivalMs.n")
         await play.wait_for_function(f"arenaPlayer.player.view.stats.arrivalMs.n > {seen}")
+        # What is drawn is the camera's picture at its brightness (read back from the canvas), not
+        # the dark fill of a view without a frame: r1's camera has no calibration, so its video is
+        # shown through an assumed pinhole, and the page says so.
+        levels = set()
+        for _ in range(5):
+            drawn = (await grab_view(play, part=(0.25, 0.25, 0.75, 0.75))).drawn  # the middle
+            level = float(np.median(drawn))
+            assert min(abs(level - shade) for shade in ROBOT_CAMERA_SHADES) <= 6, level
+            levels.add(min(ROBOT_CAMERA_SHADES, key=lambda shade: abs(level - shade)))
+        assert len(levels) >= 2, levels  # the picture changes with the camera's frames
+        note = play.locator(".hud-note")
+        assert await note.text_content() == "Camera not calibrated: the game is drawn approximately"
+        assert await note.get_attribute("title") == "robot r1 has no camera_calibration"
 
         # Keys arrive at the simulated robot as drive commands (forward: both wheels ahead).
         pressed = time.monotonic()
@@ -67,13 +89,29 @@ async def test_a_player_from_home_to_the_kiosk(
         assert forward[0].left == forward[0].right
         await pages.shot(play, "play")
 
-        # A reload mid-game keeps the robot (the same seat, the same player id).
+        # The other player is ready too: the game runs. A reload mid-game keeps the robot (the
+        # same seat, the same player id).
+        await other.clients[0].call("ready", namespace="/game")
+        await arena.wait_game(lambda g: g["state"] == "running", timeout_s=15)
         await play.reload()
         await play.wait_for_function("window.arenaPlayer?.socket.connected")
         assert arena.live.app[SEATS].of_robot("r1") is seat
         assert (await arena.game())["state"] == "running"
+        # The reloaded page drives the robot: it turns on the spot (A: left wheel back, right ahead).
+        before = sim.pose_at[1]
+        pressed = time.monotonic()
+        await play.keyboard.down("KeyA")
+        await eventually(
+            lambda: (
+                abs(wrap_angle(sim.pose_at[1].yaw - before.yaw)) > 0.2
+                and any(c.received_at > pressed and c.left < 0 < c.right for c in sim.commands)
+            ),
+            timeout_s=5,
+        )
+        await play.keyboard.up("KeyA")
+        await eventually(lambda: sim.wheels == (0.0, 0.0), timeout_s=3)  # released: it stops
 
-        # The zombies get the standing robot (one life): game over, then the page goes to /register.
+        # The zombies get the robots (one life each; r2 stands still): game over, then the page goes to /register.
         await arena.wait_game(lambda g: g["state"] == "over", timeout_s=120)
         await play.wait_for_url(f"{base}/register", timeout=10_000)
         register = play
@@ -105,7 +143,7 @@ async def test_a_player_from_home_to_the_kiosk(
         )
         assert time.monotonic() - submitted < 1.0
         assert await kiosk.locator("#today svg, #all svg").count() == 0
-        assert await kiosk.text_content("#players-title") == "1 player"
+        assert await kiosk.text_content("#players-title") == "2 players"
         assert await kiosk.text_content("#games") == "1"
         assert await kiosk.text_content("#best-score") == str(score)
         scroll = await kiosk.evaluate(
@@ -128,6 +166,43 @@ async def test_a_player_from_home_to_the_kiosk(
         await register.click("#back")
         await register.wait_for_url(f"{base}/")
         assert pages.dialogs == [] and pages.errors == []
+
+
+async def test_the_player_page_says_when_its_camera_goes_and_comes_back(
+    pages: Pages, pg_database: str, tmp_path: Path
+) -> None:
+    # The page says ready by itself, so the game runs: with many lives it lasts the whole test.
+    async with game_arena(tmp_path, pg_database, robots=1, lives=9, robot_camera=True) as arena:
+        camera = arena.robot_camera
+        assert camera is not None
+        home = await pages.open(f"{arena.base_url}/", PHONE)
+        await home.wait_for_selector("#start:not([disabled])")
+        await home.click("#start")
+        await home.wait_for_selector("#ready-step:not([hidden])")
+        await home.click("#ready")
+        await home.wait_for_url(f"{arena.base_url}/play")
+        play = home
+        await play.wait_for_function("window.arenaPlayer.player.view.stats.arrivalMs.n >= 2")
+        assert await play.is_hidden(".hud-status"), await play.text_content(".hud-status")
+
+        # The phone goes away: the relay says so (`video` offline), the page in words.
+        port = camera.port
+        await camera.stop()
+        status = play.locator(".hud-status")
+        await status.filter(has_text="Robot camera lost").wait_for(timeout=10_000)
+        assert await play.text_content(".hud-status > div") == "Robot camera lost: reconnecting…"
+        # Why, in a smaller line (the relay's reason: the stream ended, then refused connects).
+        await play.wait_for_function("document.querySelector('.hud-detail').textContent !== ''")
+        await pages.shot(play, "play-camera-lost")
+
+        # It comes back on the same address: "back", and frames are drawn again.
+        drawn = await play.evaluate("arenaPlayer.player.view.stats.arrivalMs.n")
+        await camera.start(port)
+        await status.filter(has_text="Robot camera back").wait_for(timeout=20_000)
+        await play.wait_for_function(f"arenaPlayer.player.view.stats.arrivalMs.n > {drawn}")
+        await pages.shot(play, "play-camera-back")
+        await play.wait_for_selector(".hud-status", state="hidden", timeout=10_000)
+        assert pages.errors == []
 
 
 async def test_the_operator_console(pages: Pages, pg_database: str, tmp_path: Path) -> None:

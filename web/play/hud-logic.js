@@ -71,15 +71,46 @@ export function minimapTransform(bounds, w, h, margin = 6) {
   };
 }
 
+const BACK_SHOWN_MS = 3000; // how long "Robot camera back" stays up
+
+/**
+ * The robot camera's state after one of the relay's `video {status, reason}` messages (status:
+ * connecting, streaming, offline, no camera): {status, reason, lost, backAt}. `lost`: it went
+ * offline and has not streamed since; `backAt`: when (ms, `now`'s clock) it streamed again.
+ */
+export function videoUpdate(previous, { status, reason = '' } = {}, now = 0) {
+  const wasLost = previous?.lost === true;
+  const lost = status === 'offline' || (wasLost && status !== 'streaming');
+  const backAt = status === 'streaming' && wasLost ? now : lost ? null : previous?.backAt ?? null;
+  const why = lost && !reason ? previous?.reason ?? '' : String(reason ?? ''); // kept while lost
+  return { status: String(status), reason: why, lost, backAt };
+}
+
+/** The robot camera's state in words at `now` ('' when there is nothing to say). */
+export function videoText(video, now = 0) {
+  if (!video) return '';
+  if (video.status === 'no camera') return 'Your robot has no camera';
+  if (video.lost) return 'Robot camera lost: reconnecting…';
+  if (video.backAt !== null && now - video.backAt < BACK_SHOWN_MS) return 'Robot camera back';
+  return '';
+}
+
+/** Why the camera was lost (the relay's reason, at most `max` characters), else ''. */
+export function videoDetail(video, max = 80) {
+  if (!video?.lost || !video.reason) return '';
+  return video.reason.length > max ? `${video.reason.slice(0, max - 1)}…` : video.reason;
+}
+
 /**
  * The connection line in words: {socket: 'connecting'|'connected'|'reconnecting'|'offline',
- * frozen: reason or null, videoAgeMs} -> text ('' when all is well).
+ * frozen: reason or null, camera: videoText's words, videoAgeMs} -> text ('' when all is well).
  */
-export function connectionText({ socket, frozen = null, videoAgeMs = 0, attempt = 0, reason = '' }) {
+export function connectionText({ socket, frozen = null, camera = '', videoAgeMs = 0, attempt = 0, reason = '' }) {
   if (socket === 'connecting') return 'Connecting to the arena…';
   if (socket === 'reconnecting') return `Connection lost, reconnecting (attempt ${attempt})…`;
   if (socket === 'offline') return `Disconnected from the arena${reason ? `: ${reason}` : ''}`;
   if (frozen) return `Frozen: ${frozen}`;
+  if (camera) return camera;
   if (videoAgeMs > 1000) return `No video for ${(videoAgeMs / 1000).toFixed(0)} s`;
   return '';
 }

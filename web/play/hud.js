@@ -1,6 +1,7 @@
 // The HUD over the player view (DOM, text only: nothing from the server is parsed as markup):
 // lives, score, round, zombies left, the fire cooldown, a hit flash on the side of the hit,
-// arrows to zombies outside the view, a minimap, latency and the connection state in words.
+// arrows to zombies outside the view, a minimap, latency and the connection and camera state in
+// words.
 import {
   connectionText,
   halfFovOf,
@@ -30,7 +31,11 @@ export class Hud {
     this.cooldownBar = el('div', 'hud-cooldown-bar', cooldown);
     this.status = el('div', 'hud-status', root);
     this.status.setAttribute('role', 'status');
+    this.statusText = el('div', '', this.status);
+    this.statusDetail = el('div', 'hud-detail', this.status);
     this.latency = el('div', 'hud-latency', root);
+    this.note = el('div', 'hud-note', root);
+    this.note.hidden = true;
     this.flash = el('div', 'hud-flash', root);
     this.arrows = el('div', 'hud-arrows', root);
     this.arrowPool = [];
@@ -61,12 +66,20 @@ export class Hud {
     this.cooldownBar.style.transform = `scaleX(${1 - Math.min(Math.max(left, 0), 1)})`;
   }
 
-  /** The socket and freeze state, the video's age and the latencies (ms). */
+  /** The socket, freeze and camera state (`detail`: a smaller line), the video's age, latencies (ms). */
   setLink(link, videoMs, inputMs) {
     const text = connectionText(link);
-    this.status.textContent = text;
+    this.statusText.textContent = text;
+    this.statusDetail.textContent = text && text === link.camera ? link.detail ?? '' : '';
     this.status.hidden = text === '';
     this.latency.textContent = latencyText(videoMs, inputMs);
+  }
+
+  /** A standing remark under the figures ('' hides it), e.g. an uncalibrated camera; `why` on hover. */
+  setNote(text, why = '') {
+    this.note.textContent = text;
+    this.note.title = why;
+    this.note.hidden = text === '';
   }
 
   /** Flash the side a hit came from: `bearing` from the robot's heading (radians, ccw). */

@@ -1,6 +1,7 @@
 // The player page (/play): the player (view, HUD, controls, sounds) wired to `/game`.
 // Server -> page: `welcome`, `snapshot`, `events`, `world`, `game_over`, `released`, and the
-// robot's video as `frame` (header {pose: {x, y, yaw} | [x, y, yaw]}, JPEG bytes, ack).
+// robot's video as `frame` (header {pose: {x, y, yaw} | [x, y, yaw]}, JPEG bytes, ack) with the
+// relay's `camera_info` (intrinsics for the stream's size) and `video {status, reason}`.
 // Page -> server: `drive {left, right}` at 20 Hz, `fire`, `ready`; each acked.
 import { io } from 'socket.io-client';
 
@@ -53,6 +54,7 @@ socket.on('camera_info', (info) => {
   const camera = cameraFromWelcome(info); // the relay's intrinsics for the stream's size
   if (camera) player.camera(camera);
 });
+socket.on('video', (video) => player.video(video)); // the robot camera lost, back, ...
 socket.on('world', (world) => player.world(world));
 socket.on('snapshot', (snapshot) => player.game(snapshot));
 socket.on('events', (events) => {
@@ -60,7 +62,7 @@ socket.on('events', (events) => {
 });
 socket.on('frame', (header, bytes, ack) => {
   const pose = poseOf(header);
-  if (pose && bytes instanceof ArrayBuffer) player.frame(bytes, pose);
+  if (bytes instanceof ArrayBuffer) player.frame(bytes, pose); // no pose: the last one stays
   if (typeof ack === 'function') ack();
 });
 socket.on('game_over', (over) => {

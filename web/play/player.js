@@ -4,6 +4,7 @@
 import { Sounds } from './audio.js';
 import { createControls } from './controls.js';
 import { Hud } from './hud.js';
+import { videoDetail, videoText, videoUpdate } from './hud-logic.js';
 import { bulletRows, eventActions, worldFromSnapshot, zombieRows } from './snapshot.js';
 import { PlayerView } from './view.js';
 
@@ -43,6 +44,7 @@ export function createPlayer(root, { onDrive, onFire, maxWheel = 10, pixelRatio,
 
   const state = { robot: { x: 0, y: 0, yaw: 0 }, zombies: [], robots: [], link: { socket: 'connecting' } };
   state.inputMs = Number.NaN;
+  state.video = null; // the relay's camera status (hud-logic videoUpdate)
   state.world = worldFromSnapshot({ bounds: null });
   state.me = null; // this player's id in the snapshots
   state.cooldownS = 0.4;
@@ -71,8 +73,14 @@ export function createPlayer(root, { onDrive, onFire, maxWheel = 10, pixelRatio,
   const tick = () => {
     if (!running) return;
     const summary = view.stats.arrivalMs.n ? view.stats.summary() : null;
+    const now = performance.now();
     hud.setLink(
-      { ...state.link, videoAgeMs: performance.now() - lastVideo },
+      {
+        ...state.link,
+        camera: videoText(state.video, now),
+        detail: videoDetail(state.video),
+        videoAgeMs: now - lastVideo,
+      },
       summary?.arrival_to_screen_ms.p50,
       state.inputMs,
     );
@@ -89,10 +97,18 @@ export function createPlayer(root, { onDrive, onFire, maxWheel = 10, pixelRatio,
     view,
     hud,
     sounds,
-    /** On join: the robot camera; `bounds` and view-shaped `obstacles` optional (else `world`). */
-    camera({ intrinsics, offset, baseHeight, bounds, obstacles }) {
+    /**
+     * On join: the robot camera; `bounds` and view-shaped `obstacles` optional (else `world`);
+     * `calibrated: false` (an assumed pinhole) is said on the HUD with its `reason`.
+     */
+    camera({ intrinsics, offset, baseHeight, bounds, obstacles, calibrated = true, reason = '' }) {
       view.setCamera(intrinsics, offset, baseHeight);
+      hud.setNote(calibrated ? '' : 'Camera not calibrated: the game is drawn approximately', reason);
       if (bounds) this.arena(bounds, obstacles ?? []);
+    },
+    /** The relay's `video {status, reason}`: the robot camera going away and coming back. */
+    video(message) {
+      state.video = videoUpdate(state.video, message ?? {}, performance.now());
     },
     /** The game's static world (arena/game world_snapshot) and this player's id. */
     world(world, playerId = state.me) {

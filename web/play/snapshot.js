@@ -52,15 +52,36 @@ export function bulletRows(cols, out = []) {
   return out;
 }
 
+// A camera without a calibration is drawn as a plain pinhole of about a phone camera's field of
+// view (63° across, arena.sim.fpv_world's DEFAULT_INTRINSICS), centred, without lens distortion.
+const ASSUMED_FX_PER_WIDTH = 520 / 640;
+
+/** The pinhole assumed for a `width` x `height` stream that has no calibration. */
+export function assumedIntrinsics(width, height) {
+  const f = ASSUMED_FX_PER_WIDTH * width;
+  return { fx: f, fy: f, cx: (width - 1) / 2, cy: (height - 1) / 2, width, height, dist: {} };
+}
+
 /**
- * The robot camera of `/game`'s `welcome.camera` ({intrinsics, mount: {forward, right, height,
- * pitch}} in arena.model.fpv's convention) as PlayerView.setCamera's arguments; null without
- * intrinsics (a robot with no calibrated camera).
+ * The robot camera of `/game`'s `welcome.camera` or the relay's `camera_info` ({width, height,
+ * intrinsics, reason, mount: {forward, right, height, pitch}} in arena.model.fpv's convention) as
+ * PlayerView.setCamera's arguments plus `calibrated` and `reason`. Without intrinsics (a robot whose
+ * camera has no calibration) the stream's size gives an assumed pinhole, so its video still fills
+ * the view; null when there is not even a size.
  */
 export function cameraFromWelcome(camera) {
-  if (!camera?.intrinsics) return null;
-  const { forward = 0, right = 0, height = 0, pitch = 0 } = camera.mount ?? {};
-  return { intrinsics: camera.intrinsics, offset: { forward, right, up: height, pitch }, baseHeight: 0 };
+  const { width, height } = camera ?? {};
+  const sized = Number.isInteger(width) && Number.isInteger(height) && width > 0 && height > 0;
+  if (!camera?.intrinsics && !sized) return null;
+  const { forward = 0, right = 0, height: up = 0, pitch = 0 } = camera.mount ?? {};
+  const calibrated = Boolean(camera.intrinsics);
+  return {
+    intrinsics: camera.intrinsics ?? assumedIntrinsics(width, height),
+    offset: { forward, right, up, pitch },
+    baseHeight: 0,
+    calibrated,
+    reason: calibrated ? '' : String(camera.reason || 'no calibration'),
+  };
 }
 
 const FREEZE_WORDS = {

@@ -38,6 +38,7 @@ export class FrameStats {
     this.arrivalMs = new Ring(capacity);
     this.decodeMs = new Ring(capacity);
     this.badFrames = 0;
+    this.unposed = 0; // frames drawn without a pose of their own (the server had no track)
   }
 
   frame(ms) {
@@ -57,9 +58,13 @@ export class FrameStats {
     this.arrivalMs.clear();
     this.decodeMs.clear();
     this.badFrames = 0;
+    this.unposed = 0;
   }
 
-  /** {fps, frame_ms, arrival_to_screen_ms, arrival_to_decoded_ms, frames, video_frames, bad_frames}. */
+  /**
+   * {fps, frame_ms, arrival_to_screen_ms, arrival_to_decoded_ms, frames, video_frames, bad_frames,
+   * unposed_frames}.
+   */
   summary() {
     const frames = this.frameMs.sorted();
     const arrivals = this.arrivalMs.sorted();
@@ -73,6 +78,7 @@ export class FrameStats {
       frames: frames.length,
       video_frames: arrivals.length,
       bad_frames: this.badFrames,
+      unposed_frames: this.unposed,
     };
   }
 }

@@ -78,7 +78,10 @@ export class PlayerView {
     this.size = [0, 0]; // recompute the view intrinsics on the next frame
   }
 
-  /** A video frame arrived: JPEG bytes and the robot pose {x, y, yaw} at its capture time. */
+  /**
+   * A video frame arrived: JPEG bytes and the robot pose {x, y, yaw} at its capture time, or null
+   * when the server had no track then (the video still updates; the overlay keeps the last pose).
+   */
   async pushFrame(bytes, pose, arrival = performance.now()) {
     const seq = (this.seq += 1);
     this.decoding += 1;
@@ -142,7 +145,8 @@ export class PlayerView {
       fresh = this.pending;
       this.pending = null;
       this.video.show(fresh.bitmap);
-      this.pose = fresh.pose;
+      if (fresh.pose) this.pose = fresh.pose;
+      else this.stats.unposed += 1;
       this.shownSeq = fresh.seq;
     }
     if (fresh || resized) this.#placeCamera();
@@ -152,7 +156,7 @@ export class PlayerView {
     this.renderer.render(this.scene, this.camera);
     if (fresh) {
       this.drawnArrival = fresh.arrival;
-      this.onFrameDrawn?.(fresh.pose);
+      this.onFrameDrawn?.(this.pose);
     }
   }
 

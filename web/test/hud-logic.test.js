@@ -10,6 +10,9 @@ import {
   minimapTransform,
   offscreenArrows,
   sideOf,
+  videoDetail,
+  videoText,
+  videoUpdate,
 } from '../play/hud-logic.js';
 
 const robot = { x: 1, y: 1, yaw: Math.PI / 2 }; // facing +y
@@ -69,4 +72,29 @@ test('connection and latency in words', () => {
     connectionText({ socket: 'offline', reason: 'press Start on the home page' }),
     'Disconnected from the arena: press Start on the home page',
   );
+});
+
+test('the robot camera going away and coming back, in words', () => {
+  let video = videoUpdate(null, { robot: 'r1', status: 'connecting', reason: '' }, 0);
+  assert.equal(videoText(video, 0), ''); // starting up: the "no video" line covers a long wait
+  video = videoUpdate(video, { status: 'streaming', reason: '' }, 100);
+  assert.equal(videoText(video, 100), ''); // the first stream is not "back"
+  video = videoUpdate(video, { status: 'offline', reason: 'stream ended' }, 1000);
+  assert.equal(videoText(video, 1000), 'Robot camera lost: reconnecting…');
+  assert.equal(videoDetail(video), 'stream ended');
+  assert.equal(videoDetail(videoUpdate(video, { status: 'offline', reason: 'x'.repeat(200) })).length, 80);
+  video = videoUpdate(video, { status: 'connecting', reason: '' }, 1500);
+  assert.equal(videoText(video, 1500), 'Robot camera lost: reconnecting…');
+  assert.equal(videoDetail(video), 'stream ended'); // the last reason, while it reconnects
+  video = videoUpdate(video, { status: 'streaming', reason: '' }, 2000);
+  assert.equal(videoText(video, 2000), 'Robot camera back');
+  assert.equal(videoText(video, 4999), 'Robot camera back');
+  assert.equal(videoText(video, 5000), '');
+  assert.equal(videoDetail(video), '');
+  assert.equal(videoText(videoUpdate(null, { status: 'no camera' }, 0), 0), 'Your robot has no camera');
+  // The camera's words come after the connection and freeze, before the video's age.
+  const camera = 'Robot camera lost: reconnecting…';
+  assert.equal(connectionText({ socket: 'connected', camera, videoAgeMs: 5000 }), camera);
+  assert.equal(connectionText({ socket: 'connected', frozen: 'x', camera }), 'Frozen: x');
+  assert.match(connectionText({ socket: 'reconnecting', attempt: 1, camera }), /Connection lost/);
 });

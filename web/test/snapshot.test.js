@@ -66,8 +66,16 @@ test("welcome's camera: the mount's absolute height becomes the offset's up from
     intrinsics,
     offset: { forward: 0.075, right: -0.05, up: 0.045, pitch: 0.1 },
     baseHeight: 0,
+    calibrated: true,
+    reason: '',
   });
   assert.equal(cameraFromWelcome({ intrinsics: null }), null);
+  // No calibration: the stream's size gives a centred pinhole, and the page says why.
+  const plain = cameraFromWelcome({ ...camera, intrinsics: null, width: 640, height: 480, reason: 'robot r1 has no camera_calibration' });
+  assert.deepEqual(plain.intrinsics, { fx: 520, fy: 520, cx: 319.5, cy: 239.5, width: 640, height: 480, dist: {} });
+  assert.equal(plain.calibrated, false);
+  assert.equal(plain.reason, 'robot r1 has no camera_calibration');
+  assert.equal(cameraFromWelcome({ intrinsics: null, width: 0, height: 480 }), null);
 });
 
 test('game events: own hits flash with their direction, freezes in words, others ignored', () => {

@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import math
+
 import cv2
 import numpy as np
+
+from arena.model.fpv import CameraMount, Intrinsics, project_world_points
+from arena.model.types import Pose2D
 
 
 def colour_mask(image: np.ndarray, colour: tuple[int, int, int]) -> np.ndarray:
@@ -20,3 +25,44 @@ def centroid(mask: np.ndarray) -> np.ndarray:
     m = cv2.moments(mask.astype(np.uint8), binaryImage=True)
     assert m["m00"] > 20, "the landmark is not in the image"
     return np.array([m["m10"] / m["m00"], m["m01"] / m["m00"]])
+
+
+def view_intrinsics(stream: Intrinsics, width: int, height: int) -> Intrinsics:
+    """The player view's undistorted pinhole: the stream scaled to cover width x height, centred
+    (web/play/camera.js `viewIntrinsics`), without lens distortion."""
+    scale = max(width / stream.width, height / stream.height)
+    ox, oy = (width - scale * stream.width) / 2, (height - scale * stream.height) / 2
+    cx = scale * (stream.cx + 0.5) - 0.5 + ox
+    cy = scale * (stream.cy + 0.5) - 0.5 + oy
+    return Intrinsics(stream.fx * scale, stream.fy * scale, cx, cy, width, height)
+
+
+def expected_centroid(
+    outlines: list[np.ndarray], pose: Pose2D, mount: CameraMount, view: Intrinsics
+) -> np.ndarray | None:
+    """Centroid of floor outlines projected into the view; None unless wholly inside it."""
+    mask = np.zeros((view.height, view.width), np.uint8)
+    for outline in outlines:
+        world = np.column_stack([outline, np.zeros(len(outline))])
+        pixels = project_world_points(world, pose, mount, view, False)
+        inside = (
+            (pixels[:, 0] > 4) & (pixels[:, 0] < view.width - 5) & (pixels[:, 1] < view.height - 5)
+        )
+        if not np.all(np.isfinite(pixels)) or not inside.all():
+            return None
+        cv2.fillPoly(mask, [np.round(pixels * 16).astype(np.int32)], 1, cv2.LINE_8, shift=4)
+    return centroid(mask)
+
+
+def disc(x: float, y: float, radius: float) -> list[np.ndarray]:
+    """A disc's floor outline."""
+    angles = np.linspace(0, 2 * math.pi, 256, endpoint=False)
+    return [np.column_stack([x + radius * np.cos(angles), y + radius * np.sin(angles)])]
+
+
+def near(point: np.ndarray, radius: int, shape: tuple[int, int]) -> np.ndarray:
+    """A mask of the pixels of an image of `shape` within a square window around `point`."""
+    mask = np.zeros(shape, bool)
+    x, y = (round(float(v)) for v in point)
+    mask[max(y - radius, 0) : y + radius + 1, max(x - radius, 0) : x + radius + 1] = True
+    return mask

@@ -5,7 +5,6 @@ landmark at the same pixel, standing and while turning (read back from screensho
 from __future__ import annotations
 
 import base64
-import math
 from collections.abc import AsyncIterator
 
 import cv2
@@ -16,12 +15,11 @@ from aiohttp import web
 from aiohttp.test_utils import TestServer
 
 from arena.http.static import setup_static
-from arena.model.fpv import Intrinsics, project_world_points
 from arena.model.types import Pose2D
 from arena.sim.fpv import FpvRenderer
 from arena.sim.fpv_floor import FloorTexture
 from arena.sim.fpv_world import DEFAULT_INTRINSICS, DEFAULT_MOUNT, DEMO_LANDMARKS, DEMO_WORLD
-from tests.fpv_kit import centroid, colour_mask
+from tests.fpv_kit import centroid, colour_mask, disc, expected_centroid, near, view_intrinsics
 
 pytestmark = pytest.mark.browser
 
@@ -37,32 +35,11 @@ MARKER_HEIGHT_M = 0.10
 DISCS = [lm for lm in DEMO_LANDMARKS if lm.shape == "disc"]
 
 
-def view_intrinsics() -> Intrinsics:
-    """The undistorted view's pinhole: the stream scaled to cover 960x540, centred (no lens)."""
-    intr = DEFAULT_INTRINSICS
-    scale = max(VIEW_W / intr.width, VIEW_H / intr.height)
-    ox, oy = (VIEW_W - scale * intr.width) / 2, (VIEW_H - scale * intr.height) / 2
-    cx = scale * (intr.cx + 0.5) - 0.5 + ox
-    cy = scale * (intr.cy + 0.5) - 0.5 + oy
-    return Intrinsics(intr.fx * scale, intr.fy * scale, cx, cy, VIEW_W, VIEW_H)
+VIEW = view_intrinsics(DEFAULT_INTRINSICS, VIEW_W, VIEW_H)
 
 
-def expected_centroid(outlines: list[np.ndarray], pose: Pose2D) -> np.ndarray | None:
-    """Centroid of the floor outlines projected into the view; None unless wholly inside it."""
-    mask = np.zeros((VIEW_H, VIEW_W), np.uint8)
-    for outline in outlines:
-        world = np.column_stack([outline, np.zeros(len(outline))])
-        pixels = project_world_points(world, pose, DEFAULT_MOUNT, view_intrinsics(), False)
-        inside = (pixels[:, 0] > 4) & (pixels[:, 0] < VIEW_W - 5) & (pixels[:, 1] < VIEW_H - 5)
-        if not np.all(np.isfinite(pixels)) or not inside.all():
-            return None
-        cv2.fillPoly(mask, [np.round(pixels * 16).astype(np.int32)], 1, cv2.LINE_8, shift=4)
-    return centroid(mask)
-
-
-def disc(x: float, y: float, radius: float) -> list[np.ndarray]:
-    angles = np.linspace(0, 2 * math.pi, 256, endpoint=False)
-    return [np.column_stack([x + radius * np.cos(angles), y + radius * np.sin(angles)])]
+def expected(outlines: list[np.ndarray], pose: Pose2D) -> np.ndarray | None:
+    return expected_centroid(outlines, pose, DEFAULT_MOUNT, VIEW)
 
 
 @pytest.fixture(scope="module")
@@ -117,26 +94,18 @@ async def check_registration(page, renderer: FpvRenderer, pose: Pose2D) -> list[
     overlay_only = np.abs(drawn.astype(int) - video.astype(int)).max(axis=2) > 40
     found = []
     for landmark in DISCS:
-        want = expected_centroid(landmark.outlines(256), pose)
+        want = expected(landmark.outlines(256), pose)
         if want is None:
             continue
-        painted = centroid(colour_mask(video, landmark.colour) & near(want, 120))
+        painted = centroid(colour_mask(video, landmark.colour) & near(want, 120, (VIEW_H, VIEW_W)))
         assert np.linalg.norm(painted - want) <= TOLERANCE_PX, (landmark.name, painted, want)
-        marker_want = expected_centroid(disc(landmark.x, landmark.y, MARKER_RADIUS_M), pose)
-        marker = centroid(overlay_only & near(marker_want, 60))
+        marker_want = expected(disc(landmark.x, landmark.y, MARKER_RADIUS_M), pose)
+        marker = centroid(overlay_only & near(marker_want, 60, (VIEW_H, VIEW_W)))
         assert np.linalg.norm(marker - marker_want) <= TOLERANCE_PX, (landmark.name, marker)
         assert np.linalg.norm(marker - painted) <= TOLERANCE_PX, (landmark.name, marker, painted)
         found.append(want)
     assert len(found) >= 1, f"no landmark wholly in view from {pose}"
     return found
-
-
-def near(point: np.ndarray, radius: int) -> np.ndarray:
-    """A mask of the view pixels within a square window around `point`."""
-    mask = np.zeros((VIEW_H, VIEW_W), bool)
-    x, y = (round(float(v)) for v in point)
-    mask[max(y - radius, 0) : y + radius + 1, max(x - radius, 0) : x + radius + 1] = True
-    return mask
 
 
 @pytest.mark.parametrize("harness", ["auto", "bitmap"], indirect=True)

@@ -106,6 +106,7 @@ async def test_the_stamped_pose_is_the_history_interpolated_at_capture_time() ->
     received = time.monotonic()
     for header, _, _ in viewer.frames:
         assert header["t"] < received - latency
+        assert latency <= header["age_s"] < received - header["t"]  # capture to sent
         expected = reference.at(header["t"])
         assert expected is not None
         got = header["pose"]

@@ -258,9 +258,11 @@ class VideoRelay:
                 """The viewer has the frame: free it and send what came meanwhile."""
                 await self._release(stream, viewer, seq)
 
+            # age_s: capture to now, the server's part of the frame's latency (this viewer's).
+            stamped = {**header, "age_s": round(self._clock() - header["t"], 4)}
             await self._sio.emit(
                 FRAME_EVENT,
-                (header, stream.data),
+                (stamped, stream.data),
                 to=viewer.sid,
                 namespace=viewer.namespace,
                 callback=acked,

@@ -1,11 +1,12 @@
-// The operator console: `/operator` (game snapshots, seats, links, actions) and `/state` (live
-// poses, camera statistics, links). Returns its close function (sockets and timers stopped).
+// The operator console: `/operator` (game snapshots, seats, links, actions, a robot's video) and
+// `/state` (live poses, camera statistics, links). Returns its close function (sockets and timers stopped).
 import { io } from 'socket.io-client';
 
 import { $, el } from './common.js';
 import { age, figure } from './logic.js';
 import { drawMap } from './console-map.js';
 import { openMissions } from './console-missions.js';
+import { openVideo } from './console-video.js';
 import { worldFromSnapshot } from '../play/snapshot.js';
 
 const PREVIEW_MS = 500;
@@ -167,7 +168,9 @@ export function openConsole(root, { onRefused }) {
     $('socket-status').textContent = `refused: ${err.message}`;
     onRefused?.();
   });
+  const video = openVideo(operator);
   operator.on('snapshot', (snapshot) => {
+    video.robots(Object.keys(snapshot.robot_cameras ?? {}));
     onGame(snapshot);
     mergeLive({ poses: snapshot.poses, camera_stats: snapshot.cameras, link_state: snapshot.links }, true);
   });
@@ -185,6 +188,7 @@ export function openConsole(root, { onRefused }) {
 
   return () => {
     closed = true;
+    video.close();
     closeMissions();
     operator.off();
     state.off();

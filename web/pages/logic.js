@@ -98,3 +98,27 @@ export function mapTransform(bounds, width, height, margin = 16) {
     y: (y) => height - oy - (y - bounds.y_min) * scale,
   };
 }
+
+/**
+ * The console's caption of a relayed video frame (arena/hub/relay.py's header {robot, seq, pose,
+ * age_s}): its stamped pose, and its latency: capture to sent by the server (`age_s`) plus arrival
+ * to drawn in this browser (`drawnMs`; the network between is not counted).
+ */
+export function videoCaption(header, drawnMs) {
+  const p = header?.pose;
+  const pose = p && [p.x, p.y, p.yaw].every(Number.isFinite)
+    ? `x ${p.x.toFixed(3)} m · y ${p.y.toFixed(3)} m · yaw ${((p.yaw * 180) / Math.PI).toFixed(1)}°`
+    : 'no pose (not tracked when taken)';
+  const server = Number(header?.age_s);
+  const latency = Number.isFinite(server) ? `latency ${Math.round(server * 1000 + drawnMs)} ms` : '';
+  return [`frame ${header?.seq ?? '–'}`, pose, latency].filter(Boolean).join(' · ');
+}
+
+/** The relay's `video {robot, status, reason}` in words. */
+export function videoStatusText({ robot = '', status = '', reason = '' } = {}) {
+  if (status === 'streaming') return `${robot}'s camera: streaming`;
+  if (status === 'connecting') return `Connecting to ${robot}'s camera…`;
+  if (status === 'offline') return `${robot}'s camera is offline${reason ? ` (${reason})` : ''}: reconnecting…`;
+  if (status === 'no camera') return `${robot} has no camera.`;
+  return `${robot}'s camera: ${status}`;
+}

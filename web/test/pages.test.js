@@ -1,7 +1,16 @@
 import assert from 'node:assert/strict';
 import { test } from 'node:test';
 
-import { age, checkNickname, figure, homeView, mapTransform, nextBoard } from '../pages/logic.js';
+import {
+  age,
+  checkNickname,
+  figure,
+  homeView,
+  mapTransform,
+  nextBoard,
+  videoCaption,
+  videoStatusText,
+} from '../pages/logic.js';
 
 test('nicknames are trimmed, 1 to 24 characters, without control characters', () => {
   assert.deepEqual(checkNickname('  Ada  '), { nickname: 'Ada' });
@@ -58,4 +67,16 @@ test('the map keeps the arena aspect ratio and puts y up', () => {
   assert.equal(t.x(1.5), 320);
   assert.equal(t.y(-1), 220);
   assert.equal(t.y(1), 20);
+});
+
+test('console video: the stamped pose and the latency of a frame, the camera state in words', () => {
+  const header = { robot: 'r1', seq: 7, t: 10, pose: { x: 0.5, y: -0.25, yaw: Math.PI / 2 }, age_s: 0.1042 };
+  assert.equal(videoCaption(header, 15.6), 'frame 7 · x 0.500 m · y -0.250 m · yaw 90.0° · latency 120 ms');
+  assert.equal(videoCaption({ ...header, pose: null, age_s: undefined }, 3), 'frame 7 · no pose (not tracked when taken)');
+  assert.equal(videoStatusText({ robot: 'r1', status: 'streaming' }), "r1's camera: streaming");
+  assert.equal(
+    videoStatusText({ robot: 'r1', status: 'offline', reason: 'stream ended' }),
+    "r1's camera is offline (stream ended): reconnecting…",
+  );
+  assert.equal(videoStatusText({ robot: 'r2', status: 'no camera', reason: 'robot r2 has no camera' }), 'r2 has no camera.');
 });

@@ -1,5 +1,8 @@
 """Player seats: which browser session holds which robot, and the game it last finished.
 
+Robots another part of the server is driving (a mission or drawing run) are reserved here too,
+with the reason: no player is given one while it is, and a run does not take a robot a player holds.
+
 A seat is made when Start claims a free robot. The browser's signed session cookie carries only
 the seat's secret `token`; the server keeps the live seats, so a forged, expired or reused token
 is simply unknown. The public `player` id (in snapshots and events) is a different random string.
@@ -64,6 +67,7 @@ class Seats:
         self._finished: OrderedDict[str, Finished] = OrderedDict()  # token -> last finished game
         self._registered: set[str] = set()  # game ids that have their nickname
         self._listeners: list[ReleaseListener] = []
+        self._reserved: dict[str, str] = {}  # robot -> what it is doing instead of playing
 
     def __iter__(self) -> Iterator[Seat]:
         """Every seat, oldest first."""
@@ -86,9 +90,10 @@ class Seats:
         return self._by_player.get(player)
 
     def claim(self, robots: Iterable[str], free: Callable[[str], bool]) -> Seat | None:
-        """Bind the first unclaimed robot of `robots` for which `free(robot)` holds; None if none."""
+        """Bind the first robot of `robots` that is neither claimed nor reserved and for which
+        `free(robot)` holds; None if none."""
         for robot in robots:
-            if robot in self._by_robot or not free(robot):
+            if robot in self._by_robot or robot in self._reserved or not free(robot):
                 continue
             seat = Seat(
                 token=secrets.token_urlsafe(32),
@@ -118,6 +123,22 @@ class Seats:
             except Exception:
                 _LOGGER.exception("seat release listener failed")
         return True
+
+    def reserve(self, robots: Iterable[str], why: str) -> None:
+        """Keep `robots` from players while `why` (e.g. "in a mission run") goes on."""
+        for robot in robots:
+            self._reserved[robot] = why
+            _LOGGER.info("robot %s reserved: %s", robot, why)
+
+    def unreserve(self, robots: Iterable[str]) -> None:
+        """Players may claim `robots` again."""
+        for robot in robots:
+            if self._reserved.pop(robot, None) is not None:
+                _LOGGER.info("robot %s no longer reserved", robot)
+
+    def reserved(self) -> dict[str, str]:
+        """Every reserved robot with the reason."""
+        return dict(self._reserved)
 
     def on_release(self, listener: ReleaseListener) -> Unsubscribe:
         """Call `listener(seat, reason)` whenever a seat is released; returns the unsubscribe."""

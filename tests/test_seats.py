@@ -32,6 +32,16 @@ def test_claims_take_the_first_free_robot_once() -> None:
     assert seats.of_token("forged") is None and seats.of_token(None) is None
 
 
+def test_reserved_robots_are_not_claimed_until_given_back() -> None:
+    seats = Seats(Clock())
+    seats.reserve(["r1", "r2"], "in a mission run")
+    assert seats.reserved() == {"r1": "in a mission run", "r2": "in a mission run"}
+    assert seats.claim(["r1", "r2"], lambda r: True) is None
+    seats.unreserve(["r2", "r3"])  # r3 was never reserved: nothing to give back
+    assert seats.reserved() == {"r1": "in a mission run"}
+    assert seats.claim(["r1", "r2"], lambda r: True).robot == "r2"
+
+
 def test_release_tells_listeners_once_and_the_token_is_dead() -> None:
     seats = Seats(Clock())
     heard = []

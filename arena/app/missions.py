@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, cast
 from aiohttp import web
 
 from arena.bus import POSES
-from arena.keys import BUS, CONFIG, MISSION, MISSIONS, ROBOTS
+from arena.keys import BUS, CONFIG, MISSION, MISSIONS, ROBOTS, SEATS
 from arena.missions.files import MissionPlan
 from arena.missions.service import MissionService
 
@@ -29,6 +29,7 @@ def missions_context(
             app[MISSION],
             app[ROBOTS].gateway,
             lambda: cast("Mapping[str, RobotPose]", bus.latest(POSES)),  # keyed by robot name
+            app[SEATS],
         )
         if plan is not None:
             service.load(plan)

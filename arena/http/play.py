@@ -50,9 +50,9 @@ async def start(request: web.Request) -> web.Response:
         robots = [r.name for r in app[CONFIG].robots]
         seat = seats.claim(robots, lambda robot: robot_free(bus, robot))
         if seat is None:
-            raise json_error(
-                web.HTTPConflict, "no robot free: every robot is taken, offline or not tracked"
-            )
+            busy = "; ".join(f"{robot} is {why}" for robot, why in seats.reserved().items())
+            reason = "no robot free: every robot is taken, offline or not tracked"
+            raise json_error(web.HTTPConflict, f"{reason} ({busy})" if busy else reason)
         session = await get_session(request)
         session[PLAYER_KEY] = seat.token
     return web.json_response(_seat_body(seat))

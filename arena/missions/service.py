@@ -18,6 +18,7 @@ from arena.missions.runner import MissionRunner, Robots, RunError, RunState
 from arena.model.drawing import Paper, Stroke, clip
 from arena.model.mission import Mission
 from arena.model.types import RobotPose
+from arena.seats import Seats
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -34,10 +35,13 @@ class MissionService:
         mission: Mission,
         robots: Robots,
         poses: Callable[[], Mapping[str, RobotPose]],
+        seats: Seats,
     ) -> None:
-        """The service for `config`; `mission` is the microcontroller API's state."""
+        """The service for `config`; `mission` is the microcontroller API's state; `seats` says
+        which robots game players hold (a run's robots are reserved there while it goes)."""
         self.config = config
         self.mission = mission
+        self.seats = seats
         self.agents = agent_references((r.name, r.agent_id) for r in config.robots)
         self._robot_of = {r.agent_id: r.name for r in config.robots}
         area = config.missions.area_m
@@ -80,7 +84,7 @@ class MissionService:
         if self.plan is None:
             raise RunError("no mission loaded")
         program = mission_program(self.plan, self._robot_of, self.runner.connected())
-        self.runner.start(program)
+        self._start(program)
         return program
 
     def start_drawing(
@@ -101,9 +105,28 @@ class MissionService:
             if unknown:
                 raise RunError(f"not connected or not seen: {', '.join(unknown)}")
             here = {r: here[r] for r in robots}
+        else:  # every robot seen that no game player holds
+            here = {r: p for r, p in here.items() if self.seats.of_robot(r) is None}
+            if not here:
+                raise RunError("every robot seen is held by a game player")
         program = drawing_program(kept, here)
-        self.runner.start(program)
+        self._start(program)
         return program, outside
+
+    def _start(self, program: Program) -> None:
+        """Run `program` unless a game player holds one of its robots; until it ends its robots
+        are reserved from the players."""
+        held = [
+            f"{p.robot} (player {seat.player})"
+            for p in program.robots
+            if (seat := self.seats.of_robot(p.robot)) is not None
+        ]
+        if held:
+            raise RunError(
+                f"held by a game player: {', '.join(held)}; kick the player or wait for the game"
+            )
+        self.runner.start(program)
+        self.seats.reserve((p.robot for p in program.robots), f"in a {program.kind} run")
 
     def progress(self) -> dict[str, Any]:
         """The run, the loaded mission's agents with their ready state (who holds the start), and
@@ -137,7 +160,9 @@ class MissionService:
         return data
 
     def _finished(self, record: Record) -> None:
-        """Save a finished run's record in a worker thread (the loop goes on)."""
+        """Give the run's robots back to the players; save its record in a worker thread (the
+        loop goes on)."""
+        self.seats.unreserve(p.robot for p in record.program.robots)
         name = time.strftime("%Y%m%d-%H%M%S") + f"-{record.program.kind}"
         data = record.as_json()
         self.last = {"name": name, "record": data, "image": None}

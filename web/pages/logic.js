@@ -55,7 +55,12 @@ export function homeView(game, me, refusal = '') {
   } else if (state === 'running' || state === 'countdown') {
     view.message = 'Game running, wait: you can start when it is over.';
   } else if (refusal) {
-    view.message = refusal.startsWith('no robot free') ? 'No robot free: try again in a moment.' : refusal;
+    // The server names the robots a mission or drawing run holds: "no robot free: … (r1 is in a
+    // mission run)"; the player is told that part too.
+    const why = /\(([^()]*)\)$/.exec(refusal)?.[1];
+    view.message = refusal.startsWith('no robot free')
+      ? `No robot free: try again in a moment${why ? ` (${why})` : ''}.`
+      : refusal;
     view.start.enabled = true;
   } else {
     view.start.enabled = true;

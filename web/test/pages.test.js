@@ -32,7 +32,11 @@ test('home: Start when a lobby is open, wait while a game runs, no robot free af
   assert.match(running.message, /Game running, wait/);
   assert.match(running.detail, /1 player · 4 zombies/);
   const refused = homeView(lobby, { seat: null }, 'no robot free: every robot is taken');
-  assert.match(refused.message, /No robot free/);
+  assert.equal(refused.message, 'No robot free: try again in a moment.');
+  const inRun = homeView(
+    lobby, { seat: null }, 'no robot free: every robot is taken, offline or not tracked (r1 is in a mission run)',
+  );
+  assert.equal(inRun.message, 'No robot free: try again in a moment (r1 is in a mission run).');
   const seated = homeView(lobby, { seat: { robot: 'r1', player: 'p-1' } });
   assert.equal(seated.start.shown, false);
   assert.match(seated.message, /r1 is yours/);

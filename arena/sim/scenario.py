@@ -75,7 +75,6 @@ def arena_toml(
     spec: SceneSpec,
     calibration: str,
     source: str,
-    loop: bool = False,
     robot_cameras: Mapping[str, str] | None = None,
 ) -> str:
     """An arena.toml for the scene (world from its first floor marker, every robot configured;
@@ -95,7 +94,6 @@ def arena_toml(
         'name = "top"',
         f'source = "{source}"',
         f'calibration = "{calibration}"',
-        *(["loop = true"] if loop else []),
         "",
     ]
     for r in spec.robots:

@@ -3,11 +3,10 @@ start / pause / resume / abort, progress, the record and the drawing image."""
 
 from __future__ import annotations
 
-import io
-
+import cv2
+import numpy as np
 import pytest
 from aiohttp import ClientSession, CookieJar
-from PIL import Image
 
 from arena.http.operator import setup_operator
 from arena.http.state import setup_state
@@ -116,8 +115,9 @@ async def test_drawing_over_the_api_is_clipped_drawn_and_imaged() -> None:
             image_url = a.missions.progress()["last_run"]["image"]
             png = await http.get(f"{url}{image_url}")
             assert png.status == 200 and png.content_type == "image/png"
-            picture = Image.open(io.BytesIO(await png.read())).convert("RGB")
-            reds = sum(1 for p in picture.getdata() if p[0] > 180 and p[1] < 80 and p[2] < 80)
+            picture = cv2.imdecode(np.frombuffer(await png.read(), np.uint8), cv2.IMREAD_COLOR)
+            b, g, r = picture[..., 0], picture[..., 1], picture[..., 2]
+            reds = int(np.count_nonzero((r > 180) & (g < 80) & (b < 80)))
             assert reds > 500  # the driven pen-down path is drawn
             assert (await http.get(f"{url}/api/missions/runs/../../etc.png")).status == 404
         finally:

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from arena.cli.extras import TOOLS
+
 REPO = Path(__file__).resolve().parent.parent
 # Runs the CLI with the named modules made unimportable (`sys.modules[name] = None`), as if the
 # extra were not installed.
@@ -36,6 +38,8 @@ def run_without(modules: str, *args: str) -> subprocess.CompletedProcess[str]:
         ("fpdf", ["calibrate", "board", "chessboard:9x6:25mm"], "arena calibrate board needs fpdf2"),
         ("tqdm", ["calibrate", "run", "views", "--board", "chessboard:9x6:25mm"],
          "arena calibrate run needs tqdm"),
+        ("PIL", ["calibrate", "run", "views", "--board", "chessboard:9x6:25mm"],
+         "arena calibrate run needs pillow"),
     ],
 )  # fmt: skip
 def test_a_tool_without_its_extra_says_what_to_install(
@@ -55,7 +59,7 @@ def test_a_tool_without_its_extra_says_what_to_install(
 def test_the_server_is_built_without_the_tools(tmp_path: Path) -> None:
     build = (
         "import sys\n"
-        "for name in ('matplotlib', 'fpdf', 'tqdm'): sys.modules[name] = None\n"
+        f"for name in {tuple(TOOLS)!r}: sys.modules[name] = None\n"
         "from pathlib import Path\n"
         "from arena.app import build_app\n"
         "from arena.config import parse_config\n"

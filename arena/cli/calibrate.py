@@ -80,7 +80,7 @@ def _board(text: str):
 
 def run_run(args: argparse.Namespace) -> int:
     """Calibrate from a folder of views."""
-    require_tools("arena calibrate run", "tqdm")
+    require_tools("arena calibrate run", "tqdm", "PIL")
     import cv2
 
     from calibration.images import ImageFolderError

@@ -5,7 +5,7 @@ from __future__ import annotations
 import importlib
 
 # Import name -> PyPI name of each package in pyproject.toml's `tools` extra.
-TOOLS = {"matplotlib": "matplotlib", "fpdf": "fpdf2", "tqdm": "tqdm"}
+TOOLS = {"matplotlib": "matplotlib", "fpdf": "fpdf2", "tqdm": "tqdm", "PIL": "pillow"}
 INSTALL = "pip install 'arena[tools]' (in a checkout: make setup, or pip install -e '.[tools]')"
 
 

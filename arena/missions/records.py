@@ -9,10 +9,16 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from PIL import Image, ImageDraw
+import cv2
+import numpy as np
+import numpy.typing as npt
 
 IMAGE_WIDTH_PX = 1000
 MARGIN_PX = 20
+# BGR, as OpenCV draws.
+PLANNED = (160, 160, 160)  # grey: the strokes
+TRAVEL = (235, 225, 225)  # light: pen-up travel between strokes
+DRIVEN = (30, 30, 200)  # red: where the pen was down
 
 
 def save_record(folder: Path, name: str, record: dict[str, Any]) -> tuple[Path, Path | None]:
@@ -23,14 +29,16 @@ def save_record(folder: Path, name: str, record: dict[str, Any]) -> tuple[Path, 
     image_path = None
     if record.get("kind") == "drawing":
         image_path = folder / f"{name}.png"
-        tmp = image_path.with_suffix(".png.tmp")
-        draw_record(record).save(tmp, format="PNG")
-        os.replace(tmp, image_path)
+        ok, png = cv2.imencode(".png", draw_record(record))
+        if not ok:
+            raise OSError(f"could not encode {image_path.name}")
+        _atomic_write(image_path, png.tobytes())
     return json_path, image_path
 
 
-def draw_record(record: dict[str, Any]) -> Image.Image:
-    """Planned strokes in grey (travel dotted light) and the driven pen-down path in red."""
+def draw_record(record: dict[str, Any]) -> npt.NDArray[np.uint8]:
+    """Planned strokes in grey (travel thin and light) and the driven pen-down path in red, as a
+    BGR image."""
     planned = [
         (job["points"], job["pen_down"])
         for robot in record["robots"].values()
@@ -50,18 +58,23 @@ def draw_record(record: dict[str, Any]) -> Image.Image:
         """World metres to image pixels (y up)."""
         return MARGIN_PX + (x - x0) * scale, height - MARGIN_PX - (y - y0) * scale
 
-    image = Image.new("RGB", (IMAGE_WIDTH_PX, height), "white")
-    pen = ImageDraw.Draw(image)
+    image = np.full((height, IMAGE_WIDTH_PX, 3), 255, np.uint8)
+
+    def line(points: list[tuple[float, float]], colour: tuple[int, int, int], width: int) -> None:
+        """One antialiased polyline through pixel points."""
+        if len(points) > 1:
+            pixels = np.round(np.array(points)).astype(np.int32)
+            cv2.polylines(image, [pixels], False, colour, width, cv2.LINE_AA)
+
     for points, down in planned:
-        line = [px(x, y) for x, y in points]
-        if len(line) > 1:
-            pen.line(
-                line, fill=(160, 160, 160) if down else (225, 225, 235), width=5 if down else 1
-            )
+        line([px(x, y) for x, y in points], PLANNED if down else TRAVEL, 5 if down else 1)
     for samples in driven:
         for run in _pen_down_runs(samples, px):
-            pen.line(run, fill=(200, 30, 30), width=2)
-    pen.text((MARGIN_PX, 4), "planned (grey) vs driven with the pen down (red)", fill="black")
+            line(run, DRIVEN, 2)
+    caption = "planned (grey) vs driven with the pen down (red)"
+    cv2.putText(
+        image, caption, (MARGIN_PX, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1, cv2.LINE_AA
+    )
     return image
 
 

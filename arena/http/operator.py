@@ -10,7 +10,7 @@ from aiohttp import web
 from aiohttp_session import get_session, new_session
 
 from arena.auth import HOW_TO_SET, SESSION_KEY, is_operator
-from arena.http.static import WEB_DIR
+from arena.http.static import WEB_DIR, html_page
 from arena.jsonapi import json_error, read_body
 from arena.keys import OPERATOR
 
@@ -19,9 +19,9 @@ _LOGGER = logging.getLogger(__name__)
 MAX_LOGIN_BYTES = 1024
 
 
-async def operator_page(request: web.Request) -> web.FileResponse:
+async def operator_page(request: web.Request) -> web.Response:
     """The operator console: a login form until signed in (web/operator.html)."""
-    return web.FileResponse(WEB_DIR / "operator.html")
+    return await html_page(WEB_DIR / "operator.html")
 
 
 async def session_state(request: web.Request) -> web.Response:

@@ -1,11 +1,15 @@
 """Static files: the browser pages in web/ and the npm packages they import under /vendor/.
 
 `/static/` serves the pages' own files only: known suffixes, nothing under node_modules/ or test/,
-no dotfiles, and not package.json or package-lock.json.
+no dotfiles, and not package.json or package-lock.json. Every HTML page is served with the one
+import map (IMPORT_MAP) in place of its `<!-- importmap -->` line, so the pages' ES modules import
+"three" and "socket.io-client" by name.
 """
 
 from __future__ import annotations
 
+import asyncio
+import json
 import logging
 from pathlib import Path, PurePosixPath
 
@@ -17,11 +21,22 @@ _LOGGER = logging.getLogger(__name__)
 # checkout (editable install) they are the checkout's web/.
 _PACKAGED = Path(__file__).resolve().parent.parent / "web"
 WEB_DIR = _PACKAGED if (_PACKAGED / "index.html").is_file() else _PACKAGED.parent.parent / "web"
-# URL prefix -> folder inside web/node_modules; the import map in the pages points here.
+# URL prefix -> folder inside web/node_modules; the import map points here.
 VENDOR = {
     "/vendor/three": "three",
     "/vendor/socket.io-client": "socket.io-client/dist",
 }
+# Module name -> URL, for every page (browsers take an import map only inline, in the page).
+IMPORT_MAP = {
+    "three": "/vendor/three/build/three.module.js",
+    "three/addons/": "/vendor/three/examples/jsm/",
+    "socket.io-client": "/vendor/socket.io-client/socket.io.esm.min.js",
+}
+IMPORT_MAP_MARK = "<!-- importmap -->"
+_IMPORT_MAP_TAG = (
+    f'<script type="importmap">{json.dumps({"imports": IMPORT_MAP}, separators=(",", ":"))}'
+    "</script>"
+)
 
 
 PAGE_SUFFIXES = frozenset(
@@ -40,12 +55,22 @@ PAGES = {
 }
 
 
-def _page(path: Path):
-    """A handler answering with one HTML file."""
+async def html_page(path: Path) -> web.Response:
+    """An HTML file of web/ with the import map in place of its mark."""
+    text = await asyncio.to_thread(path.read_text, encoding="utf-8")
+    return web.Response(
+        text=text.replace(IMPORT_MAP_MARK, _IMPORT_MAP_TAG, 1),
+        content_type="text/html",
+        headers={"Cache-Control": "no-cache"},
+    )
 
-    async def page(request: web.Request) -> web.FileResponse:
+
+def _page(path: Path):
+    """A handler answering with one HTML page."""
+
+    async def page(request: web.Request) -> web.Response:
         """The page."""
-        return web.FileResponse(path)
+        return await html_page(path)
 
     return page
 
@@ -69,11 +94,13 @@ def page_file(web_dir: Path, relative: str) -> Path | None:
 def _static_handler(web_dir: Path):
     """The `/static/{path}` handler serving `web_dir`'s page files."""
 
-    async def static_file(request: web.Request) -> web.FileResponse:
+    async def static_file(request: web.Request) -> web.StreamResponse:
         """One page file, or 404."""
         path = page_file(web_dir, request.match_info["path"])
         if path is None:
             raise web.HTTPNotFound()
+        if path.suffix.lower() == ".html":
+            return await html_page(path)
         return web.FileResponse(path)
 
     return static_file

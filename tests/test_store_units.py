@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import asyncio
+import logging
 import os
 import shutil
 import uuid
@@ -17,7 +19,7 @@ from arena.store.errors import ClusterError, MigrationError, is_transient
 from arena.store.migrations import SQL_DIR, check_known, load_migrations
 from arena.store.models import GameResult, validate_nickname
 from arena.store.outbox import Outbox, OutboxEntry, decode_entry, encode_entry
-from arena.store.service import local_midnight
+from arena.store.service import Store, local_midnight
 from tests.pg import make_temp_root
 
 T0 = datetime(2026, 5, 1, 12, 0, tzinfo=UTC)
@@ -145,6 +147,8 @@ def test_transient_errors_are_told_apart_from_bad_statements() -> None:
     assert is_transient(asyncpg.exceptions.ConnectionDoesNotExistError("gone"))
     assert is_transient(asyncpg.exceptions.AdminShutdownError("shutting down"))
     assert is_transient(asyncpg.exceptions.CannotConnectNowError("starting up"))
+    # What releasing a connection that broke mid-query raises when PostgreSQL stops under it.
+    assert is_transient(asyncpg.InternalClientError("cannot switch to state 15; another operation"))
     assert not is_transient(asyncpg.exceptions.CheckViolationError("check"))
     assert not is_transient(asyncpg.exceptions.InvalidCatalogNameError("no database"))
     assert not is_transient(MigrationError("unknown"))
@@ -259,3 +263,30 @@ def test_the_postmaster_state_comes_from_line_8_of_its_pid_file(tmp_path: Path) 
     assert procs.pidfile_status(tmp_path) == "ready"
     (tmp_path / "postmaster.pid").write_text(head)  # written before the state line
     assert procs.pidfile_status(tmp_path) is None
+
+
+async def test_one_late_status_answer_is_not_a_lost_database(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    store = Store(None, await Outbox.load(tmp_path / "outbox"), None, Backoff(), SQL_DIR)  # type: ignore[arg-type]
+    # ok; one late answer (confirmed ok); lost (confirmed); still lost; back.
+    answers = ["ok", "down", "ok", "down", "down", "down", "ok"]
+    asked = asyncio.Event()
+
+    async def status() -> str:
+        if not answers:
+            asked.set()
+            await asyncio.Event().wait()
+        return answers.pop(0)
+
+    store.database_status = status  # type: ignore[method-assign]
+    with caplog.at_level(logging.INFO, logger="arena.store.service"):
+        watch = asyncio.create_task(store._watch(interval_s=0.0, confirm_s=0.0))
+        await asyncio.wait_for(asked.wait(), 5)
+        watch.cancel()
+    said = [(r.levelname, r.getMessage()) for r in caplog.records]
+    assert said == [
+        ("ERROR", "database went away: the server at the configured URL does not answer"),
+        ("WARNING", "database is reachable again"),
+    ]
+    assert store.reachable is True

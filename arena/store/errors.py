@@ -35,4 +35,8 @@ def is_transient(exc: BaseException) -> bool:
     if isinstance(exc, asyncpg.exceptions.InterfaceError):
         # "connection is closed" / "pool is closing": the connection went away under us.
         return True
+    if isinstance(exc, asyncpg.InternalClientError):
+        # "cannot switch to state ...; another operation is in progress": the pool's reset of a
+        # connection that broke mid-query (PostgreSQL stopped under a running read).
+        return True
     return isinstance(exc, _TRANSIENT_POSTGRES)

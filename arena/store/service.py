@@ -30,6 +30,7 @@ ACQUIRE_TIMEOUT = 5.0
 COMMAND_TIMEOUT = 10.0
 STATUS_TIMEOUT = 1.0
 WATCH_INTERVAL_S = 2.0  # how often the database is checked, so that losing it is noticed
+CONFIRM_S = 1.0  # a failed check is repeated this much later before the database counts as gone
 MAX_TOP = 1000
 
 
@@ -143,11 +144,20 @@ class Store:
             return "down"
         return "ok"
 
-    async def _watch(self, interval_s: float = WATCH_INTERVAL_S) -> None:
-        """Check the database every few seconds; log when it goes away and when it is back."""
+    async def _watch(
+        self, interval_s: float = WATCH_INTERVAL_S, confirm_s: float = CONFIRM_S
+    ) -> None:
+        """Check the database every few seconds; log when it goes away and when it is back.
+
+        A failed check is looked at again `confirm_s` later before the database is reported
+        gone: one answer later than STATUS_TIMEOUT (a busy machine, a stalled loop) is not a
+        lost database.
+        """
         while True:
-            status = await self.database_status()
-            reachable = status == "ok"
+            reachable = await self.database_status() == "ok"
+            if not reachable and self.reachable is not False:
+                await asyncio.sleep(confirm_s)
+                reachable = await self.database_status() == "ok"
             if reachable != self.reachable:
                 if not reachable:
                     what = "went away" if self.reachable else "is not reachable"

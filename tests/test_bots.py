@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import math
 
-from arena.sim.bots import Decision, decide
+import pytest
+import socketio
+
+from arena.sim.bots import Decision, GameClient, decide
 
 
 def _snapshot(zombies=(), pickups=(), lives=3, yaw=0.0, frozen=None) -> dict:
@@ -41,3 +44,22 @@ def test_health_when_hurt_and_safe_nothing_when_frozen() -> None:
     assert decide(_snapshot([(1.0, 0.0, 1)], frozen="link_down"), "p") == Decision()
     assert decide(_snapshot(yaw=math.pi), "p") == Decision()
     assert decide({"players": []}, "p") == Decision()
+
+
+async def test_a_video_frame_is_dispatched_and_a_stray_attachment_is_dropped() -> None:
+    client, got = GameClient(), []
+
+    async def on_frame(header: dict, data: bytes) -> None:
+        got.append((header, data))
+
+    client.on("frame", on_frame, namespace="/game")
+    # The relay's frame: the event with a placeholder, then the JPEG as its own message.
+    await client._handle_eio_message('51-/game,["frame",{"seq":1},{"_placeholder":true,"num":0}]')
+    await client._handle_eio_message(b"\xff\xd8jpeg")
+    assert got == [({"seq": 1}, b"\xff\xd8jpeg")]
+    # A JPEG whose event was forgotten with a closing connection: nothing to dispatch, no error
+    # (python-socketio's own client raises in a task nobody awaits, which asyncio logs as ERROR).
+    await client._handle_eio_message(b"\xff\xd8jpeg")
+    with pytest.raises(ValueError):
+        await socketio.AsyncClient()._handle_eio_message(b"\xff\xd8jpeg")
+    assert len(got) == 1

@@ -29,6 +29,7 @@ BACK_OFF_M = 0.3  # a zombie this close: reverse away from it
 AIM_RAD = 0.12  # fire when the nearest zombie is within this of the heading
 PICKUP_SAFE_M = 0.6  # go for health only when no zombie is this close
 DRIVE_HZ = 10.0
+CONNECT_WAIT_S = 10.0  # for `/game` to answer the connect (python-socketio waits 1 s by default)
 
 
 @dataclass(frozen=True, slots=True)
@@ -84,6 +85,24 @@ def decide(snapshot: dict[str, Any], player: str, lives: int = 3) -> Decision:
     return Decision()
 
 
+class GameClient(socketio.AsyncClient):
+    """python-socketio's client, quiet about a binary attachment that comes without its event.
+
+    The relay sends each video frame as an event and then its JPEG as a second engine.io
+    message. A connection that closes between the two (the bot leaving after a game over, a
+    connect that timed out) forgets the event, and the library then fails to decode the JPEG as
+    a packet in a task nobody awaits: asyncio logs "Task exception was never retrieved". There
+    is nothing to decode in it, so it is dropped.
+    """
+
+    async def _handle_eio_message(self, data: Any) -> None:
+        """Drop bytes that no pending binary event expects; dispatch everything else."""
+        if isinstance(data, bytes) and self._binary_packet is None:
+            _LOGGER.debug("dropped a binary attachment of %d bytes without its event", len(data))
+            return
+        await super()._handle_eio_message(data)
+
+
 @dataclass
 class BotStats:
     """What a bot saw, for tests and the demo's log."""
@@ -108,8 +127,9 @@ class Bot:
         self._snapshot: dict[str, Any] | None = None
         self._lives = 3
         self._http: aiohttp.ClientSession | None = None
-        self.sio = socketio.AsyncClient(reconnection=False)
+        self.sio = GameClient(reconnection=False)
         self._task: asyncio.Task[None] | None = None
+        self._closing = False
         self._fresh = asyncio.Event()
         self.sio.on("welcome", self._on_welcome, namespace="/game")
         self.sio.on("snapshot", self._on_snapshot, namespace="/game")
@@ -143,11 +163,17 @@ class Bot:
             headers={"Cookie": self.cookie},
             namespaces=["/game"],
             transports=["websocket"],
+            wait_timeout=CONNECT_WAIT_S,
         )
         self._task = asyncio.create_task(self._play(), name=f"bot-{self.name}")
 
     async def close(self) -> None:
-        """Stop playing and disconnect."""
+        """Stop playing and disconnect.
+
+        The play loop also stops by `_closing`: on Python 3.11 a cancel that lands as a
+        `sio.call`'s ack arrives is lost inside asyncio.wait_for, and the loop would go on.
+        """
+        self._closing = True
         if self._task is not None:
             self._task.cancel()
             with contextlib.suppress(asyncio.CancelledError):
@@ -188,7 +214,7 @@ class Bot:
     async def _play(self) -> None:
         """Ready in the lobby; while running, act on the newest snapshot at DRIVE_HZ."""
         firing = False
-        while self.sio.connected:
+        while self.sio.connected and not self._closing:
             await asyncio.sleep(1.0 / DRIVE_HZ)
             snapshot = self._snapshot
             if snapshot is None or self.player is None:

@@ -163,12 +163,13 @@ async def test_a_robot_that_drops_is_frozen_then_resumes(pg_database: str, tmp_p
         assert game["state"] == "running" and game["players"][0]["alive"]
 
 
-async def test_the_camera_going_away_is_told_and_the_game_goes_on(
+async def test_the_camera_going_away_is_told_the_game_goes_on_and_it_comes_back(
     pg_database: str, tmp_path: Path
 ) -> None:
     async with game_arena(tmp_path, pg_database, robots=1) as arena:
         player, _ = await _running(arena)
         game_id = (await arena.game())["game_id"]
+        port = arena.camera.port
         await arena.camera.stop()
         told = await player.wait(
             "camera", lambda m: m["camera"] == "top" and m["status"] != "ok", 15
@@ -178,6 +179,12 @@ async def test_the_camera_going_away_is_told_and_the_game_goes_on(
         game = await arena.game()
         assert game["state"] == "running" and game["game_id"] == game_id
         assert game["players"][0]["alive"]
+        # The phone is back on the same address: the pipeline reconnects by itself.
+        player.received.pop("camera")
+        await arena.camera.start(port)
+        await player.wait("camera", lambda m: m["camera"] == "top" and m["status"] == "ok", 30)
+        game = await arena.game()
+        assert game["state"] == "running" and game["game_id"] == game_id
 
 
 async def test_database_down_at_game_over_the_row_lands_once_later(

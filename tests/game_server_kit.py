@@ -107,6 +107,7 @@ class Browser:
             headers={"Cookie": self.cookie if cookie is None else cookie},
             namespaces=[namespace],
             transports=["websocket"],
+            wait_timeout=10,  # python-socketio's 1 s is missed by a busy machine's server
         )
         self.clients.append(client)
         return client

@@ -15,7 +15,7 @@ import socketio
 from aiohttp import web
 from aiohttp.test_utils import TestServer
 
-from arena.hub.engineio_compat import backlog, disconnect_all
+from arena.hub.engineio_compat import backlog, disconnect_all, emit_acked, emit_now
 
 NAMESPACE = "/compat"
 
@@ -103,3 +103,49 @@ async def test_disconnect_all_closes_every_websocket_at_once() -> None:
         assert time.monotonic() - started < 5
         await silent.close()
     await client.disconnect()
+
+
+async def test_emit_now_queues_for_every_client_but_the_skipped_before_anything_else_runs() -> None:
+    sio, server = await start_server()
+    clients = [await connect_client(server) for _ in range(3)]
+    got: list[asyncio.Queue] = [asyncio.Queue() for _ in clients]
+    for client, queue in zip(clients, got, strict=True):
+        client.on("news", lambda *args, q=queue: q.put_nowait(args), namespace=NAMESPACE)
+    try:
+        skipped = clients[2].get_sid(NAMESPACE)
+        ran: list[str] = []
+        asyncio.get_running_loop().call_soon(ran.append, "other work")
+        sent = await emit_now(sio, "news", ({"n": 1}, b"\x00\xff"), NAMESPACE, skip=[skipped])
+        assert (sent, ran) == (2, [])  # every packet was queued before the loop ran anything
+        for queue in got[:2]:
+            assert await asyncio.wait_for(queue.get(), 5) == ({"n": 1}, b"\x00\xff")
+        one = clients[1].get_sid(NAMESPACE)
+        assert await emit_now(sio, "news", "only you", NAMESPACE, one) == 1
+        assert await asyncio.wait_for(got[1].get(), 5) == ("only you",)
+        await asyncio.sleep(0.2)
+        assert got[0].empty() and got[2].empty()
+        assert await emit_now(sio, "news", None, "/nobody-here") == 0
+    finally:
+        for client in clients:
+            await client.disconnect()
+        await server.close()
+
+
+async def test_emit_acked_calls_back_with_the_clients_answer() -> None:
+    sio, server = await start_server()
+    client = await connect_client(server)
+    client.on("frame", lambda header, data: {"len": len(data), "seq": header["seq"]},
+              namespace=NAMESPACE)  # fmt: skip
+    answers: asyncio.Queue = asyncio.Queue()
+    try:
+        sid = client.get_sid(NAMESPACE)
+        ran: list[str] = []
+        asyncio.get_running_loop().call_soon(ran.append, "other work")
+        frame = ({"seq": 7}, bytes(50_000))
+        assert await emit_acked(sio, "frame", frame, sid, NAMESPACE, answers.put_nowait)
+        assert ran == []
+        assert await asyncio.wait_for(answers.get(), 5) == {"len": 50_000, "seq": 7}
+        assert not await emit_acked(sio, "frame", frame, "gone", NAMESPACE, answers.put_nowait)
+    finally:
+        await client.disconnect()
+        await server.close()

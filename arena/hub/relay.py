@@ -27,7 +27,7 @@ from arena.bus import Unsubscribe
 from arena.config import RobotConfig
 from arena.config.calibration import CalibrationError
 from arena.hub.camera_info import camera_info
-from arena.hub.engineio_compat import backlog
+from arena.hub.engineio_compat import backlog, emit_acked, emit_now
 from arena.model.pose_history import PoseHistories
 from arena.model.types import RobotPose
 from arena.vision.camera_model import CameraModel
@@ -252,7 +252,7 @@ class VideoRelay:
             if viewer.size != size:
                 viewer.size = size
                 info = self.camera_info(stream.robot.name, *size)
-                await self._sio.emit(CAMERA_EVENT, info, to=viewer.sid, namespace=viewer.namespace)
+                await emit_now(self._sio, CAMERA_EVENT, info, viewer.namespace, viewer.sid)
 
             async def acked(*_: Any) -> None:
                 """The viewer has the frame: free it and send what came meanwhile."""
@@ -260,13 +260,12 @@ class VideoRelay:
 
             # age_s: capture to now, the server's part of the frame's latency (this viewer's).
             stamped = {**header, "age_s": round(self._clock() - header["t"], 4)}
-            await self._sio.emit(
-                FRAME_EVENT,
-                (stamped, stream.data),
-                to=viewer.sid,
-                namespace=viewer.namespace,
-                callback=acked,
-            )
+            frame = (stamped, stream.data)
+            if not await emit_acked(
+                self._sio, FRAME_EVENT, frame, viewer.sid, viewer.namespace, acked
+            ):
+                viewer.in_flight = 0  # the client went away; its namespace unwatches it
+                return
         except Exception:  # the client went away between the check and the send
             _LOGGER.debug("video frame to %s failed", viewer.sid, exc_info=True)
             viewer.in_flight = 0

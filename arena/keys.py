@@ -22,6 +22,7 @@ if TYPE_CHECKING:
     from arena.auth import OperatorAuth
     from arena.game.loop import GameLoop
     from arena.hub.control import ControlNamespace
+    from arena.hub.emitter import Emitter
     from arena.hub.relay import VideoRelay
     from arena.missions.service import MissionService
     from arena.robots.fleet import RobotFleet
@@ -41,6 +42,7 @@ GAME_ON = web.AppKey("game_on", bool)  # a [game] is configured
 # Set by the cleanup contexts of arena/app/, in the order they start.
 STORE: web.AppKey[Store] = web.AppKey("store")
 BUS = web.AppKey("bus", Bus)
+EMITTER: web.AppKey[Emitter] = web.AppKey("emitter")  # every browser push but the video
 TRACKER: web.AppKey[Tracker] = web.AppKey("tracker")
 CAMERAS: web.AppKey[dict[str, CameraTask]] = web.AppKey("cameras")
 ROBOTS: web.AppKey[RobotFleet] = web.AppKey("robots")

@@ -12,6 +12,7 @@ from aiohttp.test_utils import TestServer
 
 from arena.bus import POSES, Bus
 from arena.hub.broadcaster import NAMESPACE, Broadcaster
+from arena.hub.emitter import Emitter
 from arena.model.jsonable import to_jsonable
 from arena.model.types import Pose2D, PoseSource, RobotPose
 from tests.raw_ws import frame, raw_socketio, read_frame
@@ -24,8 +25,8 @@ def pose(robot: str, x: float) -> RobotPose:
 
 async def start_hub(
     rate_hz: float, first: RobotPose | None = None
-) -> tuple[Bus, Broadcaster, TestServer]:
-    """A bus, a Socket.IO server on loopback and a started broadcaster of its POSES.
+) -> tuple[Bus, Broadcaster, Emitter, TestServer]:
+    """A bus, a Socket.IO server on loopback and a started emitter with a broadcaster of POSES.
 
     `first` is published before the broadcaster starts, so it is in every snapshot.
     """
@@ -33,14 +34,16 @@ async def start_hub(
     sio = socketio.AsyncServer(async_mode="aiohttp")
     app = web.Application()
     sio.attach(app)
-    broadcaster = Broadcaster(bus, sio, rate_hz=rate_hz)
+    emitter = Emitter(sio)
+    broadcaster = Broadcaster(bus, emitter, rate_hz=rate_hz)
     broadcaster.add_topic(POSES)
+    emitter.add(broadcaster)
     if first is not None:
         bus.publish(POSES, first)
     server = TestServer(app, host="127.0.0.1")
     await server.start_server()
-    await broadcaster.start()
-    return bus, broadcaster, server
+    await emitter.start()
+    return bus, broadcaster, emitter, server
 
 
 def test_to_jsonable_flattens_value_objects() -> None:
@@ -63,7 +66,7 @@ def test_to_jsonable_writes_score_rows_as_json() -> None:
 
 
 async def test_snapshot_then_diffs() -> None:
-    bus, broadcaster, server = await start_hub(rate_hz=50, first=pose("a", 1.0))
+    bus, _, emitter, server = await start_hub(rate_hz=50, first=pose("a", 1.0))
     client = socketio.AsyncClient()
     snapshots: asyncio.Queue = asyncio.Queue()
     diffs: asyncio.Queue = asyncio.Queue()
@@ -83,13 +86,13 @@ async def test_snapshot_then_diffs() -> None:
         assert [(p["robot"], p["pose"]["x"]) for p in diff["poses"]] == [("b", 4.0)]
     finally:
         await client.disconnect()
-        await broadcaster.stop()
+        await emitter.stop()
         await server.close()
 
 
 @pytest.mark.slow
 async def test_a_client_that_stops_reading_is_dropped_while_a_reader_keeps_up() -> None:
-    bus, broadcaster, server = await start_hub(rate_hz=20)
+    bus, broadcaster, emitter, server = await start_hub(rate_hz=20)
     reader = socketio.AsyncClient()
     diffs: list[dict] = []
     reader.on("diff", diffs.append, namespace=NAMESPACE)
@@ -118,7 +121,7 @@ async def test_a_client_that_stops_reading_is_dropped_while_a_reader_keeps_up() 
         assert len(diffs) > 10
     finally:
         await reader.disconnect()
-        await broadcaster.stop()
+        await emitter.stop()
         await server.close()
 
 
@@ -139,7 +142,7 @@ def test_the_send_budget_allows_a_burst_then_the_sustained_rate() -> None:
 
 async def test_a_fresh_pose_goes_out_at_once_even_right_after_a_send() -> None:
     # At 2 diffs a second a fixed pace would hold the second pose back for 0.5 s.
-    bus, broadcaster, server = await start_hub(rate_hz=2)
+    bus, _, emitter, server = await start_hub(rate_hz=2)
     client = socketio.AsyncClient()
     arrived: asyncio.Queue = asyncio.Queue()
     client.on(
@@ -156,12 +159,12 @@ async def test_a_fresh_pose_goes_out_at_once_even_right_after_a_send() -> None:
             assert at - sent < 0.2
     finally:
         await client.disconnect()
-        await broadcaster.stop()
+        await emitter.stop()
         await server.close()
 
 
 async def test_a_flood_is_coalesced_to_the_sustained_rate() -> None:
-    bus, broadcaster, server = await start_hub(rate_hz=10)
+    bus, _, emitter, server = await start_hub(rate_hz=10)
     client = socketio.AsyncClient()
     diffs: list[dict] = []
     client.on("diff", diffs.append, namespace=NAMESPACE)
@@ -178,5 +181,5 @@ async def test_a_flood_is_coalesced_to_the_sustained_rate() -> None:
         assert diffs[-1]["poses"][-1]["pose"]["x"] == 199.0  # nothing newest is lost
     finally:
         await client.disconnect()
-        await broadcaster.stop()
+        await emitter.stop()
         await server.close()

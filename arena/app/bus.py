@@ -1,4 +1,4 @@
-"""The bus and its one broadcaster to browsers (Socket.IO `/state`) as one cleanup context."""
+"""The bus and the one emitter to browsers (with `/state`'s broadcaster) as one cleanup context."""
 
 from __future__ import annotations
 
@@ -8,17 +8,21 @@ from aiohttp import web
 
 from arena.bus import CAMERA_POSES, CAMERA_STATS, LINK_STATE, POSES, Bus
 from arena.hub.broadcaster import Broadcaster
-from arena.keys import BUS, SIO
+from arena.hub.emitter import Emitter
+from arena.keys import BUS, EMITTER, SIO
 
 BROADCAST_TOPICS = (POSES, CAMERA_POSES, CAMERA_STATS, LINK_STATE)
 
 
 async def bus_context(app: web.Application) -> AsyncIterator[None]:
-    """The bus every later context publishes on; its topics are pushed to `/state`."""
+    """The bus every later context publishes on; its topics are pushed to `/state`; the emitter
+    every later context's pushes leave from (it stops last)."""
     bus = app[BUS] = Bus()
-    broadcaster = Broadcaster(bus, app[SIO])
+    emitter = app[EMITTER] = Emitter(app[SIO])
+    broadcaster = Broadcaster(bus, emitter)
     for topic in BROADCAST_TOPICS:
         broadcaster.add_topic(topic)
-    await broadcaster.start()
+    emitter.add(broadcaster)
+    await emitter.start()
     yield
-    await broadcaster.stop()
+    await emitter.stop()

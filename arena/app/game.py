@@ -22,6 +22,7 @@ from arena.keys import (
     CAMERAS,
     CONFIG,
     CONTROL,
+    EMITTER,
     GAME,
     OPERATOR,
     RELAY,
@@ -44,7 +45,12 @@ async def game_context(app: web.Application) -> AsyncIterator[None]:
     relay = app[RELAY]
     robots = [robot.name for robot in config.robots]
     push = GamePush(
-        bus, sio, seats, robots, lambda robot: relay.camera_info(robot, *STREAM_SIZE), app[STORE]
+        bus,
+        app[EMITTER],
+        seats,
+        robots,
+        lambda robot: relay.camera_info(robot, *STREAM_SIZE),
+        app[STORE],
     )
     players = GameNamespace(bus, seats, control, push.welcome, relay.watch, time.monotonic)
     sio.register_namespace(players)
@@ -55,7 +61,7 @@ async def game_context(app: web.Application) -> AsyncIterator[None]:
         )
     )
     sio.register_namespace(KioskNamespace(push.boards))
-    await push.start()
+    remove_push = app[EMITTER].add(push)
     loop = None
     if config.game is not None:
         loop = app[GAME] = GameLoop(
@@ -72,6 +78,6 @@ async def game_context(app: web.Application) -> AsyncIterator[None]:
     finally:
         if loop is not None:
             await loop.stop()
-        await push.stop()
+        remove_push()
         players.close()
         unsubscribe()

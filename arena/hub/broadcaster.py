@@ -1,4 +1,4 @@
-"""The one broadcaster: bus topics -> Socket.IO `/state`, a full snapshot on connect, then diffs.
+"""Bus topics -> Socket.IO `/state`: a full snapshot on connect, then diffs (a sender of the emitter).
 
 Pacing never holds back a fresh value: an update is sent at once, and only what arrives while a
 send is in flight (or while a flood has used up the send budget) is coalesced, newest per key.
@@ -7,16 +7,13 @@ The budget is a token bucket: `rate_hz` diffs a second sustained, bursts of `bur
 
 from __future__ import annotations
 
-import asyncio
-import contextlib
 import logging
 import time
 from collections.abc import Callable, Hashable
 from typing import Any
 
-import socketio
-
 from arena.bus import Bus, Topic, Unsubscribe
+from arena.hub.emitter import Emitter
 from arena.hub.engineio_compat import backlog
 from arena.model.jsonable import to_jsonable
 
@@ -31,29 +28,28 @@ class Broadcaster:
     def __init__(
         self,
         bus: Bus,
-        sio: socketio.AsyncServer,
+        emitter: Emitter,
         rate_hz: float = 60.0,
         burst: int = 4,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
-        """Bind to a bus and a Socket.IO server; call `add_topic` then `start`.
+        """Bind to a bus and the emitter; call `add_topic`, then `emitter.add(broadcaster)`.
 
         `rate_hz` caps the diffs a second under a flood; it sits above the 30 fps of a camera
         plus its statistics so that a camera's poses never wait for the budget.
         """
         self._bus = bus
-        self._sio = sio
+        self._emitter = emitter
+        self._sio = emitter.sio
         self._budget = _Budget(rate_hz, burst, clock)
         self._topics: dict[str, Topic[Any]] = {}
         self._pending: dict[str, dict[Hashable, Any]] = {}
         self._unsubscribes: list[Unsubscribe] = []
-        self._wake = asyncio.Event()
-        self._task: asyncio.Task[None] | None = None
         self.emitted = 0
         # A client further behind than this (about 3 s of diffs) has stopped reading.
         self.max_backlog = max(8, int(3 * rate_hz))
         self.dropped_clients = 0
-        sio.on("connect", self._on_connect, namespace=NAMESPACE)
+        self._sio.on("connect", self._on_connect, namespace=NAMESPACE)
 
     def add_topic(self, topic: Topic[Any]) -> None:
         """Broadcast `topic` under its name."""
@@ -63,11 +59,12 @@ class Broadcaster:
     def _collector(self, topic: Topic[Any]) -> Callable[[Any], None]:
         """Make the bus callback that queues a topic's values for the next diff, newest per key."""
         pending = self._pending.setdefault(topic.name, {})
+        wake = self._emitter.wake
 
         def collect(value: Any) -> None:
-            """Keep the value as its key's pending update and wake the emitting loop."""
+            """Keep the value as its key's pending update and wake the emitter."""
             pending[topic.key(value)] = value
-            self._wake.set()
+            wake()
 
         return collect
 
@@ -80,22 +77,13 @@ class Broadcaster:
 
     async def _on_connect(self, sid: str, environ: dict, auth: Any = None) -> None:
         """Send a newly connected client the full current state."""
-        await self._sio.emit("snapshot", self.snapshot(), to=sid, namespace=NAMESPACE)
+        await self._emitter.emit("snapshot", self.snapshot(), NAMESPACE, sid)
 
-    async def start(self) -> None:
-        """Start the emitting task."""
-        self._task = asyncio.create_task(self._run(), name="state-broadcaster")
-
-    async def stop(self) -> None:
-        """Unsubscribe from the bus and stop the emitting task."""
+    def close(self) -> None:
+        """Unsubscribe from the bus."""
         for unsubscribe in self._unsubscribes:
             unsubscribe()
         self._unsubscribes.clear()
-        if self._task is not None:
-            self._task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await self._task
-            self._task = None
 
     def backlog(self, sid: str) -> int:
         """Messages queued on the server for one `/state` client and not yet written to it."""
@@ -112,27 +100,22 @@ class Broadcaster:
                 )
                 await self._sio.disconnect(sid, namespace=NAMESPACE)
 
-    async def _run(self) -> None:
-        """Emit the pending updates as one diff as soon as there are any, until cancelled."""
-        while True:
-            await self._wake.wait()
-            wait = self._budget.take()
-            if wait > 0:  # a flood: let more coalesce until the budget allows the next send
-                await asyncio.sleep(wait)
-                continue
-            self._wake.clear()
-            diff = {}
-            for name, pending in self._pending.items():
-                if pending:
-                    diff[name] = [to_jsonable(v) for v in pending.values()]
-                    pending.clear()
-            if diff:
-                try:
-                    await self._drop_laggards()
-                    await self._sio.emit("diff", diff, namespace=NAMESPACE)
-                    self.emitted += 1
-                except Exception:
-                    _LOGGER.exception("emitting a state diff failed")
+    async def flush(self) -> float | None:
+        """Emit the pending updates as one diff, unless the budget is spent (then: when it is not)."""
+        if not any(self._pending.values()):
+            return None
+        wait = self._budget.take()
+        if wait > 0:  # a flood: let more coalesce until the budget allows the next send
+            return wait
+        diff = {}
+        for name, pending in self._pending.items():
+            if pending:
+                diff[name] = [to_jsonable(v) for v in pending.values()]
+                pending.clear()
+        await self._drop_laggards()
+        await self._emitter.emit("diff", diff, NAMESPACE)
+        self.emitted += 1
+        return None
 
 
 class _Budget:

@@ -1,19 +1,16 @@
-"""The game's broadcaster: every emit of `/game`, `/operator` and `/kiosk` goes out from here.
+"""The game's pushes to `/game`, `/operator` and `/kiosk` (a sender of arena.hub.emitter).
 
-Game frames come from the bus at the tick rate; one task sends the newest snapshot and every
-event since the last send (a frame that arrives while a send is in flight is coalesced, events
-never are). Finished games make `/kiosk` boards; seat releases tell the player's browser why.
+Game frames come from the bus at the tick rate; each flush sends the newest snapshot and every
+event since the last one (a frame that arrives while a flush is under way is coalesced, events
+never are). Finished games make `/kiosk` boards (read from the store in a task of the emitter's,
+so the database never holds back a push); seat releases tell the player's browser why.
 """
 
 from __future__ import annotations
 
-import asyncio
-import contextlib
 import logging
 from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
-
-import socketio
 
 from arena.bus import (
     CAMERA_STATS,
@@ -26,6 +23,7 @@ from arena.bus import (
     GameFrame,
     Unsubscribe,
 )
+from arena.hub.emitter import Emitter
 from arena.hub.engineio_compat import backlog
 from arena.model.jsonable import to_jsonable
 from arena.seats import Seat, Seats
@@ -53,16 +51,18 @@ class GamePush:
     def __init__(
         self,
         bus: Bus,
-        sio: socketio.AsyncServer,
+        emitter: Emitter,
         seats: Seats,
         robots: Sequence[str],
         camera_of: Callable[[str], dict[str, Any]],
         store: Any,
     ) -> None:
         """`camera_of(robot)`: its camera's intrinsics and mount (arena.hub.camera_info);
-        `store`: arena.store."""
+        `store`: arena.store. It listens from now on; `emitter.add(push)` sends."""
         self._bus = bus
-        self._sio = sio
+        self._emitter = emitter
+        self._emit = emitter.emit
+        self._sio = emitter.sio
         self._seats = seats
         self._robots = tuple(robots)
         self._camera_of = camera_of
@@ -75,34 +75,23 @@ class GamePush:
         self._camera_status: dict[str, str] = {}
         self._cameras_changed: list[dict[str, Any]] = []
         self._links: dict[str, Any] = {}  # robot -> its newest link state, not yet sent
-        self._wake = asyncio.Event()
-        self._task: asyncio.Task[None] | None = None
-        self._unsubscribes: list[Unsubscribe] = []
+        self._wake = emitter.wake
         self.sent = 0
         self.skipped = 0  # snapshots not sent to a client that was behind
-
-    async def start(self) -> None:
-        """Subscribe and start the sending task."""
-        self._unsubscribes = [
-            self._bus.subscribe(GAME, self._on_frame),
-            self._bus.subscribe(GAME_WORLD, self._on_world),
-            self._bus.subscribe(GAME_RESULTS, self._on_result),
-            self._bus.subscribe(CAMERA_STATS, self._on_camera),
-            self._bus.subscribe(LINK_STATE, self._on_link),
-            self._seats.on_release(self._on_release),
+        self._unsubscribes: list[Unsubscribe] = [
+            bus.subscribe(GAME, self._on_frame),
+            bus.subscribe(GAME_WORLD, self._on_world),
+            bus.subscribe(GAME_RESULTS, self._on_result),
+            bus.subscribe(CAMERA_STATS, self._on_camera),
+            bus.subscribe(LINK_STATE, self._on_link),
+            seats.on_release(self._on_release),
         ]
-        self._task = asyncio.create_task(self._run(), name="game-push")
 
-    async def stop(self) -> None:
-        """Unsubscribe and stop sending."""
+    def close(self) -> None:
+        """Stop listening."""
         for unsubscribe in self._unsubscribes:
             unsubscribe()
         self._unsubscribes.clear()
-        if self._task is not None:
-            self._task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await self._task
-            self._task = None
 
     # ----- bus callbacks (synchronous: queue and wake) -----------------------------------------
 
@@ -110,22 +99,22 @@ class GamePush:
         """The newest tick replaces the pending one; its events are added to the pending ones."""
         self._frame = frame
         self._events += frame.events
-        self._wake.set()
+        self._wake()
 
     def _on_world(self, world: Mapping[str, Any]) -> None:
         """A new game: its static world goes to players and the console."""
         self._worlds.append(world)
-        self._wake.set()
+        self._wake()
 
     def _on_result(self, result: Any) -> None:
         """A game was stored (or registered): the kiosk gets new boards."""
         self._results += 1
-        self._wake.set()
+        self._wake()
 
     def _on_release(self, seat: Seat, reason: str) -> None:
         """A seat was released: tell its browser why."""
         self._releases.append((list(seat.sids), reason))
-        self._wake.set()
+        self._wake()
 
     def _on_link(self, state: Any) -> None:
         """A robot's link changed (or beat): the console gets the newest, with the next tick."""
@@ -138,7 +127,7 @@ class GamePush:
             self._camera_status[stats.camera] = status
             change = {"camera": stats.camera, "status": status, "detail": stats.detail}
             self._cameras_changed.append(change)
-            self._wake.set()
+            self._wake()
 
     # ----- what a new connection gets ----------------------------------------------------------
 
@@ -153,7 +142,7 @@ class GamePush:
     async def welcome(self, sid: str, seat: Seat) -> None:
         """A player's `/game` connection: who they are, the world, their camera, the game now."""
         world = self._bus.latest(GAME_WORLD).get(None)
-        await self._sio.emit(
+        await self._emit(
             "welcome",
             {
                 "player": seat.player,
@@ -163,8 +152,8 @@ class GamePush:
                 "cameras": dict(self._camera_status),
                 **self._game_now(),
             },
-            to=sid,
-            namespace=GAME_NS,
+            GAME_NS,
+            sid,
         )
 
     def operator_snapshot(self) -> dict[str, Any]:
@@ -197,24 +186,14 @@ class GamePush:
             return {"error": f"scores unavailable: {err}"}
         return {"boards": boards, "statistics": to_jsonable(stats)}
 
-    # ----- the sending task --------------------------------------------------------------------
+    # ----- the flush ---------------------------------------------------------------------------
 
-    async def _run(self) -> None:
-        """Send whatever is pending, as soon as it is (no fixed pace: frames come at tick rate)."""
-        while True:
-            await self._wake.wait()
-            self._wake.clear()
-            try:
-                await self._send()
-            except Exception:
-                _LOGGER.exception("game push failed")
-
-    async def _send(self) -> None:
-        """One round of sends: worlds, the newest frame, events, releases, camera news, boards."""
+    async def flush(self) -> None:
+        """Send what is pending: worlds, the newest frame, events, releases, camera news, boards."""
         worlds, self._worlds = self._worlds, []
         for world in worlds:
-            await self._sio.emit("world", dict(world), room=PLAYERS_ROOM, namespace=GAME_NS)
-            await self._sio.emit("world", dict(world), namespace=OPERATOR_NS)
+            await self._emit("world", dict(world), GAME_NS, PLAYERS_ROOM)
+            await self._emit("world", dict(world), OPERATOR_NS)
         frame, self._frame = self._frame, None
         if frame is not None:
             await self._send_frame(frame)
@@ -224,8 +203,12 @@ class GamePush:
         await self._send_news()
         if self._results:
             self._results = 0
-            await self._sio.emit("scores", await self.boards(), namespace=KIOSK_NS)
+            self._emitter.spawn(self._send_boards(), "kiosk-boards")
         self.sent += 1
+
+    async def _send_boards(self) -> None:
+        """The kiosk's new boards (the store's queries take a while)."""
+        await self._emit("scores", await self.boards(), KIOSK_NS)
 
     def behind(self, namespace: str, room: str | None = None) -> list[str]:
         """Clients of `namespace` (in `room`) whose queue holds more than MAX_BEHIND packets."""
@@ -240,43 +223,36 @@ class GamePush:
         """
         lagging = self.behind(GAME_NS, PLAYERS_ROOM)
         self.skipped += len(lagging)
-        await self._sio.emit(
-            "snapshot",
-            dict(frame.snapshot),
-            room=PLAYERS_ROOM,
-            skip_sid=lagging or None,
-            namespace=GAME_NS,
-        )
+        await self._emit("snapshot", dict(frame.snapshot), GAME_NS, PLAYERS_ROOM, lagging)
         console = {
             "snapshot": dict(frame.snapshot),
             "summary": dict(frame.summary),
             "seats": [seat_row(s) for s in self._seats],
         }
-        lagging = self.behind(OPERATOR_NS)
-        await self._sio.emit("game", console, skip_sid=lagging or None, namespace=OPERATOR_NS)
+        await self._emit("game", console, OPERATOR_NS, skip=self.behind(OPERATOR_NS))
 
     async def _send_events(self, events: list[dict[str, Any]]) -> None:
         """Every event since the last send; a game over also as its own message."""
-        await self._sio.emit("events", events, room=PLAYERS_ROOM, namespace=GAME_NS)
-        await self._sio.emit("events", events, namespace=OPERATOR_NS)
+        await self._emit("events", events, GAME_NS, PLAYERS_ROOM)
+        await self._emit("events", events, OPERATOR_NS)
         for event in events:
             if event["type"] == "game_over":
                 over = {**event, "register": "/register"}
-                await self._sio.emit("game_over", over, room=PLAYERS_ROOM, namespace=GAME_NS)
+                await self._emit("game_over", over, GAME_NS, PLAYERS_ROOM)
 
     async def _send_news(self) -> None:
         """Released seats (a kicked browser is then disconnected), link and camera changes."""
-        emit = self._sio.emit
+        emit = self._emit
         releases, self._releases = self._releases, []
         for sids, reason in releases:
             for sid in sids:
-                await emit("released", {"reason": reason}, to=sid, namespace=GAME_NS)
+                await emit("released", {"reason": reason}, GAME_NS, sid)
                 if reason == "kicked":
                     await self._sio.disconnect(sid, namespace=GAME_NS)
         links, self._links = self._links, {}
         if links:
-            await emit("links", [to_jsonable(v) for v in links.values()], namespace=OPERATOR_NS)
+            await emit("links", [to_jsonable(v) for v in links.values()], OPERATOR_NS)
         changed, self._cameras_changed = self._cameras_changed, []
         for camera in changed:
-            await emit("camera", camera, room=PLAYERS_ROOM, namespace=GAME_NS)
-            await emit("camera", camera, namespace=OPERATOR_NS)
+            await emit("camera", camera, GAME_NS, PLAYERS_ROOM)
+            await emit("camera", camera, OPERATOR_NS)

@@ -58,7 +58,7 @@ async def live(pg_database: str, tmp_path: Path, scene) -> AsyncIterator[LiveAre
 
 
 LONG_LIVED = (
-    "state-broadcaster",
+    "emitter",
     "tracker staleness",
     f"camera {CAMERA}",
     f"camera stats {CAMERA}",

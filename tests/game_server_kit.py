@@ -141,10 +141,11 @@ async def game_arena(
     countdown_s: float = 30.0,
     frozen_out_s: float = 30.0,
     robot_camera: bool = False,
+    game_toml: str = "",
 ) -> AsyncIterator[GameArena]:
     """Standing robots seen by the overhead camera, each robot's simulator connected over TCP
-    (with `robot_camera`, r1 has its own camera: an IP Webcam simulator of small JPEGs);
-    yields once every robot is free (link up and tracked)."""
+    (with `robot_camera`, r1 has its own camera: an IP Webcam simulator of small JPEGs; `game_toml`:
+    more keys of [game]); yields once every robot is free (link up and tracked)."""
     renderer = SceneRenderer(benchmark_spec(robots=robots, standing=robots))
     camera = IpWebcamSim([renderer.encode(renderer.render(0.0))], fps=15)
     await camera.start()
@@ -153,6 +154,7 @@ async def game_arena(
         own = IpWebcamSim([_jpeg(shade) for shade in ROBOT_CAMERA_SHADES], fps=15)
         await own.start()
     toml = GAME_TOML.format(lives=lives, countdown_s=countdown_s, frozen_out_s=frozen_out_s)
+    toml += game_toml
     sims: dict[str, SimRobot] = {}
     try:
         async with arena_server(

@@ -3,12 +3,15 @@
 `tick_ms` is wall time per step() call; `tick_cpu_ms` the thread's CPU time for it, which other
 processes on a busy machine do not inflate. Robots drive circles (so the flow field is recomputed whenever one enters another cell) and hold
 fire. Before each timed tick, outside the timing, the horde is topped up to 200 zombies and the
-bullets to 100, so every tick carries the full load.
+bullets to 100, so every tick carries the full load. As in the server (arena/app/memory.py), what
+start-up made is frozen out of the garbage collector's way; `gc_in_ticks` counts the collections
+that still ran inside a timed tick and the longest of them.
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import os
@@ -136,6 +139,18 @@ def bench(players: int, zombies: int, bullets: int, ticks: int, warmup: int) -> 
     began = time.perf_counter()
     warm_up(world)
     warm_s = time.perf_counter() - began
+    gc.collect()
+    gc.freeze()
+    collections: list[float] = []
+    gc_began = [0.0]
+
+    def on_gc(phase: str, info: dict[str, int]) -> None:
+        """Time each collection."""
+        if phase == "start":
+            gc_began[0] = time.perf_counter()
+        else:
+            collections.append(time.perf_counter() - gc_began[0])
+
     state = new_game(world, "bench", seed=7)
     joins = tuple(Join(f"p{i}", f"robot{i}", camera_forward_m=0.07) for i in range(players))
     rng = np.random.default_rng(3)
@@ -150,10 +165,15 @@ def bench(players: int, zombies: int, bullets: int, ticks: int, warmup: int) -> 
         if state.phase is GamePhase.RUNNING:
             state = _top_up(state, rng, zombies, bullets)
         flow = state.flow
+        collected = len(collections)
+        gc.callbacks.append(on_gc)
         began, began_cpu = time.perf_counter(), time.thread_time()
         state, news = step(state, inputs, dt)
         elapsed, elapsed_cpu = time.perf_counter() - began, time.thread_time() - began_cpu
-        if tick >= warmup:
+        gc.callbacks.remove(on_gc)
+        if tick < warmup:
+            del collections[collected:]
+        else:
             samples.append(elapsed)
             cpu.append(elapsed_cpu)
             recomputes += state.flow is not flow
@@ -176,6 +196,10 @@ def bench(players: int, zombies: int, bullets: int, ticks: int, warmup: int) -> 
         "tick_ms": tick_ms,
         "tick_cpu_ms": percentiles(cpu),
         "tick_min_ms": round(min(samples) * 1e3, 3),
+        "gc_in_ticks": {
+            "collections": len(collections),
+            "max_ms": round(max(collections, default=0.0) * 1e3, 3),
+        },
         "numpy_op_us": round(op_us, 3),
         "tick_p50_in_numpy_ops": round((tick_ms["p50"] or 0.0) * 1e3 / op_us),
         "targets": {"tick_p99_ms": 1.0},

@@ -14,6 +14,7 @@ from aiohttp.typedefs import Middleware
 from arena.app.bus import bus_context
 from arena.app.cameras import cameras_context
 from arena.app.game import game_context
+from arena.app.memory import memory_context
 from arena.app.missions import missions_context
 from arena.app.relay import relay_context
 from arena.app.robots import robots_context
@@ -69,6 +70,7 @@ def build_app(
             missions_context(mission),
             relay_context,
             game_context,
+            memory_context,  # last: freezes what the others built
         ]
     )
     for setup_routes in (

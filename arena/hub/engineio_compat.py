@@ -52,6 +52,9 @@ async def emit_now(
     """`sio.emit(event, data, room=room, namespace=namespace)` (room: a room or one sid, None: all
     clients) except the sids in `skip`: encoded once, queued on every socket before returning, and
     no await that lets other work run between two clients. Returns the clients it queued for."""
+    recipients = [e for sid, e in sio.manager.get_participants(namespace, room) if sid not in skip]
+    if not recipients:
+        return 0  # nobody to encode it for (a console nobody has open)
     args = list(data) if isinstance(data, tuple) else [] if data is None else [data]
     pkt = sio.packet_class(sio_packet.EVENT, namespace=namespace, data=[event, *args])
     encoded = pkt.encode()
@@ -59,14 +62,10 @@ async def emit_now(
         eio_packet.Packet(eio_packet.MESSAGE, part)
         for part in (encoded if isinstance(encoded, list) else [encoded])
     ]
-    sent = 0
-    for sid, eio_sid in list(sio.manager.get_participants(namespace, room)):
-        if sid in skip:
-            continue
+    for eio_sid in recipients:
         for part in packets:
             await sio.eio.send_packet(eio_sid, part)
-        sent += 1
-    return sent
+    return len(recipients)
 
 
 async def emit_acked(

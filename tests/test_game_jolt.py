@@ -54,7 +54,9 @@ async def test_a_zombie_hit_jolts_the_robot_within_its_wheel_limits_then_its_dri
         jolts = [c for c in sim.commands if (c.left, c.right) != MINE]
         assert jolts, "the robot never got the jolt"
         jolt = jolts[0]
-        assert jolt.ttl_s == pytest.approx(JOLT_S)  # a brief pulse, ended by the robot itself
+        # A brief pulse, ended by the robot itself: the jolt's ttl, less what it waited behind the
+        # gateway's drive throttle (it ends when it would have, not later).
+        assert 0 < jolt.ttl_s <= JOLT_S
         assert max(abs(jolt.left), abs(jolt.right)) == pytest.approx(limit)  # clamped to the wheels
         wire = next(e for e in browser.events("jolt") if e["robot"] == robot)
         assert (wire["left"], wire["right"]) == pytest.approx((jolt.left, jolt.right))

@@ -48,6 +48,15 @@ class Pages:
         return path
 
 
+async def play_from_home(page: Any, base: str) -> None:
+    """On the home page: Start, then Ready, which leads to /play."""
+    await page.wait_for_selector("#start:not([disabled])")
+    await page.click("#start")
+    await page.wait_for_selector("#ready-step:not([hidden])")
+    await page.click("#ready")
+    await page.wait_for_url(f"{base}/play")
+
+
 @pytest_asyncio.fixture
 async def pages(tmp_path: Path) -> AsyncIterator[Pages]:
     """Headless Chromium; screenshots in `<tmp_path>/screenshots`."""

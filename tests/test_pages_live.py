@@ -16,7 +16,7 @@ from arena.keys import SEATS
 from arena.model.types import wrap_angle
 from tests.game_server_kit import ROBOT_CAMERA_SHADES, game_arena
 from tests.operator_kit import PASSWORD
-from tests.pages_kit import LAPTOP, PHONE, PLAYER, TV, Pages
+from tests.pages_kit import LAPTOP, PHONE, PLAYER, TV, Pages, play_from_home
 from tests.polling import eventually
 from tests.view_kit import grab_view
 
@@ -175,13 +175,8 @@ async def test_the_player_page_says_when_its_camera_goes_and_comes_back(
     async with game_arena(tmp_path, pg_database, robots=1, lives=9, robot_camera=True) as arena:
         camera = arena.robot_camera
         assert camera is not None
-        home = await pages.open(f"{arena.base_url}/", PHONE)
-        await home.wait_for_selector("#start:not([disabled])")
-        await home.click("#start")
-        await home.wait_for_selector("#ready-step:not([hidden])")
-        await home.click("#ready")
-        await home.wait_for_url(f"{arena.base_url}/play")
-        play = home
+        play = await pages.open(f"{arena.base_url}/", PHONE)
+        await play_from_home(play, arena.base_url)
         await play.wait_for_function("window.arenaPlayer.player.view.stats.arrivalMs.n >= 2")
         assert await play.is_hidden(".hud-status"), await play.text_content(".hud-status")
 

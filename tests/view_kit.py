@@ -39,6 +39,7 @@ _GRAB = """([path, layers, timeoutMs, part]) => new Promise((resolve, reject) =>
     view.renderer.render(view.scene, view.camera);
     return read();
   };
+  const unposed = view.stats.unposed;  // frames drawn with the last pose: the server had none
   const timer = setTimeout(() => {
     view.onFrameDrawn = previous;
     reject(new Error(`no new video frame drawn within ${timeoutMs} ms`));
@@ -47,8 +48,10 @@ _GRAB = """([path, layers, timeoutMs, part]) => new Promise((resolve, reject) =>
     view.onFrameDrawn = previous;
     clearTimeout(timer);
     previous?.(pose);
-    const [, , width, height] = box();
-    const out = { width, height, pose, drawn: read() };
+    const [x, y, width, height] = box();
+    const top = gl.drawingBufferHeight - y - height;
+    const own = view.stats.unposed === unposed;
+    const out = { x, y: top, width, height, pose, own, drawn: read() };
     if (layers) {
       const kept = [view.zombies.group, view.world.group, ...view.world.group.children]
         .map((o) => [o, o.visible]);
@@ -67,6 +70,8 @@ class Grab:
     """One drawn frame as BGR images (top row first) and the pose stamped on it."""
 
     pose: dict[str, float]
+    own_pose: bool  # the pose was stamped on this frame (not the last one's, kept)
+    origin: tuple[int, int]  # the view pixel of the images' top-left corner (`part`)
     drawn: np.ndarray  # what was on screen: video and overlay
     video: np.ndarray | None  # the same frame, the video alone
     markers: np.ndarray | None  # the same frame, the video and the floor markers alone
@@ -90,6 +95,8 @@ async def grab_view(
     w, h = out["width"], out["height"]
     return Grab(
         out["pose"],
+        out["own"],
+        (out["x"], out["y"]),
         _image(out["drawn"], w, h),
         _image(out["video"], w, h) if layers else None,
         _image(out["markers"], w, h) if layers else None,

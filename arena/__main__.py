@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import logging
+import os
 import sys
 
 from arena import __version__
@@ -50,12 +52,29 @@ def main(argv: list[str] | None = None) -> int:
     # Repeats are rate-limited, so no input (bad packets, no free file descriptors) fills the disk.
     logging.basicConfig(level=args.log_level or "INFO", handlers=[rate_limited_handler()])
     try:
-        return int(args.run(args) or 0)
+        code = int(args.run(args) or 0)
     except (ConfigError, MissingExtra) as err:
         print(f"arena: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130
+    if getattr(args, "exit_at_once", False):
+        exit_at_once(code)
+    return code
+
+
+def exit_at_once(code: int) -> None:
+    """End the process now, its logs flushed, without the interpreter's teardown.
+
+    For a command that has closed everything it opened (`arena serve`: its services stopped, its
+    database stopped, its lock released): tearing down the modules it imported (numpy, OpenCV,
+    numba, asyncpg...) takes a second or more and only delays the exit a supervisor waits for.
+    """
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(OSError, ValueError):
+            stream.flush()
+    os._exit(code)
 
 
 if __name__ == "__main__":

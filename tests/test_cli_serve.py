@@ -97,6 +97,8 @@ def test_serve_health_sigterm_and_restart_keeps_scores(arena_dir: Path) -> None:
     code, log = first.stop()
     assert code == 0, log
     assert "Traceback" not in log
+    # The process ends without the interpreter's teardown, but its last log line is written.
+    assert log.rstrip().splitlines()[-1].endswith("arena.cli.serve: stopped"), log[-500:]
     assert postgres_processes(data_dir) == [], "SIGTERM must stop the embedded cluster"
 
     async def record() -> None:

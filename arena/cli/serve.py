@@ -42,7 +42,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--mission", default=None, help="mission file to load (.csv, .json or .xlsx goal paths)"
     )
-    parser.set_defaults(run=run)
+    # Once it has stopped, the process ends without the interpreter's teardown (see
+    # arena.__main__.exit_at_once): SIGTERM to exit stays well under 2 s.
+    parser.set_defaults(run=run, exit_at_once=True)
 
 
 def apply_overrides(config: ArenaConfig, args: argparse.Namespace) -> ArenaConfig:

@@ -10,6 +10,26 @@ import socket
 async def raw_socketio(port: int, address: str = "127.0.0.1", rcvbuf: int | None = None):
     """A websocket to Socket.IO by hand (so it can misbehave): returns reader and writer
     after the engine.io open packet."""
+    reader, writer = await _websocket(port, address, rcvbuf, "")
+    opening = await read_frame(reader)
+    assert opening.startswith("0{"), opening
+    return reader, writer
+
+
+async def raw_upgraded_socketio(
+    port: int, sid: str, address: str = "127.0.0.1", rcvbuf: int | None = None
+):
+    """Upgrade the polling session `sid` to a websocket by hand, as a browser does (probe,
+    then upgrade): returns reader and writer once the websocket carries the session."""
+    reader, writer = await _websocket(port, address, rcvbuf, f"&sid={sid}")
+    writer.write(frame("2probe"))
+    assert await read_frame(reader) == "3probe"
+    writer.write(frame("5"))
+    return reader, writer
+
+
+async def _websocket(port: int, address: str, rcvbuf: int | None, query: str):
+    """A websocket handshake to engine.io from `address`; reader and writer after the 101."""
     sock = socket.socket()
     if rcvbuf is not None:
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf)
@@ -18,14 +38,12 @@ async def raw_socketio(port: int, address: str = "127.0.0.1", rcvbuf: int | None
     await asyncio.get_running_loop().sock_connect(sock, ("127.0.0.1", port))
     reader, writer = await asyncio.open_connection(sock=sock)
     writer.write(
-        b"GET /socket.io/?EIO=4&transport=websocket HTTP/1.1\r\nHost: 127.0.0.1\r\n"
-        b"Upgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Version: 13\r\n"
-        b"Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n\r\n"
+        f"GET /socket.io/?EIO=4&transport=websocket{query} HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+        "Upgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Version: 13\r\n"
+        "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n\r\n".encode()
     )
     head = await reader.readuntil(b"\r\n\r\n")
     assert head.startswith(b"HTTP/1.1 101"), head
-    opening = await read_frame(reader)
-    assert opening.startswith("0{"), opening
     return reader, writer
 
 

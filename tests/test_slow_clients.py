@@ -27,7 +27,7 @@ from arena.hub.engine import MAX_MALFORMED, PING_INTERVAL_S, PING_TIMEOUT_S
 from arena.keys import SIO
 from tests.http_kit import Served, served_config, serving
 from tests.polling import eventually
-from tests.raw_ws import frame, raw_socketio, read_frame
+from tests.raw_ws import frame, raw_socketio, raw_upgraded_socketio, read_frame
 from tests.robots_kit import closed_within
 
 ATTACKER = "127.0.0.2"
@@ -151,6 +151,31 @@ async def test_a_state_client_that_stops_reading_is_dropped_in_about_3_s(served:
     await asyncio.sleep(PING_INTERVAL_S + PING_TIMEOUT_S)
     assert reading.connected  # a client that reads (and answers pings) stays
     await reading.disconnect()
+    writer.close()
+
+
+async def test_an_upgraded_client_that_stops_answering_loses_its_connection(
+    served: Served,
+) -> None:
+    """Polling first, then the websocket upgrade (as a browser connects): after the ping timeout
+    the websocket's own TCP connection is cut, not left to wait for a close frame."""
+    sio = served.app[SIO]
+    async with ClientSession() as http:
+        async with http.get(f"{served.url}/socket.io/?EIO=4&transport=polling") as r:
+            sid = json.loads((await r.text())[1:])["sid"]
+        async with http.post(
+            f"{served.url}/socket.io/?EIO=4&transport=polling&sid={sid}", data="40/state,"
+        ) as r:
+            assert r.status == 200
+    reader, writer = await raw_upgraded_socketio(served.port, sid, ATTACKER, rcvbuf=4096)
+    await eventually(lambda: len(list(sio.manager.get_participants("/state", None))) == 1)
+    started = time.monotonic()  # from here on it reads nothing and answers no ping
+    await eventually(
+        lambda: not list(sio.manager.get_participants("/state", None)),
+        PING_INTERVAL_S + PING_TIMEOUT_S + 5,
+    )
+    assert time.monotonic() - started > PING_INTERVAL_S
+    assert await closed_within(reader, 1.5)
     writer.close()
 
 

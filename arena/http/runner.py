@@ -61,7 +61,7 @@ class ConnectionGuard:
         self.pending_cap = pending
         self._by_address: Counter[str] = Counter()
         self._admitted: dict[RequestHandler, str] = {}
-        self._pending: dict[RequestHandler, asyncio.BaseTransport] = {}  # oldest first
+        self._pending: dict[RequestHandler, asyncio.Transport] = {}  # oldest first
         self.refused = 0
         self.evicted = 0
 
@@ -88,9 +88,7 @@ class ConnectionGuard:
             )
         return False
 
-    def admit(
-        self, handler: RequestHandler, transport: asyncio.BaseTransport, address: str
-    ) -> None:
+    def admit(self, handler: RequestHandler, transport: asyncio.Transport, address: str) -> None:
         """Count an admitted connection as pending; cut the oldest pending one over the cap."""
         self._by_address[address] += 1
         self._admitted[handler] = address
@@ -133,6 +131,7 @@ class _Gate(asyncio.Protocol):
 
     def connection_made(self, transport: asyncio.BaseTransport) -> None:
         """Cut a connection the guard refuses; give an admitted one its aiohttp handler."""
+        assert isinstance(transport, asyncio.Transport)
         address = _peer_address(transport)
         if not self._guard.allows(address):
             transport.abort()  # nothing of aiohttp was made for it

@@ -7,8 +7,9 @@
   errors are logged once, not as one traceback per packet.
 - A client that sends more than MAX_PACKETS_PER_S packets a second (sustained; bursts of that many
   pass) is disconnected: a browser sends drive events at 20 Hz, a flood would take the loop.
-- A websocket-only client cut for not answering pings loses its TCP connection at once (engine.io
-  alone would wait for its close frame, which a client that does not read never sends).
+- A client cut for not answering pings, or dropped, loses its websocket's TCP connection at once,
+  whether it connected by websocket alone or upgraded from polling (engine.io alone would wait
+  up to 10 s for its close frame, which a client that does not read never sends).
 - python-socketio and engine.io log through our loggers (and so through the log rate limit),
   not through the stream handler engine.io adds to its own logger.
 """
@@ -20,7 +21,9 @@ import time
 from collections import Counter
 from typing import Any
 
+import engineio
 import socketio
+from aiohttp import web
 
 PING_INTERVAL_S = 1.0
 PING_TIMEOUT_S = 2.0
@@ -35,6 +38,27 @@ def _library_logger(name: str) -> logging.Logger:
     logger = logging.getLogger(name)
     logger.setLevel(logging.WARNING)
     return logger
+
+
+class _EngineServer(engineio.AsyncServer):
+    """engine.io's server, knowing the websocket request of every session that upgraded."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        """As engine.io's; `websockets` maps a session id to its upgrade request."""
+        super().__init__(**kwargs)
+        self.websockets: dict[str, web.Request] = {}
+
+    async def handle_request(self, request: web.Request) -> web.StreamResponse:
+        """engine.io's handler; an upgrade is recorded while its websocket is open."""
+        sid = request.query.get("sid")
+        if sid is None or request.query.get("transport") != "websocket":
+            return await super().handle_request(request)
+        self.websockets[sid] = request
+        try:
+            return await super().handle_request(request)
+        finally:
+            if self.websockets.get(sid) is request:
+                del self.websockets[sid]
 
 
 class ArenaSocketServer(socketio.AsyncServer):
@@ -91,29 +115,39 @@ class ArenaSocketServer(socketio.AsyncServer):
         self._budget[eio_sid] = (left, now)
         return True
 
+    def _engineio_server_class(self) -> type[engineio.AsyncServer]:
+        """engine.io's server that knows each session's websocket."""
+        return _EngineServer
+
     async def _drop(self, eio_sid: str) -> None:
         """Disconnect a client and cut its connection (engine.io forgets the client, but its
         websocket would wait for the peer's next frame)."""
-        request = self.environ.get(eio_sid, {}).get("aiohttp.request")
+        request = self._websocket_of(eio_sid)
         self._budget.pop(eio_sid, None)
         await self.eio.disconnect(eio_sid)
         _abort(request)
 
     async def _handle_eio_disconnect(self, eio_sid: str, reason: Any) -> None:
-        """Forget the client's counts; cut a websocket-only client that stopped answering."""
+        """Forget the client's counts; cut the websocket of a client that stopped answering."""
         self._malformed.pop(eio_sid, None)
         self._budget.pop(eio_sid, None)
-        request = self.environ.get(eio_sid, {}).get("aiohttp.request")
+        request = self._websocket_of(eio_sid)
         await super()._handle_eio_disconnect(eio_sid, reason)
-        if reason == self.reason.PING_TIMEOUT and _is_websocket(request):
+        if reason == self.reason.PING_TIMEOUT:
             _abort(request)
 
-
-def _is_websocket(request: Any) -> bool:
-    """Whether the request that began the engine.io session was the websocket itself (so its
-    connection is that client's websocket, not a keep-alive connection of a polling client)."""
-    headers = getattr(request, "headers", None)
-    return headers is not None and headers.get("Upgrade", "").lower() == "websocket"
+    def _websocket_of(self, eio_sid: str) -> web.Request | None:
+        """The request whose connection carries the session's websocket: the upgrade of a
+        polling session, or the first request of a websocket-only one (None for polling: its
+        keep-alive connection may serve other requests)."""
+        upgraded = self.eio.websockets.get(eio_sid)
+        if upgraded is not None:
+            return upgraded
+        request = self.environ.get(eio_sid, {}).get("aiohttp.request")
+        headers = getattr(request, "headers", None)
+        if headers is not None and headers.get("Upgrade", "").lower() == "websocket":
+            return request
+        return None
 
 
 def _abort(request: Any) -> None:

@@ -24,10 +24,11 @@ def truth_at(
 
 
 def truth_between(
-    truth: Sequence[tuple[float, dict[str, Pose2D]]], t: float, robot: str, gap_s: float = 0.1
+    truth: Sequence[tuple[float, dict[str, Pose2D]]], t: float, robot: str, gap_s: float = 0.25
 ) -> tuple[float, float] | None:
     """The true (x, y) of `robot` at any time t, interpolated between the rendered frames around
-    it (at most `gap_s` apart: 33 ms of an arc are straight to a micrometre); None outside."""
+    it (at most `gap_s` apart: 0.25 s of a 0.15 m arc at 0.14 m/s bows 0.7 mm from its chord, a
+    frame's 33 ms a few micrometres); None outside."""
     i = bisect.bisect_left(truth, t, key=lambda entry: entry[0])
     if i == len(truth) or (i == 0 and truth[0][0] != t):
         return None

@@ -107,6 +107,9 @@ def test_a_pose_carries_the_capture_time_of_the_newest_frame_in_it() -> None:
     tracker.add_camera_pose(_camera("a", 1.03, Pose2D(0.006, 0.0, 0.0)))  # captured before it
     assert poses[-1].source is PoseSource.FUSED
     assert (poses[-1].t, poses[-1].seen_t) == (1.05, 1.03)  # the estimate's time, the frame's
-    for i in range(1, 8):  # hidden: odometry only
+    for i in range(1, 8):  # hidden: odometry carries the last frame's estimate on
         tracker.add_odometry(OdometrySample("a", 1.05 + i / 20, wl, wr))
-    assert poses[-1].source is PoseSource.ODOMETRY and poses[-1].seen_t is None
+    assert poses[-1].source is PoseSource.ODOMETRY and poses[-1].seen_t == 1.03
+    odometry_only = Tracker(_config(), poses.append)
+    odometry_only.add_odometry(OdometrySample("b", 1.0, wl, wr))
+    assert odometry_only.pose_at("b", 1.0) is None  # nothing to carry on without a frame

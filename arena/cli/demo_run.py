@@ -11,6 +11,7 @@ import contextlib
 from collections.abc import AsyncIterator
 from dataclasses import dataclass
 
+import cv2
 from aiohttp import web
 
 from arena.cli.serve import running_server
@@ -29,15 +30,24 @@ class RunningDemo:
 
 @contextlib.asynccontextmanager
 async def running_demo(options: DemoOptions) -> AsyncIterator[RunningDemo]:
-    """Every part of the demo running until leaving."""
-    async with (
-        running_sim(options) as sim,
-        running_server(sim.config, options.database_url) as app,
-        robots_running(sim.robots),
-    ):
-        team = BotTeam(sim.base_url, options.bots, wait_for_person=not options.headless)
-        async with bots_playing(team if options.bots else None):
-            yield RunningDemo(sim, app, team if options.bots else None)
+    """Every part of the demo running until leaving.
+
+    Everything shares one process on a small machine: the cameras render, decode and detect in
+    threads of their own, so OpenCV's thread pool would only add contention (one thread each).
+    """
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        async with (
+            running_sim(options) as sim,
+            running_server(sim.config, options.database_url) as app,
+            robots_running(sim.robots),
+        ):
+            team = BotTeam(sim.base_url, options.bots, wait_for_person=not options.headless)
+            async with bots_playing(team if options.bots else None):
+                yield RunningDemo(sim, app, team if options.bots else None)
+    finally:
+        cv2.setNumThreads(threads)
 
 
 async def wait_for_stop(stop: asyncio.Event, duration_s: float | None) -> None:

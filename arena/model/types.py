@@ -70,5 +70,5 @@ class RobotPose:
     t: float
     source: PoseSource
     stale: bool = False
-    # Capture time of the newest camera frame in this estimate (None: odometry only, or unknown).
+    # Capture time of the newest camera frame in this estimate (None: no camera pose yet).
     seen_t: float | None = None

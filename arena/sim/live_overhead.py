@@ -2,7 +2,8 @@
 
 The floor is rendered, distorted and lit once. Each frame copies it and redraws only the image
 regions around the robots (each robot drawn with motion blur at 2x, box-filtered, distorted and
-lit exactly as the full renderer does), then adds sensor noise from a few precomputed fields and
+lit as the full renderer does, through fixed-point lens maps and light gains: within a grey level
+or two of it, about twice as fast), then adds sensor noise from a few precomputed fields and
 compresses the frame as a grayscale JPEG. Robots are anything with the `ScriptedRobot` geometry
 attributes and a `pose(t)` method (here: `LiveRobot`, which reads a `SimRobot`).
 """
@@ -25,8 +26,12 @@ from arena.sim.scene import SceneRenderer, SceneSpec
 
 NOISE_FIELDS = 6
 TRUTH_FRAMES = 600
-MAP_STEP = 8
-BLUR_STEPS = 4  # sub-exposures at most: each is a marker warp, the frame's main cost  # the coarse map used to find which output pixels a canvas region reaches
+MAP_STEP = 8  # the coarse map used to find which output pixels a canvas region reaches
+BLUR_STEPS = 4  # sub-exposures at most: each is a marker warp, the frame's main cost
+LIGHT_ONE = 128  # the light field's gain 1.0 in the fixed-point gain image
+# Half the side of the square around a robot's centre that holds its box at any yaw, in body
+# lengths (1/sqrt(2) and a margin).
+BOX_REACH = 0.75
 
 
 @dataclass(frozen=True)
@@ -71,15 +76,12 @@ class LiveOverhead(SceneRenderer):
         super().__init__(spec)
         self._clock = clock
         self._small = cv2.resize(self._floor, self.canvas.size1, interpolation=cv2.INTER_AREA)
+        # Fixed-point lens maps (1/32 px) remap about twice as fast as the float ones.
+        self._map1, self._map2 = cv2.convertMaps(self.canvas.map_x, self.canvas.map_y, cv2.CV_16SC2)
+        # The light as a gain in 1/128ths: one integer multiply per pixel, rounded.
+        self._gain = np.clip(np.round(self._light * LIGHT_ONE), 0, 255).astype(np.uint8)
         self._static = self._lit(
-            cv2.remap(
-                self._small,
-                self.canvas.map_x,
-                self.canvas.map_y,
-                cv2.INTER_LINEAR,
-                borderMode=cv2.BORDER_REPLICATE,
-            ),
-            self._light,
+            self._remap(self._small, 0, 0, spec.width, spec.height), self._gain
         )
         rng = np.random.default_rng(spec.seed + 1)
         shape = (spec.height, spec.width)
@@ -88,6 +90,24 @@ class LiveOverhead(SceneRenderer):
         self._noise_down = [np.clip(-f, 0, 255).astype(np.uint8) for f in fields]
         self._coarse_x = self.canvas.map_x[::MAP_STEP, ::MAP_STEP]
         self._coarse_y = self.canvas.map_y[::MAP_STEP, ::MAP_STEP]
+        # How far the lens moves any pixel from where the 1x canvas has it (output px): bounds
+        # the part of the coarse map that can reach a canvas box.
+        grid_y, grid_x = np.mgrid[0 : spec.height : MAP_STEP, 0 : spec.width : MAP_STEP]
+        self._shift = (
+            float(np.median(grid_x - self._coarse_x)),
+            float(np.median(grid_y - self._coarse_y)),
+        )
+        self._reach = (
+            int(
+                np.ceil(
+                    max(
+                        np.abs(grid_x - self._coarse_x - self._shift[0]).max(),
+                        np.abs(grid_y - self._coarse_y - self._shift[1]).max(),
+                    )
+                )
+            )
+            + 2 * MAP_STEP
+        )
         self._work = self._floor.copy()  # the 2x canvas, robots drawn and then erased
         self._work_small = self._small.copy()
         self._frames = 0
@@ -96,29 +116,42 @@ class LiveOverhead(SceneRenderer):
         self.truth: deque[tuple[float, dict[str, Pose2D]]] = deque(maxlen=TRUTH_FRAMES)
 
     @staticmethod
-    def _lit(image: np.ndarray, light: np.ndarray) -> np.ndarray:
-        """Apply the light field to a distorted 1x region."""
-        return np.clip(image.astype(np.float32) * light + 0.5, 0, 255).astype(np.uint8)
+    def _lit(image: np.ndarray, gain: np.ndarray) -> np.ndarray:
+        """Apply the light field (gain in 1/128ths) to a distorted 1x region."""
+        return cv2.multiply(image, gain, scale=1.0 / LIGHT_ONE)
+
+    def _remap(self, small: np.ndarray, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
+        """Output pixels x0..x1, y0..y1 through the lens from the 1x canvas."""
+        return cv2.remap(
+            small,
+            self._map1[y0:y1, x0:x1],
+            self._map2[y0:y1, x0:x1],
+            cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_REPLICATE,
+        )
 
     def _output_box(self, box2: tuple[int, ...]) -> tuple[int, int, int, int] | None:
         """Output pixels whose lens map lands in the 2x canvas box (plus a margin), or None."""
         x0, y0, x1, y1 = (v / 2 for v in box2)
-        inside = (
-            (self._coarse_x >= x0 - 2)
-            & (self._coarse_x <= x1 + 2)
-            & (self._coarse_y >= y0 - 2)
-            & (self._coarse_y <= y1 + 2)
-        )
-        rows = np.flatnonzero(inside.any(axis=1))
-        cols = np.flatnonzero(inside.any(axis=0))
-        if rows.size == 0:
+        # Only the coarse cells the lens can bring there are looked at.
+        rows, cols = self._coarse_x.shape
+        reach, (sx, sy) = self._reach, self._shift
+        c0 = max(0, int((x0 + sx - reach) // MAP_STEP))
+        c1 = min(cols, int((x1 + sx + reach) // MAP_STEP) + 1)
+        r0 = max(0, int((y0 + sy - reach) // MAP_STEP))
+        r1 = min(rows, int((y1 + sy + reach) // MAP_STEP) + 1)
+        cx, cy = self._coarse_x[r0:r1, c0:c1], self._coarse_y[r0:r1, c0:c1]
+        inside = (cx >= x0 - 2) & (cx <= x1 + 2) & (cy >= y0 - 2) & (cy <= y1 + 2)
+        hit_rows = np.flatnonzero(inside.any(axis=1))
+        hit_cols = np.flatnonzero(inside.any(axis=0))
+        if hit_rows.size == 0:
             return None
         h, w = self.spec.height, self.spec.width
         return (
-            max(0, (int(cols[0]) - 1) * MAP_STEP),
-            max(0, (int(rows[0]) - 1) * MAP_STEP),
-            min(w, (int(cols[-1]) + 2) * MAP_STEP),
-            min(h, (int(rows[-1]) + 2) * MAP_STEP),
+            max(0, (c0 + int(hit_cols[0]) - 1) * MAP_STEP),
+            max(0, (r0 + int(hit_rows[0]) - 1) * MAP_STEP),
+            min(w, (c0 + int(hit_cols[-1]) + 2) * MAP_STEP),
+            min(h, (r0 + int(hit_rows[-1]) + 2) * MAP_STEP),
         )
 
     def render_gray(self, t: float) -> np.ndarray:
@@ -144,14 +177,8 @@ class LiveOverhead(SceneRenderer):
             if roi is None:
                 continue
             ox0, oy0, ox1, oy1 = roi
-            warped = cv2.remap(
-                self._work_small,
-                self.canvas.map_x[oy0:oy1, ox0:ox1],
-                self.canvas.map_y[oy0:oy1, ox0:ox1],
-                cv2.INTER_LINEAR,
-                borderMode=cv2.BORDER_REPLICATE,
-            )
-            out[oy0:oy1, ox0:ox1] = self._lit(warped, self._light[oy0:oy1, ox0:ox1])
+            warped = self._remap(self._work_small, ox0, oy0, ox1, oy1)
+            out[oy0:oy1, ox0:ox1] = self._lit(warped, self._gain[oy0:oy1, ox0:ox1])
         for x0, y0, x1, y1 in boxes:  # back to the bare floor for the next frame
             self._work[y0:y1, x0:x1] = self._floor[y0:y1, x0:x1]
             sl = np.s_[y0 // 2 : y1 // 2, x0 // 2 : x1 // 2]
@@ -168,7 +195,7 @@ class LiveOverhead(SceneRenderer):
         exposure = self.spec.exposure_s
         times = t + exposure * (np.arange(steps) + 0.5 - steps / 2) / steps
         poses = [robot.pose(float(ti)) for ti in times]
-        r = robot.body_m
+        r = robot.body_m * BOX_REACH
         pts = [
             [p.x + dx * r, p.y + dy * r, z]
             for p in poses
@@ -179,12 +206,18 @@ class LiveOverhead(SceneRenderer):
         if box is None:
             return None
         x0, y0, x1, y1 = box
-        acc = np.zeros((y1 - y0, x1 - x0), np.float32)
+        region = self._work[y0:y1, x0:x1]
+        if steps == 1:
+            self._draw_robot(region, (x0, y0), robot, poses[0])
+            return box
+        floor = region.copy()
+        tile = np.empty_like(floor)
+        acc = np.zeros(floor.shape, np.uint16)
         for p in poses:
-            tile = self._work[y0:y1, x0:x1].copy()
+            np.copyto(tile, floor)
             self._draw_robot(tile, (x0, y0), robot, p)
-            acc += tile
-        self._work[y0:y1, x0:x1] = np.clip(acc / steps + 0.5, 0, 255).astype(np.uint8)
+            np.add(acc, tile, out=acc)
+        region[...] = cv2.convertScaleAbs(acc, alpha=1.0 / steps)  # the mean, rounded
         return box
 
     def jpeg(self, t: float | None = None) -> bytes:

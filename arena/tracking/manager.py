@@ -135,19 +135,19 @@ class Tracker:
         if estimate is None:
             return None
         odometry_live = t - ekf.last_odometry_t <= self._stale_after
+        # The newest frame in the estimate (odometry may have carried it on since).
+        seen = ekf.last_camera_t if math.isfinite(ekf.last_camera_t) else None
+        name, marker = track.robot.name, track.robot.marker_id
         if t - ekf.last_camera_t <= seen_within:
             source = PoseSource.FUSED if odometry_live else PoseSource.CAMERA
             measured = track.last_measured
-            seen = ekf.last_camera_t
             if source is PoseSource.CAMERA and measured and measured.t == seen:
                 # Nothing to fuse with: publish what the camera measured, unsmoothed.
-                name, marker = track.robot.name, track.robot.marker_id
                 return RobotPose(name, marker, measured.pose, t, source, seen_t=seen)
         elif odometry_live:
-            source, seen = PoseSource.ODOMETRY, None
+            source = PoseSource.ODOMETRY
         else:
             return None
-        name, marker = track.robot.name, track.robot.marker_id
         return RobotPose(name, marker, estimate.pose, t, source, seen_t=seen)
 
     def _publish(self, track: _Track, t: float, seen_within: float) -> None:

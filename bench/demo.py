@@ -67,6 +67,11 @@ class Seated(Bot):
         super().__init__(base_url, name)
         self.poses = poses  # (arrival, robot, pose_t, seen_t, Pose2D), the first sight of each
         self._seen: set[tuple[str, float]] = set()
+        self.sio.on("frame", self._on_frame, namespace="/game")
+
+    async def _on_frame(self, header: dict, data: bytes) -> bool:
+        """Acknowledge the robot's video frame, as the player page does (the next one follows)."""
+        return True
 
     async def sit(self) -> None:
         """Claim a robot once one is tracked and connect to `/game` (never ready: no play)."""
@@ -119,6 +124,7 @@ async def run(robots: int, seconds: float, warmup: float, root: Path) -> dict:
         assert capture is not None
         produced0, t0 = capture.produced, time.monotonic()
         received.clear()
+        snapshots0 = players[0].stats.snapshots
         on_bus.clear()
         stats.clear()
         sim.renderer.frame_s.clear()
@@ -126,6 +132,7 @@ async def run(robots: int, seconds: float, warmup: float, root: Path) -> dict:
             await asyncio.sleep(min(2.0, t0 + seconds - time.monotonic()))
             truth.update(sim.renderer.truth)  # it keeps the latest 600 frames only
         produced1, t1 = capture.produced, time.monotonic()
+        snapshots = players[0].stats.snapshots - snapshots0
         await driving
         for player in players:
             await player.close()
@@ -158,7 +165,8 @@ async def run(robots: int, seconds: float, warmup: float, root: Path) -> dict:
             "p50": round(p50_s * 1000, 1) if p50_s is not None else None,
             "p99": round(p99_s * 1000, 1) if p99_s is not None else None,
         },
-        "client": "/game snapshot players' pose and pose_t",
+        "client": "/game snapshot players' pose, pose_t and seen_t",
+        "snapshots_per_s": round(snapshots / (t1 - t0), 1),
         "poses_on_bus_per_s": round(len(on_bus) / (t1 - t0), 1),
         "render_ms_p50": round(quantile(frame_ms, 50) or 0.0, 1),
         "pipeline": {

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+from typing import TYPE_CHECKING
 
 from aiohttp import web
 
@@ -12,6 +13,9 @@ from arena.jsonapi import json_error
 from arena.keys import BUS, CAMERAS, CONFIG, MISSION
 from arena.model.jsonable import to_jsonable
 from arena.model.mission import LocalEstimate
+
+if TYPE_CHECKING:
+    from arena.vision.pipeline import CameraTask
 
 
 async def cameras(request: web.Request) -> web.Response:
@@ -23,24 +27,26 @@ async def cameras(request: web.Request) -> web.Response:
     )
 
 
-async def refresh_world(request: web.Request) -> web.Response:
-    """Re-estimate a camera's world frame from its next good frames (the seed's 'r' key)."""
+async def _operator_camera(request: web.Request) -> tuple[str, CameraTask]:
+    """The camera the path names, for the operator only (403), and only one there is (404)."""
     await operator_required(request)
     name = request.match_info["name"]
     task = request.app.get(CAMERAS, {}).get(name)
     if task is None:
         raise json_error(web.HTTPNotFound, f"no camera named {name[:64]!r}")
+    return name, task
+
+
+async def refresh_world(request: web.Request) -> web.Response:
+    """Re-estimate a camera's world frame from its next good frames (the seed's 'r' key)."""
+    name, task = await _operator_camera(request)
     task.refresh_world()
     return web.json_response({"camera": name, "refreshing": True}, status=202)
 
 
 async def camera_preview(request: web.Request) -> web.Response:
     """Operator only: the camera's newest frame with the detected markers drawn (JPEG)."""
-    await operator_required(request)
-    name = request.match_info["name"]
-    task = request.app.get(CAMERAS, {}).get(name)
-    if task is None:
-        raise json_error(web.HTTPNotFound, f"no camera named {name[:64]!r}")
+    name, task = await _operator_camera(request)
     processor = task.processor
     jpeg = None if processor is None else await asyncio.to_thread(task.preview.jpeg, processor)
     if jpeg is None:

@@ -14,26 +14,32 @@ const PREVIEW_MS = 500;
 export function openConsole(root, { onRefused }) {
   const live = { poses: new Map(), camera_stats: new Map(), link_state: new Map() };
   const keyOf = { poses: 'robot', camera_stats: 'camera', link_state: 'robot' };
-  const game = { snapshot: null, summary: null, seats: [], world: null, at: 0 };
+  const game = { snapshot: null, summary: null, seats: [], world: null };
   const timers = [];
   let frame = 0;
   let closed = false; // late answers and pictures after sign-out touch nothing
 
-  const serverNow = () => (game.snapshot ? game.snapshot.t + (performance.now() - game.at) / 1000 : null);
+  // Pose times are the server's monotonic clock (the game snapshot's t is game time, which starts
+  // at 0): the server's now is read off the newest pose received, plus the time since it came.
+  const clock = { t: null, at: 0 };
+  const serverNow = () => (clock.t === null ? null : clock.t + (performance.now() - clock.at) / 1000);
 
   function mergeLive(update, replace) {
     for (const [topic, map] of Object.entries(live)) {
       if (replace) map.clear();
       for (const value of update?.[topic] ?? []) map.set(value[keyOf[topic]], value);
     }
+    for (const pose of update?.poses ?? []) {
+      if (Number.isFinite(pose.t) && (clock.t === null || pose.t > serverNow())) {
+        clock.t = pose.t;
+        clock.at = performance.now();
+      }
+    }
     renderTables();
   }
 
   function onGame(message) {
-    if (message.snapshot) {
-      game.snapshot = message.snapshot;
-      game.at = performance.now();
-    }
+    if (message.snapshot) game.snapshot = message.snapshot;
     if (message.summary) game.summary = message.summary;
     if (message.seats) game.seats = message.seats;
     if (message.world) game.world = worldFromSnapshot(message.world);

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import gc
+import json
 import logging
 from pathlib import Path
 
@@ -16,6 +17,7 @@ import pytest
 import socketio
 from aiohttp import ClientSession
 
+from arena.http.runner import LINGER_S
 from tests.http_kit import Served, served_config, serving
 from tests.polling import eventually
 from tests.robots_kit import closed_within
@@ -93,3 +95,23 @@ async def test_connections_without_a_request_are_capped_across_addresses(served:
     await eventually(lambda: guard.pending == 0)
     assert await health_ok(served)
     await browser.disconnect()
+
+
+async def test_a_refused_body_does_not_keep_its_handler_after_the_client_left(
+    served: Served,
+) -> None:
+    """Socket.IO refuses a polling POST that declares more than it accepts without reading it;
+    aiohttp lingers to read it, but not for long once the client is gone."""
+    url = f"{served.url}/socket.io/?EIO=4&transport=polling"
+    async with ClientSession() as http, http.get(url) as r:
+        sid = json.loads((await r.text())[1:])["sid"]
+    for _ in range(PER_ADDRESS):
+        reader, writer = await open_from("127.0.0.2", served.port)
+        writer.write(
+            f"POST /socket.io/?EIO=4&transport=polling&sid={sid} HTTP/1.1\r\n"
+            "Host: 127.0.0.1\r\nContent-Type: text/plain\r\nContent-Length: 2000000\r\n\r\n4".encode()
+        )
+        assert (await reader.readuntil(b"\r\n")).startswith(b"HTTP/1.1 4")
+        writer.close()
+    await eventually(lambda: aiohttp_handlers(served) == 0, LINGER_S + 3.0)
+    assert await health_ok(served)

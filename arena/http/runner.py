@@ -9,6 +9,7 @@
 - At most `pending` admitted connections that have not sent a request yet, from all addresses
   together: when another one opens, the oldest of them is cut. A real client sends its request as
   soon as it connects; connections held open from many addresses cannot pile up memory.
+- A request answered before its body was read lingers LINGER_S at most, not aiohttp's 10 s.
 - Shutdown gives open requests SHUTDOWN_TIMEOUT_S, then cancels them.
 """
 
@@ -27,6 +28,10 @@ _LOGGER = logging.getLogger(__name__)
 
 HEADER_TIMEOUT_S = 5.0
 SHUTDOWN_TIMEOUT_S = 0.25
+# After answering a request whose body it did not read (too large, refused), aiohttp reads on for
+# this long so the client sees the answer; its default, 10 s, held the handler (and its buffers)
+# that long even after the client had gone: a flood of such requests piled up 100 MB.
+LINGER_S = 1.0
 FD_RESERVE = 256  # descriptors kept free for the rest of the server
 PENDING_CAP = 1024  # connections that have not sent a request yet, all addresses together
 
@@ -154,6 +159,7 @@ class GuardedRunner(web.AppRunner):
             handle_signals=False,
             access_log=None,
             keepalive_timeout=HEADER_TIMEOUT_S,
+            lingering_time=LINGER_S,
             shutdown_timeout=SHUTDOWN_TIMEOUT_S,
         )
         self.guard = ConnectionGuard(per_address, total, pending)

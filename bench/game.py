@@ -217,11 +217,7 @@ def main() -> int:
     parser.add_argument("--ticks", type=int, default=3000)
     parser.add_argument("--warmup", type=int, default=60)
     args = parser.parse_args()
-    print(
-        json.dumps(
-            bench(args.players, args.zombies, args.bullets, args.ticks, args.warmup), indent=2
-        )
-    )
+    print(json.dumps(bench(args.players, args.zombies, args.bullets, args.ticks, args.warmup)))
     return 0
 
 

@@ -349,7 +349,7 @@ async def main() -> None:
             "occlusion_max_error_m": 0.03,
         },
     }
-    print(json.dumps(result, indent=2))
+    print(json.dumps(result))
 
 
 if __name__ == "__main__":

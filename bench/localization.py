@@ -335,7 +335,7 @@ def main() -> None:
             "throughput_k5_over_seed": rois_stats["fps_including_lock"] / seed_stats["fps"],
         },
     }
-    print(json.dumps(report, indent=2, default=float))
+    print(json.dumps(report, default=float))
 
 
 if __name__ == "__main__":

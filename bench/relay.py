@@ -347,7 +347,7 @@ async def main() -> None:
         "most_queued_packets_any_client": server["most_queued_packets"],
         "targets": {"cpu_percent_of_one_core_max": 25, "arrival_to_send_p99_ms_max": 10},
     }
-    print(json.dumps(result, indent=2))
+    print(json.dumps(result))
 
 
 if __name__ == "__main__":

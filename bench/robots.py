@@ -143,7 +143,7 @@ def main() -> int:
     parser.add_argument("--duration", type=float, default=10.0)
     args = parser.parse_args()
     result = asyncio.run(bench(args.robots, args.hz, args.duration))
-    print(json.dumps(result, indent=2))
+    print(json.dumps(result))
     return 0
 
 

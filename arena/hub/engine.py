@@ -25,6 +25,8 @@ import engineio
 import socketio
 from aiohttp import web
 
+from arena.hub.engineio_compat import is_open
+
 PING_INTERVAL_S = 1.0
 PING_TIMEOUT_S = 2.0
 MAX_MALFORMED = 10
@@ -81,6 +83,8 @@ class ArenaSocketServer(socketio.AsyncServer):
 
     async def _handle_eio_message(self, eio_sid: str, data: Any) -> None:
         """Dispatch a packet; drop a client that floods or keeps sending undecodable packets."""
+        if not is_open(self, eio_sid):
+            return  # a dropped client's packets still in flight: not counted, nor dropped twice
         if not self._within_budget(eio_sid):
             if eio_sid in self._budget:
                 self.dropped_flooding += 1

@@ -27,6 +27,12 @@ def backlog(sio: socketio.AsyncServer, sid: str, namespace: str) -> int:
     return sock.queue.qsize() if sock is not None else 0
 
 
+def is_open(sio: socketio.AsyncServer, eio_sid: str) -> bool:
+    """Whether engine.io still has the session: its handlers run as tasks, so packets read before
+    a client was dropped are still dispatched after it is gone."""
+    return eio_sid in sio.eio.sockets
+
+
 async def disconnect_all(sio: socketio.AsyncServer) -> None:
     """Disconnect every client of every namespace and close its engine.io socket at once."""
     sockets = list(sio.eio.sockets.values())

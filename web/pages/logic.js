@@ -1,5 +1,7 @@
 // Pure logic of the home, register, kiosk and operator pages (node --test web/test/pages.test.js).
 
+import { minimapTransform } from '../play/hud-logic.js';
+
 export const NICKNAME_MAX = 24;
 
 // What the server refuses in a nickname (arena/store/models.py): controls (Cc), line and paragraph
@@ -90,18 +92,11 @@ export function age(seconds) {
   return `${Math.round(seconds / 60)} min`;
 }
 
-/** A world -> canvas transform keeping the arena's aspect ratio (y up on screen). */
+/** A world -> canvas transform keeping the arena's aspect ratio (y up on screen): the player's
+ * minimap fit, with the console's margin and x and y mapped separately. */
 export function mapTransform(bounds, width, height, margin = 16) {
-  const w = bounds.x_max - bounds.x_min;
-  const h = bounds.y_max - bounds.y_min;
-  const scale = Math.min((width - 2 * margin) / w, (height - 2 * margin) / h);
-  const ox = (width - scale * w) / 2;
-  const oy = (height - scale * h) / 2;
-  return {
-    scale,
-    x: (x) => ox + (x - bounds.x_min) * scale,
-    y: (y) => height - oy - (y - bounds.y_min) * scale,
-  };
+  const { scale, toMap } = minimapTransform(bounds, width, height, margin);
+  return { scale, x: (x) => toMap(x, bounds.y_min)[0], y: (y) => toMap(bounds.x_min, y)[1] };
 }
 
 /**

@@ -113,3 +113,23 @@ def test_a_pose_carries_the_capture_time_of_the_newest_frame_in_it() -> None:
     odometry_only = Tracker(_config(), poses.append)
     odometry_only.add_odometry(OdometrySample("b", 1.0, wl, wr))
     assert odometry_only.pose_at("b", 1.0) is None  # nothing to carry on without a frame
+
+
+def test_a_robot_in_view_of_a_slow_camera_is_fused_not_odometry_only() -> None:
+    # The camera's poses arrive 80 ms after their capture; odometry at 50 Hz is current.
+    poses: list[RobotPose] = []
+    tracker = Tracker(_config(), poses.append)
+    wl, wr = wheel_speeds(0.2, 0.0, R, L)
+    start = Pose2D(0.0, 0.0, 0.0)
+    for step in range(1, 51):  # one second
+        now = step / 50
+        tracker.add_odometry(OdometrySample("a", now, wl, wr))
+        if step % 2 == 0 and now >= 0.08:  # a frame every 40 ms, heard 80 ms late
+            captured = now - 0.08
+            tracker.add_camera_pose(_camera("a", captured, move(start, 0.2, 0, captured)))
+    assert poses and {p.source for p in poses[1:]} == {PoseSource.FUSED}
+    poses.clear()
+    for step in range(51, 71):  # then the marker is hidden: odometry only, after 0.1 s
+        tracker.add_odometry(OdometrySample("a", step / 50, wl, wr))
+    assert {p.source for p in poses} == {PoseSource.ODOMETRY}
+    assert 1.1 <= round(poses[0].t, 6) <= 1.12  # about UNSEEN_AFTER_S after the last frame

@@ -13,8 +13,10 @@ from arena.model.types import CameraPose, OdometrySample, PoseSource, RobotPose
 
 _LOGGER = logging.getLogger(__name__)
 
-# A marker not seen for this long counts as unseen: odometry-only poses are published then.
-# Three frames at 30 fps; short enough that a hidden robot keeps moving on the map.
+# A marker not heard of for this long counts as unseen: odometry-only poses are published then.
+# Three frames at 30 fps; short enough that a hidden robot keeps moving on the map. "Heard" is
+# on the input clock (the newest input's time when the camera pose came in), not the frame's
+# capture time: a camera 100 ms behind must not make a robot in plain view look odometry-only.
 UNSEEN_AFTER_S = 0.1
 # pose_at() asks about one frame: only a camera pose of exactly that capture time counts.
 _SAME_FRAME_S = 1e-6
@@ -41,6 +43,7 @@ class _Track:
     stale: bool = False
     last_pose: RobotPose | None = None
     last_measured: CameraPose | None = None
+    camera_heard_t: float = -math.inf
 
 
 class Tracker:
@@ -73,7 +76,8 @@ class Tracker:
         if verdict in (Verdict.ACCEPTED, Verdict.INITIALISED, Verdict.REACQUIRED):
             if track.last_measured is None or measured.t >= track.last_measured.t:
                 track.last_measured = measured
-            self._publish(track, track.ekf.state.t, UNSEEN_AFTER_S)
+            track.camera_heard_t = track.last_input_t
+            self._publish(track, track.ekf.state.t)
 
     def add_odometry(self, sample: OdometrySample) -> None:
         """Predict the robot's track with wheel speeds; publish while its marker is unseen."""
@@ -83,8 +87,8 @@ class Tracker:
             return
         verdict = track.ekf.add_odometry(sample.t, sample.omega_left, sample.omega_right)
         self._count(verdict)
-        if verdict is Verdict.ACCEPTED and sample.t - track.ekf.last_camera_t > UNSEEN_AFTER_S:
-            self._publish(track, sample.t, UNSEEN_AFTER_S)
+        if verdict is Verdict.ACCEPTED and sample.t - track.camera_heard_t > UNSEEN_AFTER_S:
+            self._publish(track, sample.t)
 
     def tick(self, now: float) -> None:
         """Mark tracks without any input for `stale_after_s` as stale (published once)."""
@@ -108,7 +112,7 @@ class Tracker:
         track = self._tracks.get(robot)
         if track is None or track.stale:
             return None
-        return self._pose(track, t, _SAME_FRAME_S)
+        return self._pose(track, t, abs(t - track.ekf.last_camera_t) <= _SAME_FRAME_S)
 
     def robots(self) -> tuple[str, ...]:
         """Names of the tracked robots, in config order."""
@@ -124,11 +128,12 @@ class Tracker:
             # After a silence this long the old belief is worthless: start over.
             track.ekf.reset()
             track.last_measured = None
+            track.camera_heard_t = -math.inf
             track.stale = False
         track.last_input_t = max(track.last_input_t, t)
         return track
 
-    def _pose(self, track: _Track, t: float, seen_within: float) -> RobotPose | None:
+    def _pose(self, track: _Track, t: float, seen_recently: bool) -> RobotPose | None:
         """The publishable pose of a track at time t and its source, or None."""
         ekf = track.ekf
         estimate = ekf.estimate(t)
@@ -138,7 +143,7 @@ class Tracker:
         # The newest frame in the estimate (odometry may have carried it on since).
         seen = ekf.last_camera_t if math.isfinite(ekf.last_camera_t) else None
         name, marker = track.robot.name, track.robot.marker_id
-        if t - ekf.last_camera_t <= seen_within:
+        if seen_recently:
             source = PoseSource.FUSED if odometry_live else PoseSource.CAMERA
             measured = track.last_measured
             if source is PoseSource.CAMERA and measured and measured.t == seen:
@@ -150,9 +155,9 @@ class Tracker:
             return None
         return RobotPose(name, marker, estimate.pose, t, source, seen_t=seen)
 
-    def _publish(self, track: _Track, t: float, seen_within: float) -> None:
+    def _publish(self, track: _Track, t: float) -> None:
         """Publish the track's pose at time t, if it has one."""
-        pose = self._pose(track, t, seen_within)
+        pose = self._pose(track, t, t - track.camera_heard_t <= UNSEEN_AFTER_S)
         if pose is not None:
             track.last_pose = pose
             self._emit(pose)

@@ -25,6 +25,16 @@ OBSTACLES = (
     ("cylinder", (0.55, -0.2), "0.15"),
     ("box", (0.6, 0.3), "[0.1, 0.2]"),
 )
+# A headless demo's bot games (its test, the soak) must end by themselves within a minute whatever
+# the bots' luck: one life, hard, a slower gun so that zombies gather, and a short pause between
+# rounds. A person playing gets the defaults.
+QUICK_GAME_LINES = (
+    "lives = 1",
+    'difficulty = "hard"',
+    "countdown_s = 2",
+    "round_pause_s = 1",
+    "fire_cooldown_s = 0.8",
+)
 # Start poses in two rows facing the middle, clear of the obstacles and the origin marker.
 STARTS = tuple(
     Pose2D(x, y, yaw)
@@ -83,7 +93,7 @@ def write_demo_config(
     """Write the robot cameras' calibration and arena.toml into `folder`; return the config path.
 
     The operator password is not written: the demo passes it to the server in memory.
-    `quick_games` (bots alone): one life each, hard, so that games end every minute or so.
+    `quick_games` (bots alone): QUICK_GAME_LINES, so that a bot game ends within about half a minute.
     """
     folder.mkdir(parents=True, exist_ok=True)
     fpv = write_calibration(folder / "robot-camera.yaml")
@@ -105,7 +115,7 @@ def write_demo_config(
         "",
         "[game]",
         f"bounds_m = {{ x_min = {x_min}, y_min = {y_min}, x_max = {x_max}, y_max = {y_max} }}",
-        *(["lives = 1", 'difficulty = "hard"', "countdown_s = 2"] if quick_games else []),
+        *(QUICK_GAME_LINES if quick_games else ()),
         "",
     ]
     for kind, (x, y), size in OBSTACLES:

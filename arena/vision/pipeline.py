@@ -16,6 +16,7 @@ import numpy as np
 
 from arena.config import ArenaConfig, CameraConfig
 from arena.model.types import CameraPose
+from arena.vision import edge_kernels
 from arena.vision.frames import Frame, FrameSource, LatestFrame, SourceStatus, decode_gray
 from arena.vision.preview import Preview
 from arena.vision.processor import FrameProcessor, FrameResult
@@ -108,6 +109,8 @@ class CameraTask:
         # One thread decodes the next frame while the other locates the current one.
         self._executor = ThreadPoolExecutor(1, thread_name_prefix=f"camera {self.camera.name}")
         self._decoder = ThreadPoolExecutor(1, thread_name_prefix=f"decode {self.camera.name}")
+        # The edge fit's kernels load (or compile, the first time) ahead of the first frame.
+        self._executor.submit(edge_kernels.warm_up)
         self._latest = LatestFrame(self._source)
         await self._latest.start()
         self._tasks = [

@@ -1,4 +1,4 @@
-"""The live per-camera task: source -> decode and FrameProcessor in worker threads -> callbacks."""
+"""The live per-camera task: source -> decode and FrameProcessor in a worker thread -> callbacks."""
 
 from __future__ import annotations
 
@@ -25,6 +25,7 @@ from arena.vision.status import CameraStatus
 _LOGGER = logging.getLogger(__name__)
 STATS_INTERVAL_S = 0.5
 _FPS_WINDOW_S = 1.0  # fps is measured over the frames of the last second
+Decoded = tuple[np.ndarray | None, float]  # grayscale pixels (None: not an image), decode ms
 
 
 @dataclass(frozen=True, slots=True)
@@ -106,7 +107,7 @@ class CameraTask:
             self._source = source_for_camera(self.camera, self.config.path.parent)
         if self._processor is None:
             self._processor = FrameProcessor(self.config, self.camera)
-        # One thread decodes the next frame while the other locates the current one.
+        # The worker decodes and locates; the decoder decodes a frame that came while it was busy.
         self._executor = ThreadPoolExecutor(1, thread_name_prefix=f"camera {self.camera.name}")
         self._decoder = ThreadPoolExecutor(1, thread_name_prefix=f"decode {self.camera.name}")
         # The edge fit's kernels load (or compile, the first time) ahead of the first frame.
@@ -183,19 +184,21 @@ class CameraTask:
         )
 
     async def _frames_loop(self) -> None:
-        """Process frames; the next frame is decoded while the current one is being located."""
+        """Process frames: one worker job decodes and locates a frame that finds the worker idle;
+        a frame that arrives while the worker is busy is decoded meanwhile in the decode thread.
+        """
         assert self._latest is not None and self._processor is not None
         loop = asyncio.get_running_loop()
-        upcoming = await self._next_decoded()
+        upcoming = await self._next_frame(None)
         while upcoming is not None:
-            frame, gray, decode_ms = upcoming
+            frame, decoded = upcoming
             if self._refresh:
                 self._refresh = False
                 self._processor.refresh_world()
-            processing = loop.run_in_executor(self._executor, self._process, frame, gray)
-            prefetch = asyncio.ensure_future(self._next_decoded())
+            processing = loop.run_in_executor(self._executor, self._process, frame, decoded)
+            prefetch = asyncio.ensure_future(self._next_frame(processing))
             try:
-                result = await processing
+                result, decode_ms = await processing
             except asyncio.CancelledError:
                 prefetch.cancel()
                 raise
@@ -210,8 +213,11 @@ class CameraTask:
         self._finished = True
         self._report()
 
-    async def _next_decoded(self) -> tuple[Frame, np.ndarray | None, float] | None:
-        """The newest frame and its grayscale image (decoded in the decode thread)."""
+    async def _next_frame(
+        self, busy: asyncio.Future[Any] | None
+    ) -> tuple[Frame, Decoded | None] | None:
+        """The newest frame; decoded in the decode thread if the worker is still `busy` with the
+        previous one (else the worker decodes it in the same job, one thread hop fewer)."""
         assert self._latest is not None
         try:
             frame = await self._latest.get()
@@ -222,9 +228,10 @@ class CameraTask:
             return None
         if frame is None:
             return None
+        if busy is None or busy.done():
+            return frame, None
         loop = asyncio.get_running_loop()
-        gray, decode_ms = await loop.run_in_executor(self._decoder, decode_gray, frame)
-        return frame, gray, decode_ms
+        return frame, await loop.run_in_executor(self._decoder, decode_gray, frame)
 
     def _publish(self, frame: Frame, result: FrameResult, decode_ms: float) -> None:
         """Hand out a processed frame's poses and update the statistics."""
@@ -243,13 +250,13 @@ class CameraTask:
         self._last = result
         self.preview.offer(frame, result)
 
-    def _process(self, frame: Frame, gray: np.ndarray | None) -> FrameResult:
-        """Locate robots in one frame (worker thread)."""
+    def _process(self, frame: Frame, decoded: Decoded | None) -> tuple[FrameResult, float]:
+        """Decode (unless done already) and locate robots in one frame (worker thread)."""
         assert self._processor is not None
+        gray, decode_ms = decode_gray(frame) if decoded is None else decoded
         # Undecodable bytes (no image at all) are corrupt; an unusable image says what it is.
-        return self._processor.process_image(
-            frame.image if gray is None else gray, frame.t, frame.seq
-        )
+        image = frame.image if gray is None else gray
+        return self._processor.process_image(image, frame.t, frame.seq), decode_ms
 
     async def _stats_loop(self) -> None:
         """Report statistics every interval, frames or not (an offline camera too)."""

@@ -25,7 +25,7 @@ from arena.model.dictionaries import get_dictionary
 from arena.model.geometry import RigidTransform, marker_object_points, rotation_angle_between
 from arena.sim.scenario import benchmark_spec, write_scene
 from arena.vision.camera_model import CameraModel
-from arena.vision.processor import FrameProcessor
+from arena.vision.processor import FULL_SEARCH_EVERY, FrameProcessor
 
 Truth = dict[tuple[int, str], tuple[float, float, float, bool]]
 Estimates = dict[tuple[int, str], tuple[float, float, float]]
@@ -281,7 +281,9 @@ def main() -> None:
     standing = [r.name for r in spec.robots[: args.standing]]
 
     # Interleaved frame by frame, so that load from other processes hits every method alike.
-    ours, regions = OurMethod(config), OurMethod(config, full_search_every=5)
+    # ours: every frame searched whole; regions: the default, a whole-frame search every
+    # FULL_SEARCH_EVERY frames and only the regions around known markers in between.
+    ours, regions = OurMethod(config, full_search_every=1), OurMethod(config)
     seed = SeedMethod(config, model)
     for n, path in enumerate(files):
         ours.step(n, path)
@@ -320,8 +322,9 @@ def main() -> None:
             "frames_used": world.frames_used,
             "reprojection_px": world.reprojection_px,
         },
-        "ours": {**mine, **ours_stats},
-        "ours_region_search_k5": {
+        "ours": {"full_search_every": 1, **mine, **ours_stats},
+        "ours_region_search": {
+            "full_search_every": FULL_SEARCH_EVERY,
             **accuracy(regions.estimates, truth, standing, first),
             **rois_stats,
         },
@@ -332,7 +335,8 @@ def main() -> None:
             "position_rmse_ours_over_seed": mine["position_rmse_mm"] / theirs["position_rmse_mm"],
             "yaw_rmse_ours_over_seed": mine["yaw_rmse_deg"] / theirs["yaw_rmse_deg"],
             "throughput_ours_over_seed": ours_stats["fps_including_lock"] / seed_stats["fps"],
-            "throughput_k5_over_seed": rois_stats["fps_including_lock"] / seed_stats["fps"],
+            "throughput_region_search_over_seed": rois_stats["fps_including_lock"]
+            / seed_stats["fps"],
         },
     }
     print(json.dumps(report, default=float))

@@ -180,3 +180,19 @@ def test_mosaic_search_maps_markers_back_from_packed_regions() -> None:
     # A region holding only part of a marker yields nothing rather than a wrong quad.
     x0, y0, x1, y1 = regions[0]
     assert detector.search_mosaic(image, [(x0, y0, (x0 + x1) // 2, y1)]) == []
+
+
+def test_mosaic_search_skips_candidates_under_the_given_side() -> None:
+    """`min_side_px` is in frame pixels whatever the mosaic's size: markers above it are found,
+    smaller quads are not even candidates."""
+    image = np.full((600, 900), 255, np.uint8)
+    truth = {
+        mid: _paste(image, "DICT_4X4_1000", mid, x, y)
+        for mid, x, y in ((11, 60, 80), (12, 500, 90))
+    }
+    side = Detection(11, truth[11]).side_px
+    detector = MarkerDetector("DICT_4X4_1000")
+    regions = regions_around([Detection(m, c) for m, c in truth.items()], image.shape)
+    assert len(detector.search_mosaic(image, regions, min_side_px=0.5 * side)) == 2
+    assert detector.search_mosaic(image, regions, min_side_px=1.5 * side) == []
+    assert len(detector.search_mosaic(image, regions)) == 2  # the detector's own minimum again

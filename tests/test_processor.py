@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import math
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -13,9 +14,10 @@ import pytest
 
 from arena.config import ArenaConfig, load_config
 from arena.config.calibration import CalibrationError
+from arena.sim.occlusion import cover_marker
 from arena.sim.scenario import DISTRACTOR_ID, WrittenScene, benchmark_spec, write_scene
 from arena.vision.camera_model import CameraModel
-from arena.vision.processor import FrameProcessor, FrameResult, draw_overlay
+from arena.vision.processor import FULL_SEARCH_EVERY, FrameProcessor, FrameResult, draw_overlay
 
 FRAMES = 6
 
@@ -93,6 +95,60 @@ def test_region_search_between_full_searches_gives_the_same_poses(scene: Scene) 
             assert abs(pose.x - pb[name].x) < 5e-4 and abs(pose.y - pb[name].y) < 5e-4
 
 
+def _gray(data: bytes) -> np.ndarray:
+    """A JPEG's grayscale pixels."""
+    return cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
+
+
+def _robots(result: FrameResult) -> dict[str, tuple[float, float]]:
+    """Robot name -> located (x, y)."""
+    return {p.robot: (p.pose.x, p.pose.y) for p in result.poses}
+
+
+def test_region_search_finds_a_new_robot_by_the_next_full_search(scene: Scene) -> None:
+    """A robot whose marker was never seen (covered until now) is found within the full search
+    interval, although the frames in between are searched only around known markers."""
+    robot = scene.config.robots[-1]
+    extrinsics = json.loads(scene.files.truth_json.read_text())["extrinsics"]
+    x, y, _ = scene.truth[(0, robot.name)]
+    model = CameraModel.load(scene.files.calibration)
+    rvec, tvec = np.array(extrinsics["rvec"]), np.array(extrinsics["tvec"])
+    hidden = _gray(cover_marker(scene.jpegs[0], x, y, robot.marker_height_m, model, rvec, tvec))
+    shown = _gray(scene.jpegs[0])
+    assert FULL_SEARCH_EVERY > 1  # the default searches regions in between
+    for appear in range(2, 2 + FULL_SEARCH_EVERY):  # the marker appears at every phase
+        proc = _processor(scene)
+        before = [proc.process_image(hidden, n / 30, n) for n in range(appear)]
+        assert all(robot.name not in _robots(r) for r in before)
+        after = [proc.process_image(shown, n / 30, n) for n in range(appear, appear + 8)]
+        first = next(i for i, r in enumerate(after) if robot.name in _robots(r))
+        assert first < FULL_SEARCH_EVERY
+        assert all(robot.name in _robots(r) for r in after[first:])  # then kept in its region
+        assert math.dist(_robots(after[-1])[robot.name], (x, y)) < 0.005
+
+
+def test_region_search_finds_robots_that_jumped_in_the_next_frame(scene: Scene) -> None:
+    """Every marker moves 200 px at once (out of its search region): the frame after the jump is
+    searched whole, whatever the full search interval, and gives what a full search gives."""
+    frame = _gray(scene.jpegs[2])
+    jumped = np.roll(frame, (120, 200), axis=(0, 1))
+    full = _processor(scene, full_search_every=1)
+    regions = _processor(scene, full_search_every=1000)
+    for proc in (full, regions):
+        for n in range(6):
+            proc.process_image(frame, n / 30, n)
+    expected = _robots(full.process_image(jumped, 6 / 30, 6))
+    assert len(expected) >= 5
+    moved = _robots(regions.process_image(jumped, 6 / 30, 6))
+    assert len(moved) < len(expected)  # the regions around the old places missed them
+    again = _robots(regions.process_image(jumped, 7 / 30, 7))
+    assert again.keys() == expected.keys()
+    for name, place in expected.items():
+        assert math.dist(again[name], place) < 1e-4
+    # With everything found where it is now, the region search is back (and still finds it).
+    assert _robots(regions.process_image(jumped, 8 / 30, 8)).keys() == expected.keys()
+
+
 def test_corrupt_and_truncated_jpeg_are_reported(scene: Scene) -> None:
     """Garbage, a truncated file and an empty buffer give 'corrupt frame', never an exception."""
     proc = _processor(scene)
@@ -152,10 +208,15 @@ def test_duplicate_ids_are_both_ignored(scene: Scene) -> None:
     x1, y1 = (box.max(axis=0) + 25).astype(int)
     patch = image[y0:y1, x0:x1].copy()
     image[40 : 40 + patch.shape[0], 40 : 40 + patch.shape[1]] = patch
-    res = proc.process_image(image, 1.0, 100)
-    assert res.duplicate_ids == 2
-    assert scene.config.robots[0].name not in {p.robot for p in res.poses}
-    assert len(res.poses) == len(scene.config.robots) - 1
+    # The copy is new: the next full search finds it; from then on r1 stays dropped, also in the
+    # frames searched only around the known markers.
+    results = [proc.process_image(image, 1.0, 100 + n) for n in range(2 * FULL_SEARCH_EVERY)]
+    first = next(i for i, r in enumerate(results) if r.duplicate_ids)
+    assert first < FULL_SEARCH_EVERY
+    for res in results[first:]:
+        assert res.duplicate_ids == 2
+        assert scene.config.robots[0].name not in {p.robot for p in res.poses}
+        assert len(res.poses) == len(scene.config.robots) - 1
 
 
 def test_refresh_world_relocks(scene: Scene) -> None:

@@ -23,6 +23,7 @@ from arena.vision.mosaic import Mosaic
 # OpenCV's CORNER_REFINE_APRILTAG corners minus this are in OpenCV's pixel-centre convention.
 APRILTAG_OFFSET_PX = 0.5
 SEARCH_WINDOW_PX = 13
+SEARCH_MIN_PERIMETER_RATE = 0.02  # of the image's larger side
 _SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 0.001)
 
 
@@ -54,6 +55,7 @@ class FilteredDetections:
     seen: int
     ignored_ids: int
     duplicate_ids: int
+    duplicated: frozenset[int] = frozenset()  # the configured ids seen more than once
 
 
 def detector_parameters(
@@ -62,7 +64,7 @@ def detector_parameters(
     """Detector parameters for overhead views (robot markers are 40–150 px across at 1080p)."""
     params = cv2.aruco.DetectorParameters()
     params.cornerRefinementMethod = refinement
-    params.minMarkerPerimeterRate = 0.02
+    params.minMarkerPerimeterRate = SEARCH_MIN_PERIMETER_RATE
     # One adaptive-threshold window instead of OpenCV's three (3, 13, 23): the search runs on
     # the half-size frame where a robot marker's cell is ~6 px, and each window costs ~3 ms.
     params.adaptiveThreshWinSizeMin = SEARCH_WINDOW_PX
@@ -91,6 +93,8 @@ class MarkerDetector:
         self._subpix_window = subpix_window
         self._cells = self.dictionary.markerSize + 2  # bits plus the one-cell black border
         self._mosaic = Mosaic()
+        self._mosaic_params = detector_parameters()
+        self._mosaic_detector = cv2.aruco.ArucoDetector(self.dictionary, self._mosaic_params)
 
     def search(self, gray: np.ndarray, scale: float = 1.0) -> list[Detection]:
         """Search a whole image; corners are mapped to full resolution by `scale`."""
@@ -104,13 +108,27 @@ class MarkerDetector:
         return _search_regions(self._fast, gray, regions, (0.0, 0.0))
 
     def search_mosaic(
-        self, gray: np.ndarray, regions: list[tuple[int, int, int, int]], scale: float = 1.0
+        self,
+        gray: np.ndarray,
+        regions: list[tuple[int, int, int, int]],
+        scale: float = 1.0,
+        min_side_px: float = 0.0,
     ) -> list[Detection]:
         """Search `regions` of `gray` with one detector call on a mosaic of them; corners are
-        mapped back to `gray` and then to full resolution by `scale`."""
+        mapped back to `gray` and then to full resolution by `scale`.
+
+        Candidates with sides under `min_side_px` (in `gray`'s pixels) are skipped: the regions
+        surround markers of known size, and OpenCV's minimum perimeter is relative to the image,
+        which lets every speck of a small mosaic through (as slow as a whole-frame search).
+        """
         if not regions:
             return []
-        corners, ids, _ = self._fast.detectMarkers(self._mosaic.pack(gray, regions))
+        mosaic = self._mosaic.pack(gray, regions)
+        rate = max(SEARCH_MIN_PERIMETER_RATE, 4.0 * min_side_px / max(mosaic.shape))
+        if rate != self._mosaic_params.minMarkerPerimeterRate:
+            self._mosaic_params.minMarkerPerimeterRate = rate
+            self._mosaic_detector.setDetectorParameters(self._mosaic_params)
+        corners, ids, _ = self._mosaic_detector.detectMarkers(mosaic)
         if ids is None:
             return []
         shift = (scale - 1.0) / 2.0
@@ -227,8 +245,9 @@ def filter_configured(detections: list[Detection], wanted: frozenset[int]) -> Fi
     counts = Counter(d.marker_id for d in detections)
     kept = tuple(d for d in detections if d.marker_id in wanted and counts[d.marker_id] == 1)
     ignored = sum(1 for d in detections if d.marker_id not in wanted)
-    duplicates = sum(1 for d in detections if d.marker_id in wanted and counts[d.marker_id] > 1)
-    return FilteredDetections(kept, len(detections), ignored, duplicates)
+    duplicated = frozenset(m for m, n in counts.items() if m in wanted and n > 1)
+    duplicates = sum(counts[m] for m in duplicated)
+    return FilteredDetections(kept, len(detections), ignored, duplicates, duplicated)
 
 
 def regions_around(

@@ -16,7 +16,13 @@ from arena.config import ArenaConfig, CameraConfig
 from arena.config.calibration import CalibrationError
 from arena.model.types import CameraPose, MarkerObservation
 from arena.vision.camera_model import CameraModel, FrameSizeError
-from arena.vision.detect import Detection, MarkerDetector, filter_configured, regions_around
+from arena.vision.detect import (
+    Detection,
+    FilteredDetections,
+    MarkerDetector,
+    filter_configured,
+    regions_around,
+)
 from arena.vision.frames import gray_from_bytes, gray_from_image
 from arena.vision.locate import locate_robots
 from arena.vision.lock import WorldLock
@@ -28,6 +34,9 @@ __all__ = ["FrameProcessor", "FrameResult", "draw_overlay"]
 
 # A marker unseen for this many frames is no longer looked for around its last position.
 RECOVER_FRAMES = 15
+# Every this many frames the whole frame is searched (new markers); in between only around the
+# markers seen recently. A new robot is found within this many frames (1/6 s at 30 fps).
+FULL_SEARCH_EVERY = 5
 
 
 @dataclass(frozen=True)
@@ -60,12 +69,13 @@ class FrameProcessor:
         camera_model: CameraModel | None = None,
         *,
         lock_frames: int = 10,
-        full_search_every: int = 1,
+        full_search_every: int = FULL_SEARCH_EVERY,
     ) -> None:
         """Load the calibration (unless given) and build the detectors.
 
         `lock_frames` good frames are averaged for the world frame; `full_search_every` > 1
-        searches only around last frame's markers in between full-frame searches.
+        searches only around recent markers in between full-frame searches (1: every frame is
+        searched whole).
         """
         if camera_model is None:
             if camera.calibration is None:
@@ -80,6 +90,9 @@ class FrameProcessor:
         self._lock = WorldLock(config.world, self.detector, lock_frames)
         self._full_search_every = max(1, full_search_every)
         self._since_full = 0
+        self._missed = False  # a robot was missed in its region: search the whole next frame
+        self._robots_seen: set[int] = set()  # robot markers the last search found
+        self._last_full = FilteredDetections((), 0, 0, 0)
         self._recent: dict[int, tuple[Detection, int]] = {}
         self._models: dict[tuple[int, int], CameraModel] = {}
         self._half: np.ndarray | None = None
@@ -140,8 +153,7 @@ class FrameProcessor:
         world = self.world  # one snapshot: refresh_world may run in another thread
         if world is None:
             return self._lock_step(gray, model, t, seq, decode_ms, start)
-        detections = self._detect(gray, seq)
-        filtered = filter_configured(detections, self._wanted)
+        filtered = self._filter(*self._detect(gray, seq))
         self._remember(filtered.markers, seq)
         detected = time.perf_counter()
         located = locate_robots(list(filtered.markers), self._robots, world.world_to_camera, model)
@@ -172,31 +184,62 @@ class FrameProcessor:
             locate_ms=(done - detected) * 1e3,
         )
 
-    def _detect(self, gray: np.ndarray, seq: int) -> list[Detection]:
+    def _detect(self, gray: np.ndarray, seq: int) -> tuple[list[Detection], bool]:
         """Full search at half resolution, or a search around recently seen markers.
 
-        After a full search, robots seen in the last RECOVER_FRAMES frames but missed now are
-        looked for again at full resolution around their last position (a blurred or
-        badly lit marker the half-size search lost).
+        The region search runs between full searches (at most `full_search_every` - 1 frames in
+        a row): a new marker is found by the next full search. A robot seen in the last frame
+        but missed in its region (it jumped, or something covers it) makes the next frame a
+        full search. After a full search, robots seen in the last RECOVER_FRAMES frames but
+        missed now are looked for again at full resolution around their last position (a
+        blurred or badly lit marker the half-size search lost). Also says whether the search
+        was a full one.
         """
         self._since_full += 1
         recent = [d for d, when in self._recent.values() if 0 <= seq - when <= RECOVER_FRAMES]
-        if recent and self._since_full < self._full_search_every:
-            half = self._halve(gray)
-            regions = [
-                (x0 // 2, y0 // 2, (x1 + 1) // 2, (y1 + 1) // 2)
-                for x0, y0, x1, y1 in regions_around(recent, gray.shape)
-            ]
-            found = self.detector.search_mosaic(half, regions, 2.0)
-            return self.detector.refine(gray, found)
+        if recent and self._since_full < self._full_search_every and not self._missed:
+            found = self.detector.refine(gray, self._search_around(gray, recent))
+            robots = self._robots.keys() & {d.marker_id for d in found}
+            self._missed = bool(self._robots_seen - robots)
+            self._robots_seen = robots
+            return found, False
         self._since_full = 0
+        self._missed = False
         found = self._search_full(gray)
         seen = {d.marker_id for d in found}
         lost = [d for d in recent if d.marker_id not in seen and d.marker_id in self._robots]
         if lost:
             again = self.detector.search_regions(gray, regions_around(lost, gray.shape))
             found += self.detector.refine(gray, [d for d in again if d.marker_id not in seen])
-        return found
+        self._robots_seen = self._robots.keys() & {d.marker_id for d in found}
+        return found, True
+
+    def _filter(self, detections: list[Detection], full: bool) -> FilteredDetections:
+        """The configured markers seen once. Between full searches unknown and duplicated
+        markers are not looked for: the last full search's counts stand, and an id it saw
+        twice stays dropped (a copy outside the searched regions is still there)."""
+        filtered = filter_configured(detections, self._wanted)
+        if full:
+            self._last_full = filtered
+            return filtered
+        last = self._last_full
+        return FilteredDetections(
+            markers=tuple(m for m in filtered.markers if m.marker_id not in last.duplicated),
+            seen=filtered.seen + last.ignored_ids,
+            ignored_ids=last.ignored_ids,
+            duplicate_ids=last.duplicate_ids,
+            duplicated=last.duplicated,
+        )
+
+    def _search_around(self, gray: np.ndarray, recent: list[Detection]) -> list[Detection]:
+        """Search the half-size frame around `recent` markers only (one mosaic), skipping
+        candidates under half the smallest of their sizes."""
+        regions = [
+            (x0 // 2, y0 // 2, (x1 + 1) // 2, (y1 + 1) // 2)
+            for x0, y0, x1, y1 in regions_around(recent, gray.shape)
+        ]
+        smallest = min(d.side_px for d in recent) / 2.0  # in the half-size frame
+        return self.detector.search_mosaic(self._halve(gray), regions, 2.0, 0.5 * smallest)
 
     def _remember(self, markers: tuple[Detection, ...], seq: int) -> None:
         """Keep each marker's latest detection for the region searches."""

@@ -7,7 +7,9 @@ capture (the middle of its exposure) to a `/game` client. Each frame carries its
 (the simulated camera's `X-Timestamp`) through detection and tracking into the game's snapshot:
 each player's `seen_t` is the capture time of the newest frame in its pose (the latency's start)
 and `pose_t` the time the pose is for (the truth, interpolated between frames, it is compared
-with); camera poses on the bus are compared with the very frame they were located in. Four seated `/game` clients hold the robots in the lobby (never ready, so
+with); camera poses on the bus are compared with the very frame they were located in. A pose
+reaches a client in its snapshot or, for a player's own robot, in the `pose` pushed as soon as it
+is tracked: the latency counts the first of them to bring a frame. Four seated `/game` clients hold the robots in the lobby (never ready, so
 the game does not drive them); the bench drives them in circles through the robot gateway.
 """
 
@@ -60,18 +62,48 @@ async def drive(app: object, names: list[str], seconds: float) -> None:
         await asyncio.sleep(0.1)
 
 
+class Poses:
+    """Every new pose the seated clients were sent, the first sight of each (robot, pose_t)."""
+
+    def __init__(self) -> None:
+        self.rows: list[tuple[float, str, float, float | None, Pose2D]] = []  # arrival order
+        self._seen: set[tuple[str, float]] = set()
+
+    def add(self, row: dict) -> None:
+        """A snapshot's player row or a `pose` message, arrived now."""
+        if row.get("pose") is None or row.get("pose_t") is None:
+            return
+        key = (row["robot"], row["pose_t"])
+        if key not in self._seen:
+            self._seen.add(key)
+            now = time.monotonic()
+            self.rows.append(
+                (now, row["robot"], row["pose_t"], row.get("seen_t"), Pose2D(*row["pose"]))
+            )
+
+    def clear(self) -> None:
+        """Forget what came so far (the warm-up)."""
+        self.rows.clear()
+
+
 class Seated(Bot):
     """A `/game` client holding a robot in the lobby; it records every new pose it is sent."""
 
-    def __init__(self, base_url: str, name: str, poses: list) -> None:
+    def __init__(self, base_url: str, name: str, poses: Poses, snapshots: bool) -> None:
+        """`snapshots`: also record the poses of every player in the snapshots (one client does)."""
         super().__init__(base_url, name)
-        self.poses = poses  # (arrival, robot, pose_t, seen_t, Pose2D), the first sight of each
-        self._seen: set[tuple[str, float]] = set()
+        self.poses = poses
+        self.snapshots = snapshots
         self.sio.on("frame", self._on_frame, namespace="/game")
+        self.sio.on("pose", self._on_pose, namespace="/game")
 
     async def _on_frame(self, header: dict, data: bytes) -> bool:
         """Acknowledge the robot's video frame, as the player page does (the next one follows)."""
         return True
+
+    async def _on_pose(self, message: dict) -> None:
+        """The own robot's pose, pushed as soon as it is tracked."""
+        self.poses.add(message)
 
     async def sit(self) -> None:
         """Claim a robot once one is tracked and connect to `/game` (never ready: no play)."""
@@ -90,22 +122,16 @@ class Seated(Bot):
         )
 
     async def _on_snapshot(self, data: dict) -> None:
-        now = time.monotonic()
         await super()._on_snapshot(data)
-        for p in data.get("players", ()):
-            if p.get("pose") is None or p.get("pose_t") is None:
-                continue
-            key = (p["robot"], p["pose_t"])
-            if key not in self._seen:
-                self._seen.add(key)
-                pose = Pose2D(*p["pose"])
-                self.poses.append((now, p["robot"], p["pose_t"], p.get("seen_t"), pose))
+        if self.snapshots:
+            for row in data.get("players", ()):
+                self.poses.add(row)
 
 
 async def run(robots: int, seconds: float, warmup: float, root: Path) -> dict:
     """Run the demo with its data in `root`, measure for `seconds` after `warmup`."""
     options = DemoOptions(robots=robots, port=free_port_block(1), data_dir=root)
-    received: list[tuple[float, str, float, float | None, Pose2D]] = []
+    received = Poses()
     on_bus: list[CameraPose] = []
     stats: list[CameraStats] = []
     truth: dict[float, dict[str, Pose2D]] = {}
@@ -113,8 +139,8 @@ async def run(robots: int, seconds: float, warmup: float, root: Path) -> dict:
         sim, app = demo.sim, demo.app
         app[BUS].subscribe(CAMERA_POSES, on_bus.append)
         app[BUS].subscribe(CAMERA_STATS, stats.append)
-        players = [Seated(sim.base_url, f"bench{i + 1}", []) for i in range(robots)]
-        players[0].poses = received  # every snapshot holds every player: one records
+        # Every snapshot holds every player: one client records them; each its own `pose`.
+        players = [Seated(sim.base_url, f"bench{i + 1}", received, i == 0) for i in range(robots)]
         for player in players:
             await player.sit()
         names = [r.name for r in sim.robots]
@@ -139,7 +165,7 @@ async def run(robots: int, seconds: float, warmup: float, root: Path) -> dict:
         frame_ms = [t * 1000 for t in sim.renderer.frame_s]
     frames = sorted(truth.items())
     errors, latencies, unmatched, latest_seen = [], [], 0, {}
-    for arrived, robot, pose_t, seen_t, pose in received:
+    for arrived, robot, pose_t, seen_t, pose in received.rows:
         true = truth_between(frames, pose_t, robot)
         if true is None:  # from before the measured window
             unmatched += 1
@@ -165,7 +191,7 @@ async def run(robots: int, seconds: float, warmup: float, root: Path) -> dict:
             "p50": round(p50_s * 1000, 1) if p50_s is not None else None,
             "p99": round(p99_s * 1000, 1) if p99_s is not None else None,
         },
-        "client": "/game snapshot players' pose, pose_t and seen_t",
+        "client": "/game: the own robot's `pose` and the snapshots' players (pose, pose_t, seen_t)",
         "snapshots_per_s": round(snapshots / (t1 - t0), 1),
         "poses_on_bus_per_s": round(len(on_bus) / (t1 - t0), 1),
         "render_ms_p50": round(quantile(frame_ms, 50) or 0.0, 1),

@@ -55,6 +55,7 @@ class FakeGame:
         self.received: list[tuple[str, object]] = []
         self.frames_acked = 0
         self.sid: str | None = None
+        self.video = True  # send the robot's video
         renderer = FpvRenderer(FloorTexture(DEMO_WORLD), DEFAULT_INTRINSICS, DEFAULT_MOUNT)
         self.jpeg = renderer.jpeg(POSE)
         for name in ("drive", "fire", "ready"):
@@ -91,7 +92,7 @@ class FakeGame:
             if self.sid is None:
                 continue
             await self.sio.emit("snapshot", snapshot(t), to=self.sid, namespace="/game")
-            if round(t * 30) % 2 == 0:
+            if self.video and round(t * 30) % 2 == 0:
                 header = {"pose": [POSE.x, POSE.y, POSE.yaw]}
                 await self.sio.emit("frame", (header, self.jpeg), to=self.sid,
                                     namespace="/game", callback=self._acked)  # fmt: skip
@@ -158,3 +159,19 @@ async def test_play_page_shows_the_game_and_sends_the_players_input(
         "document.querySelector('.hud-status').textContent"
         " === 'Frozen: the camera cannot see your robot'"
     )
+
+
+async def test_the_minimap_takes_the_pushed_pose_while_no_video_is_drawn(play_page) -> None:
+    page, game = play_page
+    await page.wait_for_function("window.arenaPlayer?.player.view.stats.arrivalMs.n >= 1")
+    game.video = False
+    tracked = {"robot": "r1", "pose": [0.5, -0.25, 1.0], "pose_t": 1.0, "seen_t": 1.0}
+    for _ in range(100):  # a second without video, then the pushed pose places the robot
+        await game.sio.emit("pose", tracked, to=game.sid, namespace="/game")
+        if await page.evaluate("arenaPlayer.player.robot().x") == 0.5:
+            break
+        await asyncio.sleep(0.1)
+    assert await page.evaluate("arenaPlayer.player.robot()") == {"x": 0.5, "y": -0.25, "yaw": 1.0}
+    await game.sio.emit("pose", {"pose": "nowhere"}, to=game.sid, namespace="/game")  # ignored
+    game.video = True  # the video is back: the robot is where its drawn frame says
+    await page.wait_for_function(f"arenaPlayer.player.robot().x === {POSE.x}", timeout=20_000)

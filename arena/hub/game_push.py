@@ -2,13 +2,15 @@
 
 Game frames come from the bus at the tick rate; each flush sends the newest snapshot and every
 event since the last one (a frame that arrives while a flush is under way is coalesced, events
-never are). Finished games make `/kiosk` boards (read from the store in a task of the emitter's,
+never are). A seated player's own robot pose goes to their browser as soon as it is tracked
+(`pose`), not a tick later in the snapshot. Finished games make `/kiosk` boards (read from the store in a task of the emitter's,
 so the database never holds back a push); seat releases tell the player's browser why.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -26,6 +28,7 @@ from arena.bus import (
 from arena.hub.emitter import Emitter
 from arena.hub.engineio_compat import backlog
 from arena.model.jsonable import to_jsonable
+from arena.model.types import RobotPose
 from arena.seats import Seat, Seats
 
 if TYPE_CHECKING:  # the pipeline module pulls in OpenCV
@@ -43,6 +46,19 @@ MAX_BEHIND = 8  # a client with more packets than this still queued misses snaps
 def seat_row(seat: Seat) -> dict[str, Any]:
     """A seat as the operator sees it."""
     return {"player": seat.player, "robot": seat.robot, "connected": bool(seat.sids)}
+
+
+def pose_message(pose: RobotPose) -> dict[str, Any]:
+    """`/game`'s `pose`: the robot's tracked pose (as a snapshot's player row has it), the time it is
+    for, and the capture time of the newest camera frame in it."""
+    p = pose.pose
+    return {
+        "robot": pose.robot,
+        "pose": [round(p.x, 3), round(p.y, 3), round(p.yaw, 3)],
+        "pose_t": round(pose.t, 6),
+        "seen_t": None if pose.seen_t is None else round(pose.seen_t, 6),
+        "source": pose.source.value,
+    }
 
 
 class GamePush:
@@ -75,6 +91,8 @@ class GamePush:
         self._camera_status: dict[str, str] = {}
         self._cameras_changed: list[dict[str, Any]] = []
         self._links: dict[str, Any] = {}  # robot -> its newest link state, not yet sent
+        self._poses: dict[str, RobotPose] = {}  # seated robot -> its newest pose, not yet sent
+        self._pose_sent: dict[str, float] = {}  # robot -> the time of the newest pose sent
         self._wake = emitter.wake
         self.sent = 0
         self.skipped = 0  # snapshots not sent to a client that was behind
@@ -84,6 +102,7 @@ class GamePush:
             bus.subscribe(GAME_RESULTS, self._on_result),
             bus.subscribe(CAMERA_STATS, self._on_camera),
             bus.subscribe(LINK_STATE, self._on_link),
+            bus.subscribe(POSES, self._on_pose),
             seats.on_release(self._on_release),
         ]
 
@@ -119,6 +138,16 @@ class GamePush:
     def _on_link(self, state: Any) -> None:
         """A robot's link changed (or beat): the console gets the newest, with the next tick."""
         self._links[state.robot] = state
+
+    def _on_pose(self, pose: RobotPose) -> None:
+        """A tracked pose of a seated robot goes to its player at once (not one as old as a pose
+        sent before; a stale one waits for the snapshot, which says so)."""
+        if pose.stale or pose.t <= self._pose_sent.get(pose.robot, -math.inf):
+            return
+        seat = self._seats.of_robot(pose.robot)
+        if seat is not None and seat.sids:
+            self._poses[pose.robot] = pose
+            self._wake()
 
     def _on_camera(self, stats: CameraStats) -> None:
         """Pass on a change of a camera's status (not every stats report)."""
@@ -189,7 +218,8 @@ class GamePush:
     # ----- the flush ---------------------------------------------------------------------------
 
     async def flush(self) -> None:
-        """Send what is pending: worlds, the newest frame, events, releases, camera news, boards."""
+        """Send what is pending: own poses, worlds, the newest frame, events, news, boards."""
+        await self._send_poses()
         worlds, self._worlds = self._worlds, []
         for world in worlds:
             await self._emit("world", dict(world), GAME_NS, PLAYERS_ROOM)
@@ -230,6 +260,16 @@ class GamePush:
             "seats": [seat_row(s) for s in self._seats],
         }
         await self._emit("game", console, OPERATOR_NS, skip=self.behind(OPERATOR_NS))
+
+    async def _send_poses(self) -> None:
+        """Each seated player's newest own pose, to their browser (unless it is behind)."""
+        poses, self._poses = self._poses, {}
+        for robot, pose in poses.items():
+            self._pose_sent[robot] = pose.t
+            seat = self._seats.of_robot(robot)
+            for sid in () if seat is None else list(seat.sids):
+                if backlog(self._sio, sid, GAME_NS) <= MAX_BEHIND:
+                    await self._emit("pose", pose_message(pose), GAME_NS, sid)
 
     async def _send_events(self, events: list[dict[str, Any]]) -> None:
         """Every event since the last send; a game over also as its own message."""

@@ -1,5 +1,6 @@
 // The player page (/play): the player (view, HUD, controls, sounds) wired to `/game`.
-// Server -> page: `welcome`, `snapshot`, `events`, `world`, `game_over`, `released`, and the
+// Server -> page: `welcome`, `snapshot`, `pose` (the own robot, as soon as it is tracked),
+// `events`, `world`, `game_over`, `released`, and the
 // robot's video as `frame` (header {pose: {x, y, yaw} | [x, y, yaw]}, JPEG bytes, ack) with the
 // relay's `camera_info` (intrinsics for the stream's size) and `video {status, reason}`.
 // Page -> server: `drive {left, right}` at 20 Hz, `fire`, `ready`; each acked.
@@ -57,6 +58,7 @@ socket.on('camera_info', (info) => {
 socket.on('video', (video) => player.video(video)); // the robot camera lost, back, ...
 socket.on('world', (world) => player.world(world));
 socket.on('snapshot', (snapshot) => player.game(snapshot));
+socket.on('pose', (message) => player.pose(message));
 socket.on('events', (events) => {
   for (const e of Array.isArray(events) ? events : []) player.event(e);
 });

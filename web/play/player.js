@@ -15,6 +15,8 @@ function el(tag, className, parent) {
   return node;
 }
 
+const VIDEO_STALE_MS = 1000; // no video frame drawn for this long: the minimap takes `pose`
+
 export function createPlayer(root, { onDrive, onFire, maxWheel = 10, pixelRatio, adaptive } = {}) {
   root.classList.add('stage');
   const canvas = el('canvas', '', root);
@@ -122,6 +124,17 @@ export function createPlayer(root, { onDrive, onFire, maxWheel = 10, pixelRatio,
       hud.setArena(bounds, obstacles);
     },
     frame: (bytes, pose, arrival) => view.pushFrame(bytes, pose, arrival),
+    /**
+     * `/game`'s `pose {robot, pose: [x, y, yaw], pose_t, seen_t, source}`: the robot as tracked
+     * now. The minimap follows the drawn video frame's pose; without video for a second, this one.
+     */
+    pose(message) {
+      const p = message?.pose;
+      if (!Array.isArray(p) || !p.every(Number.isFinite)) return;
+      if (performance.now() - lastVideo > VIDEO_STALE_MS) state.robot = { x: p[0], y: p[1], yaw: p[2] };
+    },
+    /** Where the HUD draws this robot (the minimap, the arrows to zombies off the view). */
+    robot: () => ({ ...state.robot }),
     /**
      * A game snapshot: the server's (zombies and bullets as columns, `players`, `round`, `score`)
      * or the view's own rows ({zombies: [{id, kind, state, x, y, yaw}], bullets, pickups,

@@ -1,8 +1,9 @@
 """The simulated side of `arena demo`: live cameras, robots and the config that names them.
 
 The overhead camera is rendered live from the robots' true poses; each robot has its own
-first-person camera; both are served like the IP Webcam app. The robots speak the real TCP
-protocol. `arena.cli.demo_run` puts the real server between them.
+first-person camera; both are served like the IP Webcam app and rendered in processes of their own
+(arena.sim.demo_cameras), as phones would, so that rendering never waits for the server's
+interpreter lock. The robots speak the real TCP protocol. `arena.cli.demo_run` puts the real server between them.
 """
 
 from __future__ import annotations
@@ -10,12 +11,12 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import dataclasses
-import functools
 import logging
 import secrets
 from collections.abc import AsyncIterator, Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from arena.config import ArenaConfig, OperatorConfig, load_config
 from arena.model.types import Pose2D
@@ -27,17 +28,16 @@ from arena.sim.demo_arena import (
     overhead_spec,
     write_demo_config,
 )
-from arena.sim.fpv_camera import FpvCamera, fleet_cameras
+from arena.sim.demo_cameras import FpvProcess, OverheadProcess
 from arena.sim.fpv_world import DEFAULT_LATENCY_S, world_from_config
 from arena.sim.ipwebcam import IpWebcamSim
-from arena.sim.live_overhead import LiveOverhead, LiveRobot, live_spec, sim_robot_state
+from arena.sim.live_overhead import LiveRobot, sim_robot_state
 from arena.sim.ports import free_port_block
 from robot_clients.sim import DriveModel, SimRobot
 
 _LOGGER = logging.getLogger(__name__)
 
 OVERHEAD_FPS = 30.0
-OVERHEAD_LATENCY_S = 0.0  # the render itself takes the time a phone's pipeline would
 FPV_FPS = 15.0
 # The arena's walls, 5 cm outside the game's bounds (robot centres), all in the overhead view.
 WALLS = (BOUNDS[0] - 0.05, BOUNDS[1] - 0.05, BOUNDS[2] + 0.05, BOUNDS[3] + 0.05)
@@ -64,7 +64,7 @@ class Demo:
     robots: list[SimRobot]
     overhead: IpWebcamSim
     cameras: dict[str, IpWebcamSim]
-    renderer: LiveOverhead
+    renderer: OverheadProcess
     password: str
 
     @property
@@ -118,10 +118,12 @@ async def running_sim(options: DemoOptions) -> AsyncIterator[Demo]:
         # Cameras first: their addresses go into the config. Producers are bound once the
         # robots exist; a camera renders only while someone watches.
         robots: list[SimRobot] = []
-        fpv: dict[str, FpvCamera] = {}
-        overhead_holder: list[LiveOverhead] = []
+        renderers: dict[str, Any] = {}  # "overhead", "fpv": the render processes, once started
+        spec = overhead_spec()
+        # A frame exists once its exposure has ended: published no sooner than half an exposure
+        # after its capture time (mid-exposure), later when the render takes longer.
         overhead = IpWebcamSim.live(
-            lambda t: overhead_holder[0].jpeg(t), fps=OVERHEAD_FPS, latency_s=OVERHEAD_LATENCY_S
+            lambda t: renderers["overhead"].jpeg(t), fps=OVERHEAD_FPS, latency_s=spec.exposure_s / 2
         )
         await overhead.start()
         stack.push_async_callback(overhead.stop)
@@ -129,7 +131,7 @@ async def running_sim(options: DemoOptions) -> AsyncIterator[Demo]:
         for i in range(options.robots):
             name = f"robot{i + 1}"
             cam = IpWebcamSim.live(
-                functools.partial(_render_fpv, fpv, name), fps=FPV_FPS, latency_s=DEFAULT_LATENCY_S
+                _fpv_producer(renderers, name), fps=FPV_FPS, latency_s=DEFAULT_LATENCY_S
             )
             await cam.start()
             stack.push_async_callback(cam.stop)
@@ -138,7 +140,6 @@ async def running_sim(options: DemoOptions) -> AsyncIterator[Demo]:
 
         folder = options.data_dir / "demo"
         folder.mkdir(parents=True, exist_ok=True)
-        spec = overhead_spec()
         calibration = folder / "overhead.yaml"
         spec.camera_model().save(calibration)
         gateway_port = free_port_block(MAX_ROBOTS + 1)
@@ -168,10 +169,18 @@ async def running_sim(options: DemoOptions) -> AsyncIterator[Demo]:
                     marker_height_m=rc.marker_height_m,
                 )
             )
-        renderer = await asyncio.to_thread(LiveOverhead, live_spec(spec, live))
-        overhead_holder.append(renderer)
-        poses = _poses_reader(robots)
-        fpv.update(fleet_cameras([r.name for r in robots], poses, world_from_config(config)))
+        renderer = OverheadProcess(spec, live)
+        fpv = FpvProcess([r.name for r in robots], _poses_reader(robots), world_from_config(config))
+
+        async def stop_rendering() -> None:
+            """The cameras' captures first (a frame in flight is finished), then the children."""
+            for camera in (overhead, *cameras.values()):
+                await camera.stop()
+            await asyncio.gather(asyncio.to_thread(renderer.close), asyncio.to_thread(fpv.close))
+
+        stack.push_async_callback(stop_rendering)
+        await asyncio.gather(asyncio.to_thread(renderer.start), asyncio.to_thread(fpv.start))
+        renderers.update(overhead=renderer, fpv=fpv)
         yield Demo(config, robots, overhead, cameras, renderer, password)
 
 
@@ -186,9 +195,9 @@ async def robots_running(robots: list[SimRobot]) -> AsyncIterator[None]:
         await asyncio.gather(*(robot.close() for robot in robots))
 
 
-def _render_fpv(cameras: Mapping[str, FpvCamera], name: str, t: float) -> bytes:
-    """One frame of robot `name`'s camera at capture time t."""
-    return cameras[name](t)
+def _fpv_producer(renderers: Mapping[str, Any], name: str) -> Callable[[float], bytes]:
+    """Robot `name`'s camera's producer: a frame at capture time t from the FPV process."""
+    return lambda t: renderers["fpv"].jpeg(name, t)
 
 
 def _poses_reader(robots: list[SimRobot]) -> Callable[[], Mapping[str, Pose2D]]:

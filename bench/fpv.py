@@ -34,9 +34,8 @@ from arena.vision.sources_http import MjpegSource
 NAMES = ("r1", "r2", "r3", "r4")
 
 
-def poses_now() -> dict[str, Pose2D]:
+def poses_now(t: float) -> dict[str, Pose2D]:
     """Four robots on circles of 0.45 m around four points of the demo arena, 0.25 m/s."""
-    t = time.monotonic()
     out = {}
     for i, name in enumerate(NAMES):
         cx, cy = (-0.55 if i % 2 else 0.55), (-0.3 if i // 2 else 0.3)

@@ -60,7 +60,7 @@ def _cameras(fps: float, conn: Connection) -> None:
     from arena.sim.ipwebcam import IpWebcamSim
 
     poses: dict[str, Any] = {}
-    cameras = fleet_cameras(ROBOTS, lambda: poses, DEMO_WORLD)
+    cameras = fleet_cameras(ROBOTS, lambda t: poses, DEMO_WORLD)
     frames: dict[str, list[bytes]] = {name: [] for name in ROBOTS}
     for n in range(FRAMES_PER_ROBOT):
         poses = {name: _circle(i, n / fps) for i, name in enumerate(ROBOTS)}

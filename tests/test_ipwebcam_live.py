@@ -64,7 +64,7 @@ async def test_a_live_first_person_camera_follows_its_robot_over_mjpeg() -> None
     cam = camera_centre(Pose2D(0.0, 0.0, yaw), DEFAULT_MOUNT)
     facing = Pose2D(RED.x - 0.4 - cam[0], RED.y - cam[1], yaw)
     poses = {"r1": facing, "r2": Pose2D(-1.0, 0.6, 0.0)}
-    cameras = fleet_cameras(["r1", "r2"], lambda: poses, DEMO_WORLD)
+    cameras = fleet_cameras(["r1", "r2"], lambda t: poses, DEMO_WORLD)
     async with IpWebcamSim.live(cameras["r1"], fps=20.0) as sim:
         frames = await take_frames(MjpegSource(sim.url + "/video"), 3, limit_s=10.0)
         assert jpeg_size(frames[-1].data) == (640, 480)

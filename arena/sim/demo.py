@@ -170,7 +170,7 @@ async def running_sim(options: DemoOptions) -> AsyncIterator[Demo]:
                 )
             )
         renderer = OverheadProcess(spec, live)
-        fpv = FpvProcess([r.name for r in robots], _poses_reader(robots), world_from_config(config))
+        fpv = FpvProcess([r.name for r in robots], _poses_reader(live), world_from_config(config))
 
         async def stop_rendering() -> None:
             """The cameras' captures first (a frame in flight is finished), then the children."""
@@ -200,10 +200,11 @@ def _fpv_producer(renderers: Mapping[str, Any], name: str) -> Callable[[float], 
     return lambda t: renderers["fpv"].jpeg(name, t)
 
 
-def _poses_reader(robots: list[SimRobot]) -> Callable[[], Mapping[str, Pose2D]]:
-    """What the first-person cameras read: every robot's true pose by name."""
+def _poses_reader(robots: list[LiveRobot]) -> Callable[[float], Mapping[str, Pose2D]]:
+    """What the first-person cameras read: every robot's true pose at capture time t by name,
+    carried from its latest physics tick along its arc as the overhead camera's are."""
 
-    def poses() -> Mapping[str, Pose2D]:
-        return {r.name: r.pose_at[1] for r in robots}
+    def poses(t: float) -> Mapping[str, Pose2D]:
+        return {r.name: r.pose(t) for r in robots}
 
     return poses

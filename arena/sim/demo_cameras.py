@@ -3,7 +3,8 @@
 `OverheadProcess` is the overhead camera (a `LiveOverhead` in a child): each frame the parent sends
 every robot's physics state (tick time, pose, body speeds) and gets the JPEG and the true poses at
 the capture time back, kept in `truth` and `frame_s` as `LiveOverhead` keeps them. `FpvProcess`
-renders every robot's first-person camera in one more child, from the robots' poses now.
+renders every robot's first-person camera in one more child, from the robots' poses at the
+capture time.
 """
 
 from __future__ import annotations
@@ -81,7 +82,7 @@ def fpv_renderer(
 ) -> Callable[[str, float, Mapping[str, Pose2D]], bytes]:
     """In the child: every robot's camera; a call (name, t, poses) gives that camera's JPEG."""
     poses: dict[str, Pose2D] = {}
-    cameras = fleet_cameras(names, lambda: poses, world)
+    cameras = fleet_cameras(names, lambda t: poses, world)  # the poses sent are those at t
 
     def render(name: str, t: float, now: Mapping[str, Pose2D]) -> bytes:
         poses.clear()
@@ -95,9 +96,12 @@ class FpvProcess:
     """Every robot's first-person camera in one child; `jpeg(name, t)` renders one frame."""
 
     def __init__(
-        self, names: Sequence[str], poses: Callable[[], Mapping[str, Pose2D]], world: FpvWorld
+        self,
+        names: Sequence[str],
+        poses: Callable[[float], Mapping[str, Pose2D]],
+        world: FpvWorld,
     ) -> None:
-        """`poses()`: every robot's live pose by name, read here at each frame."""
+        """`poses(t)`: every robot's pose at capture time t by name, read here at each frame."""
         self._poses = poses
         self.worker = RenderWorker(fpv_renderer, tuple(names), world)
 
@@ -111,4 +115,4 @@ class FpvProcess:
 
     def jpeg(self, name: str, t: float) -> bytes:
         """One frame of robot `name`'s camera at capture time t."""
-        return self.worker(name, t, dict(self._poses()))
+        return self.worker(name, t, dict(self._poses(t)))

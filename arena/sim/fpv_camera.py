@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -17,7 +18,7 @@ from arena.vision.camera_model import CameraModel
 class FpvCamera:
     """Calling it renders one JPEG of what the robot's camera sees now.
 
-    `poses()` returns every robot's live pose by name (a robot without one yet is left out);
+    `poses(t)` returns every robot's pose at time t by name (a robot without one yet is left out);
     the camera's own robot is `name`, the others are drawn as `box`-shaped robots. It is called
     from a worker thread, so it must only read (e.g. attributes that are replaced, not mutated).
     """
@@ -26,7 +27,7 @@ class FpvCamera:
         self,
         name: str,
         renderer: FpvRenderer,
-        poses: Callable[[], Mapping[str, Pose2D]],
+        poses: Callable[[float], Mapping[str, Pose2D]],
         box: RobotBox | None = None,
     ) -> None:
         """A camera on robot `name`."""
@@ -37,9 +38,10 @@ class FpvCamera:
         self.last_pose: Pose2D | None = None  # the pose of the latest frame
 
     def __call__(self, t: float | None = None) -> bytes:
-        """Render and encode the view now, the capture time t (a blank floor view while the robot
-        has no pose; the poses read are the latest, within a physics tick of t)."""
-        poses = dict(self._poses())
+        """Render and encode the view at capture time t (default now; a blank floor view while
+        the robot has no pose): the frame shows the robots where they are at t, so the pose the
+        server stamps on it for t is the one it shows (not the last physics tick's)."""
+        poses = dict(self._poses(time.monotonic() if t is None else t))
         own = poses.pop(self.name, None) or self.last_pose or Pose2D(0.0, 0.0, 0.0)
         others: Sequence[RobotBox] = [replace(self._box, pose=p) for p in poses.values()]
         self.last_pose = own
@@ -48,7 +50,7 @@ class FpvCamera:
 
 def fleet_cameras(
     names: Sequence[str],
-    poses: Callable[[], Mapping[str, Pose2D]],
+    poses: Callable[[float], Mapping[str, Pose2D]],
     world: FpvWorld,
     intrinsics: Intrinsics = DEFAULT_INTRINSICS,
     mounts: Mapping[str, CameraMount] | None = None,

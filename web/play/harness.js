@@ -48,6 +48,7 @@ window.harness = {
     view.setCamera(intrinsics, offset, baseHeight);
     if (bounds) view.world.setBounds(bounds);
     view.world.setObstacles(obstacles);
+    view.invalidate();
   },
   /** Show one JPEG (bytes or base64) stamped with `pose`; resolves once it is drawn. */
   frame(jpeg, pose) {
@@ -60,10 +61,14 @@ window.harness = {
   game: (state) => (player ? player.game(state) : view.setGame(state)),
   player,
   inputs,
-  markers: (list) => view.world.setMarkers(list),
+  markers: (list) => {
+    view.world.setMarkers(list);
+    view.invalidate();
+  },
   overlay(visible) {
     view.world.group.visible = visible;
     view.zombies.group.visible = visible;
+    view.invalidate();
   },
   /** Resolves after `n` more animation frames. */
   frames(n = 2) {

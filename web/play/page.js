@@ -27,10 +27,12 @@ const player = createPlayer(document.getElementById('stage'), {
   },
 });
 
+// The frame's stamped pose {x, y, yaw, t} (t: the capture time on the server's clock), or null.
 function poseOf(header) {
   const p = header?.pose;
-  if (Array.isArray(p)) return { x: p[0], y: p[1], yaw: p[2] };
-  return p && Number.isFinite(p.x) && Number.isFinite(p.y) && Number.isFinite(p.yaw) ? p : null;
+  const [x, y, yaw] = Array.isArray(p) ? p : [p?.x, p?.y, p?.yaw];
+  if (!(Number.isFinite(x) && Number.isFinite(y) && Number.isFinite(yaw))) return null;
+  return { x, y, yaw, t: Number.isFinite(header.t) ? header.t : null };
 }
 
 socket = io('/game', { transports: ['websocket'] });

@@ -121,6 +121,7 @@ export function createPlayer(root, { onDrive, onFire, maxWheel = 10, pixelRatio,
     arena(bounds, obstacles) {
       view.world.setBounds(bounds);
       view.world.setObstacles(obstacles);
+      view.invalidate();
       hud.setArena(bounds, obstacles);
     },
     frame: (bytes, pose, arrival) => view.pushFrame(bytes, pose, arrival),

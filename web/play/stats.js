@@ -39,6 +39,7 @@ export class FrameStats {
     this.decodeMs = new Ring(capacity);
     this.badFrames = 0;
     this.unposed = 0; // frames drawn without a pose of their own (the server had no track)
+    this.held = 0; // frames without a pose not drawn: a posed one came within a second before
   }
 
   frame(ms) {
@@ -59,11 +60,12 @@ export class FrameStats {
     this.decodeMs.clear();
     this.badFrames = 0;
     this.unposed = 0;
+    this.held = 0;
   }
 
   /**
    * {fps, frame_ms, arrival_to_screen_ms, arrival_to_decoded_ms, frames, video_frames, bad_frames,
-   * unposed_frames}.
+   * unposed_frames, held_frames}.
    */
   summary() {
     const frames = this.frameMs.sorted();
@@ -79,6 +81,7 @@ export class FrameStats {
       video_frames: arrivals.length,
       bad_frames: this.badFrames,
       unposed_frames: this.unposed,
+      held_frames: this.held,
     };
   }
 }

@@ -17,6 +17,11 @@ import { Zombies } from './zombies.js';
 
 const NEAR = 0.01;
 const FAR = 100;
+// A frame the server had no pose for is not drawn while posed frames keep coming (the last one
+// arrived within this many ms): drawn with another frame's pose, its overlay would be off by the
+// robot's motion between them. Once the track is lost for longer the video goes on, the overlay
+// at the last pose.
+const UNPOSED_HOLD_MS = 1000;
 
 export class PlayerView {
   /**
@@ -59,9 +64,11 @@ export class PlayerView {
     this.seq = 0; // arrival order; an older frame finishing its decode late is dropped
     this.shownSeq = -1;
     this.drawnArrival = -1; // arrival time of the frame drawn in the previous animation frame
+    this.posedArrival = -Infinity; // arrival time of the newest posed frame drawn
     this.size = [0, 0];
     this.last = 0;
     this.running = false;
+    this.changed = true; // something to draw even without a new video frame
     this.onFrameDrawn = null; // (pose) => void, after a new video frame is drawn with its overlay
   }
 
@@ -104,8 +111,14 @@ export class PlayerView {
     return true;
   }
 
+  /** Draw again on the next animation frame (the world or the markers changed). */
+  invalidate() {
+    this.changed = true;
+  }
+
   /** The latest game state as rows: {zombies: [{id, kind, state, x, y, yaw}], bullets: [{x, y}], pickups}. */
   setGame(game) {
+    this.changed = true;
     if (game.zombies) this.zombies.update(game.zombies);
     if (game.bullets) this.bullets = game.bullets;
     if (game.pickups) this.pickups = game.pickups;
@@ -144,12 +157,23 @@ export class PlayerView {
     if (this.pending) {
       fresh = this.pending;
       this.pending = null;
-      this.video.show(fresh.bitmap);
-      if (fresh.pose) this.pose = fresh.pose;
-      else this.stats.unposed += 1;
       this.shownSeq = fresh.seq;
+      if (fresh.pose) {
+        this.pose = fresh.pose;
+        this.posedArrival = fresh.arrival;
+      } else if (fresh.arrival - this.posedArrival < UNPOSED_HOLD_MS) {
+        fresh.bitmap.close(); // the last posed frame stays, with its own pose
+        this.stats.held += 1;
+        fresh = null;
+      } else this.stats.unposed += 1;
+      if (fresh) this.video.show(fresh.bitmap);
     }
     if (fresh || resized) this.#placeCamera();
+    // Nothing new and nothing moving (no zombies, bullets or pickups): the canvas keeps showing
+    // the last render, and software WebGL's time is left to the rest of the machine.
+    const moving = this.zombies.records.size > 0 || this.bullets?.length || this.pickups?.length;
+    if (!fresh && !resized && !moving && !this.changed) return;
+    this.changed = false;
     this.zombies.animate(dt, this.eye);
     if (this.bullets) this.world.setBullets(this.bullets, this.eye[2], this.eye);
     if (this.pickups) this.world.setPickups(this.pickups, now / 1000);

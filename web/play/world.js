@@ -6,6 +6,7 @@ const EDGE_WIDTH = 0.02;
 const EDGE_HEIGHT = 0.04;
 const BULLET_RADIUS = 0.012;
 const PICKUP_SIZE = 0.035;
+const RING_INNER = 0.75; // a ring marker's inner radius, a share of its outer one
 const PICKUP_COLORS = { health: 0x35e06a, rapid_fire: 0xffc93a };
 
 function instanced(geometry, material, capacity) {
@@ -43,7 +44,14 @@ export class World {
       new THREE.MeshBasicMaterial({ color: 0xff00ff }),
       markers,
     );
-    this.group.add(this.bullets, this.markers, ...Object.values(this.pickups));
+    // Rings (from 3/4 of the radius out) around floor points leave the video inside them visible:
+    // a screenshot shows both the painted landmark and the overlay's ring around it.
+    this.rings = instanced(
+      new THREE.RingGeometry(RING_INNER, 1, 48),
+      new THREE.MeshBasicMaterial({ color: 0xff00ff }),
+      markers,
+    );
+    this.group.add(this.bullets, this.markers, this.rings, ...Object.values(this.pickups));
     this.pickupCounts = Object.fromEntries(Object.keys(PICKUP_COLORS).map((k) => [k, 0]));
     this.m = new THREE.Matrix4();
     this.r = new THREE.Matrix4();
@@ -122,15 +130,17 @@ export class World {
     }
   }
 
-  /** Floor markers: [[x, y, radius]] (metres), flat on the floor. */
-  setMarkers(list) {
-    const n = Math.min(list.length, this.markers.instanceMatrix.count);
+  /** Floor markers: [[x, y, radius]] (metres), flat on the floor; discs, or rings. */
+  setMarkers(list, { rings = false } = {}) {
+    const [mesh, other] = rings ? [this.rings, this.markers] : [this.markers, this.rings];
+    const n = Math.min(list.length, mesh.instanceMatrix.count);
     for (let i = 0; i < n; i += 1) {
       const [x, y, radius = 0.015] = list[i];
       this.m.makeTranslation(x, y, 0).multiply(this.r.makeScale(radius, radius, 1));
-      this.markers.setMatrixAt(i, this.m);
+      mesh.setMatrixAt(i, this.m);
     }
-    this.markers.count = n;
-    this.markers.instanceMatrix.needsUpdate = true;
+    mesh.count = n;
+    mesh.instanceMatrix.needsUpdate = true;
+    other.count = 0;
   }
 }

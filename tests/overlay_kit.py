@@ -163,7 +163,7 @@ async def screenshot(page: Any) -> np.ndarray:
 @asynccontextmanager
 async def player_with_rings(demo: RunningDemo, browser: Any) -> AsyncIterator[Any]:
     """/play in `browser` on robot2 (robot1 is taken by a Python player who never says ready,
-    so the lobby waits and nothing but the robot moves), the video at full resolution, rings
+    so the lobby waits and nothing but the robot moves; robot1's camera is stopped), the video at full resolution, rings
     around the painted discs' floor points and the HUD hidden (the screenshot's view is the
     WebGL canvas: video and overlay)."""
     base = demo.sim.base_url
@@ -184,6 +184,7 @@ async def player_with_rings(demo: RunningDemo, browser: Any) -> AsyncIterator[An
         await eventually(tracked, timeout_s=60, interval_s=0.25)
         assert (await other.start())["robot"] == "robot1"
         await other.connect("/game")  # connected, so its seat stays; never ready
+        await demo.sim.cameras["robot1"].stop()  # its phone is off: only robot2's camera renders
         context = await browser.new_context(viewport=PLAYER)
         page = await context.new_page()
         await page.goto(f"{base}/")

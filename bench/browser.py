@@ -6,7 +6,11 @@ pose; one frame in flight, released by the page's ack) together with 30 Hz game 
 game server's format (50 zombies in front of the robot, bullets, pickups) to the whole player
 (view, HUD, controls: the harness with `hud=1`). The page's own figures come from its
 `FrameStats`: frame times between animation frames, and the time from a frame's arrival (the
-Socket.IO event) to the start of the animation frame after the one that drew it with its overlay.
+Socket.IO event) to it being on screen with its overlay: the start of the first animation frame
+after the one that drew it at which WebGL has finished drawing it (a fence after the draw has
+signalled; `arrival_to_next_frame_ms` is the start of the next animation frame alone, which a
+busy software GPU may not have finished by then), with the stages after the decode (`wait` for
+the drawing animation frame, `draw` on the main thread, `gpu` until the fence).
 A first phase with the video alone is the baseline measured in the same run.
 """
 
@@ -246,7 +250,9 @@ async def bench(
         "zombies": zombie_count,
         "zombies_on_screen": loaded["zombies_on_screen"],
         "resolution_scale": loaded["resolution_scale"],
+        "arrival_to_next_frame_ms": loaded["arrival_to_next_frame_ms"],
         "arrival_to_decoded_ms": loaded["arrival_to_decoded_ms"],
+        "stages_ms": loaded["stages_ms"],
         "video_fps_sent": (feed.sent - sent_before) / seconds,
         "video_frames_drawn": loaded["video_frames"],
         "video_slots_skipped": feed.skipped - skipped_before,
@@ -254,6 +260,8 @@ async def bench(
             "fps": baseline["fps"],
             "frame_ms": baseline["frame_ms"],
             "arrival_to_screen_ms": baseline["arrival_to_screen_ms"],
+            "arrival_to_next_frame_ms": baseline["arrival_to_next_frame_ms"],
+            "stages_ms": baseline["stages_ms"],
         },
         "fps_p50_ratio_to_baseline": loaded["fps"]["p50"] / baseline["fps"]["p50"],
         "size": [WIDTH, HEIGHT],

@@ -32,11 +32,20 @@ export function percentile(sorted, p) {
   return sorted[lo] + (sorted[hi] - sorted[lo]) * (rank - lo);
 }
 
+function spread(ring) {
+  const sorted = ring.sorted();
+  return { p50: percentile(sorted, 50), p99: percentile(sorted, 99) };
+}
+
 export class FrameStats {
   constructor(capacity = 4096) {
     this.frameMs = new Ring(capacity);
     this.arrivalMs = new Ring(capacity);
     this.decodeMs = new Ring(capacity);
+    this.nextFrameMs = new Ring(capacity);
+    // Where a frame's time goes after its decode: waiting for the animation frame that draws it,
+    // the draw call (upload and render, on the main thread) and WebGL finishing it.
+    this.stages = { wait: new Ring(capacity), draw: new Ring(capacity), gpu: new Ring(capacity) };
     this.badFrames = 0;
     this.unposed = 0; // frames drawn without a pose of their own (the server had no track)
     this.held = 0; // frames without a pose not drawn: a posed one came within a second before
@@ -54,18 +63,28 @@ export class FrameStats {
     this.arrivalMs.push(ms);
   }
 
+  arrivalToNextFrame(ms) {
+    this.nextFrameMs.push(ms);
+  }
+
+  stage(name, ms) {
+    this.stages[name].push(ms);
+  }
+
   reset() {
     this.frameMs.clear();
     this.arrivalMs.clear();
     this.decodeMs.clear();
+    this.nextFrameMs.clear();
+    for (const ring of Object.values(this.stages)) ring.clear();
     this.badFrames = 0;
     this.unposed = 0;
     this.held = 0;
   }
 
   /**
-   * {fps, frame_ms, arrival_to_screen_ms, arrival_to_decoded_ms, frames, video_frames, bad_frames,
-   * unposed_frames, held_frames}.
+   * {fps, frame_ms, arrival_to_screen_ms, arrival_to_next_frame_ms, arrival_to_decoded_ms,
+   * stages_ms: {wait, draw, gpu}, frames, video_frames, bad_frames, unposed_frames, held_frames}.
    */
   summary() {
     const frames = this.frameMs.sorted();
@@ -76,7 +95,9 @@ export class FrameStats {
       fps: { p5: 1000 / percentile(frames, 95), p50: 1000 / percentile(frames, 50) },
       frame_ms: { p50: percentile(frames, 50), p99: percentile(frames, 99) },
       arrival_to_screen_ms: { p50: percentile(arrivals, 50), p99: percentile(arrivals, 99) },
+      arrival_to_next_frame_ms: spread(this.nextFrameMs),
       arrival_to_decoded_ms: { p50: percentile(decodes, 50), p99: percentile(decodes, 99) },
+      stages_ms: Object.fromEntries(Object.entries(this.stages).map(([k, r]) => [k, spread(r)])),
       frames: frames.length,
       video_frames: arrivals.length,
       bad_frames: this.badFrames,

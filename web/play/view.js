@@ -63,7 +63,7 @@ export class PlayerView {
     this.decoding = 0;
     this.seq = 0; // arrival order; an older frame finishing its decode late is dropped
     this.shownSeq = -1;
-    this.drawnArrival = -1; // arrival time of the frame drawn in the previous animation frame
+    this.drawn = []; // frames drawn and not yet on screen: {arrival, end, fence, frames}
     this.posedArrival = -Infinity; // arrival time of the newest posed frame drawn
     this.size = [0, 0];
     this.last = 0;
@@ -93,9 +93,11 @@ export class PlayerView {
     const seq = (this.seq += 1);
     this.decoding += 1;
     let bitmap;
+    let decodedAt;
     try {
       bitmap = await decodeJpeg(bytes, this.decoder);
-      this.stats.decoded(performance.now() - arrival);
+      decodedAt = performance.now();
+      this.stats.decoded(decodedAt - arrival);
     } catch (err) {
       this.stats.badFrames += 1;
       return false;
@@ -107,7 +109,7 @@ export class PlayerView {
       return false;
     }
     this.pending?.bitmap.close();
-    this.pending = { bitmap, pose, arrival, seq };
+    this.pending = { bitmap, pose, arrival, seq, decodedAt };
     return true;
   }
 
@@ -140,11 +142,7 @@ export class PlayerView {
 
   /** One animation frame at time `now` (ms). */
   frame(now) {
-    // The frame drawn in the previous animation frame has been presented by now.
-    if (this.drawnArrival >= 0) {
-      this.stats.arrivalToScreen(now - this.drawnArrival);
-      this.drawnArrival = -1;
-    }
+    this.#presented(now);
     const dt = this.last ? Math.min((now - this.last) / 1000, 0.1) : 0;
     if (this.last) {
       this.stats.frame(now - this.last);
@@ -177,10 +175,35 @@ export class PlayerView {
     this.zombies.animate(dt, this.eye);
     if (this.bullets) this.world.setBullets(this.bullets, this.eye[2], this.eye);
     if (this.pickups) this.world.setPickups(this.pickups, now / 1000);
+    const start = fresh ? performance.now() : 0;
     this.renderer.render(this.scene, this.camera);
     if (fresh) {
-      this.drawnArrival = fresh.arrival;
+      const end = performance.now();
+      this.stats.stage('wait', start - fresh.decodedAt);
+      this.stats.stage('draw', end - start);
+      const gl = this.renderer.getContext();
+      const fence = gl.fenceSync ? gl.fenceSync(gl.SYNC_GPU_COMMANDS_COMPLETE, 0) : null;
+      this.drawn.push({ arrival: fresh.arrival, end, fence, frames: 0 });
       this.onFrameDrawn?.(this.pose);
+    }
+  }
+
+  /**
+   * Frames drawn earlier are on screen at the start of the first animation frame after the one
+   * that drew them at which WebGL has also finished drawing them (their fence has signalled):
+   * the compositor can show them from then on.
+   */
+  #presented(now) {
+    const gl = this.renderer.getContext();
+    while (this.drawn.length) {
+      const d = this.drawn[0];
+      d.frames += 1;
+      if (d.frames === 1) this.stats.arrivalToNextFrame(now - d.arrival);
+      if (d.fence && gl.getSyncParameter(d.fence, gl.SYNC_STATUS) !== gl.SIGNALED) return;
+      if (d.fence) gl.deleteSync(d.fence);
+      this.stats.stage('gpu', now - d.end);
+      this.stats.arrivalToScreen(now - d.arrival);
+      this.drawn.shift();
     }
   }
 

@@ -13,7 +13,7 @@ from aiohttp import web
 
 from arena.app import build_app
 from arena.config import ArenaConfig, parse_config
-from arena.http.runner import PENDING_CAP, GuardedRunner, connection_budget
+from arena.http.runner import LINGER_S, PENDING_CAP, GuardedRunner, connection_budget
 from arena.sim.ports import free_port_block
 from tests.operator_kit import PASSWORD
 from tests.robots_kit import robot_table
@@ -52,16 +52,21 @@ def served_config(tmp_path: Path, password: str | None = PASSWORD, **sections: A
 
 @contextlib.asynccontextmanager
 async def serving(
-    config: ArenaConfig, database_url: str, *, pending: int = PENDING_CAP
+    config: ArenaConfig,
+    database_url: str,
+    *,
+    pending: int = PENDING_CAP,
+    linger_s: float = LINGER_S,
 ) -> AsyncIterator[Served]:
     """Serve `config`'s app on a free loopback port until the block ends (at most `pending`
-    connections without a request)."""
+    connections without a request, unread bodies read on `linger_s` at most)."""
     app = build_app(config, database_url)
     runner = GuardedRunner(
         app,
         per_address=config.server.max_connections_per_address,
         total=connection_budget(4096),
         pending=pending,
+        linger_s=linger_s,
     )
     await runner.setup()
     sock = socket.socket()

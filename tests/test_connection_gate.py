@@ -1,6 +1,7 @@
 """The connection gate of the HTTP runner against the real app on loopback: a connection over
-the caps is cut before aiohttp makes anything for it, and connections that never send a request
-cannot pile up beyond a cap shared by all addresses (the oldest is cut).
+the caps is cut before aiohttp makes anything for it, an admitted one gets aiohttp's handler only
+once it sends something, and connections that never send a request cannot pile up beyond a cap
+shared by all addresses (the oldest is cut) nor stay beyond the header deadline.
 
 The attackers connect from 127.0.0.2 and 127.0.0.3, everyone else from 127.0.0.1.
 """
@@ -17,7 +18,6 @@ import pytest
 import socketio
 from aiohttp import ClientSession
 
-from arena.http.runner import LINGER_S
 from tests.http_kit import Served, served_config, serving
 from tests.polling import eventually
 from tests.robots_kit import closed_within
@@ -59,9 +59,14 @@ async def test_connections_over_the_address_cap_never_reach_aiohttp(
     refused = [await open_from("127.0.0.2", served.port) for _ in range(200)]
     assert all(await asyncio.gather(*(closed_within(r, 5.0) for r, _ in refused)))
     assert guard.refused == 200
-    # aiohttp made a handler for the admitted connections only; no task of a handler whose
+    # aiohttp made nothing for the refused connections, nor for the admitted ones that have sent
+    # nothing yet; a connection gets its handler with its first bytes. No task of a handler whose
     # connection was gone before it ran (an AssertionError traceback each, on garbage collection).
-    assert aiohttp_handlers(served) == PER_ADDRESS
+    assert aiohttp_handlers(served) == 0
+    for _, writer in held[: PER_ADDRESS // 2]:
+        writer.write(b"GET /health HTTP/1.1\r\n")
+    await eventually(lambda: aiohttp_handlers(served) == PER_ADDRESS // 2)
+    assert guard.pending == PER_ADDRESS  # a request line is not a request yet
     gc.collect()
     await asyncio.sleep(0.05)
     assert "Task exception was never retrieved" not in caplog.text
@@ -97,21 +102,67 @@ async def test_connections_without_a_request_are_capped_across_addresses(served:
     await browser.disconnect()
 
 
-async def test_a_refused_body_does_not_keep_its_handler_after_the_client_left(
+async def test_connections_that_send_nothing_are_cut_at_the_header_deadline(
     served: Served,
 ) -> None:
-    """Socket.IO refuses a polling POST that declares more than it accepts without reading it;
-    aiohttp lingers to read it, but not for long once the client is gone."""
-    url = f"{served.url}/socket.io/?EIO=4&transport=polling"
-    async with ClientSession() as http, http.get(url) as r:
-        sid = json.loads((await r.text())[1:])["sid"]
-    for _ in range(PER_ADDRESS):
-        reader, writer = await open_from("127.0.0.2", served.port)
-        writer.write(
-            f"POST /socket.io/?EIO=4&transport=polling&sid={sid} HTTP/1.1\r\n"
-            "Host: 127.0.0.1\r\nContent-Type: text/plain\r\nContent-Length: 2000000\r\n\r\n4".encode()
-        )
-        assert (await reader.readuntil(b"\r\n")).startswith(b"HTTP/1.1 4")
+    guard = served.runner.guard
+    guard.header_timeout_s = 1.0  # the deadline of the connections opened from now on
+    silent = [await open_from("127.0.0.2", served.port) for _ in range(4)]
+    dripping = [await open_from("127.0.0.2", served.port) for _ in range(4)]
+    for _, writer in dripping:
+        writer.write(b"GET /health HTTP/1.1\r\nX-Slow: ")  # handed to aiohttp, no request yet
+    await eventually(lambda: aiohttp_handlers(served) == 4)
+    started = asyncio.get_running_loop().time()
+    assert all(await asyncio.gather(*(closed_within(r, 3.0) for r, _ in silent + dripping)))
+    assert asyncio.get_running_loop().time() - started < 2.0
+    assert guard.timed_out == 8
+    await eventually(lambda: guard.open == 0 and guard.pending == 0)
+    # A client that sends its request in time is served, and its keep-alive connection is not
+    # cut by the first request's deadline.
+    async with ClientSession() as http:
+        for _ in range(3):
+            async with http.get(f"{served.url}/health") as response:
+                assert response.status == 200
+            await asyncio.sleep(0.5)
+    assert guard.timed_out == 8
+    for _, writer in silent + dripping:
         writer.close()
-    await eventually(lambda: aiohttp_handlers(served) == 0, LINGER_S + 3.0)
-    assert await health_ok(served)
+
+
+def request_handler_tasks() -> int:
+    """Request handlers of aiohttp still running (serving, or lingering to read a body)."""
+    return sum(
+        "RequestHandler.start" in getattr(task.get_coro(), "__qualname__", "")
+        for task in asyncio.all_tasks()
+    )
+
+
+async def test_a_refused_body_does_not_keep_its_handler_after_the_client_left(
+    pg_database: str, tmp_path: Path
+) -> None:
+    """A request that declares more than its route takes is answered 413 unread; aiohttp lingers
+    to read the body (so the client sees the answer), but not once the client has gone."""
+    config = served_config(tmp_path, server={"max_connections_per_address": PER_ADDRESS})
+    # A linger far longer than the test waits: what ends each one is its client leaving.
+    async with serving(config, pg_database, linger_s=60.0) as served:
+        url = f"{served.url}/socket.io/?EIO=4&transport=polling"
+        async with ClientSession() as http, http.get(url) as r:
+            sid = json.loads((await r.text())[1:])["sid"]
+        await eventually(lambda: request_handler_tasks() == 0)
+        clients = []
+        for _ in range(PER_ADDRESS):
+            reader, writer = await open_from("127.0.0.2", served.port)
+            writer.write(
+                f"POST /socket.io/?EIO=4&transport=polling&sid={sid} HTTP/1.1\r\nHost: 127.0.0.1"
+                "\r\nContent-Type: text/plain\r\nContent-Length: 2000000\r\n\r\n4".encode()
+            )
+            assert (await reader.readuntil(b"\r\n")).startswith(b"HTTP/1.1 413")
+            clients.append(writer)
+        # Answered, the clients still there: their handlers linger, reading.
+        await asyncio.sleep(0.2)
+        assert request_handler_tasks() == PER_ADDRESS
+        for writer in clients:
+            writer.close()
+        await eventually(lambda: request_handler_tasks() == 0 and aiohttp_handlers(served) == 0)
+        assert served.runner.guard.open == 0
+        assert await health_ok(served)

@@ -19,8 +19,9 @@ import cv2
 import numpy as np
 import pytest
 import socketio
-from aiohttp import web
+from aiohttp import WSCloseCode, WSMsgType, web
 
+from arena.hub.engine import MAX_MESSAGE_BYTES
 from arena.keys import CONTROL, ROBOTS, SIO
 from arena.sim.ipwebcam import IpWebcamSim
 from arena.sim.scenario import benchmark_spec
@@ -226,8 +227,10 @@ async def test_microcontroller_api_refuses_bad_ids_bodies_and_numbers(live: Live
                 live, "PUT", "/agentsLocal/1", 400, reason, data=body,
                 headers={"Content-Type": content_type},
             )  # fmt: skip
-    # A body declared larger than the limit is refused before it is read.
-    await expect_error(live, "PUT", "/agentsLocal/1", 400, "larger than 1024", data=b"{}" * 600_000)
+    # A body declared larger than the route's limit is refused before it is read; one over what
+    # any route takes (1 MB) before anything of the app runs, with 413.
+    await expect_error(live, "PUT", "/agentsLocal/1", 400, "larger than 1024", data=b"{}" * 1000)
+    await expect_error(live, "PUT", "/agentsLocal/1", 413, "over the 1048576", data=b"{}" * 600_000)
     await expect_error(live, "PUT", "/agentsLocal/12345678901", 400, "not a positive integer")
     await expect_error(live, "PUT", "/agentsLocal/9", 404, "unknown agent 9", json={})
     await expect_error(live, "POST", "/agentsLocal/1", 405, "Not Allowed", json={})
@@ -320,7 +323,7 @@ async def test_socketio_bad_events_are_answered_and_a_vanished_browser_stops_its
             ({"robot": None, "left": 1, "right": 1}, "unknown robot"),
             ({"robot": ["r1"], "left": 1, "right": 1}, "unknown robot"),
             ({"robot": {"name": "r1"}, "left": 1, "right": 1}, "unknown robot"),
-            ({"robot": "x" * 100_000, "left": 1, "right": 1}, "unknown robot"),
+            ({"robot": "x" * 50_000, "left": 1, "right": 1}, "unknown robot"),
             ({"robot": "r1\x00", "left": 1, "right": 1}, "unknown robot"),
             ({"robot": "r1"}, "left must be a number"),
             ({"robot": "r1", "left": 1}, "right must be a number"),
@@ -427,7 +430,7 @@ async def test_raw_socketio_packets_that_break_the_protocol_are_dropped(live: Li
             "45-/control,[]",
             "41/nope,",
             '42/nope,["drive"]',
-            "4" + "x" * 100_000,
+            "4" + "x" * 50_000,
         ):
             await ws.send_str(junk)
         # Event names that are not strings are answered like unknown events.
@@ -441,6 +444,14 @@ async def test_raw_socketio_packets_that_break_the_protocol_are_dropped(live: Li
                     answers[text[11]] = json.loads(text[12:])[0]
         assert answers["1"]["ok"] is False and "unknown event 'int'" in answers["1"]["error"]
         assert answers["2"] == {"ok": False, "error": "left must be finite"}
+    # A message over MAX_MESSAGE_BYTES ends that websocket (1009: too big); the server serves on.
+    async with live.http.ws_connect(url) as ws:
+        assert (await ws.receive_str()).startswith("0{")
+        await ws.send_str("4" + "x" * MAX_MESSAGE_BYTES)
+        async with asyncio.timeout(5):
+            while (message := await ws.receive()).type == WSMsgType.TEXT:
+                pass
+        assert ws.close_code == WSCloseCode.MESSAGE_TOO_BIG, message
     await assert_serving(live)
 
 

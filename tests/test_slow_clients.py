@@ -21,9 +21,9 @@ import pytest
 import socketio
 from aiohttp import ClientSession
 
-from arena.http.guard import BODY_TIMEOUT_S
-from arena.http.runner import HEADER_TIMEOUT_S
-from arena.hub.engine import MAX_MALFORMED, PING_INTERVAL_S, PING_TIMEOUT_S
+from arena.http.guard import BODY_TIMEOUT_S, MAX_BODY_BYTES
+from arena.http.runner import HEADER_TIMEOUT_S, LINGER_S
+from arena.hub.engine import MAX_MALFORMED, MAX_MESSAGE_BYTES, PING_INTERVAL_S, PING_TIMEOUT_S
 from arena.keys import SIO
 from tests.http_kit import Served, served_config, serving
 from tests.polling import eventually
@@ -74,8 +74,8 @@ async def test_half_open_connections_are_cut_and_the_cap_holds(served: Served) -
     )
     assert all(results)
     assert time.monotonic() - started < HEADER_TIMEOUT_S + 2
-    await asyncio.sleep(0.1)
-    assert served.runner.guard.open <= 1  # only what /health may still hold
+    # Only what /health may still hold stays counted.
+    await eventually(lambda: served.runner.guard.open <= 1, 2.0)
     for _, writer in idle + dripping:
         writer.close()
     assert await health_ms(served) < 500
@@ -94,21 +94,28 @@ async def test_a_body_that_never_comes_is_answered_and_memory_is_not_held(served
     assert BODY_TIMEOUT_S - 0.5 < time.monotonic() - started < BODY_TIMEOUT_S + 2
     writer.close()
 
-    # A Socket.IO polling POST that declares more than engine.io accepts and sends nothing.
+    # Bodies declared over what their route takes are refused at once, unread, and closed: a
+    # Socket.IO polling POST over MAX_MESSAGE_BYTES (of a live session), anything over 1 MB.
     async with ClientSession() as http:
         async with http.get(f"{served.url}/socket.io/?EIO=4&transport=polling") as r:
             text = await r.text()
         sid = json.loads(text[1:])["sid"]
-    for declared in (2_000_000, 500_000):
+    refused = [
+        (f"/socket.io/?EIO=4&transport=polling&sid={sid}", "text/plain", MAX_MESSAGE_BYTES + 1),
+        (f"/socket.io/?EIO=4&transport=polling&sid={sid}", "text/plain", 2_000_000),
+        ("/api/operator/login", "application/json", MAX_BODY_BYTES + 1),
+    ]
+    for path, content_type, declared in refused:
         reader, writer = await open_from(ATTACKER, served.port)
         writer.write(
-            f"POST /socket.io/?EIO=4&transport=polling&sid={sid} HTTP/1.1\r\n"
-            f"Host: 127.0.0.1\r\nContent-Type: text/plain\r\nContent-Length: {declared}\r\n\r\n"
-            "4".encode()
+            f"POST {path} HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: {content_type}\r\n"
+            f"Content-Length: {declared}\r\n\r\n4".encode()
         )
-        async with asyncio.timeout(BODY_TIMEOUT_S + 3):
-            answer = await reader.read(65536)
-        assert answer.startswith((b"HTTP/1.1 4", b"HTTP/1.1 5")) or answer == b"", answer[:200]
+        async with asyncio.timeout(BODY_TIMEOUT_S - 1):
+            answer = await reader.readuntil(b"\r\n\r\n")
+        assert answer.startswith(b"HTTP/1.1 413"), (path, answer[:200])
+        assert b"Connection: close" in answer, answer
+        assert await closed_within(reader, LINGER_S + 2)
         writer.close()
     assert await health_ms(served) < 500
 

@@ -22,7 +22,13 @@ from arena.app.store import store_context
 from arena.auth import setup_operator_sessions
 from arena.config import ArenaConfig
 from arena.http.errors import json_errors
-from arena.http.guard import body_deadline, host_check, same_origin_writes
+from arena.http.guard import (
+    MAX_BODY_BYTES,
+    body_deadline,
+    declared_size_cap,
+    host_check,
+    same_origin_writes,
+)
 from arena.http.health import setup_health
 from arena.http.micro import setup_micro_api
 from arena.http.operator import setup_operator
@@ -30,7 +36,7 @@ from arena.http.play import setup_play
 from arena.http.scores import setup_scores
 from arena.http.state import setup_state
 from arena.http.static import setup_static
-from arena.hub.engine import ArenaSocketServer
+from arena.hub.engine import MAX_MESSAGE_BYTES, ArenaSocketServer
 from arena.hub.engineio_compat import disconnect_all
 from arena.keys import CONFIG, GAME_ON, SEATS, SIO, STARTED_AT
 from arena.missions.files import MissionPlan
@@ -43,12 +49,13 @@ def build_app(
 ) -> web.Application:
     """The whole server for `config`; services start and stop with the app's cleanup contexts."""
     middlewares: list[Middleware] = [
+        declared_size_cap(MAX_BODY_BYTES, {"/socket.io/": MAX_MESSAGE_BYTES}),
         host_check(config.server.allowed_hosts),
         same_origin_writes,
         body_deadline,
         json_errors,
     ]
-    app = web.Application(client_max_size=1024 * 1024, middlewares=middlewares)
+    app = web.Application(client_max_size=MAX_BODY_BYTES, middlewares=middlewares)
     app[CONFIG] = config
     app[STARTED_AT] = time.monotonic()
     setup_operator_sessions(app, config.operator.password)

@@ -9,7 +9,7 @@ import dataclasses
 import logging
 import os
 import signal
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -84,11 +84,27 @@ def run(args: argparse.Namespace) -> int:
         return 1
     with lock:
         try:
-            asyncio.run(serve(config, database_url, mission))
+            with asyncio.Runner(loop_factory=event_loop_factory()) as runner:
+                runner.run(serve(config, database_url, mission))
         except StartupError as err:
             _LOGGER.error("cannot start: %s", err)
             return 1
     return 0
+
+
+def event_loop_factory() -> Callable[[], asyncio.AbstractEventLoop] | None:
+    """The event loop of uvloop where it is installed (asyncio's otherwise).
+
+    Every connection costs the loop work before any of ours runs (accepting it, its transport,
+    each read); asyncio does that in Python, with a task per accepted connection and a 256 kB
+    buffer per read, uvloop in C with one read buffer. Under a flood of connections or requests
+    that is what decides how long everyone else waits, and how much memory the flood leaves.
+    """
+    try:
+        import uvloop
+    except ImportError:
+        return None
+    return uvloop.new_event_loop
 
 
 def with_operator_password(config: ArenaConfig, from_env: str | None) -> ArenaConfig:

@@ -6,14 +6,17 @@
 - Writes (POST, PUT, PATCH, DELETE): a browser's `Origin`, when sent, must be this server, and the
   body may not be a form type (a cross-site page can send those without asking the server first).
   The microcontroller API takes whatever its clients send, but only same-origin or no Origin.
-- Bodies: a request with a body must arrive, and be answered, within BODY_TIMEOUT_S.
+- Bodies: a request that declares a body larger than its route takes (Content-Length over the
+  app's `client_max_size`, or over a smaller cap for a path prefix: Socket.IO's messages) is
+  answered 413 before anything else runs, and its connection is closed; a request with a body
+  must arrive, and be answered, within BODY_TIMEOUT_S.
 """
 
 from __future__ import annotations
 
 import asyncio
 import ipaddress
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 
 from aiohttp import web
 from aiohttp.typedefs import Handler, Middleware
@@ -26,6 +29,7 @@ FORM_TYPES = frozenset({"application/x-www-form-urlencoded", "multipart/form-dat
 # checks its own Origin.
 ANY_BODY_PREFIXES = ("/agentsLocal/", "/agentReady/", "/socket.io/")
 BODY_TIMEOUT_S = 5.0
+MAX_BODY_BYTES = 1024 * 1024  # the app's client_max_size: mission files are the largest bodies
 
 
 def host_name(host_header: str) -> str:
@@ -132,3 +136,27 @@ async def body_deadline(request: web.Request, handler: Handler) -> web.StreamRes
         )
         response.force_close()
         return response
+
+
+def declared_size_cap(default: int, by_prefix: Mapping[str, int]) -> Middleware:
+    """Middleware answering 413 (and closing) to a request whose Content-Length is over the cap
+    of its path: the first of `by_prefix` it starts with, else `default`. Nothing is read or
+    made for such a body; the outermost middleware, so nothing else runs for it either."""
+    caps = tuple(by_prefix.items())
+
+    @web.middleware
+    async def refuse_oversized(request: web.Request, handler: Handler) -> web.StreamResponse:
+        """Refuse a declared body over the path's cap; pass everything else."""
+        length = request.content_length
+        if length is not None:
+            cap = next((c for prefix, c in caps if request.path.startswith(prefix)), default)
+            if length > cap:
+                response = web.json_response(
+                    {"error": f"a body of {length} bytes is over the {cap} accepted here"},
+                    status=413,
+                )
+                response.force_close()
+                return response
+        return await handler(request)
+
+    return refuse_oversized

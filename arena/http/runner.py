@@ -1,15 +1,19 @@
 """The HTTP runner of `arena serve`: connection caps, a header deadline and a short shutdown.
 
-- A connection has HEADER_TIMEOUT_S to send a request's headers (from when it opens, and again
-  after each answer): aiohttp's keep-alive timer, which also runs before the first request.
+- A connection has HEADER_TIMEOUT_S from when it opens to send its first request's headers (one
+  timer for all connections, the oldest first), and HEADER_TIMEOUT_S after each answer for the
+  next (aiohttp's keep-alive timer).
 - At most `per_address` connections from one client address, and in all a number that leaves
   file descriptors for everything else (databases, cameras, robots, /health); more are cut as
-  they arrive, before aiohttp sees them (a gate protocol judges each connection and hands only
-  the admitted ones to aiohttp's handler), so a connect flood costs the server little.
+  they arrive, before aiohttp sees them, so a connect flood costs the server little.
+- A gate protocol judges each connection and keeps the admitted ones until their first bytes
+  arrive: only then does aiohttp make its request handler (an object, a task and a timer each).
+  A connection that sends nothing costs its socket and the gate, nothing more.
 - At most `pending` admitted connections that have not sent a request yet, from all addresses
   together: when another one opens, the oldest of them is cut. A real client sends its request as
   soon as it connects; connections held open from many addresses cannot pile up memory.
-- A request answered before its body was read lingers LINGER_S at most, not aiohttp's 10 s.
+- A request answered before its body was read lingers LINGER_S at most, not aiohttp's 10 s, and
+  not at all once its client has closed the connection.
 - Shutdown gives open requests SHUTDOWN_TIMEOUT_S, then cancels them.
 """
 
@@ -22,6 +26,7 @@ from collections import Counter
 from typing import Any
 
 from aiohttp import web
+from aiohttp.streams import StreamReader
 from aiohttp.web_protocol import RequestHandler
 
 _LOGGER = logging.getLogger(__name__)
@@ -56,19 +61,30 @@ def _peer_address(transport: asyncio.BaseTransport) -> str:
 
 
 class ConnectionGuard:
-    """Counts open HTTP connections per client address and those with no request yet."""
+    """Counts open HTTP connections per client address and those with no request yet; cuts
+    those that have sent no request HEADER_TIMEOUT_S after they opened."""
 
-    def __init__(self, per_address: int, total: int, pending: int = PENDING_CAP) -> None:
+    def __init__(
+        self,
+        per_address: int,
+        total: int,
+        pending: int = PENDING_CAP,
+        header_timeout_s: float = HEADER_TIMEOUT_S,
+    ) -> None:
         """Allow `per_address` connections from one address, `total` in all, and `pending` of
-        them waiting for their first request."""
+        them waiting for their first request, each at most `header_timeout_s`."""
         self.per_address = per_address
         self.total = total
         self.pending_cap = pending
+        self.header_timeout_s = header_timeout_s
         self._by_address: Counter[str] = Counter()
-        self._admitted: dict[RequestHandler, str] = {}
-        self._pending: dict[RequestHandler, asyncio.Transport] = {}  # oldest first
+        self._admitted: dict[asyncio.BaseTransport, str] = {}
+        # Oldest first: the transport and the loop time its header deadline falls at.
+        self._pending: dict[asyncio.BaseTransport, float] = {}
+        self._deadline_timer: asyncio.TimerHandle | None = None
         self.refused = 0
         self.evicted = 0
+        self.timed_out = 0
 
     @property
     def open(self) -> int:
@@ -93,14 +109,18 @@ class ConnectionGuard:
             )
         return False
 
-    def admit(self, handler: RequestHandler, transport: asyncio.Transport, address: str) -> None:
+    def admit(self, transport: asyncio.BaseTransport, address: str) -> None:
         """Count an admitted connection as pending; cut the oldest pending one over the cap."""
         self._by_address[address] += 1
-        self._admitted[handler] = address
-        self._pending[handler] = transport
+        self._admitted[transport] = address
+        loop = asyncio.get_running_loop()
+        self._pending[transport] = loop.time() + self.header_timeout_s
+        if self._deadline_timer is None:
+            self._deadline_timer = loop.call_at(self._pending[transport], self._cut_overdue)
         if len(self._pending) > self.pending_cap:
             oldest = next(iter(self._pending))
-            self._pending.pop(oldest).abort()  # connection_lost (release) follows
+            del self._pending[oldest]
+            oldest.abort()  # connection_lost (release) follows
             self.evicted += 1
             if self.evicted == 1 or self.evicted % 1000 == 0:
                 _LOGGER.warning(
@@ -109,57 +129,103 @@ class ConnectionGuard:
                     self.evicted,
                 )
 
-    def started(self, handler: RequestHandler) -> None:
-        """The connection sent a request: no longer pending."""
-        self._pending.pop(handler, None)
+    def _cut_overdue(self) -> None:
+        """Cut the pending connections past their header deadline; wait for the next one."""
+        self._deadline_timer = None
+        loop = asyncio.get_running_loop()
+        now = loop.time()
+        while self._pending:
+            transport, deadline = next(iter(self._pending.items()))
+            if deadline > now:
+                self._deadline_timer = loop.call_at(deadline, self._cut_overdue)
+                return
+            del self._pending[transport]
+            transport.abort()
+            self.timed_out += 1
 
-    def release(self, handler: RequestHandler) -> None:
+    def started(self, transport: asyncio.BaseTransport | None) -> None:
+        """The connection sent a request: no longer pending."""
+        self._pending.pop(transport, None)  # type: ignore[arg-type]
+
+    def release(self, transport: asyncio.BaseTransport | None) -> None:
         """A connection closed: uncount it (if it was admitted)."""
-        self._pending.pop(handler, None)
-        address = self._admitted.pop(handler, None)
+        self._pending.pop(transport, None)  # type: ignore[arg-type]
+        address = self._admitted.pop(transport, None)  # type: ignore[arg-type]
         if address is None:
             return
         self._by_address[address] -= 1
         if self._by_address[address] <= 0:
             del self._by_address[address]
 
+    def close(self) -> None:
+        """Stop the header deadline timer."""
+        if self._deadline_timer is not None:
+            self._deadline_timer.cancel()
+            self._deadline_timer = None
+
 
 class _Gate(asyncio.Protocol):
-    """The first protocol of every connection: cuts it over the caps, or hands it to aiohttp."""
+    """The first protocol of every connection: cuts it over the caps, or holds it until its
+    first bytes and then hands it to aiohttp."""
 
-    __slots__ = ("_guard", "_server")
+    __slots__ = ("_guard", "_server", "_transport")
 
     def __init__(self, server: web.Server, guard: ConnectionGuard) -> None:
         """Judge connections for `server` with `guard`."""
         self._server = server
         self._guard = guard
+        self._transport: asyncio.Transport | None = None
 
     def connection_made(self, transport: asyncio.BaseTransport) -> None:
-        """Cut a connection the guard refuses; give an admitted one its aiohttp handler."""
-        assert isinstance(transport, asyncio.Transport)
+        """Cut a connection the guard refuses; hold an admitted one (nothing of aiohttp yet)."""
         address = _peer_address(transport)
         if not self._guard.allows(address):
             transport.abort()  # nothing of aiohttp was made for it
             return
+        self._transport = transport  # type: ignore[assignment]
+        self._guard.admit(transport, address)
+
+    def data_received(self, data: bytes) -> None:
+        """The first bytes: from now on aiohttp's request handler serves the connection."""
+        transport = self._transport
+        if transport is None:
+            return
+        self._transport = None
         handler = self._server()
         transport.set_protocol(handler)
         handler.connection_made(transport)
-        self._guard.admit(handler, transport, address)
+        handler.data_received(data)
+
+    def eof_received(self) -> bool | None:
+        """The client closed without sending anything: close too."""
+        return None
+
+    def connection_lost(self, exc: BaseException | None) -> None:
+        """Closed before it sent anything: uncount it."""
+        if self._transport is not None:
+            self._guard.release(self._transport)
+            self._transport = None
 
 
 class GuardedRunner(web.AppRunner):
     """`web.AppRunner` whose sites accept connections through a ConnectionGuard."""
 
     def __init__(
-        self, app: web.Application, *, per_address: int, total: int, pending: int = PENDING_CAP
+        self,
+        app: web.Application,
+        *,
+        per_address: int,
+        total: int,
+        pending: int = PENDING_CAP,
+        linger_s: float = LINGER_S,
     ) -> None:
-        """Run `app` with the header deadline, the caps and the short shutdown."""
+        """Run `app` with the header deadline, the caps, the short linger and shutdown."""
         super().__init__(
             app,
             handle_signals=False,
             access_log=None,
             keepalive_timeout=HEADER_TIMEOUT_S,
-            lingering_time=LINGER_S,
+            lingering_time=linger_s,
             shutdown_timeout=SHUTDOWN_TIMEOUT_S,
         )
         self.guard = ConnectionGuard(per_address, total, pending)
@@ -173,24 +239,49 @@ class GuardedRunner(web.AppRunner):
         return lambda: _Gate(server, self.guard)
 
     async def _make_server(self) -> web.Server:
-        """The app's server, its connection and request bookkeeping reported to the guard."""
+        """The app's server, its connection and request bookkeeping reported to the guard, and
+        the linger of an answered request ended when its client leaves."""
         server = await super()._make_server()
         lost, make_request = server.connection_lost, server.request_factory
+        handle = server.request_handler
         guard = self.guard
+        # Connections whose last request was answered with its body unread: aiohttp lingers
+        # reading that body (LINGER_S), and would go on after the client has gone, keeping the
+        # handler and its buffers: a flood of refused bodies piled them up by the thousand.
+        unread: dict[RequestHandler, StreamReader] = {}
+
+        async def request_handler(request: web.BaseRequest) -> web.StreamResponse:
+            """The app's answer; remember a body left unread."""
+            try:
+                return await handle(request)
+            finally:
+                if not request.content.is_eof():
+                    unread[request.protocol] = request.content
 
         def connection_lost(handler: RequestHandler, exc: BaseException | None = None) -> None:
-            """Uncount the connection, then let aiohttp forget it."""
-            guard.release(handler)
+            """Uncount the connection, end a linger on it, then let aiohttp forget it (the
+            handler still has its transport here: aiohttp drops it after telling the server)."""
+            guard.release(handler.transport)
+            body = unread.pop(handler, None)
+            if body is not None:
+                body.feed_eof()  # nothing more will come: the linger ends now
             lost(handler, exc)
 
         def request_factory(message: Any, payload: Any, protocol: Any, *args: Any) -> Any:
             """A request arrived on `protocol`'s connection: it is no longer pending."""
-            guard.started(protocol)
+            guard.started(protocol.transport)
+            unread.pop(protocol, None)
             return make_request(message, payload, protocol, *args)
 
         server.connection_lost = connection_lost  # type: ignore[method-assign]
         server.request_factory = request_factory
+        server.request_handler = request_handler
         return server
+
+    async def cleanup(self) -> None:
+        """Stop the guard's timer, then aiohttp's cleanup."""
+        self.guard.close()
+        await super().cleanup()
 
 
 def connection_budget(open_file_limit: int) -> int:

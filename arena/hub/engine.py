@@ -10,6 +10,9 @@
 - A client cut for not answering pings, or dropped, loses its websocket's TCP connection at once,
   whether it connected by websocket alone or upgraded from polling (engine.io alone would wait
   up to 10 s for its close frame, which a client that does not read never sends).
+- A message (a polling POST's body, a websocket frame) may be MAX_MESSAGE_BYTES at most: every
+  event a browser sends is a few hundred bytes; engine.io's default, 1 MB, let a polling POST
+  that declared 1 MB and sent nothing hold its request open until the body deadline.
 - python-socketio and engine.io log through our loggers (and so through the log rate limit),
   not through the stream handler engine.io adds to its own logger.
 """
@@ -31,6 +34,7 @@ PING_INTERVAL_S = 1.0
 PING_TIMEOUT_S = 2.0
 MAX_MALFORMED = 10
 MAX_PACKETS_PER_S = 200.0
+MAX_MESSAGE_BYTES = 64 * 1024
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -70,6 +74,7 @@ class ArenaSocketServer(socketio.AsyncServer):
         """Same-origin only (the default `cors_allowed_origins`), fast pings, quiet logs."""
         kwargs.setdefault("ping_interval", PING_INTERVAL_S)
         kwargs.setdefault("ping_timeout", PING_TIMEOUT_S)
+        kwargs.setdefault("max_http_buffer_size", MAX_MESSAGE_BYTES)
         super().__init__(
             async_mode="aiohttp",
             logger=_library_logger("arena.hub.socketio"),

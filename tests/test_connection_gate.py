@@ -166,3 +166,33 @@ async def test_a_refused_body_does_not_keep_its_handler_after_the_client_left(
         await eventually(lambda: request_handler_tasks() == 0 and aiohttp_handlers(served) == 0)
         assert served.runner.guard.open == 0
         assert await health_ok(served)
+
+
+async def test_an_address_gets_a_few_requests_served_at_once_the_rest_wait_their_turn(
+    served: Served,
+) -> None:
+    """Connections of one address whose requests are in service (here: half-sent, so they stay
+    in service) take that address's turns; its next ones wait unread, another address is served
+    at once, and a waiting one is served as soon as a turn frees."""
+    guard = served.runner.guard
+    cap = guard.in_service_cap
+    busy = [await open_from("127.0.0.2", served.port) for _ in range(cap)]
+    for _, writer in busy:
+        writer.write(b"GET /health HTTP/1.1\r\nHost: 127.0.0.1\r\n")  # the blank line is missing
+    await eventually(lambda: guard.in_service("127.0.0.2") == cap)
+    reader, writer = await open_from("127.0.0.2", served.port)
+    writer.write(b"GET /health HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n")
+    await eventually(lambda: guard.waiting == 1)
+    assert aiohttp_handlers(served) == cap  # the waiting one has none yet
+    assert await health_ok(served)  # from 127.0.0.1: not behind 127.0.0.2's queue
+    with pytest.raises(TimeoutError):
+        async with asyncio.timeout(0.3):
+            await reader.read(1)
+    busy[0][1].write(b"\r\n")  # one request completes and is answered: the waiting one's turn
+    assert (await busy[0][0].readuntil(b"\r\n")).startswith(b"HTTP/1.1 200")
+    async with asyncio.timeout(5):
+        assert (await reader.readuntil(b"\r\n")).startswith(b"HTTP/1.1 200")
+    assert guard.waiting == 0
+    for _, w in [*busy, (reader, writer)]:
+        w.close()
+    await eventually(lambda: guard.open == 0 and guard.in_service("127.0.0.2") == 0)

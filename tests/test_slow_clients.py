@@ -75,7 +75,7 @@ async def test_half_open_connections_are_cut_and_the_cap_holds(served: Served) -
     assert all(results)
     assert time.monotonic() - started < HEADER_TIMEOUT_S + 2
     # Only what /health may still hold stays counted.
-    await eventually(lambda: served.runner.guard.open <= 1, 2.0)
+    await eventually(lambda: served.runner.guard.open <= 1)
     for _, writer in idle + dripping:
         writer.close()
     assert await health_ms(served) < 500

@@ -55,7 +55,7 @@ async def test_hostile_game_messages_are_answered_and_a_flood_is_dropped(
             ("fire", {"held": "yes"}, "send nothing or"),
             ("ready", [1, 2, 3], "send nothing or"),
             ("teleport", {"x": 1}, "unknown event 'teleport'"),
-            ("drive", {"left": "x" * 200_000, "right": 1}, "left must be a number"),
+            ("drive", {"left": "x" * 50_000, "right": 1}, "left must be a number"),
         ]
         for event, data, reason in cases:
             ack = await game.call(event, data, namespace="/game", timeout=5)

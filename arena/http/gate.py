@@ -6,8 +6,9 @@
   make its request handler (an object, a task and a timer each). A connection that sends nothing
   costs its socket and the gate, nothing more.
 - At most `in_service` connections of one address have their first request in service at once
-  (from its first bytes until the app answered it; a websocket upgrade counts until it is
-  accepted): the others wait in the gate, unread, for their turn. On one event loop every request
+  (from its first bytes until the app answered it; a websocket upgrade or a Socket.IO long poll,
+  which mostly wait, until the app starts on them): the others wait in the gate, unread, for
+  their turn. On one event loop every request
   in service is work each turn of the loop makes before it comes back to anyone else; a flood
   from a few addresses (hundreds of requests at a time) kept `/health` from other addresses
   waiting hundreds of ms, a few from each address keep it to a few.
@@ -262,7 +263,8 @@ class Gate(asyncio.Protocol):
         return None
 
     def connection_lost(self, exc: BaseException | None) -> None:
-        """Closed before it was served: uncount it."""
+        """Closed before it was served: uncount it (its turn, if it waits, is skipped)."""
         if self._transport is not None:
             self._guard.release(self._transport)
             self._transport = None
+            self._data = b""

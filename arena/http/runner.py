@@ -90,9 +90,12 @@ class GuardedRunner(web.AppRunner):
         unread: dict[RequestHandler, StreamReader] = {}
 
         async def request_handler(request: web.BaseRequest) -> web.StreamResponse:
-            """The app's answer (the connection's turn ends with it, or as a websocket upgrade
-            starts); remember a body left unread."""
-            if request.headers.get("Upgrade", "").lower() == "websocket":
+            """The app's answer (the connection's turn ends with it, or as soon as it starts
+            for what mostly waits: a websocket, a Socket.IO long poll); remember a body left
+            unread."""
+            if request.headers.get("Upgrade", "").lower() == "websocket" or (
+                request.method == "GET" and request.path.startswith("/socket.io/")
+            ):
                 guard.answered(request.protocol)
             try:
                 return await handle(request)

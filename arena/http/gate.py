@@ -8,10 +8,9 @@
 - At most `in_service` connections of one address have their first request in service at once
   (from its first bytes until the app answered it; a websocket upgrade or a Socket.IO long poll,
   which mostly wait, until the app starts on them): the others wait in the gate, unread, for
-  their turn. On one event loop every request
-  in service is work each turn of the loop makes before it comes back to anyone else; a flood
-  from a few addresses (hundreds of requests at a time) kept `/health` from other addresses
-  waiting hundreds of ms, a few from each address keep it to a few.
+  their turn. On one event loop every request in service is work each turn of the loop does
+  before it comes back to anyone else: a flood from a few addresses put hundreds of requests
+  ahead of everyone else's, a few from each address is all it can put there now.
 - At most `pending` admitted connections that have not sent a request yet, from all addresses
   together: when another one opens, the oldest of them is cut; and each has `header_timeout_s`
   from when it opened to send its first request's headers (one timer for all, the oldest first).

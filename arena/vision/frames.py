@@ -13,6 +13,9 @@ from enum import StrEnum
 
 import cv2
 import numpy as np
+import simplejpeg
+
+from arena.vision.mjpeg import jpeg_has_exif
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -163,10 +166,25 @@ def gray_from_bytes(data: bytes) -> np.ndarray | None:
     is_jpeg = data[:2] == b"\xff\xd8"
     if len(data) < 8 or (is_jpeg and b"\xff\xd9" not in data[-64:]):
         return None
+    if is_jpeg and not jpeg_has_exif(data):
+        gray = _jpeg_gray(data)
+        if gray is not None:
+            return gray
     try:
         return cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
     except cv2.error:  # a header OpenCV refuses (absurd size): not an image, no crash
         return None
+
+
+def _jpeg_gray(data: bytes) -> np.ndarray | None:
+    """libjpeg-turbo's grayscale decode through simplejpeg: the pixels cv2.imdecode gives, about
+    a quarter faster. None for what its strict mode refuses (corrupt data, an odd colour space):
+    OpenCV's decoder decides about those."""
+    try:
+        image = simplejpeg.decode_jpeg(data, colorspace="GRAY")
+    except ValueError:
+        return None
+    return image.reshape(image.shape[:2])
 
 
 def gray_from_image(image: np.ndarray) -> np.ndarray | None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 SOI = b"\xff\xd8"
@@ -68,15 +69,15 @@ def jpeg_end(data: bytes | bytearray, start: int, resume: int = 0) -> int | None
 _SOF_MARKERS = frozenset(range(0xC0, 0xD0)) - {0xC4, 0xC8, 0xCC}
 
 
-def jpeg_size(data: bytes | bytearray) -> tuple[int, int] | None:
-    """(width, height) from a JPEG's start-of-frame header without decoding it; None when the
-    bytes are not a JPEG or end before the header."""
+def _header_segments(data: bytes | bytearray) -> Iterator[tuple[int, int, int]]:
+    """(marker, position, length) of a JPEG's segments before its image data; ends at the
+    first scan, at the end of the image or of the bytes, and at bytes that are no JPEG."""
     if not data.startswith(SOI):
-        return None
+        return
     pos, size = 2, len(data)
     while pos + 4 <= size:
         if data[pos] != 0xFF:
-            return None
+            return
         marker = data[pos + 1]
         if marker == 0xFF:  # fill byte
             pos += 1
@@ -84,19 +85,35 @@ def jpeg_size(data: bytes | bytearray) -> tuple[int, int] | None:
         if 0xD0 <= marker <= 0xD7 or marker == 0x01:
             pos += 2
             continue
-        if marker in (0xD9, 0xDA):  # image end or scan data before any frame header
-            return None
+        if marker in (0xD9, 0xDA):  # image end or scan data
+            return
         length = (data[pos + 2] << 8) | data[pos + 3]
         if length < 2:
-            return None
+            return
+        yield marker, pos, length
+        pos += 2 + length
+
+
+def jpeg_size(data: bytes | bytearray) -> tuple[int, int] | None:
+    """(width, height) from a JPEG's start-of-frame header without decoding it; None when the
+    bytes are not a JPEG or end before the header."""
+    for marker, pos, length in _header_segments(data):
         if marker in _SOF_MARKERS:
-            if length < 7 or pos + 9 > size:
+            if length < 7 or pos + 9 > len(data):
                 return None
             height = (data[pos + 5] << 8) | data[pos + 6]
             width = (data[pos + 7] << 8) | data[pos + 8]
             return (width, height) if width and height else None
-        pos += 2 + length
     return None
+
+
+def jpeg_has_exif(data: bytes | bytearray) -> bool:
+    """Whether a JPEG's header holds an Exif block (which may turn the image: OpenCV's decoder
+    applies its orientation)."""
+    return any(
+        marker == 0xE1 and data[pos + 4 : pos + 10] == b"Exif\x00\x00"
+        for marker, pos, _ in _header_segments(data)
+    )
 
 
 @dataclass(frozen=True, slots=True)

@@ -27,7 +27,8 @@ def test_data() -> Path:
 
 
 def pytest_collection_finish(session: pytest.Session) -> None:
-    """Compile the game's numba kernels once, before the first test, when game tests were collected.
+    """Compile the game's and the edge fit's numba kernels once, before the first test, when tests
+    using them were collected.
 
     A fresh clone has no numba cache yet: compiling takes ~6 s of CPU, far longer on a busy
     machine, and inside the first game test it would count against that test's timeout. After
@@ -37,6 +38,10 @@ def pytest_collection_finish(session: pytest.Session) -> None:
         from arena.game import Bounds, GameSettings, World, warm_up
 
         warm_up(World.of(GameSettings(bounds=Bounds(0.0, 0.0, 3.0, 2.0))))
+    if session.items and "arena.vision.edge_kernels" in sys.modules:  # the marker edge fits too
+        from arena.vision import edge_kernels
+
+        edge_kernels.warm_up()
 
 
 pytest_plugins = ["tests.browser", "tests.pages_kit", "tests.pg"]  # pg: PostgreSQL cluster fixtures

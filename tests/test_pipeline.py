@@ -103,11 +103,13 @@ async def test_live_camera_publishes_poses_and_stats(scene) -> None:
         assert last.status == "ok"
         assert last.source_status == "streaming"
         # fps is the rate frames are processed at (how fast is bench/live.py's achieved_fps):
-        # the frame counter's rate over the last second or more, never more than the source's 30.
+        # the frame counter's rate over the last second or more, not more than the source's 30
+        # (give or take the simulator's catch-up: it sends the frames a stall of this test's one
+        # event loop delayed back to back, and a pipeline that keeps up processes them all).
         since = max(i for i, t in enumerate(seen_at) if seen_at[-1] - t >= 1.0)
         counted = (last.frames - stats[since].frames) / (seen_at[-1] - seen_at[since])
         assert 0.6 * counted < last.fps < 1.6 * counted, (last.fps, counted)
-        assert 0 < last.fps <= 31
+        assert 0 < last.fps <= 1.15 * 30
         assert last.markers_seen >= 4  # origin marker and three robots
         assert 0 < last.latency_ms < 1000
         assert last.decode_ms > 0 and last.detect_ms > 0 and last.locate_ms > 0

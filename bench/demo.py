@@ -149,6 +149,7 @@ async def run(robots: int, seconds: float, warmup: float, root: Path) -> dict:
         capture = sim.overhead.capture
         assert capture is not None
         produced0, t0 = capture.produced, time.monotonic()
+        load0 = os.getloadavg()[0]
         received.clear()
         snapshots0 = players[0].stats.snapshots
         on_bus.clear()
@@ -205,6 +206,7 @@ async def run(robots: int, seconds: float, warmup: float, root: Path) -> dict:
         },
         "cpus": os.cpu_count(),
         "load_avg_1m": round(os.getloadavg()[0], 2),
+        "load_avg_1m_at_start": round(load0, 2),  # the machine is shared: both ends of the window
         "python": platform.python_version(),
     }
 

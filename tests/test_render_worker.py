@@ -61,3 +61,18 @@ def test_a_child_that_died_is_an_error_not_a_hang() -> None:
     finally:
         worker.close()
     assert not _alive(pid)
+
+
+def test_a_worker_renders_at_the_niceness_it_was_given() -> None:
+    with pytest.raises(ValueError, match=r"0\.\.19"):
+        RenderWorker(operator.itemgetter, 0, nice=-1)  # never above the server
+    worker = RenderWorker(operator.itemgetter, 0, nice=5)
+    worker.start()
+    pid = worker.pid
+    assert pid is not None
+    try:
+        assert worker("xy") == "x"  # the setup has run: the child has its niceness
+        nice = int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[16])
+        assert nice == min(19, os.nice(0) + 5)
+    finally:
+        worker.close()

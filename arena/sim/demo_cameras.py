@@ -4,7 +4,9 @@
 every robot's physics state (tick time, pose, body speeds) and gets the JPEG and the true poses at
 the capture time back, kept in `truth` and `frame_s` as `LiveOverhead` keeps them. `FpvProcess`
 renders every robot's first-person camera in one more child, from the robots' poses at the
-capture time.
+capture time, at a lower priority (`FPV_NICE`): on one small machine the players' video yields the
+CPU to the overhead camera and the server that locates the robots from it, as phones of their own
+would never take it.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from arena.sim.live_overhead import TRUTH_FRAMES, LiveOverhead, LiveRobot, live_
 from arena.sim.render_worker import RenderWorker
 from arena.sim.scene import SceneSpec
 
+FPV_NICE = 10
 State = tuple[float, Pose2D, tuple[float, float]]  # LiveRobot.state(): tick time, pose, (v, w)
 
 
@@ -103,7 +106,7 @@ class FpvProcess:
     ) -> None:
         """`poses(t)`: every robot's pose at capture time t by name, read here at each frame."""
         self._poses = poses
-        self.worker = RenderWorker(fpv_renderer, tuple(names), world)
+        self.worker = RenderWorker(fpv_renderer, tuple(names), world, nice=FPV_NICE)
 
     def start(self) -> None:
         """Start the child and paint the floor there."""

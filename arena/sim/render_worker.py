@@ -9,12 +9,14 @@ In a child only the call itself crosses: the caller's thread blocks on the pipe 
 Requests and results are pickled (both ends are this program) with a length prefix over the
 child's stdin and stdout; `setup` must be importable by name (a module-level function). Calls may
 come from several threads: one runs at a time. The child renders with one OpenCV thread (the
-process is the unit of parallelism), ignores Ctrl+C (the parent stops it), and exits when its stdin
-closes: on `close()`, or when the parent dies.
+process is the unit of parallelism), at the `nice` it was given (a camera that matters less yields
+the CPU when it is short), ignores Ctrl+C (the parent stops it), and exits when its stdin closes:
+on `close()`, or when the parent dies.
 """
 
 from __future__ import annotations
 
+import os
 import pickle
 import signal
 import struct
@@ -58,9 +60,11 @@ def _read(stream: IO[bytes]) -> Any:
 class RenderWorker:
     """A child process that renders; call it (blocking: from a worker thread) after `start()`."""
 
-    def __init__(self, setup: Callable[..., Callable[..., Any]], *args: Any) -> None:
-        """Nothing runs until `start`."""
-        self._setup = (setup, args)
+    def __init__(self, setup: Callable[..., Callable[..., Any]], *args: Any, nice: int = 0) -> None:
+        """Nothing runs until `start`; `nice` is added to the child's niceness (0..19)."""
+        if not 0 <= nice <= 19:
+            raise ValueError(f"nice must be 0..19, not {nice}")
+        self._setup = (setup, args, nice)
         self._process: subprocess.Popen[bytes] | None = None
         self._lock = threading.Lock()
         self.calls = 0
@@ -134,7 +138,9 @@ def serve() -> None:
 
     cv2.setNumThreads(1)
     try:
-        setup, args = _read(requests)
+        setup, args, nice = _read(requests)
+        if nice:
+            os.nice(nice)
         render = setup(*args)
     except EOFError:
         return

@@ -253,6 +253,7 @@ async def bench(
         "arrival_to_next_frame_ms": loaded["arrival_to_next_frame_ms"],
         "arrival_to_decoded_ms": loaded["arrival_to_decoded_ms"],
         "stages_ms": loaded["stages_ms"],
+        "skipped_renders": loaded.get("skipped_renders", 0),
         "video_fps_sent": (feed.sent - sent_before) / seconds,
         "video_frames_drawn": loaded["video_frames"],
         "video_slots_skipped": feed.skipped - skipped_before,

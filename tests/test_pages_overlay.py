@@ -85,6 +85,8 @@ async def test_the_overlay_lands_on_the_painted_floor_standing_and_turning(
             await eventually(lambda: robot.pose.yaw < 0.05, timeout_s=30)
             await drive(play, -2.0, -2.0)
             await eventually(lambda: robot.pose.x < -0.5, timeout_s=30)
+            await drive(play, 0.0, 0.0)
+            await play.wait_for_timeout(1500)  # the track settles after the quick moves
             for wheel, done in (
                 (-TURN_WHEEL_RAD_S, 0.3),
                 (TURN_WHEEL_RAD_S, -0.5),

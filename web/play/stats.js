@@ -49,6 +49,7 @@ export class FrameStats {
     this.badFrames = 0;
     this.unposed = 0; // frames drawn without a pose of their own (the server had no track)
     this.held = 0; // frames without a pose not drawn: a posed one came within a second before
+    this.skipped = 0; // animation frames not drawn while a video frame was being decoded
   }
 
   frame(ms) {
@@ -80,6 +81,7 @@ export class FrameStats {
     this.badFrames = 0;
     this.unposed = 0;
     this.held = 0;
+    this.skipped = 0;
   }
 
   /**
@@ -103,6 +105,7 @@ export class FrameStats {
       bad_frames: this.badFrames,
       unposed_frames: this.unposed,
       held_frames: this.held,
+      skipped_renders: this.skipped,
     };
   }
 }

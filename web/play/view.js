@@ -143,13 +143,6 @@ export class PlayerView {
   /** One animation frame at time `now` (ms). */
   frame(now) {
     this.#presented(now);
-    const dt = this.last ? Math.min((now - this.last) / 1000, 0.1) : 0;
-    if (this.last) {
-      this.stats.frame(now - this.last);
-      const scale = this.governor?.sample(now - this.last, now);
-      if (scale) this.renderer.setPixelRatio(this.pixelRatio * scale);
-    }
-    this.last = now;
     const resized = this.#resize();
     let fresh = null;
     if (this.pending) {
@@ -170,7 +163,26 @@ export class PlayerView {
     // Nothing new and nothing moving (no zombies, bullets or pickups): the canvas keeps showing
     // the last render, and software WebGL's time is left to the rest of the machine.
     const moving = this.zombies.records.size > 0 || this.bullets?.length || this.pickups?.length;
-    if (!fresh && !resized && !moving && !this.changed) return;
+    if (!fresh && !resized && !moving && !this.changed) {
+      this.last = 0; // no frame time while nothing is drawn
+      return;
+    }
+    // A video frame is being decoded: this render would be replaced by the one that draws it a
+    // frame or so later; its CPU is left to the decode (never two renders skipped in a row).
+    if (!fresh && !resized && this.decoding > 0 && !this.skipped) {
+      this.skipped = true;
+      this.stats.skipped += 1;
+      return;
+    }
+    this.skipped = false;
+    // Frame times are between renders (a skipped one makes a two-refresh frame).
+    const dt = this.last ? Math.min((now - this.last) / 1000, 0.1) : 0;
+    if (this.last) {
+      this.stats.frame(now - this.last);
+      const scale = this.governor?.sample(now - this.last, now);
+      if (scale) this.renderer.setPixelRatio(this.pixelRatio * scale);
+    }
+    this.last = now;
     this.changed = false;
     this.zombies.animate(dt, this.eye);
     if (this.bullets) this.world.setBullets(this.bullets, this.eye[2], this.eye);

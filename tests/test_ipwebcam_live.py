@@ -215,3 +215,26 @@ async def test_bad_settings_requests_get_a_reason() -> None:
             status = await response.json()
         assert status["curvals"]["quality"] == "80" and "avail" not in status
         assert status["video_connections"] == 0
+
+
+async def test_a_stalled_sequence_camera_skips_the_frames_it_missed_rather_than_bursting() -> None:
+    fps = 50.0
+    sent: list[tuple[int, float]] = []
+    made: list[int] = []
+
+    def frame(index: int) -> bytes:
+        made.append(index)
+        if len(made) == 4:
+            time.sleep(0.3)  # the phone stalls for 15 frame intervals
+        return JPEGS[index % len(JPEGS)]
+
+    sim = IpWebcamSim(frame, fps=fps, on_frame=lambda index, t: sent.append((index, t)))
+    async with sim:
+        await take_frames(MjpegSource(sim.url + "/video"), 16)
+    start = sent[0][0]
+    indices = [index - start for index, _ in sent]
+    assert indices[:4] == [0, 1, 2, 3], indices
+    assert indices[4] >= 3 + 10 and sim.frames_skipped >= 10, indices  # the missed frames are gone
+    times = [t for _, t in sent]
+    for first in range(len(times)):  # never more frames in 0.1 s than the rate allows
+        assert sum(times[first] <= t < times[first] + 0.1 for t in times) <= 0.1 * fps + 2

@@ -104,8 +104,8 @@ async def test_live_camera_publishes_poses_and_stats(scene) -> None:
         assert last.source_status == "streaming"
         # fps is the rate frames are processed at (how fast is bench/live.py's achieved_fps):
         # the frame counter's rate over the last second or more, not more than the source's 30
-        # (give or take the simulator's catch-up: it sends the frames a stall of this test's one
-        # event loop delayed back to back, and a pipeline that keeps up processes them all).
+        # (give or take where a frame falls at the window's edges: the simulator skips the frames
+        # a stall of this test's one event loop made it miss, as a phone does, never bursts).
         since = max(i for i, t in enumerate(seen_at) if seen_at[-1] - t >= 1.0)
         counted = (last.frames - stats[since].frames) / (seen_at[-1] - seen_at[since])
         assert 0.6 * counted < last.fps < 1.6 * counted, (last.fps, counted)

@@ -69,6 +69,7 @@ class IpWebcamSim:
         self.connections = 0  # /video connections ever made
         self.watching = 0  # /video connections open now
         self.frames_sent = 0
+        self.frames_skipped = 0  # sequence frames missed while a /video writer was stalled
         self.port = 0
 
     @classmethod
@@ -249,6 +250,13 @@ class IpWebcamSim:
             sent += 1
             index += 1
             next_due += 1.0 / self.fps
+            behind = int((time.monotonic() - next_due) * self.fps)
+            if behind > 0:
+                # A phone that stalled does not catch up: the frames it missed are gone, the
+                # next one is of now (a burst of old frames would not be a camera).
+                index += behind
+                next_due += behind / self.fps
+                self.frames_skipped += behind
             await asyncio.sleep(max(0.0, next_due - time.monotonic()))
 
     async def _write_part(

@@ -10,6 +10,7 @@ import numpy.typing as npt
 
 from arena.game.settings import Shape
 from arena.game.state import GameState, Player, World, ZombieState
+from arena.model.jsonable import tracked_pose_fields
 from arena.model.types import Pose2D
 
 ZOMBIE_STATES = tuple(s.name.lower() for s in ZombieState)
@@ -55,9 +56,7 @@ def _player(
         "away": player.away_since is not None,
         "invulnerable": t < player.invulnerable_until,
         "rapid_fire": t < player.rapid_until,
-        "pose": None if pose is None else [round(pose.x, 3), round(pose.y, 3), round(pose.yaw, 3)],
-        "pose_t": None if pose_t is None else round(pose_t, 6),
-        "seen_t": None if seen_t is None else round(seen_t, 6),
+        **tracked_pose_fields(pose, pose_t, seen_t),
     }
 
 

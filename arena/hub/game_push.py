@@ -27,7 +27,7 @@ from arena.bus import (
 )
 from arena.hub.emitter import Emitter
 from arena.hub.engineio_compat import backlog
-from arena.model.jsonable import to_jsonable
+from arena.model.jsonable import to_jsonable, tracked_pose_fields
 from arena.model.types import RobotPose
 from arena.seats import Seat, Seats
 
@@ -51,12 +51,9 @@ def seat_row(seat: Seat) -> dict[str, Any]:
 def pose_message(pose: RobotPose) -> dict[str, Any]:
     """`/game`'s `pose`: the robot's tracked pose (as a snapshot's player row has it), the time it is
     for, and the capture time of the newest camera frame in it."""
-    p = pose.pose
     return {
         "robot": pose.robot,
-        "pose": [round(p.x, 3), round(p.y, 3), round(p.yaw, 3)],
-        "pose_t": round(pose.t, 6),
-        "seen_t": None if pose.seen_t is None else round(pose.seen_t, 6),
+        **tracked_pose_fields(pose.pose, pose.t, pose.seen_t),
         "source": pose.source.value,
     }
 

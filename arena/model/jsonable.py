@@ -6,7 +6,10 @@ import dataclasses
 import enum
 import math
 from datetime import datetime
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from arena.model.types import Pose2D
 
 
 def to_jsonable(value: Any) -> Any:
@@ -26,3 +29,16 @@ def to_jsonable(value: Any) -> Any:
     if value is None or isinstance(value, str | int | bool):
         return value
     return str(value)
+
+
+def tracked_pose_fields(
+    pose: Pose2D | None, pose_t: float | None, seen_t: float | None
+) -> dict[str, Any]:
+    """A robot's pose as `/game` sends it (a snapshot's player row, the `pose` message): `pose`
+    [x, y, yaw] in mm and mrad steps, `pose_t` the time it is for, `seen_t` the capture time of the
+    newest camera frame in it."""
+    return {
+        "pose": None if pose is None else [round(pose.x, 3), round(pose.y, 3), round(pose.yaw, 3)],
+        "pose_t": None if pose_t is None else round(pose_t, 6),
+        "seen_t": None if seen_t is None else round(seen_t, 6),
+    }

@@ -10,7 +10,11 @@ Socket.IO event) to it being on screen with its overlay: the start of the first 
 after the one that drew it at which WebGL has finished drawing it (a fence after the draw has
 signalled; `arrival_to_next_frame_ms` is the start of the next animation frame alone, which a
 busy software GPU may not have finished by then), with the stages after the decode (`wait` for
-the drawing animation frame, `draw` on the main thread, `gpu` until the fence).
+the drawing animation frame, `draw` on the main thread, `gpu` until the fence). The page is
+cross-origin isolated (arena/http/static.py's headers), so its clock has 5 µs steps instead of
+100 µs ones: a frame of two 60 Hz refreshes reads 33.33 ms, not 33.3 or 33.4 at random.
+`render_interval` is the pacer's refreshes per render at the end (web/play/pacing.js),
+`frames_over_two_refreshes` the frames slower than 30 fps on the measured `refresh_ms`.
 A first phase with the video alone is the baseline measured in the same run.
 """
 
@@ -253,12 +257,15 @@ async def bench(
         "arrival_to_next_frame_ms": loaded["arrival_to_next_frame_ms"],
         "arrival_to_decoded_ms": loaded["arrival_to_decoded_ms"],
         "stages_ms": loaded["stages_ms"],
-        "skipped_renders": loaded.get("skipped_renders", 0),
+        "render_interval": loaded["render_interval"],
+        "frames_over_two_refreshes": loaded["frames_over_two_refreshes"],
+        "frames": loaded["frames"],
         "video_fps_sent": (feed.sent - sent_before) / seconds,
         "video_frames_drawn": loaded["video_frames"],
         "video_slots_skipped": feed.skipped - skipped_before,
         "baseline_video_only": {
             "fps": baseline["fps"],
+            "render_interval": baseline["render_interval"],
             "frame_ms": baseline["frame_ms"],
             "arrival_to_screen_ms": baseline["arrival_to_screen_ms"],
             "arrival_to_next_frame_ms": baseline["arrival_to_next_frame_ms"],
@@ -273,7 +280,8 @@ async def bench(
         "cpus": os.cpu_count(),
         "python": platform.python_version(),
     }
-    return rounded(result)
+    # The display's refresh to the microsecond: what a two-refresh frame is, in fps.
+    return {**rounded(result), "refresh_ms": round(loaded["refresh_ms"], 3)}
 
 
 def main() -> None:

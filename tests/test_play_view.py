@@ -142,3 +142,9 @@ async def test_a_corrupt_frame_is_counted_and_the_last_good_one_stays(harness, r
     # Still the good frame with its own pose: the overlay did not jump to the bad frame's pose.
     assert await harness.evaluate("harness.view.pose.x") == pose.x
     await check_registration(harness, renderer, pose)
+
+
+async def test_the_page_is_cross_origin_isolated(harness) -> None:
+    """Isolation (the page's headers) gives the clock that the frame pacing and the latency
+    figures measure with 5 us steps instead of 100 us ones."""
+    assert await harness.evaluate("self.crossOriginIsolated") is True

@@ -55,13 +55,28 @@ PAGES = {
 }
 
 
+# Every page is cross-origin isolated: no other site's window keeps a handle on it (COOP) and it
+# loads nothing from another origin (COEP; the pages load only from this server). Isolation also
+# gives the page's clock 5 us steps instead of 100 us ones, which the player page's frame pacing
+# and its latency figures measure with. No other site may frame a page either: the console's
+# emergency stop cannot be clicked through a decoy.
+PAGE_HEADERS = {
+    "Cache-Control": "no-cache",
+    "Cross-Origin-Opener-Policy": "same-origin",
+    "Cross-Origin-Embedder-Policy": "require-corp",
+    "Content-Security-Policy": "frame-ancestors 'none'",
+    "X-Content-Type-Options": "nosniff",
+    "Referrer-Policy": "same-origin",
+}
+
+
 async def html_page(path: Path) -> web.Response:
     """An HTML file of web/ with the import map in place of its mark."""
     text = await asyncio.to_thread(path.read_text, encoding="utf-8")
     return web.Response(
         text=text.replace(IMPORT_MAP_MARK, _IMPORT_MAP_TAG, 1),
         content_type="text/html",
-        headers={"Cache-Control": "no-cache"},
+        headers=PAGE_HEADERS,
     )
 
 

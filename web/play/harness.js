@@ -77,7 +77,12 @@ window.harness = {
       requestAnimationFrame(step);
     });
   },
-  stats: () => ({ ...view.stats.summary(), resolution_scale: view.governor?.scale ?? 1 }),
+  stats: () => ({
+    ...view.stats.summary(view.pacer.refreshMs),
+    resolution_scale: view.governor?.scale ?? 1,
+    render_interval: view.pacer.interval,
+    refresh_ms: view.pacer.refreshMs,
+  }),
   /** How many zombies stand (their middle) inside the view of the frame on screen. */
   zombiesOnScreen() {
     const pose = cameraPose(view.pose, view.offset, view.baseHeight);

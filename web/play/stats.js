@@ -49,7 +49,6 @@ export class FrameStats {
     this.badFrames = 0;
     this.unposed = 0; // frames drawn without a pose of their own (the server had no track)
     this.held = 0; // frames without a pose not drawn: a posed one came within a second before
-    this.skipped = 0; // animation frames not drawn while a video frame was being decoded
   }
 
   frame(ms) {
@@ -81,15 +80,17 @@ export class FrameStats {
     this.badFrames = 0;
     this.unposed = 0;
     this.held = 0;
-    this.skipped = 0;
   }
 
   /**
    * {fps, frame_ms, arrival_to_screen_ms, arrival_to_next_frame_ms, arrival_to_decoded_ms,
-   * stages_ms: {wait, draw, gpu}, frames, video_frames, bad_frames, unposed_frames, held_frames}.
+   * stages_ms: {wait, draw, gpu}, frames, video_frames, bad_frames, unposed_frames, held_frames},
+   * and with the display's `refreshMs`, frames_over_two_refreshes: the frames below 30 fps on a
+   * 60 Hz display (half a refresh of slack for the clock).
    */
-  summary() {
+  summary(refreshMs = null) {
     const frames = this.frameMs.sorted();
+    const firstLong = refreshMs ? frames.findIndex((ms) => ms > 2.5 * refreshMs) : -1;
     const arrivals = this.arrivalMs.sorted();
     const decodes = this.decodeMs.sorted();
     // A low fps percentile is a high frame-time percentile: fps p5 = 1000 / frame-time p95.
@@ -105,7 +106,7 @@ export class FrameStats {
       bad_frames: this.badFrames,
       unposed_frames: this.unposed,
       held_frames: this.held,
-      skipped_renders: this.skipped,
+      ...(refreshMs ? { frames_over_two_refreshes: firstLong < 0 ? 0 : frames.length - firstLong } : {}),
     };
   }
 }

@@ -9,6 +9,7 @@ import {
   projectionFromIntrinsics,
   viewIntrinsics,
 } from './camera.js';
+import { FramePacer } from './pacing.js';
 import { ResolutionGovernor } from './resolution.js';
 import { FrameStats } from './stats.js';
 import { VideoLayer, decodeJpeg } from './video.js';
@@ -36,6 +37,7 @@ export class PlayerView {
     this.decoder = decoder;
     this.pixelRatio = pixelRatio;
     this.governor = adaptive ? new ResolutionGovernor() : null;
+    this.pacer = new FramePacer();
     this.renderer = new THREE.WebGLRenderer({ canvas, antialias: false, powerPreference: 'high-performance' });
     this.renderer.setPixelRatio(pixelRatio);
     this.renderer.autoClearColor = false; // the video quad covers every pixel the overlay leaves
@@ -60,7 +62,6 @@ export class PlayerView {
     this.pose = { x: 0, y: 0, yaw: 0 }; // the pose of the frame on screen
     this.eye = [0, 0, 0]; // the camera position of that pose
     this.pending = null; // the newest decoded frame not yet drawn: {bitmap, pose, arrival}
-    this.decoding = 0;
     this.seq = 0; // arrival order; an older frame finishing its decode late is dropped
     this.shownSeq = -1;
     this.drawn = []; // frames drawn and not yet on screen: {arrival, end, fence, frames}
@@ -91,7 +92,6 @@ export class PlayerView {
    */
   async pushFrame(bytes, pose, arrival = performance.now()) {
     const seq = (this.seq += 1);
-    this.decoding += 1;
     let bitmap;
     let decodedAt;
     try {
@@ -101,8 +101,6 @@ export class PlayerView {
     } catch (err) {
       this.stats.badFrames += 1;
       return false;
-    } finally {
-      this.decoding -= 1;
     }
     if (seq <= this.shownSeq || (this.pending && this.pending.seq > seq)) {
       bitmap.close(); // a newer frame got there first
@@ -142,6 +140,7 @@ export class PlayerView {
 
   /** One animation frame at time `now` (ms). */
   frame(now) {
+    this.pacer.tick(now);
     this.#presented(now);
     const resized = this.#resize();
     let fresh = null;
@@ -167,19 +166,18 @@ export class PlayerView {
       this.last = 0; // no frame time while nothing is drawn
       return;
     }
-    // A video frame is being decoded: this render would be replaced by the one that draws it a
-    // frame or so later; its CPU is left to the decode (never two renders skipped in a row).
-    if (!fresh && !resized && this.decoding > 0 && !this.skipped) {
-      this.skipped = true;
-      this.stats.skipped += 1;
-      return;
-    }
-    this.skipped = false;
-    // Frame times are between renders (a skipped one makes a two-refresh frame).
+    // Between video frames the zombies move on the pacer's interval; a machine that cannot
+    // render on every refresh renders on every other one, and the decodes fall in between.
+    if (!fresh && !resized && !this.pacer.due(now, this.last)) return;
     const dt = this.last ? Math.min((now - this.last) / 1000, 0.1) : 0;
     if (this.last) {
-      this.stats.frame(now - this.last);
-      const scale = this.governor?.sample(now - this.last, now);
+      const ms = now - this.last;
+      const interval = this.pacer.interval;
+      this.stats.frame(ms);
+      this.pacer.sample(ms, now);
+      // The resolution follows the time per refresh the interval allows: at two refreshes per
+      // render a 33 ms frame is on time, and only a machine that misses that gives up pixels.
+      const scale = this.governor?.sample(ms / interval, now);
       if (scale) this.renderer.setPixelRatio(this.pixelRatio * scale);
     }
     this.last = now;

@@ -68,6 +68,7 @@ async def test_start_binds_a_robot_and_refuses_liars(pg_database: str, tmp_path:
             "robot": welcome["robot"],
             "status": "no camera",
             "reason": video["reason"],
+            "hint": "",  # the player page says "Your robot has no camera" itself
         }
         old_cookie = a.cookie
         assert (await a.post("/api/leave"))[0] == 200

@@ -186,8 +186,11 @@ async def test_the_player_page_says_when_its_camera_goes_and_comes_back(
         status = play.locator(".hud-status")
         await status.filter(has_text="Robot camera lost").wait_for(timeout=10_000)
         assert await play.text_content(".hud-status > div") == "Robot camera lost: reconnecting…"
-        # Why, in a smaller line (the relay's reason: the stream ended, then refused connects).
+        # Why, in a smaller line, in plain words (the stream ended, then refused connects), not
+        # the exception's text the console shows.
         await play.wait_for_function("document.querySelector('.hud-detail').textContent !== ''")
+        detail = await play.text_content(".hud-detail")
+        assert detail.startswith("the phone") and "<" not in detail and "Error" not in detail
         await pages.shot(play, "play-camera-lost")
 
         # It comes back on the same address: "back", and frames are drawn again.

@@ -148,6 +148,7 @@ async def test_a_camera_that_goes_away_is_reported_and_the_relay_reconnects() ->
             lambda: [v for v in viewer.videos if v["status"] == "offline"], 6
         )
         assert offline[0]["robot"] == "r1" and offline[0]["reason"]
+        assert offline[0]["hint"].startswith("the phone"), offline[0]
         count = len(viewer.frames)
         await cam.start(port)  # the phone is back
         await eventually(lambda: len(viewer.frames) >= count + 2, 10)

@@ -61,10 +61,17 @@ async def test_mjpeg_stream_yields_the_served_jpegs_in_order(style: StreamStyle)
 async def test_a_stream_dropped_mid_way_is_reconnected() -> None:
     async with _sim(drop_after=3) as sim:
         source = MjpegSource(sim.url + "/video", backoff=Backoff(0.01, 0.05))
+        hints: set[str] = set()
+        source.on_status = lambda src: hints.add(src.hint)
         frames = await take_frames(source, 10)
         assert sim.connections >= 4
     assert len(frames) == 10
     assert source.reconnects >= 3
+    assert hints - {""} <= {
+        "the phone stopped its video stream",
+        "the phone closed the video stream",
+    }
+    assert hints - {""}, "no drop was told in words"
 
 
 async def _silent_server() -> tuple[asyncio.Server, int]:
@@ -98,6 +105,7 @@ async def test_a_camera_that_never_answers_is_offline_and_retried_with_backoff()
         server.close()
     assert latest.received == 0
     assert source.status == SourceStatus.OFFLINE
+    assert source.hint == "the phone stopped sending video (Wi-Fi or battery?)"
     # Each attempt waits out the read timeout plus a growing delay: a few, not hundreds.
     assert 2 <= source.reconnects <= 6
 
@@ -113,6 +121,7 @@ async def test_refused_connection_is_offline_and_recovers_when_the_camera_appear
         await asyncio.sleep(0.2)
         assert source.status == SourceStatus.OFFLINE
         assert source.reconnects >= 2
+        assert source.hint.startswith("the phone cannot be reached"), source.error
         sim = IpWebcamSim(JPEGS, fps=50.0)
         await sim.start(port=port)
         try:
@@ -120,6 +129,7 @@ async def test_refused_connection_is_offline_and_recovers_when_the_camera_appear
                 frame = await latest.get()
             assert frame is not None and frame.data in JPEGS
             assert source.status == SourceStatus.STREAMING
+            assert source.error == source.hint == ""
         finally:
             await sim.stop()
     finally:
@@ -136,11 +146,15 @@ async def test_wrong_content_type_and_http_errors_are_reported_offline() -> None
     await server.start_server()
     port = server.port
     try:
-        for path, expected in (("/video", "not a multipart"), ("/missing", "HTTP 404")):
+        cases = (
+            ("/video", "not a multipart", "the phone sent video that cannot be read"),
+            ("/missing", "HTTP 404", "the phone's camera app refused the video"),
+        )
+        for path, expected, hint in cases:
             source = MjpegSource(f"http://127.0.0.1:{port}{path}", backoff=Backoff(0.05, 0.05))
             await _watch_offline(source, 0.15)
             assert source.status == SourceStatus.OFFLINE
-            assert expected in source.error
+            assert expected in source.error and source.hint == hint
     finally:
         await server.close()
 

@@ -6,7 +6,8 @@ the binary Socket.IO event `frame` (header, bytes), the header stamped with the 
 pose at the frame's capture time (the camera's own stamp, else arrival minus `camera_latency_s`).
 A viewer has at most one frame in flight: the next one waits for its ack (or `ack_timeout_s`),
 and a viewer with packets still queued on the server is skipped, so a slow browser only lowers
-its own frame rate and nothing queues for it. Camera news goes to the viewers as `video {robot, status, reason}`.
+its own frame rate and nothing queues for it. Camera news goes to the viewers as `video {robot, status, reason, hint}` (`hint`: the reason in
+plain words for a player, "" when there is none).
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ _LOGGER = logging.getLogger(__name__)
 
 FRAME_EVENT = "frame"  # (header, JPEG bytes), acked by the viewer
 CAMERA_EVENT = "camera_info"  # arena.hub.camera_info for the stream's size, before its frames
-VIDEO_EVENT = "video"  # {robot, status, reason}
+VIDEO_EVENT = "video"  # {robot, status, reason, hint}
 ACK_TIMEOUT_S = 0.5  # a frame not acked by then no longer holds back the next one
 MAX_ACK_TIMEOUT_S = 4.0  # the timeout doubles per miss up to this (a viewer that stopped acking)
 MAX_QUEUED_PACKETS = 4  # a viewer with more engine.io packets waiting than this is skipped
@@ -76,6 +77,7 @@ class _Stream:
     seq: int = 0
     status: str = "idle"
     reason: str = ""
+    hint: str = ""
     pulls: int = 0  # how often the pull was started
     frames: int = 0
     bad_frames: int = 0
@@ -131,10 +133,14 @@ class VideoRelay:
         if viewer is None:
             viewer = stream.viewers[key] = _Viewer(sid, namespace)
         if stream.robot.camera is None:
-            stream.status, stream.reason = NO_CAMERA, f"robot {robot} has no camera"
+            stream.status, stream.reason, stream.hint = (
+                NO_CAMERA,
+                f"robot {robot} has no camera",
+                "",
+            )
         elif stream.task is None:
             stream.pulls += 1
-            stream.status, stream.reason = "connecting", ""
+            stream.status, stream.reason, stream.hint = "connecting", "", ""
             stream.task = asyncio.create_task(self._pull(stream), name=f"video {robot}")
         self._tell(stream, viewer)
 
@@ -149,7 +155,7 @@ class VideoRelay:
                 stream.task.cancel()
                 self._hold(stream.task)
                 stream.task = None
-                stream.status, stream.reason = "idle", ""
+                stream.status, stream.reason, stream.hint = "idle", "", ""
 
         return unwatch
 
@@ -209,6 +215,7 @@ class VideoRelay:
         except Exception as err:  # a source bug must not take the server down; viewers are told
             _LOGGER.exception("video of %s failed", stream.robot.name)
             stream.status, stream.reason = "offline", f"relay error: {err}"
+            stream.hint = "the server's video relay failed; the operator has been told"
             self._tell_all(stream)
         finally:
             source.on_status = None
@@ -297,7 +304,7 @@ class VideoRelay:
 
     def _on_status(self, stream: _Stream, source: FrameSource) -> None:
         """The camera connected or went away: tell its viewers why."""
-        stream.status, stream.reason = str(source.status), source.error
+        stream.status, stream.reason, stream.hint = str(source.status), source.error, source.hint
         self._tell_all(stream)
 
     def _tell_all(self, stream: _Stream) -> None:
@@ -307,7 +314,12 @@ class VideoRelay:
 
     def _tell(self, stream: _Stream, viewer: _Viewer) -> None:
         """Send one viewer the stream's status (without waiting: a status is small and rare)."""
-        message = {"robot": stream.robot.name, "status": stream.status, "reason": stream.reason}
+        message = {
+            "robot": stream.robot.name,
+            "status": stream.status,
+            "reason": stream.reason,
+            "hint": stream.hint,
+        }
         self._hold(
             asyncio.ensure_future(
                 self._sio.emit(VIDEO_EVENT, message, to=viewer.sid, namespace=viewer.namespace)

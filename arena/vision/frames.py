@@ -54,6 +54,9 @@ class FrameSource(ABC):
         self.name = name
         self.status = SourceStatus.CONNECTING
         self.error = ""
+        # `error` in words for someone who is not running the server (a player): "" when the
+        # source has none; the raw error is for the log and the operator.
+        self.hint = ""
         self.reconnects = 0
         # Called after `status` or `error` changed (a viewer is told its camera went away).
         self.on_status: Callable[[FrameSource], None] | None = None
@@ -62,12 +65,13 @@ class FrameSource(ABC):
     def frames(self) -> AsyncIterator[Frame]:
         """Yield frames until the source ends (files) or forever (cameras)."""
 
-    def _offline(self, error: str) -> None:
-        """Mark the source offline (logging only changes)."""
+    def _offline(self, error: str, hint: str = "") -> None:
+        """Mark the source offline (logging only changes); `hint`: the error in plain words."""
         if self.status != SourceStatus.OFFLINE or error != self.error:
             _LOGGER.warning("%s: offline: %s", self.name, error)
             self.status = SourceStatus.OFFLINE
             self.error = error
+            self.hint = hint
             self._changed()
 
     def _streaming(self) -> None:
@@ -75,7 +79,7 @@ class FrameSource(ABC):
         if self.status != SourceStatus.STREAMING:
             _LOGGER.debug("%s: streaming", self.name)
             self.status = SourceStatus.STREAMING
-            self.error = ""
+            self.error = self.hint = ""
             self._changed()
 
     def _changed(self) -> None:

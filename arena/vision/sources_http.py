@@ -33,6 +33,27 @@ MAX_STAMP_AGE_S = 1.0
 _NETWORK_ERRORS = (aiohttp.ClientError, TimeoutError, OSError, MjpegError, ValueError)
 
 
+class HttpStatusError(MjpegError):
+    """The camera answered, but not with 200."""
+
+
+def plain_reason(error: BaseException | str) -> str:
+    """Why a phone's video stopped, in words for a player (the raw error is for the operator)."""
+    if isinstance(error, str):  # the stream's own end: the app stopped or the phone slept
+        return "the phone stopped its video stream"
+    if isinstance(error, aiohttp.ClientConnectorError | ConnectionRefusedError):
+        return "the phone cannot be reached: is IP Webcam running, on the arena's Wi-Fi?"
+    if isinstance(error, TimeoutError):
+        return "the phone stopped sending video (Wi-Fi or battery?)"
+    if isinstance(error, aiohttp.ClientPayloadError | aiohttp.ServerDisconnectedError):
+        return "the phone closed the video stream"
+    if isinstance(error, HttpStatusError):
+        return "the phone's camera app refused the video"
+    if isinstance(error, ValueError):  # MjpegError: a stream or shot that is not JPEG video
+        return "the phone sent video that cannot be read"
+    return "the phone's video stopped"
+
+
 def shot_url(url: str) -> str:
     """The `/shot.jpg` URL of an IP Webcam base or `/video` URL (other paths are kept)."""
     parts = urlsplit(url)
@@ -78,7 +99,7 @@ class _HttpSource(FrameSource):
     async def _retry_later(self, error: BaseException | str) -> None:
         """Go offline with `error`, then wait out the next backoff delay."""
         text = error if isinstance(error, str) else (str(error) or type(error).__name__)
-        self._offline(text)
+        self._offline(text, plain_reason(error))
         self.reconnects += 1
         await asyncio.sleep(self.backoff.next_delay())
 
@@ -98,7 +119,7 @@ class MjpegSource(_HttpSource):
                 try:
                     async with session.get(self.url) as response:
                         if response.status != 200:
-                            raise MjpegError(f"HTTP {response.status} {response.reason}")
+                            raise HttpStatusError(f"HTTP {response.status} {response.reason}")
                         content_type = response.headers.get("Content-Type", "")
                         parser = MultipartJpegParser(boundary_from_content_type(content_type))
                         counted = 0  # bad parts counted as they happen, not when the stream ends
@@ -149,7 +170,7 @@ class ShotSource(_HttpSource):
         """One still image, checked to be a JPEG of bounded size, and its `X-Timestamp`."""
         async with session.get(self.url) as response:
             if response.status != 200:
-                raise MjpegError(f"HTTP {response.status} {response.reason}")
+                raise HttpStatusError(f"HTTP {response.status} {response.reason}")
             if (response.content_length or 0) > MAX_SHOT_BYTES:
                 raise MjpegError(f"shot of {response.content_length} bytes is too large")
             chunks, size = [], 0
@@ -165,4 +186,11 @@ class ShotSource(_HttpSource):
             return data, None if stamp is None else part_timestamp(stamp)
 
 
-__all__ = ["MjpegSource", "ShotSource", "SourceStatus", "shot_url"]
+__all__ = [
+    "HttpStatusError",
+    "MjpegSource",
+    "ShotSource",
+    "SourceStatus",
+    "plain_reason",
+    "shot_url",
+]

@@ -74,16 +74,19 @@ export function minimapTransform(bounds, w, h, margin = 6) {
 const BACK_SHOWN_MS = 3000; // how long "Robot camera back" stays up
 
 /**
- * The robot camera's state after one of the relay's `video {status, reason}` messages (status:
- * connecting, streaming, offline, no camera): {status, reason, lost, backAt}. `lost`: it went
- * offline and has not streamed since; `backAt`: when (ms, `now`'s clock) it streamed again.
+ * The robot camera's state after one of the relay's `video {status, reason, hint}` messages
+ * (status: connecting, streaming, offline, no camera; `hint`: the reason in plain words):
+ * {status, reason, hint, lost, backAt}. `lost`: it went offline and has not streamed since;
+ * `backAt`: when (ms, `now`'s clock) it streamed again.
  */
-export function videoUpdate(previous, { status, reason = '' } = {}, now = 0) {
+export function videoUpdate(previous, { status, reason = '', hint = '' } = {}, now = 0) {
   const wasLost = previous?.lost === true;
   const lost = status === 'offline' || (wasLost && status !== 'streaming');
   const backAt = status === 'streaming' && wasLost ? now : lost ? null : previous?.backAt ?? null;
-  const why = lost && !reason ? previous?.reason ?? '' : String(reason ?? ''); // kept while lost
-  return { status: String(status), reason: why, lost, backAt };
+  const kept = lost && !reason; // a reconnect attempt says no more: the last reason stays
+  const why = kept ? previous?.reason ?? '' : String(reason ?? '');
+  const words = kept ? previous?.hint ?? '' : String(hint ?? '');
+  return { status: String(status), reason: why, hint: words, lost, backAt };
 }
 
 /** The robot camera's state in words at `now` ('' when there is nothing to say). */
@@ -95,10 +98,13 @@ export function videoText(video, now = 0) {
   return '';
 }
 
-/** Why the camera was lost (the relay's reason, at most `max` characters), else ''. */
+/**
+ * Why the camera was lost, in the relay's plain words (at most `max` characters), else ''. The
+ * raw reason (an exception's text) is the operator's: the console shows it.
+ */
 export function videoDetail(video, max = 80) {
-  if (!video?.lost || !video.reason) return '';
-  return video.reason.length > max ? `${video.reason.slice(0, max - 1)}…` : video.reason;
+  if (!video?.lost || !video.hint) return '';
+  return video.hint.length > max ? `${video.hint.slice(0, max - 1)}…` : video.hint;
 }
 
 /**

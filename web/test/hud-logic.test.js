@@ -79,13 +79,17 @@ test('the robot camera going away and coming back, in words', () => {
   assert.equal(videoText(video, 0), ''); // starting up: the "no video" line covers a long wait
   video = videoUpdate(video, { status: 'streaming', reason: '' }, 100);
   assert.equal(videoText(video, 100), ''); // the first stream is not "back"
-  video = videoUpdate(video, { status: 'offline', reason: 'stream ended' }, 1000);
+  const raw = 'Response payload is not completed: <TransferEncodingError: 400>';
+  const hint = 'the phone closed the video stream';
+  video = videoUpdate(video, { status: 'offline', reason: raw, hint }, 1000);
   assert.equal(videoText(video, 1000), 'Robot camera lost: reconnecting…');
-  assert.equal(videoDetail(video), 'stream ended');
-  assert.equal(videoDetail(videoUpdate(video, { status: 'offline', reason: 'x'.repeat(200) })).length, 80);
+  assert.equal(videoDetail(video), hint); // the plain words; the raw reason is the console's
+  assert.equal(video.reason, raw);
+  assert.equal(videoDetail(videoUpdate(video, { status: 'offline', reason: raw, hint: 'x'.repeat(200) })).length, 80);
+  assert.equal(videoDetail(videoUpdate(video, { status: 'offline', reason: raw, hint: '' })), '');
   video = videoUpdate(video, { status: 'connecting', reason: '' }, 1500);
   assert.equal(videoText(video, 1500), 'Robot camera lost: reconnecting…');
-  assert.equal(videoDetail(video), 'stream ended'); // the last reason, while it reconnects
+  assert.equal(videoDetail(video), hint); // the last reason, while it reconnects
   video = videoUpdate(video, { status: 'streaming', reason: '' }, 2000);
   assert.equal(videoText(video, 2000), 'Robot camera back');
   assert.equal(videoText(video, 4999), 'Robot camera back');

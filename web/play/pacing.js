@@ -9,7 +9,9 @@ export class FramePacer {
    * `maxInterval`: the most refreshes between renders; `lateShare`: a window (`windowMs`) in
    * which more than this share of the renders came half a refresh or more after their turn is
    * too slow for the interval. A longer interval is kept for `holdMs` before the shorter one is
-   * tried again, twice as long after each trial that fails (up to `maxHoldMs`).
+   * tried again, twice as long after each trial that fails (up to `maxHoldMs`); a trial ends at
+   * its `trialLate`-th late render rather than with its window, since each late render there
+   * also delays a video frame's decode.
    */
   constructor({
     maxInterval = 2,
@@ -17,8 +19,9 @@ export class FramePacer {
     windowMs = 1000,
     holdMs = 8000,
     maxHoldMs = 120000,
+    trialLate = 3,
   } = {}) {
-    Object.assign(this, { maxInterval, lateShare, windowMs, holdMs, maxHoldMs });
+    Object.assign(this, { maxInterval, lateShare, windowMs, holdMs, maxHoldMs, trialLate });
     this.interval = 1; // display refreshes per render
     this.refreshMs = 1000 / 60; // estimated from the animation frames, see `tick`
     this.lastTick = null;
@@ -47,11 +50,12 @@ export class FramePacer {
     if (this.start === null) this.start = now;
     this.renders += 1;
     if (ms > (this.interval + 0.5) * this.refreshMs) this.late += 1;
-    if (now - this.start < this.windowMs) return null;
+    const failing = this.trial && this.late >= this.trialLate;
+    if (!failing && now - this.start < this.windowMs) return null;
     // A refresh step seen in the window: the display's (two steps or more when the page is
     // starved all window long, which only lengthens the interval that counts as on time).
     if (Number.isFinite(this.shortest)) this.refreshMs = this.shortest;
-    const slow = this.late > this.lateShare * this.renders;
+    const slow = failing || this.late > this.lateShare * this.renders;
     Object.assign(this, { start: now, renders: 0, late: 0, shortest: Infinity });
     const before = this.interval;
     if (slow && this.interval < this.maxInterval) {

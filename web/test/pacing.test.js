@@ -57,13 +57,13 @@ test('the full rate is tried again after a hold, ever more rarely while it fails
   const slow = (interval) => (interval === 1 && ++n % 3 === 0 ? 2 : 1);
   const { intervals, changes, t } = run(pacer, slow, 60);
   // Down after the first window; a trial at 1 after holds of 4, 8, 16 and 16 s, each back down
-  // within its first window.
+  // at its third late render (every third render is late: within ten renders).
   assert.deepEqual(intervals, [2, 1, 2, 1, 2, 1, 2, 1, 2]);
   const holds = [];
   for (let i = 1; i < changes.length; i += 2) holds.push((changes[i][0] - changes[i - 1][0]) / 1000);
   // (a trial starts at the first window's end after its hold: up to a window later)
   [4, 8, 16, 16].forEach((hold, i) => assert.ok(holds[i] >= hold && holds[i] <= hold + 1.1, holds));
-  for (let i = 2; i < changes.length; i += 2) assert.ok(changes[i][0] - changes[i - 1][0] <= 1100);
+  for (let i = 2; i < changes.length; i += 2) assert.ok(changes[i][0] - changes[i - 1][0] <= 10 * 2 * REFRESH);
   // Once the machine keeps up again, the next trial stays at the full rate.
   run(pacer, () => 1, 20, t);
   assert.equal(pacer.interval, 1);

@@ -37,11 +37,26 @@ def view_intrinsics(stream: Intrinsics, width: int, height: int) -> Intrinsics:
     return Intrinsics(stream.fx * scale, stream.fy * scale, cx, cy, width, height)
 
 
+def polygon_area_centroid(pixels: np.ndarray) -> tuple[float, np.ndarray]:
+    """The area and the area centroid (x, y) of a closed polygon (N x 2 pixels, either winding).
+
+    Exact, unlike the centroid of a rasterised mask: a shape seen from 4.5 cm above the floor is
+    a flat sliver whose pointed ends a rasteriser fills a pixel row more or less at random, which
+    moved a mask's centroid up to 2 px sideways.
+    """
+    x, y = pixels[:, 0], pixels[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    cross = x * yn - xn * y
+    area = cross.sum() / 2
+    return abs(area), np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (6 * area)
+
+
 def expected_centroid(
     outlines: list[np.ndarray], pose: Pose2D, mount: CameraMount, view: Intrinsics
 ) -> np.ndarray | None:
-    """Centroid of floor outlines projected into the view; None unless wholly inside it."""
-    mask = np.zeros((view.height, view.width), np.uint8)
+    """Centroid of the (disjoint) floor outlines projected into the view; None unless wholly
+    inside it."""
+    weighted, total = np.zeros(2), 0.0
     for outline in outlines:
         world = np.column_stack([outline, np.zeros(len(outline))])
         pixels = project_world_points(world, pose, mount, view, False)
@@ -50,8 +65,9 @@ def expected_centroid(
         )
         if not np.all(np.isfinite(pixels)) or not inside.all():
             return None
-        cv2.fillPoly(mask, [np.round(pixels * 16).astype(np.int32)], 1, cv2.LINE_8, shift=4)
-    return centroid(mask)
+        area, centre = polygon_area_centroid(pixels)
+        weighted, total = weighted + area * centre, total + area
+    return weighted / total
 
 
 def disc(x: float, y: float, radius: float) -> list[np.ndarray]:

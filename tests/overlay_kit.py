@@ -18,7 +18,14 @@ from arena.cli.demo_run import RunningDemo
 from arena.model.fpv import CameraMount, camera_centre, project_world_points
 from arena.model.types import Pose2D
 from arena.sim.fpv_world import DEFAULT_INTRINSICS, DEMO_LANDMARKS
-from tests.fpv_kit import centroid, colour_mask, disc, expected_centroid, view_intrinsics
+from tests.fpv_kit import (
+    centroid,
+    colour_mask,
+    disc,
+    expected_centroid,
+    polygon_area_centroid,
+    view_intrinsics,
+)
 from tests.game_server_kit import Browser
 from tests.operator_kit import operator_cookie
 from tests.pages_kit import PLAYER, play_from_home
@@ -65,9 +72,8 @@ def _ring_model(
     """The model's centroid of a ring marker's pixels and the mask of the view around it
     (`SEARCH_PX` beyond its outline); None unless the ring is well inside the view."""
     angles = np.linspace(0, 2 * math.pi, 256, endpoint=False)
-    mask = np.zeros((VIEW.height, VIEW.width), np.uint8)
-    box = None
-    for radius, value in ((RING_RADIUS_M, 1), (RING_RADIUS_M * RING_INNER, 0)):
+    shapes = []  # (area, centroid) of the outer and the inner disc
+    for radius in (RING_RADIUS_M, RING_RADIUS_M * RING_INNER):
         outline = np.column_stack(
             [x + radius * np.cos(angles), y + radius * np.sin(angles), np.zeros(len(angles))]
         )
@@ -76,13 +82,14 @@ def _ring_model(
         inside &= (pixels[:, 1] > MARGIN_PX) & (pixels[:, 1] < VIEW.height - MARGIN_PX)
         if not (np.all(np.isfinite(pixels)) and inside.all()):
             return None
-        cv2.fillPoly(mask, [np.round(pixels * 16).astype(np.int32)], value, cv2.LINE_8, shift=4)
-        box = box if box is not None else (pixels.min(axis=0), pixels.max(axis=0))
-    assert box is not None
-    (x0, y0), (x1, y1) = (np.round(b).astype(int) for b in box)
-    window = np.zeros(mask.shape, bool)
-    window[max(y0 - SEARCH_PX, 0) : y1 + SEARCH_PX, max(x0 - SEARCH_PX, 0) : x1 + SEARCH_PX] = True
-    return centroid(mask), window
+        if not shapes:
+            (x0, y0), (x1, y1) = np.round(pixels.min(axis=0)), np.round(pixels.max(axis=0))
+        shapes.append(polygon_area_centroid(pixels))
+    (outer, outer_c), (inner, inner_c) = shapes
+    window = np.zeros((VIEW.height, VIEW.width), bool)
+    rows = slice(max(int(y0) - SEARCH_PX, 0), int(y1) + SEARCH_PX)
+    window[rows, max(int(x0) - SEARCH_PX, 0) : int(x1) + SEARCH_PX] = True
+    return (outer * outer_c - inner * inner_c) / (outer - inner), window
 
 
 def registrations(

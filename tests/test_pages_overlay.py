@@ -26,7 +26,8 @@ pytestmark = [pytest.mark.browser, pytest.mark.slow, pytest.mark.timeout(300)]
 
 TOLERANCE_PX = 3.0
 # The ring against the model's projection of the frame's own stamp: the ring's own rasterisation
-# (about 1 px); a frame drawn under the previous frame's pose is 5 px off while it turns.
+# (up to 0.8 px against the exact centroid, in the harness); a frame drawn under the previous
+# frame's pose is 5 px off while it turns.
 PAGE_TOLERANCE_PX = 2.0
 TURN_WHEEL_RAD_S = 0.2  # the robot turns on the spot at about 0.1 rad/s
 

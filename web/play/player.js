@@ -74,7 +74,6 @@ export function createPlayer(root, { onDrive, onFire, maxWheel = 10, pixelRatio,
   };
   const tick = () => {
     if (!running) return;
-    const summary = view.stats.arrivalMs.n ? view.stats.summary() : null;
     const now = performance.now();
     hud.setLink(
       {
@@ -83,7 +82,8 @@ export function createPlayer(root, { onDrive, onFire, maxWheel = 10, pixelRatio,
         detail: videoDetail(state.video),
         videoAgeMs: now - lastVideo,
       },
-      summary?.arrival_to_screen_ms.p50,
+      // The last 2 s of video (not the whole history, and without sorting every ring at 10 Hz).
+      view.stats.recentArrivalMs(30),
       state.inputMs,
     );
     hud.draw(state.robot, state.zombies, view.view, state.robots);

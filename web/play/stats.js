@@ -18,6 +18,14 @@ export class Ring {
     return Float64Array.from(this.values.subarray(0, count)).sort();
   }
 
+  /** The newest `count` values (fewer while fewer were pushed), sorted ascending. */
+  newest(count) {
+    const k = Math.min(count, this.n, this.values.length);
+    const out = new Float64Array(k);
+    for (let i = 0; i < k; i += 1) out[i] = this.values[(this.n - 1 - i) % this.values.length];
+    return out.sort();
+  }
+
   clear() {
     this.n = 0;
   }
@@ -57,6 +65,11 @@ export class FrameStats {
 
   decoded(ms) {
     this.decodeMs.push(ms);
+  }
+
+  /** The median arrival-to-screen time of the newest `count` video frames (NaN before one). */
+  recentArrivalMs(count = 30) {
+    return percentile(this.arrivalMs.newest(count), 50);
   }
 
   arrivalToScreen(ms) {

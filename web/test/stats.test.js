@@ -32,3 +32,16 @@ test('frame stats: fps p5 comes from the slow frames, latency percentiles from a
   assert.equal(s.arrival_to_screen_ms.p50, 23);
   assert.ok(s.arrival_to_screen_ms.p99 > 55);
 });
+
+test('the newest values of a ring, across its wrap; the HUD median of the recent frames', () => {
+  const ring = new Ring(4);
+  for (const v of [100, 1, 9, 7, 3, 5]) ring.push(v);
+  assert.deepEqual([...ring.newest(3)], [3, 5, 7]);
+  assert.deepEqual([...ring.newest(10)], [3, 5, 7, 9]); // only what the ring holds
+  const stats = new FrameStats(100);
+  assert.ok(Number.isNaN(stats.recentArrivalMs()));
+  for (let i = 0; i < 60; i += 1) stats.arrivalToScreen(200); // a slow start...
+  for (let i = 0; i < 30; i += 1) stats.arrivalToScreen(25); // ...is not what the HUD says now
+  assert.equal(stats.recentArrivalMs(30), 25);
+  assert.equal(stats.summary().arrival_to_screen_ms.p50, 200);
+});

@@ -133,18 +133,18 @@ def registrations(
 
 _HOLD = """async (hold) => {
   const view = arenaPlayer.player.view;
+  const raf = () => new Promise((r) => requestAnimationFrame(r));
   if (hold) {
-    view.drawFrame ??= view.frame;  // the render loop calls view.frame(now)
-    view.frame = (now) => {
-      view.pending?.bitmap.close();  // frames arriving now are dropped: the one shown stays
-      view.pending = null;
-      view.drawFrame(now);
-    };
-    // Two animation frames: what is on screen is the held frame's render, video and overlay.
-    await new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));
+    view.pushFrameShown ??= view.pushFrame;
+    view.pushFrame = async () => false; // frames arriving now are dropped: the one shown stays
+    // A frame on its way (being decoded, decoded or waited for by a render) is drawn first.
+    while (view.decoding > 0 || view.waiting || view.pending) await raf();
+    // Two animation frames: what is on screen is the last frame's render, video and overlay.
+    await raf();
+    await raf();
     return view.pose;
   }
-  view.frame = view.drawFrame;
+  view.pushFrame = view.pushFrameShown;
   return null;
 }"""
 

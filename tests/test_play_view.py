@@ -148,3 +148,65 @@ async def test_the_page_is_cross_origin_isolated(harness) -> None:
     """Isolation (the page's headers) gives the clock that the frame pacing and the latency
     figures measure with 5 us steps instead of 100 us ones."""
     assert await harness.evaluate("self.crossOriginIsolated") is True
+
+
+# Zombies in front of the robot keep the view rendering between video frames, on the pacer's
+# interval (held at two refreshes); `view.decoding` stands in for a decode in flight.
+_PACED = """async () => {
+  const v = harness.view;
+  harness.game({ zombies: [{ id: 1, kind: 'walker', state: 'walk', x: 0.5, y: 0, yaw: Math.PI }] });
+  Object.assign(v.pacer, { interval: 2, holdUntil: Infinity, trial: false });
+  const settle = v.stats.frameMs.n;
+  while (v.stats.frameMs.n < settle + 3) await new Promise((r) => requestAnimationFrame(r));
+}"""
+
+
+async def test_a_render_due_during_a_decode_waits_for_that_frame(harness, renderer) -> None:
+    """Drawn at once, the due render would be followed by the frame's own one refresh later:
+    it waits, and the one render draws the new frame, two refreshes after the last."""
+    await harness.evaluate(_PACED)
+    jpeg = base64.b64encode(renderer.jpeg(Pose2D(-0.5, -0.4, 0.0))).decode()
+    result = await harness.evaluate(
+        """async (jpeg) => {
+          const v = harness.view;
+          v.pacer.decodeWait = 3; // a slow decode on a busy machine still lands in the wait
+          const raf = () => new Promise((r) => requestAnimationFrame(r));
+          const before = v.stats.frameMs.n;
+          v.decoding += 1;
+          for (let i = 0; i < 30 && !v.waiting; i += 1) await raf();
+          if (!v.waiting) return { waited: false };
+          const waitingSince = v.stats.frameMs.n;
+          v.decoding -= 1;
+          await harness.frame(jpeg, { x: -0.5, y: -0.4, yaw: 0 });
+          const n = v.stats.frameMs.n;
+          return { waited: true, before, waitingSince, n, refresh: v.pacer.refreshMs,
+                   last: v.stats.frameMs.values[(n - 1) % 4096] };
+        }""",
+        jpeg,
+    )
+    assert result["waited"], "a render came due during a decode and did not wait"
+    assert result["waitingSince"] == result["n"] - 1  # the waiting render drew the new frame
+    assert abs(result["last"] - 2 * result["refresh"]) < 0.5 * result["refresh"], result
+
+
+async def test_a_render_waiting_for_a_decode_that_does_not_come_is_drawn_in_its_refresh(
+    harness,
+) -> None:
+    await harness.evaluate(_PACED)
+    result = await harness.evaluate(
+        """async () => {
+          const v = harness.view;
+          const raf = () => new Promise((r) => requestAnimationFrame(r));
+          v.decoding += 1; // a decode that outlasts the wait
+          for (let i = 0; i < 30 && !v.waiting; i += 1) await raf();
+          if (!v.waiting) return { drawn: false, waited: false };
+          const n = v.stats.frameMs.n;
+          await new Promise((r) => setTimeout(r, v.pacer.decodeWait * v.pacer.refreshMs + 2));
+          const drawn = v.stats.frameMs.n === n + 1 && !v.waiting;
+          v.decoding -= 1;
+          return { drawn, waited: true, refresh: v.pacer.refreshMs,
+                   last: v.stats.frameMs.values[n % 4096] };
+        }"""
+    )
+    assert result["waited"] and result["drawn"], result
+    assert abs(result["last"] - 2 * result["refresh"]) < 0.5 * result["refresh"], result

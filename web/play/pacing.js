@@ -11,7 +11,8 @@ export class FramePacer {
    * too slow for the interval. A longer interval is kept for `holdMs` before the shorter one is
    * tried again, twice as long after each trial that fails (up to `maxHoldMs`); a trial ends at
    * its `trialLate`-th late render rather than with its window, since each late render there
-   * also delays a video frame's decode.
+   * also delays a video frame's decode. A render that comes due while a video frame is being
+   * decoded waits up to `decodeWait` of a refresh for it (PlayerView).
    */
   constructor({
     maxInterval = 2,
@@ -20,8 +21,9 @@ export class FramePacer {
     holdMs = 8000,
     maxHoldMs = 120000,
     trialLate = 3,
+    decodeWait = 0.4,
   } = {}) {
-    Object.assign(this, { maxInterval, lateShare, windowMs, holdMs, maxHoldMs, trialLate });
+    Object.assign(this, { maxInterval, lateShare, windowMs, holdMs, maxHoldMs, trialLate, decodeWait });
     this.interval = 1; // display refreshes per render
     this.refreshMs = 1000 / 60; // estimated from the animation frames, see `tick`
     this.lastTick = null;

@@ -62,6 +62,8 @@ export class PlayerView {
     this.pose = { x: 0, y: 0, yaw: 0 }; // the pose of the frame on screen
     this.eye = [0, 0, 0]; // the camera position of that pose
     this.pending = null; // the newest decoded frame not yet drawn: {bitmap, pose, arrival}
+    this.decoding = 0;
+    this.waiting = null; // {now, timer}: a due render waiting for the decode in flight
     this.seq = 0; // arrival order; an older frame finishing its decode late is dropped
     this.shownSeq = -1;
     this.drawn = []; // frames drawn and not yet on screen: {arrival, end, fence, frames}
@@ -92,6 +94,7 @@ export class PlayerView {
    */
   async pushFrame(bytes, pose, arrival = performance.now()) {
     const seq = (this.seq += 1);
+    this.decoding += 1;
     let bitmap;
     let decodedAt;
     try {
@@ -101,6 +104,8 @@ export class PlayerView {
     } catch (err) {
       this.stats.badFrames += 1;
       return false;
+    } finally {
+      this.decoding -= 1;
     }
     if (seq <= this.shownSeq || (this.pending && this.pending.seq > seq)) {
       bitmap.close(); // a newer frame got there first
@@ -108,6 +113,7 @@ export class PlayerView {
     }
     this.pending?.bitmap.close();
     this.pending = { bitmap, pose, arrival, seq, decodedAt };
+    if (this.waiting) this.#drawWaiting(); // the due render draws this frame, in its refresh
     return true;
   }
 
@@ -142,6 +148,24 @@ export class PlayerView {
   frame(now) {
     this.pacer.tick(now);
     this.#presented(now);
+    if (this.waiting) {
+      // A render waiting for a decode is drawn by the next animation frame at the latest (by
+      // the decode or its timer before that; later only with a wait of over a refresh).
+      if (now - this.waiting.now < this.pacer.decodeWait * this.pacer.refreshMs) return;
+      this.#drawWaiting();
+    }
+    this.#draw(now);
+  }
+
+  #drawWaiting() {
+    const { now, timer } = this.waiting;
+    clearTimeout(timer);
+    this.waiting = null;
+    this.#draw(now, false);
+  }
+
+  /** Draw what is new at animation frame `now`; `mayWait`: a due render may wait for a decode. */
+  #draw(now, mayWait = true) {
     const resized = this.#resize();
     let fresh = null;
     if (this.pending) {
@@ -169,6 +193,15 @@ export class PlayerView {
     // Between video frames the zombies move on the pacer's interval; a machine that cannot
     // render on every refresh renders on every other one, and the decodes fall in between.
     if (!fresh && !resized && !this.pacer.due(now, this.last)) return;
+    // A video frame is being decoded: drawn now, this render would be followed by the frame's
+    // own one refresh later, two renders back to back that software WebGL cannot finish in
+    // time. It waits for the decode (a few ms) and draws that frame, within this refresh.
+    if (!fresh && !resized && mayWait && this.decoding > 0) {
+      const wait = this.pacer.decodeWait * this.pacer.refreshMs;
+      const timer = setTimeout(() => this.waiting && this.#drawWaiting(), wait);
+      this.waiting = { now, timer };
+      return;
+    }
     const dt = this.last ? Math.min((now - this.last) / 1000, 0.1) : 0;
     if (this.last) {
       const ms = now - this.last;

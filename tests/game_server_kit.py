@@ -92,10 +92,11 @@ class Browser:
         return body
 
     async def connect(
-        self, namespace: str = "/game", cookie: str | None = None
+        self, namespace: str = "/game", cookie: str | None = None, auth: Any = None
     ) -> socketio.AsyncClient:
-        """A Socket.IO client on `namespace` with this browser's cookie (or `cookie`); every
-        message it receives is kept in `received[event]` (a tuple when it has several parts)."""
+        """A Socket.IO client on `namespace` with this browser's cookie (or `cookie`) and the
+        connect's `auth`; every message it receives is kept in `received[event]` (a tuple when
+        it has several parts)."""
         client = socketio.AsyncClient(reconnection=False)
 
         @client.on("*", namespace=namespace)
@@ -108,6 +109,7 @@ class Browser:
             namespaces=[namespace],
             transports=["websocket"],
             wait_timeout=10,  # python-socketio's 1 s is missed by a busy machine's server
+            auth=auth,
         )
         self.clients.append(client)
         return client

@@ -162,3 +162,23 @@ async def test_the_player_gets_their_robots_video_until_the_seat_goes(
         count = len(a.received["frame"])
         await asyncio.sleep(1.0)
         assert len(a.received["frame"]) <= count + 1
+
+
+async def test_a_player_that_wants_no_video_gets_none_and_its_camera_is_not_pulled(
+    pg_database: str, tmp_path: Path
+) -> None:
+    async with game_arena(tmp_path, pg_database, robots=1, robot_camera=True) as arena:
+        camera = arena.robot_camera
+        assert camera is not None
+        bot = await arena.browser()
+        await bot.start()
+        await bot.connect("/game", auth={"video": False})  # as arena/sim/bots.py does
+        await bot.wait("welcome")
+        await asyncio.sleep(1.5)
+        assert "frame" not in bot.received and "video" not in bot.received
+        assert camera.connections == 0  # nobody pulls the robot's camera
+        # The same seat from a page that shows the video: it comes.
+        page = await bot.connect("/game")
+        assert page.connected
+        await eventually(lambda: len(bot.received.get("frame", [])) >= 2, timeout_s=15)
+        assert camera.connections == 1

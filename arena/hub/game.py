@@ -87,7 +87,8 @@ class GameNamespace(socketio.AsyncNamespace):
         return seat if seat is not None and self._seats.of_token(seat.token) is seat else None
 
     async def on_connect(self, sid: str, environ: dict, auth: Any = None) -> None:
-        """Only a browser whose session holds a robot may play."""
+        """Only a browser whose session holds a robot may play; `auth` `{video: false}`: a
+        client that does not want its robot's video."""
         caller = await caller_of(environ)
         seat = self._seats.of_token(caller.player_token)
         if seat is None:
@@ -100,7 +101,10 @@ class GameNamespace(socketio.AsyncNamespace):
         self._seats.attach(seat, sid)
         await self.enter_room(sid, "players")
         await self._on_join(sid, seat)
-        self._unwatch[sid] = self._watch(seat.robot, sid, NAMESPACE)
+        # A client that does not show the video (a bot) says so: the relay then pulls nobody's
+        # camera for it, and a simulated one renders nothing.
+        if not (isinstance(auth, dict) and auth.get("video") is False):
+            self._unwatch[sid] = self._watch(seat.robot, sid, NAMESPACE)
 
     async def on_disconnect(self, sid: str, *reason: Any) -> None:
         """The browser left: its robot stops now; the seat waits for it (arena.seats.GRACE_S)."""

@@ -164,6 +164,7 @@ class Bot:
             namespaces=["/game"],
             transports=["websocket"],
             wait_timeout=CONNECT_WAIT_S,
+            auth={"video": False},  # a bot plays from the snapshots; its camera need not run
         )
         self._task = asyncio.create_task(self._play(), name=f"bot-{self.name}")
 

@@ -59,7 +59,7 @@ def options_from(args: argparse.Namespace) -> DemoOptions:
 
 def run(args: argparse.Namespace) -> int:
     """Lock the data directory, run the demo until a signal or the duration's end."""
-    from arena.cli.serve import StartupError
+    from arena.cli.serve import StartupError, event_loop_factory
     from arena.store.lock import DataDirLock, DataDirLocked
 
     options = options_from(args)
@@ -70,7 +70,9 @@ def run(args: argparse.Namespace) -> int:
         return 1
     with lock:
         try:
-            asyncio.run(_demo(options))
+            # On uvloop where it is installed, as `arena serve` runs (event_loop_factory's why).
+            with asyncio.Runner(loop_factory=event_loop_factory()) as runner:
+                runner.run(_demo(options))
         except StartupError as err:
             _LOGGER.error("cannot start: %s", err)
             return 1

@@ -82,6 +82,11 @@ class _Stream:
     frames: int = 0
     bad_frames: int = 0
 
+    def set_status(self, status: str, reason: str = "", hint: str = "") -> None:
+        """The camera's state as its viewers are told it (`video`): a new status replaces all
+        three, so no reason or hint outlives the state it was for."""
+        self.status, self.reason, self.hint = status, reason, hint
+
 
 class VideoRelay:
     """Relays each robot's camera to its viewers; feed it POSES with `add_pose`."""
@@ -133,14 +138,10 @@ class VideoRelay:
         if viewer is None:
             viewer = stream.viewers[key] = _Viewer(sid, namespace)
         if stream.robot.camera is None:
-            stream.status, stream.reason, stream.hint = (
-                NO_CAMERA,
-                f"robot {robot} has no camera",
-                "",
-            )
+            stream.set_status(NO_CAMERA, f"robot {robot} has no camera")
         elif stream.task is None:
             stream.pulls += 1
-            stream.status, stream.reason, stream.hint = "connecting", "", ""
+            stream.set_status("connecting")
             stream.task = asyncio.create_task(self._pull(stream), name=f"video {robot}")
         self._tell(stream, viewer)
 
@@ -155,7 +156,7 @@ class VideoRelay:
                 stream.task.cancel()
                 self._hold(stream.task)
                 stream.task = None
-                stream.status, stream.reason, stream.hint = "idle", "", ""
+                stream.set_status("idle")
 
         return unwatch
 
@@ -214,8 +215,11 @@ class VideoRelay:
             raise
         except Exception as err:  # a source bug must not take the server down; viewers are told
             _LOGGER.exception("video of %s failed", stream.robot.name)
-            stream.status, stream.reason = "offline", f"relay error: {err}"
-            stream.hint = "the server's video relay failed; the operator has been told"
+            stream.set_status(
+                "offline",
+                f"relay error: {err}",
+                "the server's video relay failed; the operator has been told",
+            )
             self._tell_all(stream)
         finally:
             source.on_status = None
@@ -304,7 +308,7 @@ class VideoRelay:
 
     def _on_status(self, stream: _Stream, source: FrameSource) -> None:
         """The camera connected or went away: tell its viewers why."""
-        stream.status, stream.reason, stream.hint = str(source.status), source.error, source.hint
+        stream.set_status(str(source.status), source.error, source.hint)
         self._tell_all(stream)
 
     def _tell_all(self, stream: _Stream) -> None:

@@ -44,7 +44,7 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
 
 
 def _write_yaml(temp: Path, calibration: Calibration, board: str) -> None:
-    """Write the FileStorage YAML (DESIGN.md format) to `temp`."""
+    """Write the FileStorage YAML (the format arena.toml reads) to `temp`."""
     storage = cv2.FileStorage(str(temp), cv2.FILE_STORAGE_WRITE | cv2.FILE_STORAGE_FORMAT_YAML)
     try:
         width, height = calibration.image_size

@@ -143,7 +143,7 @@ def test_written_files_load_back(left_report) -> None:
     storage.release()
     preview = cv2.imread(str(out / "preview_undistorted.jpg"))
     assert preview.shape == (480, 640, 3)
-    # The server reads both files through arena.toml's `calibration =` (DESIGN.md format).
+    # The server reads both files through arena.toml's `calibration =` (the format arena.toml reads).
     from arena.config import check_calibration_file
     from arena.vision.camera_model import CameraModel
 

@@ -20,7 +20,7 @@ from arena.model.fpv import (
 from arena.model.types import Pose2D
 
 INTR = Intrinsics(500.0, 502.0, 321.5, 238.0, 640, 480, 0.08, -0.22, 0.0008, -0.0005, 0.12)
-# DESIGN.md's example robot: marker 0.10 m up, camera 7.5 cm ahead, 5 cm left, 5.5 cm below it.
+# A typical robot: marker 0.10 m up, camera 7.5 cm ahead, 5 cm left, 5.5 cm below it.
 MOUNT = CameraMount.on_robot(forward=0.075, right=-0.05, up=-0.055, marker_height_m=0.10)
 
 

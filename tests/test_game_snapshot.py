@@ -1,4 +1,4 @@
-"""Snapshots are plain, compact Python types; GET /api/game has DESIGN.md's shape; ticks are pure."""
+"""Snapshots are plain, compact Python types; GET /api/game has its documented shape; ticks are pure."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Imports flow one way (DESIGN.md): the import contracts in pyproject.toml, checked by import-linter."""
+"""Imports flow one way: the import contracts in pyproject.toml, checked by import-linter."""
 
 from __future__ import annotations
 

@@ -39,7 +39,7 @@ class TrackHistory:
 
 
 def pose_line(frame: int, pose: RobotPose) -> str:
-    """The DESIGN.md JSON line for one robot in one frame."""
+    """The `arena track` JSON line for one robot in one frame (docs/tools.md)."""
     return json.dumps(
         {
             "frame": frame,

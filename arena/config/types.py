@@ -51,7 +51,7 @@ class CornerMarkers:
 
 @dataclass(frozen=True)
 class WorldConfig:
-    """How the world frame is defined (DESIGN.md, "World frame and conventions")."""
+    """How the world frame is defined (docs/architecture.md, "Frames and units")."""
 
     frame: str = "origin_marker"
     origin_marker: int = 10

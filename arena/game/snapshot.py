@@ -24,7 +24,7 @@ def _mm(values: npt.NDArray[np.float64]) -> list[float]:
 
 
 def api_game(state: GameState) -> dict[str, Any]:
-    """`GET /api/game` (DESIGN.md): the public summary of the game."""
+    """`GET /api/game`: the public summary of the game."""
     return {
         "state": state.phase.value,
         "round": state.round,

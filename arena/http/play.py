@@ -2,7 +2,7 @@
 
 `POST /api/start` binds a free robot (link up and tracked) to the browser's signed session cookie
 (the same aiohttp-session cookie as the operator's); `POST /api/register` puts a nickname on the
-board for the session's last finished game; `GET /api/game` is DESIGN.md's public summary.
+board for the session's last finished game; `GET /api/game` is the game's public summary.
 """
 
 from __future__ import annotations
@@ -117,7 +117,7 @@ async def register(request: web.Request) -> web.Response:
 
 
 async def game(request: web.Request) -> web.Response:
-    """`GET /api/game`: state, round, score, players, zombies, game_id (DESIGN.md)."""
+    """`GET /api/game`: state, round, score, players, zombies, game_id."""
     if not request.app[GAME_ON]:
         raise json_error(web.HTTPServiceUnavailable, NO_GAME)
     frame = request.app[BUS].latest(GAME).get(None)

@@ -101,8 +101,8 @@ DEMO_WORLD = FpvWorld(
     DEMO_BOUNDS, floor_markers=(FloorMarker(10, 0.0, 0.0, 0.15),), landmarks=DEMO_LANDMARKS
 )
 
-# A plausible phone camera at 640x480 (about 63° wide) with mild distortion, and DESIGN.md's
-# example mount: 7.5 cm ahead of the marker, 5 cm to its left, 5.5 cm below it (0.10 m up).
+# A plausible phone camera at 640x480 (about 63° wide) with mild distortion, and a typical
+# mount: 7.5 cm ahead of the marker, 5 cm to its left, 5.5 cm below it (0.10 m up).
 DEFAULT_INTRINSICS = Intrinsics(
     520.0, 520.0, 321.3, 238.6, 640, 480, k1=0.09, k2=-0.21, p1=0.0006, p2=-0.0004, k3=0.11
 )

@@ -32,7 +32,7 @@ class WorldFrame:
 
 
 def floor_marker_layout(world: WorldConfig) -> dict[int, np.ndarray]:
-    """World coordinates (4x3: TL, TR, BR, BL) of every floor marker's corners (DESIGN.md)."""
+    """World coordinates (4x3: TL, TR, BR, BL) of every floor marker's corners."""
     if world.frame == "corner_markers" and world.corner_markers is not None:
         size = float(world.corner_marker_size_m or 0.0)
         width, height, half = float(world.width_m or 0.0), float(world.height_m or 0.0), size / 2

@@ -1,6 +1,6 @@
 // Pure camera math of the player page: no DOM, no three.js, tested with `node --test web/test/`.
 //
-// Conventions. World frame: right-handed, z up, metres (DESIGN.md). Pixels: OpenCV's, origin at
+// Conventions. World frame: right-handed, z up, metres (docs/architecture.md). Pixels: OpenCV's, origin at
 // the top-left pixel's centre, x right, y down. The robot camera (OpenCV frame) looks along the
 // robot's forward, image x to the robot's right, image y down. three.js's camera looks along its
 // -z with +y up; `cameraMatrixWorld` is the one place where the two meet.

@@ -16,14 +16,15 @@ from packaging.version import Version
 
 REPO = Path(__file__).resolve().parent.parent
 PIN = re.compile(r"^(?P<name>[A-Za-z0-9][A-Za-z0-9._-]*)==(?P<version>[^\s;\\]+)")
-FROM_PYPROJECT = "arena (pyproject.toml)"
+PROJECT = tomllib.loads((REPO / "pyproject.toml").read_text(encoding="utf-8"))["project"]
+# What uv writes under a pin the project itself asks for.
+FROM_PYPROJECT = f"{PROJECT['name']} (pyproject.toml)"
 
 
 def pyproject_requirements() -> list[Requirement]:
     """The server's requirements and those of every extra."""
-    project = tomllib.loads((REPO / "pyproject.toml").read_text(encoding="utf-8"))["project"]
-    texts = [*project["dependencies"]]
-    for extra in project["optional-dependencies"].values():
+    texts = [*PROJECT["dependencies"]]
+    for extra in PROJECT["optional-dependencies"].values():
         texts += extra
     return [Requirement(text) for text in texts]
 

@@ -52,7 +52,9 @@ def test_a_tool_without_its_extra_says_what_to_install(
     assert result.returncode == 2, result
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1, result.stderr
-    assert lines[0].startswith(f"arena: {needs} (the tools extra): pip install 'arena[tools]'")
+    assert lines[0].startswith(
+        f"arena: {needs} (the tools extra): pip install 'arena-robots[tools]'"
+    )
     assert list(tmp_path.iterdir()) == []  # nothing half-written
 
 

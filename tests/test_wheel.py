@@ -44,7 +44,7 @@ def wheel(root: Path) -> Path:
          "--wheel-dir", str(root / "dist"), str(REPO)],
         check=True, timeout=300,
     )  # fmt: skip
-    (built,) = (root / "dist").glob("arena-*.whl")
+    (built,) = (root / "dist").glob("arena_robots-*.whl")
     return built
 
 

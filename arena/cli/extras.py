@@ -6,7 +6,9 @@ import importlib
 
 # Import name -> PyPI name of each package in pyproject.toml's `tools` extra.
 TOOLS = {"matplotlib": "matplotlib", "fpdf": "fpdf2", "tqdm": "tqdm", "PIL": "pillow"}
-INSTALL = "pip install 'arena[tools]' (in a checkout: make setup, or pip install -e '.[tools]')"
+INSTALL = (
+    "pip install 'arena-robots[tools]' (in a checkout: make setup, or pip install -e '.[tools]')"
+)
 
 
 class MissingExtra(Exception):

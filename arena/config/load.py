@@ -10,6 +10,7 @@ from arena.config.calibration import CalibrationError, read_calibration
 from arena.config.game import parse_game
 from arena.config.tables import ConfigError, Section, fail
 from arena.config.types import (
+    UDP_FORMATS,
     ArenaConfig,
     CameraConfig,
     CameraOffset,
@@ -271,6 +272,7 @@ def _robots(root: Section, world: WorldConfig, id_count: int) -> tuple[RobotConf
             "camera_latency_s",
             "agent_id",
             "udp_pose",
+            "udp_format",
             "token",
             "agent_token",
             "max_wheel_speed_rad_s",
@@ -324,6 +326,7 @@ def _robots(root: Section, world: WorldConfig, id_count: int) -> tuple[RobotConf
                 camera_pitch_rad=pitch,
                 camera_latency_s=latency,
                 udp_pose=rob.host_port("udp_pose", None),
+                udp_format=rob.choice("udp_format", UDP_FORMATS, "json"),
                 token=rob.string("token", None, min_len=1),
                 agent_token=rob.string("agent_token", None, min_len=1),
                 max_wheel_speed_rad_s=rob.positive("max_wheel_speed_rad_s", 20.0),

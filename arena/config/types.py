@@ -7,6 +7,8 @@ from pathlib import Path
 
 from arena.model.fpv import CameraMount
 
+UDP_FORMATS = ("json", "seed002")  # a robot's `udp_format`
+
 
 @dataclass(frozen=True)
 class ServerConfig:
@@ -109,6 +111,7 @@ class RobotConfig:
     camera_pitch_rad: float = 0.0
     camera_latency_s: float = 0.1
     udp_pose: tuple[str, int] | None = None
+    udp_format: str = "json"  # or "seed002": the text list seed 002's robot parses
     token: str | None = field(default=None, repr=False)
     agent_token: str | None = field(default=None, repr=False)  # for the microcontroller API
     max_wheel_speed_rad_s: float = 20.0
@@ -214,3 +217,14 @@ class ArenaConfig:
     def robot(self, name: str) -> RobotConfig | None:
         """The robot called `name`, or None."""
         return next((r for r in self.robots if r.name == name), None)
+
+    def arena_size_m(self) -> tuple[float, float]:
+        """The arena's width and height: the `corner_markers` rectangle's, else the game bounds'
+        size, else (0, 0)."""
+        world = self.world
+        if world.frame == "corner_markers" and world.width_m and world.height_m:
+            return (world.width_m, world.height_m)
+        if self.game is not None:
+            x_min, y_min, x_max, y_max = self.game.bounds_m
+            return (x_max - x_min, y_max - y_min)
+        return (0.0, 0.0)

@@ -9,7 +9,7 @@ from arena.config import ArenaConfig
 from arena.model.types import OdometrySample, RobotPose
 from arena.robots.gateway import RobotGateway
 from arena.robots.state import LinkState
-from arena.robots.udp import UdpPoseStream
+from arena.robots.udp import UdpPoseStream, UdpTarget
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -26,7 +26,14 @@ class RobotFleet:
         """Prepare the gateway and pose stream for `config`; callbacks get odometry and link changes."""
         self.gateway = RobotGateway(config, on_odometry, on_link_state)
         self.has_robots = bool(config.robots)
-        self.udp = UdpPoseStream({r.name: r.udp_pose for r in config.robots if r.udp_pose})
+        arena_size_m = config.arena_size_m()
+        self.udp = UdpPoseStream(
+            {
+                r.name: UdpTarget(*r.udp_pose, r.udp_format, r.marker_size_m, arena_size_m)
+                for r in config.robots
+                if r.udp_pose
+            }
+        )
 
     async def start(self) -> None:
         """Open the gateway's ports and the UDP socket (no ports when no robot is configured)."""

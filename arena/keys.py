@@ -13,13 +13,13 @@ from typing import TYPE_CHECKING
 import socketio
 from aiohttp import web
 
+from arena.access.auth import OperatorAuth
+from arena.access.seats import Seats
 from arena.bus import Bus
 from arena.config import ArenaConfig
 from arena.model.mission import Mission
-from arena.seats import Seats
 
 if TYPE_CHECKING:
-    from arena.auth import OperatorAuth
     from arena.game.loop import GameLoop
     from arena.hub.control import ControlNamespace
     from arena.hub.emitter import Emitter
@@ -35,7 +35,7 @@ CONFIG = web.AppKey("config", ArenaConfig)
 STARTED_AT = web.AppKey("started_at", float)
 SIO = web.AppKey("sio", socketio.AsyncServer)
 MISSION = web.AppKey("mission", Mission)
-OPERATOR: web.AppKey[OperatorAuth] = web.AppKey("operator")  # arena.auth.setup_operator_sessions
+OPERATOR = web.AppKey("operator", OperatorAuth)
 AGENT_ROBOT: web.AppKey[dict[int, str]] = web.AppKey("agent_robot")  # agent_id -> robot name
 SEATS = web.AppKey("seats", Seats)  # which browser session holds which robot
 GAME_ON = web.AppKey("game_on", bool)  # a [game] is configured

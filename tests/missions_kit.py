@@ -13,16 +13,16 @@ import socketio
 from aiohttp import web
 from aiohttp.test_utils import TestServer
 
+from arena.access.auth import setup_operator_sessions
+from arena.access.seats import Seats
 from arena.app.bus import bus_context
 from arena.app.cameras import cameras_context
 from arena.app.missions import missions_context
 from arena.app.robots import robots_context
-from arena.auth import setup_operator_sessions
 from arena.http.micro import setup_micro_api
-from arena.keys import BUS, CONFIG, MISSIONS, SEATS, SIO
+from arena.keys import BUS, CONFIG, MISSIONS, OPERATOR, SEATS, SIO
 from arena.missions.service import MissionService
 from arena.model.types import Pose2D
-from arena.seats import Seats
 from arena.sim.camera_feed import CameraFeed
 from robot_clients.sim import DriveModel, SimRobot
 from tests.polling import eventually
@@ -73,7 +73,7 @@ async def arena(
     app = web.Application()
     app[CONFIG] = config
     app[SEATS] = Seats()
-    setup_operator_sessions(app, password)
+    app[OPERATOR] = setup_operator_sessions(app, password)
     app[SIO] = socketio.AsyncServer(async_mode="aiohttp", logger=False)
     app[SIO].attach(app)
     app.cleanup_ctx.extend([bus_context, cameras_context, robots_context, missions_context()])

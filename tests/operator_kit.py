@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from aiohttp import ClientSession, CookieJar
 
-from arena.auth import COOKIE_NAME
+from arena.access.auth import COOKIE_NAME
 
 PASSWORD = "correct horse battery"
 

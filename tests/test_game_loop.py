@@ -7,12 +7,12 @@ import asyncio
 import math
 import time
 
+from arena.access.seats import Seats
 from arena.bus import GAME, GAME_COMMANDS, GAME_RESULTS, LINK_STATE, POSES, Bus, GameCommand
 from arena.game import Bounds, GameSettings
 from arena.game.loop import GameLoop
 from arena.model.types import Pose2D, PoseSource, RobotPose
 from arena.robots.state import LinkState
-from arena.seats import Seats
 from tests.game_kit import place
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 import socketio
 
-from arena.auth import COOKIE_NAME
+from arena.access.auth import COOKIE_NAME
 from arena.keys import SEATS
 from tests.game_server_kit import game_arena
 from tests.operator_kit import operator_cookie

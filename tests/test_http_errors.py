@@ -7,13 +7,13 @@ from pathlib import Path
 from aiohttp import web
 from aiohttp.test_utils import TestClient, TestServer
 
-from arena.auth import HOW_TO_SET
+from arena.access.auth import HOW_TO_SET, OperatorAuth
 from arena.bus import Bus
 from arena.http.errors import json_errors
 from arena.http.micro import setup_micro_api
 from arena.http.scores import setup_scores
 from arena.http.state import setup_state
-from arena.keys import BUS, CAMERAS, CONFIG, STORE
+from arena.keys import BUS, CAMERAS, CONFIG, OPERATOR, STORE
 from arena.sim.ports import free_port_block
 from arena.store import Store
 from tests.robots_kit import make_config
@@ -24,6 +24,7 @@ async def test_routes_and_aiohttp_answer_errors_in_one_shape(tmp_path: Path) -> 
     app[CONFIG] = make_config(["a"], pool_size=1)
     app[BUS] = Bus()
     app[CAMERAS] = {}
+    app[OPERATOR] = OperatorAuth(None)  # no operator password
     # Nothing listens on this port: the store opens "down" and every read is unavailable.
     app[STORE] = await Store.open(f"postgresql://127.0.0.1:{free_port_block(1)}/none", tmp_path)
     setup_micro_api(app)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from arena.auth import COOKIE_NAME
+from arena.access.auth import COOKIE_NAME
 from tests.http_kit import served_config, serving
 from tests.operator_kit import PASSWORD
 

@@ -11,16 +11,16 @@ import socketio
 from aiohttp import web
 from aiohttp.test_utils import TestServer
 
+from arena.access.auth import OperatorAuth, setup_operator_sessions
+from arena.access.seats import Seats
 from arena.app.bus import bus_context
 from arena.app.robots import robots_context
-from arena.auth import OperatorAuth, setup_operator_sessions
 from arena.bus import LINK_STATE, ODOMETRY, POSES
 from arena.http.operator import setup_operator
 from arena.hub.control import ControlNamespace
-from arena.keys import BUS, CONFIG, CONTROL, ROBOTS, SEATS, SIO
+from arena.keys import BUS, CONFIG, CONTROL, OPERATOR, ROBOTS, SEATS, SIO
 from arena.model.types import Pose2D, PoseSource, RobotPose
 from arena.robots.gateway import RobotGateway
-from arena.seats import Seats
 from robot_clients.sim import SimRobot
 from tests.operator_kit import PASSWORD, operator_cookie
 from tests.polling import eventually
@@ -42,7 +42,7 @@ async def robot_app(config) -> tuple[web.Application, TestServer]:
     app = web.Application()
     app[CONFIG] = config
     app[SEATS] = Seats()
-    setup_operator_sessions(app, PASSWORD)
+    app[OPERATOR] = setup_operator_sessions(app, PASSWORD)
     setup_operator(app)
     sio = socketio.AsyncServer(async_mode="aiohttp", logger=False)
     sio.attach(app)

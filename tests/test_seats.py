@@ -3,9 +3,9 @@ one nickname slot per game; the operator's difficulty names are the rules'."""
 
 from __future__ import annotations
 
+from arena.access.seats import Seats
 from arena.game import Difficulty
 from arena.hub.operator import DIFFICULTIES, countdown_value
-from arena.seats import Seats
 
 
 class Clock:

@@ -11,6 +11,8 @@ import time
 from aiohttp import web
 from aiohttp.typedefs import Middleware
 
+from arena.access.auth import setup_operator_sessions
+from arena.access.seats import Seats
 from arena.app.bus import bus_context
 from arena.app.cameras import cameras_context
 from arena.app.game import game_context
@@ -19,7 +21,6 @@ from arena.app.missions import missions_context
 from arena.app.relay import relay_context
 from arena.app.robots import robots_context
 from arena.app.store import store_context
-from arena.auth import setup_operator_sessions
 from arena.config import ArenaConfig
 from arena.http.errors import json_errors
 from arena.http.guard import (
@@ -38,10 +39,9 @@ from arena.http.state import setup_state
 from arena.http.static import setup_static
 from arena.hub.engine import MAX_MESSAGE_BYTES, ArenaSocketServer
 from arena.hub.engineio_compat import disconnect_all
-from arena.keys import CONFIG, GAME_ON, SEATS, SIO, STARTED_AT
+from arena.keys import CONFIG, GAME_ON, OPERATOR, SEATS, SIO, STARTED_AT
 from arena.missions.files import MissionPlan
 from arena.missions.routes import setup_mission_routes
-from arena.seats import Seats
 
 
 def build_app(
@@ -58,7 +58,7 @@ def build_app(
     app = web.Application(client_max_size=MAX_BODY_BYTES, middlewares=middlewares)
     app[CONFIG] = config
     app[STARTED_AT] = time.monotonic()
-    setup_operator_sessions(app, config.operator.password)
+    app[OPERATOR] = setup_operator_sessions(app, config.operator.password)
     app[SEATS] = Seats()
     app[GAME_ON] = config.game is not None
     # The default origin check (same origin only) stays on: `[]` would switch it off and let any

@@ -21,6 +21,7 @@ from dataclasses import dataclass, replace
 from datetime import UTC, datetime, timedelta
 from typing import TYPE_CHECKING
 
+from arena.access.seats import Seats
 from arena.bus import (
     GAME,
     GAME_COMMANDS,
@@ -40,7 +41,6 @@ from arena.game.settings import Difficulty, GameSettings
 from arena.game.snapshot import api_game, snapshot, world_snapshot
 from arena.game.state import GamePhase, GameState, World, new_game, set_countdown, set_difficulty
 from arena.model.types import RobotPose
-from arena.seats import Seats
 
 if TYPE_CHECKING:
     from arena.store.models import GameResult

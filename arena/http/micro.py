@@ -8,10 +8,9 @@ from typing import Any
 
 from aiohttp import web
 
-from arena.auth import is_operator
 from arena.bus import POSES
 from arena.jsonapi import json_error, read_json_object
-from arena.keys import AGENT_ROBOT, BUS, CONFIG, MISSION
+from arena.keys import AGENT_ROBOT, BUS, CONFIG, MISSION, OPERATOR
 from arena.model.mission import (
     MAX_COORDINATE_M,
     LocalEstimate,
@@ -51,7 +50,9 @@ async def _check_agent(request: web.Request, agent_id: int) -> None:
     if expected is None:
         return
     given = request.headers.get(AGENT_TOKEN_HEADER) or request.query.get("token") or ""
-    if hmac.compare_digest(given.encode(), expected.encode()) or await is_operator(request):
+    if hmac.compare_digest(given.encode(), expected.encode()) or await request.app[
+        OPERATOR
+    ].is_operator(request):
         return
     raise json_error(
         web.HTTPForbidden, f"agent {agent_id} needs its agent_token ({AGENT_TOKEN_HEADER})"

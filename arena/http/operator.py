@@ -9,7 +9,7 @@ import math
 from aiohttp import web
 from aiohttp_session import get_session, new_session
 
-from arena.auth import HOW_TO_SET, SESSION_KEY, is_operator
+from arena.access.auth import HOW_TO_SET, SESSION_KEY
 from arena.http.static import WEB_DIR, html_page
 from arena.jsonapi import json_error, read_body
 from arena.keys import OPERATOR
@@ -27,7 +27,7 @@ async def operator_page(request: web.Request) -> web.Response:
 async def session_state(request: web.Request) -> web.Response:
     """`{"enabled": bool, "operator": bool}` (and how to set a password when none is)."""
     auth = request.app[OPERATOR]
-    body: dict[str, object] = {"enabled": auth.enabled, "operator": await is_operator(request)}
+    body: dict[str, object] = {"enabled": auth.enabled, "operator": await auth.is_operator(request)}
     if not auth.enabled:
         body["help"] = HOW_TO_SET
     return web.json_response(body)
@@ -75,7 +75,7 @@ async def logout(request: web.Request) -> web.Response:
 
 
 def setup_operator(app: web.Application) -> None:
-    """Register the operator page and its API (the sessions are set up by arena.auth)."""
+    """Register the operator page and its API (the sessions are set up by arena.access.auth)."""
     app.router.add_get("/operator", operator_page)
     app.router.add_get("/api/operator/session", session_state)
     app.router.add_post("/api/operator/login", login)

@@ -13,11 +13,11 @@ from typing import Any
 from aiohttp import web
 from aiohttp_session import get_session
 
+from arena.access.callers import PLAYER_KEY, session_tokens
+from arena.access.seats import Seat
 from arena.bus import GAME, GAME_RESULTS, LINK_STATE, POSES, Bus
-from arena.callers import PLAYER_KEY, session_tokens
 from arena.jsonapi import json_error, read_json_object
 from arena.keys import BUS, CONFIG, GAME_ON, SEATS, STORE
-from arena.seats import Seat
 from arena.store.models import validate_nickname
 
 _LOGGER = logging.getLogger(__name__)

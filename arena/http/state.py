@@ -7,10 +7,9 @@ from typing import TYPE_CHECKING
 
 from aiohttp import web
 
-from arena.auth import operator_required
 from arena.bus import CAMERA_STATS, LINK_STATE, POSES
 from arena.jsonapi import json_error
-from arena.keys import BUS, CAMERAS, CONFIG, MISSION
+from arena.keys import BUS, CAMERAS, CONFIG, MISSION, OPERATOR
 from arena.model.jsonable import to_jsonable
 from arena.model.mission import LocalEstimate
 
@@ -29,7 +28,7 @@ async def cameras(request: web.Request) -> web.Response:
 
 async def _operator_camera(request: web.Request) -> tuple[str, CameraTask]:
     """The camera the path names, for the operator only (403), and only one there is (404)."""
-    await operator_required(request)
+    await request.app[OPERATOR].require(request)
     name = request.match_info["name"]
     task = request.app.get(CAMERAS, {}).get(name)
     if task is None:

@@ -1,6 +1,6 @@
 """Socket.IO `/control`: drive a robot from a browser; leaving or 300 ms of silence stops it.
 
-A browser drives only the robot its session's seat holds (arena.seats); the operator drives any.
+A browser drives only the robot its session's seat holds (arena.access.seats); the operator drives any.
 `/game` drives through `drive` here too, and the game loop's jolts go through `jolt`, so every
 drive command a browser causes passes one place.
 """
@@ -13,11 +13,11 @@ from typing import Any
 
 import socketio
 
-from arena.auth import OperatorAuth
-from arena.callers import Caller, caller_of
+from arena.access.auth import OperatorAuth
+from arena.access.callers import Caller, caller_of
+from arena.access.seats import Seats
 from arena.model.numbers import NumberError, finite_number
 from arena.robots.gateway import RobotGateway
-from arena.seats import Seats
 
 _LOGGER = logging.getLogger(__name__)
 

@@ -19,10 +19,10 @@ from typing import Any
 
 import socketio
 
+from arena.access.callers import caller_of
+from arena.access.seats import Seat, Seats
 from arena.bus import GAME, GAME_COMMANDS, Bus, GameCommand, Unsubscribe
-from arena.callers import caller_of
 from arena.hub.control import ControlNamespace, wheel_speeds
-from arena.seats import Seat, Seats
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -107,7 +107,7 @@ class GameNamespace(socketio.AsyncNamespace):
             self._unwatch[sid] = self._watch(seat.robot, sid, NAMESPACE)
 
     async def on_disconnect(self, sid: str, *reason: Any) -> None:
-        """The browser left: its robot stops now; the seat waits for it (arena.seats.GRACE_S)."""
+        """The browser left: its robot stops now; the seat waits for it (arena.access.seats.GRACE_S)."""
         seat = self._seat_of.pop(sid, None)
         self._budgets.pop(sid, None)
         self._stop_video(sid)

@@ -14,6 +14,7 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
+from arena.access.seats import Seat, Seats
 from arena.bus import (
     CAMERA_STATS,
     GAME,
@@ -29,7 +30,6 @@ from arena.hub.emitter import Emitter
 from arena.hub.engineio_compat import backlog
 from arena.model.jsonable import to_jsonable, tracked_pose_fields
 from arena.model.types import RobotPose
-from arena.seats import Seat, Seats
 
 if TYPE_CHECKING:  # the pipeline module pulls in OpenCV
     from arena.vision.pipeline import CameraStats

@@ -1,6 +1,6 @@
 """Socket.IO `/operator`: everything about the game for the signed-in operator, and their actions.
 
-Connect needs the operator session (arena.auth); anyone else is refused. Actions, each answered by
+Connect needs the operator session (arena.access.auth); anyone else is refused. Actions, each answered by
 an ack `{"ok": true, ...}` or `{"ok": false, "error": why}`: `start`, `stop`, `reset`,
 `kick {player}` (a player id or a robot name), `countdown {seconds}` (0-600, or null: wait for
 everyone), `difficulty {level}` (easy, normal, hard), `emergency_stop`, `resume`,
@@ -18,9 +18,9 @@ from typing import Any
 
 import socketio
 
-from arena.auth import OperatorAuth
+from arena.access.auth import OperatorAuth
+from arena.access.callers import Caller, caller_of
 from arena.bus import GAME_COMMANDS, Bus, GameCommand, Unsubscribe
-from arena.callers import Caller, caller_of
 from arena.robots.gateway import RobotGateway
 
 _LOGGER = logging.getLogger(__name__)

@@ -9,9 +9,8 @@ from typing import Any
 
 from aiohttp import web
 
-from arena.auth import is_operator, operator_required
 from arena.jsonapi import json_error, read_body, read_json_object
-from arena.keys import MISSIONS
+from arena.keys import MISSIONS, OPERATOR
 from arena.missions.files import MAX_FILE_BYTES, MissionFileError
 from arena.missions.runner import RunError
 from arena.missions.service import MissionService, strokes_from_json
@@ -35,7 +34,7 @@ async def get_progress(request: web.Request) -> web.Response:
 
 async def post_mission(request: web.Request) -> web.Response:
     """`POST /api/missions?name=goals.csv` with the file as the body (operator)."""
-    await operator_required(request)
+    await request.app[OPERATOR].require(request)
     name = request.query.get("name", "")
     if not _FILE_NAME.match(name):
         raise json_error(web.HTTPBadRequest, "name must be a file name ending .csv, .json or .xlsx")
@@ -55,7 +54,7 @@ def _operator_action(action: Callable[[MissionService], Any]) -> Handler:
 
     async def handler(request: web.Request) -> web.Response:
         """Check the session, act, answer with the progress."""
-        await operator_required(request)
+        await request.app[OPERATOR].require(request)
         try:
             action(_service(request))
         except RunError as err:
@@ -68,7 +67,7 @@ def _operator_action(action: Callable[[MissionService], Any]) -> Handler:
 async def post_drawing(request: web.Request) -> web.Response:
     """`POST /api/drawings` `{"strokes": [[[x, y], ...], ...], "robots": [names]?}` (operator):
     the strokes clipped to the paper, shared out and drawn."""
-    await operator_required(request)
+    await request.app[OPERATOR].require(request)
     body = await read_json_object(request, MAX_DRAWING_BYTES)
     robots = body.get("robots")
     if robots is not None and not (
@@ -99,7 +98,7 @@ async def get_draw_setup(request: web.Request) -> web.Response:
             "paper": list(service.paper.__dict__.values()) if service.paper else None,
             "area": list(missions.area_m) if missions.area_m else None,
             "robots": sorted(service.runner.connected()),
-            "operator": await is_operator(request),
+            "operator": await request.app[OPERATOR].is_operator(request),
             "safety_distance_m": missions.safety_distance_m,
         }
     )

@@ -10,6 +10,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from arena.access.seats import Seats
 from arena.config import ArenaConfig
 from arena.missions.files import Area, MissionPlan, agent_references, load_mission
 from arena.missions.program import Program, Record, drawing_program, mission_program
@@ -18,7 +19,6 @@ from arena.missions.runner import MissionRunner, Robots, RunError, RunState
 from arena.model.drawing import Paper, Stroke, clip
 from arena.model.mission import Mission
 from arena.model.types import RobotPose
-from arena.seats import Seats
 
 _LOGGER = logging.getLogger(__name__)
 

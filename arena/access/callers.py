@@ -13,9 +13,9 @@ from typing import Any
 from aiohttp import web
 from aiohttp_session import get_session
 
-from arena.auth import SESSION_KEY as OPERATOR_KEY
+from arena.access.auth import SESSION_KEY as OPERATOR_KEY
 
-PLAYER_KEY = "player"  # the seat token in the session cookie (arena.seats)
+PLAYER_KEY = "player"  # the seat token in the session cookie (arena.access.seats)
 
 
 @dataclass(frozen=True, slots=True)

@@ -21,7 +21,6 @@ from aiohttp_session.cookie_storage import EncryptedCookieStorage
 from cryptography import fernet
 
 from arena.jsonapi import json_error
-from arena.keys import OPERATOR
 
 COOKIE_NAME = "arena_session"
 SESSION_KEY = "operator"
@@ -89,6 +88,21 @@ class OperatorAuth:
         if isinstance(token, str):
             self._sessions.pop(token, None)
 
+    async def is_operator(self, request: web.Request) -> bool:
+        """Whether the request carries a live operator session."""
+        if not self.enabled:
+            return False
+        session = await get_session(request)
+        return self.valid(session.get(SESSION_KEY))
+
+    async def require(self, request: web.Request) -> None:
+        """Raise a JSON 403 unless the request comes from the signed-in operator."""
+        if await self.is_operator(request):
+            return
+        raise json_error(
+            web.HTTPForbidden, "operator login required" if self.enabled else HOW_TO_SET
+        )
+
     def _forget_expired(self) -> None:
         """Drop sessions whose time is up."""
         now = self._clock()
@@ -97,7 +111,7 @@ class OperatorAuth:
 
 
 def setup_operator_sessions(app: web.Application, password: str | None) -> OperatorAuth:
-    """Install the session middleware (a key made for this process) and the operator state."""
+    """Install the session middleware (a key made for this process); the operator state to keep."""
     storage = EncryptedCookieStorage(
         fernet.Fernet(fernet.Fernet.generate_key()),
         cookie_name=COOKIE_NAME,
@@ -106,35 +120,4 @@ def setup_operator_sessions(app: web.Application, password: str | None) -> Opera
         max_age=SESSION_MAX_AGE_S,
     )
     setup_sessions(app, storage)
-    auth = app[OPERATOR] = OperatorAuth(password)
-    return auth
-
-
-async def is_operator(request: web.Request) -> bool:
-    """Whether the request carries a live operator session."""
-    auth = request.app.get(OPERATOR)
-    if auth is None or not auth.enabled:
-        return False
-    session = await get_session(request)
-    return auth.valid(session.get(SESSION_KEY))
-
-
-async def operator_required(request: web.Request) -> None:
-    """Raise a JSON 403 unless the request comes from the signed-in operator."""
-    if await is_operator(request):
-        return
-    auth = request.app.get(OPERATOR)
-    reason = "operator login required" if auth is not None and auth.enabled else HOW_TO_SET
-    raise json_error(web.HTTPForbidden, reason)
-
-
-async def is_operator_environ(environ: dict[str, Any] | None) -> bool:
-    """For Socket.IO handlers: whether the connection's handshake carried an operator session.
-
-    `environ` is what python-socketio passes to `connect` (or `server.get_environ(sid, ns)`);
-    its aiohttp request went through the session middleware, so the cookie is read from it.
-    """
-    request = (environ or {}).get("aiohttp.request")
-    if not isinstance(request, web.Request):
-        return False
-    return await is_operator(request)
+    return OperatorAuth(password)

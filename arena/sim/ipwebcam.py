@@ -39,7 +39,9 @@ class IpWebcamSim:
     `frames` may be a list of JPEGs (looped) or a callable `frame(index) -> bytes`, each /video
     client getting every frame in turn; `IpWebcamSim.live(produce)` instead shares one capture of
     a live producer between all clients, as a phone does (see arena.sim.live_capture).
-    `drop_after` closes each /video connection after that many frames (a flaky Wi-Fi camera).
+    `drop_after` closes each /video connection after that many frames (a flaky Wi-Fi camera);
+    `pause()` stops sending frames on every open /video connection without closing any (a phone
+    whose camera froze), `resume()` sends again.
     `on_frame(index, monotonic_time)` is called with each frame's capture time: for sequences
     just before it is written, for a live capture when it is produced. Every frame carries that
     time (time.monotonic seconds) as an `X-Timestamp` header, on its part of /video and on a shot
@@ -66,6 +68,8 @@ class IpWebcamSim:
         self._epoch = time.monotonic()
         self._capture: LiveCapture | None = None
         self._settings: WebcamSettings | None = None
+        self._sending = asyncio.Event()
+        self._sending.set()
         self.connections = 0  # /video connections ever made
         self.watching = 0  # /video connections open now
         self.frames_sent = 0
@@ -97,6 +101,14 @@ class IpWebcamSim:
     def url(self) -> str:
         """Base URL, e.g. http://127.0.0.1:41234 (append /video or /shot.jpg)."""
         return f"http://127.0.0.1:{self.port}"
+
+    def pause(self) -> None:
+        """Stop sending /video frames; the connections stay open and silent."""
+        self._sending.clear()
+
+    def resume(self) -> None:
+        """Send /video frames again (of now: the ones missed are gone)."""
+        self._sending.set()
 
     def current_index(self) -> int:
         """Index of the frame the "camera" shows now (frames advance with wall time)."""
@@ -229,6 +241,9 @@ class IpWebcamSim:
         sent = 0
         async with contextlib.aclosing(capture.frames()) as frames:
             async for frame in frames:
+                if not self._sending.is_set():
+                    await self._sending.wait()
+                    continue  # the frame taken before the pause is old now
                 await self._write_part(response, delimiter, frame.data, frame.t)
                 self.frames_sent += 1
                 sent += 1
@@ -241,6 +256,9 @@ class IpWebcamSim:
         next_due = time.monotonic()
         sent = 0
         while self.drop_after is None or sent < self.drop_after:
+            if not self._sending.is_set():
+                await self._sending.wait()
+                index, next_due = self.current_index(), time.monotonic()
             data = await asyncio.to_thread(self._frame, index)
             now = time.monotonic()
             if self._on_frame is not None:

@@ -97,11 +97,13 @@ class LatestFrame:
     A frame that is replaced before anyone took it is dropped and counted; nothing queues.
     """
 
-    def __init__(self, source: FrameSource) -> None:
-        """Wrap `source`; call start() to begin reading."""
+    def __init__(self, source: FrameSource, clock: Callable[[], float] = time.monotonic) -> None:
+        """Wrap `source`; call start() to begin reading. `clock` stamps each frame's arrival."""
         self.source = source
+        self._clock = clock
         self.dropped = 0
         self.received = 0
+        self.arrived_t: float | None = None  # when the newest frame came (`clock`), None before
         self._pending: Frame | None = None
         self._event = asyncio.Event()
         self._task: asyncio.Task[None] | None = None
@@ -140,6 +142,7 @@ class LatestFrame:
         try:
             async for frame in self.source.frames():
                 self.received += 1
+                self.arrived_t = self._clock()
                 if self._pending is not None:
                     self.dropped += 1
                 self._pending = frame

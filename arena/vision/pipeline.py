@@ -20,7 +20,7 @@ from arena.vision import edge_kernels
 from arena.vision.frames import Frame, FrameSource, LatestFrame, SourceStatus, decode_gray
 from arena.vision.preview import Preview
 from arena.vision.processor import FrameProcessor, FrameResult
-from arena.vision.status import CameraStatus
+from arena.vision.status import CameraFacts, CameraStatus, camera_status
 
 _LOGGER = logging.getLogger(__name__)
 STATS_INTERVAL_S = 0.5
@@ -112,7 +112,7 @@ class CameraTask:
         self._decoder = ThreadPoolExecutor(1, thread_name_prefix=f"decode {self.camera.name}")
         # The edge fit's kernels load (or compile, the first time) ahead of the first frame.
         self._executor.submit(edge_kernels.warm_up)
-        self._latest = LatestFrame(self._source)
+        self._latest = LatestFrame(self._source, self._clock)
         await self._latest.start()
         self._tasks = [
             asyncio.create_task(self._frames_loop(), name=f"camera {self.camera.name}"),
@@ -143,26 +143,28 @@ class CameraTask:
         source = self._source
         last = self._last
         source_status = source.status if source is not None else SourceStatus.CONNECTING
-        status, detail = CameraStatus.CONNECTING, ""
-        if self._source_error:
-            status, detail = CameraStatus.SOURCE_ERROR, self._source_error
-        elif self._finished:
-            status = CameraStatus.ENDED
-        elif source_status == SourceStatus.OFFLINE:
-            status = CameraStatus.OFFLINE
-        elif source_status != SourceStatus.CONNECTING and last is not None:
-            status, detail = last.status, last.detail
-        fps = 0.0
-        if self._done and self._clock() - self._done[-1] > _FPS_WINDOW_S:
+        now = self._clock()
+        if self._done and now - self._done[-1] > _FPS_WINDOW_S:
             self._done.clear()  # nothing processed for a while: no rate to show
+        fps = 0.0
         if len(self._done) >= 2 and self._done[-1] > self._done[0]:
             fps = (len(self._done) - 1) / (self._done[-1] - self._done[0])
         bad_parts = getattr(source, "bad_parts", 0)
-        unusable = bad_parts - self._bad_parts_at_frame
-        if unusable > 0 and not self._done and source_status == SourceStatus.STREAMING:
-            # Connected, but only garbage arrives: the last frame's status would be stale.
-            status = CameraStatus.BAD_STREAM
-            detail = f"{unusable} unusable parts since the last frame"
+        arrived = self._latest.arrived_t if self._latest is not None else None
+        status, detail = camera_status(
+            CameraFacts(
+                source_error=self._source_error,
+                finished=self._finished,
+                source_status=source_status,
+                live=source is not None and source.live,
+                last=None if last is None else (last.status, last.detail),
+                unusable_parts=bad_parts - self._bad_parts_at_frame,
+                processing=bool(self._done),
+                since_frame_s=None if arrived is None else now - arrived,
+            )
+        )
+        if status == CameraStatus.STALLED:
+            fps = 0.0  # the rate of the last second is not the rate now
         return CameraStats(
             camera=self.camera.name,
             status=status,

@@ -58,6 +58,7 @@ def _side_mm(corners: np.ndarray) -> float:
     [
         ("DICT_4X4_1000", "10-13", 110.0, "A4", 4, (210, 297)),
         ("ARENA_3X3_32", "0-31", 40.0, "A4", 3, (297, 210)),
+        ("DICT_3X3_32", "0-31", 40.0, "A4", 3, (297, 210)),
         ("DICT_6X6_250", "1,4,7-9", 60.0, "Letter", 1, (215.9, 279.4)),
         ("DICT_APRILTAG_36h11", "0-5", 70.0, "A3", 1, (297, 420)),
     ],
@@ -125,6 +126,25 @@ def test_marker_pdf_scale_and_ids(
     assert abs(dpi_x - dpi_y) < 1e-6
     # Printed at its stored DPI, the PNG's marker has the requested size too.
     assert abs(_side_mm(png_corners) / MM_PER_PX / dpi_x * 25.4 - size_mm) < 0.5
+
+
+def test_seed001_markers_match_its_generator_pixel_for_pixel(tmp_path: Path) -> None:
+    """`DICT_3X3_32` PNGs are seed 001's images: extendDictionary(32, 3) with OpenCV's default
+    seed drawn by OpenCV's marker image function, inside our white quiet zone."""
+    args = ["calibrate", "markers", "--dictionary", "DICT_3X3_32", "--ids", "0-31"]
+    assert main([*args, "--size-mm", "50", "--out", str(tmp_path)]) == 0
+    seed_book = cv2.aruco.extendDictionary(32, 3)  # the seed's call, no seed argument
+    for marker_id in range(32):
+        png = cv2.imread(str(tmp_path / f"DICT_3X3_32_{marker_id}.png"), cv2.IMREAD_GRAYSCALE)
+        dark = np.argwhere(png < 128)
+        (top, left), (bottom, right) = dark.min(axis=0), dark.max(axis=0) + 1
+        side = bottom - top
+        assert right - left == side
+        seed_image = cv2.aruco.generateImageMarker(seed_book, marker_id, int(side))
+        np.testing.assert_array_equal(png[top:bottom, left:right], seed_image)
+        quiet = png.copy()
+        quiet[top:bottom, left:right] = 255
+        assert quiet.min() == 255  # nothing but white around the marker
 
 
 def test_chessboard_pdf_square_size(tmp_path: Path) -> None:
@@ -198,7 +218,7 @@ def test_board_pdf_round_trip_calibration(tmp_path: Path) -> None:
         ),
         (
             ["markers", "--dictionary", "DICT_9X9", "--ids", "1", "--size-mm", "50"],
-            "unknown marker dictionary",
+            "'DICT_9X9' is not a marker dictionary",
         ),
         (["markers", "--ids", "1", "--size-mm", "250"], "does not fit A4"),
         (["markers", "--ids", "3-1", "--size-mm", "50"], "runs backwards"),
@@ -207,7 +227,15 @@ def test_board_pdf_round_trip_calibration(tmp_path: Path) -> None:
         (["board", "chessboard:7x4:50mm"], "does not fit A4"),
         (["board", "chessboard:7x4"], "expected chessboard:COLSxROWS:SQUARE"),
         (["board", "charuco:5x7:40mm:21mm:DICT_6X6_250", "--page", "A3"], "whole marker modules"),
-        (["board", "charuco:5x7:40mm:20mm:DICT_4X4_10"], "unknown marker dictionary"),
+        (["board", "charuco:5x7:40mm:20mm:DICT_4X5_10"], "is not a marker dictionary"),
+        (
+            ["board", "charuco:5x7:40mm:20mm:DICT_4X4_10"],
+            "needs 17 markers but DICT_4X4_10 has only",
+        ),
+        (
+            ["markers", "--dictionary", "DICT_9X9_10", "--ids", "1", "--size-mm", "50"],
+            "markers of 9x9 bits are outside 3..8",
+        ),
     ],
 )
 def test_bad_printables_exit_2_without_files(tmp_path: Path, capsys, argv, message) -> None:

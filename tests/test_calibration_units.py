@@ -41,7 +41,7 @@ def test_parse_chessboard_and_charuco() -> None:
         ("chessboard:9x6:0mm", "must be positive"),
         ("circles:4x11:20mm", "kind must be chessboard or charuco"),
         ("charuco:5x7:40mm:40mm:DICT_6X6_250", "smaller than the square"),
-        ("charuco:5x7:40mm:20mm:DICT_NOPE", "unknown marker dictionary"),
+        ("charuco:5x7:40mm:20mm:DICT_NOPE", "is not a marker dictionary"),
         ("charuco:20x20:40mm:20mm:DICT_4X4_50", "needs 200 markers"),
     ],
 )

@@ -125,7 +125,18 @@ def test_duplicate_corner_marker(tmp_path: Path) -> None:
         ("[world]\norigin_marker_size_m = 'big'\n", "must be a number, not a string"),
         ("markers = 3\n", "arena.toml: markers: must be a table, not an integer"),
         ("robots = 3\n", "arena.toml: robots: must be an array of tables ([[robots]])"),
-        ("[markers]\ndictionary = 'DICT_9X9'\n", "markers.dictionary: 'DICT_9X9' is not one of"),
+        (
+            "[markers]\ndictionary = 'DICT_9X9'\n",
+            "arena.toml: markers.dictionary: 'DICT_9X9' is not a marker dictionary",
+        ),
+        (
+            "[markers]\ndictionary = 'DICT_3X3_5000'\n",
+            "arena.toml: markers.dictionary: 'DICT_3X3_5000': 5000 markers is outside 1..1000",
+        ),
+        (
+            "[markers]\ndictionary = 'DICT_3X3_32'\n[world]\norigin_marker = 32\n",
+            "arena.toml: world.origin_marker: 32 is outside 0..31",
+        ),
         (
             "[world]\norigin_marker = 1000\n",
             "arena.toml: world.origin_marker: 1000 is outside 0..999",

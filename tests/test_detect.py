@@ -6,7 +6,12 @@ import cv2
 import numpy as np
 import pytest
 
-from arena.model.dictionaries import ARENA_3X3_32, get_dictionary
+from arena.model.dictionaries import (
+    ARENA_3X3_32,
+    dictionary_problem,
+    generated_shape,
+    get_dictionary,
+)
 from arena.vision.detect import Detection, MarkerDetector, filter_configured, regions_around
 from arena.vision.edges import refine_by_edges
 
@@ -196,3 +201,56 @@ def test_mosaic_search_skips_candidates_under_the_given_side() -> None:
     assert len(detector.search_mosaic(image, regions, min_side_px=0.5 * side)) == 2
     assert detector.search_mosaic(image, regions, min_side_px=1.5 * side) == []
     assert len(detector.search_mosaic(image, regions)) == 2  # the detector's own minimum again
+
+
+def test_seed001_dictionary_is_extend_dictionary_with_the_default_seed() -> None:
+    """`DICT_3X3_32` is seed 001's set (extendDictionary(32, 3), default seed), not ARENA_3X3_32,
+    and its markers are detected by id."""
+    seed_book = cv2.aruco.extendDictionary(32, 3)
+    book = get_dictionary("DICT_3X3_32")
+    np.testing.assert_array_equal(book.bytesList, seed_book.bytesList)
+    assert not np.array_equal(book.bytesList, get_dictionary(ARENA_3X3_32).bytesList)
+    image = np.full((500, 900), 255, np.uint8)
+    for k, mid in enumerate((0, 17, 31)):
+        _paste(image, "DICT_3X3_32", mid, 60 + 280 * k, 150)
+    found = MarkerDetector("DICT_3X3_32").search(image)
+    assert sorted(d.marker_id for d in found) == [0, 17, 31]
+
+
+@pytest.mark.parametrize(
+    ("name", "shape"),
+    [("DICT_4X4_32", (4, 32)), ("DICT_5X5_7", (5, 7)), ("DICT_8X8_2", (8, 2))],
+)
+def test_generated_dictionaries_by_name(name: str, shape: tuple[int, int]) -> None:
+    """Any DICT_<D>X<D>_<N> OpenCV does not predefine is extendDictionary(N, D), default seed."""
+    book = get_dictionary(name)
+    assert (book.markerSize, book.bytesList.shape[0]) == shape
+    np.testing.assert_array_equal(
+        book.bytesList, cv2.aruco.extendDictionary(shape[1], shape[0]).bytesList
+    )
+
+
+def test_predefined_names_stay_predefined() -> None:
+    """DICT_4X4_50 is OpenCV's predefined set, not a generated one of the same shape."""
+    predefined = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50)
+    np.testing.assert_array_equal(get_dictionary("DICT_4X4_50").bytesList, predefined.bytesList)
+    assert generated_shape("DICT_4X4_50") is None
+
+
+@pytest.mark.parametrize(
+    ("name", "reason"),
+    [
+        ("DICT_3X4_32", "is not a marker dictionary"),
+        ("DICT_3X3_032", "is not a marker dictionary"),
+        ("dict_3x3_32", "is not a marker dictionary"),
+        ("DICT_2X2_4", "markers of 2x2 bits are outside 3..8"),
+        ("DICT_12X12_4", "markers of 12x12 bits are outside 3..8"),
+        ("DICT_4X4_5000", "5000 markers is outside 1..1000"),
+    ],
+)
+def test_bad_dictionary_names_say_why(name: str, reason: str) -> None:
+    """A name of neither kind, or out of the generated limits, is refused before any work."""
+    problem = dictionary_problem(name)
+    assert problem is not None and reason in problem
+    with pytest.raises(KeyError, match=reason):
+        get_dictionary(name)

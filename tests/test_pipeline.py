@@ -140,7 +140,10 @@ async def test_frames_without_the_origin_marker_say_what_is_missing(scene) -> No
     blank = cv2.imencode(".jpg", np.full((1080, 1920, 3), 128, np.uint8))[1].tobytes()
     async with _webcam([blank], fps=30.0) as source, _camera(scene, source) as (_, stats):
         await _wait_for(lambda: stats and stats[-1].frames >= 3, 5.0)
-    assert (stats[-1].status, stats[-1].detail) == ("waiting for floor markers", "origin marker 10")
+    assert (stats[-1].status, stats[-1].detail) == (
+        "waiting for floor markers",
+        "origin marker 10 of DICT_4X4_1000",
+    )
     assert not stats[-1].origin_locked
 
 

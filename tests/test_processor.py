@@ -191,7 +191,10 @@ def test_waiting_for_the_origin_marker(scene: Scene) -> None:
     cv2.circle(image, centre, 110, 150, -1)
     for n in range(3):
         res = proc.process_image(image, n / 30, n)
-        assert (res.status, res.detail) == ("waiting for floor markers", "origin marker 10")
+        assert (res.status, res.detail) == (
+            "waiting for floor markers",
+            "origin marker 10 of DICT_4X4_1000",
+        )
         assert not res.origin_locked and res.poses == ()
     assert proc.world is None
 

@@ -24,7 +24,7 @@ from arena.config.types import (
     TrackingConfig,
     WorldConfig,
 )
-from arena.model.dictionaries import dictionary_names, dictionary_size
+from arena.model.dictionaries import dictionary_problem, dictionary_size
 
 LOG_LEVELS = ("DEBUG", "INFO", "WARNING", "ERROR")
 
@@ -63,7 +63,10 @@ def parse_config(data: dict[str, Any], path: Path) -> ArenaConfig:
     )
     markers = root.section("markers")
     markers.only("dictionary")
-    dictionary = markers.choice("dictionary", dictionary_names(), "DICT_4X4_1000")
+    dictionary = markers.string("dictionary", "DICT_4X4_1000", min_len=1, max_len=64)
+    problem = dictionary_problem(dictionary)
+    if problem is not None:
+        fail(markers.key("dictionary"), problem)
     id_count = dictionary_size(dictionary)
 
     world = _world(root.section("world"), id_count)

@@ -83,6 +83,7 @@ class MarkerDetector:
 
         `dictionary` is a name (see arena.model.dictionaries) or a ready Dictionary.
         """
+        self.name = dictionary if isinstance(dictionary, str) else "a custom dictionary"
         if isinstance(dictionary, str):
             dictionary = get_dictionary(dictionary)
         self.dictionary = dictionary

@@ -72,7 +72,8 @@ class WorldLock:
         if self.estimator.ready:
             return LockStep(detections, CameraStatus.OK, "", self.estimator.estimate(model))
         if missing:
-            waiting = missing_markers(self.config, missing)
+            # The dictionary too: markers printed from another one are simply never seen.
+            waiting = f"{missing_markers(self.config, missing)} of {self.detector.name}"
             return LockStep(detections, CameraStatus.WAITING_FOR_MARKERS, waiting, None)
         progress = f"{self.estimator.collected}/{self.estimator.frames_needed}"
         return LockStep(detections, CameraStatus.LOCKING, progress, None)

@@ -107,6 +107,12 @@ class CameraTask:
             self._source = source_for_camera(self.camera, self.config.path.parent)
         if self._processor is None:
             self._processor = FrameProcessor(self.config, self.camera)
+        _LOGGER.info(
+            "camera %s: looking for %s markers, world frame %s",
+            self.camera.name,
+            self.config.dictionary,
+            self.config.world.frame,
+        )
         # The worker decodes and locates; the decoder decodes a frame that came while it was busy.
         self._executor = ThreadPoolExecutor(1, thread_name_prefix=f"camera {self.camera.name}")
         self._decoder = ThreadPoolExecutor(1, thread_name_prefix=f"decode {self.camera.name}")

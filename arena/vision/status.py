@@ -20,7 +20,7 @@ class CameraStatus(StrEnum):
     ENDED = "ended"  # a file source played to its end
     SOURCE_ERROR = "source error"  # detail: why the source cannot open at all
     BAD_STREAM = "bad stream"  # detail: unusable stream parts since the last frame
-    WAITING_FOR_MARKERS = "waiting for floor markers"  # detail: "origin marker 10", ...
+    WAITING_FOR_MARKERS = "waiting for floor markers"  # detail: "origin marker 10 of DICT_…"
     LOCKING = "locking world frame"  # detail: good frames gathered, "2/10"
     STALLED = "stalled"  # connected, but no frame for STALL_AFTER_S; detail: for how long
     OK = "ok"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -131,3 +132,20 @@ async def join(config: ArenaConfig, name: str, token: str | None = None) -> Line
     welcome = await link.recv()
     assert welcome is not None and welcome["type"] == "welcome", welcome
     return link
+
+
+class ClientThread:
+    """A blocking robot client (`run()`, `shutdown()`) in a daemon thread for a `with` block."""
+
+    def __init__(self, client: Any) -> None:
+        self.client = client
+        self.thread = threading.Thread(target=client.run, daemon=True)
+
+    def __enter__(self) -> ClientThread:
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.client.shutdown()
+        self.thread.join(timeout=3.0)
+        assert not self.thread.is_alive()

@@ -28,7 +28,7 @@ from robot_clients.ev3.motors import (
 )
 from robot_clients.ev3.settings import Settings, SettingsError, load_settings
 from tests.polling import eventually
-from tests.robots_kit import make_config
+from tests.robots_kit import ClientThread, make_config
 
 ROOT = Path(__file__).resolve().parent.parent
 OLD_PYTHON_FILES = sorted(
@@ -218,7 +218,7 @@ def test_pen_motor_backends_and_settings(monkeypatch):
     assert Settings("host", "r", pen_port="A").pen_down_deg == 90.0
 
 
-class _Robot:
+class _Robot(ClientThread):
     """An Ev3Client with fake wheels running in its own thread (it is blocking code)."""
 
     def __init__(self, config, name: str):
@@ -232,17 +232,7 @@ class _Robot:
         )
         self.wheels = FakeWheels()
         self.pen = FakePen("A", 90.0)
-        self.client = Ev3Client(settings, self.wheels, pen=self.pen)
-        self.thread = threading.Thread(target=self.client.run, daemon=True)
-
-    def __enter__(self):
-        self.thread.start()
-        return self
-
-    def __exit__(self, *exc):
-        self.client.shutdown()
-        self.thread.join(timeout=3.0)
-        assert not self.thread.is_alive()
+        super().__init__(Ev3Client(settings, self.wheels, pen=self.pen))
 
 
 async def test_ev3_client_against_the_real_gateway():

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import threading
-
 import pytest
 from gpiozero.pins.mock import MockFactory, MockPWMPin
 
@@ -13,7 +11,7 @@ from robot_clients.pi.__main__ import main
 from robot_clients.pi.servos import PenServo, ServoWheels
 from robot_clients.pi.settings import PiSettings, SettingsError, load_settings
 from tests.polling import eventually
-from tests.robots_kit import make_config
+from tests.robots_kit import ClientThread, make_config
 
 EXAMPLE = "robot_clients/pi/robot.ini.example"
 
@@ -106,7 +104,7 @@ class _RecordedPen(PenServo):
         self.history.append(down)
 
 
-class _PiRobot:
+class _PiRobot(ClientThread):
     """The Pi client (its servos on mock pins) in its own thread: it is blocking code."""
 
     def __init__(self, config, name: str, pins: MockFactory) -> None:
@@ -115,17 +113,10 @@ class _PiRobot:
         )
         self.wheels = ServoWheels(self.settings, pin_factory=pins)
         self.pen = _RecordedPen(self.settings, pin_factory=pins)
-        self.client = Ev3Client(self.settings, self.wheels, pen=self.pen)
-        self.thread = threading.Thread(target=self.client.run, daemon=True)
+        super().__init__(Ev3Client(self.settings, self.wheels, pen=self.pen))
 
-    def __enter__(self):
-        self.thread.start()
-        return self
-
-    def __exit__(self, *exc):
-        self.client.shutdown()
-        self.thread.join(timeout=3.0)
-        assert not self.thread.is_alive()
+    def __exit__(self, *exc: object) -> None:
+        super().__exit__(*exc)
         self.wheels.close()
         self.pen.close()
 

@@ -10,6 +10,7 @@ from aiohttp.test_utils import TestClient, TestServer
 from arena.access.auth import HOW_TO_SET, OperatorAuth
 from arena.bus import Bus
 from arena.http.errors import json_errors
+from arena.http.exports import setup_exports
 from arena.http.micro import setup_micro_api
 from arena.http.scores import setup_scores
 from arena.http.state import setup_state
@@ -30,10 +31,12 @@ async def test_routes_and_aiohttp_answer_errors_in_one_shape(tmp_path: Path) -> 
     setup_micro_api(app)
     setup_scores(app)
     setup_state(app)
+    setup_exports(app)
     cases = [
         ("GET", "/api/highscores?players=1", 503, "database unavailable"),
         ("GET", "/api/highscores?players=0", 400, "players: 0 is outside 1..10"),
         ("POST", "/api/cameras/nope/refresh", 403, HOW_TO_SET),  # no operator password
+        ("GET", "/api/games.csv", 403, HOW_TO_SET),
         ("GET", "/agents/7", 404, "unknown agent 7"),
         ("GET", "/api/nothing", 404, "Not Found"),
         ("PUT", "/api/highscores", 405, "Method Not Allowed"),

@@ -23,6 +23,7 @@ from arena.app.robots import robots_context
 from arena.app.store import store_context
 from arena.config import ArenaConfig
 from arena.http.errors import json_errors
+from arena.http.exports import setup_exports
 from arena.http.guard import (
     MAX_BODY_BYTES,
     body_deadline,
@@ -84,6 +85,7 @@ def build_app(
         setup_micro_api,
         setup_health,
         setup_scores,
+        setup_exports,
         setup_state,
         setup_operator,
         setup_play,

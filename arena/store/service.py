@@ -13,7 +13,7 @@ from typing import TypeVar
 import asyncpg
 
 from arena.model.backoff import Backoff
-from arena.store import scores
+from arena.store import export, scores
 from arena.store.cluster import EmbeddedPostgres
 from arena.store.errors import StoreUnavailable, is_transient
 from arena.store.migrations import SQL_DIR, Connection, apply_migrations
@@ -213,6 +213,11 @@ class Store:
         if players is not None and not 1 <= players <= MAX_PLAYERS:
             raise ValueError(f"players: {players} is outside 1..{MAX_PLAYERS}")
         return await self._read(lambda conn: scores.statistics(conn, players))
+
+    async def each_game_batch(self, write: Callable[[export.Rows], Awaitable[None]]) -> int:
+        """Every stored game to `write` in batches (arena.store.export); StoreUnavailable when
+        the database is away."""
+        return await self._read(lambda conn: export.each_game_batch(conn, write))
 
     async def _prepare(self) -> None:
         """Apply pending migrations (once per store)."""

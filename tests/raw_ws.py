@@ -49,13 +49,26 @@ async def _websocket(port: int, address: str, rcvbuf: int | None, query: str):
 
 def frame(text: str) -> bytes:
     """One masked websocket text frame (clients must mask)."""
-    data = text.encode()
+    return _masked(0x81, text.encode())
+
+
+def binary_frame(data: bytes) -> bytes:
+    """One masked websocket binary frame (a Socket.IO binary attachment)."""
+    return _masked(0x82, data)
+
+
+def _masked(first: int, data: bytes) -> bytes:
+    """A final frame of opcode `first` carrying `data`, masked as a client must."""
     mask = os.urandom(4)
-    masked = bytes(b ^ mask[i % 4] for i, b in enumerate(data))
+    key = (mask * (len(data) // 4 + 1))[: len(data)]
+    # XOR as one big integer: a 60 kB attachment masked byte by byte would take milliseconds.
+    masked = (int.from_bytes(data, "big") ^ int.from_bytes(key, "big")).to_bytes(len(data), "big")
     if len(data) < 126:
-        header = bytes([0x81, 0x80 | len(data)])
+        header = bytes([first, 0x80 | len(data)])
+    elif len(data) < 65536:
+        header = bytes([first, 0x80 | 126]) + len(data).to_bytes(2, "big")
     else:
-        header = bytes([0x81, 0x80 | 126]) + len(data).to_bytes(2, "big")
+        header = bytes([first, 0x80 | 127]) + len(data).to_bytes(8, "big")
     return header + mask + masked
 
 

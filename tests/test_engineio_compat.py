@@ -1,7 +1,8 @@
 """arena/hub/engineio_compat.py against the installed python-socketio/python-engineio, on loopback.
 
-These fail loudly when an upgrade moves the internals the server reads (`eio.sockets`, a socket's
-`queue`, `close(wait=False)`), instead of the laggard check or the shutdown silently going wrong.
+These fail loudly, naming the hook, when an upgrade moves the internals the server overrides or
+reads (`HOOKS`, `eio.sockets`, a socket's `queue`, `close(wait=False)`), instead of the limits,
+the laggard check or the shutdown silently going wrong.
 """
 
 from __future__ import annotations
@@ -11,11 +12,21 @@ import inspect
 import time
 
 import aiohttp
+import engineio
 import socketio
 from aiohttp import web
 from aiohttp.test_utils import TestServer
 
-from arena.hub.engineio_compat import backlog, disconnect_all, emit_acked, emit_now
+from arena.hub.engine import ArenaSocketServer
+from arena.hub.engineio_compat import (
+    CheckedPacket,
+    _EngineServer,
+    backlog,
+    disconnect_all,
+    emit_acked,
+    emit_now,
+    missing_hooks,
+)
 
 NAMESPACE = "/compat"
 
@@ -149,3 +160,30 @@ async def test_emit_acked_calls_back_with_the_clients_answer() -> None:
     finally:
         await client.disconnect()
         await server.close()
+
+
+def test_every_hook_the_server_overrides_is_in_the_installed_libraries() -> None:
+    assert missing_hooks() == []
+
+
+def test_a_hook_that_is_gone_or_changed_is_named(monkeypatch) -> None:
+    monkeypatch.delattr(socketio.AsyncServer, "_handle_event_internal")
+    monkeypatch.setattr(engineio.AsyncServer, "_service_task", lambda self, every_s: None)
+    assert missing_hooks() == [
+        "socketio.async_server.AsyncServer._handle_event_internal is gone "
+        "(arena/hub/engineio_compat.py relies on it)",
+        "engineio.async_server.AsyncServer._service_task changed its signature: (self, every_s), "
+        "where arena/hub/engineio_compat.py expects (self)",
+    ]
+
+
+async def test_the_instance_attributes_read_are_there() -> None:
+    # HOOKS has the methods; these are the attributes a live server has.
+    sio = ArenaSocketServer()
+    assert isinstance(sio.environ, dict) and isinstance(sio._binary_packet, dict)
+    assert sio.packet_class is CheckedPacket
+    app = web.Application()
+    sio.attach(app)
+    assert isinstance(sio.eio, _EngineServer) and isinstance(sio.eio.sockets, dict)
+    for name in ("service_task_event", "service_task_handle", "ping_interval", "ping_timeout"):
+        assert hasattr(sio.eio, name), name

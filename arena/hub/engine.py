@@ -1,12 +1,19 @@
-"""The Socket.IO server of the app, with the engine.io details that hostile clients make matter.
+"""The Socket.IO server of the app, with the limits that hostile clients make matter.
 
-- Pings every PING_INTERVAL_S, and a client that has not answered within PING_TIMEOUT_S is
-  dropped: a browser that stops reading is gone after about 3 s (engine.io's defaults, 25 s + 20 s,
-  kept such a client, and the messages queued for it, for 45 s and more).
+- A client the server has not heard from for SILENT_CLIENT_S (its answer to a ping overdue) is
+  dropped within a quarter of a second after: pings go out every PING_INTERVAL_S and the answer
+  may take PING_TIMEOUT_S, the rest of SILENT_CLIENT_S (engine.io's defaults, 25 s + 20 s, kept
+  such a client, and the messages queued for it, for 45 s and more).
 - A client that sends MAX_MALFORMED packets python-socketio cannot decode is disconnected; its
   errors are logged once, not as one traceback per packet.
+- A client that sends a packet none of ours sends (a binary event declaring more than
+  MAX_ATTACHMENTS attachments or more than MAX_ATTACHMENT_BYTES of them, a binary frame where
+  a packet was due) is dropped at once, with one log line: python-socketio would buffer the
+  attachments of a binary event until as many as it declared (up to 10^10) had come.
 - A client that sends more than MAX_PACKETS_PER_S packets a second (sustained; bursts of that many
   pass) is disconnected: a browser sends drive events at 20 Hz, a flood would take the loop.
+- A client with MAX_PENDING_EVENTS of its events still being handled is disconnected: every
+  handler of ours answers at once, so more are a client that does not wait for its answers.
 - A client cut for not answering pings, or dropped, loses its websocket's TCP connection at once,
   whether it connected by websocket alone or upgraded from polling (engine.io alone would wait
   up to 10 s for its close frame, which a client that does not read never sends).
@@ -15,6 +22,8 @@
   that declared 1 MB and sent nothing hold its request open until the body deadline.
 - python-socketio and engine.io log through our loggers (and so through the log rate limit),
   not through the stream handler engine.io adds to its own logger.
+
+Every internal of the libraries this needs is in arena.hub.engineio_compat.
 """
 
 from __future__ import annotations
@@ -24,17 +33,25 @@ import time
 from collections import Counter
 from typing import Any
 
-import engineio
-import socketio
 from aiohttp import web
 
-from arena.hub.engineio_compat import is_open
+from arena.hub.engineio_compat import (
+    CheckedPacket,
+    CompatSocketServer,
+    ProtocolViolation,
+    abort,
+    is_open,
+)
 
-PING_INTERVAL_S = 1.0
-PING_TIMEOUT_S = 2.0
+SILENT_CLIENT_S = 3.0
+PING_INTERVAL_S = SILENT_CLIENT_S / 3
+PING_TIMEOUT_S = SILENT_CLIENT_S - PING_INTERVAL_S
 MAX_MALFORMED = 10
 MAX_PACKETS_PER_S = 200.0
+MAX_PENDING_EVENTS = 16
 MAX_MESSAGE_BYTES = 64 * 1024
+MAX_ATTACHMENTS = CheckedPacket.max_attachments
+MAX_ATTACHMENT_BYTES = CheckedPacket.max_attachment_bytes
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -46,28 +63,7 @@ def _library_logger(name: str) -> logging.Logger:
     return logger
 
 
-class _EngineServer(engineio.AsyncServer):
-    """engine.io's server, knowing the websocket request of every session that upgraded."""
-
-    def __init__(self, **kwargs: Any) -> None:
-        """As engine.io's; `websockets` maps a session id to its upgrade request."""
-        super().__init__(**kwargs)
-        self.websockets: dict[str, web.Request] = {}
-
-    async def handle_request(self, request: web.Request) -> web.StreamResponse:
-        """engine.io's handler; an upgrade is recorded while its websocket is open."""
-        sid = request.query.get("sid")
-        if sid is None or request.query.get("transport") != "websocket":
-            return await super().handle_request(request)
-        self.websockets[sid] = request
-        try:
-            return await super().handle_request(request)
-        finally:
-            if self.websockets.get(sid) is request:
-                del self.websockets[sid]
-
-
-class ArenaSocketServer(socketio.AsyncServer):
+class ArenaSocketServer(CompatSocketServer):
     """`socketio.AsyncServer(async_mode="aiohttp")` that drops liars and laggards quickly."""
 
     def __init__(self, **kwargs: Any) -> None:
@@ -82,12 +78,15 @@ class ArenaSocketServer(socketio.AsyncServer):
             **kwargs,
         )
         self._malformed: Counter[str] = Counter()
+        self._pending: Counter[str] = Counter()  # eio sid -> its events being handled
         self._budget: dict[str, tuple[float, float]] = {}  # eio sid -> (packets left, at time)
         self.dropped_malformed = 0
         self.dropped_flooding = 0
+        self.dropped_violating = 0
 
-    async def _handle_eio_message(self, eio_sid: str, data: Any) -> None:
-        """Dispatch a packet; drop a client that floods or keeps sending undecodable packets."""
+    async def receive_packet(self, eio_sid: str, data: Any) -> None:
+        """Dispatch a packet; drop a client that floods, breaks the protocol or keeps sending
+        undecodable packets."""
         if not is_open(self, eio_sid):
             return  # a dropped client's packets still in flight: not counted, nor dropped twice
         if not self._within_budget(eio_sid):
@@ -101,18 +100,48 @@ class ArenaSocketServer(socketio.AsyncServer):
                 await self._drop(eio_sid)
             return
         try:
-            await super()._handle_eio_message(eio_sid, data)
+            await self.dispatch_packet(eio_sid, data)
+        except ProtocolViolation as err:
+            self.dropped_violating += 1
+            _LOGGER.warning("Socket.IO client %s dropped: %s", eio_sid, err)
+            await self._drop(eio_sid)
         except Exception as err:
-            self._malformed[eio_sid] += 1
-            count = self._malformed[eio_sid]
-            if count == 1:
-                _LOGGER.warning("Socket.IO client %s sent a bad packet: %r", eio_sid, err)
-            if count == MAX_MALFORMED:
-                self.dropped_malformed += 1
-                _LOGGER.warning(
-                    "Socket.IO client %s dropped after %d bad packets", eio_sid, MAX_MALFORMED
-                )
-                await self._drop(eio_sid)
+            await self._count_malformed(eio_sid, err)
+
+    def event_starting(self, eio_sid: str) -> bool:
+        """Count one more event of the client in its handler; False (and the client dropped) when
+        MAX_PENDING_EVENTS are already being handled."""
+        if self._pending[eio_sid] < MAX_PENDING_EVENTS:
+            self._pending[eio_sid] += 1
+            return True
+        if is_open(self, eio_sid):
+            self.dropped_flooding += 1
+            _LOGGER.warning(
+                "Socket.IO client %s dropped: %d of its events still being handled",
+                eio_sid,
+                MAX_PENDING_EVENTS,
+            )
+            self.start_background_task(self._drop, eio_sid)
+        return False
+
+    def event_done(self, eio_sid: str) -> None:
+        """One event of the client was handled."""
+        self._pending[eio_sid] -= 1
+        if self._pending[eio_sid] <= 0:
+            del self._pending[eio_sid]
+
+    async def _count_malformed(self, eio_sid: str, err: Exception) -> None:
+        """One more undecodable packet: the first is logged, the MAX_MALFORMED-th drops."""
+        self._malformed[eio_sid] += 1
+        count = self._malformed[eio_sid]
+        if count == 1:
+            _LOGGER.warning("Socket.IO client %s sent a bad packet: %r", eio_sid, err)
+        if count == MAX_MALFORMED:
+            self.dropped_malformed += 1
+            _LOGGER.warning(
+                "Socket.IO client %s dropped after %d bad packets", eio_sid, MAX_MALFORMED
+            )
+            await self._drop(eio_sid)
 
     def _within_budget(self, eio_sid: str) -> bool:
         """Take one packet from the client's token bucket (MAX_PACKETS_PER_S, as deep)."""
@@ -124,43 +153,14 @@ class ArenaSocketServer(socketio.AsyncServer):
         self._budget[eio_sid] = (left, now)
         return True
 
-    def _engineio_server_class(self) -> type[engineio.AsyncServer]:
-        """engine.io's server that knows each session's websocket."""
-        return _EngineServer
-
     async def _drop(self, eio_sid: str) -> None:
-        """Disconnect a client and cut its connection (engine.io forgets the client, but its
-        websocket would wait for the peer's next frame)."""
-        request = self._websocket_of(eio_sid)
+        """Disconnect a client and cut its connection."""
         self._budget.pop(eio_sid, None)
-        await self.eio.disconnect(eio_sid)
-        _abort(request)
+        await self.drop(eio_sid)
 
-    async def _handle_eio_disconnect(self, eio_sid: str, reason: Any) -> None:
+    async def client_gone(self, eio_sid: str, reason: Any, request: web.Request | None) -> None:
         """Forget the client's counts; cut the websocket of a client that stopped answering."""
         self._malformed.pop(eio_sid, None)
         self._budget.pop(eio_sid, None)
-        request = self._websocket_of(eio_sid)
-        await super()._handle_eio_disconnect(eio_sid, reason)
         if reason == self.reason.PING_TIMEOUT:
-            _abort(request)
-
-    def _websocket_of(self, eio_sid: str) -> web.Request | None:
-        """The request whose connection carries the session's websocket: the upgrade of a
-        polling session, or the first request of a websocket-only one (None for polling: its
-        keep-alive connection may serve other requests)."""
-        upgraded = self.eio.websockets.get(eio_sid)
-        if upgraded is not None:
-            return upgraded
-        request = self.environ.get(eio_sid, {}).get("aiohttp.request")
-        headers = getattr(request, "headers", None)
-        if headers is not None and headers.get("Upgrade", "").lower() == "websocket":
-            return request
-        return None
-
-
-def _abort(request: Any) -> None:
-    """Cut the TCP connection under `request`, if there is one."""
-    transport = getattr(request, "transport", None)
-    if transport is not None:
-        transport.abort()
+            abort(request)

@@ -1,23 +1,270 @@
-"""The python-socketio/python-engineio internals the server relies on, in one place.
+"""Every python-socketio/python-engineio internal the server touches, in this one module.
 
-python-socketio has no public call for "how far behind is this client" or "close every connection
-now", so these read `AsyncServer.eio.sockets` (engine.io sid -> socket) and each socket's `queue`
-(the unbounded asyncio.Queue its writer task drains). Its `emit` makes one task per recipient and
-waits for all of them, so a send to one client yields to the loop and the next client waits
-behind whatever runs meanwhile; `emit_now` and `emit_acked` queue the packets on each socket
-directly, encoded once, without yielding (the queue is unbounded; only a socket that timed out
-its pings is closed on the way). tests/test_engineio_compat.py checks them against the installed
-python-socketio/python-engineio on a real server.
+python-socketio has no public call for "how far behind is this client", "close this connection
+now", "what did this client send before it was decoded" or "check the pings more often", so the
+server reaches into the libraries here and nowhere else:
+
+- `CompatSocketServer` overrides four private hooks of `socketio.AsyncServer`
+  (`_handle_eio_message`, `_handle_eio_disconnect`, `_handle_event_internal`,
+  `_engineio_server_class`) and hands them on as `receive_packet`, `client_gone`,
+  `event_starting` / `event_done`, which `arena.hub.engine` implements without knowing the
+  library;
+- `_EngineServer` records each session's websocket request (`handle_request`) and replaces
+  engine.io's `_service_task`, which checks every client's ping once per `ping_timeout` (2 s
+  late at worst), with a sweep every `sweep_s`;
+- `CheckedPacket` (a `serializer`, python-socketio's public extension point) overrides
+  `Packet.decode` and `Packet.add_attachment`, whose return values are not documented;
+- `backlog`, `is_open`, `disconnect_all`, `emit_now` and `emit_acked` read `AsyncServer.eio.sockets`
+  (engine.io sid -> socket), each socket's `queue` (the unbounded asyncio.Queue its writer task
+  drains) and `manager._generate_ack_id`. python-socketio's `emit` makes one task per recipient and
+  waits for all of them, so a send to one client yields to the loop and the next client waits behind
+  whatever runs meanwhile; `emit_now` and `emit_acked` queue the packets on each socket directly,
+  encoded once, without yielding.
+
+`HOOKS` lists each of them with the parameters the code relies on; `missing_hooks()` says, by name,
+which the installed libraries no longer have (tests/test_engineio_compat.py fails on any). The
+versions are pinned in pyproject.toml to the majors these were written against.
 """
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
+import inspect
 from collections.abc import Callable, Collection
+from dataclasses import dataclass
 from typing import Any
 
+import engineio
 import socketio
+from aiohttp import web
+from engineio import async_socket as eio_socket
 from engineio import packet as eio_packet
 from socketio import packet as sio_packet
+
+
+@dataclass(frozen=True, slots=True)
+class Hook:
+    """A private attribute of a library class that this module overrides or calls."""
+
+    owner: type
+    name: str
+    parameters: tuple[str, ...] | None  # None: not a function (an attribute read)
+
+    def problem(self) -> str | None:
+        """Why the installed library does not fit (None: it does)."""
+        where = f"{self.owner.__module__}.{self.owner.__qualname__}.{self.name}"
+        if self.parameters is None:
+            return None  # instance attributes are checked on a live server by the tests
+        found = inspect.getattr_static(self.owner, self.name, None)
+        if found is None:
+            return f"{where} is gone (arena/hub/engineio_compat.py relies on it)"
+        if isinstance(found, staticmethod | classmethod):
+            found = found.__func__
+        if not callable(found):
+            return f"{where} is no longer a function (arena/hub/engineio_compat.py calls it)"
+        have = tuple(inspect.signature(found).parameters)
+        if have != self.parameters:
+            return (
+                f"{where} changed its signature: ({', '.join(have)}), "
+                f"where arena/hub/engineio_compat.py expects ({', '.join(self.parameters)})"
+            )
+        return None
+
+
+HOOKS = (
+    Hook(socketio.AsyncServer, "_handle_eio_message", ("self", "eio_sid", "data")),
+    Hook(socketio.AsyncServer, "_handle_eio_disconnect", ("self", "eio_sid", "reason")),
+    Hook(socketio.AsyncServer, "_engineio_server_class", ("self",)),
+    Hook(
+        socketio.AsyncServer,
+        "_handle_event_internal",
+        ("self", "server", "sid", "eio_sid", "data", "namespace", "id"),
+    ),
+    Hook(socketio.AsyncServer, "_send_packet", ("self", "eio_sid", "pkt")),
+    Hook(sio_packet.Packet, "decode", ("self", "encoded_packet")),
+    Hook(sio_packet.Packet, "add_attachment", ("self", "attachment")),
+    Hook(socketio.AsyncManager, "_generate_ack_id", ("self", "sid", "callback")),
+    Hook(engineio.AsyncServer, "handle_request", ("self", "args", "kwargs")),
+    Hook(engineio.AsyncServer, "_service_task", ("self",)),
+    Hook(engineio.AsyncServer, "create_event", ("self", "args", "kwargs")),
+    Hook(engineio.AsyncServer, "send_packet", ("self", "sid", "pkt")),
+    Hook(eio_socket.AsyncSocket, "check_ping_timeout", ("self",)),
+    Hook(eio_socket.AsyncSocket, "close", ("self", "wait", "abort", "reason")),
+)
+
+
+def missing_hooks() -> list[str]:
+    """What of HOOKS the installed python-socketio/python-engineio lack, one sentence each."""
+    return [problem for hook in HOOKS if (problem := hook.problem()) is not None]
+
+
+class ProtocolViolation(ValueError):
+    """A packet no client of ours sends (the client is dropped at once, not counted as noise)."""
+
+
+class CheckedPacket(sio_packet.Packet):
+    """python-socketio's packet with limits on what a binary event may declare and buffer."""
+
+    max_attachments = 8
+    max_attachment_bytes = 256 * 1024
+
+    def decode(self, encoded_packet: Any) -> int:
+        """Refuse a declared attachment count over `max_attachments` before parsing anything."""
+        if isinstance(encoded_packet, bytes | bytearray):
+            raise ProtocolViolation("a binary frame where a packet was due")
+        declared = _declared_attachments(encoded_packet)
+        if declared > self.max_attachments:
+            raise ProtocolViolation(
+                f"a binary event declaring {declared} attachments (at most {self.max_attachments})"
+            )
+        self.attachment_bytes = 0
+        count: int = super().decode(encoded_packet)
+        return count
+
+    def add_attachment(self, attachment: Any) -> bool:
+        """Refuse attachments whose bytes together exceed `max_attachment_bytes`."""
+        if not isinstance(attachment, bytes | bytearray):
+            raise ProtocolViolation("a text packet where a binary attachment was due")
+        self.attachment_bytes = getattr(self, "attachment_bytes", 0) + len(attachment)
+        if self.attachment_bytes > self.max_attachment_bytes:
+            raise ProtocolViolation(
+                f"binary attachments over {self.max_attachment_bytes} bytes in one event"
+            )
+        done: bool = super().add_attachment(attachment)
+        return done
+
+
+def _declared_attachments(encoded: Any) -> int:
+    """The attachment count a BINARY_EVENT/BINARY_ACK header declares (`51-[...]`); 0 otherwise."""
+    if not isinstance(encoded, str) or encoded[:1] not in ("5", "6"):
+        return 0
+    dash = encoded.find("-", 1, 32)
+    digits = encoded[1:dash] if dash > 1 else ""
+    return int(digits) if digits.isdigit() else 0
+
+
+class _EngineServer(engineio.AsyncServer):
+    """engine.io's server, knowing the websocket request of every session that upgraded and
+    checking every client's pings each `sweep_s`."""
+
+    sweep_s = 0.25
+
+    def __init__(self, **kwargs: Any) -> None:
+        """As engine.io's; `websockets` maps a session id to its upgrade request."""
+        super().__init__(**kwargs)
+        self.websockets: dict[str, web.Request] = {}
+
+    async def handle_request(self, request: web.Request) -> web.StreamResponse:
+        """engine.io's handler; an upgrade is recorded while its websocket is open."""
+        sid = request.query.get("sid")
+        if sid is None or request.query.get("transport") != "websocket":
+            return await super().handle_request(request)
+        self.websockets[sid] = request
+        try:
+            return await super().handle_request(request)
+        finally:
+            if self.websockets.get(sid) is request:
+                del self.websockets[sid]
+
+    async def _service_task(self) -> None:
+        """engine.io's client check (closed sockets forgotten, a ping unanswered for
+        `ping_timeout` closes its socket), for every client each `sweep_s` rather than each
+        `ping_timeout`; ends when `shutdown()` sets `service_task_event`."""
+        self.service_task_event = self.create_event()
+        while not self.service_task_event.is_set():
+            for sock in list(self.sockets.values()):
+                if sock.closed:
+                    self.sockets.pop(sock.sid, None)
+                elif not sock.closing:
+                    with contextlib.suppress(Exception):  # closed meanwhile: next sweep forgets it
+                        await sock.check_ping_timeout()
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(self.service_task_event.wait(), self.sweep_s)
+
+
+class CompatSocketServer(socketio.AsyncServer):
+    """`socketio.AsyncServer` with its private hooks handed on under names of our own."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        kwargs.setdefault("serializer", CheckedPacket)
+        super().__init__(**kwargs)
+
+    async def _handle_eio_message(self, eio_sid: str, data: Any) -> None:
+        await self.receive_packet(eio_sid, data)
+
+    async def _handle_eio_disconnect(self, eio_sid: str, reason: Any) -> None:
+        request = self.websocket_of(eio_sid)
+        await super()._handle_eio_disconnect(eio_sid, reason)
+        await self.client_gone(eio_sid, reason, request)
+
+    def _engineio_server_class(self) -> type[engineio.AsyncServer]:
+        return _EngineServer
+
+    async def _handle_event_internal(
+        self, server: Any, sid: str, eio_sid: str, data: Any, namespace: str, id: Any
+    ) -> None:
+        # python-socketio runs each event's handler in a task of its own, started here.
+        if not self.event_starting(eio_sid):
+            return
+        try:
+            await super()._handle_event_internal(server, sid, eio_sid, data, namespace, id)
+        finally:
+            self.event_done(eio_sid)
+
+    def event_starting(self, eio_sid: str) -> bool:
+        """An event of the client is about to be handled; False: drop it instead."""
+        return True
+
+    def event_done(self, eio_sid: str) -> None:
+        """The handler of one event of the client returned."""
+
+    async def receive_packet(self, eio_sid: str, data: Any) -> None:
+        """A message (text packet or binary attachment) from a client: decode and dispatch it."""
+        await self.dispatch_packet(eio_sid, data)
+
+    async def dispatch_packet(self, eio_sid: str, data: Any) -> None:
+        """python-socketio's decoding and dispatch of one message."""
+        await super()._handle_eio_message(eio_sid, data)
+
+    async def client_gone(self, eio_sid: str, reason: Any, request: web.Request | None) -> None:
+        """After python-socketio forgot a client; `request`: what carried its websocket."""
+
+    def websocket_of(self, eio_sid: str) -> web.Request | None:
+        """The request whose connection carries the session's websocket: the upgrade of a
+        polling session, or the first request of a websocket-only one (None for polling: its
+        keep-alive connection may serve other requests)."""
+        upgraded = self.eio.websockets.get(eio_sid)
+        if upgraded is not None:
+            return upgraded
+        request = self.environ.get(eio_sid, {}).get("aiohttp.request")
+        headers = getattr(request, "headers", None)
+        if headers is not None and headers.get("Upgrade", "").lower() == "websocket":
+            return request
+        return None
+
+    def handshake_requests(self) -> list[tuple[str, web.Request]]:
+        """(engine.io sid, the request that opened the session) of every open session."""
+        return [
+            (eio_sid, request)
+            for eio_sid, environ in list(self.environ.items())
+            if isinstance(request := environ.get("aiohttp.request"), web.Request)
+            and eio_sid in self.eio.sockets
+        ]
+
+    async def drop(self, eio_sid: str) -> None:
+        """Disconnect a client from every namespace and cut its websocket's connection (engine.io
+        forgets the client, but its websocket would wait for the peer's next frame)."""
+        request = self.websocket_of(eio_sid)
+        await self.eio.disconnect(eio_sid)
+        abort(request)
+
+
+def abort(request: Any) -> None:
+    """Cut the TCP connection under `request`, if there is one."""
+    transport = getattr(request, "transport", None)
+    if transport is not None:
+        transport.abort()
 
 
 def backlog(sio: socketio.AsyncServer, sid: str, namespace: str) -> int:

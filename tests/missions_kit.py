@@ -61,6 +61,7 @@ async def arena(
     extra_routes: Any = None,
     micro: tuple[str, ...] = (),
     password: str | None = None,
+    robot_extra: dict[str, dict[str, Any]] | None = None,
 ) -> AsyncIterator[Arena]:
     """Serve the mission part of the app on loopback with one sim robot per start pose (and
     configured robots `micro` that only use the microcontroller API); `password` is the
@@ -69,7 +70,9 @@ async def arena(
     # The sim robot applies a command at its next 20 Hz tick: about 30 ms after it is sent.
     # A generous lost-marker time: a busy test machine can stall the stand-in camera.
     settings = {"area_m": AREA, "command_latency_s": 0.03, "lost_after_s": 1.0, **(missions or {})}
-    config = make_config(names, pool_size=len(names) + 1, missions=settings)
+    config = make_config(
+        names, pool_size=len(names) + 1, missions=settings, robot_extra=robot_extra
+    )
     app = web.Application()
     app[CONFIG] = config
     app[SEATS] = Seats()

@@ -34,6 +34,7 @@ def make_config(
     udp: dict[str, str] | None = None,
     gateway: dict[str, Any] | None = None,
     missions: dict[str, Any] | None = None,
+    robot_extra: dict[str, dict[str, Any]] | None = None,
 ) -> ArenaConfig:
     """A validated config with `names` as robots and the gateway on free loopback ports."""
     base = free_port_block(pool_size + 1)
@@ -44,6 +45,7 @@ def make_config(
             extra["token"] = tokens[name]
         if udp and name in udp:
             extra["udp_pose"] = udp[name]
+        extra.update((robot_extra or {}).get(name, {}))
         robots.append(robot_table(name, 20 + index, **extra))
     gateway_table = {
         "host": "127.0.0.1",

@@ -19,6 +19,7 @@ from tests.polling import eventually
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 PASSWORD = "missions-console-5"
+DRAW_TOKEN = "r1-console-link-Qw83nZ5t"
 
 
 def routes(app) -> None:
@@ -41,7 +42,10 @@ async def test_the_missions_panel_uploads_starts_and_aborts(browser_page, tmp_pa
     page.on("pageerror", lambda exc: errors.append(str(exc)))
     starts = {"r1": facing(0.3, 0.4, (0.4, 0.4)), "r2": facing(0.3, 1.0, (0.4, 1.0))}
     # r3 only uses the microcontroller API and never says it is ready: it holds the start.
-    async with arena(starts, extra_routes=routes, micro=("r3",), password=PASSWORD) as a:
+    extra = {"r1": {"draw_token": DRAW_TOKEN}}
+    async with arena(
+        starts, extra_routes=routes, micro=("r3",), password=PASSWORD, robot_extra=extra
+    ) as a:
         await page.set_viewport_size({"width": 1440, "height": 1300})
         await page.goto(f"http://127.0.0.1:{a.server.port}/operator")
         await page.wait_for_selector("body[data-ready='true']")
@@ -52,6 +56,12 @@ async def test_the_missions_panel_uploads_starts_and_aborts(browser_page, tmp_pa
             "document.getElementById('mission-loaded')?.textContent === 'no mission loaded'"
         )
         assert await page.is_disabled("#mission-start")
+        # r1's own drawing link, r2 has none.
+        link = page.locator("#draw-links li[data-robot='r1'] a")
+        await link.wait_for()
+        base = f"http://127.0.0.1:{a.server.port}"
+        assert await link.get_attribute("href") == f"{base}/draw#token={DRAW_TOKEN}"
+        assert await page.locator("#draw-links li").count() == 1
 
         bad = tmp_path / "goals.csv"
         bad.write_text("agent,x,y\nr1,0.5,0.4\nr1,9,0.4\n")

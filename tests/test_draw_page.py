@@ -110,3 +110,64 @@ async def test_a_drawn_stroke_is_traced_by_the_simulated_robot_within_1cm(
         first = polyline(sent[0])
         assert all(first.distance(*p) < 0.005 for p in stroke)  # the mouse stroke, as intended
         assert max(x for s in sent for x, _ in s) <= PAPER[2]
+
+
+DRAW_TOKEN = "r1-at-the-robot-3vQ9xL2p"
+
+
+async def test_the_robots_own_link_draws_and_quits_without_the_password(
+    browser_page, tmp_path
+) -> None:
+    page = browser_page
+    starts = {"r1": facing(0.3, 0.35, (0.4, 0.5)), "r2": facing(1.0, 0.8, (0.9, 0.8))}
+    extra = {"r1": {"draw_token": DRAW_TOKEN}, "r2": {"draw_token": "r2-its-own-token-8Jw3"}}
+    async with arena(
+        starts,
+        missions={"paper_m": PAPER},
+        extra_routes=routes,
+        password=PASSWORD,
+        robot_extra=extra,
+    ) as a:
+        url = f"http://127.0.0.1:{a.server.port}"
+        # A wrong token: the page says so and offers nothing to press.
+        await page.goto(f"{url}/draw#token=someone-elses-guess-123")
+        await page.wait_for_function(
+            "document.getElementById('message').textContent.includes('Cannot draw here')",
+            timeout=60_000,
+        )
+        assert "not valid for any robot" in await page.text_content("#message")
+        assert await page.locator("#done").is_disabled()
+        # The robot's own link (no operator session in this browser).
+        await page.goto("about:blank")
+        await page.goto(f"{url}/draw#token={DRAW_TOKEN}")
+        await page.wait_for_function(
+            "document.getElementById('robots').textContent === 'robot: r1'", timeout=60_000
+        )
+        assert await page.locator("#operator-note").is_hidden()
+        await drag(page, [(0.4, 0.5), (0.9, 0.5), (0.9, 0.8)])
+        await page.click("#done")
+        await page.wait_for_function(
+            "document.getElementById('message').textContent.startsWith('Drawing 1 stroke')",
+            timeout=60_000,
+        )
+        assert "(r1: 1)" in await page.text_content("#message")
+        runner = a.missions.runner
+        assert runner.active_robots() == {"r1"}
+        await eventually(lambda: any(down for _, _, down in a.robots["r1"].trace), 30.0)
+        await page.screenshot(path=str(tmp_path / "draw-robot-link.png"))
+        stops = a.robots["r1"].stops
+        await page.click("#quit")
+        await eventually(lambda: runner.state is RunState.ABORTED, 5.0)
+        await eventually(lambda: a.robots["r1"].stops > stops, 5.0)
+        assert not a.robots["r1"].pen_down
+        assert runner.reason == "quit at r1"
+        await page.wait_for_function(
+            "document.getElementById('message').textContent.includes('quit at r1')"
+            " || document.getElementById('message').textContent.includes('Stopped r1')",
+            timeout=10_000,
+        )
+        assert page.url.endswith(f"/draw#token={DRAW_TOKEN}")  # stays for the next drawing
+        # Clear works for the person at the robot once it has stopped.
+        await page.click("#clear")
+        assert await page.evaluate("document.getElementById('message').textContent") == ""
+        assert not any(down for *_, down in a.robots["r2"].trace)  # r2 never drew

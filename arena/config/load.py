@@ -260,6 +260,7 @@ def _robots(root: Section, world: WorldConfig, id_count: int) -> tuple[RobotConf
     floor = {m: f"world floor marker {m}" for m in world.floor_marker_ids()}
     ids: dict[int, str] = {}
     agents: dict[int, str] = {}
+    draw_tokens: dict[str, str] = {}
     for index, rob in enumerate(root.table_list("robots")):
         rob.only(
             "name",
@@ -278,6 +279,7 @@ def _robots(root: Section, world: WorldConfig, id_count: int) -> tuple[RobotConf
             "udp_format",
             "token",
             "agent_token",
+            "draw_token",
             "max_wheel_speed_rad_s",
         )
         name = rob.string("name", min_len=1, max_len=64)
@@ -332,10 +334,24 @@ def _robots(root: Section, world: WorldConfig, id_count: int) -> tuple[RobotConf
                 udp_format=rob.choice("udp_format", UDP_FORMATS, "json"),
                 token=rob.string("token", None, min_len=1),
                 agent_token=rob.string("agent_token", None, min_len=1),
+                draw_token=_draw_token(rob, draw_tokens),
                 max_wheel_speed_rad_s=rob.positive("max_wheel_speed_rad_s", 20.0),
             )
         )
     return tuple(robots)
+
+
+def _draw_token(rob: Section, seen: dict[str, str]) -> str | None:
+    """A robot's drawing token: long enough not to be guessed, and no other robot's."""
+    token = rob.string("draw_token", None, min_len=16, max_len=256)
+    if token is None:
+        return None
+    if token in seen:
+        fail(rob.key("draw_token"), f"is the same as {seen[token]}'s (each robot needs its own)")
+    if not token.isascii() or not token.isprintable() or " " in token:
+        fail(rob.key("draw_token"), "must be printable ASCII without spaces (it goes in a URL)")
+    seen[token] = rob.where
+    return token
 
 
 def _gateway(sec: Section) -> GatewayConfig:

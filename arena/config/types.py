@@ -114,6 +114,8 @@ class RobotConfig:
     udp_format: str = "json"  # or "seed002": the text list seed 002's robot parses
     token: str | None = field(default=None, repr=False)
     agent_token: str | None = field(default=None, repr=False)  # for the microcontroller API
+    # The drawing page's secret for the person at this robot: /draw#token=... draws with it alone.
+    draw_token: str | None = field(default=None, repr=False)
     max_wheel_speed_rad_s: float = 20.0
 
     def camera_mount(self) -> CameraMount:

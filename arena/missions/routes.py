@@ -1,8 +1,10 @@
 """REST routes of missions and drawings: progress for everyone; upload, start, pause, resume, abort
-and drawing for the signed-in operator only."""
+and drawing for the signed-in operator; drawing and quitting one robot's drawing for whoever holds
+that robot's drawing token (`draw_token` in its [[robots]] table, sent as `X-Draw-Token`)."""
 
 from __future__ import annotations
 
+import hmac
 import re
 from collections.abc import Awaitable, Callable
 from typing import Any
@@ -19,7 +21,28 @@ MAX_DRAWING_BYTES = 1024 * 1024
 _RUN_NAME = re.compile(r"^[0-9]{8}-[0-9]{6}-(mission|drawing)$")
 _FILE_NAME = re.compile(r"^[\w .-]{1,100}\.(csv|json|xlsx)$", re.IGNORECASE)
 
+DRAW_TOKEN_HEADER = "X-Draw-Token"
+BAD_DRAW_TOKEN = (
+    "this drawing link is not valid for any robot: ask the operator for the robot's link"
+)
+
 Handler = Callable[[web.Request], Awaitable[web.StreamResponse]]
+
+
+def drawer_of(request: web.Request) -> str | None:
+    """The robot whose drawing token the request carries (None: it carries none); 403 when the
+    token is no robot's. Every robot's token is compared, in constant time."""
+    given = request.headers.get(DRAW_TOKEN_HEADER)
+    if given is None:
+        return None
+    offered = given.encode("utf-8", "replace")
+    found = None
+    for robot in _service(request).config.robots:
+        if robot.draw_token is not None and hmac.compare_digest(robot.draw_token.encode(), offered):
+            found = robot.name
+    if found is None:
+        raise json_error(web.HTTPForbidden, BAD_DRAW_TOKEN)
+    return found
 
 
 def _service(request: web.Request) -> MissionService:
@@ -65,15 +88,22 @@ def _operator_action(action: Callable[[MissionService], Any]) -> Handler:
 
 
 async def post_drawing(request: web.Request) -> web.Response:
-    """`POST /api/drawings` `{"strokes": [[[x, y], ...], ...], "robots": [names]?}` (operator):
-    the strokes clipped to the paper, shared out and drawn."""
-    await request.app[OPERATOR].require(request)
+    """`POST /api/drawings` `{"strokes": [[[x, y], ...], ...], "robots": [names]?}` (operator, or
+    a robot's drawing token: that robot alone): the strokes clipped to the paper, shared out and
+    drawn."""
+    drawer = drawer_of(request)
+    if drawer is None:
+        await request.app[OPERATOR].require(request)
     body = await read_json_object(request, MAX_DRAWING_BYTES)
     robots = body.get("robots")
     if robots is not None and not (
         isinstance(robots, list) and robots and all(isinstance(r, str) for r in robots)
     ):
         raise json_error(web.HTTPBadRequest, "robots must be a list of robot names")
+    if drawer is not None:
+        if robots not in (None, [drawer]):
+            raise json_error(web.HTTPForbidden, f"this drawing link draws with {drawer} only")
+        robots = [drawer]
     try:
         strokes = strokes_from_json(body.get("strokes"))
         program, outside = _service(request).start_drawing(strokes, robots)
@@ -90,18 +120,44 @@ async def post_drawing(request: web.Request) -> web.Response:
 
 
 async def get_draw_setup(request: web.Request) -> web.Response:
-    """`GET /api/draw`: what the drawing page needs: paper, area, robots seen, operator or not."""
+    """`GET /api/draw`: what the drawing page needs: paper, area, robots seen, operator or not,
+    and the robot of the drawing token sent (`drawer`), whose page sees only that robot."""
     service = _service(request)
     missions = service.config.missions
+    drawer = drawer_of(request)
+    robots = sorted(service.runner.connected())
     return web.json_response(
         {
             "paper": list(service.paper.__dict__.values()) if service.paper else None,
             "area": list(missions.area_m) if missions.area_m else None,
-            "robots": sorted(service.runner.connected()),
+            "robots": robots if drawer is None else [r for r in robots if r == drawer],
+            "drawer": drawer,
             "operator": await request.app[OPERATOR].is_operator(request),
             "safety_distance_m": missions.safety_distance_m,
         }
     )
+
+
+async def post_draw_quit(request: web.Request) -> web.Response:
+    """`POST /api/draw/quit` (a robot's drawing token): that robot stops now and its own drawing
+    ends; a run with other robots is the operator's to stop (403)."""
+    drawer = drawer_of(request)
+    if drawer is None:
+        raise json_error(web.HTTPForbidden, f"needs a robot's drawing link ({DRAW_TOKEN_HEADER})")
+    try:
+        _service(request).quit_drawing(drawer)
+    except PermissionError as err:
+        raise json_error(web.HTTPForbidden, str(err)) from None
+    return web.json_response(_service(request).progress())
+
+
+async def get_draw_links(request: web.Request) -> web.Response:
+    """`GET /api/draw/links` (operator): each robot with a drawing token and its page's path
+    (the token in the fragment, which browsers never send to a server)."""
+    await request.app[OPERATOR].require(request)
+    robots = _service(request).config.robots
+    links = {r.name: f"/draw#token={r.draw_token}" for r in robots if r.draw_token is not None}
+    return web.json_response({"links": links}, headers={"Cache-Control": "no-store"})
 
 
 async def get_record(request: web.Request) -> web.Response:
@@ -133,3 +189,5 @@ def setup_mission_routes(app: web.Application) -> None:
     app.router.add_get("/api/missions/runs/{name}.png", get_image)
     app.router.add_post("/api/drawings", post_drawing)
     app.router.add_get("/api/draw", get_draw_setup)
+    app.router.add_post("/api/draw/quit", post_draw_quit)
+    app.router.add_get("/api/draw/links", get_draw_links)

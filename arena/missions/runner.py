@@ -138,6 +138,16 @@ class MissionRunner:
 
     # ----- operator ---------------------------------------------------------------------------
 
+    def stop_robot(self, robot: str) -> bool:
+        """Stop one robot now (the run, if any, goes on: see `abort`)."""
+        return self._robots_api.stop_robot(robot)
+
+    def active_robots(self) -> frozenset[str] | None:
+        """The robots of the running or paused run, or None when nothing runs."""
+        if self.state not in (RunState.RUNNING, RunState.PAUSED):
+            return None
+        return frozenset(self._robots)
+
     def connected(self) -> dict[str, tuple[float, float]]:
         """Position of every robot that is connected and tracked now (its pose not stale and at
         most `lost_after_s` old; the tracker bridges short camera gaps with odometry)."""
@@ -182,11 +192,11 @@ class MissionRunner:
         for robot in self._robots.values():
             robot.settle_until = self._clock() + PEN_SETTLE_S
 
-    def abort(self) -> None:
+    def abort(self, reason: str = "aborted by the operator") -> None:
         """End the run now: robots stopped, pens up, the record kept."""
         if self.state not in (RunState.RUNNING, RunState.PAUSED):
             raise RunError(f"nothing to abort (the run is {self.state.value})")
-        self._halt("aborted by the operator", RunState.ABORTED)
+        self._halt(reason, RunState.ABORTED)
         self._finish(RunState.ABORTED)
 
     async def close(self) -> None:

@@ -113,6 +113,21 @@ class MissionService:
         self._start(program)
         return program, outside
 
+    def quit_drawing(self, robot: str) -> None:
+        """The person at `robot` quits its drawing: the robot stops now and its drawing, if one
+        runs, is aborted. Refused for a run of this robot's that is not a drawing by it alone."""
+        active = self.runner.active_robots()
+        if active is not None and robot in active:
+            program = self.runner.program
+            if program is None or program.kind != "drawing" or active != {robot}:
+                others = ", ".join(sorted(active - {robot})) or "none"
+                raise PermissionError(
+                    f"the run is not {robot}'s own drawing (its other robots: {others}): "
+                    "only the operator can stop it"
+                )
+            self.runner.abort(f"quit at {robot}")
+        self.runner.stop_robot(robot)
+
     def _start(self, program: Program) -> None:
         """Run `program` unless a game player holds one of its robots; until it ends its robots
         are reserved from the players."""

@@ -10,6 +10,10 @@ const ctx = canvas.getContext('2d');
 const message = document.getElementById('message');
 const robotsLabel = document.getElementById('robots');
 
+// A robot's own drawing link is /draw#token=...: the fragment never reaches a server or its logs;
+// the page sends the token with each call and draws and quits with that robot alone.
+const drawToken = new URLSearchParams(window.location.hash.slice(1)).get('token');
+
 const state = {
   setup: null,
   view: null,
@@ -29,7 +33,10 @@ function say(text) {
 async function api(method, url, body) {
   const response = await fetch(url, {
     method,
-    headers: body ? { 'Content-Type': 'application/json' } : {},
+    headers: {
+      ...(body ? { 'Content-Type': 'application/json' } : {}),
+      ...(drawToken ? { 'X-Draw-Token': drawToken } : {}),
+    },
     body: body ? JSON.stringify(body) : undefined,
     credentials: 'same-origin',
   });
@@ -39,7 +46,13 @@ async function api(method, url, body) {
 }
 
 async function init() {
-  state.setup = await api('GET', '/api/draw');
+  try {
+    state.setup = await api('GET', '/api/draw');
+  } catch (err) {
+    say(`Cannot draw here: ${err.message}.`);
+    for (const id of ['clear', 'done', 'quit']) document.getElementById(id).disabled = true;
+    return;
+  }
   const { paper, area } = state.setup;
   if (!paper) {
     say('No paper is set: put missions.paper_m (or missions.area_m) in arena.toml.');
@@ -50,10 +63,16 @@ async function init() {
   canvas.width = width;
   canvas.height = height;
   state.view = makeView(box, width, height);
-  document.getElementById('operator-note').hidden = state.setup.operator;
-  robotsLabel.textContent = state.setup.robots.length
-    ? `robots: ${state.setup.robots.join(', ')}`
-    : 'no robot is connected and seen by the camera';
+  const { drawer } = state.setup;
+  document.getElementById('operator-note').hidden = state.setup.operator || Boolean(drawer);
+  if (drawer) {
+    robotsLabel.textContent = state.setup.robots.length
+      ? `robot: ${drawer}` : `${drawer} is not connected or not seen by the camera`;
+  } else {
+    robotsLabel.textContent = state.setup.robots.length
+      ? `robots: ${state.setup.robots.join(', ')}`
+      : 'no robot is connected and seen by the camera';
+  }
   redraw();
   poll();
 }
@@ -126,6 +145,16 @@ document.getElementById('done').addEventListener('click', async () => {
 });
 
 document.getElementById('quit').addEventListener('click', async () => {
+  if (state.setup && state.setup.drawer) {
+    // The person at the robot: it stops now, drawing or not, and the page stays for the next one.
+    try {
+      await api('POST', '/api/draw/quit');
+      say(`Stopped ${state.setup.drawer}.`);
+    } catch (err) {
+      say(`Could not stop ${state.setup.drawer}: ${err.message}`);
+    }
+    return;
+  }
   if (running()) {
     try {
       await api('POST', '/api/missions/abort');

@@ -85,8 +85,22 @@ export function openMissions() {
     $(`mission-${action}`).addEventListener('click', () => post(`/api/missions/${action}`, undefined, action));
   }
 
+  // Each drawing robot's own link (its draw_token in the fragment): open it on the robot's
+  // touchscreen or a phone beside it to draw, start and quit that robot alone.
+  async function drawLinks() {
+    const answer = await getJson('/api/draw/links');
+    if (closed || !answer.ok) return;
+    const rows = Object.entries(answer.body.links).map(([robot, path]) => {
+      const href = new URL(path, window.location.origin).href;
+      return el('li', '', { 'data-robot': robot }, [el('span', `${robot}: `), el('a', href, { href })]);
+    });
+    $('draw-links-card').hidden = !rows.length;
+    $('draw-links').replaceChildren(...rows);
+  }
+
   const timer = setInterval(poll, POLL_MS);
   poll();
+  drawLinks();
   return () => {
     closed = true;
     clearInterval(timer);

@@ -39,9 +39,9 @@ from aiohttp.test_utils import TestServer  # noqa: E402
 
 from arena.http.static import setup_static  # noqa: E402
 from arena.model.types import Pose2D  # noqa: E402
-from arena.sim.fpv import FpvRenderer  # noqa: E402
-from arena.sim.fpv_floor import FloorTexture  # noqa: E402
-from arena.sim.fpv_world import (  # noqa: E402
+from arena.sim.fpv.floor import FloorTexture  # noqa: E402
+from arena.sim.fpv.renderer import FpvRenderer  # noqa: E402
+from arena.sim.fpv.world import (  # noqa: E402
     DEFAULT_INTRINSICS,
     DEFAULT_MOUNT,
     DEMO_BOUNDS,

@@ -23,7 +23,7 @@ from arena.model.paths import polyline  # noqa: E402
 from arena.model.pursuit import Limits, make_pure_pursuit  # noqa: E402
 from arena.model.seed_steering import make_seed_steering  # noqa: E402
 from arena.model.types import Pose2D  # noqa: E402
-from arena.sim.follow import (  # noqa: E402
+from arena.sim.motion.follow import (  # noqa: E402
     PlanDriver,
     PursuitDriver,
     SeedDriver,
@@ -31,7 +31,7 @@ from arena.sim.follow import (  # noqa: E402
     cross_track,
     simulate,
 )
-from arena.sim.shapes import PATHS, picture, start_pose  # noqa: E402
+from arena.sim.motion.shapes import PATHS, picture, start_pose  # noqa: E402
 
 SAFETY_DISTANCE_M = 0.2
 RESERVE_MARGIN_M = 0.05

@@ -34,8 +34,8 @@ from arena.bus import CAMERA_POSES, CAMERA_STATS  # noqa: E402
 from arena.cli.demo_run import running_demo  # noqa: E402
 from arena.keys import BUS, ROBOTS  # noqa: E402
 from arena.model.types import CameraPose, Pose2D  # noqa: E402
-from arena.sim.bots import Bot  # noqa: E402
-from arena.sim.demo import DemoOptions  # noqa: E402
+from arena.sim.demo.live import DemoOptions  # noqa: E402
+from arena.sim.players.bots import Bot  # noqa: E402
 from arena.sim.ports import free_port_block  # noqa: E402
 from arena.vision.pipeline import CameraStats  # noqa: E402
 from tests.demo_kit import located_error, truth_between  # noqa: E402

@@ -26,9 +26,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from arena.model.types import Pose2D
-from arena.sim.fpv_camera import FpvCamera, fleet_cameras
-from arena.sim.fpv_world import DEMO_WORLD
-from arena.sim.ipwebcam import IpWebcamSim
+from arena.sim.fpv.camera import FpvCamera, fleet_cameras
+from arena.sim.fpv.world import DEMO_WORLD
+from arena.sim.ipwebcam.server import IpWebcamSim
 from arena.vision.sources_http import MjpegSource
 
 NAMES = ("r1", "r2", "r3", "r4")

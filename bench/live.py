@@ -45,8 +45,8 @@ from arena.config import load_config
 from arena.hub.broadcaster import NAMESPACE as STATE_NAMESPACE
 from arena.keys import BUS, SIO
 from arena.model.types import CameraPose, OdometrySample, RobotPose
-from arena.sim.occlusion import cover_marker
-from arena.sim.scenario import benchmark_spec, write_scene
+from arena.sim.overhead.occlusion import cover_marker
+from arena.sim.overhead.scenario import benchmark_spec, write_scene
 from arena.tracking import Tracker
 from arena.tracking.odometry_csv import OdometryLog
 from arena.vision.camera_model import CameraModel
@@ -58,7 +58,7 @@ from arena.vision.status import status_text
 
 def _serve(frames_dir: str, fps: float, conn: Connection) -> None:
     """Child process: serve the folder's JPEGs as IP Webcam; report send times when told to stop."""
-    from arena.sim.ipwebcam import IpWebcamSim
+    from arena.sim.ipwebcam.server import IpWebcamSim
 
     jpegs = [p.read_bytes() for p in sorted(Path(frames_dir).glob("*.jpg"))]
     sent: list[float] = []

@@ -23,7 +23,7 @@ import numpy as np
 from arena.config import ArenaConfig, load_config
 from arena.model.dictionaries import get_dictionary
 from arena.model.geometry import RigidTransform, marker_object_points, rotation_angle_between
-from arena.sim.scenario import benchmark_spec, write_scene
+from arena.sim.overhead.scenario import benchmark_spec, write_scene
 from arena.vision.camera_model import CameraModel
 from arena.vision.processor import FULL_SEARCH_EVERY, FrameProcessor
 

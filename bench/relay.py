@@ -1,7 +1,7 @@
 """Video relay benchmark: 10 robot cameras at 640x480, 15 fps, to 10 players and 2 operators.
 
 Four processes on loopback, so the CPU figure is the server's alone:
-- the cameras: 10 IP Webcam simulators serving pre-rendered first-person views (arena.sim.fpv) at
+- the cameras: 10 IP Webcam simulators serving pre-rendered first-person views (arena.sim.fpv.renderer) at
   --fps;
 - the server: the real VideoRelay behind python-socketio on aiohttp, fed 30 Hz tracked poses per
   robot, with a namespace whose clients watch the robots their auth names (as `/game` and
@@ -55,9 +55,9 @@ def _circle(i: int, t: float) -> Any:
 
 def _cameras(fps: float, conn: Connection) -> None:
     """Process 1: every robot's camera, serving its own looped first-person views."""
-    from arena.sim.fpv_camera import fleet_cameras
-    from arena.sim.fpv_world import DEMO_WORLD
-    from arena.sim.ipwebcam import IpWebcamSim
+    from arena.sim.fpv.camera import fleet_cameras
+    from arena.sim.fpv.world import DEMO_WORLD
+    from arena.sim.ipwebcam.server import IpWebcamSim
 
     poses: dict[str, Any] = {}
     cameras = fleet_cameras(ROBOTS, lambda t: poses, DEMO_WORLD)

@@ -1,6 +1,6 @@
 """The soak's browser-like clients: players on `/game`, watchers of a namespace, a slow reader.
 
-A `BrowserPlayer` is the bot policy (arena.sim.bots) with what the player page adds: it acks every
+A `BrowserPlayer` is the bot policy (arena.sim.players.bots) with what the player page adds: it acks every
 video frame the relay sends, and its page can be reloaded (its `/game` socket closed and opened
 again with the same cookie). A `Watcher` is a page's socket on one namespace (the console's
 `/operator` and `/state`, the kiosk's `/kiosk`) that counts what arrives and keeps the game's events
@@ -20,7 +20,7 @@ from typing import Any
 import aiohttp
 import socketio
 
-from arena.sim.bots import CONNECT_WAIT_S, Bot
+from arena.sim.players.bots import CONNECT_WAIT_S, Bot
 from tests.raw_ws import frame as ws_frame
 from tests.raw_ws import raw_socketio, read_frame
 

@@ -39,7 +39,7 @@ from arena.bus import CAMERA_POSES, CAMERA_STATS, GAME, GameFrame  # noqa: E402
 from arena.cli.demo_run import running_demo  # noqa: E402
 from arena.cli.logfilter import rate_limited_handler  # noqa: E402
 from arena.keys import BUS  # noqa: E402
-from arena.sim.demo import Demo, DemoOptions  # noqa: E402
+from arena.sim.demo.live import Demo, DemoOptions  # noqa: E402
 
 _LOGGER = logging.getLogger("bench.soak_server")
 MAX_SECONDS = 120.0  # the longest fault a line may ask for

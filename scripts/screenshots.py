@@ -22,7 +22,7 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
 from arena.cli.demo_run import running_demo  # noqa: E402
-from arena.sim.demo import DemoOptions  # noqa: E402
+from arena.sim.demo.live import DemoOptions  # noqa: E402
 from arena.sim.ports import free_port_block  # noqa: E402
 from tests.browser import CHROMIUM_ARGS, chromium_path  # noqa: E402
 from tests.pg import make_temp_root  # noqa: E402

@@ -15,9 +15,9 @@ import numpy as np
 import socketio
 from aiohttp import ClientSession, CookieJar
 
-from arena.sim.ipwebcam import IpWebcamSim
-from arena.sim.scenario import benchmark_spec
-from arena.sim.scene import SceneRenderer
+from arena.sim.ipwebcam.server import IpWebcamSim
+from arena.sim.overhead.scenario import benchmark_spec
+from arena.sim.overhead.scene import SceneRenderer
 from robot_clients.sim.robot import SimRobot
 from tests.live_kit import LiveArena, arena_server
 from tests.polling import eventually

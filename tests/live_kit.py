@@ -13,10 +13,10 @@ from aiohttp.test_utils import TestServer
 
 from arena.app import build_app
 from arena.config import ArenaConfig, load_config
-from arena.sim.ipwebcam import IpWebcamSim
+from arena.sim.ipwebcam.server import IpWebcamSim
+from arena.sim.overhead.scenario import arena_toml, benchmark_spec
+from arena.sim.overhead.scene import SceneRenderer, SceneSpec
 from arena.sim.ports import free_port_block
-from arena.sim.scenario import arena_toml, benchmark_spec
-from arena.sim.scene import SceneRenderer, SceneSpec
 from tests.operator_kit import PASSWORD
 from tests.polling import eventually
 

@@ -17,7 +17,7 @@ import numpy as np
 from arena.cli.demo_run import RunningDemo
 from arena.model.fpv import CameraMount, camera_centre, project_world_points
 from arena.model.types import Pose2D
-from arena.sim.fpv_world import DEFAULT_INTRINSICS, DEMO_LANDMARKS
+from arena.sim.fpv.world import DEFAULT_INTRINSICS, DEMO_LANDMARKS
 from tests.fpv_kit import (
     centroid,
     colour_mask,

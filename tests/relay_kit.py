@@ -18,7 +18,7 @@ from aiohttp.test_utils import TestServer
 from arena.bus import POSES, Bus
 from arena.config import RobotConfig
 from arena.hub.relay import CAMERA_EVENT, FRAME_EVENT, VIDEO_EVENT, VideoRelay
-from arena.sim.ipwebcam import IpWebcamSim
+from arena.sim.ipwebcam.server import IpWebcamSim
 
 NAMESPACE = "/viewer"  # stands in for /game and /operator: connect with auth {"robots": [...]}
 

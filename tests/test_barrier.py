@@ -10,8 +10,8 @@ from arena.model.barrier import make_unicycle_barrier
 from arena.model.drawing import Paper, clearance, clip, plan_jobs, share
 from arena.model.pursuit import Limits, make_pure_pursuit
 from arena.model.types import Pose2D
-from arena.sim.follow import PlanDriver, PursuitDriver, SimSettings, simulate
-from arena.sim.shapes import picture
+from arena.sim.motion.follow import PlanDriver, PursuitDriver, SimSettings, simulate
+from arena.sim.motion.shapes import picture
 
 
 def test_certificate_changes_nothing_when_robots_are_far_apart() -> None:

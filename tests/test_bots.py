@@ -7,7 +7,7 @@ import math
 import pytest
 import socketio
 
-from arena.sim.bots import Decision, GameClient, decide
+from arena.sim.players.bots import Decision, GameClient, decide
 
 
 def _snapshot(zombies=(), pickups=(), lives=3, yaw=0.0, frozen=None) -> dict:

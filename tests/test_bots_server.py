@@ -8,7 +8,7 @@ from typing import Any
 
 import pytest
 
-from arena.sim.bots import Bot
+from arena.sim.players.bots import Bot
 from tests.game_server_kit import game_arena
 from tests.operator_kit import operator_cookie
 

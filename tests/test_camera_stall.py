@@ -11,9 +11,9 @@ from typing import Any
 
 import socketio
 
-from arena.sim.ipwebcam import IpWebcamSim
-from arena.sim.scenario import benchmark_spec
-from arena.sim.scene import SceneRenderer
+from arena.sim.ipwebcam.server import IpWebcamSim
+from arena.sim.overhead.scenario import benchmark_spec
+from arena.sim.overhead.scene import SceneRenderer
 from tests.live_kit import arena_server
 from tests.polling import eventually
 

@@ -20,7 +20,7 @@ from arena.cli.demo_run import running_demo
 from arena.keys import BUS
 from arena.model.dictionaries import get_dictionary
 from arena.model.types import CameraPose, wrap_angle
-from arena.sim.demo import DemoOptions
+from arena.sim.demo.live import DemoOptions
 from arena.sim.ports import free_port_block
 from arena.store.cluster import EmbeddedPostgres
 from tests.demo_kit import located_error

@@ -183,7 +183,7 @@ def test_non_finite_inputs_are_ignored() -> None:
 @pytest.mark.parametrize("with_odometry", [False, True])
 def test_abrupt_starts_stops_and_turns_are_not_gated_out(with_odometry: bool) -> None:
     """Speed steps within one frame (a robot braking hard, a turn on the spot) are real motion."""
-    from arena.sim.scene import DriveSegment, ScriptedRobot
+    from arena.sim.overhead.scene import DriveSegment, ScriptedRobot
 
     robot = ScriptedRobot(
         "a",

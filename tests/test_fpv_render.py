@@ -12,10 +12,10 @@ import pytest
 from arena.config import load_config
 from arena.model.fpv import Intrinsics, camera_centre, project_world_points
 from arena.model.types import Pose2D
-from arena.sim.fpv import FpvRenderer
-from arena.sim.fpv_camera import write_calibration
-from arena.sim.fpv_floor import FloorTexture
-from arena.sim.fpv_world import (
+from arena.sim.fpv.camera import write_calibration
+from arena.sim.fpv.floor import FloorTexture
+from arena.sim.fpv.renderer import FpvRenderer
+from arena.sim.fpv.world import (
     DEFAULT_INTRINSICS,
     DEFAULT_MOUNT,
     DEMO_LANDMARKS,

@@ -10,7 +10,7 @@ from pathlib import Path
 import asyncpg
 import pytest
 
-from arena.sim.bots import Bot
+from arena.sim.players.bots import Bot
 from tests.game_server_kit import game_arena
 from tests.operator_kit import operator_cookie
 from tests.polling import eventually

@@ -172,7 +172,7 @@ async def test_a_player_that_wants_no_video_gets_none_and_its_camera_is_not_pull
         assert camera is not None
         bot = await arena.browser()
         await bot.start()
-        await bot.connect("/game", auth={"video": False})  # as arena/sim/bots.py does
+        await bot.connect("/game", auth={"video": False})  # as arena/sim/players/bots.py does
         await bot.wait("welcome")
         await asyncio.sleep(1.5)
         assert "frame" not in bot.received and "video" not in bot.received

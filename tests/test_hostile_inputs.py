@@ -23,9 +23,9 @@ from aiohttp import WSCloseCode, WSMsgType, web
 
 from arena.hub.engine import MAX_MESSAGE_BYTES
 from arena.keys import CONTROL, ROBOTS, SIO
-from arena.sim.ipwebcam import IpWebcamSim
-from arena.sim.scenario import benchmark_spec
-from arena.sim.scene import SceneRenderer
+from arena.sim.ipwebcam.server import IpWebcamSim
+from arena.sim.overhead.scenario import benchmark_spec
+from arena.sim.overhead.scene import SceneRenderer
 from robot_clients.sim import SimRobot
 from tests.live_kit import LiveArena, arena_server
 from tests.operator_kit import PASSWORD, operator_cookie

@@ -16,9 +16,9 @@ from pydroid_ipcam.exceptions import PyDroidIPCamException
 from arena.model.backoff import Backoff
 from arena.model.fpv import camera_centre, project_world_points
 from arena.model.types import Pose2D
-from arena.sim.fpv_camera import fleet_cameras
-from arena.sim.fpv_world import DEFAULT_INTRINSICS, DEFAULT_MOUNT, DEMO_LANDMARKS, DEMO_WORLD
-from arena.sim.ipwebcam import IpWebcamSim
+from arena.sim.fpv.camera import fleet_cameras
+from arena.sim.fpv.world import DEFAULT_INTRINSICS, DEFAULT_MOUNT, DEMO_LANDMARKS, DEMO_WORLD
+from arena.sim.ipwebcam.server import IpWebcamSim
 from arena.vision.mjpeg import jpeg_size
 from arena.vision.sources_http import MjpegSource
 from tests.camera_kit import take_frames

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from arena.model.types import Pose2D
-from arena.sim.demo_arena import overhead_spec
-from arena.sim.live_overhead import LiveOverhead
-from arena.sim.scene import DriveSegment, SceneRenderer, ScriptedRobot
+from arena.sim.demo.arena import overhead_spec
+from arena.sim.overhead.live import LiveOverhead
+from arena.sim.overhead.scene import DriveSegment, SceneRenderer, ScriptedRobot
 
 STANDING = (
     ScriptedRobot("a", 11, Pose2D(0.3, 0.2, 0.4)),

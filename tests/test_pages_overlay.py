@@ -16,7 +16,7 @@ import pytest
 
 from arena.cli.demo_run import running_demo
 from arena.model.types import wrap_angle
-from arena.sim.demo import DemoOptions
+from arena.sim.demo.live import DemoOptions
 from arena.sim.ports import free_port_block
 from tests.overlay_kit import Registration, drive, player_with_rings, registrations, still
 from tests.pages_kit import Pages

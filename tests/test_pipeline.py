@@ -16,8 +16,8 @@ import pytest
 from arena.config import load_config
 from arena.model.backoff import Backoff
 from arena.model.types import CameraPose
-from arena.sim.ipwebcam import IpWebcamSim
-from arena.sim.scenario import benchmark_spec, write_scene
+from arena.sim.ipwebcam.server import IpWebcamSim
+from arena.sim.overhead.scenario import benchmark_spec, write_scene
 from arena.vision.pipeline import CameraStats, CameraTask
 from arena.vision.sources_http import MjpegSource
 from arena.vision.sources_local import VideoFileSource

@@ -13,7 +13,7 @@ from aiohttp import web
 from aiohttp.test_utils import TestServer
 
 from arena.http.static import setup_static
-from arena.sim.fpv_world import DEFAULT_INTRINSICS
+from arena.sim.fpv.world import DEFAULT_INTRINSICS
 from tests.browser import CHROMIUM_ARGS, chromium_path
 
 pytestmark = pytest.mark.browser

@@ -16,9 +16,9 @@ from aiohttp import web
 from aiohttp.test_utils import TestServer
 
 from arena.model.types import Pose2D
-from arena.sim.fpv import FpvRenderer
-from arena.sim.fpv_floor import FloorTexture
-from arena.sim.fpv_world import DEFAULT_INTRINSICS, DEFAULT_MOUNT, DEMO_BOUNDS, DEMO_WORLD
+from arena.sim.fpv.floor import FloorTexture
+from arena.sim.fpv.renderer import FpvRenderer
+from arena.sim.fpv.world import DEFAULT_INTRINSICS, DEFAULT_MOUNT, DEMO_BOUNDS, DEMO_WORLD
 
 pytestmark = pytest.mark.browser
 

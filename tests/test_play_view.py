@@ -16,9 +16,9 @@ from aiohttp.test_utils import TestServer
 
 from arena.http.static import setup_static
 from arena.model.types import Pose2D
-from arena.sim.fpv import FpvRenderer
-from arena.sim.fpv_floor import FloorTexture
-from arena.sim.fpv_world import DEFAULT_INTRINSICS, DEFAULT_MOUNT, DEMO_LANDMARKS, DEMO_WORLD
+from arena.sim.fpv.floor import FloorTexture
+from arena.sim.fpv.renderer import FpvRenderer
+from arena.sim.fpv.world import DEFAULT_INTRINSICS, DEFAULT_MOUNT, DEMO_LANDMARKS, DEMO_WORLD
 from tests.fpv_kit import centroid, colour_mask, disc, expected_centroid, near, view_intrinsics
 
 pytestmark = pytest.mark.browser

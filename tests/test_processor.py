@@ -14,8 +14,8 @@ import pytest
 
 from arena.config import ArenaConfig, load_config
 from arena.config.calibration import CalibrationError
-from arena.sim.occlusion import cover_marker
-from arena.sim.scenario import DISTRACTOR_ID, WrittenScene, benchmark_spec, write_scene
+from arena.sim.overhead.occlusion import cover_marker
+from arena.sim.overhead.scenario import DISTRACTOR_ID, WrittenScene, benchmark_spec, write_scene
 from arena.vision.camera_model import CameraModel
 from arena.vision.processor import FULL_SEARCH_EVERY, FrameProcessor, FrameResult, draw_overlay
 

@@ -25,8 +25,8 @@ from arena.model.seed_steering import (
     resample,
 )
 from arena.model.types import Pose2D
-from arena.sim.follow import PursuitDriver, SeedDriver, SimSettings, cross_track, simulate
-from arena.sim.shapes import PATHS, circle, start_pose, zigzag
+from arena.sim.motion.follow import PursuitDriver, SeedDriver, SimSettings, cross_track, simulate
+from arena.sim.motion.shapes import PATHS, circle, start_pose, zigzag
 
 
 def test_polyline_projection_lookahead_and_distance() -> None:

@@ -16,7 +16,7 @@ from arena.hub.camera_info import stream_intrinsics
 from arena.hub.relay import NO_CAMERA
 from arena.model.pose_history import PoseHistory
 from arena.model.types import Pose2D, PoseSource, RobotPose
-from arena.sim.ipwebcam import StreamStyle
+from arena.sim.ipwebcam.server import StreamStyle
 from arena.vision.camera_model import CameraModel
 from tests.polling import eventually
 from tests.relay_kit import cameras, relay_hub, robot, video_url, write_calibration

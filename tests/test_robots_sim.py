@@ -55,8 +55,8 @@ def test_slip_and_noise_make_odometry_drift_from_the_truth():
 
 def test_robot_simulator_and_scene_trajectory_drive_the_same_unicycle():
     """Wheel speeds of a scene's schedule, driven through the robot simulator, end on its poses."""
-    from arena.sim.trajectory import DriveSegment as Drive
-    from arena.sim.trajectory import ScriptedRobot
+    from arena.sim.motion.trajectory import DriveSegment as Drive
+    from arena.sim.motion.trajectory import ScriptedRobot
 
     schedule = (Drive(0.5, 0.2, 0.0), Drive(1.0, 0.1, math.pi / 2), Drive(0.5, 0.0, -2.0))
     scripted = ScriptedRobot("m", 1, Pose2D(0.3, -0.2, 2.5), schedule)

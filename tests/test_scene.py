@@ -14,8 +14,8 @@ import pytest
 from arena.config import load_config
 from arena.model.geometry import marker_object_points
 from arena.model.types import Pose2D
-from arena.sim.scenario import benchmark_spec, write_scene
-from arena.sim.scene import DriveSegment, SceneRenderer, ScriptedRobot
+from arena.sim.overhead.scenario import benchmark_spec, write_scene
+from arena.sim.overhead.scene import DriveSegment, SceneRenderer, ScriptedRobot
 from arena.vision.camera_model import CameraModel
 from arena.vision.detect import MarkerDetector
 

@@ -15,7 +15,7 @@ from aiohttp import web
 from aiohttp.test_utils import TestServer
 
 from arena.model.backoff import Backoff
-from arena.sim.ipwebcam import IpWebcamSim, StreamStyle
+from arena.sim.ipwebcam.server import IpWebcamSim, StreamStyle
 from arena.vision.frames import LatestFrame, SourceStatus
 from arena.vision.sources_http import MjpegSource, ShotSource, shot_url
 from tests.camera_kit import take_frames
@@ -220,7 +220,7 @@ async def test_shot_mode_rejects_non_jpeg_answers() -> None:
 
 
 def test_simulator_command_refuses_a_folder_without_frames(tmp_path) -> None:
-    from arena.sim.ipwebcam import main
+    from arena.sim.ipwebcam.server import main
 
     with pytest.raises(SystemExit) as raised:
         main([str(tmp_path)])

@@ -15,9 +15,9 @@ import cv2
 import numpy as np
 import pytest
 
-from arena.sim.ipwebcam import IpWebcamSim
-from arena.sim.occlusion import cover_marker
-from arena.sim.scenario import benchmark_spec, write_scene
+from arena.sim.ipwebcam.server import IpWebcamSim
+from arena.sim.overhead.occlusion import cover_marker
+from arena.sim.overhead.scenario import benchmark_spec, write_scene
 from arena.vision.camera_model import CameraModel
 
 REPO = Path(__file__).resolve().parent.parent

@@ -13,7 +13,7 @@ import pytest
 
 from arena.model.fpv import CameraMount, camera_centre, project_world_points, world_to_camera
 from arena.model.types import Pose2D
-from arena.sim.fpv_world import DEFAULT_INTRINSICS
+from arena.sim.fpv.world import DEFAULT_INTRINSICS
 from tests.conftest import REPO
 
 

@@ -12,7 +12,7 @@ import pytest
 from arena.config import CornerMarkers, WorldConfig, load_config
 from arena.model.geometry import RigidTransform, rotation_angle_between
 from arena.model.types import Pose2D
-from arena.sim.scene import FloorMarker, SceneRenderer, SceneSpec, ScriptedRobot
+from arena.sim.overhead.scene import FloorMarker, SceneRenderer, SceneSpec, ScriptedRobot
 from arena.vision.camera_model import CameraModel
 from arena.vision.detect import Detection
 from arena.vision.processor import FrameProcessor

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 from arena.config import ConfigError
 
 if TYPE_CHECKING:
-    from arena.sim.demo import DemoOptions
+    from arena.sim.demo.live import DemoOptions
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -34,8 +34,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def options_from(args: argparse.Namespace) -> DemoOptions:
     """Checked options; ConfigError (exit 2) names the bad one."""
-    from arena.sim.demo import DemoOptions
-    from arena.sim.demo_arena import MAX_ROBOTS
+    from arena.sim.demo.arena import MAX_ROBOTS
+    from arena.sim.demo.live import DemoOptions
 
     if not 1 <= args.robots <= MAX_ROBOTS:
         raise ConfigError(f"--robots: {args.robots} is outside 1..{MAX_ROBOTS}")

@@ -15,8 +15,8 @@ import cv2
 from aiohttp import web
 
 from arena.cli.serve import running_server
-from arena.sim.demo import Demo, DemoOptions, robots_running, running_sim
-from arena.sim.demo_bots import BotTeam, bots_playing
+from arena.sim.demo.bots import BotTeam, bots_playing
+from arena.sim.demo.live import Demo, DemoOptions, robots_running, running_sim
 
 
 @dataclass

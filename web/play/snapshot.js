@@ -53,7 +53,7 @@ export function bulletRows(cols, out = []) {
 }
 
 // A camera without a calibration is drawn as a plain pinhole of about a phone camera's field of
-// view (63° across, arena.sim.fpv_world's DEFAULT_INTRINSICS), centred, without lens distortion.
+// view (63° across, arena.sim.fpv.world's DEFAULT_INTRINSICS), centred, without lens distortion.
 const ASSUMED_FX_PER_WIDTH = 520 / 640;
 
 /** The pinhole assumed for a `width` x `height` stream that has no calibration. */

@@ -24,8 +24,8 @@ from arena.model.fpv import (
 )
 from arena.model.geometry import RigidTransform, intersect_rays_with_plane
 from arena.model.types import Pose2D
-from arena.sim.fpv_floor import SHIFT, FloorTexture
-from arena.sim.fpv_world import RobotBox
+from arena.sim.fpv.floor import SHIFT, FloorTexture
+from arena.sim.fpv.world import RobotBox
 from arena.sim.render import PinholeCanvas
 
 NEAR_M = 0.005

@@ -2,7 +2,7 @@
 
 The overhead camera is rendered live from the robots' true poses; each robot has its own
 first-person camera; both are served like the IP Webcam app and rendered in processes of their own
-(arena.sim.demo_cameras), as phones would, so that rendering never waits for the server's
+(arena.sim.demo.cameras), as phones would, so that rendering never waits for the server's
 interpreter lock. The robots speak the real TCP protocol. `arena.cli.demo_run` puts the real server between them.
 """
 
@@ -20,7 +20,7 @@ from typing import Any
 
 from arena.config import ArenaConfig, OperatorConfig, load_config
 from arena.model.types import Pose2D
-from arena.sim.demo_arena import (
+from arena.sim.demo.arena import (
     BOUNDS,
     MAX_ROBOTS,
     DemoRobot,
@@ -28,10 +28,10 @@ from arena.sim.demo_arena import (
     overhead_spec,
     write_demo_config,
 )
-from arena.sim.demo_cameras import FpvProcess, OverheadProcess
-from arena.sim.fpv_world import DEFAULT_LATENCY_S, world_from_config
-from arena.sim.ipwebcam import IpWebcamSim
-from arena.sim.live_overhead import LiveRobot, sim_robot_state
+from arena.sim.demo.cameras import FpvProcess, OverheadProcess
+from arena.sim.fpv.world import DEFAULT_LATENCY_S, world_from_config
+from arena.sim.ipwebcam.server import IpWebcamSim
+from arena.sim.overhead.live import LiveRobot, sim_robot_state
 from arena.sim.ports import free_port_block
 from robot_clients.sim import DriveModel, SimRobot
 

@@ -13,7 +13,13 @@ from typing import Any
 import numpy as np
 
 from arena.model.types import Pose2D
-from arena.sim.scene import DriveSegment, FloorMarker, SceneRenderer, SceneSpec, ScriptedRobot
+from arena.sim.overhead.scene import (
+    DriveSegment,
+    FloorMarker,
+    SceneRenderer,
+    SceneSpec,
+    ScriptedRobot,
+)
 
 ROBOT_FIRST_ID = 11
 DISTRACTOR_ID = 77

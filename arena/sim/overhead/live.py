@@ -21,8 +21,8 @@ import numpy as np
 
 from arena.model.kinematics import body_speeds, move
 from arena.model.types import Pose2D
+from arena.sim.overhead.scene import SceneRenderer, SceneSpec
 from arena.sim.render import bounding_box
-from arena.sim.scene import SceneRenderer, SceneSpec
 
 NOISE_FIELDS = 6
 TRUTH_FRAMES = 600

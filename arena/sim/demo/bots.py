@@ -1,6 +1,6 @@
 """The demo's bot players: `count` bots that play game after game through the real pages' API.
 
-Each bot presses Start like a browser (arena.sim.bots.Bot), plays until its game is over, then
+Each bot presses Start like a browser (arena.sim.players.bots.Bot), plays until its game is over, then
 leaves and presses Start again a moment later. With `wait_for_person` the bots first wait until
 somebody else holds a seat (a person pressed Start on the home page), so one person gets a
 multi-player game; without it (`--headless`) they start at once and a game starts by itself.
@@ -16,7 +16,7 @@ from typing import Any
 
 import aiohttp
 
-from arena.sim.bots import Bot
+from arena.sim.players.bots import Bot
 
 _LOGGER = logging.getLogger(__name__)
 

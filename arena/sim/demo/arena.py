@@ -13,9 +13,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from arena.model.types import Pose2D
-from arena.sim.fpv_camera import write_calibration
-from arena.sim.fpv_world import DEFAULT_LATENCY_S
-from arena.sim.scene import FloorMarker, SceneSpec
+from arena.sim.fpv.camera import write_calibration
+from arena.sim.fpv.world import DEFAULT_LATENCY_S
+from arena.sim.overhead.scene import FloorMarker, SceneSpec
 
 MAX_ROBOTS = 10
 FIRST_MARKER = 11

@@ -16,6 +16,7 @@ import numpy as np
 from arena.model.dictionaries import get_dictionary
 from arena.model.geometry import RigidTransform
 from arena.model.types import Pose2D, wrap_angle
+from arena.sim.motion.trajectory import DriveSegment, ScriptedRobot
 from arena.sim.render import (
     SUPERSAMPLE,
     Patch,
@@ -26,7 +27,6 @@ from arena.sim.render import (
     floor_texture,
     light_field,
 )
-from arena.sim.trajectory import DriveSegment, ScriptedRobot
 from arena.vision.camera_model import CameraModel
 
 __all__ = [

@@ -9,9 +9,9 @@ import cv2
 import numpy as np
 
 from arena.model.dictionaries import get_dictionary
-from arena.sim.fpv_world import FpvWorld, Landmark
+from arena.sim.fpv.world import FpvWorld, Landmark
+from arena.sim.overhead.scene import FloorMarker, marker_tile
 from arena.sim.render import floor_texture
-from arena.sim.scene import FloorMarker, marker_tile
 
 FLOOR_TINT = np.array([0.88, 0.95, 1.0])  # warm light grey inside the bounds
 OUTSIDE_TINT = np.array([0.55, 0.55, 0.52])  # darker concrete beyond them

@@ -9,9 +9,9 @@ from pathlib import Path
 
 from arena.model.fpv import CameraMount, Intrinsics
 from arena.model.types import Pose2D
-from arena.sim.fpv import FpvRenderer
-from arena.sim.fpv_floor import FloorTexture
-from arena.sim.fpv_world import DEFAULT_INTRINSICS, DEFAULT_MOUNT, FpvWorld, RobotBox
+from arena.sim.fpv.floor import FloorTexture
+from arena.sim.fpv.renderer import FpvRenderer
+from arena.sim.fpv.world import DEFAULT_INTRINSICS, DEFAULT_MOUNT, FpvWorld, RobotBox
 from arena.vision.camera_model import CameraModel
 
 

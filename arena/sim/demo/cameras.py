@@ -16,11 +16,11 @@ from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 
 from arena.model.types import Pose2D
-from arena.sim.fpv_camera import fleet_cameras
-from arena.sim.fpv_world import FpvWorld
-from arena.sim.live_overhead import TRUTH_FRAMES, LiveOverhead, LiveRobot, live_spec
+from arena.sim.fpv.camera import fleet_cameras
+from arena.sim.fpv.world import FpvWorld
+from arena.sim.overhead.live import TRUTH_FRAMES, LiveOverhead, LiveRobot, live_spec
+from arena.sim.overhead.scene import SceneSpec
 from arena.sim.render_worker import RenderWorker
-from arena.sim.scene import SceneSpec
 
 FPV_NICE = 10
 State = tuple[float, Pose2D, tuple[float, float]]  # LiveRobot.state(): tick time, pose, (v, w)

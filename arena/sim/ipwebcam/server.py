@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 from aiohttp import web
 
-from arena.sim.ipwebcam_status import SettingError, WebcamSettings
-from arena.sim.live_capture import LiveCapture
+from arena.sim.ipwebcam.capture import LiveCapture
+from arena.sim.ipwebcam.status import SettingError, WebcamSettings
 from arena.vision.mjpeg import jpeg_size
 
 BOUNDARY = "Ba4oTvQMY8ew04N8dcnM"  # what the app sends; parsers must not depend on it
@@ -38,7 +38,7 @@ class IpWebcamSim:
 
     `frames` may be a list of JPEGs (looped) or a callable `frame(index) -> bytes`, each /video
     client getting every frame in turn; `IpWebcamSim.live(produce)` instead shares one capture of
-    a live producer between all clients, as a phone does (see arena.sim.live_capture).
+    a live producer between all clients, as a phone does (see arena.sim.ipwebcam.capture).
     `drop_after` closes each /video connection after that many frames (a flaky Wi-Fi camera);
     `pause()` stops sending frames on every open /video connection without closing any (a phone
     whose camera froze), `resume()` sends again.
@@ -301,7 +301,7 @@ def _stamp(t: float) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """`python -m arena.sim.ipwebcam FOLDER`: serve a folder's JPEGs like the phone app does."""
+    """`python -m arena.sim.ipwebcam.server FOLDER`: serve a folder's JPEGs like the phone app does."""
     import argparse
     from pathlib import Path
 

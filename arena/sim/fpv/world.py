@@ -15,7 +15,7 @@ from arena.config import ArenaConfig
 from arena.game.settings import Bounds
 from arena.model.fpv import CameraMount, Intrinsics
 from arena.model.types import Pose2D
-from arena.sim.scene import FloorMarker
+from arena.sim.overhead.scene import FloorMarker
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,0 +1,2 @@
+"""Robot motion simulated: scripted drives, path following with noise and slip, the benchmark's
+paths."""

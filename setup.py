@@ -1,9 +1,11 @@
-"""Build hook: a built wheel carries the browser pages and the npm files they import.
+"""Build hook: a built wheel carries the browser pages, the npm files they import and the schema
+migrations.
 
 Everything else is declared in pyproject.toml. `pip wheel .` (or `python -m build --wheel`) copies
 web/'s pages and, from web/node_modules (`npm ci --prefix web`), the files the pages' import map
-points at into `arena/web/` inside the wheel; `arena.http.static` serves them from there when the
-package is installed. An editable install (`pip install -e .`) serves web/ from the checkout.
+points at into `arena/web/` inside the wheel, and sql/'s migrations into `arena/sql/`;
+`arena.http.static` and `arena.store.migrations` read them from there when the package is
+installed. An editable install (`pip install -e .`) reads web/ and sql/ from the checkout.
 """
 
 from __future__ import annotations
@@ -15,7 +17,9 @@ from setuptools import setup
 from setuptools.command.build_py import build_py
 from setuptools.errors import SetupError
 
-WEB = Path(__file__).resolve().parent / "web"
+ROOT = Path(__file__).resolve().parent
+WEB = ROOT / "web"
+SQL = ROOT / "sql"
 PAGES = ("*.html", "*.js", "*.css")
 NOT_PAGES = ("node_modules", "test")  # npm's folder (copied selectively below) and node tests
 # npm package -> the files of it that the pages import (the import map's /vendor/ URLs).
@@ -43,10 +47,10 @@ def web_files() -> list[Path]:
 
 
 class BuildWithWeb(build_py):
-    """build_py that also copies the web files into arena/web/ of the build."""
+    """build_py that also copies the web files into arena/web/ and the migrations into arena/sql/."""
 
     def run(self) -> None:
-        """Build the Python packages, then add the web files (not for editable installs)."""
+        """Build the Python packages, then add the web files and migrations (not when editable)."""
         super().run()
         if self.editable_mode:
             return
@@ -56,6 +60,11 @@ class BuildWithWeb(build_py):
             destination = target / path.relative_to(WEB)
             destination.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(path, destination)
+        migrations = Path(self.build_lib) / "arena" / "sql"
+        shutil.rmtree(migrations, ignore_errors=True)
+        migrations.mkdir(parents=True)
+        for path in sorted(SQL.glob("*.sql")):
+            shutil.copy2(path, migrations / path.name)
 
 
 setup(cmdclass={"build_py": BuildWithWeb})

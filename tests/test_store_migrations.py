@@ -104,3 +104,9 @@ async def test_concurrent_start_ups_apply_each_migration_once(pg_database: str) 
     finally:
         for conn in conns:
             await conn.close()
+
+
+def test_a_checkout_reads_the_migrations_of_its_top_level_sql_folder() -> None:
+    checkout_sql = Path(__file__).resolve().parent.parent / "sql"
+    assert checkout_sql == SQL_DIR
+    assert load_migrations()[0].sql == (checkout_sql / "001_init.sql").read_text()

@@ -68,6 +68,7 @@ def test_the_wheel_carries_the_pages_and_only_the_npm_files_they_import(wheel: P
         "arena/web/node_modules/socket.io-client/dist/socket.io.esm.min.js",
         "arena/http/static.py",
         "calibration/boards.py",
+        *(f"arena/sql/{path.name}" for path in (REPO / "sql").glob("*.sql")),
     } <= names
     assert any(n.startswith("arena/web/node_modules/three/examples/jsm/") for n in names)
     unwanted = ("node_modules/three/src/", "node_modules/ws/", "arena/web/test/", ".map", "tests/")
@@ -93,7 +94,8 @@ def test_the_installed_server_serves_pages_and_modules_outside_the_checkout(
     where = root / "site"
     where.mkdir()
     located = subprocess.run(
-        [str(python), "-c", "import arena.http.static as s; print(s.__file__); print(s.WEB_DIR)"],
+        [str(python), "-c", "import arena.http.static as s, arena.store.migrations as m; "
+         "print(s.__file__, s.WEB_DIR, m.SQL_DIR)"],
         capture_output=True, text=True, check=True, cwd=where,
     ).stdout.split()  # fmt: skip
     assert all(Path(p).is_relative_to(venv) for p in located), located  # not the checkout's

@@ -17,7 +17,9 @@ _LOGGER = logging.getLogger(__name__)
 # What the store's queries run on: a connection of their own or one the pool lends them.
 Connection: TypeAlias = "asyncpg.Connection | asyncpg.pool.PoolConnectionProxy"
 
-SQL_DIR = Path(__file__).resolve().parent / "sql"  # package data: in the wheel too
+# The checkout's top-level sql/; a built wheel carries it as arena/sql/ (setup.py).
+_PACKAGED = Path(__file__).resolve().parents[1] / "sql"
+SQL_DIR = _PACKAGED if _PACKAGED.is_dir() else _PACKAGED.parents[1] / "sql"
 _FILE_NAME = re.compile(r"^(\d{3})_([a-z0-9_]+)\.sql$")
 # Any fixed 64-bit key: serializes concurrent start-ups migrating the same database.
 _LOCK_KEY = 0x4172656E61  # "Arena"

@@ -9,7 +9,12 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from arena.config.calibration import CalibrationError, read_calibration
+from arena.config.calibration import (
+    CalibrationError,
+    principal_point_problem,
+    read_calibration,
+    write_calibration_yaml,
+)
 from calibration.solve import Calibration
 
 YAML_NAME = "calibration.yaml"
@@ -20,6 +25,7 @@ __all__ = [
     "CalibrationError",
     "atomic_write",
     "atomic_write_bytes",
+    "convert_calibration",
     "load_calibration",
     "write_calibration",
 ]
@@ -90,3 +96,29 @@ def load_calibration(
     """(camera_matrix 3x3, dist, (width, height) or None, rms or None): the server's reader."""
     calibration = read_calibration(path)
     return calibration.matrix, calibration.dist, calibration.size, calibration.rms
+
+
+def convert_calibration(
+    source: Path, out: Path, size: tuple[int, int] | None = None
+) -> tuple[int, int]:
+    """Write `source` (any file the server reads) to `out` in Arena's own YAML; `size` is the
+    image size for a file that stores none. Returns the size written."""
+    calibration = read_calibration(source)
+    if calibration.size is not None:
+        if size is not None and size != calibration.size:
+            stored = f"{calibration.size[0]}x{calibration.size[1]}"
+            raise CalibrationError(
+                f"calibration file {source} stores its size {stored}, not {size[0]}x{size[1]}"
+            )
+        size = calibration.size
+    if size is None:
+        raise CalibrationError(
+            f"calibration file {source} stores no image size: give --width and --height "
+            "(the size of the images it was made from)"
+        )
+    problem = principal_point_problem(calibration.matrix, *size)
+    if problem is not None:
+        raise CalibrationError(f"calibration file {source} {problem}")
+    matrix, dist, rms = calibration.matrix, calibration.dist, calibration.rms
+    atomic_write(out, lambda temp: write_calibration_yaml(temp, matrix, dist, size, rms))
+    return size

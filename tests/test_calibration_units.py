@@ -161,7 +161,7 @@ def test_load_calibration_rejects_bad_files(tmp_path: Path) -> None:
             load_calibration(path)
     npz = tmp_path / "calibration.npz"
     np.savez(npz, mtx=np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]]), dist=np.zeros(7))
-    with pytest.raises(CalibrationError, match="distortion_coefficients"):
+    with pytest.raises(CalibrationError, match="has dist that are not 4, 5, 8"):
         load_calibration(npz)
     (tmp_path / "broken.npz").write_bytes(b"PK not a zip")
     with pytest.raises(CalibrationError, match="not a readable"):

@@ -31,12 +31,13 @@ def test_yaml_round_trip(tmp_path: Path) -> None:
 
 
 def test_seed_npz_is_read(tmp_path: Path) -> None:
-    """The seeds' calibration.npz (mtx, dist, no size) loads; the size comes from the centre."""
+    """The seeds' calibration.npz (mtx, dist, no size) loads; the first frame gives the size."""
     path = tmp_path / "calibration.npz"
     np.savez(path, mtx=MODEL.matrix, dist=MODEL.dist.reshape(1, -1))
     model = CameraModel.load(path)
     np.testing.assert_allclose(model.matrix, MODEL.matrix)
-    assert (model.width, model.height) == (1920, 1080)
+    assert (model.width, model.height) == (None, None)
+    assert model.for_size(1920, 1080).size == (1920, 1080)
 
 
 def test_for_size_scales_when_the_aspect_matches() -> None:

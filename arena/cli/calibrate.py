@@ -1,4 +1,4 @@
-"""`arena calibrate capture|run|markers|board`: the calibration and printables toolkit."""
+"""`arena calibrate capture|run|convert|markers|board`: the calibration and printables toolkit."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from arena.cli.extras import require_tools
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add `calibrate` and its four subcommands."""
+    """Add `calibrate` and its five subcommands."""
     parser = subparsers.add_parser("calibrate", help="camera calibration and printable markers")
     commands = parser.add_subparsers(dest="calibrate_command", metavar="ACTION", required=True)
 
@@ -51,6 +51,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     markers.add_argument("--page", default="A4", help="A4, A3 or Letter")
     markers.add_argument("--out", type=Path, default=Path("."))
     markers.set_defaults(run=run_markers)
+
+    convert = commands.add_parser(
+        "convert", help="write any calibration file Arena reads in Arena's own YAML format"
+    )
+    convert.add_argument("input", type=Path, help="a .yaml/.yml/.xml, .npz or .npy calibration")
+    convert.add_argument("output", type=Path, help="the YAML file to write")
+    convert.add_argument("--width", type=int, default=None, help="image width, if IN lacks it")
+    convert.add_argument("--height", type=int, default=None, help="image height, if IN lacks it")
+    convert.set_defaults(run=run_convert)
 
     board = commands.add_parser("board", help="a calibration board as an exact-scale PDF")
     board.add_argument(
@@ -124,6 +133,27 @@ def run_markers(args: argparse.Namespace) -> int:
         return _fail(f"cannot write the markers: {err}")
     for path in written:
         print(f"wrote {path}")
+    return 0
+
+
+def run_convert(args: argparse.Namespace) -> int:
+    """Read IN with the server's reader and write Arena's own YAML (with the image size)."""
+    from calibration.io import CalibrationError, convert_calibration
+
+    given = (args.width, args.height)
+    if (args.width is None) != (args.height is None):
+        return _fail("give both --width and --height, or neither", 2)
+    if args.width is not None and not (0 < args.width <= 100_000 and 0 < args.height <= 100_000):
+        return _fail("--width and --height must be positive", 2)
+    if args.output.suffix.lower() not in (".yaml", ".yml"):
+        return _fail(f"{args.output}: the output is YAML: name it OUT.yaml", 2)
+    try:
+        size = convert_calibration(args.input, args.output, None if None in given else given)
+    except CalibrationError as err:
+        return _fail(str(err), 2)
+    except OSError as err:
+        return _fail(f"cannot write {args.output}: {err}")
+    print(f"wrote {args.output} ({size[0]}x{size[1]})")
     return 0
 
 

@@ -1,11 +1,20 @@
-"""The one reader of camera calibration files: OpenCV FileStorage YAML/XML or the seeds' .npz.
+"""The one reader of camera calibration files, and the writer of Arena's own format.
 
-`arena.toml` checks its `calibration =` files with it, the cameras build their model from it and
-the calibration tools read their own output back with it, so all three accept the same files.
+Read as they are:
+- OpenCV FileStorage YAML/XML (Arena's own): `camera_matrix`, `distortion_coefficients`,
+  optionally `image_width`/`image_height` and `rms` (or OpenCV's `avg_reprojection_error`);
+- seed 002's `picamera.yml`, FileStorage too: `matrix` (else `new_matrix`) with `distortion_coef`;
+- seed 000's `calibration.npz` (`mtx`, `dist`; the tools' also hold `image_size`, `rms`);
+- seed 001's `calibration_matrix.npy` with its `distortion_coefficients.npy` beside it.
+
+`arena.toml` checks its calibration files with it, the cameras build their model from it and the
+calibration tools read their own output back with it, so all three accept the same files. Pickled
+objects are never loaded, and no file is read past MAX_FILE_BYTES.
 """
 
 from __future__ import annotations
 
+import math
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,18 +23,10 @@ import cv2
 import numpy as np
 
 DIST_LENGTHS = (4, 5, 8, 12, 14)  # the distortion models OpenCV knows
-
-# Sizes the seeds' cameras used; a file without a size is matched to the nearest of them.
-_COMMON_SIZES = (
-    (640, 480),
-    (800, 600),
-    (1024, 768),
-    (1280, 720),
-    (1280, 960),
-    (1920, 1080),
-    (2560, 1440),
-    (3840, 2160),
-)
+# A calibration with per-view errors and extrinsics of hundreds of views is tens of kB.
+MAX_FILE_BYTES = 4 * 1024 * 1024
+# Seed 001 saved the distortion beside the matrix under this name.
+NPY_DISTORTION_NAME = "distortion_coefficients.npy"
 
 
 class CalibrationError(ValueError):
@@ -38,38 +39,57 @@ class CalibrationFile:
     """What a calibration file holds, checked: intrinsics, distortion, and size and RMS if stored."""
 
     path: Path
-    matrix: np.ndarray  # 3x3, finite, fx and fy > 0, last row 0 0 1
+    matrix: np.ndarray  # 3x3, finite, fx and fy > 0, no skew, last row 0 0 1
     dist: np.ndarray  # flat, 4, 5, 8, 12 or 14 finite values
-    size: tuple[int, int] | None  # (width, height) as stored
+    size: tuple[int, int] | None  # (width, height) as stored; None: the frames will tell
     rms: float | None
-
-    @property
-    def image_size(self) -> tuple[int, int]:
-        """The stored size, or for a file without one (the seeds' .npz, OpenCV's tutorial
-        files) the common size whose centre is nearest the principal point."""
-        if self.size is not None:
-            return self.size
-        cx: float = self.matrix[0, 2] + 0.5
-        cy: float = self.matrix[1, 2] + 0.5
-
-        def off_centre(size: tuple[int, int]) -> float:
-            """How far the principal point is from the centre of `size`, relative to it."""
-            return abs(size[0] / 2 - cx) / size[0] + abs(size[1] / 2 - cy) / size[1]
-
-        best = min(_COMMON_SIZES, key=off_centre)
-        if abs(best[0] / 2 - cx) / best[0] < 0.1 and abs(best[1] / 2 - cy) / best[1] < 0.1:
-            return best
-        return round(cx * 2), round(cy * 2)
 
 
 def read_calibration(path: str | Path) -> CalibrationFile:
     """Read and check a calibration; CalibrationError names the file and the problem."""
     path = Path(path)
-    if not path.is_file():
-        raise CalibrationError(f"calibration file {path} does not exist")
-    if path.suffix.lower() == ".npz":
+    _check_file(path)
+    suffix = path.suffix.lower()
+    if suffix == ".npz":
         return _read_npz(path)
+    if suffix == ".npy":
+        return _read_npy_pair(path)
     return _read_storage(path)
+
+
+def principal_point_problem(matrix: np.ndarray, width: int, height: int) -> str | None:
+    """Why `matrix` cannot be the camera matrix of width x height images, or None.
+
+    A real camera's principal point lies near the image centre (within a few per cent); one
+    outside the middle half of the image belongs to another image size.
+    """
+    cx, cy = float(matrix[0, 2]) + 0.5, float(matrix[1, 2]) + 0.5
+    if abs(cx - width / 2) > width / 4 or abs(cy - height / 2) > height / 4:
+        return (
+            f"has its principal point at ({cx - 0.5:.1f}, {cy - 0.5:.1f}), far from the centre "
+            f"of {width}x{height} images"
+        )
+    return None
+
+
+def write_calibration_yaml(
+    path: Path,
+    matrix: np.ndarray,
+    dist: np.ndarray,
+    size: tuple[int, int],
+    rms: float | None = None,
+) -> None:
+    """Write Arena's own format (FileStorage YAML with the image size) to `path`."""
+    storage = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE | cv2.FILE_STORAGE_FORMAT_YAML)
+    try:
+        storage.write("image_width", int(size[0]))
+        storage.write("image_height", int(size[1]))
+        storage.write("camera_matrix", np.asarray(matrix, np.float64))
+        storage.write("distortion_coefficients", np.asarray(dist, np.float64).reshape(1, -1))
+        if rms is not None:
+            storage.write("rms", float(rms))
+    finally:
+        storage.release()
 
 
 def _fail(path: Path, reason: str) -> CalibrationError:
@@ -77,33 +97,112 @@ def _fail(path: Path, reason: str) -> CalibrationError:
     return CalibrationError(f"calibration file {path} {reason}")
 
 
-def _matrix(path: Path, raw: object) -> np.ndarray:
+def _check_file(path: Path) -> None:
+    """The file exists and is small enough to be a calibration."""
+    try:
+        size = path.stat().st_size
+    except OSError:
+        raise _fail(path, "does not exist") from None
+    if not path.is_file():
+        raise _fail(path, "is not a file")
+    if size > MAX_FILE_BYTES:
+        raise _fail(path, f"is {size} bytes, more than a calibration ({MAX_FILE_BYTES})")
+
+
+def _matrix(path: Path, raw: object, name: str = "camera_matrix") -> np.ndarray:
     """The camera matrix, or an error saying what is wrong with it."""
     if raw is None:
-        raise _fail(path, "has no camera_matrix")
-    matrix = np.asarray(raw, np.float64)
+        raise _fail(path, f"has no {name}")
+    try:
+        matrix = np.asarray(raw, np.float64)
+    except (TypeError, ValueError):
+        raise _fail(path, f"has a {name} that is not numbers") from None
     if matrix.shape != (3, 3) or not np.isfinite(matrix).all():
-        raise _fail(path, "has a camera_matrix that is not a finite 3x3 matrix")
-    if matrix[0, 0] <= 0 or matrix[1, 1] <= 0 or not np.allclose(matrix[2], (0, 0, 1)):
-        raise _fail(path, "has a camera_matrix without positive fx, fy and last row 0 0 1")
+        raise _fail(path, f"has a {name} that is not a finite 3x3 matrix")
+    fx, fy = matrix[0, 0], matrix[1, 1]
+    if fx <= 0 or fy <= 0 or not np.allclose(matrix[2], (0, 0, 1)):
+        raise _fail(path, f"has a {name} without positive fx, fy and last row 0 0 1")
+    skewed = abs(matrix[0, 1]) > 0.01 * fx or abs(matrix[1, 0]) > 1e-9 * fy
+    if skewed or matrix[0, 2] <= 0 or matrix[1, 2] <= 0 or not 0.2 < fx / fy < 5:
+        raise _fail(
+            path,
+            f"has a {name} that is not a camera matrix (skew, a principal point at or left of "
+            "the image's corner, or fx and fy more than 5 times apart)",
+        )
     return matrix
 
 
-def _dist(path: Path, raw: object) -> np.ndarray:
+def _dist(path: Path, raw: object, name: str = "distortion_coefficients") -> np.ndarray:
     """The flat distortion vector, or an error saying what is wrong with it."""
     if raw is None:
-        raise _fail(path, "has no distortion_coefficients")
-    dist = np.asarray(raw, np.float64).ravel()
+        raise _fail(path, f"has no {name}")
+    try:
+        dist = np.asarray(raw, np.float64).ravel()
+    except (TypeError, ValueError):
+        raise _fail(path, f"has {name} that are not numbers") from None
     if dist.size not in DIST_LENGTHS or not np.isfinite(dist).all():
-        raise _fail(path, "has distortion_coefficients that are not 4, 5, 8, 12 or 14 numbers")
+        raise _fail(path, f"has {name} that are not 4, 5, 8, 12 or 14 finite numbers")
     return dist
 
 
 def _size(path: Path, width: float, height: float) -> tuple[int, int]:
-    """A stored image size, which must be positive."""
-    if not (0 < width <= 100_000 and 0 < height <= 100_000):
+    """A stored image size, which must be positive whole pixels."""
+    if not (0 < width <= 100_000 and 0 < height <= 100_000) or not (
+        float(width).is_integer() and float(height).is_integer()
+    ):
         raise _fail(path, f"has an impossible image size {width:g}x{height:g}")
     return int(width), int(height)
+
+
+def _checked(
+    path: Path,
+    matrix: np.ndarray,
+    dist: np.ndarray,
+    size: tuple[int, int] | None,
+    rms: float | None,
+) -> CalibrationFile:
+    """The file's values once they agree with each other."""
+    if size is not None:
+        problem = principal_point_problem(matrix, *size)
+        if problem is not None:
+            raise _fail(path, f"{problem}, its own stored size: not a camera matrix of that size")
+    if rms is not None and not (math.isfinite(rms) and rms >= 0):
+        rms = None  # an informative number only: a broken one is dropped, not trusted
+    return CalibrationFile(path, matrix, dist, size, rms)
+
+
+def _npy(path: Path) -> np.ndarray:
+    """One .npy array, never unpickling."""
+    try:
+        array: np.ndarray = np.load(path, allow_pickle=False)
+    except (OSError, ValueError, EOFError) as err:
+        raise _fail(path, f"is not a readable .npy array ({err})") from None
+    if not isinstance(array, np.ndarray):
+        raise _fail(path, "is not a .npy array")
+    return array
+
+
+def _read_npy_pair(path: Path) -> CalibrationFile:
+    """Seed 001: the matrix in `calibration_matrix.npy`, the distortion in
+    `distortion_coefficients.npy` in the same folder (either of the two may be named)."""
+    if path.name == NPY_DISTORTION_NAME:
+        raise _fail(path, "holds the distortion only: name the camera matrix .npy beside it")
+    dist_path = path.with_name(NPY_DISTORTION_NAME)
+    if not dist_path.is_file():
+        raise _fail(path, f"needs its {NPY_DISTORTION_NAME} beside it ({dist_path})")
+    _check_file(dist_path)
+    matrix = _matrix(path, _npy(path))
+    dist = _dist(dist_path, _npy(dist_path))
+    return _checked(path, matrix, dist, None, None)
+
+
+def _npz_member(data: np.lib.npyio.NpzFile, path: Path, name: str) -> np.ndarray:
+    """One member of an .npz, its decompressed size checked before it is read."""
+    assert data.zip is not None  # open inside np.load's context
+    info = data.zip.getinfo(f"{name}.npy")
+    if info.file_size > MAX_FILE_BYTES:
+        raise _fail(path, f"has a {name!r} array of {info.file_size} bytes")
+    return data[name]
 
 
 def _read_npz(path: Path) -> CalibrationFile:
@@ -113,25 +212,40 @@ def _read_npz(path: Path) -> CalibrationFile:
             for name in ("mtx", "dist"):
                 if name not in data.files:
                     raise _fail(path, f"has no {name!r} array")
-            matrix, dist = _matrix(path, data["mtx"]), _dist(path, data["dist"])
+            matrix = _matrix(path, _npz_member(data, path, "mtx"), "mtx")
+            dist = _dist(path, _npz_member(data, path, "dist"), "dist")
             key = next((k for k in ("image_size", "size") if k in data.files), None)
-            stored = data[key] if key is not None else None
             size = None
-            if stored is not None:
-                if np.asarray(stored).size != 2:
+            if key is not None:
+                stored = np.asarray(_npz_member(data, path, key), np.float64)
+                if stored.size != 2:
                     raise _fail(path, "has an image_size that is not (width, height)")
-                size = _size(path, *(float(v) for v in np.asarray(stored).ravel()))
-            rms = float(data["rms"]) if "rms" in data.files else None
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:
+                size = _size(path, *(float(v) for v in stored.ravel()))
+            rms = None
+            if "rms" in data.files:
+                stored = np.asarray(_npz_member(data, path, "rms"), np.float64)
+                rms = float(stored.ravel()[0]) if stored.size == 1 else None
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as err:
         if isinstance(err, CalibrationError):
             raise
         raise _fail(path, f"is not a readable .npz archive ({err})") from None
-    return CalibrationFile(path, matrix, dist, size, rms)
+    return _checked(path, matrix, dist, size, rms)
+
+
+def _node_values(node: cv2.FileNode) -> object:
+    """A matrix node's array, or a nested sequence of numbers as a list (None when empty)."""
+    if node.empty() or node.isNone():
+        return None
+    if node.isSeq():
+        items = [node.at(i) for i in range(min(node.size(), 64))]
+        return [_node_values(item) for item in items]
+    if node.isInt() or node.isReal():
+        return node.real()
+    return node.mat()
 
 
 def _read_storage(path: Path) -> CalibrationFile:
-    """OpenCV FileStorage YAML/XML: `camera_matrix`, `distortion_coefficients`, optionally
-    `image_width`/`image_height` and `rms` (or OpenCV's `avg_reprojection_error`)."""
+    """OpenCV FileStorage YAML/XML: Arena's own keys, or seed 002's picamera.yml keys."""
     try:
         storage = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
     except (cv2.error, SystemError, UnicodeError):
@@ -140,13 +254,18 @@ def _read_storage(path: Path) -> CalibrationFile:
     try:
         if not storage.isOpened():
             raise _fail(path, "is not OpenCV FileStorage YAML")
-        nodes = {
-            name: storage.getNode(name)
-            for name in ("camera_matrix", "distortion_coefficients", "image_width", "image_height")
-        }
-        matrix = _matrix(path, nodes["camera_matrix"].mat())
-        dist = _dist(path, nodes["distortion_coefficients"].mat())
-        width, height = nodes["image_width"], nodes["image_height"]
+        if (
+            storage.getNode("camera_matrix").empty()
+            and not storage.getNode("distortion_coef").empty()
+        ):
+            # Seed 002's picamera.yml: the calibrated `matrix`, or `new_matrix` when that is all.
+            name = "matrix" if not storage.getNode("matrix").empty() else "new_matrix"
+            matrix = _matrix(path, _node_values(storage.getNode(name)), name)
+            dist = _dist(path, _node_values(storage.getNode("distortion_coef")), "distortion_coef")
+        else:
+            matrix = _matrix(path, _node_values(storage.getNode("camera_matrix")))
+            dist = _dist(path, _node_values(storage.getNode("distortion_coefficients")))
+        width, height = storage.getNode("image_width"), storage.getNode("image_height")
         size = None
         if not width.empty() or not height.empty():
             if not all(n.isInt() or n.isReal() for n in (width, height)):
@@ -156,8 +275,8 @@ def _read_storage(path: Path) -> CalibrationFile:
         if rms_node.empty():
             rms_node = storage.getNode("avg_reprojection_error")
         rms = float(rms_node.real()) if rms_node.isInt() or rms_node.isReal() else None
-    except (cv2.error, SystemError) as err:
+    except (cv2.error, SystemError, TypeError) as err:
         raise _fail(path, f"holds unreadable values ({err})") from None
     finally:
         storage.release()
-    return CalibrationFile(path, matrix, dist, size, rms)
+    return _checked(path, matrix, dist, size, rms)

@@ -6,7 +6,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from arena.config.calibration import CalibrationError, read_calibration
+from arena.config.calibration import CalibrationError, principal_point_problem, read_calibration
 from arena.config.game import parse_game
 from arena.config.tables import ConfigError, Section, fail
 from arena.config.types import (
@@ -152,12 +152,25 @@ def port_clash(http_port: int, gateway: GatewayConfig) -> str | None:
     return None
 
 
-def check_calibration_file(where: str, path: Path) -> None:
-    """Fail with the key path `where` unless `path` is a calibration file the cameras can use."""
+def check_calibration_file(
+    where: str, path: Path, frame_size: tuple[int, int] | None = None
+) -> None:
+    """Fail with the key path `where` unless `path` is a calibration file the cameras can use
+    (for frames of `frame_size` when the camera's size is configured)."""
     try:
-        read_calibration(path)
+        calibration = read_calibration(path)
     except CalibrationError as err:
         fail(where, str(err))
+    if frame_size is None:
+        return
+    width, height = frame_size
+    if calibration.size is None:
+        problem = principal_point_problem(calibration.matrix, width, height)
+        if problem is not None:
+            fail(where, f"calibration file {path} stores no image size and {problem}")
+    elif abs(calibration.size[0] * height / (calibration.size[1] * width) - 1) > 0.01:
+        stored = f"{calibration.size[0]}x{calibration.size[1]}"
+        fail(where, f"calibration file {path} is for {stored} images, not {width}x{height}")
 
 
 def _server(sec: Section) -> ServerConfig:
@@ -235,15 +248,18 @@ def _cameras(root: Section) -> tuple[CameraConfig, ...]:
             fail(cam.key("name"), f"{name!r} is already used by {names[name]}")
         names[name] = cam.where
         calibration = cam.path("calibration", None)
+        width = cam.integer("width", None, low=1, high=16384)
+        height = cam.integer("height", None, low=1, high=16384)
         if calibration is not None:
-            check_calibration_file(cam.key("calibration"), calibration)
+            size = (width, height) if width is not None and height is not None else None
+            check_calibration_file(cam.key("calibration"), calibration, size)
         cameras.append(
             CameraConfig(
                 name=name,
                 source=cam.string("source", min_len=1),
                 calibration=calibration,
-                width=cam.integer("width", None, low=1, high=16384),
-                height=cam.integer("height", None, low=1, high=16384),
+                width=width,
+                height=height,
                 fps=cam.positive("fps", None),
                 focus=cam.number("focus", None),
                 mode=cam.choice("mode", ("mjpeg", "shot"), "mjpeg"),

@@ -136,6 +136,9 @@ class FrameProcessor:
         model = self._models.get((width, height))
         if model is None:
             model = self.camera_model.for_size(width, height)
+            if self.camera_model.width is None:
+                # A file without an image size: the first frame that fits it gives the size.
+                self.camera_model = model
             self._models[(width, height)] = model
         return model
 

@@ -8,7 +8,7 @@ from collections.abc import Callable, Hashable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Generic, TypeVar
 
-from arena.model.types import CameraPose, OdometrySample, RobotPose
+from arena.model.types import CameraPose, DriveCommand, OdometrySample, RobotPose
 from arena.robots.state import LinkState
 
 if TYPE_CHECKING:  # the pipeline module pulls in OpenCV; the bus must stay light
@@ -127,6 +127,7 @@ class GameCommand:
 # The topics peers meet on. Payloads are the frozen value objects of arena.model.
 CAMERA_POSES: Topic[CameraPose] = Topic("camera_poses", key=lambda p: p.robot)
 ODOMETRY: Topic[OdometrySample] = Topic("odometry", key=lambda o: o.robot)
+DRIVE_COMMANDS: Topic[DriveCommand] = Topic("drive_commands", key=lambda d: d.robot)  # as sent
 POSES: Topic[RobotPose] = Topic("poses", key=lambda p: p.robot)
 LINK_STATE: Topic[LinkState] = Topic("link_state", key=lambda s: s.robot)
 CAMERA_STATS: Topic[CameraStats] = Topic("camera_stats", key=lambda s: s.camera)

@@ -25,6 +25,7 @@ if TYPE_CHECKING:
     from arena.hub.emitter import Emitter
     from arena.hub.relay import VideoRelay
     from arena.missions.service import MissionService
+    from arena.recording.writer import RecordingWriter
     from arena.robots.fleet import RobotFleet
     from arena.store import Store
     from arena.tracking import Tracker
@@ -50,3 +51,4 @@ CONTROL: web.AppKey[ControlNamespace] = web.AppKey("control")
 MISSIONS: web.AppKey[MissionService] = web.AppKey("missions")
 RELAY: web.AppKey[VideoRelay] = web.AppKey("relay")
 GAME: web.AppKey[GameLoop] = web.AppKey("game")
+RECORDING: web.AppKey[RecordingWriter] = web.AppKey("recording")  # only with [recording] dir

@@ -109,7 +109,7 @@ async def arena_server(
 
 @contextlib.asynccontextmanager
 async def live_arena(
-    tmp_path: Path, database_url: str, robots: int = 2
+    tmp_path: Path, database_url: str, robots: int = 2, extra_toml: str = ""
 ) -> AsyncIterator[LiveArena]:
     """Standing robots seen by a 1080p camera over MJPEG; robot gateway on free loopback ports."""
     renderer = SceneRenderer(benchmark_spec(robots=robots, standing=robots))
@@ -117,7 +117,12 @@ async def live_arena(
     await camera.start()
     try:
         async with arena_server(
-            tmp_path, database_url, renderer, f"{camera.url}/video", ports=robots + 1
+            tmp_path,
+            database_url,
+            renderer,
+            f"{camera.url}/video",
+            ports=robots + 1,
+            extra_toml=extra_toml,
         ) as arena:
             yield arena
     finally:

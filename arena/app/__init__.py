@@ -18,6 +18,7 @@ from arena.app.cameras import cameras_context
 from arena.app.game import game_context
 from arena.app.memory import memory_context
 from arena.app.missions import missions_context
+from arena.app.recording import recording_context
 from arena.app.relay import relay_context
 from arena.app.robots import robots_context
 from arena.app.store import store_context
@@ -35,6 +36,7 @@ from arena.http.health import setup_health
 from arena.http.micro import setup_micro_api
 from arena.http.operator import setup_operator
 from arena.http.play import setup_play
+from arena.http.recordings import setup_recordings
 from arena.http.scores import setup_scores
 from arena.http.state import setup_state
 from arena.http.static import setup_static
@@ -73,6 +75,7 @@ def build_app(
         [
             store_context(database_url),
             bus_context,
+            recording_context,  # right after the bus: it stops after every publisher
             cameras_context,
             robots_context,
             missions_context(mission),
@@ -90,6 +93,7 @@ def build_app(
         setup_operator,
         setup_play,
         setup_mission_routes,
+        setup_recordings,
         setup_static,
     ):
         setup_routes(app)

@@ -6,7 +6,7 @@ from collections.abc import AsyncIterator
 
 from aiohttp import web
 
-from arena.bus import LINK_STATE, ODOMETRY, POSES
+from arena.bus import DRIVE_COMMANDS, LINK_STATE, ODOMETRY, POSES
 from arena.hub.control import ControlNamespace
 from arena.keys import BUS, CONFIG, CONTROL, OPERATOR, ROBOTS, SEATS, SIO
 from arena.robots.fleet import RobotFleet
@@ -19,6 +19,7 @@ async def robots_context(app: web.Application) -> AsyncIterator[None]:
         app[CONFIG],
         on_odometry=lambda sample: bus.publish(ODOMETRY, sample),
         on_link_state=lambda state: bus.publish(LINK_STATE, state),
+        on_drive_sent=lambda command: bus.publish(DRIVE_COMMANDS, command),
     )
     await fleet.start()
     # Registered before the server accepts connections: runner.setup() runs the contexts first.

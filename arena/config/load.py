@@ -8,6 +8,7 @@ from typing import Any
 
 from arena.config.calibration import CalibrationError, principal_point_problem, read_calibration
 from arena.config.game import parse_game
+from arena.config.recording import parse_recording
 from arena.config.tables import ConfigError, Section, fail
 from arena.config.types import (
     UDP_FORMATS,
@@ -60,6 +61,7 @@ def parse_config(data: dict[str, Any], path: Path) -> ArenaConfig:
         "missions",
         "game",
         "operator",
+        "recording",
     )
     markers = root.section("markers")
     markers.only("dictionary")
@@ -110,6 +112,7 @@ def parse_config(data: dict[str, Any], path: Path) -> ArenaConfig:
         ),
         missions=_missions(missions, world),
         game=parse_game(root, world),
+        recording=parse_recording(root.section("recording")),
         operator=OperatorConfig(password=operator.string("password", None, min_len=8)),
     )
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from arena.config.recording import RecordingConfig
 from arena.model.fpv import CameraMount
 
 UDP_FORMATS = ("json", "seed002")  # a robot's `udp_format`
@@ -215,6 +216,7 @@ class ArenaConfig:
     missions: MissionsConfig
     game: GameConfig | None = None  # None: no [game] table and no corner_markers rectangle
     operator: OperatorConfig = field(default_factory=OperatorConfig)
+    recording: RecordingConfig | None = None  # None: nothing is recorded
 
     def robot(self, name: str) -> RobotConfig | None:
         """The robot called `name`, or None."""

@@ -72,3 +72,14 @@ class RobotPose:
     stale: bool = False
     # Capture time of the newest camera frame in this estimate (None: no camera pose yet).
     seen_t: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class DriveCommand:
+    """Wheel speeds (rad/s) sent to a robot, stamped on the server clock."""
+
+    robot: str
+    left: float
+    right: float
+    ttl_s: float
+    t: float

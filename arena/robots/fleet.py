@@ -6,7 +6,7 @@ import logging
 from collections.abc import Callable
 
 from arena.config import ArenaConfig
-from arena.model.types import OdometrySample, RobotPose
+from arena.model.types import DriveCommand, OdometrySample, RobotPose
 from arena.robots.gateway import RobotGateway
 from arena.robots.state import LinkState
 from arena.robots.udp import UdpPoseStream, UdpTarget
@@ -22,9 +22,10 @@ class RobotFleet:
         config: ArenaConfig,
         on_odometry: Callable[[OdometrySample], None],
         on_link_state: Callable[[LinkState], None],
+        on_drive_sent: Callable[[DriveCommand], None] | None = None,
     ) -> None:
         """Prepare the gateway and pose stream for `config`; callbacks get odometry and link changes."""
-        self.gateway = RobotGateway(config, on_odometry, on_link_state)
+        self.gateway = RobotGateway(config, on_odometry, on_link_state, on_drive_sent=on_drive_sent)
         self.has_robots = bool(config.robots)
         arena_size_m = config.arena_size_m()
         self.udp = UdpPoseStream(

@@ -13,7 +13,7 @@ from collections.abc import Awaitable, Callable
 from typing import Any
 
 from arena.config import ArenaConfig, RobotConfig
-from arena.model.types import OdometrySample
+from arena.model.types import DriveCommand, OdometrySample
 from arena.robots.handshake import FaultLog, HandshakeError, peer_of, read_hello
 from arena.robots.link import RobotLink, RobotRecord
 from arena.robots.ports import PortPool
@@ -39,11 +39,13 @@ class RobotGateway:
         on_odometry: Callable[[OdometrySample], None],
         on_link_state: Callable[[LinkState], None],
         clock: Callable[[], float] = time.monotonic,
+        on_drive_sent: Callable[[DriveCommand], None] | None = None,
     ) -> None:
         """Prepare (not yet listen) the gateway of `config`'s robots."""
         self._config = config.gateway
         self._on_odometry = on_odometry
         self._on_link_state = on_link_state
+        self._on_drive_sent = on_drive_sent
         self._clock = clock
         self._records = {r.name: RobotRecord(r) for r in config.robots}
         self._throttles = {
@@ -127,7 +129,14 @@ class RobotGateway:
         def send(message: dict[str, Any]) -> bool:
             """Write `message` to the robot's link; False when it is not connected."""
             link = self._records[robot].link
-            return link.send(message) if link is not None else False
+            sent = link.send(message) if link is not None else False
+            if sent and self._on_drive_sent is not None and message.get("type") == "drive":
+                self._on_drive_sent(
+                    DriveCommand(
+                        robot, message["left"], message["right"], message["ttl_s"], self._clock()
+                    )
+                )
+            return sent
 
         return send
 

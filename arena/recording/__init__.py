@@ -1,0 +1,1 @@
+"""Recordings: what the arena publishes, written to MCAP files off the event loop, and read back."""

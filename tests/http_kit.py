@@ -14,6 +14,7 @@ from aiohttp import web
 from arena.app import build_app
 from arena.config import ArenaConfig, parse_config
 from arena.http.runner import LINGER_S, PENDING_CAP, GuardedRunner, connection_budget
+from arena.missions.files import MissionPlan
 from arena.sim.ports import free_port_block
 from tests.operator_kit import PASSWORD
 from tests.robots_kit import robot_table
@@ -57,10 +58,12 @@ async def serving(
     *,
     pending: int = PENDING_CAP,
     linger_s: float = LINGER_S,
+    mission: MissionPlan | None = None,
 ) -> AsyncIterator[Served]:
     """Serve `config`'s app on a free loopback port until the block ends (at most `pending`
-    connections without a request, unread bodies read on `linger_s` at most)."""
-    app = build_app(config, database_url)
+    connections without a request, unread bodies read on `linger_s` at most), with `mission`
+    loaded as `arena serve --mission` loads it."""
+    app = build_app(config, database_url, mission)
     runner = GuardedRunner(
         app,
         per_address=config.server.max_connections_per_address,

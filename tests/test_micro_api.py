@@ -9,7 +9,7 @@ from aiohttp.test_utils import TestClient, TestServer
 from arena.bus import POSES, Bus
 from arena.http.micro import setup_micro_api
 from arena.keys import BUS, CONFIG, MISSION
-from arena.model.mission import Mission, MissionError, cut_path
+from arena.model.mission import LocalEstimate, Mission, MissionError, cut_path
 from arena.model.types import Pose2D, PoseSource, RobotPose
 from tests.robots_kit import make_config
 
@@ -82,17 +82,36 @@ async def test_goal_segments_ready_and_go(client):
         assert response.status == 400 and "ready must be 0 or 1" in (await response.json())["error"]
     assert (await client.put("/agentReady/3", json={"ready": 1})).status == 200
     assert await (await client.get("/agentGo/1")).json() == {"ready": 1}  # agent 2 has no path
+    assert await (await client.get("/agentReady/3")).json() == {"id": 3, "ready": 1}
     assert (await client.put("/agentReady/3", json={"ready": 0})).status == 200
-    assert await (await client.get("/agentGo/1")).json() == {"ready": 0}
+    assert await (await client.get("/agentReady/3")).json() == {"id": 3, "ready": 0}
+    # Once every agent was ready, go stays 1 until the run ends.
+    assert await (await client.get("/agentGo/1")).json() == {"ready": 1}
     assert (await client.get("/agentGo/2")).status == 404
+    assert (await client.get("/agentReady/9")).status == 404
 
 
 def test_mission_state_rules():
     mission = Mission([1, 2], segment_size=2, dt_s=0.25)
+    changes = []
+    unsubscribe = mission.subscribe(lambda: changes.append(mission.state()))
     assert not mission.go
     mission.set_ready(1, True)
     mission.set_ready(2, True)
     assert mission.go  # without paths every agent is a member
+    mission.set_ready(1, False)
+    assert mission.go  # go stays once it was given
+    mission.end_run()
+    assert not mission.go and not mission.is_ready(2)  # the next run asks again
+    mission.set_go(True)
+    assert mission.go  # the operator's go
+    mission.set_go(False)
+    assert not mission.go
+    assert [c.go for c in changes] == [False, True, True, False, True, False]
+    unsubscribe()
+    mission.set_ready(1, True)
+    assert len(changes) == 6
+    mission.set_ready(2, True)
     mission.set_path(2, [(0, 0), (1, 1), (2, 2)])
     assert mission.go is False  # a new path asks for a new ready
     assert mission.members == {2}
@@ -102,6 +121,43 @@ def test_mission_state_rules():
         mission.set_path(1, [(0, 0), (float("nan"), 0)])
     assert cut_path([(0, 0)] * 5, 2) == [((0, 0), (0, 0))] * 2 + [((0, 0),)]
     assert cut_path([], 4) == []
+
+
+def test_segment_dt_comes_from_the_mission_files_times():
+    mission = Mission([1, 2], segment_size=3, dt_s=0.5)
+    mission.set_path(1, [(0, 0), (0.1, 0), (0.2, 0), (0.3, 0), (0.4, 0)], [0, 2, 4, 7, 8])
+    mission.set_path(2, [(0, 0), (1, 0), (2, 0), (3, 0)])
+    assert [mission.segment(1, n).dt for n in (1, 2)] == [2.0, 1.0]  # (4-0)/2, (8-7)/1
+    assert [mission.segment(2, n).dt for n in (1, 2)] == [0.5, 0.5]  # untimed: missions.dt_s
+    lone = Mission([1], segment_size=2, dt_s=0.5)
+    lone.set_path(1, [(0, 0), (1, 0), (2, 0)], [1.0, 1.5, 3.0])
+    assert [lone.segment(1, n).dt for n in (1, 2)] == [
+        0.5,
+        1.5,
+    ]  # a lone point: from the one before
+    with pytest.raises(MissionError, match="2 times for 3 points"):
+        lone.set_path(1, [(0, 0), (1, 0), (2, 0)], [1.0, 2.0])
+
+
+def test_restore_keeps_ready_and_go_only_for_the_same_paths():
+    first = Mission([1, 2], segment_size=2, dt_s=0.5)
+    first.set_path(1, [(0, 0), (1, 1)])
+    first.set_ready(1, True)
+    first.report_local(LocalEstimate(2, 0.5, 0.25, 1.0, 7.0))
+    state = first.state()
+    assert state.go and state.ready == {1}
+    same = Mission([1, 2], segment_size=2, dt_s=0.5)
+    same.set_path(1, [(0, 0), (1, 1)])
+    same.restore(state)
+    assert same.go and same.is_ready(1) and same.local(2) == state.local[0]
+    other = Mission([1, 2], segment_size=2, dt_s=0.5)
+    other.set_path(1, [(0, 0), (1, 2)])  # another mission: its flags are not these
+    other.restore(state)
+    assert not other.go and not other.is_ready(1) and other.local(2) is not None
+    fewer = Mission([1], segment_size=2, dt_s=0.5)
+    fewer.set_path(1, [(0, 0), (1, 1)])
+    fewer.restore(state)
+    assert fewer.local(2) is None  # agent 2 left the arena
 
 
 async def test_local_estimate_is_shown_to_the_operator():

@@ -7,8 +7,9 @@ from typing import TYPE_CHECKING, cast
 
 from aiohttp import web
 
+from arena.app.mission_state import MissionStateKeeper
 from arena.bus import POSES
-from arena.keys import BUS, CONFIG, MISSION, MISSIONS, ROBOTS, SEATS
+from arena.keys import BUS, CONFIG, MISSION, MISSIONS, ROBOTS, SEATS, STORE
 from arena.missions.files import MissionPlan
 from arena.missions.service import MissionService
 
@@ -22,8 +23,10 @@ def missions_context(
     """Cleanup context of the missions service, with `plan` (from `--mission FILE`) loaded."""
 
     async def missions_context(app: web.Application) -> AsyncIterator[None]:
-        """Runner up after the robots; on shutdown it stops them before the gateway closes."""
+        """Runner up after the robots; on shutdown it stops them before the gateway closes.
+        With a store, the microcontroller agents' state survives a restart."""
         bus = app[BUS]
+        keeper = MissionStateKeeper(app[MISSION], app[STORE]) if STORE in app else None
         service = app[MISSIONS] = MissionService(
             app[CONFIG],
             app[MISSION],
@@ -33,7 +36,13 @@ def missions_context(
         )
         if plan is not None:
             service.load(plan)
-        yield
-        await service.close()
+        if keeper is not None:  # after the plan: ready and go are restored for the same paths
+            await keeper.start()
+        try:
+            yield
+        finally:
+            await service.close()
+            if keeper is not None:
+                await keeper.stop()
 
     return missions_context

@@ -1,4 +1,10 @@
-"""The microcontroller HTTP API (the seed's Arduino routes): position, local pose, goals, go."""
+"""The microcontroller HTTP API (the seed's Arduino routes): position, local pose, goals, go.
+
+Besides the robots' own routes, the host side of the earlier system: every agent's position and
+own estimate (`GET /agents`, `GET /agentsLocal[/<id>]`), an agent's ready flag
+(`GET /agentReady/<id>`) and the operator's go (`PUT /agentGo/1`). The answers have the shapes of
+the earlier system's json-server resources: objects with an `id`, lists of them for a collection.
+"""
 
 from __future__ import annotations
 
@@ -72,16 +78,62 @@ def _number(value: Any, what: str, limit: float) -> float:
         raise json_error(web.HTTPBadRequest, f"{what} {err}") from None
 
 
+def _tracked(request: web.Request, agent_id: int) -> list[float] | None:
+    """The agent's tracked `[x, y, theta]`, or None before it was located."""
+    robot = request.app[AGENT_ROBOT][agent_id]
+    pose = request.app[BUS].latest(POSES).get(robot)
+    if pose is None:
+        return None
+    return [round(pose.pose.x, 4), round(pose.pose.y, 4), round(pose.pose.yaw, 4)]
+
+
+def _own(mission: Mission, agent_id: int) -> list[float] | None:
+    """The agent's own last reported `[x, y, theta]`, or None."""
+    local = mission.local(agent_id)
+    return None if local is None else [local.x, local.y, local.theta]
+
+
 async def get_agent(request: web.Request) -> web.Response:
     """`GET /agents/<id>` -> `{"id": id, "position": [x, y, theta]}` from tracking."""
     mission = request.app[MISSION]
     agent_id = _agent(request, mission)
-    robot = request.app[AGENT_ROBOT][agent_id]
-    pose = request.app[BUS].latest(POSES).get(robot)
-    if pose is None:
+    position = _tracked(request, agent_id)
+    if position is None:
         raise json_error(web.HTTPServiceUnavailable, f"agent {agent_id} has not been located yet")
-    position = [round(pose.pose.x, 4), round(pose.pose.y, 4), round(pose.pose.yaw, 4)]
     return web.json_response({"id": agent_id, "position": position})
+
+
+async def get_agents(request: web.Request) -> web.Response:
+    """`GET /agents` -> `[{"id", "position"}]` of every agent (`position` null until located)."""
+    mission = request.app[MISSION]
+    return web.json_response(
+        [{"id": a, "position": _tracked(request, a)} for a in sorted(mission.agent_ids)]
+    )
+
+
+async def get_locals(request: web.Request) -> web.Response:
+    """`GET /agentsLocal` -> `[{"id", "position"}]`: every agent's own estimate (null: none)."""
+    mission = request.app[MISSION]
+    return web.json_response(
+        [{"id": a, "position": _own(mission, a)} for a in sorted(mission.agent_ids)]
+    )
+
+
+async def get_local(request: web.Request) -> web.Response:
+    """`GET /agentsLocal/<id>` -> `{"id", "position": [x, y, theta]}`, what the agent last put."""
+    mission = request.app[MISSION]
+    agent_id = _agent(request, mission)
+    position = _own(mission, agent_id)
+    if position is None:
+        raise json_error(web.HTTPNotFound, f"agent {agent_id} has not sent its own estimate yet")
+    return web.json_response({"id": agent_id, "position": position})
+
+
+async def get_ready(request: web.Request) -> web.Response:
+    """`GET /agentReady/<id>` -> `{"id", "ready": 0|1}`."""
+    mission = request.app[MISSION]
+    agent_id = _agent(request, mission)
+    return web.json_response({"id": agent_id, "ready": int(mission.is_ready(agent_id))})
 
 
 async def put_local(request: web.Request) -> web.Response:
@@ -140,12 +192,32 @@ async def put_ready(request: web.Request) -> web.Response:
     return web.json_response({"id": agent_id, "ready": int(bool(ready))})
 
 
-async def get_go(request: web.Request) -> web.Response:
-    """`GET /agentGo/1` -> `{"ready": 1}` once every agent of the mission is ready."""
+def _mission_id(request: web.Request) -> int:
+    """The mission number of `/agentGo/<n>` (only 1 exists); 404 otherwise."""
     raw = request.match_info["mission"]
     if not _digits(raw) or int(raw) not in MISSION_IDS:
         raise json_error(web.HTTPNotFound, f"unknown mission {raw[:16]!r}")
+    return int(raw)
+
+
+async def get_go(request: web.Request) -> web.Response:
+    """`GET /agentGo/1` -> `{"ready": 1}` once every agent of the mission was ready (it stays
+    1 until the run ends, whatever an agent says after)."""
+    _mission_id(request)
     return web.json_response({"ready": int(request.app[MISSION].go)})
+
+
+async def put_go(request: web.Request) -> web.Response:
+    """`PUT /agentGo/1` `{"ready": 1}` (operator): go now; `{"ready": 0}` ends the run (every
+    agent must say ready again)."""
+    mission_id = _mission_id(request)
+    await request.app[OPERATOR].require(request)
+    data = await _body(request)
+    go = data.get("ready")
+    if go not in (0, 1) or isinstance(go, float):
+        raise json_error(web.HTTPBadRequest, "ready must be 0 or 1")
+    request.app[MISSION].set_go(bool(go))
+    return web.json_response({"id": mission_id, "ready": int(request.app[MISSION].go)})
 
 
 def setup_micro_api(app: web.Application) -> Mission:
@@ -156,9 +228,14 @@ def setup_micro_api(app: web.Application) -> Mission:
     )
     app[MISSION] = mission
     app[AGENT_ROBOT] = {r.agent_id: r.name for r in config.robots}
+    app.router.add_get("/agents", get_agents)
     app.router.add_get("/agents/{agent}", get_agent)
+    app.router.add_get("/agentsLocal", get_locals)
+    app.router.add_get("/agentsLocal/{agent}", get_local)
     app.router.add_put("/agentsLocal/{agent}", put_local)
     app.router.add_get("/goal{agent}/{segment}", get_goal)
+    app.router.add_get("/agentReady/{agent}", get_ready)
     app.router.add_put("/agentReady/{agent}", put_ready)
     app.router.add_get("/agentGo/{mission}", get_go)
+    app.router.add_put("/agentGo/{mission}", put_go)
     return mission

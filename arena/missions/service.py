@@ -69,7 +69,12 @@ class MissionService:
             raise RunError(f"a run is {self.runner.state.value}: abort it first")
         for agent in self.mission.agent_ids:
             waypoints = plan.paths.get(agent, ())
-            self.mission.set_path(agent, [(w.x, w.y) for w in waypoints])
+            times = [w.t for w in waypoints]
+            self.mission.set_path(
+                agent,
+                [(w.x, w.y) for w in waypoints],
+                None if None in times else [t for t in times if t is not None],
+            )
         self.mission.reset()
         self.plan = plan
 
@@ -176,8 +181,10 @@ class MissionService:
 
     def _finished(self, record: Record) -> None:
         """Give the run's robots back to the players; save its record in a worker thread (the
-        loop goes on)."""
+        loop goes on). A mission's end ends its go: the agents say ready again for the next."""
         self.seats.unreserve(p.robot for p in record.program.robots)
+        if record.program.kind == "mission":
+            self.mission.end_run()
         name = time.strftime("%Y%m%d-%H%M%S") + f"-{record.program.kind}"
         data = record.as_json()
         self.last = {"name": name, "record": data, "image": None}

@@ -13,7 +13,8 @@ from typing import TypeVar
 import asyncpg
 
 from arena.model.backoff import Backoff
-from arena.store import export, scores
+from arena.model.mission import MissionState
+from arena.store import export, missions, scores
 from arena.store.cluster import EmbeddedPostgres
 from arena.store.errors import StoreUnavailable, is_transient
 from arena.store.migrations import SQL_DIR, Connection, apply_migrations
@@ -218,6 +219,14 @@ class Store:
         """Every stored game to `write` in batches (arena.store.export); StoreUnavailable when
         the database is away."""
         return await self._read(lambda conn: export.each_game_batch(conn, write))
+
+    async def load_mission_state(self) -> MissionState | None:
+        """The path mission's stored state (None: never saved); StoreUnavailable when away."""
+        return await self._read(missions.load_mission_state)
+
+    async def save_mission_state(self, state: MissionState, agent_ids: frozenset[int]) -> None:
+        """Store the path mission's state; StoreUnavailable when the database is away."""
+        await self._read(lambda conn: missions.save_mission_state(conn, state, agent_ids))
 
     async def _prepare(self) -> None:
         """Apply pending migrations (once per store)."""

@@ -20,6 +20,7 @@ COMMAND_MODULES = (
     "arena.cli.calibrate",
     "arena.cli.track",
     "arena.cli.demo",
+    "arena.cli.init",
 )
 
 

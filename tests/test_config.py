@@ -45,6 +45,9 @@ def test_example_config_loads_the_seed_arena() -> None:
     assert [r.agent_id for r in config.robots] == [1, 2]
     assert config.robots[0].camera_offset_m.forward == pytest.approx(0.075)
     assert config.cameras[0].calibration.is_file()
+    # Copying it gives a game.
+    assert config.game is not None and config.game.bounds_m == (-1.0, -0.6, 1.0, 0.6)
+    assert [o.type for o in config.game.obstacles] == ["box"]
 
 
 def test_defaults_for_an_empty_file(tmp_path: Path) -> None:

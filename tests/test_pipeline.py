@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import csv
+import dataclasses
 import math
 import socket
 from pathlib import Path
@@ -18,7 +19,7 @@ from arena.model.backoff import Backoff
 from arena.model.types import CameraPose
 from arena.sim.ipwebcam.server import IpWebcamSim
 from arena.sim.overhead.scenario import benchmark_spec, write_scene
-from arena.vision.pipeline import CameraStats, CameraTask
+from arena.vision.pipeline import NOT_CALIBRATED_HINT, CameraStats, CameraTask
 from arena.vision.sources_http import MjpegSource
 from arena.vision.sources_local import VideoFileSource
 
@@ -203,3 +204,19 @@ async def test_a_source_that_cannot_open_is_reported_and_stop_is_clean(
     async with _camera(scene, VideoFileSource(broken, realtime=True)) as (_, stats):
         await _wait_for(lambda: stats and stats[-1].status == "source error", 3.0)
     assert "cannot open as a video file" in stats[-1].detail
+
+
+async def test_a_camera_without_calibration_reports_it_and_reads_nothing(scene) -> None:
+    config = load_config(scene.config)
+    camera = dataclasses.replace(config.cameras[0], calibration=None)
+    stats: list[CameraStats] = []
+    task = CameraTask(config, camera, _ignore, stats.append, stats_interval_s=0.05)
+    await task.start()
+    try:
+        await _wait_for(lambda: len(stats) >= 3, 3.0)
+    finally:
+        await task.stop()
+    assert {(s.status, s.detail) for s in stats} == {("not calibrated", NOT_CALIBRATED_HINT)}
+    assert task.processor is None and stats[-1].frames == 0
+    leftover = [t.get_name() for t in asyncio.all_tasks() if t.get_name().startswith("camera")]
+    assert leftover == []

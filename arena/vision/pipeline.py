@@ -51,6 +51,9 @@ class CameraStats:
     bad_parts: int = 0  # stream parts dropped before decoding: garbage, oversized, bad length
 
 
+NOT_CALIBRATED_HINT = "set cameras.calibration (arena calibrate capture, then arena calibrate run)"
+
+
 class CameraTask:
     """One camera, live: reads its source, processes frames off the loop, reports poses and stats."""
 
@@ -98,8 +101,18 @@ class CameraTask:
         return self._processor
 
     async def start(self) -> None:
-        """Open the source and processor (CalibrationError/SourceError propagate) and run."""
+        """Open the source and processor (CalibrationError/SourceError propagate) and run.
+
+        A camera without a calibration file only reports that it is not calibrated: a freshly
+        written arena.toml serves before its camera is calibrated.
+        """
         if self._tasks:
+            return
+        if self._processor is None and self.camera.calibration is None:
+            self._tasks = [
+                asyncio.create_task(self._stats_loop(), name=f"camera stats {self.camera.name}")
+            ]
+            self._report()
             return
         if self._source is None:
             from arena.vision.sources import source_for_camera
@@ -171,6 +184,8 @@ class CameraTask:
         )
         if status == CameraStatus.STALLED:
             fps = 0.0  # the rate of the last second is not the rate now
+        if self._processor is None and self.camera.calibration is None:
+            status, detail = CameraStatus.NOT_CALIBRATED, NOT_CALIBRATED_HINT
         return CameraStats(
             camera=self.camera.name,
             status=status,

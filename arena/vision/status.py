@@ -27,6 +27,7 @@ class CameraStatus(StrEnum):
     CORRUPT_FRAME = "corrupt frame"
     WRONG_FRAME_SIZE = "wrong frame size"  # detail: the size against the calibration's
     UNSUPPORTED_IMAGE = "unsupported image"  # detail: its type or channel count
+    NOT_CALIBRATED = "not calibrated"  # no cameras.calibration: nothing is read or located
 
 
 def status_text(status: CameraStatus, detail: str = "") -> str:

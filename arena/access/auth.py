@@ -8,6 +8,8 @@ token; the server keeps the live tokens, so logout ends a session for good.
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import hmac
 import secrets
 import time
@@ -20,14 +22,12 @@ from aiohttp_session import setup as setup_sessions
 from aiohttp_session.cookie_storage import EncryptedCookieStorage
 from cryptography import fernet
 
+from arena.access.login import LoginLimit, Slot
 from arena.jsonapi import json_error
 
 COOKIE_NAME = "arena_session"
 SESSION_KEY = "operator"
 SESSION_MAX_AGE_S = 12 * 3600
-LOGIN_FAILURES = 5  # wrong passwords from one address per LOGIN_WINDOW_S before it must wait
-LOGIN_WINDOW_S = 60.0
-MAX_TRACKED = 4096
 
 HOW_TO_SET = (
     'no operator password is set: put `password = "..."` under [operator] in arena.toml '
@@ -36,45 +36,46 @@ HOW_TO_SET = (
 
 
 class OperatorAuth:
-    """Who the operator is: the password, the live session tokens and failed logins per address."""
+    """Who the operator is: the password, the live session tokens and the login limit."""
 
-    def __init__(self, password: str | None, clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(
+        self,
+        password: str | None,
+        clock: Callable[[], float] = time.monotonic,
+        limit: LoginLimit | None = None,
+    ) -> None:
         """Guard the operator's routes with `password` (None: nothing operator-only is reachable)."""
         self._password = password.encode() if password else None
         self._clock = clock
+        self.limit = limit or LoginLimit(clock=clock)
+        self.max_age_s = SESSION_MAX_AGE_S
         self._sessions: dict[str, float] = {}  # token -> expiry
-        self._failures: dict[str, list[float]] = {}  # address -> times of wrong passwords
+        self._expiry_timers: dict[str, asyncio.TimerHandle] = {}
+        self._ended: list[Callable[[str], None]] = []
 
     @property
     def enabled(self) -> bool:
         """Whether an operator password is set."""
         return self._password is not None
 
-    def retry_after(self, address: str) -> float:
-        """Seconds `address` must wait before it may try a password again (0: it may now)."""
-        now = self._clock()
-        recent = [t for t in self._failures.get(address, []) if now - t < LOGIN_WINDOW_S]
-        if recent:
-            self._failures[address] = recent
-        else:
-            self._failures.pop(address, None)
-        if len(recent) < LOGIN_FAILURES:
-            return 0.0
-        return LOGIN_WINDOW_S - (now - recent[0])
+    def reserve_guess(self, address: str) -> Slot | float:
+        """Take a slot for one password guess from `address` before its body is read: the slot,
+        or the seconds to wait (LoginLimit: per address and from everyone)."""
+        return self.limit.reserve(address)
 
-    def login(self, address: str, password: str) -> str | None:
-        """A new session token when `password` is right; None (and one failure counted) if not."""
-        if self._password is None:
+    def login(self, guess: Slot, password: str) -> str | None:
+        """A new session token when `password` is right (the guess's slot given back); None when
+        it is wrong (the slot stays taken for the window)."""
+        if self._password is None or not hmac.compare_digest(password.encode(), self._password):
             return None
-        if hmac.compare_digest(password.encode(), self._password):
-            self._forget_expired()
-            token = secrets.token_urlsafe(32)
-            self._sessions[token] = self._clock() + SESSION_MAX_AGE_S
-            return token
-        if len(self._failures) >= MAX_TRACKED:
-            self._failures.clear()
-        self._failures.setdefault(address, []).append(self._clock())
-        return None
+        self.limit.release(guess)
+        self._forget_expired()
+        token = secrets.token_urlsafe(32)
+        self._sessions[token] = self._clock() + self.max_age_s
+        with contextlib.suppress(RuntimeError):  # no loop (a unit test): valid() still expires it
+            loop = asyncio.get_running_loop()
+            self._expiry_timers[token] = loop.call_later(self.max_age_s, self._end, token)
+        return token
 
     def valid(self, token: Any) -> bool:
         """Whether `token` (from a session cookie) is a live operator session."""
@@ -84,9 +85,24 @@ class OperatorAuth:
         return expiry is not None and expiry > self._clock()
 
     def logout(self, token: Any) -> None:
-        """End the session of `token`."""
-        if isinstance(token, str):
-            self._sessions.pop(token, None)
+        """End the session of `token` (its sockets are closed by whoever subscribed)."""
+        if isinstance(token, str) and token in self._sessions:
+            self._end(token)
+
+    def subscribe_ended(self, callback: Callable[[str], None]) -> Callable[[], None]:
+        """Call `callback(token)` whenever a session ends (logout, a new login from the same
+        browser, its time up); returns the unsubscribe."""
+        self._ended.append(callback)
+        return lambda: self._ended.remove(callback)
+
+    def _end(self, token: str) -> None:
+        """Forget `token` and tell the subscribers."""
+        self._sessions.pop(token, None)
+        timer = self._expiry_timers.pop(token, None)
+        if timer is not None:
+            timer.cancel()
+        for callback in list(self._ended):
+            callback(token)
 
     async def is_operator(self, request: web.Request) -> bool:
         """Whether the request carries a live operator session."""
@@ -104,10 +120,10 @@ class OperatorAuth:
         )
 
     def _forget_expired(self) -> None:
-        """Drop sessions whose time is up."""
+        """End sessions whose time is up (one whose timer has not fired yet, on a slow loop)."""
         now = self._clock()
         for token in [t for t, expiry in self._sessions.items() if expiry <= now]:
-            del self._sessions[token]
+            self._end(token)
 
 
 def setup_operator_sessions(app: web.Application, password: str | None) -> OperatorAuth:

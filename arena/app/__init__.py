@@ -21,6 +21,7 @@ from arena.app.missions import missions_context
 from arena.app.recording import recording_context
 from arena.app.relay import relay_context
 from arena.app.robots import robots_context
+from arena.app.sessions import session_sockets_context
 from arena.app.store import store_context
 from arena.config import ArenaConfig
 from arena.http.errors import json_errors
@@ -73,6 +74,7 @@ def build_app(
 
     app.cleanup_ctx.extend(
         [
+            session_sockets_context,
             store_context(database_url),
             bus_context,
             recording_context,  # right after the bus: it stops after every publisher

@@ -10,6 +10,7 @@ from aiohttp import web
 from aiohttp_session import get_session, new_session
 
 from arena.access.auth import HOW_TO_SET, SESSION_KEY
+from arena.access.login import Slot
 from arena.http.static import WEB_DIR, html_page
 from arena.jsonapi import json_error, read_body
 from arena.keys import OPERATOR
@@ -34,18 +35,37 @@ async def session_state(request: web.Request) -> web.Response:
 
 
 async def login(request: web.Request) -> web.Response:
-    """`{"password": "..."}` -> a signed session cookie; wrong passwords are rate-limited."""
+    """`{"password": "..."}` -> a signed session cookie; guesses are limited (arena.access.login)."""
     auth = request.app[OPERATOR]
     if not auth.enabled:
         raise json_error(web.HTTPForbidden, HOW_TO_SET)
     address = request.remote or "?"
-    wait = auth.retry_after(address)
-    if wait > 0:
+    guess = auth.reserve_guess(address)  # before the body is read: a burst is limited too
+    if not isinstance(guess, Slot):
         raise json_error(
             web.HTTPTooManyRequests,
             "too many wrong passwords; try again later",
-            {"Retry-After": str(math.ceil(wait))},
+            {"Retry-After": str(math.ceil(guess))},
         )
+    try:
+        password = await _password_of(request)
+    except BaseException:  # a refused body, a timeout, a client gone: no password was tried
+        auth.limit.release(guess)
+        raise
+    token = auth.login(guess, password)
+    if token is None:
+        _LOGGER.warning("operator login from %s: wrong password", address)
+        raise json_error(web.HTTPUnauthorized, "wrong password")
+    session = await get_session(request)
+    auth.logout(session.get(SESSION_KEY))  # this browser's earlier session ends, sockets and all
+    session = await new_session(request)  # a fresh cookie: no session fixation
+    session[SESSION_KEY] = token
+    _LOGGER.info("operator signed in from %s", address)
+    return web.json_response({"operator": True})
+
+
+async def _password_of(request: web.Request) -> str:
+    """The password of a login body `{"password": "..."}`, or a 4xx saying what is wrong."""
     if request.content_type != "application/json":
         raise json_error(web.HTTPUnsupportedMediaType, 'send {"password": ...} as application/json')
     raw = await read_body(request, MAX_LOGIN_BYTES, web.HTTPBadRequest)
@@ -56,18 +76,11 @@ async def login(request: web.Request) -> web.Response:
     password = data.get("password") if isinstance(data, dict) else None
     if not isinstance(password, str) or not 0 < len(password) <= 256:
         raise json_error(web.HTTPBadRequest, 'body must be {"password": "..."}')
-    token = auth.login(address, password)
-    if token is None:
-        _LOGGER.warning("operator login from %s: wrong password", address)
-        raise json_error(web.HTTPUnauthorized, "wrong password")
-    session = await new_session(request)  # a fresh cookie: no session fixation
-    session[SESSION_KEY] = token
-    _LOGGER.info("operator signed in from %s", address)
-    return web.json_response({"operator": True})
+    return password
 
 
 async def logout(request: web.Request) -> web.Response:
-    """End the operator session (the cookie is cleared and its token forgotten)."""
+    """End the operator session (the cookie is cleared, its token forgotten, its sockets closed)."""
     session = await get_session(request)
     request.app[OPERATOR].logout(session.get(SESSION_KEY))
     session.invalidate()

@@ -1,0 +1,24 @@
+"""Ended operator sessions close their Socket.IO connections (arena.hub.sessions)."""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator
+
+from aiohttp import web
+
+from arena.hub.engineio_compat import CompatSocketServer
+from arena.hub.sessions import SessionSockets
+from arena.keys import OPERATOR, SIO
+
+
+async def session_sockets_context(app: web.Application) -> AsyncIterator[None]:
+    """Subscribed to OPERATOR's ended sessions while the app runs."""
+    sio = app[SIO]
+    assert isinstance(sio, CompatSocketServer), "the app's Socket.IO server is ArenaSocketServer"
+    closer = SessionSockets(sio)
+    unsubscribe = app[OPERATOR].subscribe_ended(closer.session_ended)
+    try:
+        yield
+    finally:
+        unsubscribe()
+        await closer.stop()

@@ -126,11 +126,16 @@ class OperatorAuth:
             self._end(token)
 
 
-def setup_operator_sessions(app: web.Application, password: str | None) -> OperatorAuth:
-    """Install the session middleware (a key made for this process); the operator state to keep."""
+def setup_operator_sessions(
+    app: web.Application, password: str | None, *, secure: bool = False
+) -> OperatorAuth:
+    """Install the session middleware (a key made for this process); the operator state to keep.
+
+    `secure`: the server is on HTTPS, so the cookie is marked Secure (never sent over http)."""
     storage = EncryptedCookieStorage(
         fernet.Fernet(fernet.Fernet.generate_key()),
         cookie_name=COOKIE_NAME,
+        secure=secure,
         httponly=True,
         samesite="Strict",
         max_age=SESSION_MAX_AGE_S,

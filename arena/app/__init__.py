@@ -62,7 +62,9 @@ def build_app(
     app = web.Application(client_max_size=MAX_BODY_BYTES, middlewares=middlewares)
     app[CONFIG] = config
     app[STARTED_AT] = time.monotonic()
-    app[OPERATOR] = setup_operator_sessions(app, config.operator.password)
+    app[OPERATOR] = setup_operator_sessions(
+        app, config.operator.password, secure=config.server.scheme == "https"
+    )
     app[SEATS] = Seats()
     app[GAME_ON] = config.game is not None
     # The default origin check (same origin only) stays on: `[]` would switch it off and let any

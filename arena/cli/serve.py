@@ -150,10 +150,14 @@ async def running_server(
     config: ArenaConfig, database_url: str | None, mission: MissionPlan | None = None
 ) -> AsyncIterator[web.Application]:
     """The app started and listening; every service shut down in order on leaving."""
-    from aiohttp import web
-
     from arena.app import build_app
-    from arena.http.runner import GuardedRunner, connection_budget, raise_open_file_limit
+    from arena.config.tls import server_context
+    from arena.http.runner import (
+        GuardedRunner,
+        ListeningSite,
+        connection_budget,
+        raise_open_file_limit,
+    )
 
     app = build_app(config, database_url, mission)
     runner = GuardedRunner(
@@ -168,14 +172,20 @@ async def running_server(
         await runner.cleanup()
         raise StartupError(f"{type(err).__name__}: {err}") from err
     try:
-        site = web.TCPSite(runner, config.server.host, config.server.port, backlog=LISTEN_BACKLOG)
+        server = config.server
+        tls = None
+        if server.tls_cert is not None and server.tls_key is not None:
+            tls = server_context(server.tls_cert, server.tls_key)  # checked at load already
+        site = ListeningSite(
+            runner, server.host, server.port, backlog=LISTEN_BACKLOG, ssl_context=tls
+        )
         try:
             await site.start()
         except OSError as err:
             raise StartupError(
-                f"cannot listen on {config.server.host}:{config.server.port}: {err.strerror}"
+                f"cannot listen on {server.host}:{server.port}: {err.strerror}"
             ) from err
-        _LOGGER.info("serving on http://%s:%d", config.server.host, config.server.port)
+        _LOGGER.info("serving on %s://%s:%d", server.scheme, server.host, server.port)
         if not config.operator.password:
             _LOGGER.warning("no operator password set: the operator console is closed")
         yield app

@@ -10,6 +10,7 @@ from arena.config.calibration import CalibrationError, principal_point_problem, 
 from arena.config.game import parse_game
 from arena.config.recording import parse_recording
 from arena.config.tables import ConfigError, Section, fail
+from arena.config.tls import TlsError, server_context
 from arena.config.types import (
     UDP_FORMATS,
     ArenaConfig,
@@ -179,13 +180,29 @@ def check_calibration_file(
 def _server(sec: Section) -> ServerConfig:
     """Parse the [server] table: listen address, data folder and log level."""
     sec.only(
-        "host", "port", "data_dir", "log_level", "allowed_hosts", "max_connections_per_address"
+        "host",
+        "port",
+        "data_dir",
+        "log_level",
+        "allowed_hosts",
+        "max_connections_per_address",
+        "tls_cert",
+        "tls_key",
     )
     hosts = sec.data.get("allowed_hosts", [])
     if not isinstance(hosts, list) or not all(
         isinstance(h, str) and 0 < len(h) <= 253 and h.strip() == h for h in hosts
     ):
         fail(sec.key("allowed_hosts"), 'must be a list of host names, like ["arena.local"]')
+    cert, key = sec.path("tls_cert", None), sec.path("tls_key", None)
+    if (cert is None) != (key is None):
+        missing = "tls_key" if key is None else "tls_cert"
+        fail(sec.key(missing), "is needed too: HTTPS takes both tls_cert and tls_key")
+    if cert is not None and key is not None:
+        try:
+            server_context(cert, key)
+        except TlsError as err:
+            fail(sec.key("tls_cert" if err.which == "certificate" else "tls_key"), str(err))
     return ServerConfig(
         host=sec.string("host", "127.0.0.1"),
         port=sec.integer("port", 8080, low=1, high=65535),
@@ -195,6 +212,8 @@ def _server(sec: Section) -> ServerConfig:
         max_connections_per_address=sec.integer(
             "max_connections_per_address", 64, low=1, high=100_000
         ),
+        tls_cert=cert,
+        tls_key=key,
     )
 
 

@@ -22,6 +22,14 @@ class ServerConfig:
     # Host names the server answers to besides its own addresses and localhost (DNS rebinding).
     allowed_hosts: tuple[str, ...] = ()
     max_connections_per_address: int = 64
+    # HTTPS: a PEM certificate (its chain after it) and its unencrypted key; both or neither.
+    tls_cert: Path | None = None
+    tls_key: Path | None = None
+
+    @property
+    def scheme(self) -> str:
+        """How browsers reach the server: "https" with a certificate, else "http"."""
+        return "https" if self.tls_cert is not None else "http"
 
 
 @dataclass(frozen=True)

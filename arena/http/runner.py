@@ -9,12 +9,16 @@
 - A request answered before its body was read lingers LINGER_S at most, not aiohttp's 10 s, and
   not at all once its client has closed the connection.
 - Shutdown gives open requests SHUTDOWN_TIMEOUT_S, then cancels them.
+- Over HTTPS a connection has HEADER_TIMEOUT_S to finish its TLS handshake (asyncio's default
+  is 60 s); the gate counts it from then on, as the handshake comes before aiohttp sees it.
 """
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import resource
+import ssl
 from typing import Any
 
 from aiohttp import web
@@ -132,3 +136,39 @@ class GuardedRunner(web.AppRunner):
 def connection_budget(open_file_limit: int) -> int:
     """How many HTTP connections may be open at once under `open_file_limit` descriptors."""
     return max(64, open_file_limit - FD_RESERVE)
+
+
+class ListeningSite(web.TCPSite):
+    """`web.TCPSite` with a listen backlog and, with TLS, a handshake deadline of
+    HEADER_TIMEOUT_S (a connection that never says hello holds a descriptor no longer)."""
+
+    def __init__(
+        self,
+        runner: web.BaseRunner,
+        host: str,
+        port: int,
+        *,
+        backlog: int,
+        ssl_context: ssl.SSLContext | None = None,
+    ) -> None:
+        """Listen on `host`:`port`, over TLS with `ssl_context`."""
+        super().__init__(runner, host, port, backlog=backlog, ssl_context=ssl_context)
+
+    async def start(self) -> None:
+        """Register with the runner and listen (aiohttp's TCPSite.start, plus the deadline)."""
+        if self._ssl_context is None:
+            await super().start()
+            return
+        await web.BaseSite.start(self)
+        server = self._runner.server
+        assert server is not None
+        self._server = await asyncio.get_running_loop().create_server(
+            server,
+            self._host,
+            self._port,
+            ssl=self._ssl_context,
+            backlog=self._backlog,
+            ssl_handshake_timeout=HEADER_TIMEOUT_S,
+        )
+        sockets = self._server.sockets
+        self._bound_port = sockets[0].getsockname()[1] if sockets else self._port

@@ -63,11 +63,21 @@ def _library_logger(name: str) -> logging.Logger:
     return logger
 
 
+def same_origin(origin: str | None, environ: dict[str, Any]) -> bool:
+    """Whether a browser's `Origin` is the server's own: scheme, host and port as the request
+    came (engine.io's own check takes every aiohttp request for http, so it refused every
+    browser on https)."""
+    request = environ.get("aiohttp.request")
+    scheme = request.scheme if request is not None else environ.get("wsgi.url_scheme", "http")
+    return origin == f"{scheme}://{environ.get('HTTP_HOST', '')}"
+
+
 class ArenaSocketServer(CompatSocketServer):
     """`socketio.AsyncServer(async_mode="aiohttp")` that drops liars and laggards quickly."""
 
     def __init__(self, **kwargs: Any) -> None:
-        """Same-origin only (the default `cors_allowed_origins`), fast pings, quiet logs."""
+        """Same-origin only (`same_origin`), fast pings, quiet logs."""
+        kwargs.setdefault("cors_allowed_origins", same_origin)
         kwargs.setdefault("ping_interval", PING_INTERVAL_S)
         kwargs.setdefault("ping_timeout", PING_TIMEOUT_S)
         kwargs.setdefault("max_http_buffer_size", MAX_MESSAGE_BYTES)

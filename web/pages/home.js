@@ -1,6 +1,9 @@
 // Home (/): the game's state, Start (claims a robot for this browser), the ready step, then /play.
 import { $, getJson, postJson } from './common.js';
 import { homeView } from './logic.js';
+import { noteInsecureContext } from './secure.js';
+
+noteInsecureContext();
 
 let refusal = '';
 let game = null;

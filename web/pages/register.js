@@ -1,6 +1,9 @@
 // Register (/register): the last game's score and a nickname for the board; one per game.
 import { $, getJson, postJson } from './common.js';
 import { checkNickname } from './logic.js';
+import { noteInsecureContext } from './secure.js';
+
+noteInsecureContext();
 
 function registered(nickname) {
   $('register').hidden = true;

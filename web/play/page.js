@@ -8,6 +8,9 @@ import { io } from 'socket.io-client';
 
 import { createPlayer } from './player.js';
 import { cameraFromWelcome } from './snapshot.js';
+import { noteInsecureContext } from '../pages/secure.js';
+
+noteInsecureContext({ overlay: true });
 
 let socket = null;
 let attempt = 0;

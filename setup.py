@@ -13,7 +13,7 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-from setuptools import setup
+from setuptools import find_packages, setup
 from setuptools.command.build_py import build_py
 from setuptools.errors import SetupError
 
@@ -51,20 +51,33 @@ class BuildWithWeb(build_py):
 
     def run(self) -> None:
         """Build the Python packages, then add the web files and migrations (not when editable)."""
+        if not self.editable_mode:
+            # build/lib outlives a build: a module moved or renamed since would ship twice.
+            shutil.rmtree(self.build_lib, ignore_errors=True)
         super().run()
         if self.editable_mode:
             return
         target = Path(self.build_lib) / "arena" / "web"
-        shutil.rmtree(target, ignore_errors=True)  # nothing left over from an earlier build
         for path in web_files():
             destination = target / path.relative_to(WEB)
             destination.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(path, destination)
         migrations = Path(self.build_lib) / "arena" / "sql"
-        shutil.rmtree(migrations, ignore_errors=True)
         migrations.mkdir(parents=True)
         for path in sorted(SQL.glob("*.sql")):
             shutil.copy2(path, migrations / path.name)
 
 
-setup(cmdclass={"build_py": BuildWithWeb})
+# Top-level folders installed under names no other project would pick (the folders keep theirs).
+RENAMED = {"arena_calibration": "calibration", "arena_robot_clients": "robot_clients"}
+
+
+def packages() -> list[str]:
+    """Arena and its sub-packages, and each renamed folder's packages under its installed name."""
+    found = find_packages(include=["arena", "arena.*"])
+    for name, folder in RENAMED.items():
+        found += [name, *(f"{name}.{sub}" for sub in find_packages(folder))]
+    return found
+
+
+setup(cmdclass={"build_py": BuildWithWeb}, packages=packages(), package_dir=RENAMED)

@@ -16,9 +16,9 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from calibration.boards import parse_board  # noqa: E402
-from calibration.io import load_calibration  # noqa: E402
-from calibration.synthetic import PinholeCamera, chessboard_texture, write_views  # noqa: E402
+from arena_calibration.boards import parse_board  # noqa: E402
+from arena_calibration.io import load_calibration  # noqa: E402
+from arena_calibration.synthetic import PinholeCamera, chessboard_texture, write_views  # noqa: E402
 
 BOARD = "chessboard:9x6:25mm"
 CAMERA = PinholeCamera(

@@ -44,8 +44,8 @@ from arena.sim.ipwebcam.server import IpWebcamSim  # noqa: E402
 from arena.sim.overhead.scenario import arena_toml, benchmark_spec  # noqa: E402
 from arena.sim.overhead.scene import SceneRenderer  # noqa: E402
 from arena.sim.ports import free_port_block  # noqa: E402
+from arena_robot_clients.sim import SimRobot  # noqa: E402
 from bench.hostile_attacks import ATTACKS, PASSWORD, TOKEN  # noqa: E402
-from robot_clients.sim import SimRobot  # noqa: E402
 
 # ----- the server ---------------------------------------------------------------------------
 

@@ -16,7 +16,7 @@ from typing import Any
 import socketio
 from aiohttp import ClientSession
 
-from robot_clients.sim import SimRobot
+from arena_robot_clients.sim import SimRobot
 from tests.operator_kit import operator_cookie
 from tests.raw_ws import frame, raw_socketio
 

@@ -1,7 +1,7 @@
 """Benchmark: a drive message on `/game` to the simulated robot's socket, on loopback; prints JSON.
 
 The whole server runs in this process (game loop ticking, a game running with zombies), one
-simulated TCP robot (robot_clients.sim) and one python-socketio player client too. The player
+simulated TCP robot (arena_robot_clients.sim) and one python-socketio player client too. The player
 sends `drive` at 20 Hz, each with wheel speeds no other message has; the latency of one message
 is from just before the client's emit to the robot's arrival stamp of the drive line that carries
 those speeds (the same CLOCK_MONOTONIC). A baseline in the same run hands the same kind of commands
@@ -33,8 +33,8 @@ from arena.config import parse_config  # noqa: E402
 from arena.keys import BUS, GAME, ROBOTS  # noqa: E402
 from arena.model.types import Pose2D, PoseSource, RobotPose  # noqa: E402
 from arena.sim.ports import free_port_block  # noqa: E402
+from arena_robot_clients.sim.robot import SimRobot  # noqa: E402
 from bench.robots import percentiles  # noqa: E402
-from robot_clients.sim.robot import SimRobot  # noqa: E402
 
 UNREACHABLE_DB = "postgresql://bench@127.0.0.1:1/none"  # the store opens "down": no PostgreSQL
 

@@ -1,7 +1,7 @@
 """Benchmark: 10 simulated robots, 20 Hz commands and 20 Hz odometry on loopback; prints JSON.
 
 The gateway runs in this process; the robots run in a child process (`python -m
-robot_clients.sim`) so their CPU is not counted. Both sides stamp with CLOCK_MONOTONIC, which
+arena_robot_clients.sim`) so their CPU is not counted. Both sides stamp with CLOCK_MONOTONIC, which
 is one clock for every process of the machine, so one-way latencies are measured directly.
 """
 
@@ -76,7 +76,7 @@ async def bench(robots: int, hz: float, duration_s: float) -> dict:
     gateway = RobotGateway(config, on_odometry, lambda state: None)
     await gateway.start()
     child = await asyncio.create_subprocess_exec(
-        sys.executable, "-m", "robot_clients.sim", "--port", str(base), "--names",
+        sys.executable, "-m", "arena_robot_clients.sim", "--port", str(base), "--names",
         ",".join(names), "--odometry-hz", str(hz), "--duration", str(duration_s + 6.0),
         "--report", cwd=REPO, stdout=subprocess.PIPE,
     )  # fmt: skip

@@ -10,13 +10,13 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from calibration.boards import BoardSpec
-from calibration.coverage import GRID, coverage_grid, coverage_share
-from calibration.detect import detect_gray
-from calibration.io import NPZ_NAME, YAML_NAME, atomic_write_bytes
-from calibration.run import PREVIEW_NAME
-from calibration.select import view_features
-from calibration.sources import FrameError
+from .boards import BoardSpec
+from .coverage import GRID, coverage_grid, coverage_share
+from .detect import detect_gray
+from .io import NPZ_NAME, YAML_NAME, atomic_write_bytes
+from .run import PREVIEW_NAME
+from .select import view_features
+from .sources import FrameError
 
 # Feature distances under which a new view adds nothing: centre/size in image fractions, tilt.
 DUPLICATE_LIMITS = np.array([0.03, 0.03, 0.03, 0.05, 0.05])

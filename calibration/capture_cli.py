@@ -7,11 +7,11 @@ import asyncio
 import sys
 from pathlib import Path
 
-from calibration.boards import BoardSpec, BoardSpecError, parse_board
-from calibration.capture import CaptureSession, CaptureSettings, ViewVerdict, run_capture
-from calibration.coverage import coverage_map
-from calibration.registry import RegistryError, check_camera_id, load_registry, save_registry
-from calibration.sources import DeviceSnapshotSource, FrameError, HttpSnapshotSource, snapshot_url
+from .boards import BoardSpec, BoardSpecError, parse_board
+from .capture import CaptureSession, CaptureSettings, ViewVerdict, run_capture
+from .coverage import coverage_map
+from .registry import RegistryError, check_camera_id, load_registry, save_registry
+from .sources import DeviceSnapshotSource, FrameError, HttpSnapshotSource, snapshot_url
 
 
 def _error(message: str, code: int) -> int:

@@ -11,7 +11,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from calibration.boards import BoardSpec, CharucoSpec, ChessboardSpec
+from .boards import BoardSpec, CharucoSpec, ChessboardSpec
 
 # The corner search runs on an image no larger than this; cornerSubPix then refines at full size.
 SEARCH_MAX_PX = 1000

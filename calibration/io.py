@@ -15,7 +15,8 @@ from arena.config.calibration import (
     read_calibration,
     write_calibration_yaml,
 )
-from calibration.solve import Calibration
+
+from .solve import Calibration
 
 YAML_NAME = "calibration.yaml"
 NPZ_NAME = "calibration.npz"

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from calibration.io import atomic_write
-from calibration.pages import Page
+from .io import atomic_write
+from .pages import Page
 
 
 def new_pdf(title: str):

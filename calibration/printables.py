@@ -10,10 +10,11 @@ import cv2
 import numpy as np
 
 from arena.model.dictionaries import dictionary_size, get_dictionary
-from calibration.boards import BoardSpec, CharucoSpec
-from calibration.io import atomic_write_bytes
-from calibration.pages import Page, PrintError, pack_grid, page, tile_positions
-from calibration.pdfdraw import add_page, dashed_rect, fill_cells, label, new_pdf, save_pdf
+
+from .boards import BoardSpec, CharucoSpec
+from .io import atomic_write_bytes
+from .pages import Page, PrintError, pack_grid, page, tile_positions
+from .pdfdraw import add_page, dashed_rect, fill_cells, label, new_pdf, save_pdf
 
 __all__ = ["PrintError", "board_cells", "marker_cells", "parse_ids", "write_board", "write_markers"]
 

@@ -7,7 +7,7 @@ import re
 import tomllib
 from pathlib import Path
 
-from calibration.io import atomic_write_bytes
+from .io import atomic_write_bytes
 
 CAMERA_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 

@@ -8,13 +8,13 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from calibration.boards import BoardSpec
-from calibration.coverage import coverage_grid, coverage_map, coverage_share
-from calibration.detect import ImageResult, ViewDetection, detect_all
-from calibration.images import scan_folder
-from calibration.io import atomic_write_bytes, write_calibration
-from calibration.select import select_diverse, view_features
-from calibration.solve import Calibration, CalibrationFailedError, calibrate
+from .boards import BoardSpec
+from .coverage import coverage_grid, coverage_map, coverage_share
+from .detect import ImageResult, ViewDetection, detect_all
+from .images import scan_folder
+from .io import atomic_write_bytes, write_calibration
+from .select import select_diverse, view_features
+from .solve import Calibration, CalibrationFailedError, calibrate
 
 PREVIEW_NAME = "preview_undistorted.jpg"
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from calibration.boards import ChessboardSpec
+from .boards import ChessboardSpec
 
 
 @dataclass(frozen=True, eq=False)

@@ -18,7 +18,7 @@ from aiohttp import ClientSession, CookieJar
 from arena.sim.ipwebcam.server import IpWebcamSim
 from arena.sim.overhead.scenario import benchmark_spec
 from arena.sim.overhead.scene import SceneRenderer
-from robot_clients.sim.robot import SimRobot
+from arena_robot_clients.sim.robot import SimRobot
 from tests.live_kit import LiveArena, arena_server
 from tests.polling import eventually
 

@@ -24,7 +24,7 @@ from arena.keys import BUS, CONFIG, MISSIONS, OPERATOR, SEATS, SIO
 from arena.missions.service import MissionService
 from arena.model.types import Pose2D
 from arena.sim.overhead.feed import CameraFeed
-from robot_clients.sim import DriveModel, SimRobot
+from arena_robot_clients.sim import DriveModel, SimRobot
 from tests.polling import eventually
 from tests.robots_kit import make_config
 

@@ -15,10 +15,10 @@ from aiohttp import web
 from aiohttp.test_utils import TestServer
 
 from arena.__main__ import main
-from calibration.boards import parse_board
-from calibration.registry import RegistryError, load_registry, save_registry
-from calibration.sources import snapshot_url
-from calibration.synthetic import (
+from arena_calibration.boards import parse_board
+from arena_calibration.registry import RegistryError, load_registry, save_registry
+from arena_calibration.sources import snapshot_url
+from arena_calibration.synthetic import (
     PinholeCamera,
     chessboard_texture,
     degrade,
@@ -237,7 +237,7 @@ async def test_enter_mode_and_overwrite_answer_from_stdin(camera_url, tmp_path: 
 
 async def test_snapshot_source_reads_large_bodies_and_rejects_bad_ones(tmp_path: Path) -> None:
     """A 1920x1080 JPEG arrives whole; HTTP errors, non-images and oversize bodies are FrameErrors."""
-    import calibration.sources as sources
+    import arena_calibration.sources as sources
 
     rng = np.random.default_rng(1)
     big = cv2.imencode(".jpg", rng.integers(0, 255, (1080, 1920, 3), np.uint8))[1].tobytes()

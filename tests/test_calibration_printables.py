@@ -12,9 +12,9 @@ import pytest
 
 from arena.__main__ import main
 from arena.model.dictionaries import get_dictionary
-from calibration.boards import parse_board
-from calibration.io import load_calibration
-from calibration.synthetic import PinholeCamera, Texture, write_views
+from arena_calibration.boards import parse_board
+from arena_calibration.io import load_calibration
+from arena_calibration.synthetic import PinholeCamera, Texture, write_views
 
 DPI = 150
 MM_PER_PX = 25.4 / DPI

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from arena.__main__ import main
-from calibration.boards import parse_board
-from calibration.io import load_calibration
-from calibration.run import RunOptions, run_calibration
-from calibration.solve import board_pose
+from arena_calibration.boards import parse_board
+from arena_calibration.io import load_calibration
+from arena_calibration.run import RunOptions, run_calibration
+from arena_calibration.solve import board_pose
 
 # left_intrinsics.yml (README section A) and the README's suggested tolerances.
 LEFT_REFERENCE = {

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from arena.__main__ import main
-from calibration.boards import parse_board
-from calibration.io import load_calibration
-from calibration.synthetic import PinholeCamera, chessboard_texture, write_views
+from arena_calibration.boards import parse_board
+from arena_calibration.io import load_calibration
+from arena_calibration.synthetic import PinholeCamera, chessboard_texture, write_views
 
 SPEC = "chessboard:9x6:25mm"
 CAMERA = PinholeCamera(
@@ -68,8 +68,8 @@ def test_many_views_selects_diverse_subset(views: Path, tmp_path: Path) -> None:
 
 def test_outlier_view_is_dropped(views: Path, tmp_path: Path) -> None:
     """A view whose corners were shifted (a bad detection) is dropped and the fit recovers."""
-    from calibration.detect import detect_all
-    from calibration.solve import calibrate
+    from arena_calibration.detect import detect_all
+    from arena_calibration.solve import calibrate
 
     spec = parse_board(SPEC)
     detections = [r.detection for r in detect_all(sorted(views.glob("*.jpg")), spec, 1, False)]
@@ -141,7 +141,7 @@ def test_bad_board_spec_exit_2(views: Path, capsys) -> None:
 
 def test_failed_write_leaves_previous_calibration(views: Path, tmp_path: Path, monkeypatch) -> None:
     """An interrupted write keeps the old calibration.yaml intact and leaves no temp file."""
-    import calibration.io as cio
+    import arena_calibration.io as cio
 
     assert _run(views, "--out", str(tmp_path)) == 0
     before = (tmp_path / "calibration.yaml").read_bytes()
@@ -204,7 +204,7 @@ def test_preview_is_the_first_view_undistorted(views: Path, tmp_path: Path) -> N
 
 def test_progress_bar_and_parallel_order(views: Path, tmp_path: Path, capsys) -> None:
     """Without --no-progress a corner progress bar runs; parallel detection keeps input order."""
-    from calibration.detect import detect_all
+    from arena_calibration.detect import detect_all
 
     folder = _copy(views, tmp_path / "bar", 11)
     assert main(["calibrate", "run", str(folder), "--board", SPEC]) == 0

@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 
 from arena.model.dictionaries import dictionary_names
-from calibration.boards import BoardSpecError, CharucoSpec, ChessboardSpec, parse_board
-from calibration.capture import sharpness
-from calibration.coverage import coverage_grid, coverage_map, coverage_share
-from calibration.io import CalibrationError, load_calibration
-from calibration.pages import PrintError, pack_grid, page, tile_positions
-from calibration.printables import marker_cells, parse_ids
-from calibration.select import select_diverse, view_features
-from calibration.solve import outlier_views
+from arena_calibration.boards import BoardSpecError, CharucoSpec, ChessboardSpec, parse_board
+from arena_calibration.capture import sharpness
+from arena_calibration.coverage import coverage_grid, coverage_map, coverage_share
+from arena_calibration.io import CalibrationError, load_calibration
+from arena_calibration.pages import PrintError, pack_grid, page, tile_positions
+from arena_calibration.printables import marker_cells, parse_ids
+from arena_calibration.select import select_diverse, view_features
+from arena_calibration.solve import outlier_views
 
 
 def test_parse_chessboard_and_charuco() -> None:

@@ -15,8 +15,8 @@ from pathlib import Path
 import pytest
 
 from arena.robots.gateway import RobotGateway
-from robot_clients.ev3.client import Ev3Client
-from robot_clients.ev3.motors import (
+from arena_robot_clients.ev3.client import Ev3Client
+from arena_robot_clients.ev3.motors import (
     Ev3dev2Pen,
     Ev3dev2Wheels,
     FakePen,
@@ -26,7 +26,7 @@ from robot_clients.ev3.motors import (
     open_pen,
     open_wheels,
 )
-from robot_clients.ev3.settings import Settings, SettingsError, load_settings
+from arena_robot_clients.ev3.settings import Settings, SettingsError, load_settings
 from tests.polling import eventually
 from tests.robots_kit import ClientThread, make_config
 
@@ -56,7 +56,6 @@ ALLOWED_IMPORTS = {
     "pybricks",
     "ev3dev2",
     "arena_micro",
-    "robot_clients",
 }
 
 

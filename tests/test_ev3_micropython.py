@@ -26,8 +26,8 @@ from pathlib import Path
 import pytest
 
 from arena.robots.gateway import RobotGateway
-from robot_clients.ev3 import compat
-from robot_clients.ev3.settings import SettingsError, parse_ini_text, simple_parse
+from arena_robot_clients.ev3 import compat
+from arena_robot_clients.ev3.settings import SettingsError, parse_ini_text, simple_parse
 from tests.polling import eventually
 from tests.robots_kit import make_config
 

@@ -26,7 +26,7 @@ from arena.keys import CONTROL, ROBOTS, SIO
 from arena.sim.ipwebcam.server import IpWebcamSim
 from arena.sim.overhead.scenario import benchmark_spec
 from arena.sim.overhead.scene import SceneRenderer
-from robot_clients.sim import SimRobot
+from arena_robot_clients.sim import SimRobot
 from tests.live_kit import LiveArena, arena_server
 from tests.operator_kit import PASSWORD, operator_cookie
 from tests.polling import eventually

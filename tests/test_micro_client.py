@@ -12,7 +12,7 @@ from arena.bus import POSES, Bus
 from arena.http.micro import setup_micro_api
 from arena.keys import BUS, CONFIG, MISSION
 from arena.model.types import Pose2D, PoseSource, RobotPose
-from robot_clients.micro.arena_micro import ApiError, ArenaMicroClient
+from arena_robot_clients.micro.arena_micro import ApiError, ArenaMicroClient
 from tests.robots_kit import make_config
 
 
@@ -53,7 +53,7 @@ async def test_seed_calls_against_the_real_server():
 async def test_replays_the_seed_firmware_sequence_with_segments_from_one():
     """The seed's Arduino loop, request by request over raw HTTP/1.0: get the position, put the
     local estimate, read goal<id>/1 .. goal<id>/<total>, set ready, poll go until 1."""
-    from robot_clients.micro.main import run
+    from arena_robot_clients.micro.main import run
 
     app = web.Application()
     app[CONFIG] = make_config(["m1", "m2", "m3"], pool_size=1, missions={"segment_size": 3})

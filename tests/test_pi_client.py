@@ -6,10 +6,10 @@ import pytest
 from gpiozero.pins.mock import MockFactory, MockPWMPin
 
 from arena.robots.gateway import RobotGateway
-from robot_clients.ev3.client import Ev3Client
-from robot_clients.pi.__main__ import main
-from robot_clients.pi.servos import PenServo, ServoWheels
-from robot_clients.pi.settings import PiSettings, SettingsError, load_settings
+from arena_robot_clients.ev3.client import Ev3Client
+from arena_robot_clients.pi.__main__ import main
+from arena_robot_clients.pi.servos import PenServo, ServoWheels
+from arena_robot_clients.pi.settings import PiSettings, SettingsError, load_settings
 from tests.polling import eventually
 from tests.robots_kit import ClientThread, make_config
 

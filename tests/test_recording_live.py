@@ -10,7 +10,7 @@ import pytest
 
 from arena.keys import RECORDING, ROBOTS
 from arena.recording.reader import iter_recording, recording_info
-from robot_clients.sim.robot import SimRobot
+from arena_robot_clients.sim.robot import SimRobot
 from tests.live_kit import live_arena
 from tests.operator_kit import operator_cookie
 from tests.polling import eventually

@@ -21,7 +21,7 @@ from arena.hub.control import ControlNamespace
 from arena.keys import BUS, CONFIG, CONTROL, OPERATOR, ROBOTS, SEATS, SIO
 from arena.model.types import Pose2D, PoseSource, RobotPose
 from arena.robots.gateway import RobotGateway
-from robot_clients.sim import SimRobot
+from arena_robot_clients.sim import SimRobot
 from tests.operator_kit import PASSWORD, operator_cookie
 from tests.polling import eventually
 from tests.robots_kit import join, make_config

@@ -9,8 +9,8 @@ import random
 import pytest
 
 from arena.robots.gateway import MAX_HANDSHAKES_PER_ADDRESS, RobotGateway
-from robot_clients.sim import SimRobot
-from robot_clients.sim.fleet import make_fleet
+from arena_robot_clients.sim import SimRobot
+from arena_robot_clients.sim.fleet import make_fleet
 from tests.polling import eventually
 from tests.robots_kit import LineClient, join, make_config
 

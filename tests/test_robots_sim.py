@@ -14,7 +14,7 @@ import pytest
 
 from arena.model.types import Pose2D, wrap_angle
 from arena.robots.gateway import RobotGateway
-from robot_clients.sim import DriveModel, SimRobot, step
+from arena_robot_clients.sim import DriveModel, SimRobot, step
 from tests.polling import eventually
 from tests.robots_kit import make_config
 
@@ -103,7 +103,7 @@ async def test_python_m_robot_clients_sim_runs_a_fleet():
     await gateway.start()
     try:
         child = await asyncio.create_subprocess_exec(
-            sys.executable, "-m", "robot_clients.sim", "--port", str(config.gateway.main_port),
+            sys.executable, "-m", "arena_robot_clients.sim", "--port", str(config.gateway.main_port),
             "--names", ",".join(names), "--duration", "2.5", "--report",
             cwd=REPO, stdout=subprocess.PIPE,
         )  # fmt: skip
@@ -135,7 +135,7 @@ async def test_python_m_robot_clients_sim_with_a_config_uses_its_robots_port_and
     await gateway.start()
     try:
         child = await asyncio.create_subprocess_exec(
-            sys.executable, "-m", "robot_clients.sim", "--config", str(tmp_path / "arena.toml"),
+            sys.executable, "-m", "arena_robot_clients.sim", "--config", str(tmp_path / "arena.toml"),
             "--duration", "1.5", cwd=REPO,
         )  # fmt: skip
         await eventually(lambda: all(gateway.link_state(n).connected for n in ("k1", "k2")), 5.0)
@@ -146,7 +146,7 @@ async def test_python_m_robot_clients_sim_with_a_config_uses_its_robots_port_and
 
 
 def test_wheel_speed_ramps_at_the_acceleration_limit_and_stops_at_the_top_speed() -> None:
-    from robot_clients.sim.physics import DriveModel, ramp
+    from arena_robot_clients.sim.physics import DriveModel, ramp
 
     model = DriveModel(max_wheel_speed_rad_s=10.0, max_wheel_accel_rad_s2=50.0)
     assert ramp(0.0, 8.0, 0.05, model) == pytest.approx(2.5)  # 50 rad/s² for 50 ms

@@ -67,10 +67,15 @@ def test_the_wheel_carries_the_pages_and_only_the_npm_files_they_import(wheel: P
         "arena/web/node_modules/three/LICENSE",
         "arena/web/node_modules/socket.io-client/dist/socket.io.esm.min.js",
         "arena/http/static.py",
-        "calibration/boards.py",
+        "arena_calibration/boards.py",
+        "arena_robot_clients/ev3/client.py",
+        "arena_robot_clients/sim/robot.py",
         *(f"arena/sql/{path.name}" for path in (REPO / "sql").glob("*.sql")),
     } <= names
     assert any(n.startswith("arena/web/node_modules/three/examples/jsm/") for n in names)
+    # Only names of this project at the top: no generic `calibration` or `robot_clients` package.
+    packages = {n.split("/")[0] for n in names if n.endswith(".py")}
+    assert packages == {"arena", "arena_calibration", "arena_robot_clients"}, packages
     unwanted = ("node_modules/three/src/", "node_modules/ws/", "arena/web/test/", ".map", "tests/")
     assert not [n for n in names if any(u in n for u in unwanted)]
 

@@ -78,7 +78,7 @@ def _fail(message: str, code: int = 1) -> int:
 
 def _board(text: str):
     """Parse a board spec or return None after printing the reason."""
-    from calibration.boards import BoardSpecError, parse_board
+    from arena_calibration.boards import BoardSpecError, parse_board
 
     try:
         return parse_board(text)
@@ -92,9 +92,9 @@ def run_run(args: argparse.Namespace) -> int:
     require_tools("arena calibrate run", "tqdm", "PIL")
     import cv2
 
-    from calibration.images import ImageFolderError
-    from calibration.run import RunOptions, run_calibration
-    from calibration.solve import CalibrationFailedError
+    from arena_calibration.images import ImageFolderError
+    from arena_calibration.run import RunOptions, run_calibration
+    from arena_calibration.solve import CalibrationFailedError
 
     spec = _board(args.board)
     if spec is None:
@@ -122,7 +122,7 @@ def run_run(args: argparse.Namespace) -> int:
 def run_markers(args: argparse.Namespace) -> int:
     """Write marker PNGs and the packed PDF."""
     require_tools("arena calibrate markers", "fpdf")
-    from calibration.printables import PrintError, parse_ids, write_markers
+    from arena_calibration.printables import PrintError, parse_ids, write_markers
 
     try:
         ids = parse_ids(args.ids)
@@ -138,7 +138,7 @@ def run_markers(args: argparse.Namespace) -> int:
 
 def run_convert(args: argparse.Namespace) -> int:
     """Read IN with the server's reader and write Arena's own YAML (with the image size)."""
-    from calibration.io import CalibrationError, convert_calibration
+    from arena_calibration.io import CalibrationError, convert_calibration
 
     given = (args.width, args.height)
     if (args.width is None) != (args.height is None):
@@ -160,7 +160,7 @@ def run_convert(args: argparse.Namespace) -> int:
 def run_board(args: argparse.Namespace) -> int:
     """Write a board PDF."""
     require_tools("arena calibrate board", "fpdf")
-    from calibration.printables import PrintError, write_board
+    from arena_calibration.printables import PrintError, write_board
 
     spec = _board(args.spec)
     if spec is None:
@@ -177,6 +177,6 @@ def run_board(args: argparse.Namespace) -> int:
 
 def run_capture(args: argparse.Namespace) -> int:
     """Capture calibration views from a camera."""
-    from calibration.capture_cli import capture_command
+    from arena_calibration.capture_cli import capture_command
 
     return capture_command(args)

@@ -6,7 +6,7 @@ import time
 try:
     from arena_micro import ArenaMicroClient
 except ImportError:
-    from robot_clients.micro.arena_micro import ArenaMicroClient
+    from .arena_micro import ArenaMicroClient
 
 SERVER = "192.168.0.100"
 PORT = 8080

@@ -1,4 +1,4 @@
-"""`python -m robot_clients.sim`: run simulated robots against an arena server."""
+"""`python -m arena_robot_clients.sim`: run simulated robots against an arena server."""
 
 from __future__ import annotations
 
@@ -8,14 +8,14 @@ import contextlib
 import json
 import sys
 
-from robot_clients.sim.fleet import make_fleet, run_fleet
-from robot_clients.sim.physics import DriveModel
+from .fleet import make_fleet, run_fleet
+from .physics import DriveModel
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The command line of the simulated fleet."""
     parser = argparse.ArgumentParser(
-        prog="python -m robot_clients.sim", description="Run simulated robots."
+        prog="python -m arena_robot_clients.sim", description="Run simulated robots."
     )
     parser.add_argument("--host", default="127.0.0.1", help="server address")
     parser.add_argument(

@@ -7,8 +7,9 @@ from collections.abc import Sequence
 from typing import Any
 
 from arena.model.types import Pose2D
-from robot_clients.sim.physics import DriveModel
-from robot_clients.sim.robot import SimRobot
+
+from .physics import DriveModel
+from .robot import SimRobot
 
 
 def make_fleet(

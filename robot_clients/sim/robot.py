@@ -12,7 +12,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from arena.model.types import Pose2D
-from robot_clients.sim.physics import DriveModel, ramp, step
+
+from .physics import DriveModel, ramp, step
 
 _LOGGER = logging.getLogger(__name__)
 

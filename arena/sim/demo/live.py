@@ -33,7 +33,7 @@ from arena.sim.fpv.world import DEFAULT_LATENCY_S, world_from_config
 from arena.sim.ipwebcam.server import IpWebcamSim
 from arena.sim.overhead.live import LiveRobot, sim_robot_state
 from arena.sim.ports import free_port_block
-from robot_clients.sim import DriveModel, SimRobot
+from arena_robot_clients.sim import DriveModel, SimRobot
 
 _LOGGER = logging.getLogger(__name__)
 

@@ -22,7 +22,7 @@ from arena.model.seed_steering import (
     resample,
 )
 from arena.model.types import Pose2D
-from robot_clients.sim.physics import DriveModel, step
+from arena_robot_clients.sim.physics import DriveModel, step
 
 
 @dataclass(frozen=True)

@@ -58,7 +58,7 @@ class LiveRobot:
 
 
 def sim_robot_state(robot: Any) -> Callable[[], tuple[float, Pose2D, tuple[float, float]]]:
-    """`LiveRobot.state` for a `robot_clients.sim.SimRobot` (its tick time, pose and wheels)."""
+    """`LiveRobot.state` for a `arena_robot_clients.sim.SimRobot` (its tick time, pose and wheels)."""
 
     def state() -> tuple[float, Pose2D, tuple[float, float]]:
         t, pose, (left, right) = robot.pose_at

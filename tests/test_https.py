@@ -9,6 +9,8 @@ import json
 import os
 import ssl
 import stat
+import subprocess
+import tempfile
 import urllib.request
 from pathlib import Path
 from typing import Any
@@ -27,7 +29,7 @@ from arena.http.addresses import lan_addresses
 from arena.hub.engine import same_origin
 from tests.browser import CHROMIUM_ARGS, chromium_path
 from tests.http_kit import served_config
-from tests.serve_kit import free_port
+from tests.serve_kit import ARENA, REPO, Server, free_port, get_json
 
 INSECURE = "Not a secure connection (plain http)"
 
@@ -207,3 +209,31 @@ def test_socketio_takes_the_origin_of_the_scheme_the_request_came_over() -> None
     assert not same_origin("https://arena.local:8443", environ)
     assert not same_origin("http://evil.example", environ)
     assert not same_origin(None, environ)
+
+
+@pytest.mark.slow
+def test_init_tls_then_serve_answers_https(monkeypatch: pytest.MonkeyPatch) -> None:
+    with tempfile.TemporaryDirectory(prefix="arena-tls-") as folder:
+        os.chmod(folder, 0o755)  # the embedded PostgreSQL's user walks into it
+        site = Path(folder) / "site"
+        port = free_port()
+        camera = f"http://127.0.0.2:{free_port()}/video"  # not there yet: a status
+        made = subprocess.run(
+            [*ARENA, "init", str(site), "--tls", "--port", str(port), "--camera", camera],
+            capture_output=True, text=True, timeout=120, cwd=REPO, check=False,
+        )  # fmt: skip
+        assert made.returncode == 0, made.stderr
+        assert "tls/ca.pem" in made.stdout
+        # urllib's default context trusts the CA arena init made, and only it.
+        monkeypatch.setenv("SSL_CERT_FILE", str(site / "tls" / "ca.pem"))
+        server = Server(site / "arena.toml", site / "data")
+        server.args = ["serve", "--config", str(site / "arena.toml")]
+        server.port, server.url = port, f"https://localhost:{port}"
+        health = server.start()
+        try:
+            assert health["database"] == "ok"
+            assert get_json(f"{server.url}/api/game")["state"] == "lobby"
+            assert "serving on https://0.0.0.0:" in server.log
+        finally:
+            code, log = server.stop()
+        assert code == 0, log

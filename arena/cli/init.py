@@ -18,9 +18,11 @@ import sys
 from pathlib import Path
 
 from arena.config import ConfigError
+from arena.config.tls import CA_FILE, CERT_FILE, KEY_FILE, TlsFiles
 
 CONFIG_NAME = "arena.toml"
 UNIT_NAME = "arena.service"
+TLS_DIR = "tls"
 DEFAULT_CAMERA = "http://192.168.1.50:8080/video"
 # Exit codes of `arena serve` that a restart cannot fix: 2 is a bad config or argument.
 NO_RESTART_EXIT_CODES = (2,)
@@ -35,8 +37,8 @@ class SiteOptions:
     port: int = 8080
     force: bool = False
     systemd: bool = False
-    # HTTPS (`--tls`: a self-signed pair beside arena.toml and [server] tls_cert / tls_key)
-    # belongs here, with the HTTPS support of `arena serve`.
+    # HTTPS: a certificate for this machine under tls/ and [server] tls_cert / tls_key set.
+    tls: bool = False
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -55,6 +57,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--systemd", action="store_true", help=f"also write {UNIT_NAME}, a systemd unit"
     )
+    parser.add_argument(
+        "--tls",
+        action="store_true",
+        help=f"serve HTTPS: a certificate for this machine's names and addresses in {TLS_DIR}/",
+    )
     parser.set_defaults(run=run)
 
 
@@ -66,6 +73,7 @@ def run(args: argparse.Namespace) -> int:
         port=args.port,
         force=args.force,
         systemd=args.systemd,
+        tls=args.tls,
     )
     written, password = write_site(options)
     for path in written:
@@ -73,6 +81,10 @@ def run(args: argparse.Namespace) -> int:
     config = options.folder / CONFIG_NAME
     # Printed once, here, as `arena demo` does; it is in arena.toml (mode 600) and nowhere else.
     print(f"operator password: {password} (in {config}, [operator] password)")
+    if options.tls:
+        ca = options.folder / TLS_DIR / CA_FILE
+        print(f"HTTPS: players open https://<this machine>:{options.port}/; install {ca} on")
+        print("  a phone once (as a CA certificate) and its browser trusts the server")
     print("next: set the camera's URL and each robot's marker and wheels in it, then")
     print(f"  {shlex.join(serve_command(config))}")
     if options.systemd:
@@ -93,6 +105,9 @@ def write_site(options: SiteOptions) -> tuple[list[Path], str]:
         raise ConfigError(f"--port: {options.port} is outside 1..65535")
     config = options.folder / CONFIG_NAME
     targets = [config] + ([options.folder / UNIT_NAME] if options.systemd else [])
+    tls_dir = options.folder / TLS_DIR
+    if options.tls:
+        targets += dataclasses.astuple(TlsFiles.in_folder(tls_dir))
     existing = [path for path in targets if path.exists()]
     if existing and not options.force:
         names = ", ".join(str(path) for path in existing)
@@ -106,8 +121,15 @@ def write_site(options: SiteOptions) -> tuple[list[Path], str]:
         texts[options.folder / UNIT_NAME] = render_unit(config, user=_service_user())
     options.folder.mkdir(parents=True, exist_ok=True)
     # arena.toml holds the operator password and the robots' tokens: its owner's alone.
-    _write_private(config, texts.pop(config))
-    written = [config]
+    written = []
+    if options.tls:
+        # Imported when used: it loads cryptography.
+        from arena.cli.selfsigned import write_machine_certificate
+
+        files = write_machine_certificate(tls_dir)
+        written += [files.cert, files.key, files.ca]
+    write_private(config, texts.pop(config))
+    written.insert(0, config)
     for path, text in texts.items():
         path.write_text(text, encoding="utf-8")
         written.append(path)
@@ -124,6 +146,8 @@ def render_config(options: SiteOptions, password: str) -> str:
     return string.Template(_CONFIG).substitute(
         camera=_toml_string(options.camera_url),
         port=options.port,
+        scheme="https" if options.tls else "http",
+        tls=(_TLS_KEYS if options.tls else _TLS_COMMENT).rstrip("\n"),
         password=_toml_string(password),
         token1=_toml_string(secrets.token_urlsafe(16)),
         token2=_toml_string(secrets.token_urlsafe(16)),
@@ -147,12 +171,14 @@ def _service_user() -> str | None:
     return getpass.getuser()
 
 
-def _write_private(path: Path, text: str) -> None:
-    """Write `text` to `path` with mode 600, replacing the file whole."""
+def write_private(path: Path, data: str | bytes) -> None:
+    """Write `data` (text as UTF-8) to `path` with mode 600 from its creation on, replacing the
+    file whole."""
     temp = path.with_name(f".{path.name}.tmp")
-    fd = os.open(temp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-    with os.fdopen(fd, "w", encoding="utf-8") as handle:
-        handle.write(text)
+    temp.unlink(missing_ok=True)  # a leftover could have a looser mode
+    fd = os.open(temp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, "wb") as handle:
+        handle.write(data.encode("utf-8") if isinstance(data, str) else data)
     os.replace(temp, path)
 
 
@@ -180,6 +206,20 @@ def _unit_word(word: str) -> str:
     return escaped
 
 
+_TLS_KEYS = f"""\
+# HTTPS for the pages, the API and Socket.IO: phones get the full player page (a secure
+# context). `arena init --tls` made this pair for this machine's names and addresses; install
+# {TLS_DIR}/{CA_FILE} on a phone once and its browser trusts it. Another pair: set both paths.
+tls_cert = "{TLS_DIR}/{CERT_FILE}"
+tls_key = "{TLS_DIR}/{KEY_FILE}"
+"""
+_TLS_COMMENT = """\
+# Plain http: phones on the LAN get no cross-origin isolation, no WebCodecs ImageDecoder and
+# no Gamepad API. For HTTPS run `arena init DIR --tls`, or point to a certificate and its key:
+# tls_cert = "tls/cert.pem"
+# tls_key = "tls/key.pem"
+"""
+
 _CONFIG = """\
 # arena.toml, written by `arena init`. Every key, its default and its meaning:
 # docs/configuration.md. Paths are relative to this file. This file holds the operator password
@@ -196,12 +236,13 @@ origin_marker = 10
 origin_marker_size_m = 0.15
 
 [server]
-# 0.0.0.0: reachable from the phones on the LAN. Players open http://<this machine>:$port/
+# 0.0.0.0: reachable from the phones on the LAN. Players open $scheme://<this machine>:$port/
 host = "0.0.0.0"
 port = $port
 # Scores (an embedded PostgreSQL unless [database] url is set), logs of runs, the lock.
 data_dir = "data"
 log_level = "INFO"
+$tls
 
 [operator]
 # The console's password (/operator); ARENA_OPERATOR_PASSWORD, when set, wins over it.

@@ -11,9 +11,7 @@ from __future__ import annotations
 
 import datetime
 import ipaddress
-import os
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 from cryptography import x509
@@ -21,24 +19,17 @@ from cryptography.hazmat.primitives import hashes, serialization
 from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
+from arena.cli.init import write_private
+from arena.config.tls import TlsFiles
+
 # Browsers refuse server certificates valid for longer than 398 days.
 VALID_DAYS = 397
-CERT_FILE, KEY_FILE, CA_FILE = "cert.pem", "key.pem", "ca.pem"
 # The CA signs certificates (one) and nothing else.
 CA_KEY_USAGE = x509.KeyUsage(
     digital_signature=False, content_commitment=False, key_encipherment=False,
     data_encipherment=False, key_agreement=False, key_cert_sign=True, crl_sign=True,
     encipher_only=False, decipher_only=False,
 )  # fmt: skip
-
-
-@dataclass(frozen=True)
-class TlsFiles:
-    """What `write_self_signed` wrote: the chain (leaf, then CA), the key, the CA alone."""
-
-    cert: Path
-    key: Path
-    ca: Path
 
 
 def _name(common_name: str) -> x509.Name:
@@ -48,14 +39,6 @@ def _name(common_name: str) -> x509.Name:
             x509.NameAttribute(NameOID.COMMON_NAME, common_name),
         ]
     )
-
-
-def _write_private(path: Path, data: bytes) -> None:
-    """Write `data` readable by its owner only (0600), from its very creation on."""
-    path.unlink(missing_ok=True)
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-    with os.fdopen(fd, "wb") as handle:
-        handle.write(data)
 
 
 def write_self_signed(
@@ -105,9 +88,9 @@ def write_self_signed(
         .sign(ca_key, hashes.SHA256())
     )
     tls_dir.mkdir(parents=True, exist_ok=True)
-    files = TlsFiles(tls_dir / CERT_FILE, tls_dir / KEY_FILE, tls_dir / CA_FILE)
+    files = TlsFiles.in_folder(tls_dir)
     pem = serialization.Encoding.PEM
-    _write_private(
+    write_private(
         files.key,
         key.private_bytes(pem, serialization.PrivateFormat.PKCS8, serialization.NoEncryption()),
     )

@@ -8,7 +8,24 @@ certificate and key the same port serves the pages, the API and Socket.IO (wss) 
 from __future__ import annotations
 
 import ssl
+from dataclasses import dataclass
 from pathlib import Path
+
+CERT_FILE, KEY_FILE, CA_FILE = "cert.pem", "key.pem", "ca.pem"
+
+
+@dataclass(frozen=True)
+class TlsFiles:
+    """A certificate chain (leaf, then its CA), its key, and the CA alone (for phones)."""
+
+    cert: Path
+    key: Path
+    ca: Path
+
+    @classmethod
+    def in_folder(cls, folder: Path) -> TlsFiles:
+        """The files as `arena init --tls` lays them out in `folder` (DIR/tls)."""
+        return cls(folder / CERT_FILE, folder / KEY_FILE, folder / CA_FILE)
 
 
 class TlsError(ValueError):

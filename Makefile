@@ -13,7 +13,7 @@ WEBSTAMP := web/node_modules/.installed-stamp
 APT_UPDATED := /tmp/.arena-apt-updated
 
 .PHONY: demo test test-fast setup python-deps web-deps postgres chromium poppler lint format clean \
-	lock lock-check
+	lock lock-check docs
 
 # The whole arena simulated on this machine, loopback only (`make demo DEMO_ARGS="--robots 4 --bots 2"`).
 DEMO_ARGS ?=
@@ -80,6 +80,10 @@ lint: python-deps
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/mypy
+
+# The configuration reference in docs/configuration.md, made from arena/config/types.py.
+docs: python-deps
+	$(BIN)/python -m arena.config.docs
 
 format: python-deps
 	$(BIN)/ruff format .

@@ -58,8 +58,8 @@ def test_a_game_table_becomes_the_rules_settings(tmp_path: Path) -> None:
     assert game is not None
     assert game.bounds_m == (-1.0, -0.5, 2.0, 1.5)
     assert game.obstacles == (
-        ObstacleConfig("box", 0.5, 0.5, 0.4, 0.2, 0.25),
-        ObstacleConfig("cylinder", 1.2, 0.0, 0.3, 0.3, 0.3),
+        ObstacleConfig(type="box", position=(0.5, 0.5), size=(0.4, 0.2), height=0.25),
+        ObstacleConfig(type="cylinder", position=(1.2, 0.0), size=(0.3, 0.3), height=0.3),
     )
     settings = settings_from_config(game)
     assert settings.bounds == Bounds(-1.0, -0.5, 2.0, 1.5)

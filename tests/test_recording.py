@@ -14,7 +14,7 @@ import pytest
 from mcap.reader import make_reader
 
 from arena.bus import GAME, POSES, Bus, GameFrame
-from arena.config.recording import RecordingConfig
+from arena.config import RecordingConfig
 from arena.model.types import Pose2D, PoseSource, RobotPose
 from arena.recording import schemas
 from arena.recording.reader import RecordingError, iter_recording, recording_info
@@ -218,5 +218,5 @@ def test_a_file_that_is_not_a_recording_is_a_clear_error(tmp_path: Path) -> None
 
 
 def test_a_relative_recording_dir_is_under_the_data_dir(tmp_path: Path) -> None:
-    assert RecordingConfig(Path("rec")).directory(tmp_path) == tmp_path / "rec"
-    assert RecordingConfig(tmp_path / "abs").directory(Path("/elsewhere")) == tmp_path / "abs"
+    assert RecordingConfig(dir=Path("rec")).directory(tmp_path) == tmp_path / "rec"
+    assert RecordingConfig(dir=tmp_path / "abs").directory(Path("/elsewhere")) == tmp_path / "abs"

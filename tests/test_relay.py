@@ -166,7 +166,7 @@ async def test_camera_info_has_the_intrinsics_scaled_to_the_stream(tmp_path: Pat
                 "r1",
                 video_url(cam),
                 camera_calibration=calibration,
-                camera_offset_m=CameraOffset(0.02, -0.01, 0.05),
+                camera_offset_m=CameraOffset(forward=0.02, right=-0.01, up=0.05),
                 camera_pitch_rad=0.1,
             ),
             robot("r2", video_url(cam_wide)),

@@ -5,8 +5,10 @@ from __future__ import annotations
 import argparse
 import asyncio
 import logging
+import os
 import signal
 import time
+from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -27,13 +29,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--headless", action="store_true", help="no person: a bot game starts by itself"
     )
     parser.add_argument("--duration", type=float, default=None, help="seconds, default forever")
-    parser.add_argument("--port", type=int, default=8080, help="HTTP port (8080)")
-    parser.add_argument("--data-dir", default=".arena", help="data directory (.arena)")
+    # As for `arena serve`: the flag, else its ARENA_* variable, else the default.
+    parser.add_argument("--port", default=None, help="HTTP port ($ARENA_SERVER_PORT, 8080)")
+    parser.add_argument("--data-dir", default=None, help="data directory ($ARENA_DATA_DIR, .arena)")
     parser.set_defaults(run=run)
 
 
-def options_from(args: argparse.Namespace) -> DemoOptions:
+def options_from(args: argparse.Namespace, environ: Mapping[str, str]) -> DemoOptions:
     """Checked options; ConfigError (exit 2) names the bad one."""
+    from arena.config import without_file
     from arena.sim.demo.arena import MAX_ROBOTS
     from arena.sim.demo.live import DemoOptions
 
@@ -45,15 +49,16 @@ def options_from(args: argparse.Namespace) -> DemoOptions:
         raise ConfigError("--headless: nobody would play; give --bots N")
     if args.duration is not None and not args.duration > 0:
         raise ConfigError(f"--duration: {args.duration} must be a positive number of seconds")
-    if not 1 <= args.port <= 65535:
-        raise ConfigError(f"--port: {args.port} is outside 1..65535")
+    port = without_file("server.port", ("--port", args.port), environ)
+    data_dir = without_file("server.data_dir", ("--data-dir", args.data_dir), environ)
+    assert isinstance(port, int) and isinstance(data_dir, Path)
     return DemoOptions(
         robots=args.robots,
         bots=args.bots,
         headless=args.headless,
         duration_s=args.duration,
-        port=args.port,
-        data_dir=Path(args.data_dir).resolve(),
+        port=port,
+        data_dir=data_dir.resolve(),
     )
 
 
@@ -62,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
     from arena.cli.serve import StartupError, event_loop_factory
     from arena.store.lock import DataDirLock, DataDirLocked
 
-    options = options_from(args)
+    options = options_from(args, os.environ)
     try:
         lock = DataDirLock.acquire(options.data_dir)
     except (DataDirLocked, OSError) as err:

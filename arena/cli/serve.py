@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
-import dataclasses
 import logging
 import os
 import signal
@@ -13,7 +12,7 @@ from collections.abc import AsyncIterator, Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from arena.config import ArenaConfig, ConfigError, OperatorConfig, port_clash
+from arena.config import ArenaConfig, ConfigError
 
 if TYPE_CHECKING:
     from aiohttp import web
@@ -29,15 +28,20 @@ LISTEN_BACKLOG = 1024
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `serve` subcommand."""
     parser = subparsers.add_parser("serve", help="run the arena server")
-    parser.add_argument("--config", required=True, help="path to arena.toml")
     parser.add_argument(
-        "--host", default=None, help="listen address (default: config or 127.0.0.1)"
+        "--config", default=None, help="path to arena.toml (default: $ARENA_CONFIG or ./arena.toml)"
+    )
+    # Each flag wins over its ARENA_* variable, which wins over the file (arena.config.layers).
+    parser.add_argument(
+        "--host",
+        default=None,
+        help="listen address (default: $ARENA_SERVER_HOST, config, 127.0.0.1)",
     )
     parser.add_argument(
-        "--port", type=int, default=None, help="HTTP port (default: config or 8080)"
+        "--port", default=None, help="HTTP port (default: $ARENA_SERVER_PORT, config, 8080)"
     )
     parser.add_argument(
-        "--data-dir", default=None, help="data directory (default: config or .arena)"
+        "--data-dir", default=None, help="data directory (default: $ARENA_DATA_DIR, config, .arena)"
     )
     parser.add_argument(
         "--mission", default=None, help="mission file to load (.csv, .json or .xlsx goal paths)"
@@ -47,35 +51,26 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(run=run, exit_at_once=True)
 
 
-def apply_overrides(config: ArenaConfig, args: argparse.Namespace) -> ArenaConfig:
-    """Command-line flags win over the config's [server] section."""
-    server = config.server
-    if args.host is not None:
-        server = dataclasses.replace(server, host=args.host)
-    if args.port is not None:
-        if not 1 <= args.port <= 65535:
-            raise ConfigError(f"--port: {args.port} is outside 1..65535")
-        clash = port_clash(args.port, config.gateway)
-        if clash:
-            raise ConfigError(f"--port: {clash}")
-        server = dataclasses.replace(server, port=args.port)
-    if args.data_dir is not None:
-        server = dataclasses.replace(server, data_dir=Path(args.data_dir).resolve())
-    return dataclasses.replace(config, server=server)
+def server_flags(args: argparse.Namespace) -> dict[str, tuple[str, str | None]]:
+    """The [server] keys the command line sets, by dotted key."""
+    return {
+        "server.host": ("--host", args.host),
+        "server.port": ("--port", args.port),
+        "server.data_dir": ("--data-dir", args.data_dir),
+    }
 
 
 def run(args: argparse.Namespace) -> int:
     """Load the config once, then serve until a signal arrives."""
-    from arena.config import load_config
+    from arena.config import load_layered
     from arena.store.lock import DataDirLock, DataDirLocked
 
-    config = apply_overrides(load_config(args.config), args)
+    # The environment is read here, at the entry point, and passed down in the config.
+    config = load_layered(args.config, server_flags(args), os.environ)
     mission = _load_mission(config, args.mission) if args.mission else None
     if args.log_level is None:
         logging.getLogger().setLevel(config.server.log_level)
-    # The environment is read here, at the entry point, and passed down.
-    database_url = config.database.url or os.environ.get("ARENA_DATABASE_URL") or None
-    config = with_operator_password(config, os.environ.get("ARENA_OPERATOR_PASSWORD"))
+    database_url = config.database.url
     # One server per data directory, before anything in it is touched (its PostgreSQL above all).
     try:
         lock = DataDirLock.acquire(config.server.data_dir)
@@ -105,15 +100,6 @@ def event_loop_factory() -> Callable[[], asyncio.AbstractEventLoop] | None:
     except ImportError:
         return None
     return uvloop.new_event_loop
-
-
-def with_operator_password(config: ArenaConfig, from_env: str | None) -> ArenaConfig:
-    """The config with ARENA_OPERATOR_PASSWORD as the operator password, when it is set."""
-    if not from_env:
-        return config
-    if len(from_env) < 8:
-        raise ConfigError("ARENA_OPERATOR_PASSWORD: must be at least 8 characters long")
-    return dataclasses.replace(config, operator=OperatorConfig(password=from_env))
 
 
 class StartupError(RuntimeError):

@@ -22,7 +22,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "source (camera, odometry or fused).",
     )
     parser.add_argument("source", metavar="SOURCE", help="image folder, video file, URL or device")
-    parser.add_argument("--config", required=True, help="path to arena.toml")
+    parser.add_argument(
+        "--config", default=None, help="path to arena.toml (default: $ARENA_CONFIG or ./arena.toml)"
+    )
     parser.add_argument(
         "--fps",
         type=float,
@@ -77,8 +79,9 @@ def _camera(config: ArenaConfig, args: argparse.Namespace) -> CameraConfig | str
 def run(args: argparse.Namespace) -> int:
     """Validate the arguments, then track; exit 2 with one line on bad input."""
     import asyncio
+    import os
 
-    from arena.config import load_config
+    from arena.config import load_layered
     from arena.config.calibration import CalibrationError
     from arena.tracking.odometry_csv import OdometryFileError, read_odometry
     from arena.vision.camera_model import CameraModel
@@ -88,7 +91,8 @@ def run(args: argparse.Namespace) -> int:
     problem = _option_problem(args)
     if problem:
         return _fail(problem)
-    config = load_config(args.config)  # ConfigError -> exit 2 in main()
+    # ConfigError -> exit 2 in main(); the ARENA_* variables win over the file, as for serve.
+    config = load_layered(args.config, {}, os.environ)
     camera = _camera(config, args)
     if isinstance(camera, str):
         return _fail(camera)

@@ -1,9 +1,13 @@
 """The arena's configuration: `load_config` once at the entry point, frozen dataclasses passed down.
 
-`types` holds the dataclasses, `tables` the typed TOML readers, `load` the arena.toml rules and
-`calibration` the one reader of camera calibration files.
+`types` declares every key once (the frozen dataclasses, with each key's kind, default and doc),
+`schema` the kinds and the reader made from those declarations, `tables` the typed TOML readers,
+`load` the rules that tie keys together, `layers` the flags and `ARENA_*` variables that win over
+the file, `docs` the reference page made from the declarations, and `calibration` the one reader
+of camera calibration files.
 """
 
+from arena.config.layers import load_layered, without_file
 from arena.config.load import check_calibration_file, load_config, parse_config, port_clash
 from arena.config.tables import ConfigError
 from arena.config.types import (
@@ -17,6 +21,7 @@ from arena.config.types import (
     MissionsConfig,
     ObstacleConfig,
     OperatorConfig,
+    RecordingConfig,
     RobotConfig,
     ServerConfig,
     TrackingConfig,
@@ -35,12 +40,15 @@ __all__ = [
     "MissionsConfig",
     "ObstacleConfig",
     "OperatorConfig",
+    "RecordingConfig",
     "RobotConfig",
     "ServerConfig",
     "TrackingConfig",
     "WorldConfig",
     "check_calibration_file",
     "load_config",
+    "load_layered",
     "parse_config",
     "port_clash",
+    "without_file",
 ]

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
 from typing import Any, Literal, NoReturn, TypeVar
@@ -45,12 +46,17 @@ def _type_name(value: Any) -> str:
 
 @dataclass
 class Section:
-    """One TOML table plus where it is (file name and key path) for error messages."""
+    """One TOML table plus where it is (file name and key path) for error messages.
+
+    `labels` names the keys whose value came from elsewhere than the file (an environment
+    variable, a command-line flag): an error about one of them names that instead.
+    """
 
     data: dict[str, Any]
     file: str
     prefix: str
     base_dir: Path
+    labels: dict[str, str] = field(default_factory=dict)
 
     @property
     def where(self) -> str:
@@ -58,7 +64,9 @@ class Section:
         return self.prefix or "(top level)"
 
     def key(self, name: str) -> str:
-        """`file: path.name` for an error about key `name`."""
+        """`file: path.name` for an error about key `name` (or the label of its value's source)."""
+        if name in self.labels:
+            return self.labels[name]
         return f"{self.file}: {self.prefix + '.' if self.prefix else ''}{name}"
 
     def only(self, *allowed: str) -> None:
@@ -66,6 +74,14 @@ class Section:
         for name in self.data:
             if name not in allowed:
                 fail(self.key(name), f"unknown key (allowed: {', '.join(allowed)})")
+
+    def overlay(self, values: Mapping[str, tuple[str, object]]) -> Section:
+        """This table with `values` ({key: (label, value)}) in place of the file's."""
+        if not values:
+            return self
+        data = {**self.data, **{k: v for k, (_, v) in values.items()}}
+        labels = {**self.labels, **{k: label for k, (label, _) in values.items()}}
+        return Section(data, self.file, self.prefix, self.base_dir, labels)
 
     def _get(self, name: str, default: object) -> Any:
         """Return the raw value of `name`, or `default`; fails if it is required and absent."""

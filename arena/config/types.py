@@ -1,30 +1,108 @@
-"""The frozen dataclasses that a validated arena.toml becomes; arena.config builds them."""
+"""The arena.toml schema: each table a frozen dataclass, each key declared once with its kind
+(type and bounds), default and doc string. The loader, the environment variables and the
+configuration reference (docs/configuration.md) are all made from these declarations."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
-from arena.config.recording import RecordingConfig
+from arena.config.schema import (
+    Choice,
+    Extent,
+    FilePath,
+    Flag,
+    HostNames,
+    HostPort,
+    Integer,
+    Kind,
+    MarkerId,
+    Number,
+    Point,
+    PortRange,
+    Rectangle,
+    Size,
+    Table,
+    TableList,
+    Text,
+    config_table,
+    required,
+    setting,
+)
+from arena.model.dictionaries import dictionary_problem
 from arena.model.fpv import CameraMount
 
+LOG_LEVELS = ("DEBUG", "INFO", "WARNING", "ERROR")
+DIFFICULTIES = ("easy", "normal", "hard")
 UDP_FORMATS = ("json", "seed002")  # a robot's `udp_format`
 
 
-@dataclass(frozen=True)
+def url_token_problem(token: str) -> str | None:
+    """Why `token` cannot be a secret in a URL, or None."""
+    if not token.isascii() or not token.isprintable() or " " in token:
+        return "must be printable ASCII without spaces (it goes in a URL)"
+    return None
+
+
+@config_table
+class MarkersConfig:
+    """The ArUco dictionary every marker of the arena is printed from."""
+
+    dictionary: str = setting(
+        Text(
+            1,
+            64,
+            check=dictionary_problem,
+            shown="an OpenCV predefined name (`DICT_4X4_50` … `DICT_APRILTAG_36h11`),"
+            " `DICT_<D>X<D>_<N>` (D 3..8, N 1..1000) or `ARENA_3X3_32`",
+        ),
+        default="DICT_4X4_1000",
+        doc="the marker dictionary (see [Marker dictionaries](#marker-dictionaries)); a"
+        " `DICT_<D>X<D>_<N>` that OpenCV does not predefine is `cv2.aruco.extendDictionary(N, D)`"
+        " with OpenCV's default seed, as the zombie game's marker generator made its markers"
+        " (`DICT_3X3_32`)",
+    )
+
+
+@config_table
 class ServerConfig:
     """Where `arena serve` listens and keeps its data."""
 
-    host: str = "127.0.0.1"
-    port: int = 8080
-    data_dir: Path = Path(".arena")
-    log_level: str = "INFO"
+    host: str = setting(Text(min_len=1), default="127.0.0.1", doc="the HTTP listen address")
+    port: int = setting(
+        Integer(1, 65535),
+        default=8080,
+        doc="the HTTP port; not `gateway.main_port` nor inside `gateway.pool_ports`",
+    )
+    data_dir: Path = setting(
+        FilePath(),
+        default=Path(".arena"),
+        env="ARENA_DATA_DIR",
+        doc="the data folder: the embedded PostgreSQL cluster, the lock, uploads",
+    )
+    log_level: str = setting(Choice(LOG_LEVELS), default="INFO", doc="the log level")
     # Host names the server answers to besides its own addresses and localhost (DNS rebinding).
-    allowed_hosts: tuple[str, ...] = ()
-    max_connections_per_address: int = 64
-    # HTTPS: a PEM certificate (its chain after it) and its unencrypted key; both or neither.
-    tls_cert: Path | None = None
-    tls_key: Path | None = None
+    allowed_hosts: tuple[str, ...] = setting(
+        HostNames(),
+        default=(),
+        doc="host names the server answers to besides its own addresses and localhost, like"
+        ' Django\'s `ALLOWED_HOSTS` (`"arena.local"`, `".lan"`, `"*"`)',
+    )
+    max_connections_per_address: int = setting(
+        Integer(1, 100_000),
+        default=64,
+        doc="open HTTP connections one client address may hold",
+    )
+    tls_cert: Path | None = setting(
+        FilePath(),
+        default=None,
+        doc="HTTPS: a PEM certificate (its chain after it); with `tls_key` the same port serves"
+        " the pages, the API and Socket.IO over TLS",
+    )
+    tls_key: Path | None = setting(
+        FilePath(), default=None, doc="the certificate's unencrypted PEM key (mode 0600)"
+    )
 
     @property
     def scheme(self) -> str:
@@ -32,45 +110,87 @@ class ServerConfig:
         return "https" if self.tls_cert is not None else "http"
 
 
-@dataclass(frozen=True)
+@config_table
 class OperatorConfig:
-    """The operator's password (`[operator] password`, or ARENA_OPERATOR_PASSWORD, which wins)."""
+    """The operator console's password."""
 
-    password: str | None = field(default=None, repr=False)
+    password: str | None = setting(
+        Text(min_len=8),
+        default=None,
+        secret=True,
+        doc="the operator's password; without one the operator console stays closed",
+    )
 
 
-@dataclass(frozen=True)
+@config_table
 class DatabaseConfig:
-    """PostgreSQL: an explicit URL, or None for the embedded private cluster."""
+    """PostgreSQL, an explicit URL or the embedded private cluster."""
 
-    url: str | None = None
+    url: str | None = setting(
+        Text(min_len=1),
+        default=None,
+        secret=True,
+        default_doc="the embedded cluster in `server.data_dir`",
+        doc="a PostgreSQL URL (`postgresql://user:password@host/db`) instead of the embedded cluster",
+    )
 
 
-@dataclass(frozen=True)
+@config_table
 class CornerMarkers:
     """Ids of the four floor markers of a `corner_markers` world frame."""
 
-    bottom_left: int
-    bottom_right: int
-    top_left: int
-    top_right: int
+    bottom_left: int = required(MarkerId(), doc="the marker whose outer corner is (0, 0)")
+    bottom_right: int = required(MarkerId(), doc="the marker at (width_m, 0)")
+    top_left: int = required(MarkerId(), doc="the marker at (0, height_m)")
+    top_right: int = required(MarkerId(), doc="the marker at (width_m, height_m)")
 
     def ids(self) -> tuple[int, int, int, int]:
         """The four ids in the order bottom-left, bottom-right, top-left, top-right."""
         return (self.bottom_left, self.bottom_right, self.top_left, self.top_right)
 
 
-@dataclass(frozen=True)
+@config_table
 class WorldConfig:
-    """How the world frame is defined (docs/architecture.md, "Frames and units")."""
+    """How the world frame is defined, by one origin marker or four corner markers."""
 
-    frame: str = "origin_marker"
-    origin_marker: int = 10
-    origin_marker_size_m: float = 0.15
-    corner_markers: CornerMarkers | None = None
-    corner_marker_size_m: float | None = None
-    width_m: float | None = None
-    height_m: float | None = None
+    frame: str = setting(
+        Choice(("origin_marker", "corner_markers")),
+        default="origin_marker",
+        doc="`origin_marker`: one floor marker is (0, 0); `corner_markers`: four mark a rectangle",
+    )
+    origin_marker: int = setting(
+        MarkerId(),
+        default=10,
+        default_doc="10; `corner_markers.bottom_left` with `corner_markers`",
+        doc="the floor marker whose centre is (0, 0)",
+    )
+    origin_marker_size_m: float = setting(
+        Number(positive=True),
+        default=0.15,
+        default_doc="0.15; `corner_marker_size_m` with `corner_markers`",
+        doc="its printed side, metres",
+    )
+    corner_markers: CornerMarkers | None = setting(
+        Table(CornerMarkers),
+        default=None,
+        doc="the four corner markers' ids; their outer corners span (0, 0)-(width_m, height_m);"
+        " required with `corner_markers`",
+    )
+    corner_marker_size_m: float | None = setting(
+        Number(positive=True),
+        default=None,
+        doc="their printed side, metres; required with `corner_markers`",
+    )
+    width_m: float | None = setting(
+        Number(positive=True),
+        default=None,
+        doc="the rectangle's width (x), metres; required with `corner_markers`",
+    )
+    height_m: float | None = setting(
+        Number(positive=True),
+        default=None,
+        doc="the rectangle's height (y), metres; required with `corner_markers`",
+    )
 
     def floor_marker_ids(self) -> tuple[int, ...]:
         """Ids of the markers lying on the floor that define the frame."""
@@ -79,53 +199,129 @@ class WorldConfig:
         return (self.origin_marker,)
 
 
-@dataclass(frozen=True)
+@config_table
 class CameraConfig:
     """One overhead camera."""
 
-    name: str
-    source: str
-    calibration: Path | None = None
-    width: int | None = None
-    height: int | None = None
-    fps: float | None = None
-    focus: float | None = None
-    mode: str = "mjpeg"
-    loop: bool = False  # replay a video file or image folder from the start (demos)
+    name: str = required(Text(1, 64), doc="the camera's name, unique")
+    source: str = required(
+        Text(min_len=1),
+        doc='IP Webcam MJPEG URL (`http://phone:8080/video`), device index `"0"`, video file or'
+        " image folder",
+    )
+    calibration: Path | None = setting(
+        FilePath(),
+        default=None,
+        doc="a calibration file as any of the systems made it (see [Calibration"
+        " files](#calibration-files)), checked at load; without it the camera is not read and"
+        " reports `not calibrated`",
+    )
+    width: int | None = setting(Integer(1, 16384), default=None, doc="device capture width, pixels")
+    height: int | None = setting(
+        Integer(1, 16384), default=None, doc="device capture height, pixels"
+    )
+    fps: float | None = setting(Number(positive=True), default=None, doc="device capture rate")
+    focus: float | None = setting(
+        Number(), default=None, doc="pins a device's lens focus (autofocus is always off)"
+    )
+    mode: str = setting(
+        Choice(("mjpeg", "shot")),
+        default="mjpeg",
+        doc="`shot` polls IP Webcam's `/shot.jpg` instead of reading its MJPEG stream",
+    )
+    loop: bool = setting(
+        Flag(), default=False, doc="replay a video file or image folder from the start (demos)"
+    )
 
 
-@dataclass(frozen=True)
+@config_table
 class CameraOffset:
     """Where a robot's own camera sits relative to its marker centre (metres)."""
 
-    forward: float = 0.0
-    right: float = 0.0
-    up: float = 0.0
+    forward: float = setting(Number(), default=0.0, doc="ahead of the marker centre")
+    right: float = setting(Number(), default=0.0, doc="to the right of it")
+    up: float = setting(
+        Number(), default=0.0, doc="above the marker (the camera is `marker_height_m + up` high)"
+    )
 
 
-@dataclass(frozen=True)
+@config_table
 class RobotConfig:
-    """One robot: its marker, geometry, optional camera and links."""
+    """One robot, its marker, geometry, optional camera and links."""
 
-    name: str
-    marker_id: int
-    marker_size_m: float
-    marker_height_m: float
-    wheel_radius_m: float
-    wheel_distance_m: float
-    agent_id: int
-    camera: str | None = None
-    camera_calibration: Path | None = None
-    camera_offset_m: CameraOffset = field(default_factory=CameraOffset)
-    camera_pitch_rad: float = 0.0
-    camera_latency_s: float = 0.1
-    udp_pose: tuple[str, int] | None = None
-    udp_format: str = "json"  # or "seed002": the text list seed 002's robot parses
-    token: str | None = field(default=None, repr=False)
-    agent_token: str | None = field(default=None, repr=False)  # for the microcontroller API
-    # The drawing page's secret for the person at this robot: /draw#token=... draws with it alone.
-    draw_token: str | None = field(default=None, repr=False)
-    max_wheel_speed_rad_s: float = 20.0
+    name: str = required(Text(1, 64), doc="the robot's name, unique (its `robot.ini` says it too)")
+    marker_id: int = required(
+        MarkerId(), doc="the id of the marker on top; unique across robots and floor markers"
+    )
+    marker_size_m: float = required(Number(positive=True), doc="the printed marker's side, metres")
+    marker_height_m: float = setting(
+        Number(low=0.0), default=0.0, doc="the marker's height above the floor, metres"
+    )
+    wheel_radius_m: float = required(Number(positive=True), doc="wheel radius, metres")
+    wheel_distance_m: float = required(
+        Number(positive=True), doc="distance between the wheels, metres"
+    )
+    agent_id: int = required(
+        Integer(1, 10_000),
+        default_doc="its 1-based place in `[[robots]]`",
+        doc="its id on the microcontroller HTTP API; unique",
+    )
+    camera: str | None = setting(
+        Text(min_len=1), default=None, doc="the robot's own front camera (an IP Webcam URL)"
+    )
+    camera_calibration: Path | None = setting(
+        FilePath(), default=None, doc="that camera's calibration file (as `cameras.calibration`)"
+    )
+    camera_offset_m: CameraOffset = setting(
+        Table(CameraOffset),
+        default_factory=CameraOffset,
+        doc="where the robot's camera sits: `{ forward, right, up }` metres from the marker centre",
+    )
+    camera_pitch_rad: float = setting(
+        Number(
+            -1.5, 1.5, open_range=True, reason="rad: the camera must look ahead (|pitch| < 1.5)"
+        ),
+        default=0.0,
+        doc="the robot camera's tilt about its image x axis, positive nose up",
+    )
+    camera_latency_s: float = setting(
+        Number(0.0, 5.0, above="s is not a camera latency (at most 5 s)"),
+        default=0.1,
+        doc="how long after capture its frames arrive: a frame's overlay pose is the tracked pose"
+        " then; a guess for a phone on Wi-Fi, measure yours",
+    )
+    udp_pose: tuple[str, int] | None = setting(
+        HostPort(), default=None, doc="where to send a JSON datagram per new pose"
+    )
+    udp_format: str = setting(
+        Choice(UDP_FORMATS),
+        default="json",
+        doc="the datagrams' format: `seed002` is the text list seed 002's robot parses",
+    )
+    token: str | None = setting(
+        Text(min_len=1),
+        default=None,
+        secret=True,
+        doc="shared secret of the robot's TCP handshake (the same in its `robot.ini`); set one"
+        " for every robot",
+    )
+    agent_token: str | None = setting(
+        Text(min_len=1),
+        default=None,
+        secret=True,
+        doc="secret the robot sends on the microcontroller API's `PUT` routes (`X-Agent-Token`)",
+    )
+    draw_token: str | None = setting(
+        Text(16, 256, check=url_token_problem),
+        default=None,
+        secret=True,
+        doc="secret of the robot's own drawing link `/draw#token=…` (printable ASCII without"
+        " spaces, each robot its own): draws, starts and quits that robot alone without the"
+        " operator password",
+    )
+    max_wheel_speed_rad_s: float = setting(
+        Number(positive=True), default=20.0, doc="wheel speed clamp, rad/s"
+    )
 
     def camera_mount(self) -> CameraMount:
         """The robot camera's mount in arena.model.fpv's convention (`up` counts from the marker)."""
@@ -135,77 +331,232 @@ class RobotConfig:
         )
 
 
-@dataclass(frozen=True)
+@config_table
 class GatewayConfig:
-    """The robot TCP gateway: main port and the pool of per-robot ports."""
+    """The robot TCP gateway, its main port and the pool of per-robot ports."""
 
-    host: str = "0.0.0.0"
-    main_port: int = 18080
-    pool_first: int = 18081
-    pool_last: int = 18090
-    handshake_timeout_s: float = 3.0
-    heartbeat_s: float = 0.5
-    link_timeout_s: float = 1.5
-    drive_hz: float = 30.0  # drive commands sent to one robot per second at most (latest wins)
+    host: str = setting(Text(min_len=1), default="0.0.0.0", doc="the gateway's listen address")
+    main_port: int = setting(
+        Integer(1024, 65535), default=18080, doc="where robots say hello and get their own port"
+    )
+    pool_ports: tuple[int, int] = setting(
+        PortRange(),
+        default=(18081, 18090),
+        doc="the per-robot ports handed out; must not contain `main_port`",
+    )
+    handshake_timeout_s: float = setting(
+        Number(positive=True), default=3.0, doc="a robot must say hello within this"
+    )
+    heartbeat_s: float = setting(
+        Number(positive=True), default=0.5, doc="how often the gateway and a robot ping each other"
+    )
+    link_timeout_s: float = setting(
+        Number(positive=True),
+        default=1.5,
+        doc="a link silent this long is dead; more than `heartbeat_s`",
+    )
+    drive_hz: float = setting(
+        Number(positive=True),
+        default=30.0,
+        doc="drive commands sent to one robot per second at most (latest wins)",
+    )
+
+    @property
+    def pool_first(self) -> int:
+        """The first port of the pool."""
+        return self.pool_ports[0]
+
+    @property
+    def pool_last(self) -> int:
+        """The last port of the pool (inclusive)."""
+        return self.pool_ports[1]
 
 
-@dataclass(frozen=True)
+@config_table
 class TrackingConfig:
     """Fusion of camera poses and wheel odometry."""
 
-    stale_after_s: float = 1.0
-    gate_sigma: float = 4.0
+    stale_after_s: float = setting(
+        Number(positive=True), default=1.0, doc="a track with no input this long goes stale"
+    )
+    gate_sigma: float = setting(
+        Number(positive=True), default=4.0, doc="Mahalanobis gate for camera poses, in sigmas"
+    )
 
 
-@dataclass(frozen=True)
+@config_table
 class MissionsConfig:
-    """Path missions (microcontroller API segments; server-side path following) and drawing."""
+    """Path missions (microcontroller API segments, server-side following), drawing."""
 
-    segment_size: int = 8
-    dt_s: float = 0.5
-    area_m: tuple[float, float, float, float] | None = None  # x0, y0, x1, y1: goal points inside
-    paper_m: tuple[float, float, float, float] | None = None  # the drawing's paper; default: area
-    speed_m_s: float = 0.15
-    control_hz: float = 20.0
-    safety_distance_m: float = 0.2
-    command_latency_s: float = 0.05  # a drive command acts this long after it is sent
-    lost_after_s: float = 0.3  # no camera pose for this long: the marker counts as lost
+    segment_size: int = setting(
+        Integer(1, 256), default=8, doc="goal path points per segment on the microcontroller API"
+    )
+    dt_s: float = setting(
+        Number(positive=True), default=0.5, doc="time between a segment's points, seconds"
+    )
+    area_m: tuple[float, float, float, float] | None = setting(
+        Rectangle(),
+        default=None,
+        default_doc="the `corner_markers` rectangle, else none",
+        doc="mission goal points must lie inside",
+    )
+    paper_m: tuple[float, float, float, float] | None = setting(
+        Rectangle(),
+        default=None,
+        default_doc="`area_m`",
+        doc="the drawing's paper, inside the area",
+    )
+    speed_m_s: float = setting(
+        Number(positive=True), default=0.15, doc="path-following cruise speed, m/s"
+    )
+    control_hz: float = setting(
+        Number(2.0, 100.0, positive=True),
+        default=20.0,
+        doc="path-following control cycles a second",
+    )
+    safety_distance_m: float = setting(
+        Number(positive=True),
+        default=0.2,
+        doc="robot centres never come closer (barrier certificate; +5 cm for path reservations)",
+    )
+    command_latency_s: float = setting(
+        Number(0.0, 1.0, above="s is more than 1 s"),
+        default=0.05,
+        doc="how long a drive command takes to act, compensated by prediction",
+    )
+    lost_after_s: float = setting(
+        Number(positive=True),
+        default=0.3,
+        doc="no camera pose for this long: the marker counts as lost",
+    )
 
 
-@dataclass(frozen=True)
+@config_table
+class GameBounds:
+    """The playing field's rectangle, metres in the world frame."""
+
+    x_min: float = required(Number(), doc="left edge")
+    y_min: float = required(Number(), doc="bottom edge")
+    x_max: float = required(Number(), doc="right edge, more than `x_min`")
+    y_max: float = required(Number(), doc="top edge, more than `y_min`")
+
+
+@config_table
 class ObstacleConfig:
-    """A virtual obstacle of the game: a box (size_x by size_y) or a cylinder (diameter)."""
+    """A virtual obstacle, a box or a cylinder."""
 
-    type: str  # "box" or "cylinder"
-    x: float
-    y: float
-    size_x: float
-    size_y: float  # a cylinder's diameter, like size_x
-    height: float = 0.3
+    type: str = required(Choice(("box", "cylinder")), doc="`box` or `cylinder`")
+    position: tuple[float, float] = required(Point(), doc="its centre, inside `game.bounds_m`")
+    size: tuple[float, float] = required(
+        Size(), doc="a box's `[x, y]` sides; a cylinder's diameter (one number)"
+    )
+    height: float = setting(Number(positive=True), default=0.3, doc="metres")
+
+    @property
+    def x(self) -> float:
+        """The centre's x."""
+        return self.position[0]
+
+    @property
+    def y(self) -> float:
+        """The centre's y."""
+        return self.position[1]
+
+    @property
+    def size_x(self) -> float:
+        """The side along x (a cylinder's diameter)."""
+        return self.size[0]
+
+    @property
+    def size_y(self) -> float:
+        """The side along y (a cylinder's diameter)."""
+        return self.size[1]
 
 
-@dataclass(frozen=True)
+@config_table
 class GameConfig:
-    """The [game] table: where the game is played and the numbers of its rules."""
+    """Where the game is played and the numbers of its rules."""
 
-    bounds_m: tuple[float, float, float, float]  # x_min, y_min, x_max, y_max
-    obstacles: tuple[ObstacleConfig, ...] = ()
-    spawn_min_distance_m: float = 0.8
-    tick_hz: float = 30.0
-    lives: int = 3
-    invulnerable_s: float = 2.0
-    countdown_s: float = 30.0
-    round_pause_s: float = 5.0
-    difficulty: str = "normal"
-    max_players: int = 10
-    fire_cooldown_s: float = 0.4
-    bullet_speed_m_s: float = 2.5
-    bullet_range_m: float = 3.0
-    robot_radius_m: float = 0.08
-    jolt_wheel_rad_s: float = 8.0
-    jolt_s: float = 0.2
-    frozen_out_s: float = 30.0
-    away_out_s: float = 30.0
+    bounds_m: tuple[float, float, float, float] = required(
+        Extent(GameBounds),
+        default_doc="the `corner_markers` rectangle; required with `origin_marker`",
+        doc="`{ x_min, y_min, x_max, y_max }`: the playing field (an `origin_marker` arena"
+        " without `[game]` has no game)",
+    )
+    obstacles: tuple[ObstacleConfig, ...] = setting(
+        TableList(ObstacleConfig),
+        default=(),
+        doc="the field's virtual obstacles: zombies keep off them and they stop bullets",
+    )
+    spawn_min_distance_m: float = setting(
+        Number(positive=True), default=0.8, doc="zombies never appear closer to a robot"
+    )
+    tick_hz: float = setting(Number(low=1.0), default=30.0, doc="the game loop's rate")
+    lives: int = setting(Integer(1, 99), default=3, doc="lives per player")
+    invulnerable_s: float = setting(Number(positive=True), default=2.0, doc="grace after a hit")
+    countdown_s: float = setting(
+        Number(positive=True),
+        default=30.0,
+        doc="lobby countdown after the first ready player (the operator can change it)",
+    )
+    round_pause_s: float = setting(Number(positive=True), default=5.0, doc="pause between rounds")
+    difficulty: str = setting(
+        Choice(DIFFICULTIES), default="normal", doc="the operator can change it"
+    )
+    max_players: int = setting(Integer(1, 10), default=10, doc="players per game")
+    fire_cooldown_s: float = setting(
+        Number(positive=True), default=0.4, doc="time between two shots of a player"
+    )
+    bullet_speed_m_s: float = setting(Number(positive=True), default=2.5, doc="m/s")
+    bullet_range_m: float = setting(Number(positive=True), default=3.0, doc="metres")
+    robot_radius_m: float = setting(
+        Number(positive=True), default=0.08, doc="a robot's size for hits and pickups"
+    )
+    jolt_wheel_rad_s: float = setting(
+        Number(positive=True), default=8.0, doc="the wheel speed of the jolt a hit gives the robot"
+    )
+    jolt_s: float = setting(Number(positive=True), default=0.2, doc="how long that jolt lasts")
+    frozen_out_s: float = setting(
+        Number(positive=True),
+        default=30.0,
+        doc="a frozen player (link down, pose stale) is out after this",
+    )
+    away_out_s: float = setting(
+        Number(positive=True), default=30.0, doc="a player whose browser left is out after this"
+    )
+
+
+@config_table
+class RecordingConfig:
+    """MCAP recordings of poses, drive commands and the game ([recording.md](recording.md)): the
+    folder, the rotation of files and the limits of what is kept."""
+
+    dir: Path = required(
+        FilePath(of_file=False),
+        default_doc="none: nothing is recorded",
+        doc="where `arena serve` writes MCAP recordings; relative to `server.data_dir`",
+    )
+    max_file_mb: float = setting(
+        Number(1.0, 65536.0, positive=True), default=256.0, doc="a file is closed at this size"
+    )
+    max_file_minutes: float = setting(
+        Number(0.1, 1440.0, positive=True), default=30.0, doc="a file is closed at this age"
+    )
+    max_total_mb: float = setting(
+        Number(1.0, 2.0**22, positive=True),
+        default=2048.0,
+        doc="the oldest files are deleted past this total; at least `max_file_mb`",
+    )
+    max_age_days: float = setting(
+        Number(0.001, 3650.0, positive=True), default=14.0, doc="older files are deleted"
+    )
+    snapshot_hz: float = setting(
+        Number(0.1, 60.0, positive=True), default=5.0, doc="game snapshots recorded a second"
+    )
+
+    def directory(self, data_dir: Path) -> Path:
+        """The folder itself: `dir` as given when absolute, else inside `data_dir`."""
+        return self.dir if self.dir.is_absolute() else data_dir / self.dir
 
 
 @dataclass(frozen=True)
@@ -240,3 +591,20 @@ class ArenaConfig:
             x_min, y_min, x_max, y_max = self.game.bounds_m
             return (x_max - x_min, y_max - y_min)
         return (0.0, 0.0)
+
+
+TOP_LEVEL: dict[str, Kind[Any]] = {
+    "markers": Table(MarkersConfig),
+    "world": Table(WorldConfig),
+    "cameras": TableList(CameraConfig),
+    "robots": TableList(RobotConfig),
+    "server": Table(ServerConfig),
+    "operator": Table(OperatorConfig),
+    "database": Table(DatabaseConfig),
+    "gateway": Table(GatewayConfig),
+    "tracking": Table(TrackingConfig),
+    "missions": Table(MissionsConfig),
+    "game": Table(GameConfig),
+    "recording": Table(RecordingConfig),
+}
+"""The top-level tables and arrays of tables of arena.toml, in the reference's order."""

@@ -7,7 +7,6 @@ from dataclasses import dataclass, field, fields
 from enum import StrEnum
 
 from arena.config import GameConfig
-from arena.config.game import NUMBERS as GAME_NUMBERS
 
 
 class Shape(StrEnum):
@@ -257,5 +256,7 @@ def settings_from_config(config: GameConfig) -> GameSettings:
     )
 
 
-# The positive numbers [game] validates, plus the counts and the rate, pass through unchanged.
-_FROM_CONFIG = (*GAME_NUMBERS, "lives", "tick_hz", "max_players")
+# The numbers of [game] pass through unchanged (each is a GameSettings field of the same name).
+_FROM_CONFIG = tuple(
+    f.name for f in fields(GameConfig) if f.name not in ("bounds_m", "obstacles", "difficulty")
+)

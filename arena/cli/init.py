@@ -17,6 +17,7 @@ import string
 import sys
 from pathlib import Path
 
+from arena.cli.private import write_private
 from arena.config import ConfigError
 from arena.config.tls import CA_FILE, CERT_FILE, KEY_FILE, TlsFiles
 
@@ -169,17 +170,6 @@ def _service_user() -> str | None:
     if os.geteuid() == 0:
         return None
     return getpass.getuser()
-
-
-def write_private(path: Path, data: str | bytes) -> None:
-    """Write `data` (text as UTF-8) to `path` with mode 600 from its creation on, replacing the
-    file whole."""
-    temp = path.with_name(f".{path.name}.tmp")
-    temp.unlink(missing_ok=True)  # a leftover could have a looser mode
-    fd = os.open(temp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-    with os.fdopen(fd, "wb") as handle:
-        handle.write(data.encode("utf-8") if isinstance(data, str) else data)
-    os.replace(temp, path)
 
 
 def _toml_string(value: str) -> str:

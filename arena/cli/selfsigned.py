@@ -19,7 +19,7 @@ from cryptography.hazmat.primitives import hashes, serialization
 from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
-from arena.cli.init import write_private
+from arena.cli.private import write_private
 from arena.config.tls import TlsFiles
 
 # Browsers refuse server certificates valid for longer than 398 days.

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import ipaddress
 
-from arena.http.addresses import host_of, is_loopback, join_url, lan_addresses, machine_names
+from arena.http.addresses import is_loopback, join_url, lan_addresses, machine_names
 
 LAN = ["192.168.1.20", "fd00::2"]
 
@@ -29,10 +29,7 @@ def test_a_server_on_loopback_only_has_nothing_better_than_the_host_it_was_asked
     assert join_url("http", "0.0.0.0", 8080, "localhost:8080", []) == "http://localhost:8080/"
 
 
-def test_host_headers_and_loopback() -> None:
-    assert host_of("[::1]:8080") == "::1"
-    assert host_of("pi.local:8080") == "pi.local"
-    assert host_of("fd00::2") == "fd00::2"
+def test_loopback_names_and_addresses() -> None:
     assert all(is_loopback(h) for h in ("localhost", "127.0.0.2", "::1", "[::1]", "LOCALHOST"))
     assert not any(is_loopback(h) for h in ("192.168.1.2", "arena.local", "fd00::2"))
 

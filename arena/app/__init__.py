@@ -34,6 +34,7 @@ from arena.http.guard import (
     same_origin_writes,
 )
 from arena.http.health import setup_health
+from arena.http.join import setup_join
 from arena.http.micro import setup_micro_api
 from arena.http.operator import setup_operator
 from arena.http.play import setup_play
@@ -93,6 +94,7 @@ def build_app(
         setup_health,
         setup_scores,
         setup_exports,
+        setup_join,
         setup_state,
         setup_operator,
         setup_play,

@@ -8,6 +8,8 @@ from collections.abc import Sequence
 
 import ifaddr
 
+from arena.http.guard import host_name
+
 LOOPBACK_NAMES = frozenset({"localhost", "localhost.localdomain", "ip6-localhost"})
 WILDCARDS = frozenset({"", "0.0.0.0", "::"})
 
@@ -48,13 +50,6 @@ def is_loopback(host: str) -> bool:
         return False
 
 
-def host_of(host_header: str) -> str:
-    """The host of a Host header: "[::1]:8080" -> "::1", "pi.local:8080" -> "pi.local"."""
-    if host_header.startswith("["):
-        return host_header[1:].partition("]")[0]
-    return host_header.rpartition(":")[0] if host_header.count(":") == 1 else host_header
-
-
 def _url_host(host: str) -> str:
     """A host as a URL writes it: an IPv6 address in brackets."""
     try:
@@ -75,7 +70,7 @@ def join_url(
     """
     default_port = {"http": 80, "https": 443}.get(scheme)
     suffix = "" if port == default_port else f":{port}"
-    if request_host and not is_loopback(host_of(request_host)):
+    if request_host and not is_loopback(host_name(request_host)):
         return f"{scheme}://{request_host}/"
     if listen_host not in WILDCARDS and not is_loopback(listen_host):
         return f"{scheme}://{_url_host(listen_host)}{suffix}/"

@@ -3,7 +3,7 @@
 // scores, and jumps to the board of a new score. Nicknames go in as textContent only.
 import { io } from 'socket.io-client';
 
-import { $, el } from './common.js';
+import { $, el, getJson } from './common.js';
 import { figure, nextBoard } from './logic.js';
 
 const CYCLE_MS = 10_000;
@@ -78,6 +78,15 @@ function onScores(message) {
   document.body.dataset.pushes = String(Number(document.body.dataset.pushes ?? 0) + 1);
 }
 
+// Where phones join: the address as text beside its QR code (the image's own request).
+async function showJoin() {
+  const answer = await getJson('/api/join');
+  if (!answer.ok || typeof answer.body.url !== 'string') return;
+  $('join-url').textContent = answer.body.url.replace(/\/$/, '');
+  $('join').hidden = false;
+  document.body.dataset.join = answer.body.url;
+}
+
 const socket = io('/kiosk', { transports: ['websocket'] });
 socket.on('scores', onScores);
 socket.on('connect', () => { $('link').dataset.state = 'connected'; });
@@ -86,3 +95,4 @@ socket.on('disconnect', () => {
   $('link').textContent = 'reconnecting…';
 });
 show(null);
+showJoin();

@@ -21,6 +21,7 @@ COMMAND_MODULES = (
     "arena.cli.track",
     "arena.cli.demo",
     "arena.cli.init",
+    "arena.cli.replay",
 )
 
 

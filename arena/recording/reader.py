@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from mcap.exceptions import McapError
-from mcap.reader import NonSeekingReader, SeekingReader
+from mcap.reader import McapReader, NonSeekingReader, SeekingReader
 from mcap.summary import Summary
 
 # No record of ours comes near this; a larger one is a damaged or hostile file, not a reason to
@@ -68,8 +68,15 @@ def iter_recording(
             if header != MAGIC:
                 raise RecordingError(f"{path}: not an MCAP file")
             stream.seek(0)
-            reader = NonSeekingReader(stream, record_size_limit=MAX_RECORD_BYTES)
-            messages = reader.iter_messages(wanted, log_time_order=False, start_time=start_ns)
+            summary = _summary(stream) if start_ns is not None else None
+            stream.seek(0)
+            if summary is not None and summary.chunk_indexes:
+                # A finished file: its chunk index takes a seek straight to the chunk it needs.
+                reader: McapReader = SeekingReader(stream, record_size_limit=MAX_RECORD_BYTES)
+                messages = reader.iter_messages(wanted, starting_at=start_ns)
+            else:
+                reader = NonSeekingReader(stream, record_size_limit=MAX_RECORD_BYTES)
+                messages = reader.iter_messages(wanted, log_time_order=False, starting_at=start_ns)
             for _schema, channel, message in messages:
                 if channel.message_encoding != "json" or len(message.data) > MAX_MESSAGE_BYTES:
                     continue

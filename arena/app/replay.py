@@ -1,0 +1,66 @@
+"""`arena replay`'s server: a recording played onto the bus, `/state` and the replay page.
+
+No cameras, robots, game loop or database: the bus and the `/state` broadcaster are the live
+server's own (`bus_context`), so a page cannot tell a replayed pose from a live one.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import AsyncIterator, Callable
+from pathlib import Path
+
+from aiohttp import web
+
+from arena.app.bus import bus_context
+from arena.http.errors import json_errors
+from arena.http.guard import body_deadline, host_check, same_origin_writes
+from arena.http.replay import REPLAYER, setup_replay
+from arena.http.static import setup_static
+from arena.hub.engine import ArenaSocketServer
+from arena.hub.engineio_compat import disconnect_all
+from arena.keys import BUS, SIO
+from arena.recording.playback import PlaybackClock
+from arena.recording.reader import RecordingInfo
+from arena.recording.replayer import Replayer
+
+
+def replay_context(
+    path: Path, info: RecordingInfo, speed: float, paused: bool
+) -> Callable[[web.Application], AsyncIterator[None]]:
+    """The replayer's task for the app's lifetime."""
+
+    async def replay_context(app: web.Application) -> AsyncIterator[None]:
+        duration = max(0.0, (info.end_ns - info.start_ns) / 1e9)
+        clock = PlaybackClock(duration, speed, time.monotonic, paused=paused)
+        replayer = app[REPLAYER] = Replayer(path, app[BUS], clock, info.start_ns)
+        task = asyncio.create_task(replayer.run(), name="replay")
+        try:
+            yield
+        finally:
+            task.cancel()
+            await asyncio.gather(task, return_exceptions=True)
+
+    return replay_context
+
+
+def build_replay_app(
+    path: Path,
+    info: RecordingInfo,
+    speed: float = 1.0,
+    paused: bool = False,
+    allowed_hosts: tuple[str, ...] = (),
+) -> web.Application:
+    """The replay server for the recording at `path` (`info`: what `recording_info` read)."""
+    app = web.Application(
+        client_max_size=64 * 1024,
+        middlewares=[host_check(allowed_hosts), same_origin_writes, body_deadline, json_errors],
+    )
+    app[SIO] = ArenaSocketServer()
+    app[SIO].attach(app)
+    app.on_shutdown.append(lambda app: disconnect_all(app[SIO]))
+    app.cleanup_ctx.extend([bus_context, replay_context(path, info, speed, paused)])
+    setup_replay(app, path.name)
+    setup_static(app)
+    return app

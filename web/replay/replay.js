@@ -1,0 +1,71 @@
+// The replay console: the recorded robots on the arena map (from /state, exactly as live), and the
+// controls of GET/POST /api/replay (play/pause, speed, seek).
+import { io } from 'socket.io-client';
+import { $, el, getJson, postJson } from '../pages/common.js';
+import { drawMap } from '../pages/console-map.js';
+import { clock, poseBounds } from './logic.js';
+
+const poses = new Map();
+let state = null;
+let dragging = false;
+
+function render() {
+  const bounds = poseBounds([...poses.values()].map((p) => p.pose));
+  drawMap($('map'), { world: { bounds, obstacles: [] }, snapshot: null, poses, now: null });
+  const rows = [...poses.entries()].sort(([a], [b]) => a.localeCompare(b)).map(([name, p]) =>
+    el('tr', '', {}, [
+      el('td', name),
+      el('td', p.pose.x.toFixed(3)),
+      el('td', p.pose.y.toFixed(3)),
+      el('td', ((p.pose.yaw * 180) / Math.PI).toFixed(1)),
+      el('td', p.source),
+    ]));
+  $('robots').tBodies[0].replaceChildren(...rows);
+}
+
+function show(next) {
+  state = next;
+  $('file').textContent = next.file;
+  $('play').textContent = next.paused ? 'Play' : 'Pause';
+  $('seek').max = String(next.duration_s);
+  if (!dragging) $('seek').value = String(next.position_s);
+  $('position').textContent = `${clock(next.position_s)} / ${clock(next.duration_s)}`;
+  const speed = $('speed');
+  if (speed.options.length === 0) {
+    for (const s of next.speeds) speed.append(el('option', `${s}×`, { value: String(s) }));
+  }
+  speed.value = String(next.speed);
+}
+
+async function control(body) {
+  const answer = await postJson('/api/replay', body);
+  if (answer.ok) show(answer.body);
+  else $('link').textContent = `could not change the replay: ${answer.body.error ?? answer.status}`;
+}
+
+function applyPoses(list) {
+  for (const p of list ?? []) poses.set(p.robot, p);
+  render();
+}
+
+const socket = io('/state', { transports: ['websocket'] });
+socket.on('connect', () => { $('link').textContent = 'replaying'; $('link').dataset.state = 'live'; });
+socket.on('disconnect', () => { $('link').textContent = 'reconnecting…'; $('link').dataset.state = 'lost'; });
+socket.on('snapshot', (snap) => { poses.clear(); applyPoses(snap.poses); });
+socket.on('diff', (diff) => applyPoses(diff.poses));
+
+$('play').addEventListener('click', () => control({ paused: !state?.paused }));
+$('speed').addEventListener('change', (e) => control({ speed: Number(e.target.value) }));
+$('seek').addEventListener('input', (e) => {
+  dragging = true;
+  $('position').textContent = `${clock(Number(e.target.value))} / ${clock(state?.duration_s ?? 0)}`;
+});
+$('seek').addEventListener('change', (e) => { dragging = false; control({ seek_s: Number(e.target.value) }); });
+
+async function poll() {
+  const answer = await getJson('/api/replay');
+  if (answer.ok) show(answer.body);
+  else $('link').textContent = 'the replay server does not answer';
+}
+poll();
+setInterval(poll, 500);

@@ -220,7 +220,7 @@ async def test_the_replay_page_shows_the_robots_and_pauses(
         await page.goto(str(server.make_url("/replay")))  # type: ignore[attr-defined]
         rows = page.locator("#robots tbody tr")  # type: ignore[attr-defined]
         await rows.nth(2).wait_for()
-        assert await page.locator("#link").text_content() == "replaying"  # type: ignore[attr-defined]
+        await page.locator("#link", has_text="replaying").wait_for()  # type: ignore[attr-defined]
         assert (await rows.nth(0).locator("td").first.text_content()) == "r0"
         await page.click("#play")  # type: ignore[attr-defined]
         await page.locator("#play", has_text="Play").wait_for()  # type: ignore[attr-defined]

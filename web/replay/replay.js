@@ -43,9 +43,13 @@ async function control(body) {
   else $('link').textContent = `could not change the replay: ${answer.body.error ?? answer.status}`;
 }
 
+// Poses come far more often than a screen refreshes: draw once per animation frame.
+let drawPending = false;
 function applyPoses(list) {
   for (const p of list ?? []) poses.set(p.robot, p);
-  render();
+  if (drawPending) return;
+  drawPending = true;
+  requestAnimationFrame(() => { drawPending = false; render(); });
 }
 
 const socket = io('/state', { transports: ['websocket'] });

@@ -9,6 +9,7 @@ import sys
 import textwrap
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 from mcap.reader import make_reader
@@ -220,3 +221,35 @@ def test_a_file_that_is_not_a_recording_is_a_clear_error(tmp_path: Path) -> None
 def test_a_relative_recording_dir_is_under_the_data_dir(tmp_path: Path) -> None:
     assert RecordingConfig(dir=Path("rec")).directory(tmp_path) == tmp_path / "rec"
     assert RecordingConfig(dir=tmp_path / "abs").directory(Path("/elsewhere")) == tmp_path / "abs"
+
+
+@pytest.mark.browser
+async def test_the_console_lists_recordings_and_downloads_one(
+    pg_database: str, tmp_path: Path, browser_page: Any
+) -> None:
+    from tests.http_kit import served_config, serving
+    from tests.operator_kit import PASSWORD
+
+    folder = tmp_path / "data" / "rec"
+    earlier = RecordingWriter(folder, RecordingLimits())  # an earlier run's file
+    earlier.start()
+    _write(earlier, 50)
+    earlier.stop()
+    [recorded] = list_recordings(folder)
+    page = browser_page
+    config = served_config(tmp_path, recording={"dir": "rec"})
+    async with serving(config, pg_database) as server:
+        await page.goto(f"{server.url}/operator")
+        await page.fill("#password", PASSWORD)
+        await page.click("#login button[type=submit]")
+        link = page.locator("#recordings a")
+        await link.first.wait_for()
+        assert await link.count() == 1
+        assert await link.text_content() == recorded.name
+        assert "messages written" in await page.locator("#recordings-state").text_content()
+        href = await link.get_attribute("href")
+        size = await page.evaluate(
+            "async (href) => (await (await fetch(href)).arrayBuffer()).byteLength", href
+        )
+        assert size == recorded.size
+        await page.screenshot(path=str(tmp_path / "console.png"), full_page=True)

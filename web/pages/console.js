@@ -6,6 +6,7 @@ import { $, el } from './common.js';
 import { age, figure } from './logic.js';
 import { drawMap } from './console-map.js';
 import { openMissions } from './console-missions.js';
+import { openRecordings } from './console-recordings.js';
 import { openVideo } from './console-video.js';
 import { worldFromSnapshot } from '../play/snapshot.js';
 
@@ -191,11 +192,13 @@ export function openConsole(root, { onRefused }) {
   frame = requestAnimationFrame(paint);
   window.arenaConsole = { act, live, game };
   const closeMissions = openMissions();
+  const closeRecordings = openRecordings();
 
   return () => {
     closed = true;
     video.close();
     closeMissions();
+    closeRecordings();
     operator.off();
     state.off();
     operator.disconnect();

@@ -122,3 +122,15 @@ export function videoStatusText({ robot = '', status = '', reason = '' } = {}) {
   if (status === 'no camera') return `${robot} has no camera.`;
   return `${robot}'s camera: ${status}`;
 }
+
+// A file size as people read it: 512 B, 3.4 kB, 12 MB, 1.5 GB.
+export function byteSize(bytes) {
+  const units = ['B', 'kB', 'MB', 'GB', 'TB'];
+  let value = bytes;
+  let unit = 0;
+  while (value >= 1000 && unit < units.length - 1) {
+    value /= 1000;
+    unit += 1;
+  }
+  return unit === 0 ? `${value} B` : `${value < 10 ? value.toFixed(1) : Math.round(value)} ${units[unit]}`;
+}

@@ -3,6 +3,7 @@ import { test } from 'node:test';
 
 import {
   age,
+  byteSize,
   checkNickname,
   figure,
   homeView,
@@ -83,4 +84,11 @@ test('console video: the stamped pose and the latency of a frame, the camera sta
     "r1's camera is offline (stream ended): reconnecting…",
   );
   assert.equal(videoStatusText({ robot: 'r2', status: 'no camera', reason: 'robot r2 has no camera' }), 'r2 has no camera.');
+});
+
+test('file sizes read as people write them', () => {
+  assert.equal(byteSize(512), '512 B');
+  assert.equal(byteSize(3400), '3.4 kB');
+  assert.equal(byteSize(12_345_678), '12 MB');
+  assert.equal(byteSize(1.5e9), '1.5 GB');
 });

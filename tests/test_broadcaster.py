@@ -125,21 +125,6 @@ async def test_a_client_that_stops_reading_is_dropped_while_a_reader_keeps_up() 
         await server.close()
 
 
-def test_the_send_budget_allows_a_burst_then_the_sustained_rate() -> None:
-    from arena.hub.broadcaster import _Budget
-
-    now = [0.0]
-    budget = _Budget(rate_hz=10.0, burst=3, clock=lambda: now[0])
-    assert [budget.take() for _ in range(3)] == [0.0, 0.0, 0.0]
-    assert budget.take() == pytest.approx(0.1)  # empty: the next token in 1/rate
-    now[0] = 0.05
-    assert budget.take() == pytest.approx(0.05)
-    now[0] = 0.1
-    assert budget.take() == 0.0
-    now[0] = 100.0  # a long quiet spell refills only up to the burst
-    assert [budget.take() for _ in range(4)][-1] > 0
-
-
 async def test_a_fresh_pose_goes_out_at_once_even_right_after_a_send() -> None:
     # At 2 diffs a second a fixed pace would hold the second pose back for 0.5 s.
     bus, _, emitter, server = await start_hub(rate_hz=2)

@@ -16,6 +16,7 @@ from arena.bus import Bus, Topic, Unsubscribe
 from arena.hub.emitter import Emitter
 from arena.hub.engineio_compat import backlog
 from arena.model.jsonable import to_jsonable
+from arena.model.rate import TokenBucket
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -41,7 +42,8 @@ class Broadcaster:
         self._bus = bus
         self._emitter = emitter
         self._sio = emitter.sio
-        self._budget = _Budget(rate_hz, burst, clock)
+        self._clock = clock
+        self._budget = TokenBucket(rate_hz, burst, clock())
         self._topics: dict[str, Topic[Any]] = {}
         self._pending: dict[str, dict[Hashable, Any]] = {}
         self._unsubscribes: list[Unsubscribe] = []
@@ -104,7 +106,7 @@ class Broadcaster:
         """Emit the pending updates as one diff, unless the budget is spent (then: when it is not)."""
         if not any(self._pending.values()):
             return None
-        wait = self._budget.take()
+        wait = self._budget.take(self._clock())
         if wait > 0:  # a flood: let more coalesce until the budget allows the next send
             return wait
         diff = {}
@@ -116,27 +118,3 @@ class Broadcaster:
         await self._emitter.emit("diff", diff, NAMESPACE)
         self.emitted += 1
         return None
-
-
-class _Budget:
-    """A token bucket: `rate_hz` sends a second sustained, up to `burst` back to back."""
-
-    def __init__(self, rate_hz: float, burst: int, clock: Callable[[], float]) -> None:
-        """A full bucket."""
-        if not (rate_hz > 0 and burst >= 1):
-            raise ValueError(f"need rate_hz > 0 and burst >= 1, not {rate_hz}, {burst}")
-        self._rate = rate_hz
-        self._burst = float(burst)
-        self._clock = clock
-        self._tokens = float(burst)
-        self._at = clock()
-
-    def take(self) -> float:
-        """Spend one send and return 0, or return the seconds until one is available."""
-        now = self._clock()
-        self._tokens = min(self._burst, self._tokens + (now - self._at) * self._rate)
-        self._at = now
-        if self._tokens >= 1.0:
-            self._tokens -= 1.0
-            return 0.0
-        return (1.0 - self._tokens) / self._rate

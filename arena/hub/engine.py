@@ -42,6 +42,7 @@ from arena.hub.engineio_compat import (
     abort,
     is_open,
 )
+from arena.model.rate import TokenBucket
 
 SILENT_CLIENT_S = 3.0
 PING_INTERVAL_S = SILENT_CLIENT_S / 3
@@ -89,7 +90,7 @@ class ArenaSocketServer(CompatSocketServer):
         )
         self._malformed: Counter[str] = Counter()
         self._pending: Counter[str] = Counter()  # eio sid -> its events being handled
-        self._budget: dict[str, tuple[float, float]] = {}  # eio sid -> (packets left, at time)
+        self._budget: dict[str, TokenBucket] = {}  # eio sid -> its packets
         self.dropped_malformed = 0
         self.dropped_flooding = 0
         self.dropped_violating = 0
@@ -156,12 +157,10 @@ class ArenaSocketServer(CompatSocketServer):
     def _within_budget(self, eio_sid: str) -> bool:
         """Take one packet from the client's token bucket (MAX_PACKETS_PER_S, as deep)."""
         now = time.monotonic()
-        left, at = self._budget.get(eio_sid, (MAX_PACKETS_PER_S, now))
-        left = min(MAX_PACKETS_PER_S, left + (now - at) * MAX_PACKETS_PER_S) - 1.0
-        if left < 0:
-            return False
-        self._budget[eio_sid] = (left, now)
-        return True
+        bucket = self._budget.get(eio_sid)
+        if bucket is None:
+            bucket = self._budget[eio_sid] = TokenBucket(MAX_PACKETS_PER_S, MAX_PACKETS_PER_S, now)
+        return bucket.take(now) == 0.0
 
     async def _drop(self, eio_sid: str) -> None:
         """Disconnect a client and cut its connection."""

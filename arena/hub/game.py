@@ -23,6 +23,7 @@ from arena.access.callers import caller_of
 from arena.access.seats import Seat, Seats
 from arena.bus import GAME, GAME_COMMANDS, Bus, GameCommand, Unsubscribe
 from arena.hub.control import ControlNamespace, wheel_speeds
+from arena.model.rate import TokenBucket
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -37,9 +38,9 @@ _EVENTS = frozenset({"drive", "stop", "fire", "ready", "leave"})
 
 @dataclass
 class _Budget:
-    """A token bucket per client, and its strikes: refused messages, forgiven slowly."""
+    """A client's messages, and its strikes: refused messages, forgiven slowly."""
 
-    tokens: float
+    messages: TokenBucket
     at: float
     strikes: float = 0.0
 
@@ -97,7 +98,8 @@ class GameNamespace(socketio.AsyncNamespace):
                 "no robot is bound to this browser: press Start on the home page"
             )
         self._seat_of[sid] = seat
-        self._budgets[sid] = _Budget(BURST, self._clock())
+        now = self._clock()
+        self._budgets[sid] = _Budget(TokenBucket(RATE_HZ, BURST, now), now)
         self._seats.attach(seat, sid)
         await self.enter_room(sid, "players")
         await self._on_join(sid, seat)
@@ -159,10 +161,8 @@ class GameNamespace(socketio.AsyncNamespace):
             return False
         now = self._clock()
         elapsed, budget.at = now - budget.at, now
-        budget.tokens = min(BURST, budget.tokens + elapsed * RATE_HZ)
         budget.strikes = max(0.0, budget.strikes - elapsed * STRIKE_DRAIN_HZ)
-        if budget.tokens >= 1.0:
-            budget.tokens -= 1.0
+        if budget.messages.take(now) == 0.0:
             return True
         budget.strikes += 1.0
         if budget.strikes >= FLOOD_LIMIT:

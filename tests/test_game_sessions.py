@@ -125,12 +125,14 @@ async def test_control_drives_only_your_own_robot(pg_database: str, tmp_path: Pa
         assert ack["ok"] is False and "drive needs {left, right}" in ack["error"]
         assert arena.robots[other].last_command is None
 
-        # Anyone may press emergency stop; only the operator lifts it.
+        # A seated player may press emergency stop (a stranger may not); only the operator lifts it.
         stranger = await arena.browser()
         emergency = await stranger.connect("/control")
-        assert (await emergency.call("emergency_stop", namespace="/control"))["ok"] is True
+        refused = await emergency.call("emergency_stop", namespace="/control")
+        assert refused["ok"] is False and "only the operator and seated players" in refused["error"]
+        assert (await control.call("emergency_stop", namespace="/control"))["ok"] is True
         assert (await drive(mine))["error"] == "emergency stop in force"
-        resume = await emergency.call("resume", namespace="/control")
+        resume = await control.call("resume", namespace="/control")
         assert resume["ok"] is False and "only the operator" in resume["error"]
         operator = await stranger.connect("/control", cookie=await operator_cookie(arena.base_url))
         assert await operator.call("resume", namespace="/control") == {"ok": True}

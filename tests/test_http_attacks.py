@@ -145,7 +145,7 @@ async def test_dns_rebinding_names_are_refused_for_http_and_socketio(served: Ser
     client = socketio.AsyncClient(reconnection=False)
     await client.connect(url, namespaces=["/control"], transports=["websocket"])
     ack = await client.call("emergency_stop", namespace="/control", timeout=2)
-    assert ack["ok"] is True  # anyone may stop everything
+    assert ack["ok"] is False and "seated players" in ack["error"]  # answered: it got through
     ack = await client.call("resume", namespace="/control", timeout=2)
     assert ack["ok"] is False and "operator" in ack["error"]
     await client.disconnect()

@@ -1,5 +1,5 @@
 """The operator login's guess limit against the real server: a burst of bodies sent at once, many
-addresses at once, and the bounded table of addresses (arena.access.login)."""
+addresses at once, and the bounded table of addresses (arena.access.limits)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import aiohttp
 import pytest
 from aiohttp import ClientSession
 
-from arena.access.login import LoginLimit, Slot
+from arena.access.limits import Slot, WindowLimit
 from arena.keys import OPERATOR
 from tests.http_kit import Served, served_config, serving
 from tests.operator_kit import PASSWORD
@@ -76,7 +76,7 @@ async def test_a_burst_of_bodies_sent_at_once_is_limited_as_one_guess_after_anot
         conn.login_headers(guess)
     # The slots are taken on the headers: the guesses over the limit are answered unread.
     answers = [asyncio.ensure_future(c.response()) for c in conns[:63]]
-    over = 63 - limit.per_address
+    over = 63 - limit.per_key
     await eventually(lambda: sum(a.done() for a in answers) == over, timeout_s=10)
     assert {a.result()[0] for a in answers if a.done()} == {429}
     # The right password arrives while the limit is used up by guesses not even compared yet.
@@ -87,7 +87,7 @@ async def test_a_burst_of_bodies_sent_at_once_is_limited_as_one_guess_after_anot
         conn.writer.write(guess)
     conns[63].writer.write(right)
     evaluated = await asyncio.gather(*(a for a in answers if not a.done()))
-    assert [status for status, _ in evaluated] == [401] * limit.per_address
+    assert [status for status, _ in evaluated] == [401] * limit.per_key
     for conn in conns:
         conn.writer.close()
 
@@ -126,7 +126,7 @@ async def test_twenty_addresses_get_the_overall_limit_of_guesses_between_them(
 
 def test_a_slot_is_taken_before_the_password_and_given_back_when_none_was_tried() -> None:
     now = [0.0]
-    limit = LoginLimit(per_address=2, overall=3, window_s=60.0, clock=lambda: now[0])
+    limit = WindowLimit(per_key=2, overall=3, window_s=60.0, clock=lambda: now[0])
     first, second = limit.reserve("a"), limit.reserve("a")
     assert isinstance(first, Slot) and isinstance(second, Slot)
     assert limit.reserve("a") == 60.0  # two guesses in flight: the third waits
@@ -141,7 +141,7 @@ def test_a_slot_is_taken_before_the_password_and_given_back_when_none_was_tried(
 
 def test_a_full_table_forgets_the_oldest_address_not_everyone() -> None:
     now = [0.0]
-    limit = LoginLimit(per_address=2, overall=1000, max_tracked=3, clock=lambda: now[0])
+    limit = WindowLimit(per_key=2, overall=1000, window_s=60.0, max_tracked=3, clock=lambda: now[0])
     for address in ("a", "b", "c"):
         for _ in range(2):
             assert isinstance(limit.reserve(address), Slot)

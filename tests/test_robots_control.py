@@ -140,13 +140,16 @@ async def test_bad_drive_events_are_answered_not_obeyed(server):
         )
         assert ack["ok"] is False and "no robot is bound to this browser" in ack["error"]
         ack = await stranger.call("emergency_stop", namespace="/control")
+        assert ack["ok"] is False and "only the operator and seated players" in ack["error"]
+        assert robot.stops == stops
+        ack = await client.call("emergency_stop", namespace="/control")
         assert ack == {"ok": True, "stopped": 1}
         await eventually(lambda: robot.stops > stops)
         ack = await client.call(
             "drive", {"robot": "p1", "left": 1, "right": 1}, namespace="/control"
         )
         assert ack == {"ok": False, "error": "emergency stop in force"}
-        # Anyone may stop everything; only the operator may lift the stop.
+        # Only the operator may lift the stop.
         assert await stranger.call("resume", namespace="/control") == {
             "ok": False,
             "error": "only the operator may resume (sign in at /operator)",

@@ -22,12 +22,16 @@ from aiohttp_session import setup as setup_sessions
 from aiohttp_session.cookie_storage import EncryptedCookieStorage
 from cryptography import fernet
 
-from arena.access.login import LoginLimit, Slot
+from arena.access.limits import Slot, WindowLimit
 from arena.jsonapi import json_error
 
 COOKIE_NAME = "arena_session"
 SESSION_KEY = "operator"
 SESSION_MAX_AGE_S = 12 * 3600
+# Password guesses in flight or wrong per LOGIN_WINDOW_S: from one address, from all together.
+LOGIN_GUESSES_PER_ADDRESS = 5
+LOGIN_GUESSES_OVERALL = 20
+LOGIN_WINDOW_S = 60.0
 
 HOW_TO_SET = (
     'no operator password is set: put `password = "..."` under [operator] in arena.toml '
@@ -42,12 +46,14 @@ class OperatorAuth:
         self,
         password: str | None,
         clock: Callable[[], float] = time.monotonic,
-        limit: LoginLimit | None = None,
+        limit: WindowLimit | None = None,
     ) -> None:
         """Guard the operator's routes with `password` (None: nothing operator-only is reachable)."""
         self._password = password.encode() if password else None
         self._clock = clock
-        self.limit = limit or LoginLimit(clock=clock)
+        self.limit = limit or WindowLimit(
+            LOGIN_GUESSES_PER_ADDRESS, LOGIN_GUESSES_OVERALL, LOGIN_WINDOW_S, clock=clock
+        )
         self.max_age_s = SESSION_MAX_AGE_S
         self._sessions: dict[str, float] = {}  # token -> expiry
         self._expiry_timers: dict[str, asyncio.TimerHandle] = {}
@@ -60,7 +66,7 @@ class OperatorAuth:
 
     def reserve_guess(self, address: str) -> Slot | float:
         """Take a slot for one password guess from `address` before its body is read: the slot,
-        or the seconds to wait (LoginLimit: per address and from everyone)."""
+        or the seconds to wait (per address and from everyone)."""
         return self.limit.reserve(address)
 
     def login(self, guess: Slot, password: str) -> str | None:

@@ -20,10 +20,11 @@ PLAYER_KEY = "player"  # the seat token in the session cookie (arena.access.seat
 
 @dataclass(frozen=True, slots=True)
 class Caller:
-    """The session tokens of one connection (None: that session has none)."""
+    """The session tokens of one connection (None: that session has none) and its address."""
 
     player_token: str | None = None
     operator_token: str | None = None
+    address: str | None = None  # the client's IP address, as the server saw it
 
 
 async def session_tokens(request: web.Request) -> Caller:
@@ -33,6 +34,7 @@ async def session_tokens(request: web.Request) -> Caller:
     return Caller(
         player if isinstance(player, str) else None,
         operator if isinstance(operator, str) else None,
+        request.remote,
     )
 
 

@@ -10,7 +10,7 @@ from aiohttp import web
 from aiohttp_session import get_session, new_session
 
 from arena.access.auth import HOW_TO_SET, SESSION_KEY
-from arena.access.login import Slot
+from arena.access.limits import Slot
 from arena.http.static import WEB_DIR, html_page
 from arena.jsonapi import json_error, read_body
 from arena.keys import OPERATOR
@@ -35,7 +35,7 @@ async def session_state(request: web.Request) -> web.Response:
 
 
 async def login(request: web.Request) -> web.Response:
-    """`{"password": "..."}` -> a signed session cookie; guesses are limited (arena.access.login)."""
+    """`{"password": "..."}` -> a signed session cookie; guesses are limited (OperatorAuth.limit)."""
     auth = request.app[OPERATOR]
     if not auth.enabled:
         raise json_error(web.HTTPForbidden, HOW_TO_SET)

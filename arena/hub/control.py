@@ -15,6 +15,7 @@ import socketio
 
 from arena.access.auth import OperatorAuth
 from arena.access.callers import Caller, caller_of
+from arena.access.limits import Slot, WindowLimit
 from arena.access.seats import Seats
 from arena.model.numbers import NumberError, finite_number
 from arena.robots.gateway import RobotGateway
@@ -28,6 +29,9 @@ COMMAND_TTL_S = 0.3
 MAX_SPEED_RAD_S = 1000.0
 # What a browser may send; connect and disconnect come from python-socketio itself.
 _EVENTS = frozenset({"connect", "disconnect", "drive", "stop", "emergency_stop", "resume"})
+PLAYER_STOPS = 3
+PLAYER_STOP_WINDOW_S = 600.0
+_LOCAL = frozenset({"127.0.0.1", "::1"})  # one machine seats several players (the demo)
 
 
 class ControlNamespace(socketio.AsyncNamespace):
@@ -51,10 +55,12 @@ class ControlNamespace(socketio.AsyncNamespace):
         self._driver: dict[str, str] = {}  # robot -> sid that drove it last
         self._timers: dict[str, asyncio.TimerHandle] = {}
         self._jolted: dict[str, float] = {}  # robot -> loop time its jolt ends
+        self._stops_by_seat = WindowLimit(PLAYER_STOPS, 1 << 30, PLAYER_STOP_WINDOW_S)
+        self._stops_by_address = WindowLimit(PLAYER_STOPS, 1 << 30, PLAYER_STOP_WINDOW_S)
         self.silence_stops = 0
 
     async def on_connect(self, sid: str, environ: dict, auth: Any = None) -> None:
-        """Accept anyone (anyone may press emergency stop); keep who they are for `drive`."""
+        """Accept anyone (the robots' states are public); keep who they are for each event."""
         self._callers[sid] = await caller_of(environ)
 
     def refusal(self, caller: Caller | None, robot: str) -> str | None:
@@ -122,18 +128,59 @@ class ControlNamespace(socketio.AsyncNamespace):
         return {"ok": sent} if sent else {"ok": False, "error": f"robot {robot!r} is offline"}
 
     async def on_stop(self, sid: str, data: Any = None, *extra: Any) -> dict[str, Any]:
-        """The player lets go: stop their robot at once."""
+        """The player lets go: stop the robot this connection drives, and their seat's, at once."""
         robot = self._driving.get(sid)
         self._release(sid, "stop event")
+        caller = self._callers.get(sid)
+        seat = self._seats.of_token(caller.player_token) if caller is not None else None
+        if seat is not None:
+            self.stop_robot(seat.robot)
+            robot = seat.robot
         return {"ok": robot is not None}
 
     async def on_emergency_stop(self, sid: str, data: Any = None, *extra: Any) -> dict[str, Any]:
-        """Anyone may stop everything (stopping is always safe); drives wait for `resume`."""
+        """Stop everything: the operator's, or a seated player's a few times (see the module)."""
         if self._gateway is None:
             return {"ok": False, "error": "robot gateway is not running"}
+        caller = self._callers.get(sid) or Caller()
+        if self._operator.valid(caller.operator_token):
+            who = f"the operator ({caller.address})"
+        else:
+            seat = self._seats.of_token(caller.player_token)
+            if seat is None:
+                return {
+                    "ok": False,
+                    "error": "only the operator and seated players may stop every robot "
+                    "(press stop for your own robot)",
+                }
+            if self._gateway.halted:
+                return {"ok": True, "stopped": 0}  # in force already: nothing to count
+            refused = self._take_player_stop(seat.token, caller.address)
+            if refused is not None:
+                return {"ok": False, "error": refused}
+            who = f"the player of {seat.robot} ({caller.address})"
         count = self._gateway.stop_all(latch=True)
-        _LOGGER.warning("emergency stop from %s: %d robots stopped", sid, count)
+        _LOGGER.warning("emergency stop by %s: %d robots stopped", who, count)
         return {"ok": True, "stopped": count}
+
+    def _take_player_stop(self, seat: str, address: str | None) -> str | None:
+        """Count one emergency stop of a seated player; why not, when they have used theirs."""
+        by_seat = self._stops_by_seat.reserve(seat)
+        by_address: Slot | float | None = None
+        if address is not None and address not in _LOCAL:
+            by_address = self._stops_by_address.reserve(address)
+        waits = [w for w in (by_seat, by_address) if isinstance(w, float)]
+        if not waits:
+            return None
+        if isinstance(by_seat, Slot):
+            self._stops_by_seat.release(by_seat)
+        if isinstance(by_address, Slot):
+            self._stops_by_address.release(by_address)
+        return (
+            f"you have stopped every robot {PLAYER_STOPS} times in "
+            f"{PLAYER_STOP_WINDOW_S / 60:g} minutes; the next in {max(waits):.0f} s "
+            "(press stop for your own robot, or ask the operator)"
+        )
 
     async def on_resume(self, sid: str, data: Any = None, *extra: Any) -> dict[str, Any]:
         """The operator lifts an emergency stop; robots stay stopped until driven again."""
@@ -143,7 +190,7 @@ class ControlNamespace(socketio.AsyncNamespace):
         if caller is None or not self._operator.valid(caller.operator_token):
             return {"ok": False, "error": "only the operator may resume (sign in at /operator)"}
         self._gateway.resume()
-        _LOGGER.warning("emergency stop lifted by %s", sid)
+        _LOGGER.warning("emergency stop lifted by the operator (%s)", caller.address)
         return {"ok": True}
 
     def jolt(self, robot: str, left: float, right: float, duration_s: float) -> bool:

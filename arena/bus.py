@@ -135,3 +135,4 @@ GAME: Topic[GameFrame] = Topic("game")  # every tick of the game loop
 GAME_WORLD: Topic[Mapping[str, Any]] = Topic("game_world")  # the static world, once per game
 GAME_COMMANDS: Topic[GameCommand] = Topic("game_commands", key=lambda c: (c.action, c.player))
 GAME_RESULTS: Topic[GameResult] = Topic("game_results")  # a game stored (or in the outbox)
+BOARDS_CHANGED: Topic[str] = Topic("boards_changed")  # the operator hid a name, reset a board

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import hashlib
 import hmac
 import secrets
 import time
@@ -124,6 +125,14 @@ class OperatorAuth:
         raise json_error(
             web.HTTPForbidden, "operator login required" if self.enabled else HOW_TO_SET
         )
+
+    async def require_who(self, request: web.Request) -> str:
+        """As `require`, and who it is for a log: the address and a tag of the session (a hash
+        of its token, which itself never leaves the server)."""
+        await self.require(request)
+        token = (await get_session(request)).get(SESSION_KEY)
+        tag = hashlib.sha256(str(token).encode()).hexdigest()[:8]
+        return f"operator at {request.remote or '?'} (session {tag})"
 
     def _forget_expired(self) -> None:
         """End sessions whose time is up (one whose timer has not fired yet, on a slow loop)."""

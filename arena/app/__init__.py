@@ -24,6 +24,7 @@ from arena.app.robots import robots_context
 from arena.app.sessions import session_sockets_context
 from arena.app.store import store_context
 from arena.config import ArenaConfig
+from arena.http.boards import setup_boards
 from arena.http.errors import json_errors
 from arena.http.exports import setup_exports
 from arena.http.guard import (
@@ -94,6 +95,7 @@ def build_app(
         setup_health,
         setup_scores,
         setup_exports,
+        setup_boards,
         setup_join,
         setup_state,
         setup_operator,

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 from arena.access.seats import Seat, Seats
 from arena.bus import (
+    BOARDS_CHANGED,
     CAMERA_STATS,
     GAME,
     GAME_RESULTS,
@@ -97,6 +98,7 @@ class GamePush:
             bus.subscribe(GAME, self._on_frame),
             bus.subscribe(GAME_WORLD, self._on_world),
             bus.subscribe(GAME_RESULTS, self._on_result),
+            bus.subscribe(BOARDS_CHANGED, self._on_result),
             bus.subscribe(CAMERA_STATS, self._on_camera),
             bus.subscribe(LINK_STATE, self._on_link),
             bus.subscribe(POSES, self._on_pose),
@@ -123,7 +125,8 @@ class GamePush:
         self._wake()
 
     def _on_result(self, result: Any) -> None:
-        """A game was stored (or registered): the kiosk gets new boards."""
+        """A game was stored (or registered), or the operator changed the boards: the kiosk gets
+        new boards."""
         self._results += 1
         self._wake()
 

@@ -23,11 +23,16 @@ ON CONFLICT (game_id) DO NOTHING
 RETURNING id
 """
 
+# A board leaves out hidden nicknames and the entries from before its last reset (003_boards).
 _TOP = """
-SELECT id, game_id, nickname, score, players, created_at
-FROM high_scores
-WHERE players = $1 AND ($3::timestamptz IS NULL OR created_at >= $3)
-ORDER BY score DESC, created_at, id
+SELECT h.id, h.game_id, h.nickname, h.score, h.players, h.created_at
+FROM high_scores h
+WHERE h.players = $1 AND ($3::timestamptz IS NULL OR h.created_at >= $3)
+  AND h.created_at > coalesce(
+        (SELECT max(r.reset_at) FROM board_resets r WHERE r.players = $1 OR r.players IS NULL),
+        '-infinity')
+  AND NOT EXISTS (SELECT 1 FROM hidden_nicknames x WHERE x.nickname_key = lower(h.nickname))
+ORDER BY h.score DESC, h.created_at, h.id
 LIMIT $2
 """
 

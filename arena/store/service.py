@@ -8,13 +8,13 @@ import logging
 from collections.abc import Awaitable, Callable
 from datetime import date, datetime, time
 from pathlib import Path
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import asyncpg
 
 from arena.model.backoff import Backoff
 from arena.model.mission import MissionState
-from arena.store import export, missions, scores
+from arena.store import boards, export, missions, scores
 from arena.store.cluster import EmbeddedPostgres
 from arena.store.errors import StoreUnavailable, is_transient
 from arena.store.migrations import SQL_DIR, Connection, apply_migrations
@@ -214,6 +214,22 @@ class Store:
         if players is not None and not 1 <= players <= MAX_PLAYERS:
             raise ValueError(f"players: {players} is outside 1..{MAX_PLAYERS}")
         return await self._read(lambda conn: scores.statistics(conn, players))
+
+    async def hide_nickname(self, nickname: str, by_whom: str) -> bool:
+        """Hide a nickname from every board (arena.store.boards); False if hidden already."""
+        return await self._read(lambda conn: boards.hide_nickname(conn, nickname, by_whom))
+
+    async def show_nickname(self, nickname: str, by_whom: str) -> bool:
+        """Show a hidden nickname on the boards again; False if it was not hidden."""
+        return await self._read(lambda conn: boards.show_nickname(conn, nickname, by_whom))
+
+    async def reset_board(self, players: int | None, by_whom: str) -> datetime:
+        """Take every entry so far off one board (players None: every board)."""
+        return await self._read(lambda conn: boards.reset_board(conn, players, by_whom))
+
+    async def board_state(self) -> dict[str, Any]:
+        """The hidden nicknames and the newest lines of the board log."""
+        return await self._read(boards.board_state)
 
     async def each_game_batch(self, write: Callable[[export.Rows], Awaitable[None]]) -> int:
         """Every stored game to `write` in batches (arena.store.export); StoreUnavailable when

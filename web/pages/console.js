@@ -4,6 +4,7 @@ import { io } from 'socket.io-client';
 
 import { $, el } from './common.js';
 import { age, figure } from './logic.js';
+import { openBoards } from './console-boards.js';
 import { drawMap } from './console-map.js';
 import { openMissions } from './console-missions.js';
 import { openRecordings } from './console-recordings.js';
@@ -193,12 +194,14 @@ export function openConsole(root, { onRefused }) {
   window.arenaConsole = { act, live, game };
   const closeMissions = openMissions();
   const closeRecordings = openRecordings();
+  const closeBoards = openBoards();
 
   return () => {
     closed = true;
     video.close();
     closeMissions();
     closeRecordings();
+    closeBoards();
     operator.off();
     state.off();
     operator.disconnect();

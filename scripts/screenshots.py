@@ -135,6 +135,9 @@ async def take(out: Path, root: Path) -> list[Path]:
 
                 await settle("player view", player)
                 await phone.screenshot(path=str(out / "player-view.png"))
+                # Its software WebGL would take a core from the demo while the console is read;
+                # the player is away for a moment (the game gives 30 s) and registers later.
+                await phone.goto("about:blank")
 
                 step = "the operator console"
                 console = await (await browser.new_context(viewport=LAPTOP)).new_page()

@@ -97,11 +97,19 @@ def check_player(latency_text: str, status_text: str) -> list[Refusal]:
     return refusals
 
 
-def check_kiosk(empty_shown: bool, games_text: str, board_rows: int) -> list[Refusal]:
-    """The kiosk: scores on the board, never "No scores" beside a count of games played."""
+def check_kiosk(
+    empty_shown: bool, games_text: str, board_rows: int, link: str = "connected"
+) -> list[Refusal]:
+    """The kiosk: connected, scores on the board, never "No scores" beside a count of games."""
+    refusals = check_link("kiosk link", link)
     games = number(games_text)
     if empty_shown and games:
-        return [Refusal("kiosk", f'"No scores" beside {games_text} games played')]
-    if board_rows == 0:
-        return [Refusal("kiosk", "no score on the board")]
-    return []
+        refusals.append(Refusal("kiosk", f'"No scores" beside {games_text} games played'))
+    elif board_rows == 0:
+        refusals.append(Refusal("kiosk", "no score on the board"))
+    return refusals
+
+
+def check_link(check: str, state: str) -> list[Refusal]:
+    """A page's own connection indicator: "connected", not "reconnecting…" or "disconnected"."""
+    return [] if state == "connected" else [Refusal(check, f"the page shows {state!r}")]

@@ -37,6 +37,7 @@ from scripts.screenshot_checks import (  # noqa: E402
     check_cameras,
     check_game,
     check_kiosk,
+    check_link,
     check_player,
     check_robots,
 )
@@ -150,7 +151,10 @@ async def take(out: Path, root: Path) -> list[Path]:
                     cameras = await console.evaluate(_TABLE, "cameras")
                     robot_rows = await console.evaluate(_TABLE, "robots")
                     game = check_game(await _game_state(http, base))
-                    return game + check_cameras(cameras, fps) + check_robots(robot_rows, robots)
+                    link = check_link("console link", await _text(console, "#socket-status"))
+                    return (
+                        game + link + check_cameras(cameras, fps) + check_robots(robot_rows, robots)
+                    )
 
                 await settle("operator console", tables)
                 await console.screenshot(path=str(out / "operator.png"))
@@ -181,7 +185,8 @@ async def take(out: Path, root: Path) -> list[Path]:
                 async def board() -> list[Refusal]:
                     empty = await kiosk.is_visible("#empty")
                     rows = await kiosk.locator(".board li:not(.none)").count()
-                    return check_kiosk(empty, await _text(kiosk, "#games"), rows)
+                    link = await kiosk.get_attribute("#link", "data-state") or ""
+                    return check_kiosk(empty, await _text(kiosk, "#games"), rows, link)
 
                 await settle("kiosk", board)
                 await kiosk.screenshot(path=str(out / "kiosk.png"))

@@ -7,6 +7,7 @@ from scripts.screenshot_checks import (
     check_cameras,
     check_game,
     check_kiosk,
+    check_link,
     check_player,
     check_robots,
     number,
@@ -99,3 +100,12 @@ def test_the_kiosk_refuses_no_scores_beside_a_game_count() -> None:
 def test_pictures_of_the_game_wait_for_a_running_game() -> None:
     assert check_game("running") == []
     assert [str(r) for r in check_game("over")] == ["game: the game is 'over', not running"]
+
+
+def test_a_page_that_lost_its_connection_is_refused() -> None:
+    assert check_link("console link", "connected") == []
+    assert [str(r) for r in check_link("console link", "disconnected")] == [
+        "console link: the page shows 'disconnected'"
+    ]
+    reconnecting = check_kiosk(False, "3", 2, link="offline")
+    assert checks(reconnecting) == ["kiosk link"]

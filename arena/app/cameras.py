@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import logging
 import time
 from collections.abc import AsyncIterator
@@ -12,6 +11,7 @@ from aiohttp import web
 
 from arena.bus import CAMERA_POSES, CAMERA_STATS, ODOMETRY, POSES
 from arena.keys import BUS, CAMERAS, CONFIG, TRACKER
+from arena.tasks import start_task, stop_tasks
 from arena.tracking import Tracker
 from arena.vision.pipeline import CameraTask
 
@@ -43,13 +43,11 @@ async def cameras_context(app: web.Application) -> AsyncIterator[None]:
             await task.start()
             started.append(task)
             _LOGGER.info("camera %s: reading %s", task.camera.name, task.camera.source)
-        ticker = asyncio.create_task(_tick(tracker), name="tracker staleness")
+        ticker = start_task(_tick(tracker), "tracker staleness")
         try:
             yield
         finally:
-            ticker.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await ticker
+            await stop_tasks(ticker)
     finally:
         for task in reversed(started):
             await task.stop()

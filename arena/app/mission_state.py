@@ -8,12 +8,12 @@ written when it is back (the API never waits on the database).
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import logging
 
 from arena.model.backoff import Backoff
 from arena.model.mission import Mission, MissionState
 from arena.store import Store
+from arena.tasks import start_task, stop_tasks
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -52,17 +52,14 @@ class MissionStateKeeper:
                 len(state.local),
             )
         self._unsubscribe = self._mission.subscribe(self._wake.set)
-        self._task = asyncio.create_task(self._run(), name="mission-state-writer")
+        self._task = start_task(self._run(), "mission-state-writer")
         self._wake.set()
 
     async def stop(self) -> None:
         """Stop following; write what is not written yet (bounded by STOP_TIMEOUT_S)."""
         self._unsubscribe()
-        if self._task is not None:
-            self._task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await self._task
-            self._task = None
+        await stop_tasks(self._task)
+        self._task = None
         try:
             async with asyncio.timeout(STOP_TIMEOUT_S):
                 await self._write_if_changed()

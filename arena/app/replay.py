@@ -6,7 +6,6 @@ server's own (`bus_context`), so a page cannot tell a replayed pose from a live 
 
 from __future__ import annotations
 
-import asyncio
 import time
 from collections.abc import AsyncIterator, Callable
 from pathlib import Path
@@ -24,6 +23,7 @@ from arena.keys import BUS, SIO
 from arena.recording.playback import PlaybackClock
 from arena.recording.reader import RecordingInfo
 from arena.recording.replayer import Replayer
+from arena.tasks import start_task, stop_tasks
 
 
 def replay_context(
@@ -35,12 +35,11 @@ def replay_context(
         duration = max(0.0, (info.end_ns - info.start_ns) / 1e9)
         clock = PlaybackClock(duration, speed, time.monotonic, paused=paused)
         replayer = app[REPLAYER] = Replayer(path, app[BUS], clock, info.start_ns)
-        task = asyncio.create_task(replayer.run(), name="replay")
+        task = start_task(replayer.run(), "replay")
         try:
             yield
         finally:
-            task.cancel()
-            await asyncio.gather(task, return_exceptions=True)
+            await stop_tasks(task)
 
     return replay_context
 

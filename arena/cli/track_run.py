@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import json
 from collections import Counter, defaultdict
 from collections.abc import AsyncGenerator, AsyncIterator
@@ -16,6 +15,7 @@ import numpy as np
 
 from arena.config import ArenaConfig, CameraConfig
 from arena.model.types import OdometrySample, RobotPose
+from arena.tasks import stop_tasks
 from arena.tracking import Tracker
 from arena.tracking.odometry_csv import OdometryLog
 from arena.vision.camera_model import CameraModel
@@ -204,7 +204,5 @@ async def _decoded(
             pending = asyncio.ensure_future(next_decoded())
             yield item
     finally:
-        pending.cancel()
-        with contextlib.suppress(asyncio.CancelledError):
-            await pending
+        await stop_tasks(pending)
         await iterator.aclose()

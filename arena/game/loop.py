@@ -10,7 +10,6 @@ deadlines are skipped, not run in a burst.
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import logging
 import math
 import secrets
@@ -41,6 +40,7 @@ from arena.game.settings import Difficulty, GameSettings
 from arena.game.snapshot import api_game, snapshot, world_snapshot
 from arena.game.state import GamePhase, GameState, World, new_game, set_countdown, set_difficulty
 from arena.model.types import RobotPose
+from arena.tasks import start_task, stop_tasks
 
 if TYPE_CHECKING:
     from arena.store.models import GameResult
@@ -108,16 +108,13 @@ class GameLoop:
         await asyncio.to_thread(warm_up, self._world)
         self._publish_world()
         self._publish(())
-        self._task = asyncio.create_task(self._run(), name="game-loop")
+        self._task = start_task(self._run(), "game-loop")
 
     async def stop(self) -> None:
         """Stop ticking, then wait (briefly) for finished games still being written."""
         self._unsubscribe()
-        if self._task is not None:
-            self._task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await self._task
-            self._task = None
+        await stop_tasks(self._task)
+        self._task = None
         if self._writes:
             await asyncio.wait(self._writes, timeout=10.0)
 

@@ -11,7 +11,6 @@ query) runs as a task of the emitter's (`spawn`), never inside a flush.
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import functools
 import logging
 from collections.abc import Awaitable, Callable, Coroutine
@@ -21,6 +20,7 @@ import socketio
 
 from arena.bus import Unsubscribe
 from arena.hub.engineio_compat import emit_now
+from arena.tasks import start_task, stop_tasks
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -78,7 +78,7 @@ class Emitter:
 
     async def start(self) -> None:
         """Start the flushing task."""
-        self._task = asyncio.create_task(self._run(), name="emitter")
+        self._task = start_task(self._run(), "emitter")
 
     async def stop(self) -> None:
         """Stop flushing; close every sender still added; cancel the spawned work."""
@@ -88,11 +88,7 @@ class Emitter:
         if self._timer is not None:
             self._timer.cancel()
         tasks = [t for t in (self._task, *self._background) if t is not None]
-        for task in tasks:
-            task.cancel()
-        for task in tasks:
-            with contextlib.suppress(asyncio.CancelledError):
-                await task
+        await stop_tasks(*tasks)
         self._task = None
 
     async def _run(self) -> None:

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import asyncio
 import collections
-import contextlib
 import logging
 import math
 import time
@@ -31,6 +30,7 @@ from arena.hub.camera_info import camera_info
 from arena.hub.engineio_compat import backlog, emit_acked, emit_now
 from arena.model.pose_history import PoseHistories
 from arena.model.types import RobotPose
+from arena.tasks import stop_tasks
 from arena.vision.camera_model import CameraModel
 from arena.vision.frames import Frame, FrameSource
 from arena.vision.mjpeg import jpeg_size
@@ -188,10 +188,7 @@ class VideoRelay:
                 stream.task.cancel()
                 self._hold(stream.task)
                 stream.task = None
-        for task in list(self._background):
-            task.cancel()
-            with contextlib.suppress(asyncio.CancelledError, Exception):
-                await task
+        await stop_tasks(*self._background)
 
     def _stream(self, robot: str) -> _Stream:
         """The stream of a configured robot."""

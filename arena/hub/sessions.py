@@ -9,6 +9,7 @@ import logging
 
 from arena.access.callers import session_tokens
 from arena.hub.engineio_compat import CompatSocketServer
+from arena.tasks import stop_tasks
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -50,6 +51,4 @@ class SessionSockets:
 
     async def stop(self) -> None:
         """Cancel and await what is still closing."""
-        for task in list(self._tasks):
-            task.cancel()
-        await asyncio.gather(*self._tasks, return_exceptions=True)
+        await stop_tasks(*self._tasks)

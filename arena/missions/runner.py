@@ -8,7 +8,6 @@ whose link is lost pauses the run for everyone. The operator starts, pauses and 
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import itertools
 import logging
 import math
@@ -27,6 +26,7 @@ from arena.model.kinematics import body_speeds
 from arena.model.pursuit import Command, Limits, limit_wheels, make_pure_pursuit, start_path
 from arena.model.types import Pose2D, PoseSource, RobotPose
 from arena.robots.state import LinkState
+from arena.tasks import start_task, stop_tasks
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -204,18 +204,15 @@ class MissionRunner:
         if self.state in (RunState.RUNNING, RunState.PAUSED):
             self._halt("server shutting down", RunState.ABORTED)
             self._finish(RunState.ABORTED)
-        if self._task is not None:
-            self._task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await self._task
-            self._task = None
+        await stop_tasks(self._task)
+        self._task = None
 
     # ----- the loop ---------------------------------------------------------------------------
 
     def _ensure_task(self) -> None:
         """Start the fixed-rate loop if it is not running."""
         if self._task is None or self._task.done():
-            self._task = asyncio.create_task(self._loop(), name="mission runner")
+            self._task = start_task(self._loop(), "mission runner")
 
     async def _loop(self) -> None:
         """Get poses -> compute -> send, every period, until the run ends."""

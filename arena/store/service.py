@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import logging
 from collections.abc import Awaitable, Callable
 from datetime import date, datetime, time
@@ -20,6 +19,7 @@ from arena.store.errors import StoreUnavailable, is_transient
 from arena.store.migrations import SQL_DIR, Connection, apply_migrations
 from arena.store.models import MAX_PLAYERS, GameResult, HighScore, Statistics, validate_nickname
 from arena.store.outbox import Outbox, OutboxEntry
+from arena.tasks import start_task, stop_tasks
 
 _LOGGER = logging.getLogger(__name__)
 T = TypeVar("T")
@@ -101,8 +101,8 @@ class Store:
                 await store.close()
                 raise
             store._mark_down(err)
-        store._retry_task = asyncio.create_task(store._retry_loop(), name="store-outbox-retry")
-        store._watch_task = asyncio.create_task(store._watch(), name="store-watchdog")
+        store._retry_task = start_task(store._retry_loop(), "store-outbox-retry")
+        store._watch_task = start_task(store._watch(), "store-watchdog")
         if store._down or outbox.pending:
             store._wake.set()
         return store
@@ -119,11 +119,7 @@ class Store:
 
     async def close(self) -> None:
         """Stop retrying, close the pool and stop the embedded cluster (pending stays on disk)."""
-        for task in (self._watch_task, self._retry_task):
-            if task is not None:
-                task.cancel()
-                with contextlib.suppress(asyncio.CancelledError):
-                    await task
+        await stop_tasks(self._watch_task, self._retry_task)
         self._watch_task = self._retry_task = None
         try:
             await asyncio.wait_for(self._pool.close(), timeout=5.0)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import logging
 import time
 from abc import ABC, abstractmethod
@@ -15,6 +14,7 @@ import cv2
 import numpy as np
 import simplejpeg
 
+from arena.tasks import start_task, stop_tasks
 from arena.vision.mjpeg import jpeg_has_exif
 
 _LOGGER = logging.getLogger(__name__)
@@ -113,15 +113,12 @@ class LatestFrame:
     async def start(self) -> None:
         """Start the reading task."""
         if self._task is None:
-            self._task = asyncio.create_task(self._pump(), name=f"frames {self.source.name}")
+            self._task = start_task(self._pump(), f"frames {self.source.name}")
 
     async def stop(self) -> None:
         """Cancel the reading task and wait for it to finish."""
-        if self._task is not None:
-            self._task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await self._task
-            self._task = None
+        await stop_tasks(self._task)
+        self._task = None
         self._ended = True
         self._event.set()
 

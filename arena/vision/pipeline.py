@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import logging
 import time
 from collections import deque
@@ -16,6 +15,7 @@ import numpy as np
 
 from arena.config import ArenaConfig, CameraConfig
 from arena.model.types import CameraPose
+from arena.tasks import start_task, stop_tasks
 from arena.vision import edge_kernels
 from arena.vision.frames import Frame, FrameSource, LatestFrame, SourceStatus, decode_gray
 from arena.vision.preview import Preview
@@ -109,9 +109,7 @@ class CameraTask:
         if self._tasks:
             return
         if self._processor is None and self.camera.calibration is None:
-            self._tasks = [
-                asyncio.create_task(self._stats_loop(), name=f"camera stats {self.camera.name}")
-            ]
+            self._tasks = [start_task(self._stats_loop(), f"camera stats {self.camera.name}")]
             self._report()
             return
         if self._source is None:
@@ -134,18 +132,14 @@ class CameraTask:
         self._latest = LatestFrame(self._source, self._clock)
         await self._latest.start()
         self._tasks = [
-            asyncio.create_task(self._frames_loop(), name=f"camera {self.camera.name}"),
-            asyncio.create_task(self._stats_loop(), name=f"camera stats {self.camera.name}"),
+            start_task(self._frames_loop(), f"camera {self.camera.name}"),
+            start_task(self._stats_loop(), f"camera stats {self.camera.name}"),
         ]
 
     async def stop(self) -> None:
         """Cancel every task of this camera and wait for them (and the worker thread)."""
         tasks, self._tasks = self._tasks, []
-        for task in tasks:
-            task.cancel()
-        for task in tasks:
-            with contextlib.suppress(asyncio.CancelledError):
-                await task
+        await stop_tasks(*tasks)
         if self._latest is not None:
             await self._latest.stop()
         for executor in (self._executor, self._decoder):

@@ -17,6 +17,7 @@ from typing import Any
 import aiohttp
 
 from arena.sim.players.bots import Bot
+from arena.tasks import start_task, stop_tasks
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -93,10 +94,8 @@ async def bots_playing(team: BotTeam | None) -> AsyncIterator[BotTeam | None]:
     if team is None or team.count == 0:
         yield team
         return
-    task = asyncio.create_task(team.run(), name="demo-bots")
+    task = start_task(team.run(), "demo-bots")
     try:
         yield team
     finally:
-        task.cancel()
-        with contextlib.suppress(asyncio.CancelledError):
-            await task
+        await stop_tasks(task)

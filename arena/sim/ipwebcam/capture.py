@@ -9,11 +9,12 @@ the latest frame only: a slow viewer skips frames, it never makes the capture qu
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import logging
 import time
 from collections.abc import AsyncGenerator, Callable
 from dataclasses import dataclass
+
+from arena.tasks import start_task, stop_tasks
 
 LOG = logging.getLogger(__name__)
 
@@ -61,7 +62,7 @@ class LiveCapture:
         """Every new frame while the caller iterates (the latest one when it falls behind)."""
         self._viewers += 1
         if self._task is None or self._task.done():
-            self._task = asyncio.create_task(self._run(), name="live-capture")
+            self._task = start_task(self._run(), "live-capture")
         seen = self.latest.seq if self.latest is not None else 0
         try:
             while True:
@@ -87,10 +88,7 @@ class LiveCapture:
     async def stop(self) -> None:
         """Stop capturing (viewers still subscribed wait for frames that do not come)."""
         task, self._task = self._task, None
-        if task is not None:
-            task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await task
+        await stop_tasks(task)
 
     async def _run(self) -> None:
         """Capture on absolute deadlines; a late frame is skipped, not queued."""

@@ -4,7 +4,6 @@ pose on the bus, late and a little noisy, as the vision pipeline would (tests, d
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import math
 import random
 import time
@@ -12,6 +11,7 @@ from collections.abc import Callable, Mapping
 
 from arena.bus import CAMERA_POSES, Bus
 from arena.model.types import CameraPose, Pose2D
+from arena.tasks import start_task, stop_tasks
 
 
 class CameraFeed:
@@ -40,15 +40,12 @@ class CameraFeed:
     def start(self) -> None:
         """Begin capturing."""
         if self._task is None:
-            self._task = asyncio.create_task(self._run(), name="sim camera feed")
+            self._task = start_task(self._run(), "sim camera feed")
 
     async def close(self) -> None:
         """Stop capturing; frames still in flight are dropped."""
-        if self._task is not None:
-            self._task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await self._task
-            self._task = None
+        await stop_tasks(self._task)
+        self._task = None
 
     async def _run(self) -> None:
         """Capture at a steady pace."""

@@ -9,7 +9,6 @@ pickup when it has lost a life and no zombie is near. `decide` is the pure polic
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import logging
 import math
 from dataclasses import dataclass, field
@@ -19,6 +18,7 @@ import aiohttp
 import socketio
 
 from arena.model.types import wrap_angle
+from arena.tasks import start_task, stop_tasks
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -166,7 +166,7 @@ class Bot:
             wait_timeout=CONNECT_WAIT_S,
             auth={"video": False},  # a bot plays from the snapshots; its camera need not run
         )
-        self._task = asyncio.create_task(self._play(), name=f"bot-{self.name}")
+        self._task = start_task(self._play(), f"bot-{self.name}")
 
     async def close(self) -> None:
         """Stop playing and disconnect.
@@ -175,11 +175,8 @@ class Bot:
         `sio.call`'s ack arrives is lost inside asyncio.wait_for, and the loop would go on.
         """
         self._closing = True
-        if self._task is not None:
-            self._task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await self._task
-            self._task = None
+        await stop_tasks(self._task)
+        self._task = None
         if self.sio.connected:
             await self.sio.disconnect()
         if self._http is not None:

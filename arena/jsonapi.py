@@ -4,9 +4,31 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from typing import Any
 
 from aiohttp import web
+
+# Set by the guard's body deadline (arena.http.guard): called once the body is read whole.
+BODY_ARRIVED: web.RequestKey[Callable[[], None]] = web.RequestKey("body_arrived")
+
+
+@dataclass(frozen=True)
+class BodyCaps:
+    """The largest body each path takes: `routes` keys are exact paths, or prefixes ending in
+    "/"; every other path takes `default`."""
+
+    default: int
+    routes: Mapping[str, int] = field(default_factory=dict)
+
+    def of(self, path: str) -> int:
+        """The cap of `path`."""
+        cap = self.routes.get(path)
+        if cap is not None:
+            return cap
+        prefixes = (c for p, c in self.routes.items() if p.endswith("/") and path.startswith(p))
+        return next(prefixes, self.default)
 
 
 def json_error(
@@ -39,7 +61,7 @@ async def read_body(
     reason = f"body is larger than {_size(limit)}"
     if request.content_length is not None and request.content_length > limit:
         raise json_error(too_large, reason)
-    data = b""
+    data = bytearray()
     while len(data) <= limit:
         chunk = await request.content.read(limit + 1 - len(data))
         if not chunk:
@@ -47,7 +69,10 @@ async def read_body(
         data += chunk
     if len(data) > limit:
         raise json_error(too_large, reason)
-    return data
+    arrived = request.get(BODY_ARRIVED)
+    if arrived is not None:
+        arrived()
+    return bytes(data)
 
 
 async def read_json_object(

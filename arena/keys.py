@@ -17,6 +17,7 @@ from arena.access.auth import OperatorAuth
 from arena.access.seats import Seats
 from arena.bus import Bus
 from arena.config import ArenaConfig
+from arena.jsonapi import BodyCaps
 from arena.model.mission import Mission
 
 if TYPE_CHECKING:
@@ -40,6 +41,7 @@ OPERATOR = web.AppKey("operator", OperatorAuth)
 AGENT_ROBOT: web.AppKey[dict[int, str]] = web.AppKey("agent_robot")  # agent_id -> robot name
 SEATS = web.AppKey("seats", Seats)  # which browser session holds which robot
 GAME_ON = web.AppKey("game_on", bool)  # a [game] is configured
+BODY_CAPS = web.AppKey("body_caps", BodyCaps)  # the largest body of each path
 # Set by the cleanup contexts of arena/app/, in the order they start.
 STORE: web.AppKey[Store] = web.AppKey("store")
 BUS = web.AppKey("bus", Bus)

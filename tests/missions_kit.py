@@ -15,12 +15,13 @@ from aiohttp.test_utils import TestServer
 
 from arena.access.auth import setup_operator_sessions
 from arena.access.seats import Seats
+from arena.app import body_caps
 from arena.app.bus import bus_context
 from arena.app.cameras import cameras_context
 from arena.app.missions import missions_context
 from arena.app.robots import robots_context
 from arena.http.micro import setup_micro_api
-from arena.keys import BUS, CONFIG, MISSIONS, OPERATOR, SEATS, SIO
+from arena.keys import BODY_CAPS, BUS, CONFIG, MISSIONS, OPERATOR, SEATS, SIO
 from arena.missions.service import MissionService
 from arena.model.types import Pose2D
 from arena.sim.overhead.feed import CameraFeed
@@ -75,6 +76,7 @@ async def arena(
     )
     app = web.Application()
     app[CONFIG] = config
+    app[BODY_CAPS] = body_caps(config)
     app[SEATS] = Seats()
     app[OPERATOR] = setup_operator_sessions(app, password)
     app[SIO] = socketio.AsyncServer(async_mode="aiohttp", logger=False)

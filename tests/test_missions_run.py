@@ -26,7 +26,7 @@ def poses_of(robot) -> list[Pose2D]:
 async def test_mission_robots_wait_for_each_other_then_follow_their_paths_and_stop() -> None:
     starts = {"r1": facing(0.25, 0.3, (0.4, 0.4)), "r2": facing(1.5, 1.1, (1.4, 1.0))}
     async with arena(starts) as a:
-        a.missions.load_bytes("m.csv", MISSION)
+        await a.missions.load_upload("m.csv", MISSION)
         assert a.missions.mission.segment(1, 1).path[0] == (0.4, 0.4)  # micro API has it too
         a.missions.start_mission()
         runner = a.missions.runner
@@ -55,7 +55,9 @@ async def test_a_microcontroller_agent_holds_the_start_until_it_says_ready() -> 
 
     starts = {"r1": facing(0.3, 0.4, (0.4, 0.4))}
     async with arena(starts, micro=("m2",)) as a:
-        a.missions.load_bytes("m.csv", b"agent,x,y\n1,0.4,0.4\n1,0.6,0.4\nm2,1,1\n1,0.7,0.4\n")
+        await a.missions.load_upload(
+            "m.csv", b"agent,x,y\n1,0.4,0.4\n1,0.6,0.4\nm2,1,1\n1,0.7,0.4\n"
+        )
         a.missions.start_mission()
         runner = a.missions.runner
         await eventually(lambda: runner.progress()["robots"][0]["ready"], 10.0)
@@ -80,7 +82,7 @@ async def test_a_microcontroller_agent_holds_the_start_until_it_says_ready() -> 
 async def test_time_stamped_path_is_followed_on_schedule() -> None:
     starts = {"r1": facing(0.3, 0.5, (0.4, 0.5))}
     async with arena(starts) as a:
-        a.missions.load_bytes("t.csv", b"agent,x,y,t\n1,0.4,0.5,0\n1,0.5,0.5,3\n")
+        await a.missions.load_upload("t.csv", b"agent,x,y,t\n1,0.4,0.5,0\n1,0.5,0.5,3\n")
         a.missions.start_mission()
         runner = a.missions.runner
         await eventually(lambda: runner.released_at is not None, 10.0)

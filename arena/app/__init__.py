@@ -45,17 +45,27 @@ from arena.http.state import setup_state
 from arena.http.static import setup_static
 from arena.hub.engine import MAX_MESSAGE_BYTES, ArenaSocketServer
 from arena.hub.engineio_compat import disconnect_all
-from arena.keys import CONFIG, GAME_ON, OPERATOR, SEATS, SIO, STARTED_AT
+from arena.jsonapi import BodyCaps
+from arena.keys import BODY_CAPS, CONFIG, GAME_ON, OPERATOR, SEATS, SIO, STARTED_AT
 from arena.missions.files import MissionPlan
-from arena.missions.routes import setup_mission_routes
+from arena.missions.routes import MISSION_UPLOAD, setup_mission_routes
+
+
+def body_caps(config: ArenaConfig) -> BodyCaps:
+    """Every route's body cap, decided here once: the guard refuses by it, the route reads by it."""
+    return BodyCaps(
+        MAX_BODY_BYTES,
+        {"/socket.io/": MAX_MESSAGE_BYTES, MISSION_UPLOAD: config.missions.max_file_bytes},
+    )
 
 
 def build_app(
     config: ArenaConfig, database_url: str | None = None, mission: MissionPlan | None = None
 ) -> web.Application:
     """The whole server for `config`; services start and stop with the app's cleanup contexts."""
+    caps = body_caps(config)
     middlewares: list[Middleware] = [
-        declared_size_cap(MAX_BODY_BYTES, {"/socket.io/": MAX_MESSAGE_BYTES}),
+        declared_size_cap(caps),
         host_check(config.server.allowed_hosts),
         same_origin_writes,
         body_deadline,
@@ -63,6 +73,7 @@ def build_app(
     ]
     app = web.Application(client_max_size=MAX_BODY_BYTES, middlewares=middlewares)
     app[CONFIG] = config
+    app[BODY_CAPS] = caps
     app[STARTED_AT] = time.monotonic()
     app[OPERATOR] = setup_operator_sessions(
         app, config.operator.password, secure=config.server.scheme == "https"

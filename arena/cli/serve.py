@@ -108,12 +108,18 @@ class StartupError(RuntimeError):
 
 def _load_mission(config: ArenaConfig, path: str) -> MissionPlan:
     """Read and check `--mission FILE` before anything starts (a bad file: exit 2, one line)."""
-    from arena.missions.files import Area, MissionFileError, agent_references, read_mission_file
+    from arena.missions.files import (
+        Area,
+        MissionFileError,
+        agent_references,
+        file_limits,
+        read_mission_file,
+    )
 
     area = Area(*config.missions.area_m) if config.missions.area_m else None
     agents = agent_references((r.name, r.agent_id) for r in config.robots)
     try:
-        return read_mission_file(Path(path), agents, area)
+        return read_mission_file(Path(path), agents, area, file_limits(config.missions))
     except MissionFileError as err:
         raise ConfigError(f"--mission: {err}") from None
 

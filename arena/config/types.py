@@ -34,6 +34,7 @@ from arena.model.dictionaries import dictionary_problem
 from arena.model.fpv import CameraMount
 
 LOG_LEVELS = ("DEBUG", "INFO", "WARNING", "ERROR")
+MIB = 1024 * 1024
 DIFFICULTIES = ("easy", "normal", "hard")
 UDP_FORMATS = ("json", "seed002")  # a robot's `udp_format`
 
@@ -429,6 +430,34 @@ class MissionsConfig:
         default=0.3,
         doc="no camera pose for this long: the marker counts as lost",
     )
+    # What a mission file (an upload or --mission) may cost to read: arena.missions.files.
+    max_file_bytes: int = setting(
+        Integer(1024, 256 * MIB),
+        default=4 * MIB,
+        default_doc="`4194304` (4 MiB)",
+        doc="the largest mission file (upload or `--mission`); the upload route's body cap",
+    )
+    max_file_unzipped_bytes: int = setting(
+        Integer(1024, 1024 * MIB),
+        default=64 * MIB,
+        default_doc="`67108864` (64 MiB)",
+        doc="what an `.xlsx` may unpack to, each member and in all, as its zip directory declares",
+    )
+    max_file_rows: int = setting(
+        Integer(2, 1_048_576),
+        default=160_000,
+        doc="rows (blank ones included) or JSON points a mission file may have",
+    )
+    max_file_cells: int = setting(
+        Integer(4, 100_000_000),
+        default=2_000_000,
+        doc="rows x columns a sheet may declare (`<dimension ref>`)",
+    )
+    parse_timeout_s: float = setting(
+        Number(0.5, 600.0, positive=True),
+        default=10.0,
+        doc="a mission file's parse running longer is abandoned and its worker killed",
+    )
 
 
 @config_table
@@ -523,6 +552,22 @@ class GameConfig:
     )
     away_out_s: float = setting(
         Number(positive=True), default=30.0, doc="a player whose browser left is out after this"
+    )
+    # Seats (arena.access.seats): per client address; 127.0.0.1 and ::1 are not limited.
+    max_seats_per_address: int = setting(
+        Integer(1, 10),
+        default=1,
+        doc="seats (robots) one client address holds; 127.0.0.1 and ::1 are not limited",
+    )
+    ready_timeout_s: float = setting(
+        Number(positive=True),
+        default=60.0,
+        doc="a seat whose player has not said ready this long (lobby open) goes back",
+    )
+    kick_cooldown_s: float = setting(
+        Number(positive=True),
+        default=60.0,
+        doc="a kicked or never-ready browser, and its address, wait this long before a Start",
     )
 
 

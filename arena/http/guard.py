@@ -6,21 +6,24 @@
 - Writes (POST, PUT, PATCH, DELETE): a browser's `Origin`, when sent, must be this server, and the
   body may not be a form type (a cross-site page can send those without asking the server first).
   The microcontroller API takes whatever its clients send, but only same-origin or no Origin.
-- Bodies: a request that declares a body larger than its route takes (Content-Length over the
-  app's `client_max_size`, or over a smaller cap for a path prefix: Socket.IO's messages) is
-  answered 413 before anything else runs, and its connection is closed; a request with a body
-  must arrive, and be answered, within BODY_TIMEOUT_S.
+- Bodies: a request that declares a body larger than its route takes (Content-Length over its
+  path's `BodyCaps` entry) is answered 413 before anything else runs, and its connection is
+  closed; the route reads the body with the same cap (a chunked body declares nothing); a request
+  with a body must arrive, and be answered, within BODY_TIMEOUT_S (the answer's part of it ends
+  when the route has read the body whole).
 """
 
 from __future__ import annotations
 
 import asyncio
 import ipaddress
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable
 
 from aiohttp import web
 from aiohttp.typedefs import Handler, Middleware
 from multidict import CIMultiDictProxy
+
+from arena.jsonapi import BODY_ARRIVED, BodyCaps
 
 LOCAL_NAMES = frozenset({"localhost", "127.0.0.1", "::1", "localhost.localdomain"})
 UNSAFE_METHODS = frozenset({"POST", "PUT", "PATCH", "DELETE"})
@@ -29,7 +32,7 @@ FORM_TYPES = frozenset({"application/x-www-form-urlencoded", "multipart/form-dat
 # checks its own Origin.
 ANY_BODY_PREFIXES = ("/agentsLocal/", "/agentReady/", "/socket.io/")
 BODY_TIMEOUT_S = 5.0
-MAX_BODY_BYTES = 1024 * 1024  # the app's client_max_size: mission files are the largest bodies
+MAX_BODY_BYTES = 1024 * 1024  # the app's client_max_size: any route without a cap of its own
 
 
 def host_name(host_header: str) -> str:
@@ -124,11 +127,14 @@ async def same_origin_writes(request: web.Request, handler: Handler) -> web.Stre
 
 @web.middleware
 async def body_deadline(request: web.Request, handler: Handler) -> web.StreamResponse:
-    """A request with a body gets BODY_TIMEOUT_S to send it and be answered (408 after)."""
+    """A request with a body gets BODY_TIMEOUT_S to send it and be answered (408 after), unless
+    its route read the body whole in time (arena.jsonapi.read_body ends the deadline there:
+    what the route then does is bounded by its own limits, as a mission file's parse is)."""
     if not request.body_exists:
         return await handler(request)
     try:
-        async with asyncio.timeout(BODY_TIMEOUT_S):
+        async with asyncio.timeout(BODY_TIMEOUT_S) as deadline:
+            request[BODY_ARRIVED] = lambda: deadline.reschedule(None)
             return await handler(request)
     except TimeoutError:
         response = web.json_response(
@@ -138,18 +144,17 @@ async def body_deadline(request: web.Request, handler: Handler) -> web.StreamRes
         return response
 
 
-def declared_size_cap(default: int, by_prefix: Mapping[str, int]) -> Middleware:
+def declared_size_cap(caps: BodyCaps) -> Middleware:
     """Middleware answering 413 (and closing) to a request whose Content-Length is over the cap
-    of its path: the first of `by_prefix` it starts with, else `default`. Nothing is read or
-    made for such a body; the outermost middleware, so nothing else runs for it either."""
-    caps = tuple(by_prefix.items())
+    of its path. Nothing is read or made for such a body; the outermost middleware, so nothing
+    else runs for it either."""
 
     @web.middleware
     async def refuse_oversized(request: web.Request, handler: Handler) -> web.StreamResponse:
         """Refuse a declared body over the path's cap; pass everything else."""
         length = request.content_length
         if length is not None:
-            cap = next((c for prefix, c in caps if request.path.startswith(prefix)), default)
+            cap = caps.of(request.path)
             if length > cap:
                 response = web.json_response(
                     {"error": f"a body of {length} bytes is over the {cap} accepted here"},

@@ -3,6 +3,11 @@
 CSV and Excel (first sheet): a header row with `agent`, `x`, `y` and optionally `t`, then one row
 per point, in order per agent. JSON: `{"agents": {"<agent>": [[x, y] or [x, y, t], ...]}}`. An
 agent is its `agent_id` or its robot name. Errors name the file, the row and the reason.
+
+A file is untrusted: `FileLimits` are checked before the work they bound (the file's size first; a
+workbook's declared uncompressed sizes before anything is inflated and its declared dimensions
+before a row is read), and rows and cells are counted as they are read. The server runs all of this
+in a worker process it kills past the time limit (arena.missions.parsing).
 """
 
 from __future__ import annotations
@@ -10,16 +15,51 @@ from __future__ import annotations
 import csv
 import io
 import json
+import zipfile
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from arena.config import MissionsConfig
 from arena.model.numbers import NotANumberError, NumberError, finite_number
 
-MAX_FILE_BYTES = 4 * 1024 * 1024
 MAX_POINTS = 10_000  # per agent, as the microcontroller API keeps them
 COLUMNS = ("agent", "x", "y", "t")
+MAX_COLUMNS = 16  # a row's cells past this column are not read
+MAX_ZIP_MEMBERS = 256  # a mission workbook has about ten
+
+
+@dataclass(frozen=True)
+class FileLimits:
+    """What a mission file may cost to read (the `[missions] max_file_*` keys)."""
+
+    max_bytes: int = 4 * 1024 * 1024
+    max_unzipped_bytes: int = 64 * 1024 * 1024  # a workbook's members, each and in all
+    max_rows: int = 160_000  # rows read, blank ones included
+    max_cells: int = 2_000_000  # a sheet's declared rows x columns
+    timeout_s: float = 10.0  # a parse running longer is abandoned
+
+
+def file_limits(missions: MissionsConfig) -> FileLimits:
+    """The limits the `[missions]` keys set."""
+    return FileLimits(
+        max_bytes=missions.max_file_bytes,
+        max_unzipped_bytes=missions.max_file_unzipped_bytes,
+        max_rows=missions.max_file_rows,
+        max_cells=missions.max_file_cells,
+        timeout_s=missions.parse_timeout_s,
+    )
+
+
+def too_large(name: str, limits: FileLimits) -> str:
+    """The refusal of a file over `limits.max_bytes`."""
+    return f"{name}: larger than {_size(limits.max_bytes)} (missions.max_file_bytes)"
+
+
+def _size(n: int) -> str:
+    """A byte count in words."""
+    return f"{n / (1024 * 1024):g} MiB" if n >= 1024 * 1024 else f"{n / 1024:g} KiB"
 
 
 class MissionFileError(ValueError):
@@ -77,35 +117,52 @@ class _Row:
     t: Any
 
 
+SUFFIXES = (".csv", ".json", ".xlsx")
+
+
+def check_format(name: str) -> None:
+    """Refuse a file name whose suffix is no mission format."""
+    suffix = Path(name).suffix.lower()
+    if suffix not in SUFFIXES:
+        raise MissionFileError(f"{name}: unknown format {suffix!r} (use .csv, .json or .xlsx)")
+
+
 def load_mission(
-    name: str, data: bytes, agents: Mapping[str, int], area: Area | None
+    name: str,
+    data: bytes,
+    agents: Mapping[str, int],
+    area: Area | None,
+    limits: FileLimits = FileLimits(),
 ) -> MissionPlan:
     """Parse and validate mission file `name` (its suffix picks the format: .csv, .json, .xlsx).
 
     `agents` maps every accepted agent reference (robot name, and agent id as text) to the id.
+    Runs in the caller's process without a time limit: the server calls it through
+    arena.missions.parsing.
     """
-    if len(data) > MAX_FILE_BYTES:
-        raise MissionFileError(f"{name}: larger than {MAX_FILE_BYTES // 1024} KiB")
+    check_format(name)
+    if len(data) > limits.max_bytes:
+        raise MissionFileError(too_large(name, limits))
     suffix = Path(name).suffix.lower()
     if suffix == ".csv":
-        rows = _csv_rows(name, data)
+        rows = _csv_rows(name, data, limits)
     elif suffix == ".json":
-        rows = _json_rows(name, data)
-    elif suffix == ".xlsx":
-        rows = _xlsx_rows(name, data)
+        rows = _json_rows(name, data, limits)
     else:
-        raise MissionFileError(f"{name}: unknown format {suffix!r} (use .csv, .json or .xlsx)")
+        rows = _xlsx_rows(name, data, limits)
     return _validate(name, rows, agents, area)
 
 
-def read_mission_file(path: Path, agents: Mapping[str, int], area: Area | None) -> MissionPlan:
+def read_mission_file(
+    path: Path, agents: Mapping[str, int], area: Area | None, limits: FileLimits = FileLimits()
+) -> MissionPlan:
     """`load_mission` for a file on disk (the error names the file if it cannot be read)."""
     try:
         with path.open("rb") as handle:
-            data = handle.read(MAX_FILE_BYTES + 1)
+            data = handle.read(limits.max_bytes + 1)
     except OSError as err:
         raise MissionFileError(f"{path.name}: cannot be read: {err.strerror}") from None
-    return load_mission(path.name, data, agents, area)
+    return load_mission(path.name, data, agents, area, limits)
 
 
 def _header(name: str, cells: Sequence[Any]) -> dict[str, int]:
@@ -126,20 +183,22 @@ def _header(name: str, cells: Sequence[Any]) -> dict[str, int]:
     return columns
 
 
-def _table_rows(name: str, table: Iterable[Sequence[Any]]) -> list[_Row]:
+def _table_rows(name: str, table: Iterable[Sequence[Any]], limits: FileLimits) -> list[_Row]:
     """Rows of a header-first table (CSV or a sheet), blank rows skipped, numbered from 1."""
     rows: list[_Row] = []
     columns: dict[str, int] | None = None
     for number, cells in enumerate(table, start=1):
-        if all(c is None or str(c).strip() == "" for c in cells):
+        if number > limits.max_rows:
+            raise MissionFileError(
+                f"{name}: more than {limits.max_rows} rows (missions.max_file_rows)"
+            )
+        if all(c is None or str(c).strip() == "" for c in cells[:MAX_COLUMNS]):
             continue
         if columns is None:
-            columns = _header(name, cells)
+            columns = _header(name, cells[:MAX_COLUMNS])
             continue
         agent, x, y, t = (_cell(cells, columns.get(c)) for c in COLUMNS)
         rows.append(_Row(f"row {number}", agent, x, y, t))
-        if len(rows) > MAX_POINTS * 16:
-            raise MissionFileError(f"{name}: row {number}: too many rows")
     if columns is None:
         raise MissionFileError(f"{name}: empty (expected a header row agent, x, y[, t])")
     return rows
@@ -150,7 +209,7 @@ def _cell(cells: Sequence[Any], index: int | None) -> Any:
     return cells[index] if index is not None and index < len(cells) else None
 
 
-def _csv_rows(name: str, data: bytes) -> list[_Row]:
+def _csv_rows(name: str, data: bytes, limits: FileLimits) -> list[_Row]:
     """Rows of a CSV file (UTF-8, a BOM allowed; comma, semicolon or tab separated)."""
     try:
         text = data.decode("utf-8-sig")
@@ -161,30 +220,98 @@ def _csv_rows(name: str, data: bytes) -> list[_Row]:
     except csv.Error:
         dialect = csv.excel
     try:
-        return _table_rows(name, csv.reader(io.StringIO(text), dialect))
+        return _table_rows(name, csv.reader(io.StringIO(text), dialect), limits)
     except csv.Error as err:
         raise MissionFileError(f"{name}: not valid CSV: {err}") from None
 
 
-def _xlsx_rows(name: str, data: bytes) -> list[_Row]:
+def _check_zip(name: str, data: bytes, limits: FileLimits) -> None:
+    """Refuse a workbook by what its zip directory declares, before anything is inflated.
+
+    zipfile never inflates a member past the size its directory declares (it stops there and
+    checks the CRC), so the declared sizes bound the work.
+    """
+    try:
+        with zipfile.ZipFile(io.BytesIO(data)) as archive:
+            members = archive.infolist()
+    except (zipfile.BadZipFile, ValueError, OSError):
+        raise MissionFileError(f"{name}: not an Excel .xlsx workbook (not a zip file)") from None
+    if len(members) > MAX_ZIP_MEMBERS:
+        raise MissionFileError(
+            f"{name}: {len(members)} files in the workbook's zip (at most {MAX_ZIP_MEMBERS})"
+        )
+    total = 0
+    for member in members:
+        total += member.file_size
+        if member.file_size > limits.max_unzipped_bytes or total > limits.max_unzipped_bytes:
+            raise MissionFileError(
+                f"{name}: unpacks to more than {_size(limits.max_unzipped_bytes)} "
+                "(missions.max_file_unzipped_bytes)"
+            )
+
+
+def _check_dimensions(name: str, sheet: Any, limits: FileLimits) -> None:
+    """Refuse a sheet whose declared dimensions (`<dimension ref>`) are over the limits: openpyxl
+    would make every declared cell, empty or not."""
+    rows, columns = sheet.max_row or 0, sheet.max_column or 0
+    if rows > limits.max_rows:
+        raise MissionFileError(
+            f"{name}: the sheet declares {rows} rows (at most {limits.max_rows}: "
+            "missions.max_file_rows)"
+        )
+    if rows * columns > limits.max_cells:
+        raise MissionFileError(
+            f"{name}: the sheet declares {rows} x {columns} cells (at most {limits.max_cells}: "
+            "missions.max_file_cells)"
+        )
+
+
+def _xlsx_rows(name: str, data: bytes, limits: FileLimits) -> list[_Row]:
     """Rows of the first sheet of an Excel workbook, numbered as Excel shows them."""
-    import zipfile
-
     from openpyxl import load_workbook
-    from openpyxl.utils.exceptions import InvalidFileException
 
+    _check_zip(name, data, limits)
     try:
         book = load_workbook(io.BytesIO(data), read_only=True, data_only=True)
-    except (InvalidFileException, zipfile.BadZipFile, KeyError, ValueError, OSError):
-        raise MissionFileError(f"{name}: not an Excel .xlsx workbook") from None
+    except Exception as err:  # whatever the XML parsers raise for a hostile file: a bad file
+        raise MissionFileError(
+            f"{name}: not a readable Excel .xlsx workbook ({_xml_reason(err)})"
+        ) from None
     try:
+        if not book.worksheets:
+            raise MissionFileError(f"{name}: the workbook has no sheet")
         sheet = book.worksheets[0]
-        return _table_rows(name, sheet.iter_rows(values_only=True))
+        _check_dimensions(name, sheet, limits)
+        table = sheet.iter_rows(max_col=MAX_COLUMNS, values_only=True)
+        return _table_rows(name, table, limits)
+    except MissionFileError:
+        raise
+    except Exception as err:
+        raise MissionFileError(
+            f"{name}: the first sheet cannot be read ({_xml_reason(err)})"
+        ) from None
     finally:
         book.close()
 
 
-def _json_rows(name: str, data: bytes) -> list[_Row]:
+def _xml_reason(err: BaseException) -> str:
+    """What was wrong with a workbook, in a few words (never a traceback); openpyxl wraps what
+    the XML parser (defusedxml, when installed) raised."""
+    chain: list[BaseException] = []
+    cause: BaseException | None = err
+    while cause is not None and len(chain) < 8:
+        chain.append(cause)
+        cause = cause.__cause__ or cause.__context__
+    for link in chain:
+        kind = type(link).__name__
+        if "Entities" in kind or "DTD" in kind or "ExternalReference" in kind:
+            return "XML entities and DTDs are refused"
+    first = chain[-1]
+    text = str(first).strip().splitlines()[0][:80] if str(first).strip() else ""
+    return f"{type(first).__name__}: {text}" if text else type(first).__name__
+
+
+def _json_rows(name: str, data: bytes, limits: FileLimits) -> list[_Row]:
     """Rows of a JSON mission: {"agents": {"<agent>": [[x, y(, t)], ...]}}."""
     try:
         document = json.loads(data.decode("utf-8-sig"))
@@ -205,6 +332,10 @@ def _json_rows(name: str, data: bytes) -> list[_Row]:
                 raise MissionFileError(f"{name}: {where}: expected [x, y] or [x, y, t]")
             t = point[2] if len(point) == 3 else None
             rows.append(_Row(where, agent, point[0], point[1], t))
+            if len(rows) > limits.max_rows:
+                raise MissionFileError(
+                    f"{name}: more than {limits.max_rows} points (missions.max_file_rows)"
+                )
     return rows
 
 

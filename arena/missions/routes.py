@@ -12,12 +12,12 @@ from typing import Any
 from aiohttp import web
 
 from arena.jsonapi import json_error, read_body, read_json_object
-from arena.keys import MISSIONS, OPERATOR
-from arena.missions.files import MAX_FILE_BYTES, MissionFileError
+from arena.keys import BODY_CAPS, MISSIONS, OPERATOR
+from arena.missions.files import MissionFileError
 from arena.missions.runner import RunError
 from arena.missions.service import MissionService, strokes_from_json
 
-MAX_DRAWING_BYTES = 1024 * 1024
+MISSION_UPLOAD = "/api/missions"  # its body cap is missions.max_file_bytes (arena.app.body_caps)
 _RUN_NAME = re.compile(r"^[0-9]{8}-[0-9]{6}-(mission|drawing)$")
 _FILE_NAME = re.compile(r"^[\w .-]{1,100}\.(csv|json|xlsx)$", re.IGNORECASE)
 
@@ -45,6 +45,12 @@ def drawer_of(request: web.Request) -> str | None:
     return found
 
 
+def _body_cap(request: web.Request) -> int:
+    """The one cap of the request's path (arena.app.body_caps), that the guard refuses a larger
+    declared body by (arena.http.guard.declared_size_cap)."""
+    return request.app[BODY_CAPS].of(request.path)
+
+
 def _service(request: web.Request) -> MissionService:
     """The missions service of the app."""
     return request.app[MISSIONS]
@@ -61,9 +67,9 @@ async def post_mission(request: web.Request) -> web.Response:
     name = request.query.get("name", "")
     if not _FILE_NAME.match(name):
         raise json_error(web.HTTPBadRequest, "name must be a file name ending .csv, .json or .xlsx")
-    data = await read_body(request, MAX_FILE_BYTES)
+    data = await read_body(request, _body_cap(request))
     try:
-        plan = _service(request).load_bytes(name, data)
+        plan = await _service(request).load_upload(name, data)
     except MissionFileError as err:
         raise json_error(web.HTTPBadRequest, str(err)) from None
     except RunError as err:
@@ -94,7 +100,7 @@ async def post_drawing(request: web.Request) -> web.Response:
     drawer = drawer_of(request)
     if drawer is None:
         await request.app[OPERATOR].require(request)
-    body = await read_json_object(request, MAX_DRAWING_BYTES)
+    body = await read_json_object(request, _body_cap(request))
     robots = body.get("robots")
     if robots is not None and not (
         isinstance(robots, list) and robots and all(isinstance(r, str) for r in robots)
@@ -180,7 +186,7 @@ async def get_image(request: web.Request) -> web.FileResponse:
 def setup_mission_routes(app: web.Application) -> None:
     """Register the routes (the service itself comes with the missions cleanup context)."""
     app.router.add_get("/api/missions", get_progress)
-    app.router.add_post("/api/missions", post_mission)
+    app.router.add_post(MISSION_UPLOAD, post_mission)
     app.router.add_post("/api/missions/start", _operator_action(lambda s: s.start_mission()))
     app.router.add_post("/api/missions/pause", _operator_action(lambda s: s.runner.pause()))
     app.router.add_post("/api/missions/resume", _operator_action(lambda s: s.runner.resume()))

@@ -12,12 +12,14 @@ from typing import Any
 
 from arena.access.seats import Seats
 from arena.config import ArenaConfig
-from arena.missions.files import Area, MissionPlan, agent_references, load_mission
+from arena.missions.files import Area, MissionPlan, agent_references, file_limits
+from arena.missions.parsing import parse_mission
 from arena.missions.program import Program, Record, drawing_program, mission_program
 from arena.missions.records import save_record
 from arena.missions.runner import MissionRunner, Robots, RunError, RunState
 from arena.model.drawing import Paper, Stroke, clip
 from arena.model.mission import Mission
+from arena.model.numbers import NumberError, finite_number
 from arena.model.types import RobotPose
 
 _LOGGER = logging.getLogger(__name__)
@@ -49,6 +51,8 @@ class MissionService:
         paper = config.missions.paper_m or area
         self.paper = Paper(*paper) if paper is not None else None
         self.plan: MissionPlan | None = None
+        self.file_limits = file_limits(config.missions)
+        self._parsing = asyncio.Lock()
         self.runs_dir = config.server.data_dir / "runs"
         self.last: dict[str, Any] | None = None  # the last finished run: record, files
         self._saving: set[asyncio.Task[None]] = set()
@@ -78,9 +82,11 @@ class MissionService:
         self.mission.reset()
         self.plan = plan
 
-    def load_bytes(self, name: str, data: bytes) -> MissionPlan:
-        """Parse, validate and load an uploaded mission file (MissionFileError if bad)."""
-        plan = load_mission(name, data, self.agents, self.area)
+    async def load_upload(self, name: str, data: bytes) -> MissionPlan:
+        """Parse and validate an uploaded mission file in a worker process (one at a time), then
+        load it (MissionFileError if bad)."""
+        async with self._parsing:
+            plan = await parse_mission(name, data, self.agents, self.area, self.file_limits)
         self.load(plan)
         return plan
 
@@ -218,8 +224,6 @@ class MissionService:
 
 def strokes_from_json(value: Any) -> list[Stroke]:
     """Strokes from a request body: a list of lists of [x, y] finite numbers, within limits."""
-    import math
-
     if not isinstance(value, list) or not value:
         raise ValueError("strokes must be a non-empty list of strokes")
     if len(value) > MAX_STROKES:
@@ -230,10 +234,11 @@ def strokes_from_json(value: Any) -> list[Stroke]:
             raise ValueError(f"stroke {i} must be a list of 2 to {MAX_STROKE_POINTS} points")
         points: list[tuple[float, float]] = []
         for j, p in enumerate(stroke, start=1):
-            ok = isinstance(p, list) and len(p) == 2
-            ok = ok and all(isinstance(v, int | float) and not isinstance(v, bool) for v in p)
-            if not ok or not all(math.isfinite(v) and abs(v) < 1000 for v in p):
-                raise ValueError(f"stroke {i} point {j} must be [x, y], finite metres")
-            points.append((float(p[0]), float(p[1])))
+            try:
+                if not isinstance(p, list) or len(p) != 2:
+                    raise NumberError("is not a pair")
+                points.append((finite_number(p[0], 1000.0), finite_number(p[1], 1000.0)))
+            except NumberError:
+                raise ValueError(f"stroke {i} point {j} must be [x, y], finite metres") from None
         strokes.append(tuple(points))
     return strokes

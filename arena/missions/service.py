@@ -69,8 +69,7 @@ class MissionService:
 
     def load(self, plan: MissionPlan) -> None:
         """Make `plan` the mission: its paths go to the microcontroller API (others cleared)."""
-        if self.runner.state in (RunState.RUNNING, RunState.PAUSED):
-            raise RunError(f"a run is {self.runner.state.value}: abort it first")
+        self._check_no_run()
         for agent in self.mission.agent_ids:
             waypoints = plan.paths.get(agent, ())
             times = [w.t for w in waypoints]
@@ -82,9 +81,15 @@ class MissionService:
         self.mission.reset()
         self.plan = plan
 
+    def _check_no_run(self) -> None:
+        """Refuse a new mission while a run goes on."""
+        if self.runner.state in (RunState.RUNNING, RunState.PAUSED):
+            raise RunError(f"a run is {self.runner.state.value}: abort it first")
+
     async def load_upload(self, name: str, data: bytes) -> MissionPlan:
         """Parse and validate an uploaded mission file in a worker process (one at a time), then
-        load it (MissionFileError if bad)."""
+        load it (MissionFileError if bad; RunError while a run goes on, before and after)."""
+        self._check_no_run()
         async with self._parsing:
             plan = await parse_mission(name, data, self.agents, self.area, self.file_limits)
         self.load(plan)

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import io
 import json
 
 import pytest
-from openpyxl import Workbook
 
 from arena.missions.files import (
     Area,
@@ -16,20 +14,10 @@ from arena.missions.files import (
     load_mission,
     read_mission_file,
 )
+from tests.upload_kit import xlsx
 
 AGENTS = agent_references([("ide1202", 1), ("ide1203", 2), ("ide1204", 3)])
 AREA = Area(0.0, 0.0, 2.0, 1.5)
-
-
-def xlsx(rows: list[list[object]]) -> bytes:
-    """An Excel workbook whose first sheet holds `rows`."""
-    book = Workbook()
-    sheet = book.active
-    for row in rows:
-        sheet.append(row)
-    out = io.BytesIO()
-    book.save(out)
-    return out.getvalue()
 
 
 def test_csv_loads_paths_per_agent_by_id_or_name() -> None:

@@ -34,11 +34,11 @@ MAX_ZIP_MEMBERS = 256  # a mission workbook has about ten
 class FileLimits:
     """What a mission file may cost to read (the `[missions] max_file_*` keys)."""
 
-    max_bytes: int = 4 * 1024 * 1024
-    max_unzipped_bytes: int = 64 * 1024 * 1024  # a workbook's members, each and in all
-    max_rows: int = 160_000  # rows read, blank ones included
-    max_cells: int = 2_000_000  # a sheet's declared rows x columns
-    timeout_s: float = 10.0  # a parse running longer is abandoned
+    max_bytes: int
+    max_unzipped_bytes: int  # a workbook's members, each and in all
+    max_rows: int  # rows read, blank ones included
+    max_cells: int  # a sheet's declared rows x columns
+    timeout_s: float  # a parse running longer is abandoned
 
 
 def file_limits(missions: MissionsConfig) -> FileLimits:
@@ -50,6 +50,9 @@ def file_limits(missions: MissionsConfig) -> FileLimits:
         max_cells=missions.max_file_cells,
         timeout_s=missions.parse_timeout_s,
     )
+
+
+DEFAULT_LIMITS = file_limits(MissionsConfig())
 
 
 def too_large(name: str, limits: FileLimits) -> str:
@@ -132,7 +135,7 @@ def load_mission(
     data: bytes,
     agents: Mapping[str, int],
     area: Area | None,
-    limits: FileLimits = FileLimits(),
+    limits: FileLimits = DEFAULT_LIMITS,
 ) -> MissionPlan:
     """Parse and validate mission file `name` (its suffix picks the format: .csv, .json, .xlsx).
 
@@ -154,7 +157,7 @@ def load_mission(
 
 
 def read_mission_file(
-    path: Path, agents: Mapping[str, int], area: Area | None, limits: FileLimits = FileLimits()
+    path: Path, agents: Mapping[str, int], area: Area | None, limits: FileLimits = DEFAULT_LIMITS
 ) -> MissionPlan:
     """`load_mission` for a file on disk (the error names the file if it cannot be read)."""
     try:

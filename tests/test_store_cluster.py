@@ -56,7 +56,7 @@ async def test_cluster_is_reused_across_restarts_and_leaves_no_process(private_r
     cluster = EmbeddedPostgres(private_root / "postgres")
     dsn = await cluster.start()
     try:
-        assert dsn.startswith("postgresql://arena@127.0.0.1:")
+        assert dsn.startswith("postgresql://arena:")
         await execute(dsn, "CREATE TABLE kept (v text); INSERT INTO kept VALUES ('survives')")
         family = server_processes(cluster.data_dir)
         assert len(family) > 1  # postmaster plus its helpers

@@ -1,4 +1,12 @@
-"""A private PostgreSQL cluster in a data directory: initdb once, then pg_ctl start/stop."""
+"""A private PostgreSQL cluster in a data directory: initdb once, then pg_ctl start/stop.
+
+Nothing local is trusted: every connection, over loopback TCP or the Unix socket (in the data
+directory, which only the server's account can enter), needs the superuser's password
+(scram-sha-256). The password is made at the first start, kept in the data directory readable by
+its owner only (PASSWORD_FILE), and set in single-user mode before the server ever listens. A data
+directory an older version made with `trust` is secured the same way at its next start, its data
+kept.
+"""
 
 from __future__ import annotations
 
@@ -7,9 +15,11 @@ import contextlib
 import logging
 import os
 import re
+import secrets
 import signal
 import time
 from pathlib import Path
+from urllib.parse import quote
 
 import asyncpg
 
@@ -27,10 +37,11 @@ LOG_ROTATE_BYTES = 10 * 1024 * 1024
 SOCKET_PATH_MAX = 107
 # initdb, pg_ctl start -w -t 60 and pg_ctl stop -t 30 all finish well within this.
 PROGRAM_TIMEOUT = 120.0
+PASSWORD_FILE = "arena-password"
 HBA = (
-    "# Written by arena: trust, but only over the private socket and loopback.\n"
-    "local all all trust\n"
-    "host  all all 127.0.0.1/32 trust\n"
+    "# Written by arena: every connection needs the password (scram-sha-256), local ones too.\n"
+    "local all all scram-sha-256\n"
+    "host  all all 127.0.0.1/32 scram-sha-256\n"
 )
 
 
@@ -56,13 +67,17 @@ class EmbeddedPostgres:
         self.port: int | None = None
         self._bindir: Path | None = None
         self._account: binaries.RunAs | None = None
+        self._password: str | None = None
         self._started = False
 
     def dsn(self, database: str | None = None) -> str:
-        """The loopback TCP DSN of `database` (default: the cluster's own database)."""
-        if self.port is None:
+        """The loopback TCP DSN of `database` (default: the cluster's own database), with the
+        password: never log it."""
+        if self.port is None or self._password is None:
             raise ClusterError(f"the cluster in {self.data_dir} is not started")
-        return f"postgresql://{SUPERUSER}@127.0.0.1:{self.port}/{database or self.database}"
+        secret = quote(self._password, safe="")
+        name = database or self.database
+        return f"postgresql://{SUPERUSER}:{secret}@127.0.0.1:{self.port}/{name}"
 
     @property
     def postmaster_pid(self) -> int | None:
@@ -97,7 +112,15 @@ class EmbeddedPostgres:
             )
         if cluster_version is None:
             await self._initdb()
-        if not await self._adopt_or_clear():
+        adopted = await self._adopt_or_clear()
+        if self._needs_securing():
+            if adopted:  # an older version's server, still running with `trust`
+                _LOGGER.warning("restarting the adopted PostgreSQL to secure it")
+                await self._run("pg_ctl", "-D", str(self.data_dir), "-m", "fast", "-w", "stop")
+                adopted = False
+            await self._secure()
+        self._password = self._read_password()
+        if not adopted:
             await self._start_server()
         self._started = True
         try:
@@ -132,20 +155,21 @@ class EmbeddedPostgres:
             await procs.wait_gone(family, within=5.0)
         _LOGGER.info("embedded PostgreSQL stopped (%s)", self.data_dir)
 
-    async def _run(self, program: str, *args: str) -> str:
-        """Run a server program as the server account without blocking the loop; its output."""
+    async def _run(self, program: str, *args: str, stdin: bytes | None = None) -> str:
+        """Run a server program as the server account without blocking the loop, `stdin` its
+        input; its output."""
         assert self._bindir is not None and self._account is not None
         argv = [*self._account.prefix, str(self._bindir / program), *args]
         proc = await asyncio.create_subprocess_exec(
             *argv,
-            stdin=asyncio.subprocess.DEVNULL,
+            stdin=asyncio.subprocess.DEVNULL if stdin is None else asyncio.subprocess.PIPE,
             stdout=asyncio.subprocess.PIPE,
             stderr=asyncio.subprocess.STDOUT,
             cwd=self.data_dir,
             env=_server_env(),
         )
         try:
-            out, _ = await asyncio.wait_for(proc.communicate(), PROGRAM_TIMEOUT)
+            out, _ = await asyncio.wait_for(proc.communicate(stdin), PROGRAM_TIMEOUT)
         except BaseException:
             with contextlib.suppress(ProcessLookupError):
                 proc.kill()
@@ -190,14 +214,61 @@ class EmbeddedPostgres:
             "-E",
             "UTF8",
             "--no-locale",
-            "--auth-local=trust",
-            "--auth-host=trust",
+            # Replaced by HBA (start: _secure) before the server ever listens.
+            "--auth-local=peer",
+            "--auth-host=reject",
         )
-        self._write_config("pg_hba.conf", HBA)
         with (self.data_dir / "postgresql.conf").open("a", encoding="utf-8") as conf:
             conf.write(
                 f"\n# Written by arena: port and sockets.\ninclude_if_exists = '{SETTINGS_FILE}'\n"
             )
+
+    def _needs_securing(self) -> bool:
+        """Whether the superuser has no password of ours yet, or a pg_hba.conf rule trusts
+        (a cluster an older version made)."""
+        if not (self.data_dir / PASSWORD_FILE).exists():
+            return True
+        hba = self.data_dir / "pg_hba.conf"
+        lines = hba.read_text(encoding="utf-8").splitlines() if hba.exists() else []
+        return any("trust" in line.split("#", 1)[0].split() for line in lines)
+
+    def _read_password(self) -> str:
+        """The superuser's password from PASSWORD_FILE."""
+        try:
+            return (self.data_dir / PASSWORD_FILE).read_text(encoding="utf-8").strip()
+        except OSError as err:
+            raise ClusterError(f"cannot read {self.data_dir / PASSWORD_FILE}: {err}") from err
+
+    async def _secure(self) -> None:
+        """Give the superuser a password (kept in PASSWORD_FILE, owner-only) and write HBA.
+
+        Runs with the server stopped: the password is set in single-user mode, which takes no
+        connections. The file comes first and is reused, so a start cut short anywhere here
+        ends the same at the next one.
+        """
+        path = self.data_dir / PASSWORD_FILE
+        password = path.read_text(encoding="utf-8").strip() if path.exists() else ""
+        if not password:
+            password = secrets.token_urlsafe(32)  # [A-Za-z0-9_-]: safe in an SQL literal
+            partial = path.with_suffix(".new")
+            fd = os.open(partial, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+            with os.fdopen(fd, "w", encoding="utf-8") as handle:
+                handle.write(password + "\n")
+            self._give_to_server(partial)
+            partial.replace(path)
+        path.chmod(0o600)
+        _LOGGER.info("setting the PostgreSQL superuser's password (%s)", path)
+        await self._run(
+            "postgres",
+            "--single",
+            "-D",
+            str(self.data_dir),
+            "-c",
+            "password_encryption=scram-sha-256",
+            "postgres",
+            stdin=f"ALTER ROLE {SUPERUSER} PASSWORD '{password}';\n".encode(),
+        )
+        self._write_config("pg_hba.conf", HBA)
 
     def _recorded_port(self) -> int | None:
         """The port of the previous start, from arena.conf."""
@@ -214,7 +285,9 @@ class EmbeddedPostgres:
             "# Written by arena at every start; put your own settings in postgresql.conf.\n"
             "listen_addresses = '127.0.0.1'\n"
             f"port = {port}\n"
-            f"unix_socket_directories = {_conf_quote(str(self.data_dir))}\n",
+            f"unix_socket_directories = {_conf_quote(str(self.data_dir))}\n"
+            "unix_socket_permissions = 0700\n"
+            "password_encryption = 'scram-sha-256'\n",
         )
 
     async def _adopt_or_clear(self) -> bool:

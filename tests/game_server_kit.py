@@ -13,7 +13,7 @@ from typing import Any
 import cv2
 import numpy as np
 import socketio
-from aiohttp import ClientSession, CookieJar
+from aiohttp import ClientSession, CookieJar, TCPConnector
 
 from arena.sim.ipwebcam.server import IpWebcamSim
 from arena.sim.overhead.scenario import benchmark_spec
@@ -47,9 +47,10 @@ class GameArena:
         """The server's address, `http://127.0.0.1:<port>`."""
         return self.live.url("")
 
-    async def browser(self) -> Browser:
-        """A new browser (its own cookie jar); closed with the arena."""
-        browser = Browser(self.base_url)
+    async def browser(self, address: str | None = None) -> Browser:
+        """A new browser (its own cookie jar), connecting from `address` (a loopback address
+        such as 127.0.0.2: a client machine of its own); closed with the arena."""
+        browser = Browser(self.base_url, address)
         self.browsers.append(browser)
         return browser
 
@@ -67,11 +68,17 @@ class GameArena:
 class Browser:
     """One browser: a cookie jar for the REST API and Socket.IO clients that send its cookie."""
 
-    def __init__(self, base_url: str) -> None:
+    def __init__(self, base_url: str, address: str | None = None) -> None:
         self.base_url = base_url
-        self.http = ClientSession(cookie_jar=CookieJar(unsafe=True))
+        self.address = address
+        self.http = ClientSession(cookie_jar=CookieJar(unsafe=True), connector=self._connector())
         self.clients: list[socketio.AsyncClient] = []
+        self._sessions: list[ClientSession] = []
         self.received: dict[str, list[Any]] = {}
+
+    def _connector(self) -> TCPConnector:
+        """Connections from this browser's address (any loopback address: the default)."""
+        return TCPConnector(local_addr=(self.address, 0) if self.address else None)
 
     @property
     def cookie(self) -> str:
@@ -97,7 +104,9 @@ class Browser:
         """A Socket.IO client on `namespace` with this browser's cookie (or `cookie`) and the
         connect's `auth`; every message it receives is kept in `received[event]` (a tuple when
         it has several parts)."""
-        client = socketio.AsyncClient(reconnection=False)
+        session = ClientSession(connector=self._connector())
+        self._sessions.append(session)
+        client = socketio.AsyncClient(reconnection=False, http_session=session)
 
         @client.on("*", namespace=namespace)
         async def any_event(event: str, *data: Any) -> None:
@@ -130,6 +139,8 @@ class Browser:
         for client in self.clients:
             if client.connected:
                 await client.disconnect()
+        for session in self._sessions:
+            await session.close()
         await self.http.close()
 
 

@@ -12,15 +12,17 @@ at once cannot both win.
 
 from __future__ import annotations
 
+import ipaddress
 import logging
 import secrets
 import time
 from collections import OrderedDict
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from arena.bus import Unsubscribe
+from arena.config import GameConfig
 
 if TYPE_CHECKING:  # the store package pulls in asyncpg
     from arena.store.models import GameResult
@@ -29,6 +31,53 @@ _LOGGER = logging.getLogger(__name__)
 
 GRACE_S = 30.0  # a seat whose browser left is released after this long
 MAX_FINISHED = 1024  # finished games remembered for /register
+MAX_COOLING = 4096  # kicked browsers and addresses remembered (the oldest forgotten first)
+COOLING_REASONS = frozenset({"kicked", "not_ready"})  # releases after which the browser waits
+# The machine's own addresses are not limited: the demo seats several local players.
+UNLIMITED_ADDRESSES = frozenset({"127.0.0.1", "::1"})
+
+
+def _game_default(name: str) -> Any:
+    """The default of a [game] key (GameConfig states them)."""
+    return GameConfig.__dataclass_fields__[name].default
+
+
+@dataclass(frozen=True)
+class SeatRules:
+    """How many seats one client address holds, how long a seat may go without its player
+    saying ready, how long a kicked browser and its address wait (the [game] keys)."""
+
+    max_per_address: int = _game_default("max_seats_per_address")
+    ready_timeout_s: float = _game_default("ready_timeout_s")
+    kick_cooldown_s: float = _game_default("kick_cooldown_s")
+
+    @classmethod
+    def of(cls, game: GameConfig | None) -> SeatRules:
+        """The rules of `[game]` (the defaults without one)."""
+        if game is None:
+            return cls()
+        return cls(game.max_seats_per_address, game.ready_timeout_s, game.kick_cooldown_s)
+
+
+def address_key(address: str | None) -> str:
+    """A client address as seats count it (an IPv4-mapped IPv6 address as its IPv4 one)."""
+    if not address:
+        return "?"
+    try:
+        parsed = ipaddress.ip_address(address.split("%", 1)[0])
+    except ValueError:
+        return address[:64]
+    if isinstance(parsed, ipaddress.IPv6Address) and parsed.ipv4_mapped is not None:
+        return str(parsed.ipv4_mapped)
+    return str(parsed)
+
+
+@dataclass(frozen=True, slots=True)
+class Refusal:
+    """Why a browser may not claim a seat now; `retry_after_s` when waiting helps."""
+
+    reason: str
+    retry_after_s: float | None = None
 
 
 @dataclass(eq=False)
@@ -39,8 +88,12 @@ class Seat:
     player: str
     robot: str
     claimed_at: float
+    address: str = "?"  # the client address that claimed it (address_key)
+    since: float = 0.0  # when it was claimed, wall-clock (the console shows it)
     sids: set[str] = field(default_factory=set)
     left_at: float | None = None  # when its last connection went (None while connected)
+    ready: bool = False  # its player said ready on /game
+    unready_since: float = 0.0  # the not-ready clock: from the claim, or the lobby's opening
 
 
 @dataclass(frozen=True, slots=True)
@@ -57,10 +110,18 @@ ReleaseListener = Callable[[Seat, str], None]
 class Seats:
     """The seats of every robot, by token, player id and robot."""
 
-    def __init__(self, clock: Callable[[], float] = time.monotonic, grace_s: float = GRACE_S):
+    def __init__(
+        self,
+        clock: Callable[[], float] = time.monotonic,
+        grace_s: float = GRACE_S,
+        rules: SeatRules = SeatRules(),
+    ):
         """No seats yet; `clock` is the server's monotonic clock."""
         self._clock = clock
         self.grace_s = grace_s
+        self.rules = rules
+        # token or address -> until when it may not claim (a kick), oldest first
+        self._cooling: OrderedDict[str, float] = OrderedDict()
         self._by_token: dict[str, Seat] = {}
         self._by_robot: dict[str, Seat] = {}
         self._by_player: dict[str, Seat] = {}
@@ -89,23 +150,54 @@ class Seats:
         """The seat of a public player id, or None."""
         return self._by_player.get(player)
 
-    def claim(self, robots: Iterable[str], free: Callable[[str], bool]) -> Seat | None:
+    def refusal(self, address: str, token: object = None) -> Refusal | None:
+        """Why a browser at `address` (whose cookie holds `token`, its last seat's) may not
+        claim a seat now, or None: a kick's cool-down, or the address's seats are all taken."""
+        now = self._clock()
+        while self._cooling and next(iter(self._cooling.values())) <= now:
+            self._cooling.popitem(last=False)
+        key = address_key(address)
+        limited = key not in UNLIMITED_ADDRESSES
+        for who in (token if isinstance(token, str) else None, key if limited else None):
+            until = self._cooling.get(who) if who is not None else None
+            if until is not None and until > now:
+                return Refusal(
+                    f"your last robot was taken back (kicked, or not ready in time): wait "
+                    f"{until - now:.0f} s before you start again (game.kick_cooldown_s)",
+                    until - now,
+                )
+        if limited:
+            held = sum(1 for seat in self._by_token.values() if seat.address == key)
+            if held >= self.rules.max_per_address:
+                return Refusal(
+                    f"this address already holds {held} robot(s): at most "
+                    f"{self.rules.max_per_address} per address (game.max_seats_per_address)"
+                )
+        return None
+
+    def claim(
+        self, robots: Iterable[str], free: Callable[[str], bool], address: str = "?"
+    ) -> Seat | None:
         """Bind the first robot of `robots` that is neither claimed nor reserved and for which
-        `free(robot)` holds; None if none."""
+        `free(robot)` holds to a browser at `address`; None if none (`refusal` first)."""
         for robot in robots:
             if robot in self._by_robot or robot in self._reserved or not free(robot):
                 continue
+            now = self._clock()
             seat = Seat(
                 token=secrets.token_urlsafe(32),
                 player=f"p-{secrets.token_hex(4)}",
                 robot=robot,
-                claimed_at=self._clock(),
-                left_at=self._clock(),  # not connected yet: the grace period runs from now
+                claimed_at=now,
+                address=address_key(address),
+                since=time.time(),
+                left_at=now,  # not connected yet: the grace period runs from now
+                unready_since=now,
             )
             self._by_token[seat.token] = seat
             self._by_robot[robot] = seat
             self._by_player[seat.player] = seat
-            _LOGGER.info("player %s claimed robot %s", seat.player, robot)
+            _LOGGER.info("player %s claimed robot %s from %s", seat.player, robot, seat.address)
             return seat
         return None
 
@@ -117,6 +209,8 @@ class Seats:
         del self._by_robot[seat.robot]
         del self._by_player[seat.player]
         _LOGGER.info("player %s released robot %s (%s)", seat.player, seat.robot, reason)
+        if reason in COOLING_REASONS:
+            self._cool(seat)
         for listener in tuple(self._listeners):
             try:
                 listener(seat, reason)
@@ -162,13 +256,41 @@ class Seats:
         if not seat.sids and seat.left_at is None:
             seat.left_at = self._clock()
 
-    def expire(self) -> list[Seat]:
-        """Release every seat whose browser has been gone longer than the grace period."""
+    def _cool(self, seat: Seat) -> None:
+        """A kicked (or never ready) seat's browser, and its address unless it is the machine's
+        own, wait before they claim again."""
+        until = self._clock() + self.rules.kick_cooldown_s
+        for who in (seat.token, seat.address):
+            if who == seat.address and who in UNLIMITED_ADDRESSES:
+                continue
+            self._cooling.pop(who, None)
+            self._cooling[who] = until
+        while len(self._cooling) > MAX_COOLING:
+            self._cooling.popitem(last=False)
+
+    def mark_ready(self, seat: Seat) -> None:
+        """The seat's player said ready: the seat is held by someone playing."""
+        seat.ready = True
+
+    def expire(self, lobby_open: bool = True) -> list[Seat]:
+        """Release every seat whose browser has been gone longer than the grace period ("left"),
+        and every seat whose player has not said ready within the rules' time while the lobby
+        was open ("not_ready"); while a game runs (`lobby_open` false) that clock waits."""
         now = self._clock()
         gone = [s for s in self if s.left_at is not None and now - s.left_at > self.grace_s]
         for seat in gone:
             self.release(seat, "left")
-        return gone
+        idle: list[Seat] = []
+        for seat in self:
+            if seat.ready:
+                continue
+            if not lobby_open:
+                seat.unready_since = now
+            elif now - seat.unready_since > self.rules.ready_timeout_s:
+                idle.append(seat)
+        for seat in idle:
+            self.release(seat, "not_ready")
+        return gone + idle
 
     def finish(self, player: str, result: GameResult) -> None:
         """Remember that `player`'s session finished the game `result` (before its seat goes)."""

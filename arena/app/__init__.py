@@ -12,7 +12,7 @@ from aiohttp import web
 from aiohttp.typedefs import Middleware
 
 from arena.access.auth import setup_operator_sessions
-from arena.access.seats import Seats
+from arena.access.seats import SeatRules, Seats
 from arena.app.bus import bus_context
 from arena.app.cameras import cameras_context
 from arena.app.game import game_context
@@ -78,7 +78,7 @@ def build_app(
     app[OPERATOR] = setup_operator_sessions(
         app, config.operator.password, secure=config.server.scheme == "https"
     )
-    app[SEATS] = Seats()
+    app[SEATS] = Seats(rules=SeatRules.of(config.game))
     app[GAME_ON] = config.game is not None
     # The default origin check (same origin only) stays on: `[]` would switch it off and let any
     # web page a visitor has open drive the robots over a cross-site websocket.

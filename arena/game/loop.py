@@ -145,7 +145,7 @@ class GameLoop:
         now = self._clock()
         dt = 0.0 if self._last_tick is None else max(0.0, now - self._last_tick)
         self._last_tick = now
-        self._seats.expire()
+        self._seats.expire(lobby_open=self.state.phase in (GamePhase.LOBBY, GamePhase.COUNTDOWN))
         start, kicks = self._apply_commands(now)
         over = self.state.phase is GamePhase.OVER
         if over and len(self._seats) and now - self._over_at >= OVER_HOLD_S:

@@ -256,7 +256,11 @@ def settings_from_config(config: GameConfig) -> GameSettings:
     )
 
 
-# The numbers of [game] pass through unchanged (each is a GameSettings field of the same name).
+# The numbers of [game] pass through unchanged (each is a GameSettings field of the same name);
+# the seats' keys are arena.access.seats.SeatRules', not the rules'.
+_SEAT_KEYS = ("max_seats_per_address", "ready_timeout_s", "kick_cooldown_s")
 _FROM_CONFIG = tuple(
-    f.name for f in fields(GameConfig) if f.name not in ("bounds_m", "obstacles", "difficulty")
+    f.name
+    for f in fields(GameConfig)
+    if f.name not in ("bounds_m", "obstacles", "difficulty", *_SEAT_KEYS)
 )

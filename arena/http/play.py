@@ -8,6 +8,7 @@ board for the session's last finished game; `GET /api/game` is the game's public
 from __future__ import annotations
 
 import logging
+import math
 from typing import Any
 
 from aiohttp import web
@@ -44,11 +45,19 @@ async def start(request: web.Request) -> web.Response:
     if not app[GAME_ON]:
         raise json_error(web.HTTPServiceUnavailable, NO_GAME)
     seats = app[SEATS]
-    seat = seats.of_token((await session_tokens(request)).player_token)
+    token = (await session_tokens(request)).player_token
+    seat = seats.of_token(token)
     if seat is None:
+        address = request.remote or "?"
+        refusal = seats.refusal(address, token)
+        if refusal is not None:
+            if refusal.retry_after_s is None:
+                raise json_error(web.HTTPConflict, refusal.reason)
+            wait = {"Retry-After": str(max(1, math.ceil(refusal.retry_after_s)))}
+            raise json_error(web.HTTPTooManyRequests, refusal.reason, headers=wait)
         bus = app[BUS]
         robots = [r.name for r in app[CONFIG].robots]
-        seat = seats.claim(robots, lambda robot: robot_free(bus, robot))
+        seat = seats.claim(robots, lambda robot: robot_free(bus, robot), address)
         if seat is None:
             busy = "; ".join(f"{robot} is {why}" for robot, why in seats.reserved().items())
             reason = "no robot free: every robot is taken, offline or not tracked"

@@ -202,6 +202,8 @@ class GameNamespace(socketio.AsyncNamespace):
         ready = _flag(data, "ready")
         if isinstance(ready, str):
             return {"ok": False, "error": ready}
+        if ready is not False:
+            self._seats.mark_ready(seat)
         self._bus.publish(GAME_COMMANDS, GameCommand("ready", seat.player, ready is not False))
         return {"ok": True}
 

@@ -45,8 +45,16 @@ MAX_BEHIND = 8  # a client with more packets than this still queued misses snaps
 
 
 def seat_row(seat: Seat) -> dict[str, Any]:
-    """A seat as the operator sees it."""
-    return {"player": seat.player, "robot": seat.robot, "connected": bool(seat.sids)}
+    """A seat as the operator sees it: who (the client address), since when (Unix seconds),
+    ready or not."""
+    return {
+        "player": seat.player,
+        "robot": seat.robot,
+        "connected": bool(seat.sids),
+        "address": seat.address,
+        "since": round(seat.since),
+        "ready": seat.ready,
+    }
 
 
 def pose_message(pose: RobotPose) -> dict[str, Any]:

@@ -52,6 +52,7 @@ export function openConsole(root, { onRefused }) {
   const row = (cells) => el('tr', '', {}, cells.map((c) => (c instanceof Node ? el('td', '', {}, [c]) : el('td', c))));
 
   let playersShown = '';
+  const clockTime = (unixSeconds) => new Date(unixSeconds * 1000).toLocaleTimeString([], { hour12: false });
 
   function renderGame() {
     const s = game.summary;
@@ -59,15 +60,19 @@ export function openConsole(root, { onRefused }) {
     $('game-state').textContent = words;
     $('game-state').dataset.state = s?.state ?? 'none';
     $('summary').textContent = game.snapshot?.countdown_s != null ? `countdown ${game.snapshot.countdown_s.toFixed(0)} s` : '';
+    // Who holds the seat: the browser's address, since when, and whether it said ready.
+    const holder = (seat) => (seat
+      ? [seat.connected ? 'connected' : 'away', seat.address, `${clockTime(seat.since)} · ${seat.ready ? 'ready' : 'not ready'}`]
+      : ['–', '–', '–']);
     const players = (game.snapshot?.players ?? []).map((p) => {
       const seat = game.seats.find((x) => x.player === p.id);
       const state = p.out ? `out (${p.out})` : p.frozen ? `frozen (${p.frozen})` : p.alive ? (p.ready ? 'ready' : 'playing') : 'dead';
-      return row([p.id, p.robot, seat ? (seat.connected ? 'connected' : 'away') : '–', String(p.lives),
+      return row([p.id, p.robot, ...holder(seat), String(p.lives),
         String(p.kills), String(p.score), state, button('Kick', () => act('kick', { player: p.id }), `kick-${p.robot}`)]);
     });
     for (const seat of game.seats) {
       if (!(game.snapshot?.players ?? []).some((p) => p.id === seat.player)) {
-        players.push(row([seat.player, seat.robot, seat.connected ? 'connected' : 'away', '–', '–', '–', 'seated',
+        players.push(row([seat.player, seat.robot, ...holder(seat), '–', '–', '–', 'seated',
           button('Kick', () => act('kick', { player: seat.player }), `kick-${seat.robot}`)]));
       }
     }

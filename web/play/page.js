@@ -76,8 +76,15 @@ socket.on('game_over', (over) => {
   player.link({ socket: 'connected', frozen: `game over: score ${over.score ?? 0}` });
   if (over.register) setTimeout(() => location.assign(over.register), 3000);
 });
+// Why a seat went back, in the player's words (arena.access.seats' release reasons).
+const RELEASED = {
+  kicked: 'the operator took your robot back',
+  not_ready: 'you did not say ready in time',
+  left: 'you left the game',
+  game_over: 'the game is over',
+};
 socket.on('released', ({ reason } = {}) => {
-  player.link({ socket: 'offline', reason: `your robot was released (${reason})` });
+  player.link({ socket: 'offline', reason: `your robot was released: ${RELEASED[reason] ?? reason}` });
 });
 window.arenaPlayer = { player, socket, inputs: () => inputSent };
 document.body.dataset.ready = 'true';

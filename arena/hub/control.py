@@ -17,6 +17,7 @@ from arena.access.auth import OperatorAuth
 from arena.access.callers import Caller, caller_of
 from arena.access.limits import Slot, WindowLimit
 from arena.access.seats import Seats
+from arena.hub import acks
 from arena.model.numbers import NumberError, finite_number
 from arena.robots.gateway import RobotGateway
 
@@ -86,34 +87,31 @@ class ControlNamespace(socketio.AsyncNamespace):
         if isinstance(event, str) and event in _EVENTS:
             return await super().trigger_event(event, *args)
         name = event[:32] if isinstance(event, str) else type(event).__name__
-        return {
-            "ok": False,
-            "error": f"unknown event {name!r} (drive, stop, emergency_stop, resume)",
-        }
+        return acks.refused(f"unknown event {name!r} (drive, stop, emergency_stop, resume)")
 
     async def on_drive(self, sid: str, data: Any = None, *extra: Any) -> dict[str, Any]:
         """Validate a drive event and pass it on; the ack says ok or why not."""
         gateway = self._gateway
         if gateway is None:
-            return {"ok": False, "error": "robot gateway is not running"}
+            return acks.refused("robot gateway is not running")
         if not isinstance(data, dict):
-            return {"ok": False, "error": "drive needs {robot, left, right}"}
+            return acks.refused("drive needs {robot, left, right}")
         robot = data.get("robot")
         if not isinstance(robot, str) or robot not in gateway.links:
-            return {"ok": False, "error": f"unknown robot {str(robot)[:64]!r}"}
+            return acks.refused(f"unknown robot {str(robot)[:64]!r}")
         speeds = wheel_speeds(data)
         if isinstance(speeds, str):
-            return {"ok": False, "error": speeds}
+            return acks.refused(speeds)
         refused = self.refusal(self._callers.get(sid), robot)
         if refused is not None:
-            return {"ok": False, "error": refused}
+            return acks.refused(refused)
         return self.drive(sid, robot, speeds)
 
     def drive(self, sid: str, robot: str, speeds: tuple[float, float]) -> dict[str, Any]:
         """Drive `robot` for the connection `sid` (already allowed to) at checked wheel speeds."""
         gateway = self._gateway
         if gateway is None:
-            return {"ok": False, "error": "robot gateway is not running"}
+            return acks.refused("robot gateway is not running")
         previous = self._driving.get(sid)
         if previous is not None and previous != robot:
             self._release(sid, "switched robot")
@@ -121,11 +119,11 @@ class ControlNamespace(socketio.AsyncNamespace):
         self._driver[robot] = sid
         self._arm(sid)
         if gateway.halted:
-            return {"ok": False, "error": "emergency stop in force"}
+            return acks.refused("emergency stop in force")
         if asyncio.get_running_loop().time() < self._jolted.get(robot, 0.0):
-            return {"ok": False, "error": "hit: the controls are back in a moment"}
+            return acks.refused("hit: the controls are back in a moment")
         sent = gateway.drive(robot, speeds[0], speeds[1], ttl_s=COMMAND_TTL_S) is not None
-        return {"ok": sent} if sent else {"ok": False, "error": f"robot {robot!r} is offline"}
+        return acks.ok() if sent else acks.refused(f"robot {robot!r} is offline")
 
     async def on_stop(self, sid: str, data: Any = None, *extra: Any) -> dict[str, Any]:
         """The player lets go: stop the robot this connection drives, and their seat's, at once."""
@@ -141,27 +139,26 @@ class ControlNamespace(socketio.AsyncNamespace):
     async def on_emergency_stop(self, sid: str, data: Any = None, *extra: Any) -> dict[str, Any]:
         """Stop everything: the operator's, or a seated player's a few times (see the module)."""
         if self._gateway is None:
-            return {"ok": False, "error": "robot gateway is not running"}
+            return acks.refused("robot gateway is not running")
         caller = self._callers.get(sid) or Caller()
         if self._operator.valid(caller.operator_token):
             who = f"the operator ({caller.address})"
         else:
             seat = self._seats.of_token(caller.player_token)
             if seat is None:
-                return {
-                    "ok": False,
-                    "error": "only the operator and seated players may stop every robot "
-                    "(press stop for your own robot)",
-                }
+                return acks.refused(
+                    "only the operator and seated players may stop every robot "
+                    "(press stop for your own robot)"
+                )
             if self._gateway.halted:
-                return {"ok": True, "stopped": 0}  # in force already: nothing to count
+                return acks.ok(stopped=0)  # in force already: nothing to count
             refused = self._take_player_stop(seat.token, caller.address)
             if refused is not None:
-                return {"ok": False, "error": refused}
+                return acks.refused(refused)
             who = f"the player of {seat.robot} ({caller.address})"
         count = self._gateway.stop_all(latch=True)
         _LOGGER.warning("emergency stop by %s: %d robots stopped", who, count)
-        return {"ok": True, "stopped": count}
+        return acks.ok(stopped=count)
 
     def _take_player_stop(self, seat: str, address: str | None) -> str | None:
         """Count one emergency stop of a seated player; why not, when they have used theirs."""
@@ -185,13 +182,13 @@ class ControlNamespace(socketio.AsyncNamespace):
     async def on_resume(self, sid: str, data: Any = None, *extra: Any) -> dict[str, Any]:
         """The operator lifts an emergency stop; robots stay stopped until driven again."""
         if self._gateway is None:
-            return {"ok": False, "error": "robot gateway is not running"}
+            return acks.refused("robot gateway is not running")
         caller = self._callers.get(sid)
         if caller is None or not self._operator.valid(caller.operator_token):
-            return {"ok": False, "error": "only the operator may resume (sign in at /operator)"}
+            return acks.refused("only the operator may resume (sign in at /operator)")
         self._gateway.resume()
         _LOGGER.warning("emergency stop lifted by the operator (%s)", caller.address)
-        return {"ok": True}
+        return acks.ok()
 
     def jolt(self, robot: str, left: float, right: float, duration_s: float) -> bool:
         """A hit felt on the robot: a drive pulse for `duration_s`; browsers wait until it ends."""

@@ -22,6 +22,7 @@ import socketio
 from arena.access.callers import caller_of
 from arena.access.seats import Seat, Seats
 from arena.bus import GAME, GAME_COMMANDS, Bus, GameCommand, Unsubscribe
+from arena.hub import acks
 from arena.hub.control import ControlNamespace, wheel_speeds
 from arena.model.rate import TokenBucket
 
@@ -140,18 +141,18 @@ class GameNamespace(socketio.AsyncNamespace):
             return await super().trigger_event(event, *args)
         sid = args[0] if args else None
         if not isinstance(sid, str) or not await self._within_budget(sid):
-            return {"ok": False, "error": "too many messages: slow down"}
+            return acks.refused("too many messages: slow down")
         if not isinstance(event, str) or event not in _EVENTS:
             name = event[:32] if isinstance(event, str) else type(event).__name__
-            return {"ok": False, "error": f"unknown event {name!r} ({', '.join(sorted(_EVENTS))})"}
+            return acks.refused(f"unknown event {name!r} ({', '.join(sorted(_EVENTS))})")
         data = args[1] if len(args) > 1 else None
         if len(args) > 2:
-            return {"ok": False, "error": "one payload per message"}
+            return acks.refused("one payload per message")
         if isinstance(data, dict) and len(data) > MAX_KEYS:
-            return {"ok": False, "error": "too many keys"}
+            return acks.refused("too many keys")
         seat = self.seat(sid)
         if seat is None:
-            return {"ok": False, "error": "your robot was released (the game is over): Start again"}
+            return acks.refused("your robot was released (the game is over): Start again")
         return await getattr(self, f"on_{event}")(sid, seat, data)
 
     async def _within_budget(self, sid: str) -> bool:
@@ -175,42 +176,42 @@ class GameNamespace(socketio.AsyncNamespace):
     async def on_drive(self, sid: str, seat: Seat, data: Any) -> dict[str, Any]:
         """Drive the seat's own robot (never another: the robot comes from the seat)."""
         if not isinstance(data, dict) or not set(data) <= {"left", "right"}:
-            return {"ok": False, "error": "drive needs {left, right} in rad/s"}
+            return acks.refused("drive needs {left, right} in rad/s")
         speeds = wheel_speeds(data)
         if isinstance(speeds, str):
-            return {"ok": False, "error": speeds}
+            return acks.refused(speeds)
         out = self._out_reason(seat)
         if out is not None:
-            return {"ok": False, "error": out}
+            return acks.refused(out)
         return self._control.drive(sid, seat.robot, speeds)
 
     async def on_stop(self, sid: str, seat: Seat, data: Any) -> dict[str, Any]:
         """Let go of the robot: it stops now."""
         self._control.release(sid)
-        return {"ok": True}
+        return acks.ok()
 
     async def on_fire(self, sid: str, seat: Seat, data: Any) -> dict[str, Any]:
         """Pull (a tap, or held until `{held: false}`) the trigger."""
         held = _flag(data, "held")
         if isinstance(held, str):
-            return {"ok": False, "error": held}
+            return acks.refused(held)
         self._bus.publish(GAME_COMMANDS, GameCommand("fire", seat.player, held))
-        return {"ok": True}
+        return acks.ok()
 
     async def on_ready(self, sid: str, seat: Seat, data: Any) -> dict[str, Any]:
         """Ready (or not) in the lobby."""
         ready = _flag(data, "ready")
         if isinstance(ready, str):
-            return {"ok": False, "error": ready}
+            return acks.refused(ready)
         if ready is not False:
             self._seats.mark_ready(seat)
         self._bus.publish(GAME_COMMANDS, GameCommand("ready", seat.player, ready is not False))
-        return {"ok": True}
+        return acks.ok()
 
     async def on_leave(self, sid: str, seat: Seat, data: Any) -> dict[str, Any]:
         """The player quits: the robot is released and stopped."""
         self._seats.release(seat, "left")
-        return {"ok": True}
+        return acks.ok()
 
     def _out_reason(self, seat: Seat) -> str | None:
         """Why the seat's player may not drive now (out of a running game), or None."""

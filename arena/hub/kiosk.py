@@ -12,6 +12,8 @@ from typing import Any
 
 import socketio
 
+from arena.hub import acks
+
 NAMESPACE = "/kiosk"
 
 
@@ -31,4 +33,4 @@ class KioskNamespace(socketio.AsyncNamespace):
         """Only connect and disconnect mean anything here."""
         if event in ("connect", "disconnect"):
             return await super().trigger_event(event, *args)
-        return {"ok": False, "error": "the kiosk only listens"}
+        return acks.refused("the kiosk only listens")

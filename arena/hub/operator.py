@@ -21,6 +21,7 @@ import socketio
 from arena.access.auth import OperatorAuth
 from arena.access.callers import Caller, caller_of
 from arena.bus import GAME_COMMANDS, Bus, GameCommand, Unsubscribe
+from arena.hub import acks
 from arena.robots.gateway import RobotGateway
 
 _LOGGER = logging.getLogger(__name__)
@@ -104,13 +105,10 @@ class OperatorNamespace(socketio.AsyncNamespace):
         sid = args[0] if args else None
         caller = self._callers.get(sid) if isinstance(sid, str) else None
         if caller is None or not self._auth.valid(caller.operator_token):
-            return {"ok": False, "error": "operator login required"}
+            return acks.refused("operator login required")
         if not isinstance(event, str) or event not in _ACTIONS:
             name = event[:32] if isinstance(event, str) else type(event).__name__
-            return {
-                "ok": False,
-                "error": f"unknown action {name!r} ({', '.join(sorted(_ACTIONS))})",
-            }
+            return acks.refused(f"unknown action {name!r} ({', '.join(sorted(_ACTIONS))})")
         data = args[1] if len(args) > 1 else None
         if event in _GAME_ACTIONS:
             return self._command(event)
@@ -120,40 +118,40 @@ class OperatorNamespace(socketio.AsyncNamespace):
         """Hand a checked command to the game loop (applied at its next tick)."""
         self._bus.publish(GAME_COMMANDS, GameCommand(action, None, value))
         _LOGGER.info("operator: %s %r", action, value)
-        return {"ok": True}
+        return acks.ok()
 
     async def on_kick(self, sid: str, data: Any) -> dict[str, Any]:
         """Remove a player from the game; their robot is released and stopped."""
         who = data.get("player") if isinstance(data, dict) and set(data) == {"player"} else None
         if not isinstance(who, str) or not 0 < len(who) <= 64:
-            return {"ok": False, "error": "kick needs {player: <player id or robot name>}"}
+            return acks.refused("kick needs {player: <player id or robot name>}")
         return self._command("kick", who)
 
     async def on_countdown(self, sid: str, data: Any) -> dict[str, Any]:
         """Set the lobby countdown (from the first ready player to the start)."""
         value = countdown_value(data)
         if isinstance(value, str):
-            return {"ok": False, "error": value}
+            return acks.refused(value)
         return self._command("countdown", value)
 
     async def on_difficulty(self, sid: str, data: Any) -> dict[str, Any]:
         """Set the difficulty (from the next round on)."""
         level = data.get("level") if isinstance(data, dict) and set(data) == {"level"} else None
         if level not in DIFFICULTIES:
-            return {"ok": False, "error": f"difficulty needs {{level: {'|'.join(DIFFICULTIES)}}}"}
+            return acks.refused(f"difficulty needs {{level: {'|'.join(DIFFICULTIES)}}}")
         return self._command("difficulty", level)
 
     async def on_emergency_stop(self, sid: str, data: Any) -> dict[str, Any]:
         """Stop every robot; drives are refused until `resume`."""
         count = self._gateway.stop_all(latch=True)
         _LOGGER.warning("emergency stop from the operator console: %d robots stopped", count)
-        return {"ok": True, "stopped": count}
+        return acks.ok(stopped=count)
 
     async def on_resume(self, sid: str, data: Any) -> dict[str, Any]:
         """Lift the emergency stop."""
         self._gateway.resume()
         _LOGGER.warning("emergency stop lifted from the operator console")
-        return {"ok": True}
+        return acks.ok()
 
     def _robot(self, data: Any) -> str | None:
         """The configured robot named by `{robot}`, or None."""
@@ -164,28 +162,28 @@ class OperatorNamespace(socketio.AsyncNamespace):
         """Send this console a robot's video (until `unwatch` or disconnect)."""
         robot = self._robot(data)
         if robot is None:
-            return {"ok": False, "error": "watch needs {robot: <a configured robot>}"}
+            return acks.refused("watch needs {robot: <a configured robot>}")
         if (sid, robot) not in self._watching:
             self._watching[(sid, robot)] = self._watch(robot, sid, NAMESPACE)
-        return {"ok": True}
+        return acks.ok()
 
     async def on_unwatch(self, sid: str, data: Any) -> dict[str, Any]:
         """Stop a robot's video for this console."""
         robot = self._robot(data)
         unwatch = self._watching.pop((sid, robot), None) if robot is not None else None
         if unwatch is None:
-            return {"ok": False, "error": "not watching that robot"}
+            return acks.refused("not watching that robot")
         unwatch()
-        return {"ok": True}
+        return acks.ok()
 
     async def on_refresh_world(self, sid: str, data: Any) -> dict[str, Any]:
         """Re-estimate the world frame of one camera (or of every camera)."""
         name = data.get("camera") if isinstance(data, dict) else None
         if data is not None and not isinstance(name, str):
-            return {"ok": False, "error": "refresh_world takes nothing or {camera: <name>}"}
+            return acks.refused("refresh_world takes nothing or {camera: <name>}")
         if name is not None and name not in self._cameras:
-            return {"ok": False, "error": f"no camera named {name[:64]!r}"}
+            return acks.refused(f"no camera named {name[:64]!r}")
         names = [name] if name is not None else list(self._cameras)
         for camera in names:
             self._cameras[camera].refresh_world()
-        return {"ok": True, "cameras": names}
+        return acks.ok(cameras=names)

@@ -6,6 +6,7 @@ import asyncio
 import logging
 from collections.abc import Callable, Hashable, Mapping
 from dataclasses import dataclass
+from enum import StrEnum
 from typing import TYPE_CHECKING, Any, Generic, TypeVar
 
 from arena.model.types import CameraPose, DriveCommand, OdometrySample, RobotPose
@@ -111,15 +112,27 @@ class GameFrame:
     events: tuple[Mapping[str, Any], ...] = ()  # this tick's events, event.to_wire() each
 
 
+class GameAction(StrEnum):
+    """What a GameCommand asks of the loop: a player's (fire, ready) or the operator's."""
+
+    FIRE = "fire"
+    READY = "ready"
+    START = "start"
+    STOP = "stop"
+    RESET = "reset"
+    KICK = "kick"
+    COUNTDOWN = "countdown"
+    DIFFICULTY = "difficulty"
+
+
 @dataclass(frozen=True, slots=True)
 class GameCommand:
     """Something for the game loop from a browser or the operator, applied at the next tick.
 
-    `action`: "fire" and "ready" (from a player; `player` set), or "start", "stop", "reset",
-    "kick", "countdown", "difficulty" (from the operator). `value` is checked by the sender.
+    `player` is set for a player's action; `value` is checked by the sender.
     """
 
-    action: str
+    action: GameAction
     player: str | None = None
     value: Any = None
 

@@ -8,7 +8,16 @@ import math
 import time
 
 from arena.access.seats import Seats
-from arena.bus import GAME, GAME_COMMANDS, GAME_RESULTS, LINK_STATE, POSES, Bus, GameCommand
+from arena.bus import (
+    GAME,
+    GAME_COMMANDS,
+    GAME_RESULTS,
+    LINK_STATE,
+    POSES,
+    Bus,
+    GameAction,
+    GameCommand,
+)
 from arena.game import Bounds, GameSettings
 from arena.game.loop import GameLoop
 from arena.model.types import Pose2D, PoseSource, RobotPose
@@ -79,12 +88,12 @@ async def test_seats_join_ready_start_and_kick_releases_the_robot() -> None:
     _tick(clock, loop)
     assert {p.id for p in loop.state.players} == {a.player, b.player}
     for seat in (a, b):
-        bus.publish(GAME_COMMANDS, GameCommand("ready", seat.player, True))
+        bus.publish(GAME_COMMANDS, GameCommand(GameAction.READY, seat.player, True))
     _tick(clock, loop, 2)
     assert bus.latest(GAME)[None].summary["state"] == "running"
     released = []
     seats.on_release(lambda seat, why: released.append((seat.robot, why)))
-    bus.publish(GAME_COMMANDS, GameCommand("kick", None, "r2"))
+    bus.publish(GAME_COMMANDS, GameCommand(GameAction.KICK, None, "r2"))
     events = _tick(clock, loop)
     assert released == [("r2", "kicked")]
     assert any(e.type == "player_out" and e.player == b.player for e in events)
@@ -95,7 +104,7 @@ async def test_link_down_freezes_and_back_resumes() -> None:
     clock, bus, seats, loop, _, _ = _rig()
     a = _seat(seats, "r1")
     _tick(clock, loop)
-    bus.publish(GAME_COMMANDS, GameCommand("start"))
+    bus.publish(GAME_COMMANDS, GameCommand(GameAction.START))
     _tick(clock, loop, 2)
     bus.publish(LINK_STATE, _link("r1", up=False))
     frozen = _tick(clock, loop)
@@ -112,9 +121,9 @@ async def test_game_over_is_written_once_and_releases_the_seats() -> None:
     results = []
     bus.subscribe(GAME_RESULTS, results.append)
     _tick(clock, loop)
-    bus.publish(GAME_COMMANDS, GameCommand("start"))
+    bus.publish(GAME_COMMANDS, GameCommand(GameAction.START))
     _tick(clock, loop, 2)
-    bus.publish(GAME_COMMANDS, GameCommand("stop"))
+    bus.publish(GAME_COMMANDS, GameCommand(GameAction.STOP))
     events = _tick(clock, loop)
     assert [e.type for e in events].count("game_over") == 1
     _tick(clock, loop, 5)
@@ -138,8 +147,8 @@ async def test_game_over_is_written_once_and_releases_the_seats() -> None:
 
 async def test_bad_commands_are_refused_not_fatal() -> None:
     clock, bus, _, loop, _, _ = _rig()
-    bus.publish(GAME_COMMANDS, GameCommand("difficulty", None, "impossible"))
-    bus.publish(GAME_COMMANDS, GameCommand("countdown", None, 12.0))
+    bus.publish(GAME_COMMANDS, GameCommand(GameAction.DIFFICULTY, None, "impossible"))
+    bus.publish(GAME_COMMANDS, GameCommand(GameAction.COUNTDOWN, None, 12.0))
     _tick(clock, loop)
     assert loop.settings.countdown_s == 12.0 and loop.tick_errors == 0
 
@@ -164,7 +173,7 @@ async def test_a_hit_becomes_a_jolt_on_the_robot() -> None:
     clock, bus, seats, loop, jolts, _ = _rig()
     _seat(seats, "r1")
     _tick(clock, loop)
-    bus.publish(GAME_COMMANDS, GameCommand("start"))
+    bus.publish(GAME_COMMANDS, GameCommand(GameAction.START))
     _tick(clock, loop, 2)
     loop.state = place(loop.state, (1.05, 1.0))  # touching r1 at (1.0, 1.0)
     events = _tick(clock, loop, 3)

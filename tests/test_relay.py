@@ -13,7 +13,7 @@ import pytest
 from arena.bus import POSES
 from arena.config import CameraOffset
 from arena.hub.camera_info import stream_intrinsics
-from arena.hub.relay import NO_CAMERA
+from arena.hub.relay import StreamStatus
 from arena.model.pose_history import PoseHistory
 from arena.model.types import Pose2D, PoseSource, RobotPose
 from arena.sim.ipwebcam.server import StreamStyle
@@ -175,7 +175,9 @@ async def test_camera_info_has_the_intrinsics_scaled_to_the_stream(tmp_path: Pat
         async with relay_hub(robots) as hub:
             viewer = await hub.viewer("r1", "r2", "r3")
             await eventually(lambda: len({h["robot"] for h, _, _ in viewer.frames}) == 2, 5)
-            await eventually(lambda: any(v["status"] == NO_CAMERA for v in viewer.videos), 5)
+            await eventually(
+                lambda: any(v["status"] == StreamStatus.NO_CAMERA for v in viewer.videos), 5
+            )
             assert hub.relay.stats()["r3"]["pulling"] is False
             # An aspect ratio the calibration does not have gets no intrinsics, with the reason.
             other = hub.relay.camera_info("r1", 640, 360)
@@ -251,3 +253,9 @@ async def test_a_client_that_stops_reading_gets_nothing_queued_while_a_reader_ke
         assert hub.relay.stats()["r1"]["skipped"] > 0
         assert len(reader.frames) - count >= 30  # the reader still gets its frames
         await stalled.close()
+
+
+def test_every_source_status_is_one_the_relay_tells_its_viewers() -> None:
+    from arena.vision.frames import SourceStatus
+
+    assert {StreamStatus(s.value) for s in SourceStatus} <= set(StreamStatus)

@@ -3,7 +3,35 @@
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from enum import StrEnum
 from typing import Any, ClassVar
+
+
+class JoinRefusal(StrEnum):
+    """Why a join was refused."""
+
+    STARTED = "started"
+    FULL = "full"
+    ROBOT_TAKEN = "robot_taken"
+    ALREADY_JOINED = "already_joined"
+
+
+class FreezeReason(StrEnum):
+    """Why a player cannot be hit or fire this tick."""
+
+    LINK_DOWN = "link_down"
+    POSE_STALE = "pose_stale"
+    NO_INPUT = "no_input"
+
+
+class OutReason(StrEnum):
+    """Why a player is out of the game (or, before the start, left the lobby)."""
+
+    LIVES = "lives"
+    FROZEN = "frozen"
+    AWAY = "away"
+    LEFT = "left"
+    KICKED = "kicked"
 
 
 @dataclass(frozen=True, slots=True)
@@ -28,12 +56,12 @@ class PlayerJoined(Event):
 
 @dataclass(frozen=True, slots=True)
 class JoinRefused(Event):
-    """A join was refused: "started", "full", "robot_taken" or "already_joined"."""
+    """A join was refused, and why."""
 
     type: ClassVar[str] = "join_refused"
     player: str
     robot: str
-    reason: str
+    reason: JoinRefusal
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,7 +70,7 @@ class PlayerLeft(Event):
 
     type: ClassVar[str] = "player_left"
     player: str
-    reason: str
+    reason: OutReason
 
 
 @dataclass(frozen=True, slots=True)
@@ -158,11 +186,11 @@ class Jolt(Event):
 
 @dataclass(frozen=True, slots=True)
 class PlayerFrozen(Event):
-    """The player cannot be hit or fire: "link_down", "pose_stale" or "no_input"."""
+    """The player cannot be hit or fire, and why."""
 
     type: ClassVar[str] = "player_frozen"
     player: str
-    reason: str
+    reason: FreezeReason
 
 
 @dataclass(frozen=True, slots=True)
@@ -192,12 +220,12 @@ class PlayerBack(Event):
 
 @dataclass(frozen=True, slots=True)
 class PlayerOut(Event):
-    """A player is out: "lives", "frozen", "away", "left" or "kicked"."""
+    """A player is out, and why."""
 
     type: ClassVar[str] = "player_out"
     player: str
     robot: str
-    reason: str
+    reason: OutReason
 
 
 @dataclass(frozen=True, slots=True)

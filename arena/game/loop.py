@@ -29,11 +29,12 @@ from arena.bus import (
     LINK_STATE,
     POSES,
     Bus,
+    GameAction,
     GameCommand,
     GameFrame,
 )
 from arena.config import RobotConfig
-from arena.game.events import Event, GameOver, Jolt, PlayerOut
+from arena.game.events import Event, GameOver, Jolt, OutReason, PlayerOut
 from arena.game.inputs import Inputs, Join, PlayerInput
 from arena.game.rules import step, warm_up
 from arena.game.settings import Difficulty, GameSettings
@@ -223,7 +224,7 @@ class GameLoop:
             except (TypeError, ValueError) as err:  # the senders check; this is the last guard
                 _LOGGER.warning("game command %s refused: %s", command.action, err)
                 continue
-            start = start or command.action == "start"
+            start = start or command.action is GameAction.START
             kicks += kicked
         return start, tuple(kicks)
 
@@ -231,27 +232,27 @@ class GameLoop:
         """Apply one command; returns the players it kicks out of a running game."""
         action, player, value = command.action, command.player, command.value
         kicks: list[str] = []
-        if action == "fire" and player is not None:
+        if action is GameAction.FIRE and player is not None:
             held = {True: now + HOLD_S, False: 0.0, None: now + TAP_S}[value]
             self._buttons.setdefault(player, _Buttons()).fire_until = held
-        elif action == "ready" and player is not None:
+        elif action is GameAction.READY and player is not None:
             self._buttons.setdefault(player, _Buttons()).ready = bool(value)
-        elif action == "stop":
+        elif action is GameAction.STOP:
             if self.state.phase is GamePhase.RUNNING:
                 kicks += [p.id for p in self.state.players if p.out is None]
             else:
                 self._new_game()
-        elif action == "reset":
+        elif action is GameAction.RESET:
             self._new_game()
-        elif action == "kick" and isinstance(value, str):
+        elif action is GameAction.KICK and isinstance(value, str):
             seat = self._seats.of_player(value) or self._seats.of_robot(value)
             if seat is not None:
                 kicks.append(seat.player)
                 self._seats.release(seat, "kicked")
-        elif action == "countdown":
+        elif action is GameAction.COUNTDOWN:
             self.settings = replace(self.settings, countdown_s=value)
             self.state = set_countdown(self.state, value)
-        elif action == "difficulty":
+        elif action is GameAction.DIFFICULTY:
             self.settings = replace(self.settings, difficulty=Difficulty(value))
             self.state = set_difficulty(self.state, value)
         return kicks
@@ -260,7 +261,7 @@ class GameLoop:
         """The events that act outside the rules: jolts, kicks, game over."""
         if isinstance(event, Jolt):
             self._jolt(event.robot, event.left, event.right, event.duration_s)
-        elif isinstance(event, PlayerOut) and event.reason == "kicked":
+        elif isinstance(event, PlayerOut) and event.reason is OutReason.KICKED:
             self._buttons.pop(event.player, None)
         elif isinstance(event, GameOver):
             self._game_over(event)

@@ -10,8 +10,11 @@ from arena.game.events import (
     CountdownCancelled,
     CountdownStarted,
     Event,
+    FreezeReason,
     GameStarted,
+    JoinRefusal,
     JoinRefused,
+    OutReason,
     PlayerAway,
     PlayerBack,
     PlayerFrozen,
@@ -36,13 +39,13 @@ def admit(state: GameState, joins: tuple[Join, ...]) -> tuple[GameState, list[Ev
         if same is not None and same.robot == join.robot:
             continue  # joining twice (a reload) changes nothing
         reason = (
-            "started"
+            JoinRefusal.STARTED
             if state.phase not in _OPEN
-            else "already_joined"
+            else JoinRefusal.ALREADY_JOINED
             if same is not None
-            else "robot_taken"
+            else JoinRefusal.ROBOT_TAKEN
             if any(p.robot == join.robot for p in players)
-            else "full"
+            else JoinRefusal.FULL
             if len(players) >= state.settings.max_players
             else None
         )
@@ -65,7 +68,7 @@ def admit(state: GameState, joins: tuple[Join, ...]) -> tuple[GameState, list[Ev
 
 def depart(state: GameState, inputs: Inputs) -> tuple[GameState, list[Event]]:
     """Quits and kicks: before the start the player is removed, after it they are out."""
-    gone = {p: "left" for p in inputs.leaves} | {p: "kicked" for p in inputs.kicks}
+    gone = {p: OutReason.LEFT for p in inputs.leaves} | {p: OutReason.KICKED for p in inputs.kicks}
     if not gone or state.phase is GamePhase.OVER:
         return state, []
     events: list[Event] = []
@@ -111,15 +114,15 @@ def observe(
             p, news = _freeze(p, _frozen_reason(given), t, settings.invulnerable_s)
             events += news
             if p.frozen is not None and t - p.frozen_since >= settings.frozen_out_s:
-                p = replace(p, out="frozen")
-                events.append(PlayerOut(p.id, p.robot, "frozen"))
+                p = replace(p, out=OutReason.FROZEN)
+                events.append(PlayerOut(p.id, p.robot, OutReason.FROZEN))
         if p.out is None and p.away_since is not None and t - p.away_since >= settings.away_out_s:
             if not running:
-                events.append(PlayerLeft(p.id, "away"))
+                events.append(PlayerLeft(p.id, OutReason.AWAY))
                 poses.pop(p.id, None)
                 continue
-            p = replace(p, out="away")
-            events.append(PlayerOut(p.id, p.robot, "away"))
+            p = replace(p, out=OutReason.AWAY)
+            events.append(PlayerOut(p.id, p.robot, OutReason.AWAY))
         players.append(p)
     return tuple(players), poses, events
 
@@ -138,14 +141,14 @@ def _presence(
     return player
 
 
-def _frozen_reason(given: PlayerInput | None) -> str | None:
+def _frozen_reason(given: PlayerInput | None) -> FreezeReason | None:
     """Why a player cannot play this tick, or None."""
     if given is None:
-        return "no_input"
+        return FreezeReason.NO_INPUT
     if not given.link_up:
-        return "link_down"
+        return FreezeReason.LINK_DOWN
     if given.stale or not _usable(given.pose):
-        return "pose_stale"
+        return FreezeReason.POSE_STALE
     return None
 
 
@@ -155,7 +158,7 @@ def _usable(pose: Pose2D | None) -> TypeGuard[Pose2D]:
 
 
 def _freeze(
-    player: Player, reason: str | None, t: float, grace_s: float
+    player: Player, reason: FreezeReason | None, t: float, grace_s: float
 ) -> tuple[Player, list[Event]]:
     """Enter, change or leave the frozen state; resuming gives a short invulnerability."""
     if reason == player.frozen:

@@ -13,6 +13,7 @@ from arena.game.events import (
     Event,
     GameOver,
     Jolt,
+    OutReason,
     PlayerHit,
     PlayerOut,
     RoundCleared,
@@ -214,8 +215,8 @@ def _bitten(
         )
         events.append(_jolt(player, direction, settings.jolt_wheel_rad_s, settings.jolt_s))
         if lives <= 0:
-            player = replace(player, out="lives")
-            events.append(PlayerOut(player.id, player.robot, "lives"))
+            player = replace(player, out=OutReason.LIVES)
+            events.append(PlayerOut(player.id, player.robot, OutReason.LIVES))
         out[index] = player
     return tuple(out)
 

@@ -9,6 +9,7 @@ from enum import IntEnum, StrEnum
 import numpy as np
 import numpy.typing as npt
 
+from arena.game.events import FreezeReason, OutReason
 from arena.game.geometry import Blockers
 from arena.game.nav import NavGrid, nav_grid
 from arena.game.settings import Difficulty, GameSettings
@@ -76,8 +77,8 @@ class Player:
     ready: bool = False
     kills: int = 0
     score: int = 0
-    out: str | None = None  # why the player is out, None while in the game
-    frozen: str | None = None  # why the player is frozen
+    out: OutReason | None = None  # None while in the game
+    frozen: FreezeReason | None = None
     frozen_since: float = 0.0
     away_since: float | None = None
     invulnerable_until: float = 0.0

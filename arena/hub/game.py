@@ -21,7 +21,7 @@ import socketio
 
 from arena.access.callers import caller_of
 from arena.access.seats import Seat, Seats
-from arena.bus import GAME, GAME_COMMANDS, Bus, GameCommand, Unsubscribe
+from arena.bus import GAME, GAME_COMMANDS, Bus, GameAction, GameCommand, Unsubscribe
 from arena.hub import acks
 from arena.hub.control import ControlNamespace, wheel_speeds
 from arena.model.rate import TokenBucket
@@ -195,7 +195,7 @@ class GameNamespace(socketio.AsyncNamespace):
         held = _flag(data, "held")
         if isinstance(held, str):
             return acks.refused(held)
-        self._bus.publish(GAME_COMMANDS, GameCommand("fire", seat.player, held))
+        self._bus.publish(GAME_COMMANDS, GameCommand(GameAction.FIRE, seat.player, held))
         return acks.ok()
 
     async def on_ready(self, sid: str, seat: Seat, data: Any) -> dict[str, Any]:
@@ -205,7 +205,9 @@ class GameNamespace(socketio.AsyncNamespace):
             return acks.refused(ready)
         if ready is not False:
             self._seats.mark_ready(seat)
-        self._bus.publish(GAME_COMMANDS, GameCommand("ready", seat.player, ready is not False))
+        self._bus.publish(
+            GAME_COMMANDS, GameCommand(GameAction.READY, seat.player, ready is not False)
+        )
         return acks.ok()
 
     async def on_leave(self, sid: str, seat: Seat, data: Any) -> dict[str, Any]:

@@ -20,7 +20,7 @@ import socketio
 
 from arena.access.auth import OperatorAuth
 from arena.access.callers import Caller, caller_of
-from arena.bus import GAME_COMMANDS, Bus, GameCommand, Unsubscribe
+from arena.bus import GAME_COMMANDS, Bus, GameAction, GameCommand, Unsubscribe
 from arena.hub import acks
 from arena.robots.gateway import RobotGateway
 
@@ -29,7 +29,7 @@ _LOGGER = logging.getLogger(__name__)
 NAMESPACE = "/operator"
 DIFFICULTIES = ("easy", "normal", "hard")  # arena.game.settings.Difficulty (a test pins them)
 MAX_COUNTDOWN_S = 600.0
-_GAME_ACTIONS = frozenset({"start", "stop", "reset"})
+_GAME_ACTIONS = frozenset({GameAction.START, GameAction.STOP, GameAction.RESET})
 _ACTIONS = _GAME_ACTIONS | {
     "kick",
     "countdown",
@@ -111,10 +111,10 @@ class OperatorNamespace(socketio.AsyncNamespace):
             return acks.refused(f"unknown action {name!r} ({', '.join(sorted(_ACTIONS))})")
         data = args[1] if len(args) > 1 else None
         if event in _GAME_ACTIONS:
-            return self._command(event)
+            return self._command(GameAction(event))
         return await getattr(self, f"on_{event}")(sid, data)
 
-    def _command(self, action: str, value: Any = None) -> dict[str, Any]:
+    def _command(self, action: GameAction, value: Any = None) -> dict[str, Any]:
         """Hand a checked command to the game loop (applied at its next tick)."""
         self._bus.publish(GAME_COMMANDS, GameCommand(action, None, value))
         _LOGGER.info("operator: %s %r", action, value)
@@ -125,21 +125,21 @@ class OperatorNamespace(socketio.AsyncNamespace):
         who = data.get("player") if isinstance(data, dict) and set(data) == {"player"} else None
         if not isinstance(who, str) or not 0 < len(who) <= 64:
             return acks.refused("kick needs {player: <player id or robot name>}")
-        return self._command("kick", who)
+        return self._command(GameAction.KICK, who)
 
     async def on_countdown(self, sid: str, data: Any) -> dict[str, Any]:
         """Set the lobby countdown (from the first ready player to the start)."""
         value = countdown_value(data)
         if isinstance(value, str):
             return acks.refused(value)
-        return self._command("countdown", value)
+        return self._command(GameAction.COUNTDOWN, value)
 
     async def on_difficulty(self, sid: str, data: Any) -> dict[str, Any]:
         """Set the difficulty (from the next round on)."""
         level = data.get("level") if isinstance(data, dict) and set(data) == {"level"} else None
         if level not in DIFFICULTIES:
             return acks.refused(f"difficulty needs {{level: {'|'.join(DIFFICULTIES)}}}")
-        return self._command("difficulty", level)
+        return self._command(GameAction.DIFFICULTY, level)
 
     async def on_emergency_stop(self, sid: str, data: Any) -> dict[str, Any]:
         """Stop every robot; drives are refused until `resume`."""

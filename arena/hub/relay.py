@@ -19,6 +19,7 @@ import math
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from enum import StrEnum
 from typing import Any
 
 import socketio
@@ -45,7 +46,18 @@ ACK_TIMEOUT_S = 0.5  # a frame not acked by then no longer holds back the next o
 MAX_ACK_TIMEOUT_S = 4.0  # the timeout doubles per miss up to this (a viewer that stopped acking)
 MAX_QUEUED_PACKETS = 4  # a viewer with more engine.io packets waiting than this is skipped
 MAX_FRAME_BYTES = 4 * 1024 * 1024  # larger parts are not camera frames; dropped
-NO_CAMERA = "no camera"  # the `video` status of a robot without a `camera` URL
+
+
+class StreamStatus(StrEnum):
+    """A robot camera's state as its viewers are told it (`video`): the source's, or the relay's
+    own before and without one."""
+
+    IDLE = "idle"  # nobody watches: nothing is pulled
+    CONNECTING = "connecting"
+    STREAMING = "streaming"
+    OFFLINE = "offline"
+    ENDED = "ended"
+    NO_CAMERA = "no camera"  # the robot has no `camera` URL
 
 
 @dataclass(eq=False)
@@ -75,14 +87,14 @@ class _Stream:
     data: bytes = b""
     arrival: float = 0.0
     seq: int = 0
-    status: str = "idle"
+    status: StreamStatus = StreamStatus.IDLE
     reason: str = ""
     hint: str = ""
     pulls: int = 0  # how often the pull was started
     frames: int = 0
     bad_frames: int = 0
 
-    def set_status(self, status: str, reason: str = "", hint: str = "") -> None:
+    def set_status(self, status: StreamStatus, reason: str = "", hint: str = "") -> None:
         """The camera's state as its viewers are told it (`video`): a new status replaces all
         three, so no reason or hint outlives the state it was for."""
         self.status, self.reason, self.hint = status, reason, hint
@@ -138,10 +150,10 @@ class VideoRelay:
         if viewer is None:
             viewer = stream.viewers[key] = _Viewer(sid, namespace)
         if stream.robot.camera is None:
-            stream.set_status(NO_CAMERA, f"robot {robot} has no camera")
+            stream.set_status(StreamStatus.NO_CAMERA, f"robot {robot} has no camera")
         elif stream.task is None:
             stream.pulls += 1
-            stream.set_status("connecting")
+            stream.set_status(StreamStatus.CONNECTING)
             stream.task = asyncio.create_task(self._pull(stream), name=f"video {robot}")
         self._tell(stream, viewer)
 
@@ -156,7 +168,7 @@ class VideoRelay:
                 stream.task.cancel()
                 self._hold(stream.task)
                 stream.task = None
-                stream.set_status("idle")
+                stream.set_status(StreamStatus.IDLE)
 
         return unwatch
 
@@ -213,7 +225,7 @@ class VideoRelay:
         except Exception as err:  # a source bug must not take the server down; viewers are told
             _LOGGER.exception("video of %s failed", stream.robot.name)
             stream.set_status(
-                "offline",
+                StreamStatus.OFFLINE,
                 f"relay error: {err}",
                 "the server's video relay failed; the operator has been told",
             )
@@ -305,7 +317,7 @@ class VideoRelay:
 
     def _on_status(self, stream: _Stream, source: FrameSource) -> None:
         """The camera connected or went away: tell its viewers why."""
-        stream.set_status(str(source.status), source.error, source.hint)
+        stream.set_status(StreamStatus(source.status.value), source.error, source.hint)
         self._tell_all(stream)
 
     def _tell_all(self, stream: _Stream) -> None:

@@ -22,6 +22,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from arena.model.intrinsics import matrix_problem
+
 DIST_LENGTHS = (4, 5, 8, 12, 14)  # the distortion models OpenCV knows
 # A calibration with per-view errors and extrinsics of hundreds of views is tens of kB.
 MAX_FILE_BYTES = 4 * 1024 * 1024
@@ -117,18 +119,9 @@ def _matrix(path: Path, raw: object, name: str = "camera_matrix") -> np.ndarray:
         matrix = np.asarray(raw, np.float64)
     except (TypeError, ValueError):
         raise _fail(path, f"has a {name} that is not numbers") from None
-    if matrix.shape != (3, 3) or not np.isfinite(matrix).all():
-        raise _fail(path, f"has a {name} that is not a finite 3x3 matrix")
-    fx, fy = matrix[0, 0], matrix[1, 1]
-    if fx <= 0 or fy <= 0 or not np.allclose(matrix[2], (0, 0, 1)):
-        raise _fail(path, f"has a {name} without positive fx, fy and last row 0 0 1")
-    skewed = abs(matrix[0, 1]) > 0.01 * fx or abs(matrix[1, 0]) > 1e-9 * fy
-    if skewed or matrix[0, 2] <= 0 or matrix[1, 2] <= 0 or not 0.2 < fx / fy < 5:
-        raise _fail(
-            path,
-            f"has a {name} that is not a camera matrix (skew, a principal point at or left of "
-            "the image's corner, or fx and fy more than 5 times apart)",
-        )
+    problem = matrix_problem(matrix)
+    if problem is not None:
+        raise _fail(path, f"has a {name} {problem}")
     return matrix
 
 

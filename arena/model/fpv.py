@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from arena.model.geometry import RigidTransform
+from arena.model.intrinsics import matrix_problem
 from arena.model.types import Pose2D
 
 
@@ -66,11 +67,13 @@ class Intrinsics:
 
     def __post_init__(self) -> None:
         """Reject impossible values (a bad calibration must not reach a renderer or a page)."""
-        values = (self.fx, self.fy, self.cx, self.cy, self.k1, self.k2, self.p1, self.p2, self.k3)
-        if not all(math.isfinite(v) for v in values):
-            raise ValueError(f"intrinsics must be finite: {self}")
-        if self.fx <= 0 or self.fy <= 0 or self.width <= 0 or self.height <= 0:
-            raise ValueError(f"focal lengths and image size must be positive: {self}")
+        if not all(math.isfinite(v) for v in (self.k1, self.k2, self.p1, self.p2, self.k3)):
+            raise ValueError(f"distortion coefficients must be finite: {self}")
+        if self.width <= 0 or self.height <= 0:
+            raise ValueError(f"the image size must be positive: {self}")
+        problem = matrix_problem(self.matrix)
+        if problem is not None:
+            raise ValueError(f"intrinsics with a camera matrix {problem}: {self}")
 
     @classmethod
     def from_matrix(

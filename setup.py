@@ -21,7 +21,8 @@ ROOT = Path(__file__).resolve().parent
 WEB = ROOT / "web"
 SQL = ROOT / "sql"
 PAGES = ("*.html", "*.js", "*.css")
-NOT_PAGES = ("node_modules", "test")  # npm's folder (copied selectively below) and node tests
+# npm's folder (copied selectively below), the node tests and the lint config
+NOT_PAGES = ("node_modules", "test", "eslint.config.js")
 # npm package -> the files of it that the pages import (the import map's /vendor/ URLs).
 VENDORED = {
     "three": ("LICENSE", "package.json", "build/*.js", "examples/jsm/**/*"),

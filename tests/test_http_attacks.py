@@ -206,9 +206,9 @@ async def test_agent_ready_needs_the_agent_token_or_the_operator(served: Served)
 async def test_static_serves_the_pages_files_and_nothing_else(served: Served) -> None:
     async with ClientSession() as http:
         for path in (
-            "/static/pages/home.js",
-            "/static/pages/phone.css",
-            "/static/pages/operator.js",
+            "/static/home/home.js",
+            "/static/shared/phone.css",
+            "/static/operator/operator.js",
         ):
             async with http.get(f"{served.url}{path}") as r:
                 assert r.status == 200, path
@@ -218,6 +218,8 @@ async def test_static_serves_the_pages_files_and_nothing_else(served: Served) ->
             "/static/node_modules/three/package.json",
             "/static/node_modules/three/build/three.module.js",
             "/static/test/stats.test.js",
+            "/static/eslint.config.js",
+            "/static/tsconfig.json",
             "/static/.gitignore",
             "/static/play/../package.json",
             "/static/%2e%2e/pyproject.toml",

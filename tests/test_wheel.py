@@ -56,11 +56,11 @@ def fetch(url: str) -> tuple[int, str, bytes]:
 
 def test_the_wheel_carries_the_pages_and_only_the_npm_files_they_import(wheel: Path) -> None:
     names = set(zipfile.ZipFile(wheel).namelist())
-    for page in REPO.glob("web/*.html"):
-        assert f"arena/web/{page.name}" in names
+    for page in REPO.glob("web/*/index.html"):
+        assert f"arena/web/{page.parent.name}/index.html" in names
     assert {
-        "arena/web/pages/home.js",
-        "arena/web/pages/phone.css",
+        "arena/web/home/home.js",
+        "arena/web/shared/phone.css",
         "arena/web/play/page.js",
         "arena/web/node_modules/three/build/three.module.js",
         "arena/web/node_modules/three/build/three.core.js",
@@ -77,6 +77,7 @@ def test_the_wheel_carries_the_pages_and_only_the_npm_files_they_import(wheel: P
     packages = {n.split("/")[0] for n in names if n.endswith(".py")}
     assert packages == {"arena", "arena_calibration", "arena_robot_clients"}, packages
     unwanted = ("node_modules/three/src/", "node_modules/ws/", "arena/web/test/", ".map", "tests/")
+    unwanted += ("node_modules/eslint", "node_modules/typescript", "eslint.config.js")
     assert not [n for n in names if any(u in n for u in unwanted)]
 
 
@@ -120,7 +121,7 @@ def test_the_installed_server_serves_pages_and_modules_outside_the_checkout(
         for name in ("three", "socket.io-client"):
             status, kind, body = fetch(server.url + imports[name])
             assert status == 200 and kind in JAVASCRIPT and len(body) > 10_000, name
-        for path in ("/vendor/three/build/three.core.js", "/static/pages/home.js"):
+        for path in ("/vendor/three/build/three.core.js", "/static/home/home.js"):
             status, kind, _ = fetch(server.url + path)
             assert status == 200 and kind in JAVASCRIPT, path
         addon = imports["three/addons/"] + "controls/OrbitControls.js"

@@ -11,7 +11,7 @@ from aiohttp_session import get_session, new_session
 
 from arena.access.auth import HOW_TO_SET, SESSION_KEY
 from arena.access.limits import Slot
-from arena.http.static import WEB_DIR, html_page
+from arena.http.static import OPERATOR_PAGE, WEB_DIR, html_page
 from arena.jsonapi import json_error, read_body
 from arena.keys import OPERATOR
 
@@ -21,8 +21,8 @@ MAX_LOGIN_BYTES = 1024
 
 
 async def operator_page(request: web.Request) -> web.Response:
-    """The operator console: a login form until signed in (web/operator.html)."""
-    return await html_page(WEB_DIR / "operator.html")
+    """The operator console: a login form until signed in (web/operator/)."""
+    return await html_page(WEB_DIR / OPERATOR_PAGE)
 
 
 async def session_state(request: web.Request) -> web.Response:

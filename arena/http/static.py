@@ -20,7 +20,9 @@ _LOGGER = logging.getLogger(__name__)
 # Installed from a wheel the pages are package data (arena/web/, copied there by setup.py); in a
 # checkout (editable install) they are the checkout's web/.
 _PACKAGED = Path(__file__).resolve().parent.parent / "web"
-WEB_DIR = _PACKAGED if (_PACKAGED / "index.html").is_file() else _PACKAGED.parent.parent / "web"
+WEB_DIR = (
+    _PACKAGED if (_PACKAGED / "home" / "index.html").is_file() else _PACKAGED.parent.parent / "web"
+)
 # URL prefix -> folder inside web/node_modules; the import map points here.
 VENDOR = {
     "/vendor/three": "three",
@@ -42,17 +44,20 @@ _IMPORT_MAP_TAG = (
 PAGE_SUFFIXES = frozenset(
     {".html", ".js", ".mjs", ".css", ".png", ".jpg", ".jpeg", ".svg", ".webp", ".ico", ".woff2"}
 )
-NOT_SERVED = frozenset({"node_modules", "test"})
+# npm's folder, the node tests, and the lint and type-check configs at web/'s top.
+NOT_SERVED = frozenset({"node_modules", "test", "eslint.config.js"})
 
 
-# Page URL -> its HTML file in web/ (the operator console's /operator is arena.http.operator's).
+# Page URL -> its HTML file in web/: each page is a folder holding its index.html and its own
+# scripts and styles (`/` is home/), and what several pages use is in shared/.
 PAGES = {
-    "/": "index.html",  # home: the game's state, Start, the ready step
+    "/": "home/index.html",  # home: the game's state, Start, the ready step
     "/play": "play/index.html",  # the player page
-    "/register": "register.html",  # a nickname for the last finished game
-    "/highscores": "highscores.html",  # the kiosk
+    "/register": "register/index.html",  # a nickname for the last finished game
+    "/highscores": "highscores/index.html",  # the kiosk
     "/draw": "draw/index.html",  # the drawing page
 }
+OPERATOR_PAGE = "operator/index.html"  # /operator, served by arena.http.operator
 
 
 # Every page is cross-origin isolated: no other site's window keeps a handle on it (COOP) and it

@@ -8,7 +8,7 @@ import { io } from 'socket.io-client';
 
 import { createPlayer } from './player.js';
 import { cameraFromWelcome } from './snapshot.js';
-import { noteInsecureContext } from '../pages/secure.js';
+import { noteInsecureContext } from '../shared/secure.js';
 
 noteInsecureContext({ overlay: true });
 

@@ -1,8 +1,8 @@
 // The replay console: the recorded robots on the arena map (from /state, exactly as live), and the
 // controls of GET/POST /api/replay (play/pause, speed, seek).
 import { io } from 'socket.io-client';
-import { $, el, getJson, postJson } from '../pages/common.js';
-import { drawMap } from '../pages/console-map.js';
+import { $, el, getJson, postJson } from '../shared/common.js';
+import { drawMap } from '../operator/console-map.js';
 import { clock, poseBounds } from './logic.js';
 
 const poses = new Map();

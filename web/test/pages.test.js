@@ -11,7 +11,7 @@ import {
   nextBoard,
   videoCaption,
   videoStatusText,
-} from '../pages/logic.js';
+} from '../shared/logic.js';
 
 test('nicknames are trimmed, 1 to 24 characters, without control characters', () => {
   assert.deepEqual(checkNickname('  Ada  '), { nickname: 'Ada' });

@@ -4,7 +4,7 @@
 // them, so a hidden name leaves this list when it leaves the kiosk. Returns its close function.
 import { io } from 'socket.io-client';
 
-import { $, el, getJson, postJson } from './common.js';
+import { $, el, getJson, postJson } from '../shared/common.js';
 
 const MAX_PLAYERS = 10;
 

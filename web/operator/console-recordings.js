@@ -1,8 +1,8 @@
 // The console's Recordings panel: the MCAP files `arena serve` writes with [recording] dir, newest
 // first, each a download link (GET /api/recordings, the operator's session). Polls every 5 s;
 // returns its close function.
-import { $, el, getJson } from './common.js';
-import { byteSize } from './logic.js';
+import { $, el, getJson } from '../shared/common.js';
+import { byteSize } from '../shared/logic.js';
 
 const POLL_MS = 5000;
 

@@ -1,7 +1,7 @@
 // Home (/): the game's state, Start (claims a robot for this browser), the ready step, then /play.
-import { $, getJson, postJson } from './common.js';
-import { homeView } from './logic.js';
-import { noteInsecureContext } from './secure.js';
+import { $, getJson, postJson } from '../shared/common.js';
+import { homeView } from '../shared/logic.js';
+import { noteInsecureContext } from '../shared/secure.js';
 
 noteInsecureContext();
 

@@ -1,7 +1,7 @@
 // Register (/register): the last game's score and a nickname for the board; one per game.
-import { $, getJson, postJson } from './common.js';
-import { checkNickname } from './logic.js';
-import { noteInsecureContext } from './secure.js';
+import { $, getJson, postJson } from '../shared/common.js';
+import { checkNickname } from '../shared/logic.js';
+import { noteInsecureContext } from '../shared/secure.js';
 
 noteInsecureContext();
 

@@ -3,8 +3,8 @@
 // scores, and jumps to the board of a new score. Nicknames go in as textContent only.
 import { io } from 'socket.io-client';
 
-import { $, el, getJson } from './common.js';
-import { figure, nextBoard } from './logic.js';
+import { $, el, getJson } from '../shared/common.js';
+import { figure, nextBoard } from '../shared/logic.js';
 
 const CYCLE_MS = 10_000;
 let boards = {};

@@ -1,6 +1,6 @@
 // The console's arena map on a canvas: bounds, obstacles, robots (colour by pose source, grey when
 // stale, with heading, name and age), zombies and bullets from the game snapshot.
-import { age, mapTransform } from './logic.js';
+import { age, mapTransform } from '../shared/logic.js';
 
 const SOURCE_COLOURS = { camera: '#2e7d32', odometry: '#ef6c00', fused: '#1565c0' };
 const DEFAULT_BOUNDS = { x_min: -1.5, y_min: -1, x_max: 1.5, y_max: 1 };

@@ -2,7 +2,7 @@
 // holds the start; upload a mission file, start, pause, resume, abort (the REST API of
 // arena/missions/routes.py, the operator's session cookie). Polls `/api/missions` every second;
 // returns its close function.
-import { $, el, getJson } from './common.js';
+import { $, el, getJson } from '../shared/common.js';
 
 const POLL_MS = 1000;
 

@@ -2,8 +2,8 @@
 // `/state` (live poses, camera statistics, links). Returns its close function (sockets and timers stopped).
 import { io } from 'socket.io-client';
 
-import { $, el } from './common.js';
-import { age, figure } from './logic.js';
+import { $, el } from '../shared/common.js';
+import { age, figure } from '../shared/logic.js';
 import { openBoards } from './console-boards.js';
 import { drawMap } from './console-map.js';
 import { openMissions } from './console-missions.js';

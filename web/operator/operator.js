@@ -1,6 +1,6 @@
 // The operator page: a login form until signed in (the session is an HttpOnly cookie), then the
 // console. Signed out, the console's DOM is removed and its sockets closed: nothing stays on screen.
-import { $, getJson, postJson } from './common.js';
+import { $, getJson, postJson } from '../shared/common.js';
 import { openConsole } from './console.js';
 
 let closeConsole = null;

@@ -3,8 +3,8 @@
 // `camera_info` and `video {robot, status, reason}`), drawn on a canvas with the frame's stamped
 // pose and its latency. Choosing another robot switches (the last one is unwatched), Stop unwatches,
 // and so does closing the console (its socket disconnects). Returns {robots(names), close()}.
-import { $, el } from './common.js';
-import { videoCaption, videoStatusText } from './logic.js';
+import { $, el } from '../shared/common.js';
+import { videoCaption, videoStatusText } from '../shared/logic.js';
 
 export function openVideo(socket) {
   const canvas = $('video');

@@ -53,9 +53,11 @@ from bench.hostile_attacks import ATTACKS, PASSWORD, TOKEN  # noqa: E402
 class Server:
     """`arena serve` in a child process with its log in a file."""
 
-    def __init__(self, folder: Path) -> None:
-        """Write the config for a small synthetic arena; nothing runs yet."""
+    def __init__(self, folder: Path, repo: Path = REPO) -> None:
+        """Write the config for a small synthetic arena; nothing runs yet (`repo`: the checkout
+        the server runs from)."""
         self.folder = folder
+        self.repo = repo
         self.http_port = _free_port()
         self.gateway = free_port_block(4)
         self.log = folder / "server.log"
@@ -85,7 +87,7 @@ class Server:
             self.process = subprocess.Popen(
                 [sys.executable, "-m", "arena", "serve", "--config", str(self.folder / "arena.toml"),
                  "--port", str(self.http_port), "--data-dir", str(self.folder / "data")],
-                cwd=REPO, env=env, stdout=log, stderr=subprocess.STDOUT,
+                cwd=self.repo, env=env, stdout=log, stderr=subprocess.STDOUT,
             )  # fmt: skip
         deadline = time.monotonic() + 90
         while time.monotonic() < deadline:

@@ -33,6 +33,7 @@ import sys
 import tempfile
 import time
 import urllib.request
+from collections.abc import AsyncIterator
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
@@ -250,32 +251,44 @@ async def run_attack(server: Server, name: str, duration_s: float) -> dict:
     }
 
 
+@contextlib.asynccontextmanager
+async def running_server(
+    prefix: str, repo: Path = REPO, extra_toml: str = ""
+) -> AsyncIterator[Server]:
+    """A started `arena serve` from `repo` on a small synthetic arena (`extra_toml` appended to
+    its arena.toml), its camera running; killed if still up at the end, its folder removed."""
+    spec = benchmark_spec(robots=2, standing=2, width=960, height=540, focal_px=700.0)
+    renderer = SceneRenderer(spec)
+    camera = IpWebcamSim([renderer.encode(renderer.render(0.0))], fps=10)
+    await camera.start()
+    folder = Path(tempfile.mkdtemp(prefix=prefix))
+    os.chmod(folder, 0o755)  # the embedded PostgreSQL may run as another user
+    server = Server(folder, repo)
+    server.write_config(f"{camera.url}/video", renderer, spec)
+    config = folder / "arena.toml"
+    config.write_text(config.read_text() + extra_toml)
+    try:
+        await asyncio.to_thread(server.start)
+        yield server
+    finally:
+        if server.process is not None and server.process.poll() is None:
+            server.process.kill()
+        await camera.stop()
+        shutil.rmtree(folder, ignore_errors=True)
+
+
 async def bench(duration_s: float, only: list[str] | None) -> dict:
     """Start the arena, run every attack in turn, stop it."""
     soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
     with contextlib.suppress(ValueError, OSError):
         resource.setrlimit(resource.RLIMIT_NOFILE, (hard, hard))
-    spec = benchmark_spec(robots=2, standing=2, width=960, height=540, focal_px=700.0)
-    renderer = SceneRenderer(spec)
-    camera = IpWebcamSim([renderer.encode(renderer.render(0.0))], fps=10)
-    await camera.start()
-    folder = Path(tempfile.mkdtemp(prefix="arena-hostile-"))
-    os.chmod(folder, 0o755)  # the embedded PostgreSQL may run as another user
-    server = Server(folder)
-    server.write_config(f"{camera.url}/video", renderer, spec)
-    try:
-        await asyncio.to_thread(server.start)
+    async with running_server("arena-hostile-") as server:
         baseline = await run_attack_baseline(server, duration_s)
         attacks = {}
         for name in only or list(ATTACKS):
             attacks[name] = await run_attack(server, name, duration_s)
         code, stop_s = await asyncio.to_thread(server.stop)
         phases = server.shutdown_phases()
-    finally:
-        if server.process is not None and server.process.poll() is None:
-            server.process.kill()
-        await camera.stop()
-        shutil.rmtree(folder, ignore_errors=True)
     return {
         "duration_s": duration_s,
         "baseline": baseline,

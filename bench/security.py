@@ -28,9 +28,7 @@ import contextlib
 import json
 import os
 import resource
-import shutil
 import sys
-import tempfile
 import time
 from collections import Counter
 from collections.abc import Awaitable, Callable
@@ -41,9 +39,6 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 import bench.hostile as hostile  # noqa: E402
-from arena.sim.ipwebcam.server import IpWebcamSim  # noqa: E402
-from arena.sim.overhead.scenario import benchmark_spec  # noqa: E402
-from arena.sim.overhead.scene import SceneRenderer  # noqa: E402
 from bench.hostile_attacks import PASSWORD  # noqa: E402
 from tests.raw_ws import binary_frame, frame, raw_socketio, read_frame  # noqa: E402
 
@@ -213,25 +208,12 @@ async def with_server(
     repo: Path, attack: Callable[[hostile.Server], Awaitable[dict[str, Any]]]
 ) -> dict[str, Any]:
     """Start a server from `repo`, run `attack` against it, stop it."""
-    spec = benchmark_spec(robots=2, standing=2, width=960, height=540, focal_px=700.0)
-    renderer = SceneRenderer(spec)
-    camera = IpWebcamSim([renderer.encode(renderer.render(0.0))], fps=10)
-    await camera.start()
-    folder = Path(tempfile.mkdtemp(prefix="arena-security-"))
-    os.chmod(folder, 0o755)  # the embedded PostgreSQL may run as another user
-    server = hostile.Server(folder, repo)
-    server.write_config(f"{camera.url}/video", renderer, spec)
-    config = folder / "arena.toml"
     # Room for the 64 connections of a burst beside the one that asked first.
-    config.write_text(config.read_text() + "\n[server]\nmax_connections_per_address = 128\n")
-    try:
-        await asyncio.to_thread(server.start)
-        return await attack(server)
-    finally:
-        if server.process is not None and server.process.poll() is None:
-            await asyncio.to_thread(server.stop)
-        await camera.stop()
-        shutil.rmtree(folder, ignore_errors=True)
+    extra = "\n[server]\nmax_connections_per_address = 128\n"
+    async with hostile.running_server("arena-security-", repo, extra) as server:
+        result = await attack(server)
+        await asyncio.to_thread(server.stop)
+        return result
 
 
 async def bench(repo: Path, flood_s: float) -> dict[str, Any]:

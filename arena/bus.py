@@ -113,7 +113,8 @@ class GameFrame:
 
 
 class GameAction(StrEnum):
-    """What a GameCommand asks of the loop: a player's (fire, ready) or the operator's."""
+    """What a GameCommand asks of the loop: a player's (fire, ready), the operator's, or the
+    server's own (bounds)."""
 
     FIRE = "fire"
     READY = "ready"
@@ -123,6 +124,9 @@ class GameAction(StrEnum):
     KICK = "kick"
     COUNTDOWN = "countdown"
     DIFFICULTY = "difficulty"
+    BOUNDS = (
+        "bounds"  # from the server: the `camera` frame's footprint (x_min, y_min, x_max, y_max)
+    )
 
 
 @dataclass(frozen=True, slots=True)

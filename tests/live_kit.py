@@ -80,17 +80,21 @@ async def arena_server(
     ports: int = 3,
     extra_toml: str = "",
     robot_cameras: dict[str, str] | None = None,
+    frame: str = "origin_marker",
 ) -> AsyncIterator[LiveArena]:
     """The whole app for `renderer`'s scene, its camera at `camera_url`, robots on free ports,
     the operator password `tests.operator_kit.PASSWORD`.
 
     `ports` loopback ports are taken: the gateway's main port and a pool of the rest.
-    `extra_toml`: more tables for arena.toml (e.g. [game]); `robot_cameras`: robots' own cameras.
+    `extra_toml`: more tables for arena.toml (e.g. [game]); `robot_cameras`: robots' own cameras;
+    `frame`: the world frame ("camera": the robots' markers give the floor).
     """
     renderer.model.save(tmp_path / "calibration.yaml")
     base = free_port_block(ports)
     (tmp_path / "arena.toml").write_text(
-        arena_toml(renderer.spec, "calibration.yaml", camera_url, robot_cameras=robot_cameras)
+        arena_toml(
+            renderer.spec, "calibration.yaml", camera_url, robot_cameras=robot_cameras, frame=frame
+        )
         + f"\n[server]\ndata_dir = 'data'\n[gateway]\nhost = '127.0.0.1'\nmain_port = {base}\n"
         f"pool_ports = [{base + 1}, {base + ports - 1}]\n[operator]\npassword = '{PASSWORD}'\n"
         + extra_toml
@@ -109,7 +113,11 @@ async def arena_server(
 
 @contextlib.asynccontextmanager
 async def live_arena(
-    tmp_path: Path, database_url: str, robots: int = 2, extra_toml: str = ""
+    tmp_path: Path,
+    database_url: str,
+    robots: int = 2,
+    extra_toml: str = "",
+    frame: str = "origin_marker",
 ) -> AsyncIterator[LiveArena]:
     """Standing robots seen by a 1080p camera over MJPEG; robot gateway on free loopback ports."""
     renderer = SceneRenderer(benchmark_spec(robots=robots, standing=robots))
@@ -123,6 +131,7 @@ async def live_arena(
             f"{camera.url}/video",
             ports=robots + 1,
             extra_toml=extra_toml,
+            frame=frame,
         ) as arena:
             yield arena
     finally:

@@ -147,3 +147,56 @@ def test_bad_game_tables_name_the_key_and_the_reason(
     tmp_path: Path, text: str, message: str
 ) -> None:
     assert _error(tmp_path, text).startswith(message)
+
+
+CAMERA_FRAME = """
+[world]
+frame = "camera"
+
+[[robots]]
+name = "ide1202"
+marker_id = 4
+marker_size_m = 0.11
+marker_height_m = 0.10
+wheel_radius_m = 0.0275
+wheel_distance_m = 0.114
+"""
+
+
+def test_the_camera_frame_plays_on_the_footprint_unless_bounds_are_given(tmp_path: Path) -> None:
+    """world.frame "camera": a game without a [game] table, its bounds the camera's footprint
+    (provisional until the camera has found the floor); bounds_m, when given, stay."""
+    game = _load(tmp_path, CAMERA_FRAME)
+    assert game is not None and game.bounds_from_camera
+    obstacles = "[game]\n[[game.obstacles]]\ntype = 'cylinder'\nposition = [5.0, 5.0]\nsize = 0.3\n"
+    game = _load(tmp_path, CAMERA_FRAME + obstacles)
+    assert game is not None and game.bounds_from_camera and len(game.obstacles) == 1
+    given = "[game]\nbounds_m = { x_min = -1.0, y_min = -0.5, x_max = 1.0, y_max = 0.5 }\n"
+    game = _load(tmp_path, CAMERA_FRAME + given)
+    assert game is not None and not game.bounds_from_camera
+    assert game.bounds_m == (-1.0, -0.5, 1.0, 0.5)
+    world = load_config(tmp_path / "arena.toml").world
+    assert world.frame == "camera" and world.floor_marker_ids() == ()
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (
+            CAMERA_FRAME.replace('frame = "camera"', 'frame = "camera"\norigin_marker = 10'),
+            'arena.toml: world.origin_marker: is not used with world.frame = "camera"',
+        ),
+        (
+            '[world]\nframe = "camera"\n',
+            'arena.toml: world.frame: "camera" finds the floor from the robots\' markers',
+        ),
+        (
+            CAMERA_FRAME + "[[cameras]]\nname = 'a'\nsource = '0'\n[[cameras]]\nname = 'b'\n"
+            "source = '1'\n",
+            'arena.toml: world.frame: "camera" is the frame of one camera, and 2 are configured',
+        ),
+    ],
+)
+def test_camera_frame_errors_name_the_key(tmp_path: Path, text: str, message: str) -> None:
+    """Keys of the other frames, no robot to find the floor with, two cameras."""
+    assert message in _error(tmp_path, text)

@@ -12,6 +12,7 @@ from arena.bus import (
     GAME,
     GAME_COMMANDS,
     GAME_RESULTS,
+    GAME_WORLD,
     LINK_STATE,
     POSES,
     Bus,
@@ -201,3 +202,38 @@ async def test_each_players_snapshot_pose_carries_the_time_of_the_tracked_pose()
     bus.publish(POSES, nan)  # not usable: the game keeps the last pose, and its time
     _tick(clock, loop, 2)
     assert row()["pose"] == [1.5, 1.0, 0.0] and row()["pose_t"] == 99.987654
+
+
+async def test_the_camera_footprint_becomes_the_lobbys_bounds() -> None:
+    """A footprint from the camera frame's lock (through the game context's follower) moves the
+    lobby's world to it; the same footprint again changes nothing."""
+    from arena.app.game import _follow_footprint
+    from arena.bus import CAMERA_STATS
+    from arena.vision.pipeline import CameraStats
+    from arena.vision.sources import SourceStatus
+    from arena.vision.status import CameraStatus
+
+    clock, bus, _, loop, _, _ = _rig()
+    worlds: list[dict] = []
+    bus.subscribe(GAME_WORLD, worlds.append)
+    unsubscribe = _follow_footprint(bus)
+
+    def stats(footprint):
+        return CameraStats(
+            "top", CameraStatus.OK, "", SourceStatus.STREAMING, 30.0, 1, 1, 1, 1, 10, 0, 3, True,
+            0, 0, frame="camera", footprint_m=footprint,
+        )  # fmt: skip
+
+    bus.publish(CAMERA_STATS, stats(None))
+    _tick(clock, loop)
+    assert loop.settings.bounds == Bounds(0.0, 0.0, 3.0, 2.0) and not worlds
+    bus.publish(CAMERA_STATS, stats((-1.3, -0.6, 1.35, 0.9)))
+    bus.publish(CAMERA_STATS, stats((-1.3, -0.6, 1.35, 0.9)))
+    _tick(clock, loop)
+    assert loop.settings.bounds == Bounds(-1.3, -0.6, 1.35, 0.9)
+    assert loop.state.world.settings.bounds == Bounds(-1.3, -0.6, 1.35, 0.9)
+    assert len(worlds) == 1
+    unsubscribe()
+    bus.publish(CAMERA_STATS, stats((0.0, 0.0, 1.0, 1.0)))
+    _tick(clock, loop)
+    assert loop.settings.bounds == Bounds(-1.3, -0.6, 1.35, 0.9)

@@ -3,6 +3,7 @@ PostgreSQL (the game flows are in test_pages_live.py)."""
 
 from __future__ import annotations
 
+import re
 import uuid
 from datetime import UTC, datetime
 from pathlib import Path
@@ -94,6 +95,8 @@ async def test_the_console_shows_live_cameras_and_robot_poses(
             timeout=10_000,
         )
         assert await page.is_hidden("#live-empty")
+        frame_cell = "#cameras tbody tr td:nth-child(7)"
+        assert await page.text_content(frame_cell) == "origin marker"
         # The overhead camera's picture with the markers drawn, operator only.
         await page.wait_for_function("document.getElementById('preview').naturalWidth > 0")
         response = await page.request.get(
@@ -115,6 +118,39 @@ async def test_the_console_shows_live_cameras_and_robot_poses(
             str(server.make_url("/api/operator/cameras/top/preview.jpg"))
         )
         assert refused.status == 403
+
+
+async def test_the_console_shows_the_camera_frame_and_the_game_plays_on_its_footprint(
+    browser_page, pg_database: str, tmp_path: Path
+) -> None:
+    """world.frame "camera": the robots' markers give the floor; the console shows the frame and
+    the floor rectangle the camera sees, and the game's bounds become that rectangle."""
+    from arena.keys import GAME
+    from arena.vision.floor import Floor, footprint
+
+    async with live_arena(tmp_path, pg_database, robots=3, frame="camera") as arena:
+        page = browser_page
+        await page.goto(str(arena.server.make_url("/operator")))
+        await page.fill("#password", PASSWORD)
+        await page.click("#login button[type=submit]")
+        frame_cell = "#cameras tbody tr td:nth-child(7)"
+        await page.wait_for_function(
+            f"document.querySelector('{frame_cell}')?.textContent.startsWith('camera: sees x')",
+            timeout=30_000,
+        )
+        text = await page.text_content(frame_cell)
+        truth = footprint(
+            Floor.of_world(arena.spec.world_to_camera()).world_to_camera(),
+            arena.spec.camera_model(),
+        )
+        assert truth is not None
+        x0, x1, y0, y1 = (float(v) for v in re.findall(r"-?\d+\.\d+", text))
+        assert np.allclose([x0, y0, x1, y1], truth, atol=0.03), (text, truth)
+        bounds = arena.app[GAME].settings.bounds
+        assert np.allclose(
+            [bounds.x_min, bounds.y_min, bounds.x_max, bounds.y_max], truth, atol=0.03
+        )
+        await page.screenshot(path=str(tmp_path / "console-camera-frame.png"), full_page=True)
 
 
 async def test_socketio_refuses_other_origins(pg_database: str, tmp_path: Path) -> None:

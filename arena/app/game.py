@@ -7,10 +7,12 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
+from typing import TYPE_CHECKING
 
 from aiohttp import web
 
+from arena.bus import CAMERA_STATS, GAME_COMMANDS, Bus, GameAction, GameCommand
 from arena.game.loop import GameLoop
 from arena.game.settings import settings_from_config
 from arena.hub.game import GameNamespace
@@ -32,9 +34,26 @@ from arena.keys import (
     STORE,
 )
 
+if TYPE_CHECKING:
+    from arena.vision.pipeline import CameraStats
+
 _LOGGER = logging.getLogger(__name__)
 
 STREAM_SIZE = (640, 480)  # the robot cameras' stream (IP Webcam's default video size)
+
+
+def _follow_footprint(bus: Bus) -> Callable[[], None]:
+    """Play on the `camera` frame's footprint: each new one becomes the game's bounds."""
+    last: list[tuple[float, float, float, float] | None] = [None]
+
+    def on_stats(stats: CameraStats) -> None:
+        """A changed footprint (a lock, a refresh) is sent to the game loop."""
+        if stats.footprint_m is not None and stats.footprint_m != last[0]:
+            last[0] = stats.footprint_m
+            _LOGGER.info("game bounds: camera %s sees %s m", stats.camera, stats.footprint_m)
+            bus.publish(GAME_COMMANDS, GameCommand(GameAction.BOUNDS, None, stats.footprint_m))
+
+    return bus.subscribe(CAMERA_STATS, on_stats)
 
 
 async def game_context(app: web.Application) -> AsyncIterator[None]:
@@ -73,9 +92,15 @@ async def game_context(app: web.Application) -> AsyncIterator[None]:
             record=app[STORE].record_game,
         )
         await loop.start()
+    follow = (
+        _follow_footprint(bus)
+        if config.game is not None and config.game.bounds_from_camera
+        else lambda: None
+    )
     try:
         yield
     finally:
+        follow()
         if loop is not None:
             await loop.stop()
         remove_push()

@@ -73,6 +73,8 @@ def parse_config(
     world = _world(table("world"), ctx)
     cameras = _cameras(root, ctx)
     robots = _robots(root, world, ctx)
+    if world.frame == "camera":
+        _camera_frame_needs(table("world"), cameras, robots)
     gateway = _gateway(table("gateway"), ctx)
     server_sec = table("server")
     server = read_table(ServerConfig, server_sec, ctx)
@@ -186,6 +188,12 @@ def check_calibration_file(
 def _world(sec: Section, ctx: Context) -> WorldConfig:
     """The [world] table: a frame set by one origin marker or four corner markers."""
     world = read_table(WorldConfig, sec, ctx)
+    if world.frame == "camera":
+        # The camera's own frame: no floor marker; the robots' markers give the floor.
+        for key in sec.data:
+            if key != "frame":
+                fail(sec.key(key), 'is not used with world.frame = "camera"')
+        return world
     if world.frame == "origin_marker":
         return world
     for name in ("corner_markers", "corner_marker_size_m", "width_m", "height_m"):
@@ -207,6 +215,22 @@ def _world(sec: Section, ctx: Context) -> WorldConfig:
         origin_marker=world.corner_markers.bottom_left,
         origin_marker_size_m=world.corner_marker_size_m,
     )
+
+
+def _camera_frame_needs(
+    sec: Section, cameras: tuple[CameraConfig, ...], robots: tuple[RobotConfig, ...]
+) -> None:
+    """The `camera` frame is one camera's, and its floor comes from the robots' markers."""
+    if len(cameras) > 1:
+        fail(
+            sec.key("frame"),
+            f'"camera" is the frame of one camera, and {len(cameras)} are configured',
+        )
+    if not robots:
+        fail(
+            sec.key("frame"),
+            '"camera" finds the floor from the robots\' markers: configure [[robots]]',
+        )
 
 
 def _cameras(root: Section, ctx: Context) -> tuple[CameraConfig, ...]:

@@ -152,12 +152,15 @@ class CornerMarkers:
 
 @config_table
 class WorldConfig:
-    """How the world frame is defined, by one origin marker or four corner markers."""
+    """How the world frame is defined: by one origin marker, four corner markers, or the one
+    camera itself."""
 
     frame: str = setting(
-        Choice(("origin_marker", "corner_markers")),
+        Choice(("origin_marker", "corner_markers", "camera")),
         default="origin_marker",
-        doc="`origin_marker`: one floor marker is (0, 0); `corner_markers`: four mark a rectangle",
+        doc="`origin_marker`: one floor marker is (0, 0); `corner_markers`: four mark a rectangle;"
+        " `camera`: no floor marker, the one camera's own frame (see [The camera frame]"
+        "(#the-camera-frame)); it takes no other `[world]` key",
     )
     origin_marker: int = setting(
         MarkerId(),
@@ -197,6 +200,8 @@ class WorldConfig:
         """Ids of the markers lying on the floor that define the frame."""
         if self.frame == "corner_markers" and self.corner_markers is not None:
             return self.corner_markers.ids()
+        if self.frame == "camera":
+            return ()
         return (self.origin_marker,)
 
 
@@ -508,9 +513,11 @@ class GameConfig:
 
     bounds_m: tuple[float, float, float, float] = required(
         Extent(GameBounds),
-        default_doc="the `corner_markers` rectangle; required with `origin_marker`",
+        default_doc="the `corner_markers` rectangle; with `camera` the camera's footprint;"
+        " required with `origin_marker`",
         doc="`{ x_min, y_min, x_max, y_max }`: the playing field (an `origin_marker` arena"
-        " without `[game]` has no game)",
+        ' without `[game]` has no game; with `world.frame = "camera"` the largest floor'
+        " rectangle the camera sees whole, see [The camera frame](#the-camera-frame))",
     )
     obstacles: tuple[ObstacleConfig, ...] = setting(
         TableList(ObstacleConfig),
@@ -569,6 +576,9 @@ class GameConfig:
         default=60.0,
         doc="a kicked or never-ready browser, and its address, wait this long before a Start",
     )
+    # Not a key: world.frame "camera" without bounds_m, so the camera's footprint replaces
+    # bounds_m (provisional until then) each time the frame locks.
+    bounds_from_camera: bool = False
 
 
 @config_table
@@ -618,7 +628,7 @@ class ArenaConfig:
     gateway: GatewayConfig
     tracking: TrackingConfig
     missions: MissionsConfig
-    game: GameConfig | None = None  # None: no [game] table and no corner_markers rectangle
+    game: GameConfig | None = None  # None: no [game] table and no corner_markers or camera
     operator: OperatorConfig = field(default_factory=OperatorConfig)
     recording: RecordingConfig | None = None  # None: nothing is recorded
 

@@ -18,7 +18,7 @@ import uuid
 from collections.abc import Awaitable, Callable, Mapping
 from dataclasses import dataclass, replace
 from datetime import UTC, datetime, timedelta
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from arena.access.seats import Seats
 from arena.bus import (
@@ -37,7 +37,7 @@ from arena.config import RobotConfig
 from arena.game.events import Event, GameOver, Jolt, OutReason, PlayerOut
 from arena.game.inputs import Inputs, Join, PlayerInput
 from arena.game.rules import step, warm_up
-from arena.game.settings import Difficulty, GameSettings
+from arena.game.settings import Bounds, Difficulty, GameSettings
 from arena.game.snapshot import api_game, snapshot, world_snapshot
 from arena.game.state import GamePhase, GameState, World, new_game, set_countdown, set_difficulty
 from arena.model.types import RobotPose
@@ -249,13 +249,23 @@ class GameLoop:
             if seat is not None:
                 kicks.append(seat.player)
                 self._seats.release(seat, "kicked")
-        elif action is GameAction.COUNTDOWN:
+        elif action in (GameAction.COUNTDOWN, GameAction.DIFFICULTY, GameAction.BOUNDS):
+            self._set(action, value)
+        return kicks
+
+    def _set(self, setting: GameAction, value: Any) -> None:
+        """Change one setting of the games to come (and of the lobby, where it can)."""
+        if setting is GameAction.COUNTDOWN:
             self.settings = replace(self.settings, countdown_s=value)
             self.state = set_countdown(self.state, value)
-        elif action is GameAction.DIFFICULTY:
+        elif setting is GameAction.DIFFICULTY:
             self.settings = replace(self.settings, difficulty=Difficulty(value))
             self.state = set_difficulty(self.state, value)
-        return kicks
+        else:
+            # The camera frame's footprint: a lobby moves to it now, a running game at its end.
+            self.settings = replace(self.settings, bounds=Bounds(*value))
+            if self.state.phase is not GamePhase.RUNNING:
+                self._new_game()
 
     def _apply(self, event: Event) -> None:
         """The events that act outside the rules: jolts, kicks, game over."""

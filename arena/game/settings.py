@@ -262,5 +262,5 @@ _SEAT_KEYS = ("max_seats_per_address", "ready_timeout_s", "kick_cooldown_s")
 _FROM_CONFIG = tuple(
     f.name
     for f in fields(GameConfig)
-    if f.name not in ("bounds_m", "obstacles", "difficulty", *_SEAT_KEYS)
+    if f.name not in ("bounds_m", "obstacles", "difficulty", "bounds_from_camera", *_SEAT_KEYS)
 )

@@ -1,14 +1,17 @@
-"""Locking the world frame: careful floor-marker detection over the first good frames."""
+"""Locking the world frame: careful marker detection over the first good frames (the floor
+markers, or for the `camera` frame the robots' own markers)."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
-from arena.config import WorldConfig
+from arena.config import RobotConfig, WorldConfig
 from arena.vision.camera_model import CameraModel
-from arena.vision.detect import Detection, MarkerDetector, regions_around
+from arena.vision.detect import Detection, MarkerDetector, filter_configured, regions_around
+from arena.vision.floor import FloorError, MarkerSample, fit_floor, footprint, reprojection_px
 from arena.vision.status import CameraStatus
 from arena.vision.world import WorldEstimator, WorldFrame, missing_markers
 
@@ -77,3 +80,72 @@ class WorldLock:
             return LockStep(detections, CameraStatus.WAITING_FOR_MARKERS, waiting, None)
         progress = f"{self.estimator.collected}/{self.estimator.frames_needed}"
         return LockStep(detections, CameraStatus.LOCKING, progress, None)
+
+
+class CameraFrameLock:
+    """The `camera` world frame: careful robot-marker corners of the first good frames (one or
+    more robot markers seen) fitted to one floor plane (arena.vision.floor)."""
+
+    def __init__(
+        self, robots: Mapping[int, RobotConfig], detector: MarkerDetector, frames_needed: int
+    ) -> None:
+        """`frames_needed` frames with robot markers are fitted into the locked world frame."""
+        self.robots = robots
+        self.detector = detector
+        self.frames_needed = max(1, frames_needed)
+        self._frames: list[list[MarkerSample]] = []
+        self._waiting_frames = 0
+
+    def reset(self) -> None:
+        """Start gathering again (refresh re-estimates the floor)."""
+        self._frames.clear()
+        self._waiting_frames = 0
+
+    def _robot_markers(self, detections: list[Detection]) -> list[Detection]:
+        """The configured robots' markers, each seen once."""
+        return list(filter_configured(detections, frozenset(self.robots)).markers)
+
+    def step(self, gray: np.ndarray, coarse: list[Detection], model: CameraModel) -> LockStep:
+        """Use one frame: `coarse` is the fast search's result on it."""
+        seen = self._robot_markers(coarse)
+        if not seen:
+            self._waiting_frames += 1
+            if self._waiting_frames % WAITING_FULL_PASS_EVERY == 1:
+                coarse = self.detector.refine(gray, self.detector.search(gray))
+                seen = self._robot_markers(coarse)
+        if not seen:
+            ids = ", ".join(str(i) for i in sorted(self.robots))
+            detail = f"robot markers {ids} of {self.detector.name} (world frame camera)"
+            return LockStep(coarse, CameraStatus.WAITING_FOR_MARKERS, detail, None)
+        careful = self._robot_markers(
+            self.detector.detect_careful(gray, regions_around(seen, gray.shape, 0.5))
+        )
+        detections = careful + [d for d in coarse if d.marker_id not in self.robots]
+        if careful:
+            self._frames.append(
+                [
+                    MarkerSample(
+                        d.corners,
+                        self.robots[d.marker_id].marker_size_m,
+                        self.robots[d.marker_id].marker_height_m,
+                    )
+                    for d in careful
+                ]
+            )
+        if len(self._frames) < self.frames_needed:
+            progress = f"{len(self._frames)}/{self.frames_needed}"
+            return LockStep(detections, CameraStatus.LOCKING, progress, None)
+        samples = [s for frame in self._frames for s in frame]
+        try:
+            floor, _ = fit_floor(samples, model)
+            world_to_camera = floor.world_to_camera()
+        except FloorError as err:
+            self.reset()  # gather afresh: robots may have moved to where they agree
+            return LockStep(detections, CameraStatus.WAITING_FOR_MARKERS, str(err), None)
+        world = WorldFrame(
+            world_to_camera,
+            len(self._frames),
+            reprojection_px(samples, world_to_camera, model),
+            footprint(world_to_camera, model),
+        )
+        return LockStep(detections, CameraStatus.OK, "", world)

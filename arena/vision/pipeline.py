@@ -49,6 +49,9 @@ class CameraStats:
     errors: int
     bad_frames: int = 0  # frames that were no usable image: corrupt JPEG, wrong size or type
     bad_parts: int = 0  # stream parts dropped before decoding: garbage, oversized, bad length
+    frame: str = ""  # the world frame: "origin_marker", "corner_markers" or "camera"
+    # With the `camera` frame, once locked: the floor rectangle it sees whole (x0, y0, x1, y1).
+    footprint_m: tuple[float, float, float, float] | None = None
 
 
 NOT_CALIBRATED_HINT = "set cameras.calibration (arena calibrate capture, then arena calibrate run)"
@@ -198,7 +201,17 @@ class CameraTask:
             errors=self._errors,
             bad_frames=self._bad_frames,
             bad_parts=bad_parts,
+            frame=self.config.world.frame,
+            footprint_m=self._footprint(),
         )
+
+    def _footprint(self) -> tuple[float, float, float, float] | None:
+        """The locked `camera` frame's footprint, rounded to the millimetre."""
+        world = self._processor.world if self._processor is not None else None
+        if world is None or world.footprint_m is None:
+            return None
+        x0, y0, x1, y1 = (round(v, 3) for v in world.footprint_m)
+        return (x0, y0, x1, y1)
 
     async def _frames_loop(self) -> None:
         """Process frames: one worker job decodes and locates a frame that finds the worker idle;

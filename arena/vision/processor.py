@@ -25,7 +25,7 @@ from arena.vision.detect import (
 )
 from arena.vision.frames import gray_from_bytes, gray_from_image
 from arena.vision.locate import locate_robots
-from arena.vision.lock import WorldLock
+from arena.vision.lock import CameraFrameLock, WorldLock
 from arena.vision.overlay import draw_overlay
 from arena.vision.status import CameraStatus
 from arena.vision.world import WorldFrame
@@ -87,7 +87,11 @@ class FrameProcessor:
         self.detector = MarkerDetector(config.dictionary)
         self._robots = {r.marker_id: r for r in config.robots}
         self._wanted = frozenset(self._robots) | frozenset(config.world.floor_marker_ids())
-        self._lock = WorldLock(config.world, self.detector, lock_frames)
+        self._lock: WorldLock | CameraFrameLock = (
+            CameraFrameLock(self._robots, self.detector, lock_frames)
+            if config.world.frame == "camera"
+            else WorldLock(config.world, self.detector, lock_frames)
+        )
         self._full_search_every = max(1, full_search_every)
         self._since_full = 0
         self._missed = False  # a robot was missed in its region: search the whole next frame

@@ -24,6 +24,8 @@ class WorldFrame:
     world_to_camera: RigidTransform
     frames_used: int
     reprojection_px: float
+    # The `camera` frame's floor rectangle the camera sees whole (x_min, y_min, x_max, y_max).
+    footprint_m: tuple[float, float, float, float] | None = None
 
     @property
     def camera_position(self) -> np.ndarray:

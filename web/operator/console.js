@@ -84,10 +84,18 @@ export function openConsole(root, { onRefused }) {
     }
   }
 
+  // "camera: sees x -1.36..1.35, y -0.62..0.90 m" once the camera frame has found the floor.
+  function worldFrame(s) {
+    const frame = (s.frame ?? '').replace('_', ' ');
+    if (!s.footprint_m) return frame || '–';
+    const [x0, y0, x1, y1] = s.footprint_m.map((v) => v.toFixed(2));
+    return `${frame}: sees x ${x0}…${x1}, y ${y0}…${y1} m`;
+  }
+
   function renderTables() {
     const cameras = [...live.camera_stats.values()].map((s) => row([
       s.camera, s.detail ? `${s.status}: ${s.detail}` : s.status, figure(s.fps, 1), `${figure(s.latency_ms)} ms`,
-      String(s.dropped_frames + (s.bad_frames ?? 0)), String(s.markers_seen),
+      String(s.dropped_frames + (s.bad_frames ?? 0)), String(s.markers_seen), worldFrame(s),
     ]));
     $('cameras').querySelector('tbody').replaceChildren(...cameras);
     for (const select of [$('refresh-camera'), $('preview-camera')]) {

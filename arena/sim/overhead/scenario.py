@@ -82,19 +82,16 @@ def arena_toml(
     calibration: str,
     source: str,
     robot_cameras: Mapping[str, str] | None = None,
+    frame: str = "origin_marker",
 ) -> str:
-    """An arena.toml for the scene (world from its first floor marker, every robot configured;
-    `robot_cameras`: the own camera URL of some robots)."""
-    origin = spec.floor_markers[0]
+    """An arena.toml for the scene (world from its first floor marker, or with `frame` "camera"
+    the camera's own; every robot configured; `robot_cameras`: the own camera URL of some)."""
     own = robot_cameras or {}
-    lines = [
-        "[markers]",
-        f'dictionary = "{spec.dictionary}"',
-        "",
-        "[world]",
-        'frame = "origin_marker"',
-        f"origin_marker = {origin.marker_id}",
-        f"origin_marker_size_m = {origin.size_m}",
+    lines = ["[markers]", f'dictionary = "{spec.dictionary}"', "", "[world]", f'frame = "{frame}"']
+    if frame == "origin_marker":
+        origin = spec.floor_markers[0]
+        lines += [f"origin_marker = {origin.marker_id}", f"origin_marker_size_m = {origin.size_m}"]
+    lines += [
         "",
         "[[cameras]]",
         'name = "top"',

@@ -39,7 +39,7 @@ from aiohttp import web
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from arena.app.bus import bus_context
-from arena.bus import POSES
+from arena.bus import POSES, Bus
 from arena.cli.track_run import OfflineTracker
 from arena.config import load_config
 from arena.hub.broadcaster import NAMESPACE as STATE_NAMESPACE
@@ -104,6 +104,7 @@ async def _state_server() -> tuple[web.AppRunner, int]:
     app = web.Application()
     app[SIO] = socketio.AsyncServer(async_mode="aiohttp", logger=False)
     app[SIO].attach(app)
+    app[BUS] = Bus()
     app.cleanup_ctx.append(bus_context)
     runner = web.AppRunner(app)
     await runner.setup()

@@ -20,8 +20,9 @@ from arena.app.bus import bus_context
 from arena.app.cameras import cameras_context
 from arena.app.missions import missions_context
 from arena.app.robots import robots_context
-from arena.http.micro import setup_micro_api
-from arena.keys import BODY_CAPS, BUS, CONFIG, MISSIONS, OPERATOR, SEATS, SIO
+from arena.bus import Bus
+from arena.http.micro import MicroApi, mission_of, setup_micro_api
+from arena.keys import BODY_CAPS, BUS, CONFIG, MISSION, MISSIONS, OPERATOR, SEATS, SIO
 from arena.missions.service import MissionService
 from arena.model.types import Pose2D
 from arena.sim.overhead.feed import CameraFeed
@@ -81,8 +82,10 @@ async def arena(
     app[OPERATOR] = setup_operator_sessions(app, password)
     app[SIO] = socketio.AsyncServer(async_mode="aiohttp", logger=False)
     app[SIO].attach(app)
+    app[BUS] = Bus()
     app.cleanup_ctx.extend([bus_context, cameras_context, robots_context, missions_context()])
-    setup_micro_api(app)
+    app[MISSION] = mission_of(app[CONFIG])
+    setup_micro_api(app, MicroApi(app[CONFIG], app[BUS], app[MISSION], app[OPERATOR]))
     if extra_routes is not None:
         extra_routes(app)
     server = TestServer(app, host="127.0.0.1")

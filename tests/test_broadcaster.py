@@ -36,6 +36,7 @@ async def start_hub(
     sio.attach(app)
     emitter = Emitter(sio)
     broadcaster = Broadcaster(bus, emitter, rate_hz=rate_hz)
+    sio.on("connect", broadcaster.on_connect, namespace="/state")
     broadcaster.add_topic(POSES)
     emitter.add(broadcaster)
     if first is not None:

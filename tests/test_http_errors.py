@@ -11,10 +11,10 @@ from arena.access.auth import HOW_TO_SET, OperatorAuth
 from arena.bus import Bus
 from arena.http.errors import json_errors
 from arena.http.exports import setup_exports
-from arena.http.micro import setup_micro_api
+from arena.http.micro import MicroApi, mission_of, setup_micro_api
 from arena.http.scores import setup_scores
 from arena.http.state import setup_state
-from arena.keys import BUS, CAMERAS, CONFIG, OPERATOR, STORE
+from arena.keys import BUS, CAMERAS, CONFIG, MISSION, OPERATOR, STORE
 from arena.sim.ports import free_port_block
 from arena.store import Store
 from tests.robots_kit import make_config
@@ -28,7 +28,8 @@ async def test_routes_and_aiohttp_answer_errors_in_one_shape(tmp_path: Path) -> 
     app[OPERATOR] = OperatorAuth(None)  # no operator password
     # Nothing listens on this port: the store opens "down" and every read is unavailable.
     app[STORE] = await Store.open(f"postgresql://127.0.0.1:{free_port_block(1)}/none", tmp_path)
-    setup_micro_api(app)
+    app[MISSION] = mission_of(app[CONFIG])
+    setup_micro_api(app, MicroApi(app[CONFIG], app[BUS], app[MISSION], app[OPERATOR]))
     setup_scores(app)
     setup_state(app)
     setup_exports(app)

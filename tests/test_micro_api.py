@@ -6,8 +6,9 @@ import pytest
 from aiohttp import web
 from aiohttp.test_utils import TestClient, TestServer
 
+from arena.access.auth import OperatorAuth
 from arena.bus import POSES, Bus
-from arena.http.micro import setup_micro_api
+from arena.http.micro import MicroApi, mission_of, setup_micro_api
 from arena.keys import BUS, CONFIG, MISSION
 from arena.model.mission import LocalEstimate, Mission, MissionError, cut_path
 from arena.model.types import Pose2D, PoseSource, RobotPose
@@ -20,7 +21,8 @@ async def client():
     app = web.Application()
     app[CONFIG] = make_config(["a", "b", "c"], pool_size=1, missions={"segment_size": 3})
     app[BUS] = Bus()
-    setup_micro_api(app)
+    app[MISSION] = mission_of(app[CONFIG])
+    setup_micro_api(app, MicroApi(app[CONFIG], app[BUS], app[MISSION], OperatorAuth(None)))
     async with TestClient(TestServer(app)) as test_client:
         yield test_client
 
@@ -166,7 +168,8 @@ async def test_local_estimate_is_shown_to_the_operator():
     app = web.Application()
     app[CONFIG] = make_config(["a", "b"], pool_size=1)
     app[BUS] = Bus()
-    setup_micro_api(app)
+    app[MISSION] = mission_of(app[CONFIG])
+    setup_micro_api(app, MicroApi(app[CONFIG], app[BUS], app[MISSION], OperatorAuth(None)))
     setup_state(app)
     async with TestClient(TestServer(app)) as client:
         robots = (await (await client.get("/api/robots")).json())["robots"]

@@ -8,8 +8,9 @@ import pytest
 from aiohttp import web
 from aiohttp.test_utils import TestServer
 
+from arena.access.auth import OperatorAuth
 from arena.bus import POSES, Bus
-from arena.http.micro import setup_micro_api
+from arena.http.micro import MicroApi, mission_of, setup_micro_api
 from arena.keys import BUS, CONFIG, MISSION
 from arena.model.types import Pose2D, PoseSource, RobotPose
 from arena_robot_clients.micro.arena_micro import ApiError, ArenaMicroClient
@@ -20,7 +21,8 @@ async def test_seed_calls_against_the_real_server():
     app = web.Application()
     app[CONFIG] = make_config(["m1", "m2"], pool_size=1, missions={"segment_size": 2})
     app[BUS] = Bus()
-    setup_micro_api(app)
+    app[MISSION] = mission_of(app[CONFIG])
+    setup_micro_api(app, MicroApi(app[CONFIG], app[BUS], app[MISSION], OperatorAuth(None)))
     server = TestServer(app, host="127.0.0.1")
     await server.start_server()
     try:
@@ -58,7 +60,8 @@ async def test_replays_the_seed_firmware_sequence_with_segments_from_one():
     app = web.Application()
     app[CONFIG] = make_config(["m1", "m2", "m3"], pool_size=1, missions={"segment_size": 3})
     app[BUS] = Bus()
-    setup_micro_api(app)
+    app[MISSION] = mission_of(app[CONFIG])
+    setup_micro_api(app, MicroApi(app[CONFIG], app[BUS], app[MISSION], OperatorAuth(None)))
     seen: list[str] = []
 
     @web.middleware

@@ -15,7 +15,7 @@ from arena.access.auth import OperatorAuth, setup_operator_sessions
 from arena.access.seats import Seats
 from arena.app.bus import bus_context
 from arena.app.robots import robots_context
-from arena.bus import LINK_STATE, ODOMETRY, POSES
+from arena.bus import LINK_STATE, ODOMETRY, POSES, Bus
 from arena.http.operator import setup_operator
 from arena.hub.control import ControlNamespace
 from arena.keys import BUS, CONFIG, CONTROL, OPERATOR, ROBOTS, SEATS, SIO
@@ -47,6 +47,7 @@ async def robot_app(config) -> tuple[web.Application, TestServer]:
     sio = socketio.AsyncServer(async_mode="aiohttp", logger=False)
     sio.attach(app)
     app[SIO] = sio
+    app[BUS] = Bus()
     app.cleanup_ctx.extend([bus_context, robots_context])
     test_server = TestServer(app, host="127.0.0.1")
     await test_server.start_server()

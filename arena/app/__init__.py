@@ -23,6 +23,7 @@ from arena.app.relay import relay_context
 from arena.app.robots import robots_context
 from arena.app.sessions import session_sockets_context
 from arena.app.store import store_context
+from arena.bus import Bus
 from arena.config import ArenaConfig
 from arena.http.boards import setup_boards
 from arena.http.errors import json_errors
@@ -36,7 +37,7 @@ from arena.http.guard import (
 )
 from arena.http.health import setup_health
 from arena.http.join import setup_join
-from arena.http.micro import setup_micro_api
+from arena.http.micro import MicroApi, mission_of, setup_micro_api
 from arena.http.operator import setup_operator
 from arena.http.play import setup_play
 from arena.http.recordings import setup_recordings
@@ -46,7 +47,7 @@ from arena.http.static import setup_static
 from arena.hub.engine import MAX_MESSAGE_BYTES, ArenaSocketServer
 from arena.hub.engineio_compat import disconnect_all
 from arena.jsonapi import BodyCaps
-from arena.keys import BODY_CAPS, CONFIG, GAME_ON, OPERATOR, SEATS, SIO, STARTED_AT
+from arena.keys import BODY_CAPS, BUS, CONFIG, GAME_ON, MISSION, OPERATOR, SEATS, SIO, STARTED_AT
 from arena.missions.files import MissionPlan
 from arena.missions.routes import MISSION_UPLOAD, setup_mission_routes
 
@@ -79,6 +80,8 @@ def build_app(
         app, config.operator.password, secure=config.server.scheme == "https"
     )
     app[SEATS] = Seats(rules=SeatRules.of(config.game))
+    bus = app[BUS] = Bus()  # bus_context delivers its topics to the browsers while the app runs
+    agents = app[MISSION] = mission_of(config)  # the microcontrollers' path mission
     app[GAME_ON] = config.game is not None
     # The default origin check (same origin only) stays on: `[]` would switch it off and let any
     # web page a visitor has open drive the robots over a cross-site websocket.
@@ -101,8 +104,8 @@ def build_app(
             memory_context,  # last: freezes what the others built
         ]
     )
+    setup_micro_api(app, MicroApi(config, bus, agents, app[OPERATOR]))
     for setup_routes in (
-        setup_micro_api,
         setup_health,
         setup_scores,
         setup_exports,

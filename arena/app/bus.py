@@ -7,6 +7,7 @@ from collections.abc import AsyncIterator
 from aiohttp import web
 
 from arena.bus import CAMERA_POSES, CAMERA_STATS, LINK_STATE, POSES, Bus
+from arena.hub.broadcaster import NAMESPACE as STATE_NAMESPACE
 from arena.hub.broadcaster import Broadcaster
 from arena.hub.emitter import Emitter
 from arena.keys import BUS, EMITTER, SIO
@@ -22,6 +23,7 @@ async def bus_context(app: web.Application) -> AsyncIterator[None]:
     broadcaster = Broadcaster(bus, emitter)
     for topic in BROADCAST_TOPICS:
         broadcaster.add_topic(topic)
+    app[SIO].on("connect", broadcaster.on_connect, namespace=STATE_NAMESPACE)
     emitter.add(broadcaster)
     await emitter.start()
     yield

@@ -34,7 +34,8 @@ class Broadcaster:
         burst: int = 4,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
-        """Bind to a bus and the emitter; call `add_topic`, then `emitter.add(broadcaster)`.
+        """Bind to a bus and the emitter; call `add_topic`, register `on_connect` as `/state`'s
+        connect handler, then `emitter.add(broadcaster)`.
 
         `rate_hz` caps the diffs a second under a flood; it sits above the 30 fps of a camera
         plus its statistics so that a camera's poses never wait for the budget.
@@ -51,7 +52,6 @@ class Broadcaster:
         # A client further behind than this (about 3 s of diffs) has stopped reading.
         self.max_backlog = max(8, int(3 * rate_hz))
         self.dropped_clients = 0
-        self._sio.on("connect", self._on_connect, namespace=NAMESPACE)
 
     def add_topic(self, topic: Topic[Any]) -> None:
         """Broadcast `topic` under its name."""
@@ -77,7 +77,7 @@ class Broadcaster:
             for name, topic in self._topics.items()
         }
 
-    async def _on_connect(self, sid: str, environ: dict, auth: Any = None) -> None:
+    async def on_connect(self, sid: str, environ: dict, auth: Any = None) -> None:
         """Send a newly connected client the full current state."""
         await self._emitter.emit("snapshot", self.snapshot(), NAMESPACE, sid)
 

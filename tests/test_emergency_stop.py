@@ -26,6 +26,7 @@ async def test_who_may_stop_every_robot_and_how_often(
     pg_database: str, tmp_path: Path, caplog: pytest.LogCaptureFixture
 ) -> None:
     caplog.set_level(logging.INFO, "arena.hub.control")
+    caplog.set_level(logging.INFO, "arena.hub.operator")
     async with game_arena(tmp_path, pg_database) as arena:
         gateway = arena.live.app[ROBOTS].gateway
         stranger = await (await arena.browser()).connect("/control")
@@ -64,11 +65,21 @@ async def test_who_may_stop_every_robot_and_how_often(
         assert (await operator.call("emergency_stop", namespace="/control"))["ok"] is True
         assert gateway.halted
 
+        console = await (await arena.browser()).connect(
+            "/operator", cookie=await operator_cookie(arena.base_url)
+        )
+        assert (await console.call("resume", namespace="/operator"))["ok"] is True
+        assert (await console.call("emergency_stop", namespace="/operator"))["ok"] is True
+
         lines = stop_lines(caplog)
+        assert "emergency stop by the operator (127.0.0.1, console): 2 robots stopped" in lines
         by_player = [line for line in lines if f"by the player of {mine} (127.0.0.1)" in line]
         assert len(by_player) == PLAYER_STOPS, lines
         assert (
             sum(line.startswith("emergency stop by the operator (127.0.0.1)") for line in lines)
             == 1
         )
-        assert sum("lifted by the operator" in line for line in lines) == PLAYER_STOPS, lines
+        lifted = [
+            line for line in lines if line == "emergency stop lifted by the operator (127.0.0.1)"
+        ]
+        assert len(lifted) == PLAYER_STOPS, lines

@@ -144,14 +144,23 @@ class OperatorNamespace(socketio.AsyncNamespace):
     async def on_emergency_stop(self, sid: str, data: Any) -> dict[str, Any]:
         """Stop every robot; drives are refused until `resume`."""
         count = self._gateway.stop_all(latch=True)
-        _LOGGER.warning("emergency stop from the operator console: %d robots stopped", count)
+        _LOGGER.warning(
+            "emergency stop by the operator (%s, console): %d robots stopped",
+            self._address(sid),
+            count,
+        )
         return acks.ok(stopped=count)
 
     async def on_resume(self, sid: str, data: Any) -> dict[str, Any]:
         """Lift the emergency stop."""
         self._gateway.resume()
-        _LOGGER.warning("emergency stop lifted from the operator console")
+        _LOGGER.warning("emergency stop lifted by the operator (%s, console)", self._address(sid))
         return acks.ok()
+
+    def _address(self, sid: str) -> str | None:
+        """The client address of the console connection `sid`."""
+        caller = self._callers.get(sid)
+        return caller.address if caller is not None else None
 
     def _robot(self, data: Any) -> str | None:
         """The configured robot named by `{robot}`, or None."""

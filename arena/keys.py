@@ -38,7 +38,6 @@ STARTED_AT = web.AppKey("started_at", float)
 SIO = web.AppKey("sio", socketio.AsyncServer)
 MISSION = web.AppKey("mission", Mission)
 OPERATOR = web.AppKey("operator", OperatorAuth)
-AGENT_ROBOT: web.AppKey[dict[int, str]] = web.AppKey("agent_robot")  # agent_id -> robot name
 SEATS = web.AppKey("seats", Seats)  # which browser session holds which robot
 GAME_ON = web.AppKey("game_on", bool)  # a [game] is configured
 BODY_CAPS = web.AppKey("body_caps", BodyCaps)  # the largest body of each path

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import aiohttp
 import pytest
 from aiohttp import web
 from aiohttp.test_utils import TestClient, TestServer
@@ -12,6 +13,7 @@ from arena.http.micro import MicroApi, mission_of, setup_micro_api
 from arena.keys import BUS, CONFIG, MISSION
 from arena.model.mission import LocalEstimate, Mission, MissionError, cut_path
 from arena.model.types import Pose2D, PoseSource, RobotPose
+from tests.http_kit import served_config, serving
 from tests.robots_kit import make_config
 
 
@@ -182,3 +184,16 @@ async def test_local_estimate_is_shown_to_the_operator():
         assert robots[1]["name"] == "b"
         assert (local["x"], local["y"], local["theta"]) == (0.7, -0.2, 1.25)
         assert isinstance(local["t"], float)
+
+
+async def test_the_served_micro_api_reads_the_poses_the_servers_bus_carries(tmp_path, pg_database):
+    async with serving(served_config(tmp_path), pg_database) as served:
+        agent = served.config.robots[0].agent_id
+        pose = RobotPose("r1", 20, Pose2D(0.5, 0.25, 0.125), 1.0, PoseSource.CAMERA)
+        served.app[BUS].publish(POSES, pose)  # as the tracker publishes it
+        async with (
+            aiohttp.ClientSession() as http,
+            http.get(f"{served.url}/agents/{agent}") as response,
+        ):
+            assert response.status == 200, await response.text()
+            assert (await response.json())["position"] == [0.5, 0.25, 0.125]

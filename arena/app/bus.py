@@ -1,4 +1,4 @@
-"""The bus and the one emitter to browsers (with `/state`'s broadcaster) as one cleanup context."""
+"""The one emitter to browsers (with `/state`'s broadcaster of the bus) as one cleanup context."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from collections.abc import AsyncIterator
 
 from aiohttp import web
 
-from arena.bus import CAMERA_POSES, CAMERA_STATS, LINK_STATE, POSES, Bus
+from arena.bus import CAMERA_POSES, CAMERA_STATS, LINK_STATE, POSES
 from arena.hub.broadcaster import NAMESPACE as STATE_NAMESPACE
 from arena.hub.broadcaster import Broadcaster
 from arena.hub.emitter import Emitter
@@ -16,9 +16,9 @@ BROADCAST_TOPICS = (POSES, CAMERA_POSES, CAMERA_STATS, LINK_STATE)
 
 
 async def bus_context(app: web.Application) -> AsyncIterator[None]:
-    """The bus every later context publishes on; its topics are pushed to `/state`; the emitter
-    every later context's pushes leave from (it stops last)."""
-    bus = app[BUS] = Bus()
+    """The bus's topics (build_app made it) pushed to `/state`; the emitter every later context's
+    pushes leave from (it stops last)."""
+    bus = app[BUS]
     emitter = app[EMITTER] = Emitter(app[SIO])
     broadcaster = Broadcaster(bus, emitter)
     for topic in BROADCAST_TOPICS:

@@ -12,7 +12,7 @@ LOCK_COMPILE = $(BIN)/uv pip compile pyproject.toml --extra tools --extra test -
 WEBSTAMP := web/node_modules/.installed-stamp
 APT_UPDATED := /tmp/.arena-apt-updated
 
-.PHONY: demo test test-fast setup python-deps web-deps postgres chromium poppler lint format clean \
+.PHONY: demo test test-fast setup python-deps web-deps postgres redis chromium poppler lint format clean \
 	lock lock-check docs
 
 # The whole arena simulated on this machine, loopback only (`make demo DEMO_ARGS="--robots 4 --bots 2"`).
@@ -20,10 +20,10 @@ DEMO_ARGS ?=
 demo: setup postgres
 	$(BIN)/arena demo --data-dir .arena $(DEMO_ARGS)
 
-test: setup postgres chromium poppler lint
+test: setup postgres redis chromium poppler lint
 	$(BIN)/python -m pytest
 
-test-fast: setup postgres poppler lint
+test-fast: setup postgres redis poppler lint
 	$(BIN)/python -m pytest -m 'not slow and not browser'
 
 setup: python-deps web-deps
@@ -69,6 +69,10 @@ endef
 
 postgres:
 	$(call ensure_debian,ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1,postgresql)
+
+# The tests start their own redis-server on loopback (spectators over Redis), as they do PostgreSQL.
+redis:
+	$(call ensure_debian,command -v redis-server >/dev/null,redis-server)
 
 chromium:
 	$(call ensure_debian,command -v chromium >/dev/null,chromium)

@@ -22,6 +22,7 @@ COMMAND_MODULES = (
     "arena.cli.demo",
     "arena.cli.init",
     "arena.cli.replay",
+    "arena.cli.spectate",
 )
 
 

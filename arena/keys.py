@@ -8,7 +8,8 @@ type checker only.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from collections.abc import Awaitable, Callable
+from typing import TYPE_CHECKING, Any
 
 import socketio
 from aiohttp import web
@@ -53,3 +54,4 @@ MISSIONS: web.AppKey[MissionService] = web.AppKey("missions")
 RELAY: web.AppKey[VideoRelay] = web.AppKey("relay")
 GAME: web.AppKey[GameLoop] = web.AppKey("game")
 RECORDING: web.AppKey[RecordingWriter] = web.AppKey("recording")  # only with [recording] dir
+KIOSK_BOARDS: web.AppKey[Callable[[], Awaitable[dict[str, Any]]]] = web.AppKey("kiosk_boards")

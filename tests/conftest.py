@@ -44,4 +44,9 @@ def pytest_collection_finish(session: pytest.Session) -> None:
         edge_kernels.warm_up()
 
 
-pytest_plugins = ["tests.browser", "tests.pages_kit", "tests.pg"]  # pg: PostgreSQL cluster fixtures
+pytest_plugins = [
+    "tests.browser",
+    "tests.pages_kit",
+    "tests.pg",
+    "tests.redis_kit",
+]  # pg: PostgreSQL cluster fixtures

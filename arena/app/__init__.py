@@ -22,6 +22,7 @@ from arena.app.recording import recording_context
 from arena.app.relay import relay_context
 from arena.app.robots import robots_context
 from arena.app.sessions import session_sockets_context
+from arena.app.spectators import spectators_context
 from arena.app.store import store_context
 from arena.bus import Bus
 from arena.config import ArenaConfig
@@ -46,6 +47,7 @@ from arena.http.state import setup_state
 from arena.http.static import setup_static
 from arena.hub.engine import MAX_MESSAGE_BYTES, ArenaSocketServer
 from arena.hub.engineio_compat import disconnect_all
+from arena.hub.spectators import ArenaRedisManager
 from arena.jsonapi import BodyCaps
 from arena.keys import BODY_CAPS, BUS, CONFIG, GAME_ON, MISSION, OPERATOR, SEATS, SIO, STARTED_AT
 from arena.missions.files import MissionPlan
@@ -85,7 +87,14 @@ def build_app(
     app[GAME_ON] = config.game is not None
     # The default origin check (same origin only) stays on: `[]` would switch it off and let any
     # web page a visitor has open drive the robots over a cross-site websocket.
-    app[SIO] = ArenaSocketServer()
+    redis_url = config.hub.redis_url
+    # With spectator processes, emits go through python-socketio's Redis manager (the public
+    # broadcasts also to Redis); without, through its default in-process one.
+    app[SIO] = (
+        ArenaSocketServer(client_manager=ArenaRedisManager(redis_url))
+        if redis_url
+        else ArenaSocketServer()
+    )
     app[SIO].attach(app)
     # Close every browser connection first, so shutdown never waits on an open websocket.
     app.on_shutdown.append(lambda app: disconnect_all(app[SIO]))
@@ -101,6 +110,7 @@ def build_app(
             missions_context(mission),
             relay_context,
             game_context,
+            spectators_context,
             memory_context,  # last: freezes what the others built
         ]
     )

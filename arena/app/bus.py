@@ -10,6 +10,7 @@ from arena.bus import CAMERA_POSES, CAMERA_STATS, LINK_STATE, POSES
 from arena.hub.broadcaster import NAMESPACE as STATE_NAMESPACE
 from arena.hub.broadcaster import Broadcaster
 from arena.hub.emitter import Emitter
+from arena.hub.spectators import ArenaRedisManager
 from arena.keys import BUS, EMITTER, SIO
 
 BROADCAST_TOPICS = (POSES, CAMERA_POSES, CAMERA_STATS, LINK_STATE)
@@ -19,7 +20,9 @@ async def bus_context(app: web.Application) -> AsyncIterator[None]:
     """The bus's topics (build_app made it) pushed to `/state`; the emitter every later context's
     pushes leave from (it stops last)."""
     bus = app[BUS]
-    emitter = app[EMITTER] = Emitter(app[SIO])
+    manager = app[SIO].manager
+    forward = manager.forward if isinstance(manager, ArenaRedisManager) else None
+    emitter = app[EMITTER] = Emitter(app[SIO], forward)
     broadcaster = Broadcaster(bus, emitter)
     for topic in BROADCAST_TOPICS:
         broadcaster.add_topic(topic)

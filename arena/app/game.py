@@ -26,6 +26,7 @@ from arena.keys import (
     CONTROL,
     EMITTER,
     GAME,
+    KIOSK_BOARDS,
     OPERATOR,
     RELAY,
     ROBOTS,
@@ -80,6 +81,7 @@ async def game_context(app: web.Application) -> AsyncIterator[None]:
         )
     )
     sio.register_namespace(KioskNamespace(push.boards))
+    app[KIOSK_BOARDS] = push.boards
     remove_push = app[EMITTER].add(push)
     loop = None
     if config.game is not None:

@@ -23,6 +23,7 @@ from arena.config.types import (
     CameraConfig,
     DatabaseConfig,
     GatewayConfig,
+    HubConfig,
     MarkersConfig,
     MissionsConfig,
     OperatorConfig,
@@ -101,6 +102,7 @@ def parse_config(
         game=game,
         operator=read_table(OperatorConfig, table("operator"), ctx),
         recording=_recording(table("recording"), ctx),
+        hub=read_table(HubConfig, table("hub"), ctx),
     )
 
 

@@ -614,6 +614,27 @@ class RecordingConfig:
         return self.dir if self.dir.is_absolute() else data_dir / self.dir
 
 
+def _redis_url_problem(url: str) -> str | None:
+    scheme, sep, rest = url.partition("://")
+    if not sep or scheme not in ("redis", "rediss", "unix") or not rest:
+        return "must be a redis://host:port/db, rediss://… or unix://… URL"
+    return None
+
+
+@config_table
+class HubConfig:
+    """Spectators in other processes ([deployment.md](deployment.md#spectators-over-redis)):
+    the public pushes of `/state` and `/kiosk` go through Redis to `arena spectate`."""
+
+    redis_url: str | None = setting(
+        Text(min_len=8, max_len=2048, check=_redis_url_problem, shown="a redis:// URL"),
+        default=None,
+        secret=True,
+        default_doc="none: no spectator processes",
+        doc="the Redis the arena publishes to and `arena spectate` listens on",
+    )
+
+
 @dataclass(frozen=True)
 class ArenaConfig:
     """The whole validated configuration, loaded once at the entry point and passed down."""
@@ -631,6 +652,7 @@ class ArenaConfig:
     game: GameConfig | None = None  # None: no [game] table and no corner_markers or camera
     operator: OperatorConfig = field(default_factory=OperatorConfig)
     recording: RecordingConfig | None = None  # None: nothing is recorded
+    hub: HubConfig = field(default_factory=HubConfig)
 
     def robot(self, name: str) -> RobotConfig | None:
         """The robot called `name`, or None."""
@@ -661,5 +683,6 @@ TOP_LEVEL: dict[str, Kind[Any]] = {
     "missions": Table(MissionsConfig),
     "game": Table(GameConfig),
     "recording": Table(RecordingConfig),
+    "hub": Table(HubConfig),
 }
 """The top-level tables and arrays of tables of arena.toml, in the reference's order."""

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable, Hashable
+from collections.abc import Callable, Hashable, Iterable
 from typing import Any
 
 from arena.bus import Bus, Topic, Unsubscribe
@@ -21,6 +21,11 @@ from arena.model.rate import TokenBucket
 _LOGGER = logging.getLogger(__name__)
 
 NAMESPACE = "/state"
+
+
+def state_snapshot(bus: Bus, topics: Iterable[Topic[Any]]) -> dict[str, list[Any]]:
+    """The newest value of every key of `topics`, as `/state` sends them."""
+    return {topic.name: [to_jsonable(v) for v in bus.latest(topic).values()] for topic in topics}
 
 
 class Broadcaster:
@@ -72,10 +77,7 @@ class Broadcaster:
 
     def snapshot(self) -> dict[str, list[Any]]:
         """Everything known now, per topic: what a newly connected browser receives first."""
-        return {
-            name: [to_jsonable(v) for v in self._bus.latest(topic).values()]
-            for name, topic in self._topics.items()
-        }
+        return state_snapshot(self._bus, self._topics.values())
 
     async def on_connect(self, sid: str, environ: dict, auth: Any = None) -> None:
         """Send a newly connected client the full current state."""

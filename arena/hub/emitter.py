@@ -11,9 +11,8 @@ query) runs as a task of the emitter's (`spawn`), never inside a flush.
 from __future__ import annotations
 
 import asyncio
-import functools
 import logging
-from collections.abc import Awaitable, Callable, Coroutine
+from collections.abc import Awaitable, Callable, Collection, Coroutine
 from typing import Any, Protocol
 
 import socketio
@@ -37,14 +36,17 @@ class Sender(Protocol):
         ...
 
 
+# forward(event, data, namespace, room): a push for another process as well (it must not block).
+Forward = Callable[[str, Any, str, "str | None"], Awaitable[None]]
+
+
 class Emitter:
     """One task that flushes every sender whenever one of them has something new."""
 
-    def __init__(self, sio: socketio.AsyncServer) -> None:
-        """Idle until `start`."""
+    def __init__(self, sio: socketio.AsyncServer, forward: Forward | None = None) -> None:
+        """Idle until `start`; `forward` also gets every push (spectators in other processes)."""
         self.sio = sio
-        # emit(event, data, namespace, room=None (all), skip=()): one message, queued at once
-        self.emit: Callable[..., Awaitable[int]] = functools.partial(emit_now, sio)
+        self._forward = forward
         self._senders: list[Sender] = []
         self._wake = asyncio.Event()
         self._timer: asyncio.TimerHandle | None = None
@@ -52,6 +54,21 @@ class Emitter:
         self._background: set[asyncio.Task[Any]] = set()
         self.flushes = 0
         self.errors = 0
+
+    async def emit(
+        self,
+        event: str,
+        data: Any,
+        namespace: str,
+        room: str | None = None,
+        skip: Collection[str] = (),
+    ) -> int:
+        """One message to `room` (a room, one sid, None: everyone) but `skip`, queued at once;
+        returns the clients it was queued for."""
+        sent = await emit_now(self.sio, event, data, namespace, room, skip)
+        if self._forward is not None and not skip:
+            await self._forward(event, data, namespace, room)
+        return sent
 
     def add(self, sender: Sender) -> Unsubscribe:
         """Flush `sender` from now on; the returned function removes (and closes) it."""

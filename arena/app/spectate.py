@@ -1,0 +1,82 @@
+"""`arena spectate`'s server: the pages and the read-only `/state` and `/kiosk`, fed from Redis.
+
+No cameras, robots, game loop or database. python-socketio's Redis manager delivers the arena's
+public broadcasts to this process's browsers; `follow_arena` keeps the cache that a browser gets
+as its first snapshot.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import AsyncIterator
+from typing import Any
+
+import socketio
+from aiohttp import web
+
+from arena.config import ArenaConfig
+from arena.http.errors import json_errors
+from arena.http.guard import body_deadline, host_check, same_origin_writes
+from arena.http.static import setup_static
+from arena.hub.engine import ArenaSocketServer
+from arena.hub.engineio_compat import disconnect_all
+from arena.hub.spectators import (
+    CHANNEL,
+    SpectatorCache,
+    SpectatorKiosk,
+    SpectatorState,
+    follow_arena,
+)
+from arena.keys import CONFIG, SIO
+
+CACHE = web.AppKey("spectator_cache", SpectatorCache)
+
+
+async def _follow_context(app: web.Application) -> AsyncIterator[None]:
+    url = app[CONFIG].hub.redis_url
+    assert url is not None
+    sio = app[SIO]
+
+    async def boards_changed(scores: Any) -> None:
+        await sio.emit("scores", scores, namespace="/kiosk", ignore_queue=True)
+
+    task = asyncio.create_task(follow_arena(url, app[CACHE], boards_changed), name="follow-arena")
+    try:
+        yield
+    finally:
+        task.cancel()
+        await asyncio.gather(task, return_exceptions=True)
+
+
+async def _health(request: web.Request) -> web.Response:
+    cache = request.app[CACHE]
+    return web.json_response({"status": "ok", "role": "spectate", "messages": cache.messages})
+
+
+def build_spectate_app(config: ArenaConfig) -> web.Application:
+    """The spectator server for the arena `config` describes (its `[hub] redis_url`)."""
+    url = config.hub.redis_url
+    if not url:
+        raise ValueError("arena spectate needs [hub] redis_url")
+    app = web.Application(
+        client_max_size=64 * 1024,
+        middlewares=[
+            host_check(config.server.allowed_hosts),
+            same_origin_writes,
+            body_deadline,
+            json_errors,
+        ],
+    )
+    app[CONFIG] = config
+    cache = app[CACHE] = SpectatorCache()
+    sio = app[SIO] = ArenaSocketServer(
+        client_manager=socketio.AsyncRedisManager(url, channel=CHANNEL)
+    )
+    sio.attach(app)
+    sio.register_namespace(SpectatorState(cache))
+    sio.register_namespace(SpectatorKiosk(cache))
+    app.on_shutdown.append(lambda app: disconnect_all(app[SIO]))
+    app.cleanup_ctx.append(_follow_context)
+    app.router.add_get("/health", _health)
+    setup_static(app)
+    return app

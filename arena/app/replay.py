@@ -13,6 +13,7 @@ from pathlib import Path
 from aiohttp import web
 
 from arena.app.bus import bus_context
+from arena.bus import Bus
 from arena.http.errors import json_errors
 from arena.http.guard import body_deadline, host_check, same_origin_writes
 from arena.http.replay import REPLAYER, setup_replay
@@ -56,6 +57,7 @@ def build_replay_app(
         client_max_size=64 * 1024,
         middlewares=[host_check(allowed_hosts), same_origin_writes, body_deadline, json_errors],
     )
+    app[BUS] = Bus()
     app[SIO] = ArenaSocketServer()
     app[SIO].attach(app)
     app.on_shutdown.append(lambda app: disconnect_all(app[SIO]))

@@ -1,7 +1,7 @@
 """The composition root: `build_app` makes the whole server, one cleanup context per service.
 
-The contexts start in the order listed (each may use what the ones before it set) and stop in
-reverse. Every key they set is in `arena/keys.py`.
+The contexts start in the order listed and stop in reverse; each declares the keys it needs and
+sets (arena/app/services.py), checked when the app is built. Every key is in `arena/keys.py`.
 """
 
 from __future__ import annotations
@@ -13,17 +13,18 @@ from aiohttp.typedefs import Middleware
 
 from arena.access.auth import setup_operator_sessions
 from arena.access.seats import SeatRules, Seats
-from arena.app.bus import bus_context
-from arena.app.cameras import cameras_context
-from arena.app.game import game_context
-from arena.app.memory import memory_context
-from arena.app.missions import missions_context
-from arena.app.recording import recording_context
-from arena.app.relay import relay_context
-from arena.app.robots import robots_context
-from arena.app.sessions import session_sockets_context
-from arena.app.spectators import spectators_context
-from arena.app.store import store_context
+from arena.app.bus import BUS_PUSH
+from arena.app.cameras import CAMERAS_SERVICE
+from arena.app.game import GAME_SERVICE
+from arena.app.memory import MEMORY
+from arena.app.missions import missions_service
+from arena.app.recording import RECORDING_SERVICE
+from arena.app.relay import RELAY_SERVICE
+from arena.app.robots import ROBOTS_SERVICE
+from arena.app.services import checked_contexts
+from arena.app.sessions import SESSION_SOCKETS
+from arena.app.spectators import SPECTATORS
+from arena.app.store import store_service
 from arena.bus import Bus
 from arena.config import ArenaConfig
 from arena.http.boards import setup_boards
@@ -99,21 +100,22 @@ def build_app(
     # Close every browser connection first, so shutdown never waits on an open websocket.
     app.on_shutdown.append(lambda app: disconnect_all(app[SIO]))
 
-    app.cleanup_ctx.extend(
-        [
-            session_sockets_context,
-            store_context(database_url),
-            bus_context,
-            recording_context,  # right after the bus: it stops after every publisher
-            cameras_context,
-            robots_context,
-            missions_context(mission),
-            relay_context,
-            game_context,
-            spectators_context,
-            memory_context,  # last: freezes what the others built
-        ]
-    )
+    # In start order (each context's declared needs are checked against it here, before anything
+    # starts); they stop in reverse.
+    services = [
+        SESSION_SOCKETS,
+        store_service(database_url),
+        BUS_PUSH,
+        RECORDING_SERVICE,  # right after the bus: it stops after every publisher
+        CAMERAS_SERVICE,
+        ROBOTS_SERVICE,
+        missions_service(mission),
+        RELAY_SERVICE,
+        GAME_SERVICE,
+        SPECTATORS,
+        MEMORY,  # last: freezes what the others built
+    ]
+    app.cleanup_ctx.extend(checked_contexts(app, services))
     setup_micro_api(app, MicroApi(config, bus, agents, app[OPERATOR]))
     for setup_routes in (
         setup_health,

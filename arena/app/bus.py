@@ -6,6 +6,7 @@ from collections.abc import AsyncIterator
 
 from aiohttp import web
 
+from arena.app.services import Service
 from arena.bus import CAMERA_POSES, CAMERA_STATS, LINK_STATE, POSES
 from arena.hub.broadcaster import NAMESPACE as STATE_NAMESPACE
 from arena.hub.broadcaster import Broadcaster
@@ -31,3 +32,6 @@ async def bus_context(app: web.Application) -> AsyncIterator[None]:
     await emitter.start()
     yield
     await emitter.stop()
+
+
+BUS_PUSH = Service("bus", bus_context, needs=(BUS, SIO), provides=(EMITTER,))

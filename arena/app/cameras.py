@@ -9,6 +9,7 @@ from collections.abc import AsyncIterator
 
 from aiohttp import web
 
+from arena.app.services import Service
 from arena.bus import CAMERA_POSES, CAMERA_STATS, ODOMETRY, POSES
 from arena.keys import BUS, CAMERAS, CONFIG, TRACKER
 from arena.tasks import start_task, stop_tasks
@@ -60,3 +61,8 @@ async def _tick(tracker: Tracker) -> None:
     while True:
         await asyncio.sleep(TICK_S)
         tracker.tick(time.monotonic())
+
+
+CAMERAS_SERVICE = Service(
+    "cameras", cameras_context, needs=(CONFIG, BUS), provides=(TRACKER, CAMERAS)
+)

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 
 from aiohttp import web
 
+from arena.app.services import Service
 from arena.bus import CAMERA_STATS, GAME_COMMANDS, Bus, GameAction, GameCommand
 from arena.game.loop import GameLoop
 from arena.game.settings import settings_from_config
@@ -108,3 +109,10 @@ async def game_context(app: web.Application) -> AsyncIterator[None]:
         remove_push()
         players.close()
         unsubscribe()
+
+
+GAME_SERVICE = Service(
+    "game",
+    game_context,
+    needs=(CONFIG, BUS, SIO, SEATS, OPERATOR, STORE, EMITTER, CAMERAS, ROBOTS, CONTROL, RELAY),
+)

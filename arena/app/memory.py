@@ -14,6 +14,8 @@ from collections.abc import AsyncIterator
 
 from aiohttp import web
 
+from arena.app.services import Service
+
 
 async def memory_context(app: web.Application) -> AsyncIterator[None]:
     """Collect once and freeze what survived; unfreeze at shutdown."""
@@ -21,3 +23,6 @@ async def memory_context(app: web.Application) -> AsyncIterator[None]:
     gc.freeze()
     yield
     gc.unfreeze()
+
+
+MEMORY = Service("memory", memory_context)

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, cast
 from aiohttp import web
 
 from arena.app.mission_state import MissionStateKeeper
+from arena.app.services import Service
 from arena.bus import POSES
 from arena.keys import BUS, CONFIG, MISSION, MISSIONS, ROBOTS, SEATS, STORE
 from arena.missions.files import MissionPlan
@@ -46,3 +47,13 @@ def missions_context(
                 await keeper.stop()
 
     return missions_context
+
+
+def missions_service(plan: MissionPlan | None = None) -> Service:
+    """The missions' context with `plan` loaded; the store (when there is one) keeps its state."""
+    return Service(
+        "missions",
+        missions_context(plan),
+        needs=(CONFIG, BUS, MISSION, SEATS, ROBOTS),
+        provides=(MISSIONS,),
+    )

@@ -8,6 +8,7 @@ from collections.abc import AsyncIterator
 
 from aiohttp import web
 
+from arena.app.services import Service
 from arena.keys import BUS, CONFIG, RECORDING
 from arena.recording.recorder import Recorder
 from arena.recording.writer import RecordingLimits, RecordingWriter
@@ -42,3 +43,6 @@ async def recording_context(app: web.Application) -> AsyncIterator[None]:
         _LOGGER.info(
             "recording stopped: %d messages written, %d dropped", writer.written, writer.dropped
         )
+
+
+RECORDING_SERVICE = Service("recording", recording_context, needs=(CONFIG, BUS))

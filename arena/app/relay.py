@@ -6,6 +6,7 @@ from collections.abc import AsyncIterator
 
 from aiohttp import web
 
+from arena.app.services import Service
 from arena.bus import POSES
 from arena.hub.relay import VideoRelay
 from arena.keys import BUS, CONFIG, RELAY, SIO
@@ -20,3 +21,6 @@ async def relay_context(app: web.Application) -> AsyncIterator[None]:
     finally:
         unsubscribe()
         await relay.stop()
+
+
+RELAY_SERVICE = Service("relay", relay_context, needs=(CONFIG, BUS, SIO), provides=(RELAY,))

@@ -6,6 +6,7 @@ from collections.abc import AsyncIterator
 
 from aiohttp import web
 
+from arena.app.services import Service
 from arena.bus import DRIVE_COMMANDS, LINK_STATE, ODOMETRY, POSES
 from arena.hub.control import ControlNamespace
 from arena.keys import BUS, CONFIG, CONTROL, OPERATOR, ROBOTS, SEATS, SIO
@@ -32,3 +33,11 @@ async def robots_context(app: web.Application) -> AsyncIterator[None]:
         unsubscribe()
         control.close()
         await fleet.stop()
+
+
+ROBOTS_SERVICE = Service(
+    "robots",
+    robots_context,
+    needs=(CONFIG, BUS, SEATS, OPERATOR, SIO),
+    provides=(ROBOTS, CONTROL),
+)

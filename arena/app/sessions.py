@@ -6,6 +6,7 @@ from collections.abc import AsyncIterator
 
 from aiohttp import web
 
+from arena.app.services import Service
 from arena.hub.engineio_compat import CompatSocketServer
 from arena.hub.sessions import SessionSockets
 from arena.keys import OPERATOR, SIO
@@ -22,3 +23,6 @@ async def session_sockets_context(app: web.Application) -> AsyncIterator[None]:
     finally:
         unsubscribe()
         await closer.stop()
+
+
+SESSION_SOCKETS = Service("session sockets", session_sockets_context, needs=(SIO, OPERATOR))

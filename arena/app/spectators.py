@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
-import asyncio
 from collections.abc import AsyncIterator
 
 from aiohttp import web
 
 from arena.app.bus import BROADCAST_TOPICS
+from arena.app.services import Service
 from arena.hub.broadcaster import state_snapshot
 from arena.hub.spectators import ArenaRedisManager, refresh_spectators
 from arena.keys import BUS, KIOSK_BOARDS, SIO
+from arena.tasks import start_task, stop_tasks
 
 
 async def spectators_context(app: web.Application) -> AsyncIterator[None]:
@@ -21,15 +22,17 @@ async def spectators_context(app: web.Application) -> AsyncIterator[None]:
         yield
         return
     bus = app[BUS]
-    task = asyncio.create_task(
+    task = start_task(
         refresh_spectators(
             sio, manager, lambda: state_snapshot(bus, BROADCAST_TOPICS), app.get(KIOSK_BOARDS)
         ),
-        name="spectators-refresh",
+        "spectators-refresh",
     )
     try:
         yield
     finally:
-        task.cancel()
-        await asyncio.gather(task, return_exceptions=True)
+        await stop_tasks(task)
         await manager.close()
+
+
+SPECTATORS = Service("spectators", spectators_context, needs=(SIO, BUS))

@@ -7,6 +7,7 @@ from collections.abc import AsyncIterator, Callable
 
 from aiohttp import web
 
+from arena.app.services import Service
 from arena.keys import CONFIG, STORE
 
 _LOGGER = logging.getLogger(__name__)
@@ -29,3 +30,8 @@ def store_context(
         await store.close()
 
     return store_context
+
+
+def store_service(database_url: str | None) -> Service:
+    """The store's context for `database_url` (None: the embedded cluster)."""
+    return Service("store", store_context(database_url), needs=(CONFIG,), provides=(STORE,))

@@ -1,0 +1,44 @@
+"""Cleanup contexts say what they need; build_app checks it before anything starts."""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator
+
+import pytest
+from aiohttp import web
+
+from arena.app.game import GAME_SERVICE
+from arena.app.relay import RELAY_SERVICE
+from arena.app.robots import ROBOTS_SERVICE
+from arena.app.services import MissingService, Service, checked_contexts
+from arena.keys import BUS, CONFIG, OPERATOR, SEATS, SIO
+
+
+async def _nothing(app: web.Application) -> AsyncIterator[None]:
+    yield
+
+
+def _built() -> web.Application:
+    """The keys build_app sets before the contexts (their values do not matter here)."""
+    app = web.Application()
+    for key in (CONFIG, BUS, SIO, SEATS, OPERATOR):
+        app[key] = object()  # type: ignore[assignment]
+    return app
+
+
+def test_contexts_in_an_order_that_meets_every_need_are_kept_in_that_order() -> None:
+    first = Service("first", _nothing, needs=(CONFIG,), provides=(RELAY_SERVICE.provides[0],))
+    second = Service("second", _nothing, needs=RELAY_SERVICE.provides)
+    assert checked_contexts(_built(), [first, second]) == [_nothing, _nothing]
+
+
+def test_a_context_listed_before_what_it_needs_is_an_error_naming_both() -> None:
+    services = [ROBOTS_SERVICE, GAME_SERVICE, RELAY_SERVICE]  # the relay comes too late
+    with pytest.raises(MissingService, match=r"'game' needs .*relay.* before it"):
+        checked_contexts(_built(), services)
+
+
+def test_a_key_build_app_did_not_set_is_missing_too() -> None:
+    app = web.Application()
+    with pytest.raises(MissingService, match="'robots' needs config, bus, seats, operator, sio"):
+        checked_contexts(app, [ROBOTS_SERVICE])

@@ -7,7 +7,6 @@ as its first snapshot.
 
 from __future__ import annotations
 
-import asyncio
 from collections.abc import AsyncIterator
 from typing import Any
 
@@ -28,6 +27,7 @@ from arena.hub.spectators import (
     follow_arena,
 )
 from arena.keys import CONFIG, SIO
+from arena.tasks import start_task, stop_tasks
 
 CACHE = web.AppKey("spectator_cache", SpectatorCache)
 
@@ -40,12 +40,11 @@ async def _follow_context(app: web.Application) -> AsyncIterator[None]:
     async def boards_changed(scores: Any) -> None:
         await sio.emit("scores", scores, namespace="/kiosk", ignore_queue=True)
 
-    task = asyncio.create_task(follow_arena(url, app[CACHE], boards_changed), name="follow-arena")
+    task = start_task(follow_arena(url, app[CACHE], boards_changed), "follow-arena")
     try:
         yield
     finally:
-        task.cancel()
-        await asyncio.gather(task, return_exceptions=True)
+        await stop_tasks(task)
 
 
 async def _health(request: web.Request) -> web.Response:

@@ -26,6 +26,8 @@ import socketio
 from redis.exceptions import RedisError
 from socketio.packet import Packet
 
+from arena.tasks import stop_tasks
+
 _LOGGER = logging.getLogger(__name__)
 
 CHANNEL = "arena"
@@ -130,10 +132,8 @@ class ArenaRedisManager(socketio.AsyncRedisManager):
 
     async def close(self) -> None:
         """Stop publishing (what is still queued is dropped)."""
-        if self._task is not None:
-            self._task.cancel()
-            await asyncio.gather(self._task, return_exceptions=True)
-            self._task = None
+        await stop_tasks(self._task)
+        self._task = None
 
 
 async def refresh_spectators(

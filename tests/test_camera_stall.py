@@ -6,16 +6,34 @@ console reads it: `/state`'s camera statistics (and `/api/cameras`).
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import AsyncIterator
 from pathlib import Path
 from typing import Any
 
+import pytest
 import socketio
 
 from arena.sim.ipwebcam.server import IpWebcamSim
 from arena.sim.overhead.scenario import benchmark_spec
 from arena.sim.overhead.scene import SceneRenderer
-from tests.live_kit import arena_server
+from tests.live_kit import LiveArena, arena_server
+from tests.operator_kit import PASSWORD
 from tests.polling import eventually
+
+
+@contextlib.asynccontextmanager
+async def camera_arena(
+    tmp_path: Path, pg_database: str
+) -> AsyncIterator[tuple[IpWebcamSim, LiveArena]]:
+    """The app and its overhead camera, an IP Webcam simulator the test can pause."""
+    renderer = SceneRenderer(benchmark_spec(robots=1, standing=1))
+    camera = IpWebcamSim([renderer.encode(renderer.render(0.0))], fps=15)
+    async with (
+        camera,
+        arena_server(tmp_path, pg_database, renderer, f"{camera.url}/video") as live,
+    ):
+        yield camera, live
 
 
 class StateWatcher:
@@ -39,12 +57,7 @@ class StateWatcher:
 async def test_a_silent_camera_is_stalled_on_state_and_recovers(
     tmp_path: Path, pg_database: str
 ) -> None:
-    renderer = SceneRenderer(benchmark_spec(robots=1, standing=1))
-    camera = IpWebcamSim([renderer.encode(renderer.render(0.0))], fps=15)
-    async with (
-        camera,
-        arena_server(tmp_path, pg_database, renderer, f"{camera.url}/video") as live,
-    ):
+    async with camera_arena(tmp_path, pg_database) as (camera, live):
         watcher = StateWatcher()
         await watcher.client.connect(live.url("/"), namespaces=["/state"], transports=["websocket"])
         try:
@@ -67,3 +80,21 @@ async def test_a_silent_camera_is_stalled_on_state_and_recovers(
             await eventually(lambda: watcher.now, 30.0, until=lambda s: s == "ok")
         finally:
             await watcher.client.disconnect()
+
+
+@pytest.mark.browser
+async def test_the_console_shows_a_silent_camera_stalled_then_ok(
+    browser_page, tmp_path: Path, pg_database: str
+) -> None:
+    async with camera_arena(tmp_path, pg_database) as (camera, live):
+        page = browser_page
+        await page.goto(live.url("/operator"))
+        await page.fill("#password", PASSWORD)
+        await page.click("#login button[type=submit]")
+        status = "document.querySelector('#cameras tbody tr')?.cells[1].textContent ?? ''"
+        await page.wait_for_function(f"{status} === 'ok'", timeout=30_000)
+        camera.pause()
+        await page.wait_for_function(f"{status}.startsWith('stalled: no frame for ')")
+        await page.screenshot(path=str(tmp_path / "console-stalled.png"), full_page=True)
+        camera.resume()
+        await page.wait_for_function(f"{status} === 'ok'", timeout=30_000)

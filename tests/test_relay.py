@@ -158,6 +158,24 @@ async def test_a_camera_that_goes_away_is_reported_and_the_relay_reconnects() ->
         assert seqs == sorted(seqs)  # numbering goes on across the reconnect
 
 
+async def test_a_camera_that_stops_sending_without_closing_is_stalled_then_streaming() -> None:
+    async with cameras(1) as (cam,), relay_hub([robot("r1", video_url(cam))]) as hub:
+        viewer = await hub.viewer("r1")
+        await eventually(lambda: len(viewer.frames) >= 2, 5)
+        cam.pause()  # the stream stays open and says nothing
+        stalled = await eventually(
+            lambda: [v for v in viewer.videos if v["status"] == StreamStatus.STALLED], 5
+        )
+        assert stalled[0]["reason"] == "no frame for more than 1 s"
+        assert stalled[0]["hint"].startswith("the phone")
+        assert cam.watching == 1 and cam.connections == 1
+        count = len(viewer.frames)
+        cam.resume()
+        await eventually(lambda: len(viewer.frames) > count, 5)
+        await eventually(lambda: viewer.videos[-1]["status"] == "streaming", 5)
+        assert cam.connections == 1  # the same connection all along
+
+
 async def test_camera_info_has_the_intrinsics_scaled_to_the_stream(tmp_path: Path) -> None:
     calibration = write_calibration(tmp_path / "phone.yaml", 640, 480)
     async with cameras(2) as (cam, cam_wide):

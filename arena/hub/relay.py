@@ -36,6 +36,7 @@ from arena.vision.camera_model import CameraModel
 from arena.vision.frames import Frame, FrameSource
 from arena.vision.mjpeg import jpeg_size
 from arena.vision.sources_http import MjpegSource
+from arena.vision.status import STALL_AFTER_S
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -58,6 +59,7 @@ class StreamStatus(StrEnum):
     OFFLINE = "offline"
     ENDED = "ended"
     NO_CAMERA = "no camera"  # the robot has no `camera` URL
+    STALLED = "stalled"  # streaming, but no frame for STALL_AFTER_S (until frames come or it drops)
 
 
 @dataclass(eq=False)
@@ -86,6 +88,7 @@ class _Stream:
     header: dict[str, Any] | None = None
     data: bytes = b""
     arrival: float = 0.0
+    received_at: float = 0.0  # when the newest frame came (the relay's clock)
     seq: int = 0
     status: StreamStatus = StreamStatus.IDLE
     reason: str = ""
@@ -214,8 +217,14 @@ class VideoRelay:
         assert stream.robot.camera is not None
         source = stream.source = self._open(stream.robot.camera)
         source.on_status = lambda src: self._on_status(stream, src)
+        watchdog = asyncio.create_task(self._watch_stall(stream), name=f"stall {stream.robot.name}")
+        self._hold(watchdog)
         try:
             async for frame in source.frames():
+                stream.received_at = self._clock()
+                if stream.status == StreamStatus.STALLED:
+                    stream.set_status(StreamStatus.STREAMING)  # frames again
+                    self._tell_all(stream)
                 if self._take(stream, frame):
                     for viewer in list(stream.viewers.values()):
                         if not viewer.in_flight:
@@ -232,6 +241,21 @@ class VideoRelay:
             self._tell_all(stream)
         finally:
             source.on_status = None
+            watchdog.cancel()
+
+    async def _watch_stall(self, stream: _Stream) -> None:
+        """Say `stalled` when a streaming camera has sent nothing for more than STALL_AFTER_S
+        (its stream open and silent), checked a few times within that."""
+        while True:
+            await asyncio.sleep(STALL_AFTER_S / 4)
+            silent = self._clock() - stream.received_at
+            if stream.status == StreamStatus.STREAMING and silent > STALL_AFTER_S:
+                stream.set_status(
+                    StreamStatus.STALLED,
+                    f"no frame for more than {STALL_AFTER_S:g} s",
+                    "the phone stopped sending video (Wi-Fi or battery?)",
+                )
+                self._tell_all(stream)
 
     def _take(self, stream: _Stream, frame: Frame) -> bool:
         """Make `frame` the stream's latest, with its stamped header; False for a bad part."""

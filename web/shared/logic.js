@@ -120,6 +120,7 @@ export function videoStatusText({ robot = '', status = '', reason = '' } = {}) {
   if (status === 'connecting') return `Connecting to ${robot}'s camera…`;
   if (status === 'offline') return `${robot}'s camera is offline${reason ? ` (${reason})` : ''}: reconnecting…`;
   if (status === 'no camera') return `${robot} has no camera.`;
+  if (status === 'stalled') return `${robot}'s camera is stalled: ${reason || 'no frames'}`;
   return `${robot}'s camera: ${status}`;
 }
 

@@ -84,6 +84,10 @@ test('console video: the stamped pose and the latency of a frame, the camera sta
     "r1's camera is offline (stream ended): reconnecting…",
   );
   assert.equal(videoStatusText({ robot: 'r2', status: 'no camera', reason: 'robot r2 has no camera' }), 'r2 has no camera.');
+  assert.equal(
+    videoStatusText({ robot: 'r1', status: 'stalled', reason: 'no frame for more than 1 s' }),
+    "r1's camera is stalled: no frame for more than 1 s",
+  );
 });
 
 test('file sizes read as people write them', () => {

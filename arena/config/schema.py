@@ -59,7 +59,6 @@ class Kind(Generic[T]):
 
 
 def _toml(value: object) -> str:
-    """`value` written as TOML."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, str | Path):

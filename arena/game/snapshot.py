@@ -41,7 +41,6 @@ def api_game(state: GameState) -> dict[str, Any]:
 def _player(
     player: Player, pose: Pose2D | None, t: float, times: tuple[float, float | None] | None
 ) -> dict[str, Any]:
-    """One player's row of a snapshot."""
     pose_t, seen_t = (None, None) if pose is None or times is None else times
     return {
         "id": player.id,

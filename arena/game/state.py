@@ -97,7 +97,6 @@ class Player:
 
 
 def _readonly(*arrays: npt.NDArray[np.generic]) -> None:
-    """Freeze arrays that go into a state."""
     for array in arrays:
         array.setflags(write=False)
 

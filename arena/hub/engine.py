@@ -163,7 +163,6 @@ class ArenaSocketServer(CompatSocketServer):
         return bucket.take(now) == 0.0
 
     async def _drop(self, eio_sid: str) -> None:
-        """Disconnect a client and cut its connection."""
         self._budget.pop(eio_sid, None)
         await self.drop(eio_sid)
 

@@ -119,7 +119,6 @@ class GameNamespace(socketio.AsyncNamespace):
             self._seats.detach(seat, sid)
 
     def _stop_video(self, sid: str) -> None:
-        """The connection no longer gets its robot's video."""
         unwatch = self._unwatch.pop(sid, None)
         if unwatch is not None:
             unwatch()

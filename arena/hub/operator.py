@@ -158,7 +158,6 @@ class OperatorNamespace(socketio.AsyncNamespace):
         return acks.ok()
 
     def _address(self, sid: str) -> str | None:
-        """The client address of the console connection `sid`."""
         caller = self._callers.get(sid)
         return caller.address if caller is not None else None
 

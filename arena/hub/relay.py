@@ -206,7 +206,6 @@ class VideoRelay:
         await stop_tasks(*self._background)
 
     def _stream(self, robot: str) -> _Stream:
-        """The stream of a configured robot."""
         stream = self._streams.get(robot)
         if stream is None:
             raise ValueError(f"no robot named {robot[:64]!r}")
@@ -345,7 +344,6 @@ class VideoRelay:
         self._tell_all(stream)
 
     def _tell_all(self, stream: _Stream) -> None:
-        """Send every viewer of `stream` its status."""
         for viewer in stream.viewers.values():
             self._tell(stream, viewer)
 

@@ -110,7 +110,6 @@ async def _run_worker(stdin: bytes, name: str, limits: FileLimits) -> dict[str, 
 
 
 def _plan(answer: dict[str, Any]) -> MissionPlan:
-    """The plan the worker sent."""
     paths = {
         int(agent): tuple(Waypoint(x, y, t) for x, y, t in points)
         for agent, points in answer["paths"].items()
@@ -119,7 +118,6 @@ def _plan(answer: dict[str, Any]) -> MissionPlan:
 
 
 def _work(raw: bytes) -> dict[str, Any]:
-    """The worker's answer to one request."""
     header, _, data = raw.partition(b"\n")
     request = json.loads(header)
     area = request["area"]

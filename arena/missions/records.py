@@ -97,7 +97,6 @@ def _pen_down_runs(
 
 
 def _atomic_write(path: Path, data: bytes) -> None:
-    """Write to a temporary name, then rename."""
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_bytes(data)
     os.replace(tmp, path)

@@ -52,7 +52,6 @@ def _body_cap(request: web.Request) -> int:
 
 
 def _service(request: web.Request) -> MissionService:
-    """The missions service of the app."""
     return request.app[MISSIONS]
 
 

@@ -415,7 +415,6 @@ class MissionRunner:
         return now - pose.t <= self.settings.lost_after_s
 
     def _links_down(self) -> list[str]:
-        """Robots of the run whose link is down."""
         links = self._robots_api.links
         return [n for n in self._robots if not (links.get(n) and links[n].connected)]
 

@@ -62,7 +62,6 @@ def make_unicycle_barrier(
 
 
 def _ahead(pose: Pose2D, distance: float) -> tuple[float, float]:
-    """The point `distance` ahead of the robot."""
     return pose.x + distance * math.cos(pose.yaw), pose.y + distance * math.sin(pose.yaw)
 
 

@@ -150,7 +150,6 @@ class RobotEkf:
         )
 
     def _count(self, verdict: Verdict) -> Verdict:
-        """Count a verdict and return it."""
         self.counts[verdict] += 1
         return verdict
 

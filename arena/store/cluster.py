@@ -352,7 +352,6 @@ class EmbeddedPostgres:
             return
 
     async def _ensure_database(self) -> None:
-        """Create the cluster's database on first use."""
         try:
             conn = await asyncpg.connect(self.dsn("postgres"), timeout=10)
         except (OSError, asyncpg.PostgresError) as err:

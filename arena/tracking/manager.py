@@ -156,7 +156,6 @@ class Tracker:
         return RobotPose(name, marker, estimate.pose, t, source, seen_t=seen)
 
     def _publish(self, track: _Track, t: float) -> None:
-        """Publish the track's pose at time t, if it has one."""
         pose = self._pose(track, t, t - track.camera_heard_t <= UNSEEN_AFTER_S)
         if pose is not None:
             track.last_pose = pose
@@ -171,5 +170,4 @@ class Tracker:
             _LOGGER.exception("pose callback failed for %s", pose.robot)
 
     def _count(self, verdict: Verdict) -> None:
-        """Count what the filter did with one input."""
         self.stats.verdicts[verdict.value] = self.stats.verdicts.get(verdict.value, 0) + 1

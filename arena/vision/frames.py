@@ -75,7 +75,6 @@ class FrameSource(ABC):
             self._changed()
 
     def _streaming(self) -> None:
-        """Mark the source as delivering frames."""
         if self.status != SourceStatus.STREAMING:
             _LOGGER.debug("%s: streaming", self.name)
             self.status = SourceStatus.STREAMING

@@ -295,7 +295,6 @@ class CameraTask:
             self._report()
 
     def _report(self) -> None:
-        """Hand the current statistics to the subscriber."""
         _call(self._on_stats, self.stats())
 
 

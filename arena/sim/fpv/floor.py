@@ -43,7 +43,6 @@ class FloorTexture:
         return (x - self.x0) * ppm - 0.5, (self.y1 - y) * ppm - 0.5
 
     def _paint(self, width: int, height: int) -> np.ndarray:
-        """The whole texture."""
         world = self.world
         rng = np.random.default_rng(world.seed)
         gray = cv2.resize(floor_texture(rng), (width, height), interpolation=cv2.INTER_LINEAR)

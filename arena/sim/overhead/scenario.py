@@ -201,7 +201,6 @@ def write_odometry(path: Path, spec: SceneSpec, duration: float, hz: float) -> N
 
 
 def _spec_json(spec: SceneSpec) -> dict:
-    """The spec as plain JSON data."""
     data = asdict(spec)
     data["dist"] = list(spec.dist)
     return data

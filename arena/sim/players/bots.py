@@ -200,7 +200,6 @@ class Bot:
         self.stats.events += data
 
     async def _on_game_over(self, data: dict[str, Any]) -> None:
-        """Keep the game-over message."""
         self.stats.game_over = data
 
     async def _send(self, event: str, data: Any = None) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from arena.access.seats import SeatRules, Seats
+from arena.access.seats import ReleaseReason, SeatRules, Seats
 from arena.game import Difficulty
 from arena.hub.operator import DIFFICULTIES, countdown_value
 
@@ -49,10 +49,12 @@ def test_release_tells_listeners_once_and_the_token_is_dead() -> None:
     heard = []
     unsubscribe = seats.on_release(lambda seat, why: heard.append((seat.robot, why)))
     seat = seats.claim(["r1"], lambda r: True)
-    assert seats.release(seat, "kicked") and not seats.release(seat, "kicked")
+    assert seats.release(seat, ReleaseReason.KICKED) and not seats.release(
+        seat, ReleaseReason.KICKED
+    )
     assert heard == [("r1", "kicked")] and seats.of_token(seat.token) is None
     unsubscribe()
-    seats.release(seats.claim(["r1"], lambda r: True), "left")
+    seats.release(seats.claim(["r1"], lambda r: True), ReleaseReason.LEFT)
     assert heard == [("r1", "kicked")]
 
 
@@ -98,7 +100,7 @@ def test_one_seat_per_address_but_the_machine_itself_is_not_limited() -> None:
     for local in ("127.0.0.1", "127.0.0.1", "::1"):
         assert seats.refusal(local) is None
         assert seats.claim(["r1", "r2", "r3", "r4"], lambda r: True, local) is not None
-    seats.release(first, "left")
+    seats.release(first, ReleaseReason.LEFT)
     assert seats.refusal("127.0.0.2") is None
 
 
@@ -108,8 +110,8 @@ def test_a_kicked_browser_and_its_address_wait_the_cool_down() -> None:
     kicked = seats.claim(["r1"], lambda r: True, "127.0.0.2")
     local = seats.claim(["r2"], lambda r: True, "127.0.0.1")
     assert kicked is not None and local is not None
-    seats.release(kicked, "kicked")
-    seats.release(local, "kicked")
+    seats.release(kicked, ReleaseReason.KICKED)
+    seats.release(local, ReleaseReason.KICKED)
     clock.t = 59.0
     for address, token in (("127.0.0.2", None), ("127.0.0.9", kicked.token)):
         refusal = seats.refusal(address, token)

@@ -19,6 +19,7 @@ import time
 from collections import OrderedDict
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
+from enum import StrEnum
 from typing import TYPE_CHECKING, Any
 
 from arena.bus import Unsubscribe
@@ -32,7 +33,19 @@ _LOGGER = logging.getLogger(__name__)
 GRACE_S = 30.0  # a seat whose browser left is released after this long
 MAX_FINISHED = 1024  # finished games remembered for /register
 MAX_COOLING = 4096  # kicked browsers and addresses remembered (the oldest forgotten first)
-COOLING_REASONS = frozenset({"kicked", "not_ready"})  # releases after which the browser waits
+
+
+class ReleaseReason(StrEnum):
+    """Why a seat was released (its browser is told)."""
+
+    LEFT = "left"  # the player quit, or their browser was gone past the grace period
+    NOT_READY = "not_ready"  # never said ready in the lobby
+    KICKED = "kicked"
+    GAME_OVER = "game_over"
+
+
+# Releases after which the browser waits before it claims again.
+COOLING_REASONS = frozenset({ReleaseReason.KICKED, ReleaseReason.NOT_READY})
 # The machine's own addresses are not limited: the demo seats several local players.
 UNLIMITED_ADDRESSES = frozenset({"127.0.0.1", "::1"})
 
@@ -104,7 +117,7 @@ class Finished:
     result: GameResult
 
 
-ReleaseListener = Callable[[Seat, str], None]
+ReleaseListener = Callable[[Seat, ReleaseReason], None]
 
 
 class Seats:
@@ -201,7 +214,7 @@ class Seats:
             return seat
         return None
 
-    def release(self, seat: Seat, reason: str) -> bool:
+    def release(self, seat: Seat, reason: ReleaseReason) -> bool:
         """Free the seat's robot and tell the listeners why; False if it was already free."""
         if self._by_token.get(seat.token) is not seat:
             return False
@@ -279,7 +292,7 @@ class Seats:
         now = self._clock()
         gone = [s for s in self if s.left_at is not None and now - s.left_at > self.grace_s]
         for seat in gone:
-            self.release(seat, "left")
+            self.release(seat, ReleaseReason.LEFT)
         idle: list[Seat] = []
         for seat in self:
             if seat.ready:
@@ -289,7 +302,7 @@ class Seats:
             elif now - seat.unready_since > self.rules.ready_timeout_s:
                 idle.append(seat)
         for seat in idle:
-            self.release(seat, "not_ready")
+            self.release(seat, ReleaseReason.NOT_READY)
         return gone + idle
 
     def finish(self, player: str, result: GameResult) -> None:

@@ -20,7 +20,7 @@ from dataclasses import dataclass, replace
 from datetime import UTC, datetime, timedelta
 from typing import TYPE_CHECKING, Any
 
-from arena.access.seats import Seats
+from arena.access.seats import ReleaseReason, Seats
 from arena.bus import (
     GAME,
     GAME_COMMANDS,
@@ -248,7 +248,7 @@ class GameLoop:
             seat = self._seats.of_player(value) or self._seats.of_robot(value)
             if seat is not None:
                 kicks.append(seat.player)
-                self._seats.release(seat, "kicked")
+                self._seats.release(seat, ReleaseReason.KICKED)
         elif action in (GameAction.COUNTDOWN, GameAction.DIFFICULTY, GameAction.BOUNDS):
             self._set(action, value)
         return kicks
@@ -284,7 +284,7 @@ class GameLoop:
             self._seats.finish(player, result)
             seat = self._seats.of_player(player)
             if seat is not None:
-                self._seats.release(seat, "game_over")
+                self._seats.release(seat, ReleaseReason.GAME_OVER)
         self._buttons.clear()
         task = asyncio.get_running_loop().create_task(self._write(result), name="game-record")
         self._writes.add(task)

@@ -15,7 +15,7 @@ from aiohttp import web
 from aiohttp_session import get_session
 
 from arena.access.callers import PLAYER_KEY, session_tokens
-from arena.access.seats import Seat
+from arena.access.seats import ReleaseReason, Seat
 from arena.bus import GAME, GAME_RESULTS, LINK_STATE, POSES, Bus
 from arena.jsonapi import json_error, read_json_object
 from arena.keys import BUS, CONFIG, GAME_ON, SEATS, STORE
@@ -93,7 +93,7 @@ async def leave(request: web.Request) -> web.Response:
     seat = seats.of_token((await session_tokens(request)).player_token)
     if seat is None:
         raise json_error(web.HTTPNotFound, "no robot is bound to this browser")
-    seats.release(seat, "left")
+    seats.release(seat, ReleaseReason.LEFT)
     return web.json_response({"released": seat.robot})
 
 

@@ -20,7 +20,7 @@ from typing import Any
 import socketio
 
 from arena.access.callers import caller_of
-from arena.access.seats import Seat, Seats
+from arena.access.seats import ReleaseReason, Seat, Seats
 from arena.bus import GAME, GAME_COMMANDS, Bus, GameAction, GameCommand, Unsubscribe
 from arena.hub import acks
 from arena.hub.control import ControlNamespace, wheel_speeds
@@ -123,7 +123,7 @@ class GameNamespace(socketio.AsyncNamespace):
         if unwatch is not None:
             unwatch()
 
-    def _released(self, seat: Seat, reason: str) -> None:
+    def _released(self, seat: Seat, reason: ReleaseReason) -> None:
         """A released seat's browser no longer sees the robot's camera (someone else may)."""
         for sid in list(seat.sids):
             self._stop_video(sid)
@@ -211,7 +211,7 @@ class GameNamespace(socketio.AsyncNamespace):
 
     async def on_leave(self, sid: str, seat: Seat, data: Any) -> dict[str, Any]:
         """The player quits: the robot is released and stopped."""
-        self._seats.release(seat, "left")
+        self._seats.release(seat, ReleaseReason.LEFT)
         return acks.ok()
 
     def _out_reason(self, seat: Seat) -> str | None:

@@ -14,7 +14,7 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
-from arena.access.seats import Seat, Seats
+from arena.access.seats import ReleaseReason, Seat, Seats
 from arena.bus import (
     BOARDS_CHANGED,
     CAMERA_STATS,
@@ -138,7 +138,7 @@ class GamePush:
         self._results += 1
         self._wake()
 
-    def _on_release(self, seat: Seat, reason: str) -> None:
+    def _on_release(self, seat: Seat, reason: ReleaseReason) -> None:
         """A seat was released: tell its browser why."""
         self._releases.append((list(seat.sids), reason))
         self._wake()

@@ -47,12 +47,18 @@ async def test_bots_play_a_game_from_lobby_to_the_stored_row(
                 assert bot.stats.snapshots > 30
             drove = [c for sim in arena.robots.values() for c in sim.commands or ()]
             assert drove, "the bots' drive input reached the robots"
+
             # The kiosk's new board within a second of the end.
-            board = await kiosk.wait(
-                "scores", lambda m: (m.get("statistics") or {}).get("games_played") == 1, 5
-            )
+            def counted(m: dict) -> int:  # a game that never left round 1 is counted apart
+                stats = m.get("statistics") or {}
+                return stats.get("games_played", 0) + stats.get("round_one_games", 0)
+
+            board = await kiosk.wait("scores", lambda m: counted(m) == 1, 5)
             assert time.monotonic() - ended_at < 1.5
-            assert board["statistics"]["highest_score"] == over["score"]
+            if over["round"] > 1:
+                assert board["statistics"]["highest_score"] == over["score"]
+            else:
+                assert board["statistics"]["round_one_games"] == 1
         finally:
             for bot in bots:
                 await bot.close()
@@ -78,6 +84,8 @@ async def test_register_one_nickname_per_game(pg_database: str, tmp_path: Path) 
         await a.wait("welcome")
         status, body = await a.post("/api/register", {"nickname": "early"})
         assert status == 404 and "no finished game" in body["error"]
+        status, body = await a.post("/api/register/decline", {})
+        assert status == 404 and "no finished game to decline" in body["error"]
         operator = await arena.browser()
         console = await operator.connect("/operator", cookie=await operator_cookie(arena.base_url))
         assert await console.call("start", namespace="/operator") == {"ok": True}
@@ -100,6 +108,8 @@ async def test_register_one_nickname_per_game(pg_database: str, tmp_path: Path) 
         }
         status, body = await a.post("/api/register", {"nickname": "Bob"})
         assert status == 409 and "already" in body["error"]
+        status, body = await a.post("/api/register/decline", {})
+        assert status == 409 and "already has its nickname" in body["error"]
         conn = await asyncpg.connect(pg_database)
         try:
             names = await conn.fetch("SELECT nickname FROM high_scores")

@@ -23,7 +23,7 @@ from tests.operator_kit import PASSWORD
 pytestmark = pytest.mark.browser
 
 
-async def test_the_kiosk_shows_every_board_as_text_and_cycles(
+async def test_the_kiosk_shows_one_and_two_players_side_by_side_and_cycles(
     browser_page, pg_database: str, tmp_path: Path
 ) -> None:
     config = parse_config({"server": {"data_dir": str(tmp_path)}}, tmp_path / "arena.toml")
@@ -34,33 +34,64 @@ async def test_the_kiosk_shows_every_board_as_text_and_cycles(
         now = datetime.now(UTC)
         hostile = "<b>Bobby</b>'); DROP"
         more = [
-            (name, 100 * i + 30, 1) for i, name in enumerate(("Dee", "Eli", "Fox", "Gus", "Hal"))
+            (name, 100 * i + 30, 1, 3) for i, name in enumerate(("Dee", "Eli", "Fox", "Gus", "Hal"))
         ]
-        for nickname, score, players in [("Ada", 900, 1), (hostile, 1200, 1), ("Cy", 50, 3), *more]:
+        games = [
+            ("Ada", 900, 1, 4),
+            (hostile, 1200, 1, 3),
+            ("Duo", 700, 2, 2),
+            ("Cy", 50, 3, 2),
+            ("Quad", 60, 4, 2),
+            ("Five", 80, 5, 2),
+            *more,
+            (None, 10, 1, 1),  # never left round 1: not in the statistics
+            (None, 0, 2, 0),
+        ]
+        for nickname, score, players, rounds in games:
             result = GameResult(id=uuid.uuid4(), started_at=now, ended_at=now, players=players,
-                                rounds_reached=3, score=score, robots=("r1",) * players)  # fmt: skip
+                                rounds_reached=rounds, score=score, robots=("r1",) * players)  # fmt: skip
             await app[STORE].record_game(result, nickname=nickname)
         page = browser_page
         errors: list[str] = []
         page.on("pageerror", lambda exc: errors.append(str(exc)))
         await page.set_viewport_size({"width": 1920, "height": 1080})
         await page.goto(str(server.make_url("/highscores")))
-        await page.wait_for_selector("body[data-players='1'] #all li .name")
+        await page.wait_for_selector("body[data-players='1,2'] #board-1 .all li .name")
         names = await page.eval_on_selector_all(
-            "#all li", "rows => rows.map(r => [...r.children].map(c => c.textContent))"
+            "#board-1 .all li", "rows => rows.map(r => [...r.children].map(c => c.textContent))"
         )
         assert names[:2] == [[hostile, "1200"], ["Ada", "900"]] and len(names) == 7
+        assert await page.text_content("#board-2 .all .name") == "Duo"
+        assert await page.text_content("#board-1 h2") == "1 player"
+        assert await page.text_content("#board-2 h2") == "2 players"
+        # Side by side on the TV: 1 player on the left, 2 on the right, both whole on screen.
+        one = await page.locator("#board-1").bounding_box()
+        two = await page.locator("#board-2").bounding_box()
+        assert one["x"] + one["width"] <= two["x"] and abs(one["y"] - two["y"]) < 1
+        assert two["x"] + two["width"] <= 1920 and max(one["height"], two["height"]) < 1080
+        for board in ("#board-1", "#board-2"):
+            today = await page.locator(f"{board} .today").bounding_box()
+            all_time = await page.locator(f"{board} .all").bounding_box()
+            assert today["x"] + today["width"] <= all_time["x"]  # today beside all time
         assert await page.locator("#boards b").count() == 0  # text, never markup
-        assert await page.text_content("#games") == "8"
-        await page.screenshot(path=str(tmp_path / "kiosk.png"))
+        assert await page.text_content("#games") == "11"  # the two round-1 games left out
+        assert await page.text_content("#round-one") == (
+            "Not counted: 2 games that ended in round 1."
+        )
         assert await page.text_content("#best-score") == "1200"
-        assert await page.text_content("#avg-round") == "3.0"
-        scroll = await page.evaluate("document.documentElement.scrollHeight")
-        assert scroll == 1080
-        # The cycle goes on to the next player count with scores (3; 2 has none) and back.
-        await page.wait_for_selector("body[data-players='3']", timeout=15_000)
-        assert await page.text_content("#players-title") == "3 players"
-        assert await page.text_content("#all .name") == "Cy"
+        assert await page.text_content("#best-round") == "4"
+        scroll = await page.evaluate(
+            "[document.documentElement.scrollWidth, document.documentElement.scrollHeight]"
+        )
+        assert scroll == [1920, 1080]
+        await page.screenshot(path=str(tmp_path / "kiosk.png"))
+        # The other counts come after them, two at a time, and then 1 and 2 again.
+        await page.wait_for_selector("body[data-players='3,4']", timeout=15_000)
+        assert await page.text_content("#board-3 .all .name") == "Cy"
+        assert await page.text_content("#board-4 .all .name") == "Quad"
+        await page.screenshot(path=str(tmp_path / "kiosk-3-4.png"))
+        await page.wait_for_selector("body[data-players='5']", timeout=15_000)
+        await page.wait_for_selector("body[data-players='1,2']", timeout=15_000)
         assert errors == []
     finally:
         await server.close()

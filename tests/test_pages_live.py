@@ -133,29 +133,36 @@ async def test_a_player_from_home_to_the_kiosk(
         pushes = int(await kiosk.evaluate("document.body.dataset.pushes"))
         await register.click("#submit")
         submitted = time.monotonic()
-        await register.wait_for_selector("#done:not([hidden])")
-        assert await register.text_content("#done") == f"{HOSTILE} is on the board."
+        await register.wait_for_url(f"{base}/")  # Submit goes home, as the seed's page did
         # The kiosk shows it within a second, as text.
         await kiosk.wait_for_function(
             f"document.body.dataset.pushes > {pushes} && [...document.querySelectorAll"
-            f"('#today .name')].some(n => n.textContent === {HOSTILE!r})",
+            f"('#board-2 .today .name')].some(n => n.textContent === {HOSTILE!r})",
             timeout=1000,
         )
         assert time.monotonic() - submitted < 1.0
-        assert await kiosk.locator("#today svg, #all svg").count() == 0
-        assert await kiosk.text_content("#players-title") == "2 players"
-        assert await kiosk.text_content("#games") == "1"
-        assert await kiosk.text_content("#best-score") == str(score)
+        assert await kiosk.locator("#boards svg").count() == 0
+        assert await kiosk.get_attribute("body", "data-players") == "1,2"
+        # A game that never left round 1 is left out of the statistics, and the kiosk says so.
+        rounds = (await arena.game())["round"]
+        assert await kiosk.text_content("#games") == ("1" if rounds > 1 else "0")
+        if rounds <= 1:
+            assert await kiosk.text_content("#round-one") == (
+                "Not counted: 1 game that ended in round 1."
+            )
+        else:
+            assert await kiosk.text_content("#best-score") == str(score)
         scroll = await kiosk.evaluate(
             "[document.documentElement.scrollWidth, document.documentElement.scrollHeight]"
         )
         assert scroll == [1920, 1080]  # nothing scrolls on the TV
         await pages.shot(kiosk, "kiosk")
-        await pages.shot(register, "register-done")
+        await pages.shot(register, "home-after-register")
 
         # A second submit for the same game is refused, by the page and by the server.
-        await register.reload()
+        await register.goto(f"{base}/register")
         await register.wait_for_selector("#done:not([hidden])")
+        assert await register.text_content("#done") == "This game is already on the board."
         assert await register.is_hidden("#register")
         again = await register.evaluate(
             "fetch('/api/register', {method: 'POST', headers: {'Content-Type':"

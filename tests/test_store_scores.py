@@ -82,6 +82,13 @@ async def test_statistics_overall_and_per_player_count(store: Store) -> None:
     assert (solo.players, solo.games_played, solo.highest_score) == (1, 2, 300)
     assert solo.average_round == pytest.approx(4.0)
     assert (await store.statistics(5)).games_played == 0
+    # Games that never left round 1 are counted apart, outside every figure.
+    for players, score, rounds in [(1, 5000, 1), (3, 9000, 0)]:
+        await store.record_game(game(players, score, rounds))
+    overall = await store.statistics()
+    assert (overall.games_played, overall.highest_score, overall.round_one_games) == (3, 800, 2)
+    assert overall.average_score == pytest.approx(400.0)
+    assert (await store.statistics(1)).round_one_games == 1
 
 
 async def test_recording_the_same_game_twice_stores_it_once(store: Store, pg_database: str) -> None:

@@ -319,6 +319,11 @@ class Seats:
         """The last game the session of `token` finished, or None."""
         return self._finished.get(token) if isinstance(token, str) else None
 
+    def forget_finished(self, token: object) -> None:
+        """The session is done with its last finished game (it declined the board)."""
+        if isinstance(token, str):
+            self._finished.pop(token, None)
+
     def registered(self, game_id: str) -> bool:
         """Whether the game already has its nickname."""
         return game_id in self._registered

@@ -2,7 +2,8 @@
 
 `POST /api/start` binds a free robot (link up and tracked) to the browser's signed session cookie
 (the same aiohttp-session cookie as the operator's); `POST /api/register` puts a nickname on the
-board for the session's last finished game; `GET /api/game` is the game's public summary.
+board for the session's last finished game, `POST /api/register/decline` turns the board down for
+it; `GET /api/game` is the game's public summary.
 """
 
 from __future__ import annotations
@@ -125,6 +126,22 @@ async def register(request: web.Request) -> web.Response:
     return web.json_response({"game_id": game_id, "nickname": nickname, "score": result.score})
 
 
+async def decline(request: web.Request) -> web.Response:
+    """The player turned the board down (Back on /register): the session's last finished game
+    gets no nickname, now or later (it still counts in the statistics)."""
+    seats = request.app[SEATS]
+    token = (await session_tokens(request)).player_token
+    finished = seats.finished(token)
+    if finished is None:
+        raise json_error(web.HTTPNotFound, "this browser has no finished game to decline")
+    game_id = str(finished.result.id)
+    if not seats.mark_registered(game_id):
+        raise json_error(web.HTTPConflict, "this game already has its nickname")
+    seats.forget_finished(token)
+    _LOGGER.info("game %s: the score was declined", game_id)
+    return web.json_response({"game_id": game_id, "declined": True})
+
+
 async def game(request: web.Request) -> web.Response:
     """`GET /api/game`: state, round, score, players, zombies, game_id."""
     if not request.app[GAME_ON]:
@@ -141,4 +158,5 @@ def setup_play(app: web.Application) -> None:
     app.router.add_get("/api/player", player)
     app.router.add_post("/api/leave", leave)
     app.router.add_post("/api/register", register)
+    app.router.add_post("/api/register/decline", decline)
     app.router.add_get("/api/game", game)

@@ -86,7 +86,8 @@ class HighScore:
 
 @dataclass(frozen=True, slots=True)
 class Statistics:
-    """Convention statistics over games, for one player count or (players None) all of them."""
+    """Convention statistics over games, for one player count or (players None) all of them:
+    the games that left round 1 (`round_one_games` says how many others there were)."""
 
     players: int | None
     games_played: int
@@ -94,3 +95,4 @@ class Statistics:
     highest_round: int | None
     average_score: float | None
     highest_score: int | None
+    round_one_games: int = 0  # games that never left round 1: not in the figures above

@@ -36,12 +36,15 @@ ORDER BY h.score DESC, h.created_at, h.id
 LIMIT $2
 """
 
+# A game that never left round 1 (a try, a robot that fell over at the start) is left out of the
+# figures, as the earlier system's statistics did; how many there were is counted apart.
 _STATISTICS = """
-SELECT count(*) AS games_played,
-       avg(rounds_reached)::float8 AS average_round,
-       max(rounds_reached) AS highest_round,
-       avg(score)::float8 AS average_score,
-       max(score) AS highest_score
+SELECT count(*) FILTER (WHERE rounds_reached > 1) AS games_played,
+       (avg(rounds_reached) FILTER (WHERE rounds_reached > 1))::float8 AS average_round,
+       max(rounds_reached) FILTER (WHERE rounds_reached > 1) AS highest_round,
+       (avg(score) FILTER (WHERE rounds_reached > 1))::float8 AS average_score,
+       max(score) FILTER (WHERE rounds_reached > 1) AS highest_score,
+       count(*) FILTER (WHERE rounds_reached <= 1) AS round_one_games
 FROM games
 WHERE $1::smallint IS NULL OR players = $1
 """
@@ -90,7 +93,8 @@ async def top_scores(
 
 
 async def statistics(conn: Connection, players: int | None = None) -> Statistics:
-    """Games played, average and highest round and score (for one player count or all)."""
+    """Games played, average and highest round and score (for one player count or all), of
+    the games that left round 1; `round_one_games` counts the others."""
     row = await conn.fetchrow(_STATISTICS, players)
     assert row is not None  # an aggregate always has one row
     return Statistics(players=players, **dict(row))

@@ -1,19 +1,21 @@
 // The high-score kiosk (/highscores): `/kiosk` pushes {boards, statistics} on connect and within a
-// second of every stored or registered game; the page cycles through the player counts that have
-// scores, and jumps to the board of a new score. Nicknames go in as textContent only.
+// second of every stored or registered game. The 1- and 2-player boards stand side by side, each
+// with today's and the all-time list; other player counts with scores follow two at a time, the
+// screens cycling, and a new score brings its board on screen. Nicknames go in as textContent only.
 import { io } from 'socket.io-client';
 
 import { $, el, getJson } from '../shared/common.js';
-import { figure, nextBoard } from '../shared/logic.js';
+import { figure, kioskEmptyText, kioskPages, roundOneNote } from '../shared/logic.js';
 
 const CYCLE_MS = 10_000;
 let boards = {};
-let current = null;
+let stats = null;
+let page = 0;
 let seen = null; // score ids shown so far (null before the first push)
 let fresh = new Set();
 let timer = null;
 
-function fill(list, rows) {
+function list(rows, none) {
   const items = rows.map((row) => {
     const item = el('li', '', { 'data-id': String(row.id) }, [
       el('span', row.nickname, { class: 'name' }),
@@ -22,37 +24,55 @@ function fill(list, rows) {
     if (fresh.has(row.id)) item.classList.add('new');
     return item;
   });
-  if (!items.length) items.push(el('li', 'No scores today yet', { class: 'none' }));
-  list.replaceChildren(...items);
+  if (!items.length) items.push(el('li', none, { class: 'none' }));
+  return el('ol', '', { class: 'board' }, items);
 }
 
-function show(players) {
-  current = players;
-  const board = boards[String(players)];
-  $('boards').hidden = !board;
-  $('empty').hidden = Boolean(board);
-  $('players-title').textContent = board ? `${players} player${players === 1 ? '' : 's'}` : '';
-  if (!board) return;
-  fill($('today'), board.today ?? []);
-  fill($('all'), board.all ?? []);
-  document.body.dataset.players = String(players);
+function board(players) {
+  const rows = boards[String(players)] ?? {};
+  const all = rows.all ?? [];
+  const today = rows.today ?? [];
+  const title = `${players} player${players === 1 ? '' : 's'}`;
+  return el('section', '', { class: 'count', id: `board-${players}`, 'data-players': String(players) }, [
+    el('h2', title),
+    el('div', '', { class: 'lists' }, [
+      el('div', '', { class: 'today' }, [el('h3', 'Today'), list(today, all.length ? 'None today yet' : 'None registered yet')]),
+      el('div', '', { class: 'all' }, [el('h3', 'All time'), list(all, 'None registered yet')]),
+    ]),
+  ]);
+}
+
+function show(index) {
+  const pages = kioskPages(boards);
+  page = index % pages.length;
+  const anyScore = Object.keys(boards).length > 0;
+  $('empty').hidden = anyScore;
+  $('empty').textContent = kioskEmptyText(stats);
+  $('boards').hidden = !anyScore;
+  $('boards').replaceChildren(...(anyScore ? pages[page].map(board) : []));
+  document.body.dataset.page = String(page);
+  document.body.dataset.players = pages[page].join(',');
 }
 
 function schedule() {
   clearTimeout(timer);
+  if (kioskPages(boards).length < 2) return; // one screen: nothing to cycle
   timer = setTimeout(() => {
     fresh = new Set();
-    show(nextBoard(boards, current));
+    show(page + 1);
     schedule();
   }, CYCLE_MS);
 }
 
-function statistics(stats) {
+function statistics() {
   $('games').textContent = figure(stats?.games_played);
   $('avg-round').textContent = figure(stats?.average_round, 1);
   $('best-round').textContent = figure(stats?.highest_round);
   $('avg-score').textContent = figure(stats?.average_score, 0);
   $('best-score').textContent = figure(stats?.highest_score);
+  const note = roundOneNote(stats);
+  $('round-one').hidden = !note;
+  $('round-one').textContent = note;
 }
 
 function onScores(message) {
@@ -63,17 +83,20 @@ function onScores(message) {
   }
   $('link').dataset.state = 'connected';
   boards = message?.boards ?? {};
-  statistics(message?.statistics);
-  // A score not seen before: show its board now, marked, and restart the cycle from there.
+  stats = message?.statistics ?? null;
+  statistics();
+  // A score not seen before: show its screen now, marked, and restart the cycle from there.
   const ids = new Map();
-  for (const [players, board] of Object.entries(boards)) {
-    for (const row of [...(board.today ?? []), ...(board.all ?? [])]) ids.set(row.id, Number(players));
+  for (const [players, rows] of Object.entries(boards)) {
+    for (const row of [...(rows.today ?? []), ...(rows.all ?? [])]) ids.set(row.id, Number(players));
   }
   const newest = seen ? [...ids.keys()].filter((id) => !seen.has(id)) : [];
   seen = new Set(ids.keys());
   fresh = new Set(newest);
   const target = newest.length ? ids.get(newest[newest.length - 1]) : null;
-  show(target ?? (boards[String(current)] ? current : nextBoard(boards, null)));
+  const pages = kioskPages(boards);
+  const found = target === null ? -1 : pages.findIndex((p) => p.includes(target));
+  show(found >= 0 ? found : Math.min(page, pages.length - 1));
   schedule();
   document.body.dataset.pushes = String(Number(document.body.dataset.pushes ?? 0) + 1);
 }
@@ -94,5 +117,5 @@ socket.on('disconnect', () => {
   $('link').dataset.state = 'offline';
   $('link').textContent = 'reconnecting…';
 });
-show(null);
+show(0);
 showJoin();

@@ -1,4 +1,5 @@
-// Register (/register): the last game's score and a nickname for the board; one per game.
+// Register (/register): the last game's score and a nickname for the board; one per game. Submit
+// puts it on the board and goes home; Back tells the server the score is declined and goes home.
 import { $, getJson, postJson } from '../shared/common.js';
 import { checkNickname } from '../shared/logic.js';
 import { noteInsecureContext } from '../shared/secure.js';
@@ -34,10 +35,16 @@ $('register').addEventListener('submit', async (event) => {
   $('submit').disabled = false;
   if (answer.ok) {
     registered(answer.body.nickname);
+    window.location.assign('/');
   } else {
     $('error').textContent = answer.body.error ?? `refused (${answer.status})`;
   }
 });
 
 $('nickname').addEventListener('input', () => { $('error').textContent = ''; });
+$('back').addEventListener('click', async () => {
+  $('back').disabled = true;
+  if (!$('register').hidden) await postJson('/api/register/decline', {}); // no game: nothing to say
+  window.location.assign('/');
+});
 load().then(() => { document.body.dataset.ready = 'true'; });

@@ -70,12 +70,31 @@ export function homeView(game, me, refusal = '') {
   return view;
 }
 
-/** Player counts with a board, in order, and the one after `current` (the kiosk's cycle). */
-export function nextBoard(boards, current) {
-  const counts = Object.keys(boards ?? {}).map(Number).filter(Number.isInteger).sort((a, b) => a - b);
-  if (!counts.length) return null;
-  const after = counts.find((n) => n > (current ?? 0));
-  return after ?? counts[0];
+/** The kiosk's screens: the 1- and 2-player boards side by side first (always), then the other
+ * player counts that have scores, two at a time. */
+export function kioskPages(boards) {
+  const others = Object.keys(boards ?? {}).map(Number)
+    .filter((n) => Number.isInteger(n) && n > 2).sort((a, b) => a - b);
+  const pages = [[1, 2]];
+  for (let i = 0; i < others.length; i += 2) pages.push(others.slice(i, i + 2));
+  return pages;
+}
+
+/** What the kiosk says when no board has a score yet, from the statistics it has: never "no
+ * scores" beside a count of games played. */
+export function kioskEmptyText(stats) {
+  const counted = Number(stats?.games_played ?? 0);
+  const played = counted + Number(stats?.round_one_games ?? 0);
+  if (!played) return 'No games yet. Play one!';
+  const games = `${played} game${played === 1 ? '' : 's'} played`;
+  return `${games}, none on the board yet: enter a nickname after your game.`;
+}
+
+/** The line under the statistics about the games they leave out (round-1-only ones). */
+export function roundOneNote(stats) {
+  const n = Number(stats?.round_one_games ?? 0);
+  if (!n) return '';
+  return `Not counted: ${n} game${n === 1 ? '' : 's'} that ended in round 1.`;
 }
 
 /** A number for a board cell: integers as they are, averages to one decimal, "–" for none. */

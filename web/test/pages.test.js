@@ -8,7 +8,9 @@ import {
   figure,
   homeView,
   mapTransform,
-  nextBoard,
+  kioskEmptyText,
+  kioskPages,
+  roundOneNote,
   videoCaption,
   videoStatusText,
 } from '../shared/logic.js';
@@ -47,13 +49,22 @@ test('home: Start when a lobby is open, wait while a game runs, no robot free af
   assert.equal(homeView(lobby, { seat: null, last_game: { score: 4, registered: true } }).register, null);
 });
 
-test('the kiosk cycles through the player counts that have boards', () => {
-  const boards = { 1: {}, 3: {}, 10: {} };
-  assert.equal(nextBoard(boards, null), 1);
-  assert.equal(nextBoard(boards, 1), 3);
-  assert.equal(nextBoard(boards, 3), 10);
-  assert.equal(nextBoard(boards, 10), 1);
-  assert.equal(nextBoard({}, 2), null);
+test('the kiosk shows 1 and 2 players side by side first, then the others two at a time', () => {
+  assert.deepEqual(kioskPages({}), [[1, 2]]);
+  assert.deepEqual(kioskPages({ 2: {} }), [[1, 2]]);
+  assert.deepEqual(kioskPages({ 1: {}, 3: {}, 10: {} }), [[1, 2], [3, 10]]);
+  assert.deepEqual(kioskPages({ 5: {}, 3: {}, 4: {} }), [[1, 2], [3, 4], [5]]);
+});
+
+test('an empty kiosk says what it has, and what its statistics leave out', () => {
+  assert.equal(kioskEmptyText(null), 'No games yet. Play one!');
+  assert.equal(kioskEmptyText({ games_played: 0, round_one_games: 0 }), 'No games yet. Play one!');
+  assert.equal(kioskEmptyText({ games_played: 1, round_one_games: 0 }),
+    '1 game played, none on the board yet: enter a nickname after your game.');
+  assert.match(kioskEmptyText({ games_played: 0, round_one_games: 2 }), /^2 games played, none/);
+  assert.equal(roundOneNote({ round_one_games: 0 }), '');
+  assert.equal(roundOneNote({ round_one_games: 1 }), 'Not counted: 1 game that ended in round 1.');
+  assert.equal(roundOneNote({ round_one_games: 3 }), 'Not counted: 3 games that ended in round 1.');
 });
 
 test('figures and ages', () => {

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import cv2
+import numpy as np
 import pytest
 
 from arena.http.operator import setup_operator
@@ -62,6 +64,15 @@ async def test_the_missions_panel_uploads_starts_and_aborts(browser_page, tmp_pa
         base = f"http://127.0.0.1:{a.server.port}"
         assert await link.get_attribute("href") == f"{base}/draw#token={DRAW_TOKEN}"
         assert await page.locator("#draw-links li").count() == 1
+        # Its QR code, as the page shows it, reads back as the same link.
+        qr = page.locator("#draw-links li[data-robot='r1'] img.draw-qr")
+        await page.wait_for_function(
+            "document.querySelector('#draw-links img.draw-qr')?.naturalWidth > 0"
+        )
+        png = np.frombuffer(await qr.screenshot(), np.uint8)
+        text, _, _ = cv2.QRCodeDetector().detectAndDecode(cv2.imdecode(png, cv2.IMREAD_COLOR))
+        assert text == f"{base}/draw#token={DRAW_TOKEN}"
+        assert (await page.request.get(f"{base}/api/draw/links/r2.svg")).status == 404
 
         bad = tmp_path / "goals.csv"
         bad.write_text("agent,x,y\nr1,0.5,0.4\nr1,9,0.4\n")

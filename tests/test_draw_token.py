@@ -81,10 +81,15 @@ async def test_each_token_draws_and_quits_its_own_robot_only(caplog) -> None:
             # Nobody without a token quits; the links are the operator's.
             assert (await http.post(f"{url}/api/draw/quit")).status == 403
             assert (await http.get(f"{url}/api/draw/links")).status == 403
+            assert (await http.get(f"{url}/api/draw/links/r1.svg")).status == 403
         operator = await signed_in(url)
         try:
             links = await (await operator.get(f"{url}/api/draw/links")).json()
             assert links == {"links": {r: f"/draw#token={t}" for r, t in TOKENS.items()}}
+            qr = await operator.get(f"{url}/api/draw/links/r1.svg")
+            assert qr.status == 200 and qr.content_type == "image/svg+xml"
+            assert qr.headers["Cache-Control"] == "no-store"
+            assert (await operator.get(f"{url}/api/draw/links/nobody.svg")).status == 404
             # A run the operator starts with both robots is not r1's to stop.
             answer = await operator.post(f"{url}/api/drawings", json=STROKE)
             assert answer.status == 200, await answer.text()

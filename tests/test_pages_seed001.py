@@ -67,4 +67,5 @@ async def test_back_declines_the_score_and_the_kiosk_says_what_it_has(
             }"""
         )
         assert answers == [None, 404]  # declined: no nickname for that game, now or later
+
         assert pages.errors == [] and pages.dialogs == []

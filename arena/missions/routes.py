@@ -5,10 +5,12 @@ that robot's drawing token (`draw_token` in its [[robots]] table, sent as `X-Dra
 from __future__ import annotations
 
 import hmac
+import io
 import re
 from collections.abc import Awaitable, Callable
 from typing import Any
 
+import segno
 from aiohttp import web
 
 from arena.jsonapi import json_error, read_body, read_json_object
@@ -165,6 +167,22 @@ async def get_draw_links(request: web.Request) -> web.Response:
     return web.json_response({"links": links}, headers={"Cache-Control": "no-store"})
 
 
+async def get_draw_link_qr(request: web.Request) -> web.Response:
+    """`GET /api/draw/links/<robot>.svg` (operator): a QR code of the robot's drawing link as
+    this request reached the server (scheme and host), for a phone to scan."""
+    await request.app[OPERATOR].require(request)
+    name = request.match_info["robot"]
+    robot = _service(request).config.robot(name)
+    if robot is None or robot.draw_token is None:
+        raise json_error(web.HTTPNotFound, f"no drawing link for robot {name[:40]!r}")
+    url = f"{request.scheme}://{request.host}/draw#token={robot.draw_token}"
+    svg = io.BytesIO()
+    segno.make(url, error="m").save(svg, kind="svg", scale=5, border=4, xmldecl=False)
+    return web.Response(
+        body=svg.getvalue(), content_type="image/svg+xml", headers={"Cache-Control": "no-store"}
+    )
+
+
 async def get_record(request: web.Request) -> web.Response:
     """`GET /api/missions/record`: the last finished run's record (planned vs driven, errors)."""
     last = _service(request).last
@@ -196,3 +214,4 @@ def setup_mission_routes(app: web.Application) -> None:
     app.router.add_get("/api/draw", get_draw_setup)
     app.router.add_post("/api/draw/quit", post_draw_quit)
     app.router.add_get("/api/draw/links", get_draw_links)
+    app.router.add_get("/api/draw/links/{robot}.svg", get_draw_link_qr)

@@ -92,7 +92,10 @@ export function openMissions() {
     if (closed || !answer.ok) return;
     const rows = Object.entries(answer.body.links).map(([robot, path]) => {
       const href = new URL(path, window.location.origin).href;
-      return el('li', '', { 'data-robot': robot }, [el('span', `${robot}: `), el('a', href, { href })]);
+      const qr = el('img', '', {
+        class: 'draw-qr', src: `/api/draw/links/${encodeURIComponent(robot)}.svg`, alt: `QR code of ${robot}'s drawing link`,
+      });
+      return el('li', '', { 'data-robot': robot }, [el('span', `${robot}: `), el('a', href, { href }), qr]);
     });
     $('draw-links-card').hidden = !rows.length;
     $('draw-links').replaceChildren(...rows);

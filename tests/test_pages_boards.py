@@ -61,7 +61,7 @@ async def test_the_console_hides_a_name_and_resets_a_board_after_confirming(
             await _record(served.app, nickname, score)
         await _record(served.app, "Duo", 700, players=2)
         kiosk = await pages.open(f"{served.url}/highscores", TV)
-        await kiosk.wait_for_selector("body[data-players='1'] #all li[data-id] .name")
+        await kiosk.wait_for_selector("body[data-players='1,2'] #board-1 .all li[data-id] .name")
         console = await pages.open(f"{served.url}/operator", LAPTOP)
         await console.fill("#password", PASSWORD)
         await console.click("#login button[type=submit]")
@@ -78,26 +78,27 @@ async def test_the_console_hides_a_name_and_resets_a_board_after_confirming(
         pushes = int(await kiosk.evaluate("document.body.dataset.pushes"))
         await rude.click()
         await console.click("#confirm-ok")
-        # (the kiosk cycles between the 1- and 2-player boards every 10 s)
         await kiosk.wait_for_function(
             f"Number(document.body.dataset.pushes) > {pushes}"
-            " && document.body.dataset.players === '1' && [...document.querySelectorAll("
-            "'#all .name')].map(n => n.textContent).join() === 'Ada,Bo'",
+            " && [...document.querySelectorAll("
+            "'#board-1 .all .name')].map(n => n.textContent).join() === 'Ada,Bo'",
             timeout=30_000,
         )
         await console.wait_for_selector("#hidden-names tr[data-nickname='Rude']")
         assert "operator at 127.0.0.1" in await console.text_content("#hidden-names")
         await console.wait_for_selector("#board-names li[data-nickname='Ada']")
         assert await console.locator("#board-names li[data-nickname='Rude']").count() == 0
-        # Reset the 1-player board: the kiosk shows the 2-player one, the only one left.
+        # Reset the 1-player board: it is empty beside the 2-player one.
         await console.select_option("#reset-players", "1")
         await console.click("#reset-form button[type=submit]")
         await console.wait_for_selector("#confirm[open]")
         assert "Reset the 1-player board?" in await console.text_content("#confirm-text")
         await pages.shot(console, "console-confirm")
         await console.click("#confirm-ok")
-        await kiosk.wait_for_function("document.body.dataset.players === '2'")
-        assert await kiosk.text_content("#all .name") == "Duo"
+        await kiosk.wait_for_function(
+            "document.querySelector('#board-1 .all li.none')?.textContent === 'None registered yet'"
+        )
+        assert await kiosk.text_content("#board-2 .all .name") == "Duo"
         await console.wait_for_function(
             "document.getElementById('board-log').textContent.includes('reset the 1-player board')"
         )

@@ -234,7 +234,7 @@ async def test_microcontroller_api_refuses_bad_ids_bodies_and_numbers(live: Live
     await expect_error(live, "PUT", "/agentsLocal/12345678901", 400, "not a positive integer")
     await expect_error(live, "PUT", "/agentsLocal/9", 404, "unknown agent 9", json={})
     await expect_error(live, "POST", "/agentsLocal/1", 405, "Not Allowed", json={})
-    await expect_error(live, "GET", "/agentReady/1", 405, "Not Allowed")
+    await expect_error(live, "DELETE", "/agentReady/1", 405, "Not Allowed")
 
     for body in (
         b'{"ready": 2}',

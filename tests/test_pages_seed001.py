@@ -11,6 +11,7 @@ import pytest
 from tests.game_server_kit import game_arena
 from tests.operator_kit import operator_cookie
 from tests.pages_kit import PHONE, TV, Pages, play_from_home
+from tests.polling import eventually
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow, pytest.mark.timeout(240)]
 
@@ -35,8 +36,10 @@ async def test_back_declines_the_score_and_the_kiosk_says_what_it_has(
         assert await console.call("start", namespace="/operator") == {"ok": True}
         await arena.wait_game(lambda g: g["state"] == "running")
         assert await console.call("stop", namespace="/operator") == {"ok": True}  # in round 1
-        await play.wait_for_url(f"{base}/register", timeout=60_000)
-        await play.wait_for_selector("#register:not([hidden])")
+        # The page goes to /register 3 s after game over (watched on the page's URL: a wait for
+        # the navigation itself can miss one that happened before it began).
+        await eventually(lambda: play.url == f"{base}/register", 60.0)
+        await play.wait_for_selector("#register:not([hidden])", timeout=30_000)
 
         # The game is stored, unregistered, and never left round 1.
         await kiosk.wait_for_function(

@@ -13,6 +13,7 @@ import pytest
 from arena.http.operator import setup_operator
 from arena.http.state import setup_state
 from arena.http.static import setup_static
+from arena.keys import OPERATOR
 from arena.missions.routes import setup_mission_routes
 from arena.missions.runner import RunState
 from tests.missions_kit import arena, facing
@@ -26,7 +27,7 @@ DRAW_TOKEN = "r1-console-link-Qw83nZ5t"
 
 def routes(app) -> None:
     """The console page and the APIs it uses."""
-    setup_operator(app)
+    setup_operator(app, app[OPERATOR])
     setup_state(app)
     setup_mission_routes(app)
     setup_static(app)

@@ -11,6 +11,7 @@ import pytest
 from arena.http.operator import setup_operator
 from arena.http.state import setup_state
 from arena.http.static import setup_static
+from arena.keys import OPERATOR
 from arena.missions.routes import setup_mission_routes
 from arena.missions.runner import RunState
 from arena.model.paths import polyline
@@ -25,7 +26,7 @@ PAPER = [0.2, 0.2, 1.2, 1.0]
 
 def routes(app) -> None:
     """Pages and APIs the drawing page uses."""
-    setup_operator(app)
+    setup_operator(app, app[OPERATOR])
     setup_state(app)
     setup_mission_routes(app)
     setup_static(app)

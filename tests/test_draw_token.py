@@ -12,6 +12,7 @@ from aiohttp import ClientSession
 from arena.config import ConfigError, parse_config
 from arena.http.operator import setup_operator
 from arena.http.state import setup_state
+from arena.keys import OPERATOR
 from arena.missions.routes import setup_mission_routes
 from arena.missions.runner import RunState
 from tests.missions_kit import arena, facing
@@ -26,7 +27,7 @@ STROKE = {"strokes": [[[0.4, 0.4], [0.8, 0.4], [0.8, 0.7]]]}
 
 
 def routes(app) -> None:
-    setup_operator(app)
+    setup_operator(app, app[OPERATOR])
     setup_state(app)
     setup_mission_routes(app)
 

@@ -10,6 +10,7 @@ from aiohttp import ClientSession, CookieJar
 
 from arena.http.operator import setup_operator
 from arena.http.state import setup_state
+from arena.keys import OPERATOR
 from arena.missions.routes import setup_mission_routes
 from arena.missions.runner import RunState
 from tests.missions_kit import arena, facing
@@ -22,7 +23,7 @@ PASSWORD = "draw-and-go-7"
 
 def routes(app) -> None:
     """The operator session and the routes these tests use."""
-    setup_operator(app)
+    setup_operator(app, app[OPERATOR])
     setup_state(app)
     setup_mission_routes(app)
 

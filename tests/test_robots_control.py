@@ -43,7 +43,7 @@ async def robot_app(config) -> tuple[web.Application, TestServer]:
     app[CONFIG] = config
     app[SEATS] = Seats()
     app[OPERATOR] = setup_operator_sessions(app, PASSWORD)
-    setup_operator(app)
+    setup_operator(app, app[OPERATOR])
     sio = socketio.AsyncServer(async_mode="aiohttp", logger=False)
     sio.attach(app)
     app[SIO] = sio

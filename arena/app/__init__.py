@@ -117,6 +117,7 @@ def build_app(
     ]
     app.cleanup_ctx.extend(checked_contexts(app, services))
     setup_micro_api(app, MicroApi(config, bus, agents, app[OPERATOR]))
+    setup_operator(app, app[OPERATOR])
     for setup_routes in (
         setup_health,
         setup_scores,
@@ -124,7 +125,6 @@ def build_app(
         setup_boards,
         setup_join,
         setup_state,
-        setup_operator,
         setup_play,
         setup_mission_routes,
         setup_recordings,

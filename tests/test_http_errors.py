@@ -30,9 +30,9 @@ async def test_routes_and_aiohttp_answer_errors_in_one_shape(tmp_path: Path) -> 
     app[STORE] = await Store.open(f"postgresql://127.0.0.1:{free_port_block(1)}/none", tmp_path)
     app[MISSION] = mission_of(app[CONFIG])
     setup_micro_api(app, MicroApi(app[CONFIG], app[BUS], app[MISSION], app[OPERATOR]))
-    setup_scores(app)
+    setup_scores(app, lambda: app[STORE])
     setup_state(app)
-    setup_exports(app)
+    setup_exports(app, app[OPERATOR], lambda: app[STORE])
     cases = [
         ("GET", "/api/highscores?players=1", 503, "database unavailable"),
         ("GET", "/api/highscores?players=0", 400, "players: 0 is outside 1..10"),

@@ -50,7 +50,18 @@ from arena.hub.engine import MAX_MESSAGE_BYTES, ArenaSocketServer
 from arena.hub.engineio_compat import disconnect_all
 from arena.hub.spectators import ArenaRedisManager
 from arena.jsonapi import BodyCaps
-from arena.keys import BODY_CAPS, BUS, CONFIG, GAME_ON, MISSION, OPERATOR, SEATS, SIO, STARTED_AT
+from arena.keys import (
+    BODY_CAPS,
+    BUS,
+    CONFIG,
+    GAME_ON,
+    MISSION,
+    OPERATOR,
+    SEATS,
+    SIO,
+    STARTED_AT,
+    STORE,
+)
 from arena.missions.files import MissionPlan
 from arena.missions.routes import MISSION_UPLOAD, setup_mission_routes
 
@@ -118,10 +129,10 @@ def build_app(
     app.cleanup_ctx.extend(checked_contexts(app, services))
     setup_micro_api(app, MicroApi(config, bus, agents, app[OPERATOR]))
     setup_operator(app, app[OPERATOR])
+    setup_health(app, app[STARTED_AT], lambda: app.get(STORE))
+    setup_scores(app, lambda: app[STORE])  # the store is opened by its context before serving
+    setup_exports(app, app[OPERATOR], lambda: app[STORE])
     for setup_routes in (
-        setup_health,
-        setup_scores,
-        setup_exports,
         setup_boards,
         setup_join,
         setup_state,

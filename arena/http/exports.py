@@ -8,18 +8,19 @@ neutralised with a leading apostrophe, as OWASP advises for CSV injection.
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import logging
 import uuid
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from datetime import UTC, datetime
 from typing import Any
 
 from aiohttp import web
 
+from arena.access.auth import OperatorAuth
 from arena.jsonapi import json_error
-from arena.keys import OPERATOR, STORE
-from arena.store import StoreUnavailable
+from arena.store import Store, StoreUnavailable
 from arena.store.export import GAME_COLUMNS
 
 _LOGGER = logging.getLogger(__name__)
@@ -58,10 +59,11 @@ def csv_lines(rows: Sequence[Sequence[Any]]) -> bytes:
     return out.getvalue().encode("utf-8")
 
 
-async def games_csv(request: web.Request) -> web.StreamResponse:
+async def games_csv(
+    auth: OperatorAuth, store: Callable[[], Store], request: web.Request
+) -> web.StreamResponse:
     """Every stored game, oldest first: a header row, then one row per game."""
-    await request.app[OPERATOR].require(request)
-    store = request.app[STORE]
+    await auth.require(request)
     day = datetime.now(UTC).strftime("%Y%m%d")
     response = web.StreamResponse(
         headers={
@@ -81,7 +83,7 @@ async def games_csv(request: web.Request) -> web.StreamResponse:
             raise _ClientGone from err
 
     try:
-        count = await store.each_game_batch(write)
+        count = await store().each_game_batch(write)
     except _ClientGone:
         return response
     except StoreUnavailable:
@@ -96,6 +98,6 @@ async def games_csv(request: web.Request) -> web.StreamResponse:
     return response
 
 
-def setup_exports(app: web.Application) -> None:
-    """Register the export routes."""
-    app.router.add_get("/api/games.csv", games_csv)
+def setup_exports(app: web.Application, auth: OperatorAuth, store: Callable[[], Store]) -> None:
+    """Register the export routes (operator only, by `auth`) over `store()`."""
+    app.router.add_get("/api/games.csv", functools.partial(games_csv, auth, store))

@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from typing import TypeVar
 
 from aiohttp import web
 
 from arena.jsonapi import json_error
-from arena.keys import STORE
 from arena.model.jsonable import to_jsonable
-from arena.store import StoreUnavailable
+from arena.store import Store, StoreUnavailable
 
 MAX_PLAYERS = 10
 MAX_LIMIT = 100
@@ -38,7 +39,7 @@ def _int_param(request: web.Request, name: str, default: D, low: int, high: int)
     return value
 
 
-async def high_scores(request: web.Request) -> web.Response:
+async def high_scores(store: Callable[[], Store], request: web.Request) -> web.Response:
     """Top N scores for a player count: `?players=1&limit=10[&period=today|all]`."""
     try:
         players = _int_param(request, "players", 1, 1, MAX_PLAYERS)
@@ -51,9 +52,8 @@ async def high_scores(request: web.Request) -> web.Response:
     period = periods[0]
     if period not in ("all", "today"):
         raise json_error(web.HTTPBadRequest, f"period: {period[:32]!r} is not 'all' or 'today'")
-    store = request.app[STORE]
     try:
-        rows = await store.top_scores(players, limit, today=period == "today")
+        rows = await store().top_scores(players, limit, today=period == "today")
     except StoreUnavailable:
         raise json_error(web.HTTPServiceUnavailable, "database unavailable") from None
     return web.json_response(
@@ -61,21 +61,20 @@ async def high_scores(request: web.Request) -> web.Response:
     )
 
 
-async def statistics(request: web.Request) -> web.Response:
+async def statistics(store: Callable[[], Store], request: web.Request) -> web.Response:
     """Convention statistics: games played, average and highest round and score."""
     try:
         players = _int_param(request, "players", None, 1, MAX_PLAYERS)
     except BadQuery as err:
         raise json_error(web.HTTPBadRequest, str(err)) from None
-    store = request.app[STORE]
     try:
-        stats = await store.statistics(players)
+        stats = await store().statistics(players)
     except StoreUnavailable:
         raise json_error(web.HTTPServiceUnavailable, "database unavailable") from None
     return web.json_response(to_jsonable(stats))
 
 
-def setup_scores(app: web.Application) -> None:
-    """Register the score routes."""
-    app.router.add_get("/api/highscores", high_scores)
-    app.router.add_get("/api/statistics", statistics)
+def setup_scores(app: web.Application, store: Callable[[], Store]) -> None:
+    """Register the score routes over the store (made by its cleanup context: `store()` is it)."""
+    app.router.add_get("/api/highscores", functools.partial(high_scores, store))
+    app.router.add_get("/api/statistics", functools.partial(statistics, store))

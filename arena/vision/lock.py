@@ -11,6 +11,7 @@ import numpy as np
 from arena.config import RobotConfig, WorldConfig
 from arena.vision.camera_model import CameraModel
 from arena.vision.detect import Detection, MarkerDetector, filter_configured, regions_around
+from arena.vision.dictionary_hint import DictionaryHint
 from arena.vision.floor import FloorError, MarkerSample, fit_floor, footprint, reprojection_px
 from arena.vision.status import CameraStatus
 from arena.vision.world import WorldEstimator, WorldFrame, missing_markers
@@ -33,17 +34,27 @@ class LockStep:
 class WorldLock:
     """Feeds careful (AprilTag-refined, line-fitted) floor-marker corners to a WorldEstimator."""
 
-    def __init__(self, world: WorldConfig, detector: MarkerDetector, frames_needed: int) -> None:
-        """`frames_needed` good frames are averaged into the locked world frame."""
+    def __init__(
+        self,
+        world: WorldConfig,
+        detector: MarkerDetector,
+        frames_needed: int,
+        configured: frozenset[int] = frozenset(),
+    ) -> None:
+        """`frames_needed` good frames are averaged into the locked world frame; `configured`:
+        every marker id of the arena (the floor markers are added)."""
         self.config = world
+        self.configured = configured | frozenset(world.floor_marker_ids())
         self.detector = detector
         self.estimator = WorldEstimator(world, frames_needed)
         self._waiting_frames = 0
+        self._hint = DictionaryHint(detector.name)
 
     def reset(self) -> None:
         """Start gathering again (refresh)."""
         self.estimator.reset()
         self._waiting_frames = 0
+        self._hint.reset()
 
     def step(self, gray: np.ndarray, coarse: list[Detection], model: CameraModel) -> LockStep:
         """Use one frame: `coarse` is the fast search's result on it."""
@@ -77,9 +88,26 @@ class WorldLock:
         if missing:
             # The dictionary too: markers printed from another one are simply never seen.
             waiting = f"{missing_markers(self.config, missing)} of {self.detector.name}"
+            waiting = _with_hint(waiting, self._hint, gray, detections, self.configured)
             return LockStep(detections, CameraStatus.WAITING_FOR_MARKERS, waiting, None)
         progress = f"{self.estimator.collected}/{self.estimator.frames_needed}"
         return LockStep(detections, CameraStatus.LOCKING, progress, None)
+
+
+def _with_hint(
+    detail: str,
+    hint: DictionaryHint,
+    gray: np.ndarray,
+    seen: list[Detection],
+    configured: frozenset[int],
+) -> str:
+    """`detail`, and while no configured marker at all is in view, which other dictionary's
+    markers are (probed now and then)."""
+    if any(d.marker_id in configured for d in seen):
+        hint.reset()
+        return detail
+    found = hint.waiting(gray, len(seen))
+    return f"{detail}; {found}" if found else detail
 
 
 class CameraFrameLock:
@@ -95,11 +123,13 @@ class CameraFrameLock:
         self.frames_needed = max(1, frames_needed)
         self._frames: list[list[MarkerSample]] = []
         self._waiting_frames = 0
+        self._hint = DictionaryHint(detector.name)
 
     def reset(self) -> None:
         """Start gathering again (refresh re-estimates the floor)."""
         self._frames.clear()
         self._waiting_frames = 0
+        self._hint.reset()
 
     def _robot_markers(self, detections: list[Detection]) -> list[Detection]:
         """The configured robots' markers, each seen once."""
@@ -116,6 +146,7 @@ class CameraFrameLock:
         if not seen:
             ids = ", ".join(str(i) for i in sorted(self.robots))
             detail = f"robot markers {ids} of {self.detector.name} (world frame camera)"
+            detail = _with_hint(detail, self._hint, gray, coarse, frozenset(self.robots))
             return LockStep(coarse, CameraStatus.WAITING_FOR_MARKERS, detail, None)
         careful = self._robot_markers(
             self.detector.detect_careful(gray, regions_around(seen, gray.shape, 0.5))

@@ -90,7 +90,7 @@ class FrameProcessor:
         self._lock: WorldLock | CameraFrameLock = (
             CameraFrameLock(self._robots, self.detector, lock_frames)
             if config.world.frame == "camera"
-            else WorldLock(config.world, self.detector, lock_frames)
+            else WorldLock(config.world, self.detector, lock_frames, self._wanted)
         )
         self._full_search_every = max(1, full_search_every)
         self._since_full = 0

@@ -137,7 +137,10 @@ def write_scene(
         root / "arena.toml",
     )
     renderer.model.save(paths.calibration)
-    paths.config.write_text(arena_toml(spec, "calibration.yaml", "frames"), encoding="utf-8")
+    # A scene without floor markers is tracked in the camera's own frame.
+    frame = "origin_marker" if spec.floor_markers else "camera"
+    config = arena_toml(spec, "calibration.yaml", "frames", frame=frame)
+    paths.config.write_text(config, encoding="utf-8")
     truth = []
     with paths.truth_csv.open("w", newline="", encoding="utf-8") as fh:
         out = csv.writer(fh)

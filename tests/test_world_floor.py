@@ -179,3 +179,12 @@ def test_rendered_robots_lock_the_camera_frame(tmp_path) -> None:
         assert math.hypot(got.x - x, got.y - y) < 0.025, robot.name
         error = math.remainder(got.yaw - math.atan2(heading[1], heading[0]), math.tau)
         assert abs(error) < math.radians(1.0), robot.name
+    # Refresh: the floor is estimated again from the next frames.
+    first = processor.world
+    processor.refresh_world()
+    again = [
+        processor.process_encoded(renderer.encode(renderer.render(n / 30)), n / 30, n)
+        for n in range(6, 9)
+    ]
+    assert [r.status for r in again] == ["locking world frame", "locking world frame", "ok"]
+    assert processor.world is not None and processor.world is not first

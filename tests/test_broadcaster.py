@@ -63,7 +63,8 @@ def test_to_jsonable_writes_score_rows_as_json() -> None:
     when = datetime(2026, 12, 14, 5, 0, tzinfo=UTC)
     row = HighScore(id=3, game_id=game, nickname="Ada", score=900, players=1, created_at=when)
     assert to_jsonable(row) == {"id": 3, "game_id": str(game), "nickname": "Ada", "score": 900,
-                                "players": 1, "created_at": "2026-12-14T05:00:00+00:00"}  # fmt: skip
+                                "players": 1, "created_at": "2026-12-14T05:00:00+00:00",
+                                "arena": ""}  # fmt: skip
 
 
 async def test_snapshot_then_diffs() -> None:

@@ -22,7 +22,10 @@ def store_context(
         """Open the store (its heavy imports only now), yield, close it."""
         from arena.store import Store
 
-        store = await Store.open(database_url, app[CONFIG].server.data_dir)
+        config = app[CONFIG]
+        store = await Store.open(
+            database_url, config.server.data_dir, arena=config.league.arena or ""
+        )
         app[STORE] = store
         _LOGGER.info("score store open (database %s)", await store.database_status())
         yield

@@ -24,6 +24,7 @@ from arena.config.types import (
     DatabaseConfig,
     GatewayConfig,
     HubConfig,
+    LeagueConfig,
     MarkersConfig,
     MissionsConfig,
     OperatorConfig,
@@ -103,6 +104,7 @@ def parse_config(
         operator=read_table(OperatorConfig, table("operator"), ctx),
         recording=_recording(table("recording"), ctx),
         hub=read_table(HubConfig, table("hub"), ctx),
+        league=read_table(LeagueConfig, table("league"), ctx),
     )
 
 

@@ -614,6 +614,19 @@ class RecordingConfig:
         return self.dir if self.dir.is_absolute() else data_dir / self.dir
 
 
+@config_table
+class LeagueConfig:
+    """Several arenas on one PostgreSQL (`database.url`): each stores its games under its name,
+    and its kiosk shows its own boards beside the league's."""
+
+    arena: str | None = setting(
+        Text(min_len=1, max_len=64),
+        default=None,
+        default_doc="none: no league, the boards hold every game in the database",
+        doc="this arena's name in the league, on every game it stores",
+    )
+
+
 def _redis_url_problem(url: str) -> str | None:
     scheme, sep, rest = url.partition("://")
     if not sep or scheme not in ("redis", "rediss", "unix") or not rest:
@@ -653,6 +666,7 @@ class ArenaConfig:
     operator: OperatorConfig = field(default_factory=OperatorConfig)
     recording: RecordingConfig | None = None  # None: nothing is recorded
     hub: HubConfig = field(default_factory=HubConfig)
+    league: LeagueConfig = field(default_factory=LeagueConfig)
 
     def robot(self, name: str) -> RobotConfig | None:
         """The robot called `name`, or None."""
@@ -684,5 +698,6 @@ TOP_LEVEL: dict[str, Kind[Any]] = {
     "game": Table(GameConfig),
     "recording": Table(RecordingConfig),
     "hub": Table(HubConfig),
+    "league": Table(LeagueConfig),
 }
 """The top-level tables and arrays of tables of arena.toml, in the reference's order."""

@@ -219,8 +219,23 @@ class GamePush:
                         "all": [to_jsonable(r) for r in top],
                         "today": [to_jsonable(r) for r in today],
                     }
+            league = await self._league_boards() if self._store.arena else None
         except OSError as err:  # StoreUnavailable
             return {"error": f"scores unavailable: {err}"}
+        answer: dict[str, Any] = {"boards": boards, "statistics": to_jsonable(stats)}
+        if league is not None:
+            answer["arena"] = self._store.arena
+            answer["league"] = league
+        return answer
+
+    async def _league_boards(self) -> dict[str, Any]:
+        """Every arena's best of all time per player count, with the league's statistics."""
+        boards = {}
+        for players in range(1, MAX_PLAYERS + 1):
+            top = await self._store.top_scores(players, TOP, league=True)
+            if top:
+                boards[str(players)] = [to_jsonable(r) for r in top]
+        stats = await self._store.statistics(league=True)
         return {"boards": boards, "statistics": to_jsonable(stats)}
 
     # ----- the flush ---------------------------------------------------------------------------

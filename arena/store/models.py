@@ -82,6 +82,7 @@ class HighScore:
     score: int
     players: int
     created_at: datetime
+    arena: str = ""  # the arena that played it, in a league
 
 
 @dataclass(frozen=True, slots=True)

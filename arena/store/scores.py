@@ -9,25 +9,26 @@ from arena.store.migrations import Connection
 from arena.store.models import GameResult, HighScore, Statistics, validate_nickname
 
 _INSERT_GAME = """
-INSERT INTO games (id, started_at, ended_at, players, rounds_reached, score, robots)
-VALUES ($1, $2, $3, $4, $5, $6, $7)
+INSERT INTO games (id, started_at, ended_at, players, rounds_reached, score, robots, arena)
+VALUES ($1, $2, $3, $4, $5, $6, $7, $8)
 ON CONFLICT (id) DO NOTHING
 """
 
 # Score, player count and time come from the game row, so the board always matches `games`;
 # created_at is when the game ended, so a result replayed from the outbox keeps its day.
 _INSERT_HIGH_SCORE = """
-INSERT INTO high_scores (game_id, nickname, score, players, created_at)
-SELECT id, $2, score, players, ended_at FROM games WHERE id = $1
+INSERT INTO high_scores (game_id, nickname, score, players, created_at, arena)
+SELECT id, $2, score, players, ended_at, arena FROM games WHERE id = $1
 ON CONFLICT (game_id) DO NOTHING
 RETURNING id
 """
 
 # A board leaves out hidden nicknames and the entries from before its last reset (003_boards).
 _TOP = """
-SELECT h.id, h.game_id, h.nickname, h.score, h.players, h.created_at
+SELECT h.id, h.game_id, h.nickname, h.score, h.players, h.created_at, h.arena
 FROM high_scores h
 WHERE h.players = $1 AND ($3::timestamptz IS NULL OR h.created_at >= $3)
+  AND ($4::text IS NULL OR h.arena = $4)
   AND h.created_at > coalesce(
         (SELECT max(r.reset_at) FROM board_resets r WHERE r.players = $1 OR r.players IS NULL),
         '-infinity')
@@ -46,12 +47,12 @@ SELECT count(*) FILTER (WHERE rounds_reached > 1) AS games_played,
        max(score) FILTER (WHERE rounds_reached > 1) AS highest_score,
        count(*) FILTER (WHERE rounds_reached <= 1) AS round_one_games
 FROM games
-WHERE $1::smallint IS NULL OR players = $1
+WHERE ($1::smallint IS NULL OR players = $1) AND ($2::text IS NULL OR arena = $2)
 """
 
 
-async def insert_game(conn: Connection, result: GameResult) -> bool:
-    """Insert a finished game; False when that game id is already stored (a replay)."""
+async def insert_game(conn: Connection, result: GameResult, arena: str = "") -> bool:
+    """Insert a finished game of `arena`; False when that game id is already stored (a replay)."""
     status = await conn.execute(
         _INSERT_GAME,
         result.id,
@@ -61,6 +62,7 @@ async def insert_game(conn: Connection, result: GameResult) -> bool:
         result.rounds_reached,
         result.score,
         list(result.robots),
+        arena,
     )
     return status == "INSERT 0 1"
 
@@ -74,27 +76,36 @@ async def register_score(conn: Connection, game_id: uuid.UUID, nickname: str) ->
     return await conn.fetchval(_INSERT_HIGH_SCORE, game_id, clean) is not None
 
 
-async def record_game(conn: Connection, result: GameResult, nickname: str | None) -> None:
-    """Store a game and (with a nickname) its high score, atomically and idempotently."""
+async def record_game(
+    conn: Connection, result: GameResult, nickname: str | None, arena: str = ""
+) -> None:
+    """Store a game of `arena` and (with a nickname) its high score, atomically and idempotently."""
     async with conn.transaction():
-        await insert_game(conn, result)
+        await insert_game(conn, result, arena)
         if nickname is not None:
             await register_score(conn, result.id, nickname)
 
 
 async def top_scores(
-    conn: Connection, players: int, limit: int = 10, since: datetime | None = None
+    conn: Connection,
+    players: int,
+    limit: int = 10,
+    since: datetime | None = None,
+    arena: str | None = None,
 ) -> list[HighScore]:
-    """The best `limit` entries for a player count, optionally only those at/after `since`."""
+    """The best `limit` entries for a player count, optionally only those at/after `since`, of
+    one arena (None: every arena of the league)."""
     if limit < 1:
         raise ValueError(f"limit must be at least 1, not {limit}")
-    rows = await conn.fetch(_TOP, players, limit, since)
+    rows = await conn.fetch(_TOP, players, limit, since, arena)
     return [HighScore(**dict(row)) for row in rows]
 
 
-async def statistics(conn: Connection, players: int | None = None) -> Statistics:
-    """Games played, average and highest round and score (for one player count or all), of
-    the games that left round 1; `round_one_games` counts the others."""
-    row = await conn.fetchrow(_STATISTICS, players)
+async def statistics(
+    conn: Connection, players: int | None = None, arena: str | None = None
+) -> Statistics:
+    """Games played, average and highest round and score (for one player count or all, of one
+    arena or of every one), of the games that left round 1; `round_one_games` counts the others."""
+    row = await conn.fetchrow(_STATISTICS, players, arena)
     assert row is not None  # an aggregate always has one row
     return Statistics(players=players, **dict(row))

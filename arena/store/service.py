@@ -50,8 +50,12 @@ class Store:
         cluster: EmbeddedPostgres | None,
         backoff: Backoff,
         migrations_dir: Path,
+        arena: str = "",
     ) -> None:
         """Assemble an opened store; use `Store.open`."""
+        # The arena's name in a league ('' outside one): its games are stored under it, and its
+        # own boards show only them.
+        self.arena = arena
         self._pool = pool
         self._outbox = outbox
         self._cluster = cluster
@@ -72,6 +76,7 @@ class Store:
         *,
         backoff: Backoff | None = None,
         migrations_dir: Path = SQL_DIR,
+        arena: str = "",
     ) -> Store:
         """Open the store: embedded cluster when `url` is None; an unreachable `url` opens "down"."""
         data_dir = Path(data_dir)
@@ -93,7 +98,7 @@ class Store:
             if cluster is not None:
                 await cluster.stop()
             raise
-        store = cls(pool, outbox, cluster, backoff or Backoff(), migrations_dir)
+        store = cls(pool, outbox, cluster, backoff or Backoff(), migrations_dir, arena)
         try:
             await store._prepare()
         except Exception as err:
@@ -195,21 +200,24 @@ class Store:
         self._wake.set()
 
     async def top_scores(
-        self, players: int, limit: int = 10, today: bool = False
+        self, players: int, limit: int = 10, today: bool = False, league: bool = False
     ) -> list[HighScore]:
-        """The best `limit` high scores for a player count, all time or since local midnight."""
+        """The best `limit` high scores for a player count, all time or since local midnight, of
+        this arena (of every arena of the league with `league`; outside a league, every game)."""
         if not 1 <= players <= MAX_PLAYERS:
             raise ValueError(f"players: {players} is outside 1..{MAX_PLAYERS}")
         if not 1 <= limit <= MAX_TOP:
             raise ValueError(f"limit: {limit} is outside 1..{MAX_TOP}")
         since = local_midnight() if today else None
-        return await self._read(lambda conn: scores.top_scores(conn, players, limit, since))
+        arena = None if league or not self.arena else self.arena
+        return await self._read(lambda conn: scores.top_scores(conn, players, limit, since, arena))
 
-    async def statistics(self, players: int | None = None) -> Statistics:
+    async def statistics(self, players: int | None = None, league: bool = False) -> Statistics:
         """Games played, average and highest round and score (one player count, or all)."""
         if players is not None and not 1 <= players <= MAX_PLAYERS:
             raise ValueError(f"players: {players} is outside 1..{MAX_PLAYERS}")
-        return await self._read(lambda conn: scores.statistics(conn, players))
+        arena = None if league or not self.arena else self.arena
+        return await self._read(lambda conn: scores.statistics(conn, players, arena))
 
     async def hide_nickname(self, nickname: str, by_whom: str) -> bool:
         """Hide a nickname from every board (arena.store.boards); False if hidden already."""
@@ -264,7 +272,10 @@ class Store:
 
     async def _write(self, entry: OutboxEntry) -> None:
         """Write one entry (idempotent: replays of the same game id change nothing)."""
-        await self._with_conn(lambda conn: scores.record_game(conn, entry.result, entry.nickname))
+        # An arena's outbox holds its own games only: stamped with its name when they are written.
+        await self._with_conn(
+            lambda conn: scores.record_game(conn, entry.result, entry.nickname, self.arena)
+        )
 
     def _mark_down(self, err: BaseException) -> None:
         """Remember that the database failed; log the transition once."""

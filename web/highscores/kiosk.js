@@ -52,6 +52,28 @@ function show(index) {
   $('boards').replaceChildren(...(anyScore ? pages[page].map(board) : []));
   document.body.dataset.page = String(page);
   document.body.dataset.players = pages[page].join(',');
+  showLeague(pages[page]);
+}
+
+// With [league] arena: every arena's best for the player counts on screen, each with its arena.
+const LEAGUE_ROWS = 3; // below this arena's boards, on the same TV screen
+let league = null;
+function showLeague(counts) {
+  $('league').hidden = !league;
+  if (!league) return;
+  $('league-boards').replaceChildren(...counts.map((players) => {
+    const rows = (league.boards?.[String(players)] ?? []).slice(0, LEAGUE_ROWS);
+    const items = rows.map((row) => el('li', '', { 'data-id': String(row.id) }, [
+      el('span', row.nickname, { class: 'name' }),
+      el('span', row.arena || '–', { class: 'arena' }),
+      el('span', row.score, { class: 'points' }),
+    ]));
+    if (!items.length) items.push(el('li', 'None in the league yet', { class: 'none' }));
+    return el('div', '', { class: 'league-count', 'data-players': String(players) }, [
+      el('h3', `${players} player${players === 1 ? '' : 's'}`),
+      el('ol', '', { class: 'board' }, items),
+    ]);
+  }));
 }
 
 function schedule() {
@@ -84,6 +106,7 @@ function onScores(message) {
   $('link').dataset.state = 'connected';
   boards = message?.boards ?? {};
   stats = message?.statistics ?? null;
+  league = message?.league ?? null;
   statistics();
   // A score not seen before: show its screen now, marked, and restart the cycle from there.
   const ids = new Map();

@@ -110,7 +110,8 @@ async def test_the_kiosk_shows_this_arenas_board_and_the_leagues(
         )
         assert mine == ["ada"]
         league = await page.eval_on_selector_all(
-            ".league-count[data-players='1'] li", "rows => rows.map(r => [...r.children].map(c => c.textContent))"
+            ".league-count[data-players='1'] li",
+            "rows => rows.map(r => [...r.children].map(c => c.textContent))",
         )
         assert league == [["cy", "Hall B", "900"], ["ada", "Hall A", "500"]]
         await page.screenshot(path=str(tmp_path / "league.png"))

@@ -133,7 +133,6 @@ async def test_a_player_from_home_to_the_kiosk(
         pushes = int(await kiosk.evaluate("document.body.dataset.pushes"))
         await register.click("#submit")
         submitted = time.monotonic()
-        await register.wait_for_url(f"{base}/")  # Submit goes home, as the seed's page did
         # The kiosk shows it within a second, as text.
         await kiosk.wait_for_function(
             f"document.body.dataset.pushes > {pushes} && [...document.querySelectorAll"
@@ -141,6 +140,8 @@ async def test_a_player_from_home_to_the_kiosk(
             timeout=1000,
         )
         assert time.monotonic() - submitted < 1.0
+        # Submit goes home, as the seed's page did (by now the navigation may be over).
+        await eventually(lambda: register.url == f"{base}/", timeout_s=10)
         assert await kiosk.locator("#boards svg").count() == 0
         assert await kiosk.get_attribute("body", "data-players") == "1,2"
         # A game that never left round 1 is left out of the statistics, and the kiosk says so.

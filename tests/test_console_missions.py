@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from arena.http.operator import setup_operator
-from arena.http.state import setup_state
+from arena.http.state import StateRoutes, setup_state
 from arena.http.static import setup_static
-from arena.keys import OPERATOR
+from arena.keys import BUS, CAMERAS, CONFIG, MISSION, OPERATOR
 from arena.missions.routes import setup_mission_routes
 from arena.missions.runner import RunState
 from tests.missions_kit import arena, facing
@@ -28,7 +28,12 @@ DRAW_TOKEN = "r1-console-link-Qw83nZ5t"
 def routes(app) -> None:
     """The console page and the APIs it uses."""
     setup_operator(app, app[OPERATOR])
-    setup_state(app)
+    setup_state(
+        app,
+        StateRoutes(
+            app[CONFIG], app[BUS], lambda: app.get(CAMERAS, {}), app.get(MISSION), app[OPERATOR]
+        ),
+    )
     setup_mission_routes(app)
     setup_static(app)
 

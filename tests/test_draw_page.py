@@ -9,9 +9,9 @@ import math
 import pytest
 
 from arena.http.operator import setup_operator
-from arena.http.state import setup_state
+from arena.http.state import StateRoutes, setup_state
 from arena.http.static import setup_static
-from arena.keys import OPERATOR
+from arena.keys import BUS, CAMERAS, CONFIG, MISSION, OPERATOR
 from arena.missions.routes import setup_mission_routes
 from arena.missions.runner import RunState
 from arena.model.paths import polyline
@@ -27,7 +27,12 @@ PAPER = [0.2, 0.2, 1.2, 1.0]
 def routes(app) -> None:
     """Pages and APIs the drawing page uses."""
     setup_operator(app, app[OPERATOR])
-    setup_state(app)
+    setup_state(
+        app,
+        StateRoutes(
+            app[CONFIG], app[BUS], lambda: app.get(CAMERAS, {}), app.get(MISSION), app[OPERATOR]
+        ),
+    )
     setup_mission_routes(app)
     setup_static(app)
 

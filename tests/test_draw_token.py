@@ -11,8 +11,8 @@ from aiohttp import ClientSession
 
 from arena.config import ConfigError, parse_config
 from arena.http.operator import setup_operator
-from arena.http.state import setup_state
-from arena.keys import OPERATOR
+from arena.http.state import StateRoutes, setup_state
+from arena.keys import BUS, CAMERAS, CONFIG, MISSION, OPERATOR
 from arena.missions.routes import setup_mission_routes
 from arena.missions.runner import RunState
 from tests.missions_kit import arena, facing
@@ -28,7 +28,12 @@ STROKE = {"strokes": [[[0.4, 0.4], [0.8, 0.4], [0.8, 0.7]]]}
 
 def routes(app) -> None:
     setup_operator(app, app[OPERATOR])
-    setup_state(app)
+    setup_state(
+        app,
+        StateRoutes(
+            app[CONFIG], app[BUS], lambda: app.get(CAMERAS, {}), app.get(MISSION), app[OPERATOR]
+        ),
+    )
     setup_mission_routes(app)
 
 

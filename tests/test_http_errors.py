@@ -13,7 +13,7 @@ from arena.http.errors import json_errors
 from arena.http.exports import setup_exports
 from arena.http.micro import MicroApi, mission_of, setup_micro_api
 from arena.http.scores import setup_scores
-from arena.http.state import setup_state
+from arena.http.state import StateRoutes, setup_state
 from arena.keys import BUS, CAMERAS, CONFIG, MISSION, OPERATOR, STORE
 from arena.sim.ports import free_port_block
 from arena.store import Store
@@ -31,7 +31,12 @@ async def test_routes_and_aiohttp_answer_errors_in_one_shape(tmp_path: Path) -> 
     app[MISSION] = mission_of(app[CONFIG])
     setup_micro_api(app, MicroApi(app[CONFIG], app[BUS], app[MISSION], app[OPERATOR]))
     setup_scores(app, lambda: app[STORE])
-    setup_state(app)
+    setup_state(
+        app,
+        StateRoutes(
+            app[CONFIG], app[BUS], lambda: app.get(CAMERAS, {}), app.get(MISSION), app[OPERATOR]
+        ),
+    )
     setup_exports(app, app[OPERATOR], lambda: app[STORE])
     cases = [
         ("GET", "/api/highscores?players=1", 503, "database unavailable"),

@@ -10,7 +10,7 @@ from aiohttp.test_utils import TestClient, TestServer
 from arena.access.auth import OperatorAuth
 from arena.bus import POSES, Bus
 from arena.http.micro import MicroApi, mission_of, setup_micro_api
-from arena.keys import BUS, CONFIG, MISSION
+from arena.keys import BUS, CAMERAS, CONFIG, MISSION
 from arena.model.mission import LocalEstimate, Mission, MissionError, cut_path
 from arena.model.types import Pose2D, PoseSource, RobotPose
 from tests.http_kit import served_config, serving
@@ -165,14 +165,23 @@ def test_restore_keeps_ready_and_go_only_for_the_same_paths():
 
 
 async def test_local_estimate_is_shown_to_the_operator():
-    from arena.http.state import setup_state
+    from arena.http.state import StateRoutes, setup_state
 
     app = web.Application()
     app[CONFIG] = make_config(["a", "b"], pool_size=1)
     app[BUS] = Bus()
     app[MISSION] = mission_of(app[CONFIG])
     setup_micro_api(app, MicroApi(app[CONFIG], app[BUS], app[MISSION], OperatorAuth(None)))
-    setup_state(app)
+    setup_state(
+        app,
+        StateRoutes(
+            app[CONFIG],
+            app[BUS],
+            lambda: app.get(CAMERAS, {}),
+            app.get(MISSION),
+            OperatorAuth(None),
+        ),
+    )
     async with TestClient(TestServer(app)) as client:
         robots = (await (await client.get("/api/robots")).json())["robots"]
         assert [r["local"] for r in robots] == [None, None]

@@ -9,8 +9,8 @@ import pytest
 from aiohttp import ClientSession, CookieJar
 
 from arena.http.operator import setup_operator
-from arena.http.state import setup_state
-from arena.keys import OPERATOR
+from arena.http.state import StateRoutes, setup_state
+from arena.keys import BUS, CAMERAS, CONFIG, MISSION, OPERATOR
 from arena.missions.routes import setup_mission_routes
 from arena.missions.runner import RunState
 from tests.missions_kit import arena, facing
@@ -24,7 +24,12 @@ PASSWORD = "draw-and-go-7"
 def routes(app) -> None:
     """The operator session and the routes these tests use."""
     setup_operator(app, app[OPERATOR])
-    setup_state(app)
+    setup_state(
+        app,
+        StateRoutes(
+            app[CONFIG], app[BUS], lambda: app.get(CAMERAS, {}), app.get(MISSION), app[OPERATOR]
+        ),
+    )
     setup_mission_routes(app)
 
 

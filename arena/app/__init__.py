@@ -44,7 +44,7 @@ from arena.http.operator import setup_operator
 from arena.http.play import setup_play
 from arena.http.recordings import setup_recordings
 from arena.http.scores import setup_scores
-from arena.http.state import setup_state
+from arena.http.state import StateRoutes, setup_state
 from arena.http.static import setup_static
 from arena.hub.engine import MAX_MESSAGE_BYTES, ArenaSocketServer
 from arena.hub.engineio_compat import disconnect_all
@@ -53,6 +53,7 @@ from arena.jsonapi import BodyCaps
 from arena.keys import (
     BODY_CAPS,
     BUS,
+    CAMERAS,
     CONFIG,
     GAME_ON,
     MISSION,
@@ -132,10 +133,10 @@ def build_app(
     setup_health(app, app[STARTED_AT], lambda: app.get(STORE))
     setup_scores(app, lambda: app[STORE])  # the store is opened by its context before serving
     setup_exports(app, app[OPERATOR], lambda: app[STORE])
+    setup_state(app, StateRoutes(config, bus, lambda: app.get(CAMERAS, {}), agents, app[OPERATOR]))
     for setup_routes in (
         setup_boards,
         setup_join,
-        setup_state,
         setup_play,
         setup_mission_routes,
         setup_recordings,

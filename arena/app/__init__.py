@@ -58,6 +58,7 @@ from arena.keys import (
     GAME_ON,
     MISSION,
     OPERATOR,
+    RECORDING,
     SEATS,
     SIO,
     STARTED_AT,
@@ -133,13 +134,13 @@ def build_app(
     setup_health(app, app[STARTED_AT], lambda: app.get(STORE))
     setup_scores(app, lambda: app[STORE])  # the store is opened by its context before serving
     setup_exports(app, app[OPERATOR], lambda: app[STORE])
+    setup_recordings(app, app[OPERATOR], lambda: app.get(RECORDING))
     setup_state(app, StateRoutes(config, bus, lambda: app.get(CAMERAS, {}), agents, app[OPERATOR]))
     for setup_routes in (
         setup_boards,
         setup_join,
         setup_play,
         setup_mission_routes,
-        setup_recordings,
         setup_static,
     ):
         setup_routes(app)

@@ -3,22 +3,26 @@
 from __future__ import annotations
 
 import asyncio
+import functools
 import re
+from collections.abc import Callable
 
 from aiohttp import web
 
+from arena.access.auth import OperatorAuth
 from arena.jsonapi import json_error
-from arena.keys import OPERATOR, RECORDING
-from arena.recording.writer import list_recordings
+from arena.recording.writer import RecordingWriter, list_recordings
 
 # Only names the writer makes: nothing a request sends can name another file.
 NAME = re.compile(r"arena-\d{8}T\d{6}Z(-\d{1,3})?\.mcap")
 
 
-async def recordings(request: web.Request) -> web.Response:
+async def recordings(
+    auth: OperatorAuth, recorder: Callable[[], RecordingWriter | None], request: web.Request
+) -> web.Response:
     """The recordings on disk, newest first, and what the recorder is doing."""
-    await request.app[OPERATOR].require(request)
-    writer = request.app.get(RECORDING)
+    await auth.require(request)
+    writer = recorder()
     if writer is None:
         return web.json_response({"recording": False, "files": []})
     files = await asyncio.to_thread(list_recordings, writer.directory)
@@ -35,10 +39,12 @@ async def recordings(request: web.Request) -> web.Response:
     )
 
 
-async def download(request: web.Request) -> web.StreamResponse:
+async def download(
+    auth: OperatorAuth, recorder: Callable[[], RecordingWriter | None], request: web.Request
+) -> web.StreamResponse:
     """One recording as a file (the one being written reads up to its last flushed chunk)."""
-    await request.app[OPERATOR].require(request)
-    writer = request.app.get(RECORDING)
+    await auth.require(request)
+    writer = recorder()
     name = request.match_info["name"]
     if writer is None or not NAME.fullmatch(name):
         raise json_error(web.HTTPNotFound, "no such recording")
@@ -54,7 +60,10 @@ async def download(request: web.Request) -> web.StreamResponse:
     )
 
 
-def setup_recordings(app: web.Application) -> None:
-    """Register the routes (operator only; without `[recording]` the list is empty)."""
-    app.router.add_get("/api/recordings", recordings)
-    app.router.add_get("/api/recordings/{name}", download)
+def setup_recordings(
+    app: web.Application, auth: OperatorAuth, recorder: Callable[[], RecordingWriter | None]
+) -> None:
+    """Register the routes (operator only; without `[recording]` the list is empty).
+    `recorder()` is the recording context's writer (None without `[recording] dir`)."""
+    app.router.add_get("/api/recordings", functools.partial(recordings, auth, recorder))
+    app.router.add_get("/api/recordings/{name}", functools.partial(download, auth, recorder))

@@ -102,6 +102,7 @@ def test_the_machine_certificate_names_this_machine_and_keeps_its_key_private(
     assert sorted(p.name for p in files.cert.parent.iterdir()) == ["ca.pem", "cert.pem", "key.pem"]
 
 
+@pytest.mark.browser
 async def test_serve_answers_https_pages_api_and_socketio_over_wss(
     tmp_path: Path, pg_database: str
 ) -> None:
@@ -187,6 +188,7 @@ async def _in_chromium(base: str, args: list[str], *, secure: bool, shot: Path) 
             await browser.close()
 
 
+@pytest.mark.browser
 async def test_plain_http_from_a_lan_name_shows_what_the_player_loses(
     tmp_path: Path, pg_database: str
 ) -> None:

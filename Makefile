@@ -80,10 +80,14 @@ chromium:
 poppler:
 	$(call ensure_debian,command -v pdftoppm >/dev/null,poppler-utils)
 
-lint: python-deps
+# Python: ruff and mypy; the pages: ESLint and TypeScript's checker over their JSDoc types
+# (web/eslint.config.js, web/tsconfig.json; both npm devDependencies, hence web-deps).
+lint: python-deps web-deps
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/mypy
+	cd web && node_modules/.bin/eslint --max-warnings 0 .
+	cd web && node_modules/.bin/tsc -p tsconfig.json && node_modules/.bin/tsc -p test/tsconfig.json
 
 # The configuration reference in docs/configuration.md, made from arena/config/types.py.
 docs: python-deps

@@ -5,7 +5,7 @@ import {
 } from './geometry.js';
 
 const POLL_MS = 200;
-const canvas = document.getElementById('canvas');
+const canvas = /** @type {HTMLCanvasElement} */ (document.getElementById('canvas'));
 const ctx = canvas.getContext('2d');
 const message = document.getElementById('message');
 const robotsLabel = document.getElementById('robots');
@@ -50,7 +50,9 @@ async function init() {
     state.setup = await api('GET', '/api/draw');
   } catch (err) {
     say(`Cannot draw here: ${err.message}.`);
-    for (const id of ['clear', 'done', 'quit']) document.getElementById(id).disabled = true;
+    for (const id of ['clear', 'done', 'quit']) {
+      /** @type {HTMLButtonElement} */ (document.getElementById(id)).disabled = true;
+    }
     return;
   }
   const { paper, area } = state.setup;
@@ -207,7 +209,7 @@ function finished(progress) {
 }
 
 function showImage(url) {
-  document.getElementById('result-image').src = `${url}?t=${Date.now()}`;
+  /** @type {HTMLImageElement} */ (document.getElementById('result-image')).src = `${url}?t=${Date.now()}`;
   document.getElementById('result').hidden = false;
 }
 

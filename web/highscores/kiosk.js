@@ -8,13 +8,19 @@ import { $, el, getJson } from '../shared/common.js';
 import { figure, kioskEmptyText, kioskPages, roundOneNote } from '../shared/logic.js';
 
 const CYCLE_MS = 10_000;
+/** @type {Object<string, {all?: import('../shared/wire.js').HighScore[], today?: import('../shared/wire.js').HighScore[]}>} */
 let boards = {};
+/** @type {import('../shared/wire.js').Statistics | null} */
 let stats = null;
 let page = 0;
 let seen = null; // score ids shown so far (null before the first push)
 let fresh = new Set();
 let timer = null;
 
+/**
+ * @param {import('../shared/wire.js').HighScore[]} rows
+ * @param {string} none
+ */
 function list(rows, none) {
   const items = rows.map((row) => {
     const item = el('li', '', { 'data-id': String(row.id) }, [
@@ -97,6 +103,7 @@ function statistics() {
   $('round-one').textContent = note;
 }
 
+/** @param {import('../shared/wire.js').KioskScores} message */
 function onScores(message) {
   if (message?.error) {
     $('link').dataset.state = 'error';

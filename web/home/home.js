@@ -15,7 +15,7 @@ function render() {
   $('game-detail').textContent = view.detail;
   $('message').textContent = view.message;
   $('start').hidden = !view.start.shown;
-  $('start').disabled = !view.start.enabled;
+  /** @type {HTMLButtonElement} */ ($('start')).disabled = !view.start.enabled;
   $('ready-step').hidden = !view.seat;
   $('register-card').hidden = !view.register;
   if (view.register) $('last-score').textContent = String(view.register.score);
@@ -31,7 +31,7 @@ async function refresh() {
 }
 
 $('start').addEventListener('click', async () => {
-  $('start').disabled = true;
+  /** @type {HTMLButtonElement} */ ($('start')).disabled = true;
   const answer = await postJson('/api/start');
   refusal = answer.ok ? '' : answer.body.error ?? `refused (${answer.status})`;
   await refresh();

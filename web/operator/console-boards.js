@@ -10,7 +10,7 @@ const MAX_PLAYERS = 10;
 
 /** Ask in the console's dialog; resolves true when the operator confirms. */
 export function confirmInDialog(text, action) {
-  const dialog = $('confirm');
+  const dialog = /** @type {HTMLDialogElement} */ ($('confirm'));
   $('confirm-text').textContent = text;
   $('confirm-ok').textContent = action;
   return new Promise((resolve) => {
@@ -73,12 +73,12 @@ export function openBoards() {
 
   $('hide-form').addEventListener('submit', (event) => {
     event.preventDefault();
-    const nickname = $('hide-name').value.trim();
+    const nickname = /** @type {HTMLInputElement} */ ($('hide-name')).value.trim();
     if (nickname) hide(nickname);
   });
   $('reset-form').addEventListener('submit', (event) => {
     event.preventDefault();
-    const value = $('reset-players').value;
+    const value = /** @type {HTMLSelectElement} */ ($('reset-players')).value;
     const players = value ? Number(value) : null;
     const which = players == null ? 'every board' : `the ${players}-player board`;
     change('reset', { players }, `Reset ${which}? Every entry so far leaves it (games and statistics stay).`, 'Reset');

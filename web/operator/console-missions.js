@@ -44,11 +44,11 @@ export function openMissions() {
     const last = data.last_run;
     $('mission-last').textContent = last ? `Last run ${last.name}: ${last.outcome}` : '';
     const busy = data.state === 'running' || data.state === 'paused';
-    $('mission-start').disabled = busy || !mission;
-    $('mission-pause').disabled = data.state !== 'running';
-    $('mission-resume').disabled = data.state !== 'paused';
-    $('mission-abort').disabled = !busy;
-    $('mission-upload').disabled = busy;
+    /** @type {HTMLButtonElement} */ ($('mission-start')).disabled = busy || !mission;
+    /** @type {HTMLButtonElement} */ ($('mission-pause')).disabled = data.state !== 'running';
+    /** @type {HTMLButtonElement} */ ($('mission-resume')).disabled = data.state !== 'paused';
+    /** @type {HTMLButtonElement} */ ($('mission-abort')).disabled = !busy;
+    /** @type {HTMLButtonElement} */ ($('mission-upload')).disabled = busy;
   }
 
   async function poll() {
@@ -76,7 +76,7 @@ export function openMissions() {
 
   $('mission-form').addEventListener('submit', async (event) => {
     event.preventDefault();
-    const file = $('mission-file').files[0];
+    const file = /** @type {HTMLInputElement} */ ($('mission-file')).files[0];
     if (!file) { say('choose a mission file (.csv, .json or .xlsx) first', false); return; }
     const loaded = await post(`/api/missions?name=${encodeURIComponent(file.name)}`, file, `upload ${file.name}`);
     if (loaded) say(`loaded ${loaded.loaded}: ${Object.keys(loaded.points).length} agents`, true);

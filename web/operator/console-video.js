@@ -7,7 +7,7 @@ import { $, el } from '../shared/common.js';
 import { videoCaption, videoStatusText } from '../shared/logic.js';
 
 export function openVideo(socket) {
-  const canvas = $('video');
+  const canvas = /** @type {HTMLCanvasElement} */ ($('video'));
   const ctx = canvas.getContext('2d');
   const stats = { frames: 0, bad: 0, robot: null, header: null }; // read by the browser tests
   let robot = null; // the robot watched now
@@ -25,7 +25,7 @@ export function openVideo(socket) {
     $('video-card').dataset.watching = name ?? '';
     $('video-caption').textContent = '';
     ctx.clearRect(0, 0, canvas.width, canvas.height);
-    $('video-stop').disabled = name === null;
+    /** @type {HTMLButtonElement} */ ($('video-stop')).disabled = name === null;
   }
 
   function watch(name) {
@@ -94,7 +94,7 @@ export function openVideo(socket) {
     if (robot !== null) socket.emit('watch', { robot }, () => {});
   });
 
-  const select = $('video-robot');
+  const select = /** @type {HTMLSelectElement} */ ($('video-robot'));
   select.addEventListener('change', () => watch(select.value || null));
   $('video-stop').addEventListener('click', () => {
     unwatch();

@@ -26,6 +26,10 @@ export function openConsole(root, { onRefused }) {
   const clock = { t: null, at: 0 };
   const serverNow = () => (clock.t === null ? null : clock.t + (performance.now() - clock.at) / 1000);
 
+  /**
+   * @param {import('../shared/wire.js').StateUpdate} update
+   * @param {boolean} replace
+   */
   function mergeLive(update, replace) {
     for (const [topic, map] of Object.entries(live)) {
       if (replace) map.clear();
@@ -40,6 +44,7 @@ export function openConsole(root, { onRefused }) {
     renderTables();
   }
 
+  /** @param {import('../shared/wire.js').OperatorGame} message */
   function onGame(message) {
     if (message.snapshot) game.snapshot = message.snapshot;
     if (message.summary) game.summary = message.summary;
@@ -98,7 +103,7 @@ export function openConsole(root, { onRefused }) {
       String(s.dropped_frames + (s.bad_frames ?? 0)), String(s.markers_seen), worldFrame(s),
     ]));
     $('cameras').querySelector('tbody').replaceChildren(...cameras);
-    for (const select of [$('refresh-camera'), $('preview-camera')]) {
+    for (const select of /** @type {HTMLSelectElement[]} */ ([$('refresh-camera'), $('preview-camera')])) {
       for (const name of live.camera_stats.keys()) {
         if (![...select.options].some((o) => o.value === name)) select.append(el('option', name, { value: name }));
       }
@@ -140,9 +145,9 @@ export function openConsole(root, { onRefused }) {
 
   // ----- the overhead camera, markers drawn by the server ---------------------------------------
   function refreshPreview() {
-    const name = $('preview-camera').value;
+    const name = /** @type {HTMLSelectElement} */ ($('preview-camera')).value;
     if (!name) return;
-    const img = $('preview');
+    const img = /** @type {HTMLImageElement} */ ($('preview'));
     const next = new Image();
     next.onload = () => {
       if (closed) return;
@@ -175,11 +180,11 @@ export function openConsole(root, { onRefused }) {
   on('act-reset', 'click', () => act('reset'));
   on('act-emergency', 'click', () => act('emergency_stop'));
   on('act-resume', 'click', () => act('resume'));
-  on('countdown-form', 'submit', () => act('countdown', { seconds: Number($('countdown').value) }));
+  on('countdown-form', 'submit', () => act('countdown', { seconds: Number(/** @type {HTMLInputElement} */ ($('countdown')).value) }));
   on('countdown-wait', 'click', () => act('countdown', { seconds: null }));
-  on('difficulty-form', 'submit', () => act('difficulty', { level: $('difficulty').value }));
+  on('difficulty-form', 'submit', () => act('difficulty', { level: /** @type {HTMLSelectElement} */ ($('difficulty')).value }));
   on('refresh-form', 'submit', () => {
-    const camera = $('refresh-camera').value;
+    const camera = /** @type {HTMLSelectElement} */ ($('refresh-camera')).value;
     act('refresh_world', camera ? { camera } : undefined);
   });
 
@@ -190,7 +195,7 @@ export function openConsole(root, { onRefused }) {
     onRefused?.();
   });
   const video = openVideo(operator);
-  operator.on('snapshot', (snapshot) => {
+  operator.on('snapshot', (/** @type {import('../shared/wire.js').OperatorGame} */ snapshot) => {
     video.robots(Object.keys(snapshot.robot_cameras ?? {}));
     onGame(snapshot);
     mergeLive({ poses: snapshot.poses, camera_stats: snapshot.cameras, link_state: snapshot.links }, true);

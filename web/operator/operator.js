@@ -16,7 +16,7 @@ async function refresh() {
   show('logout', operator);
   if (operator && !closeConsole) {
     const root = $('console');
-    root.replaceChildren($('console-template').content.cloneNode(true));
+    root.replaceChildren(/** @type {HTMLTemplateElement} */ ($('console-template')).content.cloneNode(true));
     closeConsole = openConsole(root, { onRefused: refresh });
   } else if (!operator && closeConsole) {
     closeConsole();
@@ -30,7 +30,7 @@ async function refresh() {
 
 $('login').addEventListener('submit', async (event) => {
   event.preventDefault();
-  const field = $('password');
+  const field = /** @type {HTMLInputElement} */ ($('password'));
   const answer = await postJson('/api/operator/login', { password: field.value });
   field.value = '';
   $('login-error').textContent = answer.ok ? '' : answer.body.error ?? `refused (${answer.status})`;

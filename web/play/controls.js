@@ -26,6 +26,7 @@ export function createControls({
   doc = document,
 }) {
   const pressed = new Set();
+  /** @type {{forward: number, turn: number}} */
   let stick = IDLE;
   let stickPointer = null;
   let pad = { forward: 0, turn: 0, fire: false };

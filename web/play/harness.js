@@ -72,10 +72,10 @@ window.harness = {
   },
   /** Resolves after `n` more animation frames. */
   frames(n = 2) {
-    return new Promise((resolve) => {
+    return /** @type {Promise<void>} */ (new Promise((resolve) => {
       const step = () => (--n <= 0 ? resolve() : requestAnimationFrame(step));
       requestAnimationFrame(step);
-    });
+    }));
   },
   stats: () => ({
     ...view.stats.summary(view.pacer.refreshMs),

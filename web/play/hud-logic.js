@@ -78,6 +78,9 @@ const BACK_SHOWN_MS = 3000; // how long "Robot camera back" stays up
  * (status: connecting, streaming, offline, no camera; `hint`: the reason in plain words):
  * {status, reason, hint, lost, backAt}. `lost`: it went offline and has not streamed since;
  * `backAt`: when (ms, `now`'s clock) it streamed again.
+ * @param {{lost?: boolean, backAt?: number | null, reason?: string, hint?: string} | null} previous
+ * @param {Partial<import('../shared/wire.js').VideoStatus>} [message]
+ * @param {number} [now]
  */
 export function videoUpdate(previous, { status, reason = '', hint = '' } = {}, now = 0) {
   const wasLost = previous?.lost === true;

@@ -23,7 +23,13 @@ export class FramePacer {
     trialLate = 3,
     decodeWait = 0.4,
   } = {}) {
-    Object.assign(this, { maxInterval, lateShare, windowMs, holdMs, maxHoldMs, trialLate, decodeWait });
+    this.maxInterval = maxInterval;
+    this.lateShare = lateShare;
+    this.windowMs = windowMs;
+    this.holdMs = holdMs;
+    this.maxHoldMs = maxHoldMs;
+    this.trialLate = trialLate;
+    this.decodeWait = decodeWait;
     this.interval = 1; // display refreshes per render
     this.refreshMs = 1000 / 60; // estimated from the animation frames, see `tick`
     this.lastTick = null;

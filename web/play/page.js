@@ -49,14 +49,14 @@ socket.io.on('reconnect_attempt', (n) => {
   attempt = n;
   player.link({ socket: 'reconnecting', attempt });
 });
-socket.on('welcome', (welcome) => {
+socket.on('welcome', (/** @type {import('../shared/wire.js').Welcome} */ welcome) => {
   const camera = cameraFromWelcome(welcome.camera);
   if (camera) player.camera(camera);
   if (welcome.world) player.world(welcome.world, welcome.player);
   if (welcome.snapshot) player.game(welcome.snapshot);
   socket.emit('ready');
 });
-socket.on('camera_info', (info) => {
+socket.on('camera_info', (/** @type {import('../shared/wire.js').CameraInfo} */ info) => {
   const camera = cameraFromWelcome(info); // the relay's intrinsics for the stream's size
   if (camera) player.camera(camera);
 });
@@ -64,7 +64,7 @@ socket.on('video', (video) => player.video(video)); // the robot camera lost, ba
 socket.on('world', (world) => player.world(world));
 socket.on('snapshot', (snapshot) => player.game(snapshot));
 socket.on('pose', (message) => player.pose(message));
-socket.on('events', (events) => {
+socket.on('events', (/** @type {import('../shared/wire.js').GameEvent[]} */ events) => {
   for (const e of Array.isArray(events) ? events : []) player.event(e);
 });
 socket.on('frame', (header, bytes, ack) => {
@@ -72,7 +72,7 @@ socket.on('frame', (header, bytes, ack) => {
   if (bytes instanceof ArrayBuffer) player.frame(bytes, pose); // no pose: the last one stays
   if (typeof ack === 'function') ack();
 });
-socket.on('game_over', (over) => {
+socket.on('game_over', (/** @type {import('../shared/wire.js').GameEvent} */ over) => {
   player.link({ socket: 'connected', frozen: `game over: score ${over.score ?? 0}` });
   if (over.register) setTimeout(() => location.assign(over.register), 3000);
 });
@@ -83,7 +83,7 @@ const RELEASED = {
   left: 'you left the game',
   game_over: 'the game is over',
 };
-socket.on('released', ({ reason } = {}) => {
+socket.on('released', (/** @type {{reason?: string}} */ { reason } = {}) => {
   player.link({ socket: 'offline', reason: `your robot was released: ${RELEASED[reason] ?? reason}` });
 });
 window.arenaPlayer = { player, socket, inputs: () => inputSent };

@@ -17,6 +17,11 @@ function el(tag, className, parent) {
 
 const VIDEO_STALE_MS = 1000; // no video frame drawn for this long: the minimap takes `pose`
 
+/**
+ * @param {HTMLElement} root
+ * @param {{onDrive?: (left: number, right: number) => void, onFire?: () => void, maxWheel?: number,
+ *   pixelRatio?: number, adaptive?: boolean}} [options]
+ */
 export function createPlayer(root, { onDrive, onFire, maxWheel = 10, pixelRatio, adaptive } = {}) {
   root.classList.add('stage');
   const canvas = el('canvas', '', root);
@@ -102,17 +107,26 @@ export function createPlayer(root, { onDrive, onFire, maxWheel = 10, pixelRatio,
     /**
      * On join: the robot camera; `bounds` and view-shaped `obstacles` optional (else `world`);
      * `calibrated: false` (an assumed pinhole) is said on the HUD with its `reason`.
+     * @param {{intrinsics: object, offset: object, baseHeight: number, bounds?: object,
+     *   obstacles?: object[], calibrated?: boolean, reason?: string}} camera
      */
     camera({ intrinsics, offset, baseHeight, bounds, obstacles, calibrated = true, reason = '' }) {
       view.setCamera(intrinsics, offset, baseHeight);
       hud.setNote(calibrated ? '' : 'Camera not calibrated: the game is drawn approximately', reason);
       if (bounds) this.arena(bounds, obstacles ?? []);
     },
-    /** The relay's `video {status, reason}`: the robot camera going away and coming back. */
+    /**
+     * The relay's `video {status, reason}`: the robot camera going away and coming back.
+     * @param {import('../shared/wire.js').VideoStatus} message
+     */
     video(message) {
       state.video = videoUpdate(state.video, message ?? {}, performance.now());
     },
-    /** The game's static world (arena/game world_snapshot) and this player's id. */
+    /**
+     * The game's static world (arena/game world_snapshot) and this player's id.
+     * @param {import('../shared/wire.js').GameWorld} world
+     * @param {string} [playerId]
+     */
     world(world, playerId = state.me) {
       state.world = worldFromSnapshot(world);
       state.me = playerId;
@@ -128,6 +142,7 @@ export function createPlayer(root, { onDrive, onFire, maxWheel = 10, pixelRatio,
     /**
      * `/game`'s `pose {robot, pose: [x, y, yaw], pose_t, seen_t, source}`: the robot as tracked
      * now. The minimap follows the drawn video frame's pose; without video for a second, this one.
+     * @param {import('../shared/wire.js').PoseMessage} message
      */
     pose(message) {
       const p = message?.pose;
@@ -162,7 +177,10 @@ export function createPlayer(root, { onDrive, onFire, maxWheel = 10, pixelRatio,
       }
       if (figures) hud.setPlayer(figures);
     },
-    /** One game event as the server sends it (arena/game/events.py; `/game`'s `events` list). */
+    /**
+     * One game event as the server sends it (arena/game/events.py; `/game`'s `events` list).
+     * @param {import('../shared/wire.js').GameEvent} e
+     */
     event(e) {
       for (const action of eventActions(e, state.me)) {
         if (action.do === 'hit') {

@@ -19,7 +19,14 @@ export class ResolutionGovernor {
     holdMs = 4000,
     maxHoldMs = 64000,
   } = {}) {
-    Object.assign(this, { min, max, step, slowMs, fastMs, windowMs, holdMs, maxHoldMs });
+    this.min = min;
+    this.max = max;
+    this.step = step;
+    this.slowMs = slowMs;
+    this.fastMs = fastMs;
+    this.windowMs = windowMs;
+    this.holdMs = holdMs;
+    this.maxHoldMs = maxHoldMs;
     this.scale = max;
     this.start = null;
     this.sum = 0;

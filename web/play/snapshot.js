@@ -3,11 +3,14 @@
 
 const STATE_NAMES = { spawn: 'spawn', walk: 'walk', attack: 'attack', dying: 'dead' };
 
-/** The static world sent once on join: bounds, obstacles, kind and state names. */
+/**
+ * The static world sent once on join: bounds, obstacles, kind and state names.
+ * @param {Partial<import('../shared/wire.js').GameWorld>} world
+ */
 export function worldFromSnapshot(world) {
   const obstacles = (world.obstacles ?? []).map((o) => {
     const [x, y] = o.position;
-    if (o.type === 'cylinder') return { shape: 'cylinder', x, y, radius: o.size / 2, height: o.height };
+    if (o.type === 'cylinder') return { shape: 'cylinder', x, y, radius: /** @type {number} */ (o.size) / 2, height: o.height };
     return { shape: 'box', x, y, size_x: o.size[0], size_y: o.size[1], height: o.height };
   });
   return {
@@ -25,6 +28,11 @@ function rows(out, n, make) {
 }
 
 /** Zombie columns {id, kind, state, x, y, heading, phase} -> rows [{id, kind, state, x, y, yaw, phase}]. */
+/**
+ * @param {import('../shared/wire.js').ZombieColumns | undefined} cols
+ * @param {{kinds: string[], states: string[]}} world
+ * @param {{id: number, kind: string, state: string, x: number, y: number, yaw: number, phase: number}[]} [out]
+ */
 export function zombieRows(cols, world, out = []) {
   const n = cols?.id?.length ?? 0;
   rows(out, n, () => ({ id: 0, kind: '', state: '', x: 0, y: 0, yaw: 0, phase: 0 }));
@@ -42,6 +50,10 @@ export function zombieRows(cols, world, out = []) {
 }
 
 /** Bullet columns {id, x, y, heading} -> rows [{x, y}]. */
+/**
+ * @param {import('../shared/wire.js').BulletColumns | undefined} cols
+ * @param {{x: number, y: number}[]} [out]
+ */
 export function bulletRows(cols, out = []) {
   const n = cols?.id?.length ?? 0;
   rows(out, n, () => ({ x: 0, y: 0 }));
@@ -69,6 +81,7 @@ export function assumedIntrinsics(width, height) {
  * camera has no calibration) the stream's size gives an assumed pinhole, so its video still fills
  * the view; null when there is not even a size.
  */
+/** @param {Partial<import('../shared/wire.js').CameraInfo> | null | undefined} camera */
 export function cameraFromWelcome(camera) {
   const { width, height } = camera ?? {};
   const sized = Number.isInteger(width) && Number.isInteger(height) && width > 0 && height > 0;

@@ -49,6 +49,7 @@ void main() {
 
 // Decoded as WebGL will upload it (as three's ImageBitmapLoader does): not premultiplied, no
 // colour-space conversion, so the upload is a plain copy instead of a conversion pass.
+/** @type {ImageBitmapOptions} */
 const DECODE_OPTIONS = { premultiplyAlpha: 'none', colorSpaceConversion: 'none', imageOrientation: 'none' };
 
 /**

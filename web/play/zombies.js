@@ -216,7 +216,7 @@ export class Zombies {
       part.copy(parent).multiply(t.makeTranslation(bone.joint[0] * bulk, bone.joint[1] * bulk, bone.joint[2]));
       for (let i = 0; i < bone.turns.length; i += 1) {
         const turn = bone.turns[i];
-        part.multiply(r.makeRotationAxis(AXES[turn[0]], turn[2] * j[turn[1]]));
+        part.multiply(r.makeRotationAxis(AXES[turn[0]], /** @type {number} */ (turn[2]) * j[turn[1]]));
       }
       if (bone.name === 'torso') torso.copy(part);
       else if (bone.name === 'head') head.copy(part);

@@ -25,14 +25,14 @@ async function load() {
 
 $('register').addEventListener('submit', async (event) => {
   event.preventDefault();
-  const checked = checkNickname($('nickname').value);
+  const checked = checkNickname(/** @type {HTMLInputElement} */ ($('nickname')).value);
   if (checked.error) {
     $('error').textContent = checked.error;
     return;
   }
-  $('submit').disabled = true;
+  /** @type {HTMLButtonElement} */ ($('submit')).disabled = true;
   const answer = await postJson('/api/register', { nickname: checked.nickname });
-  $('submit').disabled = false;
+  /** @type {HTMLButtonElement} */ ($('submit')).disabled = false;
   if (answer.ok) {
     registered(answer.body.nickname);
     window.location.assign('/');
@@ -43,7 +43,7 @@ $('register').addEventListener('submit', async (event) => {
 
 $('nickname').addEventListener('input', () => { $('error').textContent = ''; });
 $('back').addEventListener('click', async () => {
-  $('back').disabled = true;
+  /** @type {HTMLButtonElement} */ ($('back')).disabled = true;
   if (!$('register').hidden) await postJson('/api/register/decline', {}); // no game: nothing to say
   window.location.assign('/');
 });

@@ -20,17 +20,18 @@ function render() {
       el('td', ((p.pose.yaw * 180) / Math.PI).toFixed(1)),
       el('td', p.source),
     ]));
-  $('robots').tBodies[0].replaceChildren(...rows);
+  /** @type {HTMLTableElement} */ ($('robots')).tBodies[0].replaceChildren(...rows);
 }
 
 function show(next) {
   state = next;
   $('file').textContent = next.file;
   $('play').textContent = next.paused ? 'Play' : 'Pause';
-  $('seek').max = String(next.duration_s);
-  if (!dragging) $('seek').value = String(next.position_s);
+  const seek = /** @type {HTMLInputElement} */ ($('seek'));
+  seek.max = String(next.duration_s);
+  if (!dragging) seek.value = String(next.position_s);
   $('position').textContent = `${clock(next.position_s)} / ${clock(next.duration_s)}`;
-  const speed = $('speed');
+  const speed = /** @type {HTMLSelectElement} */ ($('speed'));
   if (speed.options.length === 0) {
     for (const s of next.speeds) speed.append(el('option', `${s}×`, { value: String(s) }));
   }
@@ -59,12 +60,12 @@ socket.on('snapshot', (snap) => { poses.clear(); applyPoses(snap.poses); });
 socket.on('diff', (diff) => applyPoses(diff.poses));
 
 $('play').addEventListener('click', () => control({ paused: !state?.paused }));
-$('speed').addEventListener('change', (e) => control({ speed: Number(e.target.value) }));
+$('speed').addEventListener('change', (e) => control({ speed: Number(/** @type {HTMLSelectElement} */ (e.target).value) }));
 $('seek').addEventListener('input', (e) => {
   dragging = true;
-  $('position').textContent = `${clock(Number(e.target.value))} / ${clock(state?.duration_s ?? 0)}`;
+  $('position').textContent = `${clock(Number(/** @type {HTMLInputElement} */ (e.target).value))} / ${clock(state?.duration_s ?? 0)}`;
 });
-$('seek').addEventListener('change', (e) => { dragging = false; control({ seek_s: Number(e.target.value) }); });
+$('seek').addEventListener('change', (e) => { dragging = false; control({ seek_s: Number(/** @type {HTMLInputElement} */ (e.target).value) }); });
 
 async function poll() {
   const answer = await getJson('/api/replay');

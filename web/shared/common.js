@@ -2,7 +2,15 @@
 
 export const $ = (id) => document.getElementById(id);
 
-/** An element with text (never parsed as markup) and optional attributes and children. */
+/**
+ * An element with text (never parsed as markup) and optional attributes and children.
+ * @template {keyof HTMLElementTagNameMap} K
+ * @param {K} tag
+ * @param {string | number} [text]
+ * @param {Object<string, string>} [attrs]
+ * @param {Node[]} [children]
+ * @returns {HTMLElementTagNameMap[K]}
+ */
 export function el(tag, text = '', attrs = {}, children = []) {
   const node = document.createElement(tag);
   if (text !== '') node.textContent = String(text);

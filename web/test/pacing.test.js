@@ -48,7 +48,7 @@ test('a machine whose renders take longer than a refresh renders on every other 
   const { intervals, frames } = run(pacer, (interval) => (interval === 1 && ++n % 3 === 0 ? 2 : 1), 6);
   assert.deepEqual(intervals, [2]);
   const settled = frames.slice(-100);
-  assert.ok(settled.every((ms) => Math.abs(ms - 2 * REFRESH) < 0.01), settled);
+  assert.ok(settled.every((ms) => Math.abs(ms - 2 * REFRESH) < 0.01), `settled: ${settled}`);
 });
 
 test('the full rate is tried again after a hold, ever more rarely while it fails', () => {
@@ -62,7 +62,7 @@ test('the full rate is tried again after a hold, ever more rarely while it fails
   const holds = [];
   for (let i = 1; i < changes.length; i += 2) holds.push((changes[i][0] - changes[i - 1][0]) / 1000);
   // (a trial starts at the first window's end after its hold: up to a window later)
-  [4, 8, 16, 16].forEach((hold, i) => assert.ok(holds[i] >= hold && holds[i] <= hold + 1.1, holds));
+  [4, 8, 16, 16].forEach((hold, i) => assert.ok(holds[i] >= hold && holds[i] <= hold + 1.1, `holds: ${holds}`));
   for (let i = 2; i < changes.length; i += 2) assert.ok(changes[i][0] - changes[i - 1][0] <= 10 * 2 * REFRESH);
   // Once the machine keeps up again, the next trial stays at the full rate.
   run(pacer, () => 1, 20, t);
@@ -90,5 +90,5 @@ test('the refresh interval is measured from the animation frames, rendered or no
     pacer.tick(t);
     if (i % 2 === 0) pacer.sample(2 * hz120, t);
   }
-  assert.ok(Math.abs(pacer.refreshMs - hz120) < 0.01, pacer.refreshMs);
+  assert.ok(Math.abs(pacer.refreshMs - hz120) < 0.01, `refreshMs: ${pacer.refreshMs}`);
 });

@@ -10,13 +10,18 @@ import {
 } from '../play/snapshot.js';
 
 // As arena/game/snapshot.py's world_snapshot and snapshot send them.
+/** @type {Partial<import('../shared/wire.js').GameWorld>} */
 const WORLD = {
   bounds: { x_min: -1, y_min: -0.75, x_max: 1, y_max: 0.75 },
   obstacles: [
     { type: 'box', position: [0.3, 0.2], size: [0.2, 0.1], height: 0.3 },
     { type: 'cylinder', position: [-0.4, 0.1], size: 0.16, height: 0.25 },
   ],
-  zombie_kinds: [{ name: 'walker' }, { name: 'runner' }, { name: 'brute' }],
+  zombie_kinds: [
+    { name: 'walker', radius: 0.05, speed: 0.1, hp: 2 },
+    { name: 'runner', radius: 0.045, speed: 0.22, hp: 1 },
+    { name: 'brute', radius: 0.07, speed: 0.07, hp: 6 },
+  ],
   zombie_states: ['spawn', 'walk', 'attack', 'dying'],
 };
 

@@ -204,6 +204,9 @@
  * @property {number} errors
  * @property {number} bad_frames frames that were no usable image
  * @property {number} bad_parts stream parts dropped before decoding
+ * @property {string} frame the world frame: origin_marker, corner_markers or camera
+ * @property {[number, number, number, number] | null} footprint_m with the camera frame: the floor
+ *   rectangle it sees whole
  */
 
 /**
@@ -260,6 +263,7 @@
  * @property {number | null} highest_round
  * @property {number | null} average_score
  * @property {number | null} highest_score
+ * @property {number} round_one_games games that never left round 1, not in the figures above
  */
 
 /**

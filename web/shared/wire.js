@@ -252,6 +252,7 @@
  * @property {number} score
  * @property {number} players
  * @property {string} created_at ISO 8601
+ * @property {string} arena the arena that played it, in a league ('' otherwise)
  */
 
 /**
@@ -272,6 +273,9 @@
  * @typedef {object} KioskScores
  * @property {Object<string, {all: HighScore[], today: HighScore[]}>} [boards]
  * @property {Statistics} [statistics]
+ * @property {string} [arena] this arena's name, in a league
+ * @property {{boards: Object<string, HighScore[]>, statistics: Statistics}} [league] every
+ *   arena's best of all time per player count, and the league's statistics
  * @property {string} [error]
  */
 

@@ -40,7 +40,6 @@ SIO = web.AppKey("sio", socketio.AsyncServer)
 MISSION = web.AppKey("mission", Mission)
 OPERATOR = web.AppKey("operator", OperatorAuth)
 SEATS = web.AppKey("seats", Seats)  # which browser session holds which robot
-GAME_ON = web.AppKey("game_on", bool)  # a [game] is configured
 BODY_CAPS = web.AppKey("body_caps", BodyCaps)  # the largest body of each path
 # Set by the cleanup contexts of arena/app/, in the order they start.
 STORE: web.AppKey[Store] = web.AppKey("store")

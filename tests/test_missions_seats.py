@@ -8,8 +8,8 @@ import pytest
 from aiohttp import ClientSession, CookieJar
 
 from arena.http.operator import setup_operator
-from arena.http.play import setup_play
-from arena.keys import GAME_ON, OPERATOR
+from arena.http.play import PlayRoutes, setup_play
+from arena.keys import BUS, CONFIG, OPERATOR, SEATS, STORE
 from arena.missions.routes import setup_mission_routes
 from tests.missions_kit import arena, facing
 
@@ -26,9 +26,8 @@ PAPER = {"paper_m": [0.2, 0.2, 1.2, 1.0]}
 
 def routes(app) -> None:
     """The operator session, the player's Start and the mission routes."""
-    app[GAME_ON] = True
     setup_operator(app, app[OPERATOR])
-    setup_play(app)
+    setup_play(app, PlayRoutes(app[CONFIG], app[BUS], app[SEATS], lambda: app[STORE], game_on=True))
     setup_mission_routes(app)
 
 

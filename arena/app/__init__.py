@@ -41,7 +41,7 @@ from arena.http.health import setup_health
 from arena.http.join import setup_join
 from arena.http.micro import MicroApi, mission_of, setup_micro_api
 from arena.http.operator import setup_operator
-from arena.http.play import setup_play
+from arena.http.play import PlayRoutes, setup_play
 from arena.http.recordings import setup_recordings
 from arena.http.scores import setup_scores
 from arena.http.state import StateRoutes, setup_state
@@ -55,7 +55,6 @@ from arena.keys import (
     BUS,
     CAMERAS,
     CONFIG,
-    GAME_ON,
     MISSION,
     OPERATOR,
     RECORDING,
@@ -98,7 +97,6 @@ def build_app(
     app[SEATS] = Seats(rules=SeatRules.of(config.game))
     bus = app[BUS] = Bus()  # bus_context delivers its topics to the browsers while the app runs
     agents = app[MISSION] = mission_of(config)  # the microcontrollers' path mission
-    app[GAME_ON] = config.game is not None
     # The default origin check (same origin only) stays on: `[]` would switch it off and let any
     # web page a visitor has open drive the robots over a cross-site websocket.
     redis_url = config.hub.redis_url
@@ -135,11 +133,13 @@ def build_app(
     setup_scores(app, lambda: app[STORE])  # the store is opened by its context before serving
     setup_exports(app, app[OPERATOR], lambda: app[STORE])
     setup_recordings(app, app[OPERATOR], lambda: app.get(RECORDING))
+    setup_play(
+        app, PlayRoutes(config, bus, app[SEATS], lambda: app[STORE], config.game is not None)
+    )
     setup_state(app, StateRoutes(config, bus, lambda: app.get(CAMERAS, {}), agents, app[OPERATOR]))
     for setup_routes in (
         setup_boards,
         setup_join,
-        setup_play,
         setup_mission_routes,
         setup_static,
     ):

@@ -10,17 +10,21 @@ from __future__ import annotations
 
 import logging
 import math
-from typing import Any
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 from aiohttp import web
 from aiohttp_session import get_session
 
 from arena.access.callers import PLAYER_KEY, session_tokens
-from arena.access.seats import ReleaseReason, Seat
+from arena.access.seats import ReleaseReason, Seat, Seats
 from arena.bus import GAME, GAME_RESULTS, LINK_STATE, POSES, Bus
+from arena.config import ArenaConfig
 from arena.jsonapi import json_error, read_json_object
-from arena.keys import BUS, CONFIG, GAME_ON, SEATS, STORE
 from arena.store.models import validate_nickname
+
+if TYPE_CHECKING:
+    from arena.store import Store
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -40,123 +44,134 @@ def _seat_body(seat: Seat) -> dict[str, Any]:
     return {"player": seat.player, "robot": seat.robot, "play": "/play"}
 
 
-async def start(request: web.Request) -> web.Response:
-    """Claim a free robot for this browser (a reload keeps the one it has)."""
-    app = request.app
-    if not app[GAME_ON]:
-        raise json_error(web.HTTPServiceUnavailable, NO_GAME)
-    seats = app[SEATS]
-    token = (await session_tokens(request)).player_token
-    seat = seats.of_token(token)
-    if seat is None:
-        address = request.remote or "?"
-        refusal = seats.refusal(address, token)
-        if refusal is not None:
-            if refusal.retry_after_s is None:
-                raise json_error(web.HTTPConflict, refusal.reason)
-            wait = {"Retry-After": str(max(1, math.ceil(refusal.retry_after_s)))}
-            raise json_error(web.HTTPTooManyRequests, refusal.reason, headers=wait)
-        bus = app[BUS]
-        robots = [r.name for r in app[CONFIG].robots]
-        seat = seats.claim(robots, lambda robot: robot_free(bus, robot), address)
+class PlayRoutes:
+    """The player routes over the config, the bus, the seats and the store (`store()`, opened by
+    its cleanup context); without `game_on` Start and the game's state are refused."""
+
+    def __init__(
+        self,
+        config: ArenaConfig,
+        bus: Bus,
+        seats: Seats,
+        store: Callable[[], Store],
+        game_on: bool,
+    ) -> None:
+        self._config = config
+        self._game_on = game_on  # a [game] is configured
+        self._bus = bus
+        self._seats = seats
+        self._store = store
+
+    async def start(self, request: web.Request) -> web.Response:
+        """Claim a free robot for this browser (a reload keeps the one it has)."""
+        if not self._game_on:
+            raise json_error(web.HTTPServiceUnavailable, NO_GAME)
+        seats = self._seats
+        token = (await session_tokens(request)).player_token
+        seat = seats.of_token(token)
         if seat is None:
-            busy = "; ".join(f"{robot} is {why}" for robot, why in seats.reserved().items())
-            reason = "no robot free: every robot is taken, offline or not tracked"
-            raise json_error(web.HTTPConflict, f"{reason} ({busy})" if busy else reason)
-        session = await get_session(request)
-        session[PLAYER_KEY] = seat.token
-    return web.json_response(_seat_body(seat))
+            address = request.remote or "?"
+            refusal = seats.refusal(address, token)
+            if refusal is not None:
+                if refusal.retry_after_s is None:
+                    raise json_error(web.HTTPConflict, refusal.reason)
+                wait = {"Retry-After": str(max(1, math.ceil(refusal.retry_after_s)))}
+                raise json_error(web.HTTPTooManyRequests, refusal.reason, headers=wait)
+            bus = self._bus
+            robots = [r.name for r in self._config.robots]
+            seat = seats.claim(robots, lambda robot: robot_free(bus, robot), address)
+            if seat is None:
+                busy = "; ".join(f"{robot} is {why}" for robot, why in seats.reserved().items())
+                reason = "no robot free: every robot is taken, offline or not tracked"
+                raise json_error(web.HTTPConflict, f"{reason} ({busy})" if busy else reason)
+            session = await get_session(request)
+            session[PLAYER_KEY] = seat.token
+        return web.json_response(_seat_body(seat))
 
+    async def player(self, request: web.Request) -> web.Response:
+        """This browser's seat (or null) and its last finished game (or null)."""
+        seats = self._seats
+        token = (await session_tokens(request)).player_token
+        seat = seats.of_token(token)
+        finished = seats.finished(token)
+        last = None
+        if finished is not None:
+            result = finished.result
+            last = {
+                "game_id": str(result.id),
+                "score": result.score,
+                "rounds_reached": result.rounds_reached,
+                "registered": seats.registered(str(result.id)),
+            }
+        return web.json_response(
+            {"seat": None if seat is None else _seat_body(seat), "last_game": last}
+        )
 
-async def player(request: web.Request) -> web.Response:
-    """This browser's seat (or null) and its last finished game (or null)."""
-    seats = request.app[SEATS]
-    token = (await session_tokens(request)).player_token
-    seat = seats.of_token(token)
-    finished = seats.finished(token)
-    last = None
-    if finished is not None:
+    async def leave(self, request: web.Request) -> web.Response:
+        """The player quits: their robot is released (and stopped)."""
+        seats = self._seats
+        seat = seats.of_token((await session_tokens(request)).player_token)
+        if seat is None:
+            raise json_error(web.HTTPNotFound, "no robot is bound to this browser")
+        seats.release(seat, ReleaseReason.LEFT)
+        return web.json_response({"released": seat.robot})
+
+    async def register(self, request: web.Request) -> web.Response:
+        """`{"nickname": ...}` for the session's last finished game; one nickname per game."""
+        seats = self._seats
+        finished = seats.finished((await session_tokens(request)).player_token)
+        if finished is None:
+            raise json_error(web.HTTPNotFound, "this browser has no finished game to register")
+        if request.content_type != "application/json":
+            raise json_error(web.HTTPBadRequest, "send a JSON object as application/json")
+        body = await read_json_object(request, MAX_BODY_BYTES, web.HTTPBadRequest)
+        if set(body) != {"nickname"}:
+            raise json_error(web.HTTPBadRequest, 'body must be {"nickname": "..."}')
+        try:
+            nickname = validate_nickname(body["nickname"])
+        except ValueError as err:
+            raise json_error(web.HTTPBadRequest, str(err)) from None
         result = finished.result
-        last = {
-            "game_id": str(result.id),
-            "score": result.score,
-            "rounds_reached": result.rounds_reached,
-            "registered": seats.registered(str(result.id)),
-        }
-    return web.json_response(
-        {"seat": None if seat is None else _seat_body(seat), "last_game": last}
-    )
+        game_id = str(result.id)
+        if not seats.mark_registered(game_id):
+            raise json_error(web.HTTPConflict, "this game already has its nickname")
+        # The same idempotent write as at game over, now with the nickname: while the database is
+        # down it waits in the outbox and lands once.
+        await self._store().record_game(result, nickname)
+        self._bus.publish(GAME_RESULTS, result)
+        _LOGGER.info("game %s registered as %r", game_id, nickname)
+        return web.json_response({"game_id": game_id, "nickname": nickname, "score": result.score})
+
+    async def decline(self, request: web.Request) -> web.Response:
+        """The player turned the board down (Back on /register): the session's last finished game
+        gets no nickname, now or later (it still counts in the statistics)."""
+        seats = self._seats
+        token = (await session_tokens(request)).player_token
+        finished = seats.finished(token)
+        if finished is None:
+            raise json_error(web.HTTPNotFound, "this browser has no finished game to decline")
+        game_id = str(finished.result.id)
+        if not seats.mark_registered(game_id):
+            raise json_error(web.HTTPConflict, "this game already has its nickname")
+        seats.forget_finished(token)
+        _LOGGER.info("game %s: the score was declined", game_id)
+        return web.json_response({"game_id": game_id, "declined": True})
+
+    async def game(self, request: web.Request) -> web.Response:
+        """`GET /api/game`: state, round, score, players, zombies, game_id."""
+        if not self._game_on:
+            raise json_error(web.HTTPServiceUnavailable, NO_GAME)
+        frame = self._bus.latest(GAME).get(None)
+        if frame is None:
+            raise json_error(web.HTTPServiceUnavailable, "the game is starting")
+        return web.json_response(dict(frame.summary))
 
 
-async def leave(request: web.Request) -> web.Response:
-    """The player quits: their robot is released (and stopped)."""
-    seats = request.app[SEATS]
-    seat = seats.of_token((await session_tokens(request)).player_token)
-    if seat is None:
-        raise json_error(web.HTTPNotFound, "no robot is bound to this browser")
-    seats.release(seat, ReleaseReason.LEFT)
-    return web.json_response({"released": seat.robot})
-
-
-async def register(request: web.Request) -> web.Response:
-    """`{"nickname": ...}` for the session's last finished game; one nickname per game."""
-    app = request.app
-    seats = app[SEATS]
-    finished = seats.finished((await session_tokens(request)).player_token)
-    if finished is None:
-        raise json_error(web.HTTPNotFound, "this browser has no finished game to register")
-    if request.content_type != "application/json":
-        raise json_error(web.HTTPBadRequest, "send a JSON object as application/json")
-    body = await read_json_object(request, MAX_BODY_BYTES, web.HTTPBadRequest)
-    if set(body) != {"nickname"}:
-        raise json_error(web.HTTPBadRequest, 'body must be {"nickname": "..."}')
-    try:
-        nickname = validate_nickname(body["nickname"])
-    except ValueError as err:
-        raise json_error(web.HTTPBadRequest, str(err)) from None
-    result = finished.result
-    game_id = str(result.id)
-    if not seats.mark_registered(game_id):
-        raise json_error(web.HTTPConflict, "this game already has its nickname")
-    # The same idempotent write as at game over, now with the nickname: while the database is
-    # down it waits in the outbox and lands once.
-    await app[STORE].record_game(result, nickname)
-    app[BUS].publish(GAME_RESULTS, result)
-    _LOGGER.info("game %s registered as %r", game_id, nickname)
-    return web.json_response({"game_id": game_id, "nickname": nickname, "score": result.score})
-
-
-async def decline(request: web.Request) -> web.Response:
-    """The player turned the board down (Back on /register): the session's last finished game
-    gets no nickname, now or later (it still counts in the statistics)."""
-    seats = request.app[SEATS]
-    token = (await session_tokens(request)).player_token
-    finished = seats.finished(token)
-    if finished is None:
-        raise json_error(web.HTTPNotFound, "this browser has no finished game to decline")
-    game_id = str(finished.result.id)
-    if not seats.mark_registered(game_id):
-        raise json_error(web.HTTPConflict, "this game already has its nickname")
-    seats.forget_finished(token)
-    _LOGGER.info("game %s: the score was declined", game_id)
-    return web.json_response({"game_id": game_id, "declined": True})
-
-
-async def game(request: web.Request) -> web.Response:
-    """`GET /api/game`: state, round, score, players, zombies, game_id."""
-    if not request.app[GAME_ON]:
-        raise json_error(web.HTTPServiceUnavailable, NO_GAME)
-    frame = request.app[BUS].latest(GAME).get(None)
-    if frame is None:
-        raise json_error(web.HTTPServiceUnavailable, "the game is starting")
-    return web.json_response(dict(frame.summary))
-
-
-def setup_play(app: web.Application) -> None:
+def setup_play(app: web.Application, routes: PlayRoutes) -> None:
     """Register the player routes."""
-    app.router.add_post("/api/start", start)
-    app.router.add_get("/api/player", player)
-    app.router.add_post("/api/leave", leave)
-    app.router.add_post("/api/register", register)
-    app.router.add_post("/api/register/decline", decline)
-    app.router.add_get("/api/game", game)
+    app.router.add_post("/api/start", routes.start)
+    app.router.add_get("/api/player", routes.player)
+    app.router.add_post("/api/leave", routes.leave)
+    app.router.add_post("/api/register", routes.register)
+    app.router.add_post("/api/register/decline", routes.decline)
+    app.router.add_get("/api/game", routes.game)

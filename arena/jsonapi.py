@@ -43,6 +43,18 @@ def error_body(reason: str) -> str:
     return json.dumps({"error": reason})
 
 
+def is_text(data: Any) -> bool:
+    """Whether every string in a parsed JSON document is text: JSON's escapes of UTF-16 halves
+    can make lone surrogates, which no UTF-8 writer (PostgreSQL, a log file) takes."""
+    try:
+        json.dumps(data, ensure_ascii=False).encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    except (ValueError, RecursionError):  # what json.loads made, json.dumps writes back
+        return False
+    return True
+
+
 def _size(limit: int) -> str:
     """A cap in words: 1 MiB reads as "1024 KiB", a small one in bytes."""
     return f"{limit // 1024} KiB" if limit > 1024 and limit % 1024 == 0 else f"{limit} bytes"
@@ -88,6 +100,8 @@ async def read_json_object(
         raise json_error(web.HTTPBadRequest, "body is not UTF-8") from None
     except (ValueError, RecursionError):  # RecursionError: nested too deep
         raise json_error(web.HTTPBadRequest, "body is not valid JSON") from None
+    if not is_text(data):
+        raise json_error(web.HTTPBadRequest, "body holds a lone surrogate escape: not text")
     if not isinstance(data, dict):
         raise json_error(web.HTTPBadRequest, "body must be a JSON object")
     return data

@@ -12,7 +12,7 @@ from aiohttp_session import get_session, new_session
 from arena.access.auth import HOW_TO_SET, SESSION_KEY, OperatorAuth
 from arena.access.limits import Slot
 from arena.http.static import OPERATOR_PAGE, WEB_DIR, html_page
-from arena.jsonapi import json_error, read_body
+from arena.jsonapi import is_text, json_error, read_body
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -34,7 +34,7 @@ async def _password_of(request: web.Request) -> str:
     except (UnicodeDecodeError, ValueError, RecursionError):
         data = None
     password = data.get("password") if isinstance(data, dict) else None
-    if not isinstance(password, str) or not 0 < len(password) <= 256:
+    if not isinstance(password, str) or not 0 < len(password) <= 256 or not is_text(password):
         raise json_error(web.HTTPBadRequest, 'body must be {"password": "..."}')
     return password
 

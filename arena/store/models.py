@@ -14,8 +14,9 @@ MAX_INT4 = 2**31 - 1
 # Characters that reorder or break the text they sit in: a nickname containing them could
 # garble or spoof the leaderboard row around it (bidi embeddings, overrides and isolates).
 _BIDI_CONTROLS = frozenset("\u202a\u202b\u202c\u202d\u202e\u2066\u2067\u2068\u2069")
-# Cc: C0/C1 controls (NUL, newline, escape...); Zl/Zp: line and paragraph separators.
-_FORBIDDEN_CATEGORIES = frozenset({"Cc", "Zl", "Zp"})
+# Cc: C0/C1 controls (NUL, newline, escape...); Zl/Zp: line and paragraph separators; Cs: a lone
+# surrogate (from a JSON \udXXX escape), which is no text PostgreSQL or a file could store.
+_FORBIDDEN_CATEGORIES = frozenset({"Cc", "Zl", "Zp", "Cs"})
 
 
 def validate_nickname(raw: object) -> str:

@@ -128,7 +128,8 @@ def test_region_search_finds_markers_and_merges_overlaps() -> None:
 
 
 def test_custom_3x3_dictionary_markers_are_found() -> None:
-    """ARENA_3X3_32 markers (the EV3 robots' dictionary) are detected by id."""
+    """ARENA_3X3_32 markers (Arena's earlier 3x3 set, kept for the markers printed from it) are
+    detected by id."""
     image = np.full((500, 900), 255, np.uint8)
     for k, mid in enumerate((0, 5, 31)):
         _paste(image, ARENA_3X3_32, mid, 60 + 280 * k, 150)
@@ -136,7 +137,7 @@ def test_custom_3x3_dictionary_markers_are_found() -> None:
     assert sorted(d.marker_id for d in found) == [0, 5, 31]
 
 
-# sha256 of ARENA_3X3_32's bytesList: the printed EV3 markers. A change here reprints them all.
+# sha256 of ARENA_3X3_32's bytesList: the markers printed from it. A change would make them unreadable.
 ARENA_3X3_32_SHA256 = "c8ff7f2a3db81dfa7378ecb30d940fc158375659ff5959a9fe737b485a6c3c69"
 
 

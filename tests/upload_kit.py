@@ -49,14 +49,20 @@ GOOD_ROWS: list[list[object]] = [["agent", "x", "y"], [1, 0.1, 0.2], [2, 0.3, 0.
 
 
 def declaring(ref: str) -> bytes:
-    """A small valid workbook whose sheet declares `<dimension ref=ref>` (the probe's bomb:
-    "A1:XFD100000", a few kB, that openpyxl would walk cell by cell)."""
+    """A small valid workbook whose sheet declares `<dimension ref=ref>` and has one empty cell
+    at its far corner (the probe's bomb: "A1:XFD100000", a few kB, that openpyxl would walk cell
+    by cell: every row up to the corner's, each as wide as the dimension)."""
     book = xlsx(GOOD_ROWS)
     with zipfile.ZipFile(io.BytesIO(book)) as archive:
         sheet = archive.read(SHEET)
     start = sheet.index(b'<dimension ref="') + len(b'<dimension ref="')
     end = sheet.index(b'"', start)
-    return rewrite(book, SHEET, sheet[:start] + ref.encode() + sheet[end:])
+    sheet = sheet[:start] + ref.encode() + sheet[end:]
+    corner = ref.split(":")[-1]
+    row = "".join(c for c in corner if c.isdigit())
+    close = sheet.index(b"</sheetData>")
+    far = f'<row r="{row}"><c r="{corner}" t="inlineStr"><is><t> </t></is></c></row>'.encode()
+    return rewrite(book, SHEET, sheet[:close] + far + sheet[close:])
 
 
 def not_xml_workbook() -> bytes:

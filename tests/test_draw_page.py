@@ -11,8 +11,8 @@ import pytest
 from arena.http.operator import setup_operator
 from arena.http.state import StateRoutes, setup_state
 from arena.http.static import setup_static
-from arena.keys import BUS, CAMERAS, CONFIG, MISSION, OPERATOR
-from arena.missions.routes import setup_mission_routes
+from arena.keys import BODY_CAPS, BUS, CAMERAS, CONFIG, MISSION, MISSIONS, OPERATOR
+from arena.missions.routes import MissionRoutes, setup_mission_routes
 from arena.missions.runner import RunState
 from arena.model.paths import polyline
 from tests.missions_kit import arena, facing
@@ -33,7 +33,7 @@ def routes(app) -> None:
             app[CONFIG], app[BUS], lambda: app.get(CAMERAS, {}), app.get(MISSION), app[OPERATOR]
         ),
     )
-    setup_mission_routes(app)
+    setup_mission_routes(app, MissionRoutes(lambda: app[MISSIONS], app[OPERATOR], app[BODY_CAPS]))
     setup_static(app)
 
 

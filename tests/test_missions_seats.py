@@ -9,8 +9,8 @@ from aiohttp import ClientSession, CookieJar
 
 from arena.http.operator import setup_operator
 from arena.http.play import PlayRoutes, setup_play
-from arena.keys import BUS, CONFIG, OPERATOR, SEATS, STORE
-from arena.missions.routes import setup_mission_routes
+from arena.keys import BODY_CAPS, BUS, CONFIG, MISSIONS, OPERATOR, SEATS, STORE
+from arena.missions.routes import MissionRoutes, setup_mission_routes
 from tests.missions_kit import arena, facing
 
 pytestmark = pytest.mark.slow
@@ -28,7 +28,7 @@ def routes(app) -> None:
     """The operator session, the player's Start and the mission routes."""
     setup_operator(app, app[OPERATOR])
     setup_play(app, PlayRoutes(app[CONFIG], app[BUS], app[SEATS], lambda: app[STORE], game_on=True))
-    setup_mission_routes(app)
+    setup_mission_routes(app, MissionRoutes(lambda: app[MISSIONS], app[OPERATOR], app[BODY_CAPS]))
 
 
 def browser() -> ClientSession:

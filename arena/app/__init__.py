@@ -56,6 +56,7 @@ from arena.keys import (
     CAMERAS,
     CONFIG,
     MISSION,
+    MISSIONS,
     OPERATOR,
     RECORDING,
     SEATS,
@@ -64,7 +65,7 @@ from arena.keys import (
     STORE,
 )
 from arena.missions.files import MissionPlan
-from arena.missions.routes import MISSION_UPLOAD, setup_mission_routes
+from arena.missions.routes import MISSION_UPLOAD, MissionRoutes, setup_mission_routes
 
 
 def body_caps(config: ArenaConfig) -> BodyCaps:
@@ -133,6 +134,7 @@ def build_app(
     setup_scores(app, lambda: app[STORE])  # the store is opened by its context before serving
     setup_exports(app, app[OPERATOR], lambda: app[STORE])
     setup_recordings(app, app[OPERATOR], lambda: app.get(RECORDING))
+    setup_mission_routes(app, MissionRoutes(lambda: app[MISSIONS], app[OPERATOR], caps))
     setup_play(
         app, PlayRoutes(config, bus, app[SEATS], lambda: app[STORE], config.game is not None)
     )
@@ -140,7 +142,6 @@ def build_app(
     for setup_routes in (
         setup_boards,
         setup_join,
-        setup_mission_routes,
         setup_static,
     ):
         setup_routes(app)

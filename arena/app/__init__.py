@@ -27,7 +27,7 @@ from arena.app.spectators import SPECTATORS
 from arena.app.store import store_service
 from arena.bus import Bus
 from arena.config import ArenaConfig
-from arena.http.boards import setup_boards
+from arena.http.boards import BoardRoutes, setup_boards
 from arena.http.errors import json_errors
 from arena.http.exports import setup_exports
 from arena.http.guard import (
@@ -134,15 +134,13 @@ def build_app(
     setup_scores(app, lambda: app[STORE])  # the store is opened by its context before serving
     setup_exports(app, app[OPERATOR], lambda: app[STORE])
     setup_recordings(app, app[OPERATOR], lambda: app.get(RECORDING))
+    setup_boards(app, BoardRoutes(lambda: app[STORE], app[OPERATOR], bus))
+    setup_join(app, config.server)
     setup_mission_routes(app, MissionRoutes(lambda: app[MISSIONS], app[OPERATOR], caps))
     setup_play(
         app, PlayRoutes(config, bus, app[SEATS], lambda: app[STORE], config.game is not None)
     )
     setup_state(app, StateRoutes(config, bus, lambda: app.get(CAMERAS, {}), agents, app[OPERATOR]))
-    for setup_routes in (
-        setup_boards,
-        setup_join,
-        setup_static,
-    ):
+    for setup_routes in (setup_static,):
         setup_routes(app)
     return app

@@ -14,16 +14,15 @@ import io
 import segno
 from aiohttp import web
 
+from arena.config import ServerConfig
 from arena.http.addresses import join_url, lan_addresses
-from arena.keys import CONFIG
 
 # Error correction M (15 %): a TV's glare or a smudge over a few modules still reads.
 QR_ERROR = "m"
 
 
-def url_for(request: web.Request) -> str:
-    """The join URL for a page asked for by `request`."""
-    server = request.app[CONFIG].server
+def url_for(server: ServerConfig, request: web.Request) -> str:
+    """The join URL of `server` for a page asked for by `request`."""
     return join_url(server.scheme, server.host, server.port, request.host, lan_addresses())
 
 
@@ -37,21 +36,23 @@ def qr_svg(url: str) -> bytes:
     return buffer.getvalue()
 
 
-async def join(request: web.Request) -> web.Response:
+async def join(server: ServerConfig, request: web.Request) -> web.Response:
     """`{"url": "<the join URL>"}`."""
-    return web.json_response({"url": url_for(request)}, headers={"Cache-Control": "no-store"})
+    return web.json_response(
+        {"url": url_for(server, request)}, headers={"Cache-Control": "no-store"}
+    )
 
 
-async def join_svg(request: web.Request) -> web.Response:
+async def join_svg(server: ServerConfig, request: web.Request) -> web.Response:
     """The join URL's QR code as SVG."""
     return web.Response(
-        body=qr_svg(url_for(request)),
+        body=qr_svg(url_for(server, request)),
         content_type="image/svg+xml",
         headers={"Cache-Control": "no-store"},
     )
 
 
-def setup_join(app: web.Application) -> None:
-    """Register the join routes."""
-    app.router.add_get("/api/join", join)
-    app.router.add_get("/api/join.svg", join_svg)
+def setup_join(app: web.Application, server: ServerConfig) -> None:
+    """Register the join routes of `server` (its scheme, host and port)."""
+    app.router.add_get("/api/join", functools.partial(join, server))
+    app.router.add_get("/api/join.svg", functools.partial(join_svg, server))

@@ -169,6 +169,7 @@ async def game_arena(
     toml = GAME_TOML.format(lives=lives, countdown_s=countdown_s, frozen_out_s=frozen_out_s)
     toml += game_toml
     sims: dict[str, SimRobot] = {}
+    arena: GameArena | None = None
     try:
         async with arena_server(
             tmp_path,
@@ -196,10 +197,11 @@ async def game_arena(
                 )
                 yield arena
             finally:
-                for browser in arena.browsers:
-                    await browser.close()
                 await asyncio.gather(*(sim.close() for sim in sims.values()))
     finally:
+        # After the server stopped: its browsers see it go (a game ended by the shutdown).
+        for browser in arena.browsers if arena is not None else ():
+            await browser.close()
         await camera.stop()
         if own is not None:
             await own.stop()

@@ -49,10 +49,14 @@ async def test_one_seat_per_address_and_the_console_shows_who_holds_which(
         def rows(message: dict[str, Any]) -> dict[str, dict[str, Any]]:
             return {row["robot"]: row for row in message["seats"]}
 
-        pushed = await watcher.wait("game", lambda m: rows(m)[seat["robot"]]["ready"])
+        def held(message: dict[str, Any]) -> bool:
+            row = rows(message)[seat["robot"]]
+            return row["ready"] and row["connected"]
+
+        pushed = await watcher.wait("game", held)
         row = rows(pushed)[seat["robot"]]
         assert row["player"] == seat["player"] and row["address"] == "127.0.0.2"
-        assert row["connected"] is True and before - 1 <= row["since"] <= time.time() + 1
+        assert before - 1 <= row["since"] <= time.time() + 1
         others = [r for robot, r in rows(pushed).items() if robot != seat["robot"]]
         assert [(r["address"], r["ready"], r["connected"]) for r in others] == [
             ("127.0.0.1", False, False),

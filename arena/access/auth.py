@@ -2,8 +2,9 @@
 Socket.IO namespaces.
 
 Sessions are aiohttp-session's EncryptedCookieStorage (Fernet: encrypted and signed) under a key
-made fresh for each server process, HttpOnly and SameSite=Strict. The cookie carries a random
-token; the server keeps the live tokens, so logout ends a session for good.
+kept in the data directory (`cookie_key`), HttpOnly and SameSite=Strict. The cookie carries a
+random token; the server keeps the live tokens (in memory), so logout, and a restart, end an
+operator session for good.
 """
 
 from __future__ import annotations
@@ -12,9 +13,11 @@ import asyncio
 import contextlib
 import hashlib
 import hmac
+import os
 import secrets
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 from aiohttp import web
@@ -27,6 +30,7 @@ from arena.access.limits import Slot, WindowLimit
 from arena.jsonapi import json_error
 
 COOKIE_NAME = "arena_session"
+COOKIE_KEY_FILE = "cookie.key"  # in the data directory (arena serve's --data-dir)
 SESSION_KEY = "operator"
 SESSION_MAX_AGE_S = 12 * 3600
 # Password guesses in flight or wrong per LOGIN_WINDOW_S: from one address, from all together.
@@ -141,14 +145,41 @@ class OperatorAuth:
             self._end(token)
 
 
+def cookie_key(path: Path) -> bytes:
+    """The cookies' Fernet key kept at `path` (made there, owner-only, on first use): a cookie
+    stays readable across restarts, so a player who finished a game before one may still
+    register it. Operator sessions end at a restart all the same: their tokens live in memory."""
+    try:
+        key = path.read_bytes().strip()
+        fernet.Fernet(key)
+        return key
+    except FileNotFoundError:
+        pass
+    except (OSError, ValueError) as err:
+        raise OSError(f"{path}: not a session key ({err}); remove it to make a new one") from None
+    key = fernet.Fernet.generate_key()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_suffix(".new")
+    fd = os.open(partial, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "wb") as handle:
+        handle.write(key + b"\n")
+    partial.replace(path)
+    return key
+
+
 def setup_operator_sessions(
-    app: web.Application, password: str | None, *, secure: bool = False
+    app: web.Application,
+    password: str | None,
+    *,
+    secure: bool = False,
+    key: bytes | None = None,
 ) -> OperatorAuth:
-    """Install the session middleware (a key made for this process); the operator state to keep.
+    """Install the session middleware (under `key`, or one made for this process); the operator
+    state to keep.
 
     `secure`: the server is on HTTPS, so the cookie is marked Secure (never sent over http)."""
     storage = EncryptedCookieStorage(
-        fernet.Fernet(fernet.Fernet.generate_key()),
+        fernet.Fernet(key or fernet.Fernet.generate_key()),
         cookie_name=COOKIE_NAME,
         secure=secure,
         httponly=True,

@@ -11,11 +11,11 @@ import time
 from aiohttp import web
 from aiohttp.typedefs import Middleware
 
-from arena.access.auth import setup_operator_sessions
+from arena.access.auth import COOKIE_KEY_FILE, cookie_key, setup_operator_sessions
 from arena.access.seats import SeatRules, Seats
 from arena.app.bus import BUS_PUSH
 from arena.app.cameras import CAMERAS_SERVICE
-from arena.app.game import GAME_SERVICE
+from arena.app.game import GAME_SERVICE, end_game_for_shutdown
 from arena.app.memory import MEMORY
 from arena.app.missions import missions_service
 from arena.app.recording import RECORDING_SERVICE
@@ -93,7 +93,10 @@ def build_app(
     app[BODY_CAPS] = caps
     app[STARTED_AT] = time.monotonic()
     app[OPERATOR] = setup_operator_sessions(
-        app, config.operator.password, secure=config.server.scheme == "https"
+        app,
+        config.operator.password,
+        secure=config.server.scheme == "https",
+        key=cookie_key(config.server.data_dir / COOKIE_KEY_FILE),
     )
     app[SEATS] = Seats(rules=SeatRules.of(config.game))
     bus = app[BUS] = Bus()  # bus_context delivers its topics to the browsers while the app runs
@@ -109,7 +112,9 @@ def build_app(
         else ArenaSocketServer()
     )
     app[SIO].attach(app)
-    # Close every browser connection first, so shutdown never waits on an open websocket.
+    # End a running game (its players told), then close every browser connection, so shutdown
+    # never waits on an open websocket.
+    app.on_shutdown.append(end_game_for_shutdown)
     app.on_shutdown.append(lambda app: disconnect_all(app[SIO]))
 
     # In start order (each context's declared needs are checked against it here, before anything

@@ -58,6 +58,14 @@ def _follow_footprint(bus: Bus) -> Callable[[], None]:
     return bus.subscribe(CAMERA_STATS, on_stats)
 
 
+async def end_game_for_shutdown(app: web.Application) -> None:
+    """On shutdown, before the browsers' connections close: a running game ends as ended by the
+    shutdown (stored, its players told `game_over` with the reason and where to register)."""
+    loop = app.get(GAME)
+    if loop is not None and loop.end_for_shutdown():
+        await app[EMITTER].drain()
+
+
 async def game_context(app: web.Application) -> AsyncIterator[None]:
     """Namespaces first, then the broadcaster, then (with a [game] table) the loop."""
     config, bus, sio, seats = app[CONFIG], app[BUS], app[SIO], app[SEATS]

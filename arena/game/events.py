@@ -251,7 +251,8 @@ class PickupTaken(Event):
 
 @dataclass(frozen=True, slots=True)
 class GameOver(Event):
-    """Every player is out: the row for the store, and what each player is told."""
+    """Every player is out (or the server stops): the row for the store, and what each player
+    is told."""
 
     type: ClassVar[str] = "game_over"
     game_id: str
@@ -261,3 +262,4 @@ class GameOver(Event):
     players: tuple[str, ...]
     robots: tuple[str, ...]
     kills: tuple[int, ...]  # per player, in the order of `players`
+    reason: str = "finished"  # or "shutdown": the server stopped while the game ran

@@ -36,7 +36,7 @@ from arena.bus import (
 from arena.config import RobotConfig
 from arena.game.events import Event, GameOver, Jolt, OutReason, PlayerOut
 from arena.game.inputs import Inputs, Join, PlayerInput
-from arena.game.rules import step, warm_up
+from arena.game.rules import end_now, step, warm_up
 from arena.game.settings import Bounds, Difficulty, GameSettings
 from arena.game.snapshot import api_game, snapshot, world_snapshot
 from arena.game.state import GamePhase, GameState, World, new_game, set_countdown, set_difficulty
@@ -276,13 +276,28 @@ class GameLoop:
         elif isinstance(event, GameOver):
             self._game_over(event)
 
+    def end_for_shutdown(self) -> bool:
+        """The server stops: a running game ends here and is stored as ended by the shutdown
+        (its players may still register it, after a restart too); False if none was running."""
+        self._unsubscribe()  # no more commands
+        self.state, over = end_now(self.state, "shutdown")
+        if over is None:
+            return False
+        _LOGGER.info("game %s ended by the shutdown (score %d)", over.game_id, over.score)
+        self._apply(over)
+        self._publish((over,))
+        return True
+
     def _game_over(self, event: GameOver) -> None:
         """Write the game (once, by a task) and release its players' robots."""
-        result = _result(event)
+        from arena.store.models import session_hash
+
+        seats = [self._seats.of_player(player) for player in event.players]
+        sessions = tuple(session_hash(seat.token) for seat in seats if seat is not None)
+        result = _result(event, sessions)
         self._over_at = self._clock()
-        for player in event.players:
+        for player, seat in zip(event.players, seats, strict=True):
             self._seats.finish(player, result)
-            seat = self._seats.of_player(player)
             if seat is not None:
                 self._seats.release(seat, ReleaseReason.GAME_OVER)
         self._buttons.clear()
@@ -333,8 +348,9 @@ class GameLoop:
         self._bus.publish(GAME, frame)
 
 
-def _result(event: GameOver) -> GameResult:
-    """The store's row for a finished game (wall-clock times, ending now)."""
+def _result(event: GameOver, sessions: tuple[bytes, ...]) -> GameResult:
+    """The store's row for a finished game (wall-clock times, ending now); `sessions`: the
+    hashes of its players' seat tokens."""
     from arena.store.models import GameResult
 
     ended = datetime.now(UTC)
@@ -346,4 +362,6 @@ def _result(event: GameOver) -> GameResult:
         rounds_reached=event.rounds_reached,
         score=event.score,
         robots=tuple(event.robots),
+        ended_by=event.reason,
+        sessions=sessions,
     )

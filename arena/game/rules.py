@@ -245,7 +245,19 @@ def _next_round(state: GameState, t: float) -> tuple[GameState, list[Event]]:
     return state, [RoundStarted(number, plan.count)]
 
 
-def _over(state: GameState, t: float, events: list[Event]) -> GameState:
+def end_now(state: GameState, reason: str) -> tuple[GameState, GameOver | None]:
+    """End a running game where it stands (`reason`: "shutdown"); the event carries the row for
+    the store. A game that is not running has nothing to end (None)."""
+    if state.phase is not GamePhase.RUNNING:
+        return state, None
+    events: list[Event] = []
+    state = _over(state, state.t, events, reason)
+    over = events[0]
+    assert isinstance(over, GameOver)
+    return state, over
+
+
+def _over(state: GameState, t: float, events: list[Event], reason: str = "finished") -> GameState:
     """Every player is out: the game is over; the event carries the row for the store."""
     started = state.started_at if state.started_at is not None else t
     crew = state.players
@@ -258,6 +270,7 @@ def _over(state: GameState, t: float, events: list[Event]) -> GameState:
             players=tuple(p.id for p in crew),
             robots=tuple(p.robot for p in crew),
             kills=tuple(p.kills for p in crew),
+            reason=reason,
         )
     )
     return replace(

@@ -21,7 +21,7 @@ from arena.access.seats import ReleaseReason, Seat, Seats
 from arena.bus import GAME, GAME_RESULTS, LINK_STATE, POSES, Bus
 from arena.config import ArenaConfig
 from arena.jsonapi import json_error, read_json_object
-from arena.store.models import validate_nickname
+from arena.store.models import GameResult, session_hash, validate_nickname
 
 if TYPE_CHECKING:
     from arena.store import Store
@@ -93,19 +93,34 @@ class PlayRoutes:
         seats = self._seats
         token = (await session_tokens(request)).player_token
         seat = seats.of_token(token)
-        finished = seats.finished(token)
+        finished = await self._last_game(token)
         last = None
         if finished is not None:
-            result = finished.result
+            result, registered = finished
             last = {
                 "game_id": str(result.id),
                 "score": result.score,
                 "rounds_reached": result.rounds_reached,
-                "registered": seats.registered(str(result.id)),
+                "registered": registered,
+                "ended_by": result.ended_by,
             }
         return web.json_response(
             {"seat": None if seat is None else _seat_body(seat), "last_game": last}
         )
+
+    async def _last_game(self, token: str | None) -> tuple[GameResult, bool] | None:
+        """The last game the session of `token` finished and whether it has its nickname: from
+        the seats, or (after a restart) from the store, which keeps its players' sessions
+        (hashed)."""
+        if token is None:
+            return None
+        finished = self._seats.finished(token)
+        if finished is not None:
+            return finished.result, self._seats.registered(str(finished.result.id))
+        try:
+            return await self._store().finished_by(session_hash(token))
+        except OSError:  # StoreUnavailable: the database is away; nothing to offer now
+            return None
 
     async def leave(self, request: web.Request) -> web.Response:
         """The player quits: their robot is released (and stopped)."""
@@ -119,7 +134,7 @@ class PlayRoutes:
     async def register(self, request: web.Request) -> web.Response:
         """`{"nickname": ...}` for the session's last finished game; one nickname per game."""
         seats = self._seats
-        finished = seats.finished((await session_tokens(request)).player_token)
+        finished = await self._last_game((await session_tokens(request)).player_token)
         if finished is None:
             raise json_error(web.HTTPNotFound, "this browser has no finished game to register")
         if request.content_type != "application/json":
@@ -131,9 +146,9 @@ class PlayRoutes:
             nickname = validate_nickname(body["nickname"])
         except ValueError as err:
             raise json_error(web.HTTPBadRequest, str(err)) from None
-        result = finished.result
+        result, registered = finished
         game_id = str(result.id)
-        if not seats.mark_registered(game_id):
+        if registered or not seats.mark_registered(game_id):
             raise json_error(web.HTTPConflict, "this game already has its nickname")
         # The same idempotent write as at game over, now with the nickname: while the database is
         # down it waits in the outbox and lands once.

@@ -11,6 +11,7 @@ query) runs as a task of the emitter's (`spawn`), never inside a flush.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import logging
 from collections.abc import Awaitable, Callable, Collection, Coroutine
 from typing import Any, Protocol
@@ -52,6 +53,7 @@ class Emitter:
         self._timer: asyncio.TimerHandle | None = None
         self._task: asyncio.Task[None] | None = None
         self._background: set[asyncio.Task[Any]] = set()
+        self._cycle_done = asyncio.Event()  # set (and replaced) after every flush of all senders
         self.flushes = 0
         self.errors = 0
 
@@ -93,6 +95,18 @@ class Emitter:
         self._background.add(task)
         task.add_done_callback(self._background.discard)
 
+    async def drain(self, timeout_s: float = 2.0) -> None:
+        """Wait until everything pending now has been sent (a whole flush begun after this
+        call), at most `timeout_s`: at shutdown, before the connections close."""
+        if self._task is None or self._task.done():
+            return
+        with contextlib.suppress(TimeoutError):
+            async with asyncio.timeout(timeout_s):
+                for _ in range(2):  # a flush under way may have missed what is pending
+                    done = self._cycle_done
+                    self.wake()
+                    await done.wait()
+
     async def start(self) -> None:
         """Start the flushing task."""
         self._task = start_task(self._run(), "emitter")
@@ -125,6 +139,8 @@ class Emitter:
                 if delay is not None:
                     again = delay if again is None else min(again, delay)
             self.flushes += 1
+            done, self._cycle_done = self._cycle_done, asyncio.Event()
+            done.set()
             if self._timer is not None:
                 self._timer.cancel()
                 self._timer = None

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import unicodedata
 import uuid
 from dataclasses import dataclass
@@ -10,6 +11,13 @@ from datetime import datetime
 MAX_PLAYERS = 10
 NICKNAME_MAX = 24
 MAX_INT4 = 2**31 - 1
+ENDINGS = ("finished", "shutdown")
+
+
+def session_hash(token: str) -> bytes:
+    """What the store keeps of a seat token (a session cookie's secret): its SHA-256."""
+    return hashlib.sha256(token.encode()).digest()
+
 
 # Characters that reorder or break the text they sit in: a nickname containing them could
 # garble or spoof the leaderboard row around it (bidi embeddings, overrides and isolates).
@@ -53,6 +61,9 @@ class GameResult:
     rounds_reached: int
     score: int
     robots: tuple[str, ...] = ()
+    ended_by: str = "finished"  # or "shutdown": the server stopped while it ran (ENDINGS)
+    # SHA-256 of each player's seat token: the sessions that may register its nickname
+    sessions: tuple[bytes, ...] = ()
 
     def __post_init__(self) -> None:
         """Reject values the database constraints would refuse, before they reach an outbox."""
@@ -71,6 +82,14 @@ class GameResult:
             isinstance(name, str) and name and "\x00" not in name for name in self.robots
         ):
             raise ValueError("robots must be a tuple of non-empty robot names")
+        if self.ended_by not in ENDINGS:
+            raise ValueError(f"ended_by must be one of {', '.join(ENDINGS)}")
+        if (
+            not isinstance(self.sessions, tuple)
+            or len(self.sessions) > MAX_PLAYERS
+            or not all(isinstance(h, bytes) and len(h) == 32 for h in self.sessions)
+        ):
+            raise ValueError("sessions must be a tuple of SHA-256 digests, one per player")
 
 
 @dataclass(frozen=True, slots=True)

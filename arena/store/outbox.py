@@ -41,6 +41,8 @@ def encode_entry(entry: OutboxEntry) -> str:
             "rounds_reached": result.rounds_reached,
             "score": result.score,
             "robots": list(result.robots),
+            "ended_by": result.ended_by,
+            "sessions": [h.hex() for h in result.sessions],
             "nickname": entry.nickname,
         },
         ensure_ascii=False,
@@ -67,6 +69,9 @@ def decode_entry(line: str) -> OutboxEntry:
             rounds_reached=data["rounds_reached"],
             score=data["score"],
             robots=tuple(data["robots"]),
+            # Lines written before these fields existed have neither.
+            ended_by=data.get("ended_by", "finished"),
+            sessions=tuple(bytes.fromhex(h) for h in data.get("sessions", ())),
         )
     except (KeyError, TypeError, AttributeError) as err:
         raise ValueError(f"missing or mistyped field: {err!r}") from None

@@ -9,9 +9,24 @@ from arena.store.migrations import Connection
 from arena.store.models import GameResult, HighScore, Statistics, validate_nickname
 
 _INSERT_GAME = """
-INSERT INTO games (id, started_at, ended_at, players, rounds_reached, score, robots, arena)
-VALUES ($1, $2, $3, $4, $5, $6, $7, $8)
+INSERT INTO games (id, started_at, ended_at, players, rounds_reached, score, robots, arena, ended_by)
+VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9)
 ON CONFLICT (id) DO NOTHING
+"""
+
+_INSERT_SESSIONS = """
+INSERT INTO game_sessions (token_hash, game_id)
+SELECT unnest($1::bytea[]), $2
+ON CONFLICT (token_hash) DO NOTHING
+"""
+
+# The game a session finished, and whether it has its nickname already.
+_FINISHED_BY = """
+SELECT g.id, g.started_at, g.ended_at, g.players, g.rounds_reached, g.score, g.robots,
+       g.ended_by, h.id IS NOT NULL AS registered
+FROM game_sessions s JOIN games g ON g.id = s.game_id
+LEFT JOIN high_scores h ON h.game_id = g.id
+WHERE s.token_hash = $1
 """
 
 # Score, player count and time come from the game row, so the board always matches `games`;
@@ -63,8 +78,23 @@ async def insert_game(conn: Connection, result: GameResult, arena: str = "") -> 
         result.score,
         list(result.robots),
         arena,
+        result.ended_by,
     )
+    if result.sessions:
+        await conn.execute(_INSERT_SESSIONS, list(result.sessions), result.id)
     return status == "INSERT 0 1"
+
+
+async def finished_by(conn: Connection, token_hash: bytes) -> tuple[GameResult, bool] | None:
+    """The stored game the session of `token_hash` finished, and whether it has its nickname;
+    None when that session finished none."""
+    row = await conn.fetchrow(_FINISHED_BY, token_hash)
+    if row is None:
+        return None
+    fields = dict(row)
+    registered = bool(fields.pop("registered"))
+    fields["robots"] = tuple(fields["robots"])
+    return GameResult(**fields), registered
 
 
 async def register_score(conn: Connection, game_id: uuid.UUID, nickname: str) -> bool:

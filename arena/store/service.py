@@ -199,6 +199,11 @@ class Store:
         _LOGGER.warning("game %s kept in the outbox (%d pending)", result.id, self.outbox_pending)
         self._wake.set()
 
+    async def finished_by(self, token_hash: bytes) -> tuple[GameResult, bool] | None:
+        """The stored game a session finished (by its seat token's hash) and whether it has its
+        nickname; StoreUnavailable when the database is away."""
+        return await self._read(lambda conn: scores.finished_by(conn, token_hash))
+
     async def top_scores(
         self, players: int, limit: int = 10, today: bool = False, league: bool = False
     ) -> list[HighScore]:

@@ -73,7 +73,8 @@ socket.on('frame', (header, bytes, ack) => {
   if (typeof ack === 'function') ack();
 });
 socket.on('game_over', (/** @type {import('../shared/wire.js').GameEvent} */ over) => {
-  player.link({ socket: 'connected', frozen: `game over: score ${over.score ?? 0}` });
+  const why = over.reason === 'shutdown' ? 'the server is stopping: ' : '';
+  player.link({ socket: 'connected', frozen: `${why}game over: score ${over.score ?? 0}` });
   if (over.register) setTimeout(() => location.assign(over.register), 3000);
 });
 // Why a seat went back, in the player's words (arena.access.seats' release reasons).

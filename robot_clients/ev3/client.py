@@ -114,6 +114,10 @@ class Ev3Client(object):
         now = self.clock()
         next_report = now
         last_heard = now
+        # Lines that came in the welcome's segment wait in the buffer: act on them now, not when
+        # the next bytes arrive (a drive sent right after the welcome, then silence, was ignored).
+        for message in self._lines(b""):
+            self._obey(sock, message, now)
         while self._running:
             now = self.clock()
             wait = next_report - now

@@ -151,6 +151,7 @@ document.getElementById('quit').addEventListener('click', async () => {
     // The person at the robot: it stops now, drawing or not, and the page stays for the next one.
     try {
       await api('POST', '/api/draw/quit');
+      await refresh(); // the page knows the drawing has ended before it says so (Clear works)
       say(`Stopped ${state.setup.drawer}.`);
     } catch (err) {
       say(`Could not stop ${state.setup.drawer}: ${err.message}`);
@@ -168,20 +169,25 @@ document.getElementById('quit').addEventListener('click', async () => {
   window.location.href = '/';
 });
 
+// The missions' state and the robots' poses, now.
+async function refresh() {
+  const [progress, robots] = await Promise.all([
+    api('GET', '/api/missions'),
+    api('GET', '/api/robots'),
+  ]);
+  const wasRunning = running();
+  state.progress = progress;
+  state.poses = Object.fromEntries(
+    robots.robots.filter((r) => r.pose).map((r) => [r.name, r.pose.pose]),
+  );
+  if (progress.kind === 'drawing' && running()) trace(progress);
+  if (wasRunning && !running()) finished(progress);
+  redraw();
+}
+
 async function poll() {
   try {
-    const [progress, robots] = await Promise.all([
-      api('GET', '/api/missions'),
-      api('GET', '/api/robots'),
-    ]);
-    const wasRunning = running();
-    state.progress = progress;
-    state.poses = Object.fromEntries(
-      robots.robots.filter((r) => r.pose).map((r) => [r.name, r.pose.pose]),
-    );
-    if (progress.kind === 'drawing' && running()) trace(progress);
-    if (wasRunning && !running()) finished(progress);
-    redraw();
+    await refresh();
   } catch (err) {
     say(`Lost the server: ${err.message}`);
   }

@@ -118,9 +118,12 @@ class PlayRoutes:
         if finished is not None:
             return finished.result, self._seats.registered(str(finished.result.id))
         try:
-            return await self._store().finished_by(session_hash(token))
+            stored = await self._store().finished_by(session_hash(token))
         except OSError:  # StoreUnavailable: the database is away; nothing to offer now
             return None
+        if stored is not None and self._seats.registered(str(stored[0].id)):
+            return stored[0], True  # its one slot is taken in this process (registered, declined)
+        return stored
 
     async def leave(self, request: web.Request) -> web.Response:
         """The player quits: their robot is released (and stopped)."""
@@ -169,6 +172,10 @@ class PlayRoutes:
         if not seats.mark_registered(game_id):
             raise json_error(web.HTTPConflict, "this game already has its nickname")
         seats.forget_finished(token)
+        try:  # and not after a restart either
+            await self._store().forget_session(session_hash(str(token)))
+        except OSError:  # StoreUnavailable: this process still remembers the slot as taken
+            _LOGGER.warning("game %s: the decline is not stored (database away)", game_id)
         _LOGGER.info("game %s: the score was declined", game_id)
         return web.json_response({"game_id": game_id, "declined": True})
 

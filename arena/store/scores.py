@@ -97,6 +97,11 @@ async def finished_by(conn: Connection, token_hash: bytes) -> tuple[GameResult, 
     return GameResult(**fields), registered
 
 
+async def forget_session(conn: Connection, token_hash: bytes) -> None:
+    """The session of `token_hash` turned its game's board down: it may not register it later."""
+    await conn.execute("DELETE FROM game_sessions WHERE token_hash = $1", token_hash)
+
+
 async def register_score(conn: Connection, game_id: uuid.UUID, nickname: str) -> bool:
     """Put a stored game on the board under `nickname`; False when it already has an entry."""
     clean = validate_nickname(nickname)

@@ -204,6 +204,11 @@ class Store:
         nickname; StoreUnavailable when the database is away."""
         return await self._read(lambda conn: scores.finished_by(conn, token_hash))
 
+    async def forget_session(self, token_hash: bytes) -> None:
+        """A session declined its game's board (no nickname now or after a restart);
+        StoreUnavailable when the database is away."""
+        await self._read(lambda conn: scores.forget_session(conn, token_hash))
+
     async def top_scores(
         self, players: int, limit: int = 10, today: bool = False, league: bool = False
     ) -> list[HighScore]:

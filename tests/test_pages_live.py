@@ -290,7 +290,7 @@ async def test_the_operator_console(pages: Pages, pg_database: str, tmp_path: Pa
         await players[1].wait("released", lambda m: m["reason"] == "kicked")
         await console.wait_for_function(
             "[...document.querySelectorAll('#players tbody tr')].some(r => r.cells[1].textContent"
-            " === 'r2' && r.cells[2].textContent === '–' && r.cells[6].textContent.startsWith('out'))"
+            " === 'r2' && r.cells[2].textContent === '–' && r.cells[8].textContent.startsWith('out'))"
         )
         await console.click("#act-stop")
         await console.wait_for_selector("#action-result:has-text('stop: done')")

@@ -17,8 +17,23 @@ from arena.hub import acks
 NAMESPACE = "/kiosk"
 
 
-class KioskNamespace(socketio.AsyncNamespace):
+class ListenOnlyNamespace(socketio.AsyncNamespace):
+    """A namespace whose clients only watch: connect and disconnect are handled, every other
+    event is answered with `refusal` (None: no answer)."""
+
+    refusal: Any = None
+
+    async def trigger_event(self, event: Any, *args: Any) -> Any:
+        """Only connect and disconnect mean anything here."""
+        if event in ("connect", "disconnect"):
+            return await super().trigger_event(event, *args)
+        return self.refusal
+
+
+class KioskNamespace(ListenOnlyNamespace):
     """Anyone may watch the boards."""
+
+    refusal = acks.refused("the kiosk only listens")
 
     def __init__(self, boards: Callable[[], Awaitable[dict[str, Any]]]) -> None:
         """`boards()`: the current boards (arena.hub.game_push.GamePush.boards)."""
@@ -28,9 +43,3 @@ class KioskNamespace(socketio.AsyncNamespace):
     async def on_connect(self, sid: str, environ: dict, auth: Any = None) -> None:
         """Send the boards as they are now."""
         await self.emit("scores", await self._boards(), to=sid)
-
-    async def trigger_event(self, event: Any, *args: Any) -> Any:
-        """Only connect and disconnect mean anything here."""
-        if event in ("connect", "disconnect"):
-            return await super().trigger_event(event, *args)
-        return acks.refused("the kiosk only listens")

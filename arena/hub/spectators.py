@@ -26,6 +26,7 @@ import socketio
 from redis.exceptions import RedisError
 from socketio.packet import Packet
 
+from arena.hub.kiosk import ListenOnlyNamespace
 from arena.tasks import stop_tasks
 
 _LOGGER = logging.getLogger(__name__)
@@ -233,7 +234,7 @@ async def follow_arena(
         attempt += 1
 
 
-class SpectatorState(socketio.AsyncNamespace):
+class SpectatorState(ListenOnlyNamespace):
     """`/state` for spectators: the cached snapshot on connect, then the arena's diffs."""
 
     def __init__(self, cache: SpectatorCache) -> None:
@@ -246,14 +247,8 @@ class SpectatorState(socketio.AsyncNamespace):
             "snapshot", self._cache.snapshot(), to=sid, namespace="/state", ignore_queue=True
         )
 
-    async def trigger_event(self, event: Any, *args: Any) -> Any:
-        """Only connect and disconnect mean anything: spectators watch."""
-        if event in ("connect", "disconnect"):
-            return await super().trigger_event(event, *args)
-        return None
 
-
-class SpectatorKiosk(socketio.AsyncNamespace):
+class SpectatorKiosk(ListenOnlyNamespace):
     """`/kiosk` for spectators: the cached boards on connect, then the arena's pushes."""
 
     def __init__(self, cache: SpectatorCache) -> None:
@@ -264,9 +259,3 @@ class SpectatorKiosk(socketio.AsyncNamespace):
         """The boards as this process knows them (an error line until the arena's first)."""
         scores = self._cache.scores or {"error": "waiting for the arena's scores"}
         await self.server.emit("scores", scores, to=sid, namespace="/kiosk", ignore_queue=True)
-
-    async def trigger_event(self, event: Any, *args: Any) -> Any:
-        """Only connect and disconnect mean anything here."""
-        if event in ("connect", "disconnect"):
-            return await super().trigger_event(event, *args)
-        return None

@@ -122,11 +122,18 @@ class RobotEkf:
         """Time of the newest odometry sample (-inf when none)."""
         return self.state.last_odometry_t
 
-    def add_camera(self, t: float, pose: Pose2D) -> Verdict:
-        """Apply a camera pose captured at time t."""
-        if not all(math.isfinite(v) for v in (t, pose.x, pose.y, pose.yaw)):
+    def add_camera(
+        self, t: float, pose: Pose2D, sigma_xy: float = 0.0, sigma_yaw: float = 0.0
+    ) -> Verdict:
+        """Apply a camera pose captured at time t.
+
+        `sigma_xy`/`sigma_yaw` are this measurement's own expected error (the camera's view of
+        the marker), added to the filter's camera noise, which models what every camera shares.
+        """
+        values = (t, pose.x, pose.y, pose.yaw, sigma_xy, sigma_yaw)
+        if not all(math.isfinite(v) for v in values) or sigma_xy < 0 or sigma_yaw < 0:
             return self._count(Verdict.IGNORED)
-        return self._insert(t, "camera", (pose.x, pose.y, pose.yaw))
+        return self._insert(t, "camera", (pose.x, pose.y, pose.yaw, sigma_xy, sigma_yaw))
 
     def add_odometry(self, t: float, omega_left: float, omega_right: float) -> Verdict:
         """Apply wheel speeds (rad/s) measured at time t."""
@@ -186,13 +193,15 @@ class RobotEkf:
             x, p = self._predict(state.x, state.p, event.t - state.t)
             x, p = self._drive(x, p, np.array(event.z))
             return replace(state, t=event.t, x=x, p=p, last_odometry_t=event.t), Verdict.ACCEPTED
-        z = np.array(event.z)
+        z = np.array(event.z[:3])
         if state.x is None or state.p is None:
             return self._anchor(state, event.t, z), Verdict.INITIALISED
         x, p = self._predict(state.x, state.p, event.t - state.t)
         innovation = z - x[:3]
         innovation[2] = wrap_angle(innovation[2])
-        s = p[:3, :3] + self._r_camera
+        sigma_xy, sigma_yaw = event.z[3:]
+        r = self._r_camera + np.diag([sigma_xy**2, sigma_xy**2, sigma_yaw**2])
+        s = p[:3, :3] + r
         distance2 = float(innovation @ np.linalg.solve(s, innovation))
         if distance2 > self.params.gate_sigma**2:
             streak = state.outlier_streak + 1
@@ -200,7 +209,7 @@ class RobotEkf:
                 # Consistently elsewhere (picked up, long occlusion with slipping wheels): trust it.
                 return self._anchor(state, event.t, z, x[3:]), Verdict.REACQUIRED
             return replace(state, t=event.t, x=x, p=p, outlier_streak=streak), Verdict.REJECTED
-        x, p = self._update(x, p, z, _H_CAMERA, self._r_camera, innovation)
+        x, p = self._update(x, p, z, _H_CAMERA, r, innovation)
         new = replace(state, t=event.t, x=x, p=p, outlier_streak=0, last_camera_t=event.t)
         return new, Verdict.ACCEPTED
 

@@ -48,6 +48,10 @@ class CameraPose:
     t: float
     frame: int
     camera: str
+    # The pose's expected standard deviations from this camera's view of the marker (its size
+    # in pixels, its distance to the image edge: arena.model.fusion); 0 when not known.
+    sigma_xy: float = 0.0
+    sigma_yaw: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)

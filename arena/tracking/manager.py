@@ -9,6 +9,7 @@ from dataclasses import dataclass, field, replace
 
 from arena.config import ArenaConfig, RobotConfig
 from arena.model.ekf import EkfParams, RobotEkf, Verdict
+from arena.model.fusion import Measurement, advance, fuse
 from arena.model.types import CameraPose, OdometrySample, PoseSource, RobotPose
 
 _LOGGER = logging.getLogger(__name__)
@@ -20,6 +21,9 @@ _LOGGER = logging.getLogger(__name__)
 UNSEEN_AFTER_S = 0.1
 # pose_at() asks about one frame: only a camera pose of exactly that capture time counts.
 _SAME_FRAME_S = 1e-6
+# Several cameras' poses of one robot captured within this of the newest are one measurement
+# (each carried to the newest capture time along the track's motion): 1.5 frames at 30 fps.
+FUSE_WINDOW_S = 0.05
 
 
 @dataclass(slots=True)
@@ -42,8 +46,9 @@ class _Track:
     last_input_t: float = -math.inf
     stale: bool = False
     last_pose: RobotPose | None = None
-    last_measured: CameraPose | None = None
+    last_measured: CameraPose | None = None  # every camera's latest, fused
     camera_heard_t: float = -math.inf
+    by_camera: dict[str, CameraPose] = field(default_factory=dict)  # each camera's latest
 
 
 class Tracker:
@@ -59,6 +64,7 @@ class Tracker:
         self._on_pose = on_pose
         self._stale_after = config.tracking.stale_after_s
         params = params or EkfParams(gate_sigma=config.tracking.gate_sigma)
+        self._params = params
         self._tracks = {
             r.name: _Track(r, RobotEkf(params, r.wheel_radius_m, r.wheel_distance_m))
             for r in config.robots
@@ -71,11 +77,17 @@ class Tracker:
         track = self._input(measured.robot, measured.t)
         if track is None:
             return
-        verdict = track.ekf.add_camera(measured.t, measured.pose)
+        verdict = track.ekf.add_camera(
+            measured.t, measured.pose, measured.sigma_xy, measured.sigma_yaw
+        )
         self._count(verdict)
         if verdict in (Verdict.ACCEPTED, Verdict.INITIALISED, Verdict.REACQUIRED):
-            if track.last_measured is None or measured.t >= track.last_measured.t:
-                track.last_measured = measured
+            if verdict is Verdict.REACQUIRED:
+                track.by_camera.clear()  # the others' older poses are of a robot elsewhere
+            previous = track.by_camera.get(measured.camera)
+            if previous is None or measured.t >= previous.t:
+                track.by_camera[measured.camera] = measured
+            track.last_measured = self._fused(track)
             track.camera_heard_t = track.last_input_t
             self._publish(track, track.ekf.state.t)
 
@@ -114,6 +126,30 @@ class Tracker:
             return None
         return self._pose(track, t, abs(t - track.ekf.last_camera_t) <= _SAME_FRAME_S)
 
+    def _fused(self, track: _Track) -> CameraPose:
+        """Every camera's latest pose of the robot near the newest one, as one pose at the
+        newest capture time: each carried there along the track's motion, weighted by its
+        expected error (arena.model.fusion). A camera that stopped seeing the robot drops out.
+        """
+        newest = max(track.by_camera.values(), key=lambda m: m.t)
+        near = [m for m in track.by_camera.values() if newest.t - m.t <= FUSE_WINDOW_S]
+        if len(near) == 1:
+            return newest
+        estimate = track.ekf.estimate(newest.t)
+        v, w = (estimate.v, estimate.w) if estimate is not None else (0.0, 0.0)
+        default_xy, default_yaw = self._params.camera_sigma_xy, self._params.camera_sigma_yaw
+        fused = fuse(
+            [
+                Measurement(
+                    advance(m.pose, v, w, newest.t - m.t),
+                    m.sigma_xy or default_xy,
+                    m.sigma_yaw or default_yaw,
+                )
+                for m in near
+            ]
+        )
+        return replace(newest, pose=fused.pose, sigma_xy=fused.sigma_xy, sigma_yaw=fused.sigma_yaw)
+
     def robots(self) -> tuple[str, ...]:
         """Names of the tracked robots, in config order."""
         return tuple(self._tracks)
@@ -128,6 +164,7 @@ class Tracker:
             # After a silence this long the old belief is worthless: start over.
             track.ekf.reset()
             track.last_measured = None
+            track.by_camera.clear()
             track.camera_heard_t = -math.inf
             track.stale = False
         track.last_input_t = max(track.last_input_t, t)

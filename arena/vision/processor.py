@@ -14,6 +14,7 @@ import numpy as np
 
 from arena.config import ArenaConfig, CameraConfig
 from arena.config.calibration import CalibrationError
+from arena.model.fusion import expected_error
 from arena.model.types import CameraPose, MarkerObservation
 from arena.vision.camera_model import CameraModel, FrameSizeError
 from arena.vision.detect import (
@@ -166,12 +167,13 @@ class FrameProcessor:
         located = locate_robots(list(filtered.markers), self._robots, world.world_to_camera, model)
         poses = tuple(
             CameraPose(
-                robot=m.robot.name,
-                marker_id=m.robot.marker_id,
-                pose=m.pose,
-                t=t,
-                frame=seq,
-                camera=self.camera.name,
+                m.robot.name,
+                m.robot.marker_id,
+                m.pose,
+                t,
+                seq,
+                self.camera.name,
+                *_expected_error(m.detection, m.robot.marker_size_m, width, height),
             )
             for m in located
         )
@@ -321,6 +323,23 @@ class FrameProcessor:
             usable=False,
             detail=detail,
         )
+
+
+def _expected_error(
+    detection: Detection, size_m: float, width: int, height: int
+) -> tuple[float, float]:
+    """The pose's expected (sigma_xy, sigma_yaw) from how large and how near the edge the
+    marker is in this frame."""
+    corners = detection.corners
+    border = float(
+        min(
+            corners[:, 0].min(),
+            corners[:, 1].min(),
+            width - 1 - corners[:, 0].max(),
+            height - 1 - corners[:, 1].max(),
+        )
+    )
+    return expected_error(size_m, detection.side_px, border)
 
 
 def _observations(markers: tuple[Detection, ...]) -> tuple[MarkerObservation, ...]:

@@ -199,7 +199,7 @@ def _world(sec: Section, ctx: Context) -> WorldConfig:
                 fail(sec.key(key), 'is not used with world.frame = "camera"')
         return world
     if world.frame == "origin_marker":
-        return world
+        return _map_markers(sec, world)
     for name in ("corner_markers", "corner_marker_size_m", "width_m", "height_m"):
         if getattr(world, name) is None:
             fail(sec.key(name), "is required")
@@ -214,11 +214,23 @@ def _world(sec: Section, ctx: Context) -> WorldConfig:
         if marker_id in seen:
             fail(corners.key(key), f"{marker_id} is already used by {seen[marker_id]}")
         seen[marker_id] = corners.key(key)
-    return dataclasses.replace(
+    world = dataclasses.replace(
         world,
         origin_marker=world.corner_markers.bottom_left,
         origin_marker_size_m=world.corner_marker_size_m,
     )
+    return _map_markers(sec, world)
+
+
+def _map_markers(sec: Section, world: WorldConfig) -> WorldConfig:
+    """The map markers are none of the frame's; their size defaults to the frame markers'."""
+    frame = set(world.floor_marker_ids())
+    for marker_id in world.map_markers:
+        if marker_id in frame:
+            fail(sec.key("map_markers"), f"{marker_id} is already a marker of the world frame")
+    if world.map_marker_size_m is None:
+        world = dataclasses.replace(world, map_marker_size_m=world.origin_marker_size_m)
+    return world
 
 
 def _camera_frame_needs(
@@ -260,6 +272,7 @@ def _robots(root: Section, world: WorldConfig, ctx: Context) -> tuple[RobotConfi
     robots: list[RobotConfig] = []
     names: dict[str, str] = {}
     ids: dict[int, str] = {m: f"the world floor marker {m}" for m in world.floor_marker_ids()}
+    ids.update({m: f"the map marker {m} (world.map_markers)" for m in world.map_markers})
     agents: dict[int, str] = {}
     draw_tokens: dict[str, str] = {}
     for index, rob in enumerate(root.table_list("robots")):

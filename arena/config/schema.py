@@ -173,6 +173,42 @@ class MarkerId(Kind[int]):
         return "a marker id of `markers.dictionary`"
 
 
+class MarkerIds(Kind[tuple[int, ...]]):
+    """An array of distinct marker ids of the configured dictionary (at most `most`)."""
+
+    type_name = "array of integers"
+
+    def __init__(self, most: int = 64) -> None:
+        """A kind for at most `most` ids."""
+        self.most = most
+
+    def read(self, sec: Section, name: str, default: object, ctx: Context) -> object:
+        """See Kind."""
+        if name not in sec.data:
+            return default
+        ids = sec.data[name]
+        if not isinstance(ids, list) or not all(
+            isinstance(i, int) and not isinstance(i, bool) for i in ids
+        ):
+            fail(sec.key(name), "must be a list of marker ids, like [20, 21, 22]")
+        if len(ids) > self.most:
+            fail(sec.key(name), f"has {len(ids)} ids, at most {self.most}")
+        for i in ids:
+            if not 0 <= i < ctx.id_count:
+                fail(
+                    sec.key(name),
+                    f"{i} is not a marker id of the dictionary (0..{ctx.id_count - 1})",
+                )
+        repeated = sorted({i for i in ids if ids.count(i) > 1})
+        if repeated:
+            fail(sec.key(name), f"lists {repeated[0]} more than once")
+        return tuple(ids)
+
+    def bounds(self) -> str:
+        """See Kind."""
+        return f"at most {self.most} distinct marker ids of `markers.dictionary`"
+
+
 class Number(Kind[float]):
     """A finite number (integers accepted) within optional bounds.
 

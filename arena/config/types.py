@@ -18,6 +18,7 @@ from arena.config.schema import (
     Integer,
     Kind,
     MarkerId,
+    MarkerIds,
     Number,
     Point,
     PortRange,
@@ -196,6 +197,20 @@ class WorldConfig:
         doc="the rectangle's height (y), metres; required with `corner_markers`",
     )
 
+    map_markers: tuple[int, ...] = setting(
+        MarkerIds(),
+        default=(),
+        doc="more floor markers, lying where nobody measured: the cameras' views map them (see"
+        " [The floor-marker map](#the-floor-marker-map)) and every camera is placed in the world"
+        " through all the mapped and frame markers it sees; not with `camera`",
+    )
+    map_marker_size_m: float | None = setting(
+        Number(positive=True),
+        default=None,
+        default_doc="`origin_marker_size_m` (`corner_marker_size_m` with `corner_markers`)",
+        doc="the map markers' printed side, metres",
+    )
+
     def floor_marker_ids(self) -> tuple[int, ...]:
         """Ids of the markers lying on the floor that define the frame."""
         if self.frame == "corner_markers" and self.corner_markers is not None:
@@ -203,6 +218,10 @@ class WorldConfig:
         if self.frame == "camera":
             return ()
         return (self.origin_marker,)
+
+    def all_floor_marker_ids(self) -> tuple[int, ...]:
+        """The frame's floor markers, then the map's."""
+        return self.floor_marker_ids() + self.map_markers
 
 
 @config_table

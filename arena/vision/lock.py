@@ -13,6 +13,7 @@ from arena.vision.camera_model import CameraModel
 from arena.vision.detect import Detection, MarkerDetector, filter_configured, regions_around
 from arena.vision.dictionary_hint import DictionaryHint
 from arena.vision.floor import FloorError, MarkerSample, fit_floor, footprint, reprojection_px
+from arena.vision.floor_map import FloorMap, MapView, average_corners
 from arena.vision.status import CameraStatus
 from arena.vision.world import WorldEstimator, WorldFrame, missing_markers
 
@@ -40,13 +41,15 @@ class WorldLock:
         detector: MarkerDetector,
         frames_needed: int,
         configured: frozenset[int] = frozenset(),
+        floor_map: FloorMap | None = None,
     ) -> None:
         """`frames_needed` good frames are averaged into the locked world frame; `configured`:
-        every marker id of the arena (the floor markers are added)."""
+        every marker id of the arena (the floor markers are added); `floor_map`: the mapped
+        markers, which place the camera too."""
         self.config = world
-        self.configured = configured | frozenset(world.floor_marker_ids())
+        self.configured = configured | frozenset(world.all_floor_marker_ids())
         self.detector = detector
-        self.estimator = WorldEstimator(world, frames_needed)
+        self.estimator = WorldEstimator(world, frames_needed, floor_map)
         self._waiting_frames = 0
         self._hint = DictionaryHint(detector.name)
 
@@ -180,3 +183,40 @@ class CameraFrameLock:
             footprint(world_to_camera, model),
         )
         return LockStep(detections, CameraStatus.OK, "", world)
+
+
+class MapCapture:
+    """Careful corners of every floor marker (frame and map) over a few frames, for mapping."""
+
+    def __init__(self, world: WorldConfig, detector: MarkerDetector, frames: int) -> None:
+        """Gather `frames` frames."""
+        self.ids = frozenset(world.all_floor_marker_ids())
+        self.detector = detector
+        self.frames = max(1, frames)
+        self.seen = 0
+        self._corners: list[dict[int, np.ndarray]] = []
+
+    @property
+    def done(self) -> bool:
+        """Whether every frame asked for was seen."""
+        return self.seen >= self.frames
+
+    def step(self, gray: np.ndarray, found: list[Detection]) -> None:
+        """Use one frame: `found` is what the frame's search gave."""
+        self.seen += 1
+        floor = [d for d in found if d.marker_id in self.ids]
+        if not floor:
+            # Small floor markers escape the half-size search: the fast one at full size.
+            floor = [d for d in self.detector.refine(gray, self.detector.search(gray))]
+            floor = [d for d in floor if d.marker_id in self.ids]
+        if not floor:
+            return
+        careful = self.detector.detect_careful(gray, regions_around(floor, gray.shape, 0.5))
+        once = filter_configured(careful, self.ids).markers
+        if once:
+            self._corners.append({d.marker_id: d.corners for d in once})
+
+    def view(self, name: str, model: CameraModel) -> MapView:
+        """The frames' corners averaged (a frame far off a marker's median left out)."""
+        corners, _ = average_corners(self._corners)
+        return MapView(name, model, corners)

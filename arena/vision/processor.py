@@ -7,6 +7,7 @@ FrameProcessor per camera (it keeps state between frames: the world lock and the
 from __future__ import annotations
 
 import time
+from concurrent.futures import Future
 from dataclasses import dataclass
 
 import cv2
@@ -24,9 +25,10 @@ from arena.vision.detect import (
     filter_configured,
     regions_around,
 )
+from arena.vision.floor_map import FloorMap, MapView
 from arena.vision.frames import gray_from_bytes, gray_from_image
 from arena.vision.locate import locate_robots
-from arena.vision.lock import CameraFrameLock, WorldLock
+from arena.vision.lock import CameraFrameLock, MapCapture, WorldLock
 from arena.vision.overlay import draw_overlay
 from arena.vision.status import CameraStatus
 from arena.vision.world import WorldFrame
@@ -71,12 +73,13 @@ class FrameProcessor:
         *,
         lock_frames: int = 10,
         full_search_every: int = FULL_SEARCH_EVERY,
+        floor_map: FloorMap | None = None,
     ) -> None:
         """Load the calibration (unless given) and build the detectors.
 
         `lock_frames` good frames are averaged for the world frame; `full_search_every` > 1
         searches only around recent markers in between full-frame searches (1: every frame is
-        searched whole).
+        searched whole); `floor_map`: the mapped floor markers, which place the camera too.
         """
         if camera_model is None:
             if camera.calibration is None:
@@ -87,12 +90,18 @@ class FrameProcessor:
         self.camera_model = camera_model
         self.detector = MarkerDetector(config.dictionary)
         self._robots = {r.marker_id: r for r in config.robots}
-        self._wanted = frozenset(self._robots) | frozenset(config.world.floor_marker_ids())
+        self._wanted = frozenset(self._robots) | frozenset(config.world.all_floor_marker_ids())
+        self._lock_frames = lock_frames
         self._lock: WorldLock | CameraFrameLock = (
             CameraFrameLock(self._robots, self.detector, lock_frames)
             if config.world.frame == "camera"
-            else WorldLock(config.world, self.detector, lock_frames, self._wanted)
+            else WorldLock(config.world, self.detector, lock_frames, self._wanted, floor_map)
         )
+        self.floor_map = floor_map
+        self._new_map: tuple[FloorMap] | None = None  # set by another thread, taken by this one
+        self._capture: MapCapture | None = None
+        self._capture_request: tuple[int, Future[MapView]] | None = None
+        self._capture_future: Future[MapView] | None = None
         self._full_search_every = max(1, full_search_every)
         self._since_full = 0
         self._missed = False  # a robot was missed in its region: search the whole next frame
@@ -112,6 +121,46 @@ class FrameProcessor:
         """
         self._refresh_requested = True
         self.world = None
+
+    def set_floor_map(self, floor_map: FloorMap) -> None:
+        """Place the camera by this map from now on: the world frame is locked again.
+        Safe to call from another thread (taken at the next frame)."""
+        self._new_map = (floor_map,)
+
+    def start_mapping(self, frames: int) -> Future[MapView]:
+        """Gather careful floor-marker corners over the next `frames` frames (from any thread);
+        the future gives the camera's view for the map (a request before it ends replaces it)."""
+        future: Future[MapView] = Future()
+        self._capture_request = (frames, future)
+        return future
+
+    def _take_requests(self) -> None:
+        """What other threads asked for since the last frame (the processing thread)."""
+        new_map, self._new_map = self._new_map, None
+        if new_map is not None and self.config.world.frame != "camera":
+            self.floor_map = new_map[0]
+            self._lock = WorldLock(
+                self.config.world, self.detector, self._lock_frames, self._wanted, self.floor_map
+            )
+            self.world = None
+        request, self._capture_request = self._capture_request, None
+        if request is not None:
+            frames, future = request
+            if self._capture_future is not None:
+                self._capture_future.cancel()
+            self._capture = MapCapture(self.config.world, self.detector, frames)
+            self._capture_future = future
+
+    def _capture_step(self, gray: np.ndarray, found: list[Detection], model: CameraModel) -> None:
+        """One frame of a mapping capture, and its view handed over when it is complete."""
+        capture, future = self._capture, self._capture_future
+        if capture is None or future is None:
+            return
+        capture.step(gray, found)
+        if capture.done:
+            self._capture = self._capture_future = None
+            if not future.cancelled():
+                future.set_result(capture.view(self.camera.name, model))
 
     def process_encoded(self, data: bytes, t: float, seq: int) -> FrameResult:
         """Decode an encoded image (grayscale) and process it; a broken one is 'corrupt frame'."""
@@ -155,6 +204,7 @@ class FrameProcessor:
         except FrameSizeError as err:
             return self._empty(seq, t, CameraStatus.WRONG_FRAME_SIZE, decode_ms, str(err))
         start = time.perf_counter()
+        self._take_requests()
         if self._refresh_requested:
             self._refresh_requested = False
             self._lock.reset()
@@ -163,6 +213,7 @@ class FrameProcessor:
             return self._lock_step(gray, model, t, seq, decode_ms, start)
         filtered = self._filter(*self._detect(gray, seq))
         self._remember(filtered.markers, seq)
+        self._capture_step(gray, list(filtered.markers), model)
         detected = time.perf_counter()
         located = locate_robots(list(filtered.markers), self._robots, world.world_to_camera, model)
         poses = tuple(
@@ -286,6 +337,7 @@ class FrameProcessor:
         step = self._lock.step(gray, self._search_full(gray), model)
         if step.world is not None and not self._refresh_requested:  # a refresh meanwhile wins
             self.world = step.world
+        self._capture_step(gray, step.detections, model)
         filtered = filter_configured(step.detections, self._wanted)
         return FrameResult(
             frame=seq,

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
 from arena.config import WorldConfig
 from arena.model.geometry import RigidTransform, marker_object_points
 from arena.vision.camera_model import CameraModel
 from arena.vision.detect import Detection
+from arena.vision.floor_map import FloorMap, average_corners, extrinsics_from_floor, solve_pnp
 
 # A frame whose floor-marker corners sit further than this from the running median is an outlier
 # (a person walking over the marker, a bad detection) and is left out of the average.
@@ -26,6 +26,9 @@ class WorldFrame:
     reprojection_px: float
     # The `camera` frame's floor rectangle the camera sees whole (x_min, y_min, x_max, y_max).
     footprint_m: tuple[float, float, float, float] | None = None
+    # The floor markers the extrinsics come from, and those seen but left out (moved).
+    markers: tuple[int, ...] = ()
+    outliers: tuple[int, ...] = ()
 
     @property
     def camera_position(self) -> np.ndarray:
@@ -54,26 +57,26 @@ def solve_extrinsics(
     corners: dict[int, np.ndarray], layout: dict[int, np.ndarray], model: CameraModel
 ) -> tuple[RigidTransform, float]:
     """One PnP over all corners of all floor markers: planar IPPE, then Levenberg–Marquardt."""
-    ids = sorted(corners)
-    obj = np.vstack([layout[i] for i in ids]).astype(np.float64)
-    img = np.vstack([corners[i] for i in ids]).astype(np.float64)
-    # IPPE_SQUARE needs the canonical square layout, which a lone marker_object_points is.
-    flag = cv2.SOLVEPNP_IPPE_SQUARE if len(ids) == 1 else cv2.SOLVEPNP_IPPE
-    ok, rvec, tvec = cv2.solvePnP(obj, img, model.matrix, model.dist, flags=flag)
-    if not ok:
-        raise ValueError("solvePnP failed on the floor markers")
-    rvec, tvec = cv2.solvePnPRefineLM(obj, img, model.matrix, model.dist, rvec, tvec)
-    proj, _ = cv2.projectPoints(obj, rvec, tvec, model.matrix, model.dist)
-    rms = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - img) ** 2, axis=1))))
-    return RigidTransform.from_rvec_tvec(rvec, tvec), rms
+    transform, per_marker = solve_pnp(corners, layout, model)
+    rms = float(np.sqrt(np.mean([e**2 for e in per_marker.values()])))
+    return transform, rms
 
 
 class WorldEstimator:
-    """Collects floor-marker corners over the first good frames and averages them."""
+    """Collects floor-marker corners over the first good frames and averages them.
 
-    def __init__(self, world: WorldConfig, frames_needed: int = 10) -> None:
+    Without a map every frame marker must be seen in a frame; with `world.map_markers`, a frame
+    that sees any known floor marker (a frame marker, or a marker of `floor_map`) counts, and
+    the camera is placed by all of them (a mapped one that disagrees is left out).
+    """
+
+    def __init__(
+        self, world: WorldConfig, frames_needed: int = 10, floor_map: FloorMap | None = None
+    ) -> None:
         """`frames_needed` good frames (all floor markers seen once) make a lock."""
-        self.layout = floor_marker_layout(world)
+        self.anchors = floor_marker_layout(world)
+        self.layout = {**self.anchors, **(floor_map.layout() if floor_map else {})}
+        self.any_marker = bool(world.map_markers)
         self.frames_needed = max(1, frames_needed)
         self._samples: list[dict[int, np.ndarray]] = []
 
@@ -87,17 +90,28 @@ class WorldEstimator:
         self._samples.clear()
 
     def missing(self, detections: list[Detection]) -> list[int]:
-        """Floor marker ids not seen exactly once among `detections`."""
+        """Floor marker ids a frame waits for: not seen exactly once among `detections` (with a
+        map, every known one when none is)."""
         counts: dict[int, int] = {}
         for det in detections:
             counts[det.marker_id] = counts.get(det.marker_id, 0) + 1
-        return [mid for mid in self.layout if counts.get(mid) != 1]
+        missing = [mid for mid in self.layout if counts.get(mid) != 1]
+        if self.any_marker and len(missing) < len(self.layout):
+            return []
+        return missing
 
     def add(self, detections: list[Detection]) -> bool:
         """Offer one frame's careful detections; True when it was used."""
         if self.missing(detections):
             return False
-        sample = {d.marker_id: d.corners for d in detections if d.marker_id in self.layout}
+        counts: dict[int, int] = {}
+        for det in detections:
+            counts[det.marker_id] = counts.get(det.marker_id, 0) + 1
+        sample = {
+            d.marker_id: d.corners
+            for d in detections
+            if d.marker_id in self.layout and counts[d.marker_id] == 1
+        }
         self._samples.append(sample)
         return True
 
@@ -110,20 +124,25 @@ class WorldEstimator:
         """Average each corner over the frames (outliers dropped), then one PnP over them all."""
         if not self._samples:
             raise ValueError("no floor-marker frames gathered")
-        stacked = {mid: np.stack([s[mid] for s in self._samples]) for mid in self.layout}
-        every = np.concatenate([stacked[mid] for mid in self.layout], axis=1)  # (F, 4M, 2)
-        median = np.median(every, axis=0)
-        deviation = np.max(np.linalg.norm(every - median, axis=2), axis=1)
-        keep = deviation <= _OUTLIER_PX
-        if not np.any(keep):
-            keep = deviation <= np.min(deviation)
-        corners = {mid: stacked[mid][keep].mean(axis=0) for mid in self.layout}
-        transform, rms = solve_extrinsics(corners, self.layout, model)
-        return WorldFrame(transform, int(np.count_nonzero(keep)), rms)
+        corners, used = average_corners(self._samples, _OUTLIER_PX)
+        fix = extrinsics_from_floor(corners, self.layout, model, trusted=self.anchors)
+        return WorldFrame(
+            fix.world_to_camera,
+            used,
+            fix.reprojection_px,
+            markers=fix.used,
+            outliers=fix.outliers,
+        )
 
 
 def missing_markers(world: WorldConfig, missing: list[int]) -> str:
     """Which floor markers the world frame still waits for ("origin marker 10")."""
+    mapped = sorted(set(missing) & set(world.map_markers))
     if world.frame == "corner_markers":
-        return "corner markers " + ", ".join(str(m) for m in sorted(missing))
-    return f"origin marker {world.origin_marker}"
+        frame = [m for m in sorted(missing) if m not in mapped]
+        text = "corner markers " + ", ".join(str(m) for m in frame) if frame else ""
+    else:
+        text = f"origin marker {world.origin_marker}" if world.origin_marker in missing else ""
+    if mapped:
+        text = (text + " or " if text else "") + "map markers " + ", ".join(map(str, mapped))
+    return text

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import pytest
@@ -45,7 +46,7 @@ def test_markers_no_longer_configured_or_resized_are_left_out(tmp_path: Path) ->
     fewer = WorldConfig(map_markers=(21, 22), map_marker_size_m=0.15)
     assert [m.marker_id for m in load_map(path, fewer).markers] == [21]
     resized = WorldConfig(map_markers=(20, 21), map_marker_size_m=0.1)
-    with pytest.raises(FloorMapFileError, match="none of world.map_markers"):
+    with pytest.raises(FloorMapFileError, match=re.escape("none of world.map_markers is in it")):
         load_map(path, resized)
 
 
@@ -53,7 +54,9 @@ def test_a_map_of_another_world_frame_is_refused(tmp_path: Path) -> None:
     path = tmp_path / "floor_map.json"
     save_map(path, MAP)
     moved = WorldConfig(origin_marker=11, map_markers=(20, 21), map_marker_size_m=0.15)
-    with pytest.raises(FloorMapFileError, match="made in the world frame 'origin_marker 10 0.15'"):
+    with pytest.raises(
+        FloorMapFileError, match=re.escape("made in the world frame 'origin_marker 10 0.15'")
+    ):
         load_map(path, moved)
     corners = WorldConfig(
         frame="corner_markers",

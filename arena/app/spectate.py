@@ -1,8 +1,9 @@
 """`arena spectate`'s server: the pages and the read-only `/state` and `/kiosk`, fed from Redis.
 
 No cameras, robots, game loop or database. python-socketio's Redis manager delivers the arena's
-public broadcasts to this process's browsers; `follow_arena` keeps the cache that a browser gets
-as its first snapshot.
+public broadcasts to this process's browsers (`EmitOnceRedisManager`: each encoded once and queued
+on every socket at once); `follow_arena` keeps the cache that a browser gets as its first
+snapshot.
 """
 
 from __future__ import annotations
@@ -10,7 +11,6 @@ from __future__ import annotations
 from collections.abc import AsyncIterator
 from typing import Any
 
-import socketio
 from aiohttp import web
 
 from arena.config import ArenaConfig
@@ -18,13 +18,14 @@ from arena.http.errors import json_errors
 from arena.http.guard import body_deadline, host_check, same_origin_writes
 from arena.http.static import setup_static
 from arena.hub.engine import ArenaSocketServer
-from arena.hub.engineio_compat import disconnect_all
+from arena.hub.engineio_compat import EmitOnceRedisManager, disconnect_all
 from arena.hub.spectators import (
     CHANNEL,
     SpectatorCache,
     SpectatorKiosk,
     SpectatorState,
     follow_arena,
+    is_public,
 )
 from arena.keys import CONFIG, SIO
 from arena.tasks import start_task, stop_tasks
@@ -69,7 +70,7 @@ def build_spectate_app(config: ArenaConfig) -> web.Application:
     app[CONFIG] = config
     cache = app[CACHE] = SpectatorCache()
     sio = app[SIO] = ArenaSocketServer(
-        client_manager=socketio.AsyncRedisManager(url, channel=CHANNEL)
+        client_manager=EmitOnceRedisManager(url, channel=CHANNEL, accept=is_public)
     )
     sio.attach(app)
     sio.register_namespace(SpectatorState(cache))

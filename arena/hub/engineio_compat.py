@@ -14,6 +14,9 @@ server reaches into the libraries here and nowhere else:
   late at worst), with a sweep every `sweep_s`;
 - `CheckedPacket` (a `serializer`, python-socketio's public extension point) overrides
   `Packet.decode` and `Packet.add_attachment`, whose return values are not documented;
+- `EmitOnceRedisManager` overrides `AsyncPubSubManager._handle_emit` (a message another process
+  published) so that it is delivered with `emit_now`: python-socketio's own delivery makes a task
+  per recipient per message, which for hundreds of spectators is most of a spectator process's CPU;
 - `backlog`, `is_open`, `disconnect_all`, `emit_now` and `emit_acked` read `AsyncServer.eio.sockets`
   (engine.io sid -> socket), each socket's `queue` (the unbounded asyncio.Queue its writer task
   drains) and `manager._generate_ack_id`. python-socketio's `emit` makes one task per recipient and
@@ -40,6 +43,7 @@ import socketio
 from aiohttp import web
 from engineio import async_socket as eio_socket
 from engineio import packet as eio_packet
+from socketio import async_pubsub_manager
 from socketio import packet as sio_packet
 
 
@@ -85,6 +89,7 @@ HOOKS = (
     Hook(sio_packet.Packet, "decode", ("self", "encoded_packet")),
     Hook(sio_packet.Packet, "add_attachment", ("self", "attachment")),
     Hook(socketio.AsyncManager, "_generate_ack_id", ("self", "sid", "callback")),
+    Hook(async_pubsub_manager.AsyncPubSubManager, "_handle_emit", ("self", "message")),
     Hook(engineio.AsyncServer, "handle_request", ("self", "args", "kwargs")),
     Hook(engineio.AsyncServer, "_service_task", ("self",)),
     Hook(engineio.AsyncServer, "create_event", ("self", "args", "kwargs")),
@@ -338,3 +343,28 @@ async def emit_acked(
     pkt = sio.packet_class(sio_packet.EVENT, namespace=namespace, data=[event, *data], id=ack)
     await sio._send_packet(eio_sid, pkt)
     return True
+
+
+class EmitOnceRedisManager(socketio.AsyncRedisManager):
+    """python-socketio's Redis manager whose messages from other processes reach this process's
+    clients through `emit_now`; `accept(message)` says which it delivers at all (one without a
+    callback only: an acknowledgement across processes is not something a broadcast needs)."""
+
+    def __init__(self, url: str, channel: str, accept: Callable[[dict[str, Any]], bool]) -> None:
+        super().__init__(url, channel=channel)
+        self._accept = accept
+
+    async def _handle_emit(self, message: dict[str, Any]) -> None:
+        if not isinstance(message, dict) or not self._accept(message) or message.get("callback"):
+            return
+        event, data, namespace = message.get("event"), message.get("data"), message.get("namespace")
+        room = message.get("room")
+        if (
+            not isinstance(event, str)
+            or not isinstance(data, list)
+            or not isinstance(namespace, str)
+        ):
+            return
+        if room is not None and not isinstance(room, str):
+            return
+        await emit_now(self.server, event, tuple(data), namespace, room)

@@ -12,7 +12,12 @@ Frames are JPEGs of the benchmark scene (quality 70, ~200 KB), served in a loop.
 Part 2 covers one driving robot's marker for 1 s while its (noisy) wheel odometry keeps coming
 and reports the tracker's worst position error during the occlusion.
 
-Run: .venv/bin/python bench/live.py [--fps 30] [--seconds 10]
+`stages_ms` splits each measured frame's time by the pipeline's own counters (CameraTask's
+FrameTiming): the send to the whole frame's arrival, the wait for a thread, decoding, detection
+and location, the hand-back to the event loop; `decode_cpu` and `process_cpu` are those threads'
+CPU milliseconds per frame, which show a change even on a busy machine.
+
+Run: .venv/bin/python -m bench.live [--fps 30] [--seconds 60] [--no-occlusion]
 """
 
 from __future__ import annotations
@@ -50,7 +55,7 @@ from arena.sim.overhead.scenario import benchmark_spec, write_scene
 from arena.tracking import Tracker
 from arena.tracking.odometry_csv import OdometryLog
 from arena.vision.camera_model import CameraModel
-from arena.vision.pipeline import CameraStats, CameraTask
+from arena.vision.pipeline import CameraStats, CameraTask, FrameTiming
 from arena.vision.processor import FrameProcessor
 from arena.vision.sources import ImageFolderSource, MjpegSource
 from arena.vision.status import status_text
@@ -211,6 +216,7 @@ async def _live(scene, fps: float, seconds: float) -> dict:
     to_client = [(at - sent[seq - 1]) * 1e3 for seq, at in at_client.items()]
     publish_to_client = [(at - window[seq][1]) * 1e3 for seq, at in at_client.items()]
     frames = end.frames - locked.frames
+    timings = [f for f in task.timings() if f.seq > first_seq and f.seq <= len(sent)]
     return {
         "resolution": f"{scene_spec_size(scene)}",
         "robots": len(config.robots),
@@ -225,9 +231,24 @@ async def _live(scene, fps: float, seconds: float) -> dict:
         "pose_to_client_ms": _percentiles(to_client),
         "publish_to_client_ms": _percentiles(publish_to_client),
         "detect_locate_ms": _percentiles(processor.times_ms[-frames:] if frames else []),
-        "decode_ms_last": round(end.decode_ms, 2),
+        "stages_ms": _stages(timings, sent),
         "status": status_text(end.status, end.detail),
     }
+
+
+def _stages(timings: list[FrameTiming], sent: list[float]) -> dict:
+    """The pipeline's own stage times of the measured frames: wall per stage, CPU per frame."""
+    stages = {
+        "send_to_arrived": [f.arrived - sent[f.seq - 1] for f in timings],
+        "arrived_to_decode_start": [f.started - f.arrived for f in timings],
+        "decode": [f.decoded - f.started for f in timings],
+        "decoded_to_processed": [f.processed - f.decoded for f in timings],
+        "processed_to_published": [f.published - f.processed for f in timings],
+    }
+    out = {name: _percentiles([v * 1e3 for v in values]) for name, values in stages.items()}
+    out["decode_cpu"] = _percentiles([f.decode_cpu_ms for f in timings])
+    out["process_cpu"] = _percentiles([f.process_cpu_ms for f in timings])
+    return out
 
 
 def scene_spec_size(scene) -> str:
@@ -329,24 +350,32 @@ async def main() -> None:
     """Run both parts and print one JSON document."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--fps", type=float, default=30.0)
-    parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument(
+        "--seconds", type=float, default=60.0, help="measured window (5 for a smoke run)"
+    )
+    parser.add_argument("--no-occlusion", action="store_true", help="skip part 2")
     parser.add_argument("--frames", type=int, default=60, help="distinct frames served in a loop")
     args = parser.parse_args()
+    load_at_start = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
         scene = write_scene(root / "live", benchmark_spec(robots=10, standing=3), args.frames)
         live = await _live(scene, args.fps, args.seconds)
-        occlusion = await _occlusion(root)
+        occlusion = None if args.no_occlusion else await _occlusion(root)
     result = {
-        "machine": {"cpus": os.cpu_count(), "load_average_1m": round(os.getloadavg()[0], 2)},
+        "machine": {
+            "cpus": os.cpu_count(),
+            "load_average_1m": [round(load_at_start, 2), round(os.getloadavg()[0], 2)],
+        },
         "live": live,
         "occlusion": occlusion,
         "targets": {
             "achieved_fps_min": 30,
             "capture_to_publish_p50_ms_max": 25,
             "capture_to_publish_p99_ms_max": 50,
-            "pose_to_client_p50_ms_max": 20,
-            "pose_to_client_p99_ms_max": 35,
+            "pose_to_client_p50_ms_max": 10,
+            "pose_to_client_p99_ms_max": 20,
+            "pose_to_client_max_ms_max": 100,
             "occlusion_max_error_m": 0.03,
         },
     }

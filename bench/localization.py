@@ -21,11 +21,11 @@ import cv2
 import numpy as np
 
 from arena.config import ArenaConfig, load_config
-from arena.model.dictionaries import get_dictionary
-from arena.model.geometry import RigidTransform, marker_object_points, rotation_angle_between
+from arena.model.geometry import RigidTransform, rotation_angle_between
 from arena.sim.overhead.scenario import benchmark_spec, write_scene
 from arena.vision.camera_model import CameraModel
 from arena.vision.processor import FULL_SEARCH_EVERY, FrameProcessor
+from bench.seed_method import SeedArena, SeedMethod
 
 Truth = dict[tuple[int, str], tuple[float, float, float, bool]]
 Estimates = dict[tuple[int, str], tuple[float, float, float]]
@@ -81,72 +81,6 @@ class OurMethod:
             # The scene has exactly one unconfigured marker; more would be misread ids.
             "max_ignored_ids_in_a_frame": self.most_ignored,
         }
-
-
-class SeedMethod:
-    """The seeds' method: full colour decode, default detector, one PnP per marker.
-
-    The origin marker's pose is taken from the first frame that shows it (the seed's 'r' key)
-    and each robot marker's PnP pose is expressed in that frame.
-    """
-
-    def __init__(self, config: ArenaConfig, model: CameraModel) -> None:
-        """Default detector parameters, as the seeds used them."""
-        self.detector = cv2.aruco.ArucoDetector(
-            get_dictionary(config.dictionary), cv2.aruco.DetectorParameters()
-        )
-        self.model = model
-        self.robots = {r.marker_id: r for r in config.robots}
-        self.origin_id = config.world.origin_marker
-        self.origin_size = config.world.origin_marker_size_m
-        self.world_to_camera: RigidTransform | None = None
-        self.estimates: Estimates = {}
-        self.seconds = 0.0
-
-    def step(self, n: int, path: Path) -> None:
-        """Read, decode, detect and solve one frame."""
-        start = time.perf_counter()
-        self._step(n, path)
-        self.seconds += time.perf_counter() - start
-
-    def _step(self, n: int, path: Path) -> None:
-        """The seed pipeline itself (untimed wrapper above)."""
-        image = cv2.imread(str(path), cv2.IMREAD_COLOR)
-        gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
-        corners, ids, _ = self.detector.detectMarkers(gray)
-        if ids is None:
-            return
-        poses = {}
-        for quad, marker_id in zip(corners, ids.ravel(), strict=True):
-            if marker_id == self.origin_id:
-                size = self.origin_size
-            elif marker_id in self.robots:
-                size = self.robots[marker_id].marker_size_m
-            else:
-                continue
-            ok, rvec, tvec = cv2.solvePnP(
-                marker_object_points(size),
-                quad.reshape(4, 2),
-                self.model.matrix,
-                self.model.dist,
-                flags=cv2.SOLVEPNP_IPPE_SQUARE,
-            )
-            if ok:
-                poses[int(marker_id)] = RigidTransform.from_rvec_tvec(rvec, tvec)
-        if self.world_to_camera is None and self.origin_id in poses:
-            self.world_to_camera = poses[self.origin_id]
-        if self.world_to_camera is None:
-            return
-        to_world = self.world_to_camera.inverse()
-        for marker_id, pose in poses.items():
-            if marker_id in self.robots:
-                in_world = to_world.compose(pose)
-                forward = in_world.rotation[:, 1]
-                self.estimates[(n, self.robots[marker_id].name)] = (
-                    float(in_world.translation[0]),
-                    float(in_world.translation[1]),
-                    math.atan2(forward[1], forward[0]),
-                )
 
 
 def decode_variants(files: list[Path]) -> dict[str, float]:
@@ -237,7 +171,7 @@ def command_throughput(
         if code != 0:
             raise SystemExit(f"arena track failed with exit code {code}")
         start = time.perf_counter()
-        seed = SeedMethod(config, model)
+        seed = SeedMethod(SeedArena.from_config(config, model))
         for n, path in enumerate(files):
             seed.step(n, path)
         with out.open("w", encoding="utf-8") as fh:
@@ -284,7 +218,7 @@ def main() -> None:
     # ours: every frame searched whole; regions: the default, a whole-frame search every
     # FULL_SEARCH_EVERY frames and only the regions around known markers in between.
     ours, regions = OurMethod(config, full_search_every=1), OurMethod(config)
-    seed = SeedMethod(config, model)
+    seed = SeedMethod(SeedArena.from_config(config, model))
     for n, path in enumerate(files):
         ours.step(n, path)
         regions.step(n, path)

@@ -71,6 +71,17 @@ def test_ray_plane_recovers_points_at_marker_height() -> None:
     np.testing.assert_allclose(intersect_rays_with_plane(norm, cam, 0.1), world, atol=1e-9)
 
 
+def test_ray_plane_cuts_each_point_with_its_own_height() -> None:
+    """(N,) heights: each point on its own plane (a frame's robots of different heights)."""
+    cam = _camera()
+    world = np.array([[0.4, 0.2, 0.1], [-0.9, 0.5, 0.0], [1.1, -0.6, 0.25]])
+    rvec, tvec = cam.rvec_tvec()
+    pixels, _ = cv2.projectPoints(world, rvec, tvec, MATRIX, BARREL)
+    norm = undistort_to_normalized(pixels.reshape(-1, 2), MATRIX, BARREL)
+    cut = intersect_rays_with_plane(norm, cam, world[:, 2])
+    np.testing.assert_allclose(cut, world, atol=1e-9)
+
+
 def test_ray_plane_rejects_rays_that_miss_the_plane() -> None:
     """A plane above the camera or a ray parallel to it gives NaN rows, not garbage."""
     cam = _camera(tilt_deg=0.0)

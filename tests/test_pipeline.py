@@ -220,3 +220,23 @@ async def test_a_camera_without_calibration_reports_it_and_reads_nothing(scene) 
     assert task.processor is None and stats[-1].frames == 0
     leftover = [t.get_name() for t in asyncio.all_tasks() if t.get_name().startswith("camera")]
     assert leftover == []
+
+
+async def test_every_processed_frame_has_its_stage_times_in_order(scene) -> None:
+    """From the real IP Webcam stream: capture <= arrival <= decode start <= decoded <=
+    processed <= published for each frame, CPU times measured, the frames the poses came from."""
+    jpegs = [p.read_bytes() for p in sorted(scene.frames.iterdir())]
+    poses: list[CameraPose] = []
+    async with (
+        _webcam(jpegs, fps=30.0) as source,
+        _camera(scene, source, poses.append) as (task, _),
+    ):
+        await _wait_for(lambda: len({p.frame for p in poses}) >= 5, 30.0)
+        timings = task.timings()
+    assert timings and [f.seq for f in timings] == sorted({f.seq for f in timings})
+    by_seq = {f.seq: f for f in timings}
+    for pose in poses:
+        assert by_seq[pose.frame].t == pose.t  # the simulator's X-Timestamp, its capture time
+    for f in timings:
+        assert f.t <= f.arrived <= f.started <= f.decoded <= f.processed <= f.published
+        assert f.decode_cpu_ms > 0 and f.process_cpu_ms > 0

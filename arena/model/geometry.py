@@ -80,9 +80,10 @@ def undistort_to_normalized(pixels: np.ndarray, matrix: np.ndarray, dist: np.nda
 
 
 def intersect_rays_with_plane(
-    normalized: np.ndarray, world_to_camera: RigidTransform, plane_z: float
+    normalized: np.ndarray, world_to_camera: RigidTransform, plane_z: float | np.ndarray
 ) -> np.ndarray:
-    """Intersect the camera rays through normalized points with the world plane z = plane_z.
+    """Intersect the camera rays through normalized points with the world plane z = plane_z
+    (one height, or (N,) heights: each point's own plane).
 
     Returns (N, 3) world points; rows are NaN where a ray is parallel to the plane or the
     intersection lies behind the camera.

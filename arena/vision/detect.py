@@ -255,11 +255,22 @@ def regions_around(
     detections: Iterable[Detection], shape: tuple[int, int], margin: float = 0.9
 ) -> list[tuple[int, int, int, int]]:
     """Search regions around markers: each quad's box grown by `margin` x its side."""
+    quads = [d.corners for d in detections]
+    if not quads:
+        return []
     h, w = shape[:2]
+    corners = np.array(quads)  # (M, 4, 2), all at once: this runs for every frame
+    grow = margin * side_lengths(corners) + 8
+    low = corners.min(axis=1) - grow[:, None]
+    high = corners.max(axis=1) + grow[:, None]
     regions = []
-    for det in detections:
-        grow = margin * det.side_px + 8
-        x0, y0 = det.corners.min(axis=0) - grow
-        x1, y1 = det.corners.max(axis=0) + grow
+    for (x0, y0), (x1, y1) in zip(low.tolist(), high.tolist(), strict=True):
         regions.append((max(int(x0), 0), max(int(y0), 0), min(int(x1) + 1, w), min(int(y1) + 1, h)))
     return [r for r in regions if r[2] - r[0] > 16 and r[3] - r[1] > 16]
+
+
+def side_lengths(corners: np.ndarray) -> np.ndarray:
+    """Mean side length in pixels of each of (M, 4, 2) quads (what Detection.side_px is)."""
+    sides = np.linalg.norm(corners - corners[:, [1, 2, 3, 0]], axis=2)
+    mean: np.ndarray = sides.mean(axis=1)
+    return mean

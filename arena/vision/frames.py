@@ -103,7 +103,9 @@ class LatestFrame:
         self.dropped = 0
         self.received = 0
         self.arrived_t: float | None = None  # when the newest frame came (`clock`), None before
+        self.taken_arrived_t = 0.0  # when the frame `get` returned last had come (`clock`)
         self._pending: Frame | None = None
+        self._pending_arrived_t = 0.0
         self._event = asyncio.Event()
         self._task: asyncio.Task[None] | None = None
         self._ended = False
@@ -131,6 +133,7 @@ class LatestFrame:
             await self._event.wait()
             self._event.clear()
         frame, self._pending = self._pending, None
+        self.taken_arrived_t = self._pending_arrived_t
         return frame
 
     async def _pump(self) -> None:
@@ -142,6 +145,7 @@ class LatestFrame:
                 if self._pending is not None:
                     self.dropped += 1
                 self._pending = frame
+                self._pending_arrived_t = self.arrived_t
                 self._event.set()
         except asyncio.CancelledError:
             raise

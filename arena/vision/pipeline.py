@@ -25,7 +25,38 @@ from arena.vision.status import CameraFacts, CameraStatus, camera_status
 _LOGGER = logging.getLogger(__name__)
 STATS_INTERVAL_S = 0.5
 _FPS_WINDOW_S = 1.0  # fps is measured over the frames of the last second
-Decoded = tuple[np.ndarray | None, float]  # grayscale pixels (None: not an image), decode ms
+TIMINGS_KEPT = 4096  # frames whose FrameTiming is kept: over two minutes at 30 fps
+
+
+@dataclass(frozen=True, slots=True)
+class Decoded:
+    """A frame's grayscale pixels (None: not an image) and when and at what cost they came."""
+
+    gray: np.ndarray | None
+    started: float  # time.monotonic() when decoding began
+    done: float
+    cpu_ms: float  # the decoding thread's CPU time
+
+
+@dataclass(frozen=True, slots=True)
+class FrameTiming:
+    """Where one processed frame's time went: instants on time.monotonic(), CPU in milliseconds.
+
+    capture (`t`) -> arrived (the source has the whole frame) -> started (a thread begins to
+    decode it) -> decoded -> processed (detected and located, in the worker) -> published (its
+    poses handed out on the event loop). The CPU times are the decoding and the worker thread's
+    own, which a busy machine inflates far less than the wall times.
+    """
+
+    seq: int
+    t: float
+    arrived: float
+    started: float
+    decoded: float
+    processed: float
+    published: float
+    decode_cpu_ms: float
+    process_cpu_ms: float
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,6 +128,7 @@ class CameraTask:
         self._decode_ms = 0.0
         self._source_error = ""
         self.preview = Preview()
+        self._timings: deque[FrameTiming] = deque(maxlen=TIMINGS_KEPT)
 
     @property
     def processor(self) -> FrameProcessor | None:
@@ -149,6 +181,10 @@ class CameraTask:
             if executor is not None:
                 await asyncio.to_thread(executor.shutdown, wait=True)
         self._executor = self._decoder = None
+
+    def timings(self) -> tuple[FrameTiming, ...]:
+        """The stage times of the last TIMINGS_KEPT processed frames, oldest first."""
+        return tuple(self._timings)
 
     def refresh_world(self) -> None:
         """Re-estimate the world frame from the next good frames (the seed's 'r' key)."""
@@ -221,14 +257,14 @@ class CameraTask:
         loop = asyncio.get_running_loop()
         upcoming = await self._next_frame(None)
         while upcoming is not None:
-            frame, decoded = upcoming
+            frame, arrived, decoded = upcoming
             if self._refresh:
                 self._refresh = False
                 self._processor.refresh_world()
             processing = loop.run_in_executor(self._executor, self._process, frame, decoded)
             prefetch = asyncio.ensure_future(self._next_frame(processing))
             try:
-                result, decode_ms = await processing
+                result, decoded, processed, process_cpu_ms = await processing
             except asyncio.CancelledError:
                 prefetch.cancel()
                 raise
@@ -237,7 +273,20 @@ class CameraTask:
                 self._errors += 1
                 _LOGGER.exception("camera %s: frame %d failed", self.camera.name, frame.seq)
             else:
-                self._publish(frame, result, decode_ms)
+                self._publish(frame, result, (decoded.done - decoded.started) * 1e3)
+                self._timings.append(
+                    FrameTiming(
+                        frame.seq,
+                        frame.t,
+                        arrived,
+                        decoded.started,
+                        decoded.done,
+                        processed,
+                        time.monotonic(),
+                        decoded.cpu_ms,
+                        process_cpu_ms,
+                    )
+                )
             upcoming = await prefetch
         _LOGGER.info("camera %s: source ended", self.camera.name)
         self._finished = True
@@ -245,7 +294,7 @@ class CameraTask:
 
     async def _next_frame(
         self, busy: asyncio.Future[Any] | None
-    ) -> tuple[Frame, Decoded | None] | None:
+    ) -> tuple[Frame, float, Decoded | None] | None:
         """The newest frame; decoded in the decode thread if the worker is still `busy` with the
         previous one (else the worker decodes it in the same job, one thread hop fewer)."""
         assert self._latest is not None
@@ -258,10 +307,11 @@ class CameraTask:
             return None
         if frame is None:
             return None
+        arrived = self._latest.taken_arrived_t
         if busy is None or busy.done():
-            return frame, None
+            return frame, arrived, None
         loop = asyncio.get_running_loop()
-        return frame, await loop.run_in_executor(self._decoder, decode_gray, frame)
+        return frame, arrived, await loop.run_in_executor(self._decoder, _decode, frame)
 
     def _publish(self, frame: Frame, result: FrameResult, decode_ms: float) -> None:
         """Hand out a processed frame's poses and update the statistics."""
@@ -280,13 +330,19 @@ class CameraTask:
         self._last = result
         self.preview.offer(frame, result)
 
-    def _process(self, frame: Frame, decoded: Decoded | None) -> tuple[FrameResult, float]:
-        """Decode (unless done already) and locate robots in one frame (worker thread)."""
+    def _process(
+        self, frame: Frame, decoded: Decoded | None
+    ) -> tuple[FrameResult, Decoded, float, float]:
+        """Decode (unless done already) and locate robots in one frame (worker thread); also
+        when it was done and the CPU milliseconds the location took."""
         assert self._processor is not None
-        gray, decode_ms = decode_gray(frame) if decoded is None else decoded
+        if decoded is None:
+            decoded = _decode(frame)
+        cpu = time.thread_time()
         # Undecodable bytes (no image at all) are corrupt; an unusable image says what it is.
-        image = frame.image if gray is None else gray
-        return self._processor.process_image(image, frame.t, frame.seq), decode_ms
+        image = frame.image if decoded.gray is None else decoded.gray
+        result = self._processor.process_image(image, frame.t, frame.seq)
+        return result, decoded, time.monotonic(), (time.thread_time() - cpu) * 1e3
 
     async def _stats_loop(self) -> None:
         """Report statistics every interval, frames or not (an offline camera too)."""
@@ -296,6 +352,13 @@ class CameraTask:
 
     def _report(self) -> None:
         _call(self._on_stats, self.stats())
+
+
+def _decode(frame: Frame) -> Decoded:
+    """A frame's grayscale pixels, timed (in the thread that decodes it)."""
+    started, cpu = time.monotonic(), time.thread_time()
+    gray, _ = decode_gray(frame)
+    return Decoded(gray, started, time.monotonic(), (time.thread_time() - cpu) * 1e3)
 
 
 def _call(callback: Callable[[Any], None], value: Any) -> None:

@@ -24,6 +24,7 @@ from arena.vision.detect import (
     MarkerDetector,
     filter_configured,
     regions_around,
+    side_lengths,
 )
 from arena.vision.floor_map import FloorMap, MapView
 from arena.vision.frames import gray_from_bytes, gray_from_image
@@ -298,8 +299,9 @@ class FrameProcessor:
             (x0 // 2, y0 // 2, (x1 + 1) // 2, (y1 + 1) // 2)
             for x0, y0, x1, y1 in regions_around(recent, gray.shape)
         ]
-        smallest = min(d.side_px for d in recent) / 2.0  # in the half-size frame
-        return self.detector.search_mosaic(self._halve(gray), regions, 2.0, 0.5 * smallest)
+        smallest = float(side_lengths(np.array([d.corners for d in recent])).min()) / 2.0
+        half = self._halve_regions(gray, regions)
+        return self.detector.search_mosaic(half, regions, 2.0, 0.5 * smallest)
 
     def _remember(self, markers: tuple[Detection, ...], seq: int) -> None:
         """Keep each marker's latest detection for the region searches."""
@@ -314,15 +316,38 @@ class FrameProcessor:
         """Search the half-size frame, refine at full resolution."""
         return self.detector.refine(gray, self.detector.search(self._halve(gray), 2.0))
 
-    def _halve(self, gray: np.ndarray) -> np.ndarray:
-        """The half-size frame in a reused buffer."""
+    def _half_buffer(self, gray: np.ndarray) -> tuple[np.ndarray, tuple[int, int]]:
+        """The reused half-size buffer for `gray` and its (width, height)."""
         h, w = gray.shape[:2]
         size = (w // 2, h // 2)
         if self._half is None or self._half.shape != (size[1], size[0]):
             self._half = np.empty((size[1], size[0]), np.uint8)
+        return self._half, size
+
+    def _halve(self, gray: np.ndarray) -> np.ndarray:
+        """The half-size frame in a reused buffer."""
+        half, size = self._half_buffer(gray)
         # A 2x box filter: what IMREAD_REDUCED_GRAYSCALE_2 computes, without a second decode.
-        cv2.resize(gray, size, dst=self._half, interpolation=cv2.INTER_AREA)
-        return self._half
+        cv2.resize(gray, size, dst=half, interpolation=cv2.INTER_AREA)
+        return half
+
+    def _halve_regions(
+        self, gray: np.ndarray, regions: list[tuple[int, int, int, int]]
+    ) -> np.ndarray:
+        """The half-size buffer with only `regions` (half-size pixels) filled in: the same
+        pixels `_halve` gives there (each is the mean of one aligned 2x2 block), at a fraction
+        of the cost; the rest of the buffer is stale."""
+        half, (width, height) = self._half_buffer(gray)
+        for x0, y0, x1, y1 in regions:
+            x1, y1 = min(x1, width), min(y1, height)
+            if x1 > x0 and y1 > y0:
+                cv2.resize(
+                    gray[2 * y0 : 2 * y1, 2 * x0 : 2 * x1],
+                    (x1 - x0, y1 - y0),
+                    dst=half[y0:y1, x0:x1],
+                    interpolation=cv2.INTER_AREA,
+                )
+        return half
 
     def _lock_step(
         self,

@@ -28,7 +28,15 @@ test-fast: setup postgres redis poppler lint
 
 setup: python-deps web-deps
 
+# A venv made before the rename may still hold this project as the distribution `arena` (a name
+# PyPI gives another project) beside `arena-robots`: it is uninstalled, then ours installed again,
+# since both put the `arena` command in bin/ and the old one's uninstall takes that file along.
 python-deps: $(STAMP)
+	@if $(BIN)/python -c 'import importlib.metadata as m; m.distribution("arena")' 2>/dev/null; then \
+		echo "uninstalling the old distribution 'arena' (the project is arena-robots now)"; \
+		$(BIN)/python -m pip uninstall --quiet --yes arena && \
+		$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .; \
+	fi
 $(STAMP): pyproject.toml $(LOCK)
 	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' || \
 		{ echo "Python 3.11+ is required ($(PYTHON) is $$($(PYTHON) --version))"; exit 1; }

@@ -7,13 +7,15 @@ import io
 import uuid
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
+from typing import Any
 
 import asyncpg
-from aiohttp import ClientSession
+import pytest
+from aiohttp import ClientPayloadError, ClientSession
 
 from arena.http.exports import csv_lines, safe_cell
 from arena.keys import STORE
-from arena.store import GameResult
+from arena.store import EmbeddedPostgres, GameResult
 from arena.store.export import BATCH_ROWS, GAME_COLUMNS
 from tests.http_kit import served_config, serving
 from tests.operator_kit import operator_cookie
@@ -82,3 +84,61 @@ async def test_games_csv_is_for_the_operator_and_lists_every_game(
     # Oldest first.
     ends = [datetime.fromisoformat(row[2]) for row in rows[1:]]
     assert ends == sorted(ends)
+
+
+async def test_games_csv_is_a_503_while_the_database_is_away(
+    tmp_path: Path, pg_cluster: EmbeddedPostgres, pg_database: str
+) -> None:
+    async with serving(served_config(tmp_path), pg_database) as served:
+        cookie = await operator_cookie(served.url)
+        await pg_cluster.stop()
+        try:
+            async with ClientSession() as http:
+                url = f"{served.url}/api/games.csv"
+                async with http.get(url, headers={"Cookie": cookie}) as response:
+                    assert response.status == 503
+                    assert response.content_type == "application/json"
+                    assert "Content-Disposition" not in response.headers  # not a file
+                    assert await response.json() == {"error": "database unavailable"}
+        finally:
+            await pg_cluster.start()
+
+
+async def test_a_database_cut_mid_export_is_an_incomplete_response_not_a_short_csv(
+    tmp_path: Path, pg_database: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    async with serving(served_config(tmp_path), pg_database) as served:
+        conn = await asyncpg.connect(pg_database)
+        try:
+            await conn.execute(
+                "INSERT INTO games (id, started_at, ended_at, players, rounds_reached, score)"
+                " SELECT gen_random_uuid(), now(), now(), 1, 1, i FROM generate_series(1, $1) AS i",
+                3 * BATCH_ROWS,
+            )
+            store = served.app[STORE]
+            export = store.each_game_batch
+            batches: list[int] = []
+
+            async def cut_after_the_first_batch(write: Any) -> int:
+                async def write_then_cut(rows: Any) -> None:
+                    await write(rows)  # the header and the first batch are on their way
+                    batches.append(len(rows))
+                    if len(batches) == 1:  # the server's connections go, the export's too
+                        await conn.execute(
+                            "SELECT pg_terminate_backend(pid) FROM pg_stat_activity"
+                            " WHERE datname = current_database() AND pid <> pg_backend_pid()"
+                        )
+
+                return await export(write_then_cut)
+
+            monkeypatch.setattr(store, "each_game_batch", cut_after_the_first_batch)
+            cookie = await operator_cookie(served.url)
+            async with ClientSession() as http:
+                url = f"{served.url}/api/games.csv"
+                async with http.get(url, headers={"Cookie": cookie}) as response:
+                    assert response.status == 200  # sent before the cut
+                    with pytest.raises(ClientPayloadError):
+                        await response.read()
+        finally:
+            await conn.close()
+    assert batches == [BATCH_ROWS]

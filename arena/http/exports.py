@@ -87,10 +87,15 @@ async def games_csv(
     except _ClientGone:
         return response
     except StoreUnavailable:
-        if response.prepared:  # the rows so far are sent; a cut-off file must not look whole
-            _LOGGER.warning("games.csv: the database went away mid-export")
-            raise
-        raise json_error(web.HTTPServiceUnavailable, "database unavailable") from None
+        if not response.prepared:
+            raise json_error(web.HTTPServiceUnavailable, "database unavailable") from None
+        # The header and some rows are sent. The connection is dropped before the body's last
+        # chunk, so the browser reports a failed download, never a short file that looks whole
+        # (an error raised now would reach the client as nothing at all: it would wait).
+        _LOGGER.warning("games.csv: the database went away mid-export; the download is cut off")
+        if request.transport is not None:
+            request.transport.abort()
+        return response
     if not response.prepared:  # no games yet: the header alone
         await write([])
     await response.write_eof()

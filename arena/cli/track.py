@@ -21,7 +21,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="One JSON line per robot per frame: frame, t, robot, marker_id, x, y, yaw, "
         "source (camera, odometry or fused).",
     )
-    parser.add_argument("source", metavar="SOURCE", help="image folder, video file, URL or device")
+    parser.add_argument(
+        "source",
+        metavar="SOURCE",
+        nargs="?",
+        default=None,
+        help="image folder, video file, URL or device (default: every [[cameras]] entry from its "
+        "own source, frames aligned by index, into one set of tracks)",
+    )
     parser.add_argument(
         "--config", default=None, help="path to arena.toml (default: $ARENA_CONFIG or ./arena.toml)"
     )
@@ -37,7 +44,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--undistort-preview", type=Path, help="PNG of one undistorted frame with overlays"
     )
-    parser.add_argument("--camera", help="which [[cameras]] calibration to use (default: first)")
+    parser.add_argument(
+        "--camera",
+        help="which [[cameras]] calibration to use with SOURCE (default: the first); without "
+        "SOURCE, track only this camera",
+    )
     parser.add_argument(
         "--max-frames", type=int, default=None, help="stop after N frames (live sources)"
     )
@@ -93,6 +104,8 @@ def run(args: argparse.Namespace) -> int:
         return _fail(problem)
     # ConfigError -> exit 2 in main(); the ARENA_* variables win over the file, as for serve.
     config = load_layered(args.config, {}, os.environ)
+    if args.source is None:
+        return _run_cameras(config, args)
     camera = _camera(config, args)
     if isinstance(camera, str):
         return _fail(camera)
@@ -128,6 +141,62 @@ def run(args: argparse.Namespace) -> int:
             "markers",
             file=sys.stderr,
         )
+    if args.plot is not None:
+        from arena.cli.track_plot import plot_tracks
+
+        plot_tracks(tracker.history, args.plot, config)
+    return 0
+
+
+def _run_cameras(config: ArenaConfig, args: argparse.Namespace) -> int:
+    """Without SOURCE: every configured camera (or `--camera`) from its own source."""
+    import asyncio
+
+    from arena.config.calibration import CalibrationError
+    from arena.tracking.odometry_csv import OdometryFileError, read_odometry
+    from arena.vision.camera_model import CameraModel
+    from arena.vision.frames import FrameSource, SourceError
+    from arena.vision.sources import open_source
+
+    if args.undistort_preview is not None:
+        return _fail("--undistort-preview needs SOURCE (it shows one camera's frame)")
+    cameras = [c for c in config.cameras if args.camera in (None, c.name)]
+    if not cameras:
+        wanted = f"camera {args.camera!r}" if args.camera else "any [[cameras]]"
+        return _fail(f"{args.config}: has no {wanted}")
+    uncalibrated = [c.name for c in cameras if c.calibration is None]
+    if uncalibrated:
+        return _fail(f"{args.config}: camera {uncalibrated[0]!r} has no calibration")
+    models: dict[str, tuple[CameraConfig, CameraModel]] = {}
+    sources: dict[str, FrameSource] = {}
+    try:
+        for camera in cameras:
+            assert camera.calibration is not None
+            models[camera.name] = (camera, CameraModel.load(camera.calibration))
+            sources[camera.name] = open_source(
+                camera.source,
+                mode=camera.mode,
+                fps=args.fps or camera.fps,
+                width=camera.width,
+                height=camera.height,
+                focus=camera.focus,
+                base_dir=config.path.parent,
+            )
+        log = read_odometry(args.odometry, config) if args.odometry else None
+    except (CalibrationError, SourceError, OdometryFileError) as err:
+        return _fail(str(err))
+    if log is not None:
+        print(log.summary(), file=sys.stderr)
+
+    from arena.cli.track_cameras import MultiCameraTracker
+
+    tracker = MultiCameraTracker(config, models, log)
+    try:
+        with args.out.open("w", encoding="utf-8") as out:
+            summary = asyncio.run(tracker.run(sources, out, args.max_frames))
+    except OSError as err:
+        return _fail(f"{args.out}: {err}")
+    print(summary, file=sys.stderr)
     if args.plot is not None:
         from arena.cli.track_plot import plot_tracks
 

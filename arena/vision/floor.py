@@ -175,12 +175,11 @@ def reprojection_px(
     return float(np.sqrt(np.mean(np.concatenate(errors)))) if errors else float("nan")
 
 
-def footprint(
+def _edges_on_floor(
     world_to_camera: RigidTransform, model: CameraModel
-) -> tuple[float, float, float, float] | None:
-    """The largest axis-aligned floor rectangle (x_min, y_min, x_max, y_max) the whole of which
-    the camera sees (inside the outline of its image edges on the floor); None when the top of
-    the image looks above the horizon."""
+) -> dict[str, np.ndarray] | None:
+    """The image's four edges (top and bottom left to right, left and right top to bottom)
+    laid on the floor z = 0, or None when some edge looks above the horizon."""
     width, height = model.size
     steps = np.linspace(0.0, 1.0, _EDGE_POINTS)
     edges = {
@@ -196,8 +195,39 @@ def footprint(
         if not np.all(np.isfinite(points)):
             return None
         floor[name] = points
+    return floor
+
+
+def footprint(
+    world_to_camera: RigidTransform, model: CameraModel
+) -> tuple[float, float, float, float] | None:
+    """The largest axis-aligned floor rectangle (x_min, y_min, x_max, y_max) the whole of which
+    the camera sees (inside the outline of its image edges on the floor); None when the top of
+    the image looks above the horizon."""
+    floor = _edges_on_floor(world_to_camera, model)
+    if floor is None:
+        return None
     x_min, x_max = floor["left"][:, 0].max(), floor["right"][:, 0].min()
     y_min, y_max = floor["bottom"][:, 1].max(), floor["top"][:, 1].min()
     if x_max <= x_min or y_max <= y_min:
         return None
     return (float(x_min), float(y_min), float(x_max), float(y_max))
+
+
+def floor_outline(
+    world_to_camera: RigidTransform, model: CameraModel
+) -> tuple[tuple[float, float], ...] | None:
+    """The floor the camera sees: its image's border laid on z = 0 (distortion included), as a
+    polygon of world (x, y) points around the image; None when the image reaches the horizon."""
+    floor = _edges_on_floor(world_to_camera, model)
+    if floor is None:
+        return None
+    ring = np.vstack(
+        [
+            floor["top"][:-1],
+            floor["right"][:-1],
+            floor["bottom"][::-1][:-1],
+            floor["left"][::-1][:-1],
+        ]
+    )
+    return tuple((float(x), float(y)) for x, y, _ in ring)

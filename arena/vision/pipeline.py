@@ -83,6 +83,9 @@ class CameraStats:
     frame: str = ""  # the world frame: "origin_marker", "corner_markers" or "camera"
     # With the `camera` frame, once locked: the floor rectangle it sees whole (x0, y0, x1, y1).
     footprint_m: tuple[float, float, float, float] | None = None
+    # Once its world frame is locked: the floor it sees, its image's border laid on the floor
+    # (world x, y in metres, around the image), from its locked extrinsics and intrinsics.
+    view_m: tuple[tuple[float, float], ...] | None = None
 
 
 NOT_CALIBRATED_HINT = "set cameras.calibration (arena calibrate capture, then arena calibrate run)"
@@ -239,7 +242,15 @@ class CameraTask:
             bad_parts=bad_parts,
             frame=self.config.world.frame,
             footprint_m=self._footprint(),
+            view_m=self._view(),
         )
+
+    def _view(self) -> tuple[tuple[float, float], ...] | None:
+        """The floor outline, rounded to the millimetre (it is for the map)."""
+        outline = self._processor.floor_outline() if self._processor is not None else None
+        if outline is None:
+            return None
+        return tuple((round(x, 3), round(y, 3)) for x, y in outline)
 
     def _footprint(self) -> tuple[float, float, float, float] | None:
         """The locked `camera` frame's footprint, rounded to the millimetre."""

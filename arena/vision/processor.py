@@ -26,6 +26,7 @@ from arena.vision.detect import (
     regions_around,
     side_lengths,
 )
+from arena.vision.floor import floor_outline
 from arena.vision.floor_map import FloorMap, MapView
 from arena.vision.frames import gray_from_bytes, gray_from_image
 from arena.vision.locate import locate_robots
@@ -113,6 +114,17 @@ class FrameProcessor:
         self._half: np.ndarray | None = None
         self.world: WorldFrame | None = None
         self._refresh_requested = False
+        self._frame_model: CameraModel | None = None  # the intrinsics of the last frame's size
+        self._outline: tuple[WorldFrame, tuple[tuple[float, float], ...] | None] | None = None
+
+    def floor_outline(self) -> tuple[tuple[float, float], ...] | None:
+        """The floor polygon this camera sees (world metres), once its world frame is locked."""
+        world, model = self.world, self._frame_model
+        if world is None or model is None:
+            return None
+        if self._outline is None or self._outline[0] is not world:
+            self._outline = (world, floor_outline(world.world_to_camera, model))
+        return self._outline[1]
 
     def refresh_world(self) -> None:
         """Drop the locked world frame and estimate it again from the next good frames.
@@ -204,6 +216,7 @@ class FrameProcessor:
             model = self._model_for(width, height)
         except FrameSizeError as err:
             return self._empty(seq, t, CameraStatus.WRONG_FRAME_SIZE, decode_ms, str(err))
+        self._frame_model = model
         start = time.perf_counter()
         self._take_requests()
         if self._refresh_requested:

@@ -1,15 +1,17 @@
 // The console's arena map on a canvas: bounds, obstacles, robots (colour by pose source, grey when
-// stale, with heading, name and age), zombies and bullets from the game snapshot.
+// stale, with heading, name and age), zombies and bullets from the game snapshot, and the floor
+// each overhead camera sees.
 import { age, mapTransform } from '../shared/logic.js';
+import { drawCameraViews, viewBounds } from './console-cameras.js';
 
 const SOURCE_COLOURS = { camera: '#2e7d32', odometry: '#ef6c00', fused: '#1565c0' };
 const DEFAULT_BOUNDS = { x_min: -1.5, y_min: -1, x_max: 1.5, y_max: 1 };
 
-export function drawMap(canvas, { world, snapshot, poses, now }) {
+export function drawMap(canvas, { world, snapshot, poses, now, cameras = [] }) {
   const ctx = canvas.getContext('2d');
   const { width, height } = canvas;
   ctx.clearRect(0, 0, width, height);
-  const bounds = world?.bounds ?? DEFAULT_BOUNDS;
+  const bounds = world?.bounds ?? viewBounds(cameras) ?? DEFAULT_BOUNDS;
   const t = mapTransform(bounds, width, height);
   ctx.fillStyle = '#f7f9fa';
   ctx.strokeStyle = '#37474f';
@@ -19,6 +21,7 @@ export function drawMap(canvas, { world, snapshot, poses, now }) {
   ctx.fillRect(x0, y0, t.x(bounds.x_max) - x0, t.y(bounds.y_min) - y0);
   ctx.strokeRect(x0, y0, t.x(bounds.x_max) - x0, t.y(bounds.y_min) - y0);
   grid(ctx, t, bounds);
+  drawCameraViews(ctx, t, cameras);
 
   ctx.fillStyle = '#8d6e63';
   for (const o of world?.obstacles ?? []) {

@@ -5,6 +5,7 @@ import { io } from 'socket.io-client';
 import { $, el } from '../shared/common.js';
 import { age, figure } from '../shared/logic.js';
 import { openBoards } from './console-boards.js';
+import { refreshCameraTiles, renderCameraTiles } from './console-cameras.js';
 import { drawMap } from './console-map.js';
 import { openMissions } from './console-missions.js';
 import { openRecordings } from './console-recordings.js';
@@ -103,6 +104,7 @@ export function openConsole(root, { onRefused }) {
       String(s.dropped_frames + (s.bad_frames ?? 0)), String(s.markers_seen), worldFrame(s),
     ]));
     $('cameras').querySelector('tbody').replaceChildren(...cameras);
+    renderCameraTiles($('camera-tiles'), [...live.camera_stats.values()], pickPreview);
     for (const select of /** @type {HTMLSelectElement[]} */ ([$('refresh-camera'), $('preview-camera')])) {
       for (const name of live.camera_stats.keys()) {
         if (![...select.options].some((o) => o.value === name)) select.append(el('option', name, { value: name }));
@@ -139,7 +141,9 @@ export function openConsole(root, { onRefused }) {
   }
 
   function paint() {
-    drawMap($('map'), { world: game.world, snapshot: game.snapshot, poses: live.poses, now: serverNow() });
+    drawMap($('map'), {
+      world: game.world, snapshot: game.snapshot, poses: live.poses, now: serverNow(), cameras: [...live.camera_stats.values()],
+    });
     frame = requestAnimationFrame(paint);
   }
 
@@ -155,6 +159,11 @@ export function openConsole(root, { onRefused }) {
     };
     next.onerror = () => { if (!closed) $('preview-status').textContent = 'no picture yet'; };
     next.src = `/api/operator/cameras/${encodeURIComponent(name)}/preview.jpg?t=${Date.now()}`;
+  }
+
+  function pickPreview(name) {
+    /** @type {HTMLSelectElement} */ ($('preview-camera')).value = name;
+    refreshPreview();
   }
 
   // ----- actions -----------------------------------------------------------------------------
@@ -207,7 +216,8 @@ export function openConsole(root, { onRefused }) {
   state.on('diff', (diff) => mergeLive(diff, false));
 
   $('preview-camera').addEventListener('change', refreshPreview);
-  timers.push(setInterval(refreshPreview, PREVIEW_MS), setInterval(renderTables, 1000));
+  timers.push(setInterval(refreshPreview, PREVIEW_MS), setInterval(renderTables, 1000),
+    setInterval(() => refreshCameraTiles($('camera-tiles'), () => closed), 1000));
   frame = requestAnimationFrame(paint);
   window.arenaConsole = { act, live, game };
   const closeMissions = openMissions();

@@ -207,6 +207,8 @@
  * @property {string} frame the world frame: origin_marker, corner_markers or camera
  * @property {[number, number, number, number] | null} footprint_m with the camera frame: the floor
  *   rectangle it sees whole
+ * @property {[number, number][] | null} view_m once locked: the floor polygon it sees (world x, y
+ *   in metres), its image's border laid on the floor
  */
 
 /**

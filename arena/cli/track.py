@@ -10,6 +10,11 @@ from typing import TYPE_CHECKING
 from arena.cli.extras import require_tools
 
 if TYPE_CHECKING:
+    from collections.abc import Callable, Coroutine
+    from typing import Any, TextIO
+
+    from arena.cli.track_cameras import MultiCameraTracker
+    from arena.cli.track_run import OfflineTracker
     from arena.config import ArenaConfig, CameraConfig
 
 
@@ -89,7 +94,6 @@ def _camera(config: ArenaConfig, args: argparse.Namespace) -> CameraConfig | str
 
 def run(args: argparse.Namespace) -> int:
     """Validate the arguments, then track; exit 2 with one line on bad input."""
-    import asyncio
     import os
 
     from arena.config import load_layered
@@ -129,9 +133,23 @@ def run(args: argparse.Namespace) -> int:
     from arena.cli.track_run import OfflineTracker
 
     tracker = OfflineTracker(config, camera, model, log, preview=args.undistort_preview)
+    return _write_tracks(
+        args, config, tracker, lambda out: tracker.run(source, out, args.max_frames)
+    )
+
+
+def _write_tracks(
+    args: argparse.Namespace,
+    config: ArenaConfig,
+    tracker: OfflineTracker | MultiCameraTracker,
+    track: Callable[[TextIO], Coroutine[Any, Any, str]],
+) -> int:
+    """Run `track` into --out, then say how it went and draw --plot."""
+    import asyncio
+
     try:
         with args.out.open("w", encoding="utf-8") as out:
-            summary = asyncio.run(tracker.run(source, out, args.max_frames))
+            summary = asyncio.run(track(out))
     except OSError as err:
         return _fail(f"{args.out}: {err}")
     print(summary, file=sys.stderr)
@@ -150,8 +168,6 @@ def run(args: argparse.Namespace) -> int:
 
 def _run_cameras(config: ArenaConfig, args: argparse.Namespace) -> int:
     """Without SOURCE: every configured camera (or `--camera`) from its own source."""
-    import asyncio
-
     from arena.config.calibration import CalibrationError
     from arena.tracking.odometry_csv import OdometryFileError, read_odometry
     from arena.vision.camera_model import CameraModel
@@ -191,14 +207,6 @@ def _run_cameras(config: ArenaConfig, args: argparse.Namespace) -> int:
     from arena.cli.track_cameras import MultiCameraTracker
 
     tracker = MultiCameraTracker(config, models, log)
-    try:
-        with args.out.open("w", encoding="utf-8") as out:
-            summary = asyncio.run(tracker.run(sources, out, args.max_frames))
-    except OSError as err:
-        return _fail(f"{args.out}: {err}")
-    print(summary, file=sys.stderr)
-    if args.plot is not None:
-        from arena.cli.track_plot import plot_tracks
-
-        plot_tracks(tracker.history, args.plot, config)
-    return 0
+    return _write_tracks(
+        args, config, tracker, lambda out: tracker.run(sources, out, args.max_frames)
+    )

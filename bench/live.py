@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import csv
+import gc
 import io
 import itertools
 import json
@@ -57,7 +58,8 @@ from arena.tracking.odometry_csv import OdometryLog
 from arena.vision.camera_model import CameraModel
 from arena.vision.pipeline import CameraStats, CameraTask, FrameTiming
 from arena.vision.processor import FrameProcessor
-from arena.vision.sources import ImageFolderSource, MjpegSource
+from arena.vision.sources_http import MjpegSource
+from arena.vision.sources_local import ImageFolderSource
 from arena.vision.status import status_text
 
 
@@ -190,13 +192,21 @@ async def _live(scene, fps: float, seconds: float) -> dict:
         stats_interval_s=0.25,
     )
     await task.start()
+    # What `arena serve` does once every service has started (arena.app.memory, its last one).
+    gc.collect()
+    gc.freeze()
+    collections = _GcWatch()
     try:
         await asyncio.wait_for(locked_event.wait(), 30.0)
         locked = task.stats()
         first_seq = max(published) if published else 0
+        collections.start()
         await asyncio.sleep(seconds)
+        collections.stop()
         end = task.stats()
     finally:
+        collections.stop()
+        gc.unfreeze()
         await task.stop()
         parent.send("stop")
         sent = await asyncio.to_thread(parent.recv)
@@ -232,8 +242,39 @@ async def _live(scene, fps: float, seconds: float) -> dict:
         "publish_to_client_ms": _percentiles(publish_to_client),
         "detect_locate_ms": _percentiles(processor.times_ms[-frames:] if frames else []),
         "stages_ms": _stages(timings, sent),
+        "gc_in_window": collections.summary(),
         "status": status_text(end.status, end.detail),
     }
+
+
+class _GcWatch:
+    """The garbage collector's passes while the window lasts: count per generation, longest."""
+
+    def __init__(self) -> None:
+        self.passes = [0, 0, 0]
+        self.longest_ms = 0.0
+        self._began = 0.0
+
+    def start(self) -> None:
+        """Watch from now on."""
+        if self._callback not in gc.callbacks:
+            gc.callbacks.append(self._callback)
+
+    def stop(self) -> None:
+        """Stop watching."""
+        if self._callback in gc.callbacks:
+            gc.callbacks.remove(self._callback)
+
+    def _callback(self, phase: str, info: dict) -> None:
+        if phase == "start":
+            self._began = time.perf_counter()
+            return
+        self.passes[info["generation"]] += 1
+        self.longest_ms = max(self.longest_ms, (time.perf_counter() - self._began) * 1e3)
+
+    def summary(self) -> dict:
+        """Passes per generation and the longest one in milliseconds."""
+        return {"passes_by_generation": self.passes, "longest_ms": round(self.longest_ms, 2)}
 
 
 def _stages(timings: list[FrameTiming], sent: list[float]) -> dict:

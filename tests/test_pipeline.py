@@ -240,3 +240,39 @@ async def test_every_processed_frame_has_its_stage_times_in_order(scene) -> None
     for f in timings:
         assert f.t <= f.arrived <= f.started <= f.decoded <= f.processed <= f.published
         assert f.decode_cpu_ms > 0 and f.process_cpu_ms > 0
+
+
+_STARTED_WARM = """
+import asyncio, sys
+from pathlib import Path
+from arena.config import load_config
+from arena.vision import edge_kernels
+from arena.vision.pipeline import CameraTask
+from arena.vision.sources_local import ImageFolderSource
+
+async def main():
+    config = load_config(sys.argv[1])
+    task = CameraTask(config, config.cameras[0], print, lambda stats: None,
+                      source=ImageFolderSource(Path(sys.argv[2]), fps=30.0, realtime=True))
+    await task.start()
+    loaded = [bool(k.signatures) for k in (edge_kernels.edge_points, edge_kernels.fit_lines)]
+    await task.stop()
+    print(loaded)
+
+asyncio.run(main())
+"""
+
+
+def test_start_returns_with_the_edge_kernels_loaded(scene) -> None:
+    """In a fresh process: numba's kernels (and all it builds) exist when start returns, so the
+    server's start-up freeze (arena.app.memory) takes them out of the collector's full passes."""
+    import subprocess
+    import sys
+
+    done = subprocess.run(
+        [sys.executable, "-c", _STARTED_WARM, str(scene.config), str(scene.frames)],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert done.stdout.strip().splitlines()[-1] == "[True, True]", done.stdout + done.stderr

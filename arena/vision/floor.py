@@ -18,7 +18,6 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.optimize import least_squares
 
 from arena.model.geometry import (
     RigidTransform,
@@ -119,6 +118,8 @@ def _initial(samples: list[MarkerSample], model: CameraModel) -> tuple[np.ndarra
 
 def fit_floor(samples: list[MarkerSample], model: CameraModel) -> tuple[Floor, float]:
     """The floor every sample agrees on, and the RMS of the square residuals (metres)."""
+    from scipy.optimize import least_squares  # imported when first needed: slow
+
     if not samples:
         raise FloorError("no robot marker seen")
     base, distance = _initial(samples, model)

@@ -24,11 +24,10 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
-from scipy.optimize import least_squares
-from scipy.sparse import lil_matrix
 
 from arena.model.geometry import (
     RigidTransform,
@@ -39,6 +38,9 @@ from arena.model.geometry import (
 )
 from arena.model.types import wrap_angle
 from arena.vision.camera_model import CameraModel
+
+if TYPE_CHECKING:
+    from scipy.sparse import lil_matrix
 
 Layout = Mapping[int, np.ndarray]  # marker id -> (4, 3) world corners TL, TR, BR, BL
 
@@ -348,6 +350,8 @@ def _residuals(params: np.ndarray, problem: _Problem, views: int, size_m: float)
 
 def _sparsity(problem: _Problem, views: int, markers: int) -> lil_matrix:
     """Which parameters each residual depends on: its view's six and its marker's three."""
+    from scipy.sparse import lil_matrix  # SciPy is imported when a map is made: slow to import
+
     count = len(problem.view_of)
     sparsity = lil_matrix((count * 8, views * 6 + markers * 3), dtype=np.int8)
     for o in range(count):
@@ -371,6 +375,8 @@ def build_map(
     """Map the markers `map_ids` (printed side `size_m`) from `views`, anchored by the frame
     markers' known world corners `anchors`. Markers no view ties to the anchors are left out
     of the map; FloorMapError when none is left."""
+    from scipy.optimize import least_squares  # imported when a map is made: slow to import
+
     if not any(set(v.corners) & set(anchors) for v in views):
         raise FloorMapError("no view sees a marker of the world frame")
     poses, initial = _initial_poses(views, anchors, map_ids, size_m)

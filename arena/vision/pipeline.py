@@ -165,8 +165,11 @@ class CameraTask:
         # The worker decodes and locates; the decoder decodes a frame that came while it was busy.
         self._executor = ThreadPoolExecutor(1, thread_name_prefix=f"camera {self.camera.name}")
         self._decoder = ThreadPoolExecutor(1, thread_name_prefix=f"decode {self.camera.name}")
-        # The edge fit's kernels load (or compile, the first time) ahead of the first frame.
-        self._executor.submit(edge_kernels.warm_up)
+        # The edge fit's kernels load (or compile, the first time) ahead of the first frame, and
+        # before start returns: what numba builds (about a second's worth of objects) then exists
+        # when the server freezes start-up's objects out of the collector's full passes
+        # (arena.app.memory), which otherwise walk it while frames are processed.
+        await asyncio.get_running_loop().run_in_executor(self._executor, edge_kernels.warm_up)
         self._latest = LatestFrame(self._source, self._clock)
         await self._latest.start()
         self._tasks = [

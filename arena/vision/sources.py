@@ -8,8 +8,10 @@ from urllib.parse import urlsplit
 from arena.config import CameraConfig
 from arena.model.backoff import Backoff
 from arena.vision.frames import Frame, FrameSource, LatestFrame, SourceError, SourceStatus
-from arena.vision.sources_http import MjpegSource, ShotSource, shot_url
 from arena.vision.sources_local import DeviceSource, ImageFolderSource, VideoFileSource
+
+# The HTTP sources (arena.vision.sources_http) are imported only for a URL: aiohttp takes a
+# tenth of a second to import, which `arena track` on a folder does not need.
 
 __all__ = [
     "Backoff",
@@ -18,13 +20,10 @@ __all__ = [
     "FrameSource",
     "ImageFolderSource",
     "LatestFrame",
-    "MjpegSource",
-    "ShotSource",
     "SourceError",
     "SourceStatus",
     "VideoFileSource",
     "open_source",
-    "shot_url",
     "source_for_camera",
 ]
 
@@ -49,6 +48,8 @@ def open_source(
     """
     spec = spec.strip()
     if spec.lower().startswith(("http://", "https://")):
+        from arena.vision.sources_http import MjpegSource, ShotSource
+
         if mode == "shot" or urlsplit(spec).path.lower().endswith((".jpg", ".jpeg")):
             return ShotSource(spec, fps=fps)
         if mode != "mjpeg":

@@ -30,6 +30,10 @@ READ_TIMEOUT_S = 3.0
 CONNECT_TIMEOUT_S = 3.0
 MAX_SHOT_BYTES = 16 * 1024 * 1024
 MAX_STAMP_AGE_S = 1.0
+# aiohttp stops reading a response once this much waits unread (twice this): at its default of
+# 64 KiB a 1080p frame (200-500 kB) came in several reads, each a pause, a loop turn and a
+# resume; at 1 MiB a frame arrives in one or two reads.
+READ_BUFFER_BYTES = 1024 * 1024
 _NETWORK_ERRORS = (aiohttp.ClientError, TimeoutError, OSError, MjpegError, ValueError)
 
 
@@ -86,7 +90,9 @@ class _HttpSource(FrameSource):
         timeout = aiohttp.ClientTimeout(
             total=None, sock_connect=CONNECT_TIMEOUT_S, sock_read=self.read_timeout
         )
-        return aiohttp.ClientSession(timeout=timeout, auto_decompress=False)
+        return aiohttp.ClientSession(
+            timeout=timeout, auto_decompress=False, read_bufsize=READ_BUFFER_BYTES
+        )
 
     def _frame(self, data: bytes, stamp: float | None = None) -> Frame:
         """A frame of `data`, numbered, stamped with the camera's `stamp` if plausible, else now."""

@@ -146,6 +146,9 @@ CAMERA_POSES: Topic[CameraPose] = Topic("camera_poses", key=lambda p: p.robot)
 ODOMETRY: Topic[OdometrySample] = Topic("odometry", key=lambda o: o.robot)
 DRIVE_COMMANDS: Topic[DriveCommand] = Topic("drive_commands", key=lambda d: d.robot)  # as sent
 POSES: Topic[RobotPose] = Topic("poses", key=lambda p: p.robot)
+# The track at each accepted camera pose's capture time (its `t`), from the measurements up to
+# then: what the video relay stamps a robot's own camera frames with.
+FRAME_POSES: Topic[RobotPose] = Topic("frame_poses", key=lambda p: p.robot)
 LINK_STATE: Topic[LinkState] = Topic("link_state", key=lambda s: s.robot)
 CAMERA_STATS: Topic[CameraStats] = Topic("camera_stats", key=lambda s: s.camera)
 GAME: Topic[GameFrame] = Topic("game")  # every tick of the game loop

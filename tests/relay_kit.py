@@ -15,7 +15,7 @@ import socketio
 from aiohttp import web
 from aiohttp.test_utils import TestServer
 
-from arena.bus import POSES, Bus
+from arena.bus import FRAME_POSES, POSES, Bus
 from arena.config import RobotConfig
 from arena.hub.relay import CAMERA_EVENT, FRAME_EVENT, VIDEO_EVENT, VideoRelay
 from arena.sim.ipwebcam.server import IpWebcamSim
@@ -114,13 +114,16 @@ class Hub:
 
 @contextlib.asynccontextmanager
 async def relay_hub(robots: list[RobotConfig], **relay_args: Any) -> AsyncIterator[Hub]:
-    """A relay fed by a bus's POSES, behind a Socket.IO server on loopback."""
+    """A relay fed by a bus's POSES and FRAME_POSES, behind a Socket.IO server on loopback."""
     bus = Bus()
     sio = socketio.AsyncServer(async_mode="aiohttp", logger=False)
     app = web.Application()
     sio.attach(app)
     relay = VideoRelay(sio, robots, **relay_args)
-    unsubscribe = bus.subscribe(POSES, relay.add_pose)
+    unsubscribes = [
+        bus.subscribe(POSES, relay.add_pose),
+        bus.subscribe(FRAME_POSES, relay.add_frame_pose),
+    ]
     namespace = ViewerNamespace(relay)
     sio.register_namespace(namespace)
     server = TestServer(app, host="127.0.0.1")
@@ -133,7 +136,8 @@ async def relay_hub(robots: list[RobotConfig], **relay_args: Any) -> AsyncIterat
             viewer._never.set()
             if viewer.client.connected:
                 await viewer.client.disconnect()
-        unsubscribe()
+        for unsubscribe in unsubscribes:
+            unsubscribe()
         await relay.stop()
         await server.close()
 

@@ -144,6 +144,36 @@ def test_a_late_camera_pose_is_applied_at_its_capture_time() -> None:
     assert b.pose.y > 0.005
 
 
+def test_the_filtered_belief_at_a_past_time_uses_the_measurements_up_to_then_alone() -> None:
+    ekf = _ekf()
+    wl, wr = wheel_speeds(0.0, 0.0, R, L)
+    ekf.add_camera(0.0, Pose2D(0.0, 0.0, 0.0))
+    ekf.add_odometry(0.01, wl, wr)
+    ekf.add_camera(0.5, Pose2D(0.0, 0.0, 0.2))
+    ekf.add_odometry(0.6, *wheel_speeds(0.0, 1.0, R, L))  # starts turning after the frame
+    at_frame = ekf.filtered(0.5)
+    assert at_frame is not None and at_frame.t == 0.5
+    # The frame's pose as the camera saw it (standing: nearly all of it), not the turn since.
+    assert at_frame.pose.yaw == pytest.approx(0.2, abs=0.01)
+    # After it the wheels' 1 rad/s carries it on.
+    assert ekf.filtered(0.7).pose.yaw == pytest.approx(ekf.filtered(0.6).pose.yaw + 0.1)
+    assert ekf.estimate().t == 0.6
+    # A late frame of before 0.5 is put in its place and the belief at 0.5 replayed with it.
+    ekf.add_camera(0.3, Pose2D(0.0, 0.0, 0.1))
+    assert ekf.filtered(0.3).pose.yaw == pytest.approx(0.1, abs=0.01)
+    replayed = ekf.filtered(0.5)
+    assert replayed.w < at_frame.w - 0.05  # 0.1 rad in 0.2 s, not 0.2 rad in 0.5 s
+    assert 0.1 < ekf.filtered(0.4).pose.yaw < 0.2
+
+
+def test_no_filtered_belief_before_the_first_pose_or_the_history() -> None:
+    ekf = _ekf(history_s=0.5)
+    assert ekf.filtered(1.0) is None
+    _drive(ekf, 2.0)
+    assert ekf.filtered(0.5) is None
+    assert ekf.filtered(1.9) is not None
+
+
 def test_a_pose_older_than_the_history_is_refused() -> None:
     ekf = _ekf(history_s=0.5)
     _drive(ekf, 2.0)

@@ -11,6 +11,7 @@ from arena.model.pose_history import (
     PoseHistories,
     PoseHistory,
     capture_time,
+    frame_pose,
     interpolate,
 )
 from arena.model.types import Pose2D
@@ -113,3 +114,47 @@ def test_interpolate_extrapolates_beyond_one() -> None:
         interpolate(Pose2D(0, 0, 3.0), Pose2D(1, 0, -3.0), 2.0),
         Pose2D(2, 0, 3.0 + 2 * (2 * math.pi - 6.0)),
     )
+
+
+# frame_pose: `measured` is the track at overhead capture times, `tracked` the published track
+# (each pose carried on by odometry to its newest input, so off while a turn starts or stops).
+
+
+def test_a_frame_between_two_measured_poses_gets_their_interpolation_not_the_tracked_one() -> None:
+    measured = _history((1.0, 0.0, 0.0, 0.0), (1.04, 0.0, 0.0, 0.04))
+    tracked = _history((1.01, 0.0, 0.0, 0.03), (1.05, 0.0, 0.0, 0.09))
+    _close(frame_pose(measured, tracked, 1.03), Pose2D(0.0, 0.0, 0.03))
+
+
+def test_a_frame_past_the_newest_measured_pose_goes_on_towards_the_next_tracked_one() -> None:
+    measured = _history((1.0, 0.0, 0.0, 0.0), (1.04, 0.1, 0.0, 0.04))
+    # The tracked pose published with the measured one at 1.04, carried by odometry to 1.10,
+    # and an older one that must not count (it is before the frame).
+    tracked = _history((1.02, 5.0, 5.0, 1.0), (1.10, 0.16, 0.0, 0.16))
+    _close(frame_pose(measured, tracked, 1.06), Pose2D(0.12, 0.0, 0.08))
+    # Beyond every tracked pose as well: the tracked history extrapolates (at most `after_s`).
+    _close(frame_pose(measured, tracked, 1.12), tracked.at(1.12))
+
+
+def test_a_gap_in_the_measured_poses_or_none_at_all_leaves_the_frame_to_the_tracked_ones() -> None:
+    measured = _history((1.0, 0.0, 0.0, 0.0), (2.0, 1.0, 0.0, 0.0), max_gap_s=0.5)
+    tracked = _history((1.4, 0.3, 0.0, 0.0), (1.6, 0.5, 0.0, 0.0))
+    _close(frame_pose(measured, tracked, 1.5), Pose2D(0.4, 0.0, 0.0))  # unseen: odometry
+    _close(frame_pose(None, tracked, 1.5), Pose2D(0.4, 0.0, 0.0))
+    _close(frame_pose(measured, None, 1.0), Pose2D(0.0, 0.0, 0.0))
+    assert frame_pose(measured, None, 1.5) is None
+    assert frame_pose(None, None, 1.5) is None
+    # Too long past the newest measured pose to go on from it.
+    late = _history((3.0, 9.0, 0.0, 0.0))
+    assert frame_pose(measured, late, 2.9) is None
+
+
+def test_newest_covers_and_first_from() -> None:
+    history = _history((1.0, 0.0, 0.0, 0.0), (2.0, 1.0, 0.0, 0.0))
+    assert history.newest() == (2.0, Pose2D(1.0, 0.0, 0.0))
+    assert history.covers(1.0) and history.covers(2.0) and not history.covers(2.01)
+    assert history.first_from(1.5) == (2.0, Pose2D(1.0, 0.0, 0.0))
+    assert history.first_from(1.0) == (1.0, Pose2D(0.0, 0.0, 0.0))
+    assert history.first_from(2.5) is None
+    empty = PoseHistory()
+    assert empty.newest() is None and not empty.covers(0.0) and empty.first_from(0.0) is None

@@ -133,3 +133,21 @@ def test_a_robot_in_view_of_a_slow_camera_is_fused_not_odometry_only() -> None:
         tracker.add_odometry(OdometrySample("a", step / 50, wl, wr))
     assert {p.source for p in poses} == {PoseSource.ODOMETRY}
     assert 1.1 <= round(poses[0].t, 6) <= 1.12  # about UNSEEN_AFTER_S after the last frame
+
+
+def test_a_frame_pose_is_the_track_at_the_camera_capture_time_not_carried_on_by_odometry() -> None:
+    poses: list[RobotPose] = []
+    frame_poses: list[RobotPose] = []
+    tracker = Tracker(_config(), poses.append, on_frame_pose=frame_poses.append)
+    tracker.add_camera_pose(_camera("a", 0.0, Pose2D(0.1, 0.2, 0.3)))
+    # The wheels turn the robot on the spot at 1 rad/s from 0.02 on; the camera's next frame,
+    # of 0.05, is located once odometry has reached 0.12.
+    turning = wheel_speeds(0.0, 1.0, R, L)
+    for t in (0.02, 0.07, 0.12):
+        tracker.add_odometry(OdometrySample("a", t, *turning))
+    tracker.add_camera_pose(_camera("a", 0.05, Pose2D(0.1, 0.2, 0.33)))
+    assert [p.t for p in frame_poses] == [0.0, 0.05]
+    assert frame_poses[-1].seen_t == 0.05 and frame_poses[-1].source is PoseSource.FUSED
+    assert frame_poses[-1].pose.yaw == pytest.approx(0.33, abs=0.005)
+    assert poses[-1].t == 0.12 and poses[-1].pose.yaw > 0.37  # on with the wheels since
+    assert tracker.stats.camera_poses == 2

@@ -1,4 +1,5 @@
-"""Cameras and the tracker as one cleanup context: camera tasks -> bus -> tracker -> POSES."""
+"""Cameras and the tracker as one cleanup context: camera tasks -> bus -> tracker -> POSES
+(and FRAME_POSES)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from collections.abc import AsyncIterator
 from aiohttp import web
 
 from arena.app.services import Service
-from arena.bus import CAMERA_POSES, CAMERA_STATS, ODOMETRY, POSES
+from arena.bus import CAMERA_POSES, CAMERA_STATS, FRAME_POSES, ODOMETRY, POSES
 from arena.keys import BUS, CAMERAS, CONFIG, TRACKER
 from arena.tasks import start_task, stop_tasks
 from arena.tracking import Tracker
@@ -24,7 +25,11 @@ TICK_S = 0.1  # how often tracks are checked for staleness
 async def cameras_context(app: web.Application) -> AsyncIterator[None]:
     """Tracker subscribed before the cameras start; cameras stopped before it goes."""
     config, bus = app[CONFIG], app[BUS]
-    tracker = app[TRACKER] = Tracker(config, on_pose=lambda pose: bus.publish(POSES, pose))
+    tracker = app[TRACKER] = Tracker(
+        config,
+        on_pose=lambda pose: bus.publish(POSES, pose),
+        on_frame_pose=lambda pose: bus.publish(FRAME_POSES, pose),
+    )
     unsubscribes = [
         bus.subscribe(CAMERA_POSES, tracker.add_camera_pose),
         bus.subscribe(ODOMETRY, tracker.add_odometry),

@@ -3,7 +3,10 @@
 A robot's `camera` (an IP Webcam MJPEG URL) is read only while someone watches it: the first
 `watch` starts the pull, the last unwatch stops it. Each JPEG goes to the viewers untouched as
 the binary Socket.IO event `frame` (header, bytes), the header stamped with the robot's tracked
-pose at the frame's capture time (the camera's own stamp, else arrival minus `camera_latency_s`).
+pose at the frame's capture time (the camera's own stamp, else arrival minus `camera_latency_s`):
+interpolated between the track at the overhead frames captured around it (FRAME_POSES), so a frame
+waits, at most `pose_wait_s` and never past the next frame, for the overhead camera to have seen
+the robot at or after its capture time; without that, carried on along the tracked POSES.
 A viewer has at most one frame in flight: the next one waits for its ack (or `ack_timeout_s`),
 and a viewer with packets still queued on the server is skipped, so a slow browser only lowers
 its own frame rate and nothing queues for it. Camera news goes to the viewers as `video {robot, status, reason, hint}` (`hint`: the reason in
@@ -29,7 +32,7 @@ from arena.config import RobotConfig
 from arena.config.calibration import CalibrationError
 from arena.hub.camera_info import camera_info
 from arena.hub.engineio_compat import backlog, emit_acked, emit_now
-from arena.model.pose_history import PoseHistories
+from arena.model.pose_history import PoseHistories, frame_pose
 from arena.model.types import RobotPose
 from arena.tasks import stop_tasks
 from arena.vision.camera_model import CameraModel
@@ -47,6 +50,11 @@ ACK_TIMEOUT_S = 0.5  # a frame not acked by then no longer holds back the next o
 MAX_ACK_TIMEOUT_S = 4.0  # the timeout doubles per miss up to this (a viewer that stopped acking)
 MAX_QUEUED_PACKETS = 4  # a viewer with more engine.io packets waiting than this is skipped
 MAX_FRAME_BYTES = 4 * 1024 * 1024  # larger parts are not camera frames; dropped
+# How long a frame may wait for the overhead camera's pose at its capture time: an overhead
+# frame is located some 30 ms after its capture, a robot's camera frame arrives 50-100 ms after
+# its own, so the wait is rare and short unless the overhead camera lags (or lost the robot).
+POSE_WAIT_S = 0.1
+UNSEEN_AFTER_S = 0.3  # a robot the overhead camera has not seen for longer is not waited for
 
 
 class StreamStatus(StrEnum):
@@ -77,6 +85,17 @@ class _Viewer:
     skipped: int = 0
 
 
+@dataclass(eq=False, slots=True)
+class _Waiting:
+    """A frame that came before the overhead camera's pose at its capture time."""
+
+    data: bytes
+    size: tuple[int, int]
+    captured: float
+    arrival: float
+    timer: asyncio.TimerHandle
+
+
 @dataclass(eq=False)
 class _Stream:
     """One robot's camera: its viewers, its latest frame and the task pulling it."""
@@ -90,12 +109,15 @@ class _Stream:
     arrival: float = 0.0
     received_at: float = 0.0  # when the newest frame came (the relay's clock)
     seq: int = 0
+    waiting: _Waiting | None = None
     status: StreamStatus = StreamStatus.IDLE
     reason: str = ""
     hint: str = ""
     pulls: int = 0  # how often the pull was started
     frames: int = 0
     bad_frames: int = 0
+    waited: int = 0  # frames that waited for their pose
+    waited_out: int = 0  # of those, sent when the wait ran out (with the tracked pose)
 
     def set_status(self, status: StreamStatus, reason: str = "", hint: str = "") -> None:
         """The camera's state as its viewers are told it (`video`): a new status replaces all
@@ -113,16 +135,20 @@ class VideoRelay:
         source_factory: Callable[[str], FrameSource] = MjpegSource,
         ack_timeout_s: float = ACK_TIMEOUT_S,
         clock: Callable[[], float] = time.monotonic,
+        pose_wait_s: float = POSE_WAIT_S,
     ) -> None:
         """Viewers are reached through `sio`; `source_factory(url)` opens a camera (and stamps
-        its frames' arrival with `clock`, the clock of the poses)."""
+        its frames' arrival with `clock`, the clock of the poses); a frame waits up to
+        `pose_wait_s` for the overhead camera's pose at its capture time (0: never)."""
         self._sio = sio
         self._streams = {robot.name: _Stream(robot) for robot in robots}
         self._models = {name: _model(s.robot) for name, s in self._streams.items()}
         self._open = source_factory
         self._ack_timeout = ack_timeout_s
         self._clock = clock
-        self._poses = PoseHistories()
+        self._poses = PoseHistories()  # POSES: the track carried on to its newest input
+        self._measured = PoseHistories()  # FRAME_POSES: the track at overhead capture times
+        self._pose_wait = pose_wait_s
         self._background: set[asyncio.Future[Any]] = set()  # status emits, pulls being cancelled
         # Arrival (parsed off the camera stream) to handed to engine.io, in ms: frames sent as
         # they arrived, and frames that waited for their viewer's ack of the one before.
@@ -136,6 +162,23 @@ class VideoRelay:
             return
         if math.isfinite(pose.t) and math.isfinite(p.x + p.y + p.yaw):
             self._poses.add(pose.robot, pose.t, p)
+
+    def add_frame_pose(self, pose: RobotPose) -> None:
+        """Remember the track at an overhead frame's capture time (the FRAME_POSES callback);
+        a frame waiting for it goes out."""
+        p = pose.pose
+        stream = self._streams.get(pose.robot)
+        if stream is None or not (math.isfinite(pose.t) and math.isfinite(p.x + p.y + p.yaw)):
+            return
+        self._measured.add(pose.robot, pose.t, p)
+        if stream.waiting is not None and pose.t >= stream.waiting.captured:
+            self._stamp_waiting(stream)
+
+    def pose_at(self, robot: str, t: float) -> dict[str, float] | None:
+        """The pose a frame of `robot` captured at t is stamped with (`frame`'s `pose`)."""
+        history = self._measured.history(robot)
+        pose = frame_pose(history, self._poses.history(robot), t)
+        return None if pose is None else {"x": pose.x, "y": pose.y, "yaw": pose.yaw}
 
     def camera_info(self, robot: str, width: int, height: int) -> dict[str, Any]:
         """What a viewer needs to draw over `robot`'s video at width x height (arena.hub.camera_info)."""
@@ -184,6 +227,8 @@ class VideoRelay:
                 "pulls": s.pulls,
                 "frames": s.frames,
                 "bad_frames": s.bad_frames,
+                "waited": s.waited,
+                "waited_out": s.waited_out,
                 "status": s.status,
                 "reason": s.reason,
                 "sent": sum(v.sent for v in s.viewers.values()),
@@ -225,9 +270,7 @@ class VideoRelay:
                     stream.set_status(StreamStatus.STREAMING)  # frames again
                     self._tell_all(stream)
                 if self._take(stream, frame):
-                    for viewer in list(stream.viewers.values()):
-                        if not viewer.in_flight:
-                            await self._send(stream, viewer)
+                    await self._send_free(stream)
         except asyncio.CancelledError:
             raise
         except Exception as err:  # a source bug must not take the server down; viewers are told
@@ -241,6 +284,9 @@ class VideoRelay:
         finally:
             source.on_status = None
             watchdog.cancel()
+            if stream.waiting is not None:
+                stream.waiting.timer.cancel()
+                stream.waiting = None
 
     async def _watch_stall(self, stream: _Stream) -> None:
         """Say `stalled` when a streaming camera has sent nothing for more than STALL_AFTER_S
@@ -257,7 +303,12 @@ class VideoRelay:
                 self._tell_all(stream)
 
     def _take(self, stream: _Stream, frame: Frame) -> bool:
-        """Make `frame` the stream's latest, with its stamped header; False for a bad part."""
+        """Make `frame` the stream's latest, stamped, or the one waiting for its pose; True when
+        a newly stamped frame is ready to send, False for a bad part or a frame that waits.
+
+        A frame that waits is stamped when the track reaches its capture time
+        (`add_frame_pose`), when its wait runs out, or when the next frame comes, whichever is
+        first: it never holds back the frame rate."""
         data = frame.data
         size = jpeg_size(data) if data is not None and len(data) <= MAX_FRAME_BYTES else None
         if data is None or size is None:
@@ -265,19 +316,60 @@ class VideoRelay:
             return False
         robot = stream.robot
         captured = frame.t if frame.stamped else frame.t - robot.camera_latency_s
-        pose = self._poses.at(robot.name, captured)
+        ready = stream.waiting is not None  # the one waiting goes out now, whatever is known
+        if ready:
+            self._stamp_waiting(stream, out_of_time=True, send=False)
+        measured = self._measured.history(robot.name)
+        newest = None if measured is None else measured.newest()
+        # Nothing to wait for once known, nor when the overhead camera has not seen the robot
+        # for a while (it is hidden, or its track was lost).
+        if (
+            self._pose_wait <= 0
+            or newest is None
+            or not 0.0 < captured - newest[0] <= UNSEEN_AFTER_S
+        ):
+            self._stamp(stream, data, size, captured, frame.t)
+            return True
+        timer = asyncio.get_running_loop().call_later(
+            self._pose_wait, self._stamp_waiting, stream, True
+        )
+        stream.waiting = _Waiting(data, size, captured, frame.t, timer)
+        stream.waited += 1
+        return ready
+
+    def _stamp(
+        self, stream: _Stream, data: bytes, size: tuple[int, int], captured: float, arrival: float
+    ) -> None:
+        """Make a frame the stream's latest, its header stamped with the pose at `captured`."""
         stream.seq += 1
         stream.frames += 1
-        stream.data, stream.arrival = data, frame.t
+        stream.data, stream.arrival = data, arrival
         stream.header = {
-            "robot": robot.name,
+            "robot": stream.robot.name,
             "seq": stream.seq,
             "t": captured,
-            "pose": None if pose is None else {"x": pose.x, "y": pose.y, "yaw": pose.yaw},
+            "pose": self.pose_at(stream.robot.name, captured),
             "width": size[0],
             "height": size[1],
         }
-        return True
+
+    def _stamp_waiting(self, stream: _Stream, out_of_time: bool = False, send: bool = True) -> None:
+        """Stamp the frame that waits for its pose with what is known now; send it (`send`) to
+        the viewers that are free."""
+        waiting, stream.waiting = stream.waiting, None
+        if waiting is None:
+            return
+        waiting.timer.cancel()
+        stream.waited_out += out_of_time
+        self._stamp(stream, waiting.data, waiting.size, waiting.captured, waiting.arrival)
+        if send and stream.task is not None:
+            self._hold(asyncio.ensure_future(self._send_free(stream)))
+
+    async def _send_free(self, stream: _Stream) -> None:
+        """Send the latest frame to every viewer that is free."""
+        for viewer in list(stream.viewers.values()):
+            if not viewer.in_flight:
+                await self._send(stream, viewer)
 
     async def _send(self, stream: _Stream, viewer: _Viewer, held: bool = False) -> None:
         """Send the latest frame to a free viewer whose queue on the server is (nearly) empty;

@@ -156,6 +156,21 @@ class RobotEkf:
             t, Pose2D(float(x[X]), float(x[Y]), float(x[YAW])), float(x[V]), float(x[W]), p.copy()
         )
 
+    def filtered(self, t: float) -> Estimate | None:
+        """The belief at time t from the measurements up to t alone: the state after the last
+        one at or before t (late ones in their place), carried to t. None before the first pose
+        or when t is older than the replay history."""
+        index = bisect.bisect_right([e.t for e in self._events], t)
+        if not index and t < self._base.t:
+            return None
+        state = self._events[index - 1].after if index else self._base
+        if state.x is None or state.p is None:
+            return None
+        x, p = self._predict(state.x, state.p, t - state.t)
+        return Estimate(
+            t, Pose2D(float(x[X]), float(x[Y]), float(x[YAW])), float(x[V]), float(x[W]), p.copy()
+        )
+
     def _count(self, verdict: Verdict) -> Verdict:
         self.counts[verdict] += 1
         return verdict

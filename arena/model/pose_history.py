@@ -91,9 +91,46 @@ class PoseHistory:
             return None
         return interpolate(poses[i - 1], poses[i], (t - t0) / (t1 - t0))
 
+    def newest(self) -> tuple[float, Pose2D] | None:
+        """The newest sample, or None when empty."""
+        return (self._times[-1], self._poses[-1]) if self._times else None
+
+    def covers(self, t: float) -> bool:
+        """Whether t lies between the oldest and the newest sample (interpolation, no guess)."""
+        return bool(self._times) and self._times[0] <= t <= self._times[-1]
+
+    def first_from(self, t: float) -> tuple[float, Pose2D] | None:
+        """The oldest sample at or after t, or None."""
+        i = bisect.bisect_left(self._times, t)
+        return (self._times[i], self._poses[i]) if i < len(self._times) else None
+
     def at_arrival(self, arrival: float, latency_s: float) -> Pose2D | None:
         """The pose when a frame arriving at `arrival` from a camera `latency_s` behind was taken."""
         return self.at(capture_time(arrival, latency_s))
+
+
+def frame_pose(
+    measured: PoseHistory | None, tracked: PoseHistory | None, t: float
+) -> Pose2D | None:
+    """The pose to draw a video frame captured at t with.
+
+    `measured` holds the track at the overhead frames' capture times (each right after that
+    frame's camera pose was applied), `tracked` the published track, each pose carried by
+    odometry to the newest input. Between two measured samples: their interpolation. Past the
+    newest measured one: on from it towards the first tracked pose at or after t (the odometry's
+    guess of where the robot went since that frame). Otherwise the tracked history's answer.
+    """
+    if measured is not None:
+        pose = measured.at(t) if measured.covers(t) else None
+        if pose is not None:
+            return pose  # None across a gap: the robot was unseen, the odometry knows more
+        newest = measured.newest()
+        later = None if tracked is None else tracked.first_from(t)
+        if newest is not None and later is not None and newest[0] < t:
+            (t0, p0), (t1, p1) = newest, later
+            if t1 - t0 <= measured.limits.max_gap_s:
+                return interpolate(p0, p1, (t - t0) / (t1 - t0))
+    return None if tracked is None else tracked.at(t)
 
 
 class PoseHistories:
@@ -115,6 +152,10 @@ class PoseHistories:
         """The robot's pose at time t, or None (unknown robot, or t out of range)."""
         history = self._robots.get(robot)
         return None if history is None else history.at(t)
+
+    def history(self, robot: str) -> PoseHistory | None:
+        """The robot's history, or None before its first pose."""
+        return self._robots.get(robot)
 
     def forget(self, robot: str) -> None:
         """Drop a robot's history (it left, or its track was reset)."""

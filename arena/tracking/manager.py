@@ -59,9 +59,12 @@ class Tracker:
         config: ArenaConfig,
         on_pose: Callable[[RobotPose], None],
         params: EkfParams | None = None,
+        on_frame_pose: Callable[[RobotPose], None] | None = None,
     ) -> None:
-        """Create one track per robot of `config`; `on_pose` receives every published pose."""
+        """Create one track per robot of `config`; `on_pose` receives every published pose,
+        `on_frame_pose` the track at the capture time of each camera pose it accepted."""
         self._on_pose = on_pose
+        self._on_frame_pose = on_frame_pose
         self._stale_after = config.tracking.stale_after_s
         params = params or EkfParams(gate_sigma=config.tracking.gate_sigma)
         self._params = params
@@ -90,6 +93,7 @@ class Tracker:
             track.last_measured = self._fused(track)
             track.camera_heard_t = track.last_input_t
             self._publish(track, track.ekf.state.t)
+            self._publish_frame_pose(track, measured.t)
 
     def add_odometry(self, sample: OdometrySample) -> None:
         """Predict the robot's track with wheel speeds; publish while its marker is unseen."""
@@ -198,10 +202,27 @@ class Tracker:
             track.last_pose = pose
             self._emit(pose)
 
-    def _emit(self, pose: RobotPose) -> None:
-        """Hand a pose to the subscriber, containing its failures."""
+    def _publish_frame_pose(self, track: _Track, t: float) -> None:
+        """The track at camera capture time t, from the measurements up to t: what a robot's
+        own video frame captured at t is drawn with. Published at once, with t in the past,
+        unlike `_publish`'s pose carried on by odometry to the newest input, which a turn
+        starting or stopping since that frame puts off by up to an odometry period's turn."""
+        if self._on_frame_pose is None:
+            return
+        ekf = track.ekf
+        estimate = ekf.filtered(t)
+        if estimate is None:
+            return
+        live = t - ekf.last_odometry_t <= self._stale_after
+        source = PoseSource.FUSED if live else PoseSource.CAMERA
+        robot = track.robot
+        pose = RobotPose(robot.name, robot.marker_id, estimate.pose, t, source, seen_t=t)
+        self._emit(pose, self._on_frame_pose)
+
+    def _emit(self, pose: RobotPose, to: Callable[[RobotPose], None] | None = None) -> None:
+        """Hand a pose to the subscriber (`on_pose` unless `to`), containing its failures."""
         try:
-            self._on_pose(pose)
+            (to or self._on_pose)(pose)
         except Exception:
             # A broken subscriber must not break tracking of the next frame.
             _LOGGER.exception("pose callback failed for %s", pose.robot)

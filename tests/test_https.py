@@ -1,10 +1,18 @@
 """HTTPS: `server.tls_cert`/`tls_key` checked at load, the self-signed pair `arena init --tls`
 writes, and `arena serve`'s pages, API and Socket.IO (wss) over TLS in real Chromium; the
-secure-context notice over plain http from a name that is not loopback."""
+secure-context notice over plain http from a name that is not loopback, on every page.
+
+Chromium trusts the test certificate by its public key alone
+(`--ignore-certificate-errors-spki-list`): another certificate is refused, as a phone that
+installed the CA refuses one it did not sign (the CA itself, names and chain, is checked by
+Python's `ssl` against the same server).
+"""
 
 from __future__ import annotations
 
 import asyncio
+import base64
+import hashlib
 import json
 import os
 import ssl
@@ -32,6 +40,17 @@ from tests.http_kit import served_config
 from tests.serve_kit import ARENA, REPO, Server, free_port, get_json
 
 INSECURE = "Not a secure connection (plain http)"
+
+
+def spki_pin(cert: Path) -> str:
+    """The flag that makes Chromium accept `cert`'s public key (base64 SHA-256 of its
+    SubjectPublicKeyInfo) and no other."""
+    leaf = x509.load_pem_x509_certificates(cert.read_bytes())[0]
+    spki = leaf.public_key().public_bytes(
+        serialization.Encoding.DER, serialization.PublicFormat.SubjectPublicKeyInfo
+    )
+    digest = base64.b64encode(hashlib.sha256(spki).digest()).decode()
+    return f"--ignore-certificate-errors-spki-list={digest}"
 
 
 def _config(tmp_path: Path, **server: Any) -> Any:
@@ -135,10 +154,53 @@ async def test_serve_answers_https_pages_api_and_socketio_over_wss(
         finally:
             await client.disconnect()
             await http.close()
-        # Real Chromium: the home page and the kiosk (its /kiosk socket over wss).
-        await _in_chromium(
-            base, ["--ignore-certificate-errors"], secure=True, shot=tmp_path / "home.png"
+        # Real Chromium: the home page and the kiosk (its /kiosk socket over wss), the
+        # certificate's key trusted; with another key pinned, the same server is refused.
+        pin = spki_pin(files.cert)
+        await _in_chromium(base, [pin], secure=True, shot=tmp_path / "home.png")
+        stranger = write_self_signed(tmp_path / "stranger", ["localhost"], ["127.0.0.1"])
+        await _refused_in_chromium(base, [spki_pin(stranger.cert)])
+
+
+async def _refused_in_chromium(base: str, args: list[str]) -> None:
+    from playwright.async_api import Error as PlaywrightError
+    from playwright.async_api import async_playwright
+
+    async with async_playwright() as playwright:
+        browser = await playwright.chromium.launch(
+            executable_path=chromium_path(), headless=True, args=[*CHROMIUM_ARGS, *args]
         )
+        try:
+            page = await browser.new_page()
+            with pytest.raises(PlaywrightError) as refused:
+                await page.goto(f"{base}/")
+            assert "ERR_CERT" in refused.value.message
+        finally:
+            await browser.close()
+
+
+# The other pages: what each one's user loses over plain http, on the device it is made for.
+ELSEWHERE = {
+    "/highscores": ("the phones that join from this screen get plain http too", 1920, 1080),
+    "/operator": ("the password and the session cookie cross the network unencrypted", 1440, 900),
+    "/draw": ("the drawing link and the session cross the network unencrypted", 412, 860),
+}
+
+
+async def _insecure_elsewhere(page: Any, base: str, folder: Path) -> None:
+    for path, (loss, width, height) in ELSEWHERE.items():
+        await page.set_viewport_size({"width": width, "height": height})
+        await page.goto(f"{base}{path}")
+        line = page.locator("#insecure-context")
+        await line.wait_for()
+        text = await line.text_content() or ""
+        assert text.startswith(f"{INSECURE}: {loss}") and "https" in text, (path, text)
+        box = await line.bounding_box()
+        assert box is not None and box["y"] >= 0 and box["y"] + box["height"] <= height, path
+        scrolls = await page.evaluate("document.scrollingElement.scrollHeight > innerHeight")
+        if path == "/highscores":  # a TV: the line fits on the screen with everything else
+            assert not scrolls
+        await page.screenshot(path=str(folder / f"insecure-{path.strip('/')}.png"))
 
 
 def _get_json(url: str, context: ssl.SSLContext | None) -> Any:
@@ -183,6 +245,7 @@ async def _in_chromium(base: str, args: list[str], *, secure: bool, shot: Path) 
                 overlay = page.locator("#insecure-context")
                 await overlay.wait_for()
                 assert await overlay.evaluate("e => getComputedStyle(e).position") == "fixed"
+                await _insecure_elsewhere(page, base, shot.parent)
             assert errors == []
         finally:
             await browser.close()

@@ -3,6 +3,9 @@
 import {
   addPoint, canvasSize, drawable, makeView, pointsOffPaper,
 } from './geometry.js';
+import { noteInsecureContext } from '../shared/secure.js';
+
+noteInsecureContext({ page: 'draw' });
 
 const POLL_MS = 200;
 const canvas = /** @type {HTMLCanvasElement} */ (document.getElementById('canvas'));

@@ -6,6 +6,10 @@ import { io } from 'socket.io-client';
 
 import { $, el, getJson } from '../shared/common.js';
 import { figure, kioskEmptyText, kioskPages, roundOneNote } from '../shared/logic.js';
+import { noteInsecureContext } from '../shared/secure.js';
+
+// In the footer, under the statistics: the page is a grid that fills the screen.
+noteInsecureContext({ page: 'kiosk', within: document.querySelector('footer') });
 
 const CYCLE_MS = 10_000;
 /** @type {Object<string, {all?: import('../shared/wire.js').HighScore[], today?: import('../shared/wire.js').HighScore[]}>} */

@@ -2,6 +2,9 @@
 // console. Signed out, the console's DOM is removed and its sockets closed: nothing stays on screen.
 import { $, getJson, postJson } from '../shared/common.js';
 import { openConsole } from './console.js';
+import { noteInsecureContext } from '../shared/secure.js';
+
+noteInsecureContext({ page: 'operator' });
 
 let closeConsole = null;
 

@@ -271,8 +271,11 @@ class GameLoop:
         """The events that act outside the rules: jolts, kicks, game over."""
         if isinstance(event, Jolt):
             self._jolt(event.robot, event.left, event.right, event.duration_s)
-        elif isinstance(event, PlayerOut) and event.reason is OutReason.KICKED:
-            self._buttons.pop(event.player, None)
+        elif isinstance(event, PlayerOut):
+            # Why a game ended is in the log: every player's way out (lives, frozen, away, ...).
+            _LOGGER.info("player %s on %s is out: %s", event.player, event.robot, event.reason)
+            if event.reason is OutReason.KICKED:
+                self._buttons.pop(event.player, None)
         elif isinstance(event, GameOver):
             self._game_over(event)
 
@@ -295,6 +298,10 @@ class GameLoop:
         seats = [self._seats.of_player(player) for player in event.players]
         sessions = tuple(session_hash(seat.token) for seat in seats if seat is not None)
         result = _result(event, sessions)
+        _LOGGER.info(
+            "game %s over (%s): score %d, round %d, %d players",
+            event.game_id, event.reason, event.score, event.rounds_reached, len(event.players),
+        )  # fmt: skip
         self._over_at = self._clock()
         for player, seat in zip(event.players, seats, strict=True):
             self._seats.finish(player, result)

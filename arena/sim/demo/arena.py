@@ -89,11 +89,13 @@ def write_demo_config(
     overhead_calibration: Path,
     gateway_port: int,
     quick_games: bool = False,
+    game_lines: tuple[str, ...] = (),
 ) -> Path:
     """Write the robot cameras' calibration and arena.toml into `folder`; return the config path.
 
     The operator password is not written: the demo passes it to the server in memory.
     `quick_games` (bots alone): QUICK_GAME_LINES, so that a bot game ends within about half a minute.
+    `game_lines`: more `[game]` lines after those (one of their keys again is a TOML error).
     """
     folder.mkdir(parents=True, exist_ok=True)
     fpv = write_calibration(folder / "robot-camera.yaml")
@@ -116,6 +118,7 @@ def write_demo_config(
         "[game]",
         f"bounds_m = {{ x_min = {x_min}, y_min = {y_min}, x_max = {x_max}, y_max = {y_max} }}",
         *(QUICK_GAME_LINES if quick_games else ()),
+        *game_lines,
         "",
     ]
     for kind, (x, y), size in OBSTACLES:

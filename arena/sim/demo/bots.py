@@ -1,9 +1,11 @@
 """The demo's bot players: `count` bots that play game after game through the real pages' API.
 
 Each bot presses Start like a browser (arena.sim.players.bots.Bot), plays until its game is over, then
-leaves and presses Start again a moment later. With `wait_for_person` the bots first wait until
-somebody else holds a seat (a person pressed Start on the home page), so one person gets a
-multi-player game; without it (`--headless`) they start at once and a game starts by itself.
+leaves and presses Start again a moment later. With `wait_for_person` the bots wait before each
+game until somebody holds a seat in the lobby (a person pressed Start on the home page), so one
+person gets a multi-player game and, once it is over, can start the next (bots playing on alone
+would hold the arena for a whole game); without it (`--headless`) they start at once and a game
+starts by itself.
 """
 
 from __future__ import annotations
@@ -23,6 +25,12 @@ _LOGGER = logging.getLogger(__name__)
 
 RETRY_S = 2.0  # after a refused Start (no free robot, game running) or a lost connection
 BETWEEN_GAMES_S = 1.0
+LOBBY_STATES = ("lobby", "countdown")  # `GET /api/game`'s states a player can still join
+
+
+def someone_in_the_lobby(game: dict[str, Any]) -> bool:
+    """`GET /api/game`'s answer shows a game that can still be joined with somebody in it."""
+    return game.get("state") in LOBBY_STATES and bool(game.get("players"))
 
 
 class BotTeam:
@@ -43,27 +51,27 @@ class BotTeam:
 
     async def run(self) -> None:
         """Play until cancelled."""
-        if self.wait_for_person:
-            await self._until_a_person_plays()
         async with asyncio.TaskGroup() as group:
             for slot in range(self.count):
                 group.create_task(self._keep_playing(slot), name=f"demo-bot-{slot + 1}")
 
     async def _until_a_person_plays(self) -> None:
-        """Poll `GET /api/game` until a player who is not a bot is in the game."""
+        """Poll `GET /api/game` until somebody is in the lobby of a game (a game still running
+        or over, whoever is in it, does not count: that is the one the bot just left)."""
         async with aiohttp.ClientSession() as http:
             while True:
                 with contextlib.suppress(aiohttp.ClientError, ValueError):
                     async with http.get(f"{self.base_url}/api/game") as response:
                         game: dict[str, Any] = await response.json(content_type=None)
-                    if response.status == 200 and game.get("players"):
-                        _LOGGER.info("demo: a person joined; %d bots join too", self.count)
+                    if response.status == 200 and someone_in_the_lobby(game):
                         return
                 await asyncio.sleep(0.5)
 
     async def _keep_playing(self, slot: int) -> None:
         """One bot after another in this slot: start, play until game over, leave, again."""
         while True:
+            if self.wait_for_person:
+                await self._until_a_person_plays()
             bot = Bot(self.base_url, f"bot{slot + 1}")
             self.bots[slot] = bot
             try:

@@ -54,6 +54,9 @@ class DemoOptions:
     port: int = 8080
     data_dir: Path = Path(".arena")
     database_url: str | None = None
+    # More `[game]` lines for arena.toml, checked as the file is (scripts/screenshots.py: a
+    # longer game, `lives = 6`).
+    game_lines: tuple[str, ...] = ()
 
 
 @dataclass
@@ -144,7 +147,13 @@ async def running_sim(options: DemoOptions) -> AsyncIterator[Demo]:
         spec.camera_model().save(calibration)
         gateway_port = free_port_block(MAX_ROBOTS + 1)
         path = write_demo_config(
-            folder, plan, overhead.url, calibration, gateway_port, quick_games=options.headless
+            folder,
+            plan,
+            overhead.url,
+            calibration,
+            gateway_port,
+            quick_games=options.headless,
+            game_lines=options.game_lines,
         )
         config = load_config(path)
         password = secrets.token_urlsafe(12)

@@ -12,10 +12,28 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 MAX_LATENCY_MS = 100.0
+# The player view is a picture of the game: this many zombies standing in the robot's video.
+MIN_ZOMBIES_IN_VIEW = 3
 # The overhead camera must run at this share of its configured rate at least.
 FPS_SHARE = 0.9
-# How a robot tracked by the camera shows in the console's Source column.
+# How a robot tracked by the camera shows in the console's Source column, and its pose's age.
 CAMERA_SOURCES = frozenset({"camera", "fused"})
+MAX_POSE_AGE_S = 0.25
+# A player in the game as the console's State column shows them (not frozen, out or dead).
+PLAYING = frozenset({"playing", "ready"})
+# The checks of figures a busy machine gets wrong (rate, latency, tracking), as opposed to those
+# of what the pages show: `screenshots.py --rehearse` notes these and goes on.
+FIGURES = frozenset(
+    {
+        "camera fps",
+        "camera latency",
+        "robot tracking",
+        "robot age",
+        "robot rtt",
+        "video latency",
+        "console video latency",
+    }
+)
 
 _NUMBER = re.compile(r"[-+]?\d+(?:\.\d+)?")
 
@@ -65,8 +83,9 @@ def check_cameras(rows: Sequence[Sequence[str]], fps: float) -> list[Refusal]:
 
 
 def check_robots(rows: Sequence[Sequence[str]], robots: Sequence[str]) -> list[Refusal]:
-    """The console's Robots table (Robot, x, y, yaw, Source, Age, Link, ...): every robot there,
-    connected and tracked by the camera, not by odometry alone.
+    """The console's Robots table (Robot, x, y, yaw, Source, Age, Link, RTT, ...): every robot
+    there, connected with a quick round trip, and tracked by the camera (not by odometry alone)
+    with a fresh pose.
     """
     shown = {row[0]: row for row in rows}
     refusals = []
@@ -75,11 +94,48 @@ def check_robots(rows: Sequence[Sequence[str]], robots: Sequence[str]) -> list[R
         if row is None:
             refusals.append(Refusal("robot", f"{robot} is not on the console"))
             continue
-        source, link = row[4], row[6]
+        source, age_text, link, rtt_text = row[4], row[5], row[6], row[7]
         if source not in CAMERA_SOURCES:
             refusals.append(Refusal("robot tracking", f"{robot} shows source {source!r}"))
+        age = number(age_text)
+        if age is None or age > MAX_POSE_AGE_S:
+            refusals.append(
+                Refusal("robot age", f"{robot}'s pose is {age_text} old, not {MAX_POSE_AGE_S:g} s")
+            )
         if link != "connected":
             refusals.append(Refusal("robot link", f"{robot} shows link {link!r}"))
+        rtt = number(rtt_text)
+        if rtt is None or rtt >= MAX_LATENCY_MS:
+            refusals.append(
+                Refusal(
+                    "robot rtt", f"{robot}'s round trip {rtt_text}, not under {MAX_LATENCY_MS:g} ms"
+                )
+            )
+    return refusals
+
+
+def check_players(rows: Sequence[Sequence[str]]) -> list[Refusal]:
+    """The console's Players table (Player, Robot, ..., State in the ninth cell): someone plays,
+    and nobody is frozen, out or dead."""
+    if not rows:
+        return [Refusal("players", "nobody in the game on the console")]
+    return [
+        Refusal("player state", f"{row[0]} on {row[1]} is {row[8]!r}")
+        for row in rows
+        if row[8] not in PLAYING
+    ]
+
+
+def check_console_video(caption: str, status: str) -> list[Refusal]:
+    """The console's robot video: streaming, its latency under the limit."""
+    refusals = []
+    if not status.endswith("streaming"):
+        refusals.append(Refusal("console video", f"it says {status!r}, not streaming"))
+    shown = re.search(r"latency\s+(\d+)\s*ms", caption)
+    if shown is None or float(shown[1]) >= MAX_LATENCY_MS:
+        refusals.append(
+            Refusal("console video latency", f"{caption!r}, not under {MAX_LATENCY_MS:g} ms")
+        )
     return refusals
 
 
@@ -94,6 +150,28 @@ def check_player(latency_text: str, status_text: str) -> list[Refusal]:
         )
     if status_text.strip():
         refusals.append(Refusal("player status", f"the HUD says {status_text.strip()!r}"))
+    return refusals
+
+
+def check_view(zombies_in_view: int, frames_drawn: int) -> list[Refusal]:
+    """The player view: the robot's video drawn, and zombies standing in it."""
+    refusals = []
+    if frames_drawn <= 0:
+        refusals.append(Refusal("robot video", "no frame of the robot's camera drawn yet"))
+    if zombies_in_view < MIN_ZOMBIES_IN_VIEW:
+        refusals.append(
+            Refusal("zombies", f"{zombies_in_view} in view, not {MIN_ZOMBIES_IN_VIEW} or more")
+        )
+    return refusals
+
+
+def check_board(rows: Sequence[Sequence[str]], nicknames: Sequence[str]) -> list[Refusal]:
+    """The kiosk's board rows (nickname, points): every registered nickname there, and a score
+    that is not 0 (a game somebody played)."""
+    shown = {name for name, _ in rows}
+    refusals = [Refusal("board", f"{n!r} is not on the board") for n in nicknames if n not in shown]
+    if not any((number(points) or 0) > 0 for name, points in rows if name in nicknames):
+        refusals.append(Refusal("board", "no registered game scored more than 0"))
     return refusals
 
 

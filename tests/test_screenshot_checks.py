@@ -3,13 +3,18 @@
 from __future__ import annotations
 
 from scripts.screenshot_checks import (
+    FIGURES,
     Refusal,
+    check_board,
     check_cameras,
+    check_console_video,
     check_game,
     check_kiosk,
     check_link,
     check_player,
+    check_players,
     check_robots,
+    check_view,
     number,
 )
 
@@ -109,3 +114,61 @@ def test_a_page_that_lost_its_connection_is_refused() -> None:
     ]
     reconnecting = check_kiosk(False, "3", 2, link="offline")
     assert checks(reconnecting) == ["kiosk link"]
+
+
+def test_the_player_view_needs_the_robots_video_and_zombies_in_it() -> None:
+    assert check_view(zombies_in_view=4, frames_drawn=120) == []
+    assert checks(check_view(zombies_in_view=2, frames_drawn=120)) == ["zombies"]
+    assert "2 in view, not 3 or more" in str(check_view(2, 120)[0])
+    assert checks(check_view(zombies_in_view=5, frames_drawn=0)) == ["robot video"]
+
+
+def test_the_kiosk_board_shows_every_registered_nickname_with_a_real_score() -> None:
+    rows = [["Ada", "1250"], ["Grace", "40"], ["zed", "10"]]
+    assert check_board(rows, ["Ada", "Grace"]) == []
+    missing = check_board(rows, ["Ada", "Alan"])
+    assert [str(r) for r in missing] == ["board: 'Alan' is not on the board"]
+    # A registered game that scored nothing is not a picture of a game anybody played.
+    assert checks(check_board([["Ada", "0"], ["zed", "10"]], ["Ada"])) == ["board"]
+    assert checks(check_board([], ["Ada"])) == ["board", "board"]
+
+
+def test_robots_with_old_poses_or_slow_round_trips_are_refused() -> None:
+    # docs/demo-operator.png's robots: odometry, seconds old, 546 ms round trips.
+    row = robot_row("robot1")
+    row[5], row[7] = "1.2 s", "546 ms"
+    refused = check_robots([row, robot_row("robot2")], ROBOTS)
+    assert checks(refused) == ["robot age", "robot rtt"]
+    assert "robot1's pose is 1.2 s old" in str(refused[0])
+    assert "546 ms, not under 100 ms" in str(refused[1])
+    fresh = robot_row("robot1")
+    fresh[5] = "0.2 s"
+    assert check_robots([fresh, robot_row("robot2")], ROBOTS) == []
+
+
+def test_the_console_shows_everyone_playing() -> None:
+    def player(state: str) -> list[str]:
+        return ["p-1", "robot1", "Chrome", "127.0.0.1", "12 s", "5", "3", "120", state, "Kick"]
+
+    assert check_players([player("ready"), player("playing")]) == []
+    frozen = check_players([player("frozen (pose_stale)"), player("ready")])
+    assert [str(r) for r in frozen] == ["player state: p-1 on robot1 is 'frozen (pose_stale)'"]
+    assert checks(check_players([player("out (lives)")])) == ["player state"]
+    assert checks(check_players([])) == ["players"]
+
+
+def test_the_console_video_streams_on_time() -> None:
+    caption = "frame 120 · x 0.100 m · y -0.400 m · yaw 90.0° · latency 64 ms"
+    assert check_console_video(caption, "robot1's camera: streaming") == []
+    late = check_console_video(caption.replace("64 ms", "250 ms"), "robot1's camera: streaming")
+    assert checks(late) == ["console video latency"]
+    assert checks(check_console_video("", "Connecting to robot1's camera…")) == [
+        "console video",
+        "console video latency",
+    ]
+
+
+def test_the_figures_a_busy_machine_gets_wrong_are_told_apart() -> None:
+    # What `--rehearse` notes and passes; what the pages show is never passed.
+    assert {"camera fps", "video latency", "robot age"} <= FIGURES
+    assert not {"game", "kiosk", "board", "zombies", "player state", "console link"} & FIGURES

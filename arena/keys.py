@@ -31,6 +31,7 @@ if TYPE_CHECKING:
     from arena.robots.fleet import RobotFleet
     from arena.store import Store
     from arena.tracking import Tracker
+    from arena.vision.mapping import FloorMapper
     from arena.vision.pipeline import CameraTask
 
 # Set by build_app.
@@ -47,6 +48,7 @@ BUS = web.AppKey("bus", Bus)
 EMITTER: web.AppKey[Emitter] = web.AppKey("emitter")  # every browser push but the video
 TRACKER: web.AppKey[Tracker] = web.AppKey("tracker")
 CAMERAS: web.AppKey[dict[str, CameraTask]] = web.AppKey("cameras")
+FLOOR_MAPPER: web.AppKey[FloorMapper] = web.AppKey("floor_mapper")
 ROBOTS: web.AppKey[RobotFleet] = web.AppKey("robots")
 CONTROL: web.AppKey[ControlNamespace] = web.AppKey("control")
 MISSIONS: web.AppKey[MissionService] = web.AppKey("missions")

@@ -81,19 +81,26 @@ async def arena_server(
     extra_toml: str = "",
     robot_cameras: dict[str, str] | None = None,
     frame: str = "origin_marker",
+    world_keys: str = "",
 ) -> AsyncIterator[LiveArena]:
     """The whole app for `renderer`'s scene, its camera at `camera_url`, robots on free ports,
     the operator password `tests.operator_kit.PASSWORD`.
 
     `ports` loopback ports are taken: the gateway's main port and a pool of the rest.
     `extra_toml`: more tables for arena.toml (e.g. [game]); `robot_cameras`: robots' own cameras;
-    `frame`: the world frame ("camera": the robots' markers give the floor).
+    `frame`: the world frame ("camera": the robots' markers give the floor); `world_keys`: more
+    lines of [world].
     """
     renderer.model.save(tmp_path / "calibration.yaml")
     base = free_port_block(ports)
     (tmp_path / "arena.toml").write_text(
         arena_toml(
-            renderer.spec, "calibration.yaml", camera_url, robot_cameras=robot_cameras, frame=frame
+            renderer.spec,
+            "calibration.yaml",
+            camera_url,
+            robot_cameras=robot_cameras,
+            frame=frame,
+            world_keys=world_keys,
         )
         + f"\n[server]\ndata_dir = 'data'\n[gateway]\nhost = '127.0.0.1'\nmain_port = {base}\n"
         f"pool_ports = [{base + 1}, {base + ports - 1}]\n[operator]\npassword = '{PASSWORD}'\n"

@@ -15,6 +15,7 @@ from arena.access.auth import COOKIE_KEY_FILE, cookie_key, setup_operator_sessio
 from arena.access.seats import SeatRules, Seats
 from arena.app.bus import BUS_PUSH
 from arena.app.cameras import CAMERAS_SERVICE
+from arena.app.floor_map import FLOOR_MAP_SERVICE
 from arena.app.game import GAME_SERVICE, end_game_for_shutdown
 from arena.app.memory import MEMORY
 from arena.app.missions import missions_service
@@ -30,6 +31,7 @@ from arena.config import ArenaConfig
 from arena.http.boards import BoardRoutes, setup_boards
 from arena.http.errors import json_errors
 from arena.http.exports import setup_exports
+from arena.http.floor_map import FloorMapRoutes, setup_floor_map
 from arena.http.guard import (
     MAX_BODY_BYTES,
     body_deadline,
@@ -55,6 +57,7 @@ from arena.keys import (
     BUS,
     CAMERAS,
     CONFIG,
+    FLOOR_MAPPER,
     MISSION,
     MISSIONS,
     OPERATOR,
@@ -125,6 +128,7 @@ def build_app(
         BUS_PUSH,
         RECORDING_SERVICE,  # right after the bus: it stops after every publisher
         CAMERAS_SERVICE,
+        FLOOR_MAP_SERVICE,
         ROBOTS_SERVICE,
         missions_service(mission),
         RELAY_SERVICE,
@@ -146,6 +150,7 @@ def build_app(
         app, PlayRoutes(config, bus, app[SEATS], lambda: app[STORE], config.game is not None)
     )
     setup_state(app, StateRoutes(config, bus, lambda: app.get(CAMERAS, {}), agents, app[OPERATOR]))
+    setup_floor_map(app, FloorMapRoutes(lambda: app.get(FLOOR_MAPPER), app[OPERATOR]))
     for setup_routes in (setup_static,):
         setup_routes(app)
     return app

@@ -50,12 +50,14 @@ class WorldLock:
         self.configured = configured | frozenset(world.all_floor_marker_ids())
         self.detector = detector
         self.estimator = WorldEstimator(world, frames_needed, floor_map)
+        self._last: dict[int, Detection] = {}  # with a map: each floor marker's latest careful
         self._waiting_frames = 0
         self._hint = DictionaryHint(detector.name)
 
     def reset(self) -> None:
         """Start gathering again (refresh)."""
         self.estimator.reset()
+        self._last.clear()
         self._waiting_frames = 0
         self._hint.reset()
 
@@ -78,14 +80,21 @@ class WorldLock:
                 detections = self.detector.detect_careful(gray)
             else:
                 detections = coarse
+        elif self.estimator.any_marker and not self._last and len(floor) < len(layout):
+            # With a map, a marker the half-size search missed still helps: the first good
+            # frame is searched whole, carefully (~300 ms, once), the next ones around them.
+            detections = self.detector.detect_careful(gray)
         else:
             # The careful pass costs ~300 ms on a whole 1080p frame; around the markers ~10 ms.
-            careful = self.detector.detect_careful(gray, regions_around(floor, gray.shape, 0.5))
+            near = list({**self._last, **{d.marker_id: d for d in floor}}.values())
+            careful = self.detector.detect_careful(gray, regions_around(near, gray.shape, 0.5))
             detections = careful + [d for d in coarse if d.marker_id not in layout]
         floor = [d for d in detections if d.marker_id in layout]
         missing = self.estimator.missing(floor)
         if not missing:
             self.estimator.add(floor)
+            if self.estimator.any_marker:
+                self._last.update({d.marker_id: d for d in floor})
         if self.estimator.ready:
             return LockStep(detections, CameraStatus.OK, "", self.estimator.estimate(model))
         if missing:
@@ -195,6 +204,7 @@ class MapCapture:
         self.frames = max(1, frames)
         self.seen = 0
         self._corners: list[dict[int, np.ndarray]] = []
+        self._last: dict[int, Detection] = {}  # each floor marker's latest careful detection
 
     @property
     def done(self) -> bool:
@@ -202,17 +212,19 @@ class MapCapture:
         return self.seen >= self.frames
 
     def step(self, gray: np.ndarray, found: list[Detection]) -> None:
-        """Use one frame: `found` is what the frame's search gave."""
+        """Use one frame: `found` is what the frame's search gave. The first frame is searched
+        whole, carefully (~300 ms: small and far markers the half-size search misses); the
+        others around the floor markers found so far."""
         self.seen += 1
-        floor = [d for d in found if d.marker_id in self.ids]
-        if not floor:
-            # Small floor markers escape the half-size search: the fast one at full size.
-            floor = [d for d in self.detector.refine(gray, self.detector.search(gray))]
-            floor = [d for d in floor if d.marker_id in self.ids]
-        if not floor:
-            return
-        careful = self.detector.detect_careful(gray, regions_around(floor, gray.shape, 0.5))
+        if not self._last:
+            careful = self.detector.detect_careful(gray)
+        else:
+            near = {d.marker_id: d for d in found if d.marker_id in self.ids}
+            near = {**self._last, **near}
+            regions = regions_around(near.values(), gray.shape, 0.5)
+            careful = self.detector.detect_careful(gray, regions)
         once = filter_configured(careful, self.ids).markers
+        self._last.update({d.marker_id: d for d in once})
         if once:
             self._corners.append({d.marker_id: d.corners for d in once})
 

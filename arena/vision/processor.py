@@ -6,6 +6,7 @@ FrameProcessor per camera (it keeps state between frames: the world lock and the
 
 from __future__ import annotations
 
+import logging
 import time
 from concurrent.futures import Future
 from dataclasses import dataclass
@@ -36,6 +37,8 @@ from arena.vision.status import CameraStatus
 from arena.vision.world import WorldFrame
 
 __all__ = ["FrameProcessor", "FrameResult", "draw_overlay"]
+
+_LOGGER = logging.getLogger(__name__)
 
 # A marker unseen for this many frames is no longer looked for around its last position.
 RECOVER_FRAMES = 15
@@ -375,6 +378,13 @@ class FrameProcessor:
         step = self._lock.step(gray, self._search_full(gray), model)
         if step.world is not None and not self._refresh_requested:  # a refresh meanwhile wins
             self.world = step.world
+            if step.world.outliers:
+                _LOGGER.warning(
+                    "camera %s: floor markers %s are not where the map has them (moved?): left"
+                    " out; map the floor again",
+                    self.camera.name,
+                    list(step.world.outliers),
+                )
         self._capture_step(gray, step.detections, model)
         filtered = filter_configured(step.detections, self._wanted)
         return FrameResult(

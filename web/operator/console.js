@@ -9,6 +9,7 @@ import { refreshCameraTiles, renderCameraTiles } from './console-cameras.js';
 import { drawMap } from './console-map.js';
 import { openMissions } from './console-missions.js';
 import { openRecordings } from './console-recordings.js';
+import { openFloorMap } from './console-floor-map.js';
 import { openVideo } from './console-video.js';
 import { worldFromSnapshot } from '../play/snapshot.js';
 
@@ -222,6 +223,7 @@ export function openConsole(root, { onRefused }) {
   window.arenaConsole = { act, live, game };
   const closeMissions = openMissions();
   const closeRecordings = openRecordings();
+  const closeFloorMap = openFloorMap();
   const closeBoards = openBoards();
 
   return () => {
@@ -229,6 +231,7 @@ export function openConsole(root, { onRefused }) {
     video.close();
     closeMissions();
     closeRecordings();
+    closeFloorMap();
     closeBoards();
     operator.off();
     state.off();

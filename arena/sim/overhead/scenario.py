@@ -83,14 +83,18 @@ def arena_toml(
     source: str,
     robot_cameras: Mapping[str, str] | None = None,
     frame: str = "origin_marker",
+    world_keys: str = "",
 ) -> str:
     """An arena.toml for the scene (world from its first floor marker, or with `frame` "camera"
-    the camera's own; every robot configured; `robot_cameras`: the own camera URL of some)."""
+    the camera's own; every robot configured; `robot_cameras`: the own camera URL of some;
+    `world_keys`: more lines of [world])."""
     own = robot_cameras or {}
     lines = ["[markers]", f'dictionary = "{spec.dictionary}"', "", "[world]", f'frame = "{frame}"']
     if frame == "origin_marker":
         origin = spec.floor_markers[0]
         lines += [f"origin_marker = {origin.marker_id}", f"origin_marker_size_m = {origin.size_m}"]
+    if world_keys:
+        lines.append(world_keys.strip())
     lines += [
         "",
         "[[cameras]]",
@@ -207,3 +211,48 @@ def _spec_json(spec: SceneSpec) -> dict:
     data = asdict(spec)
     data["dist"] = list(spec.dist)
     return data
+
+
+MAP_FIRST_ID = 40
+# Four map markers near the corners of the benchmark camera's view, clear of the robots' cells.
+MAP_MARKERS = (
+    FloorMarker(MAP_FIRST_ID, -1.15, 0.6, 0.15, 0.3),
+    FloorMarker(MAP_FIRST_ID + 1, 1.15, 0.6, 0.15, -0.5),
+    FloorMarker(MAP_FIRST_ID + 2, 1.12, -0.7, 0.15, 2.0),
+    FloorMarker(MAP_FIRST_ID + 3, -1.12, -0.7, 0.15, -2.4),
+)
+
+
+def standing_grid(columns: int = 4, rows: int = 3) -> tuple[ScriptedRobot, ...]:
+    """Standing robots on a grid over the benchmark camera's view (x -0.9..0.9, y -0.45..0.45),
+    none on the origin marker, each at its own angle."""
+    rng = np.random.default_rng(11)
+    robots: list[ScriptedRobot] = []
+    for y in np.linspace(-0.45, 0.45, rows):
+        for x in np.linspace(-0.9, 0.9, columns):
+            if abs(x) < 0.2 and abs(y) < 0.2:
+                continue
+            n = len(robots)
+            yaw = float(rng.uniform(-math.pi, math.pi))
+            pose = Pose2D(float(x), float(y), yaw)
+            robots.append(ScriptedRobot(f"r{n + 1}", ROBOT_FIRST_ID + n, pose))
+    return tuple(robots)
+
+
+def mapped_spec(map_markers: tuple[FloorMarker, ...] = MAP_MARKERS, **changes: Any) -> SceneSpec:
+    """The benchmark camera over origin marker 10 and `map_markers`, with standing robots."""
+    floor = (FloorMarker(10, 0.0, 0.0, 0.15), *map_markers)
+    spec = SceneSpec(floor_markers=floor, robots=standing_grid())
+    return replace(spec, **changes) if changes else spec
+
+
+def map_keys(map_ids: tuple[int, ...], size_m: float = 0.15) -> str:
+    """The [world] lines of a floor-marker map."""
+    return f"map_markers = {list(map_ids)}\nmap_marker_size_m = {size_m}"
+
+
+def mapped_toml(spec: SceneSpec, map_ids: tuple[int, ...], data_dir: str) -> str:
+    """An arena.toml for a mapped scene (camera "top" from an image folder "frames")."""
+    size = spec.floor_markers[0].size_m
+    base = arena_toml(spec, "calibration.yaml", "frames", world_keys=map_keys(map_ids, size))
+    return base + f'\n[server]\ndata_dir = "{data_dir}"\n'

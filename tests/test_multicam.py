@@ -327,3 +327,39 @@ async def test_the_console_shows_every_camera_and_its_floor_on_the_map(
         caption = await page.locator(f"{tiles}[data-camera=right] figcaption").text_content()
         assert caption is not None and not caption.endswith(": ok")
         await page.screenshot(path=str(tmp_path / "console-camera-lost.png"), full_page=True)
+
+
+@pytest.mark.slow
+def test_a_camera_that_sees_no_origin_is_placed_by_the_map_markers(tmp_path) -> None:
+    # The origin where only `left` sees it; map markers over the floor, two in the overlap.
+    origin = FloorMarker(10, -1.1, 0.0, 0.15)
+    mapped = (
+        FloorMarker(20, -0.25, 0.45, 0.15),
+        FloorMarker(21, 0.25, -0.45, 0.15),
+        FloorMarker(22, 1.15, 0.45, 0.15),
+    )
+    standing = (ScriptedRobot("r1", 11, Pose2D(-0.7, 0.1, 1.0)), _robots()[1])  # left, right
+    written = write_multi_camera(
+        tmp_path,
+        side_by_side(standing, (origin, *mapped)),
+        24,
+        world_lines=["map_markers = [20, 21, 22]", "map_marker_size_m = 0.15"],
+    )
+    out = tmp_path / "poses.jsonl"
+    done = _track(tmp_path, "--config", "arena.toml", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    assert "floor-marker map of 20, 21, 22 from 2 views" in done.stderr
+    truth = _truth(written)
+    lines = _lines(out)
+    assert {line["robot"] for line in lines} == {"r1", "r2"}
+    for line in lines:
+        row = truth[(line["frame"], line["robot"])]
+        x, y = float(row["x"]) - origin.x, float(row["y"]) - origin.y  # the origin is (0, 0)
+        assert math.hypot(line["x"] - x, line["y"] - y) < 2e-3, line
+    # Without the map the right camera has nothing to stand on: it never locks.
+    text = written.config.read_text().replace("map_markers = [20, 21, 22]\n", "")
+    (tmp_path / "nomap.toml").write_text(text.replace("map_marker_size_m = 0.15\n", ""))
+    done = _track(tmp_path, "--config", "nomap.toml", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    assert "right: 24 'waiting for floor markers" in done.stderr
+    assert {line["robot"] for line in _lines(out)} == {"r1"}  # the left camera still tracks

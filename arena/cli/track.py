@@ -166,6 +166,18 @@ def _write_tracks(
     return 0
 
 
+def _cameras(config: ArenaConfig, args: argparse.Namespace) -> list[CameraConfig] | str:
+    """Every camera (or the one `--camera` names), all calibrated, or why not."""
+    cameras = [c for c in config.cameras if args.camera in (None, c.name)]
+    if not cameras:
+        wanted = f"camera {args.camera!r}" if args.camera else "any [[cameras]]"
+        return f"{args.config}: has no {wanted}"
+    uncalibrated = [c.name for c in cameras if c.calibration is None]
+    if uncalibrated:
+        return f"{args.config}: camera {uncalibrated[0]!r} has no calibration"
+    return cameras
+
+
 def _run_cameras(config: ArenaConfig, args: argparse.Namespace) -> int:
     """Without SOURCE: every configured camera (or `--camera`) from its own source."""
     from arena.config.calibration import CalibrationError
@@ -176,20 +188,13 @@ def _run_cameras(config: ArenaConfig, args: argparse.Namespace) -> int:
 
     if args.undistort_preview is not None:
         return _fail("--undistort-preview needs SOURCE (it shows one camera's frame)")
-    cameras = [c for c in config.cameras if args.camera in (None, c.name)]
-    if not cameras:
-        wanted = f"camera {args.camera!r}" if args.camera else "any [[cameras]]"
-        return _fail(f"{args.config}: has no {wanted}")
-    uncalibrated = [c.name for c in cameras if c.calibration is None]
-    if uncalibrated:
-        return _fail(f"{args.config}: camera {uncalibrated[0]!r} has no calibration")
-    models: dict[str, tuple[CameraConfig, CameraModel]] = {}
-    sources: dict[str, FrameSource] = {}
-    try:
-        for camera in cameras:
-            assert camera.calibration is not None
-            models[camera.name] = (camera, CameraModel.load(camera.calibration))
-            sources[camera.name] = open_source(
+    cameras = _cameras(config, args)
+    if isinstance(cameras, str):
+        return _fail(cameras)
+
+    def open_sources() -> dict[str, FrameSource]:
+        return {
+            camera.name: open_source(
                 camera.source,
                 mode=camera.mode,
                 fps=args.fps or camera.fps,
@@ -198,6 +203,15 @@ def _run_cameras(config: ArenaConfig, args: argparse.Namespace) -> int:
                 focus=camera.focus,
                 base_dir=config.path.parent,
             )
+            for camera in cameras
+        }
+
+    models: dict[str, tuple[CameraConfig, CameraModel]] = {}
+    try:
+        for camera in cameras:
+            assert camera.calibration is not None
+            models[camera.name] = (camera, CameraModel.load(camera.calibration))
+        sources = open_sources()
         log = read_odometry(args.odometry, config) if args.odometry else None
     except (CalibrationError, SourceError, OdometryFileError) as err:
         return _fail(str(err))
@@ -207,6 +221,15 @@ def _run_cameras(config: ArenaConfig, args: argparse.Namespace) -> int:
     from arena.cli.track_cameras import MultiCameraTracker
 
     tracker = MultiCameraTracker(config, models, log)
-    return _write_tracks(
-        args, config, tracker, lambda out: tracker.run(sources, out, args.max_frames)
-    )
+
+    async def track(out: TextIO) -> str:
+        """Map the floor markers from the first frames (if any are configured), then track
+        from the start: files are opened again, live sources go on."""
+        again = sources
+        if config.world.map_markers:
+            await tracker.map_floor(sources)
+            if not any(source.live for source in sources.values()):
+                again = open_sources()
+        return await tracker.run(again, out, args.max_frames)
+
+    return _write_tracks(args, config, tracker, track)

@@ -363,3 +363,43 @@ def test_a_camera_that_sees_no_origin_is_placed_by_the_map_markers(tmp_path) -> 
     assert done.returncode == 0, done.stderr
     assert "right: 24 'waiting for floor markers" in done.stderr
     assert {line["robot"] for line in _lines(out)} == {"r1"}  # the left camera still tracks
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+async def test_arena_demo_with_two_cameras_tracks_the_robots_from_both(
+    tmp_path: Path, pg_database: str
+) -> None:
+    from arena.cli.demo_run import running_demo
+    from arena.sim.demo.live import DemoOptions
+    from tests.demo_kit import located_error
+
+    options = DemoOptions(
+        robots=2, cameras=2, port=free_port_block(1), data_dir=tmp_path, database_url=pg_database
+    )
+    located: list[CameraPose] = []
+    async with running_demo(options) as demo:
+        sim = demo.sim
+        assert list(sim.overheads) == ["left", "right"]
+        assert [c.name for c in sim.config.cameras] == ["left", "right"]
+        assert sim.config.game is not None and sim.config.game.bounds_m[2] > 1.5  # wider
+        unsubscribe = demo.app[BUS].subscribe(CAMERA_POSES, located.append)
+        try:
+            # robot1 starts at x = -0.8 (the left camera's alone), robot2 at -0.3 (the overlap).
+            await eventually(
+                lambda: {(p.robot, p.camera) for p in located},
+                240.0,
+                until=lambda seen: (
+                    {("robot1", "left"), ("robot2", "left"), ("robot2", "right")} <= seen
+                ),
+            )
+        finally:
+            unsubscribe()
+        truths = {name: list(r.truth) for name, r in sim.renderers.items()}
+        assert {"camera left", "camera right"} <= set(sim.urls())
+    errors = [
+        error[0] for p in located if (error := located_error(p, truths[p.camera])) is not None
+    ]
+    assert len(errors) > 0.9 * len(located)
+    assert max(errors) < 0.01, max(errors)
+    assert {p.camera for p in located if p.robot == "robot1"} == {"left"}

@@ -24,6 +24,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `demo` subcommand."""
     parser = subparsers.add_parser("demo", help="run a simulated arena with the real server")
     parser.add_argument("--robots", type=int, default=2, help="simulated robots, 1..10 (2)")
+    parser.add_argument(
+        "--cameras",
+        type=int,
+        default=1,
+        help="overhead cameras: 1, or 2 side by side over a wider arena (1)",
+    )
     parser.add_argument("--bots", type=int, default=0, help="robots played by bot players (0)")
     parser.add_argument(
         "--headless", action="store_true", help="no person: a bot game starts by itself"
@@ -38,11 +44,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def options_from(args: argparse.Namespace, environ: Mapping[str, str]) -> DemoOptions:
     """Checked options; ConfigError (exit 2) names the bad one."""
     from arena.config import without_file
-    from arena.sim.demo.arena import MAX_ROBOTS
+    from arena.sim.demo.arena import MAX_CAMERAS, MAX_ROBOTS
     from arena.sim.demo.live import DemoOptions
 
     if not 1 <= args.robots <= MAX_ROBOTS:
         raise ConfigError(f"--robots: {args.robots} is outside 1..{MAX_ROBOTS}")
+    if not 1 <= args.cameras <= MAX_CAMERAS:
+        raise ConfigError(f"--cameras: {args.cameras} is outside 1..{MAX_CAMERAS}")
     if not 0 <= args.bots <= args.robots:
         raise ConfigError(f"--bots: {args.bots} is outside 0..{args.robots} (the robots)")
     if args.headless and not args.bots:
@@ -54,6 +62,7 @@ def options_from(args: argparse.Namespace, environ: Mapping[str, str]) -> DemoOp
     assert isinstance(port, int) and isinstance(data_dir, Path)
     return DemoOptions(
         robots=args.robots,
+        cameras=args.cameras,
         bots=args.bots,
         headless=args.headless,
         duration_s=args.duration,

@@ -2,24 +2,30 @@
 
 One overhead camera ~2 m above the origin marker (the synthetic scene's camera), a 2 m x 1.1 m
 playing field around it with three virtual obstacles, and up to ten robots with markers 11..20,
-each with its own first-person camera. Everything the server reads is written by code here.
+each with its own first-person camera. With two overhead cameras (`arena demo --cameras 2`) they
+hang side by side above x = -0.8 and x = +0.8 m, overlapping by about 0.9 m around the origin
+marker, over a 3.1 m x 1.1 m field. Everything the server reads is written by code here.
 """
 
 from __future__ import annotations
 
 import math
 import secrets
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from arena.model.types import Pose2D
 from arena.sim.fpv.camera import write_calibration
 from arena.sim.fpv.world import DEFAULT_LATENCY_S
+from arena.sim.overhead.multi import side_by_side
 from arena.sim.overhead.scene import FloorMarker, SceneSpec
 
 MAX_ROBOTS = 10
 FIRST_MARKER = 11
 BOUNDS = (-1.0, -0.55, 1.0, 0.55)
+MAX_CAMERAS = 2
+WIDE_BOUNDS = (-1.55, -0.55, 1.55, 0.55)  # two cameras' field
 OBSTACLES = (
     ("box", (-0.55, 0.25), "[0.2, 0.1]"),
     ("cylinder", (0.55, -0.2), "0.15"),
@@ -82,11 +88,34 @@ def overhead_spec() -> SceneSpec:
     return SceneSpec(floor_markers=(FloorMarker(10, 0.0, 0.0, 0.15),))
 
 
+def overhead_specs(cameras: int) -> tuple[tuple[str, SceneSpec], ...]:
+    """The overhead cameras by name: "top" alone, or "left" and "right" side by side, all
+    seeing the origin marker (robots are added live)."""
+    if cameras == 1:
+        return (("top", overhead_spec()),)
+    if cameras != MAX_CAMERAS:
+        raise ValueError(f"the demo runs 1..{MAX_CAMERAS} overhead cameras, not {cameras}")
+    return tuple((c.name, c.spec) for c in side_by_side((), overhead_spec().floor_markers))
+
+
+def demo_bounds(cameras: int) -> tuple[float, float, float, float]:
+    """The playing field (robot centres) for that many overhead cameras."""
+    return BOUNDS if cameras == 1 else WIDE_BOUNDS
+
+
+@dataclass(frozen=True)
+class DemoCamera:
+    """One overhead camera as arena.toml names it: its name, stream and calibration file."""
+
+    name: str
+    url: str
+    calibration: Path
+
+
 def write_demo_config(
     folder: Path,
     robots: tuple[DemoRobot, ...],
-    overhead_url: str,
-    overhead_calibration: Path,
+    overheads: Sequence[DemoCamera],
     gateway_port: int,
     quick_games: bool = False,
     game_lines: tuple[str, ...] = (),
@@ -99,7 +128,7 @@ def write_demo_config(
     """
     folder.mkdir(parents=True, exist_ok=True)
     fpv = write_calibration(folder / "robot-camera.yaml")
-    x_min, y_min, x_max, y_max = BOUNDS
+    x_min, y_min, x_max, y_max = demo_bounds(len(overheads))
     lines = [
         "# Written by `arena demo` at each start: the simulated arena on this machine.",
         "[markers]",
@@ -124,13 +153,14 @@ def write_demo_config(
     for kind, (x, y), size in OBSTACLES:
         lines += ["[[game.obstacles]]", f'type = "{kind}"', f"position = [{x}, {y}]"]
         lines += [f"size = {size}", ""]
-    lines += [
-        "[[cameras]]",
-        'name = "top"',
-        f'source = "{overhead_url}/video"',
-        f'calibration = "{overhead_calibration.name}"',
-        "",
-    ]
+    for camera in overheads:
+        lines += [
+            "[[cameras]]",
+            f'name = "{camera.name}"',
+            f'source = "{camera.url}/video"',
+            f'calibration = "{camera.calibration.name}"',
+            "",
+        ]
     for robot in robots:
         lines += [
             "[[robots]]",

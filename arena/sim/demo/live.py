@@ -21,11 +21,12 @@ from typing import Any
 from arena.config import ArenaConfig, OperatorConfig, load_config
 from arena.model.types import Pose2D
 from arena.sim.demo.arena import (
-    BOUNDS,
     MAX_ROBOTS,
+    DemoCamera,
     DemoRobot,
+    demo_bounds,
     demo_robots,
-    overhead_spec,
+    overhead_specs,
     write_demo_config,
 )
 from arena.sim.demo.cameras import FpvProcess, OverheadProcess
@@ -39,8 +40,13 @@ _LOGGER = logging.getLogger(__name__)
 
 OVERHEAD_FPS = 30.0
 FPV_FPS = 15.0
-# The arena's walls, 5 cm outside the game's bounds (robot centres), all in the overhead view.
-WALLS = (BOUNDS[0] - 0.05, BOUNDS[1] - 0.05, BOUNDS[2] + 0.05, BOUNDS[3] + 0.05)
+
+
+def walls(cameras: int) -> tuple[float, float, float, float]:
+    """The arena's walls, 5 cm outside the game's bounds (robot centres), all in the overhead
+    cameras' views."""
+    x0, y0, x1, y1 = demo_bounds(cameras)
+    return (x0 - 0.05, y0 - 0.05, x1 + 0.05, y1 + 0.05)
 
 
 @dataclass(frozen=True)
@@ -48,6 +54,7 @@ class DemoOptions:
     """What `arena demo` was asked for."""
 
     robots: int = 2
+    cameras: int = 1  # overhead cameras: 1, or 2 side by side over a wider arena
     bots: int = 0
     headless: bool = False
     duration_s: float | None = None
@@ -65,10 +72,20 @@ class Demo:
 
     config: ArenaConfig
     robots: list[SimRobot]
-    overhead: IpWebcamSim
-    cameras: dict[str, IpWebcamSim]
-    renderer: OverheadProcess
+    overheads: dict[str, IpWebcamSim]  # the overhead cameras by name, in config order
+    cameras: dict[str, IpWebcamSim]  # each robot's own camera
+    renderers: dict[str, OverheadProcess]  # each overhead camera's renderer
     password: str
+
+    @property
+    def overhead(self) -> IpWebcamSim:
+        """The (first) overhead camera."""
+        return next(iter(self.overheads.values()))
+
+    @property
+    def renderer(self) -> OverheadProcess:
+        """The (first) overhead camera's renderer."""
+        return next(iter(self.renderers.values()))
 
     @property
     def base_url(self) -> str:
@@ -86,11 +103,16 @@ class Demo:
             "home": f"{base}/",
             "kiosk": f"{base}/highscores",
             "operator": f"{base}/operator",
-            "overhead camera": f"{self.overhead.url}/video",
+            **{
+                f"camera {name}"
+                if len(self.overheads) > 1
+                else "overhead camera": f"{sim.url}/video"
+                for name, sim in self.overheads.items()
+            },
         }
 
 
-def _sim_robot(robot: DemoRobot, config: ArenaConfig, seed: int) -> SimRobot:
+def _sim_robot(robot: DemoRobot, config: ArenaConfig, seed: int, cameras: int) -> SimRobot:
     """A simulated robot for a configured one, at its start pose."""
     rc = config.robot(robot.name)
     assert rc is not None
@@ -107,7 +129,7 @@ def _sim_robot(robot: DemoRobot, config: ArenaConfig, seed: int) -> SimRobot:
         model=model,
         start_pose=robot.start,
         seed=seed,
-        walls=WALLS,
+        walls=walls(cameras),
     )
 
 
@@ -122,14 +144,19 @@ async def running_sim(options: DemoOptions) -> AsyncIterator[Demo]:
         # robots exist; a camera renders only while someone watches.
         robots: list[SimRobot] = []
         renderers: dict[str, Any] = {}  # "overhead", "fpv": the render processes, once started
-        spec = overhead_spec()
-        # A frame exists once its exposure has ended: published no sooner than half an exposure
-        # after its capture time (mid-exposure), later when the render takes longer.
-        overhead = IpWebcamSim.live(
-            lambda t: renderers["overhead"].jpeg(t), fps=OVERHEAD_FPS, latency_s=spec.exposure_s / 2
-        )
-        await overhead.start()
-        stack.push_async_callback(overhead.stop)
+        specs = overhead_specs(options.cameras)
+        overheads: dict[str, IpWebcamSim] = {}
+        for name, spec in specs:
+            # A frame exists once its exposure has ended: published no sooner than half an
+            # exposure after its capture time (mid-exposure), later when the render takes longer.
+            overhead = IpWebcamSim.live(
+                _overhead_producer(renderers, name),
+                fps=OVERHEAD_FPS,
+                latency_s=spec.exposure_s / 2,
+            )
+            await overhead.start()
+            stack.push_async_callback(overhead.stop)
+            overheads[name] = overhead
         cameras: dict[str, IpWebcamSim] = {}
         for i in range(options.robots):
             name = f"robot{i + 1}"
@@ -143,14 +170,16 @@ async def running_sim(options: DemoOptions) -> AsyncIterator[Demo]:
 
         folder = options.data_dir / "demo"
         folder.mkdir(parents=True, exist_ok=True)
-        calibration = folder / "overhead.yaml"
-        spec.camera_model().save(calibration)
+        demo_cameras = []
+        for name, spec in specs:
+            calibration = folder / ("overhead.yaml" if len(specs) == 1 else f"overhead-{name}.yaml")
+            spec.camera_model().save(calibration)
+            demo_cameras.append(DemoCamera(name, overheads[name].url, calibration))
         gateway_port = free_port_block(MAX_ROBOTS + 1)
         path = write_demo_config(
             folder,
             plan,
-            overhead.url,
-            calibration,
+            demo_cameras,
             gateway_port,
             quick_games=options.headless,
             game_lines=options.game_lines,
@@ -164,7 +193,7 @@ async def running_sim(options: DemoOptions) -> AsyncIterator[Demo]:
                 config.server, port=options.port, data_dir=options.data_dir.resolve()
             ),
         )
-        robots.extend(_sim_robot(r, config, i) for i, r in enumerate(plan))
+        robots.extend(_sim_robot(r, config, i, options.cameras) for i, r in enumerate(plan))
         live = []
         for robot, planned in zip(robots, plan, strict=True):
             rc = config.robot(robot.name)
@@ -178,19 +207,20 @@ async def running_sim(options: DemoOptions) -> AsyncIterator[Demo]:
                     marker_height_m=rc.marker_height_m,
                 )
             )
-        renderer = OverheadProcess(spec, live)
+        overhead_renderers = {name: OverheadProcess(spec, live) for name, spec in specs}
         fpv = FpvProcess([r.name for r in robots], _poses_reader(live), world_from_config(config))
+        children: list[OverheadProcess | FpvProcess] = [*overhead_renderers.values(), fpv]
 
         async def stop_rendering() -> None:
             """The cameras' captures first (a frame in flight is finished), then the children."""
-            for camera in (overhead, *cameras.values()):
+            for camera in (*overheads.values(), *cameras.values()):
                 await camera.stop()
-            await asyncio.gather(asyncio.to_thread(renderer.close), asyncio.to_thread(fpv.close))
+            await asyncio.gather(*(asyncio.to_thread(child.close) for child in children))
 
         stack.push_async_callback(stop_rendering)
-        await asyncio.gather(asyncio.to_thread(renderer.start), asyncio.to_thread(fpv.start))
-        renderers.update(overhead=renderer, fpv=fpv)
-        yield Demo(config, robots, overhead, cameras, renderer, password)
+        await asyncio.gather(*(asyncio.to_thread(child.start) for child in children))
+        renderers.update({f"overhead {name}": r for name, r in overhead_renderers.items()}, fpv=fpv)
+        yield Demo(config, robots, overheads, cameras, overhead_renderers, password)
 
 
 @contextlib.asynccontextmanager
@@ -202,6 +232,11 @@ async def robots_running(robots: list[SimRobot]) -> AsyncIterator[None]:
         yield
     finally:
         await asyncio.gather(*(robot.close() for robot in robots))
+
+
+def _overhead_producer(renderers: Mapping[str, Any], name: str) -> Callable[[float], bytes]:
+    """Overhead camera `name`'s producer: its frame at capture time t from its render process."""
+    return lambda t: renderers[f"overhead {name}"].jpeg(t)
 
 
 def _fpv_producer(renderers: Mapping[str, Any], name: str) -> Callable[[float], bytes]:

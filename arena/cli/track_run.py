@@ -81,32 +81,56 @@ class OfflineTracker:
     async def run(self, source: FrameSource, out: TextIO, max_frames: int | None = None) -> str:
         """Process every frame (live sources: the newest each time); return a summary line.
 
-        The next frame is read and decoded in a thread while the current one is located.
+        The next frame is read and decoded in a thread while the current one is located in
+        another; once the world frame is locked, a located frame is fused and written while
+        the worker locates the next (frames are still located one at a time, in order).
         """
         t0: float | None = None
+        located: tuple[Frame, FrameResult, float] | None = None  # to fuse and write
         async for frame, gray in _decoded(_frames(source)):
             if t0 is None:
                 t0 = frame.t if source.live else 0.0
             t = frame.t - t0  # live sources: seconds since the first frame
-            result = await asyncio.to_thread(self._process, frame, gray, t)
-            if not result.origin_locked and len(self._before_lock) < _REPLAY_LIMIT:
-                self._before_lock.append((frame, gray, t, result))  # located once locked
-            elif result.origin_locked and not self._locked:
-                # The frame that completed the lock has no poses yet; it and the held ones get
-                # located now, in capture order.
-                self._locked = True
-                held, self._before_lock = self._before_lock, []
-                for early, early_gray, early_t, _ in [*held, (frame, gray, t, result)]:
-                    again = await asyncio.to_thread(self._process, early, early_gray, early_t)
-                    self._consume(early, again, early_t, out)
+            processing = asyncio.ensure_future(asyncio.to_thread(self._process, frame, gray, t))
+            if located is not None:
+                try:
+                    self._consume(*located, out)
+                except BaseException:
+                    await stop_tasks(processing)
+                    raise
+                located = None
+            result = await processing
+            if self._locked:
+                located = (frame, result, t)
             else:
-                # Not locked after the replay window: those frames stay without poses.
-                self._flush_unlocated(out)
-                self._consume(frame, result, t, out)
-            if max_frames is not None and self.frames + len(self._before_lock) >= max_frames:
+                await self._before_locked(frame, gray, t, result, out)
+            taken = self.frames + len(self._before_lock) + (located is not None)
+            if max_frames is not None and taken >= max_frames:
                 break
+        if located is not None:
+            self._consume(*located, out)
         self._flush_unlocated(out)  # the world frame never locked
         return self.summary()
+
+    async def _before_locked(
+        self, frame: Frame, gray: np.ndarray | None, t: float, result: FrameResult, out: TextIO
+    ) -> None:
+        """A frame processed before the world frame was locked: held, or located with the held
+        ones when it completed the lock, or written without poses after the replay window."""
+        if not result.origin_locked and len(self._before_lock) < _REPLAY_LIMIT:
+            self._before_lock.append((frame, gray, t, result))  # located once locked
+        elif result.origin_locked:
+            # The frame that completed the lock has no poses yet; it and the held ones get
+            # located now, in capture order.
+            self._locked = True
+            held, self._before_lock = self._before_lock, []
+            for early, early_gray, early_t, _ in [*held, (frame, gray, t, result)]:
+                again = await asyncio.to_thread(self._process, early, early_gray, early_t)
+                self._consume(early, again, early_t, out)
+        else:
+            # Not locked after the replay window: those frames stay without poses.
+            self._flush_unlocated(out)
+            self._consume(frame, result, t, out)
 
     def _flush_unlocated(self, out: TextIO) -> None:
         """Write the held frames as they are (no world frame, so no poses)."""

@@ -115,15 +115,17 @@ def check_robots(rows: Sequence[Sequence[str]], robots: Sequence[str]) -> list[R
 
 
 def check_players(rows: Sequence[Sequence[str]]) -> list[Refusal]:
-    """The console's Players table (Player, Robot, ..., State in the ninth cell): someone plays,
-    and nobody is frozen, out or dead."""
+    """The console's Players table (Player, Robot, Browser, ..., State in the ninth cell):
+    someone plays, every browser is connected, and nobody is frozen, out or dead."""
     if not rows:
         return [Refusal("players", "nobody in the game on the console")]
-    return [
-        Refusal("player state", f"{row[0]} on {row[1]} is {row[8]!r}")
-        for row in rows
-        if row[8] not in PLAYING
-    ]
+    refusals = []
+    for row in rows:
+        if row[2] != "connected":
+            refusals.append(Refusal("player browser", f"{row[0]}'s browser is {row[2]!r}"))
+        if row[8] not in PLAYING:
+            refusals.append(Refusal("player state", f"{row[0]} on {row[1]} is {row[8]!r}"))
+    return refusals
 
 
 def check_console_video(caption: str, status: str) -> list[Refusal]:

@@ -365,6 +365,9 @@ class Session:
         itself and puts `nickname` on the board."""
         phone = self.pages["player"]
         if await self.state() == "running":
+            # Into round 2 first: the kiosk's statistics leave out games that ended in round 1.
+            await settle("round 2", self._round_two(phone))
+        if await self.state() == "running":
             await self.pages["operator"].click("#act-stop")
         await settle("register page", self._on_register_page(phone))
         await phone.fill("#nickname", nickname)
@@ -386,6 +389,18 @@ class Session:
         await phone.wait_for_load_state()
         self.nicknames.append(nickname)
         say(f"{nickname} registered")
+
+    def _round_two(self, phone: Page) -> Callable[[], Awaitable[list[Refusal]]]:
+        """A check: the game is in round 2 or later, or over; meanwhile the player fires."""
+
+        async def check() -> list[Refusal]:
+            game = await self.game()
+            if game.get("state") != "running" or int(game.get("round", 0)) >= 2:
+                return []
+            await phone.keyboard.press("Space")
+            return [Refusal("round", f"round {game.get('round')}, score {game.get('score')}")]
+
+        return check
 
     def _on_register_page(self, phone: Page) -> Callable[[], Awaitable[list[Refusal]]]:
         """A check: the phone on /register with the nickname's form, once the game is over."""

@@ -147,14 +147,16 @@ def test_robots_with_old_poses_or_slow_round_trips_are_refused() -> None:
 
 
 def test_the_console_shows_everyone_playing() -> None:
-    def player(state: str) -> list[str]:
-        return ["p-1", "robot1", "Chrome", "127.0.0.1", "12 s", "5", "3", "120", state, "Kick"]
+    def player(state: str, browser: str = "connected") -> list[str]:
+        return ["p-1", "robot1", browser, "127.0.0.1", "03:52:48 · ready", "5", "3", "120", state]
 
     assert check_players([player("ready"), player("playing")]) == []
     frozen = check_players([player("frozen (pose_stale)"), player("ready")])
     assert [str(r) for r in frozen] == ["player state: p-1 on robot1 is 'frozen (pose_stale)'"]
     assert checks(check_players([player("out (lives)")])) == ["player state"]
     assert checks(check_players([])) == ["players"]
+    away = check_players([player("ready", browser="away")])
+    assert [str(r) for r in away] == ["player browser: p-1's browser is 'away'"]
 
 
 def test_the_console_video_streams_on_time() -> None:

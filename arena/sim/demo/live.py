@@ -62,7 +62,7 @@ class DemoOptions:
     data_dir: Path = Path(".arena")
     database_url: str | None = None
     # More `[game]` lines for arena.toml, checked as the file is (scripts/screenshots.py: a
-    # longer game, `lives = 6`).
+    # longer game, `lives = 5`).
     game_lines: tuple[str, ...] = ()
 
 

@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import scipy.optimize  # noqa: F401  # loaded ahead: adjustment_ms is the adjustment, not the import
 
 from arena.config import ArenaConfig, load_config
 from arena.model.geometry import rotation_angle_between

@@ -5,8 +5,10 @@ to the marker's printed left->right edge. The map is one least-squares bundle ad
 every view (one camera's floor-marker corners, averaged over a few frames): each view's pose
 (6 parameters) and each map marker's floor pose (3) are estimated together so that every corner
 reprojects onto its detection. The frame markers (the origin marker or the four corners), whose
-world corners are known, anchor it: they fix where the world is, the map markers' known size and
-flatness pin each camera's tilt and height far better than one small marker alone does.
+world corners are known, anchor it: they fix where the world is; the map markers, spread over the
+image, pin each camera's tilt and height far better than one small marker alone does. A map
+marker counts mostly by the mean of its corners (see MAPPED_CENTRE_WEIGHT), its corners only
+enough to give its yaw.
 
 Residuals are reprojection errors in pixels, measured in the undistorted image (the detections
 are undistorted once, each residual scaled by the focal length), so the loop is plain numpy; the
@@ -16,7 +18,7 @@ far off after the fit (a marker bumped while mapping) is dropped and the fit is 
 
 Placing a camera: `extrinsics_from_floor` solves one PnP over all corners of all known floor
 markers it sees, leaving out a mapped marker that disagrees with the others (moved since the
-map was made).
+map was made), then refines the pose with the mapped markers weighted as in the adjustment.
 """
 
 from __future__ import annotations
@@ -52,6 +54,16 @@ OUTLIER_PX = 2.0
 _OUTLIER_RATIO = 4.0
 # The adjustment's bound on residual evaluations (a few dozen suffice from the initial poses).
 _MAX_EVALUATIONS = 500
+# A map marker's detected corners carry a small bias that differs from corner to corner, the same
+# way at opposite corners (up to ~0.4 px far from the image centre on the rendered scenes: the
+# square is seen as a slight rhombus), which the mean of its corners does not have. So a map
+# marker counts by the mean of its corners (what ties views that share it) and by its corners at
+# a lower weight: its shape still helps pin a camera's tilt, and gives its yaw, without
+# outweighing the frame's markers, which count by their corners (they define the world). 0.3:
+# on the rendered benchmark scene the map is 0.24 mm off at most (0.46 mm at 1.0), and with
+# unbiased noise it loses little (0.20 mm RMS against 0.18 at 1.0; 0.33 at 0.1).
+MAPPED_CORNER_WEIGHT = 0.3
+MAPPED_CENTRE_WEIGHT = 2.0
 # How many observations the adjustment drops at most before it gives up.
 _MAX_DROPS = 16
 
@@ -228,9 +240,47 @@ def extrinsics_from_floor(
         outliers.append(dropped)
         keep.remove(dropped)
         transform, per_marker = moved, errors
+    if len(keep) > 1 and any(i not in trust for i in keep):
+        transform = _weighted_refine(transform, corners, layout, model, keep, trust)
     return FloorFix(
         transform, _rms(per_marker, keep), tuple(keep), tuple(sorted(outliers)), per_marker
     )
+
+
+def _weighted_refine(
+    transform: RigidTransform,
+    corners: Mapping[int, np.ndarray],
+    layout: Layout,
+    model: CameraModel,
+    ids: Sequence[int],
+    trusted: set[int],
+) -> RigidTransform:
+    """The camera pose refined with the mapped markers weighted as in the adjustment: mostly by
+    the mean of their corners (free of the corners' opposite biases), the frame's markers by
+    their corners."""
+    from scipy.optimize import least_squares  # imported when it is needed: slow to import
+
+    obj = np.stack([layout[i] for i in ids])  # (M, 4, 3)
+    img = np.stack([corners[i] for i in ids])  # (M, 4, 2)
+    mapped = np.array([i not in trusted for i in ids])
+    weights = np.where(mapped, MAPPED_CORNER_WEIGHT, 1.0)
+    centre_weights = np.where(mapped, MAPPED_CENTRE_WEIGHT, 0.0)
+
+    def residuals(params: np.ndarray) -> np.ndarray:
+        projected, _ = cv2.projectPoints(
+            obj.reshape(-1, 3), params[:3], params[3:], model.matrix, model.dist
+        )
+        error = projected.reshape(-1, 4, 2) - img
+        return np.concatenate(
+            [
+                (error.reshape(-1, 8) * weights[:, None]).ravel(),
+                (error.mean(axis=1) * centre_weights[:, None]).ravel(),
+            ]
+        )
+
+    rvec, tvec = transform.rvec_tvec()
+    fit = least_squares(residuals, np.concatenate([rvec, tvec]), method="lm", max_nfev=200)
+    return RigidTransform.from_rvec_tvec(fit.x[:3], fit.x[3:])
 
 
 def _reprojection(
@@ -331,8 +381,11 @@ def _problem(
     )
 
 
-def _residuals(params: np.ndarray, problem: _Problem, views: int, size_m: float) -> np.ndarray:
-    """(O * 8,) pixel-scaled reprojection errors in the undistorted image."""
+def _residuals(
+    params: np.ndarray, problem: _Problem, views: int, size_m: float, raw: bool = False
+) -> np.ndarray:
+    """(O * 10,) pixel-scaled reprojection errors in the undistorted image, per observation its
+    four corners and then the mean of its corners, weighted (`raw`: (O, 8) corners unweighted)."""
     cams = params[: 6 * views].reshape(views, 6)
     markers = params[6 * views :].reshape(-1, 3)
     world = problem.anchor_corners.copy()
@@ -343,19 +396,26 @@ def _residuals(params: np.ndarray, problem: _Problem, views: int, size_m: float)
     camera = np.einsum("oij,okj->oki", rotations, world) + cams[problem.view_of, None, 3:]
     depth = camera[..., 2:3]
     projected = camera[..., :2] / np.where(np.abs(depth) < 1e-9, 1e-9, depth)
-    residual = (projected - problem.observed) * problem.focal[:, None, None]
-    flat: np.ndarray = residual.reshape(-1)
+    residual = (projected - problem.observed) * problem.focal[:, None, None]  # (O, 4, 2)
+    if raw:
+        corners: np.ndarray = residual.reshape(-1, 8)
+        return corners
+    weights = np.where(mapped, MAPPED_CORNER_WEIGHT, 1.0)
+    centre = np.where(mapped, MAPPED_CENTRE_WEIGHT, 0.0)[:, None] * residual.mean(axis=1)
+    flat: np.ndarray = np.concatenate(
+        [residual.reshape(-1, 8) * weights[:, None], centre], axis=1
+    ).reshape(-1)
     return flat
 
 
 def _sparsity(problem: _Problem, views: int, markers: int) -> lil_matrix:
     """Which parameters each residual depends on: its view's six and its marker's three."""
-    from scipy.sparse import lil_matrix  # SciPy is imported when a map is made: slow to import
+    from scipy.sparse import lil_matrix  # imported when a map is made: slow to import
 
     count = len(problem.view_of)
-    sparsity = lil_matrix((count * 8, views * 6 + markers * 3), dtype=np.int8)
+    sparsity = lil_matrix((count * 10, views * 6 + markers * 3), dtype=np.int8)
     for o in range(count):
-        rows = slice(8 * o, 8 * o + 8)
+        rows = slice(10 * o, 10 * o + 10)
         v = int(problem.view_of[o])
         sparsity[rows, 6 * v : 6 * v + 6] = 1
         m = int(problem.marker_of[o])
@@ -403,13 +463,14 @@ def build_map(
             args=(problem, len(view_index), size_m),
         )
         x = fit.x
-        per_obs = np.sqrt(np.mean(fit.fun.reshape(-1, 8) ** 2, axis=1))
+        corners = _residuals(fit.x, problem, len(view_index), size_m, raw=True)
+        per_obs = np.sqrt(np.mean(corners**2, axis=1))
         worst = int(np.argmax(per_obs))
         typical = float(np.median(per_obs))
         if per_obs[worst] <= max(OUTLIER_PX, _OUTLIER_RATIO * typical):
             break
         skip.add(problem.names[worst])
-    residual = fit.fun
+    residual = _residuals(x, problem, len(view_index), size_m, raw=True)
     markers = x[6 * len(view_index) :].reshape(-1, 3)
     seen = {marker_id: 0 for marker_id in ids}
     for _, marker_id in problem.names:

@@ -16,11 +16,10 @@ from arena.vision.frames import Frame, LatestFrame, SourceError, SourceStatus, d
 from arena.vision.sources import (
     DeviceSource,
     ImageFolderSource,
-    MjpegSource,
-    ShotSource,
     VideoFileSource,
     open_source,
 )
+from arena.vision.sources_http import MjpegSource, ShotSource
 
 
 def _gray(value: int) -> np.ndarray:

@@ -4,7 +4,7 @@
 
 Both cameras are the synthetic 1080p scene's (2 m up, lens distortion, motion blur, noise, JPEG),
 side by side above x = -0.8 and x = +0.8 m with about 0.9 m of overlap. The origin marker lies
-where only the left camera sees it; five map markers (positions unknown to the system) lie over
+where only the left camera sees it; seven map markers (positions unknown to the system) lie over
 the floor, two in the overlap. `arena track --config arena.toml` (no SOURCE) maps them from
 both cameras' first frames, places each camera by every floor marker it sees, and tracks every
 robot into one set of tracks: standing robots over the whole arena, one of them where only the
@@ -41,6 +41,8 @@ MAP = (
     FloorMarker(22, 1.15, 0.45, 0.15),
     FloorMarker(23, 1.15, -0.45, 0.15),
     FloorMarker(24, -1.15, -0.5, 0.15),
+    FloorMarker(25, 0.85, 0.0, 0.15),
+    FloorMarker(26, 1.45, 0.55, 0.15),
 )
 STANDING = (
     (-1.4, 0.3),  # the left camera's alone

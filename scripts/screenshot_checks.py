@@ -12,6 +12,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 MAX_LATENCY_MS = 100.0
+# The console's robot video counts from the capture: the demo's robot cameras take 100 ms
+# (arena.sim.fpv.world.DEFAULT_LATENCY_S, as a phone's camera does) before the server has a frame.
+MAX_CAPTURE_LATENCY_MS = 200.0
 # The player view is a picture of the game: this many zombies standing in the robot's video.
 MIN_ZOMBIES_IN_VIEW = 3
 # The overhead camera must run at this share of its configured rate at least.
@@ -129,15 +132,14 @@ def check_players(rows: Sequence[Sequence[str]]) -> list[Refusal]:
 
 
 def check_console_video(caption: str, status: str) -> list[Refusal]:
-    """The console's robot video: streaming, its latency under the limit."""
+    """The console's robot video: streaming, its latency (from the capture) under the limit."""
     refusals = []
     if not status.endswith("streaming"):
         refusals.append(Refusal("console video", f"it says {status!r}, not streaming"))
     shown = re.search(r"latency\s+(\d+)\s*ms", caption)
-    if shown is None or float(shown[1]) >= MAX_LATENCY_MS:
-        refusals.append(
-            Refusal("console video latency", f"{caption!r}, not under {MAX_LATENCY_MS:g} ms")
-        )
+    if shown is None or float(shown[1]) >= MAX_CAPTURE_LATENCY_MS:
+        limit = f"not under {MAX_CAPTURE_LATENCY_MS:g} ms"
+        refusals.append(Refusal("console video latency", f"{caption!r}, {limit}"))
     return refusals
 
 

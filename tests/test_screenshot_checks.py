@@ -160,9 +160,10 @@ def test_the_console_shows_everyone_playing() -> None:
 
 
 def test_the_console_video_streams_on_time() -> None:
-    caption = "frame 120 · x 0.100 m · y -0.400 m · yaw 90.0° · latency 64 ms"
+    # From the capture: the simulated phone camera's own 100 ms are in it.
+    caption = "frame 120 · x 0.100 m · y -0.400 m · yaw 90.0° · latency 164 ms"
     assert check_console_video(caption, "robot1's camera: streaming") == []
-    late = check_console_video(caption.replace("64 ms", "250 ms"), "robot1's camera: streaming")
+    late = check_console_video(caption.replace("164 ms", "200 ms"), "robot1's camera: streaming")
     assert checks(late) == ["console video latency"]
     assert checks(check_console_video("", "Connecting to robot1's camera…")) == [
         "console video",

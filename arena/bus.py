@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from enum import StrEnum
 from typing import TYPE_CHECKING, Any, Generic, TypeVar
 
-from arena.model.types import CameraPose, DriveCommand, OdometrySample, RobotPose
+from arena.model.types import CameraPose, DriveCommand, JpegFrame, OdometrySample, RobotPose
 from arena.robots.state import LinkState
 
 if TYPE_CHECKING:  # the pipeline module pulls in OpenCV; the bus must stay light
@@ -156,3 +156,8 @@ GAME_WORLD: Topic[Mapping[str, Any]] = Topic("game_world")  # the static world, 
 GAME_COMMANDS: Topic[GameCommand] = Topic("game_commands", key=lambda c: (c.action, c.player))
 GAME_RESULTS: Topic[GameResult] = Topic("game_results")  # a game stored (or in the outbox)
 BOARDS_CHANGED: Topic[str] = Topic("boards_changed")  # the operator hid a name, reset a board
+KIOSK_SCORES: Topic[Mapping[str, Any]] = Topic("kiosk_scores")  # the boards the kiosk was sent
+# JPEG frames for the recording ([recording] camera_fps): the overhead cameras' processed ones,
+# and the robots' own as the video relay receives them (only while someone watches a robot).
+CAMERA_FRAMES: Topic[JpegFrame] = Topic("camera_frames", key=lambda f: f.source)
+ROBOT_FRAMES: Topic[JpegFrame] = Topic("robot_frames", key=lambda f: f.source)

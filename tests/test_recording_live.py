@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import base64
 import math
 from pathlib import Path
 
@@ -21,7 +22,7 @@ pytestmark = pytest.mark.slow
 async def test_the_server_records_camera_poses_and_drive_commands_the_operator_can_download(
     pg_database: str, tmp_path: Path
 ) -> None:
-    toml = "\n[recording]\ndir = 'rec'\nmax_file_mb = 64\n"
+    toml = "\n[recording]\ndir = 'rec'\nmax_file_mb = 64\ncamera_fps = 4\n"
     async with live_arena(tmp_path, pg_database, extra_toml=toml) as arena:
         robot = SimRobot("r1", "127.0.0.1", arena.main_port, seed=1)
         robot.start()
@@ -74,3 +75,9 @@ async def test_the_server_records_camera_poses_and_drive_commands_the_operator_c
     assert any(d["robot"] == "r1" and (d["left"], d["right"]) == (1.5, -1.5) for d in drives)
     times = [m.log_time_ns for m in messages]
     assert times == sorted(times)
+    # the overhead camera's JPEGs as the camera sent them, at most camera_fps of them a second
+    [topic] = {m.topic for m in messages if m.topic.startswith("/cameras/")}
+    images = [m for m in messages if m.topic == topic]
+    assert images and all(base64.b64decode(m.data["data"])[:2] == b"\xff\xd8" for m in images)
+    seconds = (images[-1].log_time_ns - images[0].log_time_ns) / 1e9
+    assert len(images) <= 4 * seconds + 1

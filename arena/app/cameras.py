@@ -11,7 +11,7 @@ from collections.abc import AsyncIterator
 from aiohttp import web
 
 from arena.app.services import Service
-from arena.bus import CAMERA_POSES, CAMERA_STATS, FRAME_POSES, ODOMETRY, POSES
+from arena.bus import CAMERA_FRAMES, CAMERA_POSES, CAMERA_STATS, FRAME_POSES, ODOMETRY, POSES
 from arena.keys import BUS, CAMERAS, CONFIG, TRACKER
 from arena.tasks import start_task, stop_tasks
 from arena.tracking import Tracker
@@ -34,12 +34,19 @@ async def cameras_context(app: web.Application) -> AsyncIterator[None]:
         bus.subscribe(CAMERA_POSES, tracker.add_camera_pose),
         bus.subscribe(ODOMETRY, tracker.add_odometry),
     ]
+    recording = config.recording
+    on_jpeg = (
+        (lambda frame: bus.publish(CAMERA_FRAMES, frame))
+        if recording is not None and recording.camera_fps > 0
+        else None
+    )
     cameras = app[CAMERAS] = {
         camera.name: CameraTask(
             config,
             camera,
             on_camera_pose=lambda pose: bus.publish(CAMERA_POSES, pose),
             on_stats=lambda stats: bus.publish(CAMERA_STATS, stats),
+            on_jpeg=on_jpeg,
         )
         for camera in config.cameras
     }

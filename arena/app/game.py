@@ -92,6 +92,8 @@ async def game_context(app: web.Application) -> AsyncIterator[None]:
     sio.register_namespace(KioskNamespace(push.boards))
     app[KIOSK_BOARDS] = push.boards
     remove_push = app[EMITTER].add(push)
+    if config.recording is not None:
+        app[EMITTER].spawn(push.publish_boards(), "boards for the recording")
     loop = None
     if config.game is not None:
         loop = app[GAME] = GameLoop(

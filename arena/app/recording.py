@@ -1,4 +1,5 @@
-"""The recorder as a cleanup context: MCAP files of poses, drive commands and the game."""
+"""The recorder as a cleanup context: MCAP files of poses, drive commands, the game and (with
+`camera_fps`) the cameras' JPEG frames."""
 
 from __future__ import annotations
 
@@ -30,10 +31,14 @@ async def recording_context(app: web.Application) -> AsyncIterator[None]:
         max_file_s=settings.max_file_minutes * 60.0,
         max_total_bytes=int(settings.max_total_mb * MB),
         max_age_s=settings.max_age_days * 86400.0,
+        queue_bytes=int(settings.queue_mb * MB),
     )
     writer = app[RECORDING] = RecordingWriter(settings.directory(config.server.data_dir), limits)
     await asyncio.to_thread(writer.start)
-    unsubscribe = Recorder(app[BUS], writer, 1.0 / settings.snapshot_hz).start()
+    recorder = Recorder(
+        app[BUS], writer, 1.0 / settings.snapshot_hz, camera_fps=settings.camera_fps
+    )
+    unsubscribe = recorder.start()
     _LOGGER.info("recording into %s", writer.directory)
     try:
         yield
@@ -41,8 +46,9 @@ async def recording_context(app: web.Application) -> AsyncIterator[None]:
         unsubscribe()
         await asyncio.to_thread(writer.stop)
         _LOGGER.info(
-            "recording stopped: %d messages written, %d dropped", writer.written, writer.dropped
-        )
+            "recording stopped: %d messages written, %d dropped (%d of them camera frames)",
+            writer.written, writer.dropped, writer.dropped_frames,
+        )  # fmt: skip
 
 
 RECORDING_SERVICE = Service("recording", recording_context, needs=(CONFIG, BUS))

@@ -8,15 +8,21 @@ from collections.abc import AsyncIterator
 from aiohttp import web
 
 from arena.app.services import Service
-from arena.bus import FRAME_POSES, POSES
+from arena.bus import FRAME_POSES, POSES, ROBOT_FRAMES
 from arena.hub.relay import VideoRelay
 from arena.keys import BUS, CONFIG, RELAY, SIO
 
 
 async def relay_context(app: web.Application) -> AsyncIterator[None]:
     """Subscribed to the tracked poses before anyone can watch; every pull stopped at the end."""
-    relay = app[RELAY] = VideoRelay(app[SIO], app[CONFIG].robots)
-    bus = app[BUS]
+    config, bus = app[CONFIG], app[BUS]
+    recording = config.recording
+    on_frame = (
+        (lambda frame: bus.publish(ROBOT_FRAMES, frame))
+        if recording is not None and recording.camera_fps > 0
+        else None
+    )
+    relay = app[RELAY] = VideoRelay(app[SIO], config.robots, on_frame=on_frame)
     unsubscribes = [
         bus.subscribe(POSES, relay.add_pose),
         bus.subscribe(FRAME_POSES, relay.add_frame_pose),

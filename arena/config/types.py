@@ -627,6 +627,18 @@ class RecordingConfig:
     snapshot_hz: float = setting(
         Number(0.1, 60.0, positive=True), default=5.0, doc="game snapshots recorded a second"
     )
+    camera_fps: float = setting(
+        Number(0.0, 30.0),
+        default=0.0,
+        default_doc="0: no camera frames",
+        doc="JPEG frames a second recorded per camera, as received: each overhead camera's and "
+        "each robot's own (while someone watches it); they count against the size limits",
+    )
+    queue_mb: float = setting(
+        Number(1.0, 1024.0, positive=True),
+        default=64.0,
+        doc="camera frames waiting for the disk at most; past it frames are dropped (counted)",
+    )
 
     def directory(self, data_dir: Path) -> Path:
         """The folder itself: `dir` as given when absolute, else inside `data_dir`."""

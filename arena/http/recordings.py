@@ -32,6 +32,7 @@ async def recordings(
             "current": writer.current,
             "written": writer.written,
             "dropped": writer.dropped,
+            "dropped_frames": writer.dropped_frames,
             "files": [
                 {"name": f.name, "size": f.size, "modified": f.modified} for f in reversed(files)
             ],

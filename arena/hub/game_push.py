@@ -21,6 +21,7 @@ from arena.bus import (
     GAME,
     GAME_RESULTS,
     GAME_WORLD,
+    KIOSK_SCORES,
     LINK_STATE,
     POSES,
     Bus,
@@ -261,7 +262,13 @@ class GamePush:
 
     async def _send_boards(self) -> None:
         """The kiosk's new boards (the store's queries take a while)."""
-        await self._emit("scores", await self.boards(), KIOSK_NS)
+        boards = await self.boards()
+        await self._emit("scores", boards, KIOSK_NS)
+        self._bus.publish(KIOSK_SCORES, boards)
+
+    async def publish_boards(self) -> None:
+        """The boards as they are now, on the bus only (where the recording starts from)."""
+        self._bus.publish(KIOSK_SCORES, await self.boards())
 
     def behind(self, namespace: str, room: str | None = None) -> list[str]:
         """Clients of `namespace` (in `room`) whose queue holds more than MAX_BEHIND packets."""

@@ -33,7 +33,7 @@ from arena.config.calibration import CalibrationError
 from arena.hub.camera_info import camera_info
 from arena.hub.engineio_compat import backlog, emit_acked, emit_now
 from arena.model.pose_history import PoseHistories, frame_pose
-from arena.model.types import RobotPose
+from arena.model.types import JpegFrame, Pose2D, RobotPose
 from arena.tasks import stop_tasks
 from arena.vision.camera_model import CameraModel
 from arena.vision.frames import Frame, FrameSource
@@ -136,10 +136,12 @@ class VideoRelay:
         ack_timeout_s: float = ACK_TIMEOUT_S,
         clock: Callable[[], float] = time.monotonic,
         pose_wait_s: float = POSE_WAIT_S,
+        on_frame: Callable[[JpegFrame], None] | None = None,
     ) -> None:
         """Viewers are reached through `sio`; `source_factory(url)` opens a camera (and stamps
         its frames' arrival with `clock`, the clock of the poses); a frame waits up to
-        `pose_wait_s` for the overhead camera's pose at its capture time (0: never)."""
+        `pose_wait_s` for the overhead camera's pose at its capture time (0: never);
+        `on_frame` gets every good frame as it is stamped (the recording)."""
         self._sio = sio
         self._streams = {robot.name: _Stream(robot) for robot in robots}
         self._models = {name: _model(s.robot) for name, s in self._streams.items()}
@@ -149,6 +151,8 @@ class VideoRelay:
         self._poses = PoseHistories()  # POSES: the track carried on to its newest input
         self._measured = PoseHistories()  # FRAME_POSES: the track at overhead capture times
         self._pose_wait = pose_wait_s
+        self._on_frame = on_frame
+        self._frame_sizes: dict[str, tuple[int, int]] = {}  # robot -> size `on_frame` was told
         self._background: set[asyncio.Future[Any]] = set()  # status emits, pulls being cancelled
         # Arrival (parsed off the camera stream) to handed to engine.io, in ms: frames sent as
         # they arrived, and frames that waited for their viewer's ack of the one before.
@@ -352,6 +356,25 @@ class VideoRelay:
             "width": size[0],
             "height": size[1],
         }
+        if self._on_frame is not None:
+            self._record(stream.robot.name, data, size, captured, stream.header["pose"])
+
+    def _record(
+        self,
+        robot: str,
+        data: bytes,
+        size: tuple[int, int],
+        captured: float,
+        pose: dict[str, float] | None,
+    ) -> None:
+        """Hand a stamped frame to `on_frame`, with the intrinsics on the first of a size."""
+        assert self._on_frame is not None
+        info = None
+        if self._frame_sizes.get(robot) != size:
+            self._frame_sizes[robot] = size
+            info = self.camera_info(robot, *size)
+        stamped = None if pose is None else Pose2D(pose["x"], pose["y"], pose["yaw"])
+        self._on_frame(JpegFrame(robot, captured, data, stamped, info))
 
     def _stamp_waiting(self, stream: _Stream, out_of_time: bool = False, send: bool = True) -> None:
         """Stamp the frame that waits for its pose with what is known now; send it (`send`) to

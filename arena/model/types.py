@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import StrEnum
+from typing import Any
 
 
 def wrap_angle(angle: float) -> float:
@@ -87,3 +89,17 @@ class DriveCommand:
     right: float
     ttl_s: float
     t: float
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class JpegFrame:
+    """One camera's JPEG as it came (never re-encoded), for the recording: an overhead camera's
+    (`source` its name) or a robot's own (`source` the robot, `pose` its tracked pose at the
+    capture as the video relay stamps it, `camera_info` the relay's intrinsics for the stream's
+    size on the first frame of a size)."""
+
+    source: str
+    t: float  # capture time, the arena's monotonic clock
+    data: bytes
+    pose: Pose2D | None = None
+    camera_info: Mapping[str, Any] | None = None

@@ -82,10 +82,39 @@ GAME = Channel(
         "required": ["tick", "events"],
     },
 )
+GAME_WORLD = Channel(
+    "/game/world",
+    "arena.GameWorld",
+    {
+        "title": "arena.GameWorld",
+        "description": "A game's static world (bounds, obstacles), as the players were sent it",
+        "type": "object",
+    },
+)
+KIOSK = Channel(
+    "/kiosk",
+    "arena.KioskScores",
+    {
+        "title": "arena.KioskScores",
+        "description": "The high-score boards and statistics, as the kiosk was sent them",
+        "type": "object",
+        "properties": {"boards": {"type": "object"}, "statistics": {"type": ["object", "null"]}},
+    },
+)
+CAMERA_INFO_SCHEMA: dict[str, Any] = {
+    "title": "arena.CameraInfo",
+    "description": "A robot camera's intrinsics and mount for its stream's size, as the player "
+    "view was sent them",
+    "type": "object",
+    "properties": {"robot": {"type": "string"}, "width": {"type": "integer"}},
+}
 # Foxglove's own schema, so its image panel shows the cameras as they are (JPEG, base64 in JSON).
+# A robot's frames also carry `pose` (its tracked pose at the capture, or null) and `t` (the
+# capture time on the arena's clock): properties beyond the schema's, which Foxglove leaves alone.
 COMPRESSED_IMAGE_SCHEMA: dict[str, Any] = {
     "title": "foxglove.CompressedImage",
     "description": "A compressed image",
+    "$comment": "Foxglove's schema (foxglove-sdk, schemas/jsonschema/CompressedImage.json)",
     "type": "object",
     "properties": {
         "timestamp": {
@@ -100,9 +129,25 @@ COMPRESSED_IMAGE_SCHEMA: dict[str, Any] = {
         "data": {"type": "string", "contentEncoding": "base64"},
         "format": {"type": "string"},
     },
+    "required": ["timestamp", "frame_id", "data", "format"],
 }
+ROBOT_CAMERA_PREFIX = "/robots/"
 
 
 def camera_channel(camera: str) -> Channel:
-    """The channel of one camera's JPEG frames, as Foxglove's image panel reads them."""
+    """The channel of one overhead camera's JPEG frames, as Foxglove's image panel reads them."""
     return Channel(f"/cameras/{camera}", "foxglove.CompressedImage", COMPRESSED_IMAGE_SCHEMA)
+
+
+def robot_camera_channel(robot: str) -> Channel:
+    """The channel of one robot's own camera frames (what its player saw)."""
+    return Channel(
+        f"{ROBOT_CAMERA_PREFIX}{robot}/camera", "foxglove.CompressedImage", COMPRESSED_IMAGE_SCHEMA
+    )
+
+
+def robot_camera_info_channel(robot: str) -> Channel:
+    """The channel of one robot camera's intrinsics (latched: one a file, and one a new size)."""
+    return Channel(
+        f"{ROBOT_CAMERA_PREFIX}{robot}/camera_info", "arena.CameraInfo", CAMERA_INFO_SCHEMA
+    )

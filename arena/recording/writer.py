@@ -2,7 +2,10 @@
 
 The event loop only enqueues frozen values; turning them into JSON and writing them happens in the
 writer thread. A full queue drops the newest message and counts it, so a slow disk costs gaps in a
-recording, never a stalled arena. The chunk in progress is flushed every `flush_s`, so a server
+recording, never a stalled arena; camera frames are also bounded by their bytes waiting
+(`queue_bytes`). A latched message (the game's world, the kiosk's boards, a robot camera's
+intrinsics: state rather than news) is written again at the start of every later file, so each
+file replays on its own. The chunk in progress is flushed every `flush_s`, so a server
 killed mid-file leaves a file that reads up to its last flushed chunk.
 """
 
@@ -39,6 +42,7 @@ class RecordingLimits:
     max_age_s: float = 14 * 86400.0
     flush_s: float = 1.0
     queue_size: int = 20_000
+    queue_bytes: int = 64 * 2**20  # of camera frames (the `size` given to `put`) waiting at most
 
 
 @dataclass(frozen=True)
@@ -141,8 +145,12 @@ class RecordingWriter:
         self._queue: queue.Queue[Any] = queue.Queue(maxsize=limits.queue_size)
         self._thread: threading.Thread | None = None
         self._file: _OpenFile | None = None
+        self._queued_bytes = 0
+        self._bytes_lock = threading.Lock()
+        self._latched: dict[tuple[str, str], tuple[Channel, bytes]] = {}  # writer thread only
         self.written = 0
         self.dropped = 0
+        self.dropped_frames = 0  # of the dropped: camera frames, past `queue_bytes`
         self.failed = 0
         self.files_started = 0
         self.flushes = 0  # chunks made readable on disk (what a killed server leaves)
@@ -160,12 +168,35 @@ class RecordingWriter:
         self._thread = threading.Thread(target=self._run, name="recording-writer", daemon=True)
         self._thread.start()
 
-    def put(self, channel: Channel, log_time_ns: int, encode: Encoder, value: Any) -> None:
-        """Queue one message (called on the event loop: never blocks)."""
+    def put(
+        self,
+        channel: Channel,
+        log_time_ns: int,
+        encode: Encoder,
+        value: Any,
+        size: int = 0,
+        latch: str | None = None,
+    ) -> None:
+        """Queue one message (called on the event loop: never blocks). `size`: the bytes it holds
+        (a camera frame's), bounded by `queue_bytes`; `latch`: a key under which the newest
+        message of `channel` is written again at the start of each new file."""
+        if size:
+            with self._bytes_lock:
+                if self._queued_bytes + size > self.limits.queue_bytes:
+                    self.dropped += 1
+                    self.dropped_frames += 1
+                    return
+                self._queued_bytes += size
         try:
-            self._queue.put_nowait((channel, log_time_ns, encode, value))
+            self._queue.put_nowait((channel, log_time_ns, encode, value, size, latch))
         except queue.Full:
             self.dropped += 1
+            self._release(size)
+
+    def _release(self, size: int) -> None:
+        if size:
+            with self._bytes_lock:
+                self._queued_bytes -= size
 
     def stop(self) -> None:
         """Write what is queued, finish the file (its summary) and end the thread (blocking)."""
@@ -192,32 +223,51 @@ class RecordingWriter:
                 next_flush = time.monotonic() + self.limits.flush_s
                 self._flush()
 
-    def _write(self, channel: Channel, log_time_ns: int, encode: Encoder, value: Any) -> None:
+    def _write(
+        self,
+        channel: Channel,
+        log_time_ns: int,
+        encode: Encoder,
+        value: Any,
+        size: int = 0,
+        latch: str | None = None,
+    ) -> None:
         try:
             data = json.dumps(encode(value), separators=(",", ":"), allow_nan=False).encode()
         except (TypeError, ValueError):
             self.failed += 1
             _LOGGER.exception("recording: cannot encode a message for %s", channel.topic)
             return
+        finally:
+            self._release(size)
+        if latch is not None and self._file is None:
+            # State alone opens no file: it begins the next one, when something happens.
+            self._latched[(channel.topic, latch)] = (channel, data)
+            return
         try:
-            open_file = self._file_for(len(data))
-            open_file.writer.add_message(
-                open_file.channel_id(channel),
-                log_time=log_time_ns,
-                data=data,
-                publish_time=log_time_ns,
-                sequence=open_file.sequence,
-            )
-            open_file.sequence += 1
-            open_file.unflushed += len(data)
-            self.written += 1
+            open_file = self._file_for(len(data), log_time_ns)
+            self._add(open_file, channel, log_time_ns, data)
+            if latch is not None:
+                self._latched[(channel.topic, latch)] = (channel, data)
         except OSError as err:
             # A full or failing disk: lose this message, close the file, try a new one later.
             self.failed += 1
             _LOGGER.warning("recording: cannot write to %s: %s", self.directory, err)
             self._abandon()
 
-    def _file_for(self, incoming: int) -> _OpenFile:
+    def _add(self, open_file: _OpenFile, channel: Channel, log_time_ns: int, data: bytes) -> None:
+        open_file.writer.add_message(
+            open_file.channel_id(channel),
+            log_time=log_time_ns,
+            data=data,
+            publish_time=log_time_ns,
+            sequence=open_file.sequence,
+        )
+        open_file.sequence += 1
+        open_file.unflushed += len(data)
+        self.written += 1
+
+    def _file_for(self, incoming: int, log_time_ns: int) -> _OpenFile:
         now = self._wall_clock()
         open_file = self._file
         if open_file is not None and (
@@ -231,6 +281,9 @@ class RecordingWriter:
             self.files_started += 1
             _LOGGER.info("recording to %s", open_file.path)
             prune(self.directory, self.limits, open_file.path.name, now)
+            # The state so far, first in the new file, at the time of its first message.
+            for channel, data in self._latched.values():
+                self._add(open_file, channel, log_time_ns, data)
         return open_file
 
     def _new_path(self, now: float) -> Path:

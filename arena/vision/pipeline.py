@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from arena.config import ArenaConfig, CameraConfig
-from arena.model.types import CameraPose
+from arena.model.types import CameraPose, JpegFrame
 from arena.tasks import start_task, stop_tasks
 from arena.vision import edge_kernels
 from arena.vision.frames import Frame, FrameSource, LatestFrame, SourceStatus, decode_gray
@@ -101,6 +101,7 @@ class CameraTask:
         on_camera_pose: Callable[[CameraPose], None],
         on_stats: Callable[[CameraStats], None],
         *,
+        on_jpeg: Callable[[JpegFrame], None] | None = None,
         source: FrameSource | None = None,
         processor: FrameProcessor | None = None,
         stats_interval_s: float = STATS_INTERVAL_S,
@@ -111,6 +112,7 @@ class CameraTask:
         self.camera = camera
         self._on_pose = on_camera_pose
         self._on_stats = on_stats
+        self._on_jpeg = on_jpeg  # each processed frame that came as a JPEG, as it came
         self._source = source
         self._processor = processor
         self._stats_interval = stats_interval_s
@@ -343,6 +345,9 @@ class CameraTask:
         self._bad_parts_at_frame = getattr(self._source, "bad_parts", 0)
         self._last = result
         self.preview.offer(frame, result)
+        data = frame.data
+        if self._on_jpeg is not None and data is not None and data[:2] == b"\xff\xd8":
+            _call(self._on_jpeg, JpegFrame(self.camera.name, frame.t, data))
 
     def _process(
         self, frame: Frame, decoded: Decoded | None

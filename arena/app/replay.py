@@ -1,4 +1,5 @@
-"""`arena replay`'s server: a recording played onto the bus, `/state` and the replay page.
+"""`arena replay`'s server: a recording played onto the bus, `/state`, `/game` and `/kiosk`, the
+replay page, the kiosk and a read-only player view of a recorded robot (`/play?robot=NAME`).
 
 No cameras, robots, game loop or database: the bus and the `/state` broadcaster are the live
 server's own (`bus_context`), so a page cannot tell a replayed pose from a live one.
@@ -20,11 +21,42 @@ from arena.http.replay import REPLAYER, setup_replay
 from arena.http.static import setup_static
 from arena.hub.engine import ArenaSocketServer
 from arena.hub.engineio_compat import disconnect_all
-from arena.keys import BUS, SIO
+from arena.hub.replay_views import ReplayGame, ReplayKiosk
+from arena.keys import BUS, EMITTER, SIO
+from arena.recording import schemas
 from arena.recording.playback import PlaybackClock
 from arena.recording.reader import RecordingInfo
 from arena.recording.replayer import Replayer
 from arena.tasks import start_task, stop_tasks
+
+
+def video_robots(info: RecordingInfo) -> list[str]:
+    """The robots whose own camera the recording holds."""
+    prefix, suffix = schemas.ROBOT_CAMERA_PREFIX, "/camera"
+    return sorted(
+        topic[len(prefix) : -len(suffix)]
+        for topic in info.topics
+        if topic.startswith(prefix) and topic.endswith(suffix)
+    )
+
+
+def views_context(info: RecordingInfo) -> Callable[[web.Application], AsyncIterator[None]]:
+    """`/game` and `/kiosk` of the replay, sent through the emitter."""
+
+    async def views_context(app: web.Application) -> AsyncIterator[None]:
+        emitter, sio = app[EMITTER], app[SIO]
+        game = ReplayGame(app[BUS], emitter, {robot: True for robot in video_robots(info)})
+        kiosk = ReplayKiosk(app[BUS], emitter)
+        sio.register_namespace(game)
+        sio.register_namespace(kiosk)
+        removes = [emitter.add(game), emitter.add(kiosk)]
+        try:
+            yield
+        finally:
+            for remove in removes:
+                remove()
+
+    return views_context
 
 
 def replay_context(
@@ -35,7 +67,7 @@ def replay_context(
     async def replay_context(app: web.Application) -> AsyncIterator[None]:
         duration = max(0.0, (info.end_ns - info.start_ns) / 1e9)
         clock = PlaybackClock(duration, speed, time.monotonic, paused=paused)
-        replayer = app[REPLAYER] = Replayer(path, app[BUS], clock, info.start_ns)
+        replayer = app[REPLAYER] = Replayer(path, app[BUS], clock, info.start_ns, info.topics)
         task = start_task(replayer.run(), "replay")
         try:
             yield
@@ -61,7 +93,9 @@ def build_replay_app(
     app[SIO] = ArenaSocketServer()
     app[SIO].attach(app)
     app.on_shutdown.append(lambda app: disconnect_all(app[SIO]))
-    app.cleanup_ctx.extend([bus_context, replay_context(path, info, speed, paused)])
-    setup_replay(app, path.name)
-    setup_static(app)
+    app.cleanup_ctx.extend(
+        [bus_context, views_context(info), replay_context(path, info, speed, paused)]
+    )
+    setup_replay(app, path.name, video_robots(info))
+    setup_static(app, replaced=("/play",))
     return app

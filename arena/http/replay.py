@@ -14,6 +14,7 @@ from arena.recording.replayer import Replayer
 
 REPLAYER = web.AppKey("replayer", Replayer)
 FILE_NAME = web.AppKey("replay_file", str)
+VIDEO_ROBOTS = web.AppKey("replay_video_robots", list)
 MAX_CONTROL_BYTES = 1024
 
 
@@ -25,6 +26,8 @@ def _state(app: web.Application) -> dict[str, object]:
         **state,
         "speeds": list(SPEEDS),
         "published": replayer.published,
+        "frames": replayer.frames,
+        "video_robots": app[VIDEO_ROBOTS],
     }
 
 
@@ -62,9 +65,16 @@ async def replay_page(request: web.Request) -> web.Response:
     return await html_page(WEB_DIR / "replay" / "index.html")
 
 
-def setup_replay(app: web.Application, file_name: str) -> None:
+async def watch_page(request: web.Request) -> web.Response:
+    """`/play?robot=NAME`: the player view of a recorded robot, read-only (web/replay/watch.html)."""
+    return await html_page(WEB_DIR / "replay" / "watch.html")
+
+
+def setup_replay(app: web.Application, file_name: str, video_robots: list[str]) -> None:
     """Register the replay's routes; `/` leads to its page."""
     app[FILE_NAME] = file_name
+    app[VIDEO_ROBOTS] = video_robots
     app.router.add_get("/replay", replay_page)
+    app.router.add_get("/play", watch_page)
     app.router.add_get("/api/replay", replay_state)
     app.router.add_post("/api/replay", replay_control)

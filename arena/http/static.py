@@ -126,10 +126,14 @@ def _static_handler(web_dir: Path):
     return static_file
 
 
-def setup_static(app: web.Application, web_dir: Path = WEB_DIR) -> None:
-    """Serve web/ at / and the vendored npm packages under /vendor/."""
+def setup_static(
+    app: web.Application, web_dir: Path = WEB_DIR, replaced: tuple[str, ...] = ()
+) -> None:
+    """Serve web/ at / and the vendored npm packages under /vendor/; the pages at `replaced` are
+    the caller's own (the replay's player view)."""
     for url, html in PAGES.items():
-        app.router.add_get(url, _page(web_dir / html))
+        if url not in replaced:
+            app.router.add_get(url, _page(web_dir / html))
     modules = web_dir / "node_modules"
     for prefix, folder in VENDOR.items():
         path = modules / folder

@@ -23,8 +23,20 @@ function render() {
   /** @type {HTMLTableElement} */ ($('robots')).tBodies[0].replaceChildren(...rows);
 }
 
+// Each robot with recorded video: its player's view (/play?robot=NAME), once.
+function showViews(robots) {
+  const links = $('view-links');
+  if (links.dataset.robots === robots.join(',')) return;
+  links.dataset.robots = robots.join(',');
+  links.replaceChildren(...robots.flatMap((robot) => [
+    ', ',
+    el('a', `${robot}'s player view`, { href: `/play?robot=${encodeURIComponent(robot)}` }),
+  ]));
+}
+
 function show(next) {
   state = next;
+  showViews(next.video_robots ?? []);
   $('file').textContent = next.file;
   $('play').textContent = next.paused ? 'Play' : 'Pause';
   const seek = /** @type {HTMLInputElement} */ ($('seek'));

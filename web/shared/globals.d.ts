@@ -3,5 +3,6 @@ interface Window {
   arenaConsole?: object;
   arenaVideo?: object;
   arenaPlayer?: object;
+  arenaReplay?: object;
   harness?: any;
 }

@@ -155,3 +155,23 @@ async def test_the_relay_hands_the_recording_every_good_frame_with_its_stamp() -
     for header, data in sent.values():
         frame = by_time[header["t"]]
         assert frame.data == data and frame.source == "r1"
+
+
+def test_a_replayed_frame_or_game_tick_that_is_malformed_is_skipped() -> None:
+    from arena.recording.replayer import frame_from_message, game_from_message
+
+    jpeg = jpegs(1)[0]
+    good = {"format": "jpeg", "data": base64.b64encode(jpeg).decode(), "t": 1.5,
+            "pose": {"x": 1, "y": 2, "yaw": 0.5}}  # fmt: skip
+    frame = frame_from_message("r1", good)
+    assert frame is not None and frame.data == jpeg and frame.pose == Pose2D(1, 2, 0.5)
+    for bad in (None, [], {**good, "format": "png"}, {**good, "data": "not base64!"},
+                {**good, "data": base64.b64encode(b"GIF89a").decode()}, {**good, "t": "x"},
+                {**good, "data": "A" * (6 * 2**20)}):  # fmt: skip
+        assert frame_from_message("r1", bad) is None
+    assert frame_from_message("r1", {**good, "pose": {"x": "1"}}).pose is None  # type: ignore[union-attr]
+    tick = {"tick": 3, "events": [{"type": "kill"}], "summary": {}, "snapshot": None}
+    assert game_from_message(tick) is not None
+    for bad_tick in ({**tick, "tick": True}, {**tick, "events": [1]}, {**tick, "summary": []},
+                     {**tick, "snapshot": "x"}, {**tick, "events": [{"type": 5}]}):  # fmt: skip
+        assert game_from_message(bad_tick) is None

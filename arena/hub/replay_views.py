@@ -21,8 +21,8 @@ import socketio
 from arena.bus import GAME, GAME_WORLD, KIOSK_SCORES, POSES, ROBOT_FRAMES, Bus, Unsubscribe
 from arena.hub import acks
 from arena.hub.emitter import Emitter
-from arena.hub.engineio_compat import emit_acked
-from arena.hub.game_push import pose_message
+from arena.hub.engineio_compat import backlog, emit_acked
+from arena.hub.game_push import MAX_BEHIND, pose_message
 from arena.hub.kiosk import ListenOnlyNamespace
 from arena.hub.relay import CAMERA_EVENT, FRAME_EVENT, VIDEO_EVENT
 from arena.model.types import JpegFrame, RobotPose
@@ -66,6 +66,7 @@ class ReplayGame(ListenOnlyNamespace):
         self._poses: dict[str, RobotPose] = {}
         self._worlds: list[Mapping[str, Any]] = []
         self._infos: dict[str, Mapping[str, Any]] = {}
+        self._pending_snapshot = False
         self.frames_sent = 0
         self._unsubscribes: list[Unsubscribe] = [
             bus.subscribe(GAME, self._on_game),
@@ -156,8 +157,6 @@ class ReplayGame(ListenOnlyNamespace):
 
     # ----- sending (the emitter's sender) -------------------------------------------------------
 
-    _pending_snapshot = False
-
     async def flush(self) -> None:
         """Own poses, worlds, the newest snapshot and the events since the last flush."""
         poses, self._poses = self._poses, {}
@@ -168,7 +167,16 @@ class ReplayGame(ListenOnlyNamespace):
             await self._emitter.emit("world", dict(world), GAME_NS, VIEWERS_ROOM)
         if self._pending_snapshot and self._snapshot is not None:
             self._pending_snapshot = False
-            await self._emitter.emit("snapshot", dict(self._snapshot), GAME_NS, VIEWERS_ROOM)
+            # A viewer still reading earlier ones skips this one (the next replaces it anyway).
+            sio = self._emitter.sio
+            behind = [
+                sid
+                for sid, _ in sio.manager.get_participants(GAME_NS, VIEWERS_ROOM)
+                if backlog(sio, sid, GAME_NS) > MAX_BEHIND
+            ]
+            await self._emitter.emit(
+                "snapshot", dict(self._snapshot), GAME_NS, VIEWERS_ROOM, behind
+            )
         events, self._events = self._events, []
         if events:
             await self._emitter.emit("events", [dict(e) for e in events], GAME_NS, VIEWERS_ROOM)

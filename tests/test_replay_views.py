@@ -26,7 +26,7 @@ from arena.sim.fpv.world import DEFAULT_INTRINSICS, DEFAULT_MOUNT, DEMO_WORLD
 from tests.polling import eventually
 from tests.test_play_page import POSE, WORLD, snapshot
 
-pytestmark = pytest.mark.browser
+pytestmark = [pytest.mark.browser, pytest.mark.timeout(180)]  # Chromium and a 30 s replay
 
 CAMERA = {
     "intrinsics": DEFAULT_INTRINSICS.message(),

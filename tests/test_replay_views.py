@@ -116,7 +116,11 @@ async def test_the_replayed_player_view_shows_the_recorded_video_and_game_and_pa
         assert await page.evaluate("arenaReplay.frames()") <= frames + 1  # one in flight at most
         async with http.get(server.make_url("/api/replay")) as answer:
             assert (await answer.json())["position_s"] == held["position_s"]
-        # play again: frames come again
+        # back to the start (a loaded machine may have reached the recording's end), play again
+        # from the page: frames come again
+        async with http.post(server.make_url("/api/replay"), json={"seek_s": 0}) as answer:
+            assert answer.status == 200 and (await answer.json())["paused"]
+        frames = await page.evaluate("arenaReplay.frames()")
         await page.click("#watch-play")
         await page.wait_for_function(f"arenaReplay.frames() > {frames + 3}", timeout=30_000)
     # the page sends nothing that drives: a drive is refused

@@ -89,6 +89,18 @@ def prune(directory: Path, limits: RecordingLimits, keep: str | None, now: float
 Encoder = Callable[[Any], Any]
 
 
+@dataclass(frozen=True, slots=True)
+class _Queued:
+    """A message waiting for the writer thread (what `put` was given)."""
+
+    channel: Channel
+    log_time_ns: int
+    encode: Encoder
+    value: Any
+    size: int
+    latch: str | None
+
+
 class _OpenFile:
     def __init__(self, path: Path, started: float) -> None:
         self.path = path
@@ -188,7 +200,7 @@ class RecordingWriter:
                     return
                 self._queued_bytes += size
         try:
-            self._queue.put_nowait((channel, log_time_ns, encode, value, size, latch))
+            self._queue.put_nowait(_Queued(channel, log_time_ns, encode, value, size, latch))
         except queue.Full:
             self.dropped += 1
             self._release(size)
@@ -218,28 +230,23 @@ class RecordingWriter:
                 self._close()
                 return
             if item is not None:
-                self._write(*item)
+                self._write(item)
             if time.monotonic() >= next_flush:
                 next_flush = time.monotonic() + self.limits.flush_s
                 self._flush()
 
-    def _write(
-        self,
-        channel: Channel,
-        log_time_ns: int,
-        encode: Encoder,
-        value: Any,
-        size: int = 0,
-        latch: str | None = None,
-    ) -> None:
+    def _write(self, item: _Queued) -> None:
+        channel, log_time_ns, latch = item.channel, item.log_time_ns, item.latch
         try:
-            data = json.dumps(encode(value), separators=(",", ":"), allow_nan=False).encode()
+            data = json.dumps(
+                item.encode(item.value), separators=(",", ":"), allow_nan=False
+            ).encode()
         except (TypeError, ValueError):
             self.failed += 1
             _LOGGER.exception("recording: cannot encode a message for %s", channel.topic)
             return
         finally:
-            self._release(size)
+            self._release(item.size)
         if latch is not None and self._file is None:
             # State alone opens no file: it begins the next one, when something happens.
             self._latched[(channel.topic, latch)] = (channel, data)

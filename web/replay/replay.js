@@ -3,6 +3,7 @@
 import { io } from 'socket.io-client';
 import { $, el, getJson, postJson } from '../shared/common.js';
 import { drawMap } from '../operator/console-map.js';
+import { showReplayState } from './bar.js';
 import { clock, poseBounds } from './logic.js';
 
 const poses = new Map();
@@ -38,16 +39,11 @@ function show(next) {
   state = next;
   showViews(next.video_robots ?? []);
   $('file').textContent = next.file;
-  $('play').textContent = next.paused ? 'Play' : 'Pause';
   const seek = /** @type {HTMLInputElement} */ ($('seek'));
   seek.max = String(next.duration_s);
   if (!dragging) seek.value = String(next.position_s);
-  $('position').textContent = `${clock(next.position_s)} / ${clock(next.duration_s)}`;
   const speed = /** @type {HTMLSelectElement} */ ($('speed'));
-  if (speed.options.length === 0) {
-    for (const s of next.speeds) speed.append(el('option', `${s}×`, { value: String(s) }));
-  }
-  speed.value = String(next.speed);
+  showReplayState(next, { play: $('play'), position: $('position'), speed });
 }
 
 async function control(body) {

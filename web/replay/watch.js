@@ -4,10 +4,10 @@
 // replay's play/pause and speed (GET/POST /api/replay). Nothing here drives a robot.
 import { io } from 'socket.io-client';
 
-import { $, el, getJson, postJson } from '../shared/common.js';
+import { $, getJson, postJson } from '../shared/common.js';
 import { createPlayer } from '../play/player.js';
 import { cameraFromWelcome } from '../play/snapshot.js';
-import { clock } from './logic.js';
+import { showReplayState } from './bar.js';
 
 const player = createPlayer(/** @type {HTMLElement} */ ($('stage')), {});
 let state = null;
@@ -22,13 +22,8 @@ function poseOf(header) {
 function show(next) {
   state = next;
   document.body.dataset.paused = String(next.paused);
-  $('watch-play').textContent = next.paused ? 'Play' : 'Pause';
-  $('watch-position').textContent = `${clock(next.position_s)} / ${clock(next.duration_s)}`;
   const speed = /** @type {HTMLSelectElement} */ ($('watch-speed'));
-  if (speed.options.length === 0) {
-    for (const s of next.speeds) speed.append(el('option', `${s}×`, { value: String(s) }));
-  }
-  speed.value = String(next.speed);
+  showReplayState(next, { play: $('watch-play'), position: $('watch-position'), speed });
 }
 
 async function control(body) {

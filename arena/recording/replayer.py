@@ -158,22 +158,26 @@ def is_state(topic: str) -> bool:
 Decoded = tuple[int, Topic[Any], Any]
 
 
-def _take(messages: Iterator[RecordedMessage]) -> list[Decoded]:
-    batch = []
-    for message in islice(messages, BATCH):
+def _decoded(messages: Iterable[RecordedMessage]) -> list[Decoded]:
+    out = []
+    for message in messages:
         decoded = decode(message)
         if decoded is not None:
-            batch.append((message.log_time_ns, *decoded))
-    return batch
+            out.append((message.log_time_ns, *decoded))
+    return out
+
+
+def _take(messages: Iterator[RecordedMessage]) -> list[Decoded]:
+    """The next batch, decoded (empty at the end)."""
+    while chunk := list(islice(messages, BATCH)):
+        batch = _decoded(chunk)
+        if batch:
+            return batch
+    return []
 
 
 def _read_state(path: Path, topics: list[str]) -> list[Decoded]:
-    state = []
-    for message in iter_recording(path, topics):
-        decoded = decode(message)
-        if decoded is not None:
-            state.append((message.log_time_ns, *decoded))
-    return state
+    return _decoded(iter_recording(path, topics))
 
 
 class Replayer:

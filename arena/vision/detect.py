@@ -149,7 +149,7 @@ class MarkerDetector:
         # found, so the black and white levels come from the flat parts on both sides.
         centred = refine_by_edges(gray, quads, self._cells, samples=16)
         fitted = refine_by_edges(gray, centred, self._cells)
-        unchanged = [i for i in range(len(detections)) if np.array_equal(fitted[i], quads[i])]
+        unchanged = np.flatnonzero(np.all(fitted == quads, axis=(1, 2))).tolist()
         if unchanged:
             fallback = self.refine_subpix(gray, [detections[i] for i in unchanged])
             for i, det in zip(unchanged, fallback, strict=True):

@@ -445,6 +445,6 @@ def _expected_error(
 def _observations(markers: tuple[Detection, ...]) -> tuple[MarkerObservation, ...]:
     """Detections as the shared value type."""
     return tuple(
-        MarkerObservation(d.marker_id, tuple((float(x), float(y)) for x, y in d.corners))
+        MarkerObservation(d.marker_id, tuple((x, y) for x, y in d.corners.tolist()))
         for d in markers
     )

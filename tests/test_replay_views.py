@@ -150,11 +150,12 @@ async def test_a_viewer_must_name_a_recorded_robot(replay: tuple[TestServer, Any
     server, app = replay
     replayer = app[REPLAYER]
     await eventually(lambda: replayer.published > 0, timeout_s=20)  # the game has begun
-    client = socketio.AsyncClient()
-    with pytest.raises(socketio.exceptions.ConnectionError):
-        await client.connect(str(server.make_url("/")), namespaces=["/game"],
-                             transports=["websocket"], auth={"robot": "nobody"})  # fmt: skip
-    await client.disconnect()
+    for auth in ({"robot": "nobody"}, {"robot": ["r1"]}, {"robot": "r" * 500}, None):
+        client = socketio.AsyncClient()
+        with pytest.raises(socketio.exceptions.ConnectionError):
+            await client.connect(str(server.make_url("/")), namespaces=["/game"],
+                                 transports=["websocket"], auth=auth)  # fmt: skip
+        await client.disconnect()
     welcome: list[dict] = []
     client = socketio.AsyncClient()
     client.on("welcome", welcome.append, namespace="/game")

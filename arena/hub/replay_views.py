@@ -115,8 +115,7 @@ class ReplayGame(ListenOnlyNamespace):
     async def on_connect(self, sid: str, environ: dict, auth: Any = None) -> None:
         """A viewer of `auth.robot` (any robot of the recording)."""
         robot = auth.get("robot") if isinstance(auth, dict) else None
-        known = robot in self._robots or robot in self._bus.latest(POSES)
-        if not isinstance(robot, str) or not known:
+        if not isinstance(robot, str) or not self._known(robot):
             names = ", ".join(sorted(self._robots)) or "none"
             raise socketio.exceptions.ConnectionRefusedError(f"say which robot to watch ({names})")
         self._viewers[sid] = _Viewer(sid, robot)
@@ -143,6 +142,12 @@ class ReplayGame(ListenOnlyNamespace):
         reason = "" if recorded else "no video of this robot was recorded"
         status = {"robot": robot, "status": video, "reason": reason, "hint": reason}
         await self._emitter.emit(VIDEO_EVENT, status, GAME_NS, sid)
+
+    def _known(self, robot: str) -> bool:
+        """A robot of the recording: with video, or with poses replayed so far."""
+        return len(robot) <= MAX_NAME and (
+            robot in self._robots or robot in self._bus.latest(POSES)
+        )
 
     async def on_disconnect(self, sid: str, *reason: Any) -> None:
         viewer = self._viewers.pop(sid, None)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import json
 import re
 import sys
@@ -27,6 +28,7 @@ BIN_MS = 0.1
 BINS = 20_000  # up to 2 s; later ones go to the last bin
 STAMP = re.compile(r'"t":(-?[0-9.]+(?:[eE][-+]?[0-9]+)?)')
 CONNECT_AT_ONCE = 25
+CONNECT_S = 45.0
 
 
 class Spectators:
@@ -93,7 +95,9 @@ async def main(args: argparse.Namespace) -> None:
         asyncio.create_task(spectators.one(ports[i % len(ports)], args.address, gate))
         for i in range(args.count)
     ]
-    await spectators.all_opened.wait()
+    # On a starved machine not all connect in time: go on with those that did (the bench says).
+    with contextlib.suppress(TimeoutError):
+        await asyncio.wait_for(spectators.all_opened.wait(), CONNECT_S)
     hello = {
         "connected": spectators.connected,
         "failed": spectators.failed,

@@ -175,3 +175,47 @@ def test_a_replayed_frame_or_game_tick_that_is_malformed_is_skipped() -> None:
     for bad_tick in ({**tick, "tick": True}, {**tick, "events": [1]}, {**tick, "summary": []},
                      {**tick, "snapshot": "x"}, {**tick, "events": [{"type": 5}]}):  # fmt: skip
         assert game_from_message(bad_tick) is None
+
+
+async def test_a_replay_seek_brings_the_kiosk_the_boards_recorded_before_that_point(
+    tmp_path: Path,
+) -> None:
+    import socketio
+    from aiohttp import ClientSession
+    from aiohttp.test_utils import TestServer
+
+    from arena.app.replay import build_replay_app
+    from arena.recording.reader import recording_info
+
+    writer = RecordingWriter(tmp_path, RecordingLimits())
+    writer.start()
+    start = 1_000_000_000_000
+    for i in range(100):  # 10 s of poses; the boards change at 5 s
+        t = start + i * 100_000_000
+        if i in (0, 50):
+            boards = {"boards": {}, "statistics": {"games_played": 1 if i == 0 else 2}}
+            writer.put(schemas.KIOSK, t, dict, boards, latch="scores")
+        writer.put(schemas.POSES, t, pose_message, _pose("r1", i * 0.01, i * 0.1))
+    writer.stop()
+    [recording] = list_recordings(tmp_path)
+    path = tmp_path / recording.name
+    server = TestServer(build_replay_app(path, recording_info(path), paused=True), host="127.0.0.1")
+    await server.start_server()
+    scores: list[int] = []
+    client = socketio.AsyncClient()
+    client.on(
+        "scores", lambda m: scores.append(m["statistics"]["games_played"]), namespace="/kiosk"
+    )
+    try:
+        await client.connect(
+            str(server.make_url("/")), namespaces=["/kiosk"], transports=["websocket"]
+        )
+        await eventually(lambda: scores == [1], timeout_s=10)  # the state at the start
+        async with ClientSession() as http:
+            for seek, expected in ((7.0, 2), (1.0, 1), (5.5, 2)):
+                async with http.post(server.make_url("/api/replay"), json={"seek_s": seek}) as r:
+                    assert r.status == 200
+                await eventually(lambda e=expected: scores[-1] == e, timeout_s=10)  # type: ignore[misc]
+    finally:
+        await client.disconnect()
+        await server.close()

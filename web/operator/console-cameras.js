@@ -1,4 +1,4 @@
-// Every overhead camera at a glance: one tile per camera (its newest frame with the markers the
+// Every overhead camera at a glance (with more than one): one tile per camera (its newest frame with the markers the
 // server drew, its name and status in the colour of its floor outline on the map).
 import { el } from '../shared/common.js';
 
@@ -16,6 +16,7 @@ export function cameraColour(index) {
  * @param {(name: string) => void} onPick
  */
 export function renderCameraTiles(container, cameras, onPick) {
+  container.hidden = cameras.length < 2; // one camera: the large picture above is all of it
   cameras.forEach((s, index) => {
     let tile = /** @type {HTMLElement | null} */ (container.querySelector(`[data-camera="${CSS.escape(s.camera)}"]`));
     if (!tile) {
@@ -38,6 +39,7 @@ export function renderCameraTiles(container, cameras, onPick) {
  * @param {() => boolean} closed
  */
 export function refreshCameraTiles(container, closed) {
+  if (container.hidden) return;
   for (const tile of /** @type {NodeListOf<HTMLElement>} */ (container.querySelectorAll('figure[data-camera]'))) {
     const img = /** @type {HTMLImageElement} */ (tile.querySelector('img'));
     const next = new Image();

@@ -30,9 +30,9 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
+from arena.app.keys import BUS, ROBOTS  # noqa: E402
 from arena.bus import CAMERA_POSES, CAMERA_STATS  # noqa: E402
 from arena.cli.demo_run import running_demo  # noqa: E402
-from arena.keys import BUS, ROBOTS  # noqa: E402
 from arena.model.types import CameraPose, Pose2D  # noqa: E402
 from arena.sim.demo.live import DemoOptions  # noqa: E402
 from arena.sim.players.bots import Bot  # noqa: E402

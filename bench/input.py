@@ -28,9 +28,9 @@ import socketio  # noqa: E402
 from aiohttp import web  # noqa: E402
 
 from arena.app import build_app  # noqa: E402
+from arena.app.keys import BUS, GAME, ROBOTS  # noqa: E402
 from arena.bus import POSES  # noqa: E402
 from arena.config import parse_config  # noqa: E402
-from arena.keys import BUS, GAME, ROBOTS  # noqa: E402
 from arena.model.types import Pose2D, PoseSource, RobotPose  # noqa: E402
 from arena.sim.ports import free_port_block  # noqa: E402
 from arena_robot_clients.sim.robot import SimRobot  # noqa: E402

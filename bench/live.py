@@ -45,11 +45,12 @@ from aiohttp import web
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from arena.app.bus import bus_context
+from arena.app.keys import BUS, SIO, STATE
+from arena.app.namespaces import namespaces_service
 from arena.bus import POSES, Bus
 from arena.cli.track_run import OfflineTracker
 from arena.config import load_config
 from arena.hub.broadcaster import NAMESPACE as STATE_NAMESPACE
-from arena.keys import BUS, SIO
 from arena.model.types import CameraPose, OdometrySample, RobotPose
 from arena.sim.overhead.occlusion import cover_marker
 from arena.sim.overhead.scenario import benchmark_spec, write_scene
@@ -112,7 +113,7 @@ async def _state_server() -> tuple[web.AppRunner, int]:
     app[SIO] = socketio.AsyncServer(async_mode="aiohttp", logger=False)
     app[SIO].attach(app)
     app[BUS] = Bus()
-    app.cleanup_ctx.append(bus_context)
+    app.cleanup_ctx.extend([bus_context, namespaces_service(STATE).context])
     runner = web.AppRunner(app)
     await runner.setup()
     site = web.TCPSite(runner, "127.0.0.1", 0)

@@ -26,9 +26,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from arena.keys import BUS
+
 from arena.bus import POSES
 from arena.config import load_config
-from arena.keys import BUS
 from arena.model.types import CameraPose, RobotPose
 from arena.sim.overhead.multi import side_by_side, write_multi_camera
 from arena.sim.overhead.scene import FloorMarker

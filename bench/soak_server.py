@@ -35,10 +35,10 @@ from aiohttp import web
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
+from arena.app.keys import BUS  # noqa: E402
 from arena.bus import CAMERA_POSES, CAMERA_STATS, GAME, GameFrame  # noqa: E402
 from arena.cli.demo_run import running_demo  # noqa: E402
 from arena.cli.logfilter import rate_limited_handler  # noqa: E402
-from arena.keys import BUS  # noqa: E402
 from arena.sim.demo.live import Demo, DemoOptions  # noqa: E402
 
 _LOGGER = logging.getLogger("bench.soak_server")

@@ -24,11 +24,11 @@ sys.path.insert(0, str(REPO))
 from aiohttp import web  # noqa: E402
 
 from arena.app.bus import bus_context  # noqa: E402
+from arena.app.keys import BUS, SIO  # noqa: E402
 from arena.app.spectators import spectators_context  # noqa: E402
 from arena.bus import POSES, Bus  # noqa: E402
 from arena.hub.engine import ArenaSocketServer  # noqa: E402
 from arena.hub.spectators import ArenaRedisManager  # noqa: E402
-from arena.keys import BUS, SIO  # noqa: E402
 from arena.model.types import Pose2D, PoseSource, RobotPose  # noqa: E402
 
 

@@ -18,11 +18,23 @@ from arena.access.seats import Seats
 from arena.app import body_caps
 from arena.app.bus import bus_context
 from arena.app.cameras import cameras_context
+from arena.app.keys import (
+    BODY_CAPS,
+    BUS,
+    CONFIG,
+    CONTROL,
+    MISSION,
+    MISSIONS,
+    OPERATOR,
+    SEATS,
+    SIO,
+    STATE,
+)
 from arena.app.missions import missions_context
+from arena.app.namespaces import namespaces_service
 from arena.app.robots import robots_context
 from arena.bus import Bus
 from arena.http.micro import MicroApi, mission_of, setup_micro_api
-from arena.keys import BODY_CAPS, BUS, CONFIG, MISSION, MISSIONS, OPERATOR, SEATS, SIO
 from arena.missions.service import MissionService
 from arena.model.types import Pose2D
 from arena.sim.overhead.feed import CameraFeed
@@ -83,7 +95,10 @@ async def arena(
     app[SIO] = socketio.AsyncServer(async_mode="aiohttp", logger=False)
     app[SIO].attach(app)
     app[BUS] = Bus()
-    app.cleanup_ctx.extend([bus_context, cameras_context, robots_context, missions_context()])
+    namespaces = namespaces_service(STATE, CONTROL).context
+    app.cleanup_ctx.extend(
+        [bus_context, cameras_context, robots_context, missions_context(), namespaces]
+    )
     app[MISSION] = mission_of(app[CONFIG])
     setup_micro_api(app, MicroApi(app[CONFIG], app[BUS], app[MISSION], app[OPERATOR]))
     if extra_routes is not None:

@@ -5,13 +5,19 @@ from __future__ import annotations
 from collections.abc import AsyncIterator
 
 import pytest
+import socketio
 from aiohttp import web
 
+from arena.app.bus import BUS_PUSH
 from arena.app.game import GAME_SERVICE
+from arena.app.keys import BUS, CONFIG, OPERATOR, PLAYERS, SEATS, SIO, STATE
+from arena.app.namespaces import namespaces_service
 from arena.app.relay import RELAY_SERVICE
 from arena.app.robots import ROBOTS_SERVICE
 from arena.app.services import MissingService, Service, checked_contexts
-from arena.keys import BUS, CONFIG, OPERATOR, SEATS, SIO
+from arena.bus import Bus
+from arena.hub.broadcaster import Broadcaster, StateNamespace
+from arena.hub.emitter import Emitter
 
 
 async def _nothing(app: web.Application) -> AsyncIterator[None]:
@@ -40,5 +46,22 @@ def test_a_context_listed_before_what_it_needs_is_an_error_naming_both() -> None
 
 def test_a_key_build_app_did_not_set_is_missing_too() -> None:
     app = web.Application()
-    with pytest.raises(MissingService, match="'robots' needs config, bus, seats, operator, sio"):
+    with pytest.raises(MissingService, match="'robots' needs config, bus, seats, operator,"):
         checked_contexts(app, [ROBOTS_SERVICE])
+
+
+def test_namespaces_are_registered_only_after_every_owner_made_its_own() -> None:
+    services = [namespaces_service(STATE, PLAYERS), BUS_PUSH]  # before the bus and without the game
+    with pytest.raises(
+        MissingService, match="'namespaces' needs state_namespace, players_namespace"
+    ):
+        checked_contexts(_built(), services)
+
+
+async def test_the_namespaces_context_registers_each_namespace_it_names() -> None:
+    app = _built()
+    app[SIO] = socketio.AsyncServer(async_mode="aiohttp")
+    app[STATE] = state = StateNamespace(Broadcaster(Bus(), Emitter(app[SIO])))
+    context = namespaces_service(STATE).context(app)
+    await anext(context)
+    assert app[SIO].namespace_handlers == {"/state": state}

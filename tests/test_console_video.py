@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from arena.keys import RELAY
+from arena.app.keys import RELAY
 from tests.game_server_kit import ROBOT_CAMERA_SHADES, game_arena
 from tests.operator_kit import PASSWORD
 from tests.pages_kit import LAPTOP, Pages

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 from pydroid_ipcam import PyDroidIPCam
 
+from arena.app.keys import BUS
 from arena.bus import CAMERA_POSES
 from arena.cli.demo_run import running_demo
-from arena.keys import BUS
 from arena.model.dictionaries import get_dictionary
 from arena.model.types import CameraPose, wrap_angle
 from arena.sim.demo.live import DemoOptions

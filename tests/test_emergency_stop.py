@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
+from arena.app.keys import ROBOTS
 from arena.hub.control import PLAYER_STOPS
-from arena.keys import ROBOTS
 from tests.game_server_kit import game_arena
 from tests.operator_kit import operator_cookie
 from tests.polling import eventually

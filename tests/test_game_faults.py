@@ -11,8 +11,8 @@ import asyncpg
 import pytest
 import socketio
 
+from arena.app.keys import STORE
 from arena.hub import game_push
-from arena.keys import STORE
 from arena.store import EmbeddedPostgres
 from tests.game_server_kit import GameArena, game_arena
 from tests.operator_kit import PASSWORD, operator_cookie

@@ -10,7 +10,7 @@ import pytest
 import socketio
 
 from arena.access.auth import COOKIE_NAME
-from arena.keys import SEATS
+from arena.app.keys import SEATS
 from tests.game_server_kit import game_arena
 from tests.operator_kit import operator_cookie
 from tests.polling import eventually

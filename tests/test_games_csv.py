@@ -13,8 +13,8 @@ import asyncpg
 import pytest
 from aiohttp import ClientPayloadError, ClientSession
 
+from arena.app.keys import STORE
 from arena.http.exports import csv_lines, safe_cell
-from arena.keys import STORE
 from arena.store import EmbeddedPostgres, GameResult
 from arena.store.export import BATCH_ROWS, GAME_COLUMNS
 from tests.http_kit import served_config, serving

@@ -21,8 +21,8 @@ import pytest
 import socketio
 from aiohttp import WSCloseCode, WSMsgType, web
 
+from arena.app.keys import CONTROL, ROBOTS, SIO
 from arena.hub.engine import MAX_MESSAGE_BYTES
-from arena.keys import CONTROL, ROBOTS, SIO
 from arena.sim.ipwebcam.server import IpWebcamSim
 from arena.sim.overhead.scenario import benchmark_spec
 from arena.sim.overhead.scene import SceneRenderer

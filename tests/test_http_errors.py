@@ -8,13 +8,13 @@ from aiohttp import web
 from aiohttp.test_utils import TestClient, TestServer
 
 from arena.access.auth import HOW_TO_SET, OperatorAuth
+from arena.app.keys import BUS, CAMERAS, CONFIG, MISSION, OPERATOR, STORE
 from arena.bus import Bus
 from arena.http.errors import json_errors
 from arena.http.exports import setup_exports
 from arena.http.micro import MicroApi, mission_of, setup_micro_api
 from arena.http.scores import setup_scores
 from arena.http.state import StateRoutes, setup_state
-from arena.keys import BUS, CAMERAS, CONFIG, MISSION, OPERATOR, STORE
 from arena.sim.ports import free_port_block
 from arena.store import Store
 from tests.robots_kit import make_config

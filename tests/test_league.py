@@ -84,8 +84,8 @@ async def test_the_kiosk_shows_this_arenas_board_and_the_leagues(
     from aiohttp.test_utils import TestServer
 
     from arena.app import build_app
+    from arena.app.keys import STORE
     from arena.config import parse_config
-    from arena.keys import STORE
 
     other = await Store.open(pg_database, tmp_path / "b", arena="Hall B")
     try:

@@ -13,7 +13,7 @@ import pytest
 from aiohttp import ClientSession
 
 from arena.access.limits import Slot, WindowLimit
-from arena.keys import OPERATOR
+from arena.app.keys import OPERATOR
 from tests.http_kit import Served, served_config, serving
 from tests.operator_kit import PASSWORD
 from tests.polling import eventually

@@ -17,7 +17,7 @@ import pytest
 import socketio
 from aiohttp import ClientSession, ClientTimeout
 
-from arena.keys import SIO
+from arena.app.keys import SIO
 from tests.game_server_kit import GameArena, game_arena
 from tests.operator_kit import operator_cookie
 from tests.upload_kit import laughing_workbook, not_xml_workbook

@@ -8,9 +8,9 @@ from aiohttp import web
 from aiohttp.test_utils import TestClient, TestServer
 
 from arena.access.auth import OperatorAuth
+from arena.app.keys import BUS, CAMERAS, CONFIG, MISSION
 from arena.bus import POSES, Bus
 from arena.http.micro import MicroApi, mission_of, setup_micro_api
-from arena.keys import BUS, CAMERAS, CONFIG, MISSION
 from arena.model.mission import LocalEstimate, Mission, MissionError, cut_path
 from arena.model.types import Pose2D, PoseSource, RobotPose
 from tests.http_kit import served_config, serving

@@ -9,9 +9,9 @@ from aiohttp import web
 from aiohttp.test_utils import TestServer
 
 from arena.access.auth import OperatorAuth
+from arena.app.keys import BUS, CONFIG, MISSION
 from arena.bus import POSES, Bus
 from arena.http.micro import MicroApi, mission_of, setup_micro_api
-from arena.keys import BUS, CONFIG, MISSION
 from arena.model.types import Pose2D, PoseSource, RobotPose
 from arena_robot_clients.micro.arena_micro import ApiError, ArenaMicroClient
 from tests.robots_kit import make_config

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from aiohttp import ClientSession, CookieJar
 
+from arena.app.keys import BODY_CAPS, BUS, CAMERAS, CONFIG, MISSION, MISSIONS, OPERATOR
 from arena.http.operator import setup_operator
 from arena.http.state import StateRoutes, setup_state
-from arena.keys import BODY_CAPS, BUS, CAMERAS, CONFIG, MISSION, MISSIONS, OPERATOR
 from arena.missions.routes import MissionRoutes, setup_mission_routes
 from arena.missions.runner import RunState
 from tests.missions_kit import arena, facing

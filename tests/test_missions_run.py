@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from arena.keys import MISSIONS as MISSIONS_KEY
+from arena.app.keys import MISSIONS as MISSIONS_KEY
 from arena.missions.runner import RunError, RunState
 from arena.model.types import Pose2D
 from tests.missions_kit import arena, facing, path_error

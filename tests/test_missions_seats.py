@@ -7,9 +7,9 @@ from __future__ import annotations
 import pytest
 from aiohttp import ClientSession, CookieJar
 
+from arena.app.keys import BODY_CAPS, BUS, CONFIG, MISSIONS, OPERATOR, SEATS, STORE
 from arena.http.operator import setup_operator
 from arena.http.play import PlayRoutes, setup_play
-from arena.keys import BODY_CAPS, BUS, CONFIG, MISSIONS, OPERATOR, SEATS, STORE
 from arena.missions.routes import MissionRoutes, setup_mission_routes
 from tests.missions_kit import arena, facing
 

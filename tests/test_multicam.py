@@ -24,9 +24,9 @@ import socketio
 from aiohttp.test_utils import TestServer
 
 from arena.app import build_app
+from arena.app.keys import BUS
 from arena.bus import CAMERA_POSES
 from arena.config import load_config
-from arena.keys import BUS
 from arena.model.types import CameraPose, Pose2D
 from arena.sim.ipwebcam.server import IpWebcamSim
 from arena.sim.overhead.multi import (

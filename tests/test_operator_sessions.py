@@ -13,7 +13,7 @@ import socketio
 from aiohttp import ClientSession, CookieJar
 
 from arena.access.auth import COOKIE_NAME
-from arena.keys import OPERATOR, RELAY, SIO
+from arena.app.keys import OPERATOR, RELAY, SIO
 from tests.game_server_kit import GameArena, game_arena
 from tests.operator_kit import PASSWORD, operator_cookie
 from tests.polling import eventually

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from aiohttp import ClientSession
 
-from arena.keys import STORE
+from arena.app.keys import STORE
 from arena.store import GameResult
 from tests.http_kit import served_config, serving
 from tests.operator_kit import PASSWORD, operator_cookie

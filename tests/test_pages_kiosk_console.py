@@ -14,8 +14,8 @@ import pytest
 from aiohttp.test_utils import TestServer
 
 from arena.app import build_app
+from arena.app.keys import STORE
 from arena.config import parse_config
-from arena.keys import STORE
 from arena.store import GameResult
 from tests.live_kit import live_arena
 from tests.operator_kit import PASSWORD
@@ -156,7 +156,7 @@ async def test_the_console_shows_the_camera_frame_and_the_game_plays_on_its_foot
 ) -> None:
     """world.frame "camera": the robots' markers give the floor; the console shows the frame and
     the floor rectangle the camera sees, and the game's bounds become that rectangle."""
-    from arena.keys import GAME
+    from arena.app.keys import GAME
     from arena.vision.floor import Floor, footprint
 
     async with live_arena(tmp_path, pg_database, robots=3, frame="camera") as arena:

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from arena.keys import SEATS
+from arena.app.keys import SEATS
 from arena.model.types import wrap_angle
 from tests.game_server_kit import ROBOT_CAMERA_SHADES, game_arena
 from tests.operator_kit import PASSWORD

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from arena.keys import RECORDING, ROBOTS
+from arena.app.keys import RECORDING, ROBOTS
 from arena.recording.reader import iter_recording, recording_info
 from arena_robot_clients.sim.robot import SimRobot
 from tests.live_kit import live_arena

@@ -14,11 +14,12 @@ from aiohttp.test_utils import TestServer
 from arena.access.auth import OperatorAuth, setup_operator_sessions
 from arena.access.seats import Seats
 from arena.app.bus import bus_context
+from arena.app.keys import BUS, CONFIG, CONTROL, OPERATOR, ROBOTS, SEATS, SIO, STATE
+from arena.app.namespaces import namespaces_service
 from arena.app.robots import robots_context
 from arena.bus import LINK_STATE, ODOMETRY, POSES, Bus
 from arena.http.operator import setup_operator
 from arena.hub.control import ControlNamespace
-from arena.keys import BUS, CONFIG, CONTROL, OPERATOR, ROBOTS, SEATS, SIO
 from arena.model.types import Pose2D, PoseSource, RobotPose
 from arena.robots.gateway import RobotGateway
 from arena_robot_clients.sim import SimRobot
@@ -48,7 +49,9 @@ async def robot_app(config) -> tuple[web.Application, TestServer]:
     sio.attach(app)
     app[SIO] = sio
     app[BUS] = Bus()
-    app.cleanup_ctx.extend([bus_context, robots_context])
+    app.cleanup_ctx.extend(
+        [bus_context, robots_context, namespaces_service(STATE, CONTROL).context]
+    )
     test_server = TestServer(app, host="127.0.0.1")
     await test_server.start_server()
     return app, test_server

@@ -10,8 +10,8 @@ import asyncpg
 import pytest
 from aiohttp import ClientSession
 
+from arena.app.keys import BUS
 from arena.bus import POSES
-from arena.keys import BUS
 from arena.missions.files import Area, load_mission
 from arena.model.types import Pose2D, PoseSource, RobotPose
 from tests.http_kit import served_config, serving

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from arena.keys import ROBOTS
+from arena.app.keys import ROBOTS
 from arena_robot_clients.sim.robot import SimRobot
 from tests.live_kit import LiveArena, live_arena
 from tests.polling import eventually

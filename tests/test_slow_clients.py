@@ -21,10 +21,10 @@ import pytest
 import socketio
 from aiohttp import ClientSession
 
+from arena.app.keys import SIO
 from arena.http.guard import BODY_TIMEOUT_S, MAX_BODY_BYTES
 from arena.http.runner import HEADER_TIMEOUT_S, LINGER_S
 from arena.hub.engine import MAX_MALFORMED, MAX_MESSAGE_BYTES, PING_INTERVAL_S, PING_TIMEOUT_S
-from arena.keys import SIO
 from tests.http_kit import Served, served_config, serving
 from tests.polling import eventually
 from tests.raw_ws import frame, raw_socketio, raw_upgraded_socketio, read_frame

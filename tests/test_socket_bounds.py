@@ -14,6 +14,7 @@ import socketio
 from aiohttp import web
 from aiohttp.test_utils import TestServer
 
+from arena.app.keys import SIO
 from arena.hub.engine import (
     MAX_ATTACHMENT_BYTES,
     MAX_ATTACHMENTS,
@@ -24,7 +25,6 @@ from arena.hub.engine import (
     SILENT_CLIENT_S,
     ArenaSocketServer,
 )
-from arena.keys import SIO
 from tests.http_kit import Served, served_config, serving
 from tests.raw_ws import binary_frame, frame, raw_socketio, read_frame
 from tests.robots_kit import closed_within

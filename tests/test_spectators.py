@@ -15,10 +15,10 @@ import pytest
 import socketio
 from aiohttp.test_utils import TestServer
 
+from arena.app.keys import BUS, SIO
 from arena.app.spectate import build_spectate_app
 from arena.bus import POSES
 from arena.hub.spectators import SPECTATOR_ROOM, ArenaRedisManager, SpectatorCache, is_public
-from arena.keys import BUS, SIO
 from arena.model.types import Pose2D, PoseSource, RobotPose
 from tests.http_kit import served_config, serving
 from tests.polling import eventually

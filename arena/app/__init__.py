@@ -1,7 +1,7 @@
 """The composition root: `build_app` makes the whole server, one cleanup context per service.
 
 The contexts start in the order listed and stop in reverse; each declares the keys it needs and
-sets (arena/app/services.py), checked when the app is built. Every key is in `arena/keys.py`.
+sets (arena/app/services.py), checked when the app is built. Every key is in `arena/app/keys.py`.
 """
 
 from __future__ import annotations
@@ -17,8 +17,29 @@ from arena.app.bus import BUS_PUSH
 from arena.app.cameras import CAMERAS_SERVICE
 from arena.app.floor_map import FLOOR_MAP_SERVICE
 from arena.app.game import GAME_SERVICE, end_game_for_shutdown
+from arena.app.keys import (
+    BODY_CAPS,
+    BUS,
+    CAMERAS,
+    CONFIG,
+    CONSOLE,
+    CONTROL,
+    FLOOR_MAPPER,
+    KIOSK,
+    MISSION,
+    MISSIONS,
+    OPERATOR,
+    PLAYERS,
+    RECORDING,
+    SEATS,
+    SIO,
+    STARTED_AT,
+    STATE,
+    STORE,
+)
 from arena.app.memory import MEMORY
 from arena.app.missions import missions_service
+from arena.app.namespaces import namespaces_service
 from arena.app.recording import RECORDING_SERVICE
 from arena.app.relay import RELAY_SERVICE
 from arena.app.robots import ROBOTS_SERVICE
@@ -52,21 +73,6 @@ from arena.hub.engine import MAX_MESSAGE_BYTES, ArenaSocketServer
 from arena.hub.engineio_compat import disconnect_all
 from arena.hub.spectators import ArenaRedisManager
 from arena.jsonapi import BodyCaps
-from arena.keys import (
-    BODY_CAPS,
-    BUS,
-    CAMERAS,
-    CONFIG,
-    FLOOR_MAPPER,
-    MISSION,
-    MISSIONS,
-    OPERATOR,
-    RECORDING,
-    SEATS,
-    SIO,
-    STARTED_AT,
-    STORE,
-)
 from arena.missions.files import MissionPlan
 from arena.missions.routes import MISSION_UPLOAD, MissionRoutes, setup_mission_routes
 
@@ -133,6 +139,7 @@ def build_app(
         missions_service(mission),
         RELAY_SERVICE,
         GAME_SERVICE,
+        namespaces_service(STATE, CONTROL, PLAYERS, CONSOLE, KIOSK),  # all of them, in one place
         SPECTATORS,
         MEMORY,  # last: freezes what the others built
     ]

@@ -6,13 +6,12 @@ from collections.abc import AsyncIterator
 
 from aiohttp import web
 
+from arena.app.keys import BUS, EMITTER, SIO, STATE
 from arena.app.services import Service
 from arena.bus import CAMERA_POSES, CAMERA_STATS, LINK_STATE, POSES
-from arena.hub.broadcaster import NAMESPACE as STATE_NAMESPACE
-from arena.hub.broadcaster import Broadcaster
+from arena.hub.broadcaster import Broadcaster, StateNamespace
 from arena.hub.emitter import Emitter
 from arena.hub.spectators import ArenaRedisManager
-from arena.keys import BUS, EMITTER, SIO
 
 BROADCAST_TOPICS = (POSES, CAMERA_POSES, CAMERA_STATS, LINK_STATE)
 
@@ -27,11 +26,11 @@ async def bus_context(app: web.Application) -> AsyncIterator[None]:
     broadcaster = Broadcaster(bus, emitter)
     for topic in BROADCAST_TOPICS:
         broadcaster.add_topic(topic)
-    app[SIO].on("connect", broadcaster.on_connect, namespace=STATE_NAMESPACE)
+    app[STATE] = StateNamespace(broadcaster)
     emitter.add(broadcaster)
     await emitter.start()
     yield
     await emitter.stop()
 
 
-BUS_PUSH = Service("bus", bus_context, needs=(BUS, SIO), provides=(EMITTER,))
+BUS_PUSH = Service("bus", bus_context, needs=(BUS, SIO), provides=(EMITTER, STATE))

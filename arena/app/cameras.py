@@ -10,9 +10,9 @@ from collections.abc import AsyncIterator
 
 from aiohttp import web
 
+from arena.app.keys import BUS, CAMERAS, CONFIG, TRACKER
 from arena.app.services import Service
 from arena.bus import CAMERA_FRAMES, CAMERA_POSES, CAMERA_STATS, FRAME_POSES, ODOMETRY, POSES
-from arena.keys import BUS, CAMERAS, CONFIG, TRACKER
 from arena.tasks import start_task, stop_tasks
 from arena.tracking import Tracker
 from arena.vision.pipeline import CameraTask

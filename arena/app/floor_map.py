@@ -6,8 +6,8 @@ from collections.abc import AsyncIterator
 
 from aiohttp import web
 
+from arena.app.keys import CAMERAS, CONFIG, FLOOR_MAPPER
 from arena.app.services import Service
-from arena.keys import CAMERAS, CONFIG, FLOOR_MAPPER
 from arena.vision.mapping import FloorMapper
 from arena.vision.processor import FrameProcessor
 

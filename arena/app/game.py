@@ -1,4 +1,5 @@
-"""The game as one cleanup context: the loop, its broadcaster, and `/game`, `/operator`, `/kiosk`.
+"""The game as one cleanup context: the loop, its pushes, and the `/game`, `/operator`, `/kiosk`
+namespaces (registered with the others by arena/app/namespaces.py).
 
 It starts after the video relay's context: the players' and the operator's video come from it.
 """
@@ -12,6 +13,23 @@ from typing import TYPE_CHECKING
 
 from aiohttp import web
 
+from arena.app.keys import (
+    BUS,
+    CAMERAS,
+    CONFIG,
+    CONSOLE,
+    CONTROL,
+    EMITTER,
+    GAME,
+    KIOSK,
+    KIOSK_BOARDS,
+    OPERATOR,
+    PLAYERS,
+    RELAY,
+    ROBOTS,
+    SEATS,
+    STORE,
+)
 from arena.app.services import Service
 from arena.bus import CAMERA_STATS, GAME_COMMANDS, Bus, GameAction, GameCommand
 from arena.game.loop import GameLoop
@@ -20,21 +38,6 @@ from arena.hub.game import GameNamespace
 from arena.hub.game_push import GamePush
 from arena.hub.kiosk import KioskNamespace
 from arena.hub.operator import OperatorNamespace
-from arena.keys import (
-    BUS,
-    CAMERAS,
-    CONFIG,
-    CONTROL,
-    EMITTER,
-    GAME,
-    KIOSK_BOARDS,
-    OPERATOR,
-    RELAY,
-    ROBOTS,
-    SEATS,
-    SIO,
-    STORE,
-)
 
 if TYPE_CHECKING:
     from arena.vision.pipeline import CameraStats
@@ -67,8 +70,8 @@ async def end_game_for_shutdown(app: web.Application) -> None:
 
 
 async def game_context(app: web.Application) -> AsyncIterator[None]:
-    """Namespaces first, then the broadcaster, then (with a [game] table) the loop."""
-    config, bus, sio, seats = app[CONFIG], app[BUS], app[SIO], app[SEATS]
+    """The namespaces and their pushes first, then (with a [game] table) the loop."""
+    config, bus, seats = app[CONFIG], app[BUS], app[SEATS]
     control, gateway = app[CONTROL], app[ROBOTS].gateway
     unsubscribe = seats.on_release(lambda seat, why: control.stop_robot(seat.robot))
     relay = app[RELAY]
@@ -81,15 +84,14 @@ async def game_context(app: web.Application) -> AsyncIterator[None]:
         lambda robot: relay.camera_info(robot, *STREAM_SIZE),
         app[STORE],
     )
-    players = GameNamespace(bus, seats, control, push.welcome, relay.watch, time.monotonic)
-    sio.register_namespace(players)
-    cameras = app[CAMERAS]
-    sio.register_namespace(
-        OperatorNamespace(
-            bus, app[OPERATOR], gateway, cameras, relay.watch, robots, push.operator_snapshot
-        )
+    players = app[PLAYERS] = GameNamespace(
+        bus, seats, control, push.welcome, relay.watch, time.monotonic
     )
-    sio.register_namespace(KioskNamespace(push.boards))
+    cameras = app[CAMERAS]
+    app[CONSOLE] = OperatorNamespace(
+        bus, app[OPERATOR], gateway, cameras, relay.watch, robots, push.operator_snapshot
+    )
+    app[KIOSK] = KioskNamespace(push.boards)
     app[KIOSK_BOARDS] = push.boards
     remove_push = app[EMITTER].add(push)
     if config.recording is not None:
@@ -124,5 +126,6 @@ async def game_context(app: web.Application) -> AsyncIterator[None]:
 GAME_SERVICE = Service(
     "game",
     game_context,
-    needs=(CONFIG, BUS, SIO, SEATS, OPERATOR, STORE, EMITTER, CAMERAS, ROBOTS, CONTROL, RELAY),
+    needs=(CONFIG, BUS, SEATS, OPERATOR, STORE, EMITTER, CAMERAS, ROBOTS, CONTROL, RELAY),
+    provides=(PLAYERS, CONSOLE, KIOSK, KIOSK_BOARDS),
 )

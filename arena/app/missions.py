@@ -7,10 +7,10 @@ from typing import TYPE_CHECKING, cast
 
 from aiohttp import web
 
+from arena.app.keys import BUS, CONFIG, MISSION, MISSIONS, ROBOTS, SEATS, STORE
 from arena.app.mission_state import MissionStateKeeper
 from arena.app.services import Service
 from arena.bus import POSES
-from arena.keys import BUS, CONFIG, MISSION, MISSIONS, ROBOTS, SEATS, STORE
 from arena.missions.files import MissionPlan
 from arena.missions.service import MissionService
 

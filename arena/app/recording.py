@@ -9,8 +9,8 @@ from collections.abc import AsyncIterator
 
 from aiohttp import web
 
+from arena.app.keys import BUS, CONFIG, RECORDING
 from arena.app.services import Service
-from arena.keys import BUS, CONFIG, RECORDING
 from arena.recording.recorder import Recorder
 from arena.recording.writer import RecordingLimits, RecordingWriter
 

@@ -7,10 +7,10 @@ from collections.abc import AsyncIterator
 
 from aiohttp import web
 
+from arena.app.keys import BUS, CONFIG, RELAY, SIO
 from arena.app.services import Service
 from arena.bus import FRAME_POSES, POSES, ROBOT_FRAMES
 from arena.hub.relay import VideoRelay
-from arena.keys import BUS, CONFIG, RELAY, SIO
 
 
 async def relay_context(app: web.Application) -> AsyncIterator[None]:

@@ -14,6 +14,8 @@ from pathlib import Path
 from aiohttp import web
 
 from arena.app.bus import bus_context
+from arena.app.keys import BUS, EMITTER, SIO, STATE
+from arena.app.namespaces import namespaces_service
 from arena.bus import Bus
 from arena.http.errors import json_errors
 from arena.http.guard import body_deadline, host_check, same_origin_writes
@@ -22,12 +24,14 @@ from arena.http.static import setup_static
 from arena.hub.engine import ArenaSocketServer
 from arena.hub.engineio_compat import disconnect_all
 from arena.hub.replay_views import ReplayGame, ReplayKiosk
-from arena.keys import BUS, EMITTER, SIO
 from arena.recording import schemas
 from arena.recording.playback import PlaybackClock
 from arena.recording.reader import RecordingInfo
 from arena.recording.replayer import Replayer
 from arena.tasks import start_task, stop_tasks
+
+REPLAY_GAME = web.AppKey("replay_game", ReplayGame)
+REPLAY_KIOSK = web.AppKey("replay_kiosk", ReplayKiosk)
 
 
 def video_robots(info: RecordingInfo) -> list[str]:
@@ -41,14 +45,15 @@ def video_robots(info: RecordingInfo) -> list[str]:
 
 
 def views_context(info: RecordingInfo) -> Callable[[web.Application], AsyncIterator[None]]:
-    """`/game` and `/kiosk` of the replay, sent through the emitter."""
+    """`/game` and `/kiosk` of the replay, sent through the emitter (registered with `/state`
+    by `namespaces_service`)."""
 
     async def views_context(app: web.Application) -> AsyncIterator[None]:
-        emitter, sio = app[EMITTER], app[SIO]
-        game = ReplayGame(app[BUS], emitter, {robot: True for robot in video_robots(info)})
-        kiosk = ReplayKiosk(app[BUS], emitter)
-        sio.register_namespace(game)
-        sio.register_namespace(kiosk)
+        emitter = app[EMITTER]
+        game = app[REPLAY_GAME] = ReplayGame(
+            app[BUS], emitter, {robot: True for robot in video_robots(info)}
+        )
+        kiosk = app[REPLAY_KIOSK] = ReplayKiosk(app[BUS], emitter)
         removes = [emitter.add(game), emitter.add(kiosk)]
         try:
             yield
@@ -94,7 +99,12 @@ def build_replay_app(
     app[SIO].attach(app)
     app.on_shutdown.append(lambda app: disconnect_all(app[SIO]))
     app.cleanup_ctx.extend(
-        [bus_context, views_context(info), replay_context(path, info, speed, paused)]
+        [
+            bus_context,
+            views_context(info),
+            namespaces_service(STATE, REPLAY_GAME, REPLAY_KIOSK).context,
+            replay_context(path, info, speed, paused),
+        ]
     )
     setup_replay(app, path.name, video_robots(info))
     setup_static(app, replaced=("/play",))

@@ -6,10 +6,10 @@ from collections.abc import AsyncIterator
 
 from aiohttp import web
 
+from arena.app.keys import BUS, CONFIG, CONTROL, OPERATOR, ROBOTS, SEATS
 from arena.app.services import Service
 from arena.bus import DRIVE_COMMANDS, LINK_STATE, ODOMETRY, POSES
 from arena.hub.control import ControlNamespace
-from arena.keys import BUS, CONFIG, CONTROL, OPERATOR, ROBOTS, SEATS, SIO
 from arena.robots.fleet import RobotFleet
 
 
@@ -23,9 +23,7 @@ async def robots_context(app: web.Application) -> AsyncIterator[None]:
         on_drive_sent=lambda command: bus.publish(DRIVE_COMMANDS, command),
     )
     await fleet.start()
-    # Registered before the server accepts connections: runner.setup() runs the contexts first.
     control = app[CONTROL] = ControlNamespace(fleet.gateway, app[SEATS], app[OPERATOR])
-    app[SIO].register_namespace(control)
     unsubscribe = bus.subscribe(POSES, fleet.on_pose)
     try:
         yield
@@ -38,6 +36,6 @@ async def robots_context(app: web.Application) -> AsyncIterator[None]:
 ROBOTS_SERVICE = Service(
     "robots",
     robots_context,
-    needs=(CONFIG, BUS, SEATS, OPERATOR, SIO),
+    needs=(CONFIG, BUS, SEATS, OPERATOR),
     provides=(ROBOTS, CONTROL),
 )

@@ -6,10 +6,10 @@ from collections.abc import AsyncIterator
 
 from aiohttp import web
 
+from arena.app.keys import OPERATOR, SIO
 from arena.app.services import Service
 from arena.hub.engineio_compat import CompatSocketServer
 from arena.hub.sessions import SessionSockets
-from arena.keys import OPERATOR, SIO
 
 
 async def session_sockets_context(app: web.Application) -> AsyncIterator[None]:

@@ -13,6 +13,7 @@ from typing import Any
 
 from aiohttp import web
 
+from arena.app.keys import CONFIG, SIO
 from arena.config import ArenaConfig
 from arena.http.errors import json_errors
 from arena.http.guard import body_deadline, host_check, same_origin_writes
@@ -27,7 +28,6 @@ from arena.hub.spectators import (
     follow_arena,
     is_public,
 )
-from arena.keys import CONFIG, SIO
 from arena.tasks import start_task, stop_tasks
 
 CACHE = web.AppKey("spectator_cache", SpectatorCache)

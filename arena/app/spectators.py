@@ -7,10 +7,10 @@ from collections.abc import AsyncIterator
 from aiohttp import web
 
 from arena.app.bus import BROADCAST_TOPICS
+from arena.app.keys import BUS, KIOSK_BOARDS, SIO
 from arena.app.services import Service
 from arena.hub.broadcaster import state_snapshot
 from arena.hub.spectators import ArenaRedisManager, refresh_spectators
-from arena.keys import BUS, KIOSK_BOARDS, SIO
 from arena.tasks import start_task, stop_tasks
 
 

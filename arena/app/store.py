@@ -7,8 +7,8 @@ from collections.abc import AsyncIterator, Callable
 
 from aiohttp import web
 
+from arena.app.keys import CONFIG, STORE
 from arena.app.services import Service
-from arena.keys import CONFIG, STORE
 
 _LOGGER = logging.getLogger(__name__)
 

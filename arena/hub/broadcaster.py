@@ -15,6 +15,7 @@ from typing import Any
 from arena.bus import Bus, Topic, Unsubscribe
 from arena.hub.emitter import Emitter
 from arena.hub.engineio_compat import backlog
+from arena.hub.kiosk import ListenOnlyNamespace
 from arena.model.jsonable import to_jsonable
 from arena.model.rate import TokenBucket
 
@@ -120,3 +121,14 @@ class Broadcaster:
         await self._emitter.emit("diff", diff, NAMESPACE)
         self.emitted += 1
         return None
+
+
+class StateNamespace(ListenOnlyNamespace):
+    """`/state` (public, read-only): each connection starts from the broadcaster's snapshot."""
+
+    def __init__(self, broadcaster: Broadcaster) -> None:
+        super().__init__(NAMESPACE)
+        self._broadcaster = broadcaster
+
+    async def on_connect(self, sid: str, environ: dict, auth: Any = None) -> None:
+        await self._broadcaster.on_connect(sid, environ, auth)

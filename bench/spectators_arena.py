@@ -24,7 +24,8 @@ sys.path.insert(0, str(REPO))
 from aiohttp import web  # noqa: E402
 
 from arena.app.bus import bus_context  # noqa: E402
-from arena.app.keys import BUS, SIO  # noqa: E402
+from arena.app.keys import BUS, SIO, STATE  # noqa: E402
+from arena.app.namespaces import namespaces_service  # noqa: E402
 from arena.app.spectators import spectators_context  # noqa: E402
 from arena.bus import POSES, Bus  # noqa: E402
 from arena.hub.engine import ArenaSocketServer  # noqa: E402
@@ -50,7 +51,7 @@ async def main(args: argparse.Namespace) -> None:
     app[BUS] = Bus()
     app[SIO] = ArenaSocketServer(client_manager=ArenaRedisManager(args.redis_url))
     app[SIO].attach(app)
-    app.cleanup_ctx.extend([bus_context, spectators_context])
+    app.cleanup_ctx.extend([bus_context, namespaces_service(STATE).context, spectators_context])
     runner = web.AppRunner(app)
     await runner.setup()
     await web.TCPSite(runner, "127.0.0.1", args.port).start()

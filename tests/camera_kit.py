@@ -7,7 +7,7 @@ import asyncio
 from arena.vision.frames import Frame, FrameSource
 
 
-async def take_frames(source: FrameSource, count: int, limit_s: float = 5.0) -> list[Frame]:
+async def take_frames(source: FrameSource, count: int, limit_s: float = 30.0) -> list[Frame]:
     """The next `count` frames of `source`, or TimeoutError after `limit_s`."""
     frames: list[Frame] = []
     async with asyncio.timeout(limit_s):

@@ -71,6 +71,12 @@ class LiveArena:
         )
 
 
+# A browser starved by a loaded machine answers pings late; the 3 s cut of a silent one would make
+# it reconnect halfway through a test about something else (tests/test_socket_bounds.py and
+# tests/test_slow_clients.py hold the cut itself).
+SLOW_BROWSERS = "\n[hub]\nsilent_client_s = 30\n"
+
+
 @contextlib.asynccontextmanager
 async def arena_server(
     tmp_path: Path,
@@ -105,6 +111,7 @@ async def arena_server(
         + f"\n[server]\ndata_dir = 'data'\n[gateway]\nhost = '127.0.0.1'\nmain_port = {base}\n"
         f"pool_ports = [{base + 1}, {base + ports - 1}]\n[operator]\npassword = '{PASSWORD}'\n"
         + extra_toml
+        + ("" if "[hub]" in extra_toml else SLOW_BROWSERS)
     )
     config = load_config(tmp_path / "arena.toml")
     app = build_app(config, database_url=database_url)

@@ -12,7 +12,7 @@ T = TypeVar("T")
 
 async def eventually(
     probe: Callable[[], T | Awaitable[T]],
-    timeout_s: float = 3.0,
+    timeout_s: float = 20.0,
     interval_s: float = 0.02,
     *,
     until: Callable[[T], Any] = bool,
@@ -20,7 +20,8 @@ async def eventually(
     """Call `probe()` (plain or async) until `until(value)` holds and return that value.
 
     Fails the test with the last value seen when `timeout_s` passes first, including when one
-    awaited probe is still running then.
+    awaited probe is still running then. `timeout_s` is a ceiling for a machine busy with other
+    work, never a bound the behaviour is held to: a passing test returns as soon as it holds.
     """
     last: Any = "(no answer yet)"
     try:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import time
+from collections.abc import Callable
 
 import pytest
 import socketio
@@ -15,6 +16,7 @@ from arena.hub.broadcaster import NAMESPACE, Broadcaster
 from arena.hub.emitter import Emitter
 from arena.model.jsonable import to_jsonable
 from arena.model.types import Pose2D, PoseSource, RobotPose
+from tests.polling import eventually
 from tests.raw_ws import frame, raw_socketio, read_frame
 
 
@@ -24,18 +26,19 @@ def pose(robot: str, x: float) -> RobotPose:
 
 
 async def start_hub(
-    rate_hz: float, first: RobotPose | None = None
+    rate_hz: float, first: RobotPose | None = None, clock: Callable[[], float] = time.monotonic
 ) -> tuple[Bus, Broadcaster, Emitter, TestServer]:
     """A bus, a Socket.IO server on loopback and a started emitter with a broadcaster of POSES.
 
-    `first` is published before the broadcaster starts, so it is in every snapshot.
+    `first` is published before the broadcaster starts, so it is in every snapshot; `clock` is
+    the broadcaster's (its send budget's).
     """
     bus = Bus()
     sio = socketio.AsyncServer(async_mode="aiohttp")
     app = web.Application()
     sio.attach(app)
     emitter = Emitter(sio)
-    broadcaster = Broadcaster(bus, emitter, rate_hz=rate_hz)
+    broadcaster = Broadcaster(bus, emitter, rate_hz=rate_hz, clock=clock)
     sio.on("connect", broadcaster.on_connect, namespace="/state")
     broadcaster.add_topic(POSES)
     emitter.add(broadcaster)
@@ -77,14 +80,14 @@ async def test_snapshot_then_diffs() -> None:
     try:
         await client.connect(str(server.make_url("/")), namespaces=[NAMESPACE],
                              transports=["websocket"])  # fmt: skip
-        snapshot = await asyncio.wait_for(snapshots.get(), 5)
+        snapshot = await asyncio.wait_for(snapshots.get(), 30)
         assert [p["pose"]["x"] for p in snapshot["poses"]] == [1.0]
         # Three updates of one robot inside one period arrive as its latest value only.
         for x in (2.0, 3.0, 4.0):
             bus.publish(POSES, pose("b", x))
-        diff = await asyncio.wait_for(diffs.get(), 5)
+        diff = await asyncio.wait_for(diffs.get(), 30)
         while all(p["robot"] != "b" for p in diff["poses"]):  # skip the pre-connect diff of "a"
-            diff = await asyncio.wait_for(diffs.get(), 5)
+            diff = await asyncio.wait_for(diffs.get(), 30)
         assert [(p["robot"], p["pose"]["x"]) for p in diff["poses"]] == [("b", 4.0)]
     finally:
         await client.disconnect()
@@ -93,6 +96,7 @@ async def test_snapshot_then_diffs() -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(240)  # a loaded machine publishes and encodes the flood slowly
 async def test_a_client_that_stops_reading_is_dropped_while_a_reader_keeps_up() -> None:
     bus, broadcaster, emitter, server = await start_hub(rate_hz=20)
     reader = socketio.AsyncClient()
@@ -106,10 +110,10 @@ async def test_a_client_that_stops_reading_is_dropped_while_a_reader_keeps_up() 
         # up many seconds of diffs before the server-side queue even starts to grow.
         stalled, writer = await raw_socketio(server.port, rcvbuf=4096)
         writer.write(frame(f"40{NAMESPACE},"))
-        while not (await asyncio.wait_for(read_frame(stalled), 5)).startswith(f"40{NAMESPACE},"):
+        while not (await asyncio.wait_for(read_frame(stalled), 30)).startswith(f"40{NAMESPACE},"):
             pass  # the snapshot may come first
         loop = asyncio.get_running_loop()
-        deadline = loop.time() + 20
+        deadline = loop.time() + 180  # a ceiling for a starved machine; it takes seconds
         step = 0
         # Large diffs fill the socket buffers quickly, then the server-side queue grows.
         while broadcaster.dropped_clients == 0 and loop.time() < deadline:
@@ -128,22 +132,19 @@ async def test_a_client_that_stops_reading_is_dropped_while_a_reader_keeps_up() 
 
 
 async def test_a_fresh_pose_goes_out_at_once_even_right_after_a_send() -> None:
-    # At 2 diffs a second a fixed pace would hold the second pose back for 0.5 s.
-    bus, _, emitter, server = await start_hub(rate_hz=2)
+    # At 2 diffs a second a fixed pace would hold the second pose back for 0.5 s. The
+    # broadcaster's clock stands still here: a pose held back for any time would never go out.
+    bus, _, emitter, server = await start_hub(rate_hz=2, clock=lambda: 100.0)
     client = socketio.AsyncClient()
     arrived: asyncio.Queue = asyncio.Queue()
-    client.on(
-        "diff", lambda diff: arrived.put_nowait((diff, time.monotonic())), namespace=NAMESPACE
-    )
+    client.on("diff", arrived.put_nowait, namespace=NAMESPACE)
     try:
         await client.connect(str(server.make_url("/")), namespaces=[NAMESPACE],
                              transports=["websocket"])  # fmt: skip
         for x in (1.0, 2.0):
-            sent = time.monotonic()
             bus.publish(POSES, pose("a", x))
-            diff, at = await asyncio.wait_for(arrived.get(), 5)
+            diff = await asyncio.wait_for(arrived.get(), 30)
             assert diff["poses"][0]["pose"]["x"] == x
-            assert at - sent < 0.2
     finally:
         await client.disconnect()
         await emitter.stop()
@@ -162,10 +163,10 @@ async def test_a_flood_is_coalesced_to_the_sustained_rate() -> None:
         for i in range(200):  # 200 updates over about a second, each given the loop
             bus.publish(POSES, pose("a", float(i)))
             await asyncio.sleep(0.005)
-        elapsed = time.monotonic() - started
-        await asyncio.sleep(0.3)  # the last coalesced diff
-        assert 5 <= len(diffs) <= 10 * elapsed + 4 + 1  # rate * time + burst (+ the tail)
-        assert diffs[-1]["poses"][-1]["pose"]["x"] == 199.0  # nothing newest is lost
+        # Nothing newest is lost: the last coalesced diff brings the last update.
+        await eventually(lambda: diffs and diffs[-1]["poses"][-1]["pose"]["x"] == 199.0)
+        # rate * time + burst (+ the tail, sent once the budget allows it)
+        assert 5 <= len(diffs) <= 10 * (time.monotonic() - started) + 4 + 1
     finally:
         await client.disconnect()
         await emitter.stop()

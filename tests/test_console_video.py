@@ -77,8 +77,8 @@ async def test_the_console_shows_a_robots_video_on_demand(
         # Switching: r2 has no camera (said in words); r1 is no longer watched, nor pulled.
         await console.select_option("#video-robot", "r2")
         await console.wait_for_selector("#video-status:has-text('r2 has no camera.')")
-        await eventually(lambda: relay.stats()["r1"]["viewers"] == 0, timeout_s=3)
-        await eventually(lambda: not relay.stats()["r1"]["pulling"], timeout_s=3)
+        await eventually(lambda: relay.stats()["r1"]["viewers"] == 0, timeout_s=20)
+        await eventually(lambda: not relay.stats()["r1"]["pulling"], timeout_s=20)
         assert await console.evaluate("[arenaVideo.robot, arenaVideo.frames]") == ["r2", 0]
         assert await console.text_content("#video-caption") == ""
 
@@ -86,17 +86,17 @@ async def test_the_console_shows_a_robots_video_on_demand(
         await console.select_option("#video-robot", "r1")
         await console.wait_for_function("window.arenaVideo.frames >= 2", timeout=10_000)
         await console.click("#video-stop")
-        await eventually(lambda: not relay.stats()["r1"]["pulling"], timeout_s=3)
+        await eventually(lambda: not relay.stats()["r1"]["pulling"], timeout_s=20)
         assert relay.stats()["r1"]["viewers"] == 0
         assert await console.text_content("#video-status") == "Not watching: choose a robot."
         assert await console.input_value("#video-robot") == ""
 
         # Watching when the console closes (sign-out): the watch ends with its connection.
         await console.select_option("#video-robot", "r1")
-        await eventually(lambda: relay.stats()["r1"]["viewers"] == 1, timeout_s=5)
+        await eventually(lambda: relay.stats()["r1"]["viewers"] == 1, timeout_s=20)
         await console.click("#logout")
         await console.wait_for_selector("#login:not([hidden])")
-        await eventually(lambda: relay.stats()["r1"]["viewers"] == 0, timeout_s=5)
-        await eventually(lambda: not relay.stats()["r1"]["pulling"], timeout_s=3)
+        await eventually(lambda: relay.stats()["r1"]["viewers"] == 0, timeout_s=20)
+        await eventually(lambda: not relay.stats()["r1"]["pulling"], timeout_s=20)
         assert await console.locator("#video").count() == 0
         assert pages.errors == []

@@ -89,7 +89,7 @@ async def test_a_seat_expires_when_its_browser_stays_away(pg_database: str, tmp_
         await a.wait("welcome")
         await client.disconnect()
         seats = arena.live.app[SEATS]
-        await eventually(lambda: len(seats) == 0, timeout_s=5.0)
+        await eventually(lambda: len(seats) == 0, timeout_s=20)
         # The expired cookie is refused, and the robot is free for someone else.
         with pytest.raises(socketio.exceptions.ConnectionError):
             await a.connect("/game")

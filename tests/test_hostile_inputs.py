@@ -84,7 +84,7 @@ async def assert_serving(live: LiveArena) -> None:
     assert alive_tasks(live) == {*LONG_LIVED, f"frames {live.camera_url}"}
     assert live.app[ROBOTS].gateway.running
     frames = (await live.camera_stats())["frames"]
-    await live.wait_camera(lambda s: s["frames"] > frames, timeout_s=5.0)
+    await live.wait_camera(lambda s: s["frames"] > frames, timeout_s=20)
 
 
 async def expect_error(
@@ -372,22 +372,22 @@ async def test_socketio_bad_events_are_answered_and_a_vanished_browser_stops_its
                 await client.emit("drive", payload, namespace="/control")
             for _ in range(200):
                 await client.emit("warp", None, namespace="/control")
-        await eventually(lambda: live.app[SIO].dropped_flooding == 1, timeout_s=5.0)
-        await eventually(lambda: not client.connected, timeout_s=5.0)
+        await eventually(lambda: live.app[SIO].dropped_flooding == 1, timeout_s=20)
+        await eventually(lambda: not client.connected, timeout_s=20)
         client = await sio_client(live, ["/control"])
         ack = await client.call(
             "drive", {"robot": "r1", "left": 2.0, "right": 2.0}, namespace="/control", timeout=5
         )
         assert ack == {"ok": True}
-        await eventually(lambda: robot.wheels == (2.0, 2.0), timeout_s=2.0)
+        await eventually(lambda: robot.wheels == (2.0, 2.0), timeout_s=20)
 
         # The browser vanishes without a goodbye (transport cut): its robot is stopped.
         stops = robot.stops
         # No engine.io close packet, no websocket close frame: the TCP connection just dies.
         client.eio.ws._conn.transport.abort()
-        await eventually(lambda: robot.stops > stops, timeout_s=2.0)
+        await eventually(lambda: robot.stops > stops, timeout_s=20)
         assert robot.wheels == (0.0, 0.0)
-        await eventually(lambda: not control._driving, timeout_s=2.0)
+        await eventually(lambda: not control._driving, timeout_s=20)
     finally:
         with contextlib.suppress(Exception):
             await client.disconnect()
@@ -646,11 +646,11 @@ async def test_camera_survives_a_hostile_stream_reports_it_and_recovers(
             assert camera.connections == 1  # all of that on one connection, no reconnect
 
             camera.mode = "stall"
-            offline = await live.wait_camera(lambda s: s["status"] == "offline", timeout_s=8.0)
+            offline = await live.wait_camera(lambda s: s["status"] == "offline", timeout_s=20)
             assert offline["reconnects"] >= 1
             back = await live.wait_camera(
                 lambda s: s["status"] == "ok" and s["frames"] > offline["frames"] + 5,
-                timeout_s=8.0,
+                timeout_s=20,
             )
             assert camera.connections == 2 and back["errors"] == 0
             await assert_serving(live)

@@ -128,26 +128,26 @@ async def test_pi_client_against_the_real_gateway(pins):
     await gateway.start()
     try:
         with _PiRobot(config, "drawer", pins) as robot:
-            await eventually(lambda: gateway.links["drawer"].connected, timeout_s=5.0)
+            await eventually(lambda: gateway.links["drawer"].connected, timeout_s=20)
             assert gateway.drive("drawer", 2.5, -1.0, ttl_s=0.3)
             await eventually(lambda: pulse_ms(pins, 12) == pytest.approx(1.75))
             assert pulse_ms(pins, 13) == pytest.approx(1.6)  # -1/5 mirrored
             # Odometry from the commanded speeds, as the robot has no encoders.
             await eventually(lambda: any(s.omega_left == 2.5 for s in odometry))
             assert any(s.omega_right == -1.0 for s in odometry)
-            await eventually(lambda: pulse_ms(pins, 12) == 0.0, timeout_s=1.0)  # the ttl ran out
+            await eventually(lambda: pulse_ms(pins, 12) == 0.0, timeout_s=20)  # the ttl ran out
             assert pulse_ms(pins, 13) == 0.0 and robot.wheels.speeds() == (0.0, 0.0)
             gateway.pen("drawer", True)
             await eventually(lambda: pulse_ms(pins, 18) == pytest.approx(0.5 + 2.0 * 30 / 180))
             # The link drops: the pen goes up, the client reconnects and is sent the pen again.
             assert gateway.disconnect("drawer", "test drops it")
-            await eventually(lambda: robot.client.connects == 2, timeout_s=5.0)
+            await eventually(lambda: robot.client.connects == 2, timeout_s=20)
             await eventually(lambda: robot.pen.down)
             assert robot.pen.history == [True, False, True]
             gateway.drive("drawer", 5.0, 5.0, ttl_s=2.0)
             await eventually(lambda: pulse_ms(pins, 12) == pytest.approx(2.0))
             await gateway.stop()  # shutdown: the robot is told to stop
-            await eventually(lambda: pulse_ms(pins, 12) == 0.0, timeout_s=2.0)
+            await eventually(lambda: pulse_ms(pins, 12) == 0.0, timeout_s=20)
     finally:
         await gateway.stop()
 

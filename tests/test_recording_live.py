@@ -32,7 +32,7 @@ async def test_the_server_records_camera_poses_and_drive_commands_the_operator_c
             shown = {r["name"]: r["pose"]["pose"] for r in robots["robots"]}
             fleet = arena.app[ROBOTS].gateway
             await eventually(lambda: fleet.drive("r1", 1.5, -1.5, ttl_s=0.2) is not None)
-            await eventually(lambda: robot.wheels == (1.5, -1.5), timeout_s=5)
+            await eventually(lambda: robot.wheels == (1.5, -1.5), timeout_s=20)
             writer = arena.app[RECORDING]
             await eventually(lambda: writer.written > 20 and writer.flushes > 0, timeout_s=10)
 

@@ -65,7 +65,7 @@ async def test_an_idle_flood_from_one_address_does_not_keep_robots_out(gateway_f
 
     floods = [asyncio.create_task(flooder()) for _ in range(64)]
     try:
-        await eventually(lambda: opened >= 64, timeout_s=5)
+        await eventually(lambda: opened >= 64, timeout_s=20)
         joins = 0
         for _ in range(10):
             link = await join(config, "r1")
@@ -88,7 +88,7 @@ async def test_an_idle_connection_is_cut_fast_but_a_slow_hello_still_gets_in(gat
     gateway = await gateway_for(config)
     idle = await LineClient.connect(config.gateway.main_port)
     started = time.monotonic()
-    assert await idle.closed(timeout_s=3.0)
+    assert await idle.closed(timeout_s=20)
     assert time.monotonic() - started < IDLE_CUT_S + 0.5
     # A robot that starts its hello at once but finishes it slowly is not idle.
     slow = await LineClient.connect(config.gateway.main_port)
@@ -178,7 +178,7 @@ async def test_a_stop_cancels_a_drive_waiting_for_its_slot(gateway_for) -> None:
     assert first["left"] == 1.0
     assert (await link.recv_type("stop")) == {"type": "stop"}
     with pytest.raises(TimeoutError):
-        await link.recv_type("drive", timeout_s=0.4)
+        await link.recv_type("drive", timeout_s=20)
     link.close()
 
 

@@ -65,7 +65,7 @@ async def server(udp_receiver):
     app, test_server = await robot_app(config)
     robot = SimRobot("p1", "127.0.0.1", config.gateway.main_port, keep_commands=True)
     robot.start()
-    await eventually(lambda: robot.connected.is_set(), timeout_s=3.0)
+    await eventually(lambda: robot.connected.is_set(), timeout_s=20)
     yield app, test_server, robot
     await robot.close()
     await test_server.close()
@@ -101,7 +101,7 @@ async def test_drive_events_reach_the_robot_and_silence_stops_it(server):
         assert robot.last_command.ttl_s == 0.3
         last_drive_at = robot.last_command.received_at
         stops = robot.stops
-        await eventually(lambda: robot.stops > stops, timeout_s=1.0)
+        await eventually(lambda: robot.stops > stops, timeout_s=20)
         loop_now = asyncio.get_running_loop().time()
         assert loop_now - last_drive_at < 0.45  # stop within 300 ms of silence (+ scheduling)
         assert app[CONTROL].silence_stops == 1
@@ -117,7 +117,7 @@ async def test_leaving_browser_stops_its_robot(server):
     stops = robot.stops
     left_at = asyncio.get_running_loop().time()
     await client.disconnect()
-    await eventually(lambda: robot.stops > stops, timeout_s=1.0)
+    await eventually(lambda: robot.stops > stops, timeout_s=20)
     assert asyncio.get_running_loop().time() - left_at < 0.3
     assert app[CONTROL].silence_stops == 0  # it was the disconnect, not the watchdog
 

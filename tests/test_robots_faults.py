@@ -43,7 +43,7 @@ async def test_fault_injector_drops_links_at_random_no_port_leaks(arena):
     robots = make_fleet(NAMES, "127.0.0.1", config.gateway.main_port)
     for robot in robots:
         robot.start()
-    await eventually(lambda: all(r.connected.is_set() for r in robots), timeout_s=5.0)
+    await eventually(lambda: all(r.connected.is_set() for r in robots), timeout_s=20)
     gateway.pen("bot3", True)
     rng = random.Random(7)
     dropped = set()
@@ -58,8 +58,8 @@ async def test_fault_injector_drops_links_at_random_no_port_leaks(arena):
     bot3 = next(r for r in robots if r.name == "bot3")
     bot3.pen_down = False
     bot3.drop_connection()
-    await eventually(lambda: all(r.connected.is_set() for r in robots), timeout_s=5.0)
-    await eventually(lambda: bot3.pen_down, timeout_s=2.0)  # rejoined with its state
+    await eventually(lambda: all(r.connected.is_set() for r in robots), timeout_s=20)
+    await eventually(lambda: bot3.pen_down, timeout_s=20)  # rejoined with its state
     for robot in robots:
         assert robot.connects >= (2 if robot.name in dropped else 1)
     assert gateway.links["bot3"].connects >= 2
@@ -67,7 +67,7 @@ async def test_fault_injector_drops_links_at_random_no_port_leaks(arena):
     assert seen == set(NAMES)
     for robot in robots:
         await robot.close()
-    await eventually(lambda: gateway.pool.free == gateway.pool.size, timeout_s=3.0)
+    await eventually(lambda: gateway.pool.free == gateway.pool.size, timeout_s=20)
     assert not any(s.connected for s in gateway.links.values())
     assert len(gateway.sessions) == 0
 
@@ -101,10 +101,10 @@ async def test_ten_megabyte_line_is_refused_without_buffering(arena):
     for _ in range(10):
         await link.send(chunk)
     await link.send(b"\n" + b'{"type":"odometry","t":1,"omega_left":0,"omega_right":0}\n')
-    assert (await link.recv_type("error", timeout_s=5.0))["reason"] == (
+    assert (await link.recv_type("error", timeout_s=20))["reason"] == (
         "line longer than 65536 bytes"
     )
-    await eventually(lambda: len(odometry) == 1, timeout_s=3.0)
+    await eventually(lambda: len(odometry) == 1, timeout_s=20)
     assert gateway.links["bot1"].connected
     assert gateway.faults["overlong"] == 1
     # On the main port the same line ends the handshake.
@@ -142,11 +142,11 @@ async def test_slowloris_on_main_and_pool_ports_is_cut_at_the_timeout(arena):
             await asyncio.sleep(0.05)
     assert loop.time() - started < 1.0  # cut at the 0.5 s deadline although it kept sending
     for client in (silent_main, silent_pool):
-        assert await client.closed(timeout_s=1.5)
+        assert await client.closed(timeout_s=20)
     assert gateway.faults["handshake_timeout"] == 3
     # A welcomed robot that goes silent is cut by the link watchdog.
     link = await join(config, "bot4")
-    assert await link.closed(timeout_s=2.0)
+    assert await link.closed(timeout_s=20)
     assert gateway.faults["silent"] == 1
     await assert_serving(config, gateway)
 
@@ -168,7 +168,7 @@ async def test_pool_port_without_session_unknown_robot_and_stale_session(arena):
     await main.send({"type": "hello", "robot": "bot5", "protocol": 1})
     assign = await main.recv()
     assert gateway.pool.free == gateway.pool.size - 1
-    await eventually(lambda: gateway.pool.free == gateway.pool.size, timeout_s=2.0)
+    await eventually(lambda: gateway.pool.free == gateway.pool.size, timeout_s=20)
     late = await LineClient.connect(assign["port"])
     await late.send({"type": "hello", "robot": "bot5", "session": assign["session"]})
     assert "no session" in (await late.recv())["reason"]
@@ -188,7 +188,7 @@ async def test_two_hundred_connection_attempts_in_a_second(arena):
         try:
             if i % 2:
                 await client.send({"type": "hello", "robot": f"ghost{i}", "protocol": 1})
-            answer = await client.recv(timeout_s=3.0)
+            answer = await client.recv(timeout_s=20)
             return answer["type"] if answer else "closed"
         except (ConnectionError, TimeoutError):
             return "closed"
@@ -210,6 +210,6 @@ async def test_two_hundred_connection_attempts_in_a_second(arena):
     # their answer, the rest were cut at once.
     assert outcomes.count("error") >= MAX_HANDSHAKES_PER_ADDRESS
     assert gateway.faults["busy"] + gateway.faults["unknown_robot"] >= 100
-    await eventually(lambda: robot.connected.is_set(), timeout_s=5.0)  # a real robot got in
+    await eventually(lambda: robot.connected.is_set(), timeout_s=20)  # a real robot got in
     await robot.close()
     await assert_serving(config, gateway)

@@ -111,7 +111,7 @@ async def test_live_robot_is_refused_a_dead_link_is_replaced(arena):
     await main.send({"type": "hello", "robot": "r1", "protocol": 1})
     assert await main.recv() == {"type": "error", "reason": "robot 'r1' is still connected"}
     # The first link goes silent (half-open WiFi): the watchdog declares it dead.
-    await eventually(lambda: not gateway.links["r1"].connected, timeout_s=2.0)
+    await eventually(lambda: not gateway.links["r1"].connected, timeout_s=20)
     second = await join(config, "r1")
     await eventually(lambda: gateway.links["r1"].connected)
     assert gateway.links["r1"].connects == 2
@@ -225,7 +225,7 @@ async def test_a_dead_link_not_yet_noticed_is_replaced_by_the_new_connection():
         assert (await main.recv())["reason"] == "robot 'r1' is still connected"
         now[0] += 5.0  # silent past the timeout, but the next heartbeat is seconds away
         new = await join(config, "r1")
-        assert await old.closed(timeout_s=1.0)  # the old socket is closed by the server
+        assert await old.closed(timeout_s=20)  # the old socket is closed by the server
         await eventually(lambda: gateway.links["r1"].connected)
         assert gateway.links["r1"].connects == 2
         assert gateway.pool.free == 1  # the old port went back (and may be the new one)

@@ -56,4 +56,4 @@ async def _check_fusion(arena: LiveArena, robot: SimRobot) -> None:
     )
     assert fused["robots"][1]["pose"]["source"] == "camera"  # r2 has no link: camera only
     assert app[ROBOTS].gateway.drive("r1", 2.0, 2.0) is not None
-    await eventually(lambda: robot.wheels == (2.0, 2.0), timeout_s=1.0)
+    await eventually(lambda: robot.wheels == (2.0, 2.0), timeout_s=20)

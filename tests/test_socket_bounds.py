@@ -14,7 +14,9 @@ import socketio
 from aiohttp import web
 from aiohttp.test_utils import TestServer
 
+from arena.app import build_app
 from arena.app.keys import SIO
+from arena.config import ConfigError
 from arena.hub.engine import (
     MAX_ATTACHMENT_BYTES,
     MAX_ATTACHMENTS,
@@ -172,6 +174,14 @@ async def test_a_silent_client_is_cut_once_its_ping_answer_is_overdue(served: Se
     silent_for = time.monotonic() - last_answer
     writer.close()
     assert silent_for >= SILENT_CLIENT_S - 0.1  # never before its answer is overdue
+
+
+def test_the_silent_client_time_is_configured_within_bounds(tmp_path: Path) -> None:
+    app = build_app(served_config(tmp_path, hub={"silent_client_s": 30}))
+    assert app[SIO].eio.ping_interval + app[SIO].eio.ping_timeout == 30
+    assert build_app(served_config(tmp_path)).get(SIO).eio.ping_timeout == PING_TIMEOUT_S
+    with pytest.raises(ConfigError, match=r"hub\.silent_client_s"):
+        served_config(tmp_path, hub={"silent_client_s": 0.5})
 
 
 def test_the_docs_give_the_silent_client_time_the_server_uses() -> None:

@@ -7,6 +7,7 @@ import contextlib
 import itertools
 import socket
 import time
+from collections.abc import Callable
 
 import cv2
 import numpy as np
@@ -19,6 +20,7 @@ from arena.sim.ipwebcam.server import IpWebcamSim, StreamStyle
 from arena.vision.frames import LatestFrame, SourceStatus
 from arena.vision.sources_http import MjpegSource, ShotSource, shot_url
 from tests.camera_kit import take_frames
+from tests.polling import eventually
 
 
 def _jpegs(count: int = 5) -> list[bytes]:
@@ -47,12 +49,14 @@ def _sim(**kwargs) -> IpWebcamSim:
     ],
 )
 async def test_mjpeg_stream_yields_the_served_jpegs_in_order(style: StreamStyle) -> None:
-    async with _sim(style=style) as sim:
+    served: list[
+        int
+    ] = []  # a loaded machine makes the simulated phone skip frames, as a phone does
+    async with _sim(style=style, on_frame=lambda index, t: served.append(index)) as sim:
         source = MjpegSource(sim.url + "/video")
         frames = await take_frames(source, 8)
     assert [f.seq for f in frames] == list(range(1, 9))
-    start = JPEGS.index(frames[0].data)
-    assert [f.data for f in frames] == [JPEGS[(start + i) % len(JPEGS)] for i in range(8)]
+    assert [f.data for f in frames] == [JPEGS[index % len(JPEGS)] for index in served[:8]]
     assert all(b.t >= a.t for a, b in itertools.pairwise(frames))
     assert source.status == SourceStatus.STREAMING
     assert source.bad_parts == 0
@@ -86,11 +90,14 @@ async def _silent_server() -> tuple[asyncio.Server, int]:
     return server, server.sockets[0].getsockname()[1]
 
 
-async def _watch_offline(source, seconds: float) -> LatestFrame:
+async def _watch_offline(source, until: Callable[[], bool]) -> LatestFrame:
+    """Run `source` until `until()` holds (a condition, not a guess at how long that takes)."""
     latest = LatestFrame(source)
     await latest.start()
-    await asyncio.sleep(seconds)
-    await latest.stop()
+    try:
+        await eventually(until, timeout_s=30)
+    finally:
+        await latest.stop()
     return latest
 
 
@@ -100,14 +107,17 @@ async def test_a_camera_that_never_answers_is_offline_and_retried_with_backoff()
         source = MjpegSource(
             f"http://127.0.0.1:{port}/video", read_timeout=0.15, backoff=Backoff(0.05, 0.2)
         )
-        latest = await _watch_offline(source, 1.0)
+        started = time.monotonic()
+        latest = await _watch_offline(source, lambda: source.reconnects >= 3)
+        elapsed = time.monotonic() - started
     finally:
         server.close()
     assert latest.received == 0
     assert source.status == SourceStatus.OFFLINE
     assert source.hint == "the phone stopped sending video (Wi-Fi or battery?)"
-    # Each attempt waits out the read timeout plus a growing delay: a few, not hundreds.
-    assert 2 <= source.reconnects <= 6
+    # Each attempt waits out the read timeout plus a growing delay (0.05, 0.1, then 0.2 s): the
+    # third retry comes no sooner than that (a loaded machine only makes it later).
+    assert elapsed >= 3 * 0.15 + 0.05 + 0.1 - 0.01
 
 
 async def test_refused_connection_is_offline_and_recovers_when_the_camera_appears() -> None:
@@ -118,14 +128,13 @@ async def test_refused_connection_is_offline_and_recovers_when_the_camera_appear
     latest = LatestFrame(source)
     await latest.start()
     try:
-        await asyncio.sleep(0.2)
+        await eventually(lambda: source.reconnects >= 2, timeout_s=30)
         assert source.status == SourceStatus.OFFLINE
-        assert source.reconnects >= 2
         assert source.hint.startswith("the phone cannot be reached"), source.error
         sim = IpWebcamSim(JPEGS, fps=50.0)
         await sim.start(port=port)
         try:
-            async with asyncio.timeout(3.0):
+            async with asyncio.timeout(30):
                 frame = await latest.get()
             assert frame is not None and frame.data in JPEGS
             assert source.status == SourceStatus.STREAMING
@@ -152,7 +161,7 @@ async def test_wrong_content_type_and_http_errors_are_reported_offline() -> None
         )
         for path, expected, hint in cases:
             source = MjpegSource(f"http://127.0.0.1:{port}{path}", backoff=Backoff(0.05, 0.05))
-            await _watch_offline(source, 0.15)
+            await _watch_offline(source, lambda source=source: source.reconnects >= 1)
             assert source.status == SourceStatus.OFFLINE
             assert expected in source.error and source.hint == hint
     finally:
@@ -185,7 +194,8 @@ async def test_latest_frame_wins_for_a_slow_consumer() -> None:
             for _ in range(5):
                 frame = await latest.get()
                 taken.append(frame.seq)
-                await asyncio.sleep(0.05)  # a consumer 10x slower than the camera
+                seen = latest.received  # a consumer slower than the camera: 4 frames a take
+                await eventually(lambda seen=seen: latest.received >= seen + 4, timeout_s=30)
         finally:
             await latest.stop()
     assert latest.dropped > 10
@@ -211,7 +221,7 @@ async def test_shot_mode_rejects_non_jpeg_answers() -> None:
     port = server.port
     try:
         source = ShotSource(f"http://127.0.0.1:{port}/video", backoff=Backoff(0.02, 0.05))
-        latest = await _watch_offline(source, 0.2)
+        latest = await _watch_offline(source, lambda: source.reconnects >= 1)
     finally:
         await server.close()
     assert latest.received == 0

@@ -115,10 +115,11 @@ def build_app(
     redis_url = config.hub.redis_url
     # With spectator processes, emits go through python-socketio's Redis manager (the public
     # broadcasts also to Redis); without, through its default in-process one.
+    silent_s = config.hub.silent_client_s
     app[SIO] = (
-        ArenaSocketServer(client_manager=ArenaRedisManager(redis_url))
+        ArenaSocketServer(silent_s, client_manager=ArenaRedisManager(redis_url))
         if redis_url
-        else ArenaSocketServer()
+        else ArenaSocketServer(silent_s)
     )
     app[SIO].attach(app)
     # End a running game (its players told), then close every browser connection, so shutdown

@@ -70,6 +70,7 @@ def build_spectate_app(config: ArenaConfig) -> web.Application:
     app[CONFIG] = config
     cache = app[CACHE] = SpectatorCache()
     sio = app[SIO] = ArenaSocketServer(
+        config.hub.silent_client_s,
         client_manager=EmitOnceRedisManager(url, channel=CHANNEL, accept=is_public)
     )
     sio.attach(app)

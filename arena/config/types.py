@@ -667,8 +667,17 @@ def _redis_url_problem(url: str) -> str | None:
 
 @config_table
 class HubConfig:
-    """Spectators in other processes ([deployment.md](deployment.md#spectators-over-redis)):
-    the public pushes of `/state` and `/kiosk` go through Redis to `arena spectate`."""
+    """The browsers' Socket.IO connections: how long a silent one is kept, and spectators in
+    other processes ([deployment.md](deployment.md#spectators-over-redis)): the public pushes of
+    `/state` and `/kiosk` go through Redis to `arena spectate`."""
+
+    silent_client_s: float = setting(
+        Number(1.0, 60.0),
+        default=3.0,
+        doc="a browser not heard from for this long (its answer to a ping overdue) is cut, so a "
+        "vanished phone's connection and seat come back quickly; a longer value only keeps a "
+        "browser on a starved machine",
+    )
 
     redis_url: str | None = setting(
         Text(min_len=8, max_len=2048, check=_redis_url_problem, shown="a redis:// URL"),

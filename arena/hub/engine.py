@@ -1,9 +1,9 @@
 """The Socket.IO server of the app, with the limits that hostile clients make matter.
 
-- A client the server has not heard from for SILENT_CLIENT_S (its answer to a ping overdue) is
-  dropped within a quarter of a second after: pings go out every PING_INTERVAL_S and the answer
-  may take PING_TIMEOUT_S, the rest of SILENT_CLIENT_S (engine.io's defaults, 25 s + 20 s, kept
-  such a client, and the messages queued for it, for 45 s and more).
+- A client the server has not heard from for `[hub] silent_client_s` (SILENT_CLIENT_S by default;
+  its answer to a ping overdue) is dropped within a quarter of a second after: pings go out every
+  third of it (PING_INTERVAL_S) and the answer may take the rest (PING_TIMEOUT_S) (engine.io's
+  defaults, 25 s + 20 s, kept such a client, and the messages queued for it, for 45 s and more).
 - A client that sends MAX_MALFORMED packets python-socketio cannot decode is disconnected; its
   errors are logged once, not as one traceback per packet.
 - A client that sends a packet none of ours sends (a binary event declaring more than
@@ -35,6 +35,7 @@ from typing import Any
 
 from aiohttp import web
 
+from arena.config.types import HubConfig
 from arena.hub.engineio_compat import (
     CheckedPacket,
     CompatSocketServer,
@@ -44,7 +45,7 @@ from arena.hub.engineio_compat import (
 )
 from arena.model.rate import TokenBucket
 
-SILENT_CLIENT_S = 3.0
+SILENT_CLIENT_S = HubConfig().silent_client_s  # `[hub] silent_client_s`'s default
 PING_INTERVAL_S = SILENT_CLIENT_S / 3
 PING_TIMEOUT_S = SILENT_CLIENT_S - PING_INTERVAL_S
 MAX_MALFORMED = 10
@@ -76,11 +77,12 @@ def same_origin(origin: str | None, environ: dict[str, Any]) -> bool:
 class ArenaSocketServer(CompatSocketServer):
     """`socketio.AsyncServer(async_mode="aiohttp")` that drops liars and laggards quickly."""
 
-    def __init__(self, **kwargs: Any) -> None:
-        """Same-origin only (`same_origin`), fast pings, quiet logs."""
+    def __init__(self, silent_client_s: float = SILENT_CLIENT_S, **kwargs: Any) -> None:
+        """Same-origin only (`same_origin`), fast pings (a client silent for `silent_client_s`
+        is cut: a ping every third of it, the rest for its answer), quiet logs."""
         kwargs.setdefault("cors_allowed_origins", same_origin)
-        kwargs.setdefault("ping_interval", PING_INTERVAL_S)
-        kwargs.setdefault("ping_timeout", PING_TIMEOUT_S)
+        kwargs.setdefault("ping_interval", silent_client_s / 3)
+        kwargs.setdefault("ping_timeout", silent_client_s - silent_client_s / 3)
         kwargs.setdefault("max_http_buffer_size", MAX_MESSAGE_BYTES)
         super().__init__(
             async_mode="aiohttp",

@@ -71,7 +71,7 @@ def build_spectate_app(config: ArenaConfig) -> web.Application:
     cache = app[CACHE] = SpectatorCache()
     sio = app[SIO] = ArenaSocketServer(
         config.hub.silent_client_s,
-        client_manager=EmitOnceRedisManager(url, channel=CHANNEL, accept=is_public)
+        client_manager=EmitOnceRedisManager(url, channel=CHANNEL, accept=is_public),
     )
     sio.attach(app)
     sio.register_namespace(SpectatorState(cache))

@@ -150,7 +150,8 @@ async def test_the_replayed_state_stream_is_the_recorded_poses_in_order(tmp_path
         replayer = server.app[REPLAYER]
         await eventually(lambda: replayer.published == len(poses), timeout_s=30)
         expected = [_wire(p) for p in poses]
-        await eventually(lambda: received and received[-1] == expected[-1], timeout_s=10)
+        # (one diff holds the newest pose of each robot, so the last pose may come before others)
+        await eventually(lambda: expected[-1] in received, timeout_s=30)
     # every pose /state sent is a recorded one, each robot's in the recorded order (a client that
     # is slow to read gets the newest per robot, as from the live server), and each one's last
     assert all(p in expected for p in received)
@@ -180,7 +181,7 @@ async def test_pause_holds_the_replay_and_a_seek_plays_from_there(tmp_path: Path
                 assert not (await r.json())["paused"]
             await eventually(lambda: replayer.published >= 1 + 50, timeout_s=20)
             assert replayer.published == 51, replayer.published
-            await eventually(lambda: received and received[-1] == _wire(poses[-1]), timeout_s=10)
+            await eventually(lambda: _wire(poses[-1]) in received, timeout_s=30)
             # after the seek, nothing from before 5 s was sent again
             seek_index = 250
             after = received[received.index(_wire(poses[0])) + 1 :]

@@ -26,8 +26,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from arena.keys import BUS
-
+from arena.app.keys import BUS
 from arena.bus import POSES
 from arena.config import load_config
 from arena.model.types import CameraPose, RobotPose

@@ -5,6 +5,10 @@ both found in one screenshot of the page, so what is compared is what a player s
 
 from __future__ import annotations
 
+import asyncio
+import bisect
+import contextlib
+import dataclasses
 import math
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -13,9 +17,12 @@ from typing import Any
 
 import cv2
 import numpy as np
+import socketio
 
+from arena.app.keys import SEATS
 from arena.cli.demo_run import RunningDemo
 from arena.model.fpv import CameraMount, camera_centre, project_world_points
+from arena.model.kinematics import body_speeds, move
 from arena.model.types import Pose2D
 from arena.sim.fpv.world import DEFAULT_INTRINSICS, DEMO_LANDMARKS
 from tests.fpv_kit import (
@@ -54,6 +61,7 @@ class Registration:
 
     landmark: str
     error_px: float
+    error: tuple[float, float]  # error_px as a vector (x right, y down)
     page_px: float
     video_px: float
     pose: Pose2D  # the pose stamped on the frame shown
@@ -122,6 +130,7 @@ def registrations(
             Registration(
                 landmark.name,
                 float(np.linalg.norm(error)),
+                (float(error[0]), float(error[1])),
                 float(np.linalg.norm(ring - ring_model)),
                 float(np.linalg.norm(painted - disc_model)),
                 pose,
@@ -175,6 +184,7 @@ async def player_with_rings(demo: RunningDemo, browser: Any) -> AsyncIterator[An
     WebGL canvas: video and overlay)."""
     base = demo.sim.base_url
     operator, other = Browser(base), Browser(base)
+    stay: asyncio.Task[None] | None = None
     try:
         console = await operator.connect(
             "/operator", await operator_cookie(base, demo.sim.password)
@@ -191,6 +201,9 @@ async def player_with_rings(demo: RunningDemo, browser: Any) -> AsyncIterator[An
         await eventually(tracked, timeout_s=60, interval_s=0.25)
         assert (await other.start())["robot"] == "robot1"
         await other.connect("/game")  # connected, so its seat stays; never ready
+        # On a loaded machine its socket has been seen to close: connected again at once, its
+        # player stays in the lobby, else the page's, alone and ready, starts a game.
+        stay = asyncio.create_task(_stay_connected(other))
         await demo.sim.cameras["robot1"].stop()  # its phone is off: only robot2's camera renders
         context = await browser.new_context(viewport=PLAYER)
         page = await context.new_page()
@@ -216,8 +229,20 @@ async def player_with_rings(demo: RunningDemo, browser: Any) -> AsyncIterator[An
         yield page
         await context.close()
     finally:
+        if stay is not None:
+            stay.cancel()
         await other.close()
         await operator.close()
+
+
+async def _stay_connected(browser: Browser) -> None:
+    """Connect `browser` to /game again whenever its last connection there closed."""
+    while True:
+        if not any(client.connected for client in browser.clients):
+            browser.clients = [c for c in browser.clients if c.connected]
+            with contextlib.suppress(socketio.exceptions.ConnectionError, OSError):
+                await browser.connect("/game")  # else again after the pause
+        await asyncio.sleep(0.25)
 
 
 async def drive(page: Any, left: float, right: float) -> None:
@@ -228,3 +253,51 @@ async def drive(page: Any, left: float, right: float) -> None:
         " setInterval(drive, 50); }",
         [left, right],
     )
+
+
+def hold_the_lobby(demo: RunningDemo) -> None:
+    """However long a run and however slowly the other player connects on a loaded machine, its
+    seat (never ready) is not sent home, so the lobby waits and no game starts."""
+    seats = demo.app[SEATS]
+    seats.rules = dataclasses.replace(seats.rules, ready_timeout_s=3600.0)
+    seats.grace_s = 3600.0
+
+
+class TickLog:
+    """A simulated robot's physics state at every tick (`run()` watches it): its true pose at
+    any time as the demo's cameras render it (carried from the tick before along its arc), and
+    when its turn changed direction."""
+
+    def __init__(self, robot: Any, turning_above_rad_s: float = 0.05) -> None:
+        self.robot = robot
+        self.ticks: list[tuple[float, Pose2D, float, float]] = []  # t, pose, v, w
+        self.changes: list[float] = []  # tick times at which the sign of the turn changed
+        self._above = turning_above_rad_s
+
+    async def run(self) -> None:
+        last, sign = None, 0
+        model = self.robot.model
+        while True:
+            state = self.robot.pose_at
+            if state is not last:
+                t, pose, (left, right) = state
+                v, w = body_speeds(left, right, model.wheel_radius_m, model.wheel_distance_m)
+                self.ticks.append((t, pose, v, w))
+                now = (w > self._above) - (w < -self._above)
+                if now != sign:
+                    self.changes.append(t)
+                    sign = now
+                last = state
+            await asyncio.sleep(0.004)  # ticks are 50 ms apart
+
+    def pose(self, t: float) -> Pose2D | None:
+        """The true pose at t (None before the first tick seen or 0.2 s past the last)."""
+        i = bisect.bisect_right(self.ticks, t, key=lambda tick: tick[0]) - 1
+        if i < 0 or t - self.ticks[i][0] > 0.2:
+            return None
+        t0, pose, v, w = self.ticks[i]
+        return move(pose, v, w, t - t0)
+
+    def steady(self, t: float, margin_s: float) -> bool:
+        """Whether no change of the turn's direction happened within `margin_s` of t."""
+        return all(abs(t - c) > margin_s for c in self.changes)

@@ -119,12 +119,14 @@ def write_demo_config(
     gateway_port: int,
     quick_games: bool = False,
     game_lines: tuple[str, ...] = (),
+    camera_latency_s: float = DEFAULT_LATENCY_S,
 ) -> Path:
     """Write the robot cameras' calibration and arena.toml into `folder`; return the config path.
 
     The operator password is not written: the demo passes it to the server in memory.
     `quick_games` (bots alone): QUICK_GAME_LINES, so that a bot game ends within about half a minute.
     `game_lines`: more `[game]` lines after those (one of their keys again is a TOML error).
+    `camera_latency_s`: every robot's, the latency its simulated camera is served with.
     """
     folder.mkdir(parents=True, exist_ok=True)
     fpv = write_calibration(folder / "robot-camera.yaml")
@@ -171,7 +173,7 @@ def write_demo_config(
             f'camera = "{robot.camera_url}/video"',
             f'camera_calibration = "{fpv.name}"',
             "camera_offset_m = { forward = 0.075, right = -0.05, up = -0.055 }",
-            f"camera_latency_s = {DEFAULT_LATENCY_S}",
+            f"camera_latency_s = {camera_latency_s}",
             "",
         ]
     path = folder / "arena.toml"

@@ -31,7 +31,7 @@ from arena.sim.demo.arena import (
 )
 from arena.sim.demo.cameras import FpvProcess, OverheadProcess
 from arena.sim.fpv.world import DEFAULT_LATENCY_S, world_from_config
-from arena.sim.ipwebcam.server import IpWebcamSim
+from arena.sim.ipwebcam.server import IpWebcamSim, StreamStyle
 from arena.sim.overhead.live import LiveRobot, sim_robot_state
 from arena.sim.ports import free_port_block
 from arena_robot_clients.sim import DriveModel, SimRobot
@@ -64,6 +64,10 @@ class DemoOptions:
     # More `[game]` lines for arena.toml, checked as the file is (scripts/screenshots.py: a
     # longer game, `lives = 5`).
     game_lines: tuple[str, ...] = ()
+    # The robots' cameras: how late their frames are published after capture (each robot's
+    # `camera_latency_s`), and whether they stamp them (X-Timestamp) or, as the app, do not.
+    fpv_latency_s: float = DEFAULT_LATENCY_S
+    fpv_stamps: bool = True
 
 
 @dataclass
@@ -161,7 +165,10 @@ async def running_sim(options: DemoOptions) -> AsyncIterator[Demo]:
         for i in range(options.robots):
             name = f"robot{i + 1}"
             cam = IpWebcamSim.live(
-                _fpv_producer(renderers, name), fps=FPV_FPS, latency_s=DEFAULT_LATENCY_S
+                _fpv_producer(renderers, name),
+                fps=FPV_FPS,
+                latency_s=options.fpv_latency_s,
+                style=StreamStyle(stamps=options.fpv_stamps),
             )
             await cam.start()
             stack.push_async_callback(cam.stop)
@@ -183,6 +190,7 @@ async def running_sim(options: DemoOptions) -> AsyncIterator[Demo]:
             gateway_port,
             quick_games=options.headless,
             game_lines=options.game_lines,
+            camera_latency_s=options.fpv_latency_s,
         )
         config = load_config(path)
         password = secrets.token_urlsafe(12)

@@ -64,6 +64,12 @@ def check_game(state: str) -> list[Refusal]:
     return [] if state == "running" else [Refusal("game", f"the game is {state!r}, not running")]
 
 
+def check_floor(zombies: int) -> list[Refusal]:
+    """`GET /api/game`'s zombies: the console's map shows a game with zombies in it (between
+    two rounds there are none)."""
+    return [] if zombies > 0 else [Refusal("zombies", "none on the floor now (between rounds)")]
+
+
 def check_cameras(rows: Sequence[Sequence[str]], fps: float) -> list[Refusal]:
     """The console's Cameras table (Camera, Status, fps, Latency, ...): ok, at rate, on time."""
     if not rows:

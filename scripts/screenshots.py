@@ -47,6 +47,7 @@ from scripts.screenshot_checks import (  # noqa: E402
     check_board,
     check_cameras,
     check_console_video,
+    check_floor,
     check_game,
     check_kiosk,
     check_link,
@@ -260,6 +261,7 @@ class Session:
 
         async def green() -> list[Refusal]:
             game = await self._running("operator console")
+            game += check_floor(int((await self.game()).get("zombies", 0)))
             link = check_link("console link", await _text(console, "#socket-status"))
             cameras = check_cameras(await console.evaluate(_TABLE, "cameras"), self.fps)
             robots = check_robots(await console.evaluate(_TABLE, "robots"), self.robots)

@@ -8,6 +8,7 @@ from scripts.screenshot_checks import (
     check_board,
     check_cameras,
     check_console_video,
+    check_floor,
     check_game,
     check_kiosk,
     check_link,
@@ -175,3 +176,8 @@ def test_the_figures_a_busy_machine_gets_wrong_are_told_apart() -> None:
     # What `--rehearse` notes and passes; what the pages show is never passed.
     assert {"camera fps", "video latency", "robot age"} <= FIGURES
     assert not {"game", "kiosk", "board", "zombies", "player state", "console link"} & FIGURES
+
+
+def test_the_console_is_taken_with_zombies_on_the_floor() -> None:
+    assert check_floor(4) == []
+    assert [str(r) for r in check_floor(0)] == ["zombies: none on the floor now (between rounds)"]

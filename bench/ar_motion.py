@@ -216,6 +216,7 @@ async def run(args: argparse.Namespace, root: Path) -> dict[str, object]:
         fpv_stamps=False,
     )
     located_ms: list[float] = []
+    published_ms: list[float] = []
     async with async_playwright() as playwright:
         browser = await playwright.chromium.launch(
             executable_path=chromium_path(), headless=True, args=CHROMIUM_ARGS
@@ -230,6 +231,18 @@ async def run(args: argparse.Namespace, root: Path) -> dict[str, object]:
                 app[BUS].subscribe(
                     CAMERA_POSES, lambda p: located_ms.append((time.monotonic() - p.t) * 1e3)
                 )
+                # How late the robot's camera really publishes each frame after its capture: the
+                # latency is the configured one only while its render (a process of its own,
+                # below the server's priority) takes less than that.
+                capture = demo.sim.cameras["robot2"].capture
+                assert capture is not None
+                publish = capture._publish
+
+                def published(frame) -> None:
+                    published_ms.append((time.monotonic() - frame.t) * 1e3)
+                    publish(frame)
+
+                capture._publish = published  # type: ignore[method-assign]
                 async with player_with_rings(demo, browser) as play:
                     session = Session(demo, play, args.rate)
                     watcher = asyncio.create_task(session.wheels.run())
@@ -255,6 +268,7 @@ async def run(args: argparse.Namespace, root: Path) -> dict[str, object]:
         "relay_waited": relay["waited"],
         "relay_waited_out": relay["waited_out"],
         "overhead_capture_to_located_ms": _figures(located_ms),
+        "robot_camera_capture_to_published_ms": _figures(published_ms),
         "load_average_1min": round(os.getloadavg()[0], 2),
     }
 

@@ -60,6 +60,7 @@ from tests.browser import CHROMIUM_ARGS, chromium_path  # noqa: E402
 from tests.pg import make_temp_root  # noqa: E402
 
 SETTLE_S = 90.0  # how long the figures may take to come right on a slow machine
+PLAYER_VIEW_S = 180.0  # the player view's wait (3 zombies in the video took 73 s at load 16)
 GAMES = 3  # games played at most for the pictures of a running game
 # A game that outlasts its pictures: a player standing still among the zombies loses a life at
 # most every 12 s: a minute or more (20 s or so at the defaults, 3 lives and 2 s).
@@ -326,6 +327,8 @@ class Session:
         """The phone's view once the robot's video and zombies on it are there and the HUD shows
         nothing wrong; the player fires now and then."""
         fired = 0.0
+        # The page's controls drop every key after a window blur until a focus: give it one.
+        await phone.bring_to_front()
 
         async def playing() -> list[Refusal]:
             nonlocal fired
@@ -345,7 +348,8 @@ class Session:
                 await phone.keyboard.press("Space")
             return refusals
 
-        await settle("player view", playing)
+        # Zombies walk into the video in their own time; a game that ends first is played again.
+        await settle("player view", playing, timeout_s=PLAYER_VIEW_S)
         await self.shoot(phone, "player-view.png")
 
     async def home_view(self) -> None:

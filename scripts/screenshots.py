@@ -372,7 +372,10 @@ class Session:
         phone = self.pages["player"]
         if await self.state() == "running":
             # Into round 2 first: the kiosk's statistics leave out games that ended in round 1.
-            await settle("round 2", self._round_two(phone))
+            try:
+                await settle("round 2", self._round_two(phone))
+            except Refused as slow:  # a score in round 1 is still a real one: stopped there
+                say(f"{slow}: stopped in round 1")
         if await self.state() == "running":
             await self.pages["operator"].click("#act-stop")
         await settle("register page", self._on_register_page(phone))

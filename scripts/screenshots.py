@@ -168,6 +168,28 @@ async def settle(
         raise Refused(what, refusals) from None
 
 
+async def settle_shot(
+    what: str,
+    check: Callable[[], Awaitable[list[Refusal]]],
+    shoot: Callable[[], Awaitable[None]],
+    timeout_s: float = SETTLE_S,
+) -> None:
+    """`settle`, the picture, then `check()` again: the figures move while a picture is taken (a
+    camera latency read at 98 ms was 116 ms in the picture), so a picture counts only when the
+    checks pass on both sides of it; otherwise it is taken again."""
+    loop = asyncio.get_running_loop()
+    deadline = loop.time() + timeout_s
+    while True:
+        await settle(what, check, max(1.0, deadline - loop.time()))
+        await shoot()
+        after = await check()
+        if not after or (REHEARSAL.on and all(r.check in FIGURES for r in after)):
+            return
+        if loop.time() >= deadline:
+            raise Refused(f"{what} (after the picture)", after)
+        say(f"{what}: changed during the picture, again: " + "; ".join(map(str, after)))
+
+
 async def _text(page: Page, selector: str) -> str:
     """The text of `selector` on `page` now, "" when it is not there (the page moved on)."""
     try:
@@ -272,8 +294,10 @@ class Session:
             )
             return game + link + cameras + robots + players + video
 
-        await settle("operator console", green)
-        await console.screenshot(path=str(self.scratch / "operator.png"), full_page=True)
+        async def shoot() -> None:
+            await console.screenshot(path=str(self.scratch / "operator.png"), full_page=True)
+
+        await settle_shot("operator console", green, shoot)
         self.taken.add("operator.png")
         say("operator.png taken")
         async with self.http.get(f"{self.sim.overhead.url}/shot.jpg") as response:
@@ -349,8 +373,12 @@ class Session:
             return refusals
 
         # Zombies walk into the video in their own time; a game that ends first is played again.
-        await settle("player view", playing, timeout_s=PLAYER_VIEW_S)
-        await self.shoot(phone, "player-view.png")
+        await settle_shot(
+            "player view",
+            playing,
+            lambda: self.shoot(phone, "player-view.png"),
+            timeout_s=PLAYER_VIEW_S,
+        )
 
     async def home_view(self) -> None:
         """Another phone's home page while the game runs."""
@@ -451,8 +479,7 @@ class Session:
                 rows, self.nicknames
             )
 
-        await settle("kiosk", board)
-        await self.shoot(kiosk, "kiosk.png")
+        await settle_shot("kiosk", board, lambda: self.shoot(kiosk, "kiosk.png"))
 
     async def keep_pages(self, folder: Path) -> None:
         """Every open page as it is now, for the refusal's reader."""

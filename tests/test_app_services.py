@@ -8,7 +8,7 @@ import pytest
 import socketio
 from aiohttp import web
 
-from arena.app.bus import BUS_PUSH
+from arena.app.bus import BROADCAST_TOPICS, BUS_PUSH
 from arena.app.game import GAME_SERVICE
 from arena.app.keys import BUS, CONFIG, OPERATOR, PLAYERS, SEATS, SIO, STATE
 from arena.app.namespaces import namespaces_service
@@ -65,3 +65,17 @@ async def test_the_namespaces_context_registers_each_namespace_it_names() -> Non
     context = namespaces_service(STATE).context(app)
     await anext(context)
     assert app[SIO].namespace_handlers == {"/state": state}
+
+
+async def test_the_bus_context_leaves_no_broadcaster_on_the_bus_when_it_stops() -> None:
+    app = _built()
+    app[BUS] = bus = Bus()
+    app[SIO] = socketio.AsyncServer(async_mode="aiohttp")
+    context = BUS_PUSH.context(app)
+    await anext(context)
+    assert any(bus._subscribers.get(topic.name) for topic in BROADCAST_TOPICS)
+    with pytest.raises(StopAsyncIteration):
+        await anext(context)
+    # A server stopped and built again in one process (the tests, `arena replay`) must not keep
+    # handing every pose to the old broadcaster.
+    assert not any(bus._subscribers.get(topic.name) for topic in BROADCAST_TOPICS)

@@ -90,6 +90,7 @@ def _lines(path: Path) -> list[dict]:
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(300)  # 58 s alone at load 31: two renders and an arena track
 def test_track_without_source_follows_a_robot_across_the_overlap(arena_folders, tmp_path) -> None:
     out = tmp_path / "poses.jsonl"
     done = _track(arena_folders.root, "--config", "arena.toml", "--out", str(out))
@@ -330,6 +331,7 @@ async def test_the_console_shows_every_camera_and_its_floor_on_the_map(
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(300)  # 58 s alone at load 31: two renders and an arena track
 def test_a_camera_that_sees_no_origin_is_placed_by_the_map_markers(tmp_path) -> None:
     # The origin where only `left` sees it; map markers over the floor, two in the overlap.
     origin = FloorMarker(10, -1.1, 0.0, 0.15)

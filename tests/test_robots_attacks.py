@@ -177,8 +177,19 @@ async def test_a_stop_cancels_a_drive_waiting_for_its_slot(gateway_for) -> None:
     first = await link.recv_type("drive")
     assert first["left"] == 1.0
     assert (await link.recv_type("stop")) == {"type": "stop"}
-    with pytest.raises(TimeoutError):
-        await link.recv_type("drive", timeout_s=20)
+    # Read on well past the waiting drive's slot: whatever comes (pings; the silent test robot is
+    # cut after a few seconds, so no long wait) must not be that drive. A ceiling here would be
+    # waited in full and outlast the link.
+    loop = asyncio.get_running_loop()
+    deadline = loop.time() + 1.0
+    while (left := deadline - loop.time()) > 0:
+        try:
+            message = await link.recv(left)
+        except TimeoutError:
+            break
+        if message is None:
+            break
+        assert message["type"] != "drive", message
     link.close()
 
 

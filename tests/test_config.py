@@ -22,6 +22,17 @@ wheel_distance_m = 0.114
 """
 
 
+# Seed 002's arena: four corner markers spanning 0.889 x 0.508 m.
+CORNERS = """
+[world]
+frame = "corner_markers"
+corner_markers = { bottom_left = 31, bottom_right = 32, top_left = 9, top_right = 20 }
+corner_marker_size_m = 0.046
+width_m = 0.889
+height_m = 0.508
+"""
+
+
 def write(tmp_path: Path, text: str) -> Path:
     """Write an arena.toml with `text` into tmp_path."""
     path = tmp_path / "arena.toml"
@@ -62,16 +73,7 @@ def test_corner_markers_frame(tmp_path: Path) -> None:
     config = load_config(
         write(
             tmp_path,
-            """
-            [markers]
-            dictionary = "DICT_4X4_50"
-            [world]
-            frame = "corner_markers"
-            corner_markers = { bottom_left = 31, bottom_right = 32, top_left = 9, top_right = 20 }
-            corner_marker_size_m = 0.046
-            width_m = 0.889
-            height_m = 0.508
-            """,
+            '[markers]\ndictionary = "DICT_4X4_50"\n' + CORNERS,
         )
     )
     assert config.world.floor_marker_ids() == (31, 32, 9, 20)

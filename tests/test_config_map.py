@@ -7,16 +7,7 @@ from pathlib import Path
 import pytest
 
 from arena.config import load_config
-from tests.test_config import ROBOT, error_of, write
-
-CORNERS = """
-[world]
-frame = "corner_markers"
-corner_markers = { bottom_left = 31, bottom_right = 32, top_left = 9, top_right = 20 }
-corner_marker_size_m = 0.046
-width_m = 0.889
-height_m = 0.508
-"""
+from tests.test_config import CORNERS, ROBOT, error_of, write
 
 
 def test_map_markers_take_the_frame_markers_size_by_default(tmp_path: Path) -> None:

@@ -12,6 +12,7 @@ import csv
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 from collections.abc import AsyncIterator
@@ -268,6 +269,11 @@ async def test_two_live_cameras_track_each_robot_once_and_one_lost_leaves_the_ot
             )
             assert {p.camera for p in arena.camera_poses if p.robot == "r2"} == {"left"}
             assert {p.camera for p in arena.camera_poses if p.robot == "r3"} == {"right"}
+            # Both see the origin marker in the overlap: it alone placed each, its corners agree.
+            for stats in state.cameras.values():
+                placement = stats["placement"]
+                assert placement["markers"] == [10] and placement["left_out"] == []
+                assert placement["map_markers"] == [] and 0 < placement["reprojection_px"] < 1
             # Each camera's floor outline, from its locked extrinsics, holds what it sees.
             views = {name: s["view_m"] for name, s in state.cameras.items()}
             for name, robots in (("left", ("r1", "r2")), ("right", ("r1", "r3"))):
@@ -319,6 +325,10 @@ async def test_the_console_shows_every_camera_and_its_floor_on_the_map(
         captions = await page.locator(f"{tiles} figcaption").all_text_contents()
         assert captions == ["left: ok", "right: ok"]
         await page.wait_for_function("document.querySelectorAll('#cameras tbody tr').length === 2")
+        # Which markers placed each camera, and how well they agree (the origin alone here).
+        placed = await page.locator("#cameras tbody td:nth-child(8)").all_text_contents()
+        assert len(placed) == 2, placed
+        assert all(re.fullmatch(r"origin 10 · 0\.\d\d px", p) for p in placed), placed
         await page.screenshot(path=str(tmp_path / "console-two-cameras.png"), full_page=True)
         await arena.sims["right"].stop()
         await page.wait_for_function(

@@ -60,6 +60,18 @@ class FrameTiming:
 
 
 @dataclass(frozen=True, slots=True)
+class Placement:
+    """What placed a camera in the world at its last lock: the floor markers its one PnP used
+    (the frame's and the mapped ones), those seen but left out (not where the map has them), and
+    the RMS reprojection error of the markers it used (pixels)."""
+
+    markers: tuple[int, ...]
+    map_markers: tuple[int, ...]  # the mapped ones among `markers`
+    left_out: tuple[int, ...]
+    reprojection_px: float
+
+
+@dataclass(frozen=True, slots=True)
 class CameraStats:
     """What the operator console shows per camera; times in milliseconds."""
 
@@ -86,6 +98,8 @@ class CameraStats:
     # Once its world frame is locked: the floor it sees, its image's border laid on the floor
     # (world x, y in metres, around the image), from its locked extrinsics and intrinsics.
     view_m: tuple[tuple[float, float], ...] | None = None
+    # Once its world frame is locked: which markers placed it and how well they agree.
+    placement: Placement | None = None
 
 
 NOT_CALIBRATED_HINT = "set cameras.calibration (arena calibrate capture, then arena calibrate run)"
@@ -248,6 +262,20 @@ class CameraTask:
             frame=self.config.world.frame,
             footprint_m=self._footprint(),
             view_m=self._view(),
+            placement=self._placement(),
+        )
+
+    def _placement(self) -> Placement | None:
+        """The locked world frame's markers and error (the `camera` frame has no floor markers)."""
+        world = self._processor.world if self._processor is not None else None
+        if world is None:
+            return None
+        mapped = set(self.config.world.map_markers)
+        return Placement(
+            markers=world.markers,
+            map_markers=tuple(m for m in world.markers if m in mapped),
+            left_out=world.outliers,
+            reprojection_px=round(world.reprojection_px, 3),
         )
 
     def _view(self) -> tuple[tuple[float, float], ...] | None:

@@ -10,6 +10,24 @@ export function cameraColour(index) {
 }
 
 /**
+ * What placed a camera at its last lock, for the cameras table: the world frame's markers, the
+ * mapped ones, the reprojection error, and the markers left out because they are not where the
+ * map has them ("origin 10 + map 20, 21 · 0.12 px · left out 22"); '–' before the lock.
+ * @param {import('../shared/wire.js').Placement | null | undefined} placement
+ * @param {string} [frame] the world frame (origin_marker, corner_markers or camera)
+ */
+export function placementText(placement, frame = '') {
+  if (!placement) return '–';
+  const { markers, map_markers: mapped, left_out: leftOut, reprojection_px: px } = placement;
+  const own = markers.filter((m) => !mapped.includes(m));
+  const name = { origin_marker: 'origin', corner_markers: 'corners' }[frame];
+  const parts = [own.length ? `${name ? `${name} ` : ''}${own.join(', ')}` : '', mapped.length ? `map ${mapped.join(', ')}` : ''];
+  const placedBy = parts.filter(Boolean).join(' + ') || 'robot markers';
+  const error = Number.isFinite(px) ? ` · ${px.toFixed(2)} px` : '';
+  return `${placedBy}${error}${leftOut.length ? ` · left out ${leftOut.join(', ')}` : ''}`;
+}
+
+/**
  * Keep one tile per camera in `container`; `onPick(name)` when a tile is clicked.
  * @param {HTMLElement} container
  * @param {import('../shared/wire.js').CameraStats[]} cameras

@@ -5,7 +5,7 @@ import { io } from 'socket.io-client';
 import { $, el } from '../shared/common.js';
 import { age, figure } from '../shared/logic.js';
 import { openBoards } from './console-boards.js';
-import { refreshCameraTiles, renderCameraTiles } from './console-cameras.js';
+import { placementText, refreshCameraTiles, renderCameraTiles } from './console-cameras.js';
 import { drawMap } from './console-map.js';
 import { openMissions } from './console-missions.js';
 import { openRecordings } from './console-recordings.js';
@@ -99,10 +99,18 @@ export function openConsole(root, { onRefused }) {
     return `${frame}: sees x ${x0}…${x1}, y ${y0}…${y1} m`;
   }
 
+  // The markers that placed the camera; a marker left out (moved since the map) is flagged.
+  function placementCell(placement, frame) {
+    const cell = el('span', placementText(placement, frame), { class: 'placement' });
+    if (placement?.left_out.length) cell.dataset.leftOut = placement.left_out.join(' ');
+    return cell;
+  }
+
   function renderTables() {
     const cameras = [...live.camera_stats.values()].map((s) => row([
       s.camera, s.detail ? `${s.status}: ${s.detail}` : s.status, figure(s.fps, 1), `${figure(s.latency_ms)} ms`,
       String(s.dropped_frames + (s.bad_frames ?? 0)), String(s.markers_seen), worldFrame(s),
+      placementCell(s.placement, s.frame),
     ]));
     $('cameras').querySelector('tbody').replaceChildren(...cameras);
     renderCameraTiles($('camera-tiles'), [...live.camera_stats.values()], pickPreview);

@@ -209,6 +209,16 @@
  *   rectangle it sees whole
  * @property {[number, number][] | null} view_m once locked: the floor polygon it sees (world x, y
  *   in metres), its image's border laid on the floor
+ * @property {Placement | null} [placement] once locked: the markers that placed it
+ */
+
+/**
+ * What placed a camera at its last lock (arena/vision/pipeline.py `Placement`).
+ * @typedef {object} Placement
+ * @property {number[]} markers the floor markers its PnP used (the frame's and the mapped ones)
+ * @property {number[]} map_markers the mapped ones among them
+ * @property {number[]} left_out seen but left out: not where the floor map has them (moved)
+ * @property {number} reprojection_px RMS reprojection error of the markers used
  */
 
 /**

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import textwrap
 from pathlib import Path
 
 import pytest
 
 from arena.config import ConfigError, load_config
+from arena.vision.sources import source_for_camera
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -235,6 +237,24 @@ def test_camera_loop_flag(tmp_path: Path) -> None:
     assert config.cameras[0].loop is True
     message = error_of(tmp_path, "[[cameras]]\nname = 'top'\nsource = 'f'\nloop = 'yes'\n")
     assert message == "arena.toml: cameras[0].loop: must be true or false, not a string"
+
+
+def test_camera_latency_reaches_its_source_and_is_bounded(tmp_path: Path) -> None:
+    camera = "[[cameras]]\nname = 'top'\nsource = 'http://127.0.0.1:9/video'\n"
+    plain, late = (
+        load_config(write(tmp_path, camera + extra)).cameras[0]
+        for extra in ("", "latency_s = 0.12\n")
+    )
+    assert (plain.latency_s, late.latency_s) == (0.0, 0.12)
+    assert source_for_camera(late).latency_s == 0.12  # type: ignore[attr-defined]
+    assert source_for_camera(dataclasses.replace(late, source="0")).latency_s == 0.12  # type: ignore[attr-defined]
+    for value, reason in (
+        ("-0.01", "cameras[0].latency_s: -0.01 must be >= 0"),
+        ("1.5", "cameras[0].latency_s: 1.5 s is not a camera latency (at most 1 s)"),
+        ("'slow'", "cameras[0].latency_s: must be a number"),
+        ("nan", "cameras[0].latency_s: "),
+    ):
+        assert reason in error_of(tmp_path, f"{camera}latency_s = {value}\n")
 
 
 def test_http_port_must_not_clash_with_the_robot_gateway(tmp_path: Path) -> None:

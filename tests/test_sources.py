@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import itertools
+import math
 import socket
 import time
 from collections.abc import Callable
@@ -270,6 +271,27 @@ async def test_a_camera_stamp_on_the_server_clock_is_the_capture_time_any_other_
     assert frames[0].t == pytest.approx(now - 0.05, abs=1e-6)
     assert all(now <= f.t <= time.monotonic() for f in frames[1:])  # arrival times instead
     assert shots[0].stamped and time.monotonic() - shots[0].t > 0.2
+
+
+async def test_an_unstamped_camera_s_frames_were_captured_its_latency_before_they_arrived() -> None:
+    arrivals: list[float] = []
+
+    def clock() -> float:
+        arrivals.append(time.monotonic())
+        return arrivals[-1]
+
+    async with IpWebcamSim(JPEGS, fps=30.0, style=StreamStyle(stamps=False)) as sim:
+        frames = await take_frames(MjpegSource(sim.url + "/video", clock=clock, latency_s=0.25), 3)
+        shots = await take_frames(ShotSource(sim.url, clock=clock, latency_s=0.25), 2)
+    assert not any(f.stamped for f in frames + shots)
+    assert [f.t for f in frames + shots] == pytest.approx([t - 0.25 for t in arrivals], abs=1e-9)
+    async with IpWebcamSim(JPEGS, fps=30.0) as sim:  # a stamp is the capture time as it is
+        started = time.monotonic()
+        stamped = await take_frames(MjpegSource(sim.url + "/video", latency_s=0.25), 2)
+    assert all(f.stamped and started <= f.t <= time.monotonic() for f in stamped)
+    for bad in (-0.1, 1.5, math.nan):
+        with pytest.raises(ValueError, match=r"a camera latency is 0\.\.1 s"):
+            MjpegSource(sim.url, latency_s=bad)
 
 
 async def test_the_simulated_camera_stamps_stream_parts_and_shots_with_their_capture_time() -> None:

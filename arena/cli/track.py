@@ -123,6 +123,7 @@ def run(args: argparse.Namespace) -> int:
             width=camera.width,
             height=camera.height,
             focus=camera.focus,
+            latency_s=camera.latency_s,
         )
         log = read_odometry(args.odometry, config) if args.odometry else None
     except (CalibrationError, SourceError, OdometryFileError) as err:
@@ -202,6 +203,7 @@ def _run_cameras(config: ArenaConfig, args: argparse.Namespace) -> int:
                 height=camera.height,
                 focus=camera.focus,
                 base_dir=config.path.parent,
+                latency_s=camera.latency_s,
             )
             for camera in cameras
         }

@@ -257,6 +257,13 @@ class CameraConfig:
     loop: bool = setting(
         Flag(), default=False, doc="replay a video file or image folder from the start (demos)"
     )
+    latency_s: float = setting(
+        Number(0.0, 1.0, above="s is not a camera latency (at most 1 s)"),
+        default=0.0,
+        doc="how long after capture a live camera's frames arrive when it does not stamp them"
+        " (IP Webcam sends no `X-Timestamp`): a frame's capture time is its arrival minus this;"
+        " measure yours ([Times along the AR chain](architecture.md#times-along-the-ar-chain))",
+    )
 
 
 @config_table

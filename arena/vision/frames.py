@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import math
 import time
 from abc import ABC, abstractmethod
 from collections.abc import AsyncIterator, Callable
@@ -19,6 +20,8 @@ from arena.vision.mjpeg import jpeg_has_exif
 
 _LOGGER = logging.getLogger(__name__)
 
+MAX_LATENCY_S = 1.0  # `[[cameras]] latency_s`'s bound: a camera further behind is no live camera
+
 
 class SourceError(ValueError):
     """A frame source cannot be opened at all (bad spec, missing file, empty folder)."""
@@ -33,6 +36,13 @@ class Frame:
     data: bytes | None = None
     image: np.ndarray | None = None
     stamped: bool = False  # `t` is the camera's own capture time, not the arrival time
+
+
+def checked_latency(latency_s: float) -> float:
+    """A live camera's latency (capture to arrival, seconds), refused unless finite and 0..1."""
+    if not (math.isfinite(latency_s) and 0.0 <= latency_s <= MAX_LATENCY_S):
+        raise ValueError(f"a camera latency is 0..{MAX_LATENCY_S:g} s, not {latency_s}")
+    return float(latency_s)
 
 
 class SourceStatus(StrEnum):

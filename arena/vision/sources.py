@@ -39,24 +39,29 @@ def open_source(
     realtime: bool = False,
     loop: bool = False,
     base_dir: Path | None = None,
+    latency_s: float = 0.0,
 ) -> FrameSource:
     """The source a user means by `spec`; raises SourceError naming what was expected.
 
     A URL of a still image (`/shot.jpg`, `/photo.jpg`) is polled like `mode = "shot"`.
     `realtime` replays files at their rate stamped with the monotonic clock (the live pipeline);
     otherwise files yield every frame as fast as they are read, with media time (`arena track`).
+    `latency_s`: a live camera's (URL, device) capture to arrival, taken off unstamped frames'
+    arrival; files have their own times.
     """
     spec = spec.strip()
     if spec.lower().startswith(("http://", "https://")):
         from arena.vision.sources_http import MjpegSource, ShotSource
 
         if mode == "shot" or urlsplit(spec).path.lower().endswith((".jpg", ".jpeg")):
-            return ShotSource(spec, fps=fps)
+            return ShotSource(spec, fps=fps, latency_s=latency_s)
         if mode != "mjpeg":
             raise SourceError(f"{spec}: unknown HTTP mode {mode!r} (mjpeg, shot)")
-        return MjpegSource(spec)
+        return MjpegSource(spec, latency_s=latency_s)
     if spec.isdigit():
-        return DeviceSource(int(spec), width=width, height=height, fps=fps, focus=focus)
+        return DeviceSource(
+            int(spec), width=width, height=height, fps=fps, focus=focus, latency_s=latency_s
+        )
     path = Path(spec).expanduser()
     if not path.is_absolute() and base_dir is not None and (base_dir / path).exists():
         path = base_dir / path
@@ -81,4 +86,5 @@ def source_for_camera(camera: CameraConfig, base_dir: Path | None = None) -> Fra
         realtime=True,
         loop=camera.loop,
         base_dir=base_dir,
+        latency_s=camera.latency_s,
     )

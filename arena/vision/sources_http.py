@@ -1,9 +1,10 @@
 """IP Webcam over HTTP: the MJPEG `/video` stream and `/shot.jpg` polling, with reconnects.
 
-A frame's capture time is its arrival, unless the camera stamps it: an `X-Timestamp` header (on
-a stream part or a shot, in seconds) on the server's own clock, at most `MAX_STAMP_AGE_S` before
-arrival, is taken as the capture time (arena's simulated cameras send it; a stamp on any other
-clock, as from mjpg-streamer's wall clock, fails that check and the arrival time is used).
+A frame's capture time is its arrival less the camera's known `latency_s`, unless the camera
+stamps it: an `X-Timestamp` header (on a stream part or a shot, in seconds) on the server's own
+clock, at most `MAX_STAMP_AGE_S` before arrival, is taken as the capture time (arena's simulated
+cameras send it; a stamp on any other clock, as from mjpg-streamer's wall clock, fails that check
+and arrival less `latency_s` is used).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from urllib.parse import urlsplit, urlunsplit
 import aiohttp
 
 from arena.model.backoff import Backoff
-from arena.vision.frames import Frame, FrameSource, SourceStatus
+from arena.vision.frames import Frame, FrameSource, SourceStatus, checked_latency
 from arena.vision.mjpeg import (
     SOI,
     MjpegError,
@@ -76,13 +77,16 @@ class _HttpSource(FrameSource):
         read_timeout: float = READ_TIMEOUT_S,
         backoff: Backoff | None = None,
         clock: Callable[[], float] = time.monotonic,
+        latency_s: float = 0.0,
     ) -> None:
-        """Create a source for `url`; `clock` stamps capture times."""
+        """Create a source for `url`; `clock` stamps arrivals, an unstamped frame's capture time
+        is its arrival less `latency_s`."""
         super().__init__(url)
         self.url = url
         self.read_timeout = read_timeout
         self.backoff = backoff or Backoff()
         self.clock = clock
+        self.latency_s = checked_latency(latency_s)
         self._seq = 0
 
     def _session(self) -> aiohttp.ClientSession:
@@ -95,12 +99,13 @@ class _HttpSource(FrameSource):
         )
 
     def _frame(self, data: bytes, stamp: float | None = None) -> Frame:
-        """A frame of `data`, numbered, stamped with the camera's `stamp` if plausible, else now."""
+        """A frame of `data`, numbered, stamped with the camera's `stamp` if plausible, else
+        with its arrival less the camera's latency."""
         self._seq += 1
         now = self.clock()
         if stamp is not None and 0.0 <= now - stamp <= MAX_STAMP_AGE_S:
             return Frame(seq=self._seq, t=stamp, data=data, stamped=True)
-        return Frame(seq=self._seq, t=now, data=data)
+        return Frame(seq=self._seq, t=now - self.latency_s, data=data)
 
     async def _retry_later(self, error: BaseException | str) -> None:
         """Go offline with `error`, then wait out the next backoff delay."""

@@ -15,7 +15,7 @@ from typing import Any
 import cv2
 
 from arena.model.backoff import Backoff
-from arena.vision.frames import Frame, FrameSource, SourceError, SourceStatus
+from arena.vision.frames import Frame, FrameSource, SourceError, SourceStatus, checked_latency
 
 _LOGGER = logging.getLogger(__name__)
 IMAGE_SUFFIXES = frozenset({".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp"})
@@ -71,13 +71,16 @@ class DeviceSource(_CaptureSource):
         focus: float | None = None,
         backoff: Backoff | None = None,
         clock: Callable[[], float] = time.monotonic,
+        latency_s: float = 0.0,
     ) -> None:
-        """Create a source for device `index`; None settings keep the device's defaults."""
+        """Create a source for device `index`; None settings keep the device's defaults. A
+        frame's capture time is when the device handed it over less `latency_s`."""
         super().__init__(f"device {index}")
         self.index = index
         self.settings = (width, height, fps, focus)
         self.backoff = backoff or Backoff()
         self.clock = clock
+        self.latency_s = checked_latency(latency_s)
 
     def _open(self) -> None:
         """Open the device and pin its settings (capture thread)."""
@@ -126,7 +129,7 @@ class DeviceSource(_CaptureSource):
                 self.backoff.reset()
                 self._streaming()
                 seq += 1
-                yield Frame(seq=seq, t=self.clock(), image=image)
+                yield Frame(seq=seq, t=self.clock() - self.latency_s, image=image)
         finally:
             await self._call(self._release)
 

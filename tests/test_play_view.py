@@ -151,62 +151,103 @@ async def test_the_page_is_cross_origin_isolated(harness) -> None:
 
 
 # Zombies in front of the robot keep the view rendering between video frames, on the pacer's
-# interval (held at two refreshes); `view.decoding` stands in for a decode in flight.
-_PACED = """async () => {
+# interval (held at two refreshes of a 60 Hz display); `view.decoding` stands in for a decode in
+# flight. The test drives the time: the view's own animation-frame loop is stopped and its frames
+# are stepped (`clock.step()`: one refresh later), and the wait's timer is one the test fires
+# (`clock.fire()`), so a starved browser changes how long the test takes, never what it sees.
+_STEPPED = """async () => {
   const v = harness.view;
+  v.stop();
   harness.game({ zombies: [{ id: 1, kind: 'walker', state: 'walk', x: 0.5, y: 0, yaw: Math.PI }] });
-  Object.assign(v.pacer, { interval: 2, holdUntil: Infinity, trial: false });
+  const refresh = 1000 / 60;
+  Object.assign(v.pacer, {
+    interval: 2, holdUntil: Infinity, trial: false, refreshMs: refresh, windowMs: Infinity,
+  });
+  const timers = new Map();
+  let id = 0;
+  v.timers = {
+    set: (fn, ms) => (timers.set((id += 1), { fn, ms }), id),
+    clear: (timer) => timers.delete(timer),
+  };
+  let now = (v.pacer.lastTick ?? performance.now()) + refresh;
+  const clock = {
+    refresh,
+    timers,
+    step: () => v.frame((now += refresh)),
+    fire: () => {
+      const due = [...timers.values()];
+      timers.clear();
+      for (const t of due) t.fn();
+    },
+    // Step until a render waits for the decode in flight (the second refresh after a render).
+    untilWaiting: () => {
+      for (let i = 0; i < 4 && !v.waiting; i += 1) clock.step();
+      return v.waiting !== null;
+    },
+    last: () => v.stats.frameMs.values[(v.stats.frameMs.n - 1) % 4096],
+  };
+  window.clock = clock;
   const settle = v.stats.frameMs.n;
-  while (v.stats.frameMs.n < settle + 3) await new Promise((r) => requestAnimationFrame(r));
+  while (v.stats.frameMs.n < settle + 3) clock.step();
 }"""
 
 
 async def test_a_render_due_during_a_decode_waits_for_that_frame(harness, renderer) -> None:
     """Drawn at once, the due render would be followed by the frame's own one refresh later:
     it waits, and the one render draws the new frame, two refreshes after the last."""
-    await harness.evaluate(_PACED)
+    await harness.evaluate(_STEPPED)
     jpeg = base64.b64encode(renderer.jpeg(Pose2D(-0.5, -0.4, 0.0))).decode()
     result = await harness.evaluate(
         """async (jpeg) => {
           const v = harness.view;
-          v.pacer.decodeWait = 3; // a slow decode on a busy machine still lands in the wait
-          const raf = () => new Promise((r) => requestAnimationFrame(r));
-          const before = v.stats.frameMs.n;
           v.decoding += 1;
-          for (let i = 0; i < 30 && !v.waiting; i += 1) await raf();
-          if (!v.waiting) return { waited: false };
+          if (!clock.untilWaiting()) return { waited: false };
           const waitingSince = v.stats.frameMs.n;
+          const timers = [...clock.timers.values()].map((t) => t.ms);
           v.decoding -= 1;
-          await harness.frame(jpeg, { x: -0.5, y: -0.4, yaw: 0 });
-          const n = v.stats.frameMs.n;
-          return { waited: true, before, waitingSince, n, refresh: v.pacer.refreshMs,
-                   last: v.stats.frameMs.values[(n - 1) % 4096] };
+          await harness.frame(jpeg, { x: -0.5, y: -0.4, yaw: 0 }); // its decode takes what it takes
+          return { waited: true, waitingSince, timers, n: v.stats.frameMs.n, last: clock.last(),
+                   left: clock.timers.size, pose: v.pose, waiting: v.waiting !== null,
+                   decodeWait: v.pacer.decodeWait, refresh: clock.refresh };
         }""",
         jpeg,
     )
     assert result["waited"], "a render came due during a decode and did not wait"
-    assert result["waitingSince"] == result["n"] - 1  # the waiting render drew the new frame
-    assert abs(result["last"] - 2 * result["refresh"]) < 0.5 * result["refresh"], result
+    # The wait is timed to a share of the refresh; the frame's decode ended it, timer cleared.
+    assert result["timers"] == [pytest.approx(result["decodeWait"] * result["refresh"])]
+    assert result["left"] == 0 and not result["waiting"], result
+    assert result["n"] == result["waitingSince"] + 1  # one render, and it drew the new frame
+    assert result["pose"] == {"x": -0.5, "y": -0.4, "yaw": 0}
+    assert result["last"] == pytest.approx(2 * result["refresh"]), result  # in the due refresh
 
 
 async def test_a_render_waiting_for_a_decode_that_does_not_come_is_drawn_in_its_refresh(
     harness,
 ) -> None:
-    await harness.evaluate(_PACED)
+    await harness.evaluate(_STEPPED)
     result = await harness.evaluate(
         """async () => {
           const v = harness.view;
-          const raf = () => new Promise((r) => requestAnimationFrame(r));
           v.decoding += 1; // a decode that outlasts the wait
-          for (let i = 0; i < 30 && !v.waiting; i += 1) await raf();
-          if (!v.waiting) return { drawn: false, waited: false };
+          if (!clock.untilWaiting()) return { waited: false };
           const n = v.stats.frameMs.n;
-          await new Promise((r) => setTimeout(r, v.pacer.decodeWait * v.pacer.refreshMs + 2));
-          const drawn = v.stats.frameMs.n === n + 1 && !v.waiting;
+          clock.fire(); // the wait's timer
+          const byTimer = { renders: v.stats.frameMs.n - n, waiting: v.waiting !== null,
+                            last: clock.last() };
+          // Without its timer, the next animation frame draws the waiting render.
+          clock.step();
+          if (!clock.untilWaiting()) return { waited: false };
+          const m = v.stats.frameMs.n;
+          clock.step();
+          const byFrame = { renders: v.stats.frameMs.n - m, waiting: v.waiting !== null,
+                            last: clock.last(), timers: clock.timers.size };
           v.decoding -= 1;
-          return { drawn, waited: true, refresh: v.pacer.refreshMs,
-                   last: v.stats.frameMs.values[n % 4096] };
+          return { waited: true, byTimer, byFrame, refresh: clock.refresh };
         }"""
     )
-    assert result["waited"] and result["drawn"], result
-    assert abs(result["last"] - 2 * result["refresh"]) < 0.5 * result["refresh"], result
+    assert result["waited"], result
+    refresh = result["refresh"]
+    for drawn in (result["byTimer"], result["byFrame"]):
+        assert drawn["renders"] == 1 and not drawn["waiting"], result
+        assert drawn["last"] == pytest.approx(2 * refresh), result  # with the time it came due
+    assert result["byFrame"]["timers"] == 0, result  # the timer drawn past was cleared

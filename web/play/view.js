@@ -24,6 +24,13 @@ const FAR = 100;
 // at the last pose.
 const UNPOSED_HOLD_MS = 1000;
 
+/** @typedef {{set: (fn: () => void, ms: number) => unknown, clear: (id: unknown) => void}} Timers */
+/** @type {Timers} */
+const WINDOW_TIMERS = {
+  set: (fn, ms) => setTimeout(fn, ms),
+  clear: (id) => clearTimeout(/** @type {number} */ (id)),
+};
+
 export class PlayerView {
   /**
    * `canvas`: the element to draw on; its drawing buffer is its CSS box times `pixelRatio`, times
@@ -31,9 +38,17 @@ export class PlayerView {
    */
   constructor(
     canvas,
-    { pixelRatio = window.devicePixelRatio || 1, adaptive = true, decoder = 'auto' } = {},
+    {
+      pixelRatio = window.devicePixelRatio || 1,
+      adaptive = true,
+      decoder = 'auto',
+      timers = WINDOW_TIMERS,
+    } = {},
   ) {
     this.canvas = canvas;
+    // The one timer the view sets (a due render waiting for a decode) goes through `timers`, so
+    // a test that steps the animation frames (`frame(now)`) also decides when it fires.
+    this.timers = timers;
     this.decoder = decoder;
     this.pixelRatio = pixelRatio;
     this.governor = adaptive ? new ResolutionGovernor() : null;
@@ -159,7 +174,7 @@ export class PlayerView {
 
   #drawWaiting() {
     const { now, timer } = this.waiting;
-    clearTimeout(timer);
+    this.timers.clear(timer);
     this.waiting = null;
     this.#draw(now, false);
   }
@@ -198,7 +213,7 @@ export class PlayerView {
     // time. It waits for the decode (a few ms) and draws that frame, within this refresh.
     if (!fresh && !resized && mayWait && this.decoding > 0) {
       const wait = this.pacer.decodeWait * this.pacer.refreshMs;
-      const timer = setTimeout(() => this.waiting && this.#drawWaiting(), wait);
+      const timer = this.timers.set(() => this.waiting && this.#drawWaiting(), wait);
       this.waiting = { now, timer };
       return;
     }

@@ -38,6 +38,8 @@ from arena.sim.overhead.multi import (
 )
 from arena.sim.overhead.scene import DriveSegment, FloorMarker, SceneRenderer, ScriptedRobot
 from arena.sim.ports import free_port_block
+from arena.vision.floor_map import FloorMap, MappedMarker
+from arena.vision.floor_map_file import frame_key, save_map
 from tests.operator_kit import PASSWORD
 from tests.polling import eventually
 
@@ -367,6 +369,21 @@ def test_a_camera_that_sees_no_origin_is_placed_by_the_map_markers(tmp_path) -> 
     for line in lines:
         row = truth[(line["frame"], line["robot"])]
         x, y = float(row["x"]) - origin.x, float(row["y"]) - origin.y  # the origin is (0, 0)
+        assert math.hypot(line["x"] - x, line["y"] - y) < 2e-3, line
+    # The server's saved map (here the markers' true places) places the cameras instead.
+    world = load_config(written.config).world
+    markers = tuple(MappedMarker(m.marker_id, m.x - origin.x, m.y, m.yaw, 0.15) for m in mapped)
+    saved = tmp_path / "saved" / "floor_map.json"
+    save_map(saved, FloorMap(frame_key(world), markers, 0.05, 2, 1.8e9))
+    done = _track(tmp_path, "--config", "arena.toml", "--data-dir", "saved", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    assert f"floor-marker map of 20, 21, 22 from {saved}" in done.stderr
+    assert "views" not in done.stderr  # not mapped from the frames
+    lines = _lines(out)
+    assert {line["robot"] for line in lines} == {"r1", "r2"}
+    for line in lines:
+        row = truth[(line["frame"], line["robot"])]
+        x, y = float(row["x"]) - origin.x, float(row["y"]) - origin.y
         assert math.hypot(line["x"] - x, line["y"] - y) < 2e-3, line
     # Without the map the right camera has nothing to stand on: it never locks.
     text = written.config.read_text().replace("map_markers = [20, 21, 22]\n", "")

@@ -16,6 +16,8 @@ if TYPE_CHECKING:
     from arena.cli.track_cameras import MultiCameraTracker
     from arena.cli.track_run import OfflineTracker
     from arena.config import ArenaConfig, CameraConfig
+    from arena.vision.frames import FrameSource
+    from arena.vision.processor import FrameProcessor
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -56,6 +58,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--max-frames", type=int, default=None, help="stop after N frames (live sources)"
+    )
+    parser.add_argument(
+        "--data-dir",
+        default=None,
+        help="the server's data directory, whose floor_map.json places the cameras with "
+        "[world] map_markers (default: $ARENA_DATA_DIR, config, .arena)",
+    )
+    parser.add_argument(
+        "--remap",
+        action="store_true",
+        help="with [world] map_markers: map the floor from the first frames even when the data "
+        "directory has a floor map",
     )
     parser.set_defaults(run=run)
 
@@ -107,16 +121,18 @@ def run(args: argparse.Namespace) -> int:
     if problem:
         return _fail(problem)
     # ConfigError -> exit 2 in main(); the ARENA_* variables win over the file, as for serve.
-    config = load_layered(args.config, {}, os.environ)
+    config = load_layered(
+        args.config, {"server.data_dir": ("--data-dir", args.data_dir)}, os.environ
+    )
     if args.source is None:
         return _run_cameras(config, args)
     camera = _camera(config, args)
     if isinstance(camera, str):
         return _fail(camera)
     assert camera.calibration is not None  # _camera refuses a camera without one
-    try:
-        model = CameraModel.load(camera.calibration)
-        source = open_source(
+
+    def open_given() -> FrameSource:
+        return open_source(
             args.source,
             mode=camera.mode,
             fps=args.fps,
@@ -125,6 +141,10 @@ def run(args: argparse.Namespace) -> int:
             focus=camera.focus,
             latency_s=camera.latency_s,
         )
+
+    try:
+        model = CameraModel.load(camera.calibration)
+        source = open_given()
         log = read_odometry(args.odometry, config) if args.odometry else None
     except (CalibrationError, SourceError, OdometryFileError) as err:
         return _fail(str(err))
@@ -134,9 +154,37 @@ def run(args: argparse.Namespace) -> int:
     from arena.cli.track_run import OfflineTracker
 
     tracker = OfflineTracker(config, camera, model, log, preview=args.undistort_preview)
-    return _write_tracks(
-        args, config, tracker, lambda out: tracker.run(source, out, args.max_frames)
-    )
+
+    async def track(out: TextIO) -> str:
+        """With map markers: place the camera by the saved map, or map the floor from the
+        first frames and track from the start (a file is opened again, a live source goes on)."""
+        nonlocal source
+        if _to_map(config, args, tracker.processor):
+            from arena.cli.track_cameras import _aligned
+            from arena.cli.track_map import map_floor
+
+            processors = {camera.name: tracker.processor}
+            await map_floor(config, processors, _aligned({camera.name: source}))
+            if not source.live:
+                source = open_given()
+        return await tracker.run(source, out, args.max_frames)
+
+    return _write_tracks(args, config, tracker, track)
+
+
+def _to_map(config: ArenaConfig, args: argparse.Namespace, *processors: FrameProcessor) -> bool:
+    """With `[world] map_markers`: place the cameras by the data dir's floor map (unless
+    --remap); whether the floor is still to be mapped from the first frames."""
+    from arena.cli.track_map import saved_map, wants_map
+
+    if not wants_map(config):
+        return False
+    floor_map = None if args.remap else saved_map(config)
+    if floor_map is None:
+        return True
+    for processor in processors:
+        processor.set_floor_map(floor_map)
+    return False
 
 
 def _write_tracks(
@@ -184,7 +232,7 @@ def _run_cameras(config: ArenaConfig, args: argparse.Namespace) -> int:
     from arena.config.calibration import CalibrationError
     from arena.tracking.odometry_csv import OdometryFileError, read_odometry
     from arena.vision.camera_model import CameraModel
-    from arena.vision.frames import FrameSource, SourceError
+    from arena.vision.frames import SourceError
     from arena.vision.sources import open_source
 
     if args.undistort_preview is not None:
@@ -228,7 +276,7 @@ def _run_cameras(config: ArenaConfig, args: argparse.Namespace) -> int:
         """Map the floor markers from the first frames (if any are configured), then track
         from the start: files are opened again, live sources go on."""
         again = sources
-        if config.world.map_markers:
+        if _to_map(config, args, *tracker.processors.values()):
             await tracker.map_floor(sources)
             if not any(source.live for source in sources.values()):
                 again = open_sources()

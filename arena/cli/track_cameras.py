@@ -6,39 +6,32 @@ into the one tracker in capture-time order, and one line per robot is written fo
 camera whose source ends leaves the others going; frames seen before every camera has locked
 its world frame are held (up to the replay window) and located once they have.
 
-With `[world] map_markers`, the floor-marker map is made first from the first MAP_FRAMES frames
-of every camera (one bundle adjustment over their views), and every camera is then placed by
-every known floor marker it sees: a camera that sees no frame marker is placed by map markers
-alone. Tracking then starts from frame 0.
+With `[world] map_markers`, every camera is placed by every known floor marker it sees (a camera
+that sees no frame marker by map markers alone): by the data dir's saved map, or by one made
+first from the first frames of every camera (arena.cli.track_map); tracking then starts from
+frame 0.
 """
 
 from __future__ import annotations
 
 import asyncio
-import sys
-import time
 from collections import Counter
 from collections.abc import AsyncGenerator, AsyncIterator, Mapping
 from typing import TextIO, cast
 
 import numpy as np
 
+from arena.cli.track_map import Group, map_floor
 from arena.cli.track_run import _REPLAY_LIMIT, TrackHistory, _decoded, _frames, pose_line
 from arena.config import ArenaConfig, CameraConfig
 from arena.tracking import Tracker
 from arena.tracking.odometry_csv import OdometryLog
 from arena.vision.camera_model import CameraModel
-from arena.vision.floor_map import FloorMap, FloorMapError, build_map
-from arena.vision.floor_map_file import frame_key
+from arena.vision.floor_map import FloorMap
 from arena.vision.frames import Frame, FrameSource
 from arena.vision.processor import FrameProcessor, FrameResult
 from arena.vision.status import status_text
-from arena.vision.world import floor_marker_layout
 
-MAP_FRAMES = 10  # frames of every camera whose floor-marker corners are averaged for the map
-
-# One frame index: each camera's frame (decoded), or nothing once its source ended.
-Group = dict[str, tuple[Frame, np.ndarray | None]]
 # A frame index held while cameras lock: its frames, their results, the cameras not locked then.
 Held = tuple[int, Group, dict[str, FrameResult], set[str]]
 
@@ -114,45 +107,9 @@ class MultiCameraTracker:
             self._consume(index, {**results, **redone}, out)
 
     async def map_floor(self, sources: Mapping[str, FrameSource]) -> FloorMap | None:
-        """Map `[world] map_markers` from the sources' first MAP_FRAMES frames and place every
-        camera by the map; None (said on stderr) when none are configured or no map results."""
-        world = self.config.world
-        if not world.map_markers or world.frame == "camera":
-            return None
-        captures = {name: p.start_mapping(MAP_FRAMES) for name, p in self.processors.items()}
-        index = 0
-        async for group in _aligned(sources):
-            await self._process(group)
-            index += 1
-            if index >= MAP_FRAMES:
-                break
-        views = [f.result() for f in captures.values() if f.done() and not f.cancelled()]
-        size = world.map_marker_size_m or (
-            world.corner_marker_size_m
-            if world.frame == "corner_markers"
-            else world.origin_marker_size_m
-        )
-        try:
-            floor_map = build_map(
-                views,
-                floor_marker_layout(world),
-                world.map_markers,
-                float(size or 0.0),
-                frame_key(world),
-                time.time(),
-            )
-        except FloorMapError as err:
-            print(f"arena track: no floor-marker map: {err}", file=sys.stderr)
-            return None
-        for processor in self.processors.values():
-            processor.set_floor_map(floor_map)
-        mapped = ", ".join(str(m.marker_id) for m in floor_map.markers)
-        print(
-            f"arena track: floor-marker map of {mapped} from {floor_map.views} views, "
-            f"{floor_map.residual_px:.2f} px RMS",
-            file=sys.stderr,
-        )
-        return floor_map
+        """Map `[world] map_markers` from the sources' first frames and place every camera by
+        the map (arena.cli.track_map); None when no map results."""
+        return await map_floor(self.config, self.processors, _aligned(sources))
 
     def _all_locked(self) -> bool:
         return all(p.world is not None for p in self.processors.values())

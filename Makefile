@@ -12,7 +12,7 @@ LOCK_COMPILE = $(BIN)/uv pip compile pyproject.toml --extra tools --extra test -
 WEBSTAMP := web/node_modules/.installed-stamp
 APT_UPDATED := /tmp/.arena-apt-updated
 
-.PHONY: demo test test-fast setup python-deps web-deps postgres redis chromium poppler lint format clean \
+.PHONY: demo test test-fast setup python-deps kernels web-deps postgres redis chromium poppler lint format clean \
 	lock lock-check docs
 
 # The whole arena simulated on this machine, loopback only (`make demo DEMO_ARGS="--robots 4 --bots 2"`).
@@ -26,7 +26,16 @@ test: setup postgres redis chromium poppler lint
 test-fast: setup postgres redis poppler lint
 	$(BIN)/python -m pytest -m 'not slow and not browser'
 
-setup: python-deps web-deps
+setup: python-deps kernels web-deps
+
+# The marker edge fit's kernels compiled ahead of time (arena/vision/edge_kernels_aot.py): every
+# process, `arena track` above all, loads them without numba's JIT (about 1.3 s of CPU each).
+KERNELS_STAMP := $(VENV)/.kernels-stamp
+kernels: $(KERNELS_STAMP)
+$(KERNELS_STAMP): $(STAMP) arena/vision/edge_kernels.py arena/vision/edge_kernels_aot.py
+	$(BIN)/python -m arena.vision.edge_kernels_aot || \
+		echo "the edge kernels were not compiled ahead of time: numba's JIT will at first use"
+	touch $@
 
 # A venv made before the rename may still hold this project as the distribution `arena` (a name
 # PyPI gives another project) beside `arena-robots`: it is uninstalled, then ours installed again,

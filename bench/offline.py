@@ -98,7 +98,7 @@ def compare(scene: WrittenScene, frames: int, repeats: int, out: Path) -> dict:
              "--config", str(scene.config), "--out", str(out / "track.jsonl")]  # fmt: skip
     seeds = [sys.executable, "-m", "bench.seed_method", str(scene.frames),
              "--config", str(scene.config), "--out", str(out / "seeds.jsonl")]  # fmt: skip
-    _run(track)  # warm-up: file cache, numba's kernel cache
+    _run(track)  # warm-up: the file cache (and numba's, without make setup's kernel build)
     _run(seeds)
     runs: dict[str, list[tuple[float, float]]] = {"track": [], "seeds": []}
     for _ in range(repeats):

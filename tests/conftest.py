@@ -38,10 +38,10 @@ def pytest_collection_finish(session: pytest.Session) -> None:
         from arena.game import Bounds, GameSettings, World, warm_up
 
         warm_up(World.of(GameSettings(bounds=Bounds(0.0, 0.0, 3.0, 2.0))))
-    if session.items and "arena.vision.edge_kernels" in sys.modules:  # the marker edge fits too
-        from arena.vision import edge_kernels
+    if session.items and "arena.vision.edges" in sys.modules:  # the marker edge fits too
+        from arena.vision import edges
 
-        edge_kernels.warm_up()
+        edges.warm_up()
 
 
 pytest_plugins = [

@@ -243,10 +243,17 @@ async def test_every_processed_frame_has_its_stage_times_in_order(scene) -> None
 
 
 _STARTED_WARM = """
-import asyncio, sys
+import asyncio, importlib.abc, sys
 from pathlib import Path
+
+class WithoutAheadOfTimeBuild(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path, target=None):
+        if name.startswith("arena.vision._edge_kernels_"):
+            raise ImportError(name)
+
+sys.meta_path.insert(0, WithoutAheadOfTimeBuild())  # numba's JIT, as without `make setup`'s build
 from arena.config import load_config
-from arena.vision import edge_kernels
+from arena.vision import edge_kernels, edges
 from arena.vision.pipeline import CameraTask
 from arena.vision.sources_local import ImageFolderSource
 
@@ -255,6 +262,7 @@ async def main():
     task = CameraTask(config, config.cameras[0], print, lambda stats: None,
                       source=ImageFolderSource(Path(sys.argv[2]), fps=30.0, realtime=True))
     await task.start()
+    assert edges.KERNELS is edge_kernels
     loaded = [bool(k.signatures) for k in (edge_kernels.edge_points, edge_kernels.fit_lines)]
     await task.stop()
     print(loaded)
@@ -264,8 +272,9 @@ asyncio.run(main())
 
 
 def test_start_returns_with_the_edge_kernels_loaded(scene) -> None:
-    """In a fresh process: numba's kernels (and all it builds) exist when start returns, so the
-    server's start-up freeze (arena.app.memory) takes them out of the collector's full passes."""
+    """In a fresh process with numba's JIT: its kernels (and all it builds) exist when start
+    returns, so the server's start-up freeze (arena.app.memory) takes them out of the
+    collector's full passes."""
     import subprocess
     import sys
 

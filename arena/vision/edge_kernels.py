@@ -2,8 +2,12 @@
 
 The profiles themselves are sampled by one cv2.remap call between them. The numpy version built
 (markers, 4, samples, profile, 2) arrays in float64 and took about 4 ms a 1080p frame for ten
-robots' two passes; these loops do the same arithmetic per profile without the temporaries. They compile once per machine (cached beside this file); `warm_up` does it ahead
-of a camera's first frame.
+robots' two passes; these loops do the same arithmetic per profile without the temporaries.
+
+`make setup` compiles them ahead of time (arena.vision.edge_kernels_aot), which arena.vision.edges
+loads without numba; without that build numba compiles them at their first use, once per machine
+(its cache beside this file), and loads them in every process after: about 1.3 s of CPU, which
+was half of what a 200-frame `arena track` cost.
 """
 
 from __future__ import annotations
@@ -164,12 +168,3 @@ def _fit_side(points: Floats, valid: Bools, centre: Floats, direction: Floats) -
         centre[0], centre[1] = px, py
         direction[0], direction[1] = ux, uy
     return weight.sum() >= MIN_POINTS
-
-
-def warm_up() -> None:
-    """Compile (or load from numba's cache) both kernels for the argument types used."""
-    quad = np.array([[[1.0, 1.0], [6.0, 1.0], [6.0, 6.0], [1.0, 6.0]]])
-    reach, frac = np.array([2.5]), np.linspace(0.2, 0.8, 4)
-    map_x, _ = profile_maps(quad, reach, 5, frac)
-    points, ok = edge_points(np.zeros(map_x.shape, np.uint8), quad, reach, 5, frac)
-    fit_lines(points, ok)

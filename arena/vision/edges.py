@@ -5,15 +5,19 @@ cornerSubPix looks at a small window around each corner; on a noisy, blurred fra
 a line is fitted to each side and the corners are the intersections of adjacent lines, so the
 noise of hundreds of pixels is averaged. All markers of a frame are sampled with one
 `cv2.remap` call; the profile maps, edge offsets and line fits are numba loops
-(arena.vision.edge_kernels).
+(arena.vision.edge_kernels), compiled ahead of time when `make setup` built them
+(arena.vision.edge_kernels_aot), else by numba's JIT at their first use.
 """
 
 from __future__ import annotations
 
+import hashlib
+import importlib
+from pathlib import Path
+from types import ModuleType
+
 import cv2
 import numpy as np
-
-from arena.vision.edge_kernels import edge_points, fit_lines, profile_maps
 
 SAMPLES = 40  # points along each side (noise averages over them)
 _SPAN = (0.14, 0.86)  # the part of a side used (away from the corners)
@@ -21,6 +25,34 @@ _MAX_STEP = 0.5  # px between profile samples across the edge, at most
 # Below this cell size the profile cannot reach the flat black and white levels on both sides
 # of a real (blurred) edge, and the area method loses to cornerSubPix: such quads are kept.
 MIN_CELL_PX = 6.0
+
+
+def aot_module_name() -> str:
+    """The name of the ahead-of-time build of edge_kernels.py's current source."""
+    source = Path(__file__).with_name("edge_kernels.py").read_bytes()
+    return f"_edge_kernels_{hashlib.sha256(source).hexdigest()[:16]}"
+
+
+def _load_kernels() -> ModuleType:
+    """The ahead-of-time build when there is one of the current source, else the JIT's
+    (arena.vision.edge_kernels: importing numba and loading them costs about 1.3 s of CPU)."""
+    try:
+        return importlib.import_module(f"{__package__}.{aot_module_name()}")
+    except ImportError:
+        return importlib.import_module(f"{__package__}.edge_kernels")
+
+
+KERNELS = _load_kernels()
+
+
+def warm_up() -> None:
+    """Load the kernels (and with the JIT compile them or load them from numba's cache) for the
+    argument types used, ahead of a camera's first frame."""
+    quad = np.array([[[1.0, 1.0], [6.0, 1.0], [6.0, 6.0], [1.0, 6.0]]])
+    reach, frac = np.array([2.5]), np.linspace(0.2, 0.8, 4)
+    map_x, _ = KERNELS.profile_maps(quad, reach, 5, frac)
+    points, ok = KERNELS.edge_points(np.zeros(map_x.shape, np.uint8), quad, reach, 5, frac)
+    KERNELS.fit_lines(points, ok)
 
 
 def refine_by_edges(
@@ -41,11 +73,11 @@ def refine_by_edges(
     reach = np.clip(0.7 * cell, 2.5, 12.0)
     half_count = int(np.ceil(reach.max() / _MAX_STEP))  # every marker gets the same count
     frac = np.linspace(*_SPAN, samples)
-    map_x, map_y = profile_maps(quads, reach, half_count, frac)
+    map_x, map_y = KERNELS.profile_maps(quads, reach, half_count, frac)
     # One remap of a (M*4*S, K) map (remap wants each side < 32767)
     profiles = cv2.remap(gray, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    points, ok = edge_points(profiles, quads, reach, half_count, frac)
-    centre, line_dir, fitted = fit_lines(points, ok)
+    points, ok = KERNELS.edge_points(profiles, quads, reach, half_count, frac)
+    centre, line_dir, fitted = KERNELS.fit_lines(points, ok)
     new = _intersect(centre[:, [3, 0, 1, 2]], line_dir[:, [3, 0, 1, 2]], centre, line_dir)
     good = fitted.all(axis=1) & np.all(np.isfinite(new), axis=(1, 2))
     moved = np.max(

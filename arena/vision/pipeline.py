@@ -16,7 +16,7 @@ import numpy as np
 from arena.config import ArenaConfig, CameraConfig
 from arena.model.types import CameraPose, JpegFrame
 from arena.tasks import start_task, stop_tasks
-from arena.vision import edge_kernels
+from arena.vision import edges
 from arena.vision.frames import Frame, FrameSource, LatestFrame, SourceStatus, decode_gray
 from arena.vision.preview import Preview
 from arena.vision.processor import FrameProcessor, FrameResult
@@ -185,7 +185,7 @@ class CameraTask:
         # before start returns: what numba builds (about a second's worth of objects) then exists
         # when the server freezes start-up's objects out of the collector's full passes
         # (arena.app.memory), which otherwise walk it while frames are processed.
-        await asyncio.get_running_loop().run_in_executor(self._executor, edge_kernels.warm_up)
+        await asyncio.get_running_loop().run_in_executor(self._executor, edges.warm_up)
         self._latest = LatestFrame(self._source, self._clock)
         await self._latest.start()
         self._tasks = [

@@ -3,12 +3,18 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import threading
+from collections.abc import AsyncIterator
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from arena.config import ArenaConfig, parse_config
+from arena.model.types import OdometrySample
+from arena.robots.gateway import RobotGateway
+from arena.robots.state import LinkState
 from arena.sim.ports import free_port_block
 
 
@@ -151,3 +157,25 @@ class ClientThread:
         self.client.shutdown()
         self.thread.join(timeout=3.0)
         assert not self.thread.is_alive()
+
+
+@dataclass(frozen=True)
+class RunningGateway:
+    """A started gateway, the config it runs on, and every sample and link state it published."""
+
+    config: ArenaConfig
+    gateway: RobotGateway
+    odometry: list[OdometrySample] = field(default_factory=list)
+    states: list[LinkState] = field(default_factory=list)
+
+
+@contextlib.asynccontextmanager
+async def running_gateway(config: ArenaConfig) -> AsyncIterator[RunningGateway]:
+    odometry: list[OdometrySample] = []
+    states: list[LinkState] = []
+    gateway = RobotGateway(config, odometry.append, states.append)
+    await gateway.start()
+    try:
+        yield RunningGateway(config, gateway, odometry, states)
+    finally:
+        await gateway.stop()

@@ -37,6 +37,7 @@ BLOCKED = ("argparse", "configparser", "random", "asyncio", "dataclasses", "typi
 BOOTSTRAP = textwrap.dedent(
     """
     import runpy
+    import signal
     import sys
     import time
 
@@ -73,6 +74,9 @@ BOOTSTRAP = textwrap.dedent(
 
     time.ticks_ms = ticks_ms
     time.ticks_diff = ticks_diff
+    # Ctrl-C at the robot's console, even when the test runner was started with SIGINT ignored
+    # (a background job in a shell without job control), which the child would inherit.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     sys.argv = ["ev3", *sys.argv[1:]]
     runpy.run_module("ev3", run_name="__main__", alter_sys=True)
     """
@@ -155,11 +159,17 @@ async def test_client_runs_without_cpython_extras_against_the_real_gateway(tmp_p
         rate = 9 / (window[-1].t - window[0].t)
         assert 12.0 <= rate <= 30.0, rate
         await eventually(lambda: link().rtt_ms is not None, timeout_s=20)  # it answers pings
-        # stop: a long-lived drive is cut by the server's stop well before its ttl
+        # stop: a long-lived drive is cut by the server's stop, not by its ttl. The robot says
+        # so on its console (a ttl running out, as above, is not said), so the check does not
+        # hang on how soon the stop comes on a loaded machine.
+        log_text = lambda: log_path.read_text(errors="replace")  # noqa: E731
+        assert "stopped by the server" not in log_text()
         gateway.drive("ev3m", 1.0, 1.0, ttl_s=2.0)
         await eventually(lambda: odometry[-1].omega_left == 1.0, timeout_s=20)
         assert gateway.stop_robot("ev3m")
+        await eventually(lambda: "stopped by the server" in log_text(), timeout_s=20)
         await eventually(lambda: odometry[-1].omega_left == 0.0, timeout_s=20)
+        assert log_text().count("stopped by the server") == 1
         # the link dies: it dials the main port again (backoff) and obeys the new link
         assert gateway.disconnect("ev3m", "test drops it")
         await eventually(

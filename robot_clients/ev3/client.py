@@ -177,6 +177,9 @@ class Ev3Client(object):
             self._deadline = now + max(0.0, min(ttl, 2.0))
         elif kind == "stop":
             self._halt()
+            # Said on the console, unlike a ttl running out (every released key ends that way):
+            # who stopped the robot is the first thing asked when it stops mid-drive.
+            self.log("stopped by the server")
         elif kind == "ping":
             pong = {"type": "pong"}
             if "id" in message:

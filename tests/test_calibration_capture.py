@@ -6,7 +6,9 @@ import asyncio
 import itertools
 import re
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -61,8 +63,16 @@ def _frames() -> tuple[list[bytes], list[str]]:
     return [cv2.imencode(".jpg", f)[1].tobytes() for f, _ in sequence], [w for _, w in sequence]
 
 
+@dataclass(frozen=True)
+class ShotCamera:
+    """A fake phone camera at `url` serving /shot.jpg; `served` counts and times its requests."""
+
+    url: str
+    served: dict[str, Any]
+
+
 @pytest.fixture
-async def camera_url():
+async def shot_camera():
     """An aiohttp server on 127.0.0.1 serving the frames as /shot.jpg, one per request."""
     frames, _ = _frames()
     served = {"count": 0, "times": [], "paths": []}
@@ -81,7 +91,7 @@ async def camera_url():
     server = TestServer(app, host="127.0.0.1")
     await server.start_server()
     port = server.port
-    yield f"http://127.0.0.1:{port}", served
+    yield ShotCamera(f"http://127.0.0.1:{port}", served)
     await server.close()
 
 
@@ -106,14 +116,13 @@ def _capture_argv(root: Path, *extra: str) -> list[str]:
     ]
 
 
-async def test_capture_keeps_sharp_new_views(camera_url, tmp_path: Path, capsys) -> None:
+async def test_capture_keeps_sharp_new_views(shot_camera, tmp_path: Path, capsys) -> None:
     """Blurry, duplicate and board-less frames are rejected; 4 views stored as NNN.jpg."""
-    url, served = camera_url
-    code = await asyncio.to_thread(main, _capture_argv(tmp_path, "--url", url))
+    code = await asyncio.to_thread(main, _capture_argv(tmp_path, "--url", shot_camera.url))
     assert code == 0
     out = capsys.readouterr().out
     _, expected = _frames()
-    assert served["count"] == len(expected)  # stopped as soon as 4 views were kept
+    assert shot_camera.served["count"] == len(expected)  # stopped as soon as 4 views were kept
     folder = tmp_path / "phone1" / "640x480"
     assert sorted(p.name for p in folder.iterdir()) == ["000.jpg", "001.jpg", "002.jpg", "003.jpg"]
     assert "blurry (sharpness" in out and "duplicate (of 000.jpg)" in out and "no board" in out
@@ -121,35 +130,42 @@ async def test_capture_keeps_sharp_new_views(camera_url, tmp_path: Path, capsys)
     # After each kept view, the map of image regions the board has covered so far (8x6 cells).
     maps = re.findall(r"^[#.]{8}$", out, re.MULTILINE)
     assert len(maps) == 4 * 6 and "#" in "".join(maps) and "." in "".join(maps)
-    assert load_registry(tmp_path / "cameras.toml") == {"phone1": url}
-    assert set(served["paths"]) == {"/shot.jpg"}
+    assert load_registry(tmp_path / "cameras.toml") == {"phone1": shot_camera.url}
+    assert set(shot_camera.served["paths"]) == {"/shot.jpg"}
 
 
 async def test_registry_url_reused_and_overwrite_needs_yes(
-    camera_url, tmp_path: Path, capsys
+    shot_camera, tmp_path: Path, capsys
 ) -> None:
     """Second capture takes the URL from the registry; it refuses to overwrite without --yes."""
-    url, served = camera_url
-    assert await asyncio.to_thread(main, _capture_argv(tmp_path, "--url", url)) == 0
+    assert await asyncio.to_thread(main, _capture_argv(tmp_path, "--url", shot_camera.url)) == 0
     folder = tmp_path / "phone1" / "640x480"
     before = {p.name: p.read_bytes() for p in folder.iterdir()}
-    served["count"] = 0
+    shot_camera.served["count"] = 0
     # No --url: the registry supplies it. No --yes and no stdin answer: nothing is touched.
     assert await asyncio.to_thread(main, _capture_argv(tmp_path)) == 1
     assert "pass --yes" in capsys.readouterr().err
     assert {p.name: p.read_bytes() for p in folder.iterdir()} == before
-    served["count"] = 3
+    shot_camera.served["count"] = 3
     assert await asyncio.to_thread(main, _capture_argv(tmp_path, "--yes", "--count", "2")) == 0
     assert sorted(p.name for p in folder.iterdir()) == ["000.jpg", "001.jpg"]
     assert (folder / "000.jpg").read_bytes() != before["000.jpg"]
 
 
-async def test_enter_mode_without_stdin_does_not_hang(camera_url, tmp_path: Path) -> None:
+async def test_enter_mode_without_stdin_does_not_hang(shot_camera, tmp_path: Path) -> None:
     """Without --interval and with no stdin, capture ends at once instead of blocking."""
-    url, served = camera_url
-    argv = ["calibrate", "capture", "--camera", "cam", "--root", str(tmp_path), "--url", url]
+    argv = [
+        "calibrate",
+        "capture",
+        "--camera",
+        "cam",
+        "--root",
+        str(tmp_path),
+        "--url",
+        shot_camera.url,
+    ]
     code = await asyncio.wait_for(asyncio.to_thread(main, argv), timeout=10)
-    assert code == 1 and served["count"] == 0
+    assert code == 1 and shot_camera.served["count"] == 0
 
 
 async def test_unreachable_camera_fails_cleanly(tmp_path: Path, capsys) -> None:
@@ -216,15 +232,16 @@ async def _arena(root: Path, stdin: bytes, *args: str) -> tuple[int, str]:
 
 
 @pytest.mark.slow
-async def test_enter_mode_and_overwrite_answer_from_stdin(camera_url, tmp_path: Path) -> None:
+async def test_enter_mode_and_overwrite_answer_from_stdin(shot_camera, tmp_path: Path) -> None:
     """Each Enter shoots one frame and EOF ends; a typed `n` keeps, a typed `y` replaces."""
-    url, served = camera_url
-    code, out = await _arena(tmp_path, b"\n\n\n\n", "--url", url)
+    code, out = await _arena(tmp_path, b"\n\n\n\n", "--url", shot_camera.url)
     assert code == 0, out
-    assert served["count"] == 4  # four Enters, four frames: kept, duplicate, blurry, kept
+    assert (
+        shot_camera.served["count"] == 4
+    )  # four Enters, four frames: kept, duplicate, blurry, kept
     folder = tmp_path / "phone1" / "640x480"
     assert sorted(p.name for p in folder.iterdir()) == ["000.jpg", "001.jpg"]
-    served["count"] = 5
+    shot_camera.served["count"] = 5
     code, out = await _arena(tmp_path, b"\nn\n")
     assert code == 1 and "Overwrite? [y/N]" in out
     assert sorted(p.name for p in folder.iterdir()) == ["000.jpg", "001.jpg"]
@@ -284,15 +301,14 @@ async def test_snapshot_source_reads_large_bodies_and_rejects_bad_ones(tmp_path:
         await server.close()
 
 
-async def test_interval_paces_shots_and_stops_at_count(camera_url, tmp_path: Path) -> None:
+async def test_interval_paces_shots_and_stops_at_count(shot_camera, tmp_path: Path) -> None:
     """--interval 0.4: requests at least 0.4 s apart; no extra wait once --count views are kept."""
-    url, served = camera_url
-    argv = _capture_argv(tmp_path, "--url", url, "--count", "2")
+    argv = _capture_argv(tmp_path, "--url", shot_camera.url, "--count", "2")
     argv[argv.index("--interval") + 1] = "0.4"
     code = await asyncio.to_thread(main, argv)
     finished = time.monotonic()
     assert code == 0
-    times = served["times"]
+    times = shot_camera.served["times"]
     assert len(times) == 4  # kept, duplicate, blurry, kept
     assert min(b - a for a, b in itertools.pairwise(times)) >= 0.4
     assert finished - times[-1] < 0.35
@@ -306,9 +322,10 @@ def test_missing_video_device_fails_cleanly(tmp_path: Path, capsys) -> None:
     assert not (tmp_path / "desk").exists()
 
 
-async def test_photo_flag_uses_full_resolution_endpoint(camera_url, tmp_path: Path) -> None:
+async def test_photo_flag_uses_full_resolution_endpoint(shot_camera, tmp_path: Path) -> None:
     """--photo fetches IP Webcam's /photo.jpg (full resolution) instead of /shot.jpg."""
-    url, served = camera_url
-    code = await asyncio.to_thread(main, _capture_argv(tmp_path, "--url", url, "--photo"))
+    code = await asyncio.to_thread(
+        main, _capture_argv(tmp_path, "--url", shot_camera.url, "--photo")
+    )
     assert code == 0
-    assert served["paths"] and set(served["paths"]) == {"/photo.jpg"}
+    assert shot_camera.served["paths"] and set(shot_camera.served["paths"]) == {"/photo.jpg"}

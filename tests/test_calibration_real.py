@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -12,7 +13,7 @@ import pytest
 from arena.__main__ import main
 from arena_calibration.boards import parse_board
 from arena_calibration.io import load_calibration
-from arena_calibration.run import RunOptions, run_calibration
+from arena_calibration.run import RunOptions, RunReport, run_calibration
 from arena_calibration.solve import board_pose
 
 # left_intrinsics.yml (README section A) and the README's suggested tolerances.
@@ -65,42 +66,48 @@ def _angle_deg(rvec_a: np.ndarray, rvec_b: np.ndarray) -> float:
     return float(np.degrees(np.linalg.norm(cv2.Rodrigues(delta)[0])))
 
 
+@dataclass(frozen=True)
+class Calibrated:
+    """A calibration's report and the folder it wrote its files to."""
+
+    report: RunReport
+    out_dir: Path
+
+
 @pytest.fixture(scope="module")
-def left_report(test_data: Path, tmp_path_factory):
+def left(test_data: Path, tmp_path_factory) -> Calibrated:
     """Calibrate the 13 left images once for the tests below."""
     out = tmp_path_factory.mktemp("left")
     spec = parse_board("chessboard:9x6:25mm")
     options = RunOptions(pattern="left*.jpg", progress=False)
-    return run_calibration(test_data / "calib_chessboard", spec, out, options), out
+    return Calibrated(run_calibration(test_data / "calib_chessboard", spec, out, options), out)
 
 
-def test_chessboard_intrinsics_match_reference(left_report) -> None:
+def test_chessboard_intrinsics_match_reference(left) -> None:
     """fx/fy within 0.5 %, cx/cy within 3 px, RMS below 0.5 px."""
-    report, _ = left_report
-    got = _intrinsics(report.calibration.camera_matrix)
-    assert len(report.calibration.view_names) == 13
+    got = _intrinsics(left.report.calibration.camera_matrix)
+    assert len(left.report.calibration.view_names) == 13
     for key in ("fx", "fy"):
         assert abs(got[key] - LEFT_REFERENCE[key]) <= 0.005 * LEFT_REFERENCE[key], (key, got)
     for key in ("cx", "cy"):
         assert abs(got[key] - LEFT_REFERENCE[key]) <= 3.0, (key, got)
-    assert report.calibration.rms < 0.5
+    assert left.report.calibration.rms < 0.5
 
 
-def test_chessboard_poses_match_reference(left_report, test_data: Path) -> None:
+def test_chessboard_poses_match_reference(left, test_data: Path) -> None:
     """Our corners under the yml intrinsics give the stored poses within 1 mm and 0.1 deg.
 
     The exception is a view whose reference fit was itself poor (left02, 1.18 px): the sample's
     fixed 11 px cornerSubPix window spans neighbouring corners there. For such a view our
     corners must fit the reference camera far better, and the pose agree within 1.5 mm / 1 deg.
     """
-    report, _ = left_report
     folder = test_data / "calib_chessboard"
     matrix, dist, size, _ = load_calibration(folder / "left_intrinsics.yml")
     assert size == (640, 480)
     reference = _reference_poses(folder)
     rows = _reference_rows(folder)
-    assert {d.name for d in report.detections} == set(reference)
-    for view in report.detections:
+    assert {d.name for d in left.report.detections} == set(reference)
+    for view in left.report.detections:
         rvec, tvec = board_pose(view, matrix, dist)
         ref_rvec, ref_tvec = reference[view.name]
         reference_error = float(rows[view.name]["per_view_reproj_err_px"])
@@ -114,42 +121,40 @@ def test_chessboard_poses_match_reference(left_report, test_data: Path) -> None:
             assert _angle_deg(rvec, ref_rvec) < 1.0, view.name
 
 
-def test_calibration_extrinsics_close_to_reference(left_report, test_data: Path) -> None:
+def test_calibration_extrinsics_close_to_reference(left, test_data: Path) -> None:
     """The poses our own calibration stores are within 1 % of range and 0.5 deg."""
-    report, _ = left_report
     reference = _reference_poses(test_data / "calib_chessboard")
-    cal = report.calibration
+    cal = left.report.calibration
     for name, rvec, tvec in zip(cal.view_names, cal.rvecs, cal.tvecs, strict=True):
         ref_rvec, ref_tvec = reference[name]
         assert np.linalg.norm(tvec - ref_tvec) < 0.01 * np.linalg.norm(ref_tvec), name
         assert _angle_deg(rvec, ref_rvec) < 0.5, name
 
 
-def test_written_files_load_back(left_report) -> None:
+def test_written_files_load_back(left) -> None:
     """calibration.yaml and calibration.npz hold the same camera; YAML has size and RMS."""
-    report, out = left_report
-    cal = report.calibration
-    matrix, dist, size, rms = load_calibration(out / "calibration.yaml")
+    cal = left.report.calibration
+    matrix, dist, size, rms = load_calibration(left.out_dir / "calibration.yaml")
     np.testing.assert_allclose(matrix, cal.camera_matrix)
     np.testing.assert_allclose(dist, cal.dist)
     assert size == (640, 480)
     assert rms == pytest.approx(cal.rms)
-    npz_matrix, npz_dist, _, _ = load_calibration(out / "calibration.npz")
+    npz_matrix, npz_dist, _, _ = load_calibration(left.out_dir / "calibration.npz")
     np.testing.assert_allclose(npz_matrix, cal.camera_matrix)
     np.testing.assert_allclose(npz_dist, cal.dist)
-    storage = cv2.FileStorage(str(out / "calibration.yaml"), cv2.FILE_STORAGE_READ)
+    storage = cv2.FileStorage(str(left.out_dir / "calibration.yaml"), cv2.FILE_STORAGE_READ)
     assert storage.getNode("board").string() == "chessboard:9x6:25mm"
     assert storage.getNode("per_view_errors").mat().shape == (13, 1)
     storage.release()
-    preview = cv2.imread(str(out / "preview_undistorted.jpg"))
+    preview = cv2.imread(str(left.out_dir / "preview_undistorted.jpg"))
     assert preview.shape == (480, 640, 3)
     # The server reads both files through arena.toml's `calibration =` (the format arena.toml reads).
     from arena.config import check_calibration_file
     from arena.vision.camera_model import CameraModel
 
     for name in ("calibration.yaml", "calibration.npz"):
-        check_calibration_file("cameras[0]", out / name)
-        model = CameraModel.load(out / name)
+        check_calibration_file("cameras[0]", left.out_dir / name)
+        model = CameraModel.load(left.out_dir / name)
         np.testing.assert_allclose(model.matrix, cal.camera_matrix)
         np.testing.assert_allclose(model.dist, cal.dist)
         assert (model.width, model.height) == (640, 480)

@@ -12,6 +12,7 @@ import contextlib
 import json
 import math
 from collections.abc import AsyncIterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -37,21 +38,30 @@ SPEC = benchmark_spec(robots=2, standing=2, width=960, height=540, focal_px=700.
 CAMERA = "top"
 
 
+@dataclass(frozen=True)
+class Scene:
+    """The overhead camera's renderer and two JPEG frames of its scene."""
+
+    renderer: SceneRenderer
+    frames: list[bytes]
+
+
 @pytest.fixture(scope="module")
-def scene() -> tuple[SceneRenderer, list[bytes]]:
+def scene() -> Scene:
     """The renderer (for its calibration) and two good JPEG frames of the scene."""
     renderer = SceneRenderer(SPEC)
-    return renderer, [renderer.encode(renderer.render(0.0)) for _ in range(2)]
+    return Scene(renderer, [renderer.encode(renderer.render(0.0)) for _ in range(2)])
 
 
 @pytest.fixture
 async def live(pg_database: str, tmp_path: Path, scene) -> AsyncIterator[LiveArena]:
     """The real server with an IP Webcam simulator as its camera."""
-    renderer, frames = scene
-    camera = IpWebcamSim(frames, fps=20)
+    camera = IpWebcamSim(scene.frames, fps=20)
     await camera.start()
     try:
-        async with arena_server(tmp_path, pg_database, renderer, f"{camera.url}/video", 4) as lv:
+        async with arena_server(
+            tmp_path, pg_database, scene.renderer, f"{camera.url}/video", 4
+        ) as lv:
             await lv.wait_camera(lambda s: s["frames"] > 0)
             yield lv
     finally:
@@ -618,11 +628,10 @@ class HostileCamera:
 async def test_camera_survives_a_hostile_stream_reports_it_and_recovers(
     pg_database: str, tmp_path: Path, scene
 ) -> None:
-    renderer, frames = scene
-    camera = HostileCamera(frames)
+    camera = HostileCamera(scene.frames)
     await camera.start()
     try:
-        async with arena_server(tmp_path, pg_database, renderer, camera.url, 4) as live:
+        async with arena_server(tmp_path, pg_database, scene.renderer, camera.url, 4) as live:
             locked = await live.wait_camera(lambda s: s["origin_locked"] and s["status"] == "ok")
             assert locked["bad_parts"] == 0 and locked["bad_frames"] == 0
 

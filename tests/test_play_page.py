@@ -7,7 +7,9 @@ from __future__ import annotations
 import asyncio
 import math
 from collections.abc import AsyncIterator
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pytest
 import pytest_asyncio
@@ -30,6 +32,9 @@ WORLD = {
     "zombie_kinds": [{"name": "walker"}, {"name": "runner"}, {"name": "brute"}],
     "zombie_states": ["spawn", "walk", "attack", "dying"],
 }  # fmt: skip
+
+if TYPE_CHECKING:
+    from playwright.async_api import Page
 
 
 def snapshot(t: float) -> dict:
@@ -98,8 +103,16 @@ class FakeGame:
                                     namespace="/game", callback=self._acked)  # fmt: skip
 
 
+@dataclass(frozen=True)
+class PlayPage:
+    """/play open in Chromium (`page`) against the fake `/game` namespace (`game`)."""
+
+    page: Page
+    game: FakeGame
+
+
 @pytest_asyncio.fixture
-async def play_page(browser_page) -> AsyncIterator:
+async def play_page(browser_page) -> AsyncIterator[PlayPage]:
     """/play served by the real static routes with the fake /game beside them."""
     from arena.http.static import setup_static
 
@@ -116,7 +129,7 @@ async def play_page(browser_page) -> AsyncIterator:
     await page.set_viewport_size({"width": 960, "height": 540})
     try:
         await page.goto(str(server.make_url("/play")))
-        yield page, game
+        yield PlayPage(page, game)
         assert errors == []
     finally:
         await page.close()  # the page's websocket first: the server waits for open ones
@@ -128,50 +141,56 @@ async def play_page(browser_page) -> AsyncIterator:
 async def test_play_page_shows_the_game_and_sends_the_players_input(
     play_page, tmp_path: Path
 ) -> None:
-    page, game = play_page
-    await page.wait_for_function(
+    await play_page.page.wait_for_function(
         "window.arenaPlayer?.player.view.stats.arrivalMs.n >= 3", timeout=20_000
     )
-    assert ("ready", None) in game.received
-    assert game.frames_acked >= 3
-    assert await page.text_content(".hud-score") == "Score 150"
-    assert await page.text_content(".hud-round") == "Round 2"
-    assert await page.get_attribute(".hud-lives", "aria-label") == "2 lives"
-    assert await page.evaluate("arenaPlayer.player.view.zombies.drawn") == 3
-    await page.keyboard.down("KeyW")
+    assert ("ready", None) in play_page.game.received
+    assert play_page.game.frames_acked >= 3
+    assert await play_page.page.text_content(".hud-score") == "Score 150"
+    assert await play_page.page.text_content(".hud-round") == "Round 2"
+    assert await play_page.page.get_attribute(".hud-lives", "aria-label") == "2 lives"
+    assert await play_page.page.evaluate("arenaPlayer.player.view.zombies.drawn") == 3
+    await play_page.page.keyboard.down("KeyW")
     await asyncio.sleep(0.5)
-    await page.keyboard.up("KeyW")
-    await page.keyboard.press("Space")
+    await play_page.page.keyboard.up("KeyW")
+    await play_page.page.keyboard.press("Space")
     await asyncio.sleep(0.3)
-    drives = [data for name, data in game.received if name == "drive"]
+    drives = [data for name, data in play_page.game.received if name == "drive"]
     assert {"left": 10, "right": 10} in drives
     assert drives[-1] == {"left": 0, "right": 0}
-    assert ("fire", None) in game.received
+    assert ("fire", None) in play_page.game.received
     # A hit from the left flashes the left side.
-    await game.sio.emit("events", [{"type": "player_hit", "player": "p-1", "direction": 1.5}],
-                        to=game.sid, namespace="/game")  # fmt: skip
-    await page.wait_for_selector(".hud-flash.on[data-side='left']")
-    await page.screenshot(path=str(tmp_path / "play.png"))
+    await play_page.game.sio.emit("events", [{"type": "player_hit", "player": "p-1", "direction": 1.5}],
+                        to=play_page.game.sid, namespace="/game")  # fmt: skip
+    await play_page.page.wait_for_selector(".hud-flash.on[data-side='left']")
+    await play_page.page.screenshot(path=str(tmp_path / "play.png"))
     # Frozen: the reason in words.
-    await game.sio.emit("events", [{"type": "player_frozen", "player": "p-1",
-                                    "reason": "pose_stale"}], to=game.sid, namespace="/game")  # fmt: skip
-    await page.wait_for_function(
+    await play_page.game.sio.emit("events", [{"type": "player_frozen", "player": "p-1",
+                                    "reason": "pose_stale"}], to=play_page.game.sid, namespace="/game")  # fmt: skip
+    await play_page.page.wait_for_function(
         "document.querySelector('.hud-status').textContent"
         " === 'Frozen: the camera cannot see your robot'"
     )
 
 
 async def test_the_minimap_takes_the_pushed_pose_while_no_video_is_drawn(play_page) -> None:
-    page, game = play_page
-    await page.wait_for_function("window.arenaPlayer?.player.view.stats.arrivalMs.n >= 1")
-    game.video = False
+    await play_page.page.wait_for_function("window.arenaPlayer?.player.view.stats.arrivalMs.n >= 1")
+    play_page.game.video = False
     tracked = {"robot": "r1", "pose": [0.5, -0.25, 1.0], "pose_t": 1.0, "seen_t": 1.0}
     for _ in range(100):  # a second without video, then the pushed pose places the robot
-        await game.sio.emit("pose", tracked, to=game.sid, namespace="/game")
-        if await page.evaluate("arenaPlayer.player.robot().x") == 0.5:
+        await play_page.game.sio.emit("pose", tracked, to=play_page.game.sid, namespace="/game")
+        if await play_page.page.evaluate("arenaPlayer.player.robot().x") == 0.5:
             break
         await asyncio.sleep(0.1)
-    assert await page.evaluate("arenaPlayer.player.robot()") == {"x": 0.5, "y": -0.25, "yaw": 1.0}
-    await game.sio.emit("pose", {"pose": "nowhere"}, to=game.sid, namespace="/game")  # ignored
-    game.video = True  # the video is back: the robot is where its drawn frame says
-    await page.wait_for_function(f"arenaPlayer.player.robot().x === {POSE.x}", timeout=20_000)
+    assert await play_page.page.evaluate("arenaPlayer.player.robot()") == {
+        "x": 0.5,
+        "y": -0.25,
+        "yaw": 1.0,
+    }
+    await play_page.game.sio.emit(
+        "pose", {"pose": "nowhere"}, to=play_page.game.sid, namespace="/game"
+    )  # ignored
+    play_page.game.video = True  # the video is back: the robot is where its drawn frame says
+    await play_page.page.wait_for_function(
+        f"arenaPlayer.player.robot().x === {POSE.x}", timeout=20_000
+    )

@@ -5,12 +5,13 @@ from __future__ import annotations
 
 import asyncio
 from collections.abc import AsyncIterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import pytest
 import pytest_asyncio
-from aiohttp import ClientSession
+from aiohttp import ClientSession, web
 from aiohttp.test_utils import TestServer
 
 from arena.app.replay import build_replay_app
@@ -71,27 +72,34 @@ def _record(folder: Path, seconds: float = 30.0, hz: float = 15.0) -> Path:
     return folder / recording.name
 
 
+@dataclass(frozen=True)
+class Replay:
+    """`arena replay`'s app over one recording, served on loopback."""
+
+    server: TestServer
+    app: web.Application
+
+
 @pytest_asyncio.fixture
-async def replay(tmp_path: Path) -> AsyncIterator[tuple[TestServer, Any]]:
+async def replay(tmp_path: Path) -> AsyncIterator[Replay]:
     path = _record(tmp_path)
     app = build_replay_app(path, recording_info(path))
     server = TestServer(app, host="127.0.0.1")
     await server.start_server()
     try:
-        yield server, app
+        yield Replay(server, app)
     finally:
         await server.close()
 
 
 async def test_the_replayed_player_view_shows_the_recorded_video_and_game_and_pauses(
-    replay: tuple[TestServer, Any], browser_page: Any, tmp_path: Path
+    replay: Replay, browser_page: Any, tmp_path: Path
 ) -> None:
-    server, _ = replay
     page = browser_page
     errors: list[str] = []
     page.on("pageerror", lambda exc: errors.append(str(exc)))
     await page.set_viewport_size({"width": 960, "height": 540})
-    await page.goto(str(server.make_url("/play?robot=r1")))
+    await page.goto(str(replay.server.make_url("/play?robot=r1")))
     # the recorded video reaches the view, and the recorded game is drawn over it
     await page.wait_for_function(
         "window.arenaReplay?.player.view.stats.arrivalMs.n >= 5", timeout=30_000
@@ -108,17 +116,17 @@ async def test_the_replayed_player_view_shows_the_recorded_video_and_game_and_pa
     await page.click("#watch-play")
     await page.wait_for_function("document.body.dataset.paused === 'true'")
     async with ClientSession() as http:
-        async with http.get(server.make_url("/api/replay")) as answer:
+        async with http.get(replay.server.make_url("/api/replay")) as answer:
             held = await answer.json()
         assert held["paused"]
         frames = await page.evaluate("arenaReplay.frames()")
         await asyncio.sleep(1.0)  # a second of replay would bring 15 frames
         assert await page.evaluate("arenaReplay.frames()") <= frames + 1  # one in flight at most
-        async with http.get(server.make_url("/api/replay")) as answer:
+        async with http.get(replay.server.make_url("/api/replay")) as answer:
             assert (await answer.json())["position_s"] == held["position_s"]
         # back to the start (a loaded machine may have reached the recording's end), play again
         # from the page: frames come again
-        async with http.post(server.make_url("/api/replay"), json={"seek_s": 0}) as answer:
+        async with http.post(replay.server.make_url("/api/replay"), json={"seek_s": 0}) as answer:
             assert answer.status == 200 and (await answer.json())["paused"]
         frames = await page.evaluate("arenaReplay.frames()")
         await page.click("#watch-play")
@@ -132,34 +140,32 @@ async def test_the_replayed_player_view_shows_the_recorded_video_and_game_and_pa
 
 
 async def test_the_replayed_kiosk_shows_the_recorded_boards(
-    replay: tuple[TestServer, Any], browser_page: Any, tmp_path: Path
+    replay: Replay, browser_page: Any, tmp_path: Path
 ) -> None:
-    server, _ = replay
     page = browser_page
     await page.set_viewport_size({"width": 1280, "height": 720})
-    await page.goto(str(server.make_url("/highscores")))
+    await page.goto(str(replay.server.make_url("/highscores")))
     await page.locator("#board-1 .all li .name").first.wait_for(timeout=20_000)
     assert await page.locator("#board-1 .all li .name").first.text_content() == "Replayed Rita"
     assert await page.locator("#best-score").text_content() == "4242"
     await page.screenshot(path=str(tmp_path / "replay-kiosk.png"))
 
 
-async def test_a_viewer_must_name_a_recorded_robot(replay: tuple[TestServer, Any]) -> None:
+async def test_a_viewer_must_name_a_recorded_robot(replay: Replay) -> None:
     import socketio
 
-    server, app = replay
-    replayer = app[REPLAYER]
+    replayer = replay.app[REPLAYER]
     await eventually(lambda: replayer.published > 0, timeout_s=20)  # the game has begun
     for auth in ({"robot": "nobody"}, {"robot": ["r1"]}, {"robot": "r" * 500}, None):
         client = socketio.AsyncClient()
         with pytest.raises(socketio.exceptions.ConnectionError):
-            await client.connect(str(server.make_url("/")), namespaces=["/game"],
+            await client.connect(str(replay.server.make_url("/")), namespaces=["/game"],
                                  transports=["websocket"], auth=auth)  # fmt: skip
         await client.disconnect()
     welcome: list[dict] = []
     client = socketio.AsyncClient()
     client.on("welcome", welcome.append, namespace="/game")
-    await client.connect(str(server.make_url("/")), namespaces=["/game"],
+    await client.connect(str(replay.server.make_url("/")), namespaces=["/game"],
                          transports=["websocket"], auth={"robot": "r1"})  # fmt: skip
     try:
         await eventually(lambda: welcome, timeout_s=10)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import json
 import socket
+from dataclasses import dataclass
 
 import pytest
 import socketio
@@ -57,8 +58,17 @@ async def robot_app(config) -> tuple[web.Application, TestServer]:
     return app, test_server
 
 
+@dataclass(frozen=True)
+class ServedRobot:
+    """The robot part of the app (`app`) served on loopback (`server`), `robot` joined to it."""
+
+    app: web.Application
+    server: TestServer
+    robot: SimRobot
+
+
 @pytest.fixture
-async def server(udp_receiver):
+async def served(udp_receiver):
     """The robot part of the app on a real aiohttp + Socket.IO server, one sim robot joined."""
     udp_port = udp_receiver.getsockname()[1]
     config = make_config(["p1", "p2"], pool_size=2, udp={"p1": f"127.0.0.1:{udp_port}"})
@@ -66,7 +76,7 @@ async def server(udp_receiver):
     robot = SimRobot("p1", "127.0.0.1", config.gateway.main_port, keep_commands=True)
     robot.start()
     await eventually(lambda: robot.connected.is_set(), timeout_s=20)
-    yield app, test_server, robot
+    yield ServedRobot(app, test_server, robot)
     await robot.close()
     await test_server.close()
 
@@ -86,9 +96,8 @@ async def browser(
     return client
 
 
-async def test_drive_events_reach_the_robot_and_silence_stops_it(server):
-    app, test_server, robot = server
-    client = await browser(test_server)
+async def test_drive_events_reach_the_robot_and_silence_stops_it(served):
+    client = await browser(served.server)
     try:
         for _ in range(5):
             ack = await client.call(
@@ -96,35 +105,33 @@ async def test_drive_events_reach_the_robot_and_silence_stops_it(server):
             )
             assert ack == {"ok": True}
             await asyncio.sleep(0.05)
-        await eventually(lambda: robot.last_command is not None)
-        assert (robot.last_command.left, robot.last_command.right) == (2.0, 1.0)
-        assert robot.last_command.ttl_s == 0.3
-        last_drive_at = robot.last_command.received_at
-        stops = robot.stops
-        await eventually(lambda: robot.stops > stops, timeout_s=20)
+        await eventually(lambda: served.robot.last_command is not None)
+        assert (served.robot.last_command.left, served.robot.last_command.right) == (2.0, 1.0)
+        assert served.robot.last_command.ttl_s == 0.3
+        last_drive_at = served.robot.last_command.received_at
+        stops = served.robot.stops
+        await eventually(lambda: served.robot.stops > stops, timeout_s=20)
         loop_now = asyncio.get_running_loop().time()
         assert loop_now - last_drive_at < 0.45  # stop within 300 ms of silence (+ scheduling)
-        assert app[CONTROL].silence_stops == 1
+        assert served.app[CONTROL].silence_stops == 1
     finally:
         await client.disconnect()
 
 
-async def test_leaving_browser_stops_its_robot(server):
-    app, test_server, robot = server
-    client = await browser(test_server)
+async def test_leaving_browser_stops_its_robot(served):
+    client = await browser(served.server)
     await client.call("drive", {"robot": "p1", "left": 1.0, "right": 1.0}, namespace="/control")
-    await eventually(lambda: robot.last_command is not None)
-    stops = robot.stops
+    await eventually(lambda: served.robot.last_command is not None)
+    stops = served.robot.stops
     left_at = asyncio.get_running_loop().time()
     await client.disconnect()
-    await eventually(lambda: robot.stops > stops, timeout_s=20)
+    await eventually(lambda: served.robot.stops > stops, timeout_s=20)
     assert asyncio.get_running_loop().time() - left_at < 0.3
-    assert app[CONTROL].silence_stops == 0  # it was the disconnect, not the watchdog
+    assert served.app[CONTROL].silence_stops == 0  # it was the disconnect, not the watchdog
 
 
-async def test_bad_drive_events_are_answered_not_obeyed(server):
-    _, test_server, robot = server
-    client = await browser(test_server)
+async def test_bad_drive_events_are_answered_not_obeyed(served):
+    client = await browser(served.server)
     try:
         cases = [
             ("nope", "drive needs"),
@@ -136,19 +143,19 @@ async def test_bad_drive_events_are_answered_not_obeyed(server):
         for data, reason in cases:
             ack = await client.call("drive", data, namespace="/control")
             assert ack["ok"] is False and reason in ack["error"], data
-        assert robot.last_command is None
-        stops = robot.stops
-        stranger = await browser(test_server, operator=False)
+        assert served.robot.last_command is None
+        stops = served.robot.stops
+        stranger = await browser(served.server, operator=False)
         ack = await stranger.call(
             "drive", {"robot": "p1", "left": 1, "right": 1}, namespace="/control"
         )
         assert ack["ok"] is False and "no robot is bound to this browser" in ack["error"]
         ack = await stranger.call("emergency_stop", namespace="/control")
         assert ack["ok"] is False and "only the operator and seated players" in ack["error"]
-        assert robot.stops == stops
+        assert served.robot.stops == stops
         ack = await client.call("emergency_stop", namespace="/control")
         assert ack == {"ok": True, "stopped": 1}
-        await eventually(lambda: robot.stops > stops)
+        await eventually(lambda: served.robot.stops > stops)
         ack = await client.call(
             "drive", {"robot": "p1", "left": 1, "right": 1}, namespace="/control"
         )
@@ -160,19 +167,18 @@ async def test_bad_drive_events_are_answered_not_obeyed(server):
         }
         await stranger.disconnect()
         assert await client.call("resume", namespace="/control") == {"ok": True}
-        assert robot.last_command is None  # lifting the stop does not move anything
+        assert served.robot.last_command is None  # lifting the stop does not move anything
         ack = await client.call(
             "drive", {"robot": "p1", "left": 1, "right": 1}, namespace="/control"
         )
         assert ack["ok"] is True, ack
-        await eventually(lambda: robot.last_command is not None)
+        await eventually(lambda: served.robot.last_command is not None)
     finally:
         await client.disconnect()
 
 
-async def test_odometry_link_state_and_udp_poses_flow_through_the_bus(server, udp_receiver):
-    app, _, robot = server
-    bus = app[BUS]
+async def test_odometry_link_state_and_udp_poses_flow_through_the_bus(served, udp_receiver):
+    bus = served.app[BUS]
     await eventually(lambda: "p1" in bus.latest(ODOMETRY))
     assert bus.latest(LINK_STATE)["p1"].connected
     loop = asyncio.get_running_loop()
@@ -188,8 +194,8 @@ async def test_odometry_link_state_and_udp_poses_flow_through_the_bus(server, ud
             datagrams.append(json.loads(await loop.sock_recv(udp_receiver, 2048)))
     assert [d["seq"] for d in datagrams] == [1, 2, 3]
     assert datagrams[2] == {"robot": "p1", "t": 12.0, "x": 0.2, "y": 0.2, "yaw": 0.3, "seq": 3}
-    assert app[ROBOTS].udp.sent == 3
-    await robot.close()
+    assert served.app[ROBOTS].udp.sent == 3
+    await served.robot.close()
     await eventually(lambda: not bus.latest(LINK_STATE)["p1"].connected)
 
 

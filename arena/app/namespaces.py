@@ -3,7 +3,7 @@
 The context that owns a namespace makes it (with the services it fronts) and sets it under its key;
 `namespaces_service` registers the ones a server serves once they are all made. The cleanup
 contexts run before the server accepts a connection, so no client ever meets a namespace that is
-not there yet.
+not there yet. `arena serve`, `arena replay` and `arena spectate` each list theirs here.
 """
 
 from __future__ import annotations

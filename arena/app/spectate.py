@@ -14,6 +14,7 @@ from typing import Any
 from aiohttp import web
 
 from arena.app.keys import CONFIG, SIO
+from arena.app.namespaces import namespaces_service
 from arena.config import ArenaConfig
 from arena.http.errors import json_errors
 from arena.http.guard import body_deadline, host_check, same_origin_writes
@@ -31,6 +32,8 @@ from arena.hub.spectators import (
 from arena.tasks import start_task, stop_tasks
 
 CACHE = web.AppKey("spectator_cache", SpectatorCache)
+SPECTATOR_STATE = web.AppKey("spectator_state", SpectatorState)  # /state
+SPECTATOR_KIOSK = web.AppKey("spectator_kiosk", SpectatorKiosk)  # /kiosk
 
 
 async def _follow_context(app: web.Application) -> AsyncIterator[None]:
@@ -74,10 +77,12 @@ def build_spectate_app(config: ArenaConfig) -> web.Application:
         client_manager=EmitOnceRedisManager(url, channel=CHANNEL, accept=is_public),
     )
     sio.attach(app)
-    sio.register_namespace(SpectatorState(cache))
-    sio.register_namespace(SpectatorKiosk(cache))
+    app[SPECTATOR_STATE] = SpectatorState(cache)
+    app[SPECTATOR_KIOSK] = SpectatorKiosk(cache)
     app.on_shutdown.append(lambda app: disconnect_all(app[SIO]))
-    app.cleanup_ctx.append(_follow_context)
+    app.cleanup_ctx.extend(
+        [namespaces_service(SPECTATOR_STATE, SPECTATOR_KIOSK).context, _follow_context]
+    )
     app.router.add_get("/health", _health)
     setup_static(app)
     return app

@@ -35,7 +35,7 @@ from arena.sim.overhead.scene import DriveSegment, FloorMarker, SceneRenderer, S
 from arena.sim.ports import free_port_block
 from arena.vision.floor_map import FloorMap, MappedMarker
 from arena.vision.floor_map_file import frame_key, save_map
-from tests.operator_kit import PASSWORD
+from tests.operator_kit import PASSWORD, sign_in_console
 from tests.polling import eventually
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(900)]
@@ -422,10 +422,7 @@ async def test_the_console_shows_which_markers_placed_each_camera(
                 lambda s: placed(s, "left", [10, 20, 21]) and placed(s, "right", [20, 21], [22])
             )
             page = browser_page
-            await page.set_viewport_size({"width": 1600, "height": 1000})
-            await page.goto(arena.url("/operator"))
-            await page.fill("#password", PASSWORD)
-            await page.click("#login button[type=submit]")
+            await sign_in_console(page, arena.url("/operator"))
             cells = "#cameras tbody td:nth-child(8) .placement"
             await page.wait_for_function(
                 f"document.querySelectorAll('{cells}').length === 2", timeout=60_000

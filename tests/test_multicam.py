@@ -40,7 +40,7 @@ from arena.sim.overhead.scene import DriveSegment, FloorMarker, SceneRenderer, S
 from arena.sim.ports import free_port_block
 from arena.vision.floor_map import FloorMap, MappedMarker
 from arena.vision.floor_map_file import frame_key, save_map
-from tests.operator_kit import PASSWORD
+from tests.operator_kit import PASSWORD, sign_in_console
 from tests.polling import eventually
 
 REPO = Path(__file__).resolve().parent.parent
@@ -313,10 +313,7 @@ async def test_the_console_shows_every_camera_and_its_floor_on_the_map(
 ) -> None:
     async with two_cameras(tmp_path, pg_database) as arena:
         page = browser_page
-        await page.set_viewport_size({"width": 1600, "height": 1000})
-        await page.goto(arena.url("/operator"))
-        await page.fill("#password", PASSWORD)
-        await page.click("#login button[type=submit]")
+        await sign_in_console(page, arena.url("/operator"))
         tiles = "#camera-tiles figure"
         await page.wait_for_function(
             f"[...document.querySelectorAll('{tiles}')].length === 2 && "

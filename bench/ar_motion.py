@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import bisect
 import contextlib
 import json
 import math
@@ -41,7 +42,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from arena.app.keys import BUS, RELAY
-from arena.bus import CAMERA_POSES
+from arena.bus import CAMERA_POSES, FRAME_POSES, POSES
 from arena.cli.demo_run import running_demo
 from arena.model.types import Pose2D, wrap_angle
 from arena.sim.demo.live import DemoOptions
@@ -115,6 +116,8 @@ class Session:
         self.turning: list[tuple[float, np.ndarray, float]] = []  # capture t, offset, yaw
         self.standing: list[tuple[np.ndarray, float]] = []
         self.missing = 0
+        self.unposed = 0  # frames drawn without a pose of their own
+        self.displacements: list[tuple[float, float, float]] = []
 
     async def face_the_disc(self) -> None:
         """Facing east 0.5 m west of the blue disc (as tests/test_pages_overlay.py)."""
@@ -146,6 +149,7 @@ class Session:
             while time.monotonic() < end:
                 got = await _grab(self.play, self.mount)
                 if got is None:
+                    self.unposed += 1
                     continue
                 pose, found = got
                 self.missing += not found
@@ -192,6 +196,9 @@ class Session:
             if self.wheels.steady(t, STEADY_S):
                 steady.append(d)
         turning = [float(np.linalg.norm(o)) / VIDEO_SCALE for _, o, _ in self.turning]
+        self.displacements = [
+            (t, yaw, d) for (t, _, yaw), d in zip(self.turning, everything, strict=True)
+        ]
         return {
             "displacement_vs_standing_px": {
                 "steady": _figures(steady),
@@ -201,7 +208,92 @@ class Session:
             "turning_offset_px": _figures(turning),
             "standing_offset_px": _figures(np.linalg.norm(offsets, axis=1).tolist()),
             "frames_without_the_disc": self.missing,
+            "frames_without_their_pose": self.unposed,
         }
+
+
+class Trace:
+    """Every time and pose along the chain for robot2 (`--log`): the overhead camera's poses,
+    FRAME_POSES and POSES against the simulator's truth, and each robot frame's true capture
+    time, the relay's capture time, the bracketing FRAME_POSES and the pose stamped."""
+
+    def __init__(self, demo, capture) -> None:
+        self.rows: list[dict] = []
+        self.demo = demo
+        robot = demo.sim.robots[1]
+        self.name = robot.name
+        self.true_t: dict[int, float] = {}  # hash of a robot frame's JPEG -> capture time
+        bus, relay = demo.app[BUS], demo.app[RELAY]
+        for topic, kind in ((CAMERA_POSES, "camera"), (FRAME_POSES, "frame"), (POSES, "pose")):
+            bus.subscribe(topic, lambda p, k=kind: self._pose(k, p))
+        produce, publish = capture._produce, capture._publish
+
+        def produced(t: float) -> bytes:
+            tick = robot.pose_at  # the tick the renderer carries to t (read in this thread)
+            data = produce(t)
+            self.rows.append(
+                {"kind": "fpv", "t": t, "tick_t": tick[0], "after_t": robot.pose_at[0]}
+            )
+            return data
+
+        def published(frame) -> None:
+            self.true_t[hash(frame.data)] = frame.t
+            self.rows.append({"kind": "published", "t": frame.t, "at": time.monotonic()})
+            publish(frame)
+
+        capture._produce, capture._publish = produced, published
+        stamp = relay._stamp
+
+        def stamped(stream, data, size, captured, arrival) -> None:
+            stamp(stream, data, size, captured, arrival)
+            if stream.robot.name != self.name:
+                return
+            history = relay._measured.history(self.name)
+            around = []
+            if history is not None:
+                times = history._times
+                i = bisect.bisect_right(times, captured)
+                around = [
+                    (times[j], history._poses[j].yaw) for j in (i - 1, i) if 0 <= j < len(times)
+                ]
+            self.rows.append(
+                {
+                    "kind": "robot_frame",
+                    "t": captured,
+                    "arrival": arrival,
+                    "true_t": self.true_t.get(hash(data)),
+                    "yaw": (stream.header["pose"] or {}).get("yaw"),
+                    "around": around,
+                    "stamped_at": time.monotonic(),
+                }
+            )
+
+        relay._stamp = stamped
+
+    def _pose(self, kind: str, p) -> None:
+        if p.robot == self.name:
+            row = {"kind": kind, "t": p.t, "yaw": p.pose.yaw, "at": time.monotonic()}
+            if kind == "camera":
+                truth = [
+                    poses for t, poses in list(self.demo.sim.renderer.truth) if abs(t - p.t) < 2e-6
+                ]
+                row["rendered_yaw"] = truth[0][self.name].yaw if truth else None
+            self.rows.append(row)
+
+    def write(self, path: Path, session: Session) -> None:
+        """The rows with the true yaw (the ticks') at each row's t, and the turning frames."""
+        rows = self.rows + [
+            {"kind": "drawn", "t": t, "yaw": yaw, "d": d} for t, yaw, d in session.displacements
+        ]
+        for row in rows:
+            true = session.wheels.pose(row["t"])
+            row["true_yaw"] = None if true is None else true.yaw
+            row["true_w"] = session.wheels.turn_rate(row["t"])
+            if row.get("true_t") is not None:
+                true = session.wheels.pose(row["true_t"])
+                row["true_yaw_at_true_t"] = None if true is None else true.yaw
+        row = {"kind": "reversals", "t": 0.0, "changes": session.wheels.changes}
+        path.write_text("\n".join(json.dumps(r) for r in [*rows, row]) + "\n")
 
 
 async def run(args: argparse.Namespace, root: Path) -> dict[str, object]:
@@ -243,6 +335,7 @@ async def run(args: argparse.Namespace, root: Path) -> dict[str, object]:
                     publish(frame)
 
                 capture._publish = published  # type: ignore[method-assign]
+                trace = Trace(demo, capture) if args.log else None
                 async with player_with_rings(demo, browser) as play:
                     session = Session(demo, play, args.rate)
                     watcher = asyncio.create_task(session.wheels.run())
@@ -256,11 +349,17 @@ async def run(args: argparse.Namespace, root: Path) -> dict[str, object]:
                         _say(f"{len(session.standing)} standing frames")
                     finally:
                         watcher.cancel()
+                        if trace is not None:
+                            with contextlib.suppress(SystemExit):
+                                session.figures()  # the displacements, when there are frames
+                            trace.write(args.log, session)
                     relay = app[RELAY].stats()[session.robot.name]
+                    _say(f"relay: {relay}, {session.unposed} frames without their pose")
+                    figures = session.figures()
         finally:
             await browser.close()
     return {
-        **session.figures(),
+        **figures,
         "turn_rate_deg_s": args.rate,
         "camera_latency_s": args.latency,
         "frame_poses": args.frame_poses,
@@ -280,6 +379,7 @@ def main() -> None:
     parser.add_argument("--latency", type=float, default=0.05, help="robot camera, s")
     parser.add_argument("--standing-frames", type=int, default=6, help="per heading")
     parser.add_argument("--frame-poses", choices=("on", "off"), default="on")
+    parser.add_argument("--log", type=Path, help="per-frame times and poses (JSON lines)")
     args = parser.parse_args()
     root = make_temp_root("arena-bench-ar-")
     try:

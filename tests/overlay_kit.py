@@ -298,6 +298,11 @@ class TickLog:
         t0, pose, v, w = self.ticks[i]
         return move(pose, v, w, t - t0)
 
+    def turn_rate(self, t: float) -> float | None:
+        """The true turn rate at t (rad/s; None where `pose` has none)."""
+        i = bisect.bisect_right(self.ticks, t, key=lambda tick: tick[0]) - 1
+        return None if i < 0 or t - self.ticks[i][0] > 0.2 else self.ticks[i][3]
+
     def steady(self, t: float, margin_s: float) -> bool:
         """Whether no change of the turn's direction happened within `margin_s` of t."""
         return all(abs(t - c) > margin_s for c in self.changes)

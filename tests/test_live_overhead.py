@@ -10,7 +10,7 @@ import pytest
 
 from arena.model.types import Pose2D
 from arena.sim.demo.arena import overhead_spec
-from arena.sim.overhead.live import LiveOverhead
+from arena.sim.overhead.live import LiveOverhead, LiveRobot
 from arena.sim.overhead.scene import DriveSegment, SceneRenderer, ScriptedRobot
 
 STANDING = (
@@ -60,3 +60,15 @@ def test_a_moving_robot_is_blurred_where_it_drives_and_the_floor_is_restored(qui
         y1, x1 = c.max(axis=0) + 40
         far[max(y0, 0) : y1, max(x0, 0) : x1] = False
     assert all(np.array_equal(f[far], empty[far]) for f in frames)
+
+
+def test_a_live_robot_is_drawn_from_the_tick_at_or_before_the_capture_time() -> None:
+    """A frame is rendered a little after its capture time: a tick that reversed the turn in
+    between is not carried back to it with its new speeds (nor is the latest tick before it
+    passed over for an older one)."""
+    before = (10.0, Pose2D(0.0, 0.0, 0.1), (0.0, 0.5))
+    reversed_turn = (10.05, Pose2D(0.0, 0.0, 0.125), (0.0, -0.5))
+    robot = LiveRobot("r", 4, lambda: (before, reversed_turn))
+    assert robot.pose(10.04).yaw == pytest.approx(0.1 + 0.5 * 0.04)
+    assert robot.pose(10.06).yaw == pytest.approx(0.125 - 0.5 * 0.01)
+    assert robot.pose(9.99).yaw == pytest.approx(0.1 - 0.5 * 0.01)  # before all it knows

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import itertools
 import json
 import math
 import random
@@ -14,7 +15,7 @@ import pytest
 
 from arena.model.types import Pose2D, wrap_angle
 from arena.robots.gateway import RobotGateway
-from arena_robot_clients.sim import DriveModel, SimRobot, step
+from arena_robot_clients.sim import DriveModel, SimRobot, read_wheels, step
 from tests.polling import eventually
 from tests.robots_kit import make_config
 
@@ -27,8 +28,9 @@ def drive(model, omega_left, omega_right, seconds, dt=0.05, seed=1):
     rng = random.Random(seed)
     pose = dead = Pose2D(0.0, 0.0, 0.0)
     for _ in range(round(seconds / dt)):
-        pose, reading = step(pose, omega_left, omega_right, dt, model, rng)
-        dead, _ = step(dead, reading.omega_left, reading.omega_right, dt, EXACT, rng)
+        reading = read_wheels(omega_left, omega_right, model, rng)
+        pose = step(pose, omega_left, omega_right, dt, model, rng)
+        dead = step(dead, reading.omega_left, reading.omega_right, dt, EXACT, rng)
     return pose, dead
 
 
@@ -49,8 +51,8 @@ def test_slip_and_noise_make_odometry_drift_from_the_truth():
     assert dead.x > pose.x  # and odometry believes it went further
     assert abs(dead.x - pose.x) < 0.1 * pose.x
     top = DriveModel(max_wheel_speed_rad_s=5.0, encoder_noise=0.0, slip=0.0)
-    _, reading = step(Pose2D(0, 0, 0), 50.0, -50.0, 0.05, top, random.Random(0))
-    assert (reading.omega_left, reading.omega_right) == (5.0, -5.0)
+    turned = step(Pose2D(0, 0, 0), 50.0, -50.0, 0.05, top, random.Random(0))
+    assert turned.yaw == pytest.approx(-2 * 5.0 * 0.0275 / 0.114 * 0.05)  # at the top speed
 
 
 def test_robot_simulator_and_scene_trajectory_drive_the_same_unicycle():
@@ -63,7 +65,7 @@ def test_robot_simulator_and_scene_trajectory_drive_the_same_unicycle():
     model = DriveModel(scripted.wheel_radius_m, scripted.wheel_distance_m, 0.0, 0.0)
     pose, dt, rng = scripted.start, 0.01, random.Random(0)
     for k in range(200):
-        pose, _ = step(pose, *scripted.wheel_speeds(k * dt + dt / 2), dt, model, rng)
+        pose = step(pose, *scripted.wheel_speeds(k * dt + dt / 2), dt, model, rng)
         expected = scripted.pose((k + 1) * dt)
         assert (pose.x, pose.y) == pytest.approx((expected.x, expected.y))
         assert abs(wrap_angle(pose.yaw - expected.yaw)) < 1e-9
@@ -93,6 +95,47 @@ async def test_sim_robot_moves_by_commands_and_stops_on_ttl():
     finally:
         await robot.close()
         await gateway.stop()
+
+
+async def test_odometry_is_the_speeds_the_wheels_turn_at_from_its_time_on():
+    """Integrated as the tracker does (each sample's speeds from its time to the next one's),
+    the odometry of a start, a reversal and a stop is where the robot was at every tick."""
+    config = make_config(["s1"], pool_size=1)
+    odometry = []
+    gateway = RobotGateway(config, odometry.append, lambda state: None)
+    await gateway.start()
+    instant = DriveModel(encoder_noise=0.0, slip=0.0, max_wheel_accel_rad_s2=1e9)
+    robot = SimRobot("s1", "127.0.0.1", config.gateway.main_port, model=instant, odometry_hz=20.0)
+    truth: dict[float, float] = {}  # tick time -> true x
+
+    async def watch() -> None:
+        while True:
+            truth.update((t, pose.x) for t, pose, _ in robot.ticks)
+            await asyncio.sleep(0.01)
+
+    watcher = asyncio.create_task(watch())
+    robot.start()
+    try:
+        await eventually(lambda: robot.connected.is_set())
+        for speed, seconds in ((10.0, 0.4), (-10.0, 0.2), (0.0, 0.2)):
+            start = robot.ticks[-1][0]
+            while robot.ticks[-1][0] < start + seconds:  # the robot's own time
+                gateway.drive("s1", speed, speed, ttl_s=0.3)
+                await asyncio.sleep(0.02)
+        await eventually(lambda: robot.pose_at[2] == (0.0, 0.0) and len(odometry) > 2)
+    finally:
+        watcher.cancel()
+        await robot.close()
+        await gateway.stop()
+    ticks = sorted(truth)
+    x, errors = truth[min(ticks, key=lambda t: abs(t - odometry[0].t))], []
+    for a, b in itertools.pairwise(odometry):
+        x += 0.0275 * (a.omega_left + a.omega_right) / 2 * (b.t - a.t)
+        tick = min(ticks, key=lambda t: abs(t - b.t))  # the tick that sent b (same clock)
+        if abs(tick - b.t) < 0.005:
+            errors.append(abs(x - truth[tick]))
+    assert robot.pose.x > 0.02 and len(errors) >= 10  # it went forward longer than back
+    assert max(errors) < 1e-3  # a tick late would be 14 mm at 10 rad/s
 
 
 @pytest.mark.slow

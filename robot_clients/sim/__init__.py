@@ -1,7 +1,7 @@
 """Simulated differential-drive robots speaking the real robot protocol over TCP."""
 
 from .fleet import make_fleet, run_fleet
-from .physics import DriveModel, WheelReading, step
+from .physics import DriveModel, WheelReading, read_wheels, step
 from .robot import ReceivedCommand, SimRobot
 
 __all__ = [
@@ -10,6 +10,7 @@ __all__ = [
     "SimRobot",
     "WheelReading",
     "make_fleet",
+    "read_wheels",
     "run_fleet",
     "step",
 ]

@@ -23,7 +23,7 @@ class DriveModel:
 
 @dataclass(frozen=True)
 class WheelReading:
-    """What the encoders report for one step (rad/s)."""
+    """What the encoders report (rad/s)."""
 
     omega_left: float
     omega_right: float
@@ -36,25 +36,27 @@ def step(
     dt: float,
     model: DriveModel,
     rng: random.Random,
-) -> tuple[Pose2D, WheelReading]:
-    """Advance the true pose by `dt` s of wheel speeds; return it with the noisy encoder reading.
-
-    The encoders measure the wheels, not the floor: slip moves the robot less than the wheels
-    turn, so odometry integrated from the readings drifts from the true pose, as on a real robot.
-    """
+) -> Pose2D:
+    """The true pose after `dt` s of wheel speeds. The floor sees the wheels' turn minus the
+    slip, so odometry integrated from the readings drifts from it, as on a real robot."""
     top = model.max_wheel_speed_rad_s
     omega_left = max(-top, min(top, omega_left))
     omega_right = max(-top, min(top, omega_right))
-    # The floor sees the wheels' turn minus the slip; the unicycle model does the rest.
     floor_left = omega_left * (1.0 - _slip(model.slip, rng))
     floor_right = omega_right * (1.0 - _slip(model.slip, rng))
     v, w = body_speeds(floor_left, floor_right, model.wheel_radius_m, model.wheel_distance_m)
-    new_pose = move(pose, v, w, dt)
-    reading = WheelReading(
+    return move(pose, v, w, dt)
+
+
+def read_wheels(
+    omega_left: float, omega_right: float, model: DriveModel, rng: random.Random
+) -> WheelReading:
+    """What the encoders say of wheels turning at these speeds now (a tacho's speed, as an
+    EV3's motors report it), with their noise; they measure the wheels, not the floor."""
+    return WheelReading(
         omega_left=omega_left * (1.0 + rng.gauss(0.0, model.encoder_noise)),
         omega_right=omega_right * (1.0 + rng.gauss(0.0, model.encoder_noise)),
     )
-    return new_pose, reading
 
 
 def ramp(current: float, target: float, dt: float, model: DriveModel) -> float:

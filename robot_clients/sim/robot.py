@@ -13,13 +13,14 @@ from dataclasses import dataclass
 
 from arena.model.types import Pose2D
 
-from .physics import DriveModel, ramp, step
+from .physics import DriveModel, ramp, read_wheels, step
 
 _LOGGER = logging.getLogger(__name__)
 
 BACKOFF_FIRST_S = 0.1
 BACKOFF_MAX_S = 2.0
 MAX_TRACE = 200_000
+TICKS_KEPT = 8  # 0.4 s of ticks at 20 Hz: more than a frame's render takes
 
 
 @dataclass(frozen=True)
@@ -78,6 +79,9 @@ class SimRobot:
         # (tick time, true pose, wheel speeds turning now): replaced as one, so a renderer in
         # another thread never sees a pose with the wrong time.
         self.pose_at: tuple[float, Pose2D, tuple[float, float]] = (clock(), self.pose, (0.0, 0.0))
+        # The latest TICKS_KEPT of them, oldest first (replaced as one too): a frame rendered a
+        # little after its capture time is drawn from the tick at or before it.
+        self.ticks: tuple[tuple[float, Pose2D, tuple[float, float]], ...] = (self.pose_at,)
         self._writer: asyncio.StreamWriter | None = None
         self._task: asyncio.Task | None = None
         self._heartbeat_s = 0.5
@@ -210,12 +214,17 @@ class SimRobot:
             now = self._clock()
             target_left, target_right = self.wheels
             _, _, (left, right) = self.pose_at
-            self.pose, reading = step(self.pose, left, right, now - last, self.model, self._rng)
+            self.pose = step(self.pose, left, right, now - last, self.model, self._rng)
             if self._walls is not None:
                 self.pose = against_walls(self.pose, self._walls)
             left = ramp(left, target_left, now - last, self.model)
             right = ramp(right, target_right, now - last, self.model)
+            # The speeds the wheels turn at from now on, stamped now: what the tracker takes an
+            # odometry sample for (an EV3's tacho speed, the Pi's commanded speeds). The speeds
+            # of the step just made would put every start, stop and reversal a tick late.
+            reading = read_wheels(left, right, self.model, self._rng)
             self.pose_at = (now, self.pose, (left, right))
+            self.ticks = (*self.ticks[1 - TICKS_KEPT :], self.pose_at)
             last = now
             if len(self.trace) < MAX_TRACE:
                 self.trace.append((self.pose.x, self.pose.y, self.pen_down))

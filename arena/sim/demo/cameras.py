@@ -18,28 +18,28 @@ from collections.abc import Callable, Mapping, Sequence
 from arena.model.types import Pose2D
 from arena.sim.fpv.camera import fleet_cameras
 from arena.sim.fpv.world import FpvWorld
-from arena.sim.overhead.live import TRUTH_FRAMES, LiveOverhead, LiveRobot, live_spec
+from arena.sim.overhead.live import TRUTH_FRAMES, LiveOverhead, LiveRobot, State, live_spec
 from arena.sim.overhead.scene import SceneSpec
 from arena.sim.render_worker import RenderWorker
 
 FPV_NICE = 10
-State = tuple[float, Pose2D, tuple[float, float]]  # LiveRobot.state(): tick time, pose, (v, w)
+Ticks = tuple[State, ...]  # LiveRobot.state(): the latest ticks' times, poses and (v, w)
 
 
-def _no_state() -> State:
+def _no_state() -> Ticks:
     """The state of a robot shape before its first frame (never called: a frame sends it)."""
     raise LookupError("no robot state sent yet")
 
 
 def overhead_renderer(
     spec: SceneSpec, robots: tuple[LiveRobot, ...]
-) -> Callable[[float, Mapping[str, State]], tuple[bytes, dict[str, Pose2D], float]]:
+) -> Callable[[float, Mapping[str, Ticks]], tuple[bytes, dict[str, Pose2D], float]]:
     """In the child: the overhead renderer; a call (t, states) gives (JPEG, true poses, seconds)."""
-    states: dict[str, State] = {}
+    states: dict[str, Ticks] = {}
     live = [dataclasses.replace(r, state=_reader(states, r.name)) for r in robots]
     renderer = LiveOverhead(live_spec(spec, live))
 
-    def render(t: float, now: Mapping[str, State]) -> tuple[bytes, dict[str, Pose2D], float]:
+    def render(t: float, now: Mapping[str, Ticks]) -> tuple[bytes, dict[str, Pose2D], float]:
         states.update(now)
         data = renderer.jpeg(t)
         return data, renderer.truth[-1][1], renderer.frame_s[-1]
@@ -47,7 +47,7 @@ def overhead_renderer(
     return render
 
 
-def _reader(states: Mapping[str, State], name: str) -> Callable[[], State]:
+def _reader(states: Mapping[str, Ticks], name: str) -> Callable[[], Ticks]:
     """`LiveRobot.state` from the latest states sent."""
     return lambda: states[name]
 

@@ -233,7 +233,7 @@ def simulate(
         for i, (left, right) in enumerate(wheels):
             left *= 1.0 - settings.wheel_bias + rng.gauss(0.0, settings.wheel_noise)
             right *= 1.0 + settings.wheel_bias + rng.gauss(0.0, settings.wheel_noise)
-            poses[i], _ = step(poses[i], left, right, settings.physics_dt_s, model, rng)
+            poses[i] = step(poses[i], left, right, settings.physics_dt_s, model, rng)
             traces[i].t.append(t)
             traces[i].poses.append(poses[i])
             traces[i].pens.append(drivers[i].pen_down)

@@ -34,9 +34,13 @@ LIGHT_ONE = 128  # the light field's gain 1.0 in the fixed-point gain image
 BOX_REACH = 0.75
 
 
+State = tuple[float, Pose2D, tuple[float, float]]  # a physics tick: its time, pose, (v, w)
+
+
 @dataclass(frozen=True)
 class LiveRobot:
-    """A robot of the overhead scene whose pose comes from `state()`: (t, pose, (v, w)).
+    """A robot of the overhead scene whose pose comes from `state()`: its latest physics ticks,
+    oldest first, each (t, pose, (v, w)).
 
     Between two physics ticks the pose is carried forward along the arc of the body speeds, so
     every sub-exposure of the motion blur sees a distinct pose, as a real shutter would.
@@ -44,7 +48,7 @@ class LiveRobot:
 
     name: str
     marker_id: int
-    state: Callable[[], tuple[float, Pose2D, tuple[float, float]]]
+    state: Callable[[], Sequence[State]]
     marker_size_m: float = 0.11
     marker_height_m: float = 0.10
     body_m: float = 0.15
@@ -52,18 +56,25 @@ class LiveRobot:
     wheel_distance_m: float = 0.114
 
     def pose(self, t: float) -> Pose2D:
-        """The pose at monotonic time t (from the latest physics tick, within 0.2 s of it)."""
-        t0, pose, (v, w) = self.state()
+        """The pose at monotonic time t: from the latest physics tick at or before t, carried
+        along its arc (within 0.2 s of it). A frame is rendered a little after its capture
+        time; a tick between the two, where the wheels may have reversed, must not be carried
+        back to it with its new speeds."""
+        ticks = self.state()
+        t0, pose, (v, w) = next((tick for tick in reversed(ticks) if tick[0] <= t), ticks[0])
         return move(pose, v, w, max(-0.2, min(0.2, t - t0)))
 
 
-def sim_robot_state(robot: Any) -> Callable[[], tuple[float, Pose2D, tuple[float, float]]]:
-    """`LiveRobot.state` for a `arena_robot_clients.sim.SimRobot` (its tick time, pose and wheels)."""
+def sim_robot_state(robot: Any) -> Callable[[], tuple[State, ...]]:
+    """`LiveRobot.state` for a `arena_robot_clients.sim.SimRobot` (its latest ticks' times,
+    poses and body speeds)."""
+    model = robot.model
 
-    def state() -> tuple[float, Pose2D, tuple[float, float]]:
-        t, pose, (left, right) = robot.pose_at
-        model = robot.model
-        return t, pose, body_speeds(left, right, model.wheel_radius_m, model.wheel_distance_m)
+    def state() -> tuple[State, ...]:
+        return tuple(
+            (t, pose, body_speeds(left, right, model.wheel_radius_m, model.wheel_distance_m))
+            for t, pose, (left, right) in robot.ticks
+        )
 
     return state
 

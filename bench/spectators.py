@@ -83,12 +83,17 @@ async def _stop(*procs: asyncio.subprocess.Process) -> None:
             await proc.wait()
 
 
-def _healthy(port: int) -> bool:
+def _health(port: int) -> dict[str, Any] | None:
     try:
         with urllib.request.urlopen(f"http://127.0.0.1:{port}/health", timeout=1) as answer:
-            return bool(answer.status == 200)
-    except OSError:
-        return False
+            health = json.loads(answer.read())
+            return health if answer.status == 200 and isinstance(health, dict) else None
+    except (OSError, ValueError):
+        return None
+
+
+def _healthy(port: int) -> bool:
+    return _health(port) is not None
 
 
 async def _window(pids: dict[str, int]) -> dict[str, float]:
@@ -109,6 +114,21 @@ def _percentile(histogram: list[int], bin_ms: float, q: float) -> float:
         if seen >= target:
             return round((i + 1) * bin_ms, 1)
     return round(len(histogram) * bin_ms, 1)
+
+
+def _written_fraction(
+    before: list[dict[str, Any] | None], after: list[dict[str, Any] | None]
+) -> float | None:
+    """Of the frames the spectate processes sent in the window, the fraction written at once
+    to an idle websocket (the rest went through engine.io's queue per socket)."""
+    if None in before or None in after:
+        return None
+    sums = {
+        key: sum(a[key] - b[key] for a, b in zip(after, before, strict=True))  # type: ignore[index]
+        for key in ("frames_written", "frames_queued")
+    }
+    total = sums["frames_written"] + sums["frames_queued"]
+    return round(sums["frames_written"] / total, 4) if total else None
 
 
 @contextlib.asynccontextmanager
@@ -171,7 +191,9 @@ async def main(args: argparse.Namespace) -> dict[str, Any]:
                 c.stdin.write(b"measure\n")
                 await c.stdin.drain()
             client_pids = {f"clients_{i}": c.pid for i, c in enumerate(clients)}
+            before = [await asyncio.to_thread(_health, p) for p in ports]
             with_spectators = await _window({"arena": arena.pid, **spectate, **client_pids})
+            after = [await asyncio.to_thread(_health, p) for p in ports]
             reports = []
             for c in clients:
                 assert c.stdin is not None
@@ -216,6 +238,7 @@ async def main(args: argparse.Namespace) -> dict[str, Any]:
         },
         "arena_cpu_ratio": round(with_spectators["arena"] / arena_none, 3) if arena_none else None,
         "spectate_core_fraction": [with_spectators[name] for name in spectate],
+        "spectate_frames_written_at_once": _written_fraction(before, after),
         "clients_core_fraction": round(sum(with_spectators[n] for n in client_pids), 3),
         "load_average": os.getloadavg()[0],
         "cpus": os.cpu_count(),

@@ -26,14 +26,19 @@ from arena.hub.engineio_compat import (
     emit_acked,
     emit_now,
     missing_hooks,
+    websocket_text_frame,
 )
+from tests.polling import eventually
 
 NAMESPACE = "/compat"
 
 
-async def start_server() -> tuple[socketio.AsyncServer, TestServer]:
-    """A Socket.IO server on loopback that accepts NAMESPACE."""
-    sio = socketio.AsyncServer(async_mode="aiohttp", logger=False)
+async def start_server(
+    sio: socketio.AsyncServer | None = None,
+) -> tuple[socketio.AsyncServer, TestServer]:
+    """A Socket.IO server on loopback (python-socketio's own unless `sio`) that accepts
+    NAMESPACE."""
+    sio = sio or socketio.AsyncServer(async_mode="aiohttp", logger=False)
     app = web.Application()
     sio.attach(app)
 
@@ -187,3 +192,105 @@ async def test_the_instance_attributes_read_are_there() -> None:
     assert isinstance(sio.eio, _EngineServer) and isinstance(sio.eio.sockets, dict)
     for name in ("service_task_event", "service_task_handle", "ping_interval", "ping_timeout"):
         assert hasattr(sio.eio, name), name
+    # engine.io's table of its async mode's parts, whose websocket entry the server replaces.
+    assert isinstance(sio.eio._async, dict) and "websocket" in sio.eio._async
+    # An idle socket is one whose writer waits on its queue: asyncio.Queue's waiting getters.
+    queue: asyncio.Queue[int] = asyncio.Queue()
+    waiting = asyncio.ensure_future(queue.get())
+    await asyncio.sleep(0)
+    assert len(queue._getters) == 1  # type: ignore[attr-defined]
+    waiting.cancel()
+
+
+async def _joined(
+    http: aiohttp.ClientSession, server: TestServer
+) -> aiohttp.ClientWebSocketResponse:
+    """A raw engine.io websocket (offering permessage-deflate, as browsers do) in NAMESPACE."""
+    ws = await http.ws_connect(
+        str(server.make_url("/socket.io/?EIO=4&transport=websocket")), compress=15
+    )
+    assert (await ws.receive_str()).startswith("0")
+    await ws.send_str(f"40{NAMESPACE},")
+    joined = await asyncio.wait_for(ws.receive_str(), 5)
+    assert joined.startswith(f"40{NAMESPACE},"), joined
+    return ws
+
+
+async def _events(ws: aiohttp.ClientWebSocketResponse, count: int) -> list[str]:
+    """The next `count` event frames (engine.io pings answered on the way)."""
+    got: list[str] = []
+    while len(got) < count:
+        message = await asyncio.wait_for(ws.receive(), 10)
+        if message.type is aiohttp.WSMsgType.TEXT and message.data == "2":
+            await ws.send_str("3")
+        elif message.type is aiohttp.WSMsgType.TEXT:
+            got.append(message.data)
+        elif message.type is aiohttp.WSMsgType.BINARY:
+            got.append(f"<{len(message.data)} bytes>")
+        else:
+            raise AssertionError(f"websocket ended: {message}")
+    return got
+
+
+def test_a_text_frame_is_framed_as_rfc6455_says() -> None:
+    assert websocket_text_frame("42") == b"\x81\x0242"
+    assert websocket_text_frame("x" * 200)[:4] == b"\x81\x7e\x00\xc8"
+    assert websocket_text_frame("x" * 70000)[:10] == b"\x81\x7f" + (70000).to_bytes(8, "big")
+    assert websocket_text_frame("é") == b"\x81\x02\xc3\xa9"  # the length counts bytes
+
+
+async def test_emit_now_writes_one_frame_to_idle_websockets_and_keeps_the_order() -> None:
+    sio, server = await start_server(ArenaSocketServer(silent_client_s=60))  # no ping between
+    eio = sio.eio
+    assert isinstance(eio, _EngineServer)
+    try:
+        async with aiohttp.ClientSession() as http:
+            clients = [await _joined(http, server) for _ in range(3)]
+            # No permessage-deflate: one frame's bytes are right for every socket.
+            assert all(ws.compress == 0 for ws in clients)
+            await eventually(lambda: len(eio.websockets_open) == 3)
+            await eventually(lambda: all(s.queue._getters for s in eio.sockets.values()))
+            assert await emit_now(sio, "news", {"n": 1}, NAMESPACE) == 3
+            assert (eio.frames_written, eio.frames_queued) == (3, 0)  # straight to each socket
+            # A binary event takes engine.io's queue; the text after it waits behind it there.
+            await emit_now(sio, "news", ({"n": 2}, b"\x00\xff"), NAMESPACE)
+            await emit_now(sio, "news", {"n": 3}, NAMESPACE)
+            assert eio.frames_queued == 3
+            for ws in clients:
+                assert await _events(ws, 4) == [
+                    f'42{NAMESPACE},["news",{{"n":1}}]',
+                    f'451-{NAMESPACE},["news",{{"n":2}},{{"_placeholder":true,"num":0}}]',
+                    "<2 bytes>",
+                    f'42{NAMESPACE},["news",{{"n":3}}]',
+                ]
+            await eventually(lambda: all(s.queue._getters for s in eio.sockets.values()))
+            await emit_now(sio, "news", {"n": 4}, NAMESPACE)
+            assert eio.frames_written == 6
+            for ws in clients:
+                assert await _events(ws, 1) == [f'42{NAMESPACE},["news",{{"n":4}}]']
+                await ws.close()
+            await eventually(lambda: not eio.websockets_open)
+    finally:
+        await server.close()
+
+
+async def test_a_websocket_that_stops_reading_gets_its_frames_queued_and_counted() -> None:
+    sio, server = await start_server(ArenaSocketServer(silent_client_s=60))
+    eio = sio.eio
+    assert isinstance(eio, _EngineServer)
+    try:
+        async with aiohttp.ClientSession() as http:
+            stalled = await _joined(http, server)  # and never reads again
+            (sid, _), *_ = sio.manager.get_participants(NAMESPACE, None)
+            payload = "x" * 100_000
+            deadline = time.monotonic() + 10
+            while backlog(sio, sid, NAMESPACE) < 5 and time.monotonic() < deadline:
+                await emit_now(sio, "big", payload, NAMESPACE)
+                await asyncio.sleep(0.01)
+            # Once the connection's buffers are full, what follows waits in engine.io's queue,
+            # where the laggard check sees it.
+            assert backlog(sio, sid, NAMESPACE) >= 5
+            assert eio.frames_queued >= 5
+            await stalled.close()
+    finally:
+        await server.close()

@@ -7,7 +7,9 @@ import asyncio
 import contextlib
 import subprocess
 import sys
+import uuid
 from collections.abc import AsyncIterator
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -15,11 +17,13 @@ import pytest
 import socketio
 from aiohttp.test_utils import TestServer
 
-from arena.app.keys import BUS, SIO
+from arena.app.keys import BUS, KIOSK_BOARDS, SIO, STORE
 from arena.app.spectate import build_spectate_app
 from arena.bus import POSES
+from arena.hub.engineio_compat import _EngineServer
 from arena.hub.spectators import SPECTATOR_ROOM, ArenaRedisManager, SpectatorCache, is_public
 from arena.model.types import Pose2D, PoseSource, RobotPose
+from arena.store import GameResult
 from tests.http_kit import served_config, serving
 from tests.polling import eventually
 from tests.redis_kit import RedisServer
@@ -109,6 +113,10 @@ async def test_spectators_get_the_arenas_poses_and_boards_through_redis_and_surv
 
                 await eventually(seen, timeout_s=20)
                 last = _xs(watching, "r1")[-1]
+                eio = spectate.app[SIO].eio
+                assert isinstance(eio, _EngineServer)
+                await eventually(seen)
+                assert eio.frames_written > 0  # the diffs went out as one frame for all
                 # a spectator who comes later gets the state at once (the cache)
                 async with _client(str(spectate.make_url("/")), "/state") as later:
                     await eventually(lambda: _xs(later, "r1"), timeout_s=10)
@@ -157,3 +165,58 @@ def test_arena_spectate_without_a_redis_url_is_one_clear_line(
     )  # fmt: skip
     assert result.returncode == 2, result.stderr
     assert result.stderr.count("\n") == 1 and "hub.redis_url" in result.stderr
+
+
+@pytest.mark.browser
+async def test_chromium_on_arena_spectate_shows_the_boards_and_follows_the_poses(
+    browser_page, pg_database: str, tmp_path: Path, redis_server: RedisServer
+) -> None:
+    config = served_config(tmp_path, hub={"redis_url": redis_server.url})
+    async with serving(config, pg_database) as arena:
+        spectate = TestServer(build_spectate_app(config), host="127.0.0.1")
+        await spectate.start_server()
+        try:
+            now = datetime.now(UTC)
+            result = GameResult(id=uuid.uuid4(), started_at=now, ended_at=now, players=1,
+                                rounds_reached=3, score=420, robots=("r1",))  # fmt: skip
+            await arena.app[STORE].record_game(result, nickname="Ada")
+            boards = await arena.app[KIOSK_BOARDS]()
+            page = browser_page
+            errors: list[str] = []
+            page.on("pageerror", lambda exc: errors.append(str(exc)))
+            await page.set_viewport_size({"width": 1920, "height": 1080})
+            await page.goto(str(spectate.make_url("/highscores")))
+            await page.wait_for_selector("#link[data-state='connected']", state="attached")
+
+            # The arena's push of the boards (as after a game) reaches the kiosk through Redis.
+            async def shown() -> bool:
+                await arena.app[SIO].emit("scores", boards, namespace="/kiosk")
+                return await page.locator("#boards .name", has_text="Ada").count() > 0
+
+            await eventually(shown, interval_s=0.5)
+            await page.screenshot(path=str(tmp_path / "spectate-kiosk.png"))
+            # /state in the browser: socket.io-client decodes the frames written once for all.
+            await page.evaluate("""async () => {
+                const { io } = await import('socket.io-client');
+                window.seen = [];
+                const socket = io('/state', { transports: ['websocket'] });
+                const take = (body) => { for (const p of body.poses ?? []) window.seen.push(p.pose.x); };
+                socket.on('snapshot', take);
+                socket.on('diff', take);
+            }""")
+            xs = iter(range(1, 10**6))
+            sent: list[float] = []
+
+            async def followed() -> bool:
+                x = float(next(xs))
+                sent.append(x)
+                arena.app[BUS].publish(POSES, _pose("r1", x))
+                await asyncio.sleep(0.05)
+                return len(set(sent) & set(await page.evaluate("window.seen")))
+
+            await eventually(followed, timeout_s=30, until=lambda n: n >= 20)
+            eio = spectate.app[SIO].eio
+            assert isinstance(eio, _EngineServer) and eio.frames_written > 0
+            assert errors == []
+        finally:
+            await spectate.close()

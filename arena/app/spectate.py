@@ -53,7 +53,13 @@ async def _follow_context(app: web.Application) -> AsyncIterator[None]:
 
 async def _health(request: web.Request) -> web.Response:
     cache = request.app[CACHE]
-    return web.json_response({"status": "ok", "role": "spectate", "messages": cache.messages})
+    eio = request.app[SIO].eio
+    return web.json_response({
+        "status": "ok", "role": "spectate", "messages": cache.messages,
+        # the arena's pushes as websocket frames written at once, and those queued per socket
+        "frames_written": getattr(eio, "frames_written", 0),
+        "frames_queued": getattr(eio, "frames_queued", 0),
+    })  # fmt: skip
 
 
 def build_spectate_app(config: ArenaConfig) -> web.Application:

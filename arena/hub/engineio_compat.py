@@ -22,7 +22,20 @@ server reaches into the libraries here and nowhere else:
   drains) and `manager._generate_ack_id`. python-socketio's `emit` makes one task per recipient and
   waits for all of them, so a send to one client yields to the loop and the next client waits behind
   whatever runs meanwhile; `emit_now` and `emit_acked` queue the packets on each socket directly,
-  encoded once, without yielding.
+  encoded once, without yielding;
+- `_WebSocketDriver` replaces engine.io's aiohttp websocket (the `websocket` entry of the
+  server's `_async` table, which `AsyncSocket._upgrade_websocket` instantiates with the socket's
+  bound `_websocket_handler`): the same, but without permessage-deflate and known to the server
+  while it is open (`_EngineServer.websockets_open`), so that `emit_now` writes one text packet,
+  framed once, straight to every idle websocket's transport. engine.io's own path is a queue per
+  socket, drained by a writer task woken per message (through `asyncio.wait_for`, one task more),
+  then aiohttp framing the same bytes again for each: at 30 diffs a second to 500 spectators that
+  was most of a process's CPU. A socket counts as idle when its queue is empty and its writer is
+  waiting on it (`asyncio.Queue._getters`, the waiting `get`): everything queued before has then
+  been written, so a frame written now keeps its order. Anything else (a binary event, a socket
+  still polling, upgrading, closing, a writer with packets in hand, a transport with
+  `DIRECT_BUFFER_BYTES` not yet sent) takes engine.io's queue as before, so `backlog` still sees
+  a client that stopped reading.
 
 `HOOKS` lists each of them with the parameters the code relies on; `missing_hooks()` says, by name,
 which the installed libraries no longer have (tests/test_engineio_compat.py fails on any). The
@@ -34,6 +47,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import inspect
+import struct
 from collections.abc import Callable, Collection
 from dataclasses import dataclass
 from typing import Any
@@ -43,6 +57,7 @@ import socketio
 from aiohttp import web
 from engineio import async_socket as eio_socket
 from engineio import packet as eio_packet
+from engineio.async_drivers import aiohttp as eio_aiohttp
 from socketio import async_pubsub_manager
 from socketio import packet as sio_packet
 
@@ -96,6 +111,12 @@ HOOKS = (
     Hook(engineio.AsyncServer, "send_packet", ("self", "sid", "pkt")),
     Hook(eio_socket.AsyncSocket, "check_ping_timeout", ("self",)),
     Hook(eio_socket.AsyncSocket, "close", ("self", "wait", "abort", "reason")),
+    Hook(eio_socket.AsyncSocket, "_upgrade_websocket", ("self", "environ")),
+    Hook(eio_socket.AsyncSocket, "_websocket_handler", ("self", "ws")),
+    Hook(eio_aiohttp.WebSocket, "__init__", ("self", "handler", "server")),
+    Hook(eio_aiohttp.WebSocket, "__call__", ("self", "environ")),
+    Hook(eio_aiohttp.WebSocket, "send", ("self", "message")),
+    Hook(asyncio.Queue, "_getters", None),
 )
 
 
@@ -149,16 +170,78 @@ def _declared_attachments(encoded: Any) -> int:
     return int(digits) if digits.isdigit() else 0
 
 
+DIRECT_BUFFER_BYTES = 64 * 1024  # asyncio's default high-water mark: a transport this full waits
+
+
+class _WebSocketDriver(eio_aiohttp.WebSocket):
+    """engine.io's aiohttp websocket without permessage-deflate, registered with its server
+    (`websockets_open`) from the handshake until its handler returns.
+
+    Compression is per connection (each keeps its own deflate state), so one frame's bytes could
+    not go to every socket; the pushes are small JSON and JPEG, which gain little from it."""
+
+    async def __call__(self, environ: dict[str, Any]) -> web.WebSocketResponse:
+        request = environ["aiohttp.request"]
+        self._sock = response = web.WebSocketResponse(
+            max_msg_size=self.server.max_http_buffer_size, compress=False
+        )
+        await response.prepare(request)
+        self.environ = environ
+        sock = getattr(self.handler, "__self__", None)  # the bound AsyncSocket._websocket_handler
+        transport = request.transport
+        opened = getattr(self.server, "websockets_open", None)
+        if not isinstance(sock, eio_socket.AsyncSocket) or transport is None or opened is None:
+            await self.handler(self)
+            return response
+        opened[sock.sid] = (response, transport)
+        try:
+            await self.handler(self)
+        finally:
+            if opened.get(sock.sid, (None,))[0] is response:
+                del opened[sock.sid]
+        return response
+
+
 class _EngineServer(engineio.AsyncServer):
-    """engine.io's server, knowing the websocket request of every session that upgraded and
-    checking every client's pings each `sweep_s`."""
+    """engine.io's server, knowing the websocket request of every session that upgraded, its
+    open websockets (to write a shared frame to) and checking every client's pings each
+    `sweep_s`."""
 
     sweep_s = 0.25
 
     def __init__(self, **kwargs: Any) -> None:
-        """As engine.io's; `websockets` maps a session id to its upgrade request."""
+        """As engine.io's; `websockets` maps a session id to its upgrade request,
+        `websockets_open` to its open websocket and that connection's transport."""
         super().__init__(**kwargs)
+        drivers: dict[str, Any] = getattr(self, "_async")  # noqa: B009 (engine.io's async mode)
+        self._async = {**drivers, "websocket": _WebSocketDriver}
         self.websockets: dict[str, web.Request] = {}
+        self.websockets_open: dict[str, tuple[web.WebSocketResponse, asyncio.Transport]] = {}
+        self.frames_written = 0  # text packets written straight to a websocket (`emit_now`)
+        self.frames_queued = 0  # and those that took engine.io's queue instead
+
+    def write_frame(self, eio_sid: str, frame: bytes) -> bool:
+        """Write one websocket frame to the session's connection now, if its websocket is open
+        and idle (see the module's docstring); False: nothing was written, queue the packet."""
+        opened = self.websockets_open.get(eio_sid)
+        sock = self.sockets.get(eio_sid)
+        if opened is None or sock is None:
+            return False
+        response, transport = opened
+        if (
+            sock.closed
+            or sock.closing
+            or sock.upgrading
+            or not sock.upgraded
+            or response.closed
+            or not sock.queue.empty()
+            or not sock.queue._getters  # the writer is not waiting: it has packets in hand
+            or transport.is_closing()
+            or transport.get_write_buffer_size() > DIRECT_BUFFER_BYTES
+        ):
+            return False
+        transport.write(frame)
+        return True
 
     async def handle_request(self, request: web.Request) -> web.StreamResponse:
         """engine.io's handler; an upgrade is recorded while its websocket is open."""
@@ -316,6 +399,9 @@ async def emit_now(
     args = list(data) if isinstance(data, tuple) else [] if data is None else [data]
     pkt = sio.packet_class(sio_packet.EVENT, namespace=namespace, data=[event, *args])
     encoded = pkt.encode()
+    if isinstance(encoded, str) and isinstance(sio.eio, _EngineServer):
+        await _emit_text(sio.eio, eio_packet.Packet(eio_packet.MESSAGE, encoded), recipients)
+        return len(recipients)
     packets = [
         eio_packet.Packet(eio_packet.MESSAGE, part)
         for part in (encoded if isinstance(encoded, list) else [encoded])
@@ -324,6 +410,33 @@ async def emit_now(
         for part in packets:
             await sio.eio.send_packet(eio_sid, part)
     return len(recipients)
+
+
+async def _emit_text(eio: _EngineServer, pkt: eio_packet.Packet, recipients: list[str]) -> None:
+    """One text packet to every recipient: framed once and written to each idle websocket,
+    queued (engine.io's path) for the others."""
+    frame = websocket_text_frame(pkt.encode())
+    written = 0
+    for eio_sid in recipients:
+        if eio.write_frame(eio_sid, frame):
+            written += 1
+        else:
+            await eio.send_packet(eio_sid, pkt)
+    eio.frames_written += written
+    eio.frames_queued += len(recipients) - written
+
+
+def websocket_text_frame(text: str) -> bytes:
+    """A final, unmasked websocket text frame (RFC 6455 5.2) as a server sends it."""
+    data = text.encode()
+    size = len(data)
+    if size < 126:
+        header = struct.pack("!BB", 0x81, size)
+    elif size < 65536:
+        header = struct.pack("!BBH", 0x81, 126, size)
+    else:
+        header = struct.pack("!BBQ", 0x81, 127, size)
+    return header + data
 
 
 async def emit_acked(

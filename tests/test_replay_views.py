@@ -41,8 +41,15 @@ BOARDS = {
 }  # fmt: skip
 
 
+GAME_OVER = {
+    "type": "game_over", "game_id": "g-1", "score": 150, "rounds_reached": 2, "duration_s": 30.0,
+    "players": ["p-1"], "robots": ["r1"], "kills": [3], "reason": "finished",
+}  # fmt: skip
+
+
 def _record(folder: Path, seconds: float = 30.0, hz: float = 15.0) -> Path:
-    """A game recorded as `arena serve` records it: r1's player view at `hz`, with its video."""
+    """A game recorded as `arena serve` records it: r1's player view at `hz`, with its video;
+    the game ends (GAME_OVER) on its last tick."""
     bus = Bus()
     writer = RecordingWriter(folder, RecordingLimits())
     writer.start()
@@ -61,7 +68,8 @@ def _record(folder: Path, seconds: float = 30.0, hz: float = 15.0) -> Path:
         pose = POSE
         bus.publish(POSES, RobotPose("r1", 21, pose, t, PoseSource.FUSED, seen_t=t))
         game = {**snapshot(i / hz), "players": [{**snapshot(0)["players"][0], "robot": "r1"}]}
-        bus.publish(GAME, GameFrame(i, game, {"state": "running"}, ()))
+        last = i == int(seconds * hz) - 1
+        bus.publish(GAME, GameFrame(i, game, {"state": "running"}, (GAME_OVER,) if last else ()))
         info = {**CAMERA, "robot": "r1"} if i == 0 else None
         bus.publish(
             ROBOT_FRAMES, JpegFrame("r1", t - 0.02, jpeg, Pose2D(POSE.x, POSE.y, POSE.yaw), info)
@@ -92,18 +100,25 @@ async def replay(tmp_path: Path) -> AsyncIterator[Replay]:
         await server.close()
 
 
+async def _player_view(page: Any, server: TestServer, frames: int) -> list[str]:
+    """r1's replayed player view open at 960x540 with `frames` video frames arrived; the page's
+    errors (a list that grows)."""
+    errors: list[str] = []
+    page.on("pageerror", lambda exc: errors.append(str(exc)))
+    await page.set_viewport_size({"width": 960, "height": 540})
+    await page.goto(str(server.make_url("/play?robot=r1")))
+    await page.wait_for_function(
+        f"window.arenaReplay?.player.view.stats.arrivalMs.n >= {frames}", timeout=30_000
+    )
+    return errors
+
+
 async def test_the_replayed_player_view_shows_the_recorded_video_and_game_and_pauses(
     replay: Replay, browser_page: Any, tmp_path: Path
 ) -> None:
     page = browser_page
-    errors: list[str] = []
-    page.on("pageerror", lambda exc: errors.append(str(exc)))
-    await page.set_viewport_size({"width": 960, "height": 540})
-    await page.goto(str(replay.server.make_url("/play?robot=r1")))
     # the recorded video reaches the view, and the recorded game is drawn over it
-    await page.wait_for_function(
-        "window.arenaReplay?.player.view.stats.arrivalMs.n >= 5", timeout=30_000
-    )
+    errors = await _player_view(page, replay.server, frames=5)
     await page.wait_for_function(
         "window.arenaReplay.player.view.zombies.drawn === 3", timeout=30_000
     )
@@ -136,6 +151,42 @@ async def test_the_replayed_player_view_shows_the_recorded_video_and_game_and_pa
         "new Promise((ok) => arenaReplay.socket.emit('drive', {left: 1, right: 1}, ok))"
     )
     assert refusal["ok"] is False and "replay" in refusal["error"]
+    assert errors == []
+
+
+async def test_the_replayed_player_view_seeks_from_its_bar_and_shows_the_end_of_its_game(
+    replay: Replay, browser_page: Any, tmp_path: Path
+) -> None:
+    page = browser_page
+    errors = await _player_view(page, replay.server, frames=1)
+    # The bar's slider knows the recording's length; letting it go near the end seeks there.
+    await page.wait_for_function("Number(document.querySelector('#watch-seek').max) > 29")
+    seek_to = """(s) => {
+        const slider = document.querySelector('#watch-seek');
+        slider.value = String(s);
+        slider.dispatchEvent(new Event('input'));
+        slider.dispatchEvent(new Event('change'));
+    }"""
+    await page.evaluate(seek_to, 27)
+    replayer = replay.app[REPLAYER]
+    await eventually(lambda: replayer.clock.position() >= 27)
+    # The recorded end of the game reaches the view: frozen on it, the score said, no redirect.
+    await page.wait_for_function("document.body.dataset.over === '150'", timeout=30_000)
+    status = page.locator(".hud-status")
+    await page.wait_for_function(
+        "document.querySelector('.hud-status').textContent.includes('game over: score 150')"
+    )
+    await page.screenshot(path=str(tmp_path / "replay-game-over.png"))
+    await page.set_viewport_size({"width": 412, "height": 860})  # a phone in a hand
+    await page.screenshot(path=str(tmp_path / "replay-game-over-phone.png"))
+    await asyncio.sleep(3.5)  # live, the page would have gone to /register by now
+    assert page.url.endswith("/play?robot=r1")
+    # Back to the start from the slider: the game plays again, no longer frozen.
+    await page.evaluate(seek_to, 0)
+    await page.wait_for_function("document.body.dataset.over === undefined", timeout=30_000)
+    assert "game over" not in (await status.text_content() or "")
+    frames = await page.evaluate("arenaReplay.frames()")
+    await page.wait_for_function(f"arenaReplay.frames() > {frames + 3}", timeout=30_000)
     assert errors == []
 
 

@@ -3,9 +3,10 @@
 `/game` here is read-only and needs no seat: a browser connects with `auth {robot}` (the replay's
 `/play?robot=NAME`) and gets what that robot's player got live, as the replayer publishes it on the
 bus: `welcome` (the world, the robot's camera intrinsics, the game now), `snapshot`, `events`,
-`pose` (its own robot), `world`, `camera_info` and the robot's recorded video as `frame` (header,
-JPEG bytes), one frame in flight per viewer (the next waits for its ack, newest first). Anything a
-viewer sends is refused. `/kiosk` sends the recorded boards on connect and as the replay reaches
+`pose` (its own robot), `world`, `camera_info`, `game_over` (as its player was told the game ended,
+without the live server's link to the register page: a replay registers nobody) and the robot's
+recorded video as `frame` (header, JPEG bytes), one frame in flight per viewer (the next waits for
+its ack, newest first). Anything a viewer sends is refused. `/kiosk` sends the recorded boards on connect and as the replay reaches
 new ones.
 """
 
@@ -185,6 +186,20 @@ class ReplayGame(ListenOnlyNamespace):
         events, self._events = self._events, []
         if events:
             await self._emitter.emit("events", [dict(e) for e in events], GAME_NS, VIEWERS_ROOM)
+        for event in events:
+            if event.get("type") == "game_over":
+                await self._send_game_over(event)
+
+    async def _send_game_over(self, event: Mapping[str, Any]) -> None:
+        """The end of the game to the viewers of its robots (every viewer if it names none)."""
+        robots = event.get("robots")
+        rooms = (
+            [_room(r) for r in robots if isinstance(r, str)]
+            if isinstance(robots, list | tuple) and robots
+            else [VIEWERS_ROOM]
+        )
+        for room in rooms:
+            await self._emitter.emit("game_over", dict(event), GAME_NS, room)
 
     async def _send_info(self, sid: str, info: Mapping[str, Any]) -> None:
         await self._emitter.emit(CAMERA_EVENT, dict(info), GAME_NS, sid)

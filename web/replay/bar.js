@@ -15,3 +15,32 @@ export function showReplayState(state, { play, position, speed }) {
   }
   speed.value = String(state.speed);
 }
+
+/**
+ * The seek slider: it follows the replay's position, except while it is dragged (then the
+ * position text shows where it would go); letting go seeks there with `seek(seconds)`.
+ * @param {HTMLInputElement} slider
+ * @param {HTMLElement} position
+ * @param {(seconds: number) => void} seek
+ * @returns {{show: (state: {position_s: number, duration_s: number}) => void}}
+ */
+export function seekSlider(slider, position, seek) {
+  let dragging = false;
+  let duration = 0;
+  slider.addEventListener('input', () => {
+    dragging = true;
+    position.textContent = `${clock(Number(slider.value))} / ${clock(duration)}`;
+  });
+  slider.addEventListener('change', () => {
+    dragging = false;
+    seek(Number(slider.value));
+  });
+  return {
+    show(state) {
+      duration = state.duration_s;
+      slider.max = String(state.duration_s);
+      if (dragging) position.textContent = `${clock(Number(slider.value))} / ${clock(duration)}`;
+      else slider.value = String(state.position_s);
+    },
+  };
+}

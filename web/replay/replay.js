@@ -3,12 +3,11 @@
 import { io } from 'socket.io-client';
 import { $, el, getJson, postJson } from '../shared/common.js';
 import { drawMap } from '../operator/console-map.js';
-import { showReplayState } from './bar.js';
-import { clock, poseBounds } from './logic.js';
+import { seekSlider, showReplayState } from './bar.js';
+import { poseBounds } from './logic.js';
 
 const poses = new Map();
 let state = null;
-let dragging = false;
 
 function render() {
   const bounds = poseBounds([...poses.values()].map((p) => p.pose));
@@ -39,12 +38,12 @@ function show(next) {
   state = next;
   showViews(next.video_robots ?? []);
   $('file').textContent = next.file;
-  const seek = /** @type {HTMLInputElement} */ ($('seek'));
-  seek.max = String(next.duration_s);
-  if (!dragging) seek.value = String(next.position_s);
   const speed = /** @type {HTMLSelectElement} */ ($('speed'));
   showReplayState(next, { play: $('play'), position: $('position'), speed });
+  seek.show(next);
 }
+
+const seek = seekSlider(/** @type {HTMLInputElement} */ ($('seek')), $('position'), (s) => control({ seek_s: s }));
 
 async function control(body) {
   const answer = await postJson('/api/replay', body);
@@ -69,11 +68,6 @@ socket.on('diff', (diff) => applyPoses(diff.poses));
 
 $('play').addEventListener('click', () => control({ paused: !state?.paused }));
 $('speed').addEventListener('change', (e) => control({ speed: Number(/** @type {HTMLSelectElement} */ (e.target).value) }));
-$('seek').addEventListener('input', (e) => {
-  dragging = true;
-  $('position').textContent = `${clock(Number(/** @type {HTMLInputElement} */ (e.target).value))} / ${clock(state?.duration_s ?? 0)}`;
-});
-$('seek').addEventListener('change', (e) => { dragging = false; control({ seek_s: Number(/** @type {HTMLInputElement} */ (e.target).value) }); });
 
 async function poll() {
   const answer = await getJson('/api/replay');

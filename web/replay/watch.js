@@ -1,17 +1,20 @@
 // The replay's player view (/play?robot=NAME on `arena replay`): the player page's own view, HUD
 // and sounds, fed by the replay's read-only `/game` (what that robot's player got live: welcome,
-// snapshots, events, the robot's pose and its recorded video as `frame`s, each acked), with the
-// replay's play/pause and speed (GET/POST /api/replay). Nothing here drives a robot.
+// snapshots, events, the robot's pose, its recorded video as `frame`s, each acked, and the end of
+// its game), with the replay's play/pause, speed and seek (GET/POST /api/replay). Nothing here
+// drives a robot, and the end of a game leads nowhere (live, it leads to the register page).
 import { io } from 'socket.io-client';
 
 import { $, getJson, postJson } from '../shared/common.js';
 import { createPlayer } from '../play/player.js';
 import { cameraFromWelcome } from '../play/snapshot.js';
-import { showReplayState } from './bar.js';
+import { seekSlider, showReplayState } from './bar.js';
 
 const player = createPlayer(/** @type {HTMLElement} */ ($('stage')), {});
 let state = null;
 let frames = 0;
+/** Where the replay was when its game ended (a seek back before it shows the game again). */
+let overAt = null;
 
 function poseOf(header) {
   const p = header?.pose;
@@ -24,7 +27,18 @@ function show(next) {
   document.body.dataset.paused = String(next.paused);
   const speed = /** @type {HTMLSelectElement} */ ($('watch-speed'));
   showReplayState(next, { play: $('watch-play'), position: $('watch-position'), speed });
+  seek.show(next);
+  if (overAt !== null && next.position_s < overAt - 0.5) gameOn();
 }
+
+// The game as recorded again (a seek back before its end): no longer frozen on its end.
+function gameOn() {
+  overAt = null;
+  delete document.body.dataset.over;
+  player.link({ socket: 'connected' });
+}
+
+const seek = seekSlider(/** @type {HTMLInputElement} */ ($('watch-seek')), $('watch-position'), (s) => control({ seek_s: s }));
 
 async function control(body) {
   const answer = await postJson('/api/replay', body);
@@ -76,6 +90,11 @@ async function start() {
       player.frame(bytes, poseOf(header));
     }
     if (typeof ack === 'function') ack();
+  });
+  socket.on('game_over', (over) => {
+    overAt = state?.position_s ?? 0;
+    document.body.dataset.over = String(over?.score ?? 0);
+    player.link({ socket: 'connected', frozen: `game over: score ${over?.score ?? 0}` });
   });
   window.arenaReplay = { player, socket, frames: () => frames };
 }

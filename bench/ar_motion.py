@@ -57,6 +57,7 @@ VIDEO_SCALE = 1.5  # view pixels per video pixel: 640x480 covering the 960x540 p
 SWEEP = (-0.45, 0.25)  # headings (rad) the turn reverses at: the blue disc stays in view
 STANDING = (-0.35, -0.1, 0.15)  # headings stood at
 STEADY_S = 0.25
+ON_TIME_S = 0.002  # a robot-camera frame published this much past its latency is still on time
 # The rows of the view the disc crosses, 0.5 m ahead on the floor at any heading of the sweep
 # (shares of the height, from the top): read back alone, a third of the view.
 BAND = (
@@ -72,12 +73,15 @@ def _say(*words: object) -> None:
     print(f"{time.monotonic():.1f}", *words, file=sys.stderr, flush=True)
 
 
-def _figures(values: list[float]) -> dict[str, float | int | None]:
+def _figures(values: list[float], signed: bool = False) -> dict[str, float | int | None]:
+    """n, p50, p95 and max of `values` (`signed`: also p5 and min)."""
     if not values:
         return {"n": 0, "p50": None, "p95": None, "max": None}
     a = np.asarray(values)
+    low = {"min": round(float(a.min()), 2), "p5": round(float(np.percentile(a, 5)), 2)}
     return {
         "n": len(values),
+        **(low if signed else {}),
         "p50": round(float(np.percentile(a, 50)), 2),
         "p95": round(float(np.percentile(a, 95)), 2),
         "max": round(float(a.max()), 2),
@@ -177,8 +181,10 @@ class Session:
                     self.standing += [(np.array(r.error), got[0]["yaw"]) for r in got[1]]
             _say(f"stood at {heading:+.2f} rad: {len(self.standing)} frames")
 
-    def figures(self) -> dict[str, object]:
-        """Displacement of the turning frames from the standing offset at their heading."""
+    def figures(self, chain: Chain) -> dict[str, object]:
+        """Displacement of the turning frames from the standing offset at their heading: all of
+        them, those whose robot-camera frame came at its configured latency (`on_time`), and,
+        in an A/B run, those stamped with and without FRAME_POSES."""
         if len(self.standing) < 4 or not self.turning:
             raise SystemExit(
                 f"too few frames: {len(self.standing)} standing, {len(self.turning)} turning"
@@ -189,21 +195,34 @@ class Session:
         design = np.column_stack([np.ones(len(yaws)), yaws])
         fit, *_ = np.linalg.lstsq(design, offsets, rcond=None)
         scatter = np.linalg.norm(offsets - design @ fit, axis=1)
-        steady, everything = [], []
-        for t, offset, yaw in self.turning:
-            d = float(np.linalg.norm(offset / VIDEO_SCALE - (fit[0] + fit[1] * yaw)))
-            everything.append(d)
-            if self.wheels.steady(t, STEADY_S):
-                steady.append(d)
-        turning = [float(np.linalg.norm(o)) / VIDEO_SCALE for _, o, _ in self.turning]
         self.displacements = [
-            (t, yaw, d) for (t, _, yaw), d in zip(self.turning, everything, strict=True)
+            (t, yaw, float(np.linalg.norm(offset / VIDEO_SCALE - (fit[0] + fit[1] * yaw))))
+            for t, offset, yaw in self.turning
         ]
+
+        def displacement(keep=lambda frame: True) -> dict[str, object]:
+            kept = [(t, d) for t, _, d in self.displacements if keep(chain.frame(t))]
+            return {
+                "steady": _figures([d for t, d in kept if self.wheels.steady(t, STEADY_S)]),
+                "all": _figures([d for _, d in kept]),
+            }
+
+        turning = [float(np.linalg.norm(o)) / VIDEO_SCALE for _, o, _ in self.turning]
+        figures: dict[str, object] = {
+            "displacement_vs_standing_px": displacement(),
+            "on_time_displacement_vs_standing_px": displacement(chain.on_time),
+            "on_time_frames": sum(chain.on_time(chain.frame(t)) for t, _, _ in self.turning),
+        }
+        if chain.ab:
+            for mode in ("on", "off"):
+                figures[f"frame_poses_{mode}"] = {
+                    "all_frames": displacement(lambda f, m=mode: f.get("mode") == m),
+                    "on_time": displacement(
+                        lambda f, m=mode: f.get("mode") == m and chain.on_time(f)
+                    ),
+                }
         return {
-            "displacement_vs_standing_px": {
-                "steady": _figures(steady),
-                "all": _figures(everything),
-            },
+            **figures,
             "standing_scatter_px": _figures(scatter.tolist()),
             "turning_offset_px": _figures(turning),
             "standing_offset_px": _figures(np.linalg.norm(offsets, axis=1).tolist()),
@@ -212,20 +231,30 @@ class Session:
         }
 
 
-class Trace:
-    """Every time and pose along the chain for robot2 (`--log`): the overhead camera's poses,
-    FRAME_POSES and POSES against the simulator's truth, and each robot frame's true capture
-    time, the relay's capture time, the bracketing FRAME_POSES and the pose stamped."""
+class Chain:
+    """Every time and pose along the chain for robot2: each robot frame's true capture time,
+    when its camera published it, the relay's capture time for it, the FRAME_POSES around it
+    and the pose stamped; for `--log` also the overhead camera's poses, FRAME_POSES and POSES,
+    against the simulator's truth. `ab`: the relay stamps every other frame without FRAME_POSES
+    (from POSES at arrival, as before them), so one run compares both under the same load."""
 
-    def __init__(self, demo, capture) -> None:
+    def __init__(self, demo, capture, latency_s: float, ab: bool) -> None:
         self.rows: list[dict] = []
         self.demo = demo
+        self.ab = ab
+        self.latency_s = latency_s
         robot = demo.sim.robots[1]
         self.name = robot.name
-        self.true_t: dict[int, float] = {}  # hash of a robot frame's JPEG -> capture time
-        bus, relay = demo.app[BUS], demo.app[RELAY]
+        self.published: dict[int, tuple[float, float]] = {}  # JPEG hash -> capture t, published
+        self.frames: dict[float, dict] = {}  # the relay's capture time -> its robot_frame row
+        bus = demo.app[BUS]
         for topic, kind in ((CAMERA_POSES, "camera"), (FRAME_POSES, "frame"), (POSES, "pose")):
             bus.subscribe(topic, lambda p, k=kind: self._pose(k, p))
+        self._hook_camera(robot, capture)
+        self._hook_relay(demo.app[RELAY])
+
+    def _hook_camera(self, robot, capture) -> None:
+        """Each robot-camera frame's render (the tick it was drawn from) and publication."""
         produce, publish = capture._produce, capture._publish
 
         def produced(t: float) -> bytes:
@@ -237,12 +266,33 @@ class Trace:
             return data
 
         def published(frame) -> None:
-            self.true_t[hash(frame.data)] = frame.t
-            self.rows.append({"kind": "published", "t": frame.t, "at": time.monotonic()})
+            self.published[hash(frame.data)] = (frame.t, time.monotonic())
             publish(frame)
 
         capture._produce, capture._publish = produced, published
-        stamp = relay._stamp
+
+    def _hook_relay(self, relay) -> None:
+        """Each frame the relay stamps (and, A/B, every other one without FRAME_POSES)."""
+        ab = self.ab
+        take, stamp, pose_at = relay._take, relay._stamp, relay.pose_at
+        modes: dict[float, str] = {}  # the relay's capture time -> stamped with FRAME_POSES?
+        wait = relay._pose_wait
+
+        def taken(stream, frame) -> bool:
+            if stream.robot.name == self.name and ab:
+                captured = frame.t if frame.stamped else frame.t - stream.robot.camera_latency_s
+                modes[captured] = "on" if stream.frames % 2 else "off"
+                relay._pose_wait = wait if modes[captured] == "on" else 0.0
+            try:
+                return take(stream, frame)
+            finally:
+                relay._pose_wait = wait
+
+        def posed(name: str, t: float):
+            if name == self.name and modes.get(t) == "off":
+                pose = relay._poses.at(name, t)
+                return None if pose is None else {"x": pose.x, "y": pose.y, "yaw": pose.yaw}
+            return pose_at(name, t)
 
         def stamped(stream, data, size, captured, arrival) -> None:
             stamp(stream, data, size, captured, arrival)
@@ -256,19 +306,34 @@ class Trace:
                 around = [
                     (times[j], history._poses[j].yaw) for j in (i - 1, i) if 0 <= j < len(times)
                 ]
-            self.rows.append(
-                {
-                    "kind": "robot_frame",
-                    "t": captured,
-                    "arrival": arrival,
-                    "true_t": self.true_t.get(hash(data)),
-                    "yaw": (stream.header["pose"] or {}).get("yaw"),
-                    "around": around,
-                    "stamped_at": time.monotonic(),
-                }
-            )
+            true_t, published_at = self.published.get(hash(data), (None, None))
+            row = {
+                "kind": "robot_frame",
+                "t": captured,
+                "arrival": arrival,
+                "true_t": true_t,
+                "published": published_at,
+                "mode": modes.pop(captured, "on"),
+                "yaw": (stream.header["pose"] or {}).get("yaw"),
+                "around": around,
+                "stamped_at": time.monotonic(),
+            }
+            self.rows.append(row)
+            self.frames[round(captured, 6)] = row
 
-        relay._stamp = stamped
+        relay._take, relay._stamp, relay.pose_at = taken, stamped, posed
+
+    def frame(self, t: float) -> dict:
+        """The robot_frame row of the frame the relay stamped with capture time t ({} if none)."""
+        return self.frames.get(round(t, 6), {})
+
+    def on_time(self, frame: dict) -> bool:
+        """Whether the camera published the frame at its configured latency (within 2 ms): the
+        constant latency the relay assumes. A later one is the simulator's render falling
+        behind, which no unstamped camera's receiver can see."""
+        if frame.get("true_t") is None or frame.get("published") is None:
+            return False
+        return frame["published"] - frame["true_t"] - self.latency_s <= ON_TIME_S
 
     def _pose(self, kind: str, p) -> None:
         if p.robot == self.name:
@@ -279,6 +344,40 @@ class Trace:
                 ]
                 row["rendered_yaw"] = truth[0][self.name].yaw if truth else None
             self.rows.append(row)
+
+    def times(self, session: Session) -> dict[str, object]:
+        """Each time along the chain against the simulator's truth, in ms. For the overhead
+        camera's poses, FRAME_POSES and POSES in steady turning: the yaw error over the true turn
+        rate (+: the pose is of a later moment than its time says). For each robot frame: the
+        relay's capture time less the true one, split into how late the camera published it
+        (past its latency) and how long after that the relay had it."""
+        wheels = session.wheels
+        offsets: dict[str, list[float]] = {"camera": [], "frame": [], "pose": []}
+        for row in self.rows:
+            if row["kind"] not in offsets or not wheels.steady(row["t"], STEADY_S):
+                continue
+            true, w = wheels.pose(row["t"]), wheels.turn_rate(row["t"])
+            if true is not None and w is not None and abs(w) > 0.3:
+                offsets[row["kind"]].append(wrap_angle(row["yaw"] - true.yaw) / w * 1e3)
+        frames = [
+            r
+            for r in self.rows
+            if r["kind"] == "robot_frame" and r["true_t"] is not None and r["published"]
+        ]
+        return {
+            "overhead_pose_time_offset_ms": _figures(offsets["camera"], signed=True),
+            "frame_pose_time_offset_ms": _figures(offsets["frame"], signed=True),
+            "tracked_pose_time_offset_ms": _figures(offsets["pose"], signed=True),
+            "robot_frame_capture_time_error_ms": _figures(
+                [(r["t"] - r["true_t"]) * 1e3 for r in frames], signed=True
+            ),
+            "robot_frame_published_late_ms": _figures(
+                [(r["published"] - r["true_t"] - self.latency_s) * 1e3 for r in frames], True
+            ),
+            "robot_frame_arrival_after_published_ms": _figures(
+                [(r["arrival"] - r["published"]) * 1e3 for r in frames], signed=True
+            ),
+        }
 
     def write(self, path: Path, session: Session) -> None:
         """The rows with the true yaw (the ticks') at each row's t, and the turning frames."""
@@ -320,6 +419,7 @@ async def run(args: argparse.Namespace, root: Path) -> dict[str, object]:
                 hold_the_lobby(demo)
                 if args.frame_poses == "off":
                     app[RELAY].add_frame_pose = lambda pose: None  # type: ignore[method-assign]
+                    app[RELAY]._pose_wait = 0.0  # as before FRAME_POSES: stamped at arrival
                 app[BUS].subscribe(
                     CAMERA_POSES, lambda p: located_ms.append((time.monotonic() - p.t) * 1e3)
                 )
@@ -335,7 +435,7 @@ async def run(args: argparse.Namespace, root: Path) -> dict[str, object]:
                     publish(frame)
 
                 capture._publish = published  # type: ignore[method-assign]
-                trace = Trace(demo, capture) if args.log else None
+                chain = Chain(demo, capture, args.latency, ab=args.frame_poses == "ab")
                 async with player_with_rings(demo, browser) as play:
                     session = Session(demo, play, args.rate)
                     watcher = asyncio.create_task(session.wheels.run())
@@ -349,13 +449,13 @@ async def run(args: argparse.Namespace, root: Path) -> dict[str, object]:
                         _say(f"{len(session.standing)} standing frames")
                     finally:
                         watcher.cancel()
-                        if trace is not None:
+                        if args.log:
                             with contextlib.suppress(SystemExit):
-                                session.figures()  # the displacements, when there are frames
-                            trace.write(args.log, session)
+                                session.figures(chain)  # the displacements, when there are frames
+                            chain.write(args.log, session)
                     relay = app[RELAY].stats()[session.robot.name]
                     _say(f"relay: {relay}, {session.unposed} frames without their pose")
-                    figures = session.figures()
+                    figures = {**session.figures(chain), **chain.times(session)}
         finally:
             await browser.close()
     return {
@@ -378,7 +478,12 @@ def main() -> None:
     parser.add_argument("--rate", type=float, default=30.0, help="turn rate, deg/s")
     parser.add_argument("--latency", type=float, default=0.05, help="robot camera, s")
     parser.add_argument("--standing-frames", type=int, default=6, help="per heading")
-    parser.add_argument("--frame-poses", choices=("on", "off"), default="on")
+    parser.add_argument(
+        "--frame-poses",
+        choices=("on", "off", "ab"),
+        default="on",
+        help="ab: every other frame without them, in the same run",
+    )
     parser.add_argument("--log", type=Path, help="per-frame times and poses (JSON lines)")
     args = parser.parse_args()
     root = make_temp_root("arena-bench-ar-")

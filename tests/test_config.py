@@ -250,9 +250,9 @@ def test_camera_latency_reaches_its_source_and_is_bounded(tmp_path: Path) -> Non
     assert source_for_camera(dataclasses.replace(late, source="0")).latency_s == 0.12  # type: ignore[attr-defined]
     for value, reason in (
         ("-0.01", "cameras[0].latency_s: -0.01 must be >= 0"),
-        ("1.5", "cameras[0].latency_s: 1.5 s is not a camera latency (at most 1 s)"),
+        ("0.6", "cameras[0].latency_s: 0.6 s is not a live camera's latency (at most 0.5 s)"),
         ("'slow'", "cameras[0].latency_s: must be a number"),
-        ("nan", "cameras[0].latency_s: "),
+        ("nan", "cameras[0].latency_s: nan is not a finite number"),
     ):
         assert reason in error_of(tmp_path, f"{camera}latency_s = {value}\n")
 

@@ -289,8 +289,8 @@ async def test_an_unstamped_camera_s_frames_were_captured_its_latency_before_the
         started = time.monotonic()
         stamped = await take_frames(MjpegSource(sim.url + "/video", latency_s=0.25), 2)
     assert all(f.stamped and started <= f.t <= time.monotonic() for f in stamped)
-    for bad in (-0.1, 1.5, math.nan):
-        with pytest.raises(ValueError, match=r"a camera latency is 0\.\.1 s"):
+    for bad in (-0.1, 0.6, math.nan):
+        with pytest.raises(ValueError, match=r"a camera latency is 0\.\.0\.5 s"):
             MjpegSource(sim.url, latency_s=bad)
 
 

@@ -258,7 +258,7 @@ class CameraConfig:
         Flag(), default=False, doc="replay a video file or image folder from the start (demos)"
     )
     latency_s: float = setting(
-        Number(0.0, 1.0, above="s is not a camera latency (at most 1 s)"),
+        Number(0.0, 0.5, above="s is not a live camera's latency (at most 0.5 s)"),
         default=0.0,
         doc="how long after capture a live camera's frames arrive when it does not stamp them"
         " (IP Webcam sends no `X-Timestamp`): a frame's capture time is its arrival minus this;"

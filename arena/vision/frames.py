@@ -20,7 +20,9 @@ from arena.vision.mjpeg import jpeg_has_exif
 
 _LOGGER = logging.getLogger(__name__)
 
-MAX_LATENCY_S = 1.0  # `[[cameras]] latency_s`'s bound: a camera further behind is no live camera
+# `[[cameras]] latency_s`'s bound: a camera further behind is no live camera, and its poses would
+# come close to the end of the track's replay history (EkfParams.history_s, 1 s).
+MAX_LATENCY_S = 0.5
 
 
 class SourceError(ValueError):

@@ -266,8 +266,22 @@ async def test_emit_now_writes_one_frame_to_idle_websockets_and_keeps_the_order(
             await eventually(lambda: all(s.queue._getters for s in eio.sockets.values()))
             await emit_now(sio, "news", {"n": 4}, NAMESPACE)
             assert eio.frames_written == 6
+            # A writer idle for half of its timeout (engine.io's writer closes the websocket
+            # when its queue stays empty for ping_interval + ping_timeout) gets the next one.
+            for opened in eio.websockets_open.values():
+                opened.writer_sent -= eio.writer_idle_s + 1
+            await emit_now(sio, "news", {"n": 5}, NAMESPACE)
+            assert (eio.frames_written, eio.frames_queued) == (6, 6)
             for ws in clients:
-                assert await _events(ws, 1) == [f'42{NAMESPACE},["news",{{"n":4}}]']
+                assert await _events(ws, 2) == [
+                    f'42{NAMESPACE},["news",{{"n":4}}]',
+                    f'42{NAMESPACE},["news",{{"n":5}}]',
+                ]
+            await eventually(lambda: all(s.queue._getters for s in eio.sockets.values()))
+            await emit_now(sio, "news", {"n": 6}, NAMESPACE)
+            assert eio.frames_written == 9  # the writer wrote again: straight to the socket
+            for ws in clients:
+                assert await _events(ws, 1) == [f'42{NAMESPACE},["news",{{"n":6}}]']
                 await ws.close()
             await eventually(lambda: not eio.websockets_open)
     finally:

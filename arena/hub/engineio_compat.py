@@ -34,8 +34,9 @@ server reaches into the libraries here and nowhere else:
   waiting on it (`asyncio.Queue._getters`, the waiting `get`): everything queued before has then
   been written, so a frame written now keeps its order. Anything else (a binary event, a socket
   still polling, upgrading, closing, a writer with packets in hand, a transport with
-  `DIRECT_BUFFER_BYTES` not yet sent) takes engine.io's queue as before, so `backlog` still sees
-  a client that stopped reading.
+  `DIRECT_BUFFER_BYTES` not yet sent, a writer that has written nothing for half of the
+  `ping_interval + ping_timeout` after which it gives up on an empty queue) takes engine.io's
+  queue as before, so `backlog` still sees a client that stopped reading.
 
 `HOOKS` lists each of them with the parameters the code relies on; `missing_hooks()` says, by name,
 which the installed libraries no longer have (tests/test_engineio_compat.py fails on any). The
@@ -48,6 +49,7 @@ import asyncio
 import contextlib
 import inspect
 import struct
+import time
 from collections.abc import Callable, Collection
 from dataclasses import dataclass
 from typing import Any
@@ -178,28 +180,40 @@ class _WebSocketDriver(eio_aiohttp.WebSocket):
     (`websockets_open`) from the handshake until its handler returns.
 
     Compression is per connection (each keeps its own deflate state), so one frame's bytes could
-    not go to every socket; the pushes are small JSON and JPEG, which gain little from it."""
+    not go to every socket; the pushes are small JSON and JPEG, which gain little from it.
+    `writer_sent` is when engine.io's writer task last wrote a packet: it closes the websocket
+    when its queue stays empty for `ping_interval + ping_timeout`."""
+
+    response: web.WebSocketResponse
+    transport: asyncio.Transport
+    writer_sent = 0.0
 
     async def __call__(self, environ: dict[str, Any]) -> web.WebSocketResponse:
         request = environ["aiohttp.request"]
-        self._sock = response = web.WebSocketResponse(
+        self._sock = self.response = web.WebSocketResponse(
             max_msg_size=self.server.max_http_buffer_size, compress=False
         )
-        await response.prepare(request)
+        await self.response.prepare(request)
         self.environ = environ
         sock = getattr(self.handler, "__self__", None)  # the bound AsyncSocket._websocket_handler
         transport = request.transport
         opened = getattr(self.server, "websockets_open", None)
         if not isinstance(sock, eio_socket.AsyncSocket) or transport is None or opened is None:
             await self.handler(self)
-            return response
-        opened[sock.sid] = (response, transport)
+            return self.response
+        self.transport = transport
+        self.writer_sent = time.monotonic()
+        opened[sock.sid] = self
         try:
             await self.handler(self)
         finally:
-            if opened.get(sock.sid, (None,))[0] is response:
+            if opened.get(sock.sid) is self:
                 del opened[sock.sid]
-        return response
+        return self.response
+
+    async def send(self, message: str | bytes) -> None:
+        self.writer_sent = time.monotonic()
+        await super().send(message)
 
 
 class _EngineServer(engineio.AsyncServer):
@@ -216,7 +230,8 @@ class _EngineServer(engineio.AsyncServer):
         drivers: dict[str, Any] = getattr(self, "_async")  # noqa: B009 (engine.io's async mode)
         self._async = {**drivers, "websocket": _WebSocketDriver}
         self.websockets: dict[str, web.Request] = {}
-        self.websockets_open: dict[str, tuple[web.WebSocketResponse, asyncio.Transport]] = {}
+        self.websockets_open: dict[str, _WebSocketDriver] = {}
+        self.writer_idle_s = (self.ping_interval + self.ping_timeout) / 2
         self.frames_written = 0  # text packets written straight to a websocket (`emit_now`)
         self.frames_queued = 0  # and those that took engine.io's queue instead
 
@@ -227,17 +242,19 @@ class _EngineServer(engineio.AsyncServer):
         sock = self.sockets.get(eio_sid)
         if opened is None or sock is None:
             return False
-        response, transport = opened
+        transport = opened.transport
         if (
             sock.closed
             or sock.closing
             or sock.upgrading
             or not sock.upgraded
-            or response.closed
+            or opened.response.closed
             or not sock.queue.empty()
             or not sock.queue._getters  # the writer is not waiting: it has packets in hand
             or transport.is_closing()
             or transport.get_write_buffer_size() > DIRECT_BUFFER_BYTES
+            # a writer idle for half its timeout gets this one (pings come late under load)
+            or time.monotonic() - opened.writer_sent > self.writer_idle_s
         ):
             return False
         transport.write(frame)
@@ -416,14 +433,15 @@ async def _emit_text(eio: _EngineServer, pkt: eio_packet.Packet, recipients: lis
     """One text packet to every recipient: framed once and written to each idle websocket,
     queued (engine.io's path) for the others."""
     frame = websocket_text_frame(pkt.encode())
-    written = 0
+    written = queued = 0
     for eio_sid in recipients:
         if eio.write_frame(eio_sid, frame):
             written += 1
-        else:
+        elif eio_sid in eio.sockets:  # not one engine.io closed while python-socketio still has it
             await eio.send_packet(eio_sid, pkt)
+            queued += 1
     eio.frames_written += written
-    eio.frames_queued += len(recipients) - written
+    eio.frames_queued += queued
 
 
 def websocket_text_frame(text: str) -> bytes:

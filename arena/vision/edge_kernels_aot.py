@@ -3,9 +3,10 @@
 numba.pycc compiles arena.vision.edge_kernels' functions, for the argument types
 arena.vision.edges passes, into an extension module beside them that needs neither numba nor
 LLVM to load (`make setup` runs this). Its name carries a digest of edge_kernels.py's source
-(`aot_module_name`), so a build older than the source is never loaded: edges falls back to
-numba's JIT until the next build. The machine code is for the generic CPU of the architecture,
-so the build may be copied with the checkout; its results are the JIT's to the last bit (tested).
+and of the CPU's features (`aot_module_name`), so a build older than the source, or made on
+another CPU, is never loaded: edges falls back to numba's JIT until the next build. The machine
+code is for this CPU, as the JIT's is (for the architecture's generic CPU the edge fit took 12 %
+longer); its results are the JIT's to the last bit (tested).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import sys
 import warnings
 from pathlib import Path
 
-from arena.vision.edges import aot_module_name
+from arena.vision.edges import aot_module_name, cpu_features
 
 HERE = Path(__file__).resolve().parent
 _QUADS = "f8[:,:,::1]"
@@ -39,6 +40,8 @@ def build(output_dir: Path = HERE, name: str | None = None) -> Path:
         old.unlink()
     compiler = CC(name)
     compiler.output_dir = str(output_dir)
+    if cpu_features():  # known, so part of the name: compiled for this CPU
+        compiler.target_cpu = "host"
     compiler.verbose = False
     for function, signature in SIGNATURES.items():
         compiler.export(function, signature)(getattr(edge_kernels, function).py_func)

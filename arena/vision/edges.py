@@ -27,10 +27,24 @@ _MAX_STEP = 0.5  # px between profile samples across the edge, at most
 MIN_CELL_PX = 6.0
 
 
+def cpu_features() -> str:
+    """This machine's CPU features as the kernel reports them ("" where it does not): the build
+    is compiled for them, so a checkout moved to another CPU falls back to the JIT."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as cpuinfo:
+            for line in cpuinfo:
+                if line.startswith(("flags", "Features")):  # x86, ARM
+                    return line.partition(":")[2].strip()
+    except OSError:
+        pass
+    return ""
+
+
 def aot_module_name() -> str:
-    """The name of the ahead-of-time build of edge_kernels.py's current source."""
+    """The name of the ahead-of-time build of edge_kernels.py's current source for this CPU."""
     source = Path(__file__).with_name("edge_kernels.py").read_bytes()
-    return f"_edge_kernels_{hashlib.sha256(source).hexdigest()[:16]}"
+    digest = hashlib.sha256(source + cpu_features().encode()).hexdigest()
+    return f"_edge_kernels_{digest[:16]}"
 
 
 def _load_kernels() -> ModuleType:

@@ -255,3 +255,25 @@ def test_bad_dictionary_names_say_why(name: str, reason: str) -> None:
     assert problem is not None and reason in problem
     with pytest.raises(KeyError, match=reason):
         get_dictionary(name)
+
+
+def test_mosaic_maps_quads_back_by_the_crop_their_centre_is_in() -> None:
+    """Each quad is shifted by its own crop's offset; one that leaves its crop (spanning two) or
+    lies in the gaps maps to None."""
+    from arena.vision.mosaic import Mosaic
+
+    mosaic = Mosaic()
+    image = np.zeros((400, 600), np.uint8)
+    packed = mosaic.pack(image, [(100, 50, 160, 130), (400, 300, 450, 340)])
+    assert packed.shape[0] >= 80 and packed.shape[1] >= 110
+    (tall_x, tall_y, *_), (low_x, low_y, *_) = mosaic._placements  # the taller crop first
+    square = np.array([[5.0, 5.0], [15.0, 5.0], [15.0, 15.0], [5.0, 15.0]])
+    in_tall, in_low = square + np.array([tall_x, tall_y]), square + np.array([low_x, low_y])
+    spanning = in_tall + np.array(
+        [0.0, 68.0]
+    )  # its centre in the 80 px tall crop, two corners below
+    gap = np.full((4, 2), 1.0)
+    mapped = mosaic.quads_to_source(np.array([in_tall, in_low, spanning, gap]))
+    np.testing.assert_array_equal(mapped[0], square + np.array([100, 50]))
+    np.testing.assert_array_equal(mapped[1], square + np.array([400, 300]))
+    assert mapped[2] is None and mapped[3] is None

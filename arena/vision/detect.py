@@ -133,12 +133,13 @@ class MarkerDetector:
         if ids is None:
             return []
         shift = (scale - 1.0) / 2.0
-        found = []
-        for quad, marker_id in zip(corners, ids.reshape(-1), strict=True):
-            local = self._mosaic.to_source(quad.reshape(4, 2).astype(np.float64))
-            if local is not None:
-                found.append(Detection(int(marker_id), local * scale + shift))
-        return found
+        quads = np.array(corners, np.float64).reshape(-1, 4, 2)
+        mapped = self._mosaic.quads_to_source(quads)
+        return [
+            Detection(int(marker_id), local * scale + shift)
+            for local, marker_id in zip(mapped, ids.reshape(-1).tolist(), strict=True)
+            if local is not None
+        ]
 
     def refine(self, gray: np.ndarray, detections: list[Detection]) -> list[Detection]:
         """Full-resolution refinement: line fits to the edges; cornerSubPix where they fail."""

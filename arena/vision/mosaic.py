@@ -53,18 +53,29 @@ class Mosaic:
             view[my : my + h, mx : mx + w] = image[y0 : y0 + h, x0 : x0 + w]
         return view
 
-    def to_source(self, points: np.ndarray) -> np.ndarray | None:
-        """Map (4, 2) mosaic corners back to the source image; None if they span two crops."""
-        centre = points.mean(axis=0)
-        for mx, my, w, h, x0, y0 in self._placements:
-            if mx <= centre[0] < mx + w and my <= centre[1] < my + h:
-                inside = (
-                    (points[:, 0] >= mx - 1)
-                    & (points[:, 0] <= mx + w)
-                    & (points[:, 1] >= my - 1)
-                    & (points[:, 1] <= my + h)
-                )
-                if not inside.all():
-                    return None
-                return points + np.array([x0 - mx, y0 - my], dtype=np.float64)
-        return None
+    def quads_to_source(self, quads: np.ndarray) -> list[np.ndarray | None]:
+        """Map (N, 4, 2) mosaic quads back to the source image, all at once: each shifted by the
+        crop its centre lies in, None where its corners leave that crop (it spans two)."""
+        if not len(quads) or not self._placements:
+            return [None] * len(quads)
+        place = np.array(self._placements, np.float64)  # (P, 6): mx, my, w, h, x0, y0
+        mx, my, w, h = place[:, 0], place[:, 1], place[:, 2], place[:, 3]
+        centre = quads.mean(axis=1)  # (N, 2)
+        holds = (
+            (mx <= centre[:, 0, None])
+            & (centre[:, 0, None] < mx + w)
+            & (my <= centre[:, 1, None])
+            & (centre[:, 1, None] < my + h)
+        )  # (N, P)
+        xs, ys = quads[:, :, 0, None], quads[:, :, 1, None]  # (N, 4, 1)
+        within = (xs >= mx - 1) & (xs <= mx + w) & (ys >= my - 1) & (ys <= my + h)
+        inside = np.all(within, axis=1)  # (N, P): all four corners in the crop
+        out: list[np.ndarray | None] = []
+        for quad, crops, whole in zip(quads, holds, inside, strict=True):
+            found = np.flatnonzero(crops)
+            if not len(found) or not whole[found[0]]:
+                out.append(None)  # in no crop's centre area, or spanning two crops
+                continue
+            cx, cy, _, _, x0, y0 = self._placements[found[0]]
+            out.append(quad + np.array([x0 - cx, y0 - cy], dtype=np.float64))
+        return out

@@ -233,6 +233,7 @@ class FrameProcessor:
         self._capture_step(gray, list(filtered.markers), model)
         detected = time.perf_counter()
         located = locate_robots(list(filtered.markers), self._robots, world.world_to_camera, model)
+        sides, borders = _sides_and_borders([m.detection for m in located], width, height)
         poses = tuple(
             CameraPose(
                 m.robot.name,
@@ -241,9 +242,9 @@ class FrameProcessor:
                 t,
                 seq,
                 self.camera.name,
-                *_expected_error(m.detection, m.robot.marker_size_m, width, height),
+                *expected_error(m.robot.marker_size_m, side, border),
             )
-            for m in located
+            for m, side, border in zip(located, sides, borders, strict=True)
         )
         done = time.perf_counter()
         return FrameResult(
@@ -425,21 +426,22 @@ class FrameProcessor:
         )
 
 
-def _expected_error(
-    detection: Detection, size_m: float, width: int, height: int
-) -> tuple[float, float]:
-    """The pose's expected (sigma_xy, sigma_yaw) from how large and how near the edge the
-    marker is in this frame."""
-    corners = detection.corners
-    border = float(
-        min(
-            corners[:, 0].min(),
-            corners[:, 1].min(),
-            width - 1 - corners[:, 0].max(),
-            height - 1 - corners[:, 1].max(),
-        )
+def _sides_and_borders(
+    detections: list[Detection], width: int, height: int
+) -> tuple[list[float], list[float]]:
+    """Each marker's mean side and its nearest corner's distance to the image border (pixels),
+    all of a frame's at once: what the pose's expected error is computed from."""
+    if not detections:
+        return [], []
+    corners = np.array([d.corners for d in detections])  # (M, 4, 2)
+    low, high = corners.min(axis=1), corners.max(axis=1)
+    border = np.minimum(
+        np.minimum(low[:, 0], low[:, 1]),
+        np.minimum(width - 1 - high[:, 0], height - 1 - high[:, 1]),
     )
-    return expected_error(size_m, detection.side_px, border)
+    sides: list[float] = side_lengths(corners).tolist()
+    borders: list[float] = border.tolist()
+    return sides, borders
 
 
 def _observations(markers: tuple[Detection, ...]) -> tuple[MarkerObservation, ...]:

@@ -5,7 +5,7 @@ only map markers.
 The first start maps the floor from both streams, saves floor_map.json and places the right camera
 by the map; a robot is tracked from the left camera's side through the overlap to the right
 camera's side; the operator maps again; a restart reuses the file. Then the faults: the right
-camera moved (its extrinsics follow on a refresh), a map marker moved (left out, mapping again puts
+camera moved (it notices and places itself again), a map marker moved (left out, mapping again puts
 it right) and one covered, the left camera lost mid-run (the right one, placed by the map alone,
 keeps tracking). The console shows which markers placed each camera.
 """
@@ -352,22 +352,16 @@ async def test_a_moved_camera_a_moved_or_covered_marker_and_a_camera_lost(
             before = await arena.cameras(lambda s: placed(s, "right", MAP_IDS))
             await arena.tracked(RIGHT_ALONE, 0, {"right"})
 
-            # The right camera is moved: until it is placed again its poses are off.
-            since = len(arena.camera_poses)
+            # The right camera is moved: none of its markers is where its extrinsics put them
+            # any more, so it places itself again (no refresh), by the map alone.
             views.show("right", "moved", RIGHT_ALONE)
-            await eventually(
-                lambda: [p for p in arena.camera_poses[since:] if not _near(p.pose, RIGHT_ALONE)],
-                60,
-                until=lambda far: len(far) >= 2,
-            )
-            await arena.refresh("right")
-            since = len(arena.camera_poses)
             moved = await arena.cameras(
                 lambda s: (
                     placed(s, "right", MAP_IDS)
                     and s["right"]["view_m"] != before["right"]["view_m"]
                 )
             )
+            since = len(arena.camera_poses)
             # Its floor outline followed it: its middle shifted with the camera.
             assert math.dist(middle(moved["right"]), middle(before["right"])) > 0.1
             await arena.tracked(RIGHT_ALONE, since, {"right"})

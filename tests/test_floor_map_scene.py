@@ -126,6 +126,47 @@ def test_a_moved_camera_is_placed_by_the_map_alone(tmp_path: Path, frames: list[
     assert alone.world is None and "origin marker 10" in last.detail
 
 
+def test_a_locked_camera_that_moves_is_placed_again_by_itself(
+    tmp_path: Path, frames: list[bytes]
+) -> None:
+    """Locked by the origin and the map, then turned and shifted (the origin now covered): it
+    notices that no marker is where its extrinsics put them and locks again by the map."""
+    spec = mapped_spec()
+    config = config_for(tmp_path, spec)
+    floor_map = map_of(config, processor(config), frames)
+    proc = processor(config, floor_map)
+    run(proc, frames)
+    locked = proc.world
+    assert locked is not None and locked.markers == (10, *MAP_IDS)
+    moved = replace(spec, look_at=(0.15, -0.1), tilt_deg=6.0, roll_deg=-2.5, camera_height_m=2.1)
+    moved = replace(moved, floor_markers=MAP_MARKERS)
+    moved_frames = frames_of(moved, 6)
+    results = [
+        proc.process_encoded(moved_frames[n % 6], (100 + n) / 30, 100 + n) for n in range(60)
+    ]
+    assert proc.world is not None and proc.world is not locked
+    assert set(proc.world.markers) <= set(MAP_IDS) and len(proc.world.markers) >= 3
+    truth = moved.world_to_camera().inverse().translation
+    assert np.linalg.norm(proc.world.camera_position - truth) < 5e-3
+    relocked = next(n for n, r in enumerate(results) if not r.origin_locked)
+    assert robot_rmse_m([r for r in results[relocked:] if r.poses], moved) < 1e-3
+
+
+def test_a_moved_map_marker_does_not_move_the_camera(tmp_path: Path, frames: list[bytes]) -> None:
+    """One marker off its place while the others stay: the camera keeps its lock."""
+    spec = mapped_spec()
+    config = config_for(tmp_path, spec)
+    floor_map = map_of(config, processor(config), frames)
+    proc = processor(config, floor_map)
+    run(proc, frames)
+    locked = proc.world
+    kicked = list(MAP_MARKERS)
+    kicked[2] = replace(kicked[2], x=kicked[2].x - 0.04, yaw=kicked[2].yaw + 0.2)
+    now = frames_of(replace(spec, floor_markers=(spec.floor_markers[0], *kicked)), 6)
+    results = [proc.process_encoded(now[n % 6], (100 + n) / 30, 100 + n) for n in range(40)]
+    assert proc.world is locked and all(r.origin_locked for r in results)
+
+
 def test_a_moved_map_marker_is_left_out_and_mapping_again_puts_it_right(
     tmp_path: Path, frames: list[bytes]
 ) -> None:

@@ -32,6 +32,7 @@ from arena.vision.floor_map import FloorMap, MapView
 from arena.vision.frames import gray_from_bytes, gray_from_image
 from arena.vision.locate import locate_robots
 from arena.vision.lock import CameraFrameLock, MapCapture, WorldLock
+from arena.vision.moved import MoveWatch
 from arena.vision.overlay import draw_overlay
 from arena.vision.status import CameraStatus
 from arena.vision.world import WorldFrame
@@ -103,6 +104,7 @@ class FrameProcessor:
             else WorldLock(config.world, self.detector, lock_frames, self._wanted, floor_map)
         )
         self.floor_map = floor_map
+        self._move_watch = MoveWatch()
         self._new_map: tuple[FloorMap] | None = None  # set by another thread, taken by this one
         self._capture: MapCapture | None = None
         self._capture_request: tuple[int, Future[MapView]] | None = None
@@ -231,6 +233,8 @@ class FrameProcessor:
         filtered = self._filter(*self._detect(gray, seq))
         self._remember(filtered.markers, seq)
         self._capture_step(gray, list(filtered.markers), model)
+        if self._moved(world, filtered.markers, model):
+            return self._lock_step(gray, model, t, seq, decode_ms, start)
         detected = time.perf_counter()
         located = locate_robots(list(filtered.markers), self._robots, world.world_to_camera, model)
         sides, borders = _sides_and_borders([m.detection for m in located], width, height)
@@ -261,6 +265,23 @@ class FrameProcessor:
             detect_ms=(detected - start) * 1e3,
             locate_ms=(done - detected) * 1e3,
         )
+
+    def _moved(self, world: WorldFrame, markers: tuple[Detection, ...], model: CameraModel) -> bool:
+        """Whether the camera moved since its lock (every floor marker that placed it off its
+        place for a while): if so its world frame is locked again from the next frames."""
+        if not isinstance(self._lock, WorldLock):
+            return False  # the `camera` frame is the camera's own
+        if not self._move_watch.step(world, self._lock.estimator.layout, markers, model):
+            return False
+        _LOGGER.warning(
+            "camera %s: the floor markers %s are no longer where its world frame has them (the"
+            " camera moved?): placing it again",
+            self.camera.name,
+            list(world.markers),
+        )
+        self._lock.reset()
+        self.world = None
+        return True
 
     def _detect(self, gray: np.ndarray, seq: int) -> tuple[list[Detection], bool]:
         """Full search at half resolution, or a search around recently seen markers.

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,13 +23,7 @@ from tests.live_kit import LiveArena, arena_server
 from tests.polling import eventually
 
 # The benchmark scene's first robots stand at (-0.9, -0.45) and (-0.3, -0.45).
-GAME_TOML = """
-[game]
-bounds_m = {{ x_min = -1.5, y_min = -1.0, x_max = 1.5, y_max = 1.0 }}
-countdown_s = {countdown_s}
-lives = {lives}
-frozen_out_s = {frozen_out_s}
-"""
+BOUNDS = {"x_min": -1.5, "y_min": -1.0, "x_max": 1.5, "y_max": 1.0}
 
 
 @dataclass
@@ -154,10 +148,10 @@ async def game_arena(
     countdown_s: float = 30.0,
     frozen_out_s: float = 30.0,
     robot_camera: bool = False,
-    game_toml: str = "",
+    game: Mapping[str, Any] | None = None,
 ) -> AsyncIterator[GameArena]:
     """Standing robots seen by the overhead camera, each robot's simulator connected over TCP
-    (with `robot_camera`, r1 has its own camera: an IP Webcam simulator of small JPEGs; `game_toml`:
+    (with `robot_camera`, r1 has its own camera: an IP Webcam simulator of small JPEGs; `game`:
     more keys of [game]); yields once every robot is free (link up and tracked)."""
     renderer = SceneRenderer(benchmark_spec(robots=robots, standing=robots))
     camera = IpWebcamSim([renderer.encode(renderer.render(0.0))], fps=15)
@@ -166,8 +160,12 @@ async def game_arena(
     if robot_camera:
         own = IpWebcamSim([_jpeg(shade) for shade in ROBOT_CAMERA_SHADES], fps=15)
         await own.start()
-    toml = GAME_TOML.format(lives=lives, countdown_s=countdown_s, frozen_out_s=frozen_out_s)
-    toml += game_toml
+    kit = {
+        "bounds_m": BOUNDS,
+        "countdown_s": countdown_s,
+        "lives": lives,
+        "frozen_out_s": frozen_out_s,
+    }
     sims: dict[str, SimRobot] = {}
     arena: GameArena | None = None
     try:
@@ -177,7 +175,7 @@ async def game_arena(
             renderer,
             f"{camera.url}/video",
             ports=robots + 1,
-            extra_toml=toml,
+            tables={"game": {**kit, **(game or {})}},
             robot_cameras={"r1": f"{own.url}/video"} if own is not None else None,
         ) as live:
             for robot in renderer.spec.robots:

@@ -15,7 +15,7 @@ from arena.app import build_app
 from arena.config import ArenaConfig, parse_config
 from arena.http.runner import LINGER_S, PENDING_CAP, GuardedRunner, connection_budget
 from arena.missions.files import MissionPlan
-from arena.sim.ports import free_port_block
+from tests.config_kit import loopback_gateway, merged
 from tests.operator_kit import PASSWORD
 from tests.robots_kit import robot_table
 
@@ -38,17 +38,14 @@ class Served:
 def served_config(tmp_path: Path, password: str | None = PASSWORD, **sections: Any) -> ArenaConfig:
     """Two robots, the gateway on free loopback ports, the operator `password` (None: unset);
     `sections` replace or extend the tables."""
-    base = free_port_block(3)
-    data: dict[str, Any] = {
+    kit: dict[str, Any] = {
         "robots": [robot_table("r1", 20), robot_table("r2", 21)],
-        "gateway": {"host": "127.0.0.1", "main_port": base, "pool_ports": [base + 1, base + 2]},
+        "gateway": loopback_gateway(3),
         "server": {"data_dir": str(tmp_path / "data")},
     }
     if password is not None:
-        data["operator"] = {"password": password}
-    for name, table in sections.items():
-        data[name] = {**data.get(name, {}), **table} if isinstance(table, dict) else table
-    return parse_config(data, tmp_path / "arena.toml")
+        kit["operator"] = {"password": password}
+    return parse_config(merged(kit, sections), tmp_path / "arena.toml")
 
 
 @contextlib.asynccontextmanager

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import contextlib
-from collections.abc import AsyncIterator, Callable
+from collections.abc import AsyncIterator, Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -16,7 +16,7 @@ from arena.config import ArenaConfig, load_config
 from arena.sim.ipwebcam.server import IpWebcamSim
 from arena.sim.overhead.scenario import arena_toml, benchmark_spec
 from arena.sim.overhead.scene import SceneRenderer, SceneSpec
-from arena.sim.ports import free_port_block
+from tests.config_kit import loopback_gateway, tables_of, write_config
 from tests.operator_kit import PASSWORD
 from tests.polling import eventually
 
@@ -74,7 +74,8 @@ class LiveArena:
 # A browser starved by a loaded machine answers pings late; the 3 s cut of a silent one would make
 # it reconnect halfway through a test about something else (tests/test_socket_bounds.py and
 # tests/test_slow_clients.py hold the cut itself).
-SLOW_BROWSERS = "\n[hub]\nsilent_client_s = 30\n"
+SLOW_BROWSER_S = 30
+SLOW_BROWSERS = {"hub": {"silent_client_s": SLOW_BROWSER_S}}
 
 
 @contextlib.asynccontextmanager
@@ -84,7 +85,7 @@ async def arena_server(
     renderer: SceneRenderer,
     camera_url: str,
     ports: int = 3,
-    extra_toml: str = "",
+    tables: Mapping[str, Any] | None = None,
     robot_cameras: dict[str, str] | None = None,
     frame: str = "origin_marker",
     world_keys: str = "",
@@ -93,27 +94,26 @@ async def arena_server(
     the operator password `tests.operator_kit.PASSWORD`.
 
     `ports` loopback ports are taken: the gateway's main port and a pool of the rest.
-    `extra_toml`: more tables for arena.toml (e.g. [game]); `robot_cameras`: robots' own cameras;
+    `tables`: more of arena.toml (e.g. {"game": {...}}, merged onto the kit's); `robot_cameras`: robots' own cameras;
     `frame`: the world frame ("camera": the robots' markers give the floor); `world_keys`: more
     lines of [world].
     """
     renderer.model.save(tmp_path / "calibration.yaml")
-    base = free_port_block(ports)
-    (tmp_path / "arena.toml").write_text(
-        arena_toml(
-            renderer.spec,
-            "calibration.yaml",
-            camera_url,
-            robot_cameras=robot_cameras,
-            frame=frame,
-            world_keys=world_keys,
-        )
-        + f"\n[server]\ndata_dir = 'data'\n[gateway]\nhost = '127.0.0.1'\nmain_port = {base}\n"
-        f"pool_ports = [{base + 1}, {base + ports - 1}]\n[operator]\npassword = '{PASSWORD}'\n"
-        + extra_toml
-        + ("" if "[hub]" in extra_toml else SLOW_BROWSERS)
+    scene = arena_toml(
+        renderer.spec,
+        "calibration.yaml",
+        camera_url,
+        robot_cameras=robot_cameras,
+        frame=frame,
+        world_keys=world_keys,
     )
-    config = load_config(tmp_path / "arena.toml")
+    kit = {
+        "server": {"data_dir": "data"},
+        "gateway": loopback_gateway(ports),
+        "operator": {"password": PASSWORD},
+    }
+    path = write_config(tmp_path / "arena.toml", tables_of(scene), kit, SLOW_BROWSERS, tables)
+    config = load_config(path)
     app = build_app(config, database_url=database_url)
     server = TestServer(app, host="127.0.0.1")
     await server.start_server()
@@ -130,7 +130,7 @@ async def live_arena(
     tmp_path: Path,
     database_url: str,
     robots: int = 2,
-    extra_toml: str = "",
+    tables: Mapping[str, Any] | None = None,
     frame: str = "origin_marker",
 ) -> AsyncIterator[LiveArena]:
     """Standing robots seen by a 1080p camera over MJPEG; robot gateway on free loopback ports."""
@@ -144,7 +144,7 @@ async def live_arena(
             renderer,
             f"{camera.url}/video",
             ports=robots + 1,
-            extra_toml=extra_toml,
+            tables=tables,
             frame=frame,
         ) as arena:
             yield arena

@@ -15,7 +15,7 @@ from arena.config import ArenaConfig, parse_config
 from arena.model.types import OdometrySample
 from arena.robots.gateway import RobotGateway
 from arena.robots.state import LinkState
-from arena.sim.ports import free_port_block
+from tests.config_kit import loopback_gateway, merged
 
 
 def robot_table(name: str, marker_id: int, **extra: Any) -> dict[str, Any]:
@@ -43,7 +43,6 @@ def make_config(
     robot_extra: dict[str, dict[str, Any]] | None = None,
 ) -> ArenaConfig:
     """A validated config with `names` as robots and the gateway on free loopback ports."""
-    base = free_port_block(pool_size + 1)
     robots = []
     for index, name in enumerate(names):
         extra: dict[str, Any] = {}
@@ -53,16 +52,10 @@ def make_config(
             extra["udp_pose"] = udp[name]
         extra.update((robot_extra or {}).get(name, {}))
         robots.append(robot_table(name, 20 + index, **extra))
-    gateway_table = {
-        "host": "127.0.0.1",
-        "main_port": base,
-        "pool_ports": [base + 1, base + pool_size],
-        "handshake_timeout_s": 0.5,
-        "heartbeat_s": 0.1,
-        "link_timeout_s": 0.5,
-    }
-    gateway_table.update(gateway or {})
-    data: dict[str, Any] = {"robots": robots, "gateway": gateway_table}
+    gateway_table = loopback_gateway(
+        pool_size + 1, handshake_timeout_s=0.5, heartbeat_s=0.1, link_timeout_s=0.5
+    )
+    data: dict[str, Any] = {"robots": robots, "gateway": merged(gateway_table, gateway)}
     if missions:
         data["missions"] = missions
     return parse_config(data, Path("test.toml"))

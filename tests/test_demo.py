@@ -24,6 +24,7 @@ from arena.sim.demo.live import DemoOptions
 from arena.sim.ports import free_port_block
 from arena.store.cluster import EmbeddedPostgres
 from tests.demo_kit import located_error
+from tests.live_kit import SLOW_BROWSER_S
 from tests.pg import make_temp_root
 
 pytestmark = pytest.mark.slow
@@ -40,12 +41,14 @@ async def test_headless_bot_game_is_located_within_a_centimetre_and_lands_in_pos
         port=free_port_block(1),
         data_dir=tmp_path,
         database_url=pg_database,
+        silent_client_s=SLOW_BROWSER_S,  # the bots' browsers, starved on a loaded machine
     )
     located: list[CameraPose] = []
     games: list[dict] = []
     async with running_demo(options) as demo, aiohttp.ClientSession() as http:
         sim, app, team = demo.sim, demo.app, demo.bots
         assert team is not None
+        assert sim.config.hub.silent_client_s == SLOW_BROWSER_S  # DemoOptions wrote it
         unsubscribe = app[BUS].subscribe(CAMERA_POSES, located.append)
         starts = {r.name: r.pose for r in sim.robots}
         travelled = dict.fromkeys(starts, 0.0)

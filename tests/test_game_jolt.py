@@ -21,11 +21,13 @@ async def test_a_zombie_hit_jolts_the_robot_within_its_wheel_limits_then_its_dri
 ) -> None:
     # The jolt asks for 30 rad/s; the robot's wheels allow 20 (its default max_wheel_speed_rad_s).
     # Zombies may spawn near the robot and walk fast, so the first hit comes soon.
-    extra = (
-        f"jolt_wheel_rad_s = 30\njolt_s = {JOLT_S}\n"
-        "spawn_min_distance_m = 0.3\ndifficulty = 'hard'\n"
-    )
-    async with game_arena(tmp_path, pg_database, robots=1, game_toml=extra) as arena:
+    game = {
+        "jolt_wheel_rad_s": 30,
+        "jolt_s": JOLT_S,
+        "spawn_min_distance_m": 0.3,
+        "difficulty": "hard",
+    }
+    async with game_arena(tmp_path, pg_database, robots=1, game=game) as arena:
         limit = arena.live.config.robots[0].max_wheel_speed_rad_s
         browser = await arena.browser()
         robot = (await browser.start())["robot"]

@@ -22,6 +22,7 @@ from arena.model.types import Pose2D, wrap_angle
 from arena.sim.demo.live import DemoOptions
 from arena.sim.fpv.world import DEFAULT_INTRINSICS
 from arena.sim.ports import free_port_block
+from tests.live_kit import SLOW_BROWSER_S
 from tests.overlay_kit import TickLog, drive, hold_the_lobby, player_with_rings
 from tests.pages_kit import Pages
 from tests.polling import eventually
@@ -72,6 +73,7 @@ async def test_a_turning_robot_is_drawn_with_its_pose_at_each_frame_s_capture_ti
         database_url=pg_database,
         fpv_latency_s=0.05,
         fpv_stamps=False,
+        silent_client_s=SLOW_BROWSER_S,
     )
     async with running_demo(options) as demo:
         hold_the_lobby(demo)

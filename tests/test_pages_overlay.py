@@ -18,6 +18,7 @@ from arena.cli.demo_run import running_demo
 from arena.model.types import wrap_angle
 from arena.sim.demo.live import DemoOptions
 from arena.sim.ports import free_port_block
+from tests.live_kit import SLOW_BROWSER_S
 from tests.overlay_kit import Registration, drive, player_with_rings, registrations, still
 from tests.pages_kit import Pages
 from tests.polling import eventually
@@ -73,7 +74,11 @@ async def test_the_overlay_lands_on_the_painted_floor_standing_and_turning(
     pages: Pages, pg_database: str, tmp_path: Path
 ) -> None:
     options = DemoOptions(
-        robots=2, port=free_port_block(1), data_dir=tmp_path / "demo", database_url=pg_database
+        robots=2,
+        port=free_port_block(1),
+        data_dir=tmp_path / "demo",
+        database_url=pg_database,
+        silent_client_s=SLOW_BROWSER_S,
     )
     turning, standing = Shots(pages, "turning"), Shots(pages, "standing")
     async with running_demo(options) as demo:

@@ -22,8 +22,8 @@ pytestmark = pytest.mark.slow
 async def test_the_server_records_camera_poses_and_drive_commands_the_operator_can_download(
     pg_database: str, tmp_path: Path
 ) -> None:
-    toml = "\n[recording]\ndir = 'rec'\nmax_file_mb = 64\ncamera_fps = 4\n"
-    async with live_arena(tmp_path, pg_database, extra_toml=toml) as arena:
+    recording = {"recording": {"dir": "rec", "max_file_mb": 64, "camera_fps": 4}}
+    async with live_arena(tmp_path, pg_database, tables=recording) as arena:
         robot = SimRobot("r1", "127.0.0.1", arena.main_port, seed=1)
         robot.start()
         try:

@@ -69,9 +69,7 @@ async def test_one_seat_per_address_and_the_console_shows_who_holds_which(
 async def test_a_seat_whose_player_never_says_ready_goes_back(
     pg_database: str, tmp_path: Path
 ) -> None:
-    async with game_arena(
-        tmp_path, pg_database, robots=2, game_toml="ready_timeout_s = 1\n"
-    ) as arena:
+    async with game_arena(tmp_path, pg_database, robots=2, game={"ready_timeout_s": 1}) as arena:
         idle = await arena.browser("127.0.0.2")
         held = await idle.start()
         await idle.connect("/game")  # connected, never ready

@@ -120,6 +120,7 @@ def write_demo_config(
     quick_games: bool = False,
     game_lines: tuple[str, ...] = (),
     camera_latency_s: float = DEFAULT_LATENCY_S,
+    silent_client_s: float | None = None,
 ) -> Path:
     """Write the robot cameras' calibration and arena.toml into `folder`; return the config path.
 
@@ -127,6 +128,7 @@ def write_demo_config(
     `quick_games` (bots alone): QUICK_GAME_LINES, so that a bot game ends within about half a minute.
     `game_lines`: more `[game]` lines after those (one of their keys again is a TOML error).
     `camera_latency_s`: every robot's, the latency its simulated camera is served with.
+    `silent_client_s`: `[hub] silent_client_s` (None: not written, the default).
     """
     folder.mkdir(parents=True, exist_ok=True)
     fpv = write_calibration(folder / "robot-camera.yaml")
@@ -152,6 +154,8 @@ def write_demo_config(
         *game_lines,
         "",
     ]
+    if silent_client_s is not None:
+        lines += ["[hub]", f"silent_client_s = {silent_client_s}", ""]
     for kind, (x, y), size in OBSTACLES:
         lines += ["[[game.obstacles]]", f'type = "{kind}"', f"position = [{x}, {y}]"]
         lines += [f"size = {size}", ""]

@@ -68,6 +68,9 @@ class DemoOptions:
     # `camera_latency_s`), and whether they stamp them (X-Timestamp) or, as the app, do not.
     fpv_latency_s: float = DEFAULT_LATENCY_S
     fpv_stamps: bool = True
+    # `[hub] silent_client_s`: how long a silent browser stays connected (None: the default). A
+    # machine that starves its browsers (a test run on a loaded one) keeps them with a longer cut.
+    silent_client_s: float | None = None
 
 
 @dataclass
@@ -191,6 +194,7 @@ async def running_sim(options: DemoOptions) -> AsyncIterator[Demo]:
             quick_games=options.headless,
             game_lines=options.game_lines,
             camera_latency_s=options.fpv_latency_s,
+            silent_client_s=options.silent_client_s,
         )
         config = load_config(path)
         password = secrets.token_urlsafe(12)

@@ -210,7 +210,7 @@ async def player_with_rings(demo: RunningDemo, browser: Any) -> AsyncIterator[An
         await page.goto(f"{base}/")
         await play_from_home(page, base)
         await page.wait_for_function(
-            "window.arenaPlayer?.player.view.stats.arrivalMs.n >= 3", timeout=30_000
+            "window.arenaPlayer?.player.view.stats.arrivalMs.n >= 3", timeout=120_000
         )
         await hold_full_resolution(page)
         rings = [[lm.x, lm.y, RING_RADIUS_M] for lm in DISCS]

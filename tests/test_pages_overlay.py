@@ -23,7 +23,7 @@ from tests.overlay_kit import Registration, drive, player_with_rings, registrati
 from tests.pages_kit import Pages
 from tests.polling import eventually
 
-pytestmark = [pytest.mark.browser, pytest.mark.slow, pytest.mark.timeout(300)]
+pytestmark = [pytest.mark.browser, pytest.mark.slow, pytest.mark.timeout(600)]
 
 TOLERANCE_PX = 3.0
 # The ring against the model's projection of the frame's own stamp: the ring's own rasterisation

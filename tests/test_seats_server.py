@@ -4,10 +4,12 @@ ready goes back, a kicked browser and its address wait, and the console shows wh
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 from typing import Any
 
+from arena.app.keys import SEATS
 from tests.game_server_kit import Browser, GameArena, game_arena
 from tests.operator_kit import operator_cookie
 from tests.polling import eventually
@@ -69,7 +71,7 @@ async def test_one_seat_per_address_and_the_console_shows_who_holds_which(
 async def test_a_seat_whose_player_never_says_ready_goes_back(
     pg_database: str, tmp_path: Path
 ) -> None:
-    async with game_arena(tmp_path, pg_database, robots=2, game={"ready_timeout_s": 1}) as arena:
+    async with game_arena(tmp_path, pg_database, robots=2) as arena:
         idle = await arena.browser("127.0.0.2")
         held = await idle.start()
         await idle.connect("/game")  # connected, never ready
@@ -77,6 +79,10 @@ async def test_a_seat_whose_player_never_says_ready_goes_back(
         await keen.start()
         game = await keen.connect("/game")
         assert await game.call("ready", namespace="/game") == {"ok": True}
+        # The wait shortened only now that the keen player is ready: on a loaded machine its own
+        # claim-to-ready may take longer than a second, which is not what this test is about.
+        seats = arena.live.app[SEATS]
+        seats.rules = dataclasses.replace(seats.rules, ready_timeout_s=1.0)
         released = await idle.wait("released", timeout_s=20.0)
         assert released == {"reason": "not_ready"}
         status, reason, retry = await start_refused(idle)

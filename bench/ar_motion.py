@@ -44,8 +44,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from arena.app.keys import BUS, RELAY
 from arena.bus import CAMERA_POSES, FRAME_POSES, POSES
 from arena.cli.demo_run import running_demo
+from arena.model.fpv import project_world_points
 from arena.model.types import Pose2D, wrap_angle
 from arena.sim.demo.live import DemoOptions
+from arena.sim.fpv.world import DEFAULT_INTRINSICS
 from arena.sim.ports import free_port_block
 from tests.browser import CHROMIUM_ARGS, chromium_path
 from tests.overlay_kit import VIEW, TickLog, drive, hold_the_lobby, player_with_rings, registrations
@@ -121,6 +123,7 @@ class Session:
         self.standing: list[tuple[np.ndarray, float]] = []
         self.missing = 0
         self.unposed = 0  # frames drawn without a pose of their own
+        self.turned = (math.inf, -math.inf)  # when the turning frames were read
         self.displacements: list[tuple[float, float, float]] = []
 
     async def face_the_disc(self) -> None:
@@ -150,6 +153,7 @@ class Session:
         try:
             await self.play.wait_for_timeout(1000)  # the video shown is of the turn by now
             end = time.monotonic() + seconds
+            self.turned = (time.monotonic(), end)
             while time.monotonic() < end:
                 got = await _grab(self.play, self.mount)
                 if got is None:
@@ -314,6 +318,7 @@ class Chain:
                 "true_t": true_t,
                 "published": published_at,
                 "mode": modes.pop(captured, "on"),
+                "pose": stream.header["pose"],
                 "yaw": (stream.header["pose"] or {}).get("yaw"),
                 "around": around,
                 "stamped_at": time.monotonic(),
@@ -365,6 +370,7 @@ class Chain:
             if r["kind"] == "robot_frame" and r["true_t"] is not None and r["published"]
         ]
         return {
+            **self._stamping(session),
             "overhead_pose_time_offset_ms": _figures(offsets["camera"], signed=True),
             "frame_pose_time_offset_ms": _figures(offsets["frame"], signed=True),
             "tracked_pose_time_offset_ms": _figures(offsets["pose"], signed=True),
@@ -378,6 +384,49 @@ class Chain:
                 [(r["arrival"] - r["published"]) * 1e3 for r in frames], signed=True
             ),
         }
+
+    def _stamping(self, session: Session) -> dict[str, object]:
+        """Every robot frame the relay stamped while the robot turned, drawn or not: how far a
+        floor point 0.5 m ahead lands between the stamped pose and the true pose at the frame's
+        true capture time, in video pixels (what the page, which draws the stamped pose, is
+        off by): steady and all, on time or not, and per half of an A/B run."""
+        start, end = session.turned
+        errors = []  # (px, steady, on time, mode)
+        for row in self.rows:
+            if row["kind"] != "robot_frame" or not (start <= row["stamped_at"] <= end):
+                continue
+            true = None if row["true_t"] is None else session.wheels.pose(row["true_t"])
+            if true is None or not row["pose"]:
+                continue
+            stamped = Pose2D(row["pose"]["x"], row["pose"]["y"], row["pose"]["yaw"])
+            ahead = np.array(
+                [[true.x + 0.5 * math.cos(true.yaw), true.y + 0.5 * math.sin(true.yaw), 0.0]]
+            )
+            a, b = (
+                project_world_points(ahead, pose, session.mount, DEFAULT_INTRINSICS, False)
+                for pose in (stamped, true)
+            )
+            steady = session.wheels.steady(row["true_t"], STEADY_S)
+            errors.append((float(np.linalg.norm(a - b)), steady, self.on_time(row), row["mode"]))
+
+        def split(keep=lambda e: True) -> dict[str, object]:
+            kept = [e for e in errors if keep(e)]
+            return {
+                "steady": _figures([e[0] for e in kept if e[1]]),
+                "all": _figures([e[0] for e in kept]),
+            }
+
+        figures: dict[str, object] = {
+            "stamped_pose_error_px": split(),
+            "on_time_stamped_pose_error_px": split(lambda e: e[2]),
+        }
+        if self.ab:
+            for mode in ("on", "off"):
+                figures[f"frame_poses_{mode}_stamped_pose_error_px"] = {
+                    "all_frames": split(lambda e, m=mode: e[3] == m),
+                    "on_time": split(lambda e, m=mode: e[3] == m and e[2]),
+                }
+        return figures
 
     def write(self, path: Path, session: Session) -> None:
         """The rows with the true yaw (the ticks') at each row's t, and the turning frames."""

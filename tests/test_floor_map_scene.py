@@ -68,6 +68,14 @@ def map_of(config: ArenaConfig, proc: FrameProcessor, frames: list[bytes]) -> Fl
     )
 
 
+def locked_by_map(tmp_path: Path, spec: SceneSpec, frames: list[bytes]) -> FrameProcessor:
+    """A processor that mapped the floor from `frames`, then locked its world frame by that map."""
+    config = config_for(tmp_path, spec)
+    proc = processor(config, map_of(config, processor(config), frames))
+    run(proc, frames)
+    return proc
+
+
 def map_error_m(floor_map: FloorMap, truth: tuple[FloorMarker, ...]) -> dict[int, float]:
     errors = {}
     for marker in truth:
@@ -132,10 +140,7 @@ def test_a_locked_camera_that_moves_is_placed_again_by_itself(
     """Locked by the origin and the map, then turned and shifted (the origin now covered): it
     notices that no marker is where its extrinsics put them and locks again by the map."""
     spec = mapped_spec()
-    config = config_for(tmp_path, spec)
-    floor_map = map_of(config, processor(config), frames)
-    proc = processor(config, floor_map)
-    run(proc, frames)
+    proc = locked_by_map(tmp_path, spec, frames)
     locked = proc.world
     assert locked is not None and locked.markers == (10, *MAP_IDS)
     moved = replace(spec, look_at=(0.15, -0.1), tilt_deg=6.0, roll_deg=-2.5, camera_height_m=2.1)
@@ -155,10 +160,7 @@ def test_a_locked_camera_that_moves_is_placed_again_by_itself(
 def test_a_moved_map_marker_does_not_move_the_camera(tmp_path: Path, frames: list[bytes]) -> None:
     """One marker off its place while the others stay: the camera keeps its lock."""
     spec = mapped_spec()
-    config = config_for(tmp_path, spec)
-    floor_map = map_of(config, processor(config), frames)
-    proc = processor(config, floor_map)
-    run(proc, frames)
+    proc = locked_by_map(tmp_path, spec, frames)
     locked = proc.world
     kicked = list(MAP_MARKERS)
     kicked[2] = replace(kicked[2], x=kicked[2].x - 0.04, yaw=kicked[2].yaw + 0.2)

@@ -17,6 +17,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.config_kit import write_config
+from tests.robots_kit import robot_table
 from tests.serve_kit import ARENA, REPO, Server, free_port, get_json
 
 
@@ -62,9 +64,8 @@ def test_bad_config_exits_2_with_one_line(tmp_path: Path) -> None:
 
 def test_bad_mission_file_exits_2_naming_file_row_and_reason(tmp_path: Path) -> None:
     config = tmp_path / "arena.toml"
-    config.write_text(
-        "[missions]\narea_m = [0, 0, 2, 1.5]\n[[robots]]\nname = 'r1'\nmarker_id = 20\n"
-        "marker_size_m = 0.1\nwheel_radius_m = 0.03\nwheel_distance_m = 0.12\n"
+    write_config(
+        config, {"missions": {"area_m": [0, 0, 2, 1.5]}, "robots": [robot_table("r1", 20)]}
     )
     mission = tmp_path / "goals.csv"
     mission.write_text("agent,x,y\n1,0.5,0.5\n1,3.0,0.5\n")

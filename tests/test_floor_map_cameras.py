@@ -32,9 +32,9 @@ from arena.model.types import CameraPose, Pose2D
 from arena.sim.ipwebcam.server import IpWebcamSim
 from arena.sim.overhead.multi import multi_camera_toml, side_by_side
 from arena.sim.overhead.scene import DriveSegment, FloorMarker, SceneRenderer, ScriptedRobot
-from arena.sim.ports import free_port_block
 from arena.vision.floor_map import FloorMap, MappedMarker
 from arena.vision.floor_map_file import frame_key, save_map
+from tests.config_kit import loopback_gateway, tables_of, write_config
 from tests.operator_kit import PASSWORD, sign_in_console
 from tests.polling import eventually
 
@@ -202,23 +202,25 @@ def _near(pose: Pose2D, t: float, tolerance_m: float = 2e-3) -> bool:
     return math.hypot(pose.x - x, pose.y - y) < tolerance_m
 
 
-def write_config(tmp_path: Path, sims: dict[str, IpWebcamSim], scenes: Scenes) -> Path:
+def cameras_config(tmp_path: Path, sims: dict[str, IpWebcamSim], scenes: Scenes) -> Path:
     for name, renderer in scenes.calibrations.items():
         renderer.model.save(tmp_path / f"{name}.yaml")
-    base = free_port_block(4)
     text = multi_camera_toml(
         cameras(),
         {name: f"{sim.url}/video" for name, sim in sims.items()},
         {name: f"{name}.yaml" for name in sims},
         [f"map_markers = {MAP_IDS}", "map_marker_size_m = 0.15"],
     )
-    path = tmp_path / "arena.toml"
-    path.write_text(
-        text + f"\n[server]\ndata_dir = 'data'\n[gateway]\nhost = '127.0.0.1'\n"
-        f"main_port = {base}\npool_ports = [{base + 1}, {base + 3}]\n"
-        f"[operator]\npassword = '{PASSWORD}'\n[hub]\nsilent_client_s = 30\n"
+    return write_config(
+        tmp_path / "arena.toml",
+        tables_of(text),
+        {
+            "server": {"data_dir": "data"},
+            "gateway": loopback_gateway(4),
+            "operator": {"password": PASSWORD},
+            "hub": {"silent_client_s": 30},
+        },
     )
-    return path
 
 
 @contextlib.asynccontextmanager
@@ -294,7 +296,7 @@ async def test_two_cameras_map_the_floor_track_across_and_reuse_the_map(
     for name in ("left", "right"):
         views.show(name, "base", LEFT_ALONE)
     async with camera_sims(views) as sims:
-        config = write_config(tmp_path, sims, scenes)
+        config = cameras_config(tmp_path, sims, scenes)
         saved = tmp_path / "data" / "floor_map.json"
         async with serving(config, pg_database) as arena:
             # The first start maps the floor from both cameras and saves the map.
@@ -346,7 +348,7 @@ async def test_a_moved_camera_a_moved_or_covered_marker_and_a_camera_lost(
     for name in ("left", "right"):
         views.show(name, "base", RIGHT_ALONE)  # r1 where only the right camera sees it
     async with camera_sims(views) as sims:
-        config = write_config(tmp_path, sims, scenes)
+        config = cameras_config(tmp_path, sims, scenes)
         save_map(tmp_path / "data" / "floor_map.json", true_map(config))  # mapped before
         async with serving(config, pg_database) as arena:
             before = await arena.cameras(lambda s: placed(s, "right", MAP_IDS))
@@ -409,7 +411,7 @@ async def test_the_console_shows_which_markers_placed_each_camera(
     views.show("left", "base", OVERLAP)
     views.show("right", "kicked", RIGHT_ALONE)  # marker 22 moved since the map was made
     async with camera_sims(views) as sims:
-        config = write_config(tmp_path, sims, scenes)
+        config = cameras_config(tmp_path, sims, scenes)
         save_map(tmp_path / "data" / "floor_map.json", true_map(config))
         async with serving(config, pg_database) as arena:
             await arena.cameras(

@@ -40,6 +40,7 @@ from arena.sim.overhead.scene import DriveSegment, FloorMarker, SceneRenderer, S
 from arena.sim.ports import free_port_block
 from arena.vision.floor_map import FloorMap, MappedMarker
 from arena.vision.floor_map_file import frame_key, save_map
+from tests.config_kit import loopback_gateway, tables_of, write_config
 from tests.operator_kit import PASSWORD, sign_in_console
 from tests.polling import eventually
 
@@ -196,16 +197,19 @@ async def two_cameras(tmp_path: Path, database_url: str) -> AsyncIterator[TwoCam
             renderer.model.save(tmp_path / f"{camera.name}.yaml")
             sim = IpWebcamSim([renderer.encode(renderer.render(0.0))], fps=10)
             sims[camera.name] = await stack.enter_async_context(sim)
-        base = free_port_block(4)
         text = multi_camera_toml(
             cameras,
             {name: f"{sim.url}/video" for name, sim in sims.items()},
             {c.name: f"{c.name}.yaml" for c in cameras},
         )
-        (tmp_path / "arena.toml").write_text(
-            text + f"\n[server]\ndata_dir = 'data'\n[gateway]\nhost = '127.0.0.1'\n"
-            f"main_port = {base}\npool_ports = [{base + 1}, {base + 3}]\n"
-            f"[operator]\npassword = '{PASSWORD}'\n"
+        write_config(
+            tmp_path / "arena.toml",
+            tables_of(text),
+            {
+                "server": {"data_dir": "data"},
+                "gateway": loopback_gateway(4),
+                "operator": {"password": PASSWORD},
+            },
         )
         app = build_app(load_config(tmp_path / "arena.toml"), database_url=database_url)
         server = TestServer(app, host="127.0.0.1")

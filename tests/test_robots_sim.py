@@ -16,8 +16,9 @@ import pytest
 from arena.model.types import Pose2D, wrap_angle
 from arena.robots.gateway import RobotGateway
 from arena_robot_clients.sim import DriveModel, SimRobot, read_wheels, step
+from tests.config_kit import loopback_gateway, write_config
 from tests.polling import eventually
-from tests.robots_kit import make_config
+from tests.robots_kit import make_config, robot_table
 
 REPO = Path(__file__).resolve().parent.parent
 EXACT = DriveModel(encoder_noise=0.0, slip=0.0)
@@ -164,14 +165,13 @@ async def test_python_m_robot_clients_sim_runs_a_fleet():
 
 async def test_python_m_robot_clients_sim_with_a_config_uses_its_robots_port_and_tokens(tmp_path):
     from arena.config import load_config
-    from arena.sim.ports import free_port_block
 
-    base = free_port_block(3)
-    robot = "marker_size_m = 0.11\nwheel_radius_m = 0.03\nwheel_distance_m = 0.12\n"
-    (tmp_path / "arena.toml").write_text(
-        f"[gateway]\nhost = '127.0.0.1'\nmain_port = {base}\npool_ports = [{base + 1}, {base + 2}]\n"
-        f"[[robots]]\nname = 'k1'\nmarker_id = 21\n{robot}"
-        f"[[robots]]\nname = 'k2'\nmarker_id = 22\ntoken = 'sesame'\n{robot}"
+    write_config(
+        tmp_path / "arena.toml",
+        {
+            "gateway": loopback_gateway(3),
+            "robots": [robot_table("k1", 21), robot_table("k2", 22, token="sesame")],
+        },
     )
     config = load_config(tmp_path / "arena.toml")
     gateway = RobotGateway(config, lambda s: None, lambda s: None)

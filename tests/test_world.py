@@ -18,6 +18,8 @@ from arena.vision.detect import Detection
 from arena.vision.processor import FrameProcessor
 from arena.vision.status import CameraStatus, status_text
 from arena.vision.world import WorldEstimator, floor_marker_layout, missing_markers
+from tests.config_kit import write_config
+from tests.robots_kit import robot_table
 
 CORNERS = WorldConfig(
     frame="corner_markers",
@@ -53,6 +55,32 @@ def _observe(
         px, _ = cv2.projectPoints(pts, rvec, tvec, MODEL.matrix, MODEL.dist)
         out.append(Detection(mid, px.reshape(4, 2) + rng.normal(0, noise, (4, 2))))
     return out
+
+
+def corner_config(
+    tmp_path: Path, size: float, width: float, height: float, robots: list[tuple[str, int]]
+) -> Path:
+    """arena.toml for a corner-marker world (ids 31, 32, 9, 20) seen by camera "top" from frames."""
+    return write_config(
+        tmp_path / "arena.toml",
+        {
+            "markers": {"dictionary": "DICT_4X4_50"},
+            "world": {
+                "frame": "corner_markers",
+                "corner_marker_size_m": size,
+                "width_m": width,
+                "height_m": height,
+                "corner_markers": {
+                    "bottom_left": 31,
+                    "bottom_right": 32,
+                    "top_left": 9,
+                    "top_right": 20,
+                },
+            },
+            "cameras": [{"name": "top", "source": "frames", "calibration": "cal.yaml"}],
+            "robots": [robot_table(name, marker_id) for name, marker_id in robots],
+        },
+    )
 
 
 def test_corner_layout_spans_the_rectangle() -> None:
@@ -139,19 +167,9 @@ def test_corner_marker_world_on_rendered_frames(tmp_path: Path) -> None:
     )
     renderer = SceneRenderer(spec)
     renderer.model.save(tmp_path / "cal.yaml")
-    (tmp_path / "arena.toml").write_text(
-        '[markers]\ndictionary = "DICT_4X4_50"\n'
-        '[world]\nframe = "corner_markers"\ncorner_marker_size_m = 0.08\n'
-        "width_m = 1.6\nheight_m = 0.9\n"
-        "corner_markers = { bottom_left = 31, bottom_right = 32, top_left = 9, top_right = 20 }\n"
-        '[[cameras]]\nname = "top"\nsource = "frames"\ncalibration = "cal.yaml"\n'
-        + "".join(
-            f'[[robots]]\nname = "{r.name}"\nmarker_id = {r.marker_id}\nmarker_size_m = 0.11\n'
-            "marker_height_m = 0.1\nwheel_radius_m = 0.0275\nwheel_distance_m = 0.114\n"
-            for r in robots
-        )
+    config = load_config(
+        corner_config(tmp_path, 0.08, 1.6, 0.9, [(r.name, r.marker_id) for r in robots])
     )
-    config = load_config(tmp_path / "arena.toml")
     proc = FrameProcessor(config, config.cameras[0], lock_frames=3)
     results = [
         proc.process_encoded(renderer.encode(renderer.render(n / 30)), n / 30, n) for n in range(5)
@@ -191,16 +209,7 @@ def test_seed_sized_corner_markers_lock_quickly(tmp_path: Path) -> None:
     )
     renderer = SceneRenderer(spec)
     renderer.model.save(tmp_path / "cal.yaml")
-    (tmp_path / "arena.toml").write_text(
-        '[markers]\ndictionary = "DICT_4X4_50"\n'
-        f'[world]\nframe = "corner_markers"\ncorner_marker_size_m = {size}\n'
-        f"width_m = {width}\nheight_m = {height}\n"
-        "corner_markers = { bottom_left = 31, bottom_right = 32, top_left = 9, top_right = 20 }\n"
-        '[[cameras]]\nname = "top"\nsource = "frames"\ncalibration = "cal.yaml"\n'
-        '[[robots]]\nname = "pen"\nmarker_id = 4\nmarker_size_m = 0.11\n'
-        "marker_height_m = 0.1\nwheel_radius_m = 0.0275\nwheel_distance_m = 0.114\n"
-    )
-    config = load_config(tmp_path / "arena.toml")
+    config = load_config(corner_config(tmp_path, size, width, height, [("pen", 4)]))
     proc = FrameProcessor(config, config.cameras[0], lock_frames=3)
     results = [
         proc.process_encoded(renderer.encode(renderer.render(n / 30)), n / 30, n) for n in range(4)

@@ -253,24 +253,34 @@ class RobotEkf:
         out[X] += v * dt * c
         out[Y] += v * dt * s
         out[YAW] = wrap_angle(yaw + w * dt)
-        f = _I5.copy()
-        f[X, YAW], f[X, V], f[X, W] = -v * dt * s, dt * c, -0.5 * v * dt * dt * s
-        f[Y, YAW], f[Y, V], f[Y, W] = v * dt * c, dt * s, 0.5 * v * dt * dt * c
-        f[YAW, W] = dt
+        # f and q written out whole: one array each rather than an identity copy, np.diag and
+        # np.outer patched element by element (the same values, bit for bit, in half the time;
+        # a camera pose replays its robot's later odometry, so this runs several times a pose).
+        f = np.array(
+            [
+                [1.0, 0.0, -v * dt * s, dt * c, -0.5 * v * dt * dt * s],
+                [0.0, 1.0, v * dt * c, dt * s, 0.5 * v * dt * dt * c],
+                [0.0, 0.0, 1.0, 0.0, dt],
+                [0.0, 0.0, 0.0, 1.0, 0.0],
+                [0.0, 0.0, 0.0, 0.0, 1.0],
+            ]
+        )
         prm = self.params
         # Slip diffuses the pose; white acceleration noise on v and w reaches position and yaw
         # within the same step (the dt^3/3 and dt^2/2 terms), not only one step later.
         qa, qw = prm.accel_sigma**2, prm.yaw_accel_sigma**2
-        q = np.diag(
-            [prm.slip_sigma_xy**2 * dt, prm.slip_sigma_xy**2 * dt, prm.slip_sigma_yaw**2 * dt, 0, 0]
+        slip_xy, slip_yaw = prm.slip_sigma_xy**2 * dt, prm.slip_sigma_yaw**2 * dt
+        a3, a2 = qa * dt**3 / 3, qa * dt**2 / 2
+        w3, w2 = qw * dt**3 / 3, qw * dt**2 / 2
+        q = np.array(
+            [
+                [slip_xy + a3 * (c * c), a3 * (c * s), 0.0, a2 * c, 0.0],
+                [a3 * (s * c), slip_xy + a3 * (s * s), 0.0, a2 * s, 0.0],
+                [0.0, 0.0, slip_yaw + w3, 0.0, w2],
+                [a2 * c, a2 * s, 0.0, qa * dt, 0.0],
+                [0.0, 0.0, w2, 0.0, qw * dt],
+            ]
         )
-        along = np.array([c, s])
-        q[:2, :2] += qa * dt**3 / 3 * np.outer(along, along)
-        q[:2, V] = q[V, :2] = qa * dt**2 / 2 * along
-        q[V, V] = qa * dt
-        q[YAW, YAW] += qw * dt**3 / 3
-        q[YAW, W] = q[W, YAW] = qw * dt**2 / 2
-        q[W, W] = qw * dt
         return out, f @ p @ f.T + q
 
     def _drive(

@@ -48,9 +48,11 @@ from arena.app.bus import bus_context
 from arena.app.keys import BUS, SIO, STATE
 from arena.app.namespaces import namespaces_service
 from arena.bus import POSES, Bus
+from arena.cli.serve import event_loop_factory
 from arena.cli.track_run import OfflineTracker
 from arena.config import load_config
 from arena.hub.broadcaster import NAMESPACE as STATE_NAMESPACE
+from arena.hub.engine import ArenaSocketServer
 from arena.model.types import CameraPose, OdometrySample, RobotPose
 from arena.sim.overhead.occlusion import cover_marker
 from arena.sim.overhead.scenario import benchmark_spec, write_scene
@@ -108,9 +110,10 @@ def _state_client(url: str, conn: Connection) -> None:
 
 
 async def _state_server() -> tuple[web.AppRunner, int]:
-    """The bus and `/state` broadcaster of `arena serve` on a free loopback port."""
+    """The bus, Socket.IO server and `/state` broadcaster of `arena serve` on a free loopback
+    port (its ArenaSocketServer, whose emits write one framed packet to every idle websocket)."""
     app = web.Application()
-    app[SIO] = socketio.AsyncServer(async_mode="aiohttp", logger=False)
+    app[SIO] = ArenaSocketServer()
     app[SIO].attach(app)
     app[BUS] = Bus()
     app.cleanup_ctx.extend([bus_context, namespaces_service(STATE).context])
@@ -425,4 +428,6 @@ async def main() -> None:
 
 
 if __name__ == "__main__":
-    asyncio.run(main())
+    # On uvloop where it is installed, as `arena serve` runs (its event_loop_factory).
+    with asyncio.Runner(loop_factory=event_loop_factory()) as runner:
+        runner.run(main())

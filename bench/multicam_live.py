@@ -28,6 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from arena.app.keys import BUS
 from arena.bus import POSES
+from arena.cli.serve import event_loop_factory
 from arena.config import load_config
 from arena.model.types import CameraPose, RobotPose
 from arena.sim.overhead.multi import side_by_side, write_multi_camera
@@ -149,7 +150,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as temp:
         root = Path(temp)
         write_multi_camera(root, side_by_side(robots(args.frames, 30.0), ORIGIN), args.frames)
-        cameras = asyncio.run(_run(root, args.fps, args.seconds))
+        # On uvloop where it is installed, as `arena serve` runs (its event_loop_factory).
+        with asyncio.Runner(loop_factory=event_loop_factory()) as runner:
+            cameras = runner.run(_run(root, args.fps, args.seconds))
     p99s = [c["pose_to_client_ms"]["p99"] for c in cameras.values()]
     result = {
         "bench": "multicam_live",

@@ -1,13 +1,16 @@
 """Spectators for bench.spectators: `--count` Socket.IO clients on `/state`, in one process.
 
-Each is aiohttp's websocket client speaking engine.io itself (a browser's socket.io-client decodes
-every packet and runs its handlers; a measuring harness needs neither, and hundreds must fit in a
-process without being what fills the cores): connect to `/state`, answer engine.io's pings, and
-for every `diff` take the oldest pose time `t` in it (the arena's monotonic clock at the emit)
-from the text with a regular expression, not a JSON parse. On uvloop, as `arena serve` runs.
-Commands on stdin, one a line: `measure` (from now on count latencies), `report` (print one JSON
-line: the latency histogram since `measure`, messages, clients still connected), then stdin
-closes and it exits.
+Each is an asyncio protocol speaking the websocket and engine.io itself (a browser's
+socket.io-client decodes every packet and runs its handlers; a measuring harness needs neither,
+and hundreds must fit in a process without being what fills the cores): the HTTP upgrade, then
+server frames read straight from the bytes received (unmasked, RFC 6455 5.2), engine.io's pings
+answered with a masked pong, and for every `diff` the oldest pose time `t` in it (the arena's
+monotonic clock at the emit) taken from the bytes with a regular expression, not a JSON parse. It
+replaced aiohttp's websocket client, whose frame objects and async iteration made the clients'
+processes the biggest user of the cores the bench measures (0.62-0.74 of a core for 1000).
+On uvloop, as `arena serve` runs. Commands on stdin, one a line: `measure` (from now on count
+latencies), `report` (print one JSON line: the latency histogram since `measure`, messages,
+clients still connected), then stdin closes and it exits.
 """
 
 from __future__ import annotations
@@ -16,18 +19,35 @@ import argparse
 import asyncio
 import contextlib
 import json
+import os
 import re
 import sys
 import time
-
-import aiohttp
+from typing import cast
 
 BIN_MS = 0.1
 BINS = 20_000  # up to 2 s; later ones go to the last bin
-STAMP = re.compile(r'"t":(-?[0-9.]+(?:[eE][-+]?[0-9]+)?)')
+STAMP = re.compile(rb'"t":(-?[0-9.]+(?:[eE][-+]?[0-9]+)?)')
 CONNECT_AT_ONCE = 25
 CONNECT_S = 45.0
-DIFF = '42/state,["diff"'
+DIFF = b'42/state,["diff"'
+UPGRADE = (
+    "GET /socket.io/?EIO=4&transport=websocket HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n"
+    "Upgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Version: 13\r\n"
+    "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n\r\n"
+)
+
+
+def masked_text(text: bytes) -> bytes:
+    """A short final text frame as a client must send it (masked; `text` under 126 bytes)."""
+    mask = os.urandom(4)
+    return (
+        bytes([0x81, 0x80 | len(text)]) + mask + bytes(b ^ mask[i % 4] for i, b in enumerate(text))
+    )
+
+
+PONG = b"3"
+JOIN = b"40/state,"
 
 
 class Spectators:
@@ -47,58 +67,128 @@ class Spectators:
         self.messages = 0
         self.measuring = True
 
-    def _opened(self) -> None:
+    def opened_one(self, ok: bool) -> None:
+        if ok:
+            self.connected += 1
+        else:
+            self.failed += 1
         self.opened += 1
         if self.opened == self.count:
             self.all_opened.set()
 
-    async def one(self, http: aiohttp.ClientSession, url: str, gate: asyncio.Semaphore) -> None:
-        async with gate:
-            try:
-                ws = await http.ws_connect(url, timeout=aiohttp.ClientWSTimeout(ws_receive=None))
-                if not (await ws.receive_str(timeout=CONNECT_S)).startswith("0{"):
-                    raise ValueError("no engine.io open packet")
-                await ws.send_str("40/state,")
-                while not (await ws.receive_str(timeout=CONNECT_S)).startswith("40/state,"):
-                    pass
-            except (OSError, ValueError, TypeError, TimeoutError, aiohttp.ClientError):
-                self.failed += 1
-                self._opened()
+    def diff(self, payload: bytes) -> None:
+        stamps = STAMP.findall(payload)
+        if not stamps:
+            return
+        latency_ms = (time.monotonic() - min(map(float, stamps))) * 1e3
+        self.histogram[min(BINS - 1, max(0, int(latency_ms / BIN_MS)))] += 1
+        self.messages += 1
+
+
+def frame_at(buffer: bytearray, start: int) -> tuple[int, int, int] | None:
+    """(opcode, payload start, payload end) of the whole server frame at `start`, or None when
+    the buffer does not hold all of it yet."""
+    available = len(buffer) - start
+    if available < 2:
+        return None
+    length, head = buffer[start + 1] & 0x7F, 2
+    if length >= 126:
+        head = 4 if length == 126 else 10
+        if available < head:
+            return None
+        length = int.from_bytes(buffer[start + 2 : start + head], "big")
+    if available < head + length:
+        return None
+    return buffer[start] & 0x0F, start + head, start + head + length
+
+
+class Spectator(asyncio.Protocol):
+    """One spectator: upgrade, open, join `/state`, then read diffs until the server ends it."""
+
+    def __init__(self, spectators: Spectators, port: int) -> None:
+        self.spectators = spectators
+        self.port = port
+        self.buffer = bytearray()
+        self.upgraded = False
+        self.joined = asyncio.get_running_loop().create_future()
+        self.transport: asyncio.Transport | None = None
+
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        self.transport = cast(asyncio.Transport, transport)  # uvloop's is not a subclass
+        self.transport.write(UPGRADE.format(port=self.port).encode())
+
+    def data_received(self, data: bytes) -> None:
+        buffer = self.buffer
+        buffer += data
+        if not self.upgraded:
+            end = buffer.find(b"\r\n\r\n")
+            if end < 0:
                 return
-        self.connected += 1
-        self._opened()
+            if not buffer.startswith(b"HTTP/1.1 101"):
+                self._fail()
+                return
+            del buffer[: end + 4]
+            self.upgraded = True
+        start = 0
+        while (found := frame_at(buffer, start)) is not None:
+            opcode, begin, end = found
+            payload = bytes(buffer[begin:end])
+            start = end
+            if opcode == 0x1:
+                self._packet(payload)
+            elif opcode == 0x8:
+                self._fail()
+                return
+        del buffer[:start]
+
+    def _packet(self, payload: bytes) -> None:
+        assert self.transport is not None
+        if payload == b"2":
+            self.transport.write(masked_text(PONG))
+        elif payload.startswith(DIFF):
+            if self.spectators.measuring:
+                self.spectators.diff(payload)
+        elif payload.startswith(b"0{"):
+            self.transport.write(masked_text(JOIN))
+        elif payload.startswith(JOIN) and not self.joined.done():
+            self.joined.set_result(True)
+
+    def _fail(self) -> None:
+        if not self.joined.done():
+            self.joined.set_result(False)
+        if self.transport is not None:
+            self.transport.close()
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        if not self.joined.done():
+            self.joined.set_result(False)
+        elif self.joined.result():
+            self.spectators.lost += 1
+            self.spectators.connected -= 1
+
+
+async def one(spectators: Spectators, port: int, address: str, gate: asyncio.Semaphore) -> None:
+    loop = asyncio.get_running_loop()
+    async with gate:
         try:
-            async for message in ws:
-                text = message.data
-                if text == "2":
-                    await ws.send_str("3")
-                    continue
-                if not self.measuring or type(text) is not str or not text.startswith(DIFF):
-                    continue
-                stamps = STAMP.findall(text)
-                if not stamps:
-                    continue
-                latency_ms = (time.monotonic() - min(map(float, stamps))) * 1e3
-                self.histogram[min(BINS - 1, max(0, int(latency_ms / BIN_MS)))] += 1
-                self.messages += 1
-            self.lost += 1  # the server ended it
-        except (OSError, aiohttp.ClientError):
-            self.lost += 1
-        finally:
-            self.connected -= 1
-            await ws.close()
+            _, protocol = await asyncio.wait_for(
+                loop.create_connection(
+                    lambda: Spectator(spectators, port), "127.0.0.1", port, local_addr=(address, 0)
+                ),
+                CONNECT_S,
+            )
+            ok = await asyncio.wait_for(protocol.joined, CONNECT_S)
+        except (OSError, TimeoutError):
+            ok = False
+    spectators.opened_one(ok)
 
 
 async def main(args: argparse.Namespace) -> None:
-    urls = [
-        f"http://127.0.0.1:{p}/socket.io/?EIO=4&transport=websocket" for p in args.ports.split(",")
-    ]
+    ports = [int(p) for p in args.ports.split(",")]
     spectators = Spectators(args.count)
     gate = asyncio.Semaphore(CONNECT_AT_ONCE)
-    connector = aiohttp.TCPConnector(limit=0, local_addr=(args.address, 0))
-    http = aiohttp.ClientSession(connector=connector)
     tasks = [
-        asyncio.create_task(spectators.one(http, urls[i % len(urls)], gate))
+        asyncio.create_task(one(spectators, ports[i % len(ports)], args.address, gate))
         for i in range(args.count)
     ]
     # On a starved machine not all connect in time: go on with those that did (the bench says).
@@ -124,7 +214,6 @@ async def main(args: argparse.Namespace) -> None:
     for task in tasks:
         task.cancel()
     await asyncio.gather(*tasks, return_exceptions=True)
-    await http.close()
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ from typing import Any
 from aiohttp import web
 
 from arena.app.keys import CONFIG, SIO
+from arena.app.memory import MEMORY
 from arena.app.namespaces import namespaces_service
 from arena.config import ArenaConfig
 from arena.http.errors import json_errors
@@ -87,7 +88,11 @@ def build_spectate_app(config: ArenaConfig) -> web.Application:
     app[SPECTATOR_KIOSK] = SpectatorKiosk(cache)
     app.on_shutdown.append(lambda app: disconnect_all(app[SIO]))
     app.cleanup_ctx.extend(
-        [namespaces_service(SPECTATOR_STATE, SPECTATOR_KIOSK).context, _follow_context]
+        [
+            namespaces_service(SPECTATOR_STATE, SPECTATOR_KIOSK).context,
+            _follow_context,
+            MEMORY.context,  # last, as in arena serve: start-up out of the collector's full passes
+        ]
     )
     app.router.add_get("/health", _health)
     setup_static(app)

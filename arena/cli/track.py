@@ -196,11 +196,20 @@ def _write_tracks(
     """Run `track` into --out, then say how it went and draw --plot."""
     import asyncio
 
+    import cv2
+
+    # The loop reads, locates and fuses in threads of its own (arena.cli.track_run); OpenCV's
+    # pool inside each call only contends with them for the same cores, and its idle workers
+    # spin: 200 frames of a 1080p scene took 0.6 s more CPU with it (2 cores).
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
     try:
         with args.out.open("w", encoding="utf-8") as out:
             summary = asyncio.run(track(out))
     except OSError as err:
         return _fail(f"{args.out}: {err}")
+    finally:
+        cv2.setNumThreads(threads)
     print(summary, file=sys.stderr)
     if tracker.preview is not None:
         print(

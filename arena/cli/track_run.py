@@ -25,6 +25,9 @@ from arena.vision.status import status_text
 
 # Frames kept while the world frame locks, to be located once it is: the first second at 15 fps.
 _REPLAY_LIMIT = 15
+# Frames of a file decoded ahead of the one located: a full search takes about twice as long as a
+# region search, so with one frame ahead the decoder waits after each region search.
+_DECODE_AHEAD = 3
 
 
 @dataclass
@@ -81,36 +84,33 @@ class OfflineTracker:
     async def run(self, source: FrameSource, out: TextIO, max_frames: int | None = None) -> str:
         """Process every frame (live sources: the newest each time); return a summary line.
 
-        The next frame is read and decoded in a thread while the current one is located in
-        another; once the world frame is locked, a located frame is fused and written while
-        the worker locates the next (frames are still located one at a time, in order).
+        Frames are read and decoded in a thread ahead of the one located in another, which
+        once the world frame is locked also fuses and writes each frame it located (one at a
+        time, in order).
         """
         t0: float | None = None
-        located: tuple[Frame, FrameResult, float] | None = None  # to fuse and write
-        async for frame, gray in _decoded(_frames(source)):
+        async for frame, gray in _decoded(_frames(source), 1 if source.live else _DECODE_AHEAD):
             if t0 is None:
                 t0 = frame.t if source.live else 0.0
             t = frame.t - t0  # live sources: seconds since the first frame
-            processing = asyncio.ensure_future(asyncio.to_thread(self._process, frame, gray, t))
-            if located is not None:
-                try:
-                    self._consume(*located, out)
-                except BaseException:
-                    await stop_tasks(processing)
-                    raise
-                located = None
-            result = await processing
-            if self._locked:
-                located = (frame, result, t)
-            else:
+            result = await asyncio.to_thread(self._locate, frame, gray, t, out)
+            if not self._locked:
                 await self._before_locked(frame, gray, t, result, out)
-            taken = self.frames + len(self._before_lock) + (located is not None)
+            taken = self.frames + len(self._before_lock)
             if max_frames is not None and taken >= max_frames:
                 break
-        if located is not None:
-            self._consume(*located, out)
         self._flush_unlocated(out)  # the world frame never locked
         return self.summary()
+
+    def _locate(self, frame: Frame, gray: np.ndarray | None, t: float, out: TextIO) -> FrameResult:
+        """Locate one frame (worker thread) and, once the world frame is locked, fuse and write
+        it there too: fused on the event loop's thread while the next frame was located, its
+        Python held the GIL that the worker needs between OpenCV calls (200 1080p frames took
+        0.35 s longer, not shorter)."""
+        result = self._process(frame, gray, t)
+        if self._locked:
+            self._consume(frame, result, t, out)
+        return result
 
     async def _before_locked(
         self, frame: Frame, gray: np.ndarray | None, t: float, result: FrameResult, out: TextIO
@@ -125,8 +125,7 @@ class OfflineTracker:
             self._locked = True
             held, self._before_lock = self._before_lock, []
             for early, early_gray, early_t, _ in [*held, (frame, gray, t, result)]:
-                again = await asyncio.to_thread(self._process, early, early_gray, early_t)
-                self._consume(early, again, early_t, out)
+                await asyncio.to_thread(self._locate, early, early_gray, early_t, out)
         else:
             # Not locked after the replay window: those frames stay without poses.
             self._flush_unlocated(out)
@@ -209,24 +208,35 @@ async def _frames(source: FrameSource) -> AsyncGenerator[Frame, None]:
 
 
 async def _decoded(
-    frames: AsyncGenerator[Frame, None],
+    frames: AsyncGenerator[Frame, None], ahead: int = 1
 ) -> AsyncIterator[tuple[Frame, np.ndarray | None]]:
-    """The frames with their grayscale pixels, decoding one frame ahead in a thread."""
-    iterator = frames
+    """The frames with their grayscale pixels, read and decoded in a thread up to `ahead` frames
+    before the one taken (1 for a live source, whose next frame should be the newest)."""
+    slots = asyncio.Semaphore(ahead)
+    decoded: asyncio.Queue[tuple[Frame, np.ndarray | None] | Exception | None] = asyncio.Queue()
 
-    async def next_decoded() -> tuple[Frame, np.ndarray | None] | None:
-        """Fetch the next frame and decode it to grayscale off the loop; None at the end."""
-        frame = await anext(iterator, None)
-        if frame is None:
-            return None
-        gray, _ = await asyncio.to_thread(decode_gray, frame)
-        return frame, gray
+    async def produce() -> None:
+        """Fetch and decode frames while a slot is free; None at the end, or the error."""
+        try:
+            while True:
+                await slots.acquire()
+                frame = await anext(frames, None)
+                if frame is None:
+                    break
+                gray, _ = await asyncio.to_thread(decode_gray, frame)
+                decoded.put_nowait((frame, gray))
+        except Exception as err:  # raised where the frames are taken
+            decoded.put_nowait(err)
+            return
+        decoded.put_nowait(None)
 
-    pending = asyncio.ensure_future(next_decoded())
+    producer = asyncio.ensure_future(produce())
     try:
-        while (item := await pending) is not None:
-            pending = asyncio.ensure_future(next_decoded())
+        while (item := await decoded.get()) is not None:
+            if isinstance(item, Exception):
+                raise item
+            slots.release()
             yield item
     finally:
-        await stop_tasks(pending)
-        await iterator.aclose()
+        await stop_tasks(producer)
+        await frames.aclose()

@@ -34,10 +34,10 @@ class DictionaryHint:
 
     def __init__(self, configured: str) -> None:
         """Probe every candidate but the `configured` dictionary."""
-        self._detectors = [
-            (name, cv2.aruco.ArucoDetector(get_dictionary(name))) for name in CANDIDATES
-        ]
-        self._detectors = [(n, d) for n, d in self._detectors if n != configured]
+        self._configured = configured
+        # Built at the first probe: generating the extended dictionaries costs 30 ms of every
+        # camera's start, and most cameras never wait for their markers.
+        self._detectors: list[tuple[str, cv2.aruco.ArucoDetector]] | None = None
         self._waiting = 0
         self.text = ""
 
@@ -58,6 +58,12 @@ class DictionaryHint:
         size = (gray.shape[1] // 2, gray.shape[0] // 2)
         half = cv2.resize(gray, size, interpolation=cv2.INTER_AREA)
         best: tuple[str, list[int]] | None = None
+        if self._detectors is None:
+            self._detectors = [
+                (name, cv2.aruco.ArucoDetector(get_dictionary(name)))
+                for name in CANDIDATES
+                if name != self._configured
+            ]
         for name, detector in self._detectors:
             _, ids, _ = detector.detectMarkers(half)
             found = sorted({int(i) for i in ids.ravel()}) if ids is not None else []

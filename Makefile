@@ -12,7 +12,7 @@ LOCK_COMPILE = $(BIN)/uv pip compile pyproject.toml --extra tools --extra test -
 WEBSTAMP := web/node_modules/.installed-stamp
 APT_UPDATED := /tmp/.arena-apt-updated
 
-.PHONY: demo test test-fast setup python-deps kernels web-deps postgres redis chromium poppler lint format clean \
+.PHONY: demo test test-fast setup python-deps kernels bytecode web-deps postgres redis chromium poppler lint format clean \
 	lock lock-check docs
 
 # The whole arena simulated on this machine, loopback only (`make demo DEMO_ARGS="--robots 4 --bots 2"`).
@@ -26,7 +26,15 @@ test: setup postgres redis chromium poppler lint
 test-fast: setup postgres redis poppler lint
 	$(BIN)/python -m pytest -m 'not slow and not browser'
 
-setup: python-deps kernels web-deps
+setup: python-deps kernels bytecode web-deps
+
+# The package's bytecode written once: where PYTHONDONTWRITEBYTECODE is set, every process compiled
+# each module it imported from source again (45 ms of an `arena track` start, 0.36 s in all).
+BYTECODE_STAMP := $(VENV)/.bytecode-stamp
+bytecode: $(BYTECODE_STAMP)
+$(BYTECODE_STAMP): $(STAMP) $(shell find arena -name '*.py')
+	$(BIN)/python -m compileall -q arena
+	touch $@
 
 # The marker edge fit's kernels compiled ahead of time (arena/vision/edge_kernels_aot.py): every
 # process, `arena track` above all, loads them without numba's JIT (about 1.3 s of CPU each).

@@ -71,7 +71,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="with [world] map_markers: map the floor from the first frames even when the data "
         "directory has a floor map",
     )
-    parser.set_defaults(run=run)
+    # Everything it opened is closed when it returns: the interpreter's teardown of numpy, OpenCV
+    # and the rest (30-60 ms) would only lengthen every offline run (arena.__main__.exit_at_once).
+    parser.set_defaults(run=run, exit_at_once=True)
 
 
 def _fail(message: str) -> int:

@@ -177,8 +177,7 @@ class Tracker:
     def _pose(self, track: _Track, t: float, seen_recently: bool) -> RobotPose | None:
         """The publishable pose of a track at time t and its source, or None."""
         ekf = track.ekf
-        estimate = ekf.estimate(t)
-        if estimate is None:
+        if not ekf.initialised:
             return None
         odometry_live = t - ekf.last_odometry_t <= self._stale_after
         # The newest frame in the estimate (odometry may have carried it on since).
@@ -194,6 +193,9 @@ class Tracker:
             source = PoseSource.ODOMETRY
         else:
             return None
+        # Estimated only here: a camera pose alone is published as measured (most poses offline).
+        estimate = ekf.estimate(t)
+        assert estimate is not None, "an initialised filter has a belief at every time"
         return RobotPose(name, marker, estimate.pose, t, source, seen_t=seen)
 
     def _publish(self, track: _Track, t: float) -> None:

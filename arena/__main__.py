@@ -9,6 +9,11 @@ import logging
 import os
 import sys
 
+# Before numpy and OpenCV load their OpenBLAS (each its own copy): arena's linear algebra is on
+# small matrices (5x5 filters, 3x3 solves, PnP), which OpenBLAS runs in the calling thread anyway,
+# and the pools' threads only spun: 0.2 s more CPU in every start of `arena track` (2 cores).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 from arena import __version__
 from arena.cli.extras import MissingExtra
 from arena.cli.logfilter import rate_limited_handler

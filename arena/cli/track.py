@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import argparse
+import ctypes
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from arena.cli.extras import require_tools
+
+# mallopt's parameters (glibc's malloc.h).
+_M_TRIM_THRESHOLD = -1
+_M_MMAP_THRESHOLD = -3
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Coroutine
@@ -205,6 +210,7 @@ def _write_tracks(
     # spin: 200 frames of a 1080p scene took 0.6 s more CPU with it (2 cores).
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
+    _keep_freed_memory()
     try:
         with args.out.open("w", encoding="utf-8") as out:
             summary = asyncio.run(track(out))
@@ -224,6 +230,18 @@ def _write_tracks(
 
         plot_tracks(tracker.history, args.plot, config)
     return 0
+
+
+def _keep_freed_memory() -> None:
+    """Have glibc's malloc keep freed memory for the rest of the process (which ends after the
+    run): each 1080p frame's 2 MB of pixels was otherwise mapped afresh or trimmed and faulted in
+    again, 110 page faults a frame, about 5 % of `arena track`'s CPU."""
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):  # not glibc
+        return
+    mallopt(_M_MMAP_THRESHOLD, 64 << 20)
+    mallopt(_M_TRIM_THRESHOLD, 256 << 20)
 
 
 def _cameras(config: ArenaConfig, args: argparse.Namespace) -> list[CameraConfig] | str:

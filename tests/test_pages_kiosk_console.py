@@ -19,6 +19,7 @@ from arena.config import parse_config
 from arena.store import GameResult
 from tests.live_kit import live_arena
 from tests.operator_kit import PASSWORD
+from tests.polling import eventually
 
 pytestmark = pytest.mark.browser
 
@@ -177,10 +178,14 @@ async def test_the_console_shows_the_camera_frame_and_the_game_plays_on_its_foot
         assert truth is not None
         x0, x1, y0, y1 = (float(v) for v in re.findall(r"-?\d+\.\d+", text))
         assert np.allclose([x0, y0, x1, y1], truth, atol=0.03), (text, truth)
-        bounds = arena.app[GAME].settings.bounds
-        assert np.allclose(
-            [bounds.x_min, bounds.y_min, bounds.x_max, bounds.y_max], truth, atol=0.03
-        )
+        # The footprint reaches the game loop as a command on the bus, taken at its next tick.
+        loop = arena.app[GAME]
+
+        def game_on_footprint() -> bool:
+            b = loop.settings.bounds
+            return bool(np.allclose([b.x_min, b.y_min, b.x_max, b.y_max], truth, atol=0.03))
+
+        await eventually(game_on_footprint)
         await page.screenshot(path=str(tmp_path / "console-camera-frame.png"), full_page=True)
 
 

@@ -172,7 +172,6 @@ async def test_the_replayed_player_view_seeks_from_its_bar_and_shows_the_end_of_
     await eventually(lambda: replayer.clock.position() >= 27)
     # The recorded end of the game reaches the view: frozen on it, the score said, no redirect.
     await page.wait_for_function("document.body.dataset.over === '150'", timeout=30_000)
-    status = page.locator(".hud-status")
     await page.wait_for_function(
         "document.querySelector('.hud-status').textContent.includes('game over: score 150')"
     )
@@ -184,7 +183,11 @@ async def test_the_replayed_player_view_seeks_from_its_bar_and_shows_the_end_of_
     # Back to the start from the slider: the game plays again, no longer frozen.
     await page.evaluate(seek_to, 0)
     await page.wait_for_function("document.body.dataset.over === undefined", timeout=30_000)
-    assert "game over" not in (await status.text_content() or "")
+    # The HUD says so at its next draw, not in the same step as the page's own state.
+    await page.wait_for_function(
+        "!document.querySelector('.hud-status').textContent.includes('game over')",
+        timeout=30_000,
+    )
     frames = await page.evaluate("arenaReplay.frames()")
     await page.wait_for_function(f"arenaReplay.frames() > {frames + 3}", timeout=30_000)
     assert errors == []

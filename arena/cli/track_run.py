@@ -15,7 +15,7 @@ import numpy as np
 
 from arena.config import ArenaConfig, CameraConfig
 from arena.model.types import OdometrySample, RobotPose
-from arena.tasks import stop_tasks
+from arena.tasks import start_task, stop_tasks
 from arena.tracking import Tracker
 from arena.tracking.odometry_csv import OdometryLog
 from arena.vision.camera_model import CameraModel
@@ -230,7 +230,7 @@ async def _decoded(
             return
         decoded.put_nowait(None)
 
-    producer = asyncio.ensure_future(produce())
+    producer = start_task(produce(), "arena-track-decode")
     try:
         while (item := await decoded.get()) is not None:
             if isinstance(item, Exception):

@@ -51,7 +51,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the CLI; returns the process exit code."""
+    """Run the CLI; returns the process exit code. As the program (no `argv`: the command line),
+    a command that asks for it ends the process at once instead of returning; called with
+    `argv` (a test, a benchmark) it returns."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "run", None):
@@ -66,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt:
         return 130
-    if getattr(args, "exit_at_once", False):
+    if argv is None and getattr(args, "exit_at_once", False):
         exit_at_once(code)
     return code
 

@@ -95,6 +95,34 @@ def test_region_search_between_full_searches_gives_the_same_poses(scene: Scene) 
             assert abs(pose.x - pb[name].x) < 5e-4 and abs(pose.y - pb[name].y) < 5e-4
 
 
+def test_moving_markers_are_followed_without_a_search(scene: Scene) -> None:
+    """Between full searches the markers of the last frame are found again where their motion
+    puts them, without the detector: once each has been seen twice (its motion known), the
+    mosaic search does not run."""
+    full = _run(_processor(scene), scene)
+    followed = _processor(scene, full_search_every=1000)
+    frame = 0
+    searched: list[int] = []
+    search_mosaic = followed.detector.search_mosaic
+
+    def counted(gray, regions, scale=1.0, min_side_px=0.0):  # type: ignore[no-untyped-def]
+        searched.append(frame)
+        return search_mosaic(gray, regions, scale, min_side_px)
+
+    followed.detector.search_mosaic = counted  # type: ignore[method-assign]
+    results = []
+    for frame, data in enumerate(scene.jpegs):
+        results.append(followed.process_encoded(data, frame / 30, frame))
+    # Locked at frame 1, searched whole at 2; at 3 the moving robots' motion is not known yet.
+    assert searched == [3]
+    for a, b in zip(full[2:], results[2:], strict=True):
+        pa = {p.robot: p.pose for p in a.poses}
+        pb = {p.robot: p.pose for p in b.poses}
+        assert pa.keys() == pb.keys()
+        for name, pose in pa.items():
+            assert abs(pose.x - pb[name].x) < 5e-4 and abs(pose.y - pb[name].y) < 5e-4
+
+
 def _gray(data: bytes) -> np.ndarray:
     """A JPEG's grayscale pixels."""
     return cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)

@@ -134,6 +134,17 @@ def test_odometry_fuses_bridges_a_covered_marker_and_rejects_bad_rows(
     assert {by_key[(n, "r1")]["source"] for n in range(FRAMES)} == {"fused"}
 
 
+def test_called_from_python_it_returns(scene, tmp_path: Path) -> None:
+    """As a program `arena track` ends its process at once when done; called with arguments
+    from Python (a benchmark runs it so) it returns its exit code and the caller goes on."""
+    from arena.__main__ import main
+
+    out = tmp_path / "poses.jsonl"
+    config = str(scene.root / "arena.toml")
+    assert main(["track", str(scene.frames), "--config", config, "--out", str(out)]) == 0
+    assert len(_lines(out)) == 3 * FRAMES
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [

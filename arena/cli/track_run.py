@@ -210,33 +210,45 @@ async def _frames(source: FrameSource) -> AsyncGenerator[Frame, None]:
 async def _decoded(
     frames: AsyncGenerator[Frame, None], ahead: int = 1
 ) -> AsyncIterator[tuple[Frame, np.ndarray | None]]:
-    """The frames with their grayscale pixels, read and decoded in a thread up to `ahead` frames
-    before the one taken (1 for a live source, whose next frame should be the newest)."""
+    """The frames with their grayscale pixels, read in order and decoded in threads, up to
+    `ahead` frames before the one taken (1 for a live source, whose next frame should be the
+    newest). Frames decode side by side: decoding a 1080p JPEG takes longer than locating
+    markers in it between full searches, so one decoding thread kept the locating one waiting.
+    """
     slots = asyncio.Semaphore(ahead)
-    decoded: asyncio.Queue[tuple[Frame, np.ndarray | None] | Exception | None] = asyncio.Queue()
+    decoding: asyncio.Queue[
+        tuple[Frame, asyncio.Future[tuple[np.ndarray | None, float]]] | Exception | None
+    ] = asyncio.Queue()
+    loop = asyncio.get_running_loop()
 
     async def produce() -> None:
-        """Fetch and decode frames while a slot is free; None at the end, or the error."""
+        """Fetch frames and start decoding them while a slot is free; None at the end, or the
+        error."""
         try:
             while True:
                 await slots.acquire()
                 frame = await anext(frames, None)
                 if frame is None:
                     break
-                gray, _ = await asyncio.to_thread(decode_gray, frame)
-                decoded.put_nowait((frame, gray))
+                decoding.put_nowait((frame, loop.run_in_executor(None, decode_gray, frame)))
         except Exception as err:  # raised where the frames are taken
-            decoded.put_nowait(err)
+            decoding.put_nowait(err)
             return
-        decoded.put_nowait(None)
+        decoding.put_nowait(None)
 
     producer = start_task(produce(), "arena-track-decode")
     try:
-        while (item := await decoded.get()) is not None:
+        while (item := await decoding.get()) is not None:
             if isinstance(item, Exception):
                 raise item
+            frame, pending = item
+            gray, _ = await pending
             slots.release()
-            yield item
+            yield frame, gray
     finally:
         await stop_tasks(producer)
+        while not decoding.empty():  # decodes still running end in their threads; not awaited
+            left = decoding.get_nowait()
+            if isinstance(left, tuple):
+                left[1].cancel()
         await frames.aclose()

@@ -17,7 +17,8 @@ import cv2
 import numpy as np
 
 from arena.model.dictionaries import get_dictionary
-from arena.vision.edges import refine_by_edges
+from arena.vision.cells import CellReader
+from arena.vision.edges import fit_edges, refine_by_edges
 from arena.vision.mosaic import Mosaic
 
 # OpenCV's CORNER_REFINE_APRILTAG corners minus this are in OpenCV's pixel-centre convention.
@@ -96,6 +97,7 @@ class MarkerDetector:
         self._mosaic = Mosaic()
         self._mosaic_params = detector_parameters()
         self._mosaic_detector = cv2.aruco.ArucoDetector(self.dictionary, self._mosaic_params)
+        self._reader = CellReader(self.dictionary)
 
     def search(self, gray: np.ndarray, scale: float = 1.0) -> list[Detection]:
         """Search a whole image; corners are mapped to full resolution by `scale`."""
@@ -156,6 +158,27 @@ class MarkerDetector:
             for i, det in zip(unchanged, fallback, strict=True):
                 fitted[i] = det.corners
         return [Detection(d.marker_id, q) for d, q in zip(detections, fitted, strict=True)]
+
+    def follow(
+        self, gray: np.ndarray, expected: list[Detection]
+    ) -> tuple[list[Detection], list[Detection]]:
+        """Markers found again near where they are `expected`, without a search: each quad is
+        fitted to the edges around it (the two passes of `refine`) and kept if its cells still
+        read as its id. Returns those found and those to search for (as they were expected).
+
+        A marker moves a fraction of a cell between frames; from where its motion puts it the
+        first pass's profiles (0.7 cell either side) still cross its edges.
+        """
+        if not expected:
+            return [], []
+        quads = np.array([d.corners for d in expected])
+        ids = [d.marker_id for d in expected]
+        centred, first = fit_edges(gray, quads, self._cells, samples=16)
+        fitted, second = fit_edges(gray, centred, self._cells)
+        good = first & second & self._reader.reads_as(gray, fitted, ids)
+        found = [Detection(i, q) for i, q, ok in zip(ids, fitted, good, strict=True) if ok]
+        lost = [d for d, ok in zip(expected, good, strict=True) if not ok]
+        return found, lost
 
     def refine_subpix(self, gray: np.ndarray, detections: list[Detection]) -> list[Detection]:
         """Subpixel corner refinement on the full-resolution image (window from marker size)."""

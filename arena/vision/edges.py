@@ -77,10 +77,17 @@ def refine_by_edges(
     A quad whose fit fails, whose cells are under MIN_CELL_PX or whose corner would move by more
     than 3/4 of a cell (the profiles reach 0.7 cell) keeps its input.
     """
+    return fit_edges(gray, quads, cells, samples)[0]
+
+
+def fit_edges(
+    gray: np.ndarray, quads: np.ndarray, cells: int, samples: int = SAMPLES
+) -> tuple[np.ndarray, np.ndarray]:
+    """refine_by_edges' corners and, per quad, whether its four lines were fitted."""
     quads = np.ascontiguousarray(quads, dtype=np.float64).reshape(-1, 4, 2)
     out = quads.copy()
     if len(quads) == 0:
-        return out
+        return out, np.zeros(0, bool)
     sides = np.linalg.norm(quads - np.roll(quads, -1, axis=1), axis=2)  # (M, 4)
     cell = sides.mean(axis=1) / cells  # (M,)
     # Profile half-length: inside the one-cell black border, never reaching the data bits.
@@ -99,7 +106,7 @@ def refine_by_edges(
     )
     good &= (cell >= MIN_CELL_PX) & (moved < 0.75 * cell)
     out[good] = new[good]
-    return out
+    return out, good
 
 
 def _intersect(p: np.ndarray, u: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -115,6 +115,8 @@ class FrameProcessor:
         self._robots_seen: set[int] = set()  # robot markers the last search found
         self._last_full = FilteredDetections((), 0, 0, 0)
         self._recent: dict[int, tuple[Detection, int]] = {}
+        self._before: dict[int, tuple[Detection, int]] = {}  # the detection before the recent one
+        self._last_seq: int | None = None  # the frame the region search last ran on or searched
         self._models: dict[tuple[int, int], CameraModel] = {}
         self._half: np.ndarray | None = None
         self.world: WorldFrame | None = None
@@ -295,9 +297,10 @@ class FrameProcessor:
         was a full one.
         """
         self._since_full += 1
+        previous, self._last_seq = self._last_seq, seq
         recent = [d for d, when in self._recent.values() if 0 <= seq - when <= RECOVER_FRAMES]
         if recent and self._since_full < self._full_search_every and not self._missed:
-            found = self.detector.refine(gray, self._search_around(gray, recent))
+            found = self._find_recent(gray, seq, previous)
             robots = self._robots.keys() & {d.marker_id for d in found}
             self._missed = bool(self._robots_seen - robots)
             self._robots_seen = robots
@@ -330,6 +333,37 @@ class FrameProcessor:
             duplicated=last.duplicated,
         )
 
+    def _find_recent(self, gray: np.ndarray, seq: int, previous: int | None) -> list[Detection]:
+        """The recent markers in this frame: those of the previous frame followed to where their
+        motion puts them (no search: ~1.5 ms less a frame), the others and those not found
+        there searched for around where they were last seen."""
+        followed: list[Detection] = []
+        lost: list[Detection] = []
+        expected: list[Detection] = []
+        for marker_id, (det, when) in self._recent.items():
+            if not 0 <= seq - when <= RECOVER_FRAMES:
+                continue
+            if when == previous:
+                expected.append(self._expected(marker_id, det, when, seq))
+            else:
+                lost.append(det)
+        followed, missed = self.detector.follow(gray, expected)
+        lost += [self._recent[d.marker_id][0] for d in missed]
+        if not lost:
+            return followed
+        have = {d.marker_id for d in followed}
+        searched = self.detector.refine(gray, self._search_around(gray, lost))
+        return followed + [d for d in searched if d.marker_id not in have]
+
+    def _expected(self, marker_id: int, det: Detection, when: int, seq: int) -> Detection:
+        """Where the marker seen at frame `when` is at frame `seq`, moving as it did (each
+        corner at its last velocity: turning too, to first order)."""
+        before = self._before.get(marker_id)
+        if before is None or not 0 < when - before[1] <= 2 or seq <= when:
+            return det
+        step = (det.corners - before[0].corners) / (when - before[1])
+        return Detection(marker_id, det.corners + step * (seq - when))
+
     def _search_around(self, gray: np.ndarray, recent: list[Detection]) -> list[Detection]:
         """Search the half-size frame around `recent` markers only (one mosaic), skipping
         candidates under half the smallest of their sizes."""
@@ -344,11 +378,15 @@ class FrameProcessor:
     def _remember(self, markers: tuple[Detection, ...], seq: int) -> None:
         """Keep each marker's latest detection for the region searches."""
         for det in markers:
+            last = self._recent.get(det.marker_id)
+            if last is not None and last[1] < seq:
+                self._before[det.marker_id] = last
             self._recent[det.marker_id] = (det, seq)
         for marker_id in [
             m for m, (_, when) in self._recent.items() if not 0 <= seq - when <= RECOVER_FRAMES
         ]:
             del self._recent[marker_id]
+            self._before.pop(marker_id, None)
 
     def _search_full(self, gray: np.ndarray) -> list[Detection]:
         """Search the half-size frame, refine at full resolution."""

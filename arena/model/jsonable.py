@@ -12,10 +12,22 @@ if TYPE_CHECKING:
     from arena.model.types import Pose2D
 
 
+# Each dataclass's field names, looked up once: `dataclasses.fields` builds its tuple on every
+# call, and every pose of every `/state` diff passes through here.
+_FIELD_NAMES: dict[type, tuple[str, ...]] = {}
+_PLAIN = (str, int, bool, type(None))
+
+
 def to_jsonable(value: Any) -> Any:
     """Plain JSON data: dataclasses to dicts, datetimes to ISO 8601, NaN to None, UUIDs to str."""
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: to_jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    kind = type(value)
+    if kind is float:
+        return round(value, 6) if math.isfinite(value) else None
+    if kind in _PLAIN:
+        return value
+    names = _FIELD_NAMES.get(kind) or _dataclass_fields(value)
+    if names:
+        return {name: to_jsonable(getattr(value, name)) for name in names}
     if isinstance(value, enum.Enum):
         return value.value
     if isinstance(value, datetime):
@@ -29,6 +41,14 @@ def to_jsonable(value: Any) -> Any:
     if value is None or isinstance(value, str | int | bool):
         return value
     return str(value)
+
+
+def _dataclass_fields(value: Any) -> tuple[str, ...]:
+    """A dataclass instance's field names (remembered for its type); () for anything else."""
+    if not dataclasses.is_dataclass(value) or isinstance(value, type):
+        return ()
+    names = _FIELD_NAMES[type(value)] = tuple(f.name for f in dataclasses.fields(value))
+    return names
 
 
 def tracked_pose_fields(

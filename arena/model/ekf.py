@@ -46,9 +46,12 @@ class Verdict(StrEnum):
     IGNORED = "ignored"
 
 
-@dataclass(frozen=True, slots=True, eq=False)
-class Estimate:
-    """The filter's belief at one instant: pose, body speeds and covariance of (x, y, yaw, v, w)."""
+class Estimate(NamedTuple):
+    """The filter's belief at one instant: pose, body speeds and covariance of (x, y, yaw, v, w).
+
+    A named tuple, not a frozen dataclass, for the same reason as _State: the tracker asks for
+    one or two per camera pose.
+    """
 
     t: float
     pose: Pose2D

@@ -135,6 +135,8 @@ class Tracker:
         newest capture time: each carried there along the track's motion, weighted by its
         expected error (arena.model.fusion). A camera that stopped seeing the robot drops out.
         """
+        if len(track.by_camera) == 1:  # one camera sees the robot: nothing to fuse
+            return next(iter(track.by_camera.values()))
         newest = max(track.by_camera.values(), key=lambda m: m.t)
         near = [m for m in track.by_camera.values() if newest.t - m.t <= FUSE_WINDOW_S]
         if len(near) == 1:

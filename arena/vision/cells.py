@@ -60,8 +60,8 @@ class CellReader:
         ).astype(np.float64)
         n = self._cells * self._cells
         cells, margin = values[:, :n], values[:, n:]
-        black = np.median(cells[:, self._border], axis=1)
-        white = np.median(margin, axis=1)
+        black = _middle(cells[:, self._border])
+        white = _middle(margin)
         threshold = (black + white) / 2.0
         light = cells > threshold[:, None]
         border_ok = light[:, self._border].sum(axis=1) <= _BORDER_ERRORS
@@ -78,3 +78,10 @@ class CellReader:
             bits = cv2.aruco.Dictionary.getBitsFromByteList(packed, self._size).ravel() > 0
             self._bits[marker_id] = bits
         return bits
+
+
+def _middle(values: np.ndarray) -> np.ndarray:
+    """Each row's middle value (its median, near enough; np.median's machinery costs more than
+    the sort of a few dozen values)."""
+    middle: np.ndarray = np.sort(values, axis=1)[:, values.shape[1] // 2]
+    return middle

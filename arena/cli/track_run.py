@@ -3,9 +3,14 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
+import os
+import sys
+import threading
 from collections import Counter, defaultdict
 from collections.abc import AsyncGenerator, AsyncIterator
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
@@ -214,12 +219,20 @@ async def _decoded(
     `ahead` frames before the one taken (1 for a live source, whose next frame should be the
     newest). Frames decode side by side: decoding a 1080p JPEG takes longer than locating
     markers in it between full searches, so one decoding thread kept the locating one waiting.
+    Decoding ahead, those threads run at a lower priority than the one locating, which takes
+    the frames in order: on two cores three busy threads had the locating one wait for a core
+    half the time, and the decoders, a few frames ahead, can wait.
     """
     slots = asyncio.Semaphore(ahead)
     decoding: asyncio.Queue[
         tuple[Frame, asyncio.Future[tuple[np.ndarray | None, float]]] | Exception | None
     ] = asyncio.Queue()
     loop = asyncio.get_running_loop()
+    decoders = ThreadPoolExecutor(
+        ahead,
+        thread_name_prefix="arena-track-decode",
+        initializer=_lower_priority if ahead > 1 else None,
+    )
 
     async def produce() -> None:
         """Fetch frames and start decoding them while a slot is free; None at the end, or the
@@ -230,7 +243,7 @@ async def _decoded(
                 frame = await anext(frames, None)
                 if frame is None:
                     break
-                decoding.put_nowait((frame, loop.run_in_executor(None, decode_gray, frame)))
+                decoding.put_nowait((frame, loop.run_in_executor(decoders, decode_gray, frame)))
         except Exception as err:  # raised where the frames are taken
             decoding.put_nowait(err)
             return
@@ -251,4 +264,20 @@ async def _decoded(
             left = decoding.get_nowait()
             if isinstance(left, tuple):
                 left[1].cancel()
+        decoders.shutdown(wait=False, cancel_futures=True)
         await frames.aclose()
+
+
+_DECODER_NICENESS = 10  # CFS gives a nice-0 thread ~9x the CPU of a nice-10 one
+
+
+def _lower_priority() -> None:
+    """Lower the calling thread's scheduling priority (Linux, where a thread has its own nice
+    value; elsewhere setpriority's "process" would be the whole process or another one)."""
+    if sys.platform != "linux":
+        return
+    tid = threading.get_native_id()
+    with contextlib.suppress(OSError):  # not allowed here: decode at the same priority
+        os.setpriority(
+            os.PRIO_PROCESS, tid, os.getpriority(os.PRIO_PROCESS, tid) + _DECODER_NICENESS
+        )

@@ -43,6 +43,9 @@ _LOGGER = logging.getLogger(__name__)
 
 # A marker unseen for this many frames is no longer looked for around its last position.
 RECOVER_FRAMES = 15
+# A marker's motion is taken from its last two detections if they are at most this many frames
+# apart; further apart (it was lost in between) it is expected where it was last seen.
+MOTION_FRAMES = 2
 # Every this many frames the whole frame is searched (new markers); in between only around the
 # markers seen recently. A new robot is found within this many frames (1/6 s at 30 fps).
 FULL_SEARCH_EVERY = 5
@@ -116,7 +119,7 @@ class FrameProcessor:
         self._last_full = FilteredDetections((), 0, 0, 0)
         self._recent: dict[int, tuple[Detection, int]] = {}
         self._before: dict[int, tuple[Detection, int]] = {}  # the detection before the recent one
-        self._last_seq: int | None = None  # the frame the region search last ran on or searched
+        self._last_seq: int | None = None  # the frame _detect last ran on
         self._models: dict[tuple[int, int], CameraModel] = {}
         self._half: np.ndarray | None = None
         self.world: WorldFrame | None = None
@@ -337,7 +340,6 @@ class FrameProcessor:
         """The recent markers in this frame: those of the previous frame followed to where their
         motion puts them (no search: ~1.5 ms less a frame), the others and those not found
         there searched for around where they were last seen."""
-        followed: list[Detection] = []
         lost: list[Detection] = []
         expected: list[Detection] = []
         for marker_id, (det, when) in self._recent.items():
@@ -359,7 +361,7 @@ class FrameProcessor:
         """Where the marker seen at frame `when` is at frame `seq`, moving as it did (each
         corner at its last velocity: turning too, to first order)."""
         before = self._before.get(marker_id)
-        if before is None or not 0 < when - before[1] <= 2 or seq <= when:
+        if before is None or not 0 < when - before[1] <= MOTION_FRAMES or seq <= when:
             return det
         step = (det.corners - before[0].corners) / (when - before[1])
         return Detection(marker_id, det.corners + step * (seq - when))

@@ -220,8 +220,8 @@ async def _decoded(
     newest). Frames decode side by side: decoding a 1080p JPEG takes longer than locating
     markers in it between full searches, so one decoding thread kept the locating one waiting.
     Decoding ahead, those threads run at a lower priority than the one locating, which takes
-    the frames in order: on two cores three busy threads had the locating one wait for a core
-    half the time, and the decoders, a few frames ahead, can wait.
+    the frames in order: on two cores, among three busy threads, its frames took half as long
+    again as in one thread alone, and the decoders, a few frames ahead, can wait.
     """
     slots = asyncio.Semaphore(ahead)
     decoding: asyncio.Queue[

@@ -36,7 +36,8 @@ class CellReader:
                 np.stack([np.full(cells, cells + _MARGIN_CELLS), centre], axis=1),
             ]
         )
-        self._points = np.concatenate([grid, outside])  # (P, 2) in cell units
+        points = np.concatenate([grid, outside])  # (P, 2) in cell units
+        self._points = np.concatenate([points, np.ones((len(points), 1))], axis=1)  # homogeneous
         ring = np.zeros((cells, cells), bool)
         ring[[0, -1], :] = ring[:, [0, -1]] = True
         self._border = ring.ravel()
@@ -49,11 +50,10 @@ class CellReader:
         """Per (M, 4, 2) quad: whether its cells read exactly as marker `ids[i]`, upright."""
         if not ids:
             return np.zeros(0, bool)
-        homogeneous = np.concatenate([self._points, np.ones((len(self._points), 1))], axis=1)
         homographies = np.array(
             [cv2.getPerspectiveTransform(self._square, q.astype(np.float32)) for q in quads]
         )
-        mapped = np.einsum("mij,pj->mpi", homographies, homogeneous)
+        mapped = np.einsum("mij,pj->mpi", homographies, self._points)
         xy = (mapped[..., :2] / mapped[..., 2:]).astype(np.float32)  # (M, P, 2)
         values = cv2.remap(
             gray, xy[..., 0], xy[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE

@@ -148,10 +148,7 @@ class MarkerDetector:
         if not detections:
             return []
         quads = np.array([d.corners for d in detections])
-        # Two passes: the second samples profiles centred on the edges the first, coarser one
-        # found, so the black and white levels come from the flat parts on both sides.
-        centred = refine_by_edges(gray, quads, self._cells, samples=16)
-        fitted = refine_by_edges(gray, centred, self._cells)
+        fitted, _ = self._fit_twice(gray, quads)
         unchanged = np.flatnonzero(np.all(fitted == quads, axis=(1, 2))).tolist()
         if unchanged:
             fallback = self.refine_subpix(gray, [detections[i] for i in unchanged])
@@ -171,14 +168,21 @@ class MarkerDetector:
         """
         if not expected:
             return [], []
-        quads = np.array([d.corners for d in expected])
         ids = [d.marker_id for d in expected]
-        centred, first = fit_edges(gray, quads, self._cells, samples=16)
-        fitted, second = fit_edges(gray, centred, self._cells)
-        good = first & second & self._reader.reads_as(gray, fitted, ids)
+        fitted, good = self._fit_twice(gray, np.array([d.corners for d in expected]))
+        good &= self._reader.reads_as(gray, fitted, ids)
         found = [Detection(i, q) for i, q, ok in zip(ids, fitted, good, strict=True) if ok]
         lost = [d for d, ok in zip(expected, good, strict=True) if not ok]
         return found, lost
+
+    def _fit_twice(self, gray: np.ndarray, quads: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Edge fits in two passes, and per quad whether both fitted: the second samples
+        profiles centred on the edges the first, coarser one found, so the black and white
+        levels come from the flat parts on both sides."""
+        centred, first = fit_edges(gray, quads, self._cells, samples=16)
+        fitted, second = fit_edges(gray, centred, self._cells)
+        both: np.ndarray = first & second
+        return fitted, both
 
     def refine_subpix(self, gray: np.ndarray, detections: list[Detection]) -> list[Detection]:
         """Subpixel corner refinement on the full-resolution image (window from marker size)."""

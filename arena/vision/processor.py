@@ -301,9 +301,11 @@ class FrameProcessor:
         """
         self._since_full += 1
         previous, self._last_seq = self._last_seq, seq
-        recent = [d for d, when in self._recent.values() if 0 <= seq - when <= RECOVER_FRAMES]
+        recent = [
+            (d, when) for d, when in self._recent.values() if 0 <= seq - when <= RECOVER_FRAMES
+        ]
         if recent and self._since_full < self._full_search_every and not self._missed:
-            found = self._find_recent(gray, seq, previous)
+            found = self._find_recent(gray, recent, seq, previous)
             robots = self._robots.keys() & {d.marker_id for d in found}
             self._missed = bool(self._robots_seen - robots)
             self._robots_seen = robots
@@ -312,7 +314,7 @@ class FrameProcessor:
         self._missed = False
         found = self._search_full(gray)
         seen = {d.marker_id for d in found}
-        lost = [d for d in recent if d.marker_id not in seen and d.marker_id in self._robots]
+        lost = [d for d, _ in recent if d.marker_id not in seen and d.marker_id in self._robots]
         if lost:
             again = self.detector.search_regions(gray, regions_around(lost, gray.shape))
             found += self.detector.refine(gray, [d for d in again if d.marker_id not in seen])
@@ -336,19 +338,19 @@ class FrameProcessor:
             duplicated=last.duplicated,
         )
 
-    def _find_recent(self, gray: np.ndarray, seq: int, previous: int | None) -> list[Detection]:
-        """The recent markers in this frame: those of the previous frame followed to where their
-        motion puts them (no search: ~1.5 ms less a frame), the others and those not found
-        there searched for around where they were last seen."""
-        lost: list[Detection] = []
-        expected: list[Detection] = []
-        for marker_id, (det, when) in self._recent.items():
-            if not 0 <= seq - when <= RECOVER_FRAMES:
-                continue
-            if when == previous:
-                expected.append(self._expected(marker_id, det, when, seq))
-            else:
-                lost.append(det)
+    def _find_recent(
+        self,
+        gray: np.ndarray,
+        recent: list[tuple[Detection, int]],
+        seq: int,
+        previous: int | None,
+    ) -> list[Detection]:
+        """The `recent` markers (each with the frame it was last seen in) in this frame: those
+        of the previous frame followed to where their motion puts them (no search: ~1.5 ms less
+        a frame), the others and those not found there searched for around where they were last
+        seen."""
+        expected = [self._expected(d, when, seq) for d, when in recent if when == previous]
+        lost = [d for d, when in recent if when != previous]
         followed, missed = self.detector.follow(gray, expected)
         lost += [self._recent[d.marker_id][0] for d in missed]
         if not lost:
@@ -357,14 +359,14 @@ class FrameProcessor:
         searched = self.detector.refine(gray, self._search_around(gray, lost))
         return followed + [d for d in searched if d.marker_id not in have]
 
-    def _expected(self, marker_id: int, det: Detection, when: int, seq: int) -> Detection:
+    def _expected(self, det: Detection, when: int, seq: int) -> Detection:
         """Where the marker seen at frame `when` is at frame `seq`, moving as it did (each
         corner at its last velocity: turning too, to first order)."""
-        before = self._before.get(marker_id)
+        before = self._before.get(det.marker_id)
         if before is None or not 0 < when - before[1] <= MOTION_FRAMES or seq <= when:
             return det
         step = (det.corners - before[0].corners) / (when - before[1])
-        return Detection(marker_id, det.corners + step * (seq - when))
+        return Detection(det.marker_id, det.corners + step * (seq - when))
 
     def _search_around(self, gray: np.ndarray, recent: list[Detection]) -> list[Detection]:
         """Search the half-size frame around `recent` markers only (one mosaic), skipping

@@ -5,18 +5,21 @@ from __future__ import annotations
 import csv
 import json
 import math
+from concurrent.futures import Executor, Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
 import pytest
 
-from arena.config import ArenaConfig, load_config
+from arena.config import ArenaConfig, RobotConfig, load_config
 from arena.config.calibration import CalibrationError
 from arena.sim.overhead.occlusion import cover_marker
 from arena.sim.overhead.scenario import DISTRACTOR_ID, WrittenScene, benchmark_spec, write_scene
 from arena.vision.camera_model import CameraModel
+from arena.vision.detect import Detection
 from arena.vision.processor import FULL_SEARCH_EVERY, FrameProcessor, FrameResult, draw_overlay
 
 FRAMES = 6
@@ -133,16 +136,21 @@ def _robots(result: FrameResult) -> dict[str, tuple[float, float]]:
     return {p.robot: (p.pose.x, p.pose.y) for p in result.poses}
 
 
-def test_region_search_finds_a_new_robot_by_the_next_full_search(scene: Scene) -> None:
-    """A robot whose marker was never seen (covered until now) is found within the full search
-    interval, although the frames in between are searched only around known markers."""
+def _appearing(scene: Scene) -> tuple[RobotConfig, tuple[float, float], np.ndarray, np.ndarray]:
+    """The scene's last robot, where it is, the first frame with its marker covered and as is."""
     robot = scene.config.robots[-1]
     extrinsics = json.loads(scene.files.truth_json.read_text())["extrinsics"]
     x, y, _ = scene.truth[(0, robot.name)]
     model = CameraModel.load(scene.files.calibration)
     rvec, tvec = np.array(extrinsics["rvec"]), np.array(extrinsics["tvec"])
     hidden = _gray(cover_marker(scene.jpegs[0], x, y, robot.marker_height_m, model, rvec, tvec))
-    shown = _gray(scene.jpegs[0])
+    return robot, (x, y), hidden, _gray(scene.jpegs[0])
+
+
+def test_region_search_finds_a_new_robot_by_the_next_full_search(scene: Scene) -> None:
+    """A robot whose marker was never seen (covered until now) is found within the full search
+    interval, although the frames in between are searched only around known markers."""
+    robot, (x, y), hidden, shown = _appearing(scene)
     assert FULL_SEARCH_EVERY > 1  # the default searches regions in between
     for appear in range(2, 2 + FULL_SEARCH_EVERY):  # the marker appears at every phase
         proc = _processor(scene)
@@ -175,6 +183,142 @@ def test_region_search_finds_robots_that_jumped_in_the_next_frame(scene: Scene) 
         assert math.dist(again[name], place) < 1e-4
     # With everything found where it is now, the region search is back (and still finds it).
     assert _robots(regions.process_image(jumped, 8 / 30, 8)).keys() == expected.keys()
+
+
+class _Aside(Executor):
+    """Runs each submitted search in a real thread and keeps its future, so that a test can wait
+    for the searches of a frame before the next (deterministic), or never let them finish."""
+
+    def __init__(self, *, finish: bool = True, fail: int = 0) -> None:
+        self._pool = ThreadPoolExecutor(1)
+        self._finish = finish
+        self._fail = fail  # the first searches that raise
+        self.submitted: list[Future[Any]] = []
+
+    def submit(self, fn: Any, /, *args: Any, **kwargs: Any) -> Future[Any]:
+        future: Future[Any] = self._pool.submit(fn, *args, **kwargs) if self._finish else Future()
+        if len(self.submitted) < self._fail:
+            future = Future()
+            future.set_exception(RuntimeError("a bug in the search"))
+        self.submitted.append(future)
+        return future
+
+    def settle(self) -> None:
+        wait(self.submitted)
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        self._pool.shutdown(wait, cancel_futures=cancel_futures)
+
+
+def _aside(scene: Scene, aside: _Aside) -> FrameProcessor:
+    """A processor whose full searches run in `aside`; the worker's own detector then never
+    searches a whole frame once the world is locked."""
+    proc = _processor(scene)
+    proc.run_full_searches_in(aside)
+    return proc
+
+
+def _no_whole_frame_search(proc: FrameProcessor) -> list[int]:
+    """Record the worker detector's whole-frame searches (their image widths)."""
+    calls: list[int] = []
+    search = proc.detector.search
+
+    def counted(gray: np.ndarray, scale: float = 1.0) -> list[Detection]:
+        calls.append(gray.shape[1])
+        return search(gray, scale)
+
+    proc.detector.search = counted  # type: ignore[method-assign]
+    return calls
+
+
+def test_full_searches_aside_give_the_same_poses_and_find_a_new_robot(scene: Scene) -> None:
+    """With the full searches aside a frame waits for no whole-frame search, its poses are those
+    of the inline searches, and a robot that appears is found one frame later than inline."""
+    inline = _run(_processor(scene), scene)
+    robot, (x, y), hidden, shown = _appearing(scene)
+    aside = _Aside()
+    proc = _aside(scene, aside)
+    results = []
+    for n, data in enumerate(scene.jpegs):
+        results.append(proc.process_encoded(data, n / 30, n))
+        aside.settle()
+    for a, b in zip(inline[2:], results[2:], strict=True):
+        pa, pb = _robots(a), _robots(b)
+        assert pa.keys() == pb.keys() and len(pa) == len(scene.config.robots)
+        assert all(math.dist(pa[name], pb[name]) < 5e-4 for name in pa)
+    # Locked at frame 1; frame 2, with no marker seen yet, is searched whole in the worker.
+    for appear in range(3, 3 + FULL_SEARCH_EVERY):  # the marker appears at every phase
+        aside = _Aside()
+        proc = _aside(scene, aside)
+        for n in range(appear):
+            assert robot.name not in _robots(proc.process_image(hidden, n / 30, n))
+            aside.settle()
+        searched = _no_whole_frame_search(proc)
+        after = []
+        for n in range(appear, appear + 8):
+            after.append(proc.process_image(shown, n / 30, n))
+            aside.settle()
+        assert searched == []
+        first = next(i for i, r in enumerate(after) if robot.name in _robots(r))
+        assert first <= FULL_SEARCH_EVERY
+        assert all(robot.name in _robots(r) for r in after[first:])
+        assert math.dist(_robots(after[-1])[robot.name], (x, y)) < 0.005
+
+
+def test_frames_do_not_wait_for_a_full_search_aside(scene: Scene) -> None:
+    """A full search that never ends (a starved thread) holds up no frame, and no second one is
+    started beside it."""
+    aside = _Aside(finish=False)
+    proc = _aside(scene, aside)
+    results = [proc.process_encoded(data, n / 30, n) for n, data in enumerate(scene.jpegs)]
+    more = [proc.process_encoded(scene.jpegs[-1], 1.0 + n / 30, 10 + n) for n in range(12)]
+    assert len(aside.submitted) == 1
+    for res in results[2:] + more:
+        assert len(res.poses) == len(scene.config.robots)
+
+
+def test_a_failed_full_search_aside_is_logged_and_the_next_one_runs(
+    scene: Scene, caplog: pytest.LogCaptureFixture
+) -> None:
+    aside = _Aside(fail=2)
+    proc = _aside(scene, aside)
+    results = []
+    for n in range(5 * FULL_SEARCH_EVERY):
+        results.append(proc.process_encoded(scene.jpegs[n % FRAMES], n / 30, n))
+        aside.settle()
+    assert caplog.text.count("a full search failed") == 2
+    assert len(aside.submitted) >= 3
+    assert all(len(r.poses) == len(scene.config.robots) for r in results[2:])
+
+
+def test_duplicate_ids_are_both_ignored_with_the_full_searches_aside(scene: Scene) -> None:
+    """The aside search's count of a duplicated id stands as the inline one does."""
+    aside = _Aside()
+    proc = _aside(scene, aside)
+    for n, data in enumerate(scene.jpegs):
+        proc.process_encoded(data, n / 30, n)
+        aside.settle()
+    image = _gray(scene.jpegs[-1])
+    r1 = next(
+        o
+        for o in proc.process_image(image, 1.0, 99).observations
+        if o.marker_id == scene.config.robots[0].marker_id
+    )
+    box = np.array(r1.corners)
+    x0, y0 = (box.min(axis=0) - 25).astype(int)
+    x1, y1 = (box.max(axis=0) + 25).astype(int)
+    patch = image[y0:y1, x0:x1].copy()
+    image[40 : 40 + patch.shape[0], 40 : 40 + patch.shape[1]] = patch
+    results = []
+    for n in range(2 * FULL_SEARCH_EVERY + 2):
+        results.append(proc.process_image(image, 1.0, 100 + n))
+        aside.settle()
+    first = next(i for i, r in enumerate(results) if r.duplicate_ids)
+    assert first <= FULL_SEARCH_EVERY
+    for res in results[first:]:
+        assert res.duplicate_ids == 2
+        assert scene.config.robots[0].name not in {p.robot for p in res.poses}
+        assert len(res.poses) == len(scene.config.robots) - 1
 
 
 def test_corrupt_and_truncated_jpeg_are_reported(scene: Scene) -> None:

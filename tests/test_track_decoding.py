@@ -12,7 +12,8 @@ import cv2
 import numpy as np
 import pytest
 
-from arena.cli.track_run import _decoded, _lower_priority
+from arena.cli.track_run import _decoded
+from arena.threads import lower_priority
 from arena.vision.frames import Frame
 
 
@@ -44,7 +45,7 @@ def test_only_the_decoding_thread_is_lowered() -> None:
 
     def decoder() -> None:
         before = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
-        _lower_priority()
+        lower_priority()
         seen.append(os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) - before)
 
     thread = threading.Thread(target=decoder)

@@ -3,11 +3,7 @@
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import json
-import os
-import sys
-import threading
 from collections import Counter, defaultdict
 from collections.abc import AsyncGenerator, AsyncIterator
 from concurrent.futures import ThreadPoolExecutor
@@ -21,6 +17,7 @@ import numpy as np
 from arena.config import ArenaConfig, CameraConfig
 from arena.model.types import OdometrySample, RobotPose
 from arena.tasks import start_task, stop_tasks
+from arena.threads import background_executor
 from arena.tracking import Tracker
 from arena.tracking.odometry_csv import OdometryLog
 from arena.vision.camera_model import CameraModel
@@ -228,10 +225,10 @@ async def _decoded(
         tuple[Frame, asyncio.Future[tuple[np.ndarray | None, float]]] | Exception | None
     ] = asyncio.Queue()
     loop = asyncio.get_running_loop()
-    decoders = ThreadPoolExecutor(
-        ahead,
-        thread_name_prefix="arena-track-decode",
-        initializer=_lower_priority if ahead > 1 else None,
+    decoders = (
+        background_executor(ahead, "arena-track-decode")
+        if ahead > 1
+        else ThreadPoolExecutor(1, thread_name_prefix="arena-track-decode")
     )
 
     async def produce() -> None:
@@ -266,18 +263,3 @@ async def _decoded(
                 left[1].cancel()
         decoders.shutdown(wait=False, cancel_futures=True)
         await frames.aclose()
-
-
-_DECODER_NICENESS = 10  # CFS gives a nice-0 thread ~9x the CPU of a nice-10 one
-
-
-def _lower_priority() -> None:
-    """Lower the calling thread's scheduling priority (Linux, where a thread has its own nice
-    value; elsewhere setpriority's "process" would be the whole process or another one)."""
-    if sys.platform != "linux":
-        return
-    tid = threading.get_native_id()
-    with contextlib.suppress(OSError):  # not allowed here: decode at the same priority
-        os.setpriority(
-            os.PRIO_PROCESS, tid, os.getpriority(os.PRIO_PROCESS, tid) + _DECODER_NICENESS
-        )

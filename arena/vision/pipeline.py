@@ -16,6 +16,7 @@ import numpy as np
 from arena.config import ArenaConfig, CameraConfig
 from arena.model.types import CameraPose, JpegFrame
 from arena.tasks import start_task, stop_tasks
+from arena.threads import background_executor
 from arena.vision import edges
 from arena.vision.frames import Frame, FrameSource, LatestFrame, SourceStatus, decode_gray
 from arena.vision.preview import Preview
@@ -134,6 +135,7 @@ class CameraTask:
         self._latest: LatestFrame | None = None
         self._executor: ThreadPoolExecutor | None = None
         self._decoder: ThreadPoolExecutor | None = None
+        self._searcher: ThreadPoolExecutor | None = None
         self._tasks: list[asyncio.Task[None]] = []
         self._refresh = False
         self._done: deque[float] = deque()
@@ -181,6 +183,12 @@ class CameraTask:
         # The worker decodes and locates; the decoder decodes a frame that came while it was busy.
         self._executor = ThreadPoolExecutor(1, thread_name_prefix=f"camera {self.camera.name}")
         self._decoder = ThreadPoolExecutor(1, thread_name_prefix=f"decode {self.camera.name}")
+        # The whole-frame searches for new markers, below the worker: frames do not wait for them.
+        self._searcher = background_executor(1, f"search {self.camera.name}")
+        processor = self._processor
+        await asyncio.get_running_loop().run_in_executor(
+            self._executor, processor.run_full_searches_in, self._searcher
+        )
         # The edge fit's kernels load (or compile, the first time) ahead of the first frame, and
         # before start returns: what numba builds (about a second's worth of objects) then exists
         # when the server freezes start-up's objects out of the collector's full passes
@@ -199,10 +207,10 @@ class CameraTask:
         await stop_tasks(*tasks)
         if self._latest is not None:
             await self._latest.stop()
-        for executor in (self._executor, self._decoder):
+        for executor in (self._executor, self._decoder, self._searcher):
             if executor is not None:
                 await asyncio.to_thread(executor.shutdown, wait=True)
-        self._executor = self._decoder = None
+        self._executor = self._decoder = self._searcher = None
 
     def timings(self) -> tuple[FrameTiming, ...]:
         """The stage times of the last TIMINGS_KEPT processed frames, oldest first."""

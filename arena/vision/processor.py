@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import logging
 import time
-from concurrent.futures import Future
+from concurrent.futures import Executor, Future
 from dataclasses import dataclass
 
 import cv2
@@ -117,6 +117,9 @@ class FrameProcessor:
         self._missed = False  # a robot was missed in its region: search the whole next frame
         self._robots_seen: set[int] = set()  # robot markers the last search found
         self._last_full = FilteredDetections((), 0, 0, 0)
+        self._full_executor: Executor | None = None
+        self._aside_detector: MarkerDetector | None = None  # its own OpenCV detector object
+        self._full_pending: Future[list[Detection]] | None = None
         self._recent: dict[int, tuple[Detection, int]] = {}
         self._before: dict[int, tuple[Detection, int]] = {}  # the detection before the recent one
         self._last_seq: int | None = None  # the frame _detect last ran on
@@ -126,6 +129,22 @@ class FrameProcessor:
         self._refresh_requested = False
         self._frame_model: CameraModel | None = None  # the intrinsics of the last frame's size
         self._outline: tuple[WorldFrame, tuple[tuple[float, float], ...] | None] | None = None
+
+    def run_full_searches_in(self, executor: Executor | None) -> None:
+        """Run the whole-frame searches between tracked frames in `executor` (None: in the
+        processing thread, in the frame they search; call from the processing thread).
+
+        Aside, a frame with tracked markers waits only for them: the search's marker
+        candidates join a later frame, which looks for the new ones around where they were.
+        That frame's poses are the same, a new robot is seen a frame or two later, and the
+        frames that searched the whole frame are no longer the slow ones (the live path's
+        p99). Offline tracking keeps the searches in their frames: its output must not depend
+        on how threads ran.
+        """
+        self._full_executor = executor
+        self._full_pending = None
+        if executor is not None and self._aside_detector is None:
+            self._aside_detector = MarkerDetector(self.config.dictionary)
 
     def floor_outline(self) -> tuple[tuple[float, float], ...] | None:
         """The floor polygon this camera sees (world metres), once its world frame is locked."""
@@ -297,15 +316,17 @@ class FrameProcessor:
         full search. After a full search, robots seen in the last RECOVER_FRAMES frames but
         missed now are looked for again at full resolution around their last position (a
         blurred or badly lit marker the half-size search lost). Also says whether the search
-        was a full one.
+        was a full one (its counts of unknown and duplicated ids stand until the next).
         """
         self._since_full += 1
         previous, self._last_seq = self._last_seq, seq
         recent = [
             (d, when) for d, when in self._recent.values() if 0 <= seq - when <= RECOVER_FRAMES
         ]
-        if recent and self._since_full < self._full_search_every and not self._missed:
-            found = self._find_recent(gray, recent, seq, previous)
+        due = self._since_full >= self._full_search_every or self._missed
+        if recent and (not due or self._full_executor is not None):
+            candidates = self._full_aside(gray, due)
+            found = self._find_recent(gray, recent, seq, previous, candidates)
             robots = self._robots.keys() & {d.marker_id for d in found}
             self._missed = bool(self._robots_seen - robots)
             self._robots_seen = robots
@@ -320,6 +341,22 @@ class FrameProcessor:
             found += self.detector.refine(gray, [d for d in again if d.marker_id not in seen])
         self._robots_seen = self._robots.keys() & {d.marker_id for d in found}
         return found, True
+
+    def _full_aside(self, gray: np.ndarray, due: bool) -> list[Detection] | None:
+        """The candidates of the full search done aside since the last frame, if one is; a new
+        one started on this frame if it is due and none is running."""
+        pending, candidates = self._full_pending, None
+        if pending is not None and pending.done():
+            self._full_pending = None
+            try:
+                candidates = pending.result()
+            except Exception:  # a bug in one search must not end the camera's tracking
+                _LOGGER.exception("camera %s: a full search failed", self.camera.name)
+        if due and self._full_pending is None and self._full_executor is not None:
+            self._since_full = 0
+            self._missed = False
+            self._full_pending = self._full_executor.submit(self._search_half, gray)
+        return candidates
 
     def _filter(self, detections: list[Detection], full: bool) -> FilteredDetections:
         """The configured markers seen once. Between full searches unknown and duplicated
@@ -344,20 +381,34 @@ class FrameProcessor:
         recent: list[tuple[Detection, int]],
         seq: int,
         previous: int | None,
+        candidates: list[Detection] | None = None,
     ) -> list[Detection]:
         """The `recent` markers (each with the frame it was last seen in) in this frame: those
         of the previous frame followed to where their motion puts them (no search: ~1.5 ms less
         a frame), the others and those not found there searched for around where they were last
-        seen."""
+        seen. A full search's `candidates` from a frame before are searched for around where
+        it saw them, unless they are recent."""
         expected = [self._expected(d, when, seq) for d, when in recent if when == previous]
         lost = [d for d, when in recent if when != previous]
         followed, missed = self.detector.follow(gray, expected)
         lost += [self._recent[d.marker_id][0] for d in missed]
+        if candidates is not None:
+            lost += self._new_candidates(candidates, recent)
         if not lost:
             return followed
         have = {d.marker_id for d in followed}
         searched = self.detector.refine(gray, self._search_around(gray, lost))
         return followed + [d for d in searched if d.marker_id not in have]
+
+    def _new_candidates(
+        self, candidates: list[Detection], recent: list[tuple[Detection, int]]
+    ) -> list[Detection]:
+        """A full search's candidates that are new: wanted and not recent. Its counts of
+        unknown and duplicated ids become the standing ones."""
+        filtered = filter_configured(candidates, self._wanted)
+        self._last_full = filtered
+        known = {d.marker_id for d, _ in recent}
+        return [d for d in filtered.markers if d.marker_id not in known]
 
     def _expected(self, det: Detection, when: int, seq: int) -> Detection:
         """Where the marker seen at frame `when` is at frame `seq`, moving as it did (each
@@ -395,6 +446,14 @@ class FrameProcessor:
     def _search_full(self, gray: np.ndarray) -> list[Detection]:
         """Search the half-size frame, refine at full resolution."""
         return self.detector.refine(gray, self.detector.search(self._halve(gray), 2.0))
+
+    def _search_half(self, gray: np.ndarray) -> list[Detection]:
+        """The candidates of a search of the half-size frame, unrefined (in another thread:
+        its own half-size image, and the detector's OpenCV call alone)."""
+        assert self._aside_detector is not None
+        h, w = gray.shape[:2]
+        half = cv2.resize(gray, (w // 2, h // 2), interpolation=cv2.INTER_AREA)
+        return self._aside_detector.search(half, 2.0)
 
     def _half_buffer(self, gray: np.ndarray) -> tuple[np.ndarray, tuple[int, int]]:
         """The reused half-size buffer for `gray` and its (width, height)."""

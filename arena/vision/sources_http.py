@@ -4,7 +4,8 @@ A frame's capture time is its arrival less the camera's known `latency_s`, unles
 stamps it: an `X-Timestamp` header (on a stream part or a shot, in seconds) on the server's own
 clock, at most `MAX_STAMP_AGE_S` before arrival, is taken as the capture time (arena's simulated
 cameras send it; a stamp on any other clock, as from mjpg-streamer's wall clock, fails that check
-and arrival less `latency_s` is used).
+and arrival less `latency_s` is used). The arrival is when the kernel received the data that
+completed the frame (arena.vision.arrivals), or, where that is not known, when it was parsed.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from urllib.parse import urlsplit, urlunsplit
 import aiohttp
 
 from arena.model.backoff import Backoff
+from arena.vision.arrivals import ArrivalSockets
 from arena.vision.frames import Frame, FrameSource, SourceStatus, checked_latency
 from arena.vision.mjpeg import (
     SOI,
@@ -88,6 +90,9 @@ class _HttpSource(FrameSource):
         self.clock = clock
         self.latency_s = checked_latency(latency_s)
         self._seq = 0
+        # The kernel's receive times are on time.monotonic's clock: with another clock, the
+        # frames are stamped when parsed.
+        self._sockets = ArrivalSockets() if clock is time.monotonic else None
 
     def _session(self) -> aiohttp.ClientSession:
         """An HTTP session with connect and per-read timeouts (no total timeout)."""
@@ -95,17 +100,26 @@ class _HttpSource(FrameSource):
             total=None, sock_connect=CONNECT_TIMEOUT_S, sock_read=self.read_timeout
         )
         return aiohttp.ClientSession(
-            timeout=timeout, auto_decompress=False, read_bufsize=READ_BUFFER_BYTES
+            timeout=timeout,
+            auto_decompress=False,
+            read_bufsize=READ_BUFFER_BYTES,
+            connector=None if self._sockets is None else self._sockets.connector(),
         )
 
-    def _frame(self, data: bytes, stamp: float | None = None) -> Frame:
+    def _arrival(self) -> float | None:
+        """When the data just read arrived (the kernel's stamp of its last packet), if known."""
+        return None if self._sockets is None else self._sockets.arrival()
+
+    def _frame(self, data: bytes, stamp: float | None, arrival: float | None) -> Frame:
         """A frame of `data`, numbered, stamped with the camera's `stamp` if plausible, else
-        with its arrival less the camera's latency."""
+        with its arrival (now, unless known) less the camera's latency."""
         self._seq += 1
         now = self.clock()
         if stamp is not None and 0.0 <= now - stamp <= MAX_STAMP_AGE_S:
             return Frame(seq=self._seq, t=stamp, data=data, stamped=True)
-        return Frame(seq=self._seq, t=now - self.latency_s, data=data)
+        if arrival is None or arrival > now:
+            arrival = now
+        return Frame(seq=self._seq, t=arrival - self.latency_s, data=data)
 
     async def _retry_later(self, error: BaseException | str) -> None:
         """Go offline with `error`, then wait out the next backoff delay."""
@@ -135,13 +149,16 @@ class MjpegSource(_HttpSource):
                         parser = MultipartJpegParser(boundary_from_content_type(content_type))
                         counted = 0  # bad parts counted as they happen, not when the stream ends
                         async for chunk in response.content.iter_any():
+                            # Taken before the parts are handed on: another read may come
+                            # while the consumer awaits.
+                            arrival = self._arrival()
                             parts = parser.feed_parts(chunk)
                             self.bad_parts += parser.bad_parts - counted
                             counted = parser.bad_parts
                             for part in parts:
                                 self.backoff.reset()
                                 self._streaming()
-                                yield self._frame(part.data, part.timestamp)
+                                yield self._frame(part.data, part.timestamp, arrival)
                     await self._retry_later("stream ended")
                 except _NETWORK_ERRORS as err:
                     await self._retry_later(err)
@@ -163,13 +180,14 @@ class ShotSource(_HttpSource):
             while True:
                 try:
                     data, stamp = await self._fetch(session)
+                    arrival = self._arrival()
                 except _NETWORK_ERRORS as err:
                     await self._retry_later(err)
                     next_due = time.monotonic()
                     continue
                 self.backoff.reset()
                 self._streaming()
-                yield self._frame(data, stamp)
+                yield self._frame(data, stamp, arrival)
                 next_due += period
                 delay = next_due - time.monotonic()
                 if delay > 0:

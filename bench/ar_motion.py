@@ -58,16 +58,11 @@ from tests.view_kit import grab_view
 VIDEO_SCALE = 1.5  # view pixels per video pixel: 640x480 covering the 960x540 player view
 SWEEP = (-0.45, 0.25)  # headings (rad) the turn reverses at: the blue disc stays in view
 STANDING = (-0.35, -0.1, 0.15)  # headings stood at
-STEADY_S = 0.25
+STEADY_S = 0.25  # a frame this close to a reversal of the wheels is not of a steady turn
 ON_TIME_S = 0.002  # a robot-camera frame published this much past its latency is still on time
-# The rows of the view the disc crosses, 0.5 m ahead on the floor at any heading of the sweep
-# (shares of the height, from the top): read back alone, a third of the view.
-BAND = (
-    0.0,
-    0.4,
-    1.0,
-    0.9,
-)  # a frame this close to a reversal of the wheels is not of a steady turn
+# The part of the view the disc crosses, 0.5 m ahead on the floor at any heading of the sweep
+# (x0, y0, x1, y1 as shares of the view, from the top left): read back alone.
+BAND = (0.0, 0.4, 1.0, 0.9)
 
 
 def _say(*words: object) -> None:

@@ -3,7 +3,8 @@
 One scene: `arena demo`'s simulated arena through the real server (the overhead camera rendered
 live at 1080p 30 fps and located, the robots over TCP with their odometry, the video relay), the
 robot's own camera rendered at 640x480 15 fps and served like the IP Webcam app — without
-X-Timestamp, its frames published a constant `--latency` after capture and that latency
+X-Timestamp, its frames sent a constant `--latency` after capture by a process of their own
+(arena.sim.ipwebcam.relayed: a frame rendered too late for that is dropped) and that latency
 configured as the robot's `camera_latency_s`. /play in Chromium on robot2, which stands 0.5 m
 west of the painted blue disc, facing it, and turns on the spot to and fro at `--rate` deg/s
 through +-20 deg, then stands at four headings of the same sweep.
@@ -59,7 +60,7 @@ VIDEO_SCALE = 1.5  # view pixels per video pixel: 640x480 covering the 960x540 p
 SWEEP = (-0.45, 0.25)  # headings (rad) the turn reverses at: the blue disc stays in view
 STANDING = (-0.35, -0.1, 0.15)  # headings stood at
 STEADY_S = 0.25  # a frame this close to a reversal of the wheels is not of a steady turn
-ON_TIME_S = 0.002  # a robot-camera frame published this much past its latency is still on time
+ON_TIME_S = 0.002  # a robot-camera frame arriving this much past its latency is still on time
 # The part of the view the disc crosses, 0.5 m ahead on the floor at any heading of the sweep
 # (x0, y0, x1, y1 as shares of the view, from the top left): read back alone.
 BAND = (0.0, 0.4, 1.0, 0.9)
@@ -232,7 +233,8 @@ class Session:
 
 class Chain:
     """Every time and pose along the chain for robot2: each robot frame's true capture time,
-    when its camera published it, the relay's capture time for it, the FRAME_POSES around it
+    when it was rendered and when it reached the relay (the kernel's stamp: the phone process
+    sent it then, over loopback), the relay's capture time for it, the FRAME_POSES around it
     and the pose stamped; for `--log` also the overhead camera's poses, FRAME_POSES and POSES,
     against the simulator's truth. `ab`: the relay stamps every other frame without FRAME_POSES
     (from POSES at arrival, as before them), so one run compares both under the same load."""
@@ -244,7 +246,7 @@ class Chain:
         self.latency_s = latency_s
         robot = demo.sim.robots[1]
         self.name = robot.name
-        self.published: dict[int, tuple[float, float]] = {}  # JPEG hash -> capture t, published
+        self.rendered: dict[int, tuple[float, float]] = {}  # JPEG hash -> capture t, rendered
         self.frames: dict[float, dict] = {}  # the relay's capture time -> its robot_frame row
         bus = demo.app[BUS]
         for topic, kind in ((CAMERA_POSES, "camera"), (FRAME_POSES, "frame"), (POSES, "pose")):
@@ -253,8 +255,8 @@ class Chain:
         self._hook_relay(demo.app[RELAY])
 
     def _hook_camera(self, robot, capture) -> None:
-        """Each robot-camera frame's render (the tick it was drawn from) and publication."""
-        produce, publish = capture._produce, capture._publish
+        """Each robot-camera frame's render (the tick it was drawn from, when it was done)."""
+        produce, publish = capture._produce, capture._show
 
         def produced(t: float) -> bytes:
             tick = robot.pose_at  # the tick the renderer carries to t (read in this thread)
@@ -265,10 +267,10 @@ class Chain:
             return data
 
         def published(frame) -> None:
-            self.published[hash(frame.data)] = (frame.t, time.monotonic())
+            self.rendered[hash(frame.data)] = (frame.t, time.monotonic())
             publish(frame)
 
-        capture._produce, capture._publish = produced, published
+        capture._produce, capture._show = produced, published
 
     def _hook_relay(self, relay) -> None:
         """Each frame the relay stamps (and, A/B, every other one without FRAME_POSES)."""
@@ -305,13 +307,13 @@ class Chain:
                 around = [
                     (times[j], history._poses[j].yaw) for j in (i - 1, i) if 0 <= j < len(times)
                 ]
-            true_t, published_at = self.published.get(hash(data), (None, None))
+            true_t, rendered_at = self.rendered.get(hash(data), (None, None))
             row = {
                 "kind": "robot_frame",
                 "t": captured,
                 "arrival": arrival,
                 "true_t": true_t,
-                "published": published_at,
+                "rendered": rendered_at,
                 "mode": modes.pop(captured, "on"),
                 "pose": stream.header["pose"],
                 "yaw": (stream.header["pose"] or {}).get("yaw"),
@@ -328,12 +330,12 @@ class Chain:
         return self.frames.get(round(t, 6), {})
 
     def on_time(self, frame: dict) -> bool:
-        """Whether the camera published the frame at its configured latency (within 2 ms): the
-        constant latency the relay assumes. A later one is the simulator's render falling
-        behind, which no unstamped camera's receiver can see."""
-        if frame.get("true_t") is None or frame.get("published") is None:
+        """Whether the frame reached the relay at its configured latency (within 2 ms): the
+        constant latency the relay assumes. A later one is the simulated phone falling behind,
+        which no unstamped camera's receiver can see."""
+        if frame.get("true_t") is None or frame.get("arrival") is None:
             return False
-        return frame["published"] - frame["true_t"] - self.latency_s <= ON_TIME_S
+        return frame["arrival"] - frame["true_t"] - self.latency_s <= ON_TIME_S
 
     def _pose(self, kind: str, p) -> None:
         if p.robot == self.name:
@@ -349,8 +351,8 @@ class Chain:
         """Each time along the chain against the simulator's truth, in ms. For the overhead
         camera's poses, FRAME_POSES and POSES in steady turning: the yaw error over the true turn
         rate (+: the pose is of a later moment than its time says). For each robot frame: the
-        relay's capture time less the true one, split into how late the camera published it
-        (past its latency) and how long after that the relay had it."""
+        relay's capture time less the true one, how late it reached the relay (past its
+        latency) and how long after its capture it had been rendered."""
         wheels = session.wheels
         offsets: dict[str, list[float]] = {"camera": [], "frame": [], "pose": []}
         for row in self.rows:
@@ -362,7 +364,7 @@ class Chain:
         frames = [
             r
             for r in self.rows
-            if r["kind"] == "robot_frame" and r["true_t"] is not None and r["published"]
+            if r["kind"] == "robot_frame" and r["true_t"] is not None and r["rendered"]
         ]
         return {
             **self._stamping(session),
@@ -372,11 +374,11 @@ class Chain:
             "robot_frame_capture_time_error_ms": _figures(
                 [(r["t"] - r["true_t"]) * 1e3 for r in frames], signed=True
             ),
-            "robot_frame_published_late_ms": _figures(
-                [(r["published"] - r["true_t"] - self.latency_s) * 1e3 for r in frames], True
+            "robot_frame_arrived_late_ms": _figures(
+                [(r["arrival"] - r["true_t"] - self.latency_s) * 1e3 for r in frames], True
             ),
-            "robot_frame_arrival_after_published_ms": _figures(
-                [(r["arrival"] - r["published"]) * 1e3 for r in frames], signed=True
+            "robot_frame_rendered_after_capture_ms": _figures(
+                [(r["rendered"] - r["true_t"]) * 1e3 for r in frames]
             ),
         }
 
@@ -451,7 +453,7 @@ async def run(args: argparse.Namespace, root: Path) -> dict[str, object]:
         fpv_stamps=False,
     )
     located_ms: list[float] = []
-    published_ms: list[float] = []
+    rendered_ms: list[float] = []
     async with async_playwright() as playwright:
         browser = await playwright.chromium.launch(
             executable_path=chromium_path(), headless=True, args=CHROMIUM_ARGS
@@ -467,18 +469,18 @@ async def run(args: argparse.Namespace, root: Path) -> dict[str, object]:
                 app[BUS].subscribe(
                     CAMERA_POSES, lambda p: located_ms.append((time.monotonic() - p.t) * 1e3)
                 )
-                # How late the robot's camera really publishes each frame after its capture: the
-                # latency is the configured one only while its render (a process of its own,
-                # below the server's priority) takes less than that.
+                # How long the robot's camera takes to render a frame after its capture: its
+                # phone sends it at the configured latency only when the render (a process of
+                # its own, below the server's priority) took less than that.
                 capture = demo.sim.cameras["robot2"].capture
                 assert capture is not None
-                publish = capture._publish
+                publish = capture._show
 
-                def published(frame) -> None:
-                    published_ms.append((time.monotonic() - frame.t) * 1e3)
+                def rendered(frame) -> None:
+                    rendered_ms.append((time.monotonic() - frame.t) * 1e3)
                     publish(frame)
 
-                capture._publish = published  # type: ignore[method-assign]
+                capture._show = rendered  # type: ignore[method-assign]
                 chain = Chain(demo, capture, args.latency, ab=args.frame_poses == "ab")
                 async with player_with_rings(demo, browser) as play:
                     session = Session(demo, play, args.rate)
@@ -511,7 +513,8 @@ async def run(args: argparse.Namespace, root: Path) -> dict[str, object]:
         "relay_waited": relay["waited"],
         "relay_waited_out": relay["waited_out"],
         "overhead_capture_to_located_ms": _figures(located_ms),
-        "robot_camera_capture_to_published_ms": _figures(published_ms),
+        "robot_camera_frames_rendered": capture.produced,
+        "robot_camera_capture_to_rendered_ms": _figures(rendered_ms),
         "load_average_1min": round(os.getloadavg()[0], 2),
     }
 

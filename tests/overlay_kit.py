@@ -204,7 +204,9 @@ async def player_with_rings(demo: RunningDemo, browser: Any) -> AsyncIterator[An
         # On a loaded machine its socket has been seen to close: connected again at once, its
         # player stays in the lobby, else the page's, alone and ready, starts a game.
         stay = asyncio.create_task(_stay_connected(other))
-        await demo.sim.cameras["robot1"].stop()  # its phone is off: only robot2's camera renders
+        # Its phone is off: only robot2's camera renders.
+        await demo.sim.phones["robot1"].stop()
+        await demo.sim.cameras["robot1"].stop()
         context = await browser.new_context(viewport=PLAYER)
         page = await context.new_page()
         await page.goto(f"{base}/")

@@ -311,9 +311,10 @@ class FrameProcessor:
         """Full search at half resolution, or a search around recently seen markers.
 
         The region search runs between full searches (at most `full_search_every` - 1 frames in
-        a row): a new marker is found by the next full search. A robot seen in the last frame
-        but missed in its region (it jumped, or something covers it) makes the next frame a
-        full search. After a full search, robots seen in the last RECOVER_FRAMES frames but
+        a row), or on every frame with known markers while the full searches run aside: a new
+        marker is found by the next full search. A robot seen in the last frame but missed in
+        its region (it jumped, or something covers it) makes the next frame a full search (or
+        starts one aside). After a full search, robots seen in the last RECOVER_FRAMES frames but
         missed now are looked for again at full resolution around their last position (a
         blurred or badly lit marker the half-size search lost). Also says whether the search
         was a full one (its counts of unknown and duplicated ids stand until the next).

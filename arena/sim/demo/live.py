@@ -31,7 +31,8 @@ from arena.sim.demo.arena import (
 )
 from arena.sim.demo.cameras import FpvProcess, OverheadProcess
 from arena.sim.fpv.world import DEFAULT_LATENCY_S, world_from_config
-from arena.sim.ipwebcam.server import IpWebcamSim, StreamStyle
+from arena.sim.ipwebcam.relayed import RelayedCamera
+from arena.sim.ipwebcam.server import IpWebcamSim
 from arena.sim.overhead.live import LiveRobot, sim_robot_state
 from arena.sim.ports import free_port_block
 from arena_robot_clients.sim import DriveModel, SimRobot
@@ -80,7 +81,8 @@ class Demo:
     config: ArenaConfig
     robots: list[SimRobot]
     overheads: dict[str, IpWebcamSim]  # the overhead cameras by name, in config order
-    cameras: dict[str, IpWebcamSim]  # each robot's own camera
+    cameras: dict[str, IpWebcamSim]  # each robot's own camera, as rendered
+    phones: dict[str, RelayedCamera]  # and as its phone sends it (the robots' camera URLs)
     renderers: dict[str, OverheadProcess]  # each overhead camera's renderer
     password: str
 
@@ -165,18 +167,20 @@ async def running_sim(options: DemoOptions) -> AsyncIterator[Demo]:
             stack.push_async_callback(overhead.stop)
             overheads[name] = overhead
         cameras: dict[str, IpWebcamSim] = {}
+        phones: dict[str, RelayedCamera] = {}
         for i in range(options.robots):
             name = f"robot{i + 1}"
-            cam = IpWebcamSim.live(
-                _fpv_producer(renderers, name),
-                fps=FPV_FPS,
-                latency_s=options.fpv_latency_s,
-                style=StreamStyle(stamps=options.fpv_stamps),
-            )
+            # Rendered here and stamped; sent `fpv_latency_s` after capture by a process of its
+            # own, as a phone sends them whatever the server's loop is doing.
+            cam = IpWebcamSim.live(_fpv_producer(renderers, name), fps=FPV_FPS)
             await cam.start()
             stack.push_async_callback(cam.stop)
             cameras[name] = cam
-        plan = demo_robots(options.robots, [c.url for c in cameras.values()])
+            phone = RelayedCamera(cam.url, options.fpv_latency_s, stamps=options.fpv_stamps)
+            await phone.start()
+            stack.push_async_callback(phone.stop)
+            phones[name] = phone
+        plan = demo_robots(options.robots, [p.url for p in phones.values()])
 
         folder = options.data_dir / "demo"
         folder.mkdir(parents=True, exist_ok=True)
@@ -224,7 +228,9 @@ async def running_sim(options: DemoOptions) -> AsyncIterator[Demo]:
         children: list[OverheadProcess | FpvProcess] = [*overhead_renderers.values(), fpv]
 
         async def stop_rendering() -> None:
-            """The cameras' captures first (a frame in flight is finished), then the children."""
+            """The phones, the cameras' captures (a frame in flight is finished), the children."""
+            for phone in phones.values():
+                await phone.stop()
             for camera in (*overheads.values(), *cameras.values()):
                 await camera.stop()
             await asyncio.gather(*(asyncio.to_thread(child.close) for child in children))
@@ -232,7 +238,7 @@ async def running_sim(options: DemoOptions) -> AsyncIterator[Demo]:
         stack.push_async_callback(stop_rendering)
         await asyncio.gather(*(asyncio.to_thread(child.start) for child in children))
         renderers.update({f"overhead {name}": r for name, r in overhead_renderers.items()}, fpv=fpv)
-        yield Demo(config, robots, overheads, cameras, overhead_renderers, password)
+        yield Demo(config, robots, overheads, cameras, phones, overhead_renderers, password)
 
 
 @contextlib.asynccontextmanager

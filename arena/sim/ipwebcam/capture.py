@@ -1,9 +1,11 @@
 """One camera capture shared by every viewer: a live producer rendered at a fixed rate on demand.
 
-The capture runs only while someone watches. Each frame is produced in a worker thread from the
-world as it is at the capture time (`produce(t)`, e.g. simulated robot poses at t, the middle of
-the exposure) and published `latency_s` after that time, like a phone whose frames reach the network a little after the exposure. Viewers get
-the latest frame only: a slow viewer skips frames, it never makes the capture queue them.
+The capture runs only while someone watches (`SharedCapture`, which the relayed capture of
+arena.sim.ipwebcam.relayed shares). Each frame is produced in a worker thread from the world as
+it is at the capture time (`produce(t)`, e.g. simulated robot poses at t, the middle of the
+exposure) and published `latency_s` after that time, like a phone whose frames reach the network
+a little after the exposure. Viewers get the latest frame only: a slow viewer skips frames, it
+never makes the capture queue them.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import logging
 import time
 from collections.abc import AsyncGenerator, Callable
 from dataclasses import dataclass
+from typing import Protocol
 
 from arena.tasks import start_task, stop_tasks
 
@@ -28,30 +31,36 @@ class CapturedFrame:
     t: float
 
 
-class LiveCapture:
-    """Calls `produce()` `fps` times a second while at least one viewer is subscribed."""
+class Capture(Protocol):
+    """What a camera serves its viewers from: a live capture, or a relayed one
+    (arena.sim.ipwebcam.relayed)."""
 
-    def __init__(
-        self,
-        produce: Callable[[float], bytes],
-        fps: float,
-        latency_s: float = 0.0,
-        on_frame: Callable[[int, float], None] | None = None,
-    ) -> None:
-        """A capture that is not running yet; `on_frame(seq, capture_time)` sees every frame."""
-        if not fps > 0 or not latency_s >= 0:
-            raise ValueError(f"need fps > 0 and latency_s >= 0, not {fps}, {latency_s}")
-        self._produce = produce
-        self.fps = fps
-        self.latency_s = latency_s
-        self._on_frame = on_frame
-        self._fresh = asyncio.Event()  # set, and replaced, on every published frame
-        self._task: asyncio.Task | None = None
+    latest: CapturedFrame | None
+    produced: int
+
+    @property
+    def viewers(self) -> int: ...
+
+    def frames(self) -> AsyncGenerator[CapturedFrame, None]: ...
+
+    async def snapshot(self) -> CapturedFrame: ...
+
+    async def stop(self) -> None: ...
+
+
+class SharedCapture:
+    """One capture for every viewer: `_run()` goes while at least one iterates `frames()`, and
+    each gets the latest frame `_show`n (a slow one skips frames, it never makes them queue)."""
+
+    _name = "capture"
+
+    def __init__(self) -> None:
+        self._fresh = asyncio.Event()  # set, and replaced, on every frame shown
+        self._task: asyncio.Task[None] | None = None
         self._viewers = 0
-        self._captured = 0
+        self._stops = 0  # viewers of an earlier run end when it stops
         self.latest: CapturedFrame | None = None
         self.produced = 0
-        self.failing = False  # the producer raised on its last call
 
     @property
     def viewers(self) -> int:
@@ -62,10 +71,11 @@ class LiveCapture:
         """Every new frame while the caller iterates (the latest one when it falls behind)."""
         self._viewers += 1
         if self._task is None or self._task.done():
-            self._task = start_task(self._run(), "live-capture")
+            self._task = start_task(self._run(), self._name)
         seen = self.latest.seq if self.latest is not None else 0
+        stops = self._stops
         try:
-            while True:
+            while stops == self._stops:
                 frame = self.latest
                 if frame is None or frame.seq <= seen:
                     await self._fresh.wait()
@@ -77,6 +87,52 @@ class LiveCapture:
             if self._viewers == 0:
                 await self.stop()
 
+    async def stop(self) -> None:
+        """Stop capturing; the viewers still iterating are ended (the camera stops)."""
+        self._stops += 1
+        self._wake()
+        task, self._task = self._task, None
+        await stop_tasks(task)
+
+    async def _run(self) -> None:
+        raise NotImplementedError
+
+    def _show(self, frame: CapturedFrame) -> None:
+        """Make a frame the latest and wake every viewer (unless the capture stopped meanwhile
+        or a later frame is out already)."""
+        if self._task is None or (self.latest is not None and self.latest.seq >= frame.seq):
+            return
+        self.latest = frame
+        self._wake()
+
+    def _wake(self) -> None:
+        fresh, self._fresh = self._fresh, asyncio.Event()
+        fresh.set()
+
+
+class LiveCapture(SharedCapture):
+    """Calls `produce()` `fps` times a second while at least one viewer is subscribed."""
+
+    _name = "live-capture"
+
+    def __init__(
+        self,
+        produce: Callable[[float], bytes],
+        fps: float,
+        latency_s: float = 0.0,
+        on_frame: Callable[[int, float], None] | None = None,
+    ) -> None:
+        """A capture that is not running yet; `on_frame(seq, capture_time)` sees every frame."""
+        if not fps > 0 or not latency_s >= 0:
+            raise ValueError(f"need fps > 0 and latency_s >= 0, not {fps}, {latency_s}")
+        super().__init__()
+        self._produce = produce
+        self.fps = fps
+        self.latency_s = latency_s
+        self._on_frame = on_frame
+        self._captured = 0
+        self.failing = False  # the producer raised on its last call
+
     async def snapshot(self) -> CapturedFrame:
         """The latest frame while capturing, otherwise one produced now (/shot.jpg, seq 0)."""
         if self._task is not None and self.latest is not None:
@@ -84,11 +140,6 @@ class LiveCapture:
         self.produced += 1
         t = time.monotonic()
         return CapturedFrame(0, await asyncio.to_thread(self._produce, t), t)
-
-    async def stop(self) -> None:
-        """Stop capturing (viewers still subscribed wait for frames that do not come)."""
-        task, self._task = self._task, None
-        await stop_tasks(task)
 
     async def _run(self) -> None:
         """Capture on absolute deadlines; a late frame is skipped, not queued."""
@@ -114,19 +165,11 @@ class LiveCapture:
                 self._on_frame(seq, t)
             wait = t + self.latency_s - time.monotonic()
             if wait > 0:
-                loop.call_later(wait, self._publish, CapturedFrame(seq, data, t))
+                loop.call_later(wait, self._show, CapturedFrame(seq, data, t))
             else:
-                self._publish(CapturedFrame(seq, data, t))
+                self._show(CapturedFrame(seq, data, t))
             due += period
             now = time.monotonic()
             if now > due:
                 due = now  # behind: start the next frame at once, do not catch up in a burst
             await asyncio.sleep(due - now)
-
-    def _publish(self, frame: CapturedFrame) -> None:
-        """Make a frame the latest and wake every viewer (unless the capture stopped meanwhile)."""
-        if self._task is None or (self.latest is not None and self.latest.seq >= frame.seq):
-            return
-        self.latest = frame
-        fresh, self._fresh = self._fresh, asyncio.Event()
-        fresh.set()

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 from aiohttp import web
 
-from arena.sim.ipwebcam.capture import LiveCapture
+from arena.sim.ipwebcam.capture import Capture, LiveCapture
 from arena.sim.ipwebcam.status import SettingError, WebcamSettings
 from arena.vision.mjpeg import jpeg_size
 
@@ -66,7 +66,7 @@ class IpWebcamSim:
         self._on_frame = on_frame
         self._runner: web.AppRunner | None = None
         self._epoch = time.monotonic()
-        self._capture: LiveCapture | None = None
+        self._capture: Capture | None = None
         self._settings: WebcamSettings | None = None
         self._sending = asyncio.Event()
         self._sending.set()
@@ -92,8 +92,17 @@ class IpWebcamSim:
         sim._capture = LiveCapture(produce, fps, latency_s, on_frame)
         return sim
 
+    @classmethod
+    def relayed(
+        cls, capture: Capture, fps: float = 15.0, style: StreamStyle | None = None
+    ) -> IpWebcamSim:
+        """A camera that serves `capture`'s frames (arena.sim.ipwebcam.relayed)."""
+        sim = cls(_no_sequence, fps, style)
+        sim._capture = capture
+        return sim
+
     @property
-    def capture(self) -> LiveCapture | None:
+    def capture(self) -> Capture | None:
         """The shared live capture, or None for a sequence of frames."""
         return self._capture
 
@@ -147,12 +156,13 @@ class IpWebcamSim:
         await self.stop()
 
     async def stop(self) -> None:
-        """Close every connection and stop listening."""
+        """Close every connection and stop listening (the capture first: a relayed one ends
+        its viewers, which would otherwise wait for its next frame)."""
+        if self._capture is not None:
+            await self._capture.stop()
         if self._runner is not None:
             await self._runner.cleanup()
             self._runner = None
-        if self._capture is not None:
-            await self._capture.stop()
 
     async def _current_jpeg(self) -> tuple[bytes, float]:
         """The frame the camera shows now and its capture time."""
@@ -235,7 +245,7 @@ class IpWebcamSim:
         return response
 
     async def _stream_live(
-        self, response: web.StreamResponse, delimiter: bytes, capture: LiveCapture
+        self, response: web.StreamResponse, delimiter: bytes, capture: Capture
     ) -> None:
         """Write the shared capture's frames as they come (the latest when behind)."""
         sent = 0
@@ -293,6 +303,11 @@ class IpWebcamSim:
             return
         for i in range(0, len(part), step):
             await response.write(part[i : i + step])
+
+
+def _no_sequence(index: int) -> bytes:
+    """The frame sequence of a camera that serves a capture (never read)."""
+    raise LookupError("this camera serves a capture, not a sequence")
 
 
 def _stamp(t: float) -> str:

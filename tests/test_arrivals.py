@@ -68,6 +68,18 @@ def test_a_socket_knows_when_the_data_it_read_arrived(read: str) -> None:
             assert before - SLACK_S <= arrival <= sent + SLACK_S
 
 
+def test_a_read_without_a_stamp_leaves_no_older_one() -> None:
+    stamps, client, peer = _pair()
+    with client, peer:
+        peer.sendall(b"x")
+        client.recv(16)
+        assert stamps.arrival() is not None
+        client.setsockopt(socket.SOL_SOCKET, 35, 0)  # SO_TIMESTAMPNS off: the kernel stamps none
+        peer.sendall(b"y")
+        assert client.recv(16) == b"y"
+        assert stamps.arrival() is None
+
+
 class _Camera(threading.Thread):
     """A camera on a plain socket: answers `/video` with a multipart stream and `/shot.jpg` with
     one JPEG, each part or shot sent only when `go` is set; `sent` holds when it was sent."""

@@ -14,6 +14,7 @@ asked for stamps: Linux turns stamping on a moment later (deferred work).
 
 from __future__ import annotations
 
+import platform
 import socket
 import struct
 import sys
@@ -25,9 +26,14 @@ import aiohttp
 if TYPE_CHECKING:
     from _typeshed import WriteableBuffer
 
-# Linux's value on every architecture Python runs on but alpha, mips, parisc and sparc (whose
-# socket module names it; Python 3.11's does not everywhere).
+# Python 3.11's socket module does not name it: Linux's generic value, which these machines use
+# (alpha, mips, parisc and sparc number their socket options apart: no stamps there).
 _SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)
+_GENERIC_MACHINES = {"x86_64", "amd64", "i386", "i686", "aarch64", "arm64", "armv7l", "armv6l",
+                     "riscv64", "ppc64le", "s390x"}  # fmt: skip
+_STAMPS = sys.platform == "linux" and (
+    hasattr(socket, "SO_TIMESTAMPNS") or platform.machine() in _GENERIC_MACHINES
+)
 _TIMESPEC = struct.Struct("@ll")  # the kernel's struct timespec: seconds, nanoseconds
 _ANCILLARY_BYTES = socket.CMSG_SPACE(_TIMESPEC.size)
 # A stamp older than this (or in the future) is not believed: the wall clock was set meanwhile.
@@ -41,7 +47,7 @@ class ArrivalSocket(socket.socket):
         super().__init__(family, kind, proto)
         self._stamps = stamps
         self.stamping = False
-        if sys.platform == "linux":
+        if _STAMPS:
             try:
                 self.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
             except OSError:
@@ -67,10 +73,12 @@ class ArrivalSocket(socket.socket):
         return count
 
     def _note(self, ancillary: list[tuple[int, int, bytes]]) -> None:
+        stamp = None  # a read without one leaves no older read's stamp behind
         for level, kind, data in ancillary:
             if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS:
                 seconds, nanoseconds = _TIMESPEC.unpack_from(data)
-                self._stamps.arrival_rt = seconds + nanoseconds * 1e-9
+                stamp = seconds + nanoseconds * 1e-9
+        self._stamps.arrival_rt = stamp
 
 
 class ArrivalSockets:

@@ -7,12 +7,15 @@ import os
 import resource
 import sys
 import time
+from collections.abc import Callable
+from functools import partial
 
 import aiohttp
 import pytest
 
 from arena.sim.ipwebcam.relayed import RelayedCamera, RelayedCapture
 from arena.sim.ipwebcam.server import IpWebcamSim, StreamStyle
+from arena.vision.frames import Frame
 from arena.vision.sources_http import MjpegSource
 from tests.camera_kit import take_frames
 from tests.polling import eventually
@@ -22,13 +25,21 @@ LATENCY_S = 0.1
 UNSTAMPED = StreamStyle(stamps=False)  # as the phone app
 
 
-def _stamped_upstream(captured: dict[bytes, float], produce=None) -> IpWebcamSim:  # type: ignore[no-untyped-def]
+def _stamped_upstream(
+    captured: dict[bytes, float], produce: Callable[[float], bytes] | None = None
+) -> IpWebcamSim:
     """The rendering camera: stamps each frame with its capture time, kept by its JPEG."""
     return IpWebcamSim.live(
         produce or Counter(),
         fps=20.0,
         on_frame=lambda seq, t: captured.__setitem__(JPEGS[(seq - 1) % len(JPEGS)], t),
     )
+
+
+def _captured(captured: dict[bytes, float], frame: Frame) -> float:
+    """When the frame was captured (its JPEG identifies it)."""
+    assert frame.data is not None
+    return captured[frame.data]
 
 
 async def test_a_phone_process_sends_each_frame_its_latency_after_capture_unstamped() -> None:
@@ -39,10 +50,11 @@ async def test_a_phone_process_sends_each_frame_its_latency_after_capture_unstam
     ):
         # The reader stamps each frame with the kernel's receive time (arena.vision.arrivals).
         frames = await take_frames(MjpegSource(phone.url + "/video"), 10, limit_s=20.0)
-        assert upstream.capture is not None
-        await eventually(lambda: upstream.capture.viewers == 0)  # it stops reading, too
+        rendering = upstream.capture
+        assert rendering is not None
+        await eventually(lambda: rendering.viewers == 0)  # it stops reading, too
     assert not any(f.stamped for f in frames)
-    delays = [f.t - captured[f.data] for f in frames]  # type: ignore[index]
+    delays = [f.t - _captured(captured, f) for f in frames]
     assert all(LATENCY_S <= d < LATENCY_S + 0.1 for d in delays), delays
 
 
@@ -65,7 +77,7 @@ async def test_a_phone_process_passes_the_stamps_on_when_asked_and_answers_shots
         async with aiohttp.ClientSession() as http, http.get(phone.url + "/shot.jpg") as shot:
             assert shot.status == 200 and shot.content_type == "image/jpeg"
             assert (await shot.read()) in JPEGS
-    assert all(f.stamped and f.t == pytest.approx(captured[f.data], abs=2e-6) for f in frames)  # type: ignore[index]
+    assert all(f.stamped and f.t == pytest.approx(_captured(captured, f), abs=2e-6) for f in frames)
 
 
 async def test_a_frame_that_comes_after_its_time_is_dropped_not_sent_late() -> None:
@@ -84,10 +96,10 @@ async def test_a_frame_that_comes_after_its_time_is_dropped_not_sent_late() -> N
                 reading = asyncio.ensure_future(take_frames(MjpegSource(phone.url + "/video"), 2))
                 if sent:
                     frames = await reading
-                    assert all(f.t - captured[f.data] >= latency for f in frames)  # type: ignore[index]
+                    assert all(f.t - _captured(captured, f) >= latency for f in frames)
                     assert capture.late == 0
                 else:
-                    await eventually(lambda c=capture: c.late >= 3)  # type: ignore[misc]
+                    await eventually(partial(getattr, capture, "late"), until=lambda n: n >= 3)
                     assert capture.produced == 0 and not reading.done()
                     reading.cancel()
                     with pytest.raises(asyncio.CancelledError):

@@ -452,9 +452,7 @@ class FrameProcessor:
         """The candidates of a search of the half-size frame, unrefined (in another thread:
         its own half-size image, and the detector's OpenCV call alone)."""
         assert self._aside_detector is not None
-        h, w = gray.shape[:2]
-        half = cv2.resize(gray, (w // 2, h // 2), interpolation=cv2.INTER_AREA)
-        return self._aside_detector.search(half, 2.0)
+        return self._aside_detector.search(_halved(gray), 2.0)
 
     def _half_buffer(self, gray: np.ndarray) -> tuple[np.ndarray, tuple[int, int]]:
         """The reused half-size buffer for `gray` and its (width, height)."""
@@ -466,10 +464,7 @@ class FrameProcessor:
 
     def _halve(self, gray: np.ndarray) -> np.ndarray:
         """The half-size frame in a reused buffer."""
-        half, size = self._half_buffer(gray)
-        # A 2x box filter: what IMREAD_REDUCED_GRAYSCALE_2 computes, without a second decode.
-        cv2.resize(gray, size, dst=half, interpolation=cv2.INTER_AREA)
-        return half
+        return _halved(gray, self._half_buffer(gray)[0])
 
     def _halve_regions(
         self, gray: np.ndarray, regions: list[tuple[int, int, int, int]]
@@ -547,6 +542,13 @@ class FrameProcessor:
             usable=False,
             detail=detail,
         )
+
+
+def _halved(gray: np.ndarray, into: np.ndarray | None = None) -> np.ndarray:
+    """`gray` at half size (into `into`, if given, of that size)."""
+    h, w = gray.shape[:2]
+    # A 2x box filter: what IMREAD_REDUCED_GRAYSCALE_2 computes, without a second decode.
+    return cv2.resize(gray, (w // 2, h // 2), dst=into, interpolation=cv2.INTER_AREA)
 
 
 def _sides_and_borders(

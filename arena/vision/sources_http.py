@@ -117,8 +117,8 @@ class _HttpSource(FrameSource):
         now = self.clock()
         if stamp is not None and 0.0 <= now - stamp <= MAX_STAMP_AGE_S:
             return Frame(seq=self._seq, t=stamp, data=data, stamped=True)
-        if arrival is None or arrival > now:
-            arrival = now
+        # A known arrival is never ahead of now (arena.vision.arrivals keeps it so).
+        arrival = now if arrival is None else arrival
         return Frame(seq=self._seq, t=arrival - self.latency_s, data=data)
 
     async def _retry_later(self, error: BaseException | str) -> None:
